@@ -9,5 +9,7 @@
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
 pub mod cli;
+pub mod model;
 pub mod monitor;
 pub mod sample;
+pub mod solve;

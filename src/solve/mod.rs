@@ -1,0 +1,10 @@
+//! Solvers on the rotor model: the structure's matrices, the thermal eigenvalue (fast
+//! and dense reference), natural modes, stability charts and p/q estimation.
+
+pub mod blocklu;
+pub mod dense;
+pub mod structure;
+pub mod thermal;
+
+pub use structure::{OperatingPoint, Structure};
+pub use thermal::{FastSolver, SolveError, ThermalEigenvalue, ThermalSpec};

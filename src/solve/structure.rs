@@ -1,0 +1,339 @@
+//! The assembled structure of eq. (1): `M x'' + (C + Omega G) x' + K x = f`, kept in
+//! node-block (block-tridiagonal) form for the fast solver, and expanded to dense
+//! matrices for the reference solver.
+//!
+//! Shaft nodes carry 4 DOFs (h, v, a, b; see `model`). Pedestals add 2 DOFs each; the
+//! fast path folds them into their bearing's node block exactly (Schur complement),
+//! the dense path keeps them explicit. Supports hold translations rigidly: those DOFs
+//! are removed (dense) or replaced by identity rows (blocks).
+
+use num_complex::Complex64 as C64;
+
+use crate::model::shaft::element_matrices;
+use crate::model::{BearingCoefficients, DOF_PER_NODE, RotorModel};
+
+/// A real 4x4 node block.
+pub type Block = [[f64; 4]; 4];
+/// A complex 4x4 node block.
+pub type CBlock = [[C64; 4]; 4];
+
+/// A real block-tridiagonal matrix over shaft nodes.
+#[derive(Debug, Clone)]
+pub struct BlockTridiag {
+    /// `diag[k]`: node k with itself.
+    pub diag: Vec<Block>,
+    /// `upper[k]`: rows of node k, columns of node k+1.
+    pub upper: Vec<Block>,
+    /// `lower[k]`: rows of node k+1, columns of node k.
+    pub lower: Vec<Block>,
+}
+
+impl BlockTridiag {
+    fn zeros(n: usize) -> Self {
+        BlockTridiag {
+            diag: vec![[[0.0; 4]; 4]; n],
+            upper: vec![[[0.0; 4]; 4]; n.saturating_sub(1)],
+            lower: vec![[[0.0; 4]; 4]; n.saturating_sub(1)],
+        }
+    }
+
+    /// `y = A x` for a vector laid out node by node (4 entries per node).
+    pub fn mul_vec(&self, x: &[f64]) -> Vec<f64> {
+        let n = self.diag.len();
+        let mut y = vec![0.0; n * DOF_PER_NODE];
+        for k in 0..n {
+            for i in 0..4 {
+                let mut s = 0.0;
+                for j in 0..4 {
+                    s += self.diag[k][i][j] * x[4 * k + j];
+                    if k + 1 < n {
+                        s += self.upper[k][i][j] * x[4 * (k + 1) + j];
+                    }
+                    if k > 0 {
+                        s += self.lower[k - 1][i][j] * x[4 * (k - 1) + j];
+                    }
+                }
+                y[4 * k + i] = s;
+            }
+        }
+        y
+    }
+
+    /// Entry at global DOF (r, c), zero outside the band.
+    pub fn get(&self, r: usize, c: usize) -> f64 {
+        let (kr, i) = (r / 4, r % 4);
+        let (kc, j) = (c / 4, c % 4);
+        if kr == kc {
+            self.diag[kr][i][j]
+        } else if kc == kr + 1 {
+            self.upper[kr][i][j]
+        } else if kr == kc + 1 {
+            self.lower[kc][i][j]
+        } else {
+            0.0
+        }
+    }
+}
+
+/// A bearing's oil film at one operating point, with its pedestal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BearingState {
+    /// Shaft node.
+    pub node: usize,
+    /// Film coefficients.
+    pub film: BearingCoefficients,
+    /// Pedestal (mass kg; k N/m and c N s/m, h and v) when the bearing has one.
+    pub pedestal: Option<[f64; 5]>,
+}
+
+/// An operating point: shaft speed and oil inlet temperature.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatingPoint {
+    /// Shaft speed Omega, rad/s.
+    pub speed_rad_s: f64,
+    /// Oil inlet temperature, degC (None: each table's reference row).
+    pub oil_c: Option<f64>,
+}
+
+/// The speed-independent structure of a model, ready for any operating point.
+#[derive(Debug, Clone)]
+pub struct Structure {
+    /// Number of shaft nodes.
+    pub nodes: usize,
+    /// Mass, kg.
+    pub m: BlockTridiag,
+    /// Damping of springs/dampers to ground, N s/m.
+    pub c: BlockTridiag,
+    /// Gyroscopic matrix (times Omega), kg.
+    pub g: BlockTridiag,
+    /// Stiffness of rotor and ground springs (bearings added per operating point), N/m.
+    pub k: BlockTridiag,
+    /// Stiffness of the rotor alone, `K_R` of eq. (2).
+    pub kr: BlockTridiag,
+    /// Per node: are h and v held rigidly?
+    pub fixed: Vec<[bool; 2]>,
+}
+
+impl Structure {
+    /// Assemble the speed-independent matrices of `model`.
+    pub fn new(model: &RotorModel) -> Self {
+        let n = model.node_count();
+        let mut s = Structure {
+            nodes: n,
+            m: BlockTridiag::zeros(n),
+            c: BlockTridiag::zeros(n),
+            g: BlockTridiag::zeros(n),
+            k: BlockTridiag::zeros(n),
+            kr: BlockTridiag::zeros(n),
+            fixed: vec![[false; 2]; n],
+        };
+        // Plane DOFs inside a node block: h-plane (h, a) = (0, 2), v-plane (v, b) = (1, 3).
+        const HP: [usize; 2] = [0, 2];
+        const VP: [usize; 2] = [1, 3];
+        for (e, el) in model.elements.iter().enumerate() {
+            let em = element_matrices(el, &model.materials[el.material], model.options);
+            for li in 0..4 {
+                for lj in 0..4 {
+                    // Element-local index li: node (li / 2), plane DOF (li % 2).
+                    let (ni, pi) = (li / 2, li % 2);
+                    let (nj, pj) = (lj / 2, lj % 2);
+                    for plane in [HP, VP] {
+                        let (r, c) = (plane[pi], plane[pj]);
+                        add(&mut s.k, e + ni, e + nj, r, c, em.k[li][lj]);
+                        add(&mut s.kr, e + ni, e + nj, r, c, em.k[li][lj]);
+                        add(&mut s.m, e + ni, e + nj, r, c, em.m[li][lj]);
+                    }
+                    add(&mut s.g, e + ni, e + nj, HP[pi], VP[pj], em.gp[li][lj]);
+                    add(&mut s.g, e + ni, e + nj, VP[pi], HP[pj], -em.gp[li][lj]);
+                }
+            }
+        }
+        for d in &model.disks {
+            let b = &mut s.m.diag[d.node];
+            b[0][0] += d.mass_kg;
+            b[1][1] += d.mass_kg;
+            if model.options.rotary_inertia {
+                b[2][2] += d.id_kg_m2;
+                b[3][3] += d.id_kg_m2;
+            }
+            if model.options.gyroscopic {
+                s.g.diag[d.node][2][3] += d.ip_kg_m2;
+                s.g.diag[d.node][3][2] -= d.ip_kg_m2;
+            }
+        }
+        for sp in &model.springs {
+            s.k.diag[sp.node][0][0] += sp.kh;
+            s.k.diag[sp.node][1][1] += sp.kv;
+            s.c.diag[sp.node][0][0] += sp.ch;
+            s.c.diag[sp.node][1][1] += sp.cv;
+        }
+        for &n in &model.supports {
+            s.fixed[n] = [true, true];
+        }
+        s
+    }
+
+    /// Global index of DOF `i` (0..4) of node `k`.
+    pub fn dof(k: usize, i: usize) -> usize {
+        DOF_PER_NODE * k + i
+    }
+
+    /// Whether global shaft DOF `d` is held by a support.
+    pub fn is_fixed(&self, d: usize) -> bool {
+        let (k, i) = (d / 4, d % 4);
+        i < 2 && self.fixed[k][i]
+    }
+}
+
+fn add(m: &mut BlockTridiag, ni: usize, nj: usize, r: usize, c: usize, v: f64) {
+    if ni == nj {
+        m.diag[ni][r][c] += v;
+    } else if nj == ni + 1 {
+        m.upper[ni][r][c] += v;
+    } else {
+        m.lower[nj][r][c] += v;
+    }
+}
+
+/// Bearing states of `model` at `op`; the flag says whether any table was clamped.
+pub fn bearing_states(model: &RotorModel, op: &OperatingPoint) -> (Vec<BearingState>, bool) {
+    let rpm = crate::sample::rad_s_to_rpm(op.speed_rad_s);
+    let mut clamped = false;
+    let states = model
+        .bearings
+        .iter()
+        .map(|b| {
+            let (film, ex) = b.table.at(rpm, op.oil_c);
+            clamped |= ex;
+            BearingState {
+                node: b.node,
+                film,
+                pedestal: b
+                    .pedestal
+                    .as_ref()
+                    .map(|p| [p.mass_kg, p.kh, p.kv, p.ch, p.cv]),
+            }
+        })
+        .collect();
+    (states, clamped)
+}
+
+/// `Z(lambda) = lambda^2 M + lambda (C + Omega G) + K` in node-block form, pedestals
+/// condensed into their bearing nodes and support rows/columns replaced by identity.
+#[derive(Debug, Clone)]
+pub struct ZBlocks {
+    /// Diagonal blocks.
+    pub diag: Vec<CBlock>,
+    /// Upper blocks (k, k+1).
+    pub upper: Vec<CBlock>,
+    /// Lower blocks (k+1, k).
+    pub lower: Vec<CBlock>,
+}
+
+impl ZBlocks {
+    /// Storage for a structure of `nodes` nodes.
+    pub fn new(nodes: usize) -> Self {
+        let z = [[C64::new(0.0, 0.0); 4]; 4];
+        ZBlocks {
+            diag: vec![z; nodes],
+            upper: vec![z; nodes.saturating_sub(1)],
+            lower: vec![z; nodes.saturating_sub(1)],
+        }
+    }
+
+    /// Fill with `Z(lambda)` of `s` with `bearings` at speed `omega` (rad/s).
+    pub fn fill(&mut self, s: &Structure, bearings: &[BearingState], omega: f64, lambda: C64) {
+        let l2 = lambda * lambda;
+        let blk = |m: &Block, c: &Block, g: &Block, k: &Block, out: &mut CBlock| {
+            for i in 0..4 {
+                for j in 0..4 {
+                    out[i][j] = l2 * m[i][j] + lambda * (c[i][j] + omega * g[i][j]) + k[i][j];
+                }
+            }
+        };
+        for n in 0..s.nodes {
+            blk(
+                &s.m.diag[n],
+                &s.c.diag[n],
+                &s.g.diag[n],
+                &s.k.diag[n],
+                &mut self.diag[n],
+            );
+        }
+        for n in 0..s.nodes.saturating_sub(1) {
+            blk(
+                &s.m.upper[n],
+                &s.c.upper[n],
+                &s.g.upper[n],
+                &s.k.upper[n],
+                &mut self.upper[n],
+            );
+            blk(
+                &s.m.lower[n],
+                &s.c.lower[n],
+                &s.g.lower[n],
+                &s.k.lower[n],
+                &mut self.lower[n],
+            );
+        }
+        for b in bearings {
+            let mut zb = [[C64::new(0.0, 0.0); 2]; 2];
+            for i in 0..2 {
+                for j in 0..2 {
+                    zb[i][j] = b.film.k[i][j] + lambda * b.film.c[i][j];
+                }
+            }
+            let add = match b.pedestal {
+                None => zb,
+                Some([m, kh, kv, ch, cv]) => {
+                    // Zb - Zb (Zb + Zp)^-1 Zb, with Zp the pedestal's own dynamic stiffness.
+                    let zp = [l2 * m + lambda * ch + kh, l2 * m + lambda * cv + kv];
+                    let a = [[zb[0][0] + zp[0], zb[0][1]], [zb[1][0], zb[1][1] + zp[1]]];
+                    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                    let inv = [
+                        [a[1][1] / det, -a[0][1] / det],
+                        [-a[1][0] / det, a[0][0] / det],
+                    ];
+                    let mut t = [[C64::new(0.0, 0.0); 2]; 2];
+                    for i in 0..2 {
+                        for j in 0..2 {
+                            let mut acc = C64::new(0.0, 0.0);
+                            for p in 0..2 {
+                                for q in 0..2 {
+                                    acc += zb[i][p] * inv[p][q] * zb[q][j];
+                                }
+                            }
+                            t[i][j] = zb[i][j] - acc;
+                        }
+                    }
+                    t
+                }
+            };
+            for i in 0..2 {
+                for j in 0..2 {
+                    self.diag[b.node][i][j] += add[i][j];
+                }
+            }
+        }
+        // Supports: identity row and column for held translations.
+        for n in 0..s.nodes {
+            for i in 0..2 {
+                if s.fixed[n][i] {
+                    for j in 0..4 {
+                        self.diag[n][i][j] = C64::new(0.0, 0.0);
+                        self.diag[n][j][i] = C64::new(0.0, 0.0);
+                        if n + 1 < s.nodes {
+                            self.upper[n][i][j] = C64::new(0.0, 0.0);
+                            self.lower[n][j][i] = C64::new(0.0, 0.0);
+                        }
+                        if n > 0 {
+                            self.lower[n - 1][i][j] = C64::new(0.0, 0.0);
+                            self.upper[n - 1][j][i] = C64::new(0.0, 0.0);
+                        }
+                    }
+                    self.diag[n][i][i] = C64::new(1.0, 0.0);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,452 @@
+//! The thermal eigenvalue of eqs. (11)-(14) by elimination of the structure
+//! (PHYSICS.md §4): with `Z(l) = l^2 M + l (C + Omega G) + K` and the thermal receptance
+//! `H(l) = S Z(l)^-1 K_R I`, the thermal eigenvalue solves
+//! `det(l I + Q - Omega Pi R H(l)) = 0`.
+//!
+//! We write `l = i Omega + s` and use circular coordinates per hot spot (forward and
+//! backward whirl, `v = (1, -i)/sqrt 2`, `w = (1, i)/sqrt 2`), where `Q + i Omega` is
+//! diagonal, `diag(q, q + 2 i Omega)`. The thermal exponent s (alpha + i (nu - Omega),
+//! exactly what the 1X phasor shows) is then the eigenvalue near `-q` of a small matrix,
+//! found without the cancellation that computing `alpha` from `lambda ~ i Omega` costs.
+
+use nalgebra::{Complex, DMatrix};
+use num_complex::Complex64 as C64;
+
+use super::blocklu::BlockLu;
+use super::structure::{BearingState, OperatingPoint, Structure, ZBlocks, bearing_states};
+use crate::model::{DOF_PER_NODE, RotorModel};
+use crate::monitor::event::Direction;
+use crate::monitor::predict::HeatLaw;
+
+/// One hot spot taking part in a thermal eigenvalue problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThermalSpec {
+    /// Index into `model.hot_spots`.
+    pub hot_spot: usize,
+    /// Heat law.
+    pub law: HeatLaw,
+    /// The law's own parameter: p [-], or p* [s^2] for the acceleration law.
+    pub param: f64,
+    /// Heat removal q, 1/s.
+    pub q_per_s: f64,
+}
+
+impl ThermalSpec {
+    /// The model's own parameters of hot spot `index` at oil temperature `oil_c`.
+    pub fn from_model(model: &RotorModel, index: usize, oil_c: Option<f64>) -> Self {
+        let h = &model.hot_spots[index];
+        let (param, q) = h.params.at(oil_c);
+        ThermalSpec {
+            hot_spot: index,
+            law: h.law,
+            param,
+            q_per_s: q,
+        }
+    }
+
+    /// `p` of `P = -p Omega R(phi)` at speed `omega` (rad/s).
+    pub fn effective_p(&self, omega: f64) -> f64 {
+        self.law.effective_p(self.param, omega)
+    }
+}
+
+/// A thermal eigenvalue `lambda = alpha + i nu` at one operating point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThermalEigenvalue {
+    /// Real part alpha, 1/s (positive: increasing spiral).
+    pub alpha_per_s: f64,
+    /// `nu - Omega`, rad/s: the spiral's angular rate on the polar plot (negative:
+    /// against rotation).
+    pub spiral_rate_rad_s: f64,
+    /// Shaft speed Omega, rad/s.
+    pub speed_rad_s: f64,
+    /// Index of the hot spot whose eigenvalue this is (the one it tends to at p -> 0).
+    pub hot_spot: usize,
+    /// Iterations (fast) or polishing steps (dense) used.
+    pub iterations: usize,
+}
+
+impl ThermalEigenvalue {
+    /// Imaginary part nu, rad/s.
+    pub fn nu_rad_s(&self) -> f64 {
+        self.speed_rad_s + self.spiral_rate_rad_s
+    }
+    /// The 1X-phasor exponent `s = alpha + i (nu - Omega)`, 1/s.
+    pub fn phasor_exponent(&self) -> C64 {
+        C64::new(self.alpha_per_s, self.spiral_rate_rad_s)
+    }
+    /// Spiral period `2 pi / |nu - Omega|` (eq. 13), s; infinite when nu = Omega.
+    pub fn period_s(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.spiral_rate_rad_s.abs()
+    }
+    /// Sense of the spiral (eq. 13's rule).
+    pub fn direction(&self) -> Direction {
+        if self.spiral_rate_rad_s < 0.0 {
+            Direction::AgainstRotation
+        } else {
+            Direction::WithRotation
+        }
+    }
+}
+
+/// Why a thermal eigenvalue could not be computed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SolveError {
+    /// `Z(lambda)` was singular at an iterate.
+    Singular,
+    /// The iteration did not converge.
+    NoConvergence(String),
+    /// The request itself is unusable (one sentence).
+    Input(String),
+}
+
+impl std::fmt::Display for SolveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SolveError::Singular => f.write_str("the structure's dynamic stiffness is singular at the thermal eigenvalue (a structural eigenvalue coincides with it)"),
+            SolveError::NoConvergence(m) => write!(f, "the thermal eigenvalue iteration did not converge ({m})"),
+            SolveError::Input(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for SolveError {}
+
+/// Transformation to circular coordinates: `V = [[1, 1], [-i, i]] / sqrt 2`.
+fn to_circular(b: [[C64; 2]; 2]) -> [[C64; 2]; 2] {
+    // V^-1 B V with V^-1 = [[1, i], [1, -i]] / sqrt 2.
+    let i = C64::new(0.0, 1.0);
+    let v = [[C64::new(1.0, 0.0), C64::new(1.0, 0.0)], [-i, i]];
+    let vi = [[C64::new(1.0, 0.0), i], [C64::new(1.0, 0.0), -i]];
+    let mut bv = [[C64::new(0.0, 0.0); 2]; 2];
+    for r in 0..2 {
+        for c in 0..2 {
+            bv[r][c] = b[r][0] * v[0][c] + b[r][1] * v[1][c];
+        }
+    }
+    let mut out = [[C64::new(0.0, 0.0); 2]; 2];
+    for r in 0..2 {
+        for c in 0..2 {
+            out[r][c] = 0.5 * (vi[r][0] * bv[0][c] + vi[r][1] * bv[1][c]);
+        }
+    }
+    out
+}
+
+/// Rotation by the heat-law angle phi (from +h toward +v).
+fn rotation(phi: f64) -> [[f64; 2]; 2] {
+    let (s, c) = phi.sin_cos();
+    [[c, -s], [s, c]]
+}
+
+/// The thermal system in circular coordinates at exponent s:
+/// `A(s) = diag(-q_k, -q_k - 2 i Omega) + V^-1 Omega Pi R H(i Omega + s) V`, whose
+/// eigenvalues are the thermal exponents.
+pub fn circular_system(specs: &[ThermalSpec], omega: f64, h: &DMatrix<C64>) -> DMatrix<C64> {
+    let n = specs.len();
+    let mut a = DMatrix::<C64>::zeros(2 * n, 2 * n);
+    for (i, si) in specs.iter().enumerate() {
+        let rot = rotation(si.law.angle_rad());
+        let pe = si.effective_p(omega) * omega;
+        for j in 0..n {
+            let mut b = [[C64::new(0.0, 0.0); 2]; 2];
+            for r in 0..2 {
+                for c in 0..2 {
+                    b[r][c] = pe
+                        * (rot[r][0] * h[(2 * i, 2 * j + c)]
+                            + rot[r][1] * h[(2 * i + 1, 2 * j + c)]);
+                }
+            }
+            let bc = to_circular(b);
+            for r in 0..2 {
+                for c in 0..2 {
+                    a[(2 * i + r, 2 * j + c)] = bc[r][c];
+                }
+            }
+        }
+        a[(2 * i, 2 * i)] -= si.q_per_s;
+        a[(2 * i + 1, 2 * i + 1)] -= C64::new(si.q_per_s, 2.0 * omega);
+    }
+    a
+}
+
+/// The eigenvalue of `a` nearest `target`.
+pub fn nearest_eigenvalue(a: &DMatrix<C64>, target: C64) -> Option<C64> {
+    if a.nrows() == 2 {
+        let (p, q, r, s) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+        let half = 0.5 * (p - s);
+        let mut root = (half * half + q * r).sqrt();
+        if (root.conj() * half).re < 0.0 {
+            root = -root;
+        }
+        // Stable forms of the two roots: p + qr/(root + half) and s - qr/(root + half).
+        let den = root + half;
+        let (e1, e2) = if den.norm() > 0.0 {
+            (p + q * r / den, s - q * r / den)
+        } else {
+            (p, s)
+        };
+        return Some(if (e1 - target).norm() <= (e2 - target).norm() {
+            e1
+        } else {
+            e2
+        });
+    }
+    let m: DMatrix<Complex<f64>> = a.map(|z| Complex::new(z.re, z.im));
+    let ev = m.schur().eigenvalues()?;
+    ev.iter()
+        .map(|z| C64::new(z.re, z.im))
+        .min_by(|x, y| (x - target).norm().total_cmp(&(y - target).norm()))
+}
+
+/// Solve the thermal exponent of hot spot `k` (index into `specs`) by secant-accelerated
+/// fixed-point iteration `s <- eig_near(A(s))`, with `receptance(s)` giving
+/// `H(i Omega + s)`. Shared by the fast and the dense solver (they differ in H).
+pub fn solve_exponent(
+    specs: &[ThermalSpec],
+    k: usize,
+    omega: f64,
+    mut receptance: impl FnMut(C64) -> Result<DMatrix<C64>, SolveError>,
+    start: C64,
+) -> Result<(C64, usize), SolveError> {
+    let mut g = |s: C64| -> Result<C64, SolveError> {
+        let h = receptance(s)?;
+        let a = circular_system(specs, omega, &h);
+        let mu = nearest_eigenvalue(&a, s)
+            .ok_or_else(|| SolveError::NoConvergence("eigenvalues of the thermal block".into()))?;
+        Ok(mu - s)
+    };
+    let scale = specs[k].q_per_s.abs().max(1e-300) + omega.abs() * 1e-12;
+    let mut s0 = start;
+    let mut g0 = g(s0)?;
+    let mut s1 = s0 + g0;
+    let mut iterations = 1;
+    loop {
+        let g1 = g(s1)?;
+        iterations += 1;
+        if !g1.re.is_finite() || !g1.im.is_finite() {
+            return Err(SolveError::NoConvergence("non-finite iterate".into()));
+        }
+        let step_fp = g1;
+        let den = g1 - g0;
+        // Secant on g(s) = mu(s) - s; fall back to the plain fixed-point step when the
+        // secant denominator is unusable.
+        let step = if den.norm() > 1e-300 {
+            -g1 * (s1 - s0) / den
+        } else {
+            step_fp
+        };
+        let step = if step.norm().is_finite() && step.norm() <= 10.0 * step_fp.norm() + 1e-300 {
+            step
+        } else {
+            step_fp
+        };
+        s0 = s1;
+        g0 = g1;
+        s1 += step;
+        if step.norm() <= 1e-14 * scale.max(s1.norm()) || g1.norm() == 0.0 {
+            return Ok((s1, iterations));
+        }
+        if iterations > 60 {
+            return Err(SolveError::NoConvergence(format!(
+                "60 iterations, last step {:.3e} 1/s",
+                step.norm()
+            )));
+        }
+    }
+}
+
+/// The fast solver: block-tridiagonal factorisations of `Z(lambda)` along the train.
+/// Holds all storage, so repeated solves do not allocate per factorisation.
+pub struct FastSolver<'m> {
+    model: &'m RotorModel,
+    structure: Structure,
+    /// `K_R I` per hot spot, two columns (unit bow in h, unit bow in v), node layout.
+    kri: Vec<[Vec<C64>; 2]>,
+    z: ZBlocks,
+    lu: BlockLu,
+    work: Vec<C64>,
+    factorisations: usize,
+}
+
+impl<'m> FastSolver<'m> {
+    /// Prepare the solver for `model` (assembles the speed-independent matrices).
+    pub fn new(model: &'m RotorModel) -> Self {
+        let structure = Structure::new(model);
+        let kri = model
+            .hot_spots
+            .iter()
+            .map(|h| kr_times_shape(&structure, &h.shape.deflection, &h.shape.slope))
+            .collect();
+        let n = structure.nodes;
+        FastSolver {
+            model,
+            z: ZBlocks::new(n),
+            lu: BlockLu::new(n),
+            work: vec![C64::new(0.0, 0.0); n * DOF_PER_NODE],
+            structure,
+            kri,
+            factorisations: 0,
+        }
+    }
+
+    /// The model this solver works on.
+    pub fn model(&self) -> &'m RotorModel {
+        self.model
+    }
+
+    /// The assembled speed-independent structure.
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+
+    /// Number of factorisations of `Z` done so far (for benchmarks).
+    pub fn factorisations(&self) -> usize {
+        self.factorisations
+    }
+
+    /// Factorise `Z(lambda)` for `bearings` at speed `omega`.
+    pub fn factor(
+        &mut self,
+        bearings: &[BearingState],
+        omega: f64,
+        lambda: C64,
+    ) -> Result<(), SolveError> {
+        self.z.fill(&self.structure, bearings, omega, lambda);
+        self.factorisations += 1;
+        self.lu.factor(&self.z).map_err(|_| SolveError::Singular)
+    }
+
+    /// Solve `Z x = b` with the last factorisation (b in node layout, overwritten).
+    pub fn solve_in_place(&self, b: &mut [C64]) {
+        self.lu.solve_in_place(b)
+    }
+
+    /// Thermal receptance `H(lambda)` (2n x 2n for the hot spots `spots`): row `2i + r`
+    /// is translation r (h, v) at hot spot i's node, column `2j + c` a unit bow of hot
+    /// spot j in plane c. Dimensionless (m per m of bow).
+    pub fn receptance(
+        &mut self,
+        bearings: &[BearingState],
+        omega: f64,
+        lambda: C64,
+        spots: &[usize],
+    ) -> Result<DMatrix<C64>, SolveError> {
+        self.factor(bearings, omega, lambda)?;
+        let n = spots.len();
+        let mut h = DMatrix::<C64>::zeros(2 * n, 2 * n);
+        for (j, &sj) in spots.iter().enumerate() {
+            for c in 0..2 {
+                self.work.copy_from_slice(&self.kri[sj][c]);
+                self.lu.solve_in_place(&mut self.work);
+                for (i, &si) in spots.iter().enumerate() {
+                    let node = self.model.hot_spots[si].node;
+                    h[(2 * i, 2 * j + c)] = self.work[DOF_PER_NODE * node];
+                    h[(2 * i + 1, 2 * j + c)] = self.work[DOF_PER_NODE * node + 1];
+                }
+            }
+        }
+        Ok(h)
+    }
+
+    /// Thermal eigenvalues at `op` for the hot spots `specs` acting together: one per
+    /// hot spot (the one that tends to `-q + i Omega` of that hot spot as p -> 0),
+    /// in the order of `specs`.
+    pub fn eigenvalues(
+        &mut self,
+        op: &OperatingPoint,
+        specs: &[ThermalSpec],
+    ) -> Result<Vec<ThermalEigenvalue>, SolveError> {
+        check_specs(self.model, op, specs)?;
+        let (bearings, _) = bearing_states(self.model, op);
+        let spots: Vec<usize> = specs.iter().map(|s| s.hot_spot).collect();
+        let omega = op.speed_rad_s;
+        let mut out = Vec::with_capacity(specs.len());
+        for k in 0..specs.len() {
+            let (s, it) = solve_exponent(
+                specs,
+                k,
+                omega,
+                |s| self.receptance(&bearings, omega, C64::new(0.0, omega) + s, &spots),
+                C64::new(-specs[k].q_per_s, 0.0),
+            )?;
+            out.push(ThermalEigenvalue {
+                alpha_per_s: s.re,
+                spiral_rate_rad_s: s.im,
+                speed_rad_s: omega,
+                hot_spot: specs[k].hot_spot,
+                iterations: it,
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Reject requests no solver can answer, with one sentence.
+pub fn check_specs(
+    model: &RotorModel,
+    op: &OperatingPoint,
+    specs: &[ThermalSpec],
+) -> Result<(), SolveError> {
+    if !(op.speed_rad_s.is_finite() && op.speed_rad_s > 0.0) {
+        return Err(SolveError::Input(format!(
+            "the thermal eigenvalue needs a positive shaft speed, got {} rad/s",
+            op.speed_rad_s
+        )));
+    }
+    if specs.is_empty() {
+        return Err(SolveError::Input(format!(
+            "model '{}' has no hot spot to evaluate",
+            model.name
+        )));
+    }
+    for s in specs {
+        if s.hot_spot >= model.hot_spots.len() {
+            return Err(SolveError::Input(format!(
+                "hot spot index {} is out of range",
+                s.hot_spot
+            )));
+        }
+        if !(s.q_per_s.is_finite() && s.q_per_s > 0.0) {
+            return Err(SolveError::Input(format!(
+                "q of hot spot '{}' must be positive, got {} 1/s",
+                model.hot_spots[s.hot_spot].name, s.q_per_s
+            )));
+        }
+        if !s.param.is_finite() {
+            return Err(SolveError::Input(format!(
+                "{} of hot spot '{}' must be finite",
+                s.law.param_name(),
+                model.hot_spots[s.hot_spot].name
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `K_R I` for one hot spot's shape, two columns (bow in h, bow in v), node layout with
+/// support rows zeroed (those DOFs are held).
+pub fn kr_times_shape(s: &Structure, deflection: &[f64], slope: &[f64]) -> [Vec<C64>; 2] {
+    let n = s.nodes;
+    let mut cols: [Vec<C64>; 2] = [Vec::new(), Vec::new()];
+    for (c, col) in cols.iter_mut().enumerate() {
+        let mut x = vec![0.0; n * DOF_PER_NODE];
+        for k in 0..n {
+            x[DOF_PER_NODE * k + c] = deflection[k];
+            x[DOF_PER_NODE * k + 2 + c] = slope[k];
+        }
+        let y = s.kr.mul_vec(&x);
+        *col = y
+            .iter()
+            .enumerate()
+            .map(|(d, v)| {
+                if s.is_fixed(d) {
+                    C64::new(0.0, 0.0)
+                } else {
+                    C64::new(*v, 0.0)
+                }
+            })
+            .collect();
+    }
+    cols
+}
