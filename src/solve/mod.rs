@@ -2,6 +2,7 @@
 //! and dense reference), natural modes, stability charts and p/q estimation.
 
 pub mod blocklu;
+pub mod chart;
 pub mod dense;
 pub mod structure;
 pub mod thermal;
