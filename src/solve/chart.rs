@@ -22,8 +22,8 @@ pub struct Threshold {
     pub spiral_rate_rad_s: Option<f64>,
 }
 
-/// Per-unit-p circular coupling `B = Omega V^-1 R H V` of a single hot spot at exponent s.
-fn coupling(
+/// Per-unit-p circular coupling (used by identification too) `B = Omega V^-1 R H V` of a single hot spot at exponent s.
+pub fn coupling(
     solver: &mut FastSolver,
     bearings: &[super::structure::BearingState],
     spec: &ThermalSpec,

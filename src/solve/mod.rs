@@ -4,8 +4,11 @@
 pub mod blocklu;
 pub mod chart;
 pub mod dense;
+pub mod modes;
+pub mod predictor;
 pub mod structure;
 pub mod thermal;
 
+pub use predictor::ModelPredictor;
 pub use structure::{OperatingPoint, Structure};
 pub use thermal::{FastSolver, SolveError, ThermalEigenvalue, ThermalSpec};

@@ -9,6 +9,8 @@
 //! exactly what the 1X phasor shows) is then the eigenvalue near `-q` of a small matrix,
 //! found without the cancellation that computing `alpha` from `lambda ~ i Omega` costs.
 
+use std::sync::Arc;
+
 use nalgebra::{Complex, DMatrix};
 use num_complex::Complex64 as C64;
 
@@ -258,8 +260,8 @@ pub fn solve_exponent(
 
 /// The fast solver: block-tridiagonal factorisations of `Z(lambda)` along the train.
 /// Holds all storage, so repeated solves do not allocate per factorisation.
-pub struct FastSolver<'m> {
-    model: &'m RotorModel,
+pub struct FastSolver {
+    model: Arc<RotorModel>,
     structure: Structure,
     /// `K_R I` per hot spot, two columns (unit bow in h, unit bow in v), node layout.
     kri: Vec<[Vec<C64>; 2]>,
@@ -269,10 +271,11 @@ pub struct FastSolver<'m> {
     factorisations: usize,
 }
 
-impl<'m> FastSolver<'m> {
+impl FastSolver {
     /// Prepare the solver for `model` (assembles the speed-independent matrices).
-    pub fn new(model: &'m RotorModel) -> Self {
-        let structure = Structure::new(model);
+    pub fn new(model: impl Into<Arc<RotorModel>>) -> Self {
+        let model: Arc<RotorModel> = model.into();
+        let structure = Structure::new(&model);
         let kri = model
             .hot_spots
             .iter()
@@ -291,8 +294,13 @@ impl<'m> FastSolver<'m> {
     }
 
     /// The model this solver works on.
-    pub fn model(&self) -> &'m RotorModel {
-        self.model
+    pub fn model(&self) -> &RotorModel {
+        &self.model
+    }
+
+    /// The shared model.
+    pub fn model_arc(&self) -> Arc<RotorModel> {
+        self.model.clone()
     }
 
     /// The assembled speed-independent structure.
@@ -357,8 +365,8 @@ impl<'m> FastSolver<'m> {
         op: &OperatingPoint,
         specs: &[ThermalSpec],
     ) -> Result<Vec<ThermalEigenvalue>, SolveError> {
-        check_specs(self.model, op, specs)?;
-        let (bearings, _) = bearing_states(self.model, op);
+        check_specs(&self.model, op, specs)?;
+        let (bearings, _) = bearing_states(&self.model, op);
         let spots: Vec<usize> = specs.iter().map(|s| s.hot_spot).collect();
         let omega = op.speed_rad_s;
         let mut out = Vec::with_capacity(specs.len());

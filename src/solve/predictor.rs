@@ -1,0 +1,209 @@
+//! The Monitor's view of a rotor model ([`crate::monitor::predict::Predictor`]) on the
+//! fast solver: thermal eigenvalues of each hot-spot candidate at the current speed and
+//! oil state (cached per operating point), and p, q identified from a measured spiral
+//! (PHYSICS.md §6, in the general 2x2 form).
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use num_complex::Complex64 as C64;
+
+use super::chart::{coupling, threshold};
+use super::structure::{OperatingPoint, bearing_states};
+use super::thermal::{FastSolver, ThermalSpec};
+use crate::model::RotorModel;
+use crate::monitor::predict::{CandidatePrediction, Identified, Predictor};
+use crate::sample::rpm_to_rad_s;
+
+/// Operating points are cached at this resolution: 0.5 rpm and 0.05 degC.
+fn key(speed_rpm: f64, oil_c: Option<f64>) -> (i64, i64) {
+    (
+        (speed_rpm * 2.0).round() as i64,
+        oil_c.map(|t| (t * 20.0).round() as i64).unwrap_or(i64::MIN),
+    )
+}
+
+/// Bound on cached operating points; the cache is cleared when it is full (a machine
+/// visits few operating points, so this is rare and keeps memory bounded).
+const CACHE_LIMIT: usize = 512;
+
+/// A [`Predictor`] on a rotor model.
+pub struct ModelPredictor {
+    solver: FastSolver,
+    candidates: Vec<usize>,
+    cache: BTreeMap<(i64, i64), Vec<CandidatePrediction>>,
+}
+
+impl ModelPredictor {
+    /// A predictor for the hot spots `candidates` (names; empty: all of the model's).
+    pub fn new(model: impl Into<Arc<RotorModel>>, candidates: &[String]) -> Result<Self, String> {
+        let model: Arc<RotorModel> = model.into();
+        let idx = if candidates.is_empty() {
+            (0..model.hot_spots.len()).collect()
+        } else {
+            candidates
+                .iter()
+                .map(|c| model.hot_spot_index(c))
+                .collect::<Result<Vec<_>, _>>()?
+        };
+        if idx.is_empty() {
+            return Err(format!(
+                "model '{}' has no hot spots to predict",
+                model.name
+            ));
+        }
+        Ok(ModelPredictor {
+            solver: FastSolver::new(model),
+            candidates: idx,
+            cache: BTreeMap::new(),
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &RotorModel {
+        self.solver.model()
+    }
+
+    fn predict_uncached(
+        &mut self,
+        speed_rpm: f64,
+        oil_c: Option<f64>,
+    ) -> Result<Vec<CandidatePrediction>, String> {
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(speed_rpm),
+            oil_c,
+        };
+        let mut out = Vec::with_capacity(self.candidates.len());
+        for &c in &self.candidates.clone() {
+            let spec = ThermalSpec::from_model(self.solver.model(), c, oil_c);
+            let ev = self.solver.eigenvalues(&op, &[spec]).map_err(|e| {
+                format!("hot spot '{}': {e}", self.solver.model().hot_spots[c].name)
+            })?[0];
+            let th = threshold(&mut self.solver, &op, &spec).map_err(|e| e.to_string())?;
+            out.push(CandidatePrediction {
+                hot_spot: self.solver.model().hot_spots[c].name.clone(),
+                law: spec.law,
+                alpha_per_s: ev.alpha_per_s,
+                nu_rad_s: ev.nu_rad_s(),
+                speed_rad_s: op.speed_rad_s,
+                oil_inlet_c: oil_c,
+                p: spec.param,
+                q_per_s: spec.q_per_s,
+                threshold_p_over_q: th.exact,
+            });
+        }
+        Ok(out)
+    }
+}
+
+impl Predictor for ModelPredictor {
+    fn candidates(&self) -> Vec<String> {
+        self.candidates
+            .iter()
+            .map(|&c| self.solver.model().hot_spots[c].name.clone())
+            .collect()
+    }
+
+    fn predict(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Vec<CandidatePrediction>, String> {
+        if !(speed_rpm.is_finite() && speed_rpm > 0.0) {
+            return Err(format!(
+                "no thermal eigenvalue at a speed of {speed_rpm} rpm (the shaft must turn)"
+            ));
+        }
+        let k = key(speed_rpm, oil_inlet_c);
+        if let Some(v) = self.cache.get(&k) {
+            return Ok(v.clone());
+        }
+        let v = self.predict_uncached(speed_rpm, oil_inlet_c)?;
+        if self.cache.len() >= CACHE_LIMIT {
+            self.cache.clear();
+        }
+        self.cache.insert(k, v.clone());
+        Ok(v)
+    }
+
+    fn identify(
+        &mut self,
+        hot_spot: &str,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+        measured_s: C64,
+    ) -> Result<Identified, String> {
+        let idx = self.solver.model().hot_spot_index(hot_spot)?;
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(speed_rpm),
+            oil_c: oil_inlet_c,
+        };
+        let spec = ThermalSpec::from_model(self.solver.model(), idx, oil_inlet_c);
+        let (p_eff, q) = identify_pq(&mut self.solver, &op, &spec, measured_s)?;
+        let param = spec.law.effective_p(1.0, op.speed_rad_s);
+        let param = p_eff / param;
+        let th = threshold(
+            &mut self.solver,
+            &op,
+            &ThermalSpec {
+                q_per_s: q.max(1e-12),
+                ..spec
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        let margin = th.exact.map(|t| 1.0 - (param / q) / t);
+        Ok(Identified {
+            hot_spot: hot_spot.to_string(),
+            p: param,
+            q_per_s: q,
+            threshold_p_over_q: th.exact,
+            margin,
+        })
+    }
+}
+
+/// Effective p and q of one hot spot such that the measured phasor exponent `s` is its
+/// thermal exponent at `op`: `det(s + q - p B) = 0` with `B` the circular coupling at s
+/// (2x2: forward and backward whirl), solved by Newton from the isotropic first-order
+/// values `p = Im s / Im b00`, `q = p Re b00 - Re s`.
+pub fn identify_pq(
+    solver: &mut FastSolver,
+    op: &OperatingPoint,
+    spec: &ThermalSpec,
+    s: C64,
+) -> Result<(f64, f64), String> {
+    let omega = op.speed_rad_s;
+    if !(omega > 0.0) {
+        return Err("identification needs a turning shaft".into());
+    }
+    let (bearings, _) = bearing_states(solver.model(), op);
+    let b = coupling(solver, &bearings, spec, omega, s).map_err(|e| e.to_string())?;
+    if b[0][0].im.abs() < 1e-300 {
+        return Err("the model's receptance at the hot spot has no imaginary part here, so the spiral rate does not determine p".into());
+    }
+    let mut p = s.im / b[0][0].im;
+    let mut q = p * b[0][0].re - s.re;
+    let i2w = C64::new(0.0, 2.0 * omega);
+    for _ in 0..50 {
+        let e1 = s + q - p * b[0][0];
+        let e2 = s + q + i2w - p * b[1][1];
+        let f = e1 * e2 - p * p * b[0][1] * b[1][0];
+        let fp = -b[0][0] * e2 - b[1][1] * e1 - 2.0 * p * b[0][1] * b[1][0];
+        let fq = e1 + e2;
+        let det = fp.re * fq.im - fq.re * fp.im;
+        if det == 0.0 || !det.is_finite() {
+            break;
+        }
+        let dp = (-f.re * fq.im + fq.re * f.im) / det;
+        let dq = (-fp.re * f.im + fp.im * f.re) / det;
+        p += dp;
+        q += dq;
+        if dp.abs() <= 1e-14 * p.abs() && dq.abs() <= 1e-14 * q.abs().max(1e-300) {
+            break;
+        }
+    }
+    if !(p.is_finite() && q.is_finite()) {
+        return Err("identification of p and q did not converge".into());
+    }
+    Ok((p, q))
+}
