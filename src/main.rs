@@ -2,6 +2,7 @@
 //! `spiralwatch::cli::*`.
 
 use clap::{Parser, Subcommand};
+use spiralwatch::cli;
 
 /// Early warning of thermal spiral vibrations on turbine-generators.
 #[derive(Parser)]
@@ -12,11 +13,28 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
+    Modes(cli::modes::Args),
+    /// The thermal eigenvalue: alpha, nu, spiral period and direction.
+    Eigen(cli::eigen::Args),
+    /// Stability chart: threshold p/q (p*/q) against speed, as CSV and SVG.
+    Chart(cli::chart::Args),
+    /// p, p* and q from a heat-up history (paper section 6).
+    Estimate(cli::estimate::Args),
+    /// Reproduce the paper's Table 1 beside its values and a reference.
+    Verify(cli::verify::Args),
+}
 
 fn main() {
     let cli = Cli::parse();
-    let result: spiralwatch::cli::CliResult = match cli.command {};
+    let result = match cli.command {
+        Command::Modes(a) => cli::modes::run(a),
+        Command::Eigen(a) => cli::eigen::run(a),
+        Command::Chart(a) => cli::chart::run(a),
+        Command::Estimate(a) => cli::estimate::run(a),
+        Command::Verify(a) => cli::verify::run(a),
+    };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");
         std::process::exit(e.status);

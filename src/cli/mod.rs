@@ -39,3 +39,37 @@ impl std::error::Error for CliError {}
 
 /// Result of a subcommand.
 pub type CliResult = Result<(), CliError>;
+
+pub mod chart;
+pub mod eigen;
+pub mod estimate;
+pub mod modes;
+pub mod verify;
+
+use std::path::Path;
+
+use crate::model::RotorModel;
+
+/// Load a rotor model for a command; a bad file is bad input (exit status 2).
+pub fn load_model(path: &Path) -> Result<RotorModel, CliError> {
+    RotorModel::load(path).map_err(|e| CliError::input(e.to_string()))
+}
+
+/// Print a JSON value on one line of stdout.
+pub fn print_json(v: &serde_json::Value) {
+    println!(
+        "{}",
+        serde_json::to_string(v).expect("JSON values serialise")
+    );
+}
+
+/// Check a user-supplied speed in rpm.
+pub fn speed_arg(rpm: f64, flag: &str) -> Result<f64, CliError> {
+    if rpm.is_finite() && rpm > 0.0 {
+        Ok(rpm)
+    } else {
+        Err(CliError::input(format!(
+            "{flag} must be a positive speed in rpm, got {rpm}"
+        )))
+    }
+}

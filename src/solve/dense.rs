@@ -14,7 +14,7 @@ use num_complex::Complex64 as C64;
 
 use super::structure::{OperatingPoint, Structure, bearing_states};
 use super::thermal::{
-    SolveError, ThermalEigenvalue, ThermalSpec, check_specs, kr_times_shape, solve_exponent,
+    SolveError, ThermalEigenvalue, ThermalSpec, check_specs, kr_times_shape, track_exponent,
 };
 use crate::model::{DOF_PER_NODE, RotorModel};
 
@@ -324,20 +324,6 @@ pub fn thermal_eigenvalues(
     }
     let ev = quadratic_eigenvalues(&m, &d, &k)?;
     let state_size = ev.len();
-    // Pick, for each hot spot, the root nearest -q + i Omega not yet taken.
-    let mut taken = vec![false; ev.len()];
-    let mut raw = Vec::new();
-    for spec in specs {
-        let target = C64::new(-spec.q_per_s, omega);
-        let (best, _) = ev
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !taken[*i])
-            .min_by(|a, b| (a.1 - target).norm().total_cmp(&(b.1 - target).norm()))
-            .ok_or_else(|| SolveError::NoConvergence("no eigenvalue left to pick".into()))?;
-        taken[best] = true;
-        raw.push(ev[best]);
-    }
     // Polish on the characteristic equation with a dense complex LU of Z(lambda).
     let receptance = |s: C64| -> Result<DMatrix<C64>, SolveError> {
         let lam = C64::new(0.0, omega) + s;
@@ -371,10 +357,35 @@ pub fn thermal_eigenvalues(
         }
         Ok(hm)
     };
+    // With one hot spot the dense root starts the polishing; with several, each root is
+    // followed from p = 0 (see track_exponent) and the dense root nearest it reported.
+    let mut taken = vec![false; ev.len()];
+    let mut raw = Vec::new();
     let mut eigenvalues = Vec::new();
     for (kk, spec) in specs.iter().enumerate() {
-        let start = raw[kk] - C64::new(0.0, omega);
-        let (s, it) = solve_exponent(specs, kk, omega, receptance, start)?;
+        let start = if nh == 1 {
+            let target = C64::new(-spec.q_per_s, omega);
+            let best = ev
+                .iter()
+                .copied()
+                .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
+                .ok_or_else(|| {
+                    SolveError::NoConvergence("the dense solve returned no eigenvalues".into())
+                })?;
+            best - C64::new(0.0, omega)
+        } else {
+            C64::new(-spec.q_per_s, 0.0)
+        };
+        let (s, it) = track_exponent(specs, kk, omega, &receptance, start)?;
+        let lam = C64::new(0.0, omega) + s;
+        let (best, _) = ev
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !taken[*i])
+            .min_by(|a, b| (a.1 - lam).norm().total_cmp(&(b.1 - lam).norm()))
+            .ok_or_else(|| SolveError::NoConvergence("no eigenvalue left to pick".into()))?;
+        taken[best] = true;
+        raw.push(ev[best]);
         eigenvalues.push(ThermalEigenvalue {
             alpha_per_s: s.re,
             spiral_rate_rad_s: s.im,

@@ -172,37 +172,62 @@ pub fn circular_system(specs: &[ThermalSpec], omega: f64, h: &DMatrix<C64>) -> D
     a
 }
 
-/// The eigenvalue of `a` nearest `target`.
+/// The eigenvalue of the small matrix `a` nearest `target` (closed form up to 2x2).
 pub fn nearest_eigenvalue(a: &DMatrix<C64>, target: C64) -> Option<C64> {
-    if a.nrows() == 2 {
-        let (p, q, r, s) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
-        let half = 0.5 * (p - s);
-        let mut root = (half * half + q * r).sqrt();
-        if (root.conj() * half).re < 0.0 {
-            root = -root;
+    match a.nrows() {
+        0 => None,
+        1 => Some(a[(0, 0)]),
+        2 => {
+            let (p, q, r, s) = (a[(0, 0)], a[(0, 1)], a[(1, 0)], a[(1, 1)]);
+            let half = 0.5 * (p - s);
+            let mut root = (half * half + q * r).sqrt();
+            if (root.conj() * half).re < 0.0 {
+                root = -root;
+            }
+            // Stable forms of the two roots: p + qr/(root + half) and s - qr/(root + half).
+            let den = root + half;
+            let (e1, e2) = if den.norm() > 0.0 {
+                (p + q * r / den, s - q * r / den)
+            } else {
+                (p, s)
+            };
+            Some(if (e1 - target).norm() <= (e2 - target).norm() {
+                e1
+            } else {
+                e2
+            })
         }
-        // Stable forms of the two roots: p + qr/(root + half) and s - qr/(root + half).
-        let den = root + half;
-        let (e1, e2) = if den.norm() > 0.0 {
-            (p + q * r / den, s - q * r / den)
-        } else {
-            (p, s)
-        };
-        return Some(if (e1 - target).norm() <= (e2 - target).norm() {
-            e1
-        } else {
-            e2
-        });
+        _ => {
+            let m: DMatrix<Complex<f64>> = a.map(|z| Complex::new(z.re, z.im));
+            let ev = m.schur().eigenvalues()?;
+            ev.iter()
+                .map(|z| C64::new(z.re, z.im))
+                .min_by(|x, y| (x - target).norm().total_cmp(&(y - target).norm()))
+        }
     }
-    let m: DMatrix<Complex<f64>> = a.map(|z| Complex::new(z.re, z.im));
-    let ev = m.schur().eigenvalues()?;
-    ev.iter()
-        .map(|z| C64::new(z.re, z.im))
-        .min_by(|x, y| (x - target).norm().total_cmp(&(y - target).norm()))
+}
+
+/// The thermal exponents near `-q_k` are the eigenvalues of the forward-whirl block
+/// after eliminating the backward-whirl components (which sit near `-q - 2 i Omega`):
+/// `F(s) = A_ff - A_fb (A_bb - s)^-1 A_bf`. Its entries are of the size of q and
+/// `p Omega H`, so its eigenvalues carry no rounding of order `Omega`.
+pub fn forward_block(a: &DMatrix<C64>, s: C64) -> Option<DMatrix<C64>> {
+    let n = a.nrows() / 2;
+    let f: Vec<usize> = (0..n).map(|k| 2 * k).collect();
+    let b: Vec<usize> = (0..n).map(|k| 2 * k + 1).collect();
+    let sub = |rows: &[usize], cols: &[usize]| {
+        DMatrix::<C64>::from_fn(rows.len(), cols.len(), |i, j| a[(rows[i], cols[j])])
+    };
+    let mut abb = sub(&b, &b);
+    for k in 0..n {
+        abb[(k, k)] -= s;
+    }
+    let x = abb.lu().solve(&sub(&b, &f))?;
+    Some(sub(&f, &f) - sub(&f, &b) * x)
 }
 
 /// Solve the thermal exponent of hot spot `k` (index into `specs`) by secant-accelerated
-/// fixed-point iteration `s <- eig_near(A(s))`, with `receptance(s)` giving
+/// fixed-point iteration `s <- eig_near(F(s))`, with `receptance(s)` giving
 /// `H(i Omega + s)`. Shared by the fast and the dense solver (they differ in H).
 pub fn solve_exponent(
     specs: &[ThermalSpec],
@@ -214,41 +239,48 @@ pub fn solve_exponent(
     let mut g = |s: C64| -> Result<C64, SolveError> {
         let h = receptance(s)?;
         let a = circular_system(specs, omega, &h);
-        let mu = nearest_eigenvalue(&a, s)
+        let mu = forward_block(&a, s)
+            .and_then(|f| nearest_eigenvalue(&f, s))
             .ok_or_else(|| SolveError::NoConvergence("eigenvalues of the thermal block".into()))?;
         Ok(mu - s)
     };
-    let scale = specs[k].q_per_s.abs().max(1e-300) + omega.abs() * 1e-12;
+    let q = specs[k].q_per_s.abs();
     let mut s0 = start;
     let mut g0 = g(s0)?;
     let mut s1 = s0 + g0;
     let mut iterations = 1;
+    let mut last_step = f64::INFINITY;
     loop {
         let g1 = g(s1)?;
         iterations += 1;
         if !g1.re.is_finite() || !g1.im.is_finite() {
             return Err(SolveError::NoConvergence("non-finite iterate".into()));
         }
-        let step_fp = g1;
         let den = g1 - g0;
-        // Secant on g(s) = mu(s) - s; fall back to the plain fixed-point step when the
-        // secant denominator is unusable.
-        let step = if den.norm() > 1e-300 {
+        // Secant on g(s) = mu(s) - s; the plain fixed-point step when the secant
+        // denominator is unusable or the secant step is wild.
+        let step = if den.norm() > 0.0 {
             -g1 * (s1 - s0) / den
         } else {
-            step_fp
+            g1
         };
-        let step = if step.norm().is_finite() && step.norm() <= 10.0 * step_fp.norm() + 1e-300 {
+        let step = if step.norm().is_finite() && step.norm() <= 10.0 * g1.norm() {
             step
         } else {
-            step_fp
+            g1
         };
         s0 = s1;
         g0 = g1;
         s1 += step;
-        if step.norm() <= 1e-14 * scale.max(s1.norm()) || g1.norm() == 0.0 {
+        let size = s1.norm().max(q);
+        // Converged, or stagnant at the rounding level of the receptance.
+        if step.norm() <= 1e-13 * size
+            || g1.norm() == 0.0
+            || (iterations > 6 && step.norm() <= 1e-10 * size && step.norm() >= last_step)
+        {
             return Ok((s1, iterations));
         }
+        last_step = step.norm();
         if iterations > 60 {
             return Err(SolveError::NoConvergence(format!(
                 "60 iterations, last step {:.3e} 1/s",
@@ -256,6 +288,40 @@ pub fn solve_exponent(
             )));
         }
     }
+}
+
+/// The thermal exponent of hot spot `k` when several hot spots act together: followed
+/// by continuation from p = 0 (where it is `-q_k`), scaling every heat parameter by
+/// t = 1/8, 2/8, ..., 1, so that "the eigenvalue of hot spot k" is well defined even when
+/// the hot spots couple strongly. With one hot spot this is [`solve_exponent`].
+pub fn track_exponent(
+    specs: &[ThermalSpec],
+    k: usize,
+    omega: f64,
+    mut receptance: impl FnMut(C64) -> Result<DMatrix<C64>, SolveError>,
+    start: C64,
+) -> Result<(C64, usize), SolveError> {
+    // `start` is used with a single hot spot only; several are followed from p = 0.
+    if specs.len() == 1 {
+        return solve_exponent(specs, k, omega, receptance, start);
+    }
+    const STEPS: usize = 8;
+    let mut s = C64::new(-specs[k].q_per_s, 0.0);
+    let mut total = 0;
+    for step in 1..=STEPS {
+        let t = step as f64 / STEPS as f64;
+        let scaled: Vec<ThermalSpec> = specs
+            .iter()
+            .map(|x| ThermalSpec {
+                param: x.param * t,
+                ..*x
+            })
+            .collect();
+        let (sn, it) = solve_exponent(&scaled, k, omega, &mut receptance, s)?;
+        s = sn;
+        total += it;
+    }
+    Ok((s, total))
 }
 
 /// The fast solver: block-tridiagonal factorisations of `Z(lambda)` along the train.
@@ -371,7 +437,7 @@ impl FastSolver {
         let omega = op.speed_rad_s;
         let mut out = Vec::with_capacity(specs.len());
         for k in 0..specs.len() {
-            let (s, it) = solve_exponent(
+            let (s, it) = track_exponent(
                 specs,
                 k,
                 omega,

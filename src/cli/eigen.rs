@@ -1,0 +1,178 @@
+//! `spiralwatch eigen`: the thermal eigenvalue at one speed and oil state.
+
+use std::path::PathBuf;
+
+use clap::Args as ClapArgs;
+use serde_json::json;
+
+use super::{CliError, CliResult, load_model, print_json, speed_arg};
+use crate::model::RotorModel;
+use crate::sample::rpm_to_rad_s;
+use crate::solve::{FastSolver, OperatingPoint, ThermalEigenvalue, ThermalSpec, dense};
+
+/// Solver selection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Block-tridiagonal elimination of the structure (PHYSICS.md §4, default).
+    Fast,
+    /// Dense eigen solve of the whole first-order system (reference; slow on big models).
+    Dense,
+}
+
+/// Arguments of `eigen`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Rotor model file (TOML).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Shaft speed, rpm.
+    #[arg(long)]
+    pub speed_rpm: f64,
+    /// Oil inlet temperature, degC (default: each table's reference state).
+    #[arg(long)]
+    pub oil_c: Option<f64>,
+    /// Hot spot(s) to evaluate; repeat to let several act together. Default: each of
+    /// the model's hot spots on its own.
+    #[arg(long = "hot-spot")]
+    pub hot_spot: Vec<String>,
+    /// Override the heat parameter: p [-], or p* [s^2] for the acceleration law.
+    #[arg(long, alias = "p-star")]
+    pub p: Option<f64>,
+    /// Override the heat removal q, 1/s.
+    #[arg(long)]
+    pub q: Option<f64>,
+    /// Solver.
+    #[arg(long, value_enum, default_value = "fast")]
+    pub method: Method,
+    /// Machine-readable output (one JSON object per eigenvalue).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The specs a command asks for: named hot spots (or all), with overrides.
+pub fn select_specs(
+    model: &RotorModel,
+    names: &[String],
+    oil_c: Option<f64>,
+    p: Option<f64>,
+    q: Option<f64>,
+) -> Result<Vec<ThermalSpec>, CliError> {
+    let idx: Vec<usize> = if names.is_empty() {
+        if model.hot_spots.is_empty() {
+            return Err(CliError::input(format!(
+                "model '{}' defines no hot spots",
+                model.name
+            )));
+        }
+        (0..model.hot_spots.len()).collect()
+    } else {
+        names
+            .iter()
+            .map(|n| model.hot_spot_index(n))
+            .collect::<Result<_, _>>()
+            .map_err(CliError::input)?
+    };
+    if let Some(q) = q {
+        if !(q.is_finite() && q > 0.0) {
+            return Err(CliError::input(format!(
+                "--q must be a positive heat-removal rate in 1/s, got {q}"
+            )));
+        }
+    }
+    if let Some(p) = p {
+        if !p.is_finite() {
+            return Err(CliError::input(format!(
+                "--p must be a finite number, got {p}"
+            )));
+        }
+    }
+    Ok(idx
+        .into_iter()
+        .map(|i| {
+            let mut s = ThermalSpec::from_model(model, i, oil_c);
+            if let Some(p) = p {
+                s.param = p;
+            }
+            if let Some(q) = q {
+                s.q_per_s = q;
+            }
+            s
+        })
+        .collect())
+}
+
+/// Run `eigen`.
+pub fn run(a: Args) -> CliResult {
+    let model = load_model(&a.model)?;
+    let rpm = speed_arg(a.speed_rpm, "--speed-rpm")?;
+    let specs = select_specs(&model, &a.hot_spot, a.oil_c, a.p, a.q)?;
+    let op = OperatingPoint {
+        speed_rad_s: rpm_to_rad_s(rpm),
+        oil_c: a.oil_c,
+    };
+    // Without --hot-spot each hot spot is evaluated alone; with names, they act together.
+    let groups: Vec<Vec<ThermalSpec>> = if a.hot_spot.is_empty() {
+        specs.iter().map(|s| vec![*s]).collect()
+    } else {
+        vec![specs]
+    };
+    let mut fast = FastSolver::new(model.clone());
+    for group in groups {
+        let evs: Vec<ThermalEigenvalue> = match a.method {
+            Method::Fast => fast.eigenvalues(&op, &group),
+            Method::Dense => dense::thermal_eigenvalues(&model, &op, &group).map(|r| r.eigenvalues),
+        }
+        .map_err(|e| CliError::failure(e.to_string()))?;
+        let together: Vec<&str> = group
+            .iter()
+            .map(|s| model.hot_spots[s.hot_spot].name.as_str())
+            .collect();
+        for (ev, spec) in evs.iter().zip(group.iter()) {
+            let name = &model.hot_spots[ev.hot_spot].name;
+            if a.json {
+                let mut v = json!({
+                    "hot_spot": name,
+                    "acting_together": together,
+                    "method": match a.method { Method::Fast => "fast", Method::Dense => "dense" },
+                    "speed_rpm": rpm,
+                    "oil_inlet_temperature_c": a.oil_c,
+                    "law": spec.law,
+                    "q_per_s": spec.q_per_s,
+                    "alpha_per_s": ev.alpha_per_s,
+                    "nu_rad_s": ev.nu_rad_s(),
+                    "spiral_rate_rad_s": ev.spiral_rate_rad_s,
+                    "spiral_period_s": ev.period_s(),
+                    "direction": ev.direction().as_str(),
+                    "increasing": ev.alpha_per_s > 0.0,
+                    "iterations": ev.iterations,
+                });
+                let key = if spec.law.param_name() == "p*" {
+                    "p_star"
+                } else {
+                    "p"
+                };
+                v[key] = json!(spec.param);
+                print_json(&v);
+            } else {
+                println!(
+                    "{name}: alpha = {:+.6e} 1/s ({}), nu = {:.9} rad/s, spiral period T = {:.1} s ({:.3} h), turning {} [{} = {:.4e}, q = {:.4e} 1/s, {:.1} rpm]",
+                    ev.alpha_per_s,
+                    if ev.alpha_per_s > 0.0 {
+                        "increasing spiral"
+                    } else {
+                        "decreasing spiral"
+                    },
+                    ev.nu_rad_s(),
+                    ev.period_s(),
+                    ev.period_s() / 3600.0,
+                    ev.direction().as_str().replace('_', " "),
+                    spec.law.param_name(),
+                    spec.param,
+                    spec.q_per_s,
+                    rpm
+                );
+            }
+        }
+    }
+    Ok(())
+}

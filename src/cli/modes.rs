@@ -1,0 +1,103 @@
+//! `spiralwatch modes`: damped natural frequencies, damping and dominant direction at a
+//! speed (the paper's Fig. 12 table).
+
+use std::path::PathBuf;
+
+use clap::Args as ClapArgs;
+use serde_json::json;
+
+use super::{CliError, CliResult, load_model, print_json};
+use crate::sample::rpm_to_rad_s;
+use crate::solve::{OperatingPoint, modes};
+
+/// Arguments of `modes`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Rotor model file (TOML).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Shaft speed, rpm (0 allowed: standstill).
+    #[arg(long)]
+    pub speed_rpm: f64,
+    /// Oil inlet temperature, degC (default: each table's reference state).
+    #[arg(long)]
+    pub oil_c: Option<f64>,
+    /// Highest frequency to list, Hz.
+    #[arg(long, default_value_t = 60.0)]
+    pub max_hz: f64,
+    /// Lowest frequency to list, Hz (modes keep their numbers from the lowest mode).
+    #[arg(long, default_value_t = 0.0)]
+    pub min_hz: f64,
+    /// Remove all damping (undamped natural frequencies).
+    #[arg(long)]
+    pub undamped: bool,
+    /// Machine-readable output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run `modes`.
+pub fn run(a: Args) -> CliResult {
+    let model = load_model(&a.model)?;
+    if !(a.speed_rpm.is_finite() && a.speed_rpm >= 0.0) {
+        return Err(CliError::input(format!(
+            "--speed-rpm must be zero or positive, got {}",
+            a.speed_rpm
+        )));
+    }
+    if !(a.max_hz.is_finite() && a.max_hz > 0.0) {
+        return Err(CliError::input(format!(
+            "--max-hz must be positive, got {}",
+            a.max_hz
+        )));
+    }
+    let op = OperatingPoint {
+        speed_rad_s: rpm_to_rad_s(a.speed_rpm),
+        oil_c: a.oil_c,
+    };
+    let list = modes::modes(&model, &op, a.undamped, a.max_hz)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let list: Vec<_> = list
+        .into_iter()
+        .filter(|m| m.frequency_hz >= a.min_hz)
+        .collect();
+    if a.json {
+        let rows: Vec<_> = list
+            .iter()
+            .map(|m| {
+                json!({"number": m.number, "frequency_hz": m.frequency_hz, "damping_ratio": m.damping_ratio,
+                       "log_decrement": m.log_decrement, "direction": m.direction.to_string(), "h_share": m.h_share,
+                       "eigenvalue_re_per_s": m.eigenvalue.re, "eigenvalue_im_rad_s": m.eigenvalue.im})
+            })
+            .collect();
+        print_json(
+            &json!({"model": model.name, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "modes": rows}),
+        );
+        return Ok(());
+    }
+    println!(
+        "{} at {} rpm{}{}",
+        model.name,
+        a.speed_rpm,
+        a.oil_c
+            .map(|t| format!(", oil {t} degC"))
+            .unwrap_or_default(),
+        if a.undamped { ", undamped" } else { "" }
+    );
+    println!(
+        "{:>4}  {:>10}  {:>7}  {:>8}  {}",
+        "No.", "f [Hz]", "D", "log dec", "dominating direction"
+    );
+    for m in &list {
+        println!(
+            "{:>4}  {:>10.3}  {:>7.3}  {:>8.3}  {} ({:.0} % h)",
+            m.number,
+            m.frequency_hz,
+            m.damping_ratio,
+            m.log_decrement,
+            m.direction,
+            100.0 * m.h_share
+        );
+    }
+    Ok(())
+}
