@@ -136,6 +136,31 @@ impl BlockLu {
         Ok(())
     }
 
+    /// Natural logarithm of the determinant of the factorised matrix (complex, so that
+    /// it varies continuously with lambda; used to find natural frequencies as roots
+    /// of `det Z`).
+    pub fn log_det(&self) -> C64 {
+        let mut acc = C64::new(0.0, 0.0);
+        for lu in &self.lu {
+            let mut sign = 1.0;
+            let mut p = lu.piv;
+            for i in 0..4 {
+                while p[i] != i {
+                    let j = p[i];
+                    p.swap(i, j);
+                    sign = -sign;
+                }
+            }
+            for i in 0..4 {
+                acc += lu.a[i][i].ln();
+            }
+            if sign < 0.0 {
+                acc += C64::new(0.0, std::f64::consts::PI);
+            }
+        }
+        acc
+    }
+
     /// Solve `Z x = b` in place (`b` node by node, 4 entries per node).
     pub fn solve_in_place(&self, b: &mut [C64]) {
         let n = self.lu.len();

@@ -171,6 +171,12 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
     let lx = left + 12.0;
     let _ = writeln!(
         s,
+        r##"<rect x="{}" y="{}" width="250" height="58" fill="white" fill-opacity="0.85" stroke="#888888"/>"##,
+        lx - 6.0,
+        top + 4.0
+    );
+    let _ = writeln!(
+        s,
         r##"<rect x="{lx}" y="{}" width="14" height="10" fill="#f4b6b6"/><text x="{}" y="{}">increasing spiral (unstable)</text>
 <line x1="{lx}" y1="{}" x2="{}" y2="{}" stroke="#b00000" stroke-width="2"/><text x="{}" y="{}">exact threshold (alpha = 0)</text>
 <line x1="{lx}" y1="{}" x2="{}" y2="{}" stroke="#0040a0" stroke-dasharray="6 4"/><text x="{}" y="{}">first order 1/(Omega Re h)</text>"##,

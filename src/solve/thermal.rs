@@ -391,6 +391,56 @@ impl FastSolver {
         self.lu.factor(&self.z).map_err(|_| SolveError::Singular)
     }
 
+    /// `ln det Z(lambda)` of the last factorisation.
+    pub fn log_det(&self) -> C64 {
+        self.lu.log_det()
+    }
+
+    /// A natural frequency (root of `det Z`) near `start`, by Newton's method on
+    /// `det Z` with the logarithmic derivative taken by a complex finite difference.
+    /// Independent of the dense eigen solve; used to check and refine modes.
+    pub fn structural_root(&mut self, op: &OperatingPoint, start: C64) -> Result<C64, SolveError> {
+        let (bearings, _) = bearing_states(&self.model, op);
+        // Secant on det Z normalised by its value at the start (log-det keeps it in range).
+        self.factor(&bearings, op.speed_rad_s, start)?;
+        let reference = self.lu.log_det();
+        let mut det = |s: &mut Self, l: C64| -> Result<C64, SolveError> {
+            s.factor(&bearings, op.speed_rad_s, l)?;
+            Ok((s.lu.log_det() - reference).exp())
+        };
+        let mut l0 = start;
+        let mut f0 = C64::new(1.0, 0.0);
+        let mut l1 = start * C64::new(1.0 + 1e-6, 1e-6);
+        let mut f1 = det(self, l1)?;
+        let mut last = f64::INFINITY;
+        for _ in 0..60 {
+            let den = f1 - f0;
+            if den.norm() == 0.0 || !den.norm().is_finite() {
+                break;
+            }
+            let step = -f1 * (l1 - l0) / den;
+            l0 = l1;
+            f0 = f1;
+            l1 += step;
+            // Converged, or rattling at the rounding level of det Z.
+            if step.norm() <= 1e-12 * l1.norm()
+                || (step.norm() <= 1e-9 * l1.norm() && step.norm() >= last)
+            {
+                return Ok(l1);
+            }
+            last = step.norm();
+            f1 = match det(self, l1) {
+                Ok(f) => f,
+                // Landing exactly on the root makes Z singular: that is convergence.
+                Err(SolveError::Singular) => return Ok(l1),
+                Err(e) => return Err(e),
+            };
+        }
+        Err(SolveError::NoConvergence(format!(
+            "no root of det Z near {start}"
+        )))
+    }
+
     /// Solve `Z x = b` with the last factorisation (b in node layout, overwritten).
     pub fn solve_in_place(&self, b: &mut [C64]) {
         self.lu.solve_in_place(b)
