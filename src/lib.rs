@@ -8,6 +8,11 @@
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
+// Index loops mirror the matrix formulas of the FE code; iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod cli;
 pub mod model;
 pub mod monitor;

@@ -16,7 +16,14 @@ pub const KELLENBERGER_TOML: &str = include_str!("../../config/models/kellenberg
 
 /// One row of Table 1: (example, Omega/omega0, p, paper alpha [1e-5 omega0], paper nu
 /// [omega0], paper T [h], reference alpha, reference nu).
-pub const TABLE1: [(u32, f64, f64, f64, f64, f64, f64, f64); 4] = [
+pub type Table1Row = (u32, f64, f64, f64, f64, f64, f64, f64);
+
+/// What `compute` finds: the rows, the undamped natural frequencies (omega0) and the
+/// failed checks of the natural frequencies.
+pub type Verification = (Vec<Row>, Vec<f64>, Vec<String>);
+
+/// Table 1 (PHYSICS.md §7).
+pub const TABLE1: [Table1Row; 4] = [
     (
         1, 0.4, 1.15e-3, -5.7339, 0.39950, 0.033, -5.763219, 0.39950257,
     ),
@@ -62,7 +69,7 @@ pub struct Row {
 }
 
 /// Compute Table 1 and the natural frequencies with both solvers, and check them.
-pub fn compute(model: &RotorModel) -> Result<(Vec<Row>, Vec<f64>, Vec<String>), CliError> {
+pub fn compute(model: &RotorModel) -> Result<Verification, CliError> {
     let ns = model.rated_speed_rpm.ok_or_else(|| {
         CliError::input("the verification model needs rated_speed_rpm (n_s of eq. 20)")
     })?;

@@ -404,7 +404,7 @@ impl FastSolver {
         // Secant on det Z normalised by its value at the start (log-det keeps it in range).
         self.factor(&bearings, op.speed_rad_s, start)?;
         let reference = self.lu.log_det();
-        let mut det = |s: &mut Self, l: C64| -> Result<C64, SolveError> {
+        let det = |s: &mut Self, l: C64| -> Result<C64, SolveError> {
             s.factor(&bearings, op.speed_rad_s, l)?;
             Ok((s.lu.log_det() - reference).exp())
         };
