@@ -85,8 +85,8 @@ pub fn run(a: Args) -> CliResult {
         if a.undamped { ", undamped" } else { "" }
     );
     println!(
-        "{:>4}  {:>10}  {:>7}  {:>8}  {}",
-        "No.", "f [Hz]", "D", "log dec", "dominating direction"
+        "{:>4}  {:>10}  {:>7}  {:>8}  dominating direction",
+        "No.", "f [Hz]", "D", "log dec"
     );
     for m in &list {
         println!(
