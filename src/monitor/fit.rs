@@ -1,0 +1,591 @@
+//! The spiral fit of PHYSICS.md §6: `X_p(t) = X0_p + B_p exp(s t)` for every probe p of
+//! a machine, with one shared `s = alpha + i (nu - Omega)`.
+//!
+//! Parametrisation. With `t` measured back from the newest data (`t <= 0`), the model
+//! is written `X_p(t) = x_p + v_p (exp(s t) - 1) / s`: `x_p` the current vector, `v_p`
+//! its current velocity. It is the same family (`X0 = x - v/s`, `B = v/s`) but stays
+//! regular as `s -> 0`, where it becomes a straight drift: no singularity between
+//! "spiral" and "drift".
+//!
+//! Bins. Each observation is the mean of `n` samples whose times have mean `t` and
+//! variance `tvar`. The mean of `exp(s t)` over such a bin is modelled as
+//! `exp(s t) sinhc(s h)`, `h = sqrt(3 tvar)`: exact for evenly spread samples, right to
+//! second order in the spread otherwise. Bins of different widths then share one
+//! unbiased model.
+//!
+//! Method. Variable projection: for a given s the `x_p, v_p` are a weighted linear
+//! least-squares solution (a 2x2 complex system per probe); s is found by Gauss-Newton
+//! on the projected residual with a step-halving line search, the Jacobian column
+//! `v_p dg/ds` eliminated against the linear parameters by a Schur complement (O(N)
+//! per iteration). Weights are the sample counts times Huber weights (IRLS, 3 rounds)
+//! from a median-based noise scale. Because the model is holomorphic in every
+//! parameter, the complex normal equations are the real ones; alpha and the spiral
+//! rate then have the same variance `sigma^2 / S` (S the Schur complement), which
+//! gives the 95% intervals.
+
+use num_complex::Complex64;
+
+/// One observation: a bin mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    /// Mean sample time, s (any origin; the fit measures back from the newest).
+    pub t: f64,
+    /// Spread of the sample times, `sqrt(3 * variance)`, s.
+    pub h: f64,
+    /// Mean phasor, um pp.
+    pub y: Complex64,
+    /// Number of samples (the weight).
+    pub n: f64,
+}
+
+/// Bounds and robustness settings of one fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// Largest |spiral rate| considered, rad/s (alias limit of the finest bins).
+    pub max_rate: f64,
+    /// Largest |alpha| * span considered (e-folds over the data).
+    pub max_efolds: f64,
+    /// Huber threshold in units of the noise sigma (per component).
+    pub huber_k: f64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            max_rate: 0.1,
+            max_efolds: 12.0,
+            huber_k: 3.0,
+        }
+    }
+}
+
+/// The fitted spiral of one probe, in the current-vector parametrisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeSolution {
+    /// Fitted vector at the newest time, um pp.
+    pub x_now: Complex64,
+    /// Fitted velocity at the newest time, um pp / s.
+    pub v: Complex64,
+    /// Observations used.
+    pub obs: usize,
+}
+
+/// A converged joint fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpiralFit {
+    /// Shared exponent `alpha + i (nu - Omega)`, 1/s.
+    pub s: Complex64,
+    /// Standard deviation of Re s and of Im s (equal, independent), 1/s.
+    pub sigma_s: f64,
+    /// Noise sigma per component and sample, um pp.
+    pub sigma: f64,
+    /// Per-probe solutions, aligned with the input.
+    pub probes: Vec<ProbeSolution>,
+    /// Newest data time (the origin of the parametrisation), input time units, s.
+    pub t_ref: f64,
+    /// Time span of the data, s.
+    pub span: f64,
+    /// Weighted residual sum of squares of the spiral model, um^2.
+    pub rss: f64,
+    /// Weighted residual sum of squares of a constant vector per probe, um^2.
+    pub rss_const: f64,
+    /// Number of observations (bins).
+    pub n_obs: usize,
+    /// Number of samples behind them.
+    pub samples: f64,
+    /// Gauss-Newton iterations used.
+    pub iterations: usize,
+}
+
+impl SpiralFit {
+    /// Improvement of the spiral over a constant vector, in chi-square units
+    /// (per-component noise variance): large means a spiral (or drift) is really there.
+    pub fn significance(&self) -> f64 {
+        if self.sigma > 0.0 {
+            (self.rss_const - self.rss).max(0.0) / (self.sigma * self.sigma)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Threshold for [`SpiralFit::significance`]: the chi-square of the extra
+    /// parameters (2 per probe, 2 for s) plus five sigmas and an allowance for the
+    /// search over s.
+    pub fn significance_threshold(&self) -> f64 {
+        let df = 2.0 * self.probes.len() as f64 + 2.0;
+        df + 5.0 * (2.0 * df).sqrt() + 15.0
+    }
+
+    /// Fixed point `X0` and current spiral radius vector `B` of a probe (None for a
+    /// pure drift, |s| ~ 0).
+    pub fn centre_and_radius(&self, p: usize) -> Option<(Complex64, Complex64)> {
+        let sol = &self.probes[p];
+        if self.s.norm() * self.span < 1e-6 {
+            return None;
+        }
+        let b = sol.v / self.s;
+        Some((sol.x_now - b, b))
+    }
+
+    /// Fitted vector of probe `p` at `tau` seconds after the newest data.
+    pub fn project(&self, p: usize, tau: f64) -> Complex64 {
+        let sol = &self.probes[p];
+        sol.x_now + sol.v * basis(self.s, tau, 0.0)
+    }
+
+    /// First time after the newest data at which probe `p`'s projected amplitude
+    /// reaches `level` (um pp), searched up to `limit` s; Some(0) if already there.
+    pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
+        if self.project(p, 0.0).norm() >= level {
+            return Some(0.0);
+        }
+        if self.s.re <= 0.0 && self.s.norm() * self.span > 1e-6 {
+            // A decaying spiral: the amplitude is bounded by |X0| + |B| from now on.
+            let (x0, b) = self.centre_and_radius(p)?;
+            if x0.norm() + b.norm() < level {
+                return None;
+            }
+        }
+        let rate = self.s.im.abs().max(1e-12);
+        let step = (std::f64::consts::TAU / rate / 32.0)
+            .min(limit / 256.0)
+            .max(1.0);
+        let mut prev = 0.0;
+        let mut tau = step;
+        while tau <= limit + step {
+            let t = tau.min(limit);
+            if self.project(p, t).norm() >= level {
+                let (mut lo, mut hi) = (prev, t);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.project(p, mid).norm() >= level {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return Some(hi);
+            }
+            if t >= limit {
+                break;
+            }
+            prev = t;
+            tau += step;
+        }
+        None
+    }
+}
+
+/// `expm1(z) / z`, accurate near 0.
+fn e1(z: Complex64) -> Complex64 {
+    if z.norm() < 1e-2 {
+        Complex64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)))
+    } else {
+        (z.exp() - 1.0) / z
+    }
+}
+
+/// `sinh(z) / z`.
+fn sinhc(z: Complex64) -> Complex64 {
+    if z.norm() < 1e-2 {
+        let z2 = z * z;
+        Complex64::new(1.0, 0.0) + z2 * (1.0 / 6.0 + z2 / 120.0)
+    } else {
+        z.sinh() / z
+    }
+}
+
+/// `(sinhc(z) - 1) / z^2`.
+fn sinhc2(z: Complex64) -> Complex64 {
+    if z.norm() < 0.1 {
+        let z2 = z * z;
+        Complex64::new(1.0 / 6.0, 0.0) + z2 * (1.0 / 120.0 + z2 * (1.0 / 5040.0 + z2 / 362880.0))
+    } else {
+        (z.sinh() / z - 1.0) / (z * z)
+    }
+}
+
+/// The basis `(mean over the bin of exp(s t) - 1) / s` for a bin at `t` (relative to
+/// the newest data) with spread `h`; regular at s = 0 (where it is `t`).
+pub fn basis(s: Complex64, t: f64, h: f64) -> Complex64 {
+    let st = s * t;
+    if h == 0.0 {
+        return e1(st) * t;
+    }
+    let sh = s * h;
+    e1(st) * sinhc(sh) * t + s * h * h * sinhc2(sh)
+}
+
+struct Workspace {
+    g: Vec<Complex64>,
+    gp: Vec<Complex64>,
+    gm: Vec<Complex64>,
+}
+
+/// Per-probe linear solve for given s; returns (x, v, weighted rss) or None if
+/// singular.
+fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Complex64, f64)> {
+    let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
+    let (mut sy, mut sz) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
+        sw += wk;
+        sg += gk * wk;
+        sq += wk * gk.norm_sqr();
+        sy += o.y * wk;
+        sz += gk.conj() * o.y * wk;
+    }
+    let det = sw * sq - sg.norm_sqr();
+    if !(det > 1e-12 * sw * sq) || !det.is_finite() {
+        return None;
+    }
+    let x = (sy * sq - sg * sz) / det;
+    let v = (sz * sw - sg.conj() * sy) / det;
+    let mut rss = 0.0;
+    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
+        rss += wk * (o.y - x - v * gk).norm_sqr();
+    }
+    Some((x, v, rss))
+}
+
+/// Relative times and spreads of all probes (relative to t_ref), flattened.
+struct Problem<'a> {
+    series: &'a [Vec<Obs>],
+    t_ref: f64,
+}
+
+impl Problem<'_> {
+    fn fill_basis(&self, s: Complex64, p: usize, g: &mut Vec<Complex64>) {
+        g.clear();
+        g.extend(
+            self.series[p]
+                .iter()
+                .map(|o| basis(s, o.t - self.t_ref, o.h)),
+        );
+    }
+
+    /// Projected cost at s under the given weights (None if any probe is singular).
+    fn cost(&self, s: Complex64, ws: &mut Workspace, weights: &[Vec<f64>]) -> Option<f64> {
+        let mut total = 0.0;
+        for (p, obs) in self.series.iter().enumerate() {
+            self.fill_basis(s, p, &mut ws.g);
+            total += solve_probe(obs, &weights[p], &ws.g)?.2;
+        }
+        Some(total)
+    }
+}
+
+fn clamp_s(s: Complex64, opt: &FitOptions, span: f64) -> Complex64 {
+    let a = opt.max_efolds / span;
+    Complex64::new(s.re.clamp(-a, a), s.im.clamp(-opt.max_rate, opt.max_rate))
+}
+
+/// Initial s from finite differences: dX/dt = s X + c_p, c_p eliminated by centring.
+fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
+    let mut num = Complex64::new(0.0, 0.0);
+    let mut den = 0.0;
+    for obs in series {
+        if obs.len() < 3 {
+            continue;
+        }
+        let mut rows = Vec::with_capacity(obs.len() - 1);
+        for pair in obs.windows(2) {
+            let dt = pair[1].t - pair[0].t;
+            if dt <= 0.0 {
+                continue;
+            }
+            let d = (pair[1].y - pair[0].y) / dt;
+            let m = (pair[1].y + pair[0].y) * 0.5;
+            let w = dt * dt / (1.0 / pair[0].n + 1.0 / pair[1].n);
+            rows.push((d, m, w));
+        }
+        let sw: f64 = rows.iter().map(|r| r.2).sum();
+        if sw <= 0.0 {
+            continue;
+        }
+        let md: Complex64 = rows.iter().map(|r| r.0 * r.2).sum::<Complex64>() / sw;
+        let mm: Complex64 = rows.iter().map(|r| r.1 * r.2).sum::<Complex64>() / sw;
+        for (d, m, w) in rows {
+            num += (m - mm).conj() * (d - md) * w;
+            den += w * (m - mm).norm_sqr();
+        }
+    }
+    (den > 0.0).then(|| num / den)
+}
+
+/// Fit one shared spiral to the probes' observation series (each in time order).
+/// `warm` is the previous fit's s, if any. None when the data cannot support a fit
+/// (too few observations, singular at every start).
+pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Option<SpiralFit> {
+    let used: Vec<usize> = (0..series.len())
+        .filter(|&p| series[p].len() >= 4)
+        .collect();
+    if used.is_empty() {
+        return None;
+    }
+    let series_used: Vec<Vec<Obs>> = used.iter().map(|&p| series[p].clone()).collect();
+    let n_obs: usize = series_used.iter().map(|s| s.len()).sum();
+    let n_par = 2 * series_used.len() + 1;
+    if n_obs < n_par + 3 {
+        return None;
+    }
+    let t_ref = series_used
+        .iter()
+        .map(|s| s.last().map_or(f64::MIN, |o| o.t + o.h))
+        .fold(f64::MIN, f64::max);
+    let t_first = series_used
+        .iter()
+        .map(|s| s.first().map_or(f64::MAX, |o| o.t - o.h))
+        .fold(f64::MAX, f64::min);
+    let span = (t_ref - t_first).max(1e-9);
+    let prob = Problem {
+        series: &series_used,
+        t_ref,
+    };
+    let mut ws = Workspace {
+        g: Vec::with_capacity(64),
+        gp: Vec::with_capacity(64),
+        gm: Vec::with_capacity(64),
+    };
+    let mut weights: Vec<Vec<f64>> = series_used
+        .iter()
+        .map(|s| s.iter().map(|o| o.n).collect())
+        .collect();
+
+    // Starting points: the previous fit, the finite-difference estimate, and a small
+    // grid of spiral rates in both senses (no phase unwrapping anywhere).
+    let mut starts: Vec<Complex64> = Vec::with_capacity(12);
+    if let Some(w) = warm {
+        starts.push(w);
+    }
+    if let Some(d) = derivative_guess(&series_used) {
+        starts.push(d);
+        starts.push(Complex64::new(d.re, -d.im));
+    }
+    let base = std::f64::consts::PI / span;
+    for k in [0.25, 1.0, 2.0, 4.0] {
+        starts.push(Complex64::new(0.0, k * base));
+        starts.push(Complex64::new(0.0, -k * base));
+    }
+    let mut best: Option<(f64, Complex64)> = None;
+    for s0 in starts {
+        let s0 = clamp_s(s0, opt, span);
+        if let Some(c) = prob.cost(s0, &mut ws, &weights)
+            && best.is_none_or(|b| c < b.0)
+        {
+            best = Some((c, s0));
+        }
+    }
+    let (_, mut s) = best?;
+
+    let mut iterations = 0;
+    let mut u = Vec::with_capacity(n_obs);
+    for round in 0..4 {
+        // Gauss-Newton on s with fixed weights.
+        let mut cost = prob.cost(s, &mut ws, &weights)?;
+        for _ in 0..30 {
+            iterations += 1;
+            let (step, _) = gn_step(&prob, s, &weights, span, &mut ws)?;
+            let mut lambda = 1.0;
+            let mut improved = false;
+            for _ in 0..10 {
+                let cand = clamp_s(s + step * lambda, opt, span);
+                if let Some(c) = prob.cost(cand, &mut ws, &weights)
+                    && c <= cost
+                {
+                    let moved = (cand - s).norm();
+                    s = cand;
+                    cost = c;
+                    improved = moved > 0.0;
+                    break;
+                }
+                lambda *= 0.5;
+            }
+            if !improved || (step * lambda).norm() * span < 1e-9 {
+                break;
+            }
+        }
+        if round == 3 {
+            break;
+        }
+        // Huber reweighting from a median-based scale of sqrt(n)-normalised residuals.
+        u.clear();
+        let mut resid: Vec<Vec<f64>> = Vec::with_capacity(series_used.len());
+        for (p, obs) in series_used.iter().enumerate() {
+            prob.fill_basis(s, p, &mut ws.g);
+            let (x, v, _) = solve_probe(obs, &weights[p], &ws.g)?;
+            let r: Vec<f64> = obs
+                .iter()
+                .zip(&ws.g)
+                .map(|(o, &g)| (o.y - x - v * g).norm() * o.n.sqrt())
+                .collect();
+            u.extend_from_slice(&r);
+            resid.push(r);
+        }
+        u.sort_unstable_by(|a, b| a.total_cmp(b));
+        // Median of a Rayleigh variable is sigma * sqrt(2 ln 2).
+        let sigma = u[u.len() / 2] / 1.177_410_022_515_474_6;
+        if sigma <= 0.0 {
+            break;
+        }
+        let k = opt.huber_k * sigma;
+        for (p, obs) in series_used.iter().enumerate() {
+            for (i, o) in obs.iter().enumerate() {
+                let r = resid[p][i];
+                weights[p][i] = if r <= k { o.n } else { o.n * k / r };
+            }
+        }
+    }
+
+    // Final quantities.
+    let (_, schur) = gn_step(&prob, s, &weights, span, &mut ws)?;
+    let mut probes = vec![
+        ProbeSolution {
+            x_now: Complex64::new(0.0, 0.0),
+            v: Complex64::new(0.0, 0.0),
+            obs: 0,
+        };
+        series.len()
+    ];
+    let mut rss = 0.0;
+    let mut rss_const = 0.0;
+    let mut samples = 0.0;
+    for (p, obs) in series_used.iter().enumerate() {
+        prob.fill_basis(s, p, &mut ws.g);
+        let (x, v, r) = solve_probe(obs, &weights[p], &ws.g)?;
+        rss += r;
+        let sw: f64 = weights[p].iter().sum();
+        let mean: Complex64 = obs
+            .iter()
+            .zip(&weights[p])
+            .map(|(o, &w)| o.y * w)
+            .sum::<Complex64>()
+            / sw;
+        rss_const += obs
+            .iter()
+            .zip(&weights[p])
+            .map(|(o, &w)| w * (o.y - mean).norm_sqr())
+            .sum::<f64>();
+        samples += obs.iter().map(|o| o.n).sum::<f64>();
+        probes[used[p]] = ProbeSolution {
+            x_now: x,
+            v,
+            obs: obs.len(),
+        };
+    }
+    let dof = (2 * n_obs - 2 * n_par) as f64;
+    let sigma_r = (rss / dof).sqrt();
+    if !(schur > 0.0) || !sigma_r.is_finite() {
+        return None;
+    }
+    Some(SpiralFit {
+        s,
+        sigma_s: sigma_r / schur.sqrt(),
+        sigma: sigma_r,
+        probes,
+        t_ref,
+        span,
+        rss,
+        rss_const,
+        n_obs,
+        samples,
+        iterations,
+    })
+}
+
+/// Gauss-Newton step for s at the projected optimum, and the Schur complement S.
+fn gn_step(
+    prob: &Problem<'_>,
+    s: Complex64,
+    weights: &[Vec<f64>],
+    span: f64,
+    ws: &mut Workspace,
+) -> Option<(Complex64, f64)> {
+    let delta = 1e-4 / span;
+    let mut grad = Complex64::new(0.0, 0.0);
+    let mut schur = 0.0;
+    for (p, obs) in prob.series.iter().enumerate() {
+        let w = &weights[p];
+        prob.fill_basis(s, p, &mut ws.g);
+        let (x, v, _) = solve_probe(obs, w, &ws.g)?;
+        prob.fill_basis(s + delta, p, &mut ws.gp);
+        prob.fill_basis(s - delta, p, &mut ws.gm);
+        let (gp, gm) = (&ws.gp, &ws.gm);
+        let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
+        let (mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+        let mut d = 0.0;
+        for i in 0..obs.len() {
+            let g = ws.g[i];
+            let j = v * (gp[i] - gm[i]) / (2.0 * delta);
+            let r = obs[i].y - x - v * g;
+            let wk = w[i];
+            sw += wk;
+            sg += g * wk;
+            sq += wk * g.norm_sqr();
+            c1 += j * wk;
+            c2 += g.conj() * j * wk;
+            d += wk * j.norm_sqr();
+            grad += j.conj() * r * wk;
+        }
+        let det = sw * sq - sg.norm_sqr();
+        let proj = (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
+        schur += d - proj;
+    }
+    if !(schur > 0.0) || !schur.is_finite() {
+        return None;
+    }
+    Some((grad / schur, schur))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    #[test]
+    fn basis_is_the_bin_mean() {
+        let s = Complex64::new(2e-4, -3e-3);
+        // 15 evenly spread samples around t = -600 s, 1 s apart.
+        let ts: Vec<f64> = (0..15).map(|k| -607.0 + k as f64).collect();
+        let mean: Complex64 = ts
+            .iter()
+            .map(|&t| ((s * t).exp() - 1.0) / s)
+            .sum::<Complex64>()
+            / 15.0;
+        let var = ts.iter().map(|t| (t + 600.0).powi(2)).sum::<f64>() / 15.0;
+        let g = basis(s, -600.0, (3.0 * var).sqrt());
+        assert!((g - mean).norm() < 1e-6 * mean.norm(), "{g} {mean}");
+        // Regular at s = 0.
+        assert!((basis(Complex64::new(0.0, 0.0), -5.0, 2.0) + 5.0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn recovers_noiseless_spiral() {
+        let s_true = Complex64::new(3e-4, -2.0 * std::f64::consts::PI / 1800.0);
+        let mut seed = 7;
+        let series: Vec<Vec<Obs>> = (0..2)
+            .map(|p| {
+                let x0 = Complex64::new(40.0 + 10.0 * p as f64, -20.0);
+                let b = Complex64::from_polar(8.0, p as f64);
+                (0..200)
+                    .map(|k| {
+                        let t = k as f64 * 20.0 + lcg(&mut seed);
+                        Obs {
+                            t,
+                            h: 0.0,
+                            y: x0 + b * (s_true * t).exp(),
+                            n: 1.0,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let f = fit(&series, None, &FitOptions::default()).unwrap();
+        assert!((f.s - s_true).norm() < 1e-8, "{}", f.s);
+    }
+}
