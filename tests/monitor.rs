@@ -1,0 +1,715 @@
+//! Acceptance tests of the Monitor (issue 3): synthetic spirals made from the formula
+//! `X(t) = X0 + B exp(s t)` with noise (not from the fitter), driven through the
+//! public `Monitor` API exactly as the daemon and `replay` drive it.
+
+use std::collections::HashMap;
+use std::f64::consts::{PI, TAU};
+
+use num_complex::Complex64;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
+use spiralwatch::monitor::event::{Direction, Event, EventKind, Level};
+use spiralwatch::monitor::predict::{CandidatePrediction, HeatLaw, Identified, Predictor};
+use spiralwatch::monitor::{Monitor, MonitorSnapshot};
+use spiralwatch::sample::{OilState, Sample, Vector1X, rpm_to_rad_s};
+
+const T0: i64 = 1_765_584_000_000_000_000;
+const SEC: i64 = 1_000_000_000;
+
+/// One synthetic spiral, shared s, per-probe X0 and B (um pp, lead convention).
+#[derive(Clone)]
+struct Spiral {
+    s: Complex64,
+    x0: Vec<Complex64>,
+    b0: Vec<Complex64>,
+    noise: f64,
+    dt_s: f64,
+    duration_s: f64,
+    speed_rpm: f64,
+}
+
+impl Spiral {
+    fn new(alpha: f64, period_s: f64, against: bool) -> Self {
+        let rate = TAU / period_s * if against { -1.0 } else { 1.0 };
+        Spiral {
+            s: Complex64::new(alpha, rate),
+            x0: vec![Complex64::new(60.0, -20.0), Complex64::new(-30.0, 45.0)],
+            b0: vec![Complex64::from_polar(20.0, 0.3), Complex64::from_polar(15.0, 2.0)],
+            noise: 1.5,
+            dt_s: 5.0,
+            duration_s: 3600.0,
+            speed_rpm: 3000.0,
+        }
+    }
+
+    fn truth(&self, p: usize, t: f64) -> Complex64 {
+        self.x0[p] + self.b0[p] * (self.s * t).exp()
+    }
+
+    fn samples(&self, seed: u64) -> Vec<(f64, Sample)> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let n = Normal::new(0.0, self.noise).unwrap();
+        let mut out = Vec::new();
+        let steps = (self.duration_s / self.dt_s) as usize;
+        for k in 0..=steps {
+            let t = k as f64 * self.dt_s;
+            for p in 0..self.x0.len() {
+                let x = self.truth(p, t)
+                    + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+                out.push((t, vec1x("m1", &format!("P{p}"), t, self.speed_rpm, x)));
+            }
+        }
+        out
+    }
+}
+
+fn vec1x(machine: &str, probe: &str, t: f64, speed: f64, x: Complex64) -> Sample {
+    Sample::Vector(Vector1X {
+        stamp_ns: T0 + (t * 1e9).round() as i64,
+        machine: machine.into(),
+        probe: probe.into(),
+        speed_rpm: speed,
+        amplitude_um_pp: x.norm(),
+        phase_lag_deg: -x.arg().to_degrees(),
+    })
+}
+
+fn machine_cfg(probes: usize) -> MachineConfig {
+    let mut text = String::from(
+        "machine = \"m1\"\nrotation = \"h_to_v\"\nspeed_class_rpm = 3000\n",
+    );
+    for p in 0..probes {
+        text.push_str(&format!(
+            "[[probes]]\nid = \"P{p}\"\nbearing = \"B1\"\nangle_deg = {}\n",
+            45 + 90 * p
+        ));
+    }
+    MachineConfig::from_toml_str(&text, "test.toml").unwrap()
+}
+
+fn monitor(probes: usize) -> Monitor {
+    Monitor::new(
+        MonitorConfig::new(vec![machine_cfg(probes)]).unwrap(),
+        HashMap::new(),
+    )
+}
+
+/// Run samples through, calling `each` after every sample with its time.
+fn run(
+    mon: &mut Monitor,
+    samples: &[(f64, Sample)],
+    mut each: impl FnMut(&Monitor, f64),
+) -> Vec<Event> {
+    let mut events = Vec::new();
+    for (t, s) in samples {
+        mon.ingest(s, &mut events);
+        each(mon, *t);
+    }
+    events
+}
+
+fn max_level(events: &[Event]) -> Level {
+    events
+        .iter()
+        .map(|e| e.level)
+        .max()
+        .unwrap_or(Level::Normal)
+}
+
+/// Check every current finding after half a turn: growth within 20%, period within
+/// 5%, direction right whenever one is claimed. Returns the number of findings checked.
+fn check_accuracy(spiral: &Spiral, samples: &[(f64, Sample)], mon: &mut Monitor) -> usize {
+    let half_turn = PI / spiral.s.im.abs();
+    let mut checked = 0;
+    let mut last_eval = -1.0;
+    run(mon, samples, |m, t| {
+        let st = m.status("m1").unwrap();
+        if !st.finding_current {
+            return;
+        }
+        let me = st.measured.unwrap();
+        if let Some(d) = me.direction {
+            let want = if spiral.s.im < 0.0 {
+                Direction::AgainstRotation
+            } else {
+                Direction::WithRotation
+            };
+            assert_eq!(d, want, "direction at t = {t}");
+        }
+        if me.fit_window_s >= half_turn && t > last_eval + 59.0 {
+            last_eval = t;
+            checked += 1;
+            let a = spiral.s.re;
+            assert!(
+                (me.growth_rate_per_s - a).abs() <= 0.2 * a.abs(),
+                "growth {} vs {a} at t = {t}",
+                me.growth_rate_per_s
+            );
+            let period = TAU / spiral.s.im.abs();
+            let got = me.spiral_period_s.expect("rotation after half a turn");
+            assert!(
+                (got - period).abs() <= 0.05 * period,
+                "period {got} vs {period} at t = {t}"
+            );
+        }
+    });
+    checked
+}
+
+#[test]
+fn spirals_are_measured_within_tolerance_in_every_sense() {
+    for (i, (alpha, period, against)) in [
+        (1.0 / 3600.0, 2400.0, true),
+        (1.0 / 3600.0, 2400.0, false),
+        (-1.0 / 3600.0, 3000.0, true),
+        (-1.0 / 2400.0, 1800.0, false),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut sp = Spiral::new(alpha, period, against);
+        sp.duration_s = 1.2 * period;
+        let samples = sp.samples(100 + i as u64);
+        let mut mon = monitor(2);
+        let n = check_accuracy(&sp, &samples, &mut mon);
+        assert!(n >= 5, "case {i}: only {n} findings after half a turn");
+    }
+}
+
+#[test]
+fn intervals_cover_the_truth_at_their_stated_rate() {
+    // Many seeds of one spiral; the 95% interval of the growth rate (and of the spiral
+    // rate, same sigma) should contain the truth about 95% of the time.
+    let mut sp = Spiral::new(1.0 / 3000.0, 1800.0, true);
+    sp.duration_s = 1500.0;
+    sp.dt_s = 10.0;
+    sp.noise = 3.0;
+    let seeds = 200;
+    let mut cover_alpha = 0;
+    let mut cover_rate = 0;
+    for seed in 0..seeds {
+        let samples = sp.samples(1000 + seed);
+        let mut mon = monitor(2);
+        run(&mut mon, &samples, |_, _| {});
+        let st = mon.status("m1").unwrap();
+        let me = st.measured.expect("a finding");
+        let [lo, hi] = me.growth_rate_ci95;
+        if lo <= sp.s.re && sp.s.re <= hi {
+            cover_alpha += 1;
+        }
+        let half = 0.5 * (hi - lo);
+        let fit = &mon.fits("m1")[0];
+        if (fit.s_per_s[1] - sp.s.im).abs() <= half {
+            cover_rate += 1;
+        }
+    }
+    let ca = cover_alpha as f64 / seeds as f64;
+    let cr = cover_rate as f64 / seeds as f64;
+    println!("coverage of the 95% intervals over {seeds} seeds: growth {ca:.3}, spiral rate {cr:.3}");
+    assert!((0.88..=0.995).contains(&ca), "growth-rate coverage {ca}");
+    assert!((0.88..=0.995).contains(&cr), "spiral-rate coverage {cr}");
+}
+
+#[test]
+fn increasing_spiral_warns_well_before_the_alert_amplitude() {
+    // e-folding 30 min, period 40 min, from 10 um around a 40 um fixed point.
+    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
+    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.noise = 2.0;
+    sp.duration_s = 4.0 * 3600.0;
+    let samples = sp.samples(7);
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &samples, |_, _| {});
+    let crossing = samples
+        .iter()
+        .find(|(t, _)| (0..2).any(|p| sp.truth(p, *t).norm() >= 165.0))
+        .map(|(t, _)| *t)
+        .expect("the spiral crosses the alert amplitude");
+    let warning = events
+        .iter()
+        .find(|e| e.level >= Level::Warning && e.kind == EventKind::Spiral)
+        .expect("a warning");
+    let t_warn = (warning.stamp_ns - T0) as f64 / 1e9;
+    let lead = crossing - t_warn;
+    println!(
+        "lead time: warning at {:.1} min, alert amplitude crossed at {:.1} min: {:.1} min ahead",
+        t_warn / 60.0,
+        crossing / 60.0,
+        lead / 60.0
+    );
+    assert!(lead >= 30.0 * 60.0, "lead time only {lead} s");
+    let m = warning.measured.as_ref().unwrap();
+    assert!(m.growth_rate_ci95[0] > 0.0);
+    assert_eq!(warning.previous_level, Level::Normal);
+    // An alarm follows (danger projected within the horizon) and is latched.
+    let alarm = events.iter().find(|e| e.level == Level::Alarm).expect("an alarm");
+    assert!(alarm.time_to_danger_s.is_some());
+    assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
+    assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
+}
+
+#[test]
+fn decreasing_spirals_and_constant_vectors_never_exceed_watch() {
+    for seed in 0..4 {
+        let mut sp = Spiral::new(-1.0 / 2400.0, 1800.0 + 600.0 * seed as f64, seed % 2 == 0);
+        sp.duration_s = 6.0 * 3600.0;
+        let ev = run(&mut monitor(2), &sp.samples(seed), |_, _| {});
+        assert!(max_level(&ev) <= Level::Watch, "decreasing, seed {seed}");
+
+        let mut flat = sp.clone();
+        flat.b0 = vec![Complex64::new(0.0, 0.0); 2];
+        flat.noise = 2.0;
+        let ev = run(&mut monitor(2), &flat.samples(50 + seed), |_, _| {});
+        assert!(max_level(&ev) <= Level::Watch, "constant, seed {seed}");
+    }
+}
+
+#[test]
+fn run_up_through_a_resonance_raises_nothing() {
+    // Single-mode unbalance response, critical at 1800 rpm, 3% damping: the phase
+    // swings by ~180 degrees during a 30 min run-up to 3000 rpm, then 2 h steady.
+    let mut rng = StdRng::seed_from_u64(3);
+    let n = Normal::new(0.0, 1.0).unwrap();
+    let mut samples = Vec::new();
+    let mut t = 0.0;
+    while t <= 3.0 * 3600.0 {
+        let speed = if t < 1800.0 { 300.0 + 2700.0 * t / 1800.0 } else { 3000.0 };
+        let r = speed / 1800.0;
+        let resp = Complex64::new(40.0 * r * r, 0.0) / Complex64::new(1.0 - r * r, 2.0 * 0.03 * r);
+        for p in 0..2 {
+            let x = resp * Complex64::from_polar(1.0, p as f64 * 1.2)
+                + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+            samples.push((t, vec1x("m1", &format!("P{p}"), t, speed, x)));
+        }
+        t += 2.0;
+    }
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &samples, |_, _| {});
+    let raised: Vec<&Event> = events.iter().filter(|e| e.kind != EventKind::DataQuality).collect();
+    assert!(raised.is_empty(), "raised: {:?}", raised.first().map(|e| &e.message));
+    assert!(mon.counters().machines["m1"].segments > 10);
+}
+
+fn final_measured(sp: &Spiral, samples: &[(f64, Sample)]) -> (f64, f64, Direction) {
+    let mut mon = monitor(2);
+    run(&mut mon, samples, |_, _| {});
+    let _ = sp;
+    let me = mon.status("m1").unwrap().measured.unwrap();
+    (
+        me.growth_rate_per_s,
+        me.spiral_period_s.unwrap(),
+        me.direction.unwrap(),
+    )
+}
+
+#[test]
+fn outliers_gaps_duplicates_and_jitter_stay_within_tolerance() {
+    let mut sp = Spiral::new(1.0 / 4000.0, 2400.0, true);
+    sp.duration_s = 5400.0;
+    let clean = sp.samples(11);
+    let period = 2400.0;
+    let check = |name: &str, samples: &[(f64, Sample)]| {
+        let (a, p, d) = final_measured(&sp, samples);
+        println!("{name}: growth {a:.3e} (true {:.3e}), period {p:.0} s (true {period})", sp.s.re);
+        assert!((a - sp.s.re).abs() <= 0.2 * sp.s.re, "{name}: growth {a}");
+        assert!((p - period).abs() <= 0.05 * period, "{name}: period {p}");
+        assert_eq!(d, Direction::AgainstRotation, "{name}");
+    };
+    check("clean", &clean);
+
+    let mut rng = StdRng::seed_from_u64(99);
+    // 2% outliers: random vectors up to 4x the signal.
+    let outliers: Vec<(f64, Sample)> = clean
+        .iter()
+        .map(|(t, s)| {
+            let mut s = s.clone();
+            if rng.random::<f64>() < 0.02
+                && let Sample::Vector(v) = &mut s
+            {
+                v.amplitude_um_pp = rng.random_range(0.0..400.0);
+                v.phase_lag_deg = rng.random_range(0.0..360.0);
+            }
+            (*t, s)
+        })
+        .collect();
+    check("2% outliers", &outliers);
+
+    // A 20-minute gap in the middle.
+    let gap: Vec<(f64, Sample)> = clean
+        .iter()
+        .filter(|(t, _)| !(2400.0..3600.0).contains(t))
+        .cloned()
+        .collect();
+    check("20-min gap", &gap);
+
+    // Every tenth sample delivered twice.
+    let mut dup = Vec::new();
+    for (i, x) in clean.iter().enumerate() {
+        dup.push(x.clone());
+        if i % 10 == 0 {
+            dup.push(x.clone());
+        }
+    }
+    let mut mon = monitor(2);
+    run(&mut mon, &dup, |_, _| {});
+    assert!(mon.counters().rejected_by_reason["duplicate"] > 100);
+    check("duplicates", &dup);
+
+    // Stamps jittered by up to +-1.5 s (some arrive out of order).
+    let jitter: Vec<(f64, Sample)> = clean
+        .iter()
+        .map(|(t, s)| {
+            let mut s = s.clone();
+            if let Sample::Vector(v) = &mut s {
+                v.stamp_ns += (rng.random_range(-1.5..1.5) * 1e9) as i64;
+            }
+            (*t, s)
+        })
+        .collect();
+    check("jittered stamps", &jitter);
+}
+
+#[test]
+fn snapshot_restore_mid_spiral_gives_the_same_events() {
+    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, false);
+    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.duration_s = 3.0 * 3600.0;
+    let samples = sp.samples(5);
+    let mut full = monitor(2);
+    let all = run(&mut full, &samples, |_, _| {});
+    assert!(max_level(&all) >= Level::Warning);
+
+    let split = samples.len() * 2 / 5;
+    let mut first = monitor(2);
+    let before = run(&mut first, &samples[..split], |_, _| {});
+    let json = serde_json::to_string(&first.snapshot()).unwrap();
+    drop(first);
+    let snap: MonitorSnapshot = serde_json::from_str(&json).unwrap();
+    let mut second = Monitor::restore(
+        MonitorConfig::new(vec![machine_cfg(2)]).unwrap(),
+        HashMap::new(),
+        snap,
+    )
+    .unwrap();
+    let after = run(&mut second, &samples[split..], |_, _| {});
+    let joined: Vec<String> = before
+        .iter()
+        .chain(after.iter())
+        .map(|e| serde_json::to_string(e).unwrap())
+        .collect();
+    let reference: Vec<String> = all.iter().map(|e| serde_json::to_string(e).unwrap()).collect();
+    assert!(!after.is_empty(), "events after the restore");
+    assert_eq!(joined, reference);
+    assert_eq!(second.counters(), full.counters());
+}
+
+#[test]
+fn same_input_gives_byte_identical_events() {
+    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
+    sp.duration_s = 2.0 * 3600.0;
+    let samples = sp.samples(21);
+    let a: Vec<String> = run(&mut monitor(2), &samples, |_, _| {})
+        .iter()
+        .map(|e| serde_json::to_string(e).unwrap())
+        .collect();
+    let b: Vec<String> = run(&mut monitor(2), &samples, |_, _| {})
+        .iter()
+        .map(|e| serde_json::to_string(e).unwrap())
+        .collect();
+    assert!(!a.is_empty());
+    assert_eq!(a, b);
+}
+
+/// A stand-in rotor model: two candidates with fixed isotropic receptances `h`, the
+/// first-order forms of PHYSICS.md §3/§6 (alpha = -q + p Omega Re h,
+/// nu - Omega = p Omega Im h).
+struct FakeModel {
+    cands: Vec<(String, Complex64, f64, f64)>, // name, h, p, q (at 45 degC)
+    q_per_degc: f64,
+}
+
+impl FakeModel {
+    fn s_of(&self, i: usize, speed_rpm: f64, oil: Option<f64>) -> (f64, f64) {
+        let (_, h, p, q) = &self.cands[i];
+        let om = rpm_to_rad_s(speed_rpm);
+        let q = q + self.q_per_degc * (oil.unwrap_or(45.0) - 45.0);
+        (-q + p * om * h.re, p * om * h.im)
+    }
+}
+
+impl Predictor for FakeModel {
+    fn candidates(&self) -> Vec<String> {
+        self.cands.iter().map(|c| c.0.clone()).collect()
+    }
+    fn predict(&mut self, speed_rpm: f64, oil: Option<f64>) -> Result<Vec<CandidatePrediction>, String> {
+        let om = rpm_to_rad_s(speed_rpm);
+        Ok((0..self.cands.len())
+            .map(|i| {
+                let (a, rate) = self.s_of(i, speed_rpm, oil);
+                let (name, h, p, q) = &self.cands[i];
+                CandidatePrediction {
+                    hot_spot: name.clone(),
+                    law: HeatLaw::Displacement,
+                    alpha_per_s: a,
+                    nu_rad_s: om + rate,
+                    speed_rad_s: om,
+                    oil_inlet_c: oil,
+                    p: *p,
+                    q_per_s: *q,
+                    threshold_p_over_q: (h.re > 0.0).then(|| 1.0 / (om * h.re)),
+                }
+            })
+            .collect())
+    }
+    fn identify(
+        &mut self,
+        hot_spot: &str,
+        speed_rpm: f64,
+        _oil: Option<f64>,
+        s: Complex64,
+    ) -> Result<Identified, String> {
+        let (_, h, _, _) = self
+            .cands
+            .iter()
+            .find(|c| c.0 == hot_spot)
+            .ok_or_else(|| format!("no hot spot {hot_spot}"))?;
+        let om = rpm_to_rad_s(speed_rpm);
+        let p = s.im / (om * h.im);
+        let q = p * om * h.re - s.re;
+        let thr = (h.re > 0.0).then(|| 1.0 / (om * h.re));
+        Ok(Identified {
+            hot_spot: hot_spot.into(),
+            p,
+            q_per_s: q,
+            threshold_p_over_q: thr,
+            margin: thr.map(|t| 1.0 - (p / q) / t),
+        })
+    }
+}
+
+fn fake_model() -> FakeModel {
+    // Periods at 3000 rpm: ~44 min and ~17 min; 1/q of 20 and 8 min.
+    FakeModel {
+        cands: vec![
+            ("B8-journal".into(), Complex64::new(2.0e-3, -1.0e-3), 7.6e-3, 1.0 / 1200.0),
+            ("sliprings".into(), Complex64::new(-1.0e-3, 2.0e-3), 2.0e-2, 1.0 / 480.0),
+        ],
+        q_per_degc: 1.0e-4,
+    }
+}
+
+#[test]
+fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
+    let model = fake_model();
+    let (alpha, rate) = model.s_of(0, 3000.0, Some(45.0));
+    assert!(alpha > 0.0, "the B8 candidate grows at 45 degC: {alpha}");
+    let mut sp = Spiral::new(alpha, TAU / rate.abs(), rate < 0.0);
+    sp.duration_s = 2.0 * 3600.0;
+    let mut samples = vec![(
+        0.0,
+        Sample::Oil(OilState {
+            stamp_ns: T0,
+            machine: "m1".into(),
+            bearing: "B8".into(),
+            inlet_temperature_c: 45.0,
+            flow_l_min: f64::NAN,
+        }),
+    )];
+    samples.extend(sp.samples(8));
+    let mut cfg = machine_cfg(2);
+    cfg.model = Some("../models/fake.toml".into());
+    cfg.oil_bearing = Some("B8".into());
+    let mut preds: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+    preds.insert("m1".into(), Box::new(fake_model()));
+    let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
+    let events = run(&mut mon, &samples, |_, _| {});
+
+    let adv = events
+        .iter()
+        .find(|e| e.kind == EventKind::ModelAdvisory)
+        .expect("model advisory: the model predicts growth at 45 degC");
+    assert_eq!(adv.level, Level::Watch);
+    assert_eq!(adv.predicted.len(), 2);
+    assert_eq!(adv.predicted[0].oil_inlet_temperature_c, Some(45.0));
+
+    let st = mon.status("m1").unwrap();
+    assert_eq!(st.best_candidate.as_deref(), Some("B8-journal"));
+    let id = st.identified.expect("identified p, q");
+    let (_, _, p_true, q_true) = model.cands[0].clone();
+    println!("identified p = {:.4e} (true {p_true:.4e}), q = {:.4e} (true {q_true:.4e}), margin {:?}", id.p, id.q_per_s, id.margin);
+    assert!((id.p - p_true).abs() <= 0.1 * p_true);
+    assert!((id.q_per_s - q_true).abs() <= 0.1 * q_true);
+    assert!(id.margin.unwrap() < 0.0, "growing spiral: negative margin");
+
+    let warn = events
+        .iter()
+        .find(|e| e.level >= Level::Warning)
+        .expect("warning");
+    assert_eq!(warn.extra["best_candidate"], "B8-journal");
+    assert!(warn.extra.contains_key("identified"));
+    assert_eq!(warn.predicted.len(), 2);
+    // Required JSON fields of INTERFACES.md.
+    let v = serde_json::to_value(warn).unwrap();
+    for f in [
+        "stamp_ns", "machine", "level", "previous_level", "kind", "probes", "measured",
+        "predicted", "time_to_danger_s", "message",
+    ] {
+        assert!(v.get(f).is_some(), "field {f}");
+    }
+}
+
+#[test]
+fn oil_step_starts_a_new_segment_and_moves_the_prediction() {
+    let mut cfg = machine_cfg(2);
+    cfg.model = Some("m.toml".into());
+    cfg.oil_bearing = Some("B8".into());
+    let mut preds: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+    preds.insert("m1".into(), Box::new(fake_model()));
+    let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
+    let mut out = Vec::new();
+    let oil = |t: f64, c: f64| {
+        Sample::Oil(OilState {
+            stamp_ns: T0 + (t * 1e9) as i64,
+            machine: "m1".into(),
+            bearing: "B8".into(),
+            inlet_temperature_c: c,
+            flow_l_min: 120.0,
+        })
+    };
+    mon.ingest(&oil(0.0, 45.0), &mut out);
+    for k in 0..200 {
+        let t = k as f64 * 5.0;
+        if k == 100 {
+            // +10 degC: q rises by 1e-3 1/s, the B8 candidate becomes stable.
+            mon.ingest(&oil(t, 55.0), &mut out);
+        }
+        mon.ingest(&vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+    }
+    assert_eq!(mon.counters().machines["m1"].segments, 2);
+    let st = mon.status("m1").unwrap();
+    assert_eq!(st.oil_inlet_temperature_c, Some(55.0));
+    assert!(st.predicted.iter().all(|p| p.alpha_per_s < 0.0));
+    assert!(!st.model_advisory);
+    let advisories: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::ModelAdvisory).collect();
+    assert_eq!(advisories.len(), 2, "raised at 45 degC, cleared at 55 degC");
+}
+
+#[test]
+fn bad_input_is_counted_and_reported_never_fatal() {
+    let mut mon = monitor(2);
+    let mut out = Vec::new();
+    let good = vec1x("m1", "P0", 0.0, 3000.0, Complex64::new(50.0, 0.0));
+    mon.ingest(&good, &mut out);
+    let mut nan = good.clone();
+    if let Sample::Vector(v) = &mut nan {
+        v.stamp_ns += SEC;
+        v.amplitude_um_pp = f64::NAN;
+    }
+    mon.ingest(&nan, &mut out);
+    mon.ingest(&vec1x("m1", "Q9", 1.0, 3000.0, Complex64::new(5.0, 0.0)), &mut out);
+    mon.ingest(&vec1x("m2", "P0", 1.0, 3000.0, Complex64::new(5.0, 0.0)), &mut out);
+    mon.ingest(&vec1x("m1", "P0", 2.0, 3000.0, Complex64::new(1e6, 0.0)), &mut out);
+    mon.reject(T0 + 3 * SEC, Some("m1"), Some("P1"), "bad JSON: expected value at line 1", &mut out);
+    mon.reject(T0 + 3 * SEC, None, None, "bad CDR: truncated", &mut out);
+    let c = mon.counters();
+    assert_eq!(c.accepted, 1);
+    assert_eq!(c.rejected, 6);
+    for key in ["non_finite", "unknown_probe", "unknown_machine", "out_of_range", "bad_json", "bad_cdr"] {
+        assert_eq!(c.rejected_by_reason.get(key), Some(&1), "{key}: {:?}", c.rejected_by_reason);
+    }
+    assert_eq!(c.machines["m1"].rejected, 4);
+    let dq: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::DataQuality).collect();
+    assert_eq!(dq.len(), 6);
+    assert!(dq.iter().all(|e| e.message.ends_with('.') && !e.message.contains('\n')));
+    assert!(dq[2].message.contains("Q9"), "{}", dq[2].message);
+    // Rate limit: the same reason again within 10 min gives no second event.
+    mon.reject(T0 + 4 * SEC, Some("m1"), Some("P1"), "bad JSON: again", &mut out);
+    assert_eq!(out.len(), 6);
+    assert_eq!(mon.counters().rejected_by_reason["bad_json"], 2);
+}
+
+#[test]
+fn stale_probes_are_reported_by_tick_and_resume() {
+    let mut mon = monitor(2);
+    let mut out = Vec::new();
+    for k in 0..10 {
+        let t = k as f64;
+        mon.ingest(&vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+    }
+    mon.tick(T0 + 200 * SEC, &mut out);
+    let stale: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::DataQuality).collect();
+    assert_eq!(stale.len(), 2, "both probes stale (P1 never reported)");
+    assert!(mon.status("m1").unwrap().probes.iter().all(|p| p.stale));
+    mon.tick(T0 + 300 * SEC, &mut out);
+    assert_eq!(out.len(), 2, "reported once");
+    mon.ingest(&vec1x("m1", "P0", 301.0, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+    assert!(out.last().unwrap().message.contains("again"));
+    assert!(!mon.status("m1").unwrap().probes[0].stale);
+}
+
+#[test]
+fn unconfigured_machines_are_monitored_model_free() {
+    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
+    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.duration_s = 2.0 * 3600.0;
+    let mut mon = Monitor::new(MonitorConfig::default(), HashMap::new());
+    let events = run(&mut mon, &sp.samples(4), |_, _| {});
+    let st = mon.status("m1").unwrap();
+    assert!(st.unconfigured && st.model_free);
+    assert_eq!(st.danger_um_pp, 240.0);
+    assert_eq!(st.probes.len(), 2);
+    let w = events.iter().find(|e| e.level >= Level::Warning).expect("warning");
+    assert!(w.predicted.is_empty());
+    assert_eq!(w.probes, vec!["P0".to_string(), "P1".to_string()]);
+}
+
+#[test]
+fn alarm_is_latched_until_acknowledged() {
+    let mut sp = Spiral::new(1.0 / 1500.0, 2400.0, true);
+    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.duration_s = 3.0 * 3600.0;
+    let mut samples = sp.samples(9);
+    // Then the machine trips: speed falls to zero (no fit), vector small.
+    let t_end = sp.duration_s;
+    for k in 1..=400 {
+        let t = t_end + k as f64 * 5.0;
+        for p in 0..2 {
+            samples.push((t, vec1x("m1", &format!("P{p}"), t, 0.0, Complex64::new(5.0, 0.0))));
+        }
+    }
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &samples, |_, _| {});
+    assert_eq!(max_level(&events), Level::Alarm);
+    let st = mon.status("m1").unwrap();
+    assert_eq!(st.level, Level::Alarm, "latched after the trip");
+    assert_eq!(st.condition, Level::Normal);
+    let mut out = Vec::new();
+    let t_ack = T0 + ((t_end + 2001.0) * 1e9) as i64;
+    mon.acknowledge("m1", t_ack, &mut out);
+    assert_eq!(out.len(), 1);
+    assert_eq!(out[0].previous_level, Level::Alarm);
+    assert_eq!(out[0].level, Level::Normal);
+    assert_eq!(mon.status("m1").unwrap().level, Level::Normal);
+}
+
+#[test]
+fn tg9_machine_file_is_valid() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/machines/tg9.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let cfg = MachineConfig::from_toml_str(&text, path).unwrap();
+    assert_eq!(cfg.machine, "tg1");
+    assert_eq!(cfg.probes.len(), 18);
+    assert_eq!(cfg.probes[14].id, "B8X");
+    assert_eq!(cfg.probes[14].bearing.as_deref(), Some("B8"));
+    assert_eq!(cfg.probes[15].angle_deg, 135.0);
+    assert_eq!((cfg.alert(), cfg.danger()), (165.0, 240.0));
+    assert_eq!(cfg.hot_spots, vec!["B8-journal", "sliprings"]);
+    assert_eq!(cfg.model.as_deref(), Some(std::path::Path::new("../models/tg9.toml")));
+}
