@@ -37,7 +37,10 @@ impl Spiral {
         Spiral {
             s: Complex64::new(alpha, rate),
             x0: vec![Complex64::new(60.0, -20.0), Complex64::new(-30.0, 45.0)],
-            b0: vec![Complex64::from_polar(20.0, 0.3), Complex64::from_polar(15.0, 2.0)],
+            b0: vec![
+                Complex64::from_polar(20.0, 0.3),
+                Complex64::from_polar(15.0, 2.0),
+            ],
             noise: 1.5,
             dt_s: 5.0,
             duration_s: 3600.0,
@@ -57,8 +60,7 @@ impl Spiral {
         for k in 0..=steps {
             let t = k as f64 * self.dt_s;
             for p in 0..self.x0.len() {
-                let x = self.truth(p, t)
-                    + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+                let x = self.truth(p, t) + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
                 out.push((t, vec1x("m1", &format!("P{p}"), t, self.speed_rpm, x)));
             }
         }
@@ -78,9 +80,8 @@ fn vec1x(machine: &str, probe: &str, t: f64, speed: f64, x: Complex64) -> Sample
 }
 
 fn machine_cfg(probes: usize) -> MachineConfig {
-    let mut text = String::from(
-        "machine = \"m1\"\nrotation = \"h_to_v\"\nspeed_class_rpm = 3000\n",
-    );
+    let mut text =
+        String::from("machine = \"m1\"\nrotation = \"h_to_v\"\nspeed_class_rpm = 3000\n");
     for p in 0..probes {
         text.push_str(&format!(
             "[[probes]]\nid = \"P{p}\"\nbearing = \"B1\"\nangle_deg = {}\n",
@@ -208,7 +209,9 @@ fn intervals_cover_the_truth_at_their_stated_rate() {
     }
     let ca = cover_alpha as f64 / seeds as f64;
     let cr = cover_rate as f64 / seeds as f64;
-    println!("coverage of the 95% intervals over {seeds} seeds: growth {ca:.3}, spiral rate {cr:.3}");
+    println!(
+        "coverage of the 95% intervals over {seeds} seeds: growth {ca:.3}, spiral rate {cr:.3}"
+    );
     assert!((0.88..=0.995).contains(&ca), "growth-rate coverage {ca}");
     assert!((0.88..=0.995).contains(&cr), "spiral-rate coverage {cr}");
 }
@@ -218,7 +221,10 @@ fn increasing_spiral_warns_well_before_the_alert_amplitude() {
     // e-folding 30 min, period 40 min, from 10 um around a 40 um fixed point.
     let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
     sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.b0 = vec![
+        Complex64::from_polar(10.0, 1.0),
+        Complex64::from_polar(8.0, -0.5),
+    ];
     sp.noise = 2.0;
     sp.duration_s = 4.0 * 3600.0;
     let samples = sp.samples(7);
@@ -246,7 +252,10 @@ fn increasing_spiral_warns_well_before_the_alert_amplitude() {
     assert!(m.growth_rate_ci95[0] > 0.0);
     assert_eq!(warning.previous_level, Level::Normal);
     // An alarm follows (danger projected within the horizon) and is latched.
-    let alarm = events.iter().find(|e| e.level == Level::Alarm).expect("an alarm");
+    let alarm = events
+        .iter()
+        .find(|e| e.level == Level::Alarm)
+        .expect("an alarm");
     assert!(alarm.time_to_danger_s.is_some());
     assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
     assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
@@ -277,7 +286,11 @@ fn run_up_through_a_resonance_raises_nothing() {
     let mut samples = Vec::new();
     let mut t = 0.0;
     while t <= 3.0 * 3600.0 {
-        let speed = if t < 1800.0 { 300.0 + 2700.0 * t / 1800.0 } else { 3000.0 };
+        let speed = if t < 1800.0 {
+            300.0 + 2700.0 * t / 1800.0
+        } else {
+            3000.0
+        };
         let r = speed / 1800.0;
         let resp = Complex64::new(40.0 * r * r, 0.0) / Complex64::new(1.0 - r * r, 2.0 * 0.03 * r);
         for p in 0..2 {
@@ -289,8 +302,15 @@ fn run_up_through_a_resonance_raises_nothing() {
     }
     let mut mon = monitor(2);
     let events = run(&mut mon, &samples, |_, _| {});
-    let raised: Vec<&Event> = events.iter().filter(|e| e.kind != EventKind::DataQuality).collect();
-    assert!(raised.is_empty(), "raised: {:?}", raised.first().map(|e| &e.message));
+    let raised: Vec<&Event> = events
+        .iter()
+        .filter(|e| e.kind != EventKind::DataQuality)
+        .collect();
+    assert!(
+        raised.is_empty(),
+        "raised: {:?}",
+        raised.first().map(|e| &e.message)
+    );
     assert!(mon.counters().machines["m1"].segments > 10);
 }
 
@@ -314,7 +334,10 @@ fn outliers_gaps_duplicates_and_jitter_stay_within_tolerance() {
     let period = 2400.0;
     let check = |name: &str, samples: &[(f64, Sample)]| {
         let (a, p, d) = final_measured(&sp, samples);
-        println!("{name}: growth {a:.3e} (true {:.3e}), period {p:.0} s (true {period})", sp.s.re);
+        println!(
+            "{name}: growth {a:.3e} (true {:.3e}), period {p:.0} s (true {period})",
+            sp.s.re
+        );
         assert!((a - sp.s.re).abs() <= 0.2 * sp.s.re, "{name}: growth {a}");
         assert!((p - period).abs() <= 0.05 * period, "{name}: period {p}");
         assert_eq!(d, Direction::AgainstRotation, "{name}");
@@ -375,16 +398,25 @@ fn outliers_gaps_duplicates_and_jitter_stay_within_tolerance() {
 
 #[test]
 fn snapshot_restore_mid_spiral_gives_the_same_events() {
-    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, false);
+    let mut sp = Spiral::new(1.0 / 3600.0, 2400.0, false);
     sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.b0 = vec![
+        Complex64::from_polar(10.0, 1.0),
+        Complex64::from_polar(8.0, -0.5),
+    ];
     sp.duration_s = 3.0 * 3600.0;
     let samples = sp.samples(5);
     let mut full = monitor(2);
     let all = run(&mut full, &samples, |_, _| {});
     assert!(max_level(&all) >= Level::Warning);
 
-    let split = samples.len() * 2 / 5;
+    // Split between the first and the last event, in the middle of the spiral.
+    assert!(all.len() >= 2);
+    let mid = (all[0].stamp_ns + all[all.len() - 1].stamp_ns) / 2;
+    let split = samples
+        .iter()
+        .position(|(_, s)| s.stamp_ns() > mid)
+        .unwrap();
     let mut first = monitor(2);
     let before = run(&mut first, &samples[..split], |_, _| {});
     let json = serde_json::to_string(&first.snapshot()).unwrap();
@@ -402,7 +434,10 @@ fn snapshot_restore_mid_spiral_gives_the_same_events() {
         .chain(after.iter())
         .map(|e| serde_json::to_string(e).unwrap())
         .collect();
-    let reference: Vec<String> = all.iter().map(|e| serde_json::to_string(e).unwrap()).collect();
+    let reference: Vec<String> = all
+        .iter()
+        .map(|e| serde_json::to_string(e).unwrap())
+        .collect();
     assert!(!after.is_empty(), "events after the restore");
     assert_eq!(joined, reference);
     assert_eq!(second.counters(), full.counters());
@@ -446,7 +481,11 @@ impl Predictor for FakeModel {
     fn candidates(&self) -> Vec<String> {
         self.cands.iter().map(|c| c.0.clone()).collect()
     }
-    fn predict(&mut self, speed_rpm: f64, oil: Option<f64>) -> Result<Vec<CandidatePrediction>, String> {
+    fn predict(
+        &mut self,
+        speed_rpm: f64,
+        oil: Option<f64>,
+    ) -> Result<Vec<CandidatePrediction>, String> {
         let om = rpm_to_rad_s(speed_rpm);
         Ok((0..self.cands.len())
             .map(|i| {
@@ -493,11 +532,22 @@ impl Predictor for FakeModel {
 }
 
 fn fake_model() -> FakeModel {
-    // Periods at 3000 rpm: ~44 min and ~17 min; 1/q of 20 and 8 min.
+    // At 3000 rpm and 45 degC: B8 grows (alpha 3.3e-4 1/s, period 72 min against
+    // rotation), the sliprings decay (period 8 min); 1/q of 20 and 8 min.
     FakeModel {
         cands: vec![
-            ("B8-journal".into(), Complex64::new(2.0e-3, -1.0e-3), 7.6e-3, 1.0 / 1200.0),
-            ("sliprings".into(), Complex64::new(-1.0e-3, 2.0e-3), 2.0e-2, 1.0 / 480.0),
+            (
+                "B8-journal".into(),
+                Complex64::new(2.0e-3, -2.5e-3),
+                1.86e-3,
+                1.0 / 1200.0,
+            ),
+            (
+                "sliprings".into(),
+                Complex64::new(-1.0e-3, 2.0e-3),
+                2.0e-2,
+                1.0 / 480.0,
+            ),
         ],
         q_per_degc: 1.0e-4,
     }
@@ -529,11 +579,16 @@ fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
     let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
     let events = run(&mut mon, &samples, |_, _| {});
 
-    let adv = events
+    // The advisory is announced at once, and raises watch after the on-delay.
+    let first = events
         .iter()
         .find(|e| e.kind == EventKind::ModelAdvisory)
         .expect("model advisory: the model predicts growth at 45 degC");
-    assert_eq!(adv.level, Level::Watch);
+    assert!(first.message.contains("B8-journal"), "{}", first.message);
+    let adv = events
+        .iter()
+        .find(|e| e.kind == EventKind::ModelAdvisory && e.level == Level::Watch)
+        .expect("watch from the model advisory");
     assert_eq!(adv.predicted.len(), 2);
     assert_eq!(adv.predicted[0].oil_inlet_temperature_c, Some(45.0));
 
@@ -541,7 +596,10 @@ fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
     assert_eq!(st.best_candidate.as_deref(), Some("B8-journal"));
     let id = st.identified.expect("identified p, q");
     let (_, _, p_true, q_true) = model.cands[0].clone();
-    println!("identified p = {:.4e} (true {p_true:.4e}), q = {:.4e} (true {q_true:.4e}), margin {:?}", id.p, id.q_per_s, id.margin);
+    println!(
+        "identified p = {:.4e} (true {p_true:.4e}), q = {:.4e} (true {q_true:.4e}), margin {:?}",
+        id.p, id.q_per_s, id.margin
+    );
     assert!((id.p - p_true).abs() <= 0.1 * p_true);
     assert!((id.q_per_s - q_true).abs() <= 0.1 * q_true);
     assert!(id.margin.unwrap() < 0.0, "growing spiral: negative margin");
@@ -556,8 +614,16 @@ fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
     // Required JSON fields of INTERFACES.md.
     let v = serde_json::to_value(warn).unwrap();
     for f in [
-        "stamp_ns", "machine", "level", "previous_level", "kind", "probes", "measured",
-        "predicted", "time_to_danger_s", "message",
+        "stamp_ns",
+        "machine",
+        "level",
+        "previous_level",
+        "kind",
+        "probes",
+        "measured",
+        "predicted",
+        "time_to_danger_s",
+        "message",
     ] {
         assert!(v.get(f).is_some(), "field {f}");
     }
@@ -588,15 +654,22 @@ fn oil_step_starts_a_new_segment_and_moves_the_prediction() {
             // +10 degC: q rises by 1e-3 1/s, the B8 candidate becomes stable.
             mon.ingest(&oil(t, 55.0), &mut out);
         }
-        mon.ingest(&vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+        mon.ingest(
+            &vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)),
+            &mut out,
+        );
     }
     assert_eq!(mon.counters().machines["m1"].segments, 2);
     let st = mon.status("m1").unwrap();
     assert_eq!(st.oil_inlet_temperature_c, Some(55.0));
     assert!(st.predicted.iter().all(|p| p.alpha_per_s < 0.0));
     assert!(!st.model_advisory);
-    let advisories: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::ModelAdvisory).collect();
+    let advisories: Vec<&Event> = out
+        .iter()
+        .filter(|e| e.kind == EventKind::ModelAdvisory && e.extra["reason"] == "advisory")
+        .collect();
     assert_eq!(advisories.len(), 2, "raised at 45 degC, cleared at 55 degC");
+    assert!(advisories[1].message.contains("no longer"));
 }
 
 #[test]
@@ -611,24 +684,64 @@ fn bad_input_is_counted_and_reported_never_fatal() {
         v.amplitude_um_pp = f64::NAN;
     }
     mon.ingest(&nan, &mut out);
-    mon.ingest(&vec1x("m1", "Q9", 1.0, 3000.0, Complex64::new(5.0, 0.0)), &mut out);
-    mon.ingest(&vec1x("m2", "P0", 1.0, 3000.0, Complex64::new(5.0, 0.0)), &mut out);
-    mon.ingest(&vec1x("m1", "P0", 2.0, 3000.0, Complex64::new(1e6, 0.0)), &mut out);
-    mon.reject(T0 + 3 * SEC, Some("m1"), Some("P1"), "bad JSON: expected value at line 1", &mut out);
+    mon.ingest(
+        &vec1x("m1", "Q9", 1.0, 3000.0, Complex64::new(5.0, 0.0)),
+        &mut out,
+    );
+    mon.ingest(
+        &vec1x("m2", "P0", 1.0, 3000.0, Complex64::new(5.0, 0.0)),
+        &mut out,
+    );
+    mon.ingest(
+        &vec1x("m1", "P0", 2.0, 3000.0, Complex64::new(1e6, 0.0)),
+        &mut out,
+    );
+    mon.reject(
+        T0 + 3 * SEC,
+        Some("m1"),
+        Some("P1"),
+        "bad JSON: expected value at line 1",
+        &mut out,
+    );
     mon.reject(T0 + 3 * SEC, None, None, "bad CDR: truncated", &mut out);
     let c = mon.counters();
     assert_eq!(c.accepted, 1);
     assert_eq!(c.rejected, 6);
-    for key in ["non_finite", "unknown_probe", "unknown_machine", "out_of_range", "bad_json", "bad_cdr"] {
-        assert_eq!(c.rejected_by_reason.get(key), Some(&1), "{key}: {:?}", c.rejected_by_reason);
+    for key in [
+        "non_finite",
+        "unknown_probe",
+        "unknown_machine",
+        "out_of_range",
+        "bad_json",
+        "bad_cdr",
+    ] {
+        assert_eq!(
+            c.rejected_by_reason.get(key),
+            Some(&1),
+            "{key}: {:?}",
+            c.rejected_by_reason
+        );
     }
     assert_eq!(c.machines["m1"].rejected, 4);
-    let dq: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::DataQuality).collect();
+    let dq: Vec<&Event> = out
+        .iter()
+        .filter(|e| e.kind == EventKind::DataQuality)
+        .collect();
     assert_eq!(dq.len(), 6);
-    assert!(dq.iter().all(|e| e.message.ends_with('.') && !e.message.contains('\n')));
-    assert!(dq[2].message.contains("Q9"), "{}", dq[2].message);
+    assert!(
+        dq.iter()
+            .all(|e| e.message.ends_with('.') && !e.message.contains('\n'))
+    );
+    assert!(dq[1].message.contains("Q9"), "{}", dq[1].message);
+    assert!(dq[2].message.contains("m2"), "{}", dq[2].message);
     // Rate limit: the same reason again within 10 min gives no second event.
-    mon.reject(T0 + 4 * SEC, Some("m1"), Some("P1"), "bad JSON: again", &mut out);
+    mon.reject(
+        T0 + 4 * SEC,
+        Some("m1"),
+        Some("P1"),
+        "bad JSON: again",
+        &mut out,
+    );
     assert_eq!(out.len(), 6);
     assert_eq!(mon.counters().rejected_by_reason["bad_json"], 2);
 }
@@ -639,15 +752,24 @@ fn stale_probes_are_reported_by_tick_and_resume() {
     let mut out = Vec::new();
     for k in 0..10 {
         let t = k as f64;
-        mon.ingest(&vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+        mon.ingest(
+            &vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)),
+            &mut out,
+        );
     }
     mon.tick(T0 + 200 * SEC, &mut out);
-    let stale: Vec<&Event> = out.iter().filter(|e| e.kind == EventKind::DataQuality).collect();
+    let stale: Vec<&Event> = out
+        .iter()
+        .filter(|e| e.kind == EventKind::DataQuality)
+        .collect();
     assert_eq!(stale.len(), 2, "both probes stale (P1 never reported)");
     assert!(mon.status("m1").unwrap().probes.iter().all(|p| p.stale));
     mon.tick(T0 + 300 * SEC, &mut out);
     assert_eq!(out.len(), 2, "reported once");
-    mon.ingest(&vec1x("m1", "P0", 301.0, 3000.0, Complex64::new(50.0, 0.0)), &mut out);
+    mon.ingest(
+        &vec1x("m1", "P0", 301.0, 3000.0, Complex64::new(50.0, 0.0)),
+        &mut out,
+    );
     assert!(out.last().unwrap().message.contains("again"));
     assert!(!mon.status("m1").unwrap().probes[0].stale);
 }
@@ -656,7 +778,10 @@ fn stale_probes_are_reported_by_tick_and_resume() {
 fn unconfigured_machines_are_monitored_model_free() {
     let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
     sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.b0 = vec![
+        Complex64::from_polar(10.0, 1.0),
+        Complex64::from_polar(8.0, -0.5),
+    ];
     sp.duration_s = 2.0 * 3600.0;
     let mut mon = Monitor::new(MonitorConfig::default(), HashMap::new());
     let events = run(&mut mon, &sp.samples(4), |_, _| {});
@@ -664,7 +789,10 @@ fn unconfigured_machines_are_monitored_model_free() {
     assert!(st.unconfigured && st.model_free);
     assert_eq!(st.danger_um_pp, 240.0);
     assert_eq!(st.probes.len(), 2);
-    let w = events.iter().find(|e| e.level >= Level::Warning).expect("warning");
+    let w = events
+        .iter()
+        .find(|e| e.level >= Level::Warning)
+        .expect("warning");
     assert!(w.predicted.is_empty());
     assert_eq!(w.probes, vec!["P0".to_string(), "P1".to_string()]);
 }
@@ -673,7 +801,10 @@ fn unconfigured_machines_are_monitored_model_free() {
 fn alarm_is_latched_until_acknowledged() {
     let mut sp = Spiral::new(1.0 / 1500.0, 2400.0, true);
     sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![Complex64::from_polar(10.0, 1.0), Complex64::from_polar(8.0, -0.5)];
+    sp.b0 = vec![
+        Complex64::from_polar(10.0, 1.0),
+        Complex64::from_polar(8.0, -0.5),
+    ];
     sp.duration_s = 3.0 * 3600.0;
     let mut samples = sp.samples(9);
     // Then the machine trips: speed falls to zero (no fit), vector small.
@@ -681,7 +812,10 @@ fn alarm_is_latched_until_acknowledged() {
     for k in 1..=400 {
         let t = t_end + k as f64 * 5.0;
         for p in 0..2 {
-            samples.push((t, vec1x("m1", &format!("P{p}"), t, 0.0, Complex64::new(5.0, 0.0))));
+            samples.push((
+                t,
+                vec1x("m1", &format!("P{p}"), t, 0.0, Complex64::new(5.0, 0.0)),
+            ));
         }
     }
     let mut mon = monitor(2);
@@ -711,5 +845,8 @@ fn tg9_machine_file_is_valid() {
     assert_eq!(cfg.probes[15].angle_deg, 135.0);
     assert_eq!((cfg.alert(), cfg.danger()), (165.0, 240.0));
     assert_eq!(cfg.hot_spots, vec!["B8-journal", "sliprings"]);
-    assert_eq!(cfg.model.as_deref(), Some(std::path::Path::new("../models/tg9.toml")));
+    assert_eq!(
+        cfg.model.as_deref(),
+        Some(std::path::Path::new("../models/tg9.toml"))
+    );
 }

@@ -151,7 +151,7 @@ pub struct OperatingConfig {
 impl Default for OperatingConfig {
     fn default() -> Self {
         OperatingConfig {
-            speed_tolerance_rpm: 15.0,
+            speed_tolerance_rpm: 30.0,
             min_speed_rpm: None,
             oil_step_c: 3.0,
             stale_after_s: 120.0,

@@ -267,12 +267,71 @@ pub struct MachineStatus {
 
 /// The whole Monitor state, for persistence (serde). Restore with
 /// [`Monitor::restore`], giving the configuration and the predictors again.
+///
+/// Floats inside are stored as `{"$f64": "<16 hex digits of the IEEE bits>"}` so that
+/// a round trip through any JSON text is bit-exact (serde_json's default float parser
+/// may be 1 ulp off), which is what makes a restored Monitor emit byte-identical
+/// events.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MonitorSnapshot {
-    version: u32,
+    /// Snapshot format version.
+    pub version: u32,
+    /// The state, floats encoded exactly.
+    pub state: Value,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct SnapshotState {
     machines: Vec<MachineState>,
     counters: Counters,
     unknown_dq: BTreeMap<String, StampNs>,
+}
+
+const FLOAT_KEY: &str = "$f64";
+
+fn encode_floats(v: Value) -> Value {
+    match v {
+        Value::Number(n) if !(n.is_i64() || n.is_u64()) => {
+            let bits = n.as_f64().unwrap_or(0.0).to_bits();
+            let mut m = serde_json::Map::new();
+            m.insert(FLOAT_KEY.into(), Value::String(format!("{bits:016x}")));
+            Value::Object(m)
+        }
+        Value::Array(a) => Value::Array(a.into_iter().map(encode_floats).collect()),
+        Value::Object(o) => {
+            Value::Object(o.into_iter().map(|(k, v)| (k, encode_floats(v))).collect())
+        }
+        other => other,
+    }
+}
+
+fn decode_floats(v: Value) -> Result<Value, String> {
+    match v {
+        Value::Object(o) => {
+            if o.len() == 1
+                && let Some(Value::String(hex)) = o.get(FLOAT_KEY)
+            {
+                let bits = u64::from_str_radix(hex, 16).map_err(|_| {
+                    format!("The monitor snapshot holds a bad float encoding {hex:?}.")
+                })?;
+                let f = f64::from_bits(bits);
+                return serde_json::Number::from_f64(f)
+                    .map(Value::Number)
+                    .ok_or_else(|| "The monitor snapshot holds a non-finite float.".to_string());
+            }
+            let mut out = serde_json::Map::new();
+            for (k, v) in o {
+                out.insert(k, decode_floats(v)?);
+            }
+            Ok(Value::Object(out))
+        }
+        Value::Array(a) => a
+            .into_iter()
+            .map(decode_floats)
+            .collect::<Result<Vec<_>, _>>()
+            .map(Value::Array),
+        other => Ok(other),
+    }
 }
 
 /// The Monitor (see the module docs).
@@ -901,11 +960,16 @@ impl Monitor {
 
     /// Whole state (serde) for persistence; restore needs the predictors again.
     pub fn snapshot(&self) -> MonitorSnapshot {
-        MonitorSnapshot {
-            version: SNAPSHOT_VERSION,
+        let state = SnapshotState {
             machines: self.machines.values().cloned().collect(),
             counters: self.counters.clone(),
             unknown_dq: self.unknown_dq.clone(),
+        };
+        // Serialising plain data into a Value cannot fail (string keys only).
+        let value = serde_json::to_value(&state).unwrap_or(Value::Null);
+        MonitorSnapshot {
+            version: SNAPSHOT_VERSION,
+            state: encode_floats(value),
         }
     }
 
@@ -923,8 +987,10 @@ impl Monitor {
                 snap.version, SNAPSHOT_VERSION
             ));
         }
+        let state: SnapshotState = serde_json::from_value(decode_floats(snap.state)?)
+            .map_err(|e| format!("The monitor snapshot does not match this build's state: {e}."))?;
         let mut mon = Monitor::new(config, predictors);
-        for mut ms in snap.machines {
+        for mut ms in state.machines {
             let id = ms.config.machine.clone();
             if let Some(fresh) = mon.machines.get(&id) {
                 let cfg = fresh.config.clone();
@@ -943,7 +1009,7 @@ impl Monitor {
                 mon.machines.insert(id, ms);
             }
         }
-        let mut counters = snap.counters;
+        let mut counters = state.counters;
         counters
             .machines
             .retain(|k, _| mon.machines.contains_key(k));
@@ -951,7 +1017,7 @@ impl Monitor {
             counters.machines.entry(k.clone()).or_default();
         }
         mon.counters = counters;
-        mon.unknown_dq = snap.unknown_dq;
+        mon.unknown_dq = state.unknown_dq;
         Ok(mon)
     }
 
