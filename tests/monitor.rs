@@ -850,3 +850,99 @@ fn tg9_machine_file_is_valid() {
         Some(std::path::Path::new("../models/tg9.toml"))
     );
 }
+
+/// The acceptance test with the real model: with `config/models/tg9.toml`, a spiral
+/// made from the model's own thermal eigenvalue of the B8 journal at 3000 rpm and
+/// 40 degC (where it grows) is attributed to that candidate, and identify() returns
+/// the model's p and q within 10%.
+#[test]
+fn tg9_spiral_from_the_models_eigenvalue_is_attributed_and_identified() {
+    use spiralwatch::model::RotorModel;
+    use spiralwatch::solve::ModelPredictor;
+
+    let root = env!("CARGO_MANIFEST_DIR");
+    let machine_path = format!("{root}/config/machines/tg9.toml");
+    let cfg = MachineConfig::from_toml_str(
+        &std::fs::read_to_string(&machine_path).unwrap(),
+        &machine_path,
+    )
+    .unwrap();
+    let model_path = std::path::Path::new(&machine_path)
+        .parent()
+        .unwrap()
+        .join(cfg.model.as_ref().unwrap());
+    let model = RotorModel::load(&model_path).unwrap();
+    let oil = 40.0;
+    let mut truth_model = ModelPredictor::new(model.clone(), &cfg.hot_spots).unwrap();
+    let preds = truth_model.predict(3000.0, Some(oil)).unwrap();
+    let b8 = preds
+        .iter()
+        .find(|c| c.hot_spot == "B8-journal")
+        .unwrap()
+        .clone();
+    let s = b8.phasor_exponent();
+    println!(
+        "tg9 B8-journal at 3000 rpm, {oil} degC: alpha {:.3e} 1/s, period {:.2} h, p {:.4e}, q {:.4e}",
+        s.re,
+        TAU / s.im.abs() / 3600.0,
+        b8.p,
+        b8.q_per_s
+    );
+    assert!(s.re > 0.0);
+
+    // 1X vectors of four probes at B7 and B8, 3 h of the spiral, 1.5 um noise.
+    let probes = ["B7X", "B7Y", "B8X", "B8Y"];
+    let mut rng = StdRng::seed_from_u64(40);
+    let n = Normal::new(0.0, 1.5).unwrap();
+    let mut samples = vec![Sample::Oil(OilState {
+        stamp_ns: T0,
+        machine: "tg1".into(),
+        bearing: "B8".into(),
+        inlet_temperature_c: oil,
+        flow_l_min: f64::NAN,
+    })];
+    let mut t = 0.0;
+    while t <= 3.0 * 3600.0 {
+        for (i, p) in probes.iter().enumerate() {
+            let x0 = Complex64::from_polar(35.0 + 5.0 * i as f64, 0.7 * i as f64);
+            let b = Complex64::from_polar(6.0 + 2.0 * i as f64, 1.1 + 0.5 * i as f64);
+            let x = x0 + b * (s * t).exp() + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+            let mut v = vec1x("tg1", p, t, 3000.0, x);
+            if let Sample::Vector(v) = &mut v {
+                v.speed_rpm = 3000.0 + rng.random_range(-2.0..2.0);
+            }
+            samples.push(v);
+        }
+        t += 5.0;
+    }
+    let mut predictors: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+    predictors.insert(
+        "tg1".into(),
+        Box::new(ModelPredictor::new(model, &cfg.hot_spots).unwrap()),
+    );
+    let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), predictors);
+    let mut events = Vec::new();
+    for smp in &samples {
+        mon.ingest(smp, &mut events);
+    }
+    let st = mon.status("tg1").unwrap();
+    assert_eq!(st.best_candidate.as_deref(), Some("B8-journal"));
+    let id = st.identified.expect("identified");
+    println!(
+        "identified p {:.4e} (model {:.4e}), q {:.4e} (model {:.4e}), margin {:?}",
+        id.p, b8.p, id.q_per_s, b8.q_per_s, id.margin
+    );
+    assert!((id.p - b8.p).abs() <= 0.1 * b8.p.abs());
+    assert!((id.q_per_s - b8.q_per_s).abs() <= 0.1 * b8.q_per_s);
+    assert!(
+        id.margin.is_some_and(|m| m < 0.0),
+        "past the threshold at 40 degC"
+    );
+    let warn = events
+        .iter()
+        .find(|e| e.kind == EventKind::Spiral && e.level >= Level::Warning)
+        .expect("a warning");
+    assert_eq!(warn.predicted.len(), 2);
+    assert!(warn.predicted.iter().any(|p| p.hot_spot == "sliprings"));
+    assert_eq!(warn.extra["best_candidate"], "B8-journal");
+}
