@@ -176,53 +176,177 @@ impl SpiralFit {
     }
 }
 
-/// `expm1(z) / z`, accurate near 0.
-fn e1(z: Complex64) -> Complex64 {
-    if z.norm() < 1e-2 {
+/// `expm1(z) / z` given `e = exp(z)`, accurate near 0.
+fn e1(z: Complex64, e: Complex64) -> Complex64 {
+    if z.norm_sqr() < 1e-4 {
         Complex64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)))
     } else {
-        (z.exp() - 1.0) / z
+        (e - 1.0) / z
     }
 }
 
-/// `sinh(z) / z`.
-fn sinhc(z: Complex64) -> Complex64 {
-    if z.norm() < 1e-2 {
-        let z2 = z * z;
-        Complex64::new(1.0, 0.0) + z2 * (1.0 / 6.0 + z2 / 120.0)
+/// d/dz of `expm1(z) / z`, given `e = exp(z)` and `e1(z)`.
+fn e1_d(z: Complex64, e: Complex64, e1z: Complex64) -> Complex64 {
+    if z.norm_sqr() < 1e-4 {
+        Complex64::new(0.5, 0.0) + z * (1.0 / 3.0 + z * (1.0 / 8.0 + z / 30.0))
     } else {
-        z.sinh() / z
+        (e - e1z) / z
     }
 }
 
-/// `(sinhc(z) - 1) / z^2`.
-fn sinhc2(z: Complex64) -> Complex64 {
-    if z.norm() < 0.1 {
-        let z2 = z * z;
-        Complex64::new(1.0 / 6.0, 0.0) + z2 * (1.0 / 120.0 + z2 * (1.0 / 5040.0 + z2 / 362880.0))
+/// `sinhc(w) = sinh(w)/w`, `S2(w) = (sinhc(w) - 1)/w^2`, and their derivatives.
+fn sinhc_all(w: Complex64) -> (Complex64, Complex64, Complex64, Complex64) {
+    let one = Complex64::new(1.0, 0.0);
+    if w.norm_sqr() < 1e-2 {
+        let w2 = w * w;
+        let s = one + w2 * (1.0 / 6.0 + w2 * (1.0 / 120.0 + w2 / 5040.0));
+        let sd = w * (1.0 / 3.0 + w2 * (1.0 / 30.0 + w2 / 840.0));
+        let s2 = Complex64::new(1.0 / 6.0, 0.0)
+            + w2 * (1.0 / 120.0 + w2 * (1.0 / 5040.0 + w2 / 362_880.0));
+        let s2d = w * (1.0 / 60.0 + w2 * (1.0 / 1260.0 + w2 * (1.0 / 60_480.0 + w2 / 4_989_600.0)));
+        (s, sd, s2, s2d)
     } else {
-        (z.sinh() / z - 1.0) / (z * z)
+        let ep = w.exp();
+        let em = 1.0 / ep;
+        let sinh = (ep - em) * 0.5;
+        let cosh = (ep + em) * 0.5;
+        let s = sinh / w;
+        let sd = (cosh - s) / w;
+        let w2 = w * w;
+        let s2 = (s - 1.0) / w2;
+        let s2d = (sd * w - (s - 1.0) * 2.0) / (w2 * w);
+        (s, sd, s2, s2d)
     }
 }
 
 /// The basis `(mean over the bin of exp(s t) - 1) / s` for a bin at `t` (relative to
 /// the newest data) with spread `h`; regular at s = 0 (where it is `t`).
 pub fn basis(s: Complex64, t: f64, h: f64) -> Complex64 {
-    let st = s * t;
+    basis_d(s, t, h).0
+}
+
+/// The basis and its derivative with respect to s. Written as
+/// `t E1(s t) S(s h) + s h^2 S2(s h)` (E1 = expm1(z)/z, S = sinhc, S2 = (S-1)/z^2),
+/// which equals `(exp(s t) S(s h) - 1)/s` without its cancellation near s = 0.
+pub fn basis_d(s: Complex64, t: f64, h: f64) -> (Complex64, Complex64) {
+    let z = s * t;
+    let e = z.exp();
+    let ez = e1(z, e);
+    let ezd = e1_d(z, e, ez);
     if h == 0.0 {
-        return e1(st) * t;
+        return (ez * t, ezd * (t * t));
     }
-    let sh = s * h;
-    e1(st) * sinhc(sh) * t + s * h * h * sinhc2(sh)
+    let w = s * h;
+    let (sh, shd, s2, s2d) = sinhc_all(w);
+    let g = ez * sh * t + s * (h * h) * s2;
+    let dg = ezd * sh * (t * t) + ez * shd * (t * h) + s2 * (h * h) + s * s2d * (h * h * h);
+    (g, dg)
 }
 
-struct Workspace {
-    g: Vec<Complex64>,
-    gp: Vec<Complex64>,
-    gm: Vec<Complex64>,
+/// Basis values (and derivatives) and the linear solution of every probe at one s.
+#[derive(Default)]
+struct Eval {
+    s: Complex64,
+    g: Vec<Vec<Complex64>>,
+    dg: Vec<Vec<Complex64>>,
+    sol: Vec<(Complex64, Complex64)>,
+    cost: f64,
 }
 
-/// Per-probe linear solve for given s; returns (x, v, weighted rss) or None if
+impl Eval {
+    fn new(probes: usize) -> Self {
+        Eval {
+            s: Complex64::new(0.0, 0.0),
+            g: vec![Vec::new(); probes],
+            dg: vec![Vec::new(); probes],
+            sol: vec![(Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0)); probes],
+            cost: f64::INFINITY,
+        }
+    }
+
+    /// Fill bases at s (with derivatives if asked) and solve; false if singular.
+    fn compute(
+        &mut self,
+        series: &[Vec<Obs>],
+        t_ref: f64,
+        s: Complex64,
+        weights: &[Vec<f64>],
+        deriv: bool,
+    ) -> bool {
+        self.s = s;
+        for (p, obs) in series.iter().enumerate() {
+            let g = &mut self.g[p];
+            let dg = &mut self.dg[p];
+            g.clear();
+            dg.clear();
+            for o in obs {
+                if deriv {
+                    let (a, b) = basis_d(s, o.t - t_ref, o.h);
+                    g.push(a);
+                    dg.push(b);
+                } else {
+                    g.push(basis_d(s, o.t - t_ref, o.h).0);
+                }
+            }
+        }
+        self.solve(series, weights)
+    }
+
+    /// Linear solve with the current bases (after a reweighting too).
+    fn solve(&mut self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> bool {
+        let mut cost = 0.0;
+        for (p, obs) in series.iter().enumerate() {
+            match solve_probe(obs, &weights[p], &self.g[p]) {
+                Some((x, v, r)) => {
+                    self.sol[p] = (x, v);
+                    cost += r;
+                }
+                None => {
+                    self.cost = f64::INFINITY;
+                    return false;
+                }
+            }
+        }
+        self.cost = cost;
+        true
+    }
+
+    /// Gauss-Newton step for s at the projected optimum, and the Schur complement.
+    fn gn_step(&self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> Option<(Complex64, f64)> {
+        let mut grad = Complex64::new(0.0, 0.0);
+        let mut schur = 0.0;
+        for (p, obs) in series.iter().enumerate() {
+            let w = &weights[p];
+            let (x, v) = self.sol[p];
+            let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
+            let (mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+            let mut d = 0.0;
+            for i in 0..obs.len() {
+                let g = self.g[p][i];
+                let j = v * self.dg[p][i];
+                let r = obs[i].y - x - v * g;
+                let wk = w[i];
+                sw += wk;
+                sg += g * wk;
+                sq += wk * g.norm_sqr();
+                c1 += j * wk;
+                c2 += g.conj() * j * wk;
+                d += wk * j.norm_sqr();
+                grad += j.conj() * r * wk;
+            }
+            let det = sw * sq - sg.norm_sqr();
+            let proj =
+                (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
+            schur += d - proj;
+        }
+        if !(schur > 0.0) || !schur.is_finite() {
+            return None;
+        }
+        Some((grad / schur, schur))
+    }
+}
+
+/// Per-probe linear solve for given bases; returns (x, v, weighted rss) or None if
 /// singular.
 fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Complex64, f64)> {
     let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
@@ -240,38 +364,12 @@ fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Co
     }
     let x = (sy * sq - sg * sz) / det;
     let v = (sz * sw - sg.conj() * sy) / det;
+    // rss from the sums would cancel badly; do the pass.
     let mut rss = 0.0;
     for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
         rss += wk * (o.y - x - v * gk).norm_sqr();
     }
     Some((x, v, rss))
-}
-
-/// Relative times and spreads of all probes (relative to t_ref), flattened.
-struct Problem<'a> {
-    series: &'a [Vec<Obs>],
-    t_ref: f64,
-}
-
-impl Problem<'_> {
-    fn fill_basis(&self, s: Complex64, p: usize, g: &mut Vec<Complex64>) {
-        g.clear();
-        g.extend(
-            self.series[p]
-                .iter()
-                .map(|o| basis(s, o.t - self.t_ref, o.h)),
-        );
-    }
-
-    /// Projected cost at s under the given weights (None if any probe is singular).
-    fn cost(&self, s: Complex64, ws: &mut Workspace, weights: &[Vec<f64>]) -> Option<f64> {
-        let mut total = 0.0;
-        for (p, obs) in self.series.iter().enumerate() {
-            self.fill_basis(s, p, &mut ws.g);
-            total += solve_probe(obs, &weights[p], &ws.g)?.2;
-        }
-        Some(total)
-    }
 }
 
 fn clamp_s(s: Complex64, opt: &FitOptions, span: f64) -> Complex64 {
@@ -287,29 +385,70 @@ fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
         if obs.len() < 3 {
             continue;
         }
-        let mut rows = Vec::with_capacity(obs.len() - 1);
-        for pair in obs.windows(2) {
-            let dt = pair[1].t - pair[0].t;
-            if dt <= 0.0 {
-                continue;
+        // Two passes over consecutive pairs: weighted means, then the regression.
+        let (mut sw, mut md, mut mm) = (0.0, Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+        let pair = |a: &Obs, b: &Obs| -> Option<(Complex64, Complex64, f64)> {
+            let dt = b.t - a.t;
+            (dt > 0.0).then(|| {
+                (
+                    (b.y - a.y) / dt,
+                    (b.y + a.y) * 0.5,
+                    dt * dt / (1.0 / a.n + 1.0 / b.n),
+                )
+            })
+        };
+        for w in obs.windows(2) {
+            if let Some((d, m, wt)) = pair(&w[0], &w[1]) {
+                sw += wt;
+                md += d * wt;
+                mm += m * wt;
             }
-            let d = (pair[1].y - pair[0].y) / dt;
-            let m = (pair[1].y + pair[0].y) * 0.5;
-            let w = dt * dt / (1.0 / pair[0].n + 1.0 / pair[1].n);
-            rows.push((d, m, w));
         }
-        let sw: f64 = rows.iter().map(|r| r.2).sum();
         if sw <= 0.0 {
             continue;
         }
-        let md: Complex64 = rows.iter().map(|r| r.0 * r.2).sum::<Complex64>() / sw;
-        let mm: Complex64 = rows.iter().map(|r| r.1 * r.2).sum::<Complex64>() / sw;
-        for (d, m, w) in rows {
-            num += (m - mm).conj() * (d - md) * w;
-            den += w * (m - mm).norm_sqr();
+        md /= sw;
+        mm /= sw;
+        for w in obs.windows(2) {
+            if let Some((d, m, wt)) = pair(&w[0], &w[1]) {
+                num += (m - mm).conj() * (d - md) * wt;
+                den += wt * (m - mm).norm_sqr();
+            }
         }
     }
     (den > 0.0).then(|| num / den)
+}
+
+/// Huber weights from a median-based scale of the sqrt(n)-normalised residuals.
+fn reweight(
+    series: &[Vec<Obs>],
+    ev: &Eval,
+    huber_k: f64,
+    weights: &mut [Vec<f64>],
+    scratch: &mut Vec<f64>,
+) {
+    scratch.clear();
+    for (p, obs) in series.iter().enumerate() {
+        let (x, v) = ev.sol[p];
+        for (i, o) in obs.iter().enumerate() {
+            scratch.push((o.y - x - v * ev.g[p][i]).norm() * o.n.sqrt());
+        }
+    }
+    let mid = scratch.len() / 2;
+    let median = *scratch.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+    // The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
+    let sigma = median / 1.177_410_022_515_474_6;
+    if sigma <= 0.0 {
+        return;
+    }
+    let k = huber_k * sigma;
+    for (p, obs) in series.iter().enumerate() {
+        let (x, v) = ev.sol[p];
+        for (i, o) in obs.iter().enumerate() {
+            let r = (o.y - x - v * ev.g[p][i]).norm() * o.n.sqrt();
+            weights[p][i] = if r <= k { o.n } else { o.n * k / r };
+        }
+    }
 }
 
 /// Fit one shared spiral to the probes' observation series (each in time order).
@@ -322,7 +461,13 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     if used.is_empty() {
         return None;
     }
-    let series_used: Vec<Vec<Obs>> = used.iter().map(|&p| series[p].clone()).collect();
+    let owned: Vec<Vec<Obs>>;
+    let series_used: &[Vec<Obs>] = if used.len() == series.len() {
+        series
+    } else {
+        owned = used.iter().map(|&p| series[p].clone()).collect();
+        &owned
+    };
     let n_obs: usize = series_used.iter().map(|s| s.len()).sum();
     let n_par = 2 * series_used.len() + 1;
     if n_obs < n_par + 3 {
@@ -337,107 +482,80 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         .map(|s| s.first().map_or(f64::MAX, |o| o.t - o.h))
         .fold(f64::MAX, f64::min);
     let span = (t_ref - t_first).max(1e-9);
-    let prob = Problem {
-        series: &series_used,
-        t_ref,
-    };
-    let mut ws = Workspace {
-        g: Vec::with_capacity(64),
-        gp: Vec::with_capacity(64),
-        gm: Vec::with_capacity(64),
-    };
     let mut weights: Vec<Vec<f64>> = series_used
         .iter()
         .map(|s| s.iter().map(|o| o.n).collect())
         .collect();
 
-    // Starting points: the previous fit, the finite-difference estimate, and a small
-    // grid of spiral rates in both senses (no phase unwrapping anywhere).
+    // Starting points: the previous fit and the finite-difference estimate (both
+    // senses); without a previous fit also a small grid of spiral rates in both
+    // senses (no phase unwrapping anywhere).
     let mut starts: Vec<Complex64> = Vec::with_capacity(12);
     if let Some(w) = warm {
         starts.push(w);
     }
-    if let Some(d) = derivative_guess(&series_used) {
+    if let Some(d) = derivative_guess(series_used) {
         starts.push(d);
         starts.push(Complex64::new(d.re, -d.im));
     }
-    let base = std::f64::consts::PI / span;
-    for k in [0.25, 1.0, 2.0, 4.0] {
-        starts.push(Complex64::new(0.0, k * base));
-        starts.push(Complex64::new(0.0, -k * base));
+    if warm.is_none() {
+        let base = std::f64::consts::PI / span;
+        for k in [0.25, 1.0, 2.0, 4.0] {
+            starts.push(Complex64::new(0.0, k * base));
+            starts.push(Complex64::new(0.0, -k * base));
+        }
     }
+    let p = series_used.len();
+    let mut cur = Eval::new(p);
+    let mut cand = Eval::new(p);
     let mut best: Option<(f64, Complex64)> = None;
     for s0 in starts {
         let s0 = clamp_s(s0, opt, span);
-        if let Some(c) = prob.cost(s0, &mut ws, &weights)
-            && best.is_none_or(|b| c < b.0)
+        if cand.compute(series_used, t_ref, s0, &weights, false)
+            && best.is_none_or(|b| cand.cost < b.0)
         {
-            best = Some((c, s0));
+            best = Some((cand.cost, s0));
         }
     }
-    let (_, mut s) = best?;
+    let (_, s0) = best?;
+    if !cur.compute(series_used, t_ref, s0, &weights, true) {
+        return None;
+    }
 
+    // Gauss-Newton with a step-halving line search; Huber reweighting on the first
+    // iterations (3 rounds), then iterate to convergence under fixed weights.
     let mut iterations = 0;
-    let mut u = Vec::with_capacity(n_obs);
-    for round in 0..4 {
-        // Gauss-Newton on s with fixed weights.
-        let mut cost = prob.cost(s, &mut ws, &weights)?;
-        for _ in 0..30 {
-            iterations += 1;
-            let (step, _) = gn_step(&prob, s, &weights, span, &mut ws)?;
-            let mut lambda = 1.0;
-            let mut improved = false;
-            for _ in 0..10 {
-                let cand = clamp_s(s + step * lambda, opt, span);
-                if let Some(c) = prob.cost(cand, &mut ws, &weights)
-                    && c <= cost
-                {
-                    let moved = (cand - s).norm();
-                    s = cand;
-                    cost = c;
-                    improved = moved > 0.0;
-                    break;
-                }
-                lambda *= 0.5;
+    let mut reweights = 0;
+    let mut scratch = Vec::with_capacity(n_obs);
+    for it in 0..40 {
+        iterations += 1;
+        if reweights < 3 && it % 2 == 1 {
+            reweight(series_used, &cur, opt.huber_k, &mut weights, &mut scratch);
+            reweights += 1;
+            if !cur.solve(series_used, &weights) {
+                return None;
             }
-            if !improved || (step * lambda).norm() * span < 1e-9 {
+        }
+        let (step, _) = cur.gn_step(series_used, &weights)?;
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..10 {
+            let s_new = clamp_s(cur.s + step * lambda, opt, span);
+            if cand.compute(series_used, t_ref, s_new, &weights, true) && cand.cost <= cur.cost {
+                std::mem::swap(&mut cur, &mut cand);
+                accepted = true;
                 break;
             }
+            lambda *= 0.5;
         }
-        if round == 3 {
+        let small = (step * lambda).norm() * span < 1e-7;
+        if (!accepted || small) && reweights >= 3 {
             break;
-        }
-        // Huber reweighting from a median-based scale of sqrt(n)-normalised residuals.
-        u.clear();
-        let mut resid: Vec<Vec<f64>> = Vec::with_capacity(series_used.len());
-        for (p, obs) in series_used.iter().enumerate() {
-            prob.fill_basis(s, p, &mut ws.g);
-            let (x, v, _) = solve_probe(obs, &weights[p], &ws.g)?;
-            let r: Vec<f64> = obs
-                .iter()
-                .zip(&ws.g)
-                .map(|(o, &g)| (o.y - x - v * g).norm() * o.n.sqrt())
-                .collect();
-            u.extend_from_slice(&r);
-            resid.push(r);
-        }
-        u.sort_unstable_by(|a, b| a.total_cmp(b));
-        // Median of a Rayleigh variable is sigma * sqrt(2 ln 2).
-        let sigma = u[u.len() / 2] / 1.177_410_022_515_474_6;
-        if sigma <= 0.0 {
-            break;
-        }
-        let k = opt.huber_k * sigma;
-        for (p, obs) in series_used.iter().enumerate() {
-            for (i, o) in obs.iter().enumerate() {
-                let r = resid[p][i];
-                weights[p][i] = if r <= k { o.n } else { o.n * k / r };
-            }
         }
     }
 
-    // Final quantities.
-    let (_, schur) = gn_step(&prob, s, &weights, span, &mut ws)?;
+    // Final quantities under the final weights.
+    let (_, schur) = cur.gn_step(series_used, &weights)?;
     let mut probes = vec![
         ProbeSolution {
             x_now: Complex64::new(0.0, 0.0),
@@ -446,13 +564,10 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         };
         series.len()
     ];
-    let mut rss = 0.0;
     let mut rss_const = 0.0;
     let mut samples = 0.0;
     for (p, obs) in series_used.iter().enumerate() {
-        prob.fill_basis(s, p, &mut ws.g);
-        let (x, v, r) = solve_probe(obs, &weights[p], &ws.g)?;
-        rss += r;
+        let (x, v) = cur.sol[p];
         let sw: f64 = weights[p].iter().sum();
         let mean: Complex64 = obs
             .iter()
@@ -472,13 +587,14 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
             obs: obs.len(),
         };
     }
+    let rss = cur.cost;
     let dof = (2 * n_obs - 2 * n_par) as f64;
     let sigma_r = (rss / dof).sqrt();
     if !(schur > 0.0) || !sigma_r.is_finite() {
         return None;
     }
     Some(SpiralFit {
-        s,
+        s: cur.s,
         sigma_s: sigma_r / schur.sqrt(),
         sigma: sigma_r,
         probes,
@@ -490,50 +606,6 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         samples,
         iterations,
     })
-}
-
-/// Gauss-Newton step for s at the projected optimum, and the Schur complement S.
-fn gn_step(
-    prob: &Problem<'_>,
-    s: Complex64,
-    weights: &[Vec<f64>],
-    span: f64,
-    ws: &mut Workspace,
-) -> Option<(Complex64, f64)> {
-    let delta = 1e-4 / span;
-    let mut grad = Complex64::new(0.0, 0.0);
-    let mut schur = 0.0;
-    for (p, obs) in prob.series.iter().enumerate() {
-        let w = &weights[p];
-        prob.fill_basis(s, p, &mut ws.g);
-        let (x, v, _) = solve_probe(obs, w, &ws.g)?;
-        prob.fill_basis(s + delta, p, &mut ws.gp);
-        prob.fill_basis(s - delta, p, &mut ws.gm);
-        let (gp, gm) = (&ws.gp, &ws.gm);
-        let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
-        let (mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
-        let mut d = 0.0;
-        for i in 0..obs.len() {
-            let g = ws.g[i];
-            let j = v * (gp[i] - gm[i]) / (2.0 * delta);
-            let r = obs[i].y - x - v * g;
-            let wk = w[i];
-            sw += wk;
-            sg += g * wk;
-            sq += wk * g.norm_sqr();
-            c1 += j * wk;
-            c2 += g.conj() * j * wk;
-            d += wk * j.norm_sqr();
-            grad += j.conj() * r * wk;
-        }
-        let det = sw * sq - sg.norm_sqr();
-        let proj = (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
-        schur += d - proj;
-    }
-    if !(schur > 0.0) || !schur.is_finite() {
-        return None;
-    }
-    Some((grad / schur, schur))
 }
 
 #[cfg(test)]
@@ -562,6 +634,24 @@ mod tests {
         assert!((g - mean).norm() < 1e-6 * mean.norm(), "{g} {mean}");
         // Regular at s = 0.
         assert!((basis(Complex64::new(0.0, 0.0), -5.0, 2.0) + 5.0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn basis_derivative_matches_finite_differences() {
+        for (s, t, h) in [
+            (Complex64::new(2e-4, -3e-3), -600.0, 8.0),
+            (Complex64::new(-1e-3, 2e-3), -3000.0, 400.0),
+            (Complex64::new(1e-7, 1e-7), -10.0, 2.0),
+            (Complex64::new(5e-4, 0.0), -1200.0, 0.0),
+        ] {
+            let d = 1e-7;
+            let fd = (basis(s + d, t, h) - basis(s - d, t, h)) / (2.0 * d);
+            let (_, an) = basis_d(s, t, h);
+            assert!(
+                (fd - an).norm() < 1e-6 * an.norm(),
+                "{s} {t} {h}: {fd} {an}"
+            );
+        }
     }
 
     #[test]

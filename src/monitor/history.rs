@@ -134,12 +134,14 @@ impl History {
                 self.levels.push(Vec::with_capacity(per_level));
             }
             let level = &mut self.levels[k];
-            level.push(b);
-            if level.len() > per_level {
+            // Merge the two oldest before pushing, so a level never exceeds its
+            // capacity (no reallocation, memory exactly per_level bins).
+            if level.len() >= per_level {
                 let a = level.remove(0);
                 let c = level.remove(0);
                 carry = Some(Bin::merge(&a, &c));
             }
+            level.push(b);
             k += 1;
         }
     }

@@ -1,0 +1,127 @@
+//! Monitor benchmark (SPEC.md "Performance targets"): samples/s through the Monitor
+//! and bytes of state per probe per hour of fit window.
+//!
+//! Run: `cargo bench --bench monitor` (or `cargo bench --profile dev --bench monitor`
+//! to reuse the shared debug build). Figures are printed beside their targets and as
+//! ratios to a baseline measured in the same run: the bare cost of turning the same
+//! samples into phasors and summing them, the least any consumer of the samples pays.
+
+use std::collections::HashMap;
+use std::hint::black_box;
+use std::time::Instant;
+
+use num_complex::Complex64;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use spiralwatch::monitor::Monitor;
+use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
+use spiralwatch::sample::{Phasor, Sample, Vector1X};
+
+const T0: i64 = 1_765_584_000_000_000_000;
+
+fn machine(window_s: f64) -> MachineConfig {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/machines/tg9.toml");
+    let text = std::fs::read_to_string(path).expect("tg9 machine file");
+    let mut cfg = MachineConfig::from_toml_str(&text, path).expect("valid tg9 machine file");
+    cfg.model = None;
+    cfg.hot_spots.clear();
+    cfg.fit.window_s = window_s;
+    cfg
+}
+
+/// 18 probes at 1 Hz: a slow spiral (period 40 min, e-folding 6 h) with noise.
+fn samples(cfg: &MachineConfig, hours: f64) -> Vec<Sample> {
+    let mut rng = StdRng::seed_from_u64(1);
+    let s = Complex64::new(1.0 / 21600.0, -std::f64::consts::TAU / 2400.0);
+    let mut out = Vec::new();
+    let secs = (hours * 3600.0) as i64;
+    for k in 0..secs {
+        let t = k as f64;
+        let spiral = (s * t).exp();
+        for (i, p) in cfg.probes.iter().enumerate() {
+            let x = Complex64::from_polar(40.0, 0.3 * i as f64)
+                + Complex64::from_polar(5.0, 0.5 * i as f64) * spiral
+                + Complex64::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0));
+            out.push(Sample::Vector(Vector1X {
+                stamp_ns: T0 + k * 1_000_000_000 + i as i64 * 1000,
+                machine: cfg.machine.clone(),
+                probe: p.id.clone(),
+                speed_rpm: 3000.0 + rng.random_range(-1.0..1.0),
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: -x.arg().to_degrees(),
+            }));
+        }
+    }
+    out
+}
+
+fn baseline(samples: &[Sample]) -> f64 {
+    let start = Instant::now();
+    let mut acc = Complex64::new(0.0, 0.0);
+    for s in samples {
+        if let Sample::Vector(v) = black_box(s) {
+            acc += Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+        }
+    }
+    black_box(acc);
+    samples.len() as f64 / start.elapsed().as_secs_f64()
+}
+
+fn run(cfg: &MachineConfig, samples: &[Sample]) -> (f64, Monitor, usize) {
+    let mut mon = Monitor::new(
+        MonitorConfig::new(vec![cfg.clone()]).unwrap(),
+        HashMap::new(),
+    );
+    let mut out = Vec::new();
+    let mut events = 0;
+    let start = Instant::now();
+    for s in samples {
+        mon.ingest(s, &mut out);
+        events += out.len();
+        out.clear();
+    }
+    let rate = samples.len() as f64 / start.elapsed().as_secs_f64();
+    (rate, mon, events)
+}
+
+fn main() {
+    let hours = 24.0;
+    println!("spiralwatch monitor benchmark: tg9 machine, 18 probes at 1 Hz, {hours} h of trace");
+    for window_h in [2.0, 24.0] {
+        let cfg = machine(window_h * 3600.0);
+        let data = samples(&cfg, hours);
+        let base = baseline(&data);
+        let (rate, mon, events) = run(&cfg, &data);
+        let fits = mon.counters().machines[&cfg.machine].fits;
+        let bytes: Vec<usize> = cfg
+            .probes
+            .iter()
+            .map(|p| mon.probe_state_bytes(&cfg.machine, &p.id).unwrap())
+            .collect();
+        let max_bytes = *bytes.iter().max().unwrap() as f64;
+        let mut no_fit = cfg.clone();
+        no_fit.fit.refit_interval_s = 1e9;
+        let (rate_ingest, _, _) = run(&no_fit, &data);
+        println!("fit window {window_h} h:");
+        println!(
+            "  throughput      {:>12.0} samples/s   target >= 1e6/s: {:.2}x target; {:.3}x the bare phasor loop ({:.0}/s)",
+            rate,
+            rate / 1e6,
+            rate / base,
+            base
+        );
+        println!(
+            "  per sample      {:>12.1} ns (refits: {fits}, events: {events}); without refits {:.1} ns, so {:.0} us per refit",
+            1e9 / rate,
+            1e9 / rate_ingest,
+            (1.0 / rate - 1.0 / rate_ingest) * data.len() as f64 / fits as f64 * 1e6
+        );
+        println!(
+            "  state per probe {:>12.0} B = {:.0} B per hour of window   target <= 1024 B/h: {:.2}x the limit",
+            max_bytes,
+            max_bytes / window_h,
+            max_bytes / window_h / 1024.0
+        );
+    }
+}
