@@ -47,6 +47,9 @@ pub struct FitOptions {
     pub max_efolds: f64,
     /// Huber threshold in units of the noise sigma (per component).
     pub huber_k: f64,
+    /// Try the finite-difference start (both senses) besides the warm start; always
+    /// done, with a grid of rates, when there is no warm start.
+    pub explore: bool,
 }
 
 impl Default for FitOptions {
@@ -55,6 +58,7 @@ impl Default for FitOptions {
             max_rate: 0.1,
             max_efolds: 12.0,
             huber_k: 3.0,
+            explore: true,
         }
     }
 }
@@ -135,30 +139,46 @@ impl SpiralFit {
 
     /// First time after the newest data at which probe `p`'s projected amplitude
     /// reaches `level` (um pp), searched up to `limit` s; Some(0) if already there.
+    ///
+    /// With `X(tau) = X0 + B exp(s tau)`, `|B| e^(alpha tau) - |X0| <= |X| <=
+    /// |X0| + |B| e^(alpha tau)`: the crossing lies between the times those bounds
+    /// reach the level, so only that bracket is scanned (steps of 1/32 turn).
     pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
-        if self.project(p, 0.0).norm() >= level {
+        let level2 = level * level;
+        let above = |t: f64| self.project(p, t).norm_sqr() >= level2;
+        if above(0.0) {
             return Some(0.0);
         }
-        if self.s.re <= 0.0 && self.s.norm() * self.span > 1e-6 {
-            // A decaying spiral: the amplitude is bounded by |X0| + |B| from now on.
-            let (x0, b) = self.centre_and_radius(p)?;
-            if x0.norm() + b.norm() < level {
-                return None;
+        let (mut t_lo, mut t_hi) = (0.0, limit);
+        if let Some((x0, b)) = self.centre_and_radius(p) {
+            let (r0, rb, a) = (x0.norm_sqr().sqrt(), b.norm_sqr().sqrt(), self.s.re);
+            if a <= 0.0 {
+                // Decaying or neutral: bounded by |X0| + |B| from now on.
+                if r0 + rb < level {
+                    return None;
+                }
+            } else if rb > 0.0 {
+                if level > r0 {
+                    t_lo = ((level - r0) / rb).ln().max(0.0) / a;
+                }
+                t_hi = (((level + r0) / rb).ln().max(0.0) / a).min(limit);
+                if t_lo > limit {
+                    return None;
+                }
             }
         }
         let rate = self.s.im.abs().max(1e-12);
         let step = (std::f64::consts::TAU / rate / 32.0)
-            .min(limit / 256.0)
-            .max(1.0);
-        let mut prev = 0.0;
-        let mut tau = step;
-        while tau <= limit + step {
-            let t = tau.min(limit);
-            if self.project(p, t).norm() >= level {
+            .min((t_hi - t_lo).max(1.0) / 16.0)
+            .max(0.5);
+        let mut prev = t_lo;
+        let mut t = t_lo;
+        loop {
+            if above(t) {
                 let (mut lo, mut hi) = (prev, t);
                 for _ in 0..40 {
                     let mid = 0.5 * (lo + hi);
-                    if self.project(p, mid).norm() >= level {
+                    if above(mid) {
                         hi = mid;
                     } else {
                         lo = mid;
@@ -166,13 +186,12 @@ impl SpiralFit {
                 }
                 return Some(hi);
             }
-            if t >= limit {
-                break;
+            if t >= t_hi {
+                return None;
             }
             prev = t;
-            tau += step;
+            t = (t + step).min(t_hi);
         }
-        None
     }
 }
 
@@ -431,7 +450,7 @@ fn reweight(
     for (p, obs) in series.iter().enumerate() {
         let (x, v) = ev.sol[p];
         for (i, o) in obs.iter().enumerate() {
-            scratch.push((o.y - x - v * ev.g[p][i]).norm() * o.n.sqrt());
+            scratch.push(((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt());
         }
     }
     let mid = scratch.len() / 2;
@@ -445,7 +464,7 @@ fn reweight(
     for (p, obs) in series.iter().enumerate() {
         let (x, v) = ev.sol[p];
         for (i, o) in obs.iter().enumerate() {
-            let r = (o.y - x - v * ev.g[p][i]).norm() * o.n.sqrt();
+            let r = ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt();
             weights[p][i] = if r <= k { o.n } else { o.n * k / r };
         }
     }
@@ -494,7 +513,9 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     if let Some(w) = warm {
         starts.push(w);
     }
-    if let Some(d) = derivative_guess(series_used) {
+    if (opt.explore || warm.is_none())
+        && let Some(d) = derivative_guess(series_used)
+    {
         starts.push(d);
         starts.push(Complex64::new(d.re, -d.im));
     }
@@ -523,13 +544,16 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     }
 
     // Gauss-Newton with a step-halving line search; Huber reweighting on the first
-    // iterations (3 rounds), then iterate to convergence under fixed weights.
+    // iterations (3 rounds from a cold start, 2 from a warm one, which starts near the
+    // optimum), then iterate to convergence under fixed weights.
     let mut iterations = 0;
     let mut reweights = 0;
+    let rounds = if warm.is_some() { 2 } else { 3 };
     let mut scratch = Vec::with_capacity(n_obs);
     for it in 0..40 {
         iterations += 1;
-        if reweights < 3 && it % 2 == 1 {
+        let due = if warm.is_some() { it < 2 } else { it % 2 == 1 };
+        if reweights < rounds && due {
             reweight(series_used, &cur, opt.huber_k, &mut weights, &mut scratch);
             reweights += 1;
             if !cur.solve(series_used, &weights) {
@@ -537,6 +561,12 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
             }
         }
         let (step, _) = cur.gn_step(series_used, &weights)?;
+        if step.norm() * span < 1e-7 {
+            if reweights >= rounds {
+                break;
+            }
+            continue;
+        }
         let mut lambda = 1.0;
         let mut accepted = false;
         for _ in 0..10 {
@@ -549,7 +579,7 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
             lambda *= 0.5;
         }
         let small = (step * lambda).norm() * span < 1e-7;
-        if (!accepted || small) && reweights >= 3 {
+        if (!accepted || small) && reweights >= rounds {
             break;
         }
     }

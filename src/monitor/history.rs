@@ -241,7 +241,36 @@ pub struct Screen {
 
 const SCREEN_LEN: usize = 7;
 
+/// Median of up to 7 values; a branch-free sorting network for the full ring (the
+/// per-sample hot path), a sort otherwise.
 fn median7(v: &mut [f64]) -> f64 {
+    if v.len() == SCREEN_LEN {
+        let mut a = [v[0], v[1], v[2], v[3], v[4], v[5], v[6]];
+        const NET: [(usize, usize); 16] = [
+            (0, 6),
+            (2, 3),
+            (4, 5),
+            (0, 2),
+            (1, 4),
+            (3, 6),
+            (0, 1),
+            (2, 5),
+            (3, 4),
+            (1, 2),
+            (4, 6),
+            (2, 3),
+            (4, 5),
+            (1, 2),
+            (3, 4),
+            (5, 6),
+        ];
+        for (i, j) in NET {
+            let (x, y) = (a[i], a[j]);
+            a[i] = x.min(y);
+            a[j] = x.max(y);
+        }
+        return a[3];
+    }
     v.sort_unstable_by(|a, b| a.total_cmp(b));
     let n = v.len();
     if n % 2 == 1 {
@@ -267,9 +296,9 @@ impl Screen {
                 im[i] = p[1];
             }
             let med = Complex64::new(median7(&mut re[..n]), median7(&mut im[..n]));
-            let dev = (y - med).norm();
+            let dev = (y - med).norm_sqr().sqrt();
             // Floor: 0.5 um pp plus 0.5% of the amplitude (noise-free data).
-            let floor = 0.5 + 0.005 * med.norm();
+            let floor = 0.5 + 0.005 * med.norm_sqr().sqrt();
             let scale = self.scale.max(floor / 3.0);
             if full && dev > k * scale {
                 verdict = true;
@@ -335,6 +364,21 @@ mod tests {
         h.bins(&mut bins);
         assert!(bins[0].t >= 100_000.0 - 7200.0);
         assert!(bins.len() <= 8 * 7);
+    }
+
+    #[test]
+    fn median_network_is_a_median() {
+        let mut seed = 3u64;
+        for _ in 0..1000 {
+            let mut v = [0.0; 7];
+            for x in v.iter_mut() {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                *x = (seed >> 40) as f64;
+            }
+            let mut sorted = v;
+            sorted.sort_by(|a, b| a.total_cmp(b));
+            assert_eq!(median7(&mut v), sorted[3]);
+        }
     }
 
     #[test]

@@ -161,6 +161,7 @@ struct MachineState {
     finding: Option<Finding>,
     last_finding: Option<Finding>,
     warm_s: Option<[f64; 2]>,
+    segment_fits: u64,
     predictions: Vec<CandidatePrediction>,
     predicted_at: Option<(f64, Option<f64>)>,
     model_unstable: bool,
@@ -362,6 +363,7 @@ fn new_machine(config: MachineConfig, unconfigured: bool) -> MachineState {
         finding: None,
         last_finding: None,
         warm_s: None,
+        segment_fits: 0,
         predictions: Vec::new(),
         predicted_at: None,
         model_unstable: false,
@@ -1130,8 +1132,12 @@ impl Monitor {
                 }
                 let span_ok = t_min < f64::MAX && t_now - t_min >= m.config.fit.min_fit_s;
                 if span_ok && !series.is_empty() {
+                    // Explore other starting points on every 8th refit of a segment (and
+                    // whenever there is no previous fit); otherwise refine the last s.
+                    m.segment_fits += 1;
                     let opt = FitOptions {
                         max_rate: std::f64::consts::PI / (2.0 * m.config.fit.resolution_s),
+                        explore: m.segment_fits % 8 == 1,
                         ..FitOptions::default()
                     };
                     let warm = m.warm_s.map(|w| Complex64::new(w[0], w[1]));
@@ -1207,6 +1213,7 @@ fn reset_segment(m: &mut MachineState, stamp: StampNs, speed: Option<f64>) {
         p.screen.clear();
     }
     m.warm_s = None;
+    m.segment_fits = 0;
     m.finding = None;
     m.segment = speed.map(|s| Segment {
         start_ns: stamp,
