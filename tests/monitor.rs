@@ -946,3 +946,89 @@ fn tg9_spiral_from_the_models_eigenvalue_is_attributed_and_identified() {
     assert!(warn.predicted.iter().any(|p| p.hot_spot == "sliprings"));
     assert_eq!(warn.extra["best_candidate"], "B8-journal");
 }
+
+#[test]
+fn a_backward_clock_jump_restarts_instead_of_stalling() {
+    let mut mon = monitor(1);
+    let mut out = Vec::new();
+    for k in 0..100 {
+        let t = 7200.0 + k as f64;
+        mon.ingest(
+            &vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)),
+            &mut out,
+        );
+    }
+    // The source's clock is set back by two hours and stays there.
+    for k in 0..100 {
+        let t = k as f64;
+        mon.ingest(
+            &vec1x("m1", "P0", t, 3000.0, Complex64::new(50.0, 0.0)),
+            &mut out,
+        );
+    }
+    let c = &mon.counters().machines["m1"];
+    assert_eq!(c.rejected_by_reason["out_of_order"], 29);
+    assert_eq!(c.accepted, 171);
+    let jump: Vec<&Event> = out
+        .iter()
+        .filter(|e| e.extra["reason"] == "clock_jump")
+        .collect();
+    assert_eq!(jump.len(), 1);
+    assert!(
+        jump[0].message.contains("jumped back"),
+        "{}",
+        jump[0].message
+    );
+    assert_eq!(
+        mon.status("m1").unwrap().probes[0].last_stamp_ns,
+        Some(T0 + 99 * SEC)
+    );
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// Arbitrary values and stamps never panic, and every sample is either accepted
+    /// or rejected with a reason.
+    #[test]
+    fn arbitrary_samples_never_panic(
+        rows in proptest::collection::vec(
+            (0i64..5_000, proptest::num::f64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, 0usize..4, proptest::bool::ANY),
+            1..300,
+        )
+    ) {
+        let mut mon = Monitor::new(
+            MonitorConfig { accept_unconfigured: true, ..MonitorConfig::new(vec![machine_cfg(2)]).unwrap() },
+            HashMap::new(),
+        );
+        let mut out = Vec::new();
+        for (dt, speed, amp, lag, probe, oil) in &rows {
+            let stamp = T0 + dt * SEC;
+            let s = if *oil {
+                Sample::Oil(OilState {
+                    stamp_ns: stamp,
+                    machine: ["m1", "mx"][probe % 2].into(),
+                    bearing: "B8".into(),
+                    inlet_temperature_c: *amp,
+                    flow_l_min: *lag,
+                })
+            } else {
+                Sample::Vector(Vector1X {
+                    stamp_ns: stamp,
+                    machine: ["m1", "mx"][probe / 2].into(),
+                    probe: format!("P{probe}"),
+                    speed_rpm: *speed,
+                    amplitude_um_pp: *amp,
+                    phase_lag_deg: *lag,
+                })
+            };
+            mon.ingest(&s, &mut out);
+            mon.tick(stamp, &mut out);
+        }
+        let c = mon.counters();
+        proptest::prop_assert_eq!(c.accepted + c.rejected, rows.len() as u64);
+        let snap = serde_json::to_string(&mon.snapshot()).unwrap();
+        let back: MonitorSnapshot = serde_json::from_str(&snap).unwrap();
+        let cfg = MonitorConfig { accept_unconfigured: true, ..MonitorConfig::new(vec![machine_cfg(2)]).unwrap() };
+        proptest::prop_assert!(Monitor::restore(cfg, HashMap::new(), back).is_ok());
+    }
+}

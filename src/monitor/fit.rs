@@ -358,7 +358,7 @@ impl Eval {
                 (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
             schur += d - proj;
         }
-        if !(schur > 0.0) || !schur.is_finite() {
+        if !schur.is_finite() || schur <= 0.0 {
             return None;
         }
         Some((grad / schur, schur))
@@ -378,7 +378,7 @@ fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Co
         sz += gk.conj() * o.y * wk;
     }
     let det = sw * sq - sg.norm_sqr();
-    if !(det > 1e-12 * sw * sq) || !det.is_finite() {
+    if !det.is_finite() || det <= 1e-12 * sw * sq {
         return None;
     }
     let x = (sy * sq - sg * sz) / det;
@@ -620,7 +620,7 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     let rss = cur.cost;
     let dof = (2 * n_obs - 2 * n_par) as f64;
     let sigma_r = (rss / dof).sqrt();
-    if !(schur > 0.0) || !sigma_r.is_finite() {
+    if !schur.is_finite() || schur <= 0.0 || !sigma_r.is_finite() {
         return None;
     }
     Some(SpiralFit {

@@ -35,6 +35,8 @@ pub use config::ConfigError;
 
 const NS: f64 = 1e-9;
 const SNAPSHOT_VERSION: u32 = 1;
+/// This many consecutive late samples of one probe are taken as a backward clock jump.
+const CLOCK_JUMP_RUN: u32 = 30;
 /// Bound on the data-quality rate-limit table for unknown machines.
 const MAX_UNKNOWN_KEYS: usize = 256;
 
@@ -114,6 +116,8 @@ struct ProbeState {
     last_stamp: Option<StampNs>,
     dt_ewma_s: f64,
     stale: bool,
+    /// Consecutive late (out-of-order) samples; a long run is a clock jump.
+    ooo_run: u32,
 }
 
 impl ProbeState {
@@ -125,6 +129,7 @@ impl ProbeState {
             last_stamp: None,
             dt_ewma_s: 0.0,
             stale: false,
+            ooo_run: 0,
         }
     }
 }
@@ -677,7 +682,6 @@ impl Monitor {
             self.reject_inner(stamp, Some(&v.machine), Some(&v.probe), key, msg, out);
             return;
         }
-        let interval = self.config.data_quality_interval_s;
         let m = self.machines.get_mut(&v.machine).expect("machine exists");
         let pi = match m.probes.iter().position(|p| p.id == v.probe) {
             Some(i) => i,
@@ -687,6 +691,7 @@ impl Monitor {
             }
         };
         // Stamp order per probe.
+        let mut pending: Vec<Event> = Vec::new();
         if let Some(last) = m.probes[pi].last_stamp {
             if stamp == last {
                 let msg = format!(
@@ -708,7 +713,37 @@ impl Monitor {
                     Some(seg) => !m.probes[pi].history.accepts(secs(stamp - seg.start_ns)),
                     None => true,
                 };
-                if late || m.segment.as_ref().is_some_and(|s| stamp < s.start_ns) {
+                let late = late || m.segment.as_ref().is_some_and(|s| stamp < s.start_ns);
+                if late && m.probes[pi].ooo_run + 1 >= CLOCK_JUMP_RUN {
+                    // The source's clock went back for good: restart on its new time
+                    // line instead of rejecting it forever.
+                    let msg = format!(
+                        "The clock of {}/{} jumped back by {}: {} samples in a row were older than the newest one, so the machine's history restarts on the new time line.",
+                        v.machine,
+                        v.probe,
+                        fmt_dur(secs(last - stamp)),
+                        CLOCK_JUMP_RUN
+                    );
+                    reset_segment(m, stamp, None);
+                    for p in m.probes.iter_mut() {
+                        p.last_stamp = None;
+                        p.ooo_run = 0;
+                    }
+                    m.clock_ns = None;
+                    m.last_eval_ns = None;
+                    if let Some(ev) = dq_event(
+                        m,
+                        stamp,
+                        "clock_jump",
+                        vec![v.probe.clone()],
+                        msg,
+                        extra_reason("clock_jump"),
+                        0.0,
+                    ) {
+                        pending.push(ev);
+                    }
+                } else if late {
+                    m.probes[pi].ooo_run += 1;
                     let msg = format!(
                         "A 1X sample of {}/{} was rejected: its stamp {} is {:.3} s older than the probe's newest sample (out of order).",
                         v.machine,
@@ -734,8 +769,8 @@ impl Monitor {
         let prev_clock = m.clock_ns;
         m.clock_ns = Some(prev_clock.map_or(stamp, |c| c.max(stamp)));
 
+        m.probes[pi].ooo_run = 0;
         // Resumed probe.
-        let mut pending: Vec<Event> = Vec::new();
         if m.probes[pi].stale {
             m.probes[pi].stale = false;
             let msg = format!("Probe {}/{} delivers samples again.", v.machine, v.probe);
@@ -764,12 +799,9 @@ impl Monitor {
             Some(seg) => !running || (v.speed_rpm - seg.ref_speed_rpm).abs() > tol || gap_reset,
         };
         if new_seg {
-            let was = m.segment.is_some();
             reset_segment(m, stamp, running.then_some(v.speed_rpm));
-            if was || running {
-                if let Some(c) = self.counters.machines.get_mut(&v.machine) {
-                    c.segments += u64::from(running);
-                }
+            if running && let Some(c) = self.counters.machines.get_mut(&v.machine) {
+                c.segments += 1;
             }
         }
         let m = self.machines.get_mut(&v.machine).expect("machine exists");
@@ -805,7 +837,6 @@ impl Monitor {
         if screened && let Some(c) = self.counters.machines.get_mut(&v.machine) {
             c.outliers += 1;
         }
-        let _ = interval;
         for ev in pending {
             self.emit(ev, out);
         }
@@ -821,18 +852,16 @@ impl Monitor {
 
     fn ingest_oil(&mut self, o: &OilState, out: &mut Vec<Event>) {
         let stamp = o.stamp_ns;
-        let bad_flow = !o.flow_l_min.is_nan() && !(o.flow_l_min.is_finite() && o.flow_l_min >= 0.0);
+        let bad_flow = !o.flow_l_min.is_nan() && (o.flow_l_min.is_infinite() || o.flow_l_min < 0.0);
         if !o.inlet_temperature_c.is_finite()
             || !(-40.0..=200.0).contains(&o.inlet_temperature_c)
             || bad_flow
         {
-            let known = self.machines.contains_key(&o.machine);
             let key = if o.inlet_temperature_c.is_finite() && !o.flow_l_min.is_infinite() {
                 "out_of_range"
             } else {
                 "non_finite"
             };
-            let _ = known;
             self.reject_inner(
                 stamp,
                 Some(&o.machine),
@@ -1314,7 +1343,6 @@ fn assess(
     let rotation = arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > 1.96 * f.sigma_s;
     let t0_ns = seg_start + to_ns(f.t_ref);
     let start_ns = seg_start + to_ns(f.t_ref - f.span);
-    let mut lead = 0;
     let mut lead_amp = -1.0;
     let mut fits = Vec::new();
     let mut ttd: Option<f64> = None;
@@ -1324,7 +1352,6 @@ fn assess(
         let amp = sol.x_now.norm();
         if amp > lead_amp {
             lead_amp = amp;
-            lead = i;
         }
         let cr = f.centre_and_radius(i);
         fits.push(ProbeFit {
@@ -1343,17 +1370,14 @@ fn assess(
             ttd = Some(ttd.map_or(t, |x: f64| x.min(t)));
         }
     }
-    let _ = lead;
     let measured = Measured {
         growth_rate_per_s: alpha,
         growth_rate_ci95: [alpha - half, alpha + half],
-        spiral_period_s: rotation.then(|| std::f64::consts::TAU / beta.abs()),
-        direction: rotation.then(|| {
-            if beta < 0.0 {
-                Direction::AgainstRotation
-            } else {
-                Direction::WithRotation
-            }
+        spiral_period_s: rotation.then_some(std::f64::consts::TAU / beta.abs()),
+        direction: rotation.then_some(if beta < 0.0 {
+            Direction::AgainstRotation
+        } else {
+            Direction::WithRotation
         }),
         amplitude_um_pp: lead_amp.max(0.0),
         fit_window_s: f.span,
