@@ -121,7 +121,9 @@ pub fn threshold(
             break;
         };
         let s_new = C64::new(0.0, w);
-        let done = (s_new - s).norm() <= 1e-15 * (omega * 1e-6 + q + w.abs());
+        // p depends on s only through H(i Omega + s), weakly: a relative change of
+        // 1e-11 in s leaves the threshold exact far below the chart's resolution.
+        let done = (s_new - s).norm() <= 1e-11 * (q + w.abs());
         s = s_new;
         result = Some((p, w));
         if done {

@@ -8,6 +8,7 @@ pub mod dense;
 pub mod estimate;
 pub mod modes;
 pub mod predictor;
+pub mod slow;
 pub mod structure;
 pub mod thermal;
 

@@ -249,7 +249,7 @@ pub fn solve_exponent(
     let mut g0 = g(s0)?;
     let mut s1 = s0 + g0;
     let mut iterations = 1;
-    let mut last_step = f64::INFINITY;
+    let mut last_step = g0.norm();
     loop {
         let g1 = g(s1)?;
         iterations += 1;
@@ -273,9 +273,14 @@ pub fn solve_exponent(
         g0 = g1;
         s1 += step;
         let size = s1.norm().max(q);
-        // Converged, or stagnant at the rounding level of the receptance.
+        // The secant converges superlinearly (error of the new iterate about
+        // step^2 / previous step); the coupling is weak (p small), so this estimate is
+        // reliable and saves the confirming evaluation. Also stop when stagnant at the
+        // rounding level of the receptance.
+        let predicted_error = step.norm() * step.norm() / last_step;
         if step.norm() <= 1e-13 * size
             || g1.norm() == 0.0
+            || predicted_error <= 1e-14 * size
             || (iterations > 6 && step.norm() <= 1e-10 * size && step.norm() >= last_step)
         {
             return Ok((s1, iterations));
