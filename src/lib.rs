@@ -9,5 +9,6 @@
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
 pub mod cli;
+pub mod io;
 pub mod monitor;
 pub mod sample;

@@ -1,0 +1,6 @@
+//! Inputs and outputs on disk and on the wire: the payload codec shared by Zenoh and
+//! MCAP ([`payload`]), MCAP traces ([`trace`]), the `spiral_msgs` schemas ([`schema`])
+//! and CSV logs ([`csv_log`]).
+
+pub(crate) mod cdr;
+pub mod payload;
