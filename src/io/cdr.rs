@@ -85,7 +85,9 @@ impl<'a> CdrReader<'a> {
     fn take(&mut self, field: &'static str, size: usize) -> Result<&'a [u8], CdrError> {
         let a = size.min(self.max_align);
         let start = (self.pos + a - 1) & !(a - 1);
-        let end = start.checked_add(size).ok_or_else(|| err(field, "overflows"))?;
+        let end = start
+            .checked_add(size)
+            .ok_or_else(|| err(field, "overflows"))?;
         if end > self.body.len() {
             return Err(err(
                 field,
@@ -107,6 +109,10 @@ impl<'a> CdrReader<'a> {
         } else {
             u32::from_be_bytes(b)
         })
+    }
+
+    pub fn u8(&mut self, field: &'static str) -> Result<u8, CdrError> {
+        Ok(self.take(field, 1)?[0])
     }
 
     pub fn i32(&mut self, field: &'static str) -> Result<i32, CdrError> {

@@ -3,4 +3,8 @@
 //! and CSV logs ([`csv_log`]).
 
 pub(crate) mod cdr;
+pub(crate) mod json;
 pub mod payload;
+pub mod schema;
+pub mod trace;
+pub mod warning;

@@ -1,0 +1,1063 @@
+//! MCAP traces (INTERFACES.md "Traces"): reading one or several files merged in sample
+//! time order, tolerating what foreign and damaged files contain, and writing both the
+//! ROS 2 (CDR) and the JSON form.
+//!
+//! Reading is streamed (bounded memory whatever the file size) with the `mcap` crate's
+//! sans-IO reader. Chunks are taken whole and checked (CRC, decompression) before any of
+//! their messages is used, so a damaged chunk is skipped as a unit and reading goes on
+//! with the next one. A file that ends inside a chunk (a recorder killed mid-write) is
+//! salvaged: the complete messages of the unfinished chunk are still read. Everything
+//! skipped is counted in a [`SkipReport`].
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use mcap::records::op;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+use super::payload::{self, DecodeErrorKind, Encoding, MessageKind};
+use super::schema;
+use super::warning;
+use crate::monitor::event::Event;
+use crate::sample::{Sample, StampNs};
+
+/// Samples held back per file to put slightly out-of-order stamps (jitter, several
+/// channels, several chunks) back in order. Beyond it a late sample is passed on late
+/// (the Monitor counts it) and [`FileReport::late`] counts it here.
+pub const REORDER_WINDOW: usize = 4096;
+
+/// Largest single MCAP record accepted, bytes: bounds memory against a corrupted length.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// A trace could not be opened, read at all, or written.
+#[derive(Debug)]
+pub struct TraceError {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong (completes "trace <path> ...").
+    pub what: String,
+    /// True when the user's input is at fault (missing or non-MCAP file), false for IO
+    /// failures while writing (CLI exit status 2 vs 1).
+    pub bad_input: bool,
+}
+
+impl fmt::Display for TraceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "trace {} {}", self.path.display(), self.what)
+    }
+}
+
+impl std::error::Error for TraceError {}
+
+impl From<TraceError> for crate::cli::CliError {
+    fn from(e: TraceError) -> Self {
+        if e.bad_input {
+            crate::cli::CliError::input(e.to_string())
+        } else {
+            crate::cli::CliError::failure(e.to_string())
+        }
+    }
+}
+
+/// A message of an input channel that did not give a valid sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// The sample's stamp if readable, else the message's log time, ns.
+    pub stamp_ns: StampNs,
+    /// Machine id, if readable.
+    pub machine: Option<String>,
+    /// Probe or bearing id, if readable.
+    pub source_id: Option<String>,
+    /// Category, for counters.
+    pub kind: DecodeErrorKind,
+    /// The reason without the file context ("Vector1X of tg1/B8X field ... is ...").
+    pub reason: String,
+    /// Where: file and topic.
+    pub location: String,
+}
+
+impl fmt::Display for Rejected {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.location, self.reason)
+    }
+}
+
+/// A channel whose messages were not used, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedChannel {
+    /// Topic (ROS 2 topic or Zenoh key).
+    pub topic: String,
+    /// Message encoding of the channel.
+    pub message_encoding: String,
+    /// Schema name, empty when none.
+    pub schema: String,
+    /// Why it was skipped.
+    pub reason: String,
+    /// Messages seen on it.
+    pub messages: u64,
+}
+
+/// What happened to one file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FileReport {
+    /// The file.
+    pub path: PathBuf,
+    /// File size, bytes.
+    pub bytes: u64,
+    /// Messages on input channels.
+    pub messages: u64,
+    /// Valid samples produced (a JSON batch gives several per message).
+    pub samples: u64,
+    /// Rejected samples or messages, by category.
+    pub rejected: BTreeMap<&'static str, u64>,
+    /// Channels not used.
+    pub skipped_channels: Vec<SkippedChannel>,
+    /// Messages on channel ids that no channel record defines.
+    pub undefined_channel_messages: u64,
+    /// Damage found: skipped chunks or records, truncation, where reading stopped.
+    pub damage: Vec<String>,
+    /// Chunks skipped because they were damaged.
+    pub chunks_skipped: u64,
+    /// Messages recovered from an incomplete chunk at the end of a truncated file.
+    pub salvaged_messages: u64,
+    /// Whether the file was read to its end magic.
+    pub complete: bool,
+    /// Samples that came later than [`REORDER_WINDOW`] could put back in order.
+    pub late: u64,
+}
+
+impl FileReport {
+    /// Total rejected.
+    pub fn rejected_total(&self) -> u64 {
+        self.rejected.values().sum()
+    }
+}
+
+/// What was read and what was skipped, per file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SkipReport {
+    /// One per file, in the order given.
+    pub files: Vec<FileReport>,
+}
+
+impl SkipReport {
+    /// Valid samples over all files.
+    pub fn samples(&self) -> u64 {
+        self.files.iter().map(|f| f.samples).sum()
+    }
+    /// Rejected items over all files.
+    pub fn rejected(&self) -> u64 {
+        self.files.iter().map(|f| f.rejected_total()).sum()
+    }
+    /// True when nothing was skipped, rejected or damaged.
+    pub fn is_clean(&self) -> bool {
+        self.files.iter().all(|f| {
+            f.complete
+                && f.rejected.is_empty()
+                && f.skipped_channels.is_empty()
+                && f.undefined_channel_messages == 0
+                && f.damage.is_empty()
+        })
+    }
+}
+
+impl fmt::Display for SkipReport {
+    /// One sentence per file: what was used and everything that was not.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, r) in self.files.iter().enumerate() {
+            if i > 0 {
+                f.write_str(" ")?;
+            }
+            write!(
+                f,
+                "{}: {} samples from {} messages",
+                r.path.display(),
+                r.samples,
+                r.messages
+            )?;
+            if !r.rejected.is_empty() {
+                let by: Vec<String> = r.rejected.iter().map(|(k, n)| format!("{n} {k}")).collect();
+                write!(f, ", {} rejected ({})", r.rejected_total(), by.join(", "))?;
+            }
+            for c in &r.skipped_channels {
+                write!(
+                    f,
+                    ", {} messages on {} skipped ({})",
+                    c.messages, c.topic, c.reason
+                )?;
+            }
+            if r.undefined_channel_messages > 0 {
+                write!(
+                    f,
+                    ", {} messages on undefined channels skipped",
+                    r.undefined_channel_messages
+                )?;
+            }
+            for d in &r.damage {
+                write!(f, "; {d}")?;
+            }
+            if r.late > 0 {
+                write!(
+                    f,
+                    "; {} samples out of time order beyond the reorder window",
+                    r.late
+                )?;
+            }
+            f.write_str(".")?;
+        }
+        Ok(())
+    }
+}
+
+/// How an input channel is decoded.
+#[derive(Debug, Clone)]
+struct InputChannel {
+    kind: MessageKind,
+    enc: Encoding,
+    /// Machine and probe/bearing named by a Zenoh key, checked against the payload.
+    key: Option<(String, String)>,
+    topic: String,
+}
+
+#[derive(Debug, Clone)]
+enum ChannelUse {
+    Input(InputChannel),
+    /// Index into `FileReport::skipped_channels`.
+    Skip(usize),
+}
+
+#[derive(Debug, Clone)]
+struct SchemaInfo {
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+/// One item of the merge, with its sort key.
+struct Item {
+    stamp: StampNs,
+    seq: u64,
+    item: Result<Sample, Rejected>,
+}
+
+/// One MCAP file being read.
+struct FileSource {
+    file: File,
+    /// Top-level records, chunks emitted whole.
+    outer: LinearReader,
+    /// Records inside one chunk (reused across chunks; replaced after a failure).
+    inner: Option<LinearReader>,
+    /// Reused per message: the samples of one payload.
+    scratch: Vec<Result<Sample, Rejected>>,
+    /// File offset of the next top-level record.
+    offset: u64,
+    bytes_read: u64,
+    schemas: HashMap<u16, SchemaInfo>,
+    channels: HashMap<u16, ChannelUse>,
+    pending: VecDeque<Item>,
+    /// Items of the chunk being read, committed when the whole chunk is good.
+    staged: Vec<Item>,
+    seq: u64,
+    last_emitted: Option<StampNs>,
+    done: bool,
+    report: FileReport,
+    name: String,
+}
+
+fn chunk_reader() -> LinearReader {
+    LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(MAX_RECORD_BYTES),
+    )
+}
+
+/// Parses the fixed 22-byte message header: channel id, sequence, log time, publish time.
+fn message_header(data: &[u8]) -> Option<(u16, u64, &[u8])> {
+    if data.len() < 22 {
+        return None;
+    }
+    let channel = u16::from_le_bytes([data[0], data[1]]);
+    let log_time = u64::from_le_bytes(data[6..14].try_into().ok()?);
+    Some((channel, log_time, &data[22..]))
+}
+
+impl FileSource {
+    fn open(path: &Path) -> Result<Self, TraceError> {
+        let err = |what: String| TraceError {
+            path: path.to_path_buf(),
+            what,
+            bad_input: true,
+        };
+        let mut file = File::open(path).map_err(|e| err(format!("cannot be opened: {e}")))?;
+        let bytes = file
+            .metadata()
+            .map_err(|e| err(format!("cannot be read: {e}")))?
+            .len();
+        let mut magic = [0u8; 8];
+        let n =
+            read_full(&mut file, &mut magic).map_err(|e| err(format!("cannot be read: {e}")))?;
+        if n < 8 || magic != mcap::MAGIC {
+            return Err(err(
+                "is not an MCAP file (it does not start with the MCAP magic bytes)".into(),
+            ));
+        }
+        file.seek(SeekFrom::Start(0))
+            .map_err(|e| err(format!("cannot be read: {e}")))?;
+        Ok(FileSource {
+            file,
+            outer: LinearReader::new_with_options(
+                LinearReaderOptions::default()
+                    .with_emit_chunks(true)
+                    .with_record_length_limit(MAX_RECORD_BYTES),
+            ),
+            inner: Some(chunk_reader()),
+            scratch: Vec::new(),
+            offset: 8,
+            bytes_read: 0,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            pending: VecDeque::new(),
+            staged: Vec::new(),
+            seq: 0,
+            last_emitted: None,
+            done: false,
+            report: FileReport {
+                path: path.to_path_buf(),
+                bytes,
+                ..Default::default()
+            },
+            name: path.display().to_string(),
+        })
+    }
+
+    /// Reads until the reorder buffer is full or the file is done.
+    fn fill(&mut self) {
+        while !self.done && self.pending.len() <= REORDER_WINDOW {
+            self.step();
+        }
+    }
+
+    /// Processes one top-level record (or the end of the file).
+    fn step(&mut self) {
+        let event = match self.outer.next_event() {
+            None => {
+                self.report.complete = true;
+                self.done = true;
+                return;
+            }
+            Some(e) => e,
+        };
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let want = need.max(256 * 1024);
+                let buf = self.outer.insert(want);
+                match self.file.read(buf) {
+                    Ok(n) => {
+                        self.bytes_read += n as u64;
+                        self.outer.notify_read(n);
+                    }
+                    Err(e) => {
+                        self.outer.notify_read(0);
+                        self.report
+                            .damage
+                            .push(format!("reading stopped at byte {}: {e}", self.bytes_read));
+                        self.done = true;
+                    }
+                }
+            }
+            Ok(LinearReadEvent::Record { data, opcode }) => {
+                let len = data.len() as u64;
+                let start = self.offset;
+                self.offset += 9 + len;
+                if opcode == op::CHUNK {
+                    // Hand the whole chunk record to the chunk reader.
+                    let mut framed = Vec::with_capacity(data.len() + 9);
+                    framed.push(op::CHUNK);
+                    framed.extend_from_slice(&len.to_le_bytes());
+                    framed.extend_from_slice(data);
+                    self.read_chunk(&framed, start);
+                } else {
+                    let data = data.to_vec();
+                    if let Err(what) = self.on_record(opcode, &data, false) {
+                        self.report
+                            .damage
+                            .push(format!("record at byte {start} skipped: {what}"));
+                    }
+                }
+            }
+            Err(mcap::McapError::UnexpectedEof) => {
+                self.done = true;
+                self.salvage_tail();
+            }
+            Err(e) => {
+                self.done = true;
+                self.report.damage.push(format!(
+                    "reading stopped at byte {} of {}: {e}",
+                    self.offset, self.report.bytes
+                ));
+            }
+        }
+    }
+
+    fn read_chunk(&mut self, framed: &[u8], start: u64) {
+        // Taken out of self so its records can be borrowed while self is updated.
+        let mut inner = self.inner.take().unwrap_or_else(chunk_reader);
+        inner.insert(framed.len()).copy_from_slice(framed);
+        inner.notify_read(framed.len());
+        self.staged.clear();
+        let mut failure: Option<String> = None;
+        loop {
+            match inner.next_event() {
+                // The chunk is used up when the reader asks for the next record's header.
+                None | Some(Ok(LinearReadEvent::ReadRequest(_))) => break,
+                Some(Ok(LinearReadEvent::Record { data, opcode })) => {
+                    if let Err(what) = self.on_record(opcode, data, true) {
+                        failure = Some(what);
+                        break;
+                    }
+                }
+                Some(Err(e)) => {
+                    failure = Some(e.to_string());
+                    break;
+                }
+            }
+        }
+        match failure {
+            None => {
+                self.inner = Some(inner);
+                let staged = std::mem::take(&mut self.staged);
+                for it in staged {
+                    self.push(it);
+                }
+            }
+            Some(what) => {
+                // The whole chunk goes (its messages may be garbage even where they
+                // parse), and so does the chunk reader, whose state is now undefined.
+                self.report.chunks_skipped += 1;
+                let lost = self.staged.len();
+                self.staged.clear();
+                self.report.damage.push(format!(
+                    "damaged chunk at byte {start} skipped ({what}){}",
+                    if lost > 0 {
+                        format!(", {lost} of its samples discarded")
+                    } else {
+                        String::new()
+                    }
+                ));
+            }
+        }
+    }
+
+    /// The file ended inside a record: read what is complete in it.
+    fn salvage_tail(&mut self) {
+        let start = self.offset;
+        let total = self.report.bytes;
+        let mut tail = Vec::new();
+        let read = self.file.seek(SeekFrom::Start(start)).and_then(|_| {
+            (&mut self.file)
+                .take(MAX_RECORD_BYTES as u64)
+                .read_to_end(&mut tail)
+        });
+        if let Err(e) = read {
+            self.report.damage.push(format!(
+                "file is truncated at byte {total}; its tail could not be read: {e}"
+            ));
+            return;
+        }
+        if tail.is_empty() {
+            self.report.damage.push(format!(
+                "file is truncated at byte {total} (no footer: the writer did not finish)"
+            ));
+            return;
+        }
+        // Streamed, unvalidated: the CRC of an unfinished chunk cannot be checked.
+        let mut r = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true)
+                .with_record_length_limit(MAX_RECORD_BYTES),
+        );
+        r.insert(tail.len()).copy_from_slice(&tail);
+        r.notify_read(tail.len());
+        // No end-of-file notice: the reader would refuse buffered data. It stops by
+        // asking for bytes that do not exist, or by an error at the cut.
+        let mut salvaged = 0u64;
+        let mut records = Vec::new();
+        while let Some(Ok(LinearReadEvent::Record { data, opcode })) = r.next_event() {
+            records.push((opcode, data.to_vec()));
+        }
+        for (opcode, data) in records {
+            if opcode == op::MESSAGE {
+                if let Some((ch, log_time, payload)) = message_header(&data) {
+                    self.on_message(ch, log_time, payload, false);
+                    salvaged += 1;
+                }
+            } else {
+                let _ = self.on_record(opcode, &data, false);
+            }
+        }
+        self.report.salvaged_messages += salvaged;
+        self.report.damage.push(format!(
+            "file is truncated at byte {total} inside a record starting at byte {start}; {salvaged} messages recovered from it"
+        ));
+    }
+
+    /// A schema, channel or message record (others are not needed for replay).
+    fn on_record(&mut self, opcode: u8, data: &[u8], staged: bool) -> Result<(), String> {
+        match opcode {
+            op::MESSAGE => {
+                let (ch, log_time, payload) =
+                    message_header(data).ok_or("a message record is shorter than its header")?;
+                self.on_message(ch, log_time, payload, staged);
+            }
+            op::SCHEMA => {
+                if let mcap::records::Record::Schema { header, data } =
+                    mcap::parse_record(opcode, data)
+                        .map_err(|e| format!("bad schema record: {e}"))?
+                {
+                    self.schemas.entry(header.id).or_insert(SchemaInfo {
+                        name: header.name,
+                        encoding: header.encoding,
+                        data: data.into_owned(),
+                    });
+                }
+            }
+            op::CHANNEL => {
+                if let mcap::records::Record::Channel(c) = mcap::parse_record(opcode, data)
+                    .map_err(|e| format!("bad channel record: {e}"))?
+                {
+                    if !self.channels.contains_key(&c.id) {
+                        let u = self.classify(&c);
+                        self.channels.insert(c.id, u);
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn skip(&mut self, c: &mcap::records::Channel, schema: &str, reason: String) -> ChannelUse {
+        self.report.skipped_channels.push(SkippedChannel {
+            topic: c.topic.clone(),
+            message_encoding: c.message_encoding.clone(),
+            schema: schema.to_string(),
+            reason,
+            messages: 0,
+        });
+        ChannelUse::Skip(self.report.skipped_channels.len() - 1)
+    }
+
+    /// Decides what a channel is: an input we decode, or skipped with a reason.
+    fn classify(&mut self, c: &mcap::records::Channel) -> ChannelUse {
+        let schema = if c.schema_id == 0 {
+            None
+        } else {
+            self.schemas.get(&c.schema_id).cloned()
+        };
+        let schema_name = schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let topic = c.topic.as_str();
+        let is_output = topic == schema::TOPIC_WARNINGS
+            || topic.ends_with("/warning")
+            || topic.ends_with("/status")
+            || schema_name.ends_with("SpiralWarning");
+        if is_output {
+            return self.skip(c, &schema_name, "monitor output, not an input".into());
+        }
+        let input = |kind, enc, key: Option<(&str, &str)>| {
+            ChannelUse::Input(InputChannel {
+                kind,
+                enc,
+                key: key.map(|(m, p)| (m.to_string(), p.to_string())),
+                topic: topic.to_string(),
+            })
+        };
+        match c.message_encoding.as_str() {
+            "cdr" => {
+                let kind = match &schema {
+                    Some(s) => schema::kind_of_type(&s.name),
+                    None => match topic {
+                        schema::TOPIC_VECTOR1X => Some(MessageKind::Vector1X),
+                        schema::TOPIC_OIL_STATE => Some(MessageKind::OilState),
+                        _ => None,
+                    },
+                };
+                let Some(kind) = kind else {
+                    let reason = if schema_name.is_empty() {
+                        "CDR channel without a schema on an unknown topic".to_string()
+                    } else {
+                        format!("type {schema_name} is not a spiralwatch input")
+                    };
+                    return self.skip(c, &schema_name, reason);
+                };
+                if let Some(s) = &schema {
+                    if s.encoding == "ros2msg" {
+                        let text = String::from_utf8_lossy(&s.data);
+                        if let Err(why) = schema::check_ros2msg(kind, &text) {
+                            return self.skip(c, &schema_name, why);
+                        }
+                    } else if s.encoding != "ros2idl" {
+                        return self.skip(
+                            c,
+                            &schema_name,
+                            format!("schema encoding {} is not ros2msg or ros2idl", s.encoding),
+                        );
+                    }
+                }
+                input(kind, Encoding::Cdr, None)
+            }
+            "json" => {
+                if let Some((kind, m, p)) = schema::parse_key(topic) {
+                    return input(kind, Encoding::Json, Some((m, p)));
+                }
+                let kind = match topic {
+                    schema::TOPIC_VECTOR1X => Some(MessageKind::Vector1X),
+                    schema::TOPIC_OIL_STATE => Some(MessageKind::OilState),
+                    _ => schema::kind_of_type(&schema_name),
+                };
+                match kind {
+                    Some(k) => input(k, Encoding::Json, None),
+                    None => self.skip(
+                        c,
+                        &schema_name,
+                        "JSON channel whose key is neither <prefix>/<machine>/vector1x/<probe> nor <prefix>/<machine>/oil/<bearing>".into(),
+                    ),
+                }
+            }
+            other => self.skip(
+                c,
+                &schema_name,
+                format!("message encoding {other:?} is not read (only cdr and json)"),
+            ),
+        }
+    }
+
+    fn on_message(&mut self, ch: u16, log_time: u64, payload: &[u8], staged: bool) {
+        let input = match self.channels.get(&ch) {
+            None => {
+                self.report.undefined_channel_messages += 1;
+                return;
+            }
+            Some(ChannelUse::Skip(i)) => {
+                self.report.skipped_channels[*i].messages += 1;
+                return;
+            }
+            Some(ChannelUse::Input(c)) => c,
+        };
+        self.report.messages += 1;
+        let log_stamp = i64::try_from(log_time).unwrap_or(i64::MAX);
+        let mut produced = std::mem::take(&mut self.scratch);
+        let name = &self.name;
+        payload::decode_each(input.kind, input.enc, payload, |r| {
+            let r = match r {
+                Ok(s) => match &input.key {
+                    Some((m, p)) if !key_matches(&s, m, p) => Err(Rejected {
+                        stamp_ns: s.stamp_ns(),
+                        machine: Some(s.machine().to_string()),
+                        source_id: None,
+                        kind: DecodeErrorKind::BadId,
+                        reason: format!(
+                            "{} names {}/{} but its key names {m}/{p}",
+                            input.kind.name(),
+                            s.machine(),
+                            source_id(&s)
+                        ),
+                        location: format!("{name} {}", input.topic),
+                    }),
+                    _ => Ok(s),
+                },
+                Err(e) => Err(Rejected {
+                    stamp_ns: e.stamp_ns.unwrap_or(log_stamp),
+                    machine: e
+                        .machine
+                        .clone()
+                        .or_else(|| input.key.as_ref().map(|k| k.0.clone())),
+                    source_id: e
+                        .source_id
+                        .clone()
+                        .or_else(|| input.key.as_ref().map(|k| k.1.clone())),
+                    kind: e.kind,
+                    reason: e.to_string(),
+                    location: format!("{name} {}", input.topic),
+                }),
+            };
+            produced.push(r);
+        });
+        for r in produced.drain(..) {
+            let stamp = match &r {
+                Ok(s) => s.stamp_ns(),
+                Err(rej) => rej.stamp_ns,
+            };
+            self.seq += 1;
+            let it = Item {
+                stamp,
+                seq: self.seq,
+                item: r,
+            };
+            if staged {
+                self.staged.push(it);
+            } else {
+                self.push(it);
+            }
+        }
+        self.scratch = produced;
+    }
+
+    /// Into the reorder buffer, kept sorted by (stamp, seq).
+    fn push(&mut self, it: Item) {
+        match &it.item {
+            Ok(_) => self.report.samples += 1,
+            Err(r) => *self.report.rejected.entry(r.kind.as_str()).or_insert(0) += 1,
+        }
+        if self.pending.back().is_none_or(|b| b.stamp <= it.stamp) {
+            self.pending.push_back(it);
+        } else {
+            let i = self.pending.partition_point(|x| x.stamp <= it.stamp);
+            self.pending.insert(i, it);
+        }
+    }
+
+    fn pop(&mut self) -> Option<Item> {
+        let it = self.pending.pop_front()?;
+        if it.item.is_ok() {
+            if self.last_emitted.is_some_and(|l| it.stamp < l) {
+                self.report.late += 1;
+            }
+            self.last_emitted = Some(self.last_emitted.map_or(it.stamp, |l| l.max(it.stamp)));
+        }
+        Some(it)
+    }
+}
+
+fn source_id(s: &Sample) -> &str {
+    match s {
+        Sample::Vector(v) => &v.probe,
+        Sample::Oil(o) => &o.bearing,
+    }
+}
+
+fn key_matches(s: &Sample, machine: &str, id: &str) -> bool {
+    s.machine() == machine && source_id(s) == id
+}
+
+fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..])? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    Ok(n)
+}
+
+/// One or several MCAP traces, read as one stream of samples in time order of the
+/// samples' own stamps (ties: file order, then order in the file).
+pub struct TraceReader {
+    sources: Vec<FileSource>,
+}
+
+impl TraceReader {
+    /// Opens the files; fails only if one cannot be opened or is not MCAP at all.
+    pub fn open(paths: &[PathBuf]) -> Result<Self, TraceError> {
+        if paths.is_empty() {
+            return Err(TraceError {
+                path: PathBuf::new(),
+                what: "list is empty: give at least one MCAP file".into(),
+                bad_input: true,
+            });
+        }
+        let sources = paths
+            .iter()
+            .map(|p| FileSource::open(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(TraceReader { sources })
+    }
+
+    /// The next item in time order: `Ok(sample)`, or `Err` for a message of an input
+    /// channel that gave no valid sample (counted; reading continues). `None` at the end
+    /// of all files.
+    pub fn next_item(&mut self) -> Option<Result<Sample, Rejected>> {
+        let best = if self.sources.len() == 1 {
+            let s = &mut self.sources[0];
+            if s.pending.is_empty() || (!s.done && s.pending.len() <= REORDER_WINDOW) {
+                s.fill();
+            }
+            0
+        } else {
+            let mut best: Option<(StampNs, usize)> = None;
+            for (i, s) in self.sources.iter_mut().enumerate() {
+                if s.pending.len() <= REORDER_WINDOW && !s.done {
+                    s.fill();
+                }
+                if let Some(h) = s.pending.front() {
+                    if best.is_none_or(|(b, _)| h.stamp < b) {
+                        best = Some((h.stamp, i));
+                    }
+                }
+            }
+            best?.1
+        };
+        self.sources[best].pop().map(|it| {
+            debug_assert!(it.seq > 0);
+            it.item
+        })
+    }
+
+    /// Bytes of the files read so far, for progress.
+    pub fn bytes_read(&self) -> u64 {
+        self.sources.iter().map(|s| s.bytes_read).sum()
+    }
+
+    /// Total size of the files, bytes.
+    pub fn total_bytes(&self) -> u64 {
+        self.sources.iter().map(|s| s.report.bytes).sum()
+    }
+
+    /// What was read and skipped so far (complete once `next_item` returned `None`).
+    pub fn report(&self) -> SkipReport {
+        SkipReport {
+            files: self.sources.iter().map(|s| s.report.clone()).collect(),
+        }
+    }
+}
+
+impl Iterator for TraceReader {
+    type Item = Result<Sample, Rejected>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_item()
+    }
+}
+
+/// Writes a trace in one encoding: ROS 2 (`ros2` profile, CDR, `ros2msg` schemas, topics
+/// `/spiral/vector1x`, `/spiral/oil_state`, `/spiral/warnings`) or JSON (Zenoh keys,
+/// `jsonschema`). Log and publish time of each message are the sample's stamp. The
+/// output is a deterministic function of the calls (no wall clock, one thread).
+pub struct TraceWriter {
+    path: PathBuf,
+    enc: Encoding,
+    w: mcap::Writer<BufWriter<File>>,
+    schemas: HashMap<&'static str, u16>,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+}
+
+/// rosbag2's default QoS, so `ros2 bag play` replays our traces without complaint.
+const OFFERED_QOS: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false\n";
+
+impl TraceWriter {
+    /// Creates (truncates) the file, with 1 MiB chunks.
+    pub fn create(path: &Path, enc: Encoding) -> Result<Self, TraceError> {
+        Self::with_chunk_size(path, enc, 1 << 20)
+    }
+
+    /// Creates the file with chunks of about `chunk_bytes` uncompressed bytes. Smaller
+    /// chunks lose less when a recorder is killed (only the unfinished chunk's CRC
+    /// cannot be checked) and are skipped in smaller pieces when damaged.
+    pub fn with_chunk_size(
+        path: &Path,
+        enc: Encoding,
+        chunk_bytes: u64,
+    ) -> Result<Self, TraceError> {
+        let file = File::create(path).map_err(|e| TraceError {
+            path: path.to_path_buf(),
+            what: format!("cannot be created: {e}"),
+            bad_input: true,
+        })?;
+        let opts = mcap::WriteOptions::new()
+            .profile(match enc {
+                Encoding::Cdr => "ros2",
+                Encoding::Json => "",
+            })
+            .library(concat!("spiralwatch/", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .chunk_size(Some(chunk_bytes.max(1)));
+        let w = opts.create(BufWriter::new(file)).map_err(|e| TraceError {
+            path: path.to_path_buf(),
+            what: format!("cannot be written: {e}"),
+            bad_input: false,
+        })?;
+        Ok(TraceWriter {
+            path: path.to_path_buf(),
+            enc,
+            w,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            sequence: 0,
+        })
+    }
+
+    fn fail(&self, e: impl fmt::Display) -> TraceError {
+        TraceError {
+            path: self.path.clone(),
+            what: format!("cannot be written: {e}"),
+            bad_input: false,
+        }
+    }
+
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema_name: &'static str,
+        schema_encoding: &str,
+        schema_text: impl FnOnce() -> String,
+    ) -> Result<u16, TraceError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let schema_id = match self.schemas.get(schema_name) {
+            _ if schema_name.is_empty() => 0,
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .w
+                    .add_schema(schema_name, schema_encoding, schema_text().as_bytes())
+                    .map_err(|e| self.fail(e))?;
+                self.schemas.insert(schema_name, id);
+                id
+            }
+        };
+        let mut meta = BTreeMap::new();
+        if self.enc == Encoding::Cdr {
+            meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
+        }
+        let id = self
+            .w
+            .add_channel(schema_id, topic, self.enc.mcap_name(), &meta)
+            .map_err(|e| self.fail(e))?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    fn log_time(&self, stamp_ns: StampNs) -> Result<u64, TraceError> {
+        if stamp_ns < 0 || (self.enc == Encoding::Cdr && !payload::stamp_fits_ros_time(stamp_ns)) {
+            return Err(TraceError {
+                path: self.path.clone(),
+                what: format!(
+                    "cannot store stamp {stamp_ns} ns: traces need stamps from 1970 to 2038"
+                ),
+                bad_input: true,
+            });
+        }
+        Ok(stamp_ns as u64)
+    }
+
+    fn put(&mut self, channel_id: u16, log_time: u64, data: &[u8]) -> Result<(), TraceError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.w
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.fail(e))
+    }
+
+    /// Appends one sample (values are written as given, even invalid ones, so that
+    /// dirty-data traces can be made; the reader validates).
+    pub fn write(&mut self, s: &Sample) -> Result<(), TraceError> {
+        let log_time = self.log_time(s.stamp_ns())?;
+        let kind = match s {
+            Sample::Vector(_) => MessageKind::Vector1X,
+            Sample::Oil(_) => MessageKind::OilState,
+        };
+        let bytes = payload::encode(s, self.enc);
+        let id = self.input_channel(kind, s.machine(), source_id(s))?;
+        self.put(id, log_time, &bytes)
+    }
+
+    fn input_channel(
+        &mut self,
+        kind: MessageKind,
+        machine: &str,
+        id: &str,
+    ) -> Result<u16, TraceError> {
+        match self.enc {
+            Encoding::Cdr => self.channel(
+                schema::ros2_topic(kind),
+                schema::ros2_type(kind),
+                "ros2msg",
+                || schema::ros2msg_schema(kind),
+            ),
+            Encoding::Json => {
+                let topic = match kind {
+                    MessageKind::Vector1X => {
+                        format!("{}/{machine}/vector1x/{id}", schema::DEFAULT_KEY_PREFIX)
+                    }
+                    MessageKind::OilState => {
+                        format!("{}/{machine}/oil/{id}", schema::DEFAULT_KEY_PREFIX)
+                    }
+                };
+                let name = match kind {
+                    MessageKind::Vector1X => "spiral_msgs/Vector1X",
+                    MessageKind::OilState => "spiral_msgs/OilState",
+                };
+                self.channel(&topic, name, "jsonschema", || schema::json_schema(kind))
+            }
+        }
+    }
+
+    /// Appends an arbitrary payload on the input channel of `kind` for `machine`/`id`
+    /// (tests and dirty-data traces: malformed JSON or CDR as a faulty publisher sends).
+    pub fn write_raw(
+        &mut self,
+        kind: MessageKind,
+        machine: &str,
+        id: &str,
+        log_time_ns: StampNs,
+        payload: &[u8],
+    ) -> Result<(), TraceError> {
+        let log_time = self.log_time(log_time_ns)?;
+        let ch = self.input_channel(kind, machine, id)?;
+        self.put(ch, log_time, payload)
+    }
+
+    /// Appends one monitor event (the daemon's recorder): `/spiral/warnings`
+    /// (`spiral_msgs/msg/SpiralWarning`) in CDR traces, `spiral/<machine>/warning` in JSON.
+    pub fn write_event(&mut self, e: &Event) -> Result<(), TraceError> {
+        let log_time = self.log_time(e.stamp_ns)?;
+        let ch = match self.enc {
+            Encoding::Cdr => self.channel(
+                schema::TOPIC_WARNINGS,
+                "spiral_msgs/msg/SpiralWarning",
+                "ros2msg",
+                schema::warning_schema,
+            )?,
+            Encoding::Json => {
+                let topic = format!("{}/{}/warning", schema::DEFAULT_KEY_PREFIX, e.machine);
+                self.channel(&topic, "", "", String::new)?
+            }
+        };
+        let bytes = warning::encode_event(e, self.enc);
+        self.put(ch, log_time, &bytes)
+    }
+
+    /// Writes the summary and footer and flushes. A trace not finished is still readable
+    /// up to its last complete chunk (see the module docs).
+    pub fn finish(mut self) -> Result<(), TraceError> {
+        self.w.finish().map_err(|e| self.fail(e))?;
+        let path = self.path.clone();
+        let buf = self.w.into_inner();
+        buf.into_inner()
+            .map_err(|e| TraceError {
+                path: path.clone(),
+                what: format!("cannot be written: {}", e.error()),
+                bad_input: false,
+            })?
+            .sync_all()
+            .map_err(|e| TraceError {
+                path,
+                what: format!("cannot be written: {e}"),
+                bad_input: false,
+            })
+    }
+}
