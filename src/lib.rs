@@ -10,5 +10,7 @@
 
 pub mod cli;
 pub mod io;
+pub mod model;
 pub mod monitor;
 pub mod sample;
+pub mod solve;
