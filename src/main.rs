@@ -12,11 +12,16 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Convert a historical CSV log of 1X samples to an MCAP trace.
+    ImportCsv(spiralwatch::cli::import_csv::ImportCsvArgs),
+}
 
 fn main() {
     let cli = Cli::parse();
-    let result: spiralwatch::cli::CliResult = match cli.command {};
+    let result: spiralwatch::cli::CliResult = match cli.command {
+        Command::ImportCsv(a) => spiralwatch::cli::import_csv::run(&a),
+    };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");
         std::process::exit(e.status);

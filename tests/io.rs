@@ -483,3 +483,44 @@ fn cdr_agrees_with_the_cdr_encoding_crate() {
         );
     }
 }
+
+#[test]
+fn csv_log_bad_rows_are_reported_by_line_and_the_rest_converted() {
+    use spiralwatch::io::csv_log;
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("log.csv");
+    std::fs::write(
+        &csv,
+        "timestamp,machine,probe,speed_rpm,amplitude_um_pp,phase_lag_deg,note\n\
+         2025-12-13T00:00:00Z,tg1,B8X,3000,48.2,131.5,ok\n\
+         1765584001.5,tg1,B8X,3000,48.3,132,ok\n\
+         1765584002,tg1,B8X,3000,-4,132,negative\n\
+         yesterday,tg1,B8X,3000,48,132,bad time\n\
+         1765584003,tg1,,3000,48,132,empty probe\n\
+         1765584004,tg1,B8X,3000,abc,132,not a number\n\
+         1765584005,tg1,B8X\n\
+         1765584006,tg1,B8Y,3000,49,-20,ok\n",
+    )
+    .unwrap();
+    let out = dir.path().join("log.mcap");
+    let sum = csv_log::import(&csv, &out, Encoding::Json).unwrap();
+    assert_eq!((sum.rows, sum.written, sum.skipped), (8, 3, 5));
+    let lines: Vec<u64> = sum.bad_rows.iter().map(|b| b.line).collect();
+    assert_eq!(lines, vec![4, 5, 6, 7, 8]);
+    assert!(sum.bad_rows[0].reason.contains("amplitude_um_pp is -4"));
+    assert!(sum.bad_rows[1].reason.contains("\"yesterday\""));
+    let (ok, bad, _) = read_all(&[out]);
+    assert!(bad.is_empty());
+    assert_eq!(ok.len(), 3);
+    let Sample::Vector(last) = &ok[2] else {
+        panic!()
+    };
+    assert_eq!((last.probe.as_str(), last.phase_lag_deg), ("B8Y", 340.0));
+    assert_eq!(ok[1].stamp_ns(), 1_765_584_001_500_000_000);
+
+    std::fs::write(&csv, "time,machine\n1,tg1\n").unwrap();
+    let e = csv_log::import(&csv, &dir.path().join("x.mcap"), Encoding::Cdr)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("has no column \"timestamp\""), "{e}");
+}

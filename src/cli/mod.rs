@@ -1,6 +1,8 @@
 //! The `spiralwatch` subcommands, one file each. Every command returns a [`CliError`]
 //! whose kind decides the exit status (INTERFACES.md: 2 for bad input, 1 otherwise).
 
+pub mod import_csv;
+
 use std::fmt;
 
 /// Why a command failed; the message is one sentence for the user.

@@ -3,6 +3,7 @@
 //! and CSV logs ([`csv_log`]).
 
 pub(crate) mod cdr;
+pub mod csv_log;
 pub(crate) mod json;
 pub mod payload;
 pub mod schema;
