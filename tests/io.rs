@@ -524,3 +524,24 @@ fn csv_log_bad_rows_are_reported_by_line_and_the_rest_converted() {
         .unwrap();
     assert!(e.to_string().contains("has no column \"timestamp\""), "{e}");
 }
+
+/// The trace written by Python's mcap-ros2-support (scripts/write_interop_trace.py).
+#[test]
+fn trace_written_by_mcap_ros2_support_is_read() {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("replay/interop_mcap_ros2.mcap");
+    let (ok, bad, report) = read_all(&[p]);
+    assert!(bad.is_empty(), "{bad:?}");
+    let vectors = ok.iter().filter(|s| matches!(s, Sample::Vector(_))).count();
+    let oils = ok.len() - vectors;
+    assert_eq!((vectors, oils), (2 * 1441, 241), "{report}");
+    let f = &report.files[0];
+    assert_eq!(f.skipped_channels.len(), 1, "{report}");
+    assert_eq!(f.skipped_channels[0].topic, "/operator_notes");
+    assert_eq!(f.skipped_channels[0].messages, 5);
+    // Sample time is the stamp, not the log time (3 ms later).
+    assert_eq!(ok[0].stamp_ns(), T0);
+    let Sample::Oil(o) = ok.iter().find(|s| matches!(s, Sample::Oil(_))).unwrap() else {
+        unreachable!()
+    };
+    assert!(o.flow_l_min.is_nan());
+}
