@@ -12,5 +12,6 @@ pub mod cli;
 pub mod io;
 pub mod model;
 pub mod monitor;
+pub mod report;
 pub mod sample;
 pub mod solve;

@@ -1,0 +1,353 @@
+//! `replay --report DIR`: pictures of what the Monitor saw, per machine. For each probe a
+//! polar plot of the 1X trend with the fitted spiral overlaid and an APHT plot (amplitude
+//! and phase against time); the machine's level timeline; an `index.html` showing them
+//! together with the events.
+//!
+//! The collector keeps bounded memory whatever the trace length: each probe's trend is
+//! decimated (every k-th sample, k doubling as needed) to at most [`MAX_POINTS`].
+
+mod plots;
+pub mod svg;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use num_complex::Complex64;
+
+use crate::monitor::event::{Event, Level};
+use crate::sample::{Phasor, Sample, StampNs};
+
+/// Most trend points kept per probe.
+pub const MAX_POINTS: usize = 4000;
+/// Most events listed per machine in `index.html`.
+pub const MAX_LISTED_EVENTS: usize = 500;
+
+/// One 1X sample as plotted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrendPoint {
+    /// Sample time, ns since the epoch.
+    pub stamp_ns: StampNs,
+    /// 1X phasor, lead convention, um pp.
+    pub x: Complex64,
+    /// Speed, rpm.
+    pub speed_rpm: f64,
+}
+
+/// A fitted spiral of one probe: `X(t) = x_now + v (exp(s (t - t0)) - 1) / s` over
+/// `[start, t0]`, phasors in the lead convention (um pp), s in 1/s. With
+/// `x0 = x_now - v/s` and `b = v/s` this is `X0 + B exp(s (t - t0))`; the form with `v`
+/// also holds for a pure drift (`s -> 0`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitCurve {
+    /// Fitted vector at t0, um pp.
+    pub x_now: Complex64,
+    /// Fitted velocity at t0, um pp/s.
+    pub velocity: Complex64,
+    /// Exponent s = alpha + i (nu - Omega), 1/s.
+    pub s: Complex64,
+    /// Reference (newest) time of the fit, ns.
+    pub t0_ns: StampNs,
+    /// Oldest data in the fit, ns.
+    pub start_ns: StampNs,
+}
+
+impl FitCurve {
+    /// The fitted vector at time `t_ns`.
+    pub fn at(&self, t_ns: StampNs) -> Complex64 {
+        let dt = (t_ns - self.t0_ns) as f64 * 1e-9;
+        let z = self.s * dt;
+        // (exp(z) - 1)/s, with its series near s = 0 (drift).
+        let factor = if z.norm() < 1e-6 {
+            Complex64::new(dt, 0.0) * (1.0 + z / 2.0)
+        } else {
+            (z.exp() - 1.0) / self.s
+        };
+        self.x_now + self.velocity * factor
+    }
+
+    /// The spiral's centre X0 = x_now - v/s, when it is a spiral (not a drift).
+    pub fn centre(&self) -> Option<Complex64> {
+        (self.s.norm() > 1e-12).then(|| self.x_now - self.velocity / self.s)
+    }
+}
+
+/// Trend of one probe, decimated.
+#[derive(Debug, Clone, Default)]
+pub struct ProbeTrend {
+    points: Vec<TrendPoint>,
+    stride: u64,
+    seen: u64,
+    fit: Option<FitCurve>,
+}
+
+impl ProbeTrend {
+    fn push(&mut self, p: TrendPoint) {
+        if self.stride == 0 {
+            self.stride = 1;
+        }
+        if self.seen % self.stride == 0 {
+            if self.points.len() >= MAX_POINTS {
+                let mut i = 0;
+                self.points.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.stride *= 2;
+                if self.seen % self.stride != 0 {
+                    self.seen += 1;
+                    return;
+                }
+            }
+            self.points.push(p);
+        }
+        self.seen += 1;
+    }
+
+    /// The kept points, in arrival order.
+    pub fn points(&self) -> &[TrendPoint] {
+        &self.points
+    }
+
+    /// Samples seen (before decimation).
+    pub fn samples(&self) -> u64 {
+        self.seen
+    }
+}
+
+/// What the report shows of one machine.
+#[derive(Debug, Clone, Default)]
+pub struct MachineReport {
+    /// Per probe.
+    pub probes: BTreeMap<String, ProbeTrend>,
+    /// Level after each level change, with its time (starts at normal).
+    pub levels: Vec<(StampNs, Level)>,
+    /// Events (the first [`MAX_LISTED_EVENTS`]).
+    pub events: Vec<Event>,
+    /// Events in all.
+    pub event_count: u64,
+    /// First and last sample time, ns.
+    pub span_ns: Option<(StampNs, StampNs)>,
+    /// Alert and danger amplitudes to draw, um pp.
+    pub alert_danger_um_pp: Option<(f64, f64)>,
+}
+
+/// Collects samples, events and fits during a replay, then writes the report.
+#[derive(Debug, Clone, Default)]
+pub struct ReportData {
+    /// Per machine.
+    pub machines: BTreeMap<String, MachineReport>,
+}
+
+impl ReportData {
+    /// A new, empty collector.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// One accepted sample.
+    pub fn add_sample(&mut self, s: &Sample) {
+        let Sample::Vector(v) = s else { return };
+        let m = self.machines.entry(v.machine.clone()).or_default();
+        m.span_ns = Some(match m.span_ns {
+            None => (v.stamp_ns, v.stamp_ns),
+            Some((a, b)) => (a.min(v.stamp_ns), b.max(v.stamp_ns)),
+        });
+        let p = match m.probes.get_mut(&v.probe) {
+            Some(p) => p,
+            None => m.probes.entry(v.probe.clone()).or_default(),
+        };
+        p.push(TrendPoint {
+            stamp_ns: v.stamp_ns,
+            x: Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0,
+            speed_rpm: v.speed_rpm,
+        });
+    }
+
+    /// One event of the Monitor.
+    pub fn add_event(&mut self, e: &Event) {
+        let m = self.machines.entry(e.machine.clone()).or_default();
+        if e.level != e.previous_level || m.levels.is_empty() {
+            m.levels.push((e.stamp_ns, e.level));
+        }
+        m.event_count += 1;
+        if m.events.len() < MAX_LISTED_EVENTS {
+            m.events.push(e.clone());
+        }
+    }
+
+    /// The latest fitted spiral of a probe.
+    pub fn set_fit(&mut self, machine: &str, probe: &str, fit: FitCurve) {
+        if let Some(p) = self
+            .machines
+            .get_mut(machine)
+            .and_then(|m| m.probes.get_mut(probe))
+        {
+            p.fit = Some(fit);
+        }
+    }
+
+    /// Alert and danger amplitudes of a machine, drawn as rings and lines.
+    pub fn set_limits(&mut self, machine: &str, alert_um_pp: f64, danger_um_pp: f64) {
+        if let Some(m) = self.machines.get_mut(machine) {
+            m.alert_danger_um_pp = Some((alert_um_pp, danger_um_pp));
+        }
+    }
+
+    /// Writes the SVGs and `index.html` into `dir` (created if needed); returns the
+    /// files written.
+    pub fn write(&self, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(dir)?;
+        let mut written = Vec::new();
+        let mut html = String::new();
+        html.push_str(HTML_HEAD);
+        html.push_str("<h1>spiralwatch replay report</h1>\n");
+        if self.machines.is_empty() {
+            html.push_str("<p>No samples were replayed.</p>\n");
+        }
+        for (name, m) in &self.machines {
+            let stem = file_stem(name);
+            let highest = m.levels.iter().map(|l| l.1).max().unwrap_or(Level::Normal);
+            let _ = write!(
+                html,
+                "<section><h2>Machine {}</h2>\n<p>Highest level: <b class=\"{}\">{}</b>; {} events; {} probes.",
+                svg::esc(name),
+                highest.as_str(),
+                highest.as_str(),
+                m.event_count,
+                m.probes.len()
+            );
+            if let Some((a, b)) = m.span_ns {
+                let _ = write!(
+                    html,
+                    " Trace from {} to {} ({:.2} h).",
+                    plots::utc(a),
+                    plots::utc(b),
+                    (b - a) as f64 / 3.6e12
+                );
+            }
+            html.push_str("</p>\n");
+            let tl = format!("{stem}_levels.svg");
+            std::fs::write(dir.join(&tl), plots::timeline(name, m))?;
+            written.push(dir.join(&tl));
+            let _ = writeln!(
+                html,
+                "<h3>Level timeline</h3>\n<img src=\"{tl}\" alt=\"level timeline of {}\">",
+                svg::esc(name)
+            );
+            for (probe, trend) in &m.probes {
+                let ps = format!("{stem}_{}", file_stem(probe));
+                let polar = format!("{ps}_polar.svg");
+                let apht = format!("{ps}_apht.svg");
+                std::fs::write(dir.join(&polar), plots::polar(name, probe, m, trend))?;
+                std::fs::write(dir.join(&apht), plots::apht(name, probe, m, trend))?;
+                written.push(dir.join(&polar));
+                written.push(dir.join(&apht));
+                let _ = writeln!(
+                    html,
+                    "<h3>Probe {p}</h3>\n<div class=\"row\"><img src=\"{polar}\" alt=\"polar plot of {p}\"><img src=\"{apht}\" alt=\"APHT plot of {p}\"></div>",
+                    p = svg::esc(probe)
+                );
+            }
+            html.push_str("<h3>Events</h3>\n<table><tr><th>time (UTC)</th><th>level</th><th>kind</th><th>probes</th><th>message</th></tr>\n");
+            for e in &m.events {
+                let _ = writeln!(
+                    html,
+                    "<tr><td>{}</td><td class=\"{}\">{} &larr; {}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                    plots::utc(e.stamp_ns),
+                    e.level.as_str(),
+                    e.level.as_str(),
+                    e.previous_level.as_str(),
+                    svg::esc(
+                        serde_json::to_value(e.kind)
+                            .ok()
+                            .and_then(|v| v.as_str().map(str::to_string))
+                            .as_deref()
+                            .unwrap_or("")
+                    ),
+                    svg::esc(&e.probes.join(", ")),
+                    svg::esc(&e.message)
+                );
+            }
+            html.push_str("</table>\n");
+            if m.event_count > m.events.len() as u64 {
+                let _ = writeln!(
+                    html,
+                    "<p>{} more events not listed (see the JSON-lines output).</p>",
+                    m.event_count - m.events.len() as u64
+                );
+            }
+            html.push_str("</section>\n");
+        }
+        html.push_str("</body></html>\n");
+        std::fs::write(dir.join("index.html"), html)?;
+        written.push(dir.join("index.html"));
+        Ok(written)
+    }
+}
+
+/// A file-name-safe form of an id.
+fn file_stem(id: &str) -> String {
+    id.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+const HTML_HEAD: &str = r#"<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>spiralwatch replay report</title>
+<style>
+body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 1.5em; color: #222; }
+.row { display: flex; flex-wrap: wrap; gap: 12px; align-items: flex-start; }
+img { border: 1px solid #ddd; }
+table { border-collapse: collapse; font-size: 12px; }
+td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; }
+.normal { color: #2a7a2a; } .watch { color: #9a8a00; } .warning { color: #d06000; } .alarm { color: #c00000; }
+</style></head><body>
+"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trend_is_decimated_to_a_bound_and_keeps_the_span() {
+        let mut t = ProbeTrend::default();
+        for i in 0..100_000 {
+            t.push(TrendPoint {
+                stamp_ns: i,
+                x: Complex64::new(1.0, 0.0),
+                speed_rpm: 3000.0,
+            });
+        }
+        assert!(t.points().len() <= MAX_POINTS);
+        assert!(t.points().len() > MAX_POINTS / 4);
+        assert_eq!(t.points()[0].stamp_ns, 0);
+        assert!(t.points().last().unwrap().stamp_ns > 90_000);
+        assert!(t.points().windows(2).all(|w| w[0].stamp_ns < w[1].stamp_ns));
+        assert_eq!(t.samples(), 100_000);
+    }
+
+    #[test]
+    fn fit_curve_is_the_spiral_formula() {
+        let s = Complex64::new(1e-4, -8.7e-4);
+        let x0 = Complex64::new(20.0, -10.0);
+        let b = Complex64::new(5.0, 3.0);
+        let f = FitCurve {
+            x_now: x0 + b,
+            velocity: b * s,
+            s,
+            t0_ns: 1_000_000_000_000,
+            start_ns: 0,
+        };
+        let t = 400_000_000_000i64;
+        let want = x0 + b * (s * ((t - f.t0_ns) as f64 * 1e-9)).exp();
+        assert!((f.at(t) - want).norm() < 1e-9);
+        assert!((f.centre().unwrap() - x0).norm() < 1e-9);
+    }
+}
