@@ -91,6 +91,8 @@ pub enum DecodeErrorKind {
     OutOfRange,
     /// An id is empty, too long or contains characters not allowed in a Zenoh key.
     BadId,
+    /// The payload names another machine or probe than its key or topic.
+    KeyMismatch,
 }
 
 impl DecodeErrorKind {
@@ -102,6 +104,7 @@ impl DecodeErrorKind {
             DecodeErrorKind::NonFinite => "non_finite",
             DecodeErrorKind::OutOfRange => "out_of_range",
             DecodeErrorKind::BadId => "bad_id",
+            DecodeErrorKind::KeyMismatch => "key_mismatch",
         }
     }
 }

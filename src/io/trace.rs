@@ -661,7 +661,7 @@ impl FileSource {
                         stamp_ns: s.stamp_ns(),
                         machine: Some(s.machine().to_string()),
                         source_id: None,
-                        kind: DecodeErrorKind::BadId,
+                        kind: DecodeErrorKind::KeyMismatch,
                         reason: format!(
                             "{} names {}/{} but its key names {m}/{p}",
                             input.kind.name(),
