@@ -176,7 +176,10 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
     // Fitted spiral.
     if let Some(f) = &t.fit {
         let line: Vec<(f64, f64)> = fit.iter().map(|p| at(p.1)).collect();
-        svg.polyline(&line, r##"stroke="#d00000" stroke-width="2""##);
+        svg.polyline(
+            &line,
+            r##"class="fitted-spiral" stroke="#d00000" stroke-width="2""##,
+        );
         if let Some(c) = f.centre() {
             if c.norm() <= full {
                 let (x, y) = at(c);
