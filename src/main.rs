@@ -2,6 +2,7 @@
 //! `spiralwatch::cli::*`.
 
 use clap::{Parser, Subcommand};
+use spiralwatch::cli;
 
 /// Early warning of thermal spiral vibrations on turbine-generators.
 #[derive(Parser)]
@@ -14,13 +15,28 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Convert a historical CSV log of 1X samples to an MCAP trace.
-    ImportCsv(spiralwatch::cli::import_csv::ImportCsvArgs),
+    ImportCsv(cli::import_csv::ImportCsvArgs),
+    /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
+    Modes(cli::modes::Args),
+    /// The thermal eigenvalue: alpha, nu, spiral period and direction.
+    Eigen(cli::eigen::Args),
+    /// Stability chart: threshold p/q (p*/q) against speed, as CSV and SVG.
+    Chart(cli::chart::Args),
+    /// p, p* and q from a heat-up history (paper section 6).
+    Estimate(cli::estimate::Args),
+    /// Reproduce the paper's Table 1 beside its values and a reference.
+    Verify(cli::verify::Args),
 }
 
 fn main() {
     let cli = Cli::parse();
-    let result: spiralwatch::cli::CliResult = match cli.command {
-        Command::ImportCsv(a) => spiralwatch::cli::import_csv::run(&a),
+    let result = match cli.command {
+        Command::ImportCsv(a) => cli::import_csv::run(&a),
+        Command::Modes(a) => cli::modes::run(a),
+        Command::Eigen(a) => cli::eigen::run(a),
+        Command::Chart(a) => cli::chart::run(a),
+        Command::Estimate(a) => cli::estimate::run(a),
+        Command::Verify(a) => cli::verify::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");
