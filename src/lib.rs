@@ -14,7 +14,9 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
+pub mod io;
 pub mod model;
 pub mod monitor;
+pub mod report;
 pub mod sample;
 pub mod solve;
