@@ -19,4 +19,5 @@ pub mod model;
 pub mod monitor;
 pub mod report;
 pub mod sample;
+pub mod sim;
 pub mod solve;

@@ -24,6 +24,8 @@ enum Command {
     Chart(cli::chart::Args),
     /// p, p* and q from a heat-up history (paper section 6).
     Estimate(cli::estimate::Args),
+    /// A physically consistent trace from a machine, its model and a scenario.
+    Simulate(cli::simulate::Args),
     /// Reproduce the paper's Table 1 beside its values and a reference.
     Verify(cli::verify::Args),
 }
@@ -37,6 +39,7 @@ fn main() {
         Command::Chart(a) => cli::chart::run(a),
         Command::Estimate(a) => cli::estimate::run(a),
         Command::Verify(a) => cli::verify::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

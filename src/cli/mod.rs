@@ -46,6 +46,7 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod simulate;
 pub mod verify;
 
 use std::path::Path;

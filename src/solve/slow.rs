@@ -17,7 +17,9 @@ use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64 as C64;
 
 use super::structure::{OperatingPoint, bearing_states};
-use super::thermal::{FastSolver, SolveError, ThermalSpec, circular_system, forward_block, kr_times_shape};
+use super::thermal::{
+    FastSolver, SolveError, ThermalSpec, circular_system, forward_block, kr_times_shape,
+};
 use crate::model::DOF_PER_NODE;
 
 /// A mass unbalance on the rotor.
@@ -58,11 +60,19 @@ pub struct SlowModel {
 
 impl SlowModel {
     /// Build the slow model for `specs` acting together, with `unbalances` and `probes`.
-    pub fn new(solver: &mut FastSolver, op: &OperatingPoint, specs: &[ThermalSpec], unbalances: &[Unbalance], probes: &[ProbeLocation]) -> Result<Self, SolveError> {
+    pub fn new(
+        solver: &mut FastSolver,
+        op: &OperatingPoint,
+        specs: &[ThermalSpec],
+        unbalances: &[Unbalance],
+        probes: &[ProbeLocation],
+    ) -> Result<Self, SolveError> {
         let omega = op.speed_rad_s;
         let n = specs.len();
         if n == 0 {
-            return Err(SolveError::Input("a slow model needs at least one hot spot".into()));
+            return Err(SolveError::Input(
+                "a slow model needs at least one hot spot".into(),
+            ));
         }
         let s_ref = solver.eigenvalues(op, &specs[..1])?[0].phasor_exponent();
         let lambda = C64::new(0.0, omega) + s_ref;
@@ -115,7 +125,9 @@ impl SlowModel {
         // Backward parts follow quasi-statically: b = -(A_bb)^-1 (A_bf f + g_b).
         let fwd: Vec<usize> = (0..n).map(|k| 2 * k).collect();
         let bwd: Vec<usize> = (0..n).map(|k| 2 * k + 1).collect();
-        let sub = |rows: &[usize], cols: &[usize]| DMatrix::<C64>::from_fn(rows.len(), cols.len(), |r, c| a[(rows[r], cols[c])]);
+        let sub = |rows: &[usize], cols: &[usize]| {
+            DMatrix::<C64>::from_fn(rows.len(), cols.len(), |r, c| a[(rows[r], cols[c])])
+        };
         let abb_lu = sub(&bwd, &bwd).lu();
         let abf = sub(&bwd, &fwd);
         let afb = sub(&fwd, &bwd);
@@ -128,7 +140,10 @@ impl SlowModel {
         let mut probe_offset = Vec::new();
         let mut probe_gain = Vec::new();
         for p in probes {
-            let resp: Vec<[C64; 2]> = bow.iter().map(|cols| [read(&cols[0], p), read(&cols[1], p)]).collect();
+            let resp: Vec<[C64; 2]> = bow
+                .iter()
+                .map(|cols| [read(&cols[0], p), read(&cols[1], p)])
+                .collect();
             // Probe reading of a unit forward / backward circular bow of hot spot k.
             let fw: Vec<C64> = resp.iter().map(|r| sq * (r[0] - i * r[1])).collect();
             let bw: Vec<C64> = resp.iter().map(|r| sq * (r[0] + i * r[1])).collect();
@@ -144,7 +159,13 @@ impl SlowModel {
             probe_offset.push(off);
             probe_gain.push(gain);
         }
-        Ok(SlowModel { speed_rad_s: omega, f, g, probe_offset, probe_gain })
+        Ok(SlowModel {
+            speed_rad_s: omega,
+            f,
+            g,
+            probe_offset,
+            probe_gain,
+        })
     }
 
     /// Advance the forward bow `state` (m, one per hot spot) by `dt` seconds exactly:
@@ -188,7 +209,10 @@ impl SlowModel {
     /// Eigenvalues of F: the thermal exponents seen in the 1X trend, 1/s.
     pub fn exponents(&self) -> Vec<C64> {
         let m = self.f.map(|z| nalgebra::Complex::new(z.re, z.im));
-        m.schur().eigenvalues().map(|v| v.iter().map(|z| C64::new(z.re, z.im)).collect()).unwrap_or_default()
+        m.schur()
+            .eigenvalues()
+            .map(|v| v.iter().map(|z| C64::new(z.re, z.im)).collect())
+            .unwrap_or_default()
     }
 }
 
@@ -225,7 +249,16 @@ mod tests {
         let a = DMatrix::from_row_slice(1, 1, &[C64::new(-0.3, 2.0)]);
         let e = expm(&a);
         assert!((e[(0, 0)] - C64::new(-0.3, 2.0).exp()).norm() < 1e-14);
-        let r = DMatrix::from_row_slice(2, 2, &[C64::new(0.0, 0.0), C64::new(-1.0, 0.0), C64::new(1.0, 0.0), C64::new(0.0, 0.0)]);
+        let r = DMatrix::from_row_slice(
+            2,
+            2,
+            &[
+                C64::new(0.0, 0.0),
+                C64::new(-1.0, 0.0),
+                C64::new(1.0, 0.0),
+                C64::new(0.0, 0.0),
+            ],
+        );
         let e = expm(&(r * C64::new(std::f64::consts::FRAC_PI_2, 0.0)));
         assert!((e[(0, 1)] - C64::new(-1.0, 0.0)).norm() < 1e-14 && e[(0, 0)].norm() < 1e-14);
     }

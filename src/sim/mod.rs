@@ -1,0 +1,311 @@
+//! Physically consistent traces from a machine, its rotor model and a scenario
+//! (`spiralwatch simulate`). The bow of each active hot spot evolves by the slow
+//! thermal dynamics of the model ([`crate::solve::slow`]: exact matrix exponential per
+//! step, coefficients re-evaluated as speed and oil temperature move); the structure's
+//! 1X response to unbalance and bow is read at each probe; measurement noise, outliers,
+//! gaps, jitter and duplicates are added as the scenario says.
+
+pub mod scenario;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use num_complex::Complex64 as C64;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+pub use scenario::Scenario;
+
+use crate::model::RotorModel;
+use crate::monitor::config::{MachineConfig, Rotation};
+use crate::sample::{OilState, Phasor, Sample, Vector1X, rpm_to_rad_s};
+use crate::solve::slow::{ProbeLocation, SlowModel, Unbalance};
+use crate::solve::{FastSolver, OperatingPoint, ThermalSpec};
+
+/// Below this speed a monitoring system gives no 1X vectors, rpm.
+pub const MIN_SPEED_RPM: f64 = 60.0;
+
+/// What a simulation produced.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    /// 1X samples emitted.
+    pub vectors: usize,
+    /// Oil-state samples emitted.
+    pub oil_states: usize,
+    /// Distinct operating points evaluated.
+    pub operating_points: usize,
+    /// Thermal exponents (alpha, nu - Omega; 1/s) at the first steady operating point.
+    pub first_exponents: Vec<C64>,
+}
+
+/// Run `scenario` on `machine` with rotor `model`, handing every sample to `emit` in
+/// time order of generation. Err is one sentence.
+pub fn simulate(
+    machine: &MachineConfig,
+    model: Arc<RotorModel>,
+    scenario: &Scenario,
+    mut emit: impl FnMut(Sample) -> Result<(), String>,
+) -> Result<Summary, String> {
+    let mirror = if machine.rotation == Rotation::VToH {
+        -1.0
+    } else {
+        1.0
+    };
+    // Probes: node from the model's bearing tag (or the node given), angle mirrored for
+    // machines turning the other way.
+    let wanted: Vec<&crate::monitor::config::ProbeConfig> = if scenario.probes.is_empty() {
+        machine.probes.iter().collect()
+    } else {
+        scenario
+            .probes
+            .iter()
+            .map(|id| {
+                machine.probes.iter().find(|p| &p.id == id).ok_or_else(|| {
+                    format!(
+                        "scenario probe '{id}' is not a probe of machine '{}'",
+                        machine.machine
+                    )
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    let mut probes = Vec::new();
+    for p in &wanted {
+        let node = match (&p.bearing, p.node) {
+            (Some(tag), _) => model
+                .bearings
+                .iter()
+                .find(|b| &b.tag == tag)
+                .map(|b| b.node)
+                .ok_or_else(|| {
+                    format!(
+                        "probe '{}' sits at bearing '{tag}', which model '{}' lacks",
+                        p.id, model.name
+                    )
+                })?,
+            (None, Some(n)) if n < model.node_count() => n,
+            _ => {
+                return Err(format!(
+                    "probe '{}' names no bearing or node of model '{}'",
+                    p.id, model.name
+                ));
+            }
+        };
+        probes.push(ProbeLocation {
+            node,
+            angle_deg: mirror * p.angle_deg,
+        });
+    }
+    let names: Vec<String> = if !scenario.hot_spots.is_empty() {
+        scenario.hot_spots.clone()
+    } else if !machine.hot_spots.is_empty() {
+        machine.hot_spots.clone()
+    } else {
+        model.hot_spots.iter().map(|h| h.name.clone()).collect()
+    };
+    let spots: Vec<usize> = names
+        .iter()
+        .map(|n| model.hot_spot_index(n))
+        .collect::<Result<_, _>>()?;
+    for o in &scenario.hot_spot_params {
+        if !names.contains(&o.name) {
+            return Err(format!(
+                "scenario sets parameters of hot spot '{}', which is not active (active: {})",
+                o.name,
+                names.join(", ")
+            ));
+        }
+    }
+    let unbalances: Vec<Unbalance> = scenario
+        .unbalance
+        .iter()
+        .map(|u| {
+            if u.node >= model.node_count() {
+                Err(format!(
+                    "unbalance node {} is off the shaft (0 to {})",
+                    u.node,
+                    model.node_count() - 1
+                ))
+            } else {
+                Ok(Unbalance {
+                    node: u.node,
+                    magnitude_kg_m: u.magnitude_kg_m,
+                    angle_deg: mirror * u.angle_deg,
+                })
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    let specs_at = |oil: f64| -> Vec<ThermalSpec> {
+        spots
+            .iter()
+            .map(|&k| {
+                let mut s = ThermalSpec::from_model(&model, k, Some(oil));
+                if let Some(o) = scenario
+                    .hot_spot_params
+                    .iter()
+                    .find(|o| o.name == model.hot_spots[k].name)
+                {
+                    if let Some(f) = o.p_scale {
+                        s.param *= f;
+                    }
+                    if let Some(p) = o.p {
+                        s.param = p;
+                    }
+                    if let Some(q) = o.q {
+                        s.q_per_s = q;
+                    }
+                }
+                s
+            })
+            .collect()
+    };
+    let mut solver = FastSolver::new(model.clone());
+    let mut cache: BTreeMap<(i64, i64), SlowModel> = BTreeMap::new();
+    let mut slow_at = |rpm: f64, oil: f64, solver: &mut FastSolver| -> Result<SlowModel, String> {
+        // Steady speeds are exact; ramps are evaluated every 0.5 rpm and 0.05 degC.
+        let key = ((rpm * 2.0).round() as i64, (oil * 20.0).round() as i64);
+        if let Some(m) = cache.get(&key) {
+            return Ok(m.clone());
+        }
+        let (r, o) = (key.0 as f64 / 2.0, key.1 as f64 / 20.0);
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(r),
+            oil_c: Some(o),
+        };
+        let m = SlowModel::new(solver, &op, &specs_at(o), &unbalances, &probes)
+            .map_err(|e| format!("at {r} rpm and {o} degC: {e}"))?;
+        if cache.len() > 20_000 {
+            cache.clear();
+        }
+        cache.insert(key, m.clone());
+        Ok(m)
+    };
+    let start_ns = chrono::DateTime::parse_from_rfc3339(&scenario.start)
+        .map_err(|e| format!("scenario start: {e}"))?
+        .timestamp_nanos_opt()
+        .ok_or("scenario start is out of range")?;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(scenario.seed);
+    let noise = Normal::new(0.0, scenario.noise.sigma_um_pp.max(0.0)).map_err(|e| e.to_string())?;
+    let oil_noise =
+        Normal::new(0.0, scenario.noise.oil_sigma_c.max(0.0)).map_err(|e| e.to_string())?;
+    let oil_bearing = machine.oil_bearing.clone().or_else(|| {
+        model
+            .bearings
+            .iter()
+            .find(|b| b.table.depends_on_oil())
+            .map(|b| b.tag.clone())
+    });
+    // Initial bow: settled at the first running operating point, plus the offsets.
+    let mut summary = Summary::default();
+    let first_running = (0..)
+        .map(|k| k as f64 * scenario.sample_interval_s)
+        .take_while(|t| *t < scenario.duration_s())
+        .find(|t| scenario.state_at(*t).0 >= MIN_SPEED_RPM);
+    let mut bow = vec![C64::new(0.0, 0.0); spots.len()];
+    if let Some(t) = first_running {
+        let (rpm, oil) = scenario.state_at(t);
+        let m = slow_at(rpm, oil, &mut solver)?;
+        bow = m
+            .fixed_point()
+            .ok_or("the bow has no settled state at the first operating point")?;
+        summary.first_exponents = m.exponents();
+    }
+    for b in &scenario.initial_bow {
+        let k = names.iter().position(|n| n == &b.hot_spot).ok_or_else(|| {
+            format!(
+                "initial_bow names hot spot '{}', which is not active",
+                b.hot_spot
+            )
+        })?;
+        bow[k] += C64::from_polar(b.offset_um * 1e-6, mirror * b.angle_deg.to_radians());
+    }
+    let ids: Vec<String> = wanted.iter().map(|p| p.id.clone()).collect();
+    let dt = scenario.sample_interval_s;
+    let steps = (scenario.duration_s() / dt).floor() as usize;
+    let mut next_oil = 0.0;
+    let mut t_prev = 0.0;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let (rpm, oil) = scenario.state_at(t);
+        // Advance the bow from t_prev to t at the current operating point.
+        let h = t - t_prev;
+        t_prev = t;
+        let running = rpm >= MIN_SPEED_RPM;
+        let model_now = if running {
+            Some(slow_at(rpm, oil, &mut solver)?)
+        } else {
+            None
+        };
+        if h > 0.0 {
+            match &model_now {
+                Some(m) => m.step(&mut bow, h),
+                // At standstill the bow only cools: u' = -q u.
+                None => {
+                    let specs = specs_at(oil);
+                    for (b, s) in bow.iter_mut().zip(&specs) {
+                        *b *= (-s.q_per_s * h).exp();
+                    }
+                }
+            }
+        }
+        if scenario.in_gap(t) {
+            continue;
+        }
+        let stamp = |rng: &mut rand::rngs::StdRng| -> i64 {
+            let j = if scenario.noise.jitter_s > 0.0 {
+                rng.random_range(-scenario.noise.jitter_s..=scenario.noise.jitter_s)
+            } else {
+                0.0
+            };
+            start_ns + ((t + j) * 1e9).round() as i64
+        };
+        if t >= next_oil {
+            if let Some(bearing) = &oil_bearing {
+                let s = Sample::Oil(OilState {
+                    stamp_ns: stamp(&mut rng),
+                    machine: machine.machine.clone(),
+                    bearing: bearing.clone(),
+                    inlet_temperature_c: oil + oil_noise.sample(&mut rng),
+                    flow_l_min: f64::NAN,
+                });
+                emit(s)?;
+                summary.oil_states += 1;
+            }
+            next_oil = t + scenario.oil_sample_interval_s - 1e-9;
+        }
+        let Some(m) = model_now else { continue };
+        let phasors = m.probes(&bow);
+        for (id, x) in ids.iter().zip(phasors) {
+            // m 0-pk -> um pp, then measurement noise and outliers.
+            let mut z = x * 2e6;
+            z += C64::new(noise.sample(&mut rng), noise.sample(&mut rng));
+            if scenario.noise.outlier_fraction > 0.0
+                && rng.random::<f64>() < scenario.noise.outlier_fraction
+            {
+                z += C64::from_polar(
+                    scenario.noise.outlier_um_pp,
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                );
+            }
+            let ph = Phasor(z);
+            let v = Vector1X {
+                stamp_ns: stamp(&mut rng),
+                machine: machine.machine.clone(),
+                probe: id.clone(),
+                speed_rpm: rpm,
+                amplitude_um_pp: ph.amplitude(),
+                phase_lag_deg: ph.lag_deg(),
+            };
+            let dup = scenario.noise.duplicate_fraction > 0.0
+                && rng.random::<f64>() < scenario.noise.duplicate_fraction;
+            if dup {
+                emit(Sample::Vector(v.clone()))?;
+                summary.vectors += 1;
+            }
+            emit(Sample::Vector(v))?;
+            summary.vectors += 1;
+        }
+    }
+    summary.operating_points = cache.len();
+    Ok(summary)
+}
