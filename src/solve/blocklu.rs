@@ -14,10 +14,14 @@ const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 struct Lu4 {
     a: CBlock,
     piv: [usize; 4],
+    /// Reciprocals of the pivots: complex division is slow, and each factorisation
+    /// would otherwise divide 20 times per node.
+    inv: [C64; 4],
 }
 
 fn lu4(mut a: CBlock) -> Option<Lu4> {
     let mut piv = [0, 1, 2, 3];
+    let mut invs = [ZERO; 4];
     for k in 0..4 {
         let mut p = k;
         let mut best = a[k][k].norm_sqr();
@@ -36,6 +40,7 @@ fn lu4(mut a: CBlock) -> Option<Lu4> {
             piv.swap(p, k);
         }
         let inv = C64::new(1.0, 0.0) / a[k][k];
+        invs[k] = inv;
         for r in k + 1..4 {
             let f = a[r][k] * inv;
             a[r][k] = f;
@@ -45,7 +50,7 @@ fn lu4(mut a: CBlock) -> Option<Lu4> {
             }
         }
     }
-    Some(Lu4 { a, piv })
+    Some(Lu4 { a, piv, inv: invs })
 }
 
 impl Lu4 {
@@ -67,7 +72,7 @@ impl Lu4 {
                 let t = self.a[r][c] * x[c];
                 x[r] -= t;
             }
-            x[r] /= self.a[r][r];
+            x[r] *= self.inv[r];
         }
         x
     }
@@ -89,10 +94,7 @@ pub struct Singular;
 impl BlockLu {
     /// Storage for `nodes` nodes.
     pub fn new(nodes: usize) -> Self {
-        let lu = Lu4 {
-            a: [[ZERO; 4]; 4],
-            piv: [0, 1, 2, 3],
-        };
+        let lu = Lu4 { a: [[ZERO; 4]; 4], piv: [0, 1, 2, 3], inv: [ZERO; 4] };
         BlockLu {
             lu: vec![lu; nodes],
             x: vec![[[ZERO; 4]; 4]; nodes.saturating_sub(1)],

@@ -116,14 +116,20 @@ pub fn threshold(
     let mut s = C64::new(0.0, 0.0);
     let mut b = b0;
     let mut result = None;
+    let mut last_change = f64::INFINITY;
     for _ in 0..30 {
         let Some((p, w)) = frozen_root(&b, q, omega) else {
             break;
         };
         let s_new = C64::new(0.0, w);
-        // p depends on s only through H(i Omega + s), weakly: a relative change of
-        // 1e-11 in s leaves the threshold exact far below the chart's resolution.
-        let done = (s_new - s).norm() <= 1e-11 * (q + w.abs());
+        // p depends on s only through H(i Omega + s), weakly, so the iteration contracts
+        // fast (each change about the previous one times a small ratio): stop when the
+        // change, or the next one predicted from it, is below 1e-11 relative, far below
+        // the chart's resolution.
+        let change = (s_new - s).norm();
+        let tol = 1e-11 * (q + w.abs());
+        let done = change <= tol || change * change / last_change <= tol;
+        last_change = change;
         s = s_new;
         result = Some((p, w));
         if done {
