@@ -1032,3 +1032,49 @@ proptest::proptest! {
         proptest::prop_assert!(Monitor::restore(cfg, HashMap::new(), back).is_ok());
     }
 }
+
+#[test]
+fn restore_follows_a_reloaded_configuration() {
+    let mut sp = Spiral::new(1.0 / 3600.0, 2400.0, true);
+    sp.duration_s = 1800.0;
+    let mut mon = monitor(2);
+    run(&mut mon, &sp.samples(2), |_, _| {});
+    let held = mon.status("m1").unwrap().probes[0].samples;
+    assert!(held > 300);
+    let snap: MonitorSnapshot =
+        serde_json::from_str(&serde_json::to_string(&mon.snapshot()).unwrap()).unwrap();
+    // P1 removed from the machine file; P0 keeps its history.
+    let restored = Monitor::restore(
+        MonitorConfig::new(vec![machine_cfg(1)]).unwrap(),
+        HashMap::new(),
+        snap.clone(),
+    )
+    .unwrap();
+    let st = restored.status("m1").unwrap();
+    assert_eq!(st.probes.len(), 1);
+    assert_eq!(st.probes[0].samples, held);
+    // A machine no longer configured is dropped (unconfigured machines refused).
+    let other = {
+        let mut c = machine_cfg(1);
+        c.machine = "m9".into();
+        c
+    };
+    let restored = Monitor::restore(
+        MonitorConfig::new(vec![other]).unwrap(),
+        HashMap::new(),
+        snap.clone(),
+    )
+    .unwrap();
+    assert!(restored.status("m1").is_none());
+    // A snapshot of another version is refused with a sentence.
+    let mut bad = snap;
+    bad.version = 99;
+    let e = Monitor::restore(
+        MonitorConfig::new(vec![machine_cfg(2)]).unwrap(),
+        HashMap::new(),
+        bad,
+    )
+    .err()
+    .unwrap();
+    assert!(e.contains("version 99"), "{e}");
+}

@@ -211,10 +211,9 @@ impl History {
         }
     }
 
-    /// Heap bytes held (for the memory benchmark), plus the inline size.
-    pub fn bytes(&self) -> usize {
-        std::mem::size_of::<Self>()
-            + self.levels.capacity() * std::mem::size_of::<Vec<Bin>>()
+    /// Heap bytes held (for the memory benchmark; the inline size is the caller's).
+    pub fn heap_bytes(&self) -> usize {
+        self.levels.capacity() * std::mem::size_of::<Vec<Bin>>()
             + self
                 .levels
                 .iter()
@@ -321,9 +320,9 @@ impl Screen {
         verdict
     }
 
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        std::mem::size_of::<Self>() + self.ring.capacity() * 16
+    /// Heap bytes held (the inline size is the caller's).
+    pub fn heap_bytes(&self) -> usize {
+        self.ring.capacity() * std::mem::size_of::<[f64; 2]>()
     }
 
     /// Forget (new segment or long gap).

@@ -250,4 +250,27 @@ mod tests {
         assert_eq!(s.acknowledge(4000 * sec), Some(Level::Alarm));
         assert_eq!(s.level, Level::Normal);
     }
+
+    #[test]
+    fn acknowledged_alarm_realarms_when_it_worsens() {
+        let cfg = LevelConfig::default();
+        let mut s = LevelState::default();
+        let sec = 1_000_000_000i64;
+        let mut i = inputs(5.0, 100.0);
+        i.time_to_danger_s = Some(3000.0);
+        s.update(0, &i, &cfg);
+        s.update(300 * sec, &i, &cfg);
+        assert_eq!(s.level, Level::Alarm);
+        s.note_ack_state(100.0, Some(3000.0));
+        assert_eq!(s.acknowledge(310 * sec), None, "condition still active");
+        assert!(s.acknowledged);
+        // Same condition: no new event.
+        assert_eq!(s.update(360 * sec, &i, &cfg), Step::default());
+        // Danger now projected in less than half the time: re-alarm.
+        i.time_to_danger_s = Some(1000.0);
+        let step = s.update(420 * sec, &i, &cfg);
+        assert!(step.realarm);
+        assert_eq!(step.changed_from, Some(Level::Alarm));
+        assert!(!s.acknowledged);
+    }
 }

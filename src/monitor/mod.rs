@@ -121,6 +121,14 @@ struct ProbeState {
 }
 
 impl ProbeState {
+    /// Bytes of state: the struct itself and everything it owns on the heap.
+    fn state_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.id.capacity()
+            + self.history.heap_bytes()
+            + self.screen.heap_bytes()
+    }
+
     fn new(id: &str) -> Self {
         ProbeState {
             id: id.to_string(),
@@ -970,7 +978,7 @@ impl Monitor {
                     last_stamp_ns: p.last_stamp,
                     stale: p.stale,
                     samples: p.history.samples(),
-                    state_bytes: p.history.bytes() + p.screen.bytes() + p.id.capacity(),
+                    state_bytes: p.state_bytes(),
                 })
                 .collect(),
         })
@@ -1066,12 +1074,7 @@ impl Monitor {
     pub fn probe_state_bytes(&self, machine: &str, probe: &str) -> Option<usize> {
         let m = self.machines.get(machine)?;
         let p = m.probes.iter().find(|p| p.id == probe)?;
-        Some(
-            p.history.bytes()
-                + p.screen.bytes()
-                + p.id.capacity()
-                + std::mem::size_of::<ProbeState>(),
-        )
+        Some(p.state_bytes())
     }
 
     /// Refit, predict and run the level logic for one machine at `now`.
