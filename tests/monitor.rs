@@ -1078,3 +1078,43 @@ fn restore_follows_a_reloaded_configuration() {
     .unwrap();
     assert!(e.contains("version 99"), "{e}");
 }
+
+#[test]
+fn probes_of_unequal_noise_are_weighted_by_their_own_noise() {
+    // P1 is ten times noisier than P0: the joint fit must still meet the tolerances
+    // and its interval must stay honest (cover the truth).
+    let mut covered = 0;
+    let runs = 40;
+    for seed in 0..runs {
+        let mut sp = Spiral::new(1.0 / 3000.0, 1800.0, true);
+        sp.duration_s = 1500.0;
+        sp.dt_s = 10.0;
+        sp.noise = 1.0;
+        let mut samples = sp.samples(300 + seed);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let n = Normal::new(0.0, 10.0).unwrap();
+        for (t, s) in samples.iter_mut() {
+            if let Sample::Vector(v) = s
+                && v.probe == "P1"
+            {
+                let x = sp.truth(1, *t) + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+                v.amplitude_um_pp = x.norm();
+                v.phase_lag_deg = -x.arg().to_degrees();
+            }
+        }
+        let mut mon = monitor(2);
+        run(&mut mon, &samples, |_, _| {});
+        let me = mon.status("m1").unwrap().measured.unwrap();
+        let [lo, hi] = me.growth_rate_ci95;
+        if lo <= sp.s.re && sp.s.re <= hi {
+            covered += 1;
+        }
+        assert!(
+            (me.growth_rate_per_s - sp.s.re).abs() <= 0.2 * sp.s.re,
+            "seed {seed}"
+        );
+    }
+    let c = covered as f64 / runs as f64;
+    println!("coverage with unequal probe noise: {c:.3}");
+    assert!(c >= 0.85, "coverage {c}");
+}

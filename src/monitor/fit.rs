@@ -17,8 +17,8 @@
 //! least-squares solution (a 2x2 complex system per probe); s is found by Gauss-Newton
 //! on the projected residual with a step-halving line search, the Jacobian column
 //! `v_p dg/ds` eliminated against the linear parameters by a Schur complement (O(N)
-//! per iteration). Weights are the sample counts times Huber weights (IRLS, 3 rounds)
-//! from a median-based noise scale. Because the model is holomorphic in every
+//! per iteration). Weights are the sample counts over each probe's noise variance,
+//! times Huber weights (IRLS, 2-3 rounds), both from median-based scales. Because the model is holomorphic in every
 //! parameter, the complex normal equations are the real ones; alpha and the spiral
 //! rate then have the same variance `sigma^2 / S` (S the Schur complement), which
 //! gives the 95% intervals.
@@ -81,8 +81,12 @@ pub struct SpiralFit {
     pub s: Complex64,
     /// Standard deviation of Re s and of Im s (equal, independent), 1/s.
     pub sigma_s: f64,
-    /// Noise sigma per component and sample, um pp.
+    /// Residual scale relative to the per-probe noise scales (about 1 when the model
+    /// fits; the intervals are scaled by it).
     pub sigma: f64,
+    /// Noise sigma per component and sample of each fitted probe, um pp (aligned with
+    /// the input; 0 for probes not fitted).
+    pub probe_sigma: Vec<f64>,
     /// Per-probe solutions, aligned with the input.
     pub probes: Vec<ProbeSolution>,
     /// Newest data time (the origin of the parametrisation), input time units, s.
@@ -438,12 +442,25 @@ fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
     (den > 0.0).then(|| num / den)
 }
 
-/// Huber weights from a median-based scale of the sqrt(n)-normalised residuals.
+/// The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
+const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
+
+fn median_of(v: &mut [f64]) -> f64 {
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+}
+
+/// Huber weights over a per-probe noise scale (probes at different bearings are not
+/// equally noisy): weight `n / sigma_p^2`, times `k sigma / r` beyond the Huber
+/// threshold. Each `sigma_p` is the median-based scale of that probe's
+/// sqrt(n)-normalised residuals (the pooled one for probes with few bins), floored at
+/// 5% of the pooled scale. Returns the per-probe scales, um pp.
 fn reweight(
     series: &[Vec<Obs>],
     ev: &Eval,
     huber_k: f64,
     weights: &mut [Vec<f64>],
+    scales: &mut Vec<f64>,
     scratch: &mut Vec<f64>,
 ) {
     scratch.clear();
@@ -453,19 +470,29 @@ fn reweight(
             scratch.push(((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt());
         }
     }
-    let mid = scratch.len() / 2;
-    let median = *scratch.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
-    // The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
-    let sigma = median / 1.177_410_022_515_474_6;
-    if sigma <= 0.0 {
+    let pooled = median_of(scratch) / RAYLEIGH_MEDIAN;
+    if pooled <= 0.0 || !pooled.is_finite() {
         return;
     }
-    let k = huber_k * sigma;
+    scales.clear();
     for (p, obs) in series.iter().enumerate() {
         let (x, v) = ev.sol[p];
+        let mut r: Vec<f64> = obs
+            .iter()
+            .enumerate()
+            .map(|(i, o)| ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt())
+            .collect();
+        let sigma = if r.len() >= 8 {
+            (median_of(&mut r) / RAYLEIGH_MEDIAN).max(0.05 * pooled)
+        } else {
+            pooled
+        };
+        scales.push(sigma);
+        let k = huber_k * sigma;
+        let inv = 1.0 / (sigma * sigma);
         for (i, o) in obs.iter().enumerate() {
-            let r = ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt();
-            weights[p][i] = if r <= k { o.n } else { o.n * k / r };
+            let ri = ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt();
+            weights[p][i] = inv * if ri <= k { o.n } else { o.n * k / ri };
         }
     }
 }
@@ -550,11 +577,19 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     let mut reweights = 0;
     let rounds = if warm.is_some() { 2 } else { 3 };
     let mut scratch = Vec::with_capacity(n_obs);
+    let mut scales: Vec<f64> = Vec::with_capacity(p);
     for it in 0..40 {
         iterations += 1;
         let due = if warm.is_some() { it < 2 } else { it % 2 == 1 };
         if reweights < rounds && due {
-            reweight(series_used, &cur, opt.huber_k, &mut weights, &mut scratch);
+            reweight(
+                series_used,
+                &cur,
+                opt.huber_k,
+                &mut weights,
+                &mut scales,
+                &mut scratch,
+            );
             reweights += 1;
             if !cur.solve(series_used, &weights) {
                 return None;
@@ -617,6 +652,10 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
             obs: obs.len(),
         };
     }
+    let mut probe_sigma = vec![0.0; series.len()];
+    for (p, &u) in used.iter().enumerate() {
+        probe_sigma[u] = scales.get(p).copied().unwrap_or(0.0);
+    }
     let rss = cur.cost;
     let dof = (2 * n_obs - 2 * n_par) as f64;
     let sigma_r = (rss / dof).sqrt();
@@ -627,6 +666,7 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         s: cur.s,
         sigma_s: sigma_r / schur.sqrt(),
         sigma: sigma_r,
+        probe_sigma,
         probes,
         t_ref,
         span,
