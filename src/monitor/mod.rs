@@ -9,6 +9,30 @@
 //! ([`predict`]), and runs the level logic of INTERFACES.md ([`levels`]).
 //! Outputs are built from `Vec`s and `BTreeMap`s only, so the same input gives
 //! byte-identical events.
+//!
+//! # What the shell can rely on
+//!
+//! - Samples are validated here too: non-finite values (`non_finite`), amplitudes,
+//!   speeds or oil temperatures out of range (`out_of_range`), unknown machines
+//!   (`unknown_machine`, unless `accept_unconfigured`) and probes (`unknown_probe`),
+//!   learnt machines/probes beyond their bound (`too_many_machines`,
+//!   `too_many_probes`), repeated stamps (`duplicate`) and samples older than the
+//!   probe's open history bin (`out_of_order`; 30 in a row are taken as a backward
+//!   clock jump and restart the time line). Each is counted under that key in
+//!   [`Counters`] and reported by a `data_quality` event at most once per
+//!   `data_quality_interval_s` and machine. Shell rejections go through
+//!   [`Monitor::reject`], keyed by the text of the reason before its first ':'.
+//! - `extra["reason"]` of an event says why it was emitted: `level` (level change),
+//!   `realarm`, `acknowledged`, `advisory` (the model's stability verdict changed),
+//!   or a data-quality reason (`stale_probe`, `probe_resumed`, `clock_jump`,
+//!   `model_error`, or a rejection key). Spiral events also carry `condition` (the
+//!   level the evaluation called for), `acknowledged`, `segment_start_ns`,
+//!   `significant`, `growth_z`, and with a model `best_candidate`,
+//!   `candidate_distance`, `identified` and `stability_margin`.
+//! - A fit runs every `fit.refit_interval_s` of trace time once a steady segment has
+//!   `fit.min_fit_s` of data; a new segment starts on a speed change beyond
+//!   `operating.speed_tolerance_rpm`, a stop (below `min_speed_rpm`), an oil step
+//!   beyond `operating.oil_step_c`, or a silence longer than the fit window.
 
 pub mod config;
 pub mod event;
@@ -1086,6 +1110,11 @@ impl Monitor {
             m.last_eval_ns = Some(now);
             evs.extend(stale_check(m, now));
 
+            // No operating point while stopped: no thermal eigenvalue either.
+            if m.segment.is_none() && !m.predictions.is_empty() {
+                m.predictions.clear();
+                m.predicted_at = None;
+            }
             // Model predictions when the operating point moved.
             if let (Some(pred), Some(seg)) = (self.predictors.get_mut(id), m.segment.as_ref()) {
                 let speed = seg.mean_speed();
