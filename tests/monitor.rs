@@ -991,8 +991,9 @@ proptest::proptest! {
     /// or rejected with a reason.
     #[test]
     fn arbitrary_samples_never_panic(
+        wild in proptest::bool::ANY,
         rows in proptest::collection::vec(
-            (0i64..5_000, proptest::num::f64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, 0usize..4, proptest::bool::ANY),
+            (proptest::num::i64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, 0usize..4, proptest::bool::ANY),
             1..300,
         )
     ) {
@@ -1002,7 +1003,8 @@ proptest::proptest! {
         );
         let mut out = Vec::new();
         for (dt, speed, amp, lag, probe, oil) in &rows {
-            let stamp = T0 + dt * SEC;
+            // Mostly a plausible time line; sometimes any i64 at all.
+            let stamp = if wild { *dt } else { T0 + (dt % 5_000).abs() * SEC };
             let s = if *oil {
                 Sample::Oil(OilState {
                     stamp_ns: stamp,

@@ -129,7 +129,7 @@ impl LevelState {
         for l in UP {
             if l > prev
                 && let Some(t0) = self.above_since[idx(l)]
-                && now - t0 >= on
+                && now.saturating_sub(t0) >= on
             {
                 target = l;
             }
@@ -163,7 +163,7 @@ impl LevelState {
         if raw < prev {
             let since = *self.below_since.get_or_insert(now);
             let latched = prev == Level::Alarm && !self.acknowledged;
-            if !latched && now - since >= off {
+            if !latched && now.saturating_sub(since) >= off {
                 self.level = raw;
                 self.below_since = None;
                 self.acknowledged = false;

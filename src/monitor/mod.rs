@@ -742,7 +742,9 @@ impl Monitor {
             }
             if stamp < last {
                 let late = match &m.segment {
-                    Some(seg) => !m.probes[pi].history.accepts(secs(stamp - seg.start_ns)),
+                    Some(seg) => !m.probes[pi]
+                        .history
+                        .accepts(secs(stamp.saturating_sub(seg.start_ns))),
                     None => true,
                 };
                 let late = late || m.segment.as_ref().is_some_and(|s| stamp < s.start_ns);
@@ -753,7 +755,7 @@ impl Monitor {
                         "The clock of {}/{} jumped back by {}: {} samples in a row were older than the newest one, so the machine's history restarts on the new time line.",
                         v.machine,
                         v.probe,
-                        fmt_dur(secs(last - stamp)),
+                        fmt_dur(secs(last.saturating_sub(stamp))),
                         CLOCK_JUMP_RUN
                     );
                     reset_segment(m, stamp, None);
@@ -781,7 +783,7 @@ impl Monitor {
                         v.machine,
                         v.probe,
                         stamp,
-                        secs(last - stamp)
+                        secs(last.saturating_sub(stamp))
                     );
                     self.reject_inner(
                         stamp,
@@ -824,7 +826,7 @@ impl Monitor {
         let min_speed = m.config.min_speed();
         let tol = m.config.operating.speed_tolerance_rpm;
         let window_ns = to_ns(m.config.fit.window_s);
-        let gap_reset = prev_clock.is_some_and(|c| stamp - c > window_ns);
+        let gap_reset = prev_clock.is_some_and(|c| stamp.saturating_sub(c) > window_ns);
         let running = v.speed_rpm >= min_speed;
         let new_seg = match &m.segment {
             None => running,
@@ -841,14 +843,14 @@ impl Monitor {
         if let Some(seg) = m.segment.as_mut() {
             seg.speed_sum += v.speed_rpm;
             seg.speed_n += 1;
-            let t = secs(stamp - seg.start_ns);
+            let t = secs(stamp.saturating_sub(seg.start_ns));
             let res = m.config.fit.resolution_s;
             let per_level = m.config.fit.bins_per_level;
             let k = m.config.fit.outlier_sigma;
             let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
             let p = &mut m.probes[pi];
             if let Some(last) = p.last_stamp {
-                let dt = secs(stamp - last).max(0.0);
+                let dt = secs(stamp.saturating_sub(last)).max(0.0);
                 if p.dt_ewma_s > 0.0 && dt > 10.0 * p.dt_ewma_s {
                     p.screen.clear();
                 }
@@ -875,7 +877,7 @@ impl Monitor {
         let m = &self.machines[&v.machine];
         let due = match m.last_eval_ns {
             None => true,
-            Some(t) => stamp - t >= to_ns(m.config.fit.refit_interval_s) || stamp < t,
+            Some(t) => stamp.saturating_sub(t) >= to_ns(m.config.fit.refit_interval_s) || stamp < t,
         };
         if due {
             self.evaluate(&v.machine.clone(), stamp, out);
@@ -1167,7 +1169,7 @@ impl Monitor {
             // The fit.
             let mut finding = None;
             if let Some(seg) = m.segment.as_ref() {
-                let t_now = secs(now - seg.start_ns);
+                let t_now = secs(now.saturating_sub(seg.start_ns));
                 let window = m.config.fit.window_s;
                 let mut series: Vec<Vec<Obs>> = Vec::with_capacity(m.probes.len());
                 let mut ids: Vec<String> = Vec::new();
@@ -1298,7 +1300,7 @@ fn dq_event(
     let interval = to_ns(interval_s);
     if let Some(&last) = m.dq_last.get(key)
         && stamp >= last
-        && stamp - last < interval
+        && stamp.saturating_sub(last) < interval
     {
         return None;
     }
@@ -1327,7 +1329,7 @@ fn stale_check(m: &mut MachineState, now: StampNs) -> Vec<Event> {
     for i in 0..m.probes.len() {
         let p = &m.probes[i];
         let last = p.last_stamp.unwrap_or(first);
-        if !p.stale && now - last > limit {
+        if !p.stale && now.saturating_sub(last) > limit {
             let id = p.id.clone();
             m.probes[i].stale = true;
             let msg = match m.probes[i].last_stamp {
@@ -1335,7 +1337,7 @@ fn stale_check(m: &mut MachineState, now: StampNs) -> Vec<Event> {
                     "Probe {}/{} is stale: no samples for {}.",
                     m.config.machine,
                     id,
-                    fmt_dur(secs(now - last))
+                    fmt_dur(secs(now.saturating_sub(last)))
                 ),
                 None => format!(
                     "Probe {}/{} is stale: it has not delivered any sample.",
@@ -1373,8 +1375,8 @@ fn assess(
     let half = 1.96 * f.sigma_s;
     let arc = beta.abs() * f.span;
     let rotation = arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > 1.96 * f.sigma_s;
-    let t0_ns = seg_start + to_ns(f.t_ref);
-    let start_ns = seg_start + to_ns(f.t_ref - f.span);
+    let t0_ns = seg_start.saturating_add(to_ns(f.t_ref));
+    let start_ns = seg_start.saturating_add(to_ns(f.t_ref - f.span));
     let mut lead_amp = -1.0;
     let mut fits = Vec::new();
     let mut ttd: Option<f64> = None;
