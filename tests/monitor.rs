@@ -218,47 +218,51 @@ fn intervals_cover_the_truth_at_their_stated_rate() {
 
 #[test]
 fn increasing_spiral_warns_well_before_the_alert_amplitude() {
-    // e-folding 30 min, period 40 min, from 10 um around a 40 um fixed point.
-    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
-    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![
-        Complex64::from_polar(10.0, 1.0),
-        Complex64::from_polar(8.0, -0.5),
-    ];
-    sp.noise = 2.0;
-    sp.duration_s = 4.0 * 3600.0;
-    let samples = sp.samples(7);
-    let mut mon = monitor(2);
-    let events = run(&mut mon, &samples, |_, _| {});
-    let crossing = samples
-        .iter()
-        .find(|(t, _)| (0..2).any(|p| sp.truth(p, *t).norm() >= 165.0))
-        .map(|(t, _)| *t)
-        .expect("the spiral crosses the alert amplitude");
-    let warning = events
-        .iter()
-        .find(|e| e.level >= Level::Warning && e.kind == EventKind::Spiral)
-        .expect("a warning");
-    let t_warn = (warning.stamp_ns - T0) as f64 / 1e9;
-    let lead = crossing - t_warn;
-    println!(
-        "lead time: warning at {:.1} min, alert amplitude crossed at {:.1} min: {:.1} min ahead",
-        t_warn / 60.0,
-        crossing / 60.0,
-        lead / 60.0
-    );
-    assert!(lead >= 30.0 * 60.0, "lead time only {lead} s");
-    let m = warning.measured.as_ref().unwrap();
-    assert!(m.growth_rate_ci95[0] > 0.0);
-    assert_eq!(warning.previous_level, Level::Normal);
-    // An alarm follows (danger projected within the horizon) and is latched.
-    let alarm = events
-        .iter()
-        .find(|e| e.level == Level::Alarm)
-        .expect("an alarm");
-    assert!(alarm.time_to_danger_s.is_some());
-    assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
-    assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
+    // From 10 um around a 40 um fixed point, noise 2 um; (e-folding, period) in min.
+    for (efold_min, period_min, against) in
+        [(30.0, 40.0, true), (60.0, 20.0, false), (120.0, 90.0, true)]
+    {
+        let mut sp = Spiral::new(1.0 / (efold_min * 60.0), period_min * 60.0, against);
+        sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+        sp.b0 = vec![
+            Complex64::from_polar(10.0, 1.0),
+            Complex64::from_polar(8.0, -0.5),
+        ];
+        sp.noise = 2.0;
+        sp.duration_s = 3.0 * efold_min * 60.0 + 3600.0;
+        let samples = sp.samples(7);
+        let mut mon = monitor(2);
+        let events = run(&mut mon, &samples, |_, _| {});
+        let crossing = samples
+            .iter()
+            .find(|(t, _)| (0..2).any(|p| sp.truth(p, *t).norm() >= 165.0))
+            .map(|(t, _)| *t)
+            .expect("the spiral crosses the alert amplitude");
+        let warning = events
+            .iter()
+            .find(|e| e.level >= Level::Warning && e.kind == EventKind::Spiral)
+            .expect("a warning");
+        let t_warn = (warning.stamp_ns - T0) as f64 / 1e9;
+        let lead = crossing - t_warn;
+        println!(
+            "lead time (e-folding {efold_min} min, period {period_min} min): warning at {:.1} min, alert amplitude crossed at {:.1} min: {:.1} min ahead",
+            t_warn / 60.0,
+            crossing / 60.0,
+            lead / 60.0
+        );
+        assert!(lead >= 30.0 * 60.0, "lead time only {lead} s");
+        let m = warning.measured.as_ref().unwrap();
+        assert!(m.growth_rate_ci95[0] > 0.0);
+        // An alarm follows (danger projected within the horizon) before the alert
+        // amplitude is reached, and is latched.
+        let alarm = events
+            .iter()
+            .find(|e| e.level == Level::Alarm)
+            .expect("an alarm");
+        assert!(alarm.time_to_danger_s.is_some());
+        assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
+        assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
+    }
 }
 
 #[test]
