@@ -14,6 +14,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Convert a historical CSV log of 1X samples to an MCAP trace.
+    ImportCsv(cli::import_csv::ImportCsvArgs),
     /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
     Modes(cli::modes::Args),
     /// The thermal eigenvalue: alpha, nu, spiral period and direction.
@@ -22,6 +24,8 @@ enum Command {
     Chart(cli::chart::Args),
     /// p, p* and q from a heat-up history (paper section 6).
     Estimate(cli::estimate::Args),
+    /// A physically consistent trace from a machine, its model and a scenario.
+    Simulate(cli::simulate::Args),
     /// Reproduce the paper's Table 1 beside its values and a reference.
     Verify(cli::verify::Args),
 }
@@ -29,11 +33,13 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::ImportCsv(a) => cli::import_csv::run(&a),
         Command::Modes(a) => cli::modes::run(a),
         Command::Eigen(a) => cli::eigen::run(a),
         Command::Chart(a) => cli::chart::run(a),
         Command::Estimate(a) => cli::estimate::run(a),
         Command::Verify(a) => cli::verify::run(a),
+        Command::Simulate(a) => cli::simulate::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

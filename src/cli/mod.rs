@@ -1,6 +1,8 @@
 //! The `spiralwatch` subcommands, one file each. Every command returns a [`CliError`]
 //! whose kind decides the exit status (INTERFACES.md: 2 for bad input, 1 otherwise).
 
+pub mod import_csv;
+
 use std::fmt;
 
 /// Why a command failed; the message is one sentence for the user.
@@ -44,6 +46,7 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod simulate;
 pub mod verify;
 
 use std::path::Path;
