@@ -545,3 +545,61 @@ fn trace_written_by_mcap_ros2_support_is_read() {
     };
     assert!(o.flow_l_min.is_nan());
 }
+
+mod fuzz {
+    //! Decoders never panic or hang on hostile input (SPEC.md reliability targets).
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
+        #[test]
+        fn payload_decoders_take_any_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+            for kind in [MessageKind::Vector1X, MessageKind::OilState] {
+                for enc in [Encoding::Json, Encoding::Cdr] {
+                    let _ = payload::decode(kind, enc, &bytes);
+                }
+            }
+        }
+
+        #[test]
+        fn json_decoder_takes_mutated_messages(
+            pos in 0usize..120, byte in any::<u8>(), cut in 0usize..130
+        ) {
+            let mut b = payload::encode(&vector(3, "B8X"), Encoding::Json);
+            let p = pos % b.len();
+            b[p] = byte;
+            b.truncate(cut.min(b.len()));
+            let _ = payload::decode(MessageKind::Vector1X, Encoding::Json, &b);
+            let mut c = payload::encode(&vector(3, "B8X"), Encoding::Cdr);
+            let p = pos % c.len();
+            c[p] = byte;
+            let _ = payload::decode(MessageKind::Vector1X, Encoding::Cdr, &c);
+        }
+    }
+
+    #[test]
+    fn trace_reader_survives_random_damage() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = samples(600);
+        let full = dir.path().join("full.mcap");
+        write(&full, Encoding::Json, &input, 4096);
+        let bytes = std::fs::read(&full).unwrap();
+        let p = dir.path().join("bad.mcap");
+        let mut state = 0x2545f4914f6cdd1du64;
+        for _ in 0..200 {
+            let mut b = bytes.clone();
+            for _ in 0..4 {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let i = 8 + (state as usize) % (b.len() - 8);
+                b[i] = (state >> 32) as u8;
+            }
+            std::fs::write(&p, &b).unwrap();
+            let (ok, _, _) = read_all(std::slice::from_ref(&p));
+            assert!(ok.len() <= input.len() + 1);
+        }
+    }
+}
