@@ -1,0 +1,711 @@
+//! The spiral fit of PHYSICS.md §6: `X_p(t) = X0_p + B_p exp(s t)` for every probe p of
+//! a machine, with one shared `s = alpha + i (nu - Omega)`.
+//!
+//! Parametrisation. With `t` measured back from the newest data (`t <= 0`), the model
+//! is written `X_p(t) = x_p + v_p (exp(s t) - 1) / s`: `x_p` the current vector, `v_p`
+//! its current velocity. It is the same family (`X0 = x - v/s`, `B = v/s`) but stays
+//! regular as `s -> 0`, where it becomes a straight drift: no singularity between
+//! "spiral" and "drift".
+//!
+//! Bins. Each observation is the mean of `n` samples whose times have mean `t` and
+//! variance `tvar`. The mean of `exp(s t)` over such a bin is modelled as
+//! `exp(s t) sinhc(s h)`, `h = sqrt(3 tvar)`: exact for evenly spread samples, right to
+//! second order in the spread otherwise. Bins of different widths then share one
+//! unbiased model.
+//!
+//! Method. Variable projection: for a given s the `x_p, v_p` are a weighted linear
+//! least-squares solution (a 2x2 complex system per probe); s is found by Gauss-Newton
+//! on the projected residual with a step-halving line search, the Jacobian column
+//! `v_p dg/ds` eliminated against the linear parameters by a Schur complement (O(N)
+//! per iteration). Weights are the sample counts times Huber weights (IRLS, 3 rounds)
+//! from a median-based noise scale. Because the model is holomorphic in every
+//! parameter, the complex normal equations are the real ones; alpha and the spiral
+//! rate then have the same variance `sigma^2 / S` (S the Schur complement), which
+//! gives the 95% intervals.
+
+use num_complex::Complex64;
+
+/// One observation: a bin mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    /// Mean sample time, s (any origin; the fit measures back from the newest).
+    pub t: f64,
+    /// Spread of the sample times, `sqrt(3 * variance)`, s.
+    pub h: f64,
+    /// Mean phasor, um pp.
+    pub y: Complex64,
+    /// Number of samples (the weight).
+    pub n: f64,
+}
+
+/// Bounds and robustness settings of one fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitOptions {
+    /// Largest |spiral rate| considered, rad/s (alias limit of the finest bins).
+    pub max_rate: f64,
+    /// Largest |alpha| * span considered (e-folds over the data).
+    pub max_efolds: f64,
+    /// Huber threshold in units of the noise sigma (per component).
+    pub huber_k: f64,
+    /// Try the finite-difference start (both senses) besides the warm start; always
+    /// done, with a grid of rates, when there is no warm start.
+    pub explore: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            max_rate: 0.1,
+            max_efolds: 12.0,
+            huber_k: 3.0,
+            explore: true,
+        }
+    }
+}
+
+/// The fitted spiral of one probe, in the current-vector parametrisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeSolution {
+    /// Fitted vector at the newest time, um pp.
+    pub x_now: Complex64,
+    /// Fitted velocity at the newest time, um pp / s.
+    pub v: Complex64,
+    /// Observations used.
+    pub obs: usize,
+}
+
+/// A converged joint fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpiralFit {
+    /// Shared exponent `alpha + i (nu - Omega)`, 1/s.
+    pub s: Complex64,
+    /// Standard deviation of Re s and of Im s (equal, independent), 1/s.
+    pub sigma_s: f64,
+    /// Noise sigma per component and sample, um pp.
+    pub sigma: f64,
+    /// Per-probe solutions, aligned with the input.
+    pub probes: Vec<ProbeSolution>,
+    /// Newest data time (the origin of the parametrisation), input time units, s.
+    pub t_ref: f64,
+    /// Time span of the data, s.
+    pub span: f64,
+    /// Weighted residual sum of squares of the spiral model, um^2.
+    pub rss: f64,
+    /// Weighted residual sum of squares of a constant vector per probe, um^2.
+    pub rss_const: f64,
+    /// Number of observations (bins).
+    pub n_obs: usize,
+    /// Number of samples behind them.
+    pub samples: f64,
+    /// Gauss-Newton iterations used.
+    pub iterations: usize,
+}
+
+impl SpiralFit {
+    /// Improvement of the spiral over a constant vector, in chi-square units
+    /// (per-component noise variance): large means a spiral (or drift) is really there.
+    pub fn significance(&self) -> f64 {
+        if self.sigma > 0.0 {
+            (self.rss_const - self.rss).max(0.0) / (self.sigma * self.sigma)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Threshold for [`SpiralFit::significance`]: the chi-square of the extra
+    /// parameters (2 per probe, 2 for s) plus five sigmas and an allowance for the
+    /// search over s.
+    pub fn significance_threshold(&self) -> f64 {
+        let df = 2.0 * self.probes.len() as f64 + 2.0;
+        df + 5.0 * (2.0 * df).sqrt() + 15.0
+    }
+
+    /// Fixed point `X0` and current spiral radius vector `B` of a probe (None for a
+    /// pure drift, |s| ~ 0).
+    pub fn centre_and_radius(&self, p: usize) -> Option<(Complex64, Complex64)> {
+        let sol = &self.probes[p];
+        if self.s.norm() * self.span < 1e-6 {
+            return None;
+        }
+        let b = sol.v / self.s;
+        Some((sol.x_now - b, b))
+    }
+
+    /// Fitted vector of probe `p` at `tau` seconds after the newest data.
+    pub fn project(&self, p: usize, tau: f64) -> Complex64 {
+        let sol = &self.probes[p];
+        sol.x_now + sol.v * basis(self.s, tau, 0.0)
+    }
+
+    /// First time after the newest data at which probe `p`'s projected amplitude
+    /// reaches `level` (um pp), searched up to `limit` s; Some(0) if already there.
+    ///
+    /// With `X(tau) = X0 + B exp(s tau)`, `|B| e^(alpha tau) - |X0| <= |X| <=
+    /// |X0| + |B| e^(alpha tau)`: the crossing lies between the times those bounds
+    /// reach the level, so only that bracket is scanned (steps of 1/32 turn).
+    pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
+        let level2 = level * level;
+        let above = |t: f64| self.project(p, t).norm_sqr() >= level2;
+        if above(0.0) {
+            return Some(0.0);
+        }
+        let (mut t_lo, mut t_hi) = (0.0, limit);
+        if let Some((x0, b)) = self.centre_and_radius(p) {
+            let (r0, rb, a) = (x0.norm_sqr().sqrt(), b.norm_sqr().sqrt(), self.s.re);
+            if a <= 0.0 {
+                // Decaying or neutral: bounded by |X0| + |B| from now on.
+                if r0 + rb < level {
+                    return None;
+                }
+            } else if rb > 0.0 {
+                if level > r0 {
+                    t_lo = ((level - r0) / rb).ln().max(0.0) / a;
+                }
+                t_hi = (((level + r0) / rb).ln().max(0.0) / a).min(limit);
+                if t_lo > limit {
+                    return None;
+                }
+            }
+        }
+        let rate = self.s.im.abs().max(1e-12);
+        let step = (std::f64::consts::TAU / rate / 32.0)
+            .min((t_hi - t_lo).max(1.0) / 16.0)
+            .max(0.5);
+        let mut prev = t_lo;
+        let mut t = t_lo;
+        loop {
+            if above(t) {
+                let (mut lo, mut hi) = (prev, t);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if above(mid) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return Some(hi);
+            }
+            if t >= t_hi {
+                return None;
+            }
+            prev = t;
+            t = (t + step).min(t_hi);
+        }
+    }
+}
+
+/// `expm1(z) / z` given `e = exp(z)`, accurate near 0.
+fn e1(z: Complex64, e: Complex64) -> Complex64 {
+    if z.norm_sqr() < 1e-4 {
+        Complex64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)))
+    } else {
+        (e - 1.0) / z
+    }
+}
+
+/// d/dz of `expm1(z) / z`, given `e = exp(z)` and `e1(z)`.
+fn e1_d(z: Complex64, e: Complex64, e1z: Complex64) -> Complex64 {
+    if z.norm_sqr() < 1e-4 {
+        Complex64::new(0.5, 0.0) + z * (1.0 / 3.0 + z * (1.0 / 8.0 + z / 30.0))
+    } else {
+        (e - e1z) / z
+    }
+}
+
+/// `sinhc(w) = sinh(w)/w`, `S2(w) = (sinhc(w) - 1)/w^2`, and their derivatives.
+fn sinhc_all(w: Complex64) -> (Complex64, Complex64, Complex64, Complex64) {
+    let one = Complex64::new(1.0, 0.0);
+    if w.norm_sqr() < 1e-2 {
+        let w2 = w * w;
+        let s = one + w2 * (1.0 / 6.0 + w2 * (1.0 / 120.0 + w2 / 5040.0));
+        let sd = w * (1.0 / 3.0 + w2 * (1.0 / 30.0 + w2 / 840.0));
+        let s2 = Complex64::new(1.0 / 6.0, 0.0)
+            + w2 * (1.0 / 120.0 + w2 * (1.0 / 5040.0 + w2 / 362_880.0));
+        let s2d = w * (1.0 / 60.0 + w2 * (1.0 / 1260.0 + w2 * (1.0 / 60_480.0 + w2 / 4_989_600.0)));
+        (s, sd, s2, s2d)
+    } else {
+        let ep = w.exp();
+        let em = 1.0 / ep;
+        let sinh = (ep - em) * 0.5;
+        let cosh = (ep + em) * 0.5;
+        let s = sinh / w;
+        let sd = (cosh - s) / w;
+        let w2 = w * w;
+        let s2 = (s - 1.0) / w2;
+        let s2d = (sd * w - (s - 1.0) * 2.0) / (w2 * w);
+        (s, sd, s2, s2d)
+    }
+}
+
+/// The basis `(mean over the bin of exp(s t) - 1) / s` for a bin at `t` (relative to
+/// the newest data) with spread `h`; regular at s = 0 (where it is `t`).
+pub fn basis(s: Complex64, t: f64, h: f64) -> Complex64 {
+    basis_d(s, t, h).0
+}
+
+/// The basis and its derivative with respect to s. Written as
+/// `t E1(s t) S(s h) + s h^2 S2(s h)` (E1 = expm1(z)/z, S = sinhc, S2 = (S-1)/z^2),
+/// which equals `(exp(s t) S(s h) - 1)/s` without its cancellation near s = 0.
+pub fn basis_d(s: Complex64, t: f64, h: f64) -> (Complex64, Complex64) {
+    let z = s * t;
+    let e = z.exp();
+    let ez = e1(z, e);
+    let ezd = e1_d(z, e, ez);
+    if h == 0.0 {
+        return (ez * t, ezd * (t * t));
+    }
+    let w = s * h;
+    let (sh, shd, s2, s2d) = sinhc_all(w);
+    let g = ez * sh * t + s * (h * h) * s2;
+    let dg = ezd * sh * (t * t) + ez * shd * (t * h) + s2 * (h * h) + s * s2d * (h * h * h);
+    (g, dg)
+}
+
+/// Basis values (and derivatives) and the linear solution of every probe at one s.
+#[derive(Default)]
+struct Eval {
+    s: Complex64,
+    g: Vec<Vec<Complex64>>,
+    dg: Vec<Vec<Complex64>>,
+    sol: Vec<(Complex64, Complex64)>,
+    cost: f64,
+}
+
+impl Eval {
+    fn new(probes: usize) -> Self {
+        Eval {
+            s: Complex64::new(0.0, 0.0),
+            g: vec![Vec::new(); probes],
+            dg: vec![Vec::new(); probes],
+            sol: vec![(Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0)); probes],
+            cost: f64::INFINITY,
+        }
+    }
+
+    /// Fill bases at s (with derivatives if asked) and solve; false if singular.
+    fn compute(
+        &mut self,
+        series: &[Vec<Obs>],
+        t_ref: f64,
+        s: Complex64,
+        weights: &[Vec<f64>],
+        deriv: bool,
+    ) -> bool {
+        self.s = s;
+        for (p, obs) in series.iter().enumerate() {
+            let g = &mut self.g[p];
+            let dg = &mut self.dg[p];
+            g.clear();
+            dg.clear();
+            for o in obs {
+                if deriv {
+                    let (a, b) = basis_d(s, o.t - t_ref, o.h);
+                    g.push(a);
+                    dg.push(b);
+                } else {
+                    g.push(basis_d(s, o.t - t_ref, o.h).0);
+                }
+            }
+        }
+        self.solve(series, weights)
+    }
+
+    /// Linear solve with the current bases (after a reweighting too).
+    fn solve(&mut self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> bool {
+        let mut cost = 0.0;
+        for (p, obs) in series.iter().enumerate() {
+            match solve_probe(obs, &weights[p], &self.g[p]) {
+                Some((x, v, r)) => {
+                    self.sol[p] = (x, v);
+                    cost += r;
+                }
+                None => {
+                    self.cost = f64::INFINITY;
+                    return false;
+                }
+            }
+        }
+        self.cost = cost;
+        true
+    }
+
+    /// Gauss-Newton step for s at the projected optimum, and the Schur complement.
+    fn gn_step(&self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> Option<(Complex64, f64)> {
+        let mut grad = Complex64::new(0.0, 0.0);
+        let mut schur = 0.0;
+        for (p, obs) in series.iter().enumerate() {
+            let w = &weights[p];
+            let (x, v) = self.sol[p];
+            let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
+            let (mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+            let mut d = 0.0;
+            for i in 0..obs.len() {
+                let g = self.g[p][i];
+                let j = v * self.dg[p][i];
+                let r = obs[i].y - x - v * g;
+                let wk = w[i];
+                sw += wk;
+                sg += g * wk;
+                sq += wk * g.norm_sqr();
+                c1 += j * wk;
+                c2 += g.conj() * j * wk;
+                d += wk * j.norm_sqr();
+                grad += j.conj() * r * wk;
+            }
+            let det = sw * sq - sg.norm_sqr();
+            let proj =
+                (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
+            schur += d - proj;
+        }
+        if !schur.is_finite() || schur <= 0.0 {
+            return None;
+        }
+        Some((grad / schur, schur))
+    }
+}
+
+/// Per-probe linear solve for given bases; returns (x, v, weighted rss) or None if
+/// singular.
+fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Complex64, f64)> {
+    let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
+    let (mut sy, mut sz) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
+        sw += wk;
+        sg += gk * wk;
+        sq += wk * gk.norm_sqr();
+        sy += o.y * wk;
+        sz += gk.conj() * o.y * wk;
+    }
+    let det = sw * sq - sg.norm_sqr();
+    if !det.is_finite() || det <= 1e-12 * sw * sq {
+        return None;
+    }
+    let x = (sy * sq - sg * sz) / det;
+    let v = (sz * sw - sg.conj() * sy) / det;
+    // rss from the sums would cancel badly; do the pass.
+    let mut rss = 0.0;
+    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
+        rss += wk * (o.y - x - v * gk).norm_sqr();
+    }
+    Some((x, v, rss))
+}
+
+fn clamp_s(s: Complex64, opt: &FitOptions, span: f64) -> Complex64 {
+    let a = opt.max_efolds / span;
+    Complex64::new(s.re.clamp(-a, a), s.im.clamp(-opt.max_rate, opt.max_rate))
+}
+
+/// Initial s from finite differences: dX/dt = s X + c_p, c_p eliminated by centring.
+fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
+    let mut num = Complex64::new(0.0, 0.0);
+    let mut den = 0.0;
+    for obs in series {
+        if obs.len() < 3 {
+            continue;
+        }
+        // Two passes over consecutive pairs: weighted means, then the regression.
+        let (mut sw, mut md, mut mm) = (0.0, Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+        let pair = |a: &Obs, b: &Obs| -> Option<(Complex64, Complex64, f64)> {
+            let dt = b.t - a.t;
+            (dt > 0.0).then(|| {
+                (
+                    (b.y - a.y) / dt,
+                    (b.y + a.y) * 0.5,
+                    dt * dt / (1.0 / a.n + 1.0 / b.n),
+                )
+            })
+        };
+        for w in obs.windows(2) {
+            if let Some((d, m, wt)) = pair(&w[0], &w[1]) {
+                sw += wt;
+                md += d * wt;
+                mm += m * wt;
+            }
+        }
+        if sw <= 0.0 {
+            continue;
+        }
+        md /= sw;
+        mm /= sw;
+        for w in obs.windows(2) {
+            if let Some((d, m, wt)) = pair(&w[0], &w[1]) {
+                num += (m - mm).conj() * (d - md) * wt;
+                den += wt * (m - mm).norm_sqr();
+            }
+        }
+    }
+    (den > 0.0).then(|| num / den)
+}
+
+/// Huber weights from a median-based scale of the sqrt(n)-normalised residuals.
+fn reweight(
+    series: &[Vec<Obs>],
+    ev: &Eval,
+    huber_k: f64,
+    weights: &mut [Vec<f64>],
+    scratch: &mut Vec<f64>,
+) {
+    scratch.clear();
+    for (p, obs) in series.iter().enumerate() {
+        let (x, v) = ev.sol[p];
+        for (i, o) in obs.iter().enumerate() {
+            scratch.push(((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt());
+        }
+    }
+    let mid = scratch.len() / 2;
+    let median = *scratch.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+    // The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
+    let sigma = median / 1.177_410_022_515_474_6;
+    if sigma <= 0.0 {
+        return;
+    }
+    let k = huber_k * sigma;
+    for (p, obs) in series.iter().enumerate() {
+        let (x, v) = ev.sol[p];
+        for (i, o) in obs.iter().enumerate() {
+            let r = ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt();
+            weights[p][i] = if r <= k { o.n } else { o.n * k / r };
+        }
+    }
+}
+
+/// Fit one shared spiral to the probes' observation series (each in time order).
+/// `warm` is the previous fit's s, if any. None when the data cannot support a fit
+/// (too few observations, singular at every start).
+pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Option<SpiralFit> {
+    let used: Vec<usize> = (0..series.len())
+        .filter(|&p| series[p].len() >= 4)
+        .collect();
+    if used.is_empty() {
+        return None;
+    }
+    let owned: Vec<Vec<Obs>>;
+    let series_used: &[Vec<Obs>] = if used.len() == series.len() {
+        series
+    } else {
+        owned = used.iter().map(|&p| series[p].clone()).collect();
+        &owned
+    };
+    let n_obs: usize = series_used.iter().map(|s| s.len()).sum();
+    let n_par = 2 * series_used.len() + 1;
+    if n_obs < n_par + 3 {
+        return None;
+    }
+    let t_ref = series_used
+        .iter()
+        .map(|s| s.last().map_or(f64::MIN, |o| o.t + o.h))
+        .fold(f64::MIN, f64::max);
+    let t_first = series_used
+        .iter()
+        .map(|s| s.first().map_or(f64::MAX, |o| o.t - o.h))
+        .fold(f64::MAX, f64::min);
+    let span = (t_ref - t_first).max(1e-9);
+    let mut weights: Vec<Vec<f64>> = series_used
+        .iter()
+        .map(|s| s.iter().map(|o| o.n).collect())
+        .collect();
+
+    // Starting points: the previous fit and the finite-difference estimate (both
+    // senses); without a previous fit also a small grid of spiral rates in both
+    // senses (no phase unwrapping anywhere).
+    let mut starts: Vec<Complex64> = Vec::with_capacity(12);
+    if let Some(w) = warm {
+        starts.push(w);
+    }
+    if (opt.explore || warm.is_none())
+        && let Some(d) = derivative_guess(series_used)
+    {
+        starts.push(d);
+        starts.push(Complex64::new(d.re, -d.im));
+    }
+    if warm.is_none() {
+        let base = std::f64::consts::PI / span;
+        for k in [0.25, 1.0, 2.0, 4.0] {
+            starts.push(Complex64::new(0.0, k * base));
+            starts.push(Complex64::new(0.0, -k * base));
+        }
+    }
+    let p = series_used.len();
+    let mut cur = Eval::new(p);
+    let mut cand = Eval::new(p);
+    let mut best: Option<(f64, Complex64)> = None;
+    for s0 in starts {
+        let s0 = clamp_s(s0, opt, span);
+        if cand.compute(series_used, t_ref, s0, &weights, false)
+            && best.is_none_or(|b| cand.cost < b.0)
+        {
+            best = Some((cand.cost, s0));
+        }
+    }
+    let (_, s0) = best?;
+    if !cur.compute(series_used, t_ref, s0, &weights, true) {
+        return None;
+    }
+
+    // Gauss-Newton with a step-halving line search; Huber reweighting on the first
+    // iterations (3 rounds from a cold start, 2 from a warm one, which starts near the
+    // optimum), then iterate to convergence under fixed weights.
+    let mut iterations = 0;
+    let mut reweights = 0;
+    let rounds = if warm.is_some() { 2 } else { 3 };
+    let mut scratch = Vec::with_capacity(n_obs);
+    for it in 0..40 {
+        iterations += 1;
+        let due = if warm.is_some() { it < 2 } else { it % 2 == 1 };
+        if reweights < rounds && due {
+            reweight(series_used, &cur, opt.huber_k, &mut weights, &mut scratch);
+            reweights += 1;
+            if !cur.solve(series_used, &weights) {
+                return None;
+            }
+        }
+        let (step, _) = cur.gn_step(series_used, &weights)?;
+        if step.norm() * span < 1e-7 {
+            if reweights >= rounds {
+                break;
+            }
+            continue;
+        }
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..10 {
+            let s_new = clamp_s(cur.s + step * lambda, opt, span);
+            if cand.compute(series_used, t_ref, s_new, &weights, true) && cand.cost <= cur.cost {
+                std::mem::swap(&mut cur, &mut cand);
+                accepted = true;
+                break;
+            }
+            lambda *= 0.5;
+        }
+        let small = (step * lambda).norm() * span < 1e-7;
+        if (!accepted || small) && reweights >= rounds {
+            break;
+        }
+    }
+
+    // Final quantities under the final weights.
+    let (_, schur) = cur.gn_step(series_used, &weights)?;
+    let mut probes = vec![
+        ProbeSolution {
+            x_now: Complex64::new(0.0, 0.0),
+            v: Complex64::new(0.0, 0.0),
+            obs: 0,
+        };
+        series.len()
+    ];
+    let mut rss_const = 0.0;
+    let mut samples = 0.0;
+    for (p, obs) in series_used.iter().enumerate() {
+        let (x, v) = cur.sol[p];
+        let sw: f64 = weights[p].iter().sum();
+        let mean: Complex64 = obs
+            .iter()
+            .zip(&weights[p])
+            .map(|(o, &w)| o.y * w)
+            .sum::<Complex64>()
+            / sw;
+        rss_const += obs
+            .iter()
+            .zip(&weights[p])
+            .map(|(o, &w)| w * (o.y - mean).norm_sqr())
+            .sum::<f64>();
+        samples += obs.iter().map(|o| o.n).sum::<f64>();
+        probes[used[p]] = ProbeSolution {
+            x_now: x,
+            v,
+            obs: obs.len(),
+        };
+    }
+    let rss = cur.cost;
+    let dof = (2 * n_obs - 2 * n_par) as f64;
+    let sigma_r = (rss / dof).sqrt();
+    if !schur.is_finite() || schur <= 0.0 || !sigma_r.is_finite() {
+        return None;
+    }
+    Some(SpiralFit {
+        s: cur.s,
+        sigma_s: sigma_r / schur.sqrt(),
+        sigma: sigma_r,
+        probes,
+        t_ref,
+        span,
+        rss,
+        rss_const,
+        n_obs,
+        samples,
+        iterations,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+    }
+
+    #[test]
+    fn basis_is_the_bin_mean() {
+        let s = Complex64::new(2e-4, -3e-3);
+        // 15 evenly spread samples around t = -600 s, 1 s apart.
+        let ts: Vec<f64> = (0..15).map(|k| -607.0 + k as f64).collect();
+        let mean: Complex64 = ts
+            .iter()
+            .map(|&t| ((s * t).exp() - 1.0) / s)
+            .sum::<Complex64>()
+            / 15.0;
+        let var = ts.iter().map(|t| (t + 600.0).powi(2)).sum::<f64>() / 15.0;
+        let g = basis(s, -600.0, (3.0 * var).sqrt());
+        assert!((g - mean).norm() < 1e-6 * mean.norm(), "{g} {mean}");
+        // Regular at s = 0.
+        assert!((basis(Complex64::new(0.0, 0.0), -5.0, 2.0) + 5.0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn basis_derivative_matches_finite_differences() {
+        for (s, t, h) in [
+            (Complex64::new(2e-4, -3e-3), -600.0, 8.0),
+            (Complex64::new(-1e-3, 2e-3), -3000.0, 400.0),
+            (Complex64::new(1e-7, 1e-7), -10.0, 2.0),
+            (Complex64::new(5e-4, 0.0), -1200.0, 0.0),
+        ] {
+            let d = 1e-7;
+            let fd = (basis(s + d, t, h) - basis(s - d, t, h)) / (2.0 * d);
+            let (_, an) = basis_d(s, t, h);
+            assert!(
+                (fd - an).norm() < 1e-6 * an.norm(),
+                "{s} {t} {h}: {fd} {an}"
+            );
+        }
+    }
+
+    #[test]
+    fn recovers_noiseless_spiral() {
+        let s_true = Complex64::new(3e-4, -2.0 * std::f64::consts::PI / 1800.0);
+        let mut seed = 7;
+        let series: Vec<Vec<Obs>> = (0..2)
+            .map(|p| {
+                let x0 = Complex64::new(40.0 + 10.0 * p as f64, -20.0);
+                let b = Complex64::from_polar(8.0, p as f64);
+                (0..200)
+                    .map(|k| {
+                        let t = k as f64 * 20.0 + lcg(&mut seed);
+                        Obs {
+                            t,
+                            h: 0.0,
+                            y: x0 + b * (s_true * t).exp(),
+                            n: 1.0,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let f = fit(&series, None, &FitOptions::default()).unwrap();
+        assert!((f.s - s_true).norm() < 1e-8, "{}", f.s);
+    }
+}
