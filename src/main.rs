@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Convert a historical CSV log of 1X samples to an MCAP trace.
     ImportCsv(cli::import_csv::ImportCsvArgs),
+    /// Run the Monitor over MCAP traces as fast as possible: events as JSON lines.
+    Replay(cli::replay::ReplayArgs),
     /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
     Modes(cli::modes::Args),
     /// The thermal eigenvalue: alpha, nu, spiral period and direction.
@@ -32,6 +34,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::ImportCsv(a) => cli::import_csv::run(&a),
+        Command::Replay(a) => cli::replay::run(&a),
         Command::Modes(a) => cli::modes::run(a),
         Command::Eigen(a) => cli::eigen::run(a),
         Command::Chart(a) => cli::chart::run(a),

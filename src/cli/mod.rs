@@ -2,6 +2,7 @@
 //! whose kind decides the exit status (INTERFACES.md: 2 for bad input, 1 otherwise).
 
 pub mod import_csv;
+pub mod replay;
 
 use std::fmt;
 

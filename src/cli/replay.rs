@@ -1,0 +1,445 @@
+//! `spiralwatch replay TRACE... [--config FILE] [--out F.jsonl] [--report DIR] [--json]`:
+//! the daemon's own Monitor over recorded traces, as fast as they can be read. Events go
+//! out as JSON lines (stdout or `--out`), byte-identical across runs of the same input
+//! (time is the trace's, nothing depends on the wall clock or hash order). A progress bar
+//! is drawn only when stderr is a terminal; a one-paragraph summary ends the run.
+//!
+//! Without `--config` the Monitor runs model-free and accepts every machine it sees
+//! (`accept_unconfigured`). `--config` takes a machine file (`config/machines/*.toml`,
+//! with the rotor model it names): that machine is monitored model-based, others are
+//! rejected as unconfigured.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args;
+use num_complex::Complex64;
+use serde::Serialize;
+
+use super::{CliError, CliResult};
+use crate::io::trace::{SkipReport, TraceReader};
+use crate::monitor::config::{MachineConfig, MonitorConfig};
+use crate::monitor::event::{Event, Level};
+use crate::monitor::predict::Predictor;
+use crate::monitor::{Monitor, ProbeFit};
+use crate::report::{FitCurve, ReportData};
+use crate::sample::{Sample, StampNs};
+
+/// Arguments of `replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// MCAP traces (ROS 2/CDR or JSON); several are merged in time order.
+    #[arg(required = true)]
+    pub traces: Vec<PathBuf>,
+    /// Daemon config (spiralwatch.toml) or machine file (config/machines/*.toml).
+    /// Without it: model-free, every machine accepted.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Write the events (JSON lines) here instead of stdout.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the report (SVG polar, APHT and level plots, index.html) into this directory.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print the summary as JSON (on stdout when --out is given, else on stderr).
+    #[arg(long)]
+    pub json: bool,
+    /// Never draw a progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// What a replay did, for the closing paragraph (and `--json`).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ReplaySummary {
+    /// Trace files read.
+    pub traces: usize,
+    /// Machines seen, with their highest level and first warning.
+    pub machines: BTreeMap<String, MachineSummary>,
+    /// Valid samples fed to the Monitor.
+    pub samples: u64,
+    /// Rejected items, by reason key.
+    pub rejected: BTreeMap<String, u64>,
+    /// Events written.
+    pub events: u64,
+    /// Highest level reached on any machine.
+    pub highest_level: Option<Level>,
+    /// Earliest first warning (level >= warning), trace time, ns.
+    pub first_warning_ns: Option<StampNs>,
+    /// First and last sample time, ns.
+    pub span_ns: Option<(StampNs, StampNs)>,
+    /// Wall time of the replay, s (not part of the events; differs between runs).
+    pub wall_s: f64,
+    /// What the reader skipped, one sentence per file with anything to say.
+    pub skipped: Vec<String>,
+}
+
+/// One machine of a [`ReplaySummary`].
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct MachineSummary {
+    /// Samples accepted for it.
+    pub samples: u64,
+    /// Highest level reached.
+    pub highest_level: Option<Level>,
+    /// First time the level reached warning or alarm, ns.
+    pub first_warning_ns: Option<StampNs>,
+    /// Events.
+    pub events: u64,
+}
+
+/// The Monitor's configuration and predictors for a replay.
+pub struct Setup {
+    /// Monitor configuration.
+    pub config: MonitorConfig,
+    /// Predictors of the machines with a model.
+    pub predictors: HashMap<String, Box<dyn Predictor>>,
+}
+
+/// Model-free, every machine accepted (no `--config`).
+pub fn model_free() -> Setup {
+    Setup {
+        config: MonitorConfig {
+            accept_unconfigured: true,
+            ..MonitorConfig::default()
+        },
+        predictors: HashMap::new(),
+    }
+}
+
+/// Loads `--config`: a machine file (it has a top-level `machine`) or a daemon config.
+pub fn load_setup(path: &Path) -> Result<Setup, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::input(format!("config {} cannot be read: {e}", path.display())))?;
+    let origin = path.display().to_string();
+    let table: toml::Table = toml::from_str(&text).map_err(|e| {
+        CliError::input(format!(
+            "config {origin} is not valid TOML: {}",
+            e.to_string().trim().replace('\n', " ")
+        ))
+    })?;
+    if table.contains_key("machine") {
+        let m = MachineConfig::from_toml_str(&text, &origin)
+            .map_err(|e| CliError::input(e.to_string()))?;
+        let mut predictors: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+        if let Some(rel) = &m.model {
+            let dir = path.parent().unwrap_or(Path::new("."));
+            let mpath = if rel.is_absolute() {
+                rel.clone()
+            } else {
+                dir.join(rel)
+            };
+            let model = crate::model::RotorModel::load(&mpath)
+                .map_err(|e| CliError::input(format!("machine {:?}: {e}", m.machine)))?;
+            let p = crate::solve::ModelPredictor::new(model, &m.hot_spots).map_err(|e| {
+                CliError::input(format!(
+                    "machine {:?}, model {}: {e}",
+                    m.machine,
+                    mpath.display()
+                ))
+            })?;
+            predictors.insert(m.machine.clone(), Box::new(p));
+        }
+        let config = MonitorConfig::new(vec![m]).map_err(|e| CliError::input(e.to_string()))?;
+        Ok(Setup { config, predictors })
+    } else {
+        // Daemon configs (`config/spiralwatch.toml`) are read through the daemon's own
+        // loader, which is not on this branch yet; until then name the fix.
+        Err(CliError::input(format!(
+            "config {origin} has no top-level `machine` field: give a machine file (config/machines/*.toml); daemon configs are accepted once the daemon module is merged"
+        )))
+    }
+}
+
+/// The report's overlay from the Monitor's fit.
+fn curve(f: &ProbeFit) -> FitCurve {
+    let c = |v: [f64; 2]| Complex64::new(v[0], v[1]);
+    FitCurve {
+        x_now: c(f.x_now_um_pp),
+        velocity: c(f.velocity_um_pp_per_s),
+        s: c(f.s_per_s),
+        t0_ns: f.t0_ns,
+        start_ns: f.start_ns,
+    }
+}
+
+/// Replays `reader` through a Monitor built from `setup`, writing one JSON line per event
+/// to `out`. The library form of the command (tests and the benchmark use it).
+pub fn replay(
+    setup: Setup,
+    reader: &mut TraceReader,
+    out: &mut dyn Write,
+    mut report: Option<&mut ReportData>,
+    mut progress: impl FnMut(&TraceReader, u64),
+) -> Result<(ReplaySummary, Monitor), CliError> {
+    let started = Instant::now();
+    let mut monitor = Monitor::new(setup.config, setup.predictors);
+    let mut events: Vec<Event> = Vec::new();
+    let mut sum = ReplaySummary::default();
+    let mut line = Vec::with_capacity(1024);
+    let write_err = |e: std::io::Error| CliError::failure(format!("events cannot be written: {e}"));
+    let mut n: u64 = 0;
+    let mut reason = String::new();
+    while let Some(item) = reader.next_item() {
+        n += 1;
+        match item {
+            Ok(s) => {
+                monitor.ingest(&s, &mut events);
+                sum.samples += 1;
+                let t = s.stamp_ns();
+                sum.span_ns = Some(sum.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                if let Sample::Vector(_) = &s {
+                    match sum.machines.get_mut(s.machine()) {
+                        Some(m) => m.samples += 1,
+                        None => {
+                            sum.machines.insert(
+                                s.machine().to_string(),
+                                MachineSummary {
+                                    samples: 1,
+                                    ..Default::default()
+                                },
+                            );
+                        }
+                    }
+                }
+                if let Some(r) = report.as_deref_mut() {
+                    r.add_sample(&s);
+                }
+            }
+            Err(rej) => {
+                *sum.rejected
+                    .entry(rej.kind.as_str().to_string())
+                    .or_insert(0) += 1;
+                reason.clear();
+                // The Monitor's counter key is the text before the first ':'.
+                use std::fmt::Write as _;
+                let _ = write!(reason, "{}: {}", rej.kind.as_str(), rej);
+                monitor.reject(
+                    rej.stamp_ns,
+                    rej.machine.as_deref(),
+                    rej.source_id.as_deref(),
+                    &reason,
+                    &mut events,
+                );
+            }
+        }
+        for e in events.drain(..) {
+            line.clear();
+            serde_json::to_writer(&mut line, &e)
+                .map_err(|x| CliError::failure(format!("event cannot be serialised: {x}")))?;
+            line.push(b'\n');
+            out.write_all(&line).map_err(write_err)?;
+            sum.events += 1;
+            let m = sum.machines.entry(e.machine.clone()).or_default();
+            m.events += 1;
+            if m.highest_level.is_none_or(|h| e.level > h) {
+                m.highest_level = Some(e.level);
+            }
+            if e.level >= Level::Warning && m.first_warning_ns.is_none() {
+                m.first_warning_ns = Some(e.stamp_ns);
+            }
+            if let Some(r) = report.as_deref_mut() {
+                r.add_event(&e);
+            }
+        }
+        if n % 65536 == 0 {
+            progress(reader, n);
+        }
+    }
+    out.flush().map_err(write_err)?;
+    for m in sum.machines.values_mut() {
+        m.highest_level.get_or_insert(Level::Normal);
+    }
+    sum.highest_level = sum.machines.values().filter_map(|m| m.highest_level).max();
+    sum.first_warning_ns = sum
+        .machines
+        .values()
+        .filter_map(|m| m.first_warning_ns)
+        .min();
+    if let Some(r) = report {
+        let names: Vec<String> = r.machines.keys().cloned().collect();
+        for name in names {
+            for f in monitor.fits(&name) {
+                r.set_fit(&name, &f.probe, curve(&f));
+            }
+            if let Some(st) = monitor.status(&name) {
+                r.set_limits(&name, st.alert_um_pp, st.danger_um_pp);
+            }
+        }
+    }
+    let rep = reader.report();
+    sum.traces = rep.files.len();
+    sum.skipped = skipped_sentences(&rep);
+    sum.wall_s = started.elapsed().as_secs_f64();
+    Ok((sum, monitor))
+}
+
+fn skipped_sentences(rep: &SkipReport) -> Vec<String> {
+    rep.files
+        .iter()
+        .filter(|f| {
+            !f.complete
+                || !f.skipped_channels.is_empty()
+                || !f.damage.is_empty()
+                || f.undefined_channel_messages > 0
+                || f.late > 0
+        })
+        .map(|f| {
+            SkipReport {
+                files: vec![f.clone()],
+            }
+            .to_string()
+        })
+        .collect()
+}
+
+fn utc(ns: StampNs) -> String {
+    chrono::DateTime::from_timestamp(ns.div_euclid(1_000_000_000), 0)
+        .map(|d| d.format("%Y-%m-%d %H:%M:%S UTC").to_string())
+        .unwrap_or_else(|| format!("{ns} ns"))
+}
+
+impl ReplaySummary {
+    /// The closing paragraph (machines, samples, rejected with reasons, highest level,
+    /// first warning time, what was skipped).
+    pub fn paragraph(&self) -> String {
+        let mut p = format!(
+            "Replayed {} trace{}: {} samples",
+            self.traces,
+            if self.traces == 1 { "" } else { "s" },
+            self.samples
+        );
+        if let Some((a, b)) = self.span_ns {
+            p += &format!(
+                " from {} to {} ({:.2} h of trace time)",
+                utc(a),
+                utc(b),
+                (b - a) as f64 / 3.6e12
+            );
+        }
+        p += &format!(
+            " in {:.2} s ({:.0} samples/s)",
+            self.wall_s,
+            self.samples as f64 / self.wall_s.max(1e-9)
+        );
+        let ms: Vec<String> = self
+            .machines
+            .iter()
+            .map(|(k, m)| {
+                format!(
+                    "{k} ({} 1X samples, highest level {})",
+                    m.samples,
+                    m.highest_level.unwrap_or(Level::Normal).as_str()
+                )
+            })
+            .collect();
+        p += &format!(
+            "; {} machine{}: {}",
+            ms.len(),
+            if ms.len() == 1 { "" } else { "s" },
+            if ms.is_empty() {
+                "none".to_string()
+            } else {
+                ms.join(", ")
+            }
+        );
+        let rejected: u64 = self.rejected.values().sum();
+        if rejected > 0 {
+            let by: Vec<String> = self
+                .rejected
+                .iter()
+                .map(|(k, n)| format!("{n} {k}"))
+                .collect();
+            p += &format!("; {rejected} samples rejected ({})", by.join(", "));
+        } else {
+            p += "; no samples rejected";
+        }
+        p += &format!(
+            "; highest level {}",
+            self.highest_level.unwrap_or(Level::Normal).as_str()
+        );
+        match (self.first_warning_ns, self.span_ns) {
+            (Some(w), Some((a, _))) => {
+                p += &format!(
+                    ", first warning at {} ({:.2} h into the trace)",
+                    utc(w),
+                    (w - a) as f64 / 3.6e12
+                )
+            }
+            _ => p += ", no warning",
+        }
+        p += &format!("; {} events.", self.events);
+        for s in &self.skipped {
+            p += " Skipped: ";
+            p += s;
+        }
+        p
+    }
+}
+
+/// Runs `replay`.
+pub fn run(args: &ReplayArgs) -> CliResult {
+    let setup = match &args.config {
+        Some(p) => load_setup(p)?,
+        None => model_free(),
+    };
+    let mut reader = TraceReader::open(&args.traces)?;
+    let mut out: Box<dyn Write> = match &args.out {
+        Some(p) => Box::new(BufWriter::with_capacity(
+            1 << 16,
+            std::fs::File::create(p).map_err(|e| {
+                CliError::input(format!(
+                    "events file {} cannot be created: {e}",
+                    p.display()
+                ))
+            })?,
+        )),
+        None => Box::new(BufWriter::with_capacity(1 << 16, std::io::stdout().lock())),
+    };
+    let mut report = args.report.as_ref().map(|_| ReportData::new());
+    let bar = (!args.no_progress && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(reader.total_bytes());
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {bytes}/{total_bytes} {msg} ({eta} left)",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let (sum, _monitor) = replay(setup, &mut reader, &mut out, report.as_mut(), |r, n| {
+        if let Some(b) = &bar {
+            b.set_position(r.bytes_read());
+            b.set_message(format!("{n} items"));
+        }
+    })?;
+    drop(out);
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if let (Some(dir), Some(r)) = (&args.report, &report) {
+        let files = r.write(dir).map_err(|e| {
+            CliError::failure(format!(
+                "report cannot be written to {}: {e}",
+                dir.display()
+            ))
+        })?;
+        eprintln!(
+            "Report: {} ({} files).",
+            dir.join("index.html").display(),
+            files.len()
+        );
+    }
+    if args.json {
+        let j = serde_json::to_string(&sum).map_err(|e| CliError::failure(e.to_string()))?;
+        if args.out.is_some() {
+            println!("{j}");
+        } else {
+            eprintln!("{j}");
+        }
+    } else {
+        eprintln!("{}", sum.paragraph());
+    }
+    Ok(())
+}

@@ -1,0 +1,303 @@
+//! Replays every trace of `replay/` and checks its expected outcome
+//! (`replay/expected.toml`); checks that replay is deterministic, that the same trace
+//! in both encodings gives the same events, and that damaged traces still give their
+//! valid part. These are the acceptance checks of issue 4.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use spiralwatch::cli::replay::{ReplaySummary, Setup, load_setup, model_free, replay};
+use spiralwatch::io::payload::Encoding;
+use spiralwatch::io::trace::{TraceReader, TraceWriter};
+use spiralwatch::monitor::Monitor;
+use spiralwatch::monitor::event::{Direction, Level};
+use spiralwatch::sample::Sample;
+
+fn replay_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("replay")
+}
+
+#[derive(Deserialize)]
+struct Expected {
+    trace: Vec<TraceCase>,
+}
+
+#[derive(Deserialize)]
+struct Tol {
+    value: f64,
+    rel_tol: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TraceCase {
+    file: String,
+    #[allow(dead_code)]
+    description: String,
+    #[allow(dead_code)]
+    made_with: String,
+    config: Option<String>,
+    machine: String,
+    highest_level: Level,
+    first_warning_s: Option<[f64; 2]>,
+    direction: Option<Direction>,
+    spiral_period_s: Option<Tol>,
+    growth_rate_per_s: Option<Tol>,
+    best_candidate: Option<String>,
+    #[serde(default)]
+    rejected: u64,
+}
+
+fn run(paths: &[PathBuf], setup: Setup) -> (Vec<u8>, ReplaySummary, Monitor) {
+    let mut r = TraceReader::open(paths).unwrap();
+    let mut out = Vec::new();
+    let (sum, m) = replay(setup, &mut r, &mut out, None, |_, _| {}).unwrap();
+    (out, sum, m)
+}
+
+fn setup_for(case: &TraceCase) -> Setup {
+    match &case.config {
+        Some(c) => load_setup(&replay_dir().join(c)).unwrap(),
+        None => model_free(),
+    }
+}
+
+#[test]
+fn every_trace_in_replay_meets_its_expected_outcome() {
+    let text = std::fs::read_to_string(replay_dir().join("expected.toml")).unwrap();
+    let expected: Expected = toml::from_str(&text).unwrap();
+    assert!(!expected.trace.is_empty());
+    let mut listed: Vec<String> = expected.trace.iter().map(|t| t.file.clone()).collect();
+    listed.sort();
+    let mut present: Vec<String> = std::fs::read_dir(replay_dir())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".mcap"))
+        .collect();
+    present.sort();
+    assert_eq!(
+        listed, present,
+        "every trace needs an expected outcome, and vice versa"
+    );
+    for case in &expected.trace {
+        let path = replay_dir().join(&case.file);
+        let size = std::fs::metadata(&path).unwrap().len();
+        assert!(size < 5_000_000, "{} is {size} bytes, over 5 MB", case.file);
+        let (a, sum, monitor) = run(std::slice::from_ref(&path), setup_for(case));
+        let (b, _, _) = run(std::slice::from_ref(&path), setup_for(case));
+        assert_eq!(a, b, "{}: events differ between two runs", case.file);
+        let name = &case.file;
+        let m = &sum.machines[&case.machine];
+        assert_eq!(
+            m.highest_level,
+            Some(case.highest_level),
+            "{name}: {}",
+            sum.paragraph()
+        );
+        let start = sum.span_ns.unwrap().0;
+        match (case.first_warning_s, m.first_warning_ns) {
+            (Some([lo, hi]), Some(t)) => {
+                let s = (t - start) as f64 * 1e-9;
+                assert!(
+                    lo <= s && s <= hi,
+                    "{name}: first warning after {s} s, expected {lo}..{hi}"
+                );
+            }
+            (None, None) => {}
+            (want, got) => panic!("{name}: first warning {got:?}, expected {want:?}"),
+        }
+        let rejected: u64 = sum.rejected.values().sum();
+        assert_eq!(rejected, case.rejected, "{name}: {}", sum.paragraph());
+        let status = monitor.status(&case.machine).unwrap();
+        let measured = status.measured.as_ref();
+        if let Some(d) = case.direction {
+            assert_eq!(measured.and_then(|m| m.direction), Some(d), "{name}");
+        }
+        let check = |what: &str, tol: &Option<Tol>, got: Option<f64>| {
+            if let Some(t) = tol {
+                let g = got.unwrap_or_else(|| panic!("{name}: no measured {what}"));
+                assert!(
+                    (g - t.value).abs() <= t.rel_tol * t.value.abs(),
+                    "{name}: {what} {g}, expected {} +/- {}%",
+                    t.value,
+                    t.rel_tol * 100.0
+                );
+            }
+        };
+        check(
+            "spiral period",
+            &case.spiral_period_s,
+            measured.and_then(|m| m.spiral_period_s),
+        );
+        check(
+            "growth rate",
+            &case.growth_rate_per_s,
+            measured.map(|m| m.growth_rate_per_s),
+        );
+        if let Some(c) = &case.best_candidate {
+            assert_eq!(status.best_candidate.as_ref(), Some(c), "{name}");
+        }
+    }
+}
+
+fn samples_of(path: &Path) -> Vec<Sample> {
+    TraceReader::open(&[path.to_path_buf()])
+        .unwrap()
+        .filter_map(Result::ok)
+        .collect()
+}
+
+fn write(path: &Path, enc: Encoding, samples: &[Sample], chunk: u64) {
+    let mut w = TraceWriter::with_chunk_size(path, enc, chunk).unwrap();
+    for s in samples {
+        w.write(s).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn same_trace_in_both_encodings_gives_the_same_events() {
+    let dir = tempfile::tempdir().unwrap();
+    let original = replay_dir().join("interop_mcap_ros2.mcap");
+    let samples = samples_of(&original);
+    let cdr = dir.path().join("cdr.mcap");
+    let json = dir.path().join("json.mcap");
+    write(&cdr, Encoding::Cdr, &samples, 1 << 20);
+    write(&json, Encoding::Json, &samples, 1 << 20);
+    let (e0, _, _) = run(&[original], model_free());
+    let (e1, s1, _) = run(&[cdr], model_free());
+    let (e2, s2, _) = run(&[json], model_free());
+    assert!(!e0.is_empty());
+    assert_eq!(String::from_utf8_lossy(&e1), String::from_utf8_lossy(&e0));
+    assert_eq!(String::from_utf8_lossy(&e2), String::from_utf8_lossy(&e1));
+    assert_eq!(s1.samples, s2.samples);
+}
+
+#[test]
+fn truncated_and_corrupted_traces_replay_their_valid_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples = samples_of(&replay_dir().join("interop_mcap_ros2.mcap"));
+    let full = dir.path().join("full.mcap");
+    write(&full, Encoding::Cdr, &samples, 16 * 1024);
+    let bytes = std::fs::read(&full).unwrap();
+    let (_, whole, _) = run(std::slice::from_ref(&full), model_free());
+
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let (_, sum, _) = run(std::slice::from_ref(&cut), model_free());
+    assert!(sum.samples > whole.samples / 2 && sum.samples < whole.samples);
+    let text = sum.paragraph();
+    assert!(text.contains("truncated"), "{text}");
+    // The spiral starts early: the valid part still raises the warning, at the same time.
+    assert_eq!(
+        sum.machines["tg1"].first_warning_ns,
+        whole.machines["tg1"].first_warning_ns
+    );
+
+    let mut bad = bytes.clone();
+    let mid = bad.len() / 2;
+    for b in &mut bad[mid..mid + 64] {
+        *b ^= 0xa5;
+    }
+    let corrupt = dir.path().join("corrupt.mcap");
+    std::fs::write(&corrupt, &bad).unwrap();
+    let (_, sum, _) = run(std::slice::from_ref(&corrupt), model_free());
+    assert!(
+        sum.samples > whole.samples / 2 && sum.samples < whole.samples,
+        "{}",
+        sum.paragraph()
+    );
+    assert!(
+        sum.paragraph().contains("damaged chunk"),
+        "{}",
+        sum.paragraph()
+    );
+}
+
+#[test]
+fn command_line_replay_is_byte_identical_and_bad_input_exits_2() {
+    let exe = env!("CARGO_BIN_EXE_spiralwatch");
+    let dir = tempfile::tempdir().unwrap();
+    let trace = replay_dir().join("interop_mcap_ros2.mcap");
+    let mut outs = Vec::new();
+    for k in 0..2 {
+        let out = dir.path().join(format!("ev{k}.jsonl"));
+        let st = std::process::Command::new(exe)
+            .arg("replay")
+            .arg(&trace)
+            .arg("--out")
+            .arg(&out)
+            .arg("--report")
+            .arg(dir.path().join("report"))
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let stderr = String::from_utf8_lossy(&st.stderr);
+        assert!(stderr.contains("highest level warning"), "{stderr}");
+        outs.push(std::fs::read(&out).unwrap());
+    }
+    assert!(!outs[0].is_empty());
+    assert_eq!(outs[0], outs[1]);
+    for f in [
+        "index.html",
+        "tg1_B8X_polar.svg",
+        "tg1_B8X_apht.svg",
+        "tg1_levels.svg",
+    ] {
+        assert!(dir.path().join("report").join(f).exists(), "{f} missing");
+    }
+    let polar = std::fs::read_to_string(dir.path().join("report/tg1_B8X_polar.svg")).unwrap();
+    assert!(
+        polar.contains(" um pp<") && polar.contains("fitted-spiral"),
+        "rings or fit missing"
+    );
+
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, "not a trace").unwrap();
+    let st = std::process::Command::new(exe)
+        .arg("replay")
+        .arg(&junk)
+        .output()
+        .unwrap();
+    assert_eq!(st.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&st.stderr);
+    assert!(stderr.contains("is not an MCAP file"), "{stderr}");
+}
+
+/// `--config` with a machine file runs the model-based Monitor (predictions for the
+/// machine's hot-spot candidates in the events), deterministically.
+#[test]
+fn model_based_replay_from_a_machine_file() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let trace = replay_dir().join("interop_mcap_ros2.mcap");
+    let (a, sum, _) = run(
+        std::slice::from_ref(&trace),
+        load_setup(&root.join("config/machines/tg9.toml")).unwrap(),
+    );
+    let (b, _, _) = run(
+        std::slice::from_ref(&trace),
+        load_setup(&root.join("config/machines/tg9.toml")).unwrap(),
+    );
+    assert_eq!(a, b);
+    let text = String::from_utf8(a).unwrap();
+    let spiral: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e["kind"] == "spiral")
+        .collect();
+    assert!(!spiral.is_empty(), "{}", sum.paragraph());
+    let hot: Vec<&str> = spiral[0]["predicted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["hot_spot"].as_str().unwrap())
+        .collect();
+    assert_eq!(hot, ["B8-journal", "sliprings"]);
+    let e = load_setup(&root.join("Cargo.toml")).err().unwrap();
+    assert_eq!(e.status, 2);
+}
