@@ -6,8 +6,11 @@
 //! - [`sample`]: the boundary types: 1X vectors, oil state, the phasor convention.
 //! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
+//! - [`daemon`]: `spiralwatch run`, the online shell around the Monitor (Zenoh,
+//!   persistence, signals, systemd).
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
 pub mod cli;
+pub mod daemon;
 pub mod monitor;
 pub mod sample;

@@ -12,11 +12,19 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// The daemon: live monitoring over Zenoh (embedded default without --config).
+    Run(spiralwatch::cli::run::RunArgs),
+    /// Publish traces over Zenoh in time order, to feed a running daemon.
+    Play(spiralwatch::cli::play::PlayArgs),
+}
 
 fn main() {
     let cli = Cli::parse();
-    let result: spiralwatch::cli::CliResult = match cli.command {};
+    let result: spiralwatch::cli::CliResult = match cli.command {
+        Command::Run(a) => spiralwatch::cli::run::run(a),
+        Command::Play(a) => spiralwatch::cli::play::run(a),
+    };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");
         std::process::exit(e.status);

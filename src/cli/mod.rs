@@ -3,6 +3,9 @@
 
 use std::fmt;
 
+pub mod play;
+pub mod run;
+
 /// Why a command failed; the message is one sentence for the user.
 #[derive(Debug)]
 pub struct CliError {

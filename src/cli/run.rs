@@ -1,0 +1,81 @@
+//! `spiralwatch run`: the daemon. With no `--config`, the embedded default (Zenoh peer
+//! listening on tcp/127.0.0.1:7447, multicast scouting off, the tg9 demo machine,
+//! other machines accepted model-free). `--listen`, `--connect` and `--state-dir` work
+//! with or without a config file and win over it.
+
+use std::path::PathBuf;
+
+use super::{CliError, CliResult};
+use crate::daemon::{self, DaemonConfig, Overrides, ServeOptions};
+
+/// Options of `spiralwatch run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Daemon config file (TOML, see config/spiralwatch.toml); default: embedded demo config.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/127.0.0.1:7447; replaces the config's.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable): a peer or a router; replaces the config's.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Directory of the persisted state (overrides the config's `state_dir`).
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
+    /// Zenoh json5 config file (TLS, auth, ACL...), applied under the daemon's settings.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Log filter (e.g. info, debug, spiralwatch=debug,zenoh=warn); RUST_LOG wins.
+    #[arg(long, value_name = "FILTER")]
+    pub log_level: Option<String>,
+    /// Validate the configuration (and its machine files) and exit.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// Runs the daemon until SIGTERM/SIGINT; exit status 0 after a clean drain.
+pub fn run(args: RunArgs) -> CliResult {
+    let ov = Overrides {
+        listen: args.listen,
+        connect: args.connect,
+        state_dir: args.state_dir,
+        zenoh_config: args.zenoh_config,
+        log_level: args.log_level,
+    };
+    let cfg = match &args.config {
+        Some(p) => DaemonConfig::load(p, &ov),
+        None => DaemonConfig::embedded(&ov),
+    }
+    .map_err(|e| CliError::input(e.to_string()))?;
+    daemon::logging::check(&cfg.log_level)
+        .map_err(|e| CliError::input(format!("{}: {e}", cfg.origin)))?;
+    if let Some(f) = &cfg.zenoh.config_file {
+        daemon::zenoh::zenoh_config(&cfg.zenoh)
+            .map_err(|e| CliError::input(format!("{}: {e}", f.display())))?;
+    }
+    daemon::models::load_predictors(&cfg).map_err(CliError::input)?;
+    if args.check {
+        println!(
+            "{}: valid; machines {:?}; accept_unconfigured = {}",
+            cfg.origin,
+            cfg.machine_ids(),
+            cfg.monitor.accept_unconfigured
+        );
+        return Ok(());
+    }
+    daemon::logging::init(&cfg.log_level).map_err(CliError::input)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("spiralwatch")
+        .build()
+        .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))?;
+    let opts = ServeOptions {
+        reload_from: args.config.map(|p| (p, ov)),
+        signals: true,
+        stop: None,
+        extra_transports: Vec::new(),
+    };
+    rt.block_on(daemon::serve(cfg, opts))
+        .map_err(CliError::failure)
+}

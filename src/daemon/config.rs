@@ -1,0 +1,571 @@
+//! The daemon configuration (`config/spiralwatch.toml`): machines, transports, state
+//! directory, recorder, logging. Parsed strictly (unknown fields are errors naming the
+//! field), validated as a whole before anything starts, and reloaded the same way on
+//! SIGHUP so a bad file is rejected before it can replace the running one.
+//!
+//! Relative paths (machine files, the Zenoh json5 file, state and recorder directories)
+//! are relative to the directory of the file that names them.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::monitor::{MachineConfig, MonitorConfig};
+
+/// Embedded default daemon config: Zenoh peer on loopback, the tg9 demo machine,
+/// unconfigured machines accepted model-free.
+pub const EMBEDDED_DEFAULT: &str = include_str!("../../config/demo.toml");
+
+/// Why a daemon config was refused: one sentence naming the file and field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DaemonConfigError(pub String);
+
+impl fmt::Display for DaemonConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for DaemonConfigError {}
+
+/// The file as written (serde); turned into a [`DaemonConfig`] by [`DaemonConfig::parse`].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    #[serde(default = "default_log_level")]
+    log_level: String,
+    #[serde(default)]
+    state_dir: Option<PathBuf>,
+    #[serde(default)]
+    accept_unconfigured: bool,
+    #[serde(default = "default_snapshot_period")]
+    snapshot_period_s: f64,
+    #[serde(default = "default_status_period")]
+    status_period_s: f64,
+    #[serde(default = "default_tick_period")]
+    tick_period_s: f64,
+    #[serde(default = "default_input_queue")]
+    input_queue: usize,
+    #[serde(default = "default_output_queue")]
+    output_queue: usize,
+    #[serde(default = "default_max_payload")]
+    max_payload_bytes: usize,
+    #[serde(default)]
+    machines: Vec<RawMachine>,
+    #[serde(default)]
+    zenoh: RawZenoh,
+    #[serde(default)]
+    recorder: RawRecorder,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMachine {
+    /// A machine file (config/machines/*.toml).
+    file: Option<PathBuf>,
+    /// The machine config inline, same fields as a machine file.
+    inline: Option<toml::Table>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawZenoh {
+    #[serde(default = "yes")]
+    enabled: bool,
+    mode: Option<String>,
+    #[serde(default)]
+    listen: Vec<String>,
+    #[serde(default)]
+    connect: Vec<String>,
+    multicast_scouting: Option<bool>,
+    config_file: Option<PathBuf>,
+    key_prefix: Option<String>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRecorder {
+    #[serde(default)]
+    enabled: bool,
+    dir: Option<PathBuf>,
+    #[serde(default = "default_rec_encoding")]
+    encoding: String,
+    #[serde(default = "default_rotate_mib")]
+    rotate_mib: u64,
+    #[serde(default = "default_rotate_s")]
+    rotate_s: f64,
+    #[serde(default = "yes")]
+    inputs: bool,
+    #[serde(default = "yes")]
+    events: bool,
+    #[serde(default = "default_queue")]
+    queue: usize,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_log_level() -> String {
+    "info".into()
+}
+fn default_snapshot_period() -> f64 {
+    10.0
+}
+fn default_status_period() -> f64 {
+    10.0
+}
+fn default_tick_period() -> f64 {
+    1.0
+}
+fn default_input_queue() -> usize {
+    65_536
+}
+fn default_output_queue() -> usize {
+    4_096
+}
+fn default_queue() -> usize {
+    65_536
+}
+fn default_max_payload() -> usize {
+    1 << 20
+}
+fn default_rec_encoding() -> String {
+    "json".into()
+}
+fn default_rotate_mib() -> u64 {
+    256
+}
+fn default_rotate_s() -> f64 {
+    3600.0
+}
+
+/// Zenoh mode of the daemon's session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ZenohMode {
+    /// Embedded peer: no router needed (the default).
+    Peer,
+    /// Client of one or more routers (`connect` endpoints).
+    Client,
+    /// The daemon is itself a router.
+    Router,
+}
+
+impl ZenohMode {
+    /// The zenoh config spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
+}
+
+/// Zenoh transport settings. Fields left unset keep what the json5 passthrough file
+/// (or zenoh's defaults) say; set fields override it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZenohSettings {
+    /// Whether the Zenoh transport runs at all.
+    pub enabled: bool,
+    /// Session mode; None keeps the json5 file's (zenoh's default is peer).
+    pub mode: Option<ZenohMode>,
+    /// Listen endpoints, e.g. `tcp/127.0.0.1:7447`; empty keeps the file's.
+    pub listen: Vec<String>,
+    /// Connect endpoints (peers or routers); empty keeps the file's.
+    pub connect: Vec<String>,
+    /// Multicast scouting on/off; None keeps the file's.
+    pub multicast_scouting: Option<bool>,
+    /// A zenoh json5 config file for everything else (TLS, auth, ACL, ...).
+    pub config_file: Option<PathBuf>,
+    /// Key prefix of every key (INTERFACES.md: `spiral`).
+    pub key_prefix: String,
+}
+
+/// MCAP recorder settings (inputs and events, rotated by size and time).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecorderSettings {
+    /// Directory of the recordings.
+    pub dir: PathBuf,
+    /// Message encoding of the recorded samples.
+    pub encoding: crate::io::payload::Encoding,
+    /// Start a new file when the current one exceeds this size, bytes.
+    pub rotate_bytes: u64,
+    /// Start a new file when the current one is older than this, s.
+    pub rotate_s: f64,
+    /// Record the accepted input samples.
+    pub inputs: bool,
+    /// Record the events.
+    pub events: bool,
+    /// Items queued for the recorder before it drops (counted), items.
+    pub queue: usize,
+}
+
+/// The validated daemon configuration.
+#[derive(Debug, Clone)]
+pub struct DaemonConfig {
+    /// Where the config came from (a path, or `embedded default`), for messages.
+    pub origin: String,
+    /// tracing filter (`info`, `spiralwatch=debug,zenoh=warn`, ...).
+    pub log_level: String,
+    /// Directory of the persisted Monitor state; None: no persistence.
+    pub state_dir: Option<PathBuf>,
+    /// The Monitor's machines and policy.
+    pub monitor: MonitorConfig,
+    /// Directory each machine's file lives in (models are relative to it), by machine
+    /// index in `monitor.machines`.
+    pub machine_dirs: Vec<PathBuf>,
+    /// Write the state at least this often while it changes, s.
+    pub snapshot_period_s: f64,
+    /// Publish each machine's status this often, s.
+    pub status_period_s: f64,
+    /// Advance the Monitor's clock (stale-probe detection) this often, s.
+    pub tick_period_s: f64,
+    /// Capacity of the decoded-input queue (sources wait when it is full), items.
+    pub input_queue: usize,
+    /// Capacity of the output ring per sink (a slow sink loses the oldest, counted), items.
+    pub output_queue: usize,
+    /// Payloads larger than this are rejected before decoding, bytes.
+    pub max_payload_bytes: usize,
+    /// Zenoh transport.
+    pub zenoh: ZenohSettings,
+    /// MCAP recorder; None when disabled.
+    pub recorder: Option<RecorderSettings>,
+}
+
+/// Overrides from the command line; they win over the file (with or without one).
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// `--listen`: replaces the listen endpoints.
+    pub listen: Vec<String>,
+    /// `--connect`: replaces the connect endpoints.
+    pub connect: Vec<String>,
+    /// `--state-dir`.
+    pub state_dir: Option<PathBuf>,
+    /// `--zenoh-config`: the json5 passthrough.
+    pub zenoh_config: Option<PathBuf>,
+    /// `--log-level`.
+    pub log_level: Option<String>,
+}
+
+fn positive(origin: &str, field: &str, v: f64) -> Result<(), DaemonConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(DaemonConfigError(format!(
+            "{origin}: field `{field}` must be a positive number of seconds, got {v}."
+        )))
+    }
+}
+
+impl DaemonConfig {
+    /// Reads and validates a daemon config file.
+    pub fn load(path: &Path, ov: &Overrides) -> Result<Self, DaemonConfigError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| DaemonConfigError(format!("cannot read config {origin}: {e}.")))?;
+        let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Self::parse(&text, &origin, &base, ov)
+    }
+
+    /// The embedded default (no config file given).
+    pub fn embedded(ov: &Overrides) -> Result<Self, DaemonConfigError> {
+        Self::parse(EMBEDDED_DEFAULT, "embedded default", Path::new("."), ov)
+    }
+
+    /// Parses and validates config text; `base` resolves relative paths.
+    pub fn parse(
+        text: &str,
+        origin: &str,
+        base: &Path,
+        ov: &Overrides,
+    ) -> Result<Self, DaemonConfigError> {
+        let embedded = origin == "embedded default";
+        let raw: RawConfig = toml::from_str(text).map_err(|e| {
+            DaemonConfigError(format!(
+                "{origin}: {}",
+                e.to_string().trim().replace('\n', " ")
+            ))
+        })?;
+        positive(origin, "snapshot_period_s", raw.snapshot_period_s)?;
+        positive(origin, "status_period_s", raw.status_period_s)?;
+        positive(origin, "tick_period_s", raw.tick_period_s)?;
+        for (field, v) in [
+            ("input_queue", raw.input_queue),
+            ("output_queue", raw.output_queue),
+            ("max_payload_bytes", raw.max_payload_bytes),
+        ] {
+            if v == 0 {
+                return Err(DaemonConfigError(format!(
+                    "{origin}: field `{field}` must be at least 1."
+                )));
+            }
+        }
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            }
+        };
+
+        let mut machines = Vec::new();
+        let mut machine_dirs = Vec::new();
+        for (i, m) in raw.machines.iter().enumerate() {
+            let (mc, dir) = match (&m.file, &m.inline) {
+                (Some(_), Some(_)) | (None, None) => {
+                    return Err(DaemonConfigError(format!(
+                        "{origin}: machines[{i}] needs exactly one of `file` or `inline`."
+                    )));
+                }
+                (Some(f), None) => {
+                    let p = resolve(f);
+                    let text = if embedded {
+                        embedded_file(f).map(str::to_string).ok_or_else(|| {
+                            DaemonConfigError(format!(
+                                "{origin}: machines[{i}].file {} is not embedded.",
+                                f.display()
+                            ))
+                        })?
+                    } else {
+                        std::fs::read_to_string(&p).map_err(|e| {
+                            DaemonConfigError(format!(
+                                "{origin}: machines[{i}].file {}: {e}.",
+                                p.display()
+                            ))
+                        })?
+                    };
+                    let mc = MachineConfig::from_toml_str(&text, &p.display().to_string())
+                        .map_err(|e| DaemonConfigError(e.to_string()))?;
+                    (mc, p.parent().unwrap_or(Path::new(".")).to_path_buf())
+                }
+                (None, Some(t)) => {
+                    let text = toml::to_string(t).map_err(|e| {
+                        DaemonConfigError(format!("{origin}: machines[{i}].inline: {e}."))
+                    })?;
+                    let mc = MachineConfig::from_toml_str(
+                        &text,
+                        &format!("{origin} machines[{i}].inline"),
+                    )
+                    .map_err(|e| DaemonConfigError(e.to_string()))?;
+                    (mc, base.to_path_buf())
+                }
+            };
+            machines.push(mc);
+            machine_dirs.push(dir);
+        }
+
+        let mode = match raw.zenoh.mode.as_deref() {
+            None => None,
+            Some("peer") => Some(ZenohMode::Peer),
+            Some("client") => Some(ZenohMode::Client),
+            Some("router") => Some(ZenohMode::Router),
+            Some(other) => {
+                return Err(DaemonConfigError(format!(
+                    "{origin}: field `zenoh.mode` must be \"peer\", \"client\" or \"router\", got {other:?}."
+                )));
+            }
+        };
+        let key_prefix = raw.zenoh.key_prefix.unwrap_or_else(|| "spiral".into());
+        if key_prefix.is_empty()
+            || key_prefix.starts_with('/')
+            || key_prefix.ends_with('/')
+            || key_prefix.contains(['*', '$', '?', '#'])
+        {
+            return Err(DaemonConfigError(format!(
+                "{origin}: field `zenoh.key_prefix` must be a plain key without wildcards or leading/trailing '/', got {key_prefix:?}."
+            )));
+        }
+        let mut zenoh = ZenohSettings {
+            enabled: raw.zenoh.enabled,
+            mode,
+            listen: raw.zenoh.listen,
+            connect: raw.zenoh.connect,
+            multicast_scouting: raw.zenoh.multicast_scouting,
+            config_file: raw.zenoh.config_file.as_deref().map(resolve),
+            key_prefix,
+        };
+        if !ov.listen.is_empty() {
+            zenoh.listen = ov.listen.clone();
+        }
+        if !ov.connect.is_empty() {
+            zenoh.connect = ov.connect.clone();
+        }
+        if let Some(f) = &ov.zenoh_config {
+            zenoh.config_file = Some(f.clone());
+        }
+        for (field, eps) in [
+            ("zenoh.listen", &zenoh.listen),
+            ("zenoh.connect", &zenoh.connect),
+        ] {
+            for ep in eps {
+                if !ep.contains('/') {
+                    return Err(DaemonConfigError(format!(
+                        "{origin}: `{field}` endpoint {ep:?} is not of the form PROTOCOL/ADDRESS (e.g. tcp/127.0.0.1:7447)."
+                    )));
+                }
+            }
+        }
+
+        let recorder = if raw.recorder.enabled {
+            let r = raw.recorder;
+            let encoding = match r.encoding.as_str() {
+                "json" => crate::io::payload::Encoding::Json,
+                "cdr" => crate::io::payload::Encoding::Cdr,
+                other => {
+                    return Err(DaemonConfigError(format!(
+                        "{origin}: field `recorder.encoding` must be \"json\" or \"cdr\", got {other:?}."
+                    )));
+                }
+            };
+            positive(origin, "recorder.rotate_s", r.rotate_s)?;
+            if r.rotate_mib == 0 || r.queue == 0 {
+                return Err(DaemonConfigError(format!(
+                    "{origin}: fields `recorder.rotate_mib` and `recorder.queue` must be at least 1."
+                )));
+            }
+            let dir = r.dir.as_deref().map(resolve).ok_or_else(|| {
+                DaemonConfigError(format!(
+                    "{origin}: field `recorder.dir` is required when the recorder is enabled."
+                ))
+            })?;
+            Some(RecorderSettings {
+                dir,
+                encoding,
+                rotate_bytes: r.rotate_mib * 1024 * 1024,
+                rotate_s: r.rotate_s,
+                inputs: r.inputs,
+                events: r.events,
+                queue: r.queue,
+            })
+        } else {
+            None
+        };
+
+        let state_dir = ov
+            .state_dir
+            .clone()
+            .or_else(|| raw.state_dir.as_deref().map(resolve));
+        let monitor = MonitorConfig {
+            machines,
+            accept_unconfigured: raw.accept_unconfigured,
+            ..Default::default()
+        };
+        let mut ids = std::collections::BTreeSet::new();
+        for m in &monitor.machines {
+            if !ids.insert(machine_id(m).to_string()) {
+                return Err(DaemonConfigError(format!(
+                    "{origin}: machine {:?} is configured twice.",
+                    machine_id(m)
+                )));
+            }
+        }
+        Ok(DaemonConfig {
+            origin: origin.to_string(),
+            log_level: ov.log_level.clone().unwrap_or(raw.log_level),
+            state_dir,
+            monitor,
+            machine_dirs,
+            snapshot_period_s: raw.snapshot_period_s,
+            status_period_s: raw.status_period_s,
+            tick_period_s: raw.tick_period_s,
+            input_queue: raw.input_queue,
+            output_queue: raw.output_queue,
+            max_payload_bytes: raw.max_payload_bytes,
+            zenoh,
+            recorder,
+        })
+    }
+
+    /// Ids of the configured machines, in config order.
+    pub fn machine_ids(&self) -> Vec<String> {
+        self.monitor
+            .machines
+            .iter()
+            .map(|m| machine_id(m).to_string())
+            .collect()
+    }
+}
+
+/// The id of a machine config.
+pub fn machine_id(m: &MachineConfig) -> &str {
+    &m.id
+}
+
+/// Files the embedded default may name, compiled into the binary so `run` works from any
+/// directory.
+fn embedded_file(path: &Path) -> Option<&'static str> {
+    match path.to_str()? {
+        "machines/tg9.toml" => Some(include_str!("../../config/machines/tg9.toml")),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_field_is_named() {
+        let e = DaemonConfig::parse(
+            "snapshot_perod_s = 3\n",
+            "x.toml",
+            Path::new("."),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(
+            e.0.contains("x.toml") && e.0.contains("snapshot_perod_s"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_period_and_mode_are_named() {
+        let e = DaemonConfig::parse(
+            "status_period_s = -1\n",
+            "x.toml",
+            Path::new("."),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(e.0.contains("status_period_s"), "{e}");
+        let e = DaemonConfig::parse(
+            "[zenoh]\nmode = \"mesh\"\n",
+            "x.toml",
+            Path::new("."),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(e.0.contains("zenoh.mode") && e.0.contains("mesh"), "{e}");
+    }
+
+    #[test]
+    fn overrides_win_and_accept_unconfigured_defaults_false() {
+        let ov = Overrides {
+            listen: vec!["tcp/127.0.0.1:9999".into()],
+            state_dir: Some("/tmp/s".into()),
+            ..Default::default()
+        };
+        let c = DaemonConfig::parse(
+            "state_dir = \"st\"\n[zenoh]\nlisten = [\"tcp/0.0.0.0:7447\"]\n",
+            "x.toml",
+            Path::new("/etc/spiralwatch"),
+            &ov,
+        )
+        .unwrap();
+        assert_eq!(c.zenoh.listen, vec!["tcp/127.0.0.1:9999".to_string()]);
+        assert_eq!(c.state_dir, Some(PathBuf::from("/tmp/s")));
+        assert!(!c.monitor.accept_unconfigured);
+        assert_eq!(c.zenoh.key_prefix, "spiral");
+    }
+
+    #[test]
+    fn embedded_default_is_valid_and_accepts_unconfigured() {
+        let c = DaemonConfig::embedded(&Overrides::default()).unwrap();
+        assert!(c.monitor.accept_unconfigured);
+        assert_eq!(c.zenoh.listen, vec!["tcp/127.0.0.1:7447".to_string()]);
+        assert_eq!(c.zenoh.multicast_scouting, Some(false));
+        assert_eq!(c.monitor.machines.len(), 1);
+    }
+}

@@ -1,0 +1,26 @@
+//! The daemon (`spiralwatch run`): the shell that runs the Monitor online.
+//!
+//! - [`config`]: the daemon config file (machines, transports, state, recorder, logs).
+//! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
+//!   bounded input queue and the output ring; payload decoding + key checks.
+//! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
+//!   liveliness, acks).
+//! - [`shell`]: the loop that owns the Monitor: batches, ticks, status, signals,
+//!   reload, drain.
+//! - [`state`]: atomic persistence of the Monitor snapshot.
+//! - [`recorder`]: MCAP recording of inputs and events, rotated.
+//! - [`models`]: rotor models as predictors.
+//! - [`systemd`], [`logging`]: sd-notify and tracing setup.
+
+pub mod config;
+pub mod logging;
+pub mod models;
+pub mod recorder;
+pub mod shell;
+pub mod state;
+pub mod systemd;
+pub mod transport;
+pub mod zenoh;
+
+pub use config::{DaemonConfig, Overrides};
+pub use shell::{ServeOptions, serve};

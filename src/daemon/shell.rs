@@ -1,0 +1,547 @@
+//! The runtime shell around the Monitor: transports feed a bounded queue; one loop owns
+//! the Monitor, ingests in batches, answers status requests, ticks the Monitor's clock,
+//! persists state, publishes status, handles signals; events fan out to the sinks
+//! through a broadcast ring that never blocks the loop.
+//!
+//! Shutdown (SIGTERM/SIGINT or the caller's stop signal): sources stop and undeclare,
+//! the queue is drained into the Monitor, the final events and status go out, the state
+//! is written, sinks finish, the recorder closes its file.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::time::{MissedTickBehavior, interval};
+use tracing::{error, info, warn};
+
+use super::config::{DaemonConfig, Overrides};
+use super::recorder::{RecordItem, Recorder};
+use super::transport::{
+    Control, Inbound, Outbound, ShellCounters, Shutdown, StatusReport, Transport, TransportCtx,
+};
+use super::zenoh::ZenohTransport;
+use super::{logging, models, state, systemd};
+use crate::monitor::Monitor;
+use crate::monitor::event::Event;
+use crate::sample::{Sample, StampNs};
+
+/// How a running daemon is controlled besides its transports.
+pub struct ServeOptions {
+    /// Where SIGHUP re-reads the config from (None: the embedded default, nothing to
+    /// reload).
+    pub reload_from: Option<(PathBuf, Overrides)>,
+    /// Handle SIGTERM, SIGINT and SIGHUP (the binary does; in-process users may not).
+    pub signals: bool,
+    /// An extra stop signal (in-process users, benchmarks): `true` stops the daemon.
+    pub stop: Option<watch::Receiver<bool>>,
+    /// Extra transports next to Zenoh (e.g. ROS 2), started the same way.
+    pub extra_transports: Vec<Box<dyn Transport>>,
+}
+
+/// Most items taken from the input queue per loop turn.
+const BATCH: usize = 1024;
+
+/// How long shutdown waits for sources and sinks before giving up on them.
+const DRAIN_LIMIT: Duration = Duration::from_secs(5);
+
+struct Core {
+    cfg: DaemonConfig,
+    monitor: Monitor,
+    out: broadcast::Sender<Outbound>,
+    counters: Arc<ShellCounters>,
+    recorder: Option<Recorder>,
+    events: Vec<Event>,
+    /// Latest sample stamp per machine (acks without a stamp use it), ns.
+    latest: BTreeMap<String, StampNs>,
+    /// Newest stamp of any sample and when it arrived: the Monitor's clock between
+    /// samples advances from it in wall time, so a replayed historical stream is not
+    /// stale while a stream that stops goes stale after its timeout in real time.
+    clock: Option<(StampNs, Instant)>,
+    watching: Vec<String>,
+    dirty: bool,
+    last_save: Instant,
+    rejected_logged: u64,
+}
+
+impl Core {
+    fn process(&mut self, item: Inbound) {
+        match item {
+            Inbound::Samples(samples) => {
+                ShellCounters::add(&self.counters.samples_in, samples.len() as u64);
+                for s in samples {
+                    self.note(&s);
+                    self.monitor.ingest(&s, &mut self.events);
+                    if let Some(r) = &self.recorder
+                        && r.inputs
+                    {
+                        r.record(RecordItem::Sample(s));
+                    }
+                }
+            }
+            Inbound::Rejected(r) => {
+                let stamp = r
+                    .stamp_ns
+                    .or_else(|| r.machine.as_ref().and_then(|m| self.latest.get(m).copied()))
+                    .unwrap_or_else(|| self.now_ns().unwrap_or(0));
+                // One log line per rejection would flood the journal under a bad
+                // publisher: log the first ten, then every thousandth.
+                self.rejected_logged += 1;
+                if self.rejected_logged <= 10 || self.rejected_logged % 1000 == 0 {
+                    warn!(
+                        machine = r.machine.as_deref().unwrap_or("?"),
+                        probe = r.probe.as_deref().unwrap_or("?"),
+                        total = self.rejected_logged,
+                        "input rejected: {}",
+                        r.reason
+                    );
+                }
+                self.monitor.reject(
+                    stamp,
+                    r.machine.as_deref(),
+                    r.probe.as_deref(),
+                    &r.reason,
+                    &mut self.events,
+                );
+            }
+            Inbound::Ack {
+                machine,
+                stamp_ns,
+                by,
+            } => {
+                let stamp = stamp_ns
+                    .or_else(|| self.latest.get(&machine).copied())
+                    .or_else(|| self.now_ns())
+                    .unwrap_or(0);
+                info!(machine = %machine, by = by.as_deref().unwrap_or("?"), stamp_ns = stamp, "alarm acknowledged");
+                self.monitor.acknowledge(&machine, stamp, &mut self.events);
+                self.dirty = true;
+            }
+        }
+    }
+
+    fn note(&mut self, s: &Sample) {
+        let st = s.stamp_ns();
+        let m = s.machine();
+        match self.latest.get_mut(m) {
+            Some(v) => *v = (*v).max(st),
+            None => {
+                self.latest.insert(m.to_string(), st);
+            }
+        }
+        if self.clock.is_none_or(|(c, _)| st >= c) {
+            self.clock = Some((st, Instant::now()));
+        }
+        self.dirty = true;
+    }
+
+    fn now_ns(&self) -> Option<StampNs> {
+        self.clock
+            .map(|(c, at)| c.saturating_add(at.elapsed().as_nanos().min(i64::MAX as u128) as i64))
+    }
+
+    /// Sends the events of this turn out; persists at once when a level changed so a
+    /// crash cannot make the restarted daemon raise the same alarm again.
+    fn flush_events(&mut self) {
+        if self.events.is_empty() {
+            return;
+        }
+        let mut level_changed = false;
+        for e in self.events.drain(..) {
+            level_changed |= e.level != e.previous_level;
+            info!(
+                machine = %e.machine,
+                level = e.level.as_str(),
+                previous = e.previous_level.as_str(),
+                kind = ?e.kind,
+                "{}",
+                e.message
+            );
+            let e = Arc::new(e);
+            if let Some(r) = &self.recorder
+                && r.events
+            {
+                r.record(RecordItem::Event(e.clone()));
+            }
+            // No receiver (no sink yet) is not an error: the event is logged above.
+            let _ = self.out.send(Outbound::Event(e));
+        }
+        if level_changed {
+            self.save();
+        }
+        self.update_watching();
+    }
+
+    fn update_watching(&mut self) {
+        let mut set: BTreeSet<String> = self.cfg.machine_ids().into_iter().collect();
+        if self.latest.len() + self.cfg.monitor.machines.len() != self.watching.len() {
+            for st in self.monitor.statuses() {
+                if let Some(m) = status_machine(&serde_json::to_value(&st).unwrap_or_default()) {
+                    set.insert(m);
+                }
+            }
+            let v: Vec<String> = set.into_iter().collect();
+            if v != self.watching {
+                self.watching = v.clone();
+                let _ = self.out.send(Outbound::Watching(Arc::new(v)));
+            }
+        }
+    }
+
+    fn statuses(&self) -> Vec<StatusReport> {
+        let daemon = self.counters.to_json();
+        self.monitor
+            .statuses()
+            .iter()
+            .filter_map(|st| {
+                let mut json = serde_json::to_value(st).ok()?;
+                let machine = status_machine(&json)?;
+                if let Some(o) = json.as_object_mut() {
+                    o.insert("daemon".into(), daemon.clone());
+                }
+                Some(StatusReport { machine, json })
+            })
+            .collect()
+    }
+
+    fn status_line(&self, reports: &[StatusReport]) -> String {
+        let levels: Vec<String> = reports
+            .iter()
+            .map(|r| {
+                format!(
+                    "{}={}",
+                    r.machine,
+                    r.json.get("level").and_then(|l| l.as_str()).unwrap_or("?")
+                )
+            })
+            .collect();
+        format!(
+            "watching {} machine(s); {} samples in, {} rejected payloads; {}",
+            reports.len(),
+            self.counters.samples_in.load(Ordering::Relaxed),
+            self.counters.payloads_rejected.load(Ordering::Relaxed),
+            levels.join(" ")
+        )
+    }
+
+    fn save(&mut self) {
+        let Some(dir) = self.cfg.state_dir.clone() else {
+            return;
+        };
+        match state::save(&dir, self.monitor.snapshot()) {
+            Ok(()) => {
+                ShellCounters::add(&self.counters.snapshots_written, 1);
+                self.dirty = false;
+            }
+            Err(e) => {
+                ShellCounters::add(&self.counters.snapshot_errors, 1);
+                error!("{e}");
+            }
+        }
+        self.last_save = Instant::now();
+    }
+
+    fn reload(&mut self, from: &Option<(PathBuf, Overrides)>) {
+        let Some((path, ov)) = from else {
+            info!("SIGHUP: running on the embedded default, nothing to reload");
+            return;
+        };
+        let new = match DaemonConfig::load(path, ov) {
+            Ok(c) => c,
+            Err(e) => {
+                error!("reload rejected: {e} The running configuration stays in force.");
+                return;
+            }
+        };
+        if let Err(e) = logging::check(&new.log_level) {
+            error!(
+                "reload rejected: {}: {e} The running configuration stays in force.",
+                path.display()
+            );
+            return;
+        }
+        let predictors = match models::load_predictors(&new) {
+            Ok(p) => p,
+            Err(e) => {
+                error!("reload rejected: {e} The running configuration stays in force.");
+                return;
+            }
+        };
+        let snap = self.monitor.snapshot();
+        match Monitor::restore(new.monitor.clone(), predictors, snap) {
+            Ok(m) => self.monitor = m,
+            Err(e) => {
+                error!(
+                    "reload rejected: {}: the running state does not fit the new machines: {e} The running configuration stays in force.",
+                    path.display()
+                );
+                return;
+            }
+        }
+        if new.zenoh != self.cfg.zenoh {
+            warn!(
+                "zenoh settings changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
+        if new.recorder != self.cfg.recorder {
+            warn!(
+                "recorder settings changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
+        if new.log_level != self.cfg.log_level
+            && let Err(e) = logging::init(&new.log_level)
+        {
+            warn!("{e}");
+        }
+        let (zenoh, recorder) = (self.cfg.zenoh.clone(), self.cfg.recorder.clone());
+        self.cfg = DaemonConfig {
+            zenoh,
+            recorder,
+            ..new
+        };
+        self.watching.clear();
+        self.update_watching();
+        self.save();
+        info!(config = %path.display(), machines = ?self.cfg.machine_ids(), "configuration reloaded");
+    }
+}
+
+/// The machine id of a serialised status.
+fn status_machine(v: &serde_json::Value) -> Option<String> {
+    v.get("machine")
+        .and_then(|m| m.as_str())
+        .map(str::to_string)
+}
+
+/// Builds the Monitor: restored from the state directory when a usable snapshot is
+/// there, fresh otherwise (an unusable file is set aside, with one log line).
+fn start_monitor(cfg: &DaemonConfig) -> Result<Monitor, String> {
+    let predictors = models::load_predictors(cfg)?;
+    let Some(dir) = &cfg.state_dir else {
+        return Ok(Monitor::new(cfg.monitor.clone(), predictors));
+    };
+    match state::load(dir) {
+        Ok(None) => {
+            info!(dir = %dir.display(), "no saved state, starting fresh");
+            Ok(Monitor::new(cfg.monitor.clone(), predictors))
+        }
+        Ok(Some(snap)) => match Monitor::restore(cfg.monitor.clone(), predictors, snap) {
+            Ok(m) => {
+                info!(dir = %dir.display(), "state restored");
+                Ok(m)
+            }
+            Err(e) => {
+                let aside = state::set_aside(dir);
+                error!(
+                    "saved state in {} does not fit the configuration ({e}); set aside as {:?}, starting fresh",
+                    dir.display(),
+                    aside
+                );
+                Ok(Monitor::new(
+                    cfg.monitor.clone(),
+                    models::load_predictors(cfg)?,
+                ))
+            }
+        },
+        Err(e) => {
+            let aside = state::set_aside(dir);
+            error!("{e} Set aside as {aside:?}; starting fresh.");
+            Ok(Monitor::new(cfg.monitor.clone(), predictors))
+        }
+    }
+}
+
+async fn recv_stop(stop: &mut Option<watch::Receiver<bool>>) {
+    match stop {
+        Some(rx) => {
+            let _ = rx.wait_for(|v| *v).await;
+        }
+        None => std::future::pending().await,
+    }
+}
+
+/// Runs the daemon until stopped; Ok after a clean drain. Err: one sentence (startup
+/// failures: transports, state directory).
+pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> {
+    let ServeOptions {
+        reload_from,
+        signals,
+        mut stop,
+        extra_transports,
+    } = opts;
+    let counters = Arc::new(ShellCounters::default());
+    let monitor = start_monitor(&cfg)?;
+    let (in_tx, mut in_rx) = mpsc::channel::<Inbound>(cfg.input_queue);
+    let (ctl_tx, mut ctl_rx) = mpsc::channel::<Control>(64);
+    let (out_tx, _) = broadcast::channel::<Outbound>(cfg.output_queue);
+    let (stop_tx, shutdown) = Shutdown::new();
+
+    let mut transports: Vec<Box<dyn Transport>> = Vec::new();
+    if cfg.zenoh.enabled {
+        transports.push(Box::new(ZenohTransport::new(cfg.zenoh.clone())));
+    }
+    transports.extend(extra_transports);
+
+    let recorder = cfg
+        .recorder
+        .clone()
+        .map(|r| Recorder::start(r, counters.clone()));
+    let mut core = Core {
+        monitor,
+        out: out_tx.clone(),
+        counters: counters.clone(),
+        recorder,
+        events: Vec::new(),
+        latest: BTreeMap::new(),
+        clock: None,
+        watching: cfg.machine_ids(),
+        dirty: false,
+        last_save: Instant::now(),
+        rejected_logged: 0,
+        cfg,
+    };
+    let mut tasks = Vec::new();
+    for t in transports {
+        let name = t.name();
+        let ctx = TransportCtx {
+            inbound: in_tx.clone(),
+            control: ctl_tx.clone(),
+            outbound: out_tx.subscribe(),
+            counters: counters.clone(),
+            shutdown: shutdown.clone(),
+            max_payload_bytes: core.cfg.max_payload_bytes,
+            watching: core.watching.clone(),
+        };
+        let task = t
+            .start(ctx)
+            .await
+            .map_err(|e| format!("{name} transport: {e}"))?;
+        tasks.push(tokio::spawn(task));
+    }
+    // The shell keeps no sender: the queue closes once every source has stopped.
+    drop(in_tx);
+    drop(ctl_tx);
+    core.update_watching();
+
+    let secs = Duration::from_secs_f64;
+    let mut tick = interval(secs(core.cfg.tick_period_s));
+    let mut status_tick = interval(secs(core.cfg.status_period_s));
+    let mut snap_tick = interval(secs(core.cfg.snapshot_period_s));
+    let wd_period = systemd::watchdog_period();
+    let mut wd_tick = interval(wd_period.unwrap_or(Duration::from_secs(3600)));
+    for t in [&mut tick, &mut status_tick, &mut snap_tick, &mut wd_tick] {
+        t.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    }
+
+    use tokio::signal::unix::{SignalKind, signal};
+    let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, String> {
+        if signals {
+            signal(k)
+                .map(Some)
+                .map_err(|e| format!("cannot install a signal handler: {e}."))
+        } else {
+            Ok(None)
+        }
+    };
+    let mut sigterm = mk(SignalKind::terminate())?;
+    let mut sigint = mk(SignalKind::interrupt())?;
+    let mut sighup = mk(SignalKind::hangup())?;
+    async fn sig(s: &mut Option<tokio::signal::unix::Signal>) {
+        match s {
+            Some(s) => {
+                s.recv().await;
+            }
+            None => std::future::pending().await,
+        }
+    }
+
+    let first = core.statuses();
+    systemd::ready(&core.status_line(&first));
+    info!(config = %core.cfg.origin, machines = ?core.cfg.machine_ids(),
+        accept_unconfigured = core.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
+
+    let mut buf = Vec::with_capacity(BATCH);
+    loop {
+        tokio::select! {
+            biased;
+            _ = sig(&mut sigterm) => { info!("SIGTERM: draining"); break; }
+            _ = sig(&mut sigint) => { info!("SIGINT: draining"); break; }
+            _ = recv_stop(&mut stop) => { info!("stop requested: draining"); break; }
+            _ = sig(&mut sighup) => core.reload(&reload_from),
+            Some(c) = ctl_rx.recv() => match c {
+                Control::Status { reply } => { let _ = reply.send(core.statuses()); }
+            },
+            n = in_rx.recv_many(&mut buf, BATCH) => {
+                if n == 0 {
+                    warn!("all sources have stopped");
+                    break;
+                }
+                for item in buf.drain(..) {
+                    core.process(item);
+                }
+                core.flush_events();
+            }
+            _ = tick.tick() => {
+                if let Some(now) = core.now_ns() {
+                    core.monitor.tick(now, &mut core.events);
+                    core.flush_events();
+                }
+            }
+            _ = status_tick.tick() => {
+                let reports = core.statuses();
+                systemd::status(&core.status_line(&reports));
+                let _ = core.out.send(Outbound::Status(Arc::new(reports)));
+            }
+            _ = snap_tick.tick() => {
+                if core.dirty {
+                    core.save();
+                }
+            }
+            _ = wd_tick.tick(), if wd_period.is_some() => systemd::watchdog(),
+        }
+    }
+
+    // Drain: sources stop, whatever they had queued still goes through the Monitor.
+    systemd::stopping();
+    let _ = stop_tx.send(true);
+    let deadline = tokio::time::Instant::now() + DRAIN_LIMIT;
+    loop {
+        tokio::select! {
+            n = in_rx.recv_many(&mut buf, BATCH) => {
+                if n == 0 { break; }
+                for item in buf.drain(..) { core.process(item); }
+                core.flush_events();
+            }
+            Some(Control::Status { reply }) = ctl_rx.recv() => { let _ = reply.send(core.statuses()); }
+            _ = tokio::time::sleep_until(deadline) => {
+                warn!("sources did not stop within {DRAIN_LIMIT:?}; leaving the rest unread");
+                break;
+            }
+        }
+    }
+    let reports = core.statuses();
+    let _ = core.out.send(Outbound::Status(Arc::new(reports)));
+    core.save();
+    let Core {
+        out,
+        recorder,
+        counters,
+        ..
+    } = core;
+    drop(out);
+    drop(out_tx);
+    for t in tasks {
+        if tokio::time::timeout(DRAIN_LIMIT, t).await.is_err() {
+            warn!("a transport did not finish within {DRAIN_LIMIT:?}");
+        }
+    }
+    if let Some(r) = recorder {
+        let _ = tokio::task::spawn_blocking(move || r.finish()).await;
+    }
+    info!(counters = %counters.to_json(), "spiralwatch daemon stopped");
+    Ok(())
+}

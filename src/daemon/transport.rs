@@ -1,0 +1,229 @@
+//! The transport abstraction: what a source/sink of the daemon (Zenoh now, ROS 2 next)
+//! gets from the shell and gives back. A transport never sees the Monitor: it pushes
+//! decoded [`Inbound`] items into a bounded queue, asks the shell for status through
+//! [`Control`], and consumes [`Outbound`] items from a broadcast ring.
+//!
+//! Backpressure: the inbound queue is bounded and sources *wait* when it is full (Zenoh
+//! then pushes back on the publisher), so accepted input is never dropped. Outputs go
+//! through a broadcast ring per sink: a slow sink loses the oldest items, which it counts
+//! in [`ShellCounters::outputs_dropped`], and the Monitor never waits for it.
+
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use serde::Serialize;
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+use crate::io::payload::{self, Encoding, MessageKind};
+use crate::monitor::event::Event;
+use crate::sample::{Sample, StampNs};
+
+/// One item from a source to the shell.
+#[derive(Debug)]
+pub enum Inbound {
+    /// Decoded, validated samples (one payload may carry a batch).
+    Samples(Vec<Sample>),
+    /// A payload that could not be used; the shell hands it to `Monitor::reject`.
+    Rejected(Rejection),
+    /// An operator acknowledged a machine's alarm.
+    Ack {
+        /// Machine id.
+        machine: String,
+        /// Stamp of the acknowledgement, ns; None: the machine's latest sample time.
+        stamp_ns: Option<StampNs>,
+        /// Who acknowledged (free text from the payload), for the log.
+        by: Option<String>,
+    },
+}
+
+/// A rejected input: what the key said and why it was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejection {
+    /// Stamp, if one could be read, ns.
+    pub stamp_ns: Option<StampNs>,
+    /// Machine from the key, if any.
+    pub machine: Option<String>,
+    /// Probe or bearing from the key, if any.
+    pub probe: Option<String>,
+    /// One sentence: what is wrong.
+    pub reason: String,
+}
+
+/// Requests from a transport that need an answer from the shell.
+#[derive(Debug)]
+pub enum Control {
+    /// Current status of every watched machine (the transport filters by key).
+    Status {
+        /// Where the answer goes.
+        reply: oneshot::Sender<Vec<StatusReport>>,
+    },
+}
+
+/// One machine's status as published on `<prefix>/<machine>/status`.
+#[derive(Debug, Clone, Serialize)]
+pub struct StatusReport {
+    /// Machine id.
+    pub machine: String,
+    /// The JSON object published (Monitor status plus daemon counters).
+    pub json: serde_json::Value,
+}
+
+/// One item from the shell to every sink.
+#[derive(Debug, Clone)]
+pub enum Outbound {
+    /// An event from the Monitor.
+    Event(Arc<Event>),
+    /// Periodic status of all machines.
+    Status(Arc<Vec<StatusReport>>),
+    /// The set of watched machines (liveliness tokens follow it).
+    Watching(Arc<Vec<String>>),
+}
+
+/// Counters of the shell itself (the Monitor counts what it accepts and rejects).
+#[derive(Debug, Default)]
+pub struct ShellCounters {
+    /// Payloads received from all sources.
+    pub payloads_in: AtomicU64,
+    /// Payloads rejected before the Monitor (decode, size, key mismatch).
+    pub payloads_rejected: AtomicU64,
+    /// Samples handed to the Monitor.
+    pub samples_in: AtomicU64,
+    /// Outputs a slow sink lost (broadcast ring overrun).
+    pub outputs_dropped: AtomicU64,
+    /// Outputs a sink failed to publish (transport error).
+    pub outputs_failed: AtomicU64,
+    /// Items the recorder dropped (queue full or write error).
+    pub recorder_dropped: AtomicU64,
+    /// State snapshots written.
+    pub snapshots_written: AtomicU64,
+    /// State snapshots that failed to write.
+    pub snapshot_errors: AtomicU64,
+}
+
+impl ShellCounters {
+    /// Adds `n` to a counter.
+    pub fn add(c: &AtomicU64, n: u64) {
+        c.fetch_add(n, Ordering::Relaxed);
+    }
+    /// JSON view for the status reports.
+    pub fn to_json(&self) -> serde_json::Value {
+        let g = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        serde_json::json!({
+            "payloads_in": g(&self.payloads_in),
+            "payloads_rejected": g(&self.payloads_rejected),
+            "samples_in": g(&self.samples_in),
+            "outputs_dropped": g(&self.outputs_dropped),
+            "outputs_failed": g(&self.outputs_failed),
+            "recorder_dropped": g(&self.recorder_dropped),
+            "snapshots_written": g(&self.snapshots_written),
+            "snapshot_errors": g(&self.snapshot_errors),
+        })
+    }
+}
+
+/// A stop signal passed down to every task (mini-redis style): sources stop taking
+/// input when it fires; sinks keep going until the output ring closes.
+#[derive(Debug, Clone)]
+pub struct Shutdown(watch::Receiver<bool>);
+
+impl Shutdown {
+    /// A new signal and its trigger.
+    pub fn new() -> (watch::Sender<bool>, Shutdown) {
+        let (tx, rx) = watch::channel(false);
+        (tx, Shutdown(rx))
+    }
+    /// Resolves once shutdown has been requested (or the trigger is gone).
+    pub async fn wait(&mut self) {
+        let _ = self.0.wait_for(|v| *v).await;
+    }
+    /// Whether shutdown has been requested.
+    pub fn is_set(&self) -> bool {
+        *self.0.borrow()
+    }
+}
+
+/// Everything a transport gets from the shell.
+pub struct TransportCtx {
+    /// Decoded input goes here (bounded; `send().await` waits when full).
+    pub inbound: mpsc::Sender<Inbound>,
+    /// Status requests.
+    pub control: mpsc::Sender<Control>,
+    /// Outputs (events, status, watched machines).
+    pub outbound: broadcast::Receiver<Outbound>,
+    /// Shell counters, shared.
+    pub counters: Arc<ShellCounters>,
+    /// Stop signal.
+    pub shutdown: Shutdown,
+    /// Payload size limit, bytes.
+    pub max_payload_bytes: usize,
+    /// Machines the daemon watches at start.
+    pub watching: Vec<String>,
+}
+
+/// A running transport: resolves when its sources have stopped and its sinks have
+/// drained the output ring.
+pub type TransportTask = Pin<Box<dyn Future<Output = ()> + Send>>;
+
+/// Future returned by [`Transport::start`].
+pub type StartFuture = Pin<Box<dyn Future<Output = Result<TransportTask, String>> + Send>>;
+
+/// A source and sink of samples and events. Zenoh implements it; a ROS 2 transport
+/// plugs in the same way, without touching the Monitor.
+pub trait Transport: Send {
+    /// Short name for logs (`zenoh`, `ros2`).
+    fn name(&self) -> &'static str;
+    /// Connects, declares inputs and outputs, and returns the running task once the
+    /// transport is ready to receive (so READY=1 means really ready). Err: one sentence.
+    fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture;
+}
+
+/// Decodes one payload whose kind and ids come from its key/topic, checking size and
+/// that the key and the payload agree. The one place transports turn bytes into
+/// [`Inbound`] (decoding itself is `io::payload::decode`, shared with traces).
+pub fn decode_payload(
+    kind: MessageKind,
+    encoding: Encoding,
+    key_machine: &str,
+    key_id: &str,
+    bytes: &[u8],
+    max_payload_bytes: usize,
+) -> Inbound {
+    let reject = |stamp_ns: Option<StampNs>, reason: String| {
+        Inbound::Rejected(Rejection {
+            stamp_ns,
+            machine: Some(key_machine.to_string()),
+            probe: Some(key_id.to_string()),
+            reason,
+        })
+    };
+    if bytes.len() > max_payload_bytes {
+        return reject(
+            None,
+            format!(
+                "payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
+                bytes.len()
+            ),
+        );
+    }
+    let samples = match payload::decode(kind, encoding, bytes) {
+        Ok(s) => s,
+        Err(e) => return reject(None, e.to_string()),
+    };
+    for s in &samples {
+        let (m, id, what) = match s {
+            Sample::Vector(v) => (&v.machine, &v.probe, "probe"),
+            Sample::Oil(o) => (&o.machine, &o.bearing, "bearing"),
+        };
+        if m != key_machine || id != key_id {
+            return reject(
+                Some(s.stamp_ns()),
+                format!(
+                    "key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
+                ),
+            );
+        }
+    }
+    Inbound::Samples(samples)
+}

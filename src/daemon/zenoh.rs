@@ -1,0 +1,410 @@
+//! The Zenoh transport (INTERFACES.md "Zenoh"): subscriptions on
+//! `<prefix>/*/vector1x/*`, `<prefix>/*/oil/*` and `<prefix>/*/ack`; puts on
+//! `<prefix>/<machine>/warning` and `<prefix>/<machine>/status`; a queryable on
+//! `<prefix>/*/status`; a liveliness token `<prefix>/<machine>/monitor` per watched
+//! machine.
+//!
+//! Subscribers use zenoh's bounded FIFO handler, whose callback blocks when full: with
+//! the shell's bounded queue behind it, a burst pushes back on the publisher (reliable,
+//! `CongestionControl::Block`) instead of losing samples.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use ::zenoh::bytes::Encoding as ZEncoding;
+use ::zenoh::handlers::FifoChannel;
+use ::zenoh::key_expr::KeyExpr;
+use ::zenoh::qos::CongestionControl;
+use ::zenoh::{Config, Session};
+use tokio::sync::{broadcast, oneshot};
+use tracing::{debug, info, warn};
+
+use super::config::ZenohSettings;
+use super::transport::{
+    Control, Inbound, Outbound, Rejection, ShellCounters, StartFuture, Transport, TransportCtx,
+    decode_payload,
+};
+use crate::io::payload::{Encoding, MessageKind};
+
+/// Capacity of each zenoh subscriber FIFO, samples.
+const SUBSCRIBER_FIFO: usize = 8192;
+
+/// Builds the zenoh session config: the json5 passthrough file (if any), then the
+/// daemon's explicit settings on top.
+pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, String> {
+    let mut c = match &s.config_file {
+        Some(p) => {
+            Config::from_file(p).map_err(|e| format!("zenoh config {}: {e}.", p.display()))?
+        }
+        None => Config::default(),
+    };
+    let set = |c: &mut Config, key: &str, v: String| {
+        c.insert_json5(key, &v)
+            .map_err(|e| format!("zenoh setting {key} = {v}: {e}."))
+    };
+    if let Some(m) = s.mode {
+        set(&mut c, "mode", format!("{:?}", m.as_str()))?;
+    }
+    if !s.listen.is_empty() {
+        set(
+            &mut c,
+            "listen/endpoints",
+            serde_json::to_string(&s.listen).unwrap_or_default(),
+        )?;
+    }
+    if !s.connect.is_empty() {
+        set(
+            &mut c,
+            "connect/endpoints",
+            serde_json::to_string(&s.connect).unwrap_or_default(),
+        )?;
+    }
+    if let Some(m) = s.multicast_scouting {
+        set(&mut c, "scouting/multicast/enabled", m.to_string())?;
+    }
+    Ok(c)
+}
+
+/// The Zenoh transport of the daemon.
+pub struct ZenohTransport {
+    settings: ZenohSettings,
+}
+
+impl ZenohTransport {
+    /// A transport with these settings (not connected until started).
+    pub fn new(settings: ZenohSettings) -> Self {
+        ZenohTransport { settings }
+    }
+}
+
+/// Which input a key is, and its machine and probe/bearing ids.
+#[derive(Debug, PartialEq)]
+enum KeyKind<'a> {
+    Input(MessageKind, &'a str, &'a str),
+    Ack(&'a str),
+}
+
+/// Parses `<prefix>/<machine>/vector1x/<probe>`, `<prefix>/<machine>/oil/<bearing>` or
+/// `<prefix>/<machine>/ack`.
+fn parse_key<'a>(prefix: &str, key: &'a str) -> Option<KeyKind<'a>> {
+    let rest = key.strip_prefix(prefix)?.strip_prefix('/')?;
+    let parts: Vec<&str> = rest.split('/').collect();
+    match parts.as_slice() {
+        [m, "vector1x", p] => Some(KeyKind::Input(MessageKind::Vector1X, m, p)),
+        [m, "oil", b] => Some(KeyKind::Input(MessageKind::OilState, m, b)),
+        [m, "ack"] => Some(KeyKind::Ack(m)),
+        _ => None,
+    }
+}
+
+/// The payload encoding from the zenoh encoding; untagged payloads are sniffed (a CDR
+/// encapsulation header starts with a zero byte, JSON never does).
+fn wire_encoding(enc: &ZEncoding, bytes: &[u8]) -> Result<Encoding, String> {
+    if *enc == ZEncoding::APPLICATION_JSON || *enc == ZEncoding::TEXT_JSON {
+        return Ok(Encoding::Json);
+    }
+    if *enc == ZEncoding::APPLICATION_CDR {
+        return Ok(Encoding::Cdr);
+    }
+    let s = enc.to_string();
+    if s.starts_with("application/cdr") {
+        Ok(Encoding::Cdr)
+    } else if s.starts_with("application/json") || s.starts_with("text/json") {
+        Ok(Encoding::Json)
+    } else if *enc == ZEncoding::default() {
+        Ok(if bytes.first() == Some(&0) {
+            Encoding::Cdr
+        } else {
+            Encoding::Json
+        })
+    } else {
+        Err(format!(
+            "unsupported encoding {s:?} (expected application/json or application/cdr)"
+        ))
+    }
+}
+
+/// Turns one zenoh sample into an [`Inbound`] item (None: a key we do not handle).
+fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<Inbound> {
+    let key = s.key_expr().as_str();
+    let bytes = s.payload().to_bytes();
+    match parse_key(prefix, key)? {
+        KeyKind::Input(kind, m, id) => Some(match wire_encoding(s.encoding(), &bytes) {
+            Ok(enc) => decode_payload(kind, enc, m, id, &bytes, max),
+            Err(reason) => Inbound::Rejected(Rejection {
+                stamp_ns: None,
+                machine: Some(m.to_string()),
+                probe: Some(id.to_string()),
+                reason,
+            }),
+        }),
+        KeyKind::Ack(m) => {
+            // Optional JSON body {"stamp_ns": N, "by": "name"}; an empty body is fine.
+            let v: serde_json::Value = if bytes.is_empty() {
+                serde_json::Value::Null
+            } else {
+                serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null)
+            };
+            Some(Inbound::Ack {
+                machine: m.to_string(),
+                stamp_ns: v.get("stamp_ns").and_then(|x| x.as_i64()),
+                by: v.get("by").and_then(|x| x.as_str()).map(str::to_string),
+            })
+        }
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn name(&self) -> &'static str {
+        "zenoh"
+    }
+
+    fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
+        Box::pin(async move {
+            let s = self.settings;
+            let cfg = zenoh_config(&s)?;
+            let session = ::zenoh::open(cfg)
+                .await
+                .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
+            let prefix = s.key_prefix.clone();
+            let mut tasks = Vec::new();
+            for pattern in ["*/vector1x/*", "*/oil/*", "*/ack"] {
+                let ke = format!("{prefix}/{pattern}");
+                let sub = session
+                    .declare_subscriber(&ke)
+                    .with(FifoChannel::new(SUBSCRIBER_FIFO))
+                    .await
+                    .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
+                let inbound = ctx.inbound.clone();
+                let counters = ctx.counters.clone();
+                let mut shutdown = ctx.shutdown.clone();
+                let prefix = prefix.clone();
+                let max = ctx.max_payload_bytes;
+                tasks.push(tokio::spawn(async move {
+                    loop {
+                        let zs = tokio::select! {
+                            biased;
+                            _ = shutdown.wait() => break,
+                            r = sub.recv_async() => match r { Ok(zs) => zs, Err(_) => break },
+                        };
+                        ShellCounters::add(&counters.payloads_in, 1);
+                        let Some(item) = to_inbound(&prefix, &zs, max) else {
+                            continue;
+                        };
+                        if let Inbound::Rejected(_) = item {
+                            ShellCounters::add(&counters.payloads_rejected, 1);
+                        }
+                        if inbound.send(item).await.is_err() {
+                            break;
+                        }
+                    }
+                    // Undeclare before the shell drains so nothing new arrives.
+                    let _ = sub.undeclare().await;
+                }));
+            }
+
+            let queryable = session
+                .declare_queryable(format!("{prefix}/*/status"))
+                .await
+                .map_err(|e| format!("cannot declare the status queryable: {e}."))?;
+            {
+                let control = ctx.control.clone();
+                let mut shutdown = ctx.shutdown.clone();
+                let prefix = prefix.clone();
+                tasks.push(tokio::spawn(async move {
+                    loop {
+                        let q = tokio::select! {
+                            _ = shutdown.wait() => break,
+                            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
+                        };
+                        let (tx, rx) = oneshot::channel();
+                        if control.send(Control::Status { reply: tx }).await.is_err() {
+                            break;
+                        }
+                        let Ok(reports) = rx.await else { break };
+                        for r in reports.iter() {
+                            let key = format!("{prefix}/{}/status", r.machine);
+                            let Ok(ke) = KeyExpr::try_from(key) else {
+                                continue;
+                            };
+                            if !q.key_expr().intersects(&ke) {
+                                continue;
+                            }
+                            let body = serde_json::to_vec(&r.json).unwrap_or_default();
+                            if let Err(e) = q
+                                .reply(ke, body)
+                                .encoding(ZEncoding::APPLICATION_JSON)
+                                .await
+                            {
+                                debug!("status reply failed: {e}");
+                            }
+                        }
+                    }
+                    let _ = queryable.undeclare().await;
+                }));
+            }
+
+            let sink = Sink {
+                session: session.clone(),
+                prefix: prefix.clone(),
+                counters: ctx.counters.clone(),
+                tokens: BTreeMap::new(),
+            };
+            let sink_task = tokio::spawn(sink.run(ctx.outbound, ctx.watching));
+            info!(
+                mode = s.mode.map(|m| m.as_str()).unwrap_or("from zenoh config"),
+                listen = ?s.listen,
+                connect = ?s.connect,
+                prefix = %prefix,
+                "zenoh transport ready"
+            );
+            let task: super::transport::TransportTask = Box::pin(async move {
+                for t in tasks {
+                    let _ = t.await;
+                }
+                let _ = sink_task.await;
+                if let Err(e) = session.close().await {
+                    warn!("closing the zenoh session: {e}");
+                }
+            });
+            Ok(task)
+        })
+    }
+}
+
+/// The output side: warnings, status, liveliness tokens.
+struct Sink {
+    session: Session,
+    prefix: String,
+    counters: Arc<ShellCounters>,
+    tokens: BTreeMap<String, ::zenoh::liveliness::LivelinessToken>,
+}
+
+impl Sink {
+    async fn run(mut self, mut rx: broadcast::Receiver<Outbound>, watching: Vec<String>) {
+        self.watch(&watching).await;
+        loop {
+            match rx.recv().await {
+                Ok(Outbound::Event(e)) => {
+                    let key = format!("{}/{}/warning", self.prefix, e.machine);
+                    let body = serde_json::to_vec(&*e).unwrap_or_default();
+                    self.put(key, body).await;
+                }
+                Ok(Outbound::Status(reports)) => {
+                    for r in reports.iter() {
+                        let key = format!("{}/{}/status", self.prefix, r.machine);
+                        let body = serde_json::to_vec(&r.json).unwrap_or_default();
+                        self.put(key, body).await;
+                    }
+                }
+                Ok(Outbound::Watching(m)) => self.watch(&m).await,
+                Err(broadcast::error::RecvError::Lagged(n)) => {
+                    ShellCounters::add(&self.counters.outputs_dropped, n);
+                    warn!(dropped = n, "zenoh sink too slow: outputs dropped");
+                }
+                Err(broadcast::error::RecvError::Closed) => break,
+            }
+        }
+        for (_, t) in std::mem::take(&mut self.tokens) {
+            let _ = t.undeclare().await;
+        }
+    }
+
+    async fn put(&self, key: String, body: Vec<u8>) {
+        let r = self
+            .session
+            .put(&key, body)
+            .encoding(ZEncoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Block)
+            .await;
+        if let Err(e) = r {
+            ShellCounters::add(&self.counters.outputs_failed, 1);
+            warn!("publishing on {key} failed: {e}");
+        }
+    }
+
+    /// Liveliness tokens follow the set of watched machines.
+    async fn watch(&mut self, machines: &[String]) {
+        let gone: Vec<String> = self
+            .tokens
+            .keys()
+            .filter(|m| !machines.contains(m))
+            .cloned()
+            .collect();
+        for m in gone {
+            if let Some(t) = self.tokens.remove(&m) {
+                let _ = t.undeclare().await;
+            }
+        }
+        for m in machines {
+            if self.tokens.contains_key(m) {
+                continue;
+            }
+            let key = format!("{}/{}/monitor", self.prefix, m);
+            match self.session.liveliness().declare_token(&key).await {
+                Ok(t) => {
+                    self.tokens.insert(m.clone(), t);
+                }
+                Err(e) => warn!("cannot declare liveliness token {key}: {e}"),
+            }
+        }
+    }
+}
+
+/// Opens a plain zenoh session for a client tool (`play`, tests, benchmarks): peer mode,
+/// multicast scouting off, the given connect/listen endpoints.
+pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Session, String> {
+    let settings = ZenohSettings {
+        enabled: true,
+        mode: Some(super::config::ZenohMode::Peer),
+        listen: listen.to_vec(),
+        connect: connect.to_vec(),
+        multicast_scouting: Some(false),
+        config_file: None,
+        key_prefix: "spiral".into(),
+    };
+    let cfg = zenoh_config(&settings)?;
+    ::zenoh::open(cfg)
+        .await
+        .map_err(|e| format!("cannot open a zenoh session: {e}."))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_parse() {
+        assert_eq!(
+            parse_key("spiral", "spiral/tg1/vector1x/B8X"),
+            Some(KeyKind::Input(MessageKind::Vector1X, "tg1", "B8X"))
+        );
+        assert_eq!(
+            parse_key("site/a", "site/a/tg1/oil/B8"),
+            Some(KeyKind::Input(MessageKind::OilState, "tg1", "B8"))
+        );
+        assert_eq!(
+            parse_key("spiral", "spiral/tg1/ack"),
+            Some(KeyKind::Ack("tg1"))
+        );
+        assert_eq!(parse_key("spiral", "spiral/tg1/warning"), None);
+        assert_eq!(parse_key("spiral", "spiralx/tg1/ack"), None);
+    }
+
+    #[test]
+    fn encodings_resolve() {
+        assert_eq!(
+            wire_encoding(&ZEncoding::APPLICATION_CDR, b"\0\x01\0\0"),
+            Ok(Encoding::Cdr)
+        );
+        assert_eq!(
+            wire_encoding(&ZEncoding::default(), b"{}"),
+            Ok(Encoding::Json)
+        );
+        assert_eq!(
+            wire_encoding(&ZEncoding::default(), b"\0\x01"),
+            Ok(Encoding::Cdr)
+        );
+        assert!(wire_encoding(&ZEncoding::IMAGE_PNG, b"x").is_err());
+    }
+}
