@@ -12,5 +12,7 @@
 
 pub mod cli;
 pub mod daemon;
+pub mod model;
 pub mod monitor;
 pub mod sample;
+pub mod solve;
