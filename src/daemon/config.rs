@@ -17,6 +17,9 @@ use crate::monitor::{MachineConfig, MonitorConfig};
 /// unconfigured machines accepted model-free.
 pub const EMBEDDED_DEFAULT: &str = include_str!("../../config/demo.toml");
 
+/// The origin string of the embedded default.
+pub const EMBEDDED_ORIGIN: &str = "embedded default";
+
 /// Why a daemon config was refused: one sentence naming the file and field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DaemonConfigError(pub String);
@@ -270,7 +273,7 @@ impl DaemonConfig {
 
     /// The embedded default (no config file given).
     pub fn embedded(ov: &Overrides) -> Result<Self, DaemonConfigError> {
-        Self::parse(EMBEDDED_DEFAULT, "embedded default", Path::new("."), ov)
+        Self::parse(EMBEDDED_DEFAULT, EMBEDDED_ORIGIN, Path::new("."), ov)
     }
 
     /// Parses and validates config text; `base` resolves relative paths.
@@ -280,7 +283,7 @@ impl DaemonConfig {
         base: &Path,
         ov: &Overrides,
     ) -> Result<Self, DaemonConfigError> {
-        let embedded = origin == "embedded default";
+        let embedded = origin == EMBEDDED_ORIGIN;
         let raw: RawConfig = toml::from_str(text).map_err(|e| {
             DaemonConfigError(format!(
                 "{origin}: {}",
