@@ -571,4 +571,22 @@ mod tests {
         assert_eq!(c.zenoh.multicast_scouting, Some(false));
         assert_eq!(c.monitor.machines.len(), 1);
     }
+
+    #[test]
+    fn shipped_configs_are_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let c = DaemonConfig::load(&dir.join("spiralwatch.toml"), &Overrides::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(!c.monitor.accept_unconfigured);
+        assert_eq!(c.machine_ids(), vec!["tg1".to_string()]);
+        DaemonConfig::load(&dir.join("demo.toml"), &Overrides::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        for f in ["tls", "usrpwd", "acl", "router-client"] {
+            let z = ZenohSettings {
+                config_file: Some(dir.join("zenoh").join(format!("{f}.json5"))),
+                ..c.zenoh.clone()
+            };
+            crate::daemon::zenoh::zenoh_config(&z).unwrap_or_else(|e| panic!("{f}: {e}"));
+        }
+    }
 }
