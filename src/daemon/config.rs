@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::monitor::{MachineConfig, MonitorConfig};
+use crate::monitor::config::{MachineConfig, MonitorConfig};
 
 /// Embedded default daemon config: Zenoh peer on loopback, the tg9 demo machine,
 /// unconfigured machines accepted model-free.
@@ -54,6 +54,8 @@ struct RawConfig {
     output_queue: usize,
     #[serde(default = "default_max_payload")]
     max_payload_bytes: usize,
+    #[serde(default)]
+    data_quality_interval_s: Option<f64>,
     #[serde(default)]
     machines: Vec<RawMachine>,
     #[serde(default)]
@@ -449,10 +451,21 @@ impl DaemonConfig {
             .state_dir
             .clone()
             .or_else(|| raw.state_dir.as_deref().map(resolve));
+        let defaults = MonitorConfig::default();
+        if let Some(v) = raw.data_quality_interval_s
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(DaemonConfigError(format!(
+                "{origin}: field `data_quality_interval_s` must be a non-negative number of seconds, got {v}."
+            )));
+        }
         let monitor = MonitorConfig {
             machines,
             accept_unconfigured: raw.accept_unconfigured,
-            ..Default::default()
+            data_quality_interval_s: raw
+                .data_quality_interval_s
+                .unwrap_or(defaults.data_quality_interval_s),
+            ..defaults
         };
         let mut ids = std::collections::BTreeSet::new();
         for m in &monitor.machines {
@@ -492,7 +505,7 @@ impl DaemonConfig {
 
 /// The id of a machine config.
 pub fn machine_id(m: &MachineConfig) -> &str {
-    &m.id
+    &m.machine
 }
 
 /// Files the embedded default may name, compiled into the binary so `run` works from any

@@ -49,6 +49,6 @@ fn display(p: &Path) -> String {
 }
 
 /// Hot-spot candidates the machine config names (empty: all of the model's).
-fn candidates(_m: &crate::monitor::MachineConfig) -> Vec<String> {
-    Vec::new()
+fn candidates(m: &crate::monitor::config::MachineConfig) -> Vec<String> {
+    m.hot_spots.clone()
 }

@@ -62,6 +62,8 @@ struct Core {
     clock: Option<(StampNs, Instant)>,
     watching: Vec<String>,
     dirty: bool,
+    /// A machine not seen before sent samples: the watched set may have grown.
+    machines_changed: bool,
     last_save: Instant,
     rejected_logged: u64,
 }
@@ -129,6 +131,7 @@ impl Core {
             Some(v) => *v = (*v).max(st),
             None => {
                 self.latest.insert(m.to_string(), st);
+                self.machines_changed = true;
             }
         }
         if self.clock.is_none_or(|(c, _)| st >= c) {
@@ -171,22 +174,18 @@ impl Core {
         if level_changed {
             self.save();
         }
-        self.update_watching();
     }
 
+    /// Liveliness tokens follow the watched machines: the configured ones plus those
+    /// the Monitor learnt from the data (accept_unconfigured).
     fn update_watching(&mut self) {
+        self.machines_changed = false;
         let mut set: BTreeSet<String> = self.cfg.machine_ids().into_iter().collect();
-        if self.latest.len() + self.cfg.monitor.machines.len() != self.watching.len() {
-            for st in self.monitor.statuses() {
-                if let Some(m) = status_machine(&serde_json::to_value(&st).unwrap_or_default()) {
-                    set.insert(m);
-                }
-            }
-            let v: Vec<String> = set.into_iter().collect();
-            if v != self.watching {
-                self.watching = v.clone();
-                let _ = self.out.send(Outbound::Watching(Arc::new(v)));
-            }
+        set.extend(self.monitor.statuses().into_iter().map(|st| st.machine));
+        let v: Vec<String> = set.into_iter().collect();
+        if v != self.watching {
+            self.watching = v.clone();
+            let _ = self.out.send(Outbound::Watching(Arc::new(v)));
         }
     }
 
@@ -197,8 +196,11 @@ impl Core {
             .iter()
             .filter_map(|st| {
                 let mut json = serde_json::to_value(st).ok()?;
-                let machine = status_machine(&json)?;
+                let machine = st.machine.clone();
                 if let Some(o) = json.as_object_mut() {
+                    if let Some(c) = self.monitor.counters().machines.get(&machine) {
+                        o.insert("counters".into(), serde_json::to_value(c).ok()?);
+                    }
                     o.insert("daemon".into(), daemon.clone());
                 }
                 Some(StatusReport { machine, json })
@@ -310,13 +312,6 @@ impl Core {
     }
 }
 
-/// The machine id of a serialised status.
-fn status_machine(v: &serde_json::Value) -> Option<String> {
-    v.get("machine")
-        .and_then(|m| m.as_str())
-        .map(str::to_string)
-}
-
 /// Builds the Monitor: restored from the state directory when a usable snapshot is
 /// there, fresh otherwise (an unusable file is set aside, with one log line).
 fn start_monitor(cfg: &DaemonConfig) -> Result<Monitor, String> {
@@ -400,6 +395,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         clock: None,
         watching: cfg.machine_ids(),
         dirty: false,
+        machines_changed: false,
         last_save: Instant::now(),
         rejected_logged: 0,
         cfg,
@@ -484,6 +480,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
                     core.process(item);
                 }
                 core.flush_events();
+                if core.machines_changed {
+                    core.update_watching();
+                }
             }
             _ = tick.tick() => {
                 if let Some(now) = core.now_ns() {

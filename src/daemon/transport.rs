@@ -202,14 +202,16 @@ pub fn decode_payload(
         return reject(
             None,
             format!(
-                "payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
+                "too_large: payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
                 bytes.len()
             ),
         );
     }
     let samples = match payload::decode(kind, encoding, bytes) {
         Ok(s) => s,
-        Err(e) => return reject(None, e.to_string()),
+        // The text before ':' is the Monitor's counter key (too_large, malformed,
+        // non_finite, out_of_range, bad_id).
+        Err(e) => return reject(e.stamp_ns, format!("{}: {e}", e.kind.as_str())),
     };
     for s in &samples {
         let (m, id, what) = match s {
@@ -220,7 +222,7 @@ pub fn decode_payload(
             return reject(
                 Some(s.stamp_ns()),
                 format!(
-                    "key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
+                    "key_mismatch: the key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
                 ),
             );
         }

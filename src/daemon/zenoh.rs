@@ -119,7 +119,7 @@ fn wire_encoding(enc: &ZEncoding, bytes: &[u8]) -> Result<Encoding, String> {
         })
     } else {
         Err(format!(
-            "unsupported encoding {s:?} (expected application/json or application/cdr)"
+            "unsupported_encoding: {s:?} (expected application/json or application/cdr)"
         ))
     }
 }
@@ -286,7 +286,7 @@ impl Sink {
         loop {
             match rx.recv().await {
                 Ok(Outbound::Event(e)) => {
-                    let key = format!("{}/{}/warning", self.prefix, e.machine);
+                    let key = format!("{}/{}/warning", self.prefix, key_segment(&e.machine));
                     let body = serde_json::to_vec(&*e).unwrap_or_default();
                     self.put(key, body).await;
                 }
@@ -348,6 +348,16 @@ impl Sink {
                 Err(e) => warn!("cannot declare liveliness token {key}: {e}"),
             }
         }
+    }
+}
+
+/// A machine id as one key segment: ids that cannot be one (empty, wildcards, '/',
+/// as in events about input from an unknown source) go to `_unknown`.
+fn key_segment(id: &str) -> &str {
+    if id.is_empty() || id.contains(['/', '*', '$', '?', '#']) {
+        "_unknown"
+    } else {
+        id
     }
 }
 
