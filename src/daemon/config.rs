@@ -73,7 +73,7 @@ struct RawMachine {
     inline: Option<toml::Table>,
 }
 
-#[derive(Debug, Default, Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawZenoh {
     #[serde(default = "yes")]
@@ -84,11 +84,19 @@ struct RawZenoh {
     #[serde(default)]
     connect: Vec<String>,
     multicast_scouting: Option<bool>,
+    gossip_scouting: Option<bool>,
     config_file: Option<PathBuf>,
     key_prefix: Option<String>,
 }
 
-#[derive(Debug, Default, Deserialize)]
+impl Default for RawZenoh {
+    // A config without a [zenoh] table gets the same as an empty one: enabled.
+    fn default() -> Self {
+        toml::from_str("").expect("empty zenoh table")
+    }
+}
+
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRecorder {
     #[serde(default)]
@@ -106,6 +114,12 @@ struct RawRecorder {
     events: bool,
     #[serde(default = "default_queue")]
     queue: usize,
+}
+
+impl Default for RawRecorder {
+    fn default() -> Self {
+        toml::from_str("").expect("empty recorder table")
+    }
 }
 
 fn yes() -> bool {
@@ -181,6 +195,9 @@ pub struct ZenohSettings {
     pub connect: Vec<String>,
     /// Multicast scouting on/off; None keeps the file's.
     pub multicast_scouting: Option<bool>,
+    /// Gossip scouting (peers learn of each other through the peers they reach) on/off;
+    /// None keeps the file's (zenoh's default is on).
+    pub gossip_scouting: Option<bool>,
     /// A zenoh json5 config file for everything else (TLS, auth, ACL, ...).
     pub config_file: Option<PathBuf>,
     /// Key prefix of every key (INTERFACES.md: `spiral`).
@@ -387,6 +404,7 @@ impl DaemonConfig {
             listen: raw.zenoh.listen,
             connect: raw.zenoh.connect,
             multicast_scouting: raw.zenoh.multicast_scouting,
+            gossip_scouting: raw.zenoh.gossip_scouting,
             config_file: raw.zenoh.config_file.as_deref().map(resolve),
             key_prefix,
         };
@@ -574,6 +592,7 @@ mod tests {
         assert_eq!(c.state_dir, Some(PathBuf::from("/tmp/s")));
         assert!(!c.monitor.accept_unconfigured);
         assert_eq!(c.zenoh.key_prefix, "spiral");
+        assert!(c.zenoh.enabled, "zenoh is on without a [zenoh] table");
     }
 
     #[test]

@@ -380,6 +380,12 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         transports.push(Box::new(ZenohTransport::new(cfg.zenoh.clone())));
     }
     transports.extend(extra_transports);
+    if transports.is_empty() {
+        return Err(format!(
+            "{}: no transport is enabled (set [zenoh] enabled = true).",
+            cfg.origin
+        ));
+    }
 
     let recorder = cfg
         .recorder

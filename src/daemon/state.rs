@@ -1,6 +1,8 @@
-//! Persistence of the Monitor state: one JSON file in the state directory, replaced
+//! Persistence of the Monitor state: one CBOR file in the state directory, replaced
 //! atomically (write a temp file, fsync, rename over the old one, fsync the directory)
 //! so a crash at any instant leaves either the previous or the new state, never half.
+//! CBOR rather than JSON because it keeps every f64 bit-for-bit: a restarted daemon
+//! must continue exactly where the killed one stopped.
 
 use std::fs;
 use std::io::Write;
@@ -11,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::monitor::MonitorSnapshot;
 
 /// Name of the state file inside the state directory.
-pub const STATE_FILE: &str = "monitor-state.json";
+pub const STATE_FILE: &str = "monitor-state.cbor";
 
 /// Format version of the state file; bumped when the layout changes incompatibly.
 const VERSION: u32 = 1;
@@ -35,11 +37,15 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
         .map_err(|e| format!("cannot create state directory {}: {e}.", dir.display()))?;
     let path = state_path(dir);
     let tmp = dir.join(format!("{STATE_FILE}.tmp"));
-    let body = serde_json::to_vec(&StateFile {
-        version: VERSION,
-        written_unix_ns: chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0),
-        monitor: snap,
-    })
+    let mut body = Vec::new();
+    ciborium::into_writer(
+        &StateFile {
+            version: VERSION,
+            written_unix_ns: chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0),
+            monitor: snap,
+        },
+        &mut body,
+    )
     .map_err(|e| format!("cannot serialise the monitor state: {e}."))?;
     let write = || -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
@@ -65,7 +71,7 @@ pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, String> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("cannot read state file {}: {e}.", path.display())),
     };
-    let f: StateFile = serde_json::from_slice(&body)
+    let f: StateFile = ciborium::from_reader(body.as_slice())
         .map_err(|e| format!("state file {} is not usable: {e}.", path.display()))?;
     if f.version != VERSION {
         return Err(format!(

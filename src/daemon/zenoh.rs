@@ -62,6 +62,9 @@ pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, String> {
     if let Some(m) = s.multicast_scouting {
         set(&mut c, "scouting/multicast/enabled", m.to_string())?;
     }
+    if let Some(g) = s.gossip_scouting {
+        set(&mut c, "scouting/gossip/enabled", g.to_string())?;
+    }
     Ok(c)
 }
 
@@ -362,7 +365,8 @@ fn key_segment(id: &str) -> &str {
 }
 
 /// Opens a plain zenoh session for a client tool (`play`, tests, benchmarks): peer mode,
-/// multicast scouting off, the given connect/listen endpoints.
+/// multicast and gossip scouting off (it talks to the given endpoints and nothing else),
+/// listening only where asked (nowhere by default).
 pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Session, String> {
     let settings = ZenohSettings {
         enabled: true,
@@ -370,10 +374,15 @@ pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Ses
         listen: listen.to_vec(),
         connect: connect.to_vec(),
         multicast_scouting: Some(false),
+        gossip_scouting: Some(false),
         config_file: None,
         key_prefix: "spiral".into(),
     };
-    let cfg = zenoh_config(&settings)?;
+    let mut cfg = zenoh_config(&settings)?;
+    if listen.is_empty() {
+        cfg.insert_json5("listen/endpoints", "[]")
+            .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
+    }
     ::zenoh::open(cfg)
         .await
         .map_err(|e| format!("cannot open a zenoh session: {e}."))

@@ -1,0 +1,560 @@
+//! The daemon over Zenoh on loopback (issue 5 item 7): `play` of a trace into a running
+//! daemon gives the same events as replaying it through the Monitor; the status
+//! queryable answers; SIGKILL mid-spiral + restart resumes without losing history or
+//! repeating an alarm; SIGHUP with a broken config keeps the old one; malformed payloads
+//! are counted and answered with data_quality events while good samples keep flowing.
+//!
+//! Every test starts its own daemon binary on its own 127.0.0.1 port, multicast
+//! scouting off, and bounds every wait.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::io::trace::{TraceReader, TraceWriter};
+use spiralwatch::monitor::Monitor;
+use spiralwatch::sample::{Sample, Vector1X};
+
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+const T0: i64 = 1_765_584_000_000_000_000;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
+fn write_config(dir: &Path, extra_machine: bool, accept_unconfigured: bool) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let model = root.join("config/models/tg9.toml");
+    let mut text = format!(
+        r#"
+log_level = "info,zenoh=warn"
+accept_unconfigured = {accept_unconfigured}
+snapshot_period_s = 0.2
+status_period_s = 0.5
+tick_period_s = 0.5
+data_quality_interval_s = 0
+
+[[machines]]
+inline = {{ machine = "tg1", rotation = "h_to_v", model = "{model}", hot_spots = ["B8-journal", "sliprings"], oil_bearing = "B8", speed_class_rpm = 3000, probes = [{{ id = "B8X", bearing = "B8", angle_deg = 45 }}, {{ id = "B8Y", bearing = "B8", angle_deg = 135 }}], fit = {{ window_s = 3600, min_fit_s = 600, refit_interval_s = 60 }}, levels = {{ on_delay_s = 120, off_delay_s = 600 }} }}
+"#,
+        model = model.display()
+    );
+    if extra_machine {
+        text.push_str(
+            r#"
+[[machines]]
+inline = { machine = "tg2", rotation = "h_to_v", speed_class_rpm = 3000, probes = [{ id = "B1X", bearing = "B1", angle_deg = 45 }] }
+"#,
+        );
+    }
+    let p = dir.join("spiralwatch.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// An increasing spiral against rotation on B8X/B8Y at 3000 rpm, one sample per probe
+/// every `dt_s`: X = X0 + B exp(s t), growth 1/h, period 2 h; it crosses alert (165 um)
+/// a little before 3 h.
+fn spiral_samples(duration_s: i64, dt_s: i64) -> Vec<Sample> {
+    let alpha = 1.0 / 3600.0;
+    let w = -2.0 * std::f64::consts::PI / 7200.0;
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t <= duration_s {
+        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
+            let ts = t as f64;
+            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
+            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
+            let s = num_complex::Complex64::new(alpha, w);
+            let x = x0 + b * (s * ts).exp();
+            out.push(Sample::Vector(Vector1X {
+                stamp_ns: T0 + t * 1_000_000_000,
+                machine: "tg1".into(),
+                probe: probe.into(),
+                speed_rpm: 3000.0,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: (-x.arg()).to_degrees(),
+            }));
+        }
+        t += dt_s;
+    }
+    out
+}
+
+fn write_trace(path: &Path, samples: &[Sample]) {
+    let mut w = TraceWriter::create(path, Encoding::Json).unwrap();
+    for s in samples {
+        w.write(s).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// Events of the Monitor run over the trace in process: what `replay` produces.
+fn replay_events(config: &Path, trace: &Path) -> Vec<Value> {
+    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
+    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
+    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
+    let mut ev = Vec::new();
+    while let Some(item) = r.next_item() {
+        mon.ingest(&item.unwrap(), &mut ev);
+    }
+    // Through JSON text, as the events travel over Zenoh, so both sides parse the same
+    // text with the same parser.
+    ev.iter()
+        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
+        .collect()
+}
+
+/// A daemon process whose stderr is collected.
+struct Daemon {
+    child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Daemon {
+    fn start(config: &Path, port: u16, state: &Path) -> Daemon {
+        let mut child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
+            .arg(state)
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        let d = Daemon { child, log };
+        d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+        d
+    }
+
+    fn wait_log(&self, needle: &str, limit: Duration) {
+        let until = Instant::now() + limit;
+        while Instant::now() < until {
+            if self.log.lock().unwrap().contains(needle) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        panic!("daemon log never showed {needle:?}:\n{}", self.log());
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    fn signal(&self, sig: &str) {
+        let st = Command::new("kill")
+            .args([&format!("-{sig}"), &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+
+    /// SIGTERM and wait; returns the exit status code.
+    fn stop(mut self) -> Option<i32> {
+        self.signal("TERM");
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            if Instant::now() > until {
+                let _ = self.child.kill();
+                panic!("daemon did not stop on SIGTERM:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn kill9(mut self) {
+        self.child.kill().unwrap();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn play(trace: &Path, port: u16) {
+    let out = Command::new(BIN)
+        .arg("play")
+        .arg(trace)
+        .args([
+            "--rate",
+            "max",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "play failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A test-side zenoh session connected to the daemon, collecting its warnings.
+struct Client {
+    session: zenoh::Session,
+    events: Arc<Mutex<Vec<Value>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Client {
+    async fn connect(port: u16) -> Client {
+        let session =
+            spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
+                .await
+                .unwrap();
+        let events = Arc::new(Mutex::new(Vec::new()));
+        let ev = events.clone();
+        let sub = session
+            .declare_subscriber("spiral/*/warning")
+            .callback(move |s| {
+                let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+                ev.lock().unwrap().push(v);
+            })
+            .await
+            .unwrap();
+        // The daemon's liveliness token shows the link is up and routes are known.
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            let r = session
+                .liveliness()
+                .get("spiral/*/monitor")
+                .timeout(Duration::from_secs(1))
+                .await
+                .unwrap();
+            if r.recv_async().await.is_ok() {
+                break;
+            }
+            if Instant::now() > until {
+                let st = session
+                    .get("spiral/*/status")
+                    .timeout(Duration::from_secs(2))
+                    .await
+                    .unwrap();
+                let mut n = 0;
+                while let Ok(r) = st.recv_async().await {
+                    n += 1;
+                    eprintln!(
+                        "status reply: {:?}",
+                        r.result().map(|s| s.payload().to_bytes().len())
+                    );
+                }
+                panic!("no daemon liveliness token ({n} status replies)");
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        Client {
+            session,
+            events,
+            _sub: sub,
+        }
+    }
+
+    async fn status(&self, key: &str) -> Vec<Value> {
+        let r = self
+            .session
+            .get(key)
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let mut out = Vec::new();
+        while let Ok(reply) = r.recv_async().await {
+            if let Ok(s) = reply.result() {
+                out.push(serde_json::from_slice(&s.payload().to_bytes()).unwrap());
+            }
+        }
+        out
+    }
+
+    /// Waits until the daemon has handed `n` samples to the Monitor and the event
+    /// stream has been quiet for a moment.
+    async fn wait_samples(&self, n: u64) {
+        let until = Instant::now() + Duration::from_secs(60);
+        loop {
+            let st = self.status("spiral/tg1/status").await;
+            let got = st
+                .first()
+                .and_then(|s| s["daemon"]["samples_in"].as_u64())
+                .unwrap_or(0);
+            if got >= n {
+                break;
+            }
+            assert!(
+                Instant::now() < until,
+                "daemon took only {got} of {n} samples"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        self.quiet().await;
+    }
+
+    async fn quiet(&self) {
+        let mut last = usize::MAX;
+        loop {
+            tokio::time::sleep(Duration::from_millis(700)).await;
+            let n = self.events.lock().unwrap().len();
+            if n == last {
+                return;
+            }
+            last = n;
+        }
+    }
+
+    fn take(&self) -> Vec<Value> {
+        std::mem::take(&mut *self.events.lock().unwrap())
+    }
+}
+
+fn levels(ev: &[Value]) -> Vec<String> {
+    ev.iter()
+        .map(|e| format!("{}:{}", e["kind"], e["level"]))
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn play_gives_the_replay_events_and_status_answers() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_config(dir.path(), false, false);
+    let trace = dir.path().join("spiral.mcap");
+    let samples = spiral_samples(4 * 3600, 10);
+    write_trace(&trace, &samples);
+    let expected = replay_events(&cfg, &trace);
+    assert!(
+        expected.iter().any(|e| e["level"] == "warning"),
+        "the test spiral must raise a warning: {:?}",
+        levels(&expected)
+    );
+
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    play(&trace, port);
+    c.wait_samples(samples.len() as u64).await;
+    let got = c.take();
+    assert_eq!(levels(&got), levels(&expected));
+    assert_eq!(got, expected, "events over zenoh differ from replay");
+
+    let st = c.status("spiral/tg1/status").await;
+    assert_eq!(st.len(), 1);
+    assert_eq!(st[0]["machine"], "tg1");
+    assert_eq!(st[0]["level"], expected.last().unwrap()["level"]);
+    assert_eq!(st[0]["counters"]["accepted"], samples.len() as u64);
+    assert_eq!(c.status("spiral/*/status").await.len(), 1);
+    assert!(c.status("spiral/nosuch/status").await.is_empty());
+    drop(c);
+    assert_eq!(d.stop(), Some(0), "SIGTERM must drain and exit 0");
+    assert!(dir.path().join("state/monitor-state.cbor").exists());
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn sigkill_mid_spiral_resumes_without_duplicate_alarm() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_config(dir.path(), false, false);
+    let samples = spiral_samples(4 * 3600, 10);
+    let whole = dir.path().join("whole.mcap");
+    write_trace(&whole, &samples);
+    let expected = replay_events(&cfg, &whole);
+    // Split after the warning has been raised, before the end of the spiral.
+    let first_warning = expected
+        .iter()
+        .find(|e| e["level"] == "warning")
+        .expect("a warning")["stamp_ns"]
+        .as_i64()
+        .unwrap();
+    let cut = samples
+        .iter()
+        .position(|s| s.stamp_ns() > first_warning + 600_000_000_000)
+        .unwrap();
+    assert!(cut < samples.len() - 100);
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    write_trace(&a, &samples[..cut]);
+    write_trace(&b, &samples[cut..]);
+
+    let port = free_port();
+    let state = dir.path().join("state");
+    let d = Daemon::start(&cfg, port, &state);
+    let c = Client::connect(port).await;
+    play(&a, port);
+    c.wait_samples(cut as u64).await;
+    // Let a periodic snapshot cover the last samples, then kill without warning.
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    d.kill9();
+    let mut got = c.take();
+    drop(c);
+
+    let d = Daemon::start(&cfg, port, &state);
+    assert!(d.log().contains("state restored"), "{}", d.log());
+    let c = Client::connect(port).await;
+    play(&b, port);
+    c.wait_samples((samples.len() - cut) as u64).await;
+    got.extend(c.take());
+    assert_eq!(levels(&got), levels(&expected));
+    assert_eq!(
+        got, expected,
+        "interrupted run differs from the uninterrupted one"
+    );
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn sighup_with_a_broken_config_keeps_the_old_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_config(dir.path(), false, false);
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+
+    let good = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(
+        &cfg,
+        good.replace("snapshot_period_s = 0.2", "snapshot_period_s = \"soon\""),
+    )
+    .unwrap();
+    d.signal("HUP");
+    d.wait_log("reload rejected", Duration::from_secs(10));
+    assert!(d.log().contains("snapshot_period_s"), "{}", d.log());
+    // Still running on the old config: tg1 answers, samples are taken.
+    let trace = dir.path().join("t.mcap");
+    write_trace(&trace, &spiral_samples(600, 10));
+    play(&trace, port);
+    c.wait_samples(122).await;
+    assert_eq!(c.status("spiral/*/status").await.len(), 1);
+
+    // A good new config (a second machine) is taken on the next SIGHUP.
+    write_config(dir.path(), true, false);
+    d.signal("HUP");
+    d.wait_log("configuration reloaded", Duration::from_secs(10));
+    let st = c.status("spiral/*/status").await;
+    let mut names: Vec<&str> = st.iter().map(|s| s["machine"].as_str().unwrap()).collect();
+    names.sort();
+    assert_eq!(names, ["tg1", "tg2"]);
+    let t1 = &st.iter().find(|s| s["machine"] == "tg1").unwrap()["counters"]["accepted"];
+    assert_eq!(t1, 122, "reload must keep tg1's history");
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn malformed_payloads_are_counted_and_good_samples_flow() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_config(dir.path(), false, false);
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    let good = spiral_samples(300, 10);
+    let s = &c.session;
+    let json = zenoh::bytes::Encoding::APPLICATION_JSON;
+    let cdr = zenoh::bytes::Encoding::APPLICATION_CDR;
+    let mut nan = match &good[0] {
+        Sample::Vector(v) => v.clone(),
+        _ => unreachable!(),
+    };
+    nan.amplitude_um_pp = f64::NAN;
+    let nan_cdr = encode(&Sample::Vector(nan.clone()), Encoding::Cdr);
+    let mut unknown = nan.clone();
+    unknown.amplitude_um_pp = 50.0;
+    unknown.probe = "B99X".into();
+    let bad: Vec<(&str, Vec<u8>, zenoh::bytes::Encoding)> = vec![
+        ("spiral/tg1/vector1x/B8X", b"{not json".to_vec(), json.clone()),
+        ("spiral/tg1/vector1x/B8X", b"\0\x01\0\0\x07garbage".to_vec(), cdr.clone()),
+        (
+            "spiral/tg1/vector1x/B8X",
+            br#"{"stamp_ns":"soon","machine":"tg1","probe":"B8X","speed_rpm":3000.0,"amplitude_um_pp":1.0,"phase_lag_deg":0.0}"#.to_vec(),
+            json.clone(),
+        ),
+        ("spiral/tg1/vector1x/B8X", nan_cdr, cdr.clone()),
+        ("spiral/tg1/vector1x/B8X", vec![b' '; 2 << 20], json.clone()),
+        (
+            "spiral/tg1/vector1x/B99X",
+            encode(&Sample::Vector(unknown), Encoding::Json),
+            json.clone(),
+        ),
+    ];
+    // Bad payloads interleaved with the good stream.
+    let mut bad_iter = bad.into_iter();
+    for (i, g) in good.iter().enumerate() {
+        let key = match g {
+            Sample::Vector(v) => format!("spiral/tg1/vector1x/{}", v.probe),
+            _ => unreachable!(),
+        };
+        let enc = if i % 2 == 0 {
+            Encoding::Json
+        } else {
+            Encoding::Cdr
+        };
+        let zenc = if i % 2 == 0 {
+            json.clone()
+        } else {
+            cdr.clone()
+        };
+        s.put(&key, encode(g, enc)).encoding(zenc).await.unwrap();
+        if i % 7 == 3
+            && let Some((k, body, e)) = bad_iter.next()
+        {
+            s.put(k, body).encoding(e).await.unwrap();
+        }
+    }
+    assert!(bad_iter.next().is_none(), "all bad payloads were sent");
+    c.wait_samples(good.len() as u64).await;
+    let st = &c.status("spiral/tg1/status").await[0];
+    assert_eq!(st["counters"]["accepted"], good.len() as u64, "{st}");
+    assert_eq!(st["daemon"]["payloads_rejected"], 5, "{st}");
+    let dq: Vec<Value> = c
+        .take()
+        .into_iter()
+        .filter(|e| e["kind"] == "data_quality")
+        .collect();
+    let msgs: Vec<String> = dq
+        .iter()
+        .map(|e| e["message"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        dq.len(),
+        6,
+        "one data_quality event per bad payload: {msgs:#?}"
+    );
+    for needle in ["malformed", "non_finite", "too_large", "B99X"] {
+        assert!(
+            msgs.iter().any(|m| m.contains(needle))
+                || dq.iter().any(|e| e.to_string().contains(needle)),
+            "no data_quality event mentions {needle}: {msgs:#?}"
+        );
+    }
+    let counts: HashMap<String, u64> =
+        serde_json::from_value(st["counters"]["rejected_by_reason"].clone()).unwrap();
+    assert_eq!(counts.values().sum::<u64>(), 6, "{counts:?}");
+    assert!(!d.log().contains("panicked"));
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
