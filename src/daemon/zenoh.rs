@@ -29,6 +29,9 @@ use crate::io::payload::{Encoding, MessageKind};
 /// Capacity of each zenoh subscriber FIFO, samples.
 const SUBSCRIBER_FIFO: usize = 8192;
 
+/// Most payloads merged into one batch for the shell.
+const MAX_BATCH: usize = 512;
+
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
 pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, String> {
@@ -184,20 +187,50 @@ impl Transport for ZenohTransport {
                 let prefix = prefix.clone();
                 let max = ctx.max_payload_bytes;
                 tasks.push(tokio::spawn(async move {
-                    loop {
-                        let zs = tokio::select! {
+                    // Samples already waiting in the FIFO go to the shell as one batch:
+                    // one queue hand-over per burst instead of one per sample.
+                    let mut batch = Vec::new();
+                    'recv: loop {
+                        let first = tokio::select! {
                             biased;
                             _ = shutdown.wait() => break,
                             r = sub.recv_async() => match r { Ok(zs) => zs, Err(_) => break },
                         };
-                        ShellCounters::add(&counters.payloads_in, 1);
-                        let Some(item) = to_inbound(&prefix, &zs, max) else {
-                            continue;
-                        };
-                        if let Inbound::Rejected(_) = item {
-                            ShellCounters::add(&counters.payloads_rejected, 1);
+                        let mut next = Some(first);
+                        let mut taken = 0;
+                        while let Some(zs) = next.take() {
+                            taken += 1;
+                            ShellCounters::add(&counters.payloads_in, 1);
+                            match to_inbound(&prefix, &zs, max) {
+                                Some(Inbound::Samples(mut v)) => batch.append(&mut v),
+                                Some(other) => {
+                                    if let Inbound::Rejected(_) = other {
+                                        ShellCounters::add(&counters.payloads_rejected, 1);
+                                    }
+                                    if !batch.is_empty()
+                                        && inbound
+                                            .send(Inbound::Samples(std::mem::take(&mut batch)))
+                                            .await
+                                            .is_err()
+                                    {
+                                        break 'recv;
+                                    }
+                                    if inbound.send(other).await.is_err() {
+                                        break 'recv;
+                                    }
+                                }
+                                None => {}
+                            }
+                            if taken < MAX_BATCH {
+                                next = sub.try_recv().ok().flatten();
+                            }
                         }
-                        if inbound.send(item).await.is_err() {
+                        if !batch.is_empty()
+                            && inbound
+                                .send(Inbound::Samples(std::mem::take(&mut batch)))
+                                .await
+                                .is_err()
+                        {
                             break;
                         }
                     }

@@ -1,0 +1,360 @@
+//! Daemon over Zenoh on loopback, in one run (SPEC.md performance table):
+//!
+//! 1. raw zenoh pub/sub rate for the very payloads the daemon gets (the baseline);
+//! 2. the daemon's sustained ingest rate with zero loss (target >= 100k samples/s and
+//!    >= 50% of raw), the tg9 demo machine with its rotor model, 18 probes;
+//! 3. publish-to-event latency p50/p99 (target p99 <= 10 ms): a sample the Monitor
+//!    answers with an event (an unconfigured probe -> data_quality), timed from the put
+//!    to the event arriving at a subscriber of `spiral/tg1/warning`;
+//! 4. memory: RSS of the process while a 24 h, 18-probe, 1 Hz stream goes through the
+//!    daemon at full speed (flat = bounded state).
+//!
+//! Run: `cargo bench --bench daemon --profile dev` (the dev profile shares the
+//! already-built dependencies; release is faster still). `SPIRALWATCH_BENCH_N` sets the
+//! sample count of phases 1-2 (default 300000); `SPIRALWATCH_BENCH_24H=0` skips phase 4.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use spiralwatch::daemon::zenoh::client_session;
+use spiralwatch::daemon::{DaemonConfig, Overrides, ServeOptions, serve};
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::sample::{Sample, Vector1X};
+use zenoh::qos::CongestionControl;
+
+const T0: i64 = 1_765_584_000_000_000_000;
+const PROBES: [&str; 18] = [
+    "B1X", "B1Y", "B2X", "B2Y", "B3X", "B3Y", "B4X", "B4Y", "B5X", "B5Y", "B6X", "B6Y", "B7X",
+    "B7Y", "B8X", "B8Y", "B9X", "B9Y",
+];
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Sample `i` of an 18-probe stream at 1 Hz per probe: a slowly turning 1X vector.
+fn sample(i: u64, probe: &str) -> Sample {
+    let t = (i / PROBES.len() as u64) as f64;
+    Sample::Vector(Vector1X {
+        stamp_ns: T0 + (t * 1e9) as i64,
+        machine: "tg1".into(),
+        probe: probe.into(),
+        speed_rpm: 3000.0,
+        amplitude_um_pp: 40.0 + 5.0 * (t / 3600.0).sin(),
+        phase_lag_deg: 120.0 + t / 60.0,
+    })
+}
+
+fn payloads(from: u64, n: u64) -> Vec<(usize, Vec<u8>)> {
+    (from..from + n)
+        .map(|i| {
+            let p = (i % PROBES.len() as u64) as usize;
+            (p, encode(&sample(i, PROBES[p]), Encoding::Json))
+        })
+        .collect()
+}
+
+async fn publishers(s: &zenoh::Session, machine: &str) -> Vec<zenoh::pubsub::Publisher<'static>> {
+    let mut v = Vec::new();
+    for p in PROBES {
+        v.push(
+            s.declare_publisher(format!("spiral/{machine}/vector1x/{p}"))
+                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                .congestion_control(CongestionControl::Block)
+                .await
+                .unwrap(),
+        );
+    }
+    v
+}
+
+async fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
+    let until = Instant::now() + Duration::from_secs(20);
+    while !p.matching_status().await.unwrap().matching() {
+        assert!(Instant::now() < until, "no subscriber matched");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// Phase 1: raw zenoh rate, samples/s.
+async fn raw_rate(data: &[(usize, Vec<u8>)]) -> f64 {
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let sub_s = client_session(&[], std::slice::from_ref(&ep))
+        .await
+        .unwrap();
+    let count = Arc::new(AtomicU64::new(0));
+    let c = count.clone();
+    let _sub = sub_s
+        .declare_subscriber("spiral/*/vector1x/*")
+        .callback(move |s| {
+            // Touch the payload as any consumer would.
+            std::hint::black_box(s.payload().len());
+            c.fetch_add(1, Ordering::Relaxed);
+        })
+        .await
+        .unwrap();
+    let pub_s = client_session(&[ep], &[]).await.unwrap();
+    let pubs = publishers(&pub_s, "tg1").await;
+    wait_matching(&pubs[0]).await;
+    let n = data.len() as u64;
+    let t = Instant::now();
+    for (p, body) in data {
+        pubs[*p].put(body.clone()).await.unwrap();
+    }
+    while count.load(Ordering::Relaxed) < n {
+        tokio::time::sleep(Duration::from_millis(1)).await;
+        assert!(
+            t.elapsed() < Duration::from_secs(300),
+            "raw subscriber lost samples"
+        );
+    }
+    let rate = n as f64 / t.elapsed().as_secs_f64();
+    drop(pubs);
+    let _ = pub_s.close().await;
+    let _ = sub_s.close().await;
+    rate
+}
+
+struct Status {
+    accepted: u64,
+    rejected: u64,
+}
+
+async fn status(s: &zenoh::Session) -> Option<Status> {
+    let r = s
+        .get("spiral/tg1/status")
+        .timeout(Duration::from_secs(5))
+        .await
+        .ok()?;
+    let reply = r.recv_async().await.ok()?;
+    let v: serde_json::Value =
+        serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()?;
+    Some(Status {
+        accepted: v["counters"]["accepted"].as_u64()?,
+        rejected: v["counters"]["rejected"].as_u64()?,
+    })
+}
+
+fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+fn pct(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[((v.len() as f64 - 1.0) * q).round() as usize]
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() {
+    let n: u64 = std::env::var("SPIRALWATCH_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(300_000);
+    let do_24h = std::env::var("SPIRALWATCH_BENCH_24H").map_or(true, |v| v != "0");
+    let data = payloads(0, n);
+    println!("daemon benchmark: {n} Vector1X JSON payloads, 18 probes, loopback TCP, one process");
+
+    // 1. raw zenoh
+    let raw = raw_rate(&data).await;
+    println!("raw zenoh pub/sub:            {raw:>10.0} samples/s (baseline)");
+
+    // 2. the daemon, in process, on its own port
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    // Reference for what the shell adds: decode + Monitor alone on the same payloads.
+    {
+        let cfg = DaemonConfig::parse(
+            "[[machines]]\nfile = \"machines/tg9.toml\"\n",
+            "bench config",
+            &root,
+            &Overrides::default(),
+        )
+        .unwrap();
+        let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+        let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
+        let mut ev = Vec::new();
+        let t = Instant::now();
+        for (_, body) in &data {
+            for s in spiralwatch::io::payload::decode(
+                spiralwatch::io::payload::MessageKind::Vector1X,
+                Encoding::Json,
+                body,
+            )
+            .unwrap()
+            {
+                mon.ingest(&s, &mut ev);
+            }
+        }
+        let r = n as f64 / t.elapsed().as_secs_f64();
+        println!(
+            "decode + Monitor, no transport: {r:>9.0} samples/s (same build; the daemon's ceiling)"
+        );
+    }
+    let state = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let text = r#"
+log_level = "warn"
+accept_unconfigured = false
+data_quality_interval_s = 0
+status_period_s = 10
+snapshot_period_s = 10
+[[machines]]
+file = "machines/tg9.toml"
+[zenoh]
+mode = "peer"
+multicast_scouting = false
+gossip_scouting = false
+"#;
+    let ov = Overrides {
+        listen: vec![ep.clone()],
+        state_dir: Some(state.path().to_path_buf()),
+        ..Default::default()
+    };
+    let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let daemon = tokio::spawn(serve(
+        cfg,
+        ServeOptions {
+            reload_from: None,
+            signals: false,
+            stop: Some(stop_rx),
+            extra_transports: Vec::new(),
+        },
+    ));
+    let client = client_session(&[ep], &[]).await.unwrap();
+    let pubs = publishers(&client, "tg1").await;
+    wait_matching(&pubs[0]).await;
+    let base = loop {
+        if let Some(s) = status(&client).await {
+            break s.accepted;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let t = Instant::now();
+    for (p, body) in &data {
+        pubs[*p].put(body.clone()).await.unwrap();
+    }
+    let publish_s = t.elapsed().as_secs_f64();
+    let st = loop {
+        let s = status(&client).await.expect("status");
+        if s.accepted + s.rejected >= base + n {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let elapsed = t.elapsed().as_secs_f64();
+    let ingest = n as f64 / elapsed;
+    let lost = base + n - st.accepted;
+    println!(
+        "daemon sustained ingest:      {ingest:>10.0} samples/s ({:.0}% of raw; target >= 100000/s and >= 50%), accepted {} of {n}, lost {lost} (publish side {:.0}/s)",
+        100.0 * ingest / raw,
+        st.accepted - base,
+        n as f64 / publish_s
+    );
+
+    // 3. latency: one sample of an unconfigured probe at a time -> data_quality event.
+    let sent: Arc<std::sync::Mutex<HashMap<i64, Instant>>> = Default::default();
+    let lat: Arc<std::sync::Mutex<Vec<f64>>> = Default::default();
+    let (sm, lm) = (sent.clone(), lat.clone());
+    let _sub = client
+        .declare_subscriber("spiral/tg1/warning")
+        .callback(move |s| {
+            let now = Instant::now();
+            let Ok(v) = serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes()) else {
+                return;
+            };
+            if let Some(st) = v["stamp_ns"].as_i64()
+                && let Some(t0) = sm.lock().unwrap().remove(&st)
+            {
+                lm.lock().unwrap().push((now - t0).as_secs_f64() * 1e3);
+            }
+        })
+        .await
+        .unwrap();
+    let lat_pub = client
+        .declare_publisher("spiral/tg1/vector1x/LAT1")
+        .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+        .congestion_control(CongestionControl::Block)
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let k = 2000;
+    for j in 0..k {
+        let mut s = sample(n + j, "LAT1");
+        if let Sample::Vector(v) = &mut s {
+            v.stamp_ns += 1_000_000_000 * (j as i64 + 10);
+        }
+        sent.lock().unwrap().insert(s.stamp_ns(), Instant::now());
+        lat_pub.put(encode(&s, Encoding::Json)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let mut l = lat.lock().unwrap().clone();
+    if l.is_empty() {
+        println!("publish-to-event latency:     no events received");
+    } else {
+        let (p50, p99, max) = (pct(&mut l, 0.5), pct(&mut l, 0.99), pct(&mut l, 1.0));
+        println!(
+            "publish-to-event latency:     p50 {p50:.2} ms, p99 {p99:.2} ms, max {max:.2} ms over {} events (target p99 <= 10 ms)",
+            l.len()
+        );
+    }
+
+    // 4. memory over a 24 h stream at full speed.
+    if do_24h {
+        let total = 86_400 * PROBES.len() as u64;
+        let start = n + k + 100 * PROBES.len() as u64;
+        let rss0 = rss_kib();
+        let mut marks = Vec::new();
+        let t = Instant::now();
+        let chunk = total / 8;
+        for c in 0..8 {
+            for i in 0..chunk {
+                let idx = start + c * chunk + i;
+                let p = (idx % PROBES.len() as u64) as usize;
+                pubs[p]
+                    .put(encode(&sample(idx, PROBES[p]), Encoding::Json))
+                    .await
+                    .unwrap();
+            }
+            marks.push(rss_kib());
+        }
+        let st = loop {
+            let s = status(&client).await.expect("status");
+            if s.accepted + s.rejected >= base + n + k + 8 * chunk {
+                break s;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        };
+        let rss_end = rss_kib();
+        println!(
+            "24 h stream (18 probes, 1 Hz): {} samples in {:.1} s; RSS start {} MiB, per 3 h of trace: {:?} MiB, end {} MiB (accepted {})",
+            8 * chunk,
+            t.elapsed().as_secs_f64(),
+            rss0 / 1024,
+            marks.iter().map(|m| m / 1024).collect::<Vec<_>>(),
+            rss_end / 1024,
+            st.accepted - base,
+        );
+    }
+
+    let _ = stop_tx.send(true);
+    let _ = daemon.await;
+    let _ = client.close().await;
+}
