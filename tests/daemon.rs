@@ -34,6 +34,15 @@ fn free_port() -> u16 {
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
 fn write_config(dir: &Path, extra_machine: bool, accept_unconfigured: bool) -> PathBuf {
+    write_config_with(dir, extra_machine, accept_unconfigured, "")
+}
+
+fn write_config_with(
+    dir: &Path,
+    extra_machine: bool,
+    accept_unconfigured: bool,
+    tail: &str,
+) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let model = root.join("config/models/tg9.toml");
     let mut text = format!(
@@ -58,6 +67,7 @@ inline = { machine = "tg2", rotation = "h_to_v", speed_class_rpm = 3000, probes 
 "#,
         );
     }
+    text.push_str(tail);
     let p = dir.join("spiralwatch.toml");
     std::fs::write(&p, text).unwrap();
     p
@@ -335,6 +345,10 @@ impl Client {
     }
 }
 
+fn d_log_ok(state: &Path) -> bool {
+    state.exists() && std::fs::metadata(state).unwrap().len() > 0
+}
+
 fn levels(ev: &[Value]) -> Vec<String> {
     ev.iter()
         .map(|e| format!("{}:{}", e["kind"], e["level"]))
@@ -344,7 +358,16 @@ fn levels(ev: &[Value]) -> Vec<String> {
 #[tokio::test(flavor = "multi_thread")]
 async fn play_gives_the_replay_events_and_status_answers() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = write_config(dir.path(), false, false);
+    let rec = dir.path().join("rec");
+    let cfg = write_config_with(
+        dir.path(),
+        false,
+        false,
+        &format!(
+            "\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
+            rec.display()
+        ),
+    );
     let trace = dir.path().join("spiral.mcap");
     let samples = spiral_samples(4 * 3600, 10);
     write_trace(&trace, &samples);
@@ -371,9 +394,36 @@ async fn play_gives_the_replay_events_and_status_answers() {
     assert_eq!(st[0]["counters"]["accepted"], samples.len() as u64);
     assert_eq!(c.status("spiral/*/status").await.len(), 1);
     assert!(c.status("spiral/nosuch/status").await.is_empty());
+
+    // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh.
+    assert_eq!(st[0]["level"], "alarm");
+    assert_eq!(st[0]["acknowledged"], false);
+    c.session
+        .put("spiral/tg1/ack", r#"{"by":"test operator"}"#)
+        .await
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(10);
+    while c.status("spiral/tg1/status").await[0]["acknowledged"] != true {
+        assert!(Instant::now() < until, "acknowledgement not taken");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     drop(c);
     assert_eq!(d.stop(), Some(0), "SIGTERM must drain and exit 0");
-    assert!(dir.path().join("state/monitor-state.cbor").exists());
+    assert!(d_log_ok(&dir.path().join("state/monitor-state.cbor")));
+
+    // The recorder wrote the accepted inputs and the events as a replayable trace.
+    let files: Vec<PathBuf> = std::fs::read_dir(&rec)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let mut r = TraceReader::open(&files).unwrap();
+    let mut n = 0;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    assert_eq!(n, samples.len(), "recorded samples");
 }
 
 #[tokio::test(flavor = "multi_thread")]
