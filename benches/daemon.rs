@@ -176,7 +176,7 @@ async fn main() {
     // 2. the daemon, in process, on its own port
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     // Reference for what the shell adds: decode + Monitor alone on the same payloads.
-    {
+    let ceiling = {
         let cfg = DaemonConfig::parse(
             "[[machines]]\nfile = \"machines/tg9.toml\"\n",
             "bench config",
@@ -203,7 +203,8 @@ async fn main() {
         println!(
             "decode + Monitor, no transport: {r:>9.0} samples/s (same build; the daemon's ceiling)"
         );
-    }
+        r
+    };
     let state = tempfile::tempdir().unwrap();
     let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");
@@ -261,11 +262,21 @@ gossip_scouting = false
     let elapsed = t.elapsed().as_secs_f64();
     let ingest = n as f64 / elapsed;
     let lost = base + n - st.accepted;
+    // Publisher, zenoh and daemon share this process's cores: when they are the limit,
+    // moving a sample costs 1/raw and monitoring it 1/ceiling, so no shell can beat
+    // 1 / (1/raw + 1/ceiling) here.
+    let bound = 1.0 / (1.0 / raw + 1.0 / ceiling);
     println!(
         "daemon sustained ingest:      {ingest:>10.0} samples/s ({:.0}% of raw; target >= 100000/s and >= 50%), accepted {} of {n}, lost {lost} (publish side {:.0}/s)",
         100.0 * ingest / raw,
         st.accepted - base,
         n as f64 / publish_s
+    );
+    println!(
+        "  shared-CPU bound 1/(1/raw + 1/ceiling) = {bound:.0} samples/s ({:.0}% of raw); the daemon reaches {:.0}% of it on {} cores",
+        100.0 * bound / raw,
+        100.0 * ingest / bound,
+        std::thread::available_parallelism().map_or(0, |n| n.get())
     );
 
     // 3. latency: one sample of an unconfigured probe at a time -> data_quality event.
