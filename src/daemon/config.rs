@@ -303,12 +303,7 @@ impl DaemonConfig {
         ov: &Overrides,
     ) -> Result<Self, DaemonConfigError> {
         let embedded = origin == EMBEDDED_ORIGIN;
-        let raw: RawConfig = toml::from_str(text).map_err(|e| {
-            DaemonConfigError(format!(
-                "{origin}: {}",
-                e.to_string().trim().replace('\n', " ")
-            ))
-        })?;
+        let raw: RawConfig = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
         positive(origin, "snapshot_period_s", raw.snapshot_period_s)?;
         positive(origin, "status_period_s", raw.status_period_s)?;
         positive(origin, "tick_period_s", raw.tick_period_s)?;
@@ -521,6 +516,25 @@ impl DaemonConfig {
     }
 }
 
+/// One sentence for a TOML error: file, line, the key on that line, what is wrong.
+fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> DaemonConfigError {
+    let msg = e.message().trim().replace('\n', " ");
+    let Some(span) = e.span() else {
+        return DaemonConfigError(format!("{origin}: {msg}."));
+    };
+    let start = span.start.min(text.len());
+    let line_no = text[..start].matches('\n').count() + 1;
+    let line = text.lines().nth(line_no - 1).unwrap_or("");
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim())
+        .filter(|k| !k.is_empty() && !k.starts_with('['));
+    match key {
+        Some(k) => DaemonConfigError(format!("{origin}, line {line_no}: field `{k}`: {msg}.")),
+        None => DaemonConfigError(format!("{origin}, line {line_no}: {msg}.")),
+    }
+}
+
 /// The id of a machine config.
 pub fn machine_id(m: &MachineConfig) -> &str {
     &m.machine
@@ -550,6 +564,21 @@ mod tests {
         .unwrap_err();
         assert!(
             e.0.contains("x.toml") && e.0.contains("snapshot_perod_s"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_type_names_line_and_field() {
+        let e = DaemonConfig::parse(
+            "log_level = \"info\"\nsnapshot_period_s = \"x\"\n",
+            "x.toml",
+            Path::new("."),
+            &Overrides::default(),
+        )
+        .unwrap_err();
+        assert!(
+            e.0.starts_with("x.toml, line 2: field `snapshot_period_s`:") && !e.0.contains('\n'),
             "{e}"
         );
     }

@@ -41,6 +41,9 @@ pub struct ServeOptions {
     pub extra_transports: Vec<Box<dyn Transport>>,
 }
 
+/// Bound on the machines whose latest stamp the shell tracks.
+const MAX_TRACKED_MACHINES: usize = 4096;
+
 /// Most items taken from the input queue per loop turn.
 const BATCH: usize = 1024;
 
@@ -127,12 +130,16 @@ impl Core {
     fn note(&mut self, s: &Sample) {
         let st = s.stamp_ns();
         let m = s.machine();
+        let room = self.latest.len() < MAX_TRACKED_MACHINES;
         match self.latest.get_mut(m) {
             Some(v) => *v = (*v).max(st),
-            None => {
+            // Machine ids come from the wire: bound the table so a flood of made-up
+            // ids cannot grow it (the Monitor bounds the machines it learns far lower).
+            None if room => {
                 self.latest.insert(m.to_string(), st);
                 self.machines_changed = true;
             }
+            None => {}
         }
         if self.clock.is_none_or(|(c, _)| st >= c) {
             self.clock = Some((st, Instant::now()));
@@ -370,7 +377,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     } = opts;
     let counters = Arc::new(ShellCounters::default());
     let monitor = start_monitor(&cfg)?;
-    let (in_tx, mut in_rx) = mpsc::channel::<Inbound>(cfg.input_queue);
+    let (in_tx, in_rx) = flume::bounded::<Inbound>(cfg.input_queue);
     let (ctl_tx, mut ctl_rx) = mpsc::channel::<Control>(64);
     let (out_tx, _) = broadcast::channel::<Outbound>(cfg.output_queue);
     let (stop_tx, shutdown) = Shutdown::new();
@@ -466,7 +473,6 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     info!(config = %core.cfg.origin, machines = ?core.cfg.machine_ids(),
         accept_unconfigured = core.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
 
-    let mut buf = Vec::with_capacity(BATCH);
     loop {
         tokio::select! {
             biased;
@@ -477,12 +483,15 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             Some(c) = ctl_rx.recv() => match c {
                 Control::Status { reply } => { let _ = reply.send(core.statuses()); }
             },
-            n = in_rx.recv_many(&mut buf, BATCH) => {
-                if n == 0 {
+            r = in_rx.recv_async() => {
+                let Ok(first) = r else {
                     warn!("all sources have stopped");
                     break;
-                }
-                for item in buf.drain(..) {
+                };
+                core.process(first);
+                // Whatever else is queued goes in the same turn (bounded, so control,
+                // ticks and signals still get their turn).
+                for item in in_rx.try_iter().take(BATCH) {
                     core.process(item);
                 }
                 core.flush_events();
@@ -516,9 +525,10 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     let deadline = tokio::time::Instant::now() + DRAIN_LIMIT;
     loop {
         tokio::select! {
-            n = in_rx.recv_many(&mut buf, BATCH) => {
-                if n == 0 { break; }
-                for item in buf.drain(..) { core.process(item); }
+            r = in_rx.recv_async() => {
+                let Ok(first) = r else { break };
+                core.process(first);
+                for item in in_rx.try_iter().take(BATCH) { core.process(item); }
                 core.flush_events();
             }
             Some(Control::Status { reply }) = ctl_rx.recv() => { let _ = reply.send(core.statuses()); }

@@ -146,8 +146,9 @@ impl Shutdown {
 
 /// Everything a transport gets from the shell.
 pub struct TransportCtx {
-    /// Decoded input goes here (bounded; `send().await` waits when full).
-    pub inbound: mpsc::Sender<Inbound>,
+    /// Decoded input goes here. Bounded: `send` (callbacks, threads) blocks and
+    /// `send_async().await` waits when it is full, which is the backpressure.
+    pub inbound: flume::Sender<Inbound>,
     /// Status requests.
     pub control: mpsc::Sender<Control>,
     /// Outputs (events, status, watched machines).

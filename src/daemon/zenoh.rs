@@ -4,15 +4,14 @@
 //! `<prefix>/*/status`; a liveliness token `<prefix>/<machine>/monitor` per watched
 //! machine.
 //!
-//! Subscribers use zenoh's bounded FIFO handler, whose callback blocks when full: with
-//! the shell's bounded queue behind it, a burst pushes back on the publisher (reliable,
+//! Subscriber callbacks decode and push into the shell's bounded queue, blocking when it
+//! is full: a burst pushes back through zenoh on the publisher (reliable,
 //! `CongestionControl::Block`) instead of losing samples.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use ::zenoh::bytes::Encoding as ZEncoding;
-use ::zenoh::handlers::FifoChannel;
 use ::zenoh::key_expr::KeyExpr;
 use ::zenoh::qos::CongestionControl;
 use ::zenoh::{Config, Session};
@@ -25,12 +24,6 @@ use super::transport::{
     decode_payload,
 };
 use crate::io::payload::{Encoding, MessageKind};
-
-/// Capacity of each zenoh subscriber FIFO, samples.
-const SUBSCRIBER_FIFO: usize = 8192;
-
-/// Most payloads merged into one batch for the shell.
-const MAX_BATCH: usize = 512;
 
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
@@ -174,68 +167,42 @@ impl Transport for ZenohTransport {
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
             let prefix = s.key_prefix.clone();
             let mut tasks = Vec::new();
+            // Callbacks decode on zenoh's receive threads and hand items straight to
+            // the shell's bounded queue; a full queue blocks the callback, which is
+            // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
+            let mut subscribers = Vec::new();
             for pattern in ["*/vector1x/*", "*/oil/*", "*/ack"] {
                 let ke = format!("{prefix}/{pattern}");
-                let sub = session
-                    .declare_subscriber(&ke)
-                    .with(FifoChannel::new(SUBSCRIBER_FIFO))
-                    .await
-                    .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
                 let inbound = ctx.inbound.clone();
                 let counters = ctx.counters.clone();
-                let mut shutdown = ctx.shutdown.clone();
                 let prefix = prefix.clone();
                 let max = ctx.max_payload_bytes;
-                tasks.push(tokio::spawn(async move {
-                    // Samples already waiting in the FIFO go to the shell as one batch:
-                    // one queue hand-over per burst instead of one per sample.
-                    let mut batch = Vec::new();
-                    'recv: loop {
-                        let first = tokio::select! {
-                            biased;
-                            _ = shutdown.wait() => break,
-                            r = sub.recv_async() => match r { Ok(zs) => zs, Err(_) => break },
+                let sub = session
+                    .declare_subscriber(&ke)
+                    .callback(move |zs| {
+                        ShellCounters::add(&counters.payloads_in, 1);
+                        let Some(item) = to_inbound(&prefix, &zs, max) else {
+                            return;
                         };
-                        let mut next = Some(first);
-                        let mut taken = 0;
-                        while let Some(zs) = next.take() {
-                            taken += 1;
-                            ShellCounters::add(&counters.payloads_in, 1);
-                            match to_inbound(&prefix, &zs, max) {
-                                Some(Inbound::Samples(mut v)) => batch.append(&mut v),
-                                Some(other) => {
-                                    if let Inbound::Rejected(_) = other {
-                                        ShellCounters::add(&counters.payloads_rejected, 1);
-                                    }
-                                    if !batch.is_empty()
-                                        && inbound
-                                            .send(Inbound::Samples(std::mem::take(&mut batch)))
-                                            .await
-                                            .is_err()
-                                    {
-                                        break 'recv;
-                                    }
-                                    if inbound.send(other).await.is_err() {
-                                        break 'recv;
-                                    }
-                                }
-                                None => {}
-                            }
-                            if taken < MAX_BATCH {
-                                next = sub.try_recv().ok().flatten();
-                            }
+                        if let Inbound::Rejected(_) = item {
+                            ShellCounters::add(&counters.payloads_rejected, 1);
                         }
-                        if !batch.is_empty()
-                            && inbound
-                                .send(Inbound::Samples(std::mem::take(&mut batch)))
-                                .await
-                                .is_err()
-                        {
-                            break;
-                        }
+                        // Err only once the shell has stopped reading: nothing to do.
+                        let _ = inbound.send(item);
+                    })
+                    .await
+                    .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
+                subscribers.push(sub);
+            }
+            {
+                let mut shutdown = ctx.shutdown.clone();
+                tasks.push(tokio::spawn(async move {
+                    shutdown.wait().await;
+                    // Undeclared (and their queue senders dropped) before the shell
+                    // drains, so the queue closes once the last callback is done.
+                    for s in subscribers {
+                        let _ = s.undeclare().await;
                     }
-                    // Undeclare before the shell drains so nothing new arrives.
-                    let _ = sub.undeclare().await;
                 }));
             }
 
