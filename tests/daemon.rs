@@ -234,7 +234,10 @@ fn play(trace: &Path, port: u16) {
 struct Client {
     session: zenoh::Session,
     events: Arc<Mutex<Vec<Value>>>,
+    /// Periodic status puts seen on `spiral/*/status`.
+    status_puts: Arc<std::sync::atomic::AtomicU64>,
     _sub: zenoh::pubsub::Subscriber<()>,
+    _status_sub: zenoh::pubsub::Subscriber<()>,
 }
 
 impl Client {
@@ -250,6 +253,17 @@ impl Client {
             .callback(move |s| {
                 let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
                 ev.lock().unwrap().push(v);
+            })
+            .await
+            .unwrap();
+        let status_puts = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let sp = status_puts.clone();
+        let status_sub = session
+            .declare_subscriber("spiral/*/status")
+            .callback(move |s| {
+                let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+                assert!(v["machine"].is_string() && v["level"].is_string(), "{v}");
+                sp.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             })
             .await
             .unwrap();
@@ -286,7 +300,9 @@ impl Client {
         Client {
             session,
             events,
+            status_puts,
             _sub: sub,
+            _status_sub: status_sub,
         }
     }
 
@@ -394,6 +410,9 @@ async fn play_gives_the_replay_events_and_status_answers() {
     assert_eq!(st[0]["counters"]["accepted"], samples.len() as u64);
     assert_eq!(c.status("spiral/*/status").await.len(), 1);
     assert!(c.status("spiral/nosuch/status").await.is_empty());
+    // Periodic status puts (status_period_s = 0.5).
+    tokio::time::sleep(Duration::from_millis(1200)).await;
+    assert!(c.status_puts.load(std::sync::atomic::Ordering::Relaxed) >= 1);
 
     // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh.
     assert_eq!(st[0]["level"], "alarm");
