@@ -10,9 +10,16 @@
 //!   persistence, signals, systemd).
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
+// Index loops mirror the matrix formulas of the FE code; iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod cli;
 pub mod daemon;
+pub mod io;
 pub mod model;
 pub mod monitor;
+pub mod report;
 pub mod sample;
 pub mod solve;

@@ -14,6 +14,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Convert a historical CSV log of 1X samples to an MCAP trace.
+    ImportCsv(cli::import_csv::ImportCsvArgs),
     /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
     Modes(cli::modes::Args),
     /// The thermal eigenvalue: alpha, nu, spiral period and direction.
@@ -33,6 +35,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::ImportCsv(a) => cli::import_csv::run(&a),
         Command::Modes(a) => cli::modes::run(a),
         Command::Eigen(a) => cli::eigen::run(a),
         Command::Chart(a) => cli::chart::run(a),

@@ -249,7 +249,7 @@ pub fn solve_exponent(
     let mut g0 = g(s0)?;
     let mut s1 = s0 + g0;
     let mut iterations = 1;
-    let mut last_step = f64::INFINITY;
+    let mut last_step = g0.norm();
     loop {
         let g1 = g(s1)?;
         iterations += 1;
@@ -273,9 +273,14 @@ pub fn solve_exponent(
         g0 = g1;
         s1 += step;
         let size = s1.norm().max(q);
-        // Converged, or stagnant at the rounding level of the receptance.
+        // The secant converges superlinearly (error of the new iterate about
+        // step^2 / previous step); the coupling is weak (p small), so this estimate is
+        // reliable and saves the confirming evaluation. Also stop when stagnant at the
+        // rounding level of the receptance.
+        let predicted_error = step.norm() * step.norm() / last_step;
         if step.norm() <= 1e-13 * size
             || g1.norm() == 0.0
+            || predicted_error <= 1e-14 * size
             || (iterations > 6 && step.norm() <= 1e-10 * size && step.norm() >= last_step)
         {
             return Ok((s1, iterations));
@@ -389,6 +394,56 @@ impl FastSolver {
         self.z.fill(&self.structure, bearings, omega, lambda);
         self.factorisations += 1;
         self.lu.factor(&self.z).map_err(|_| SolveError::Singular)
+    }
+
+    /// `ln det Z(lambda)` of the last factorisation.
+    pub fn log_det(&self) -> C64 {
+        self.lu.log_det()
+    }
+
+    /// A natural frequency (root of `det Z`) near `start`, by Newton's method on
+    /// `det Z` with the logarithmic derivative taken by a complex finite difference.
+    /// Independent of the dense eigen solve; used to check and refine modes.
+    pub fn structural_root(&mut self, op: &OperatingPoint, start: C64) -> Result<C64, SolveError> {
+        let (bearings, _) = bearing_states(&self.model, op);
+        // Secant on det Z normalised by its value at the start (log-det keeps it in range).
+        self.factor(&bearings, op.speed_rad_s, start)?;
+        let reference = self.lu.log_det();
+        let det = |s: &mut Self, l: C64| -> Result<C64, SolveError> {
+            s.factor(&bearings, op.speed_rad_s, l)?;
+            Ok((s.lu.log_det() - reference).exp())
+        };
+        let mut l0 = start;
+        let mut f0 = C64::new(1.0, 0.0);
+        let mut l1 = start * C64::new(1.0 + 1e-6, 1e-6);
+        let mut f1 = det(self, l1)?;
+        let mut last = f64::INFINITY;
+        for _ in 0..60 {
+            let den = f1 - f0;
+            if den.norm() == 0.0 || !den.norm().is_finite() {
+                break;
+            }
+            let step = -f1 * (l1 - l0) / den;
+            l0 = l1;
+            f0 = f1;
+            l1 += step;
+            // Converged, or rattling at the rounding level of det Z.
+            if step.norm() <= 1e-12 * l1.norm()
+                || (step.norm() <= 1e-9 * l1.norm() && step.norm() >= last)
+            {
+                return Ok(l1);
+            }
+            last = step.norm();
+            f1 = match det(self, l1) {
+                Ok(f) => f,
+                // Landing exactly on the root makes Z singular: that is convergence.
+                Err(SolveError::Singular) => return Ok(l1),
+                Err(e) => return Err(e),
+            };
+        }
+        Err(SolveError::NoConvergence(format!(
+            "no root of det Z near {start}"
+        )))
     }
 
     /// Solve `Z x = b` with the last factorisation (b in node layout, overwritten).
