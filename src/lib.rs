@@ -6,6 +6,8 @@
 //! - [`sample`]: the boundary types: 1X vectors, oil state, the phasor convention.
 //! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
+//! - [`daemon`]: `spiralwatch run`, the online shell around the Monitor (Zenoh,
+//!   persistence, signals, systemd).
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
 // Index loops mirror the matrix formulas of the FE code; iterator chains would hide them.
@@ -14,6 +16,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
+pub mod daemon;
 pub mod io;
 pub mod model;
 pub mod monitor;
