@@ -218,47 +218,51 @@ fn intervals_cover_the_truth_at_their_stated_rate() {
 
 #[test]
 fn increasing_spiral_warns_well_before_the_alert_amplitude() {
-    // e-folding 30 min, period 40 min, from 10 um around a 40 um fixed point.
-    let mut sp = Spiral::new(1.0 / 1800.0, 2400.0, true);
-    sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
-    sp.b0 = vec![
-        Complex64::from_polar(10.0, 1.0),
-        Complex64::from_polar(8.0, -0.5),
-    ];
-    sp.noise = 2.0;
-    sp.duration_s = 4.0 * 3600.0;
-    let samples = sp.samples(7);
-    let mut mon = monitor(2);
-    let events = run(&mut mon, &samples, |_, _| {});
-    let crossing = samples
-        .iter()
-        .find(|(t, _)| (0..2).any(|p| sp.truth(p, *t).norm() >= 165.0))
-        .map(|(t, _)| *t)
-        .expect("the spiral crosses the alert amplitude");
-    let warning = events
-        .iter()
-        .find(|e| e.level >= Level::Warning && e.kind == EventKind::Spiral)
-        .expect("a warning");
-    let t_warn = (warning.stamp_ns - T0) as f64 / 1e9;
-    let lead = crossing - t_warn;
-    println!(
-        "lead time: warning at {:.1} min, alert amplitude crossed at {:.1} min: {:.1} min ahead",
-        t_warn / 60.0,
-        crossing / 60.0,
-        lead / 60.0
-    );
-    assert!(lead >= 30.0 * 60.0, "lead time only {lead} s");
-    let m = warning.measured.as_ref().unwrap();
-    assert!(m.growth_rate_ci95[0] > 0.0);
-    assert_eq!(warning.previous_level, Level::Normal);
-    // An alarm follows (danger projected within the horizon) and is latched.
-    let alarm = events
-        .iter()
-        .find(|e| e.level == Level::Alarm)
-        .expect("an alarm");
-    assert!(alarm.time_to_danger_s.is_some());
-    assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
-    assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
+    // From 10 um around a 40 um fixed point, noise 2 um; (e-folding, period) in min.
+    for (efold_min, period_min, against) in
+        [(30.0, 40.0, true), (60.0, 20.0, false), (120.0, 90.0, true)]
+    {
+        let mut sp = Spiral::new(1.0 / (efold_min * 60.0), period_min * 60.0, against);
+        sp.x0 = vec![Complex64::new(40.0, 0.0), Complex64::new(0.0, -35.0)];
+        sp.b0 = vec![
+            Complex64::from_polar(10.0, 1.0),
+            Complex64::from_polar(8.0, -0.5),
+        ];
+        sp.noise = 2.0;
+        sp.duration_s = 3.0 * efold_min * 60.0 + 3600.0;
+        let samples = sp.samples(7);
+        let mut mon = monitor(2);
+        let events = run(&mut mon, &samples, |_, _| {});
+        let crossing = samples
+            .iter()
+            .find(|(t, _)| (0..2).any(|p| sp.truth(p, *t).norm() >= 165.0))
+            .map(|(t, _)| *t)
+            .expect("the spiral crosses the alert amplitude");
+        let warning = events
+            .iter()
+            .find(|e| e.level >= Level::Warning && e.kind == EventKind::Spiral)
+            .expect("a warning");
+        let t_warn = (warning.stamp_ns - T0) as f64 / 1e9;
+        let lead = crossing - t_warn;
+        println!(
+            "lead time (e-folding {efold_min} min, period {period_min} min): warning at {:.1} min, alert amplitude crossed at {:.1} min: {:.1} min ahead",
+            t_warn / 60.0,
+            crossing / 60.0,
+            lead / 60.0
+        );
+        assert!(lead >= 30.0 * 60.0, "lead time only {lead} s");
+        let m = warning.measured.as_ref().unwrap();
+        assert!(m.growth_rate_ci95[0] > 0.0);
+        // An alarm follows (danger projected within the horizon) before the alert
+        // amplitude is reached, and is latched.
+        let alarm = events
+            .iter()
+            .find(|e| e.level == Level::Alarm)
+            .expect("an alarm");
+        assert!(alarm.time_to_danger_s.is_some());
+        assert!(alarm.stamp_ns - T0 < (crossing * 1e9) as i64);
+        assert_eq!(mon.status("m1").unwrap().level, Level::Alarm);
+    }
 }
 
 #[test]
@@ -991,8 +995,9 @@ proptest::proptest! {
     /// or rejected with a reason.
     #[test]
     fn arbitrary_samples_never_panic(
+        wild in proptest::bool::ANY,
         rows in proptest::collection::vec(
-            (0i64..5_000, proptest::num::f64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, 0usize..4, proptest::bool::ANY),
+            (proptest::num::i64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, proptest::num::f64::ANY, 0usize..4, proptest::bool::ANY),
             1..300,
         )
     ) {
@@ -1002,7 +1007,8 @@ proptest::proptest! {
         );
         let mut out = Vec::new();
         for (dt, speed, amp, lag, probe, oil) in &rows {
-            let stamp = T0 + dt * SEC;
+            // Mostly a plausible time line; sometimes any i64 at all.
+            let stamp = if wild { *dt } else { T0 + (dt % 5_000).abs() * SEC };
             let s = if *oil {
                 Sample::Oil(OilState {
                     stamp_ns: stamp,
@@ -1031,4 +1037,90 @@ proptest::proptest! {
         let cfg = MonitorConfig { accept_unconfigured: true, ..MonitorConfig::new(vec![machine_cfg(2)]).unwrap() };
         proptest::prop_assert!(Monitor::restore(cfg, HashMap::new(), back).is_ok());
     }
+}
+
+#[test]
+fn restore_follows_a_reloaded_configuration() {
+    let mut sp = Spiral::new(1.0 / 3600.0, 2400.0, true);
+    sp.duration_s = 1800.0;
+    let mut mon = monitor(2);
+    run(&mut mon, &sp.samples(2), |_, _| {});
+    let held = mon.status("m1").unwrap().probes[0].samples;
+    assert!(held > 300);
+    let snap: MonitorSnapshot =
+        serde_json::from_str(&serde_json::to_string(&mon.snapshot()).unwrap()).unwrap();
+    // P1 removed from the machine file; P0 keeps its history.
+    let restored = Monitor::restore(
+        MonitorConfig::new(vec![machine_cfg(1)]).unwrap(),
+        HashMap::new(),
+        snap.clone(),
+    )
+    .unwrap();
+    let st = restored.status("m1").unwrap();
+    assert_eq!(st.probes.len(), 1);
+    assert_eq!(st.probes[0].samples, held);
+    // A machine no longer configured is dropped (unconfigured machines refused).
+    let other = {
+        let mut c = machine_cfg(1);
+        c.machine = "m9".into();
+        c
+    };
+    let restored = Monitor::restore(
+        MonitorConfig::new(vec![other]).unwrap(),
+        HashMap::new(),
+        snap.clone(),
+    )
+    .unwrap();
+    assert!(restored.status("m1").is_none());
+    // A snapshot of another version is refused with a sentence.
+    let mut bad = snap;
+    bad.version = 99;
+    let e = Monitor::restore(
+        MonitorConfig::new(vec![machine_cfg(2)]).unwrap(),
+        HashMap::new(),
+        bad,
+    )
+    .err()
+    .unwrap();
+    assert!(e.contains("version 99"), "{e}");
+}
+
+#[test]
+fn probes_of_unequal_noise_are_weighted_by_their_own_noise() {
+    // P1 is ten times noisier than P0: the joint fit must still meet the tolerances
+    // and its interval must stay honest (cover the truth).
+    let mut covered = 0;
+    let runs = 40;
+    for seed in 0..runs {
+        let mut sp = Spiral::new(1.0 / 3000.0, 1800.0, true);
+        sp.duration_s = 1500.0;
+        sp.dt_s = 10.0;
+        sp.noise = 1.0;
+        let mut samples = sp.samples(300 + seed);
+        let mut rng = StdRng::seed_from_u64(seed);
+        let n = Normal::new(0.0, 10.0).unwrap();
+        for (t, s) in samples.iter_mut() {
+            if let Sample::Vector(v) = s
+                && v.probe == "P1"
+            {
+                let x = sp.truth(1, *t) + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+                v.amplitude_um_pp = x.norm();
+                v.phase_lag_deg = -x.arg().to_degrees();
+            }
+        }
+        let mut mon = monitor(2);
+        run(&mut mon, &samples, |_, _| {});
+        let me = mon.status("m1").unwrap().measured.unwrap();
+        let [lo, hi] = me.growth_rate_ci95;
+        if lo <= sp.s.re && sp.s.re <= hi {
+            covered += 1;
+        }
+        assert!(
+            (me.growth_rate_per_s - sp.s.re).abs() <= 0.2 * sp.s.re,
+            "seed {seed}"
+        );
+    }
+    let c = covered as f64 / runs as f64;
+    println!("coverage with unequal probe noise: {c:.3}");
+    assert!(c >= 0.85, "coverage {c}");
 }

@@ -47,6 +47,7 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod simulate;
 pub mod verify;
 
 use std::path::Path;
