@@ -30,6 +30,10 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// Reproduce the paper's Table 1 beside its values and a reference.
     Verify(cli::verify::Args),
+    /// The daemon: live monitoring over Zenoh (embedded default without --config).
+    Run(cli::run::RunArgs),
+    /// Publish traces over Zenoh in time order, to feed a running daemon.
+    Play(cli::play::PlayArgs),
 }
 
 fn main() {
@@ -43,6 +47,8 @@ fn main() {
         Command::Estimate(a) => cli::estimate::run(a),
         Command::Verify(a) => cli::verify::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
+        Command::Run(a) => cli::run::run(a),
+        Command::Play(a) => cli::play::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

@@ -47,6 +47,8 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod play;
+pub mod run;
 pub mod simulate;
 pub mod verify;
 
