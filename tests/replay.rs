@@ -172,6 +172,13 @@ fn same_trace_in_both_encodings_gives_the_same_events() {
     assert_eq!(String::from_utf8_lossy(&e1), String::from_utf8_lossy(&e0));
     assert_eq!(String::from_utf8_lossy(&e2), String::from_utf8_lossy(&e1));
     assert_eq!(s1.samples, s2.samples);
+
+    // The simulated pair of replay/: one scenario written in each encoding.
+    let setup = || load_setup(&replay_dir().join("../config/machines/tg9.toml")).unwrap();
+    let (c, _, _) = run(&[replay_dir().join("b8_increasing.mcap")], setup());
+    let (j, _, _) = run(&[replay_dir().join("b8_increasing_json.mcap")], setup());
+    assert!(!c.is_empty());
+    assert_eq!(String::from_utf8_lossy(&c), String::from_utf8_lossy(&j));
 }
 
 #[test]
@@ -269,10 +276,10 @@ fn command_line_replay_is_byte_identical_and_bad_input_exits_2() {
     assert!(stderr.contains("is not an MCAP file"), "{stderr}");
 }
 
-/// `--config` with a machine file runs the model-based Monitor (predictions for the
-/// machine's hot-spot candidates in the events), deterministically.
+/// `--config` takes a machine file or the daemon config naming it; both run the same
+/// model-based Monitor (predictions for the machine's hot-spot candidates in the events).
 #[test]
-fn model_based_replay_from_a_machine_file() {
+fn model_based_replay_from_machine_file_or_daemon_config() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let trace = replay_dir().join("interop_mcap_ros2.mcap");
     let (a, sum, _) = run(
@@ -281,7 +288,7 @@ fn model_based_replay_from_a_machine_file() {
     );
     let (b, _, _) = run(
         std::slice::from_ref(&trace),
-        load_setup(&root.join("config/machines/tg9.toml")).unwrap(),
+        load_setup(&root.join("config/spiralwatch.toml")).unwrap(),
     );
     assert_eq!(a, b);
     let text = String::from_utf8(a).unwrap();

@@ -5,9 +5,9 @@
 //! is drawn only when stderr is a terminal; a one-paragraph summary ends the run.
 //!
 //! Without `--config` the Monitor runs model-free and accepts every machine it sees
-//! (`accept_unconfigured`). `--config` takes a machine file (`config/machines/*.toml`,
-//! with the rotor model it names): that machine is monitored model-based, others are
-//! rejected as unconfigured.
+//! (`accept_unconfigured`). `--config` takes a daemon config (`config/spiralwatch.toml`:
+//! its machines, models and policy) or a single machine file (`config/machines/*.toml`,
+//! with the rotor model it names); machines with a model are monitored model-based.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::{BufWriter, IsTerminal, Write};
@@ -144,11 +144,13 @@ pub fn load_setup(path: &Path) -> Result<Setup, CliError> {
         let config = MonitorConfig::new(vec![m]).map_err(|e| CliError::input(e.to_string()))?;
         Ok(Setup { config, predictors })
     } else {
-        // Daemon configs (`config/spiralwatch.toml`) are read through the daemon's own
-        // loader, which is not on this branch yet; until then name the fix.
-        Err(CliError::input(format!(
-            "config {origin} has no top-level `machine` field: give a machine file (config/machines/*.toml); daemon configs are accepted once the daemon module is merged"
-        )))
+        let cfg = crate::daemon::config::DaemonConfig::load(path, &Default::default())
+            .map_err(|e| CliError::input(e.0))?;
+        let predictors = crate::daemon::models::load_predictors(&cfg).map_err(CliError::input)?;
+        Ok(Setup {
+            config: cfg.monitor,
+            predictors,
+        })
     }
 }
 
