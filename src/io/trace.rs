@@ -256,7 +256,9 @@ struct FileSource {
     offset: u64,
     bytes_read: u64,
     schemas: HashMap<u16, SchemaInfo>,
-    channels: HashMap<u16, ChannelUse>,
+    /// Indexed by channel id (ids are u16; a Vec lookup is cheaper than hashing on
+    /// the per-message path).
+    channels: Vec<Option<ChannelUse>>,
     pending: VecDeque<Item>,
     /// Items of the chunk being read, committed when the whole chunk is good.
     staged: Vec<Item>,
@@ -321,7 +323,7 @@ impl FileSource {
             offset: 8,
             bytes_read: 0,
             schemas: HashMap::new(),
-            channels: HashMap::new(),
+            channels: Vec::new(),
             pending: VecDeque::new(),
             staged: Vec::new(),
             seq: 0,
@@ -532,9 +534,13 @@ impl FileSource {
                 if let mcap::records::Record::Channel(c) = mcap::parse_record(opcode, data)
                     .map_err(|e| format!("bad channel record: {e}"))?
                 {
-                    if !self.channels.contains_key(&c.id) {
+                    let i = usize::from(c.id);
+                    if self.channels.get(i).is_none_or(|u| u.is_none()) {
                         let u = self.classify(&c);
-                        self.channels.insert(c.id, u);
+                        if self.channels.len() <= i {
+                            self.channels.resize(i + 1, None);
+                        }
+                        self.channels[i] = Some(u);
                     }
                 }
             }
@@ -639,7 +645,7 @@ impl FileSource {
     }
 
     fn on_message(&mut self, ch: u16, log_time: u64, payload: &[u8], staged: bool) {
-        let input = match self.channels.get(&ch) {
+        let input = match self.channels.get(usize::from(ch)).and_then(Option::as_ref) {
             None => {
                 self.report.undefined_channel_messages += 1;
                 return;
