@@ -8,6 +8,16 @@
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
 //! - [`daemon`]: `spiralwatch run`, the online shell around the Monitor (Zenoh,
 //!   persistence, signals, systemd).
+//! - [`model`]: the finite-element rotor model (what the machine is), validated, SI.
+//! - [`solve`]: the structure's matrices, thermal eigenvalues (fast and dense),
+//!   natural modes, stability charts, p/q estimation, the Monitor's predictor and the
+//!   slow bow dynamics for simulation.
+//! - [`io`]: one codec for Zenoh payloads and MCAP messages (JSON, CDR), MCAP traces,
+//!   CSV logs.
+//! - [`daemon`]: the tokio shell around the Monitor: Zenoh transport, persistence,
+//!   recorder, systemd notification.
+//! - [`report`]: SVG/HTML pictures: polar trends with the fitted spiral, APHT, levels.
+//! - [`sim`]: physically consistent traces from the model and a scenario.
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
 
 // Index loops mirror the matrix formulas of the FE code; iterator chains would hide them.

@@ -94,7 +94,11 @@ pub struct Singular;
 impl BlockLu {
     /// Storage for `nodes` nodes.
     pub fn new(nodes: usize) -> Self {
-        let lu = Lu4 { a: [[ZERO; 4]; 4], piv: [0, 1, 2, 3], inv: [ZERO; 4] };
+        let lu = Lu4 {
+            a: [[ZERO; 4]; 4],
+            piv: [0, 1, 2, 3],
+            inv: [ZERO; 4],
+        };
         BlockLu {
             lu: vec![lu; nodes],
             x: vec![[[ZERO; 4]; 4]; nodes.saturating_sub(1)],

@@ -128,7 +128,8 @@ pub fn threshold(
         // the chart's resolution.
         let change = (s_new - s).norm();
         let tol = 1e-11 * (q + w.abs());
-        let done = change <= tol || (last_change.is_finite() && change * change / last_change <= tol);
+        let done =
+            change <= tol || (last_change.is_finite() && change * change / last_change <= tol);
         last_change = change;
         s = s_new;
         result = Some((p, w));
