@@ -135,7 +135,15 @@ struct Daemon {
 
 impl Daemon {
     fn start(config: &Path, port: u16, state: &Path) -> Daemon {
-        let mut child = Command::new(BIN)
+        Self::start_env(config, port, state, &[])
+    }
+
+    fn start_env(config: &Path, port: u16, state: &Path, env: &[(&str, &str)]) -> Daemon {
+        // Through `sh -c exec` so WATCHDOG_PID can name the daemon's own pid, as systemd
+        // sets it (sd-notify ignores WATCHDOG_USEC meant for another process).
+        let mut child = Command::new("sh")
+            .args(["-c", "export WATCHDOG_PID=$$; exec \"$0\" \"$@\"", BIN])
+            .envs(env.iter().copied())
             .args(["run", "--config"])
             .arg(config)
             .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
@@ -501,7 +509,51 @@ async fn sighup_with_a_broken_config_keeps_the_old_one() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write_config(dir.path(), false, false);
     let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    // Stand in for systemd: a notify socket and a 0.2 s watchdog.
+    let sock_path = dir.path().join("notify.sock");
+    let sock = std::os::unix::net::UnixDatagram::bind(&sock_path).unwrap();
+    let d = Daemon::start_env(
+        &cfg,
+        port,
+        &dir.path().join("state"),
+        &[
+            ("NOTIFY_SOCKET", sock_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "200000"),
+        ],
+    );
+    // Read it all the time, as systemd does (a full datagram queue would block the
+    // daemon's sd_notify calls).
+    let notified = Arc::new(Mutex::new(String::new()));
+    {
+        let n = notified.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while let Ok(k) = sock.recv(&mut buf) {
+                let mut g = n.lock().unwrap();
+                g.push_str(&String::from_utf8_lossy(&buf[..k]));
+                g.push('\n');
+            }
+        });
+    }
+    let notes = |_: &(), until: &str| {
+        let deadline = Instant::now() + Duration::from_secs(15);
+        loop {
+            let all = notified.lock().unwrap().clone();
+            if all.contains(until) {
+                return all;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no {until} from the daemon: {all}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    let got = notes(&(), "WATCHDOG=1");
+    assert!(
+        got.contains("READY=1") && got.contains("STATUS=watching 1 machine"),
+        "{got}"
+    );
     let c = Client::connect(port).await;
 
     let good = std::fs::read_to_string(&cfg).unwrap();
@@ -532,6 +584,7 @@ async fn sighup_with_a_broken_config_keeps_the_old_one() {
     assert_eq!(t1, 122, "reload must keep tg1's history");
     drop(c);
     assert_eq!(d.stop(), Some(0));
+    assert!(notes(&(), "STOPPING=1").contains("STOPPING=1"));
 }
 
 #[tokio::test(flavor = "multi_thread")]
