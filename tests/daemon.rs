@@ -680,3 +680,61 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
     drop(c);
     assert_eq!(d.stop(), Some(0));
 }
+
+/// Issue 5's acceptance in its own words: `play` of a trace from `replay/` into a running
+/// daemon gives over Zenoh exactly the events that the `replay` command gives for it,
+/// with the same (model-based) configuration.
+#[tokio::test(flavor = "multi_thread")]
+async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("spiralwatch.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[[machines]]\nfile = \"{}\"\n",
+            root.join("config/machines/tg9.toml").display()
+        ),
+    )
+    .unwrap();
+    let trace = root.join("replay/oil_step.mcap");
+    let out = dir.path().join("replay.jsonl");
+    let st = Command::new(BIN)
+        .args(["replay", "--no-progress", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg(&trace)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let expected: Vec<Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(
+        expected.iter().any(|e| e["level"] == "alarm"),
+        "the oil-step trace must raise an alarm: {:?}",
+        levels(&expected)
+    );
+    let mut r = TraceReader::open(&[trace.clone()]).unwrap();
+    let mut n = 0u64;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    play(&trace, port);
+    c.wait_samples(n).await;
+    let got = c.take();
+    assert_eq!(levels(&got), levels(&expected));
+    assert_eq!(
+        got, expected,
+        "events over zenoh differ from the replay command's"
+    );
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
