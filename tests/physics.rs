@@ -681,3 +681,84 @@ fn tg9_toml_carries_the_reference_numbers() {
     assert_eq!(m.hot_spots[0].node, 215);
     assert_eq!(m.hot_spots[1].node, 222);
 }
+
+#[test]
+fn estimate_command_recovers_q_and_p_from_a_heat_up_history() {
+    // A bow heated at c = 2e-7 m/s, removed at q = 1/600 1/s, seen every 30 s for 2 h.
+    let (c, q) = (2e-7f64, 1.0 / 600.0);
+    let dir = tempfile::tempdir().unwrap();
+    let hist = dir.path().join("heatup.csv");
+    let mut text = String::from("time_s,deflection\n");
+    for k in 0..=240 {
+        let t = 30.0 * k as f64;
+        text.push_str(&format!("{t},{}\n", c / q * (1.0 - (-q * t).exp())));
+    }
+    std::fs::write(&hist, text).unwrap();
+    // Orbit radius 10 um at 3000 rpm: p = c / (Omega rho), eq. (25).
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
+        .args([
+            "estimate",
+            "--history",
+            hist.to_str().unwrap(),
+            "--speed-rpm",
+            "3000",
+            "--orbit-radius-m",
+            "1e-5",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ls = &v["least_squares"];
+    assert!(rel(ls["q_per_s"].as_f64().unwrap(), q) < 1e-4, "{v}");
+    let p = c / (100.0 * std::f64::consts::PI * 1e-5);
+    assert!(rel(ls["p"].as_f64().unwrap(), p) < 1e-4, "{v}");
+    // The two-point formulas (23, 24) with rho_inf taken as the last sample are close
+    // but biased, the history having reached 1 - e^-12 of its final value.
+    assert!(
+        rel(v["two_point"]["q_per_s"].as_f64().unwrap(), q) < 1e-2,
+        "{v}"
+    );
+    // A history with a bad row is bad input.
+    std::fs::write(&hist, "time_s,deflection\n0,0\n30,abc\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
+        .args([
+            "estimate",
+            "--history",
+            hist.to_str().unwrap(),
+            "--speed-rpm",
+            "3000",
+            "--orbit-radius-m",
+            "1e-5",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("line 3"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn verify_command_exits_zero_and_prints_table1() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
+        .args(["verify", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["pass"], true);
+    assert_eq!(v["table1"].as_array().unwrap().len(), 4);
+}
