@@ -2,31 +2,58 @@
 //! partial pivoting inside each 4x4 pivot block. A shaft train is a chain of nodes, so
 //! this costs O(nodes) and a thermal eigenvalue of a 1000-DOF train a few
 //! factorisations of a few tens of microseconds.
+//!
+//! The factorisation is *twisted* at a node `t`: nodes `0..t` are eliminated from the
+//! start of the train, nodes `t+1..n` from its end, and the two meet in a 4x4 block at
+//! `t`. It solves any right-hand side; when the right-hand side is zero outside a few
+//! nodes and only node `t` (or a few nodes near it) is wanted, as for the thermal
+//! receptance at a hot spot, the solve touches only those nodes.
+//!
+//! The blocks are filled from the prepared real coefficients inside the elimination
+//! sweep (no separate fill pass), and stored as separate real and imaginary parts so
+//! that the 4x4 row operations vectorise.
 
 use num_complex::Complex64 as C64;
 
-use super::structure::{CBlock, ZBlocks};
-
-const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+use super::structure::{PreparedZ, SoaBlock};
 
 /// LU of one 4x4 block with row pivoting.
 #[derive(Debug, Clone, Copy)]
 struct Lu4 {
-    a: CBlock,
-    piv: [usize; 4],
-    /// Reciprocals of the pivots: complex division is slow, and each factorisation
-    /// would otherwise divide 20 times per node.
-    inv: [C64; 4],
+    /// Unit lower factor below the diagonal, upper factor on and above it.
+    a: SoaBlock,
+    piv: [u8; 4],
+    /// Reciprocals of the pivots (real and imaginary parts): complex division is slow.
+    inv_re: [f64; 4],
+    inv_im: [f64; 4],
 }
 
-fn lu4(mut a: CBlock) -> Option<Lu4> {
-    let mut piv = [0, 1, 2, 3];
-    let mut invs = [ZERO; 4];
+const LU_ZERO: Lu4 = Lu4 {
+    a: SoaBlock::ZERO,
+    piv: [0, 1, 2, 3],
+    inv_re: [0.0; 4],
+    inv_im: [0.0; 4],
+};
+
+/// `x -= (ar + i ai) y` on a row of 4 complex entries.
+#[inline(always)]
+fn row_sub(xr: &mut [f64; 4], xi: &mut [f64; 4], ar: f64, ai: f64, yr: &[f64; 4], yi: &[f64; 4]) {
+    for j in 0..4 {
+        xr[j] -= ar * yr[j] - ai * yi[j];
+        xi[j] -= ar * yi[j] + ai * yr[j];
+    }
+}
+
+#[inline]
+fn lu4(mut a: SoaBlock) -> Option<Lu4> {
+    let mut piv = [0u8, 1, 2, 3];
+    let mut inv_re = [0.0; 4];
+    let mut inv_im = [0.0; 4];
     for k in 0..4 {
         let mut p = k;
-        let mut best = a[k][k].norm_sqr();
-        for (r, row) in a.iter().enumerate().skip(k + 1) {
-            let v = row[k].norm_sqr();
+        let mut best = a.re[k][k] * a.re[k][k] + a.im[k][k] * a.im[k][k];
+        for r in k + 1..4 {
+            let v = a.re[r][k] * a.re[r][k] + a.im[r][k] * a.im[r][k];
             if v > best {
                 best = v;
                 p = r;
@@ -36,55 +63,128 @@ fn lu4(mut a: CBlock) -> Option<Lu4> {
             return None;
         }
         if p != k {
-            a.swap(p, k);
+            a.re.swap(p, k);
+            a.im.swap(p, k);
             piv.swap(p, k);
         }
-        let inv = C64::new(1.0, 0.0) / a[k][k];
-        invs[k] = inv;
+        let inv = C64::new(1.0, 0.0) / C64::new(a.re[k][k], a.im[k][k]);
+        inv_re[k] = inv.re;
+        inv_im[k] = inv.im;
         for r in k + 1..4 {
-            let f = a[r][k] * inv;
-            a[r][k] = f;
+            let (xr, xi) = (a.re[r][k], a.im[r][k]);
+            let fr = xr * inv.re - xi * inv.im;
+            let fi = xr * inv.im + xi * inv.re;
+            a.re[r][k] = fr;
+            a.im[r][k] = fi;
             for c in k + 1..4 {
-                let t = a[k][c];
-                a[r][c] -= f * t;
+                let (tr, ti) = (a.re[k][c], a.im[k][c]);
+                a.re[r][c] -= fr * tr - fi * ti;
+                a.im[r][c] -= fr * ti + fi * tr;
             }
         }
     }
-    Some(Lu4 { a, piv, inv: invs })
+    Some(Lu4 {
+        a,
+        piv,
+        inv_re,
+        inv_im,
+    })
 }
 
 impl Lu4 {
+    /// `S^-1 B` for a 4x4 block `B`, row operations on whole rows.
+    #[inline(always)]
+    fn solve_block(&self, b: &SoaBlock) -> SoaBlock {
+        let mut x = SoaBlock::ZERO;
+        for i in 0..4 {
+            x.re[i] = b.re[self.piv[i] as usize];
+            x.im[i] = b.im[self.piv[i] as usize];
+        }
+        for r in 1..4 {
+            for c in 0..r {
+                let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
+                let (yr, yi) = (x.re[c], x.im[c]);
+                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+            }
+        }
+        for r in (0..4).rev() {
+            for c in r + 1..4 {
+                let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
+                let (yr, yi) = (x.re[c], x.im[c]);
+                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+            }
+            let (vr, vi) = (self.inv_re[r], self.inv_im[r]);
+            for j in 0..4 {
+                let (xr, xi) = (x.re[r][j], x.im[r][j]);
+                x.re[r][j] = xr * vr - xi * vi;
+                x.im[r][j] = xr * vi + xi * vr;
+            }
+        }
+        x
+    }
+
+    /// `S^-1 b` for one vector of 4 entries.
+    #[inline]
     fn solve(&self, b: &[C64; 4]) -> [C64; 4] {
         let mut x = [
-            b[self.piv[0]],
-            b[self.piv[1]],
-            b[self.piv[2]],
-            b[self.piv[3]],
+            b[self.piv[0] as usize],
+            b[self.piv[1] as usize],
+            b[self.piv[2] as usize],
+            b[self.piv[3] as usize],
         ];
         for r in 1..4 {
             for c in 0..r {
-                let t = self.a[r][c] * x[c];
+                let t = self.a.get(r, c) * x[c];
                 x[r] -= t;
             }
         }
         for r in (0..4).rev() {
             for c in r + 1..4 {
-                let t = self.a[r][c] * x[c];
+                let t = self.a.get(r, c) * x[c];
                 x[r] -= t;
             }
-            x[r] *= self.inv[r];
+            x[r] *= C64::new(self.inv_re[r], self.inv_im[r]);
         }
         x
+    }
+}
+
+/// `s -= a x` for 4x4 blocks.
+#[inline(always)]
+fn sub_product(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
+    for r in 0..4 {
+        for p in 0..4 {
+            let (ar, ai) = (a.re[r][p], a.im[r][p]);
+            row_sub(&mut s.re[r], &mut s.im[r], ar, ai, &x.re[p], &x.im[p]);
+        }
+    }
+}
+
+/// `r -= a x` for a block and a vector of 4.
+#[inline(always)]
+fn sub_mat_vec(r: &mut [C64], a: &SoaBlock, x: &[C64]) {
+    for (i, ri) in r.iter_mut().enumerate().take(4) {
+        let mut acc = C64::new(0.0, 0.0);
+        for p in 0..4 {
+            acc += a.get(i, p) * x[p];
+        }
+        *ri -= acc;
     }
 }
 
 /// A factorised `Z(lambda)`: reusable storage, no allocation per factorisation.
 #[derive(Debug, Clone)]
 pub struct BlockLu {
+    /// Twist node.
+    t: usize,
+    /// Pivot blocks: forward Schur complements `S_k` (k < t), the meeting block `W`
+    /// (k = t), backward Schur complements `T_k` (k > t).
     lu: Vec<Lu4>,
-    /// `S_k^-1 U_k`.
-    x: Vec<CBlock>,
-    lower: Vec<CBlock>,
+    /// `X_k = S_k^-1 U_k` (k < t), `Y_k = T_k^-1 L_{k-1}` (k > t).
+    x: Vec<SoaBlock>,
+    /// The couplings the right-hand side passes through: `L_k` (rows k+1, columns k)
+    /// for k < t, `U_k` (rows k, columns k+1) for k >= t.
+    off: Vec<SoaBlock>,
 }
 
 /// `Z(lambda)` is singular (lambda is an eigenvalue of the structure).
@@ -94,47 +194,65 @@ pub struct Singular;
 impl BlockLu {
     /// Storage for `nodes` nodes.
     pub fn new(nodes: usize) -> Self {
-        let lu = Lu4 { a: [[ZERO; 4]; 4], piv: [0, 1, 2, 3], inv: [ZERO; 4] };
         BlockLu {
-            lu: vec![lu; nodes],
-            x: vec![[[ZERO; 4]; 4]; nodes.saturating_sub(1)],
-            lower: vec![[[ZERO; 4]; 4]; nodes.saturating_sub(1)],
+            t: nodes.saturating_sub(1),
+            lu: vec![LU_ZERO; nodes],
+            x: vec![SoaBlock::ZERO; nodes],
+            off: vec![SoaBlock::ZERO; nodes],
         }
     }
 
-    /// Factorise `z` in place of any earlier factorisation.
-    pub fn factor(&mut self, z: &ZBlocks) -> Result<(), Singular> {
-        let n = z.diag.len();
-        let mut s = z.diag[0];
-        for k in 0..n {
-            self.lu[k] = lu4(s).ok_or(Singular)?;
-            if k + 1 == n {
-                break;
-            }
-            // X_k = S_k^-1 U_k, column by column.
-            let u = &z.upper[k];
-            let mut xk = [[ZERO; 4]; 4];
-            for c in 0..4 {
-                let col = self.lu[k].solve(&[u[0][c], u[1][c], u[2][c], u[3][c]]);
-                for r in 0..4 {
-                    xk[r][c] = col[r];
-                }
-            }
+    /// The twist node of the last factorisation.
+    pub fn twist(&self) -> usize {
+        self.t
+    }
+
+    /// Factorise `Z(lambda)` of `z`, twisted at node `twist` (clamped to the last
+    /// node), in place of any earlier factorisation.
+    pub fn factor(&mut self, z: &PreparedZ, lambda: C64, twist: usize) -> Result<(), Singular> {
+        let n = z.len();
+        if n == 0 {
+            return Ok(());
+        }
+        let t = twist.min(n - 1);
+        self.t = t;
+        let l2 = lambda * lambda;
+        // Forward: S_0 = D_0, X_k = S_k^-1 U_k, S_{k+1} = D_{k+1} - L_k X_k.
+        let mut s = z.diag(0, lambda, l2);
+        for k in 0..t {
+            let lu = lu4(s).ok_or(Singular)?;
+            let nc = &z.nodes[k];
+            let u = nc.upper.eval(lambda, l2);
+            let l = nc.lower.eval(lambda, l2);
+            let xk = lu.solve_block(&u);
+            s = z.diag(k + 1, lambda, l2);
+            sub_product(&mut s, &l, &xk);
+            self.lu[k] = lu;
             self.x[k] = xk;
-            self.lower[k] = z.lower[k];
-            // S_{k+1} = D_{k+1} - L_k X_k.
-            s = z.diag[k + 1];
-            let l = &z.lower[k];
-            for r in 0..4 {
-                for c in 0..4 {
-                    let mut acc = ZERO;
-                    for p in 0..4 {
-                        acc += l[r][p] * xk[p][c];
-                    }
-                    s[r][c] -= acc;
+            self.off[k] = l;
+        }
+        // Backward: T_{n-1} = D_{n-1}, Y_k = T_k^-1 L_{k-1}, T_{k-1} = D_{k-1} - U_{k-1} Y_k;
+        // the last update goes into S_t, giving W.
+        if t + 1 < n {
+            let mut tb = z.diag(n - 1, lambda, l2);
+            for k in (t + 1..n).rev() {
+                let lu = lu4(tb).ok_or(Singular)?;
+                let nc = &z.nodes[k - 1];
+                let u = nc.upper.eval(lambda, l2);
+                let l = nc.lower.eval(lambda, l2);
+                let yk = lu.solve_block(&l);
+                if k - 1 > t {
+                    tb = z.diag(k - 1, lambda, l2);
+                    sub_product(&mut tb, &u, &yk);
+                } else {
+                    sub_product(&mut s, &u, &yk);
                 }
+                self.lu[k] = lu;
+                self.x[k] = yk;
+                self.off[k - 1] = u;
             }
         }
+        self.lu[t] = lu4(s).ok_or(Singular)?;
         Ok(())
     }
 
@@ -147,14 +265,14 @@ impl BlockLu {
             let mut sign = 1.0;
             let mut p = lu.piv;
             for i in 0..4 {
-                while p[i] != i {
-                    let j = p[i];
+                while p[i] as usize != i {
+                    let j = p[i] as usize;
                     p.swap(i, j);
                     sign = -sign;
                 }
             }
             for i in 0..4 {
-                acc += lu.a[i][i].ln();
+                acc += lu.a.get(i, i).ln();
             }
             if sign < 0.0 {
                 acc += C64::new(0.0, std::f64::consts::PI);
@@ -166,30 +284,228 @@ impl BlockLu {
     /// Solve `Z x = b` in place (`b` node by node, 4 entries per node).
     pub fn solve_in_place(&self, b: &mut [C64]) {
         let n = self.lu.len();
-        // Forward: y_k = S_k^-1 (b_k - L_{k-1} y_{k-1}).
+        if n > 0 {
+            self.solve_sparse(b, 0, n - 1, 0, n - 1);
+        }
+    }
+
+    /// Solve `Z x = b` in place when `b` is zero outside nodes `first..=last`, giving
+    /// `x` only at nodes `lo..=hi` (the other entries of `b` are left meaningless).
+    /// Cost proportional to the nodes between these and the twist node.
+    pub fn solve_sparse(&self, b: &mut [C64], first: usize, last: usize, lo: usize, hi: usize) {
+        let n = self.lu.len();
+        if n == 0 {
+            return;
+        }
+        let t = self.t;
+        let last = last.min(n - 1);
+        let hi = hi.min(n - 1);
+        let node = |b: &mut [C64], k: usize| -> [C64; 4] {
+            [b[4 * k], b[4 * k + 1], b[4 * k + 2], b[4 * k + 3]]
+        };
+        // Forward over the nonzero part before t: y_k = S_k^-1 (b_k - L_{k-1} y_{k-1}).
+        let fwd = first < t;
+        if fwd {
+            for k in first..t {
+                if k > first {
+                    let (prev, cur) = b.split_at_mut(4 * k);
+                    sub_mat_vec(&mut cur[..4], &self.off[k - 1], &prev[4 * (k - 1)..]);
+                }
+                let y = self.lu[k].solve(&node(b, k));
+                b[4 * k..4 * k + 4].copy_from_slice(&y);
+            }
+        }
+        // Backward over the nonzero part after t: z_k = T_k^-1 (b_k - U_k z_{k+1}).
+        let bwd = last > t;
+        if bwd {
+            for k in (t + 1..=last).rev() {
+                if k < last {
+                    let (cur, next) = b.split_at_mut(4 * (k + 1));
+                    sub_mat_vec(&mut cur[4 * k..], &self.off[k], next);
+                }
+                let y = self.lu[k].solve(&node(b, k));
+                b[4 * k..4 * k + 4].copy_from_slice(&y);
+            }
+        }
+        // The meeting block.
+        if t > 0 && fwd {
+            let (prev, cur) = b.split_at_mut(4 * t);
+            sub_mat_vec(&mut cur[..4], &self.off[t - 1], &prev[4 * (t - 1)..]);
+        }
+        if t + 1 < n && bwd {
+            let (cur, next) = b.split_at_mut(4 * (t + 1));
+            sub_mat_vec(&mut cur[4 * t..], &self.off[t], next);
+        }
+        let y = self.lu[t].solve(&node(b, t));
+        b[4 * t..4 * t + 4].copy_from_slice(&y);
+        // Outward: x_k = y_k - X_k x_{k+1} (k < t), x_k = z_k - Y_k x_{k-1} (k > t).
+        // Nodes before `first` (after `last`) have y_k = 0 (z_k = 0).
+        for k in (lo..t).rev() {
+            if k < first {
+                b[4 * k..4 * k + 4].fill(C64::new(0.0, 0.0));
+            }
+            let (cur, next) = b.split_at_mut(4 * (k + 1));
+            sub_mat_vec(&mut cur[4 * k..], &self.x[k], next);
+        }
+        for k in t + 1..=hi {
+            if k > last {
+                b[4 * k..4 * k + 4].fill(C64::new(0.0, 0.0));
+            }
+            let (prev, cur) = b.split_at_mut(4 * k);
+            sub_mat_vec(&mut cur[..4], &self.x[k], &prev[4 * (k - 1)..]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::RotorModel;
+    use crate::solve::structure::{OperatingPoint, Structure, ZBlocks, bearing_states};
+
+    fn tg9() -> (Structure, PreparedZ, ZBlocks, C64) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models/tg9.toml");
+        let model = RotorModel::load(&path).expect("tg9 model");
+        let s = Structure::new(&model);
+        let op = OperatingPoint {
+            speed_rad_s: 314.159,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(&model, &op);
+        let lambda = C64::new(-2e-3, 314.0);
+        let mut z = ZBlocks::new(s.nodes);
+        z.fill(&s, &b, op.speed_rad_s, lambda);
+        let p = PreparedZ::new(&s, &b, op.speed_rad_s);
+        (s, p, z, lambda)
+    }
+
+    /// `Z x` with the reference blocks.
+    fn mul(z: &ZBlocks, x: &[C64]) -> Vec<C64> {
+        let n = z.diag.len();
+        let mut y = vec![C64::new(0.0, 0.0); 4 * n];
         for k in 0..n {
-            let mut r = [b[4 * k], b[4 * k + 1], b[4 * k + 2], b[4 * k + 3]];
-            if k > 0 {
-                let l = &self.lower[k - 1];
-                for (i, ri) in r.iter_mut().enumerate() {
-                    for p in 0..4 {
-                        *ri -= l[i][p] * b[4 * (k - 1) + p];
+            for i in 0..4 {
+                for j in 0..4 {
+                    y[4 * k + i] += z.diag[k][i][j] * x[4 * k + j];
+                    if k + 1 < n {
+                        y[4 * k + i] += z.upper[k][i][j] * x[4 * (k + 1) + j];
+                        y[4 * (k + 1) + i] += z.lower[k][i][j] * x[4 * k + j];
                     }
                 }
             }
-            let y = self.lu[k].solve(&r);
-            b[4 * k..4 * k + 4].copy_from_slice(&y);
         }
-        // Backward: x_k = y_k - X_k x_{k+1}.
-        for k in (0..n.saturating_sub(1)).rev() {
-            let x = &self.x[k];
+        y
+    }
+
+    #[test]
+    fn prepared_blocks_are_the_reference_fill() {
+        let (_, p, z, lambda) = tg9();
+        let l2 = lambda * lambda;
+        for k in 0..p.len() {
+            let d = p.diag(k, lambda, l2);
             for i in 0..4 {
-                let mut acc = ZERO;
-                for p in 0..4 {
-                    acc += x[i][p] * b[4 * (k + 1) + p];
+                for j in 0..4 {
+                    let r = z.diag[k][i][j];
+                    assert!(
+                        (d.get(i, j) - r).norm() <= 1e-12 * (r.norm() + 1.0),
+                        "node {k}"
+                    );
+                    if k + 1 < p.len() {
+                        let u = p.nodes[k].upper.eval(lambda, l2).get(i, j);
+                        let l = p.nodes[k].lower.eval(lambda, l2).get(i, j);
+                        assert!((u - z.upper[k][i][j]).norm() <= 1e-12 * (u.norm() + 1.0));
+                        assert!((l - z.lower[k][i][j]).norm() <= 1e-12 * (l.norm() + 1.0));
+                    }
                 }
-                b[4 * k + i] -= acc;
             }
         }
+    }
+
+    #[test]
+    fn twisted_solves_have_small_residual_and_agree_for_every_twist() {
+        let (_, p, z, lambda) = tg9();
+        let n = p.len();
+        let b: Vec<C64> = (0..4 * n)
+            .map(|i| C64::new((i as f64 * 0.37).sin() * 1e6, (i as f64 * 0.11).cos() * 1e6))
+            .collect();
+        let mut lu = BlockLu::new(n);
+        let mut reference: Option<(Vec<C64>, C64)> = None;
+        for t in [0, 1, n / 3, n - 2, n - 1, n + 5] {
+            lu.factor(&p, lambda, t).unwrap();
+            let mut x = b.clone();
+            lu.solve_in_place(&mut x);
+            let r = mul(&z, &x);
+            let bn = b.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let err = r
+                .iter()
+                .zip(&b)
+                .map(|(a, c)| (a - c).norm())
+                .fold(0.0, f64::max);
+            assert!(err <= 1e-9 * bn, "residual {err} at twist {t}");
+            let ld = lu.log_det();
+            match &reference {
+                None => reference = Some((x, ld)),
+                Some((x0, ld0)) => {
+                    let xn = x0.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                    let d = x
+                        .iter()
+                        .zip(x0)
+                        .map(|(a, c)| (a - c).norm())
+                        .fold(0.0, f64::max);
+                    assert!(d <= 1e-9 * xn, "twist {t} differs by {d}");
+                    // Same determinant (log up to multiples of 2 pi i).
+                    assert!((ld.re - ld0.re).abs() <= 1e-9 * ld0.re.abs());
+                    let turns = (ld.im - ld0.im) / (2.0 * std::f64::consts::PI);
+                    assert!((turns - turns.round()).abs() <= 1e-6);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_solve_gives_the_full_solution_at_the_wanted_nodes() {
+        let (_, p, _, lambda) = tg9();
+        let n = p.len();
+        let mut lu = BlockLu::new(n);
+        for (first, last, t, lo, hi) in [
+            (10, 14, 12, 12, 12),
+            (10, 14, 40, 40, 40),
+            (100, 104, 40, 30, 50),
+            (0, 3, n - 1, n - 1, n - 1),
+            (n - 3, n - 1, 0, 0, 2),
+        ] {
+            let mut b = vec![C64::new(0.0, 0.0); 4 * n];
+            for (i, v) in b
+                .iter_mut()
+                .enumerate()
+                .take(4 * (last + 1))
+                .skip(4 * first)
+            {
+                *v = C64::new(1e5 * (i as f64).sin(), 3e4);
+            }
+            lu.factor(&p, lambda, t).unwrap();
+            let mut full = b.clone();
+            lu.solve_in_place(&mut full);
+            let mut sparse = b.clone();
+            lu.solve_sparse(&mut sparse, first, last, lo, hi);
+            let xn = full.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            for k in lo..=hi {
+                for i in 0..4 {
+                    let d = (full[4 * k + i] - sparse[4 * k + i]).norm();
+                    assert!(
+                        d <= 1e-12 * xn,
+                        "node {k} of case {first}..{last} twist {t}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn singular_block_is_reported() {
+        let (_, p, _, _) = tg9();
+        let mut lu = BlockLu::new(p.len());
+        // lambda = NaN makes every block unusable.
+        assert_eq!(lu.factor(&p, C64::new(f64::NAN, 0.0), 3), Err(Singular));
     }
 }

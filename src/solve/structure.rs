@@ -337,3 +337,290 @@ impl ZBlocks {
         }
     }
 }
+
+/// A complex 4x4 node block stored as separate real and imaginary parts
+/// (structure of arrays), so that row operations on it vectorise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoaBlock {
+    /// Real parts, `re[row][col]`.
+    pub re: Block,
+    /// Imaginary parts, `im[row][col]`.
+    pub im: Block,
+}
+
+impl SoaBlock {
+    /// The zero block.
+    pub const ZERO: SoaBlock = SoaBlock {
+        re: [[0.0; 4]; 4],
+        im: [[0.0; 4]; 4],
+    };
+
+    /// Entry (r, c) as a complex number.
+    pub fn get(&self, r: usize, c: usize) -> C64 {
+        C64::new(self.re[r][c], self.im[r][c])
+    }
+
+    /// Add `v` to entry (r, c).
+    pub fn add(&mut self, r: usize, c: usize, v: C64) {
+        self.re[r][c] += v.re;
+        self.im[r][c] += v.im;
+    }
+}
+
+/// The real coefficient blocks `(M, D, K)` of one node coupling, with
+/// `Z(lambda) = lambda^2 M + lambda D + K`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coeffs {
+    /// Mass, kg (kg m^2 for rotations).
+    pub m: Block,
+    /// Damping including `Omega G`, N s/m.
+    pub d: Block,
+    /// Stiffness, N/m.
+    pub k: Block,
+}
+
+impl Coeffs {
+    const ZERO: Coeffs = Coeffs {
+        m: [[0.0; 4]; 4],
+        d: [[0.0; 4]; 4],
+        k: [[0.0; 4]; 4],
+    };
+
+    /// `lambda^2 M + lambda D + K` with `l2 = lambda^2`.
+    #[inline(always)]
+    pub fn eval(&self, lambda: C64, l2: C64) -> SoaBlock {
+        let mut out = SoaBlock::ZERO;
+        for i in 0..4 {
+            for j in 0..4 {
+                let (m, d, k) = (self.m[i][j], self.d[i][j], self.k[i][j]);
+                out.re[i][j] = l2.re * m + lambda.re * d + k;
+                out.im[i][j] = l2.im * m + lambda.im * d;
+            }
+        }
+        out
+    }
+}
+
+/// The node blocks of one node: its diagonal block and its couplings to the next node.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeCoeffs {
+    /// Node k with itself.
+    pub diag: Coeffs,
+    /// Rows of node k, columns of node k+1 (zero for the last node).
+    pub upper: Coeffs,
+    /// Rows of node k+1, columns of node k (zero for the last node).
+    pub lower: Coeffs,
+}
+
+/// A bearing with a pedestal, whose condensed dynamic stiffness is rational in lambda
+/// and so is added per lambda.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PedestalBearing {
+    /// Shaft node.
+    pub node: usize,
+    /// Film coefficients.
+    pub film: BearingCoefficients,
+    /// Pedestal mass kg; kh, kv N/m; ch, cv N s/m.
+    pub pedestal: [f64; 5],
+    /// Whether h and v of the node are held (then the entry is not added).
+    pub fixed: [bool; 2],
+}
+
+impl PedestalBearing {
+    /// `Zb - Zb (Zb + Zp)^-1 Zb` on the node's translations: the film in series with
+    /// the pedestal's own dynamic stiffness `Zp`.
+    #[inline]
+    pub fn condensed(&self, lambda: C64, l2: C64) -> [[C64; 2]; 2] {
+        let mut zb = [[C64::new(0.0, 0.0); 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                zb[i][j] = self.film.k[i][j] + lambda * self.film.c[i][j];
+            }
+        }
+        let [m, kh, kv, ch, cv] = self.pedestal;
+        let zp = [l2 * m + lambda * ch + kh, l2 * m + lambda * cv + kv];
+        let a = [[zb[0][0] + zp[0], zb[0][1]], [zb[1][0], zb[1][1] + zp[1]]];
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let inv = [
+            [a[1][1] / det, -a[0][1] / det],
+            [-a[1][0] / det, a[0][0] / det],
+        ];
+        let mut t = [[C64::new(0.0, 0.0); 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                let mut acc = C64::new(0.0, 0.0);
+                for p in 0..2 {
+                    for q in 0..2 {
+                        acc += zb[i][p] * inv[p][q] * zb[q][j];
+                    }
+                }
+                t[i][j] = zb[i][j] - acc;
+            }
+        }
+        t
+    }
+}
+
+/// `Z(lambda)` of a structure at one operating point (speed and bearing states), as
+/// real coefficient blocks: the speed- and film-dependent parts (`Omega G`, bearings
+/// without pedestal, supports) are folded in once, so that each lambda costs one
+/// `lambda^2 M + lambda D + K` per block plus the pedestals. Same matrix as
+/// [`ZBlocks::fill`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedZ {
+    /// Speed Omega, rad/s, this was prepared for.
+    pub omega: f64,
+    /// Bearing states this was prepared for.
+    pub bearings: Vec<BearingState>,
+    /// Per node.
+    pub nodes: Vec<NodeCoeffs>,
+    /// Bearings with pedestals, added per lambda.
+    pub pedestals: Vec<PedestalBearing>,
+    /// Per node: does a pedestal bearing sit there?
+    has_pedestal: Vec<bool>,
+}
+
+impl PreparedZ {
+    /// Prepare `Z` of `s` with `bearings` at speed `omega` (rad/s).
+    pub fn new(s: &Structure, bearings: &[BearingState], omega: f64) -> Self {
+        let n = s.nodes;
+        let blk = |t: &BlockTridiag, which: usize, k: usize| -> Block {
+            match which {
+                0 => t.diag[k],
+                1 => t.upper[k],
+                _ => t.lower[k],
+            }
+        };
+        let mut nodes = vec![
+            NodeCoeffs {
+                diag: Coeffs::ZERO,
+                upper: Coeffs::ZERO,
+                lower: Coeffs::ZERO,
+            };
+            n
+        ];
+        for (k, nc) in nodes.iter_mut().enumerate() {
+            for which in 0..3 {
+                if which > 0 && k + 1 >= n {
+                    continue;
+                }
+                let (m, c, g, kk) = (
+                    blk(&s.m, which, k),
+                    blk(&s.c, which, k),
+                    blk(&s.g, which, k),
+                    blk(&s.k, which, k),
+                );
+                let mut co = Coeffs::ZERO;
+                for i in 0..4 {
+                    for j in 0..4 {
+                        co.m[i][j] = m[i][j];
+                        co.d[i][j] = c[i][j] + omega * g[i][j];
+                        co.k[i][j] = kk[i][j];
+                    }
+                }
+                match which {
+                    0 => nc.diag = co,
+                    1 => nc.upper = co,
+                    _ => nc.lower = co,
+                }
+            }
+        }
+        let mut pedestals = Vec::new();
+        for b in bearings {
+            match b.pedestal {
+                None => {
+                    let d = &mut nodes[b.node].diag;
+                    for i in 0..2 {
+                        for j in 0..2 {
+                            d.k[i][j] += b.film.k[i][j];
+                            d.d[i][j] += b.film.c[i][j];
+                        }
+                    }
+                }
+                Some(p) => pedestals.push(PedestalBearing {
+                    node: b.node,
+                    film: b.film,
+                    pedestal: p,
+                    fixed: s.fixed[b.node],
+                }),
+            }
+        }
+        // Supports: identity row and column for held translations.
+        let clear_row = |c: &mut Coeffs, i: usize| {
+            for j in 0..4 {
+                c.m[i][j] = 0.0;
+                c.d[i][j] = 0.0;
+                c.k[i][j] = 0.0;
+            }
+        };
+        let clear_col = |c: &mut Coeffs, j: usize| {
+            for i in 0..4 {
+                c.m[i][j] = 0.0;
+                c.d[i][j] = 0.0;
+                c.k[i][j] = 0.0;
+            }
+        };
+        for k in 0..n {
+            for i in 0..2 {
+                if s.fixed[k][i] {
+                    clear_row(&mut nodes[k].diag, i);
+                    clear_col(&mut nodes[k].diag, i);
+                    if k + 1 < n {
+                        clear_row(&mut nodes[k].upper, i);
+                        clear_col(&mut nodes[k].lower, i);
+                    }
+                    if k > 0 {
+                        clear_row(&mut nodes[k - 1].lower, i);
+                        clear_col(&mut nodes[k - 1].upper, i);
+                    }
+                    nodes[k].diag.k[i][i] = 1.0;
+                }
+            }
+        }
+        let mut has_pedestal = vec![false; n];
+        for p in &pedestals {
+            has_pedestal[p.node] = true;
+        }
+        PreparedZ {
+            omega,
+            bearings: bearings.to_vec(),
+            nodes,
+            pedestals,
+            has_pedestal,
+        }
+    }
+
+    /// Diagonal block of node `k` of `Z(lambda)`, `l2 = lambda^2`.
+    #[inline]
+    pub fn diag(&self, k: usize, lambda: C64, l2: C64) -> SoaBlock {
+        let mut z = self.nodes[k].diag.eval(lambda, l2);
+        if self.has_pedestal[k] {
+            for p in self.pedestals.iter().filter(|p| p.node == k) {
+                let add = p.condensed(lambda, l2);
+                for i in 0..2 {
+                    for j in 0..2 {
+                        if !p.fixed[i] && !p.fixed[j] {
+                            z.add(i, j, add[i][j]);
+                        }
+                    }
+                }
+            }
+        }
+        z
+    }
+
+    /// Whether this was prepared for `bearings` at `omega`.
+    pub fn is_for(&self, bearings: &[BearingState], omega: f64) -> bool {
+        self.omega == omega && self.bearings == bearings
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether there are no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+}

@@ -15,7 +15,7 @@ use nalgebra::{Complex, DMatrix};
 use num_complex::Complex64 as C64;
 
 use super::blocklu::BlockLu;
-use super::structure::{BearingState, OperatingPoint, Structure, ZBlocks, bearing_states};
+use super::structure::{BearingState, OperatingPoint, PreparedZ, Structure, bearing_states};
 use crate::model::{DOF_PER_NODE, RotorModel};
 use crate::monitor::event::Direction;
 use crate::monitor::predict::HeatLaw;
@@ -151,15 +151,11 @@ pub fn circular_system(specs: &[ThermalSpec], omega: f64, h: &DMatrix<C64>) -> D
         let rot = rotation(si.law.angle_rad());
         let pe = si.effective_p(omega) * omega;
         for j in 0..n {
-            let mut b = [[C64::new(0.0, 0.0); 2]; 2];
-            for r in 0..2 {
-                for c in 0..2 {
-                    b[r][c] = pe
-                        * (rot[r][0] * h[(2 * i, 2 * j + c)]
-                            + rot[r][1] * h[(2 * i + 1, 2 * j + c)]);
-                }
-            }
-            let bc = to_circular(b);
+            let hij = [
+                [h[(2 * i, 2 * j)], h[(2 * i, 2 * j + 1)]],
+                [h[(2 * i + 1, 2 * j)], h[(2 * i + 1, 2 * j + 1)]],
+            ];
+            let bc = coupling_block(pe, &rot, &hij);
             for r in 0..2 {
                 for c in 0..2 {
                     a[(2 * i + r, 2 * j + c)] = bc[r][c];
@@ -170,6 +166,34 @@ pub fn circular_system(specs: &[ThermalSpec], omega: f64, h: &DMatrix<C64>) -> D
         a[(2 * i + 1, 2 * i + 1)] -= C64::new(si.q_per_s, 2.0 * omega);
     }
     a
+}
+
+/// `V^-1 pe R H V`: one hot-spot pair's block of the circular system.
+#[inline]
+fn coupling_block(pe: f64, rot: &[[f64; 2]; 2], h: &[[C64; 2]; 2]) -> [[C64; 2]; 2] {
+    let mut b = [[C64::new(0.0, 0.0); 2]; 2];
+    for r in 0..2 {
+        for c in 0..2 {
+            b[r][c] = pe * (rot[r][0] * h[0][c] + rot[r][1] * h[1][c]);
+        }
+    }
+    to_circular(b)
+}
+
+/// One hot spot alone: the forward-whirl exponent `F(s)` of [`forward_block`] for the
+/// 2x2 receptance `h` (no allocation; the same arithmetic as
+/// [`circular_system`] + [`forward_block`] + [`nearest_eigenvalue`]).
+fn single_exponent(spec: &ThermalSpec, omega: f64, h: &[[C64; 2]; 2], s: C64) -> Option<C64> {
+    let rot = rotation(spec.law.angle_rad());
+    let pe = spec.effective_p(omega) * omega;
+    let mut a = coupling_block(pe, &rot, h);
+    a[0][0] -= spec.q_per_s;
+    a[1][1] -= C64::new(spec.q_per_s, 2.0 * omega);
+    let abb = a[1][1] - s;
+    if abb.norm() == 0.0 || !abb.norm().is_finite() {
+        return None;
+    }
+    Some(a[0][0] - a[0][1] * (a[1][0] / abb))
 }
 
 /// The eigenvalue of the small matrix `a` nearest `target` (closed form up to 2x2).
@@ -236,7 +260,7 @@ pub fn solve_exponent(
     mut receptance: impl FnMut(C64) -> Result<DMatrix<C64>, SolveError>,
     start: C64,
 ) -> Result<(C64, usize), SolveError> {
-    let mut g = |s: C64| -> Result<C64, SolveError> {
+    let g = |s: C64| -> Result<C64, SolveError> {
         let h = receptance(s)?;
         let a = circular_system(specs, omega, &h);
         let mu = forward_block(&a, s)
@@ -244,7 +268,17 @@ pub fn solve_exponent(
             .ok_or_else(|| SolveError::NoConvergence("eigenvalues of the thermal block".into()))?;
         Ok(mu - s)
     };
-    let q = specs[k].q_per_s.abs();
+    secant(g, specs[k].q_per_s.abs(), start)
+}
+
+/// Secant-accelerated fixed-point iteration on `g(s) = mu(s) - s` from `start`; `q`
+/// (1/s) sets the scale of the convergence test. Returns the root and the number of
+/// evaluations of `g`.
+fn secant(
+    mut g: impl FnMut(C64) -> Result<C64, SolveError>,
+    q: f64,
+    start: C64,
+) -> Result<(C64, usize), SolveError> {
     let mut s0 = start;
     let mut g0 = g(s0)?;
     let mut s1 = s0 + g0;
@@ -336,7 +370,11 @@ pub struct FastSolver {
     structure: Structure,
     /// `K_R I` per hot spot, two columns (unit bow in h, unit bow in v), node layout.
     kri: Vec<[Vec<C64>; 2]>,
-    z: ZBlocks,
+    /// Per hot spot and column, the first and last node where `K_R I` is nonzero
+    /// (the bow's thermal moments sit at the ends of the heated length).
+    kri_support: Vec<[(usize, usize); 2]>,
+    /// `Z` at the operating point of the last factorisation.
+    prepared: Option<PreparedZ>,
     lu: BlockLu,
     work: Vec<C64>,
     factorisations: usize,
@@ -347,19 +385,24 @@ impl FastSolver {
     pub fn new(model: impl Into<Arc<RotorModel>>) -> Self {
         let model: Arc<RotorModel> = model.into();
         let structure = Structure::new(&model);
-        let kri = model
+        let kri: Vec<[Vec<C64>; 2]> = model
             .hot_spots
             .iter()
             .map(|h| kr_times_shape(&structure, &h.shape.deflection, &h.shape.slope))
             .collect();
         let n = structure.nodes;
+        let kri_support = kri
+            .iter()
+            .map(|cols| cols.each_ref().map(|c| support(c)))
+            .collect();
         FastSolver {
             model,
-            z: ZBlocks::new(n),
+            prepared: None,
             lu: BlockLu::new(n),
             work: vec![C64::new(0.0, 0.0); n * DOF_PER_NODE],
             structure,
             kri,
+            kri_support,
             factorisations: 0,
         }
     }
@@ -391,9 +434,31 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
     ) -> Result<(), SolveError> {
-        self.z.fill(&self.structure, bearings, omega, lambda);
+        self.factor_at(bearings, omega, lambda, usize::MAX)
+    }
+
+    /// [`Self::factor`] twisted at node `twist` (see `blocklu`). The real coefficient
+    /// blocks of the operating point are kept for the next call with the same speed
+    /// and bearing states.
+    fn factor_at(
+        &mut self,
+        bearings: &[BearingState],
+        omega: f64,
+        lambda: C64,
+        twist: usize,
+    ) -> Result<(), SolveError> {
+        if !self
+            .prepared
+            .as_ref()
+            .is_some_and(|p| p.is_for(bearings, omega))
+        {
+            self.prepared = Some(PreparedZ::new(&self.structure, bearings, omega));
+        }
+        let z = self.prepared.as_ref().expect("prepared above");
         self.factorisations += 1;
-        self.lu.factor(&self.z).map_err(|_| SolveError::Singular)
+        self.lu
+            .factor(z, lambda, twist)
+            .map_err(|_| SolveError::Singular)
     }
 
     /// `ln det Z(lambda)` of the last factorisation.
@@ -461,21 +526,63 @@ impl FastSolver {
         lambda: C64,
         spots: &[usize],
     ) -> Result<DMatrix<C64>, SolveError> {
-        self.factor(bearings, omega, lambda)?;
         let n = spots.len();
         let mut h = DMatrix::<C64>::zeros(2 * n, 2 * n);
+        self.receptance_with(bearings, omega, lambda, spots, |i, j, v| h[(i, j)] = v)?;
+        Ok(h)
+    }
+
+    /// The 2x2 receptance of one hot spot (as [`Self::receptance`], no allocation).
+    pub fn receptance_one(
+        &mut self,
+        bearings: &[BearingState],
+        omega: f64,
+        lambda: C64,
+        spot: usize,
+    ) -> Result<[[C64; 2]; 2], SolveError> {
+        let mut h = [[C64::new(0.0, 0.0); 2]; 2];
+        self.receptance_with(bearings, omega, lambda, &[spot], |i, j, v| h[i][j] = v)?;
+        Ok(h)
+    }
+
+    /// Factorise `Z(lambda)` twisted at the first hot spot's node and hand each entry
+    /// `(row, column, value)` of the receptance to `put`. `K_R I` is zero outside a few
+    /// nodes and only hot-spot nodes are wanted, so the solves touch only the nodes
+    /// between those and the twist. The factorisation stays current for
+    /// [`Self::solve_in_place`].
+    fn receptance_with(
+        &mut self,
+        bearings: &[BearingState],
+        omega: f64,
+        lambda: C64,
+        spots: &[usize],
+        mut put: impl FnMut(usize, usize, C64),
+    ) -> Result<(), SolveError> {
+        let node_of = |k: usize| self.model.hot_spots[k].node;
+        let twist = spots.first().map_or(usize::MAX, |&k| node_of(k));
+        let lo = spots.iter().map(|&k| node_of(k)).min().unwrap_or(0);
+        let hi = spots.iter().map(|&k| node_of(k)).max().unwrap_or(0);
+        self.factor_at(bearings, omega, lambda, twist)?;
+        let t = self.lu.twist();
         for (j, &sj) in spots.iter().enumerate() {
             for c in 0..2 {
-                self.work.copy_from_slice(&self.kri[sj][c]);
-                self.lu.solve_in_place(&mut self.work);
+                let (first, last) = self.kri_support[sj][c];
+                // `work` is all zero between calls; the solve writes only inside
+                // `a..=b` (in nodes), cleared again below.
+                let a = first.min(lo).min(t);
+                let b = last.max(hi).max(t);
+                let range = DOF_PER_NODE * first..DOF_PER_NODE * (last + 1);
+                self.work[range.clone()].copy_from_slice(&self.kri[sj][c][range]);
+                self.lu.solve_sparse(&mut self.work, first, last, lo, hi);
                 for (i, &si) in spots.iter().enumerate() {
                     let node = self.model.hot_spots[si].node;
-                    h[(2 * i, 2 * j + c)] = self.work[DOF_PER_NODE * node];
-                    h[(2 * i + 1, 2 * j + c)] = self.work[DOF_PER_NODE * node + 1];
+                    put(2 * i, 2 * j + c, self.work[DOF_PER_NODE * node]);
+                    put(2 * i + 1, 2 * j + c, self.work[DOF_PER_NODE * node + 1]);
                 }
+                self.work[DOF_PER_NODE * a..DOF_PER_NODE * (b + 1)].fill(C64::new(0.0, 0.0));
             }
         }
-        Ok(h)
+        Ok(())
     }
 
     /// Thermal eigenvalues at `op` for the hot spots `specs` acting together: one per
@@ -492,6 +599,34 @@ impl FastSolver {
         let omega = op.speed_rad_s;
         let mut out = Vec::with_capacity(specs.len());
         for k in 0..specs.len() {
+            if specs.len() == 1 {
+                // One hot spot: the same iteration as `solve_exponent`, on stack arrays.
+                let spec = specs[0];
+                let (s, it) = secant(
+                    |s| {
+                        let h = self.receptance_one(
+                            &bearings,
+                            omega,
+                            C64::new(0.0, omega) + s,
+                            spec.hot_spot,
+                        )?;
+                        let mu = single_exponent(&spec, omega, &h, s).ok_or_else(|| {
+                            SolveError::NoConvergence("eigenvalues of the thermal block".into())
+                        })?;
+                        Ok(mu - s)
+                    },
+                    spec.q_per_s.abs(),
+                    C64::new(-spec.q_per_s, 0.0),
+                )?;
+                out.push(ThermalEigenvalue {
+                    alpha_per_s: s.re,
+                    spiral_rate_rad_s: s.im,
+                    speed_rad_s: omega,
+                    hot_spot: spec.hot_spot,
+                    iterations: it,
+                });
+                continue;
+            }
             let (s, it) = track_exponent(
                 specs,
                 k,
@@ -551,6 +686,14 @@ pub fn check_specs(
         }
     }
     Ok(())
+}
+
+/// First and last node where the node-layout vector `v` is nonzero ((0, 0) if none).
+fn support(v: &[C64]) -> (usize, usize) {
+    let nz = |x: &C64| x.re != 0.0 || x.im != 0.0;
+    let first = v.iter().position(nz).unwrap_or(0) / DOF_PER_NODE;
+    let last = v.iter().rposition(nz).unwrap_or(0) / DOF_PER_NODE;
+    (first, last.max(first))
 }
 
 /// `K_R I` for one hot spot's shape, two columns (bow in h, bow in v), node layout with
