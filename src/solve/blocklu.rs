@@ -35,16 +35,29 @@ const LU_ZERO: Lu4 = Lu4 {
     inv_im: [0.0; 4],
 };
 
-/// `x -= (ar + i ai) y` on a row of 4 complex entries.
+/// `x -= (ar + i ai) y` on a row of 4 complex entries; with `FMA`, by fused
+/// multiply-adds (only used where the CPU has them, see [`BlockLu::factor_keeping`]).
 #[inline(always)]
-fn row_sub(xr: &mut [f64; 4], xi: &mut [f64; 4], ar: f64, ai: f64, yr: &[f64; 4], yi: &[f64; 4]) {
+fn row_sub<const FMA: bool>(
+    xr: &mut [f64; 4],
+    xi: &mut [f64; 4],
+    ar: f64,
+    ai: f64,
+    yr: &[f64; 4],
+    yi: &[f64; 4],
+) {
     for j in 0..4 {
-        xr[j] -= ar * yr[j] - ai * yi[j];
-        xi[j] -= ar * yi[j] + ai * yr[j];
+        if FMA {
+            xr[j] = (-ar).mul_add(yr[j], ai.mul_add(yi[j], xr[j]));
+            xi[j] = (-ar).mul_add(yi[j], (-ai).mul_add(yr[j], xi[j]));
+        } else {
+            xr[j] -= ar * yr[j] - ai * yi[j];
+            xi[j] -= ar * yi[j] + ai * yr[j];
+        }
     }
 }
 
-#[inline]
+#[inline(always)]
 fn lu4(mut a: SoaBlock) -> Option<Lu4> {
     let mut piv = [0u8, 1, 2, 3];
     let mut inv_re = [0.0; 4];
@@ -67,7 +80,8 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
             a.im.swap(p, k);
             piv.swap(p, k);
         }
-        let inv = C64::new(1.0, 0.0) / C64::new(a.re[k][k], a.im[k][k]);
+        let r2 = 1.0 / (a.re[k][k] * a.re[k][k] + a.im[k][k] * a.im[k][k]);
+        let inv = C64::new(a.re[k][k] * r2, -a.im[k][k] * r2);
         inv_re[k] = inv.re;
         inv_im[k] = inv.im;
         for r in k + 1..4 {
@@ -94,7 +108,7 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
 impl Lu4 {
     /// `S^-1 B` for a 4x4 block `B`, row operations on whole rows.
     #[inline(always)]
-    fn solve_block(&self, b: &SoaBlock) -> SoaBlock {
+    fn solve_block<const FMA: bool>(&self, b: &SoaBlock) -> SoaBlock {
         let mut x = SoaBlock::ZERO;
         for i in 0..4 {
             x.re[i] = b.re[self.piv[i] as usize];
@@ -104,14 +118,14 @@ impl Lu4 {
             for c in 0..r {
                 let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
                 let (yr, yi) = (x.re[c], x.im[c]);
-                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+                row_sub::<FMA>(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
             }
         }
         for r in (0..4).rev() {
             for c in r + 1..4 {
                 let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
                 let (yr, yi) = (x.re[c], x.im[c]);
-                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+                row_sub::<FMA>(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
             }
             let (vr, vi) = (self.inv_re[r], self.inv_im[r]);
             for j in 0..4 {
@@ -151,11 +165,11 @@ impl Lu4 {
 
 /// `s -= a x` for 4x4 blocks.
 #[inline(always)]
-fn sub_product(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
+fn sub_product<const FMA: bool>(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
     for r in 0..4 {
         for p in 0..4 {
             let (ar, ai) = (a.re[r][p], a.im[r][p]);
-            row_sub(&mut s.re[r], &mut s.im[r], ar, ai, &x.re[p], &x.im[p]);
+            row_sub::<FMA>(&mut s.re[r], &mut s.im[r], ar, ai, &x.re[p], &x.im[p]);
         }
     }
 }
@@ -185,6 +199,8 @@ pub struct BlockLu {
     /// The couplings the right-hand side passes through: `L_k` (rows k+1, columns k)
     /// for k < t, `U_k` (rows k, columns k+1) for k >= t.
     off: Vec<SoaBlock>,
+    /// Nodes for which `x` and `off` were kept by the last factorisation.
+    kept: (usize, usize),
 }
 
 /// `Z(lambda)` is singular (lambda is an eigenvalue of the structure).
@@ -199,7 +215,13 @@ impl BlockLu {
             lu: vec![LU_ZERO; nodes],
             x: vec![SoaBlock::ZERO; nodes],
             off: vec![SoaBlock::ZERO; nodes],
+            kept: (0, nodes.saturating_sub(1)),
         }
+    }
+
+    /// Whether the last factorisation kept everything [`Self::solve_in_place`] needs.
+    pub fn is_complete(&self) -> bool {
+        self.kept.0 == 0 && self.kept.1 + 1 >= self.lu.len()
     }
 
     /// The twist node of the last factorisation.
@@ -210,46 +232,106 @@ impl BlockLu {
     /// Factorise `Z(lambda)` of `z`, twisted at node `twist` (clamped to the last
     /// node), in place of any earlier factorisation.
     pub fn factor(&mut self, z: &PreparedZ, lambda: C64, twist: usize) -> Result<(), Singular> {
+        self.factor_keeping(z, lambda, twist, (0, usize::MAX))
+    }
+
+    /// [`Self::factor`], keeping what solves need only for nodes `keep.0..=keep.1`
+    /// (the pivot blocks, and so [`Self::log_det`], are always kept); then
+    /// [`Self::solve_sparse`] is valid for ranges inside `keep` and the twist.
+    ///
+    /// On x86-64 CPUs with AVX2 and FMA (detected at run time; the crate itself is
+    /// built for the SSE2 baseline) the sweep runs in a copy compiled for those, where
+    /// a row of a block is one 4-wide register and products fuse with their sums.
+    pub fn factor_keeping(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+        keep: (usize, usize),
+    ) -> Result<(), Singular> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU has AVX2 and FMA, checked just above.
+                return unsafe { self.factor_avx2_fma(z, lambda, twist, keep) };
+            }
+        }
+        self.factor_sweep::<false>(z, lambda, twist, keep)
+    }
+
+    /// [`Self::factor_sweep`] compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn factor_avx2_fma(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+        keep: (usize, usize),
+    ) -> Result<(), Singular> {
+        self.factor_sweep::<true>(z, lambda, twist, keep)
+    }
+
+    /// The elimination sweeps of [`Self::factor_keeping`].
+    #[inline(always)]
+    fn factor_sweep<const FMA: bool>(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+        keep: (usize, usize),
+    ) -> Result<(), Singular> {
         let n = z.len();
         if n == 0 {
             return Ok(());
         }
         let t = twist.min(n - 1);
         self.t = t;
+        let (k0, k1) = (keep.0.min(t), keep.1.max(t).min(n - 1));
+        self.kept = (k0, k1);
         let l2 = lambda * lambda;
         // Forward: S_0 = D_0, X_k = S_k^-1 U_k, S_{k+1} = D_{k+1} - L_k X_k.
-        let mut s = z.diag(0, lambda, l2);
+        let mut s = z.diag::<FMA>(0, lambda, l2);
         for k in 0..t {
             let lu = lu4(s).ok_or(Singular)?;
             let nc = &z.nodes[k];
-            let u = nc.upper.eval(lambda, l2);
-            let l = nc.lower.eval(lambda, l2);
-            let xk = lu.solve_block(&u);
-            s = z.diag(k + 1, lambda, l2);
-            sub_product(&mut s, &l, &xk);
+            let u = nc.upper.eval::<FMA>(lambda, l2);
+            let l = nc.lower.eval::<FMA>(lambda, l2);
+            let xk = lu.solve_block::<FMA>(&u);
+            s = z.diag::<FMA>(k + 1, lambda, l2);
+            sub_product::<FMA>(&mut s, &l, &xk);
             self.lu[k] = lu;
-            self.x[k] = xk;
-            self.off[k] = l;
+            if k >= k0 {
+                self.x[k] = xk;
+                self.off[k] = l;
+            }
         }
         // Backward: T_{n-1} = D_{n-1}, Y_k = T_k^-1 L_{k-1}, T_{k-1} = D_{k-1} - U_{k-1} Y_k;
         // the last update goes into S_t, giving W.
         if t + 1 < n {
-            let mut tb = z.diag(n - 1, lambda, l2);
+            let mut tb = z.diag::<FMA>(n - 1, lambda, l2);
             for k in (t + 1..n).rev() {
                 let lu = lu4(tb).ok_or(Singular)?;
                 let nc = &z.nodes[k - 1];
-                let u = nc.upper.eval(lambda, l2);
-                let l = nc.lower.eval(lambda, l2);
-                let yk = lu.solve_block(&l);
+                let u = nc.upper.eval::<FMA>(lambda, l2);
+                let l = nc.lower.eval::<FMA>(lambda, l2);
+                let yk = lu.solve_block::<FMA>(&l);
                 if k - 1 > t {
-                    tb = z.diag(k - 1, lambda, l2);
-                    sub_product(&mut tb, &u, &yk);
+                    tb = z.diag::<FMA>(k - 1, lambda, l2);
+                    sub_product::<FMA>(&mut tb, &u, &yk);
                 } else {
-                    sub_product(&mut s, &u, &yk);
+                    sub_product::<FMA>(&mut s, &u, &yk);
                 }
                 self.lu[k] = lu;
-                self.x[k] = yk;
-                self.off[k - 1] = u;
+                if k <= k1 {
+                    self.x[k] = yk;
+                    self.off[k - 1] = u;
+                }
             }
         }
         self.lu[t] = lu4(s).ok_or(Singular)?;
@@ -281,8 +363,10 @@ impl BlockLu {
         acc
     }
 
-    /// Solve `Z x = b` in place (`b` node by node, 4 entries per node).
+    /// Solve `Z x = b` in place (`b` node by node, 4 entries per node). Needs a
+    /// complete factorisation ([`Self::is_complete`]).
     pub fn solve_in_place(&self, b: &mut [C64]) {
+        debug_assert!(self.is_complete());
         let n = self.lu.len();
         if n > 0 {
             self.solve_sparse(b, 0, n - 1, 0, n - 1);
@@ -402,7 +486,7 @@ mod tests {
         let (_, p, z, lambda) = tg9();
         let l2 = lambda * lambda;
         for k in 0..p.len() {
-            let d = p.diag(k, lambda, l2);
+            let d = p.diag::<false>(k, lambda, l2);
             for i in 0..4 {
                 for j in 0..4 {
                     let r = z.diag[k][i][j];
@@ -411,8 +495,8 @@ mod tests {
                         "node {k}"
                     );
                     if k + 1 < p.len() {
-                        let u = p.nodes[k].upper.eval(lambda, l2).get(i, j);
-                        let l = p.nodes[k].lower.eval(lambda, l2).get(i, j);
+                        let u = p.nodes[k].upper.eval::<false>(lambda, l2).get(i, j);
+                        let l = p.nodes[k].lower.eval::<false>(lambda, l2).get(i, j);
                         assert!((u - z.upper[k][i][j]).norm() <= 1e-12 * (u.norm() + 1.0));
                         assert!((l - z.lower[k][i][j]).norm() <= 1e-12 * (l.norm() + 1.0));
                     }
@@ -499,6 +583,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn baseline_and_dispatched_sweeps_agree() {
+        let (_, p, _, lambda) = tg9();
+        let n = p.len();
+        let b: Vec<C64> = (0..4 * n).map(|i| C64::new(1.0 + i as f64, -0.5)).collect();
+        let mut plain = BlockLu::new(n);
+        plain
+            .factor_sweep::<false>(&p, lambda, n / 2, (0, usize::MAX))
+            .unwrap();
+        let mut fast = BlockLu::new(n);
+        fast.factor(&p, lambda, n / 2).unwrap();
+        let (mut x0, mut x1) = (b.clone(), b);
+        plain.solve_in_place(&mut x0);
+        fast.solve_in_place(&mut x1);
+        let xn = x0.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let d = x0
+            .iter()
+            .zip(&x1)
+            .map(|(a, c)| (a - c).norm())
+            .fold(0.0, f64::max);
+        assert!(d <= 1e-10 * xn, "sweeps differ by {d} of {xn}");
     }
 
     #[test]

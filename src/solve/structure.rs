@@ -386,15 +386,21 @@ impl Coeffs {
         k: [[0.0; 4]; 4],
     };
 
-    /// `lambda^2 M + lambda D + K` with `l2 = lambda^2`.
+    /// `lambda^2 M + lambda D + K` with `l2 = lambda^2`; with `FMA`, by fused
+    /// multiply-adds (only where the CPU has them: see `blocklu`).
     #[inline(always)]
-    pub fn eval(&self, lambda: C64, l2: C64) -> SoaBlock {
+    pub fn eval<const FMA: bool>(&self, lambda: C64, l2: C64) -> SoaBlock {
         let mut out = SoaBlock::ZERO;
         for i in 0..4 {
             for j in 0..4 {
                 let (m, d, k) = (self.m[i][j], self.d[i][j], self.k[i][j]);
-                out.re[i][j] = l2.re * m + lambda.re * d + k;
-                out.im[i][j] = l2.im * m + lambda.im * d;
+                if FMA {
+                    out.re[i][j] = l2.re.mul_add(m, lambda.re.mul_add(d, k));
+                    out.im[i][j] = l2.im.mul_add(m, lambda.im * d);
+                } else {
+                    out.re[i][j] = l2.re * m + lambda.re * d + k;
+                    out.im[i][j] = l2.im * m + lambda.im * d;
+                }
             }
         }
         out
@@ -483,49 +489,70 @@ pub struct PreparedZ {
 impl PreparedZ {
     /// Prepare `Z` of `s` with `bearings` at speed `omega` (rad/s).
     pub fn new(s: &Structure, bearings: &[BearingState], omega: f64) -> Self {
+        let zero = NodeCoeffs {
+            diag: Coeffs::ZERO,
+            upper: Coeffs::ZERO,
+            lower: Coeffs::ZERO,
+        };
+        let mut p = PreparedZ {
+            omega,
+            bearings: Vec::new(),
+            nodes: vec![zero; s.nodes],
+            pedestals: Vec::new(),
+            has_pedestal: vec![false; s.nodes],
+        };
+        p.refill(s, bearings, omega);
+        p
+    }
+
+    /// Prepare again, for `bearings` at `omega`, reusing the storage.
+    pub fn refill(&mut self, s: &Structure, bearings: &[BearingState], omega: f64) {
         let n = s.nodes;
-        let blk = |t: &BlockTridiag, which: usize, k: usize| -> Block {
-            match which {
-                0 => t.diag[k],
-                1 => t.upper[k],
-                _ => t.lower[k],
+        let zero = NodeCoeffs {
+            diag: Coeffs::ZERO,
+            upper: Coeffs::ZERO,
+            lower: Coeffs::ZERO,
+        };
+        self.nodes.resize(n, zero);
+        let combine = |m: &Block, c: &Block, g: &Block, k: &Block, out: &mut Coeffs| {
+            out.m = *m;
+            out.k = *k;
+            for i in 0..4 {
+                for j in 0..4 {
+                    out.d[i][j] = c[i][j] + omega * g[i][j];
+                }
             }
         };
-        let mut nodes = vec![
-            NodeCoeffs {
-                diag: Coeffs::ZERO,
-                upper: Coeffs::ZERO,
-                lower: Coeffs::ZERO,
-            };
-            n
-        ];
-        for (k, nc) in nodes.iter_mut().enumerate() {
-            for which in 0..3 {
-                if which > 0 && k + 1 >= n {
-                    continue;
-                }
-                let (m, c, g, kk) = (
-                    blk(&s.m, which, k),
-                    blk(&s.c, which, k),
-                    blk(&s.g, which, k),
-                    blk(&s.k, which, k),
+        for (k, nc) in self.nodes.iter_mut().enumerate() {
+            combine(
+                &s.m.diag[k],
+                &s.c.diag[k],
+                &s.g.diag[k],
+                &s.k.diag[k],
+                &mut nc.diag,
+            );
+            if k + 1 < n {
+                combine(
+                    &s.m.upper[k],
+                    &s.c.upper[k],
+                    &s.g.upper[k],
+                    &s.k.upper[k],
+                    &mut nc.upper,
                 );
-                let mut co = Coeffs::ZERO;
-                for i in 0..4 {
-                    for j in 0..4 {
-                        co.m[i][j] = m[i][j];
-                        co.d[i][j] = c[i][j] + omega * g[i][j];
-                        co.k[i][j] = kk[i][j];
-                    }
-                }
-                match which {
-                    0 => nc.diag = co,
-                    1 => nc.upper = co,
-                    _ => nc.lower = co,
-                }
+                combine(
+                    &s.m.lower[k],
+                    &s.c.lower[k],
+                    &s.g.lower[k],
+                    &s.k.lower[k],
+                    &mut nc.lower,
+                );
+            } else {
+                nc.upper = Coeffs::ZERO;
+                nc.lower = Coeffs::ZERO;
             }
         }
-        let mut pedestals = Vec::new();
+        let nodes = &mut self.nodes;
+        self.pedestals.clear();
         for b in bearings {
             match b.pedestal {
                 None => {
@@ -537,7 +564,7 @@ impl PreparedZ {
                         }
                     }
                 }
-                Some(p) => pedestals.push(PedestalBearing {
+                Some(p) => self.pedestals.push(PedestalBearing {
                     node: b.node,
                     film: b.film,
                     pedestal: p,
@@ -577,23 +604,20 @@ impl PreparedZ {
                 }
             }
         }
-        let mut has_pedestal = vec![false; n];
-        for p in &pedestals {
-            has_pedestal[p.node] = true;
+        self.has_pedestal.clear();
+        self.has_pedestal.resize(n, false);
+        for p in &self.pedestals {
+            self.has_pedestal[p.node] = true;
         }
-        PreparedZ {
-            omega,
-            bearings: bearings.to_vec(),
-            nodes,
-            pedestals,
-            has_pedestal,
-        }
+        self.omega = omega;
+        self.bearings.clear();
+        self.bearings.extend_from_slice(bearings);
     }
 
     /// Diagonal block of node `k` of `Z(lambda)`, `l2 = lambda^2`.
-    #[inline]
-    pub fn diag(&self, k: usize, lambda: C64, l2: C64) -> SoaBlock {
-        let mut z = self.nodes[k].diag.eval(lambda, l2);
+    #[inline(always)]
+    pub fn diag<const FMA: bool>(&self, k: usize, lambda: C64, l2: C64) -> SoaBlock {
+        let mut z = self.nodes[k].diag.eval::<FMA>(lambda, l2);
         if self.has_pedestal[k] {
             for p in self.pedestals.iter().filter(|p| p.node == k) {
                 let add = p.condensed(lambda, l2);

@@ -375,6 +375,8 @@ pub struct FastSolver {
     kri_support: Vec<[(usize, usize); 2]>,
     /// `Z` at the operating point of the last factorisation.
     prepared: Option<PreparedZ>,
+    /// lambda of the last factorisation.
+    last_lambda: Option<C64>,
     lu: BlockLu,
     work: Vec<C64>,
     factorisations: usize,
@@ -398,6 +400,7 @@ impl FastSolver {
         FastSolver {
             model,
             prepared: None,
+            last_lambda: None,
             lu: BlockLu::new(n),
             work: vec![C64::new(0.0, 0.0); n * DOF_PER_NODE],
             structure,
@@ -434,7 +437,7 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
     ) -> Result<(), SolveError> {
-        self.factor_at(bearings, omega, lambda, usize::MAX)
+        self.factor_at(bearings, omega, lambda, usize::MAX, (0, usize::MAX))
     }
 
     /// [`Self::factor`] twisted at node `twist` (see `blocklu`). The real coefficient
@@ -446,18 +449,18 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
         twist: usize,
+        keep: (usize, usize),
     ) -> Result<(), SolveError> {
-        if !self
-            .prepared
-            .as_ref()
-            .is_some_and(|p| p.is_for(bearings, omega))
-        {
-            self.prepared = Some(PreparedZ::new(&self.structure, bearings, omega));
+        match &mut self.prepared {
+            Some(p) if p.is_for(bearings, omega) => {}
+            Some(p) => p.refill(&self.structure, bearings, omega),
+            None => self.prepared = Some(PreparedZ::new(&self.structure, bearings, omega)),
         }
         let z = self.prepared.as_ref().expect("prepared above");
         self.factorisations += 1;
+        self.last_lambda = Some(lambda);
         self.lu
-            .factor(z, lambda, twist)
+            .factor_keeping(z, lambda, twist, keep)
             .map_err(|_| SolveError::Singular)
     }
 
@@ -528,7 +531,9 @@ impl FastSolver {
     ) -> Result<DMatrix<C64>, SolveError> {
         let n = spots.len();
         let mut h = DMatrix::<C64>::zeros(2 * n, 2 * n);
-        self.receptance_with(bearings, omega, lambda, spots, |i, j, v| h[(i, j)] = v)?;
+        self.receptance_with(bearings, omega, lambda, spots, true, |i, j, v| {
+            h[(i, j)] = v
+        })?;
         Ok(h)
     }
 
@@ -541,28 +546,39 @@ impl FastSolver {
         spot: usize,
     ) -> Result<[[C64; 2]; 2], SolveError> {
         let mut h = [[C64::new(0.0, 0.0); 2]; 2];
-        self.receptance_with(bearings, omega, lambda, &[spot], |i, j, v| h[i][j] = v)?;
+        self.receptance_with(bearings, omega, lambda, &[spot], false, |i, j, v| {
+            h[i][j] = v
+        })?;
         Ok(h)
     }
 
     /// Factorise `Z(lambda)` twisted at the first hot spot's node and hand each entry
     /// `(row, column, value)` of the receptance to `put`. `K_R I` is zero outside a few
     /// nodes and only hot-spot nodes are wanted, so the solves touch only the nodes
-    /// between those and the twist. The factorisation stays current for
-    /// [`Self::solve_in_place`].
+    /// between those and the twist. With `complete`, the factorisation stays
+    /// current for [`Self::solve_in_place`] (otherwise that completes it first).
     fn receptance_with(
         &mut self,
         bearings: &[BearingState],
         omega: f64,
         lambda: C64,
         spots: &[usize],
+        complete: bool,
         mut put: impl FnMut(usize, usize, C64),
     ) -> Result<(), SolveError> {
         let node_of = |k: usize| self.model.hot_spots[k].node;
         let twist = spots.first().map_or(usize::MAX, |&k| node_of(k));
         let lo = spots.iter().map(|&k| node_of(k)).min().unwrap_or(0);
         let hi = spots.iter().map(|&k| node_of(k)).max().unwrap_or(0);
-        self.factor_at(bearings, omega, lambda, twist)?;
+        let keep = if complete {
+            (0, usize::MAX)
+        } else {
+            spots.iter().fold((lo, hi), |(a, b), &k| {
+                let [c0, c1] = self.kri_support[k];
+                (a.min(c0.0).min(c1.0), b.max(c0.1).max(c1.1))
+            })
+        };
+        self.factor_at(bearings, omega, lambda, twist, keep)?;
         let t = self.lu.twist();
         for (j, &sj) in spots.iter().enumerate() {
             for c in 0..2 {
