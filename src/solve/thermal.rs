@@ -375,9 +375,11 @@ pub struct FastSolver {
     kri_support: Vec<[(usize, usize); 2]>,
     /// `Z` at the operating point of the last factorisation.
     prepared: Option<PreparedZ>,
-    /// lambda of the last factorisation.
-    last_lambda: Option<C64>,
+    /// The last complete factorisation (by [`Self::factor`] or [`Self::receptance`]).
     lu: BlockLu,
+    /// The eigenvalue iteration's factorisations, which keep only what the hot spot
+    /// needs (so [`Self::solve_in_place`] never sees them).
+    hot: BlockLu,
     work: Vec<C64>,
     factorisations: usize,
 }
@@ -400,8 +402,8 @@ impl FastSolver {
         FastSolver {
             model,
             prepared: None,
-            last_lambda: None,
             lu: BlockLu::new(n),
+            hot: BlockLu::new(n),
             work: vec![C64::new(0.0, 0.0); n * DOF_PER_NODE],
             structure,
             kri,
@@ -458,9 +460,12 @@ impl FastSolver {
         }
         let z = self.prepared.as_ref().expect("prepared above");
         self.factorisations += 1;
-        self.last_lambda = Some(lambda);
-        self.lu
-            .factor_keeping(z, lambda, twist, keep)
+        let lu = if keep.0 == 0 && keep.1 == usize::MAX {
+            &mut self.lu
+        } else {
+            &mut self.hot
+        };
+        lu.factor_keeping(z, lambda, twist, keep)
             .map_err(|_| SolveError::Singular)
     }
 
@@ -537,7 +542,8 @@ impl FastSolver {
         Ok(h)
     }
 
-    /// The 2x2 receptance of one hot spot (as [`Self::receptance`], no allocation).
+    /// The 2x2 receptance of one hot spot (as [`Self::receptance`], without allocation
+    /// and without replacing the factorisation [`Self::solve_in_place`] uses).
     pub fn receptance_one(
         &mut self,
         bearings: &[BearingState],
@@ -555,8 +561,9 @@ impl FastSolver {
     /// Factorise `Z(lambda)` twisted at the first hot spot's node and hand each entry
     /// `(row, column, value)` of the receptance to `put`. `K_R I` is zero outside a few
     /// nodes and only hot-spot nodes are wanted, so the solves touch only the nodes
-    /// between those and the twist. With `complete`, the factorisation stays
-    /// current for [`Self::solve_in_place`] (otherwise that completes it first).
+    /// between those and the twist. With `complete`, the factorisation becomes the
+    /// current one for [`Self::solve_in_place`]; without, it goes to separate storage
+    /// that keeps only what these solves need, and the current one is untouched.
     fn receptance_with(
         &mut self,
         bearings: &[BearingState],
@@ -579,7 +586,8 @@ impl FastSolver {
             })
         };
         self.factor_at(bearings, omega, lambda, twist, keep)?;
-        let t = self.lu.twist();
+        let lu = if complete { &self.lu } else { &self.hot };
+        let t = lu.twist();
         for (j, &sj) in spots.iter().enumerate() {
             for c in 0..2 {
                 let (first, last) = self.kri_support[sj][c];
@@ -589,7 +597,7 @@ impl FastSolver {
                 let b = last.max(hi).max(t);
                 let range = DOF_PER_NODE * first..DOF_PER_NODE * (last + 1);
                 self.work[range.clone()].copy_from_slice(&self.kri[sj][c][range]);
-                self.lu.solve_sparse(&mut self.work, first, last, lo, hi);
+                lu.solve_sparse(&mut self.work, first, last, lo, hi);
                 for (i, &si) in spots.iter().enumerate() {
                     let node = self.model.hot_spots[si].node;
                     put(2 * i, 2 * j + c, self.work[DOF_PER_NODE * node]);
@@ -737,4 +745,56 @@ pub fn kr_times_shape(s: &Structure, deflection: &[f64], slope: &[f64]) -> [Vec<
             .collect();
     }
     cols
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tg9() -> FastSolver {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models/tg9.toml");
+        FastSolver::new(RotorModel::load(&path).expect("tg9 model"))
+    }
+
+    #[test]
+    fn one_hot_spot_receptance_matches_the_general_one() {
+        let mut fast = tg9();
+        let op = OperatingPoint {
+            speed_rad_s: 250.0,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(fast.model(), &op);
+        let lambda = C64::new(-1e-3, 250.0);
+        for spot in 0..fast.model().hot_spots.len() {
+            let h = fast.receptance(&b, 250.0, lambda, &[spot]).unwrap();
+            let h1 = fast.receptance_one(&b, 250.0, lambda, spot).unwrap();
+            let scale = h.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            for i in 0..2 {
+                for j in 0..2 {
+                    assert!((h[(i, j)] - h1[i][j]).norm() <= 1e-12 * scale);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn eigenvalues_leave_the_current_factorisation_alone() {
+        let mut fast = tg9();
+        let op = OperatingPoint {
+            speed_rad_s: 314.159,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(fast.model(), &op);
+        fast.factor(&b, 314.159, C64::new(-0.5, 100.0)).unwrap();
+        let n = fast.structure().nodes * DOF_PER_NODE;
+        let rhs: Vec<C64> = (0..n).map(|i| C64::new((i % 7) as f64, 1.0)).collect();
+        let mut x0 = rhs.clone();
+        fast.solve_in_place(&mut x0);
+        let spec = ThermalSpec::from_model(fast.model(), 0, Some(45.0));
+        fast.eigenvalues(&op, &[spec]).unwrap();
+        let mut x1 = rhs;
+        fast.solve_in_place(&mut x1);
+        assert_eq!(x0, x1);
+    }
 }
