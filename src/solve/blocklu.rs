@@ -36,7 +36,7 @@ const LU_ZERO: Lu4 = Lu4 {
 };
 
 /// `x -= (ar + i ai) y` on a row of 4 complex entries; with `FMA`, by fused
-/// multiply-adds (only used where the CPU has them, see [`BlockLu::factor_keeping`]).
+/// multiply-adds (only used where the CPU has them, see [`BlockLu::factor`]).
 #[inline(always)]
 fn row_sub<const FMA: bool>(
     xr: &mut [f64; 4],
@@ -57,8 +57,12 @@ fn row_sub<const FMA: bool>(
     }
 }
 
+/// LU of `s` with row pivoting into `out` (written in place: a returned `Lu4` would
+/// be copied by a `memcpy` call per node); false if a pivot is zero or not finite.
 #[inline(always)]
-fn lu4(mut a: SoaBlock) -> Option<Lu4> {
+fn lu4_into(out: &mut Lu4, s: &SoaBlock) -> bool {
+    out.a = *s;
+    let a = &mut out.a;
     let mut piv = [0u8, 1, 2, 3];
     let mut inv_re = [0.0; 4];
     let mut inv_im = [0.0; 4];
@@ -73,7 +77,7 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
             }
         }
         if !(best > 0.0) || !best.is_finite() {
-            return None;
+            return false;
         }
         if p != k {
             a.re.swap(p, k);
@@ -97,19 +101,16 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
             }
         }
     }
-    Some(Lu4 {
-        a,
-        piv,
-        inv_re,
-        inv_im,
-    })
+    out.piv = piv;
+    out.inv_re = inv_re;
+    out.inv_im = inv_im;
+    true
 }
 
 impl Lu4 {
     /// `S^-1 B` for a 4x4 block `B`, row operations on whole rows.
     #[inline(always)]
-    fn solve_block<const FMA: bool>(&self, b: &SoaBlock) -> SoaBlock {
-        let mut x = SoaBlock::ZERO;
+    fn solve_block_into<const FMA: bool>(&self, b: &SoaBlock, x: &mut SoaBlock) {
         for i in 0..4 {
             x.re[i] = b.re[self.piv[i] as usize];
             x.im[i] = b.im[self.piv[i] as usize];
@@ -134,7 +135,6 @@ impl Lu4 {
                 x.im[r][j] = xr * vi + xi * vr;
             }
         }
-        x
     }
 
     /// `S^-1 b` for one vector of 4 entries.
@@ -199,8 +199,6 @@ pub struct BlockLu {
     /// The couplings the right-hand side passes through: `L_k` (rows k+1, columns k)
     /// for k < t, `U_k` (rows k, columns k+1) for k >= t.
     off: Vec<SoaBlock>,
-    /// Nodes for which `x` and `off` were kept by the last factorisation.
-    kept: (usize, usize),
 }
 
 /// `Z(lambda)` is singular (lambda is an eigenvalue of the structure).
@@ -215,13 +213,7 @@ impl BlockLu {
             lu: vec![LU_ZERO; nodes],
             x: vec![SoaBlock::ZERO; nodes],
             off: vec![SoaBlock::ZERO; nodes],
-            kept: (0, nodes.saturating_sub(1)),
         }
-    }
-
-    /// Whether the last factorisation kept everything [`Self::solve_in_place`] needs.
-    pub fn is_complete(&self) -> bool {
-        self.kept.0 == 0 && self.kept.1 + 1 >= self.lu.len()
     }
 
     /// The twist node of the last factorisation.
@@ -231,34 +223,21 @@ impl BlockLu {
 
     /// Factorise `Z(lambda)` of `z`, twisted at node `twist` (clamped to the last
     /// node), in place of any earlier factorisation.
-    pub fn factor(&mut self, z: &PreparedZ, lambda: C64, twist: usize) -> Result<(), Singular> {
-        self.factor_keeping(z, lambda, twist, (0, usize::MAX))
-    }
-
-    /// [`Self::factor`], keeping what solves need only for nodes `keep.0..=keep.1`
-    /// (the pivot blocks, and so [`Self::log_det`], are always kept); then
-    /// [`Self::solve_sparse`] is valid for ranges inside `keep` and the twist.
     ///
     /// On x86-64 CPUs with AVX2 and FMA (detected at run time; the crate itself is
     /// built for the SSE2 baseline) the sweep runs in a copy compiled for those, where
     /// a row of a block is one 4-wide register and products fuse with their sums.
-    pub fn factor_keeping(
-        &mut self,
-        z: &PreparedZ,
-        lambda: C64,
-        twist: usize,
-        keep: (usize, usize),
-    ) -> Result<(), Singular> {
+    pub fn factor(&mut self, z: &PreparedZ, lambda: C64, twist: usize) -> Result<(), Singular> {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU has AVX2 and FMA, checked just above.
-                return unsafe { self.factor_avx2_fma(z, lambda, twist, keep) };
+                return unsafe { self.factor_avx2_fma(z, lambda, twist) };
             }
         }
-        self.factor_sweep::<false>(z, lambda, twist, keep)
+        self.factor_sweep::<false>(z, lambda, twist)
     }
 
     /// [`Self::factor_sweep`] compiled for AVX2 and FMA.
@@ -272,19 +251,17 @@ impl BlockLu {
         z: &PreparedZ,
         lambda: C64,
         twist: usize,
-        keep: (usize, usize),
     ) -> Result<(), Singular> {
-        self.factor_sweep::<true>(z, lambda, twist, keep)
+        self.factor_sweep::<true>(z, lambda, twist)
     }
 
-    /// The elimination sweeps of [`Self::factor_keeping`].
+    /// The elimination sweeps of [`Self::factor`].
     #[inline(always)]
     fn factor_sweep<const FMA: bool>(
         &mut self,
         z: &PreparedZ,
         lambda: C64,
         twist: usize,
-        keep: (usize, usize),
     ) -> Result<(), Singular> {
         let n = z.len();
         if n == 0 {
@@ -292,49 +269,45 @@ impl BlockLu {
         }
         let t = twist.min(n - 1);
         self.t = t;
-        let (k0, k1) = (keep.0.min(t), keep.1.max(t).min(n - 1));
-        self.kept = (k0, k1);
         let l2 = lambda * lambda;
+        let (lus, xs, offs) = (&mut self.lu, &mut self.x, &mut self.off);
+        // Everything is written in place (no block is returned by value and copied).
         // Forward: S_0 = D_0, X_k = S_k^-1 U_k, S_{k+1} = D_{k+1} - L_k X_k.
         let mut s = z.diag::<FMA>(0, lambda, l2);
         for k in 0..t {
-            let lu = lu4(s).ok_or(Singular)?;
+            if !lu4_into(&mut lus[k], &s) {
+                return Err(Singular);
+            }
             let nc = &z.nodes[k];
             let u = nc.upper.eval::<FMA>(lambda, l2);
-            let l = nc.lower.eval::<FMA>(lambda, l2);
-            let xk = lu.solve_block::<FMA>(&u);
+            nc.lower.eval_into::<FMA>(lambda, l2, &mut offs[k]);
+            lus[k].solve_block_into::<FMA>(&u, &mut xs[k]);
             s = z.diag::<FMA>(k + 1, lambda, l2);
-            sub_product::<FMA>(&mut s, &l, &xk);
-            self.lu[k] = lu;
-            if k >= k0 {
-                self.x[k] = xk;
-                self.off[k] = l;
-            }
+            sub_product::<FMA>(&mut s, &offs[k], &xs[k]);
         }
         // Backward: T_{n-1} = D_{n-1}, Y_k = T_k^-1 L_{k-1}, T_{k-1} = D_{k-1} - U_{k-1} Y_k;
         // the last update goes into S_t, giving W.
         if t + 1 < n {
             let mut tb = z.diag::<FMA>(n - 1, lambda, l2);
             for k in (t + 1..n).rev() {
-                let lu = lu4(tb).ok_or(Singular)?;
+                if !lu4_into(&mut lus[k], &tb) {
+                    return Err(Singular);
+                }
                 let nc = &z.nodes[k - 1];
-                let u = nc.upper.eval::<FMA>(lambda, l2);
                 let l = nc.lower.eval::<FMA>(lambda, l2);
-                let yk = lu.solve_block::<FMA>(&l);
+                nc.upper.eval_into::<FMA>(lambda, l2, &mut offs[k - 1]);
+                lus[k].solve_block_into::<FMA>(&l, &mut xs[k]);
                 if k - 1 > t {
                     tb = z.diag::<FMA>(k - 1, lambda, l2);
-                    sub_product::<FMA>(&mut tb, &u, &yk);
+                    sub_product::<FMA>(&mut tb, &offs[k - 1], &xs[k]);
                 } else {
-                    sub_product::<FMA>(&mut s, &u, &yk);
-                }
-                self.lu[k] = lu;
-                if k <= k1 {
-                    self.x[k] = yk;
-                    self.off[k - 1] = u;
+                    sub_product::<FMA>(&mut s, &offs[k - 1], &xs[k]);
                 }
             }
         }
-        self.lu[t] = lu4(s).ok_or(Singular)?;
+        if !lu4_into(&mut lus[t], &s) {
+            return Err(Singular);
+        }
         Ok(())
     }
 
@@ -363,10 +336,8 @@ impl BlockLu {
         acc
     }
 
-    /// Solve `Z x = b` in place (`b` node by node, 4 entries per node). Needs a
-    /// complete factorisation ([`Self::is_complete`]).
+    /// Solve `Z x = b` in place (`b` node by node, 4 entries per node).
     pub fn solve_in_place(&self, b: &mut [C64]) {
-        debug_assert!(self.is_complete());
         let n = self.lu.len();
         if n > 0 {
             self.solve_sparse(b, 0, n - 1, 0, n - 1);
@@ -591,9 +562,7 @@ mod tests {
         let n = p.len();
         let b: Vec<C64> = (0..4 * n).map(|i| C64::new(1.0 + i as f64, -0.5)).collect();
         let mut plain = BlockLu::new(n);
-        plain
-            .factor_sweep::<false>(&p, lambda, n / 2, (0, usize::MAX))
-            .unwrap();
+        plain.factor_sweep::<false>(&p, lambda, n / 2).unwrap();
         let mut fast = BlockLu::new(n);
         fast.factor(&p, lambda, n / 2).unwrap();
         let (mut x0, mut x1) = (b.clone(), b);

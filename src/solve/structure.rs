@@ -391,6 +391,13 @@ impl Coeffs {
     #[inline(always)]
     pub fn eval<const FMA: bool>(&self, lambda: C64, l2: C64) -> SoaBlock {
         let mut out = SoaBlock::ZERO;
+        self.eval_into::<FMA>(lambda, l2, &mut out);
+        out
+    }
+
+    /// [`Self::eval`] into `out`.
+    #[inline(always)]
+    pub fn eval_into<const FMA: bool>(&self, lambda: C64, l2: C64, out: &mut SoaBlock) {
         for i in 0..4 {
             for j in 0..4 {
                 let (m, d, k) = (self.m[i][j], self.d[i][j], self.k[i][j]);
@@ -403,7 +410,6 @@ impl Coeffs {
                 }
             }
         }
-        out
     }
 }
 

@@ -377,8 +377,9 @@ pub struct FastSolver {
     prepared: Option<PreparedZ>,
     /// The last complete factorisation (by [`Self::factor`] or [`Self::receptance`]).
     lu: BlockLu,
-    /// The eigenvalue iteration's factorisations, which keep only what the hot spot
-    /// needs (so [`Self::solve_in_place`] never sees them).
+    /// The eigenvalue iteration's factorisations (kept apart, so that
+    /// [`Self::solve_in_place`] and [`Self::log_det`] mean the last `factor` or
+    /// `receptance` whatever eigenvalues were computed since).
     hot: BlockLu,
     work: Vec<C64>,
     factorisations: usize,
@@ -439,10 +440,11 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
     ) -> Result<(), SolveError> {
-        self.factor_at(bearings, omega, lambda, usize::MAX, (0, usize::MAX))
+        self.factor_at(bearings, omega, lambda, usize::MAX, true)
     }
 
-    /// [`Self::factor`] twisted at node `twist` (see `blocklu`). The real coefficient
+    /// [`Self::factor`] twisted at node `twist` (see `blocklu`), into the current
+    /// factorisation when `complete`, else into the eigenvalue iteration's. The real coefficient
     /// blocks of the operating point are kept for the next call with the same speed
     /// and bearing states.
     fn factor_at(
@@ -451,7 +453,7 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
         twist: usize,
-        keep: (usize, usize),
+        complete: bool,
     ) -> Result<(), SolveError> {
         match &mut self.prepared {
             Some(p) if p.is_for(bearings, omega) => {}
@@ -460,12 +462,12 @@ impl FastSolver {
         }
         let z = self.prepared.as_ref().expect("prepared above");
         self.factorisations += 1;
-        let lu = if keep.0 == 0 && keep.1 == usize::MAX {
+        let lu = if complete {
             &mut self.lu
         } else {
             &mut self.hot
         };
-        lu.factor_keeping(z, lambda, twist, keep)
+        lu.factor(z, lambda, twist)
             .map_err(|_| SolveError::Singular)
     }
 
@@ -563,7 +565,7 @@ impl FastSolver {
     /// nodes and only hot-spot nodes are wanted, so the solves touch only the nodes
     /// between those and the twist. With `complete`, the factorisation becomes the
     /// current one for [`Self::solve_in_place`]; without, it goes to separate storage
-    /// that keeps only what these solves need, and the current one is untouched.
+    /// and the current one is untouched.
     fn receptance_with(
         &mut self,
         bearings: &[BearingState],
@@ -577,15 +579,7 @@ impl FastSolver {
         let twist = spots.first().map_or(usize::MAX, |&k| node_of(k));
         let lo = spots.iter().map(|&k| node_of(k)).min().unwrap_or(0);
         let hi = spots.iter().map(|&k| node_of(k)).max().unwrap_or(0);
-        let keep = if complete {
-            (0, usize::MAX)
-        } else {
-            spots.iter().fold((lo, hi), |(a, b), &k| {
-                let [c0, c1] = self.kri_support[k];
-                (a.min(c0.0).min(c1.0), b.max(c0.1).max(c1.1))
-            })
-        };
-        self.factor_at(bearings, omega, lambda, twist, keep)?;
+        self.factor_at(bearings, omega, lambda, twist, complete)?;
         let lu = if complete { &self.lu } else { &self.hot };
         let t = lu.twist();
         for (j, &sj) in spots.iter().enumerate() {
