@@ -270,6 +270,7 @@ impl BlockLu {
         let t = twist.min(n - 1);
         self.t = t;
         let l2 = lambda * lambda;
+        let lw = lambda * z.omega;
         let (lus, xs, offs) = (&mut self.lu, &mut self.x, &mut self.off);
         // Everything is written in place (no block is returned by value and copied).
         // Forward: S_0 = D_0, X_k = S_k^-1 U_k, S_{k+1} = D_{k+1} - L_k X_k.
@@ -279,8 +280,8 @@ impl BlockLu {
                 return Err(Singular);
             }
             let nc = &z.nodes[k];
-            let u = nc.upper.eval::<FMA>(lambda, l2);
-            nc.lower.eval_into::<FMA>(lambda, l2, &mut offs[k]);
+            let u = nc.upper.eval::<FMA>(lw, l2);
+            nc.lower.eval_into::<FMA>(lw, l2, &mut offs[k]);
             lus[k].solve_block_into::<FMA>(&u, &mut xs[k]);
             s = z.diag::<FMA>(k + 1, lambda, l2);
             sub_product::<FMA>(&mut s, &offs[k], &xs[k]);
@@ -294,8 +295,8 @@ impl BlockLu {
                     return Err(Singular);
                 }
                 let nc = &z.nodes[k - 1];
-                let l = nc.lower.eval::<FMA>(lambda, l2);
-                nc.upper.eval_into::<FMA>(lambda, l2, &mut offs[k - 1]);
+                let l = nc.lower.eval::<FMA>(lw, l2);
+                nc.upper.eval_into::<FMA>(lw, l2, &mut offs[k - 1]);
                 lus[k].solve_block_into::<FMA>(&l, &mut xs[k]);
                 if k - 1 > t {
                     tb = z.diag::<FMA>(k - 1, lambda, l2);
@@ -466,8 +467,14 @@ mod tests {
                         "node {k}"
                     );
                     if k + 1 < p.len() {
-                        let u = p.nodes[k].upper.eval::<false>(lambda, l2).get(i, j);
-                        let l = p.nodes[k].lower.eval::<false>(lambda, l2).get(i, j);
+                        let u = p.nodes[k]
+                            .upper
+                            .eval::<false>(lambda * p.omega, l2)
+                            .get(i, j);
+                        let l = p.nodes[k]
+                            .lower
+                            .eval::<false>(lambda * p.omega, l2)
+                            .get(i, j);
                         assert!((u - z.upper[k][i][j]).norm() <= 1e-12 * (u.norm() + 1.0));
                         assert!((l - z.lower[k][i][j]).norm() <= 1e-12 * (l.norm() + 1.0));
                     }

@@ -367,14 +367,15 @@ impl SoaBlock {
     }
 }
 
-/// The real coefficient blocks `(M, D, K)` of one node coupling, with
-/// `Z(lambda) = lambda^2 M + lambda D + K`.
+/// The real, speed-independent coefficient blocks `(M, G, K)` of one node coupling:
+/// its part of `Z(lambda) = lambda^2 M + lambda Omega G + K` (dampers to ground and
+/// bearings, which sit on diagonal blocks only, are added apart).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coeffs {
     /// Mass, kg (kg m^2 for rotations).
     pub m: Block,
-    /// Damping including `Omega G`, N s/m.
-    pub d: Block,
+    /// Gyroscopic matrix, kg (multiplied by `lambda Omega`).
+    pub g: Block,
     /// Stiffness, N/m.
     pub k: Block,
 }
@@ -382,31 +383,31 @@ pub struct Coeffs {
 impl Coeffs {
     const ZERO: Coeffs = Coeffs {
         m: [[0.0; 4]; 4],
-        d: [[0.0; 4]; 4],
+        g: [[0.0; 4]; 4],
         k: [[0.0; 4]; 4],
     };
 
-    /// `lambda^2 M + lambda D + K` with `l2 = lambda^2`; with `FMA`, by fused
-    /// multiply-adds (only where the CPU has them: see `blocklu`).
+    /// `lambda^2 M + lambda Omega G + K` with `lw = lambda Omega`, `l2 = lambda^2`; with
+    /// `FMA`, by fused multiply-adds (only where the CPU has them: see `blocklu`).
     #[inline(always)]
-    pub fn eval<const FMA: bool>(&self, lambda: C64, l2: C64) -> SoaBlock {
+    pub fn eval<const FMA: bool>(&self, lw: C64, l2: C64) -> SoaBlock {
         let mut out = SoaBlock::ZERO;
-        self.eval_into::<FMA>(lambda, l2, &mut out);
+        self.eval_into::<FMA>(lw, l2, &mut out);
         out
     }
 
     /// [`Self::eval`] into `out`.
     #[inline(always)]
-    pub fn eval_into<const FMA: bool>(&self, lambda: C64, l2: C64, out: &mut SoaBlock) {
+    pub fn eval_into<const FMA: bool>(&self, lw: C64, l2: C64, out: &mut SoaBlock) {
         for i in 0..4 {
             for j in 0..4 {
-                let (m, d, k) = (self.m[i][j], self.d[i][j], self.k[i][j]);
+                let (m, g, k) = (self.m[i][j], self.g[i][j], self.k[i][j]);
                 if FMA {
-                    out.re[i][j] = l2.re.mul_add(m, lambda.re.mul_add(d, k));
-                    out.im[i][j] = l2.im.mul_add(m, lambda.im * d);
+                    out.re[i][j] = l2.re.mul_add(m, lw.re.mul_add(g, k));
+                    out.im[i][j] = l2.im.mul_add(m, lw.im * g);
                 } else {
-                    out.re[i][j] = l2.re * m + lambda.re * d + k;
-                    out.im[i][j] = l2.im * m + lambda.im * d;
+                    out.re[i][j] = l2.re * m + lw.re * g + k;
+                    out.im[i][j] = l2.im * m + lw.im * g;
                 }
             }
         }
@@ -473,10 +474,23 @@ impl PedestalBearing {
     }
 }
 
+/// Terms of a diagonal block that are not in [`Coeffs`]: dampers to ground and
+/// bearings without pedestal, `K + lambda C` (support rows and columns cleared).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiagExtra {
+    /// Shaft node.
+    pub node: usize,
+    /// Stiffness, N/m.
+    pub k: Block,
+    /// Damping, N s/m.
+    pub c: Block,
+}
+
 /// `Z(lambda)` of a structure at one operating point (speed and bearing states), as
-/// real coefficient blocks: the speed- and film-dependent parts (`Omega G`, bearings
-/// without pedestal, supports) are folded in once, so that each lambda costs one
-/// `lambda^2 M + lambda D + K` per block plus the pedestals. Same matrix as
+/// real coefficient blocks. The speed-independent blocks (`M`, `G`, `K`, supports
+/// folded in) are built once; an operating point changes only the speed and the few
+/// bearing and damper terms, so preparing one costs almost nothing and each lambda
+/// one `lambda^2 M + lambda Omega G + K` per block plus those terms. Same matrix as
 /// [`ZBlocks::fill`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreparedZ {
@@ -484,112 +498,55 @@ pub struct PreparedZ {
     pub omega: f64,
     /// Bearing states this was prepared for.
     pub bearings: Vec<BearingState>,
-    /// Per node.
+    /// Per node, speed-independent.
     pub nodes: Vec<NodeCoeffs>,
+    /// Dampers to ground and bearings without pedestal.
+    pub extras: Vec<DiagExtra>,
     /// Bearings with pedestals, added per lambda.
     pub pedestals: Vec<PedestalBearing>,
-    /// Per node: does a pedestal bearing sit there?
-    has_pedestal: Vec<bool>,
+    /// Per node: does an extra or a pedestal term sit there?
+    has_extra: Vec<bool>,
 }
 
 impl PreparedZ {
     /// Prepare `Z` of `s` with `bearings` at speed `omega` (rad/s).
     pub fn new(s: &Structure, bearings: &[BearingState], omega: f64) -> Self {
-        let zero = NodeCoeffs {
-            diag: Coeffs::ZERO,
-            upper: Coeffs::ZERO,
-            lower: Coeffs::ZERO,
-        };
-        let mut p = PreparedZ {
-            omega,
-            bearings: Vec::new(),
-            nodes: vec![zero; s.nodes],
-            pedestals: Vec::new(),
-            has_pedestal: vec![false; s.nodes],
-        };
-        p.refill(s, bearings, omega);
-        p
-    }
-
-    /// Prepare again, for `bearings` at `omega`, reusing the storage.
-    pub fn refill(&mut self, s: &Structure, bearings: &[BearingState], omega: f64) {
         let n = s.nodes;
-        let zero = NodeCoeffs {
-            diag: Coeffs::ZERO,
-            upper: Coeffs::ZERO,
-            lower: Coeffs::ZERO,
+        let combine = |m: &Block, g: &Block, k: &Block| Coeffs {
+            m: *m,
+            g: *g,
+            k: *k,
         };
-        self.nodes.resize(n, zero);
-        let combine = |m: &Block, c: &Block, g: &Block, k: &Block, out: &mut Coeffs| {
-            out.m = *m;
-            out.k = *k;
-            for i in 0..4 {
-                for j in 0..4 {
-                    out.d[i][j] = c[i][j] + omega * g[i][j];
+        let mut nodes: Vec<NodeCoeffs> = (0..n)
+            .map(|k| {
+                let last = k + 1 >= n;
+                NodeCoeffs {
+                    diag: combine(&s.m.diag[k], &s.g.diag[k], &s.k.diag[k]),
+                    upper: if last {
+                        Coeffs::ZERO
+                    } else {
+                        combine(&s.m.upper[k], &s.g.upper[k], &s.k.upper[k])
+                    },
+                    lower: if last {
+                        Coeffs::ZERO
+                    } else {
+                        combine(&s.m.lower[k], &s.g.lower[k], &s.k.lower[k])
+                    },
                 }
-            }
-        };
-        for (k, nc) in self.nodes.iter_mut().enumerate() {
-            combine(
-                &s.m.diag[k],
-                &s.c.diag[k],
-                &s.g.diag[k],
-                &s.k.diag[k],
-                &mut nc.diag,
-            );
-            if k + 1 < n {
-                combine(
-                    &s.m.upper[k],
-                    &s.c.upper[k],
-                    &s.g.upper[k],
-                    &s.k.upper[k],
-                    &mut nc.upper,
-                );
-                combine(
-                    &s.m.lower[k],
-                    &s.c.lower[k],
-                    &s.g.lower[k],
-                    &s.k.lower[k],
-                    &mut nc.lower,
-                );
-            } else {
-                nc.upper = Coeffs::ZERO;
-                nc.lower = Coeffs::ZERO;
-            }
-        }
-        let nodes = &mut self.nodes;
-        self.pedestals.clear();
-        for b in bearings {
-            match b.pedestal {
-                None => {
-                    let d = &mut nodes[b.node].diag;
-                    for i in 0..2 {
-                        for j in 0..2 {
-                            d.k[i][j] += b.film.k[i][j];
-                            d.d[i][j] += b.film.c[i][j];
-                        }
-                    }
-                }
-                Some(p) => self.pedestals.push(PedestalBearing {
-                    node: b.node,
-                    film: b.film,
-                    pedestal: p,
-                    fixed: s.fixed[b.node],
-                }),
-            }
-        }
+            })
+            .collect();
         // Supports: identity row and column for held translations.
         let clear_row = |c: &mut Coeffs, i: usize| {
             for j in 0..4 {
                 c.m[i][j] = 0.0;
-                c.d[i][j] = 0.0;
+                c.g[i][j] = 0.0;
                 c.k[i][j] = 0.0;
             }
         };
         let clear_col = |c: &mut Coeffs, j: usize| {
             for i in 0..4 {
                 c.m[i][j] = 0.0;
-                c.d[i][j] = 0.0;
+                c.g[i][j] = 0.0;
                 c.k[i][j] = 0.0;
             }
         };
@@ -610,10 +567,84 @@ impl PreparedZ {
                 }
             }
         }
-        self.has_pedestal.clear();
-        self.has_pedestal.resize(n, false);
+        let mut p = PreparedZ {
+            omega,
+            bearings: Vec::new(),
+            nodes,
+            extras: Vec::new(),
+            pedestals: Vec::new(),
+            has_extra: vec![false; n],
+        };
+        p.refill(s, bearings, omega);
+        p
+    }
+
+    /// Prepare again, for `bearings` at `omega` (the structure `s` must be the one
+    /// this was made from: only the speed, bearing and damper terms are redone).
+    pub fn refill(&mut self, s: &Structure, bearings: &[BearingState], omega: f64) {
+        let n = s.nodes;
+        // Dampers to ground act on one node each: C has diagonal blocks only.
+        debug_assert!(
+            s.c.upper
+                .iter()
+                .chain(&s.c.lower)
+                .all(|b| b.iter().flatten().all(|v| *v == 0.0))
+        );
+        self.extras.clear();
+        self.pedestals.clear();
+        for (k, c) in s.c.diag.iter().enumerate() {
+            if c.iter().flatten().any(|v| *v != 0.0) {
+                self.extras.push(DiagExtra {
+                    node: k,
+                    k: [[0.0; 4]; 4],
+                    c: *c,
+                });
+            }
+        }
+        for b in bearings {
+            match b.pedestal {
+                None => {
+                    let mut e = DiagExtra {
+                        node: b.node,
+                        k: [[0.0; 4]; 4],
+                        c: [[0.0; 4]; 4],
+                    };
+                    for i in 0..2 {
+                        for j in 0..2 {
+                            e.k[i][j] = b.film.k[i][j];
+                            e.c[i][j] = b.film.c[i][j];
+                        }
+                    }
+                    self.extras.push(e);
+                }
+                Some(p) => self.pedestals.push(PedestalBearing {
+                    node: b.node,
+                    film: b.film,
+                    pedestal: p,
+                    fixed: s.fixed[b.node],
+                }),
+            }
+        }
+        // Supports hold: clear the extras' rows and columns of held translations.
+        for e in &mut self.extras {
+            for i in 0..2 {
+                if s.fixed[e.node][i] {
+                    for j in 0..4 {
+                        e.k[i][j] = 0.0;
+                        e.k[j][i] = 0.0;
+                        e.c[i][j] = 0.0;
+                        e.c[j][i] = 0.0;
+                    }
+                }
+            }
+        }
+        self.has_extra.clear();
+        self.has_extra.resize(n, false);
+        for e in &self.extras {
+            self.has_extra[e.node] = true;
+        }
         for p in &self.pedestals {
-            self.has_pedestal[p.node] = true;
+            self.has_extra[p.node] = true;
         }
         self.omega = omega;
         self.bearings.clear();
@@ -623,20 +654,33 @@ impl PreparedZ {
     /// Diagonal block of node `k` of `Z(lambda)`, `l2 = lambda^2`.
     #[inline(always)]
     pub fn diag<const FMA: bool>(&self, k: usize, lambda: C64, l2: C64) -> SoaBlock {
-        let mut z = self.nodes[k].diag.eval::<FMA>(lambda, l2);
-        if self.has_pedestal[k] {
-            for p in self.pedestals.iter().filter(|p| p.node == k) {
-                let add = p.condensed(lambda, l2);
-                for i in 0..2 {
-                    for j in 0..2 {
-                        if !p.fixed[i] && !p.fixed[j] {
-                            z.add(i, j, add[i][j]);
-                        }
+        let mut z = self.nodes[k].diag.eval::<FMA>(lambda * self.omega, l2);
+        if self.has_extra[k] {
+            self.add_extras(k, lambda, l2, &mut z);
+        }
+        z
+    }
+
+    /// Add the extra and pedestal terms of node `k` to `z` (rare: kept out of line).
+    #[inline(never)]
+    fn add_extras(&self, k: usize, lambda: C64, l2: C64, z: &mut SoaBlock) {
+        for e in self.extras.iter().filter(|e| e.node == k) {
+            for i in 0..4 {
+                for j in 0..4 {
+                    z.add(i, j, e.k[i][j] + lambda * e.c[i][j]);
+                }
+            }
+        }
+        for p in self.pedestals.iter().filter(|p| p.node == k) {
+            let add = p.condensed(lambda, l2);
+            for i in 0..2 {
+                for j in 0..2 {
+                    if !p.fixed[i] && !p.fixed[j] {
+                        z.add(i, j, add[i][j]);
                     }
                 }
             }
         }
-        z
     }
 
     /// Whether this was prepared for `bearings` at `omega`.
