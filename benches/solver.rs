@@ -11,7 +11,9 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use spiralwatch::model::RotorModel;
+use spiralwatch::solve::blocklu::BlockLu;
 use spiralwatch::solve::chart::chart;
+use spiralwatch::solve::structure::PreparedZ;
 use spiralwatch::solve::{FastSolver, OperatingPoint, ThermalSpec, dense};
 
 fn median(mut v: Vec<Duration>) -> Duration {
@@ -77,6 +79,23 @@ fn main() {
         fast.factor(&bearings, 314.159, lam).unwrap();
     }
     let t_factor = t.elapsed() / 1000;
+    // The same factorisation with the SSE2-baseline sweep (what CPUs without AVX2 and
+    // FMA run), measured alongside as the ratio's baseline.
+    let prepared = PreparedZ::new(fast.structure(), &bearings, 314.159);
+    let mut lu = BlockLu::new(model.node_count());
+    let time_factor = |lu: &mut BlockLu, baseline: bool| {
+        let t = Instant::now();
+        for _ in 0..1000 {
+            if baseline {
+                lu.factor_baseline(&prepared, lam, usize::MAX).unwrap();
+            } else {
+                lu.factor(&prepared, lam, usize::MAX).unwrap();
+            }
+        }
+        t.elapsed() / 1000
+    };
+    let t_sweep_base = time_factor(&mut lu, true);
+    let t_sweep = time_factor(&mut lu, false);
     let mut x = vec![num_complex::Complex64::new(1.0, 0.0); model.node_count() * 4];
     let t = Instant::now();
     for _ in 0..1000 {
@@ -103,6 +122,13 @@ fn main() {
         "  of which per evaluation     : fill + block LU {:.1} us, one solve {:.1} us",
         t_factor.as_secs_f64() * 1e6,
         t_solve.as_secs_f64() * 1e6
+    );
+    println!(
+        "  block LU sweep ({:<8})   : {:.1} us vs {:.1} us for the SSE2 baseline sweep ({:.2}x)",
+        BlockLu::sweep_kernel(),
+        t_sweep.as_secs_f64() * 1e6,
+        t_sweep_base.as_secs_f64() * 1e6,
+        t_sweep_base.as_secs_f64() / t_sweep.as_secs_f64()
     );
     println!(
         "  dense reference (same point): {:>10.1} ms",

@@ -240,6 +240,30 @@ impl BlockLu {
         self.factor_sweep::<false>(z, lambda, twist)
     }
 
+    /// [`Self::factor`] always with the SSE2-baseline sweep (what CPUs without AVX2 and
+    /// FMA run), for benchmarks and tests comparing the two.
+    pub fn factor_baseline(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+    ) -> Result<(), Singular> {
+        self.factor_sweep::<false>(z, lambda, twist)
+    }
+
+    /// Which sweep [`Self::factor`] runs on this CPU: `"avx2+fma"` or `"baseline"`.
+    pub fn sweep_kernel() -> &'static str {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return "avx2+fma";
+            }
+        }
+        "baseline"
+    }
+
     /// [`Self::factor_sweep`] compiled for AVX2 and FMA.
     ///
     /// # Safety
