@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Convert a historical CSV log of 1X samples to an MCAP trace.
     ImportCsv(cli::import_csv::ImportCsvArgs),
+    /// Run the Monitor over MCAP traces as fast as possible: events as JSON lines.
+    Replay(cli::replay::ReplayArgs),
     /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
     Modes(cli::modes::Args),
     /// The thermal eigenvalue: alpha, nu, spiral period and direction.
@@ -28,18 +30,25 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// Reproduce the paper's Table 1 beside its values and a reference.
     Verify(cli::verify::Args),
+    /// The daemon: live monitoring over Zenoh (embedded default without --config).
+    Run(cli::run::RunArgs),
+    /// Publish traces over Zenoh in time order, to feed a running daemon.
+    Play(cli::play::PlayArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::ImportCsv(a) => cli::import_csv::run(&a),
+        Command::Replay(a) => cli::replay::run(&a),
         Command::Modes(a) => cli::modes::run(a),
         Command::Eigen(a) => cli::eigen::run(a),
         Command::Chart(a) => cli::chart::run(a),
         Command::Estimate(a) => cli::estimate::run(a),
         Command::Verify(a) => cli::verify::run(a),
         Command::Simulate(a) => cli::simulate::run(a),
+        Command::Run(a) => cli::run::run(a),
+        Command::Play(a) => cli::play::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

@@ -2,6 +2,7 @@
 //! whose kind decides the exit status (INTERFACES.md: 2 for bad input, 1 otherwise).
 
 pub mod import_csv;
+pub mod replay;
 
 use std::fmt;
 
@@ -46,6 +47,8 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod play;
+pub mod run;
 pub mod simulate;
 pub mod verify;
 
