@@ -35,17 +35,34 @@ const LU_ZERO: Lu4 = Lu4 {
     inv_im: [0.0; 4],
 };
 
-/// `x -= (ar + i ai) y` on a row of 4 complex entries.
+/// `x -= (ar + i ai) y` on a row of 4 complex entries; with `FMA`, by fused
+/// multiply-adds (only used where the CPU has them, see [`BlockLu::factor`]).
 #[inline(always)]
-fn row_sub(xr: &mut [f64; 4], xi: &mut [f64; 4], ar: f64, ai: f64, yr: &[f64; 4], yi: &[f64; 4]) {
+fn row_sub<const FMA: bool>(
+    xr: &mut [f64; 4],
+    xi: &mut [f64; 4],
+    ar: f64,
+    ai: f64,
+    yr: &[f64; 4],
+    yi: &[f64; 4],
+) {
     for j in 0..4 {
-        xr[j] -= ar * yr[j] - ai * yi[j];
-        xi[j] -= ar * yi[j] + ai * yr[j];
+        if FMA {
+            xr[j] = (-ar).mul_add(yr[j], ai.mul_add(yi[j], xr[j]));
+            xi[j] = (-ar).mul_add(yi[j], (-ai).mul_add(yr[j], xi[j]));
+        } else {
+            xr[j] -= ar * yr[j] - ai * yi[j];
+            xi[j] -= ar * yi[j] + ai * yr[j];
+        }
     }
 }
 
-#[inline]
-fn lu4(mut a: SoaBlock) -> Option<Lu4> {
+/// LU of `s` with row pivoting into `out` (written in place: a returned `Lu4` would
+/// be copied by a `memcpy` call per node); false if a pivot is zero or not finite.
+#[inline(always)]
+fn lu4_into(out: &mut Lu4, s: &SoaBlock) -> bool {
+    out.a = *s;
+    let a = &mut out.a;
     let mut piv = [0u8, 1, 2, 3];
     let mut inv_re = [0.0; 4];
     let mut inv_im = [0.0; 4];
@@ -60,14 +77,15 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
             }
         }
         if !(best > 0.0) || !best.is_finite() {
-            return None;
+            return false;
         }
         if p != k {
             a.re.swap(p, k);
             a.im.swap(p, k);
             piv.swap(p, k);
         }
-        let inv = C64::new(1.0, 0.0) / C64::new(a.re[k][k], a.im[k][k]);
+        let r2 = 1.0 / (a.re[k][k] * a.re[k][k] + a.im[k][k] * a.im[k][k]);
+        let inv = C64::new(a.re[k][k] * r2, -a.im[k][k] * r2);
         inv_re[k] = inv.re;
         inv_im[k] = inv.im;
         for r in k + 1..4 {
@@ -83,19 +101,16 @@ fn lu4(mut a: SoaBlock) -> Option<Lu4> {
             }
         }
     }
-    Some(Lu4 {
-        a,
-        piv,
-        inv_re,
-        inv_im,
-    })
+    out.piv = piv;
+    out.inv_re = inv_re;
+    out.inv_im = inv_im;
+    true
 }
 
 impl Lu4 {
     /// `S^-1 B` for a 4x4 block `B`, row operations on whole rows.
     #[inline(always)]
-    fn solve_block(&self, b: &SoaBlock) -> SoaBlock {
-        let mut x = SoaBlock::ZERO;
+    fn solve_block_into<const FMA: bool>(&self, b: &SoaBlock, x: &mut SoaBlock) {
         for i in 0..4 {
             x.re[i] = b.re[self.piv[i] as usize];
             x.im[i] = b.im[self.piv[i] as usize];
@@ -104,14 +119,14 @@ impl Lu4 {
             for c in 0..r {
                 let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
                 let (yr, yi) = (x.re[c], x.im[c]);
-                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+                row_sub::<FMA>(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
             }
         }
         for r in (0..4).rev() {
             for c in r + 1..4 {
                 let (ar, ai) = (self.a.re[r][c], self.a.im[r][c]);
                 let (yr, yi) = (x.re[c], x.im[c]);
-                row_sub(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
+                row_sub::<FMA>(&mut x.re[r], &mut x.im[r], ar, ai, &yr, &yi);
             }
             let (vr, vi) = (self.inv_re[r], self.inv_im[r]);
             for j in 0..4 {
@@ -120,7 +135,6 @@ impl Lu4 {
                 x.im[r][j] = xr * vi + xi * vr;
             }
         }
-        x
     }
 
     /// `S^-1 b` for one vector of 4 entries.
@@ -151,11 +165,11 @@ impl Lu4 {
 
 /// `s -= a x` for 4x4 blocks.
 #[inline(always)]
-fn sub_product(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
+fn sub_product<const FMA: bool>(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
     for r in 0..4 {
         for p in 0..4 {
             let (ar, ai) = (a.re[r][p], a.im[r][p]);
-            row_sub(&mut s.re[r], &mut s.im[r], ar, ai, &x.re[p], &x.im[p]);
+            row_sub::<FMA>(&mut s.re[r], &mut s.im[r], ar, ai, &x.re[p], &x.im[p]);
         }
     }
 }
@@ -209,7 +223,70 @@ impl BlockLu {
 
     /// Factorise `Z(lambda)` of `z`, twisted at node `twist` (clamped to the last
     /// node), in place of any earlier factorisation.
+    ///
+    /// On x86-64 CPUs with AVX2 and FMA (detected at run time; the crate itself is
+    /// built for the SSE2 baseline) the sweep runs in a copy compiled for those, where
+    /// a row of a block is one 4-wide register and products fuse with their sums.
     pub fn factor(&mut self, z: &PreparedZ, lambda: C64, twist: usize) -> Result<(), Singular> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU has AVX2 and FMA, checked just above.
+                return unsafe { self.factor_avx2_fma(z, lambda, twist) };
+            }
+        }
+        self.factor_sweep::<false>(z, lambda, twist)
+    }
+
+    /// [`Self::factor`] always with the SSE2-baseline sweep (what CPUs without AVX2 and
+    /// FMA run), for benchmarks and tests comparing the two.
+    pub fn factor_baseline(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+    ) -> Result<(), Singular> {
+        self.factor_sweep::<false>(z, lambda, twist)
+    }
+
+    /// Which sweep [`Self::factor`] runs on this CPU: `"avx2+fma"` or `"baseline"`.
+    pub fn sweep_kernel() -> &'static str {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return "avx2+fma";
+            }
+        }
+        "baseline"
+    }
+
+    /// [`Self::factor_sweep`] compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn factor_avx2_fma(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+    ) -> Result<(), Singular> {
+        self.factor_sweep::<true>(z, lambda, twist)
+    }
+
+    /// The elimination sweeps of [`Self::factor`].
+    #[inline(always)]
+    fn factor_sweep<const FMA: bool>(
+        &mut self,
+        z: &PreparedZ,
+        lambda: C64,
+        twist: usize,
+    ) -> Result<(), Singular> {
         let n = z.len();
         if n == 0 {
             return Ok(());
@@ -217,42 +294,45 @@ impl BlockLu {
         let t = twist.min(n - 1);
         self.t = t;
         let l2 = lambda * lambda;
+        let lw = lambda * z.omega;
+        let (lus, xs, offs) = (&mut self.lu, &mut self.x, &mut self.off);
+        // Everything is written in place (no block is returned by value and copied).
         // Forward: S_0 = D_0, X_k = S_k^-1 U_k, S_{k+1} = D_{k+1} - L_k X_k.
-        let mut s = z.diag(0, lambda, l2);
+        let mut s = z.diag::<FMA>(0, lambda, l2);
         for k in 0..t {
-            let lu = lu4(s).ok_or(Singular)?;
+            if !lu4_into(&mut lus[k], &s) {
+                return Err(Singular);
+            }
             let nc = &z.nodes[k];
-            let u = nc.upper.eval(lambda, l2);
-            let l = nc.lower.eval(lambda, l2);
-            let xk = lu.solve_block(&u);
-            s = z.diag(k + 1, lambda, l2);
-            sub_product(&mut s, &l, &xk);
-            self.lu[k] = lu;
-            self.x[k] = xk;
-            self.off[k] = l;
+            let u = nc.upper.eval::<FMA>(lw, l2);
+            nc.lower.eval_into::<FMA>(lw, l2, &mut offs[k]);
+            lus[k].solve_block_into::<FMA>(&u, &mut xs[k]);
+            s = z.diag::<FMA>(k + 1, lambda, l2);
+            sub_product::<FMA>(&mut s, &offs[k], &xs[k]);
         }
         // Backward: T_{n-1} = D_{n-1}, Y_k = T_k^-1 L_{k-1}, T_{k-1} = D_{k-1} - U_{k-1} Y_k;
         // the last update goes into S_t, giving W.
         if t + 1 < n {
-            let mut tb = z.diag(n - 1, lambda, l2);
+            let mut tb = z.diag::<FMA>(n - 1, lambda, l2);
             for k in (t + 1..n).rev() {
-                let lu = lu4(tb).ok_or(Singular)?;
-                let nc = &z.nodes[k - 1];
-                let u = nc.upper.eval(lambda, l2);
-                let l = nc.lower.eval(lambda, l2);
-                let yk = lu.solve_block(&l);
-                if k - 1 > t {
-                    tb = z.diag(k - 1, lambda, l2);
-                    sub_product(&mut tb, &u, &yk);
-                } else {
-                    sub_product(&mut s, &u, &yk);
+                if !lu4_into(&mut lus[k], &tb) {
+                    return Err(Singular);
                 }
-                self.lu[k] = lu;
-                self.x[k] = yk;
-                self.off[k - 1] = u;
+                let nc = &z.nodes[k - 1];
+                let l = nc.lower.eval::<FMA>(lw, l2);
+                nc.upper.eval_into::<FMA>(lw, l2, &mut offs[k - 1]);
+                lus[k].solve_block_into::<FMA>(&l, &mut xs[k]);
+                if k - 1 > t {
+                    tb = z.diag::<FMA>(k - 1, lambda, l2);
+                    sub_product::<FMA>(&mut tb, &offs[k - 1], &xs[k]);
+                } else {
+                    sub_product::<FMA>(&mut s, &offs[k - 1], &xs[k]);
+                }
             }
         }
-        self.lu[t] = lu4(s).ok_or(Singular)?;
+        if !lu4_into(&mut lus[t], &s) {
+            return Err(Singular);
+        }
         Ok(())
     }
 
@@ -402,7 +482,7 @@ mod tests {
         let (_, p, z, lambda) = tg9();
         let l2 = lambda * lambda;
         for k in 0..p.len() {
-            let d = p.diag(k, lambda, l2);
+            let d = p.diag::<false>(k, lambda, l2);
             for i in 0..4 {
                 for j in 0..4 {
                     let r = z.diag[k][i][j];
@@ -411,8 +491,14 @@ mod tests {
                         "node {k}"
                     );
                     if k + 1 < p.len() {
-                        let u = p.nodes[k].upper.eval(lambda, l2).get(i, j);
-                        let l = p.nodes[k].lower.eval(lambda, l2).get(i, j);
+                        let u = p.nodes[k]
+                            .upper
+                            .eval::<false>(lambda * p.omega, l2)
+                            .get(i, j);
+                        let l = p.nodes[k]
+                            .lower
+                            .eval::<false>(lambda * p.omega, l2)
+                            .get(i, j);
                         assert!((u - z.upper[k][i][j]).norm() <= 1e-12 * (u.norm() + 1.0));
                         assert!((l - z.lower[k][i][j]).norm() <= 1e-12 * (l.norm() + 1.0));
                     }
@@ -499,6 +585,27 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn baseline_and_dispatched_sweeps_agree() {
+        let (_, p, _, lambda) = tg9();
+        let n = p.len();
+        let b: Vec<C64> = (0..4 * n).map(|i| C64::new(1.0 + i as f64, -0.5)).collect();
+        let mut plain = BlockLu::new(n);
+        plain.factor_sweep::<false>(&p, lambda, n / 2).unwrap();
+        let mut fast = BlockLu::new(n);
+        fast.factor(&p, lambda, n / 2).unwrap();
+        let (mut x0, mut x1) = (b.clone(), b);
+        plain.solve_in_place(&mut x0);
+        fast.solve_in_place(&mut x1);
+        let xn = x0.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let d = x0
+            .iter()
+            .zip(&x1)
+            .map(|(a, c)| (a - c).norm())
+            .fold(0.0, f64::max);
+        assert!(d <= 1e-10 * xn, "sweeps differ by {d} of {xn}");
     }
 
     #[test]

@@ -375,7 +375,12 @@ pub struct FastSolver {
     kri_support: Vec<[(usize, usize); 2]>,
     /// `Z` at the operating point of the last factorisation.
     prepared: Option<PreparedZ>,
+    /// The last complete factorisation (by [`Self::factor`] or [`Self::receptance`]).
     lu: BlockLu,
+    /// The eigenvalue iteration's factorisations (kept apart, so that
+    /// [`Self::solve_in_place`] and [`Self::log_det`] mean the last `factor` or
+    /// `receptance` whatever eigenvalues were computed since).
+    hot: BlockLu,
     work: Vec<C64>,
     factorisations: usize,
 }
@@ -399,6 +404,7 @@ impl FastSolver {
             model,
             prepared: None,
             lu: BlockLu::new(n),
+            hot: BlockLu::new(n),
             work: vec![C64::new(0.0, 0.0); n * DOF_PER_NODE],
             structure,
             kri,
@@ -434,10 +440,11 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
     ) -> Result<(), SolveError> {
-        self.factor_at(bearings, omega, lambda, usize::MAX)
+        self.factor_at(bearings, omega, lambda, usize::MAX, true)
     }
 
-    /// [`Self::factor`] twisted at node `twist` (see `blocklu`). The real coefficient
+    /// [`Self::factor`] twisted at node `twist` (see `blocklu`), into the current
+    /// factorisation when `complete`, else into the eigenvalue iteration's. The real coefficient
     /// blocks of the operating point are kept for the next call with the same speed
     /// and bearing states.
     fn factor_at(
@@ -446,18 +453,21 @@ impl FastSolver {
         omega: f64,
         lambda: C64,
         twist: usize,
+        complete: bool,
     ) -> Result<(), SolveError> {
-        if !self
-            .prepared
-            .as_ref()
-            .is_some_and(|p| p.is_for(bearings, omega))
-        {
-            self.prepared = Some(PreparedZ::new(&self.structure, bearings, omega));
+        match &mut self.prepared {
+            Some(p) if p.is_for(bearings, omega) => {}
+            Some(p) => p.refill(&self.structure, bearings, omega),
+            None => self.prepared = Some(PreparedZ::new(&self.structure, bearings, omega)),
         }
         let z = self.prepared.as_ref().expect("prepared above");
         self.factorisations += 1;
-        self.lu
-            .factor(z, lambda, twist)
+        let lu = if complete {
+            &mut self.lu
+        } else {
+            &mut self.hot
+        };
+        lu.factor(z, lambda, twist)
             .map_err(|_| SolveError::Singular)
     }
 
@@ -528,11 +538,14 @@ impl FastSolver {
     ) -> Result<DMatrix<C64>, SolveError> {
         let n = spots.len();
         let mut h = DMatrix::<C64>::zeros(2 * n, 2 * n);
-        self.receptance_with(bearings, omega, lambda, spots, |i, j, v| h[(i, j)] = v)?;
+        self.receptance_with(bearings, omega, lambda, spots, true, |i, j, v| {
+            h[(i, j)] = v
+        })?;
         Ok(h)
     }
 
-    /// The 2x2 receptance of one hot spot (as [`Self::receptance`], no allocation).
+    /// The 2x2 receptance of one hot spot (as [`Self::receptance`], without allocation
+    /// and without replacing the factorisation [`Self::solve_in_place`] uses).
     pub fn receptance_one(
         &mut self,
         bearings: &[BearingState],
@@ -541,29 +554,34 @@ impl FastSolver {
         spot: usize,
     ) -> Result<[[C64; 2]; 2], SolveError> {
         let mut h = [[C64::new(0.0, 0.0); 2]; 2];
-        self.receptance_with(bearings, omega, lambda, &[spot], |i, j, v| h[i][j] = v)?;
+        self.receptance_with(bearings, omega, lambda, &[spot], false, |i, j, v| {
+            h[i][j] = v
+        })?;
         Ok(h)
     }
 
     /// Factorise `Z(lambda)` twisted at the first hot spot's node and hand each entry
     /// `(row, column, value)` of the receptance to `put`. `K_R I` is zero outside a few
     /// nodes and only hot-spot nodes are wanted, so the solves touch only the nodes
-    /// between those and the twist. The factorisation stays current for
-    /// [`Self::solve_in_place`].
+    /// between those and the twist. With `complete`, the factorisation becomes the
+    /// current one for [`Self::solve_in_place`]; without, it goes to separate storage
+    /// and the current one is untouched.
     fn receptance_with(
         &mut self,
         bearings: &[BearingState],
         omega: f64,
         lambda: C64,
         spots: &[usize],
+        complete: bool,
         mut put: impl FnMut(usize, usize, C64),
     ) -> Result<(), SolveError> {
         let node_of = |k: usize| self.model.hot_spots[k].node;
         let twist = spots.first().map_or(usize::MAX, |&k| node_of(k));
         let lo = spots.iter().map(|&k| node_of(k)).min().unwrap_or(0);
         let hi = spots.iter().map(|&k| node_of(k)).max().unwrap_or(0);
-        self.factor_at(bearings, omega, lambda, twist)?;
-        let t = self.lu.twist();
+        self.factor_at(bearings, omega, lambda, twist, complete)?;
+        let lu = if complete { &self.lu } else { &self.hot };
+        let t = lu.twist();
         for (j, &sj) in spots.iter().enumerate() {
             for c in 0..2 {
                 let (first, last) = self.kri_support[sj][c];
@@ -573,7 +591,7 @@ impl FastSolver {
                 let b = last.max(hi).max(t);
                 let range = DOF_PER_NODE * first..DOF_PER_NODE * (last + 1);
                 self.work[range.clone()].copy_from_slice(&self.kri[sj][c][range]);
-                self.lu.solve_sparse(&mut self.work, first, last, lo, hi);
+                lu.solve_sparse(&mut self.work, first, last, lo, hi);
                 for (i, &si) in spots.iter().enumerate() {
                     let node = self.model.hot_spots[si].node;
                     put(2 * i, 2 * j + c, self.work[DOF_PER_NODE * node]);
@@ -721,4 +739,56 @@ pub fn kr_times_shape(s: &Structure, deflection: &[f64], slope: &[f64]) -> [Vec<
             .collect();
     }
     cols
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tg9() -> FastSolver {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models/tg9.toml");
+        FastSolver::new(RotorModel::load(&path).expect("tg9 model"))
+    }
+
+    #[test]
+    fn one_hot_spot_receptance_matches_the_general_one() {
+        let mut fast = tg9();
+        let op = OperatingPoint {
+            speed_rad_s: 250.0,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(fast.model(), &op);
+        let lambda = C64::new(-1e-3, 250.0);
+        for spot in 0..fast.model().hot_spots.len() {
+            let h = fast.receptance(&b, 250.0, lambda, &[spot]).unwrap();
+            let h1 = fast.receptance_one(&b, 250.0, lambda, spot).unwrap();
+            let scale = h.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            for i in 0..2 {
+                for j in 0..2 {
+                    assert!((h[(i, j)] - h1[i][j]).norm() <= 1e-12 * scale);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn eigenvalues_leave_the_current_factorisation_alone() {
+        let mut fast = tg9();
+        let op = OperatingPoint {
+            speed_rad_s: 314.159,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(fast.model(), &op);
+        fast.factor(&b, 314.159, C64::new(-0.5, 100.0)).unwrap();
+        let n = fast.structure().nodes * DOF_PER_NODE;
+        let rhs: Vec<C64> = (0..n).map(|i| C64::new((i % 7) as f64, 1.0)).collect();
+        let mut x0 = rhs.clone();
+        fast.solve_in_place(&mut x0);
+        let spec = ThermalSpec::from_model(fast.model(), 0, Some(45.0));
+        fast.eigenvalues(&op, &[spec]).unwrap();
+        let mut x1 = rhs;
+        fast.solve_in_place(&mut x1);
+        assert_eq!(x0, x1);
+    }
 }
