@@ -173,7 +173,7 @@ pub fn replay(
     reader: &mut TraceReader,
     out: &mut dyn Write,
     mut report: Option<&mut ReportData>,
-    mut progress: impl FnMut(&TraceReader, u64),
+    mut progress: impl FnMut(&TraceReader, u64) + Send,
 ) -> Result<(ReplaySummary, Monitor), CliError> {
     let started = Instant::now();
     let mut monitor = Monitor::new(setup.config, setup.predictors);
@@ -183,72 +183,120 @@ pub fn replay(
     let write_err = |e: std::io::Error| CliError::failure(format!("events cannot be written: {e}"));
     let mut n: u64 = 0;
     let mut reason = String::new();
-    while let Some(item) = reader.next_item() {
-        n += 1;
-        match item {
-            Ok(s) => {
-                monitor.ingest(&s, &mut events);
-                sum.samples += 1;
-                let t = s.stamp_ns();
-                sum.span_ns = Some(sum.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
-                if let Sample::Vector(_) = &s {
-                    match sum.machines.get_mut(s.machine()) {
-                        Some(m) => m.samples += 1,
-                        None => {
-                            sum.machines.insert(
-                                s.machine().to_string(),
-                                MachineSummary {
-                                    samples: 1,
-                                    ..Default::default()
-                                },
-                            );
+    // Reading and decoding the trace runs on its own thread, the Monitor on this one:
+    // the two halves cost about the same, so replay uses two cores. Batches keep the
+    // hand-over cheap; the channel keeps the order, so the events are the same.
+    const BATCH: usize = 4096;
+    let (tx, rx) =
+        std::sync::mpsc::sync_channel::<Vec<Result<Sample, crate::io::trace::Rejected>>>(4);
+    std::thread::scope(|scope| -> Result<(), CliError> {
+        let reader_ref = &mut *reader;
+        let progress_ref = &mut progress;
+        let producer = scope.spawn(move || {
+            let mut read: u64 = 0;
+            // The summary's sample counts are kept here, off the Monitor's thread.
+            let mut counts = ReplaySummary::default();
+            loop {
+                let mut batch = Vec::with_capacity(BATCH);
+                while batch.len() < BATCH {
+                    match reader_ref.next_item() {
+                        Some(item) => {
+                            if let Ok(s) = &item {
+                                counts.samples += 1;
+                                let t = s.stamp_ns();
+                                counts.span_ns = Some(
+                                    counts.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
+                                );
+                                if let Sample::Vector(_) = s {
+                                    match counts.machines.get_mut(s.machine()) {
+                                        Some(m) => m.samples += 1,
+                                        None => {
+                                            counts.machines.insert(
+                                                s.machine().to_string(),
+                                                MachineSummary {
+                                                    samples: 1,
+                                                    ..Default::default()
+                                                },
+                                            );
+                                        }
+                                    }
+                                }
+                            }
+                            batch.push(item);
                         }
+                        None => break,
                     }
                 }
-                if let Some(r) = report.as_deref_mut() {
-                    r.add_sample(&s);
+                let done = batch.len() < BATCH;
+                read += batch.len() as u64;
+                if !batch.is_empty() && tx.send(batch).is_err() {
+                    return counts;
+                }
+                if read % 65536 < BATCH as u64 {
+                    progress_ref(reader_ref, read);
+                }
+                if done {
+                    return counts;
                 }
             }
-            Err(rej) => {
-                *sum.rejected
-                    .entry(rej.kind.as_str().to_string())
-                    .or_insert(0) += 1;
-                reason.clear();
-                // The Monitor's counter key is the text before the first ':'.
-                use std::fmt::Write as _;
-                let _ = write!(reason, "{}: {}", rej.kind.as_str(), rej);
-                monitor.reject(
-                    rej.stamp_ns,
-                    rej.machine.as_deref(),
-                    rej.source_id.as_deref(),
-                    &reason,
-                    &mut events,
-                );
+        });
+        for item in rx.iter().flatten() {
+            n += 1;
+            match item {
+                Ok(s) => {
+                    monitor.ingest(&s, &mut events);
+
+                    if let Some(r) = report.as_deref_mut() {
+                        r.add_sample(&s);
+                    }
+                }
+                Err(rej) => {
+                    *sum.rejected
+                        .entry(rej.kind.as_str().to_string())
+                        .or_insert(0) += 1;
+                    reason.clear();
+                    // The Monitor's counter key is the text before the first ':'.
+                    use std::fmt::Write as _;
+                    let _ = write!(reason, "{}: {}", rej.kind.as_str(), rej);
+                    monitor.reject(
+                        rej.stamp_ns,
+                        rej.machine.as_deref(),
+                        rej.source_id.as_deref(),
+                        &reason,
+                        &mut events,
+                    );
+                }
+            }
+            for e in events.drain(..) {
+                line.clear();
+                serde_json::to_writer(&mut line, &e)
+                    .map_err(|x| CliError::failure(format!("event cannot be serialised: {x}")))?;
+                line.push(b'\n');
+                out.write_all(&line).map_err(write_err)?;
+                sum.events += 1;
+                let m = sum.machines.entry(e.machine.clone()).or_default();
+                m.events += 1;
+                if m.highest_level.is_none_or(|h| e.level > h) {
+                    m.highest_level = Some(e.level);
+                }
+                if e.level >= Level::Warning && m.first_warning_ns.is_none() {
+                    m.first_warning_ns = Some(e.stamp_ns);
+                }
+                if let Some(r) = report.as_deref_mut() {
+                    r.add_event(&e);
+                }
             }
         }
-        for e in events.drain(..) {
-            line.clear();
-            serde_json::to_writer(&mut line, &e)
-                .map_err(|x| CliError::failure(format!("event cannot be serialised: {x}")))?;
-            line.push(b'\n');
-            out.write_all(&line).map_err(write_err)?;
-            sum.events += 1;
-            let m = sum.machines.entry(e.machine.clone()).or_default();
-            m.events += 1;
-            if m.highest_level.is_none_or(|h| e.level > h) {
-                m.highest_level = Some(e.level);
-            }
-            if e.level >= Level::Warning && m.first_warning_ns.is_none() {
-                m.first_warning_ns = Some(e.stamp_ns);
-            }
-            if let Some(r) = report.as_deref_mut() {
-                r.add_event(&e);
-            }
+        let counts = producer
+            .join()
+            .map_err(|_| CliError::failure("the trace reader thread panicked"))?;
+        sum.samples = counts.samples;
+        sum.span_ns = counts.span_ns;
+        for (name, c) in counts.machines {
+            sum.machines.entry(name).or_default().samples += c.samples;
         }
-        if n % 65536 == 0 {
-            progress(reader, n);
-        }
-    }
+        Ok(())
+    })?;
     out.flush().map_err(write_err)?;
     for m in sum.machines.values_mut() {
         m.highest_level.get_or_insert(Level::Normal);
