@@ -277,37 +277,25 @@ impl ZBlocks {
             );
         }
         for b in bearings {
-            let mut zb = [[C64::new(0.0, 0.0); 2]; 2];
-            for i in 0..2 {
-                for j in 0..2 {
-                    zb[i][j] = b.film.k[i][j] + lambda * b.film.c[i][j];
-                }
-            }
             let add = match b.pedestal {
-                None => zb,
-                Some([m, kh, kv, ch, cv]) => {
-                    // Zb - Zb (Zb + Zp)^-1 Zb, with Zp the pedestal's own dynamic stiffness.
-                    let zp = [l2 * m + lambda * ch + kh, l2 * m + lambda * cv + kv];
-                    let a = [[zb[0][0] + zp[0], zb[0][1]], [zb[1][0], zb[1][1] + zp[1]]];
-                    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-                    let inv = [
-                        [a[1][1] / det, -a[0][1] / det],
-                        [-a[1][0] / det, a[0][0] / det],
-                    ];
-                    let mut t = [[C64::new(0.0, 0.0); 2]; 2];
+                None => {
+                    let mut zb = [[C64::new(0.0, 0.0); 2]; 2];
                     for i in 0..2 {
                         for j in 0..2 {
-                            let mut acc = C64::new(0.0, 0.0);
-                            for p in 0..2 {
-                                for q in 0..2 {
-                                    acc += zb[i][p] * inv[p][q] * zb[q][j];
-                                }
-                            }
-                            t[i][j] = zb[i][j] - acc;
+                            zb[i][j] = b.film.k[i][j] + lambda * b.film.c[i][j];
                         }
                     }
-                    t
+                    zb
                 }
+                // One formula for the film in series with the pedestal, shared with the
+                // prepared (fast) path.
+                Some(pedestal) => PedestalBearing {
+                    node: b.node,
+                    film: b.film,
+                    pedestal,
+                    fixed: [false; 2],
+                }
+                .condensed(lambda, l2),
             };
             for i in 0..2 {
                 for j in 0..2 {
