@@ -718,7 +718,7 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
         "the oil-step trace must raise an alarm: {:?}",
         levels(&expected)
     );
-    let mut r = TraceReader::open(&[trace.clone()]).unwrap();
+    let mut r = TraceReader::open(std::slice::from_ref(&trace)).unwrap();
     let mut n = 0u64;
     while let Some(item) = r.next_item() {
         item.unwrap();
