@@ -5,10 +5,13 @@
 //! - the raw MCAP read rate: the `mcap` crate's streaming reader handing over every
 //!   message record (decompressed, not decoded) — the baseline;
 //! - `TraceReader`: read, decode, validate, order;
-//! - `replay`: all of that plus the Monitor (model-free), events serialised to a sink;
+//! - `replay`: all of that plus the Monitor (model-free), events serialised to a sink,
+//!   on one core (the target's terms) and with the reader on a second thread (the
+//!   command's default);
+//! - the Monitor alone over samples already in memory (where the time goes);
 //!
-//! and prints replay throughput (target >= 1e6 samples/s) and its ratio to the raw rate
-//! (target >= 0.20). Peak memory of a replay of that trace is measured in a child
+//! and prints replay throughput (target >= 1e6 samples/s on one core) and its ratio to
+//! the raw rate (target >= 0.20). Peak memory of a replay of that trace is measured in a child
 //! process (VmHWM), beside a child that only starts up.
 //!
 //! `cargo bench --bench replay` (add `-- --quick` for a 2 h trace).
@@ -17,7 +20,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use spiralwatch::cli::replay::{model_free, replay};
+use spiralwatch::cli::replay::{Threads, model_free, replay_with};
 use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
@@ -113,10 +116,38 @@ fn read_decode(path: &Path) -> u64 {
     n
 }
 
-fn do_replay(path: &Path) -> (u64, u64) {
+/// Every sample of the trace decoded into memory (for the Monitor-alone timing).
+fn decoded(path: &Path) -> Vec<Sample> {
+    let mut r = TraceReader::open(&[path.to_path_buf()]).expect("open");
+    let mut v = Vec::new();
+    while let Some(item) = r.next_item() {
+        if let Ok(s) = item {
+            v.push(s);
+        }
+    }
+    v
+}
+
+/// The Monitor alone (model-free) over samples already in memory: the replay's
+/// Monitor thread without the hand-over.
+fn monitor_only(samples: &[Sample]) -> u64 {
+    let setup = model_free();
+    let mut m = spiralwatch::monitor::Monitor::new(setup.config, setup.predictors);
+    let mut out = Vec::new();
+    let mut events = 0u64;
+    for s in samples {
+        m.ingest(s, &mut out);
+        events += out.len() as u64;
+        out.clear();
+    }
+    events
+}
+
+fn do_replay(path: &Path, threads: Threads) -> (u64, u64) {
     let mut r = TraceReader::open(&[path.to_path_buf()]).expect("open");
     let mut sink = std::io::sink();
-    let (sum, _) = replay(model_free(), &mut r, &mut sink, None, |_, _| {}).expect("replay");
+    let (sum, _) =
+        replay_with(model_free(), &mut r, &mut sink, None, |_, _| {}, threads).expect("replay");
     (sum.samples, sum.events)
 }
 
@@ -157,7 +188,14 @@ fn main() {
     if let Ok(mode) = std::env::var("SPIRALWATCH_BENCH_CHILD") {
         let path = PathBuf::from(std::env::var("SPIRALWATCH_BENCH_TRACE").unwrap_or_default());
         if mode == "replay" {
-            std::hint::black_box(do_replay(&path));
+            std::hint::black_box(do_replay(&path, Threads::Two));
+        }
+        if mode == "monitor" {
+            // For profiling: `SPIRALWATCH_BENCH_CHILD=monitor SPIRALWATCH_BENCH_TRACE=F`.
+            let samples = decoded(&path);
+            for _ in 0..10 {
+                std::hint::black_box(monitor_only(&samples));
+            }
         }
         println!("{}", vm_hwm_kib().unwrap_or(0));
         return;
@@ -165,12 +203,15 @@ fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let hours = if quick { 2.0 } else { 24.0 };
     let reps = if quick { 1 } else { 3 };
-    let dir = tempfile::tempdir().expect("tempdir");
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // SPIRALWATCH_BENCH_DIR keeps the traces (for profiling the child modes).
+    let keep = std::env::var_os("SPIRALWATCH_BENCH_DIR").map(PathBuf::from);
+    let dir_path = keep.unwrap_or_else(|| tmp.path().to_path_buf());
     println!(
         "replay benchmark: {hours} h, {PROBES} probes, 1 Hz (plus oil state each minute), best of {reps}"
     );
     for enc in [Encoding::Cdr, Encoding::Json] {
-        let path = dir.path().join(format!("bench_{}.mcap", enc.mcap_name()));
+        let path = dir_path.join(format!("bench_{}.mcap", enc.mcap_name()));
         let t = Instant::now();
         let vectors = write_trace(&path, enc, hours);
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
@@ -182,7 +223,13 @@ fn main() {
         );
         let (t_raw, messages) = best(reps, || raw_read(&path));
         let (t_read, samples) = best(reps, || read_decode(&path));
-        let (t_rep, (replayed, events)) = best(reps, || do_replay(&path));
+        let (t_rep, (replayed, events)) = best(reps, || do_replay(&path, Threads::Two));
+        let (t_one, (replayed_one, _)) = best(reps, || do_replay(&path, Threads::One));
+        let one_rate = replayed_one as f64 / t_one;
+        let in_memory = decoded(&path);
+        let (t_mon, _) = best(reps, || monitor_only(&in_memory));
+        let mon_rate = in_memory.len() as f64 / t_mon;
+        drop(in_memory);
         let raw_rate = messages as f64 / t_raw;
         let read_rate = samples as f64 / t_read;
         let rep_rate = replayed as f64 / t_rep;
@@ -195,16 +242,23 @@ fn main() {
             read_rate,
             read_rate / raw_rate
         );
+        let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
         println!(
-            "  replay (decode + Monitor): {:>12.0} samples/s   ({:.2} of raw; target >= 0.20) [{}], target >= 1e6/s [{}]; {events} events",
+            "  replay on one core:        {:>12.0} samples/s   ({:.2} of raw; target >= 0.20) [{}], target >= 1e6/s [{}]",
+            one_rate,
+            one_rate / raw_rate,
+            verdict(one_rate / raw_rate >= 0.2),
+            verdict(one_rate >= 1e6),
+        );
+        println!(
+            "  replay, reader on a 2nd thread (the default): {:>8.0} samples/s ({:.2} of raw); {events} events",
             rep_rate,
             rep_rate / raw_rate,
-            if rep_rate / raw_rate >= 0.2 {
-                "met"
-            } else {
-                "NOT met"
-            },
-            if rep_rate >= 1e6 { "met" } else { "NOT met" },
+        );
+        println!(
+            "  Monitor alone (samples already in memory): {:>8.0} samples/s ({:.0} ns per sample)",
+            mon_rate,
+            1e9 / mon_rate
         );
         if enc == Encoding::Cdr {
             match (child("idle", &path), child("replay", &path)) {

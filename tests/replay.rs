@@ -6,7 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use spiralwatch::cli::replay::{ReplaySummary, Setup, load_setup, model_free, replay};
+use spiralwatch::cli::replay::{
+    ReplaySummary, Setup, Threads, load_setup, model_free, replay, replay_with,
+};
 use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::monitor::Monitor;
@@ -179,6 +181,35 @@ fn same_trace_in_both_encodings_gives_the_same_events() {
     let (j, _, _) = run(&[replay_dir().join("b8_increasing_json.mcap")], setup());
     assert!(!c.is_empty());
     assert_eq!(String::from_utf8_lossy(&c), String::from_utf8_lossy(&j));
+}
+
+#[test]
+fn one_thread_and_two_threads_give_the_same_events() {
+    // The dirty trace has rejections, outliers and gaps: every path of the consumer.
+    for (file, setup) in [
+        ("dirty.mcap", None),
+        ("oil_step.mcap", Some("../config/machines/tg9.toml")),
+    ] {
+        let make = || match setup {
+            Some(c) => load_setup(&replay_dir().join(c)).unwrap(),
+            None => model_free(),
+        };
+        let path = [replay_dir().join(file)];
+        let (two, s2, _) = run(&path, make());
+        let mut r = TraceReader::open(&path).unwrap();
+        let mut one = Vec::new();
+        let (s1, _) = replay_with(make(), &mut r, &mut one, None, |_, _| {}, Threads::One).unwrap();
+        assert!(!one.is_empty(), "{file}: no events");
+        assert_eq!(
+            String::from_utf8_lossy(&one),
+            String::from_utf8_lossy(&two),
+            "{file}"
+        );
+        assert_eq!(
+            (s1.samples, s1.events, &s1.rejected),
+            (s2.samples, s2.events, &s2.rejected)
+        );
+    }
 }
 
 #[test]

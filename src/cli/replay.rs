@@ -49,6 +49,9 @@ pub struct ReplayArgs {
     /// Never draw a progress bar.
     #[arg(long)]
     pub no_progress: bool,
+    /// Threads: 2 reads and decodes beside the Monitor, 1 does all on one core.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
 }
 
 /// What a replay did, for the closing paragraph (and `--json`).
@@ -166,137 +169,241 @@ fn curve(f: &ProbeFit) -> FitCurve {
     }
 }
 
+/// How a replay uses the machine's cores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Threads {
+    /// Reading and decoding on a thread of their own, the Monitor on the caller's
+    /// (the default: the two halves cost about the same).
+    #[default]
+    Two,
+    /// Everything on the caller's thread (one core).
+    One,
+}
+
+/// The summary's sample counts, kept on the reading side.
+#[derive(Default)]
+struct Counts {
+    samples: u64,
+    span_ns: Option<(StampNs, StampNs)>,
+    machines: BTreeMap<String, u64>,
+}
+
+impl Counts {
+    fn add(&mut self, item: &TraceItem) {
+        if let Ok(s) = item {
+            self.samples += 1;
+            let t = s.stamp_ns();
+            self.span_ns = Some(self.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+            if let Sample::Vector(_) = s {
+                match self.machines.get_mut(s.machine()) {
+                    Some(n) => *n += 1,
+                    None => {
+                        self.machines.insert(s.machine().to_string(), 1);
+                    }
+                }
+            }
+        }
+    }
+}
+
+type TraceItem = Result<Sample, crate::io::trace::Rejected>;
+
+/// The Monitor side of a replay: items in, JSON lines and summary out.
+struct Consumer<'a> {
+    monitor: Monitor,
+    events: Vec<Event>,
+    sum: ReplaySummary,
+    line: Vec<u8>,
+    reason: String,
+    out: &'a mut dyn Write,
+    report: Option<&'a mut ReportData>,
+}
+
+fn write_err(e: std::io::Error) -> CliError {
+    CliError::failure(format!("events cannot be written: {e}"))
+}
+
+impl Consumer<'_> {
+    fn item(&mut self, item: &TraceItem) -> Result<(), CliError> {
+        match item {
+            Ok(s) => {
+                self.monitor.ingest(s, &mut self.events);
+                if let Some(r) = self.report.as_deref_mut() {
+                    r.add_sample(s);
+                }
+            }
+            Err(rej) => {
+                *self
+                    .sum
+                    .rejected
+                    .entry(rej.kind.as_str().to_string())
+                    .or_insert(0) += 1;
+                self.reason.clear();
+                // The Monitor's counter key is the text before the first ':'.
+                use std::fmt::Write as _;
+                let _ = write!(self.reason, "{}: {}", rej.kind.as_str(), rej);
+                self.monitor.reject(
+                    rej.stamp_ns,
+                    rej.machine.as_deref(),
+                    rej.source_id.as_deref(),
+                    &self.reason,
+                    &mut self.events,
+                );
+            }
+        }
+        for e in self.events.drain(..) {
+            self.line.clear();
+            serde_json::to_writer(&mut self.line, &e)
+                .map_err(|x| CliError::failure(format!("event cannot be serialised: {x}")))?;
+            self.line.push(b'\n');
+            self.out.write_all(&self.line).map_err(write_err)?;
+            self.sum.events += 1;
+            let m = self.sum.machines.entry(e.machine.clone()).or_default();
+            m.events += 1;
+            if m.highest_level.is_none_or(|h| e.level > h) {
+                m.highest_level = Some(e.level);
+            }
+            if e.level >= Level::Warning && m.first_warning_ns.is_none() {
+                m.first_warning_ns = Some(e.stamp_ns);
+            }
+            if let Some(r) = self.report.as_deref_mut() {
+                r.add_event(&e);
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Replays `reader` through a Monitor built from `setup`, writing one JSON line per event
-/// to `out`. The library form of the command (tests and the benchmark use it).
+/// to `out`. The library form of the command (tests and the benchmark use it); reading
+/// runs on a thread of its own ([`Threads::Two`]).
 pub fn replay(
     setup: Setup,
     reader: &mut TraceReader,
     out: &mut dyn Write,
-    mut report: Option<&mut ReportData>,
+    report: Option<&mut ReportData>,
+    progress: impl FnMut(&TraceReader, u64) + Send,
+) -> Result<(ReplaySummary, Monitor), CliError> {
+    replay_with(setup, reader, out, report, progress, Threads::Two)
+}
+
+/// [`replay`] with the choice of threads; the events are the same either way.
+pub fn replay_with(
+    setup: Setup,
+    reader: &mut TraceReader,
+    out: &mut dyn Write,
+    report: Option<&mut ReportData>,
     mut progress: impl FnMut(&TraceReader, u64) + Send,
+    threads: Threads,
 ) -> Result<(ReplaySummary, Monitor), CliError> {
     let started = Instant::now();
-    let mut monitor = Monitor::new(setup.config, setup.predictors);
-    let mut events: Vec<Event> = Vec::new();
-    let mut sum = ReplaySummary::default();
-    let mut line = Vec::with_capacity(1024);
-    let write_err = |e: std::io::Error| CliError::failure(format!("events cannot be written: {e}"));
-    let mut n: u64 = 0;
-    let mut reason = String::new();
-    // Reading and decoding the trace runs on its own thread, the Monitor on this one:
-    // the two halves cost about the same, so replay uses two cores. Batches keep the
-    // hand-over cheap; the channel keeps the order, so the events are the same.
+    let mut c = Consumer {
+        monitor: Monitor::new(setup.config, setup.predictors),
+        events: Vec::new(),
+        sum: ReplaySummary::default(),
+        line: Vec::with_capacity(1024),
+        reason: String::new(),
+        out,
+        report,
+    };
     const BATCH: usize = 4096;
-    let (tx, rx) =
-        std::sync::mpsc::sync_channel::<Vec<Result<Sample, crate::io::trace::Rejected>>>(4);
-    std::thread::scope(|scope| -> Result<(), CliError> {
-        let reader_ref = &mut *reader;
-        let progress_ref = &mut progress;
-        let producer = scope.spawn(move || {
+    let counts = match threads {
+        Threads::One => {
+            let mut counts = Counts::default();
             let mut read: u64 = 0;
-            // The summary's sample counts are kept here, off the Monitor's thread.
-            let mut counts = ReplaySummary::default();
-            loop {
-                let mut batch = Vec::with_capacity(BATCH);
-                while batch.len() < BATCH {
-                    match reader_ref.next_item() {
-                        Some(item) => {
-                            if let Ok(s) = &item {
-                                counts.samples += 1;
-                                let t = s.stamp_ns();
-                                counts.span_ns = Some(
-                                    counts.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))),
-                                );
-                                if let Sample::Vector(_) = s {
-                                    match counts.machines.get_mut(s.machine()) {
-                                        Some(m) => m.samples += 1,
-                                        None => {
-                                            counts.machines.insert(
-                                                s.machine().to_string(),
-                                                MachineSummary {
-                                                    samples: 1,
-                                                    ..Default::default()
-                                                },
-                                            );
-                                        }
-                                    }
-                                }
+            while let Some(item) = reader.next_item() {
+                counts.add(&item);
+                c.item(&item)?;
+                read += 1;
+                if read % 65536 == 0 {
+                    progress(reader, read);
+                }
+            }
+            counts
+        }
+        Threads::Two => {
+            // Batches keep the hand-over cheap; the channel keeps the order, so the
+            // events are the same as on one thread.
+            type Batch = Vec<TraceItem>;
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(4);
+            // Used batches go back to the reader, which frees their samples (its own
+            // allocations: freeing them there is cheaper) and refills the vector.
+            let (back_tx, back_rx) = std::sync::mpsc::channel::<Batch>();
+            std::thread::scope(|scope| -> Result<Counts, CliError> {
+                let reader_ref = &mut *reader;
+                let progress_ref = &mut progress;
+                let producer = scope.spawn(move || {
+                    let mut read: u64 = 0;
+                    let mut counts = Counts::default();
+                    loop {
+                        let mut batch = match back_rx.try_recv() {
+                            Ok(mut used) => {
+                                used.clear();
+                                used
                             }
-                            batch.push(item);
+                            Err(_) => Vec::with_capacity(BATCH),
+                        };
+                        while batch.len() < BATCH {
+                            match reader_ref.next_item() {
+                                Some(item) => {
+                                    counts.add(&item);
+                                    batch.push(item);
+                                }
+                                None => break,
+                            }
                         }
-                        None => break,
+                        let done = batch.len() < BATCH;
+                        read += batch.len() as u64;
+                        if !batch.is_empty() && tx.send(batch).is_err() {
+                            return counts;
+                        }
+                        if read % 65536 < BATCH as u64 {
+                            progress_ref(reader_ref, read);
+                        }
+                        if done {
+                            return counts;
+                        }
+                    }
+                });
+                let mut failed = None;
+                for batch in rx.iter() {
+                    if failed.is_none() {
+                        for item in &batch {
+                            if let Err(e) = c.item(item) {
+                                failed = Some(e);
+                                break;
+                            }
+                        }
+                    }
+                    // The reader may have finished already; then the batch is freed here.
+                    let _ = back_tx.send(batch);
+                    if failed.is_some() {
+                        break;
                     }
                 }
-                let done = batch.len() < BATCH;
-                read += batch.len() as u64;
-                if !batch.is_empty() && tx.send(batch).is_err() {
-                    return counts;
+                drop(rx);
+                let counts = producer
+                    .join()
+                    .map_err(|_| CliError::failure("the trace reader thread panicked"))?;
+                match failed {
+                    Some(e) => Err(e),
+                    None => Ok(counts),
                 }
-                if read % 65536 < BATCH as u64 {
-                    progress_ref(reader_ref, read);
-                }
-                if done {
-                    return counts;
-                }
-            }
-        });
-        for item in rx.iter().flatten() {
-            n += 1;
-            match item {
-                Ok(s) => {
-                    monitor.ingest(&s, &mut events);
-
-                    if let Some(r) = report.as_deref_mut() {
-                        r.add_sample(&s);
-                    }
-                }
-                Err(rej) => {
-                    *sum.rejected
-                        .entry(rej.kind.as_str().to_string())
-                        .or_insert(0) += 1;
-                    reason.clear();
-                    // The Monitor's counter key is the text before the first ':'.
-                    use std::fmt::Write as _;
-                    let _ = write!(reason, "{}: {}", rej.kind.as_str(), rej);
-                    monitor.reject(
-                        rej.stamp_ns,
-                        rej.machine.as_deref(),
-                        rej.source_id.as_deref(),
-                        &reason,
-                        &mut events,
-                    );
-                }
-            }
-            for e in events.drain(..) {
-                line.clear();
-                serde_json::to_writer(&mut line, &e)
-                    .map_err(|x| CliError::failure(format!("event cannot be serialised: {x}")))?;
-                line.push(b'\n');
-                out.write_all(&line).map_err(write_err)?;
-                sum.events += 1;
-                let m = sum.machines.entry(e.machine.clone()).or_default();
-                m.events += 1;
-                if m.highest_level.is_none_or(|h| e.level > h) {
-                    m.highest_level = Some(e.level);
-                }
-                if e.level >= Level::Warning && m.first_warning_ns.is_none() {
-                    m.first_warning_ns = Some(e.stamp_ns);
-                }
-                if let Some(r) = report.as_deref_mut() {
-                    r.add_event(&e);
-                }
-            }
+            })?
         }
-        let counts = producer
-            .join()
-            .map_err(|_| CliError::failure("the trace reader thread panicked"))?;
-        sum.samples = counts.samples;
-        sum.span_ns = counts.span_ns;
-        for (name, c) in counts.machines {
-            sum.machines.entry(name).or_default().samples += c.samples;
-        }
-        Ok(())
-    })?;
+    };
+    let Consumer {
+        monitor,
+        mut sum,
+        out,
+        report,
+        ..
+    } = c;
+    sum.samples = counts.samples;
+    sum.span_ns = counts.span_ns;
+    for (name, n) in counts.machines {
+        sum.machines.entry(name).or_default().samples += n;
+    }
     out.flush().map_err(write_err)?;
     for m in sum.machines.values_mut() {
         m.highest_level.get_or_insert(Level::Normal);
@@ -458,12 +565,24 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         );
         b
     });
-    let (sum, _monitor) = replay(setup, &mut reader, &mut out, report.as_mut(), |r, n| {
-        if let Some(b) = &bar {
-            b.set_position(r.bytes_read());
-            b.set_message(format!("{n} items"));
-        }
-    })?;
+    let threads = if args.threads == 1 {
+        Threads::One
+    } else {
+        Threads::Two
+    };
+    let (sum, _monitor) = replay_with(
+        setup,
+        &mut reader,
+        &mut out,
+        report.as_mut(),
+        |r, n| {
+            if let Some(b) = &bar {
+                b.set_position(r.bytes_read());
+                b.set_message(format!("{n} items"));
+            }
+        },
+        threads,
+    )?;
     drop(out);
     if let Some(b) = bar {
         b.finish_and_clear();

@@ -298,17 +298,37 @@ impl Eval {
     ) -> bool {
         self.s = s;
         for (p, obs) in series.iter().enumerate() {
-            let g = &mut self.g[p];
-            let dg = &mut self.dg[p];
+            // Probes sampled together (one acquisition unit) have bins with the same
+            // times and spreads: their bases are the previous probe's, bit for bit.
+            let (done, rest) = self.g.split_at_mut(p);
+            let (done_d, rest_d) = self.dg.split_at_mut(p);
+            let g = &mut rest[0];
+            let dg = &mut rest_d[0];
             g.clear();
             dg.clear();
-            for o in obs {
-                if deriv {
-                    let (a, b) = basis_d(s, o.t - t_ref, o.h);
-                    g.push(a);
-                    dg.push(b);
-                } else {
-                    g.push(basis_d(s, o.t - t_ref, o.h).0);
+            let prev = p.checked_sub(1).map(|q| (&series[q], &done[q], &done_d[q]));
+            for (i, o) in obs.iter().enumerate() {
+                let same = prev.and_then(|(po, pg, pd)| {
+                    let q = po.get(i)?;
+                    (q.t.to_bits() == o.t.to_bits()
+                        && q.h.to_bits() == o.h.to_bits()
+                        && i < pg.len()
+                        && (!deriv || i < pd.len()))
+                    .then(|| (pg[i], pd.get(i).copied()))
+                });
+                match same {
+                    Some((a, b)) => {
+                        g.push(a);
+                        if deriv {
+                            dg.push(b.expect("checked above"));
+                        }
+                    }
+                    None if deriv => {
+                        let (a, b) = basis_d(s, o.t - t_ref, o.h);
+                        g.push(a);
+                        dg.push(b);
+                    }
+                    None => g.push(basis_d(s, o.t - t_ref, o.h).0),
                 }
             }
         }

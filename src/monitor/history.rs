@@ -245,25 +245,7 @@ const SCREEN_LEN: usize = 7;
 fn median7(v: &mut [f64]) -> f64 {
     if v.len() == SCREEN_LEN {
         let mut a = [v[0], v[1], v[2], v[3], v[4], v[5], v[6]];
-        const NET: [(usize, usize); 16] = [
-            (0, 6),
-            (2, 3),
-            (4, 5),
-            (0, 2),
-            (1, 4),
-            (3, 6),
-            (0, 1),
-            (2, 5),
-            (3, 4),
-            (1, 2),
-            (4, 6),
-            (2, 3),
-            (4, 5),
-            (1, 2),
-            (3, 4),
-            (5, 6),
-        ];
-        for (i, j) in NET {
+        for (i, j) in MEDIAN7_NET {
             let (x, y) = (a[i], a[j]);
             a[i] = x.min(y);
             a[j] = x.max(y);
@@ -279,6 +261,62 @@ fn median7(v: &mut [f64]) -> f64 {
     }
 }
 
+/// A sorting network for 7 values (16 compare-exchanges); the median lands in slot 3.
+const MEDIAN7_NET: [(usize, usize); 16] = [
+    (0, 6),
+    (2, 3),
+    (4, 5),
+    (0, 2),
+    (1, 4),
+    (3, 6),
+    (0, 1),
+    (2, 5),
+    (3, 4),
+    (1, 2),
+    (4, 6),
+    (2, 3),
+    (4, 5),
+    (1, 2),
+    (3, 4),
+    (5, 6),
+];
+
+/// The sorting network of [`median7`] on both components of 7 points at once (the
+/// per-sample hot path): one two-lane min/max per compare-exchange, no branches.
+#[cfg(target_arch = "x86_64")]
+fn median7_pairs(v: &[[f64; 2]]) -> [f64; 2] {
+    use std::arch::x86_64::{__m128d, _mm_max_pd, _mm_min_pd, _mm_set_pd, _mm_storeu_pd};
+    let mut out = [0.0; 2];
+    // SAFETY: SSE2 is part of every x86_64 CPU (the target's baseline), and the one
+    // store writes the 16 bytes of `out`.
+    unsafe {
+        let mut a: [__m128d; SCREEN_LEN] = [_mm_set_pd(0.0, 0.0); SCREEN_LEN];
+        for (x, p) in a.iter_mut().zip(&v[..SCREEN_LEN]) {
+            *x = _mm_set_pd(p[1], p[0]);
+        }
+        for (i, j) in MEDIAN7_NET {
+            let (x, y) = (a[i], a[j]);
+            a[i] = _mm_min_pd(x, y);
+            a[j] = _mm_max_pd(x, y);
+        }
+        _mm_storeu_pd(out.as_mut_ptr(), a[3]);
+    }
+    out
+}
+
+/// The sorting network of [`median7`] on both components of 7 points at once.
+#[cfg(not(target_arch = "x86_64"))]
+fn median7_pairs(v: &[[f64; 2]]) -> [f64; 2] {
+    let mut a: [[f64; 2]; SCREEN_LEN] = [[0.0; 2]; SCREEN_LEN];
+    a.copy_from_slice(&v[..SCREEN_LEN]);
+    for (i, j) in MEDIAN7_NET {
+        let (x, y) = (a[i], a[j]);
+        a[i] = [x[0].min(y[0]), x[1].min(y[1])];
+        a[j] = [x[0].max(y[0]), x[1].max(y[1])];
+    }
+    a[3]
+}
+
 impl Screen {
     /// Feed a sample; true if it is an outlier (more than `k` robust sigmas from the
     /// running median). Every sample enters the ring so a real step is followed
@@ -287,14 +325,19 @@ impl Screen {
         let full = self.ring.len() == SCREEN_LEN;
         let mut verdict = false;
         if self.ring.len() >= 3 {
-            let mut re = [0.0; SCREEN_LEN];
-            let mut im = [0.0; SCREEN_LEN];
-            let n = self.ring.len();
-            for (i, p) in self.ring.iter().enumerate() {
-                re[i] = p[0];
-                im[i] = p[1];
-            }
-            let med = Complex64::new(median7(&mut re[..n]), median7(&mut im[..n]));
+            let med = if full {
+                let m = median7_pairs(&self.ring);
+                Complex64::new(m[0], m[1])
+            } else {
+                let mut re = [0.0; SCREEN_LEN];
+                let mut im = [0.0; SCREEN_LEN];
+                let n = self.ring.len();
+                for (i, p) in self.ring.iter().enumerate() {
+                    re[i] = p[0];
+                    im[i] = p[1];
+                }
+                Complex64::new(median7(&mut re[..n]), median7(&mut im[..n]))
+            };
             let dev = (y - med).norm_sqr().sqrt();
             // Floor: 0.5 um pp plus 0.5% of the amplitude (noise-free data).
             let floor = 0.5 + 0.005 * med.norm_sqr().sqrt();
@@ -376,6 +419,9 @@ mod tests {
             }
             let mut sorted = v;
             sorted.sort_by(|a, b| a.total_cmp(b));
+            // The two-lane network on (v, -v) gives the median and its negative.
+            let pairs: Vec<[f64; 2]> = v.iter().map(|&x| [x, -x]).collect();
+            assert_eq!(median7_pairs(&pairs), [sorted[3], -sorted[3]]);
             assert_eq!(median7(&mut v), sorted[3]);
         }
     }

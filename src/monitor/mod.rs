@@ -208,6 +208,38 @@ struct MachineState {
     identified_s: Option<[f64; 2]>,
     levels: LevelState,
     dq_last: BTreeMap<String, StampNs>,
+    /// Index of the probe of the last sample (a lookup hint, not state).
+    #[serde(skip)]
+    probe_hint: ProbeHint,
+}
+
+/// Where the next sample's probe most likely is: acquisition systems send the
+/// probes of a machine in a fixed round. A cache only, so equal whatever it holds.
+#[derive(Debug, Clone, Default)]
+struct ProbeHint(usize);
+
+impl PartialEq for ProbeHint {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl MachineState {
+    /// The index of probe `id`, trying the probe after the last one first.
+    fn probe_index(&mut self, id: &str) -> Option<usize> {
+        let n = self.probes.len();
+        if n == 0 {
+            return None;
+        }
+        let guess = (self.probe_hint.0 + 1) % n;
+        let i = if self.probes[guess].id == id {
+            guess
+        } else {
+            self.probes.iter().position(|p| p.id == id)?
+        };
+        self.probe_hint.0 = i;
+        Some(i)
+    }
 }
 
 /// Per-machine counters.
@@ -410,6 +442,7 @@ fn new_machine(config: MachineConfig, unconfigured: bool) -> MachineState {
         identified_s: None,
         levels: LevelState::default(),
         dq_last: BTreeMap::new(),
+        probe_hint: ProbeHint::default(),
     }
 }
 
@@ -650,8 +683,9 @@ impl Monitor {
             return;
         }
         let max_probes = self.config.max_unconfigured_probes;
-        let (range_msg, probe_msg) = {
-            let m = &self.machines[&v.machine];
+        let (range_msg, probe_msg, probe_at) = {
+            let m = self.machines.get_mut(&v.machine).expect("machine exists");
+            let probe_at = m.probe_index(&v.probe);
             let c = &m.config;
             let range = if v.amplitude_um_pp < 0.0
                 || v.amplitude_um_pp > c.operating.max_amplitude_um_pp
@@ -671,8 +705,7 @@ impl Monitor {
             } else {
                 None
             };
-            let known_probe = m.probes.iter().any(|p| p.id == v.probe);
-            let probe = if known_probe {
+            let probe = if probe_at.is_some() {
                 None
             } else if !m.unconfigured {
                 Some((
@@ -697,7 +730,7 @@ impl Monitor {
             } else {
                 None
             };
-            (range, probe)
+            (range, probe, probe_at)
         };
         if let Some(msg) = range_msg {
             self.reject_inner(
@@ -715,7 +748,7 @@ impl Monitor {
             return;
         }
         let m = self.machines.get_mut(&v.machine).expect("machine exists");
-        let pi = match m.probes.iter().position(|p| p.id == v.probe) {
+        let pi = match probe_at {
             Some(i) => i,
             None => {
                 m.probes.push(ProbeState::new(&v.probe));
