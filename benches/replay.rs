@@ -190,6 +190,11 @@ fn main() {
         if mode == "replay" {
             std::hint::black_box(do_replay(&path, Threads::Two));
         }
+        if mode == "read" {
+            for _ in 0..10 {
+                std::hint::black_box(read_decode(&path));
+            }
+        }
         if mode == "monitor" {
             // For profiling: `SPIRALWATCH_BENCH_CHILD=monitor SPIRALWATCH_BENCH_TRACE=F`.
             let samples = decoded(&path);
