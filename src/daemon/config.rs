@@ -48,8 +48,6 @@ struct RawConfig {
     status_period_s: f64,
     #[serde(default = "default_tick_period")]
     tick_period_s: f64,
-    #[serde(default = "default_input_queue")]
-    input_queue: usize,
     #[serde(default = "default_output_queue")]
     output_queue: usize,
     #[serde(default = "default_max_payload")]
@@ -136,9 +134,6 @@ fn default_status_period() -> f64 {
 }
 fn default_tick_period() -> f64 {
     1.0
-}
-fn default_input_queue() -> usize {
-    65_536
 }
 fn default_output_queue() -> usize {
     4_096
@@ -243,8 +238,6 @@ pub struct DaemonConfig {
     pub status_period_s: f64,
     /// Advance the Monitor's clock (stale-probe detection) this often, s.
     pub tick_period_s: f64,
-    /// Capacity of the decoded-input queue (sources wait when it is full), items.
-    pub input_queue: usize,
     /// Capacity of the output ring per sink (a slow sink loses the oldest, counted), items.
     pub output_queue: usize,
     /// Payloads larger than this are rejected before decoding, bytes.
@@ -308,7 +301,6 @@ impl DaemonConfig {
         positive(origin, "status_period_s", raw.status_period_s)?;
         positive(origin, "tick_period_s", raw.tick_period_s)?;
         for (field, v) in [
-            ("input_queue", raw.input_queue),
             ("output_queue", raw.output_queue),
             ("max_payload_bytes", raw.max_payload_bytes),
         ] {
@@ -498,7 +490,6 @@ impl DaemonConfig {
             snapshot_period_s: raw.snapshot_period_s,
             status_period_s: raw.status_period_s,
             tick_period_s: raw.tick_period_s,
-            input_queue: raw.input_queue,
             output_queue: raw.output_queue,
             max_payload_bytes: raw.max_payload_bytes,
             zenoh,

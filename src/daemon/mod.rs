@@ -2,11 +2,12 @@
 //!
 //! - [`config`]: the daemon config file (machines, transports, state, recorder, logs).
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
-//!   bounded input queue and the output ring; payload decoding + key checks.
+//!   inbound sink (the Monitor on the source's thread) and the output ring; payload
+//!   decoding + key checks.
 //! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
 //!   liveliness, acks).
-//! - [`shell`]: the loop that owns the Monitor: batches, ticks, status, signals,
-//!   reload, drain.
+//! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
+//!   signals, reload, drain.
 //! - [`state`]: atomic persistence of the Monitor snapshot.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`models`]: rotor models as predictors.

@@ -1,16 +1,18 @@
-//! The runtime shell around the Monitor: transports feed a bounded queue; one loop owns
-//! the Monitor, ingests in batches, answers status requests, ticks the Monitor's clock,
-//! persists state, publishes status, handles signals; events fan out to the sinks
-//! through a broadcast ring that never blocks the loop.
+//! The runtime shell around the Monitor. The Monitor and its bookkeeping (the core) sit
+//! behind one lock: sources run each decoded item through it on their own thread
+//! ([`InboundSink`]: no queue, no hand-over, no wake-up per sample, and the source is
+//! slowed down when the Monitor is the limit), while one loop answers status requests,
+//! ticks the Monitor's clock, persists state, publishes status and handles signals.
+//! Events fan out to the sinks through a broadcast ring that never blocks the Monitor.
 //!
-//! Shutdown (SIGTERM/SIGINT or the caller's stop signal): sources stop and undeclare,
-//! the queue is drained into the Monitor, the final events and status go out, the state
-//! is written, sinks finish, the recorder closes its file.
+//! Shutdown (SIGTERM/SIGINT or the caller's stop signal): sources stop and undeclare
+//! (what they are delivering still goes through the Monitor), the final events and
+//! status go out, the state is written, sinks finish, the recorder closes its file.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use tokio::sync::{broadcast, mpsc, watch};
@@ -20,7 +22,8 @@ use tracing::{error, info, warn};
 use super::config::{DaemonConfig, Overrides};
 use super::recorder::{RecordItem, Recorder};
 use super::transport::{
-    Control, Inbound, Outbound, ShellCounters, Shutdown, StatusReport, Transport, TransportCtx,
+    Control, Inbound, InboundSink, Outbound, ShellCounters, Shutdown, StatusReport, Transport,
+    TransportCtx,
 };
 use super::zenoh::ZenohTransport;
 use super::{logging, models, state, systemd};
@@ -44,9 +47,6 @@ pub struct ServeOptions {
 /// Bound on the machines whose latest stamp the shell tracks.
 const MAX_TRACKED_MACHINES: usize = 4096;
 
-/// Most items taken from the input queue per loop turn.
-const BATCH: usize = 1024;
-
 /// How long shutdown waits for sources and sinks before giving up on them.
 const DRAIN_LIMIT: Duration = Duration::from_secs(5);
 
@@ -69,6 +69,36 @@ struct Core {
     machines_changed: bool,
     last_save: Instant,
     rejected_logged: u64,
+}
+
+/// The core behind its lock, shared by the sources and the shell's loop.
+struct Shared {
+    core: Mutex<Core>,
+    /// False once shutdown has drained the sources.
+    open: AtomicBool,
+}
+
+impl Shared {
+    /// The core; a panic while it was held (a bug) does not stop the daemon from
+    /// draining and saving what it has.
+    fn lock(&self) -> MutexGuard<'_, Core> {
+        self.core.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// One item from a source, on the source's thread: Monitor, events out, watched
+    /// machines. False once the shell has stopped taking input.
+    fn deliver(&self, item: Inbound) -> bool {
+        if !self.open.load(Ordering::Relaxed) {
+            return false;
+        }
+        let mut c = self.lock();
+        c.process(item);
+        c.flush_events();
+        if c.machines_changed {
+            c.update_watching();
+        }
+        true
+    }
 }
 
 impl Core {
@@ -377,7 +407,6 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     } = opts;
     let counters = Arc::new(ShellCounters::default());
     let monitor = start_monitor(&cfg)?;
-    let (in_tx, in_rx) = flume::bounded::<Inbound>(cfg.input_queue);
     let (ctl_tx, mut ctl_rx) = mpsc::channel::<Control>(64);
     let (out_tx, _) = broadcast::channel::<Outbound>(cfg.output_queue);
     let (stop_tx, shutdown) = Shutdown::new();
@@ -398,7 +427,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         .recorder
         .clone()
         .map(|r| Recorder::start(r, counters.clone()));
-    let mut core = Core {
+    let core = Core {
         monitor,
         out: out_tx.clone(),
         counters: counters.clone(),
@@ -413,6 +442,16 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         rejected_logged: 0,
         cfg,
     };
+    let watching = core.watching.clone();
+    let max_payload_bytes = core.cfg.max_payload_bytes;
+    let shared = Arc::new(Shared {
+        core: Mutex::new(core),
+        open: AtomicBool::new(true),
+    });
+    let (in_tx, sources_rx) = {
+        let shared = shared.clone();
+        InboundSink::new(move |item| shared.deliver(item))
+    };
     let mut tasks = Vec::new();
     for t in transports {
         let name = t.name();
@@ -422,8 +461,8 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             outbound: out_tx.subscribe(),
             counters: counters.clone(),
             shutdown: shutdown.clone(),
-            max_payload_bytes: core.cfg.max_payload_bytes,
-            watching: core.watching.clone(),
+            max_payload_bytes,
+            watching: watching.clone(),
         };
         let task = t
             .start(ctx)
@@ -431,15 +470,23 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             .map_err(|e| format!("{name} transport: {e}"))?;
         tasks.push(tokio::spawn(task));
     }
-    // The shell keeps no sender: the queue closes once every source has stopped.
+    // The shell keeps no sink: `sources_rx` fails once every source has stopped.
     drop(in_tx);
     drop(ctl_tx);
-    core.update_watching();
+    shared.lock().update_watching();
 
+    let (tick_s, status_s, snap_s) = {
+        let c = shared.lock();
+        (
+            c.cfg.tick_period_s,
+            c.cfg.status_period_s,
+            c.cfg.snapshot_period_s,
+        )
+    };
     let secs = Duration::from_secs_f64;
-    let mut tick = interval(secs(core.cfg.tick_period_s));
-    let mut status_tick = interval(secs(core.cfg.status_period_s));
-    let mut snap_tick = interval(secs(core.cfg.snapshot_period_s));
+    let mut tick = interval(secs(tick_s));
+    let mut status_tick = interval(secs(status_s));
+    let mut snap_tick = interval(secs(snap_s));
     let wd_period = systemd::watchdog_period();
     let mut wd_tick = interval(wd_period.unwrap_or(Duration::from_secs(3600)));
     for t in [&mut tick, &mut status_tick, &mut snap_tick, &mut wd_tick] {
@@ -468,10 +515,13 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         }
     }
 
-    let first = core.statuses();
-    systemd::ready(&core.status_line(&first));
-    info!(config = %core.cfg.origin, machines = ?core.cfg.machine_ids(),
-        accept_unconfigured = core.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
+    {
+        let c = shared.lock();
+        let first = c.statuses();
+        systemd::ready(&c.status_line(&first));
+        info!(config = %c.cfg.origin, machines = ?c.cfg.machine_ids(),
+            accept_unconfigured = c.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
+    }
 
     loop {
         tokio::select! {
@@ -479,75 +529,66 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             _ = sig(&mut sigterm) => { info!("SIGTERM: draining"); break; }
             _ = sig(&mut sigint) => { info!("SIGINT: draining"); break; }
             _ = recv_stop(&mut stop) => { info!("stop requested: draining"); break; }
-            _ = sig(&mut sighup) => core.reload(&reload_from),
+            _ = sig(&mut sighup) => shared.lock().reload(&reload_from),
             Some(c) = ctl_rx.recv() => match c {
-                Control::Status { reply } => { let _ = reply.send(core.statuses()); }
+                Control::Status { reply } => { let _ = reply.send(shared.lock().statuses()); }
             },
-            r = in_rx.recv_async() => {
-                let Ok(first) = r else {
-                    warn!("all sources have stopped");
-                    break;
-                };
-                core.process(first);
-                // Whatever else is queued goes in the same turn (bounded, so control,
-                // ticks and signals still get their turn).
-                for item in in_rx.try_iter().take(BATCH) {
-                    core.process(item);
-                }
-                core.flush_events();
-                if core.machines_changed {
-                    core.update_watching();
-                }
+            _ = sources_rx.recv_async() => {
+                warn!("all sources have stopped");
+                break;
             }
             _ = tick.tick() => {
-                if let Some(now) = core.now_ns() {
-                    core.monitor.tick(now, &mut core.events);
-                    core.flush_events();
+                let mut c = shared.lock();
+                if let Some(now) = c.now_ns() {
+                    let mut events = std::mem::take(&mut c.events);
+                    c.monitor.tick(now, &mut events);
+                    c.events = events;
+                    c.flush_events();
                 }
             }
             _ = status_tick.tick() => {
-                let reports = core.statuses();
-                systemd::status(&core.status_line(&reports));
-                let _ = core.out.send(Outbound::Status(Arc::new(reports)));
+                let c = shared.lock();
+                let reports = c.statuses();
+                systemd::status(&c.status_line(&reports));
+                let _ = c.out.send(Outbound::Status(Arc::new(reports)));
             }
             _ = snap_tick.tick() => {
-                if core.dirty {
-                    core.save();
+                let mut c = shared.lock();
+                if c.dirty {
+                    c.save();
                 }
             }
             _ = wd_tick.tick(), if wd_period.is_some() => systemd::watchdog(),
         }
     }
 
-    // Drain: sources stop, whatever they had queued still goes through the Monitor.
+    // Drain: sources stop; what they are delivering still goes through the Monitor.
     systemd::stopping();
     let _ = stop_tx.send(true);
     let deadline = tokio::time::Instant::now() + DRAIN_LIMIT;
     loop {
         tokio::select! {
-            r = in_rx.recv_async() => {
-                let Ok(first) = r else { break };
-                core.process(first);
-                for item in in_rx.try_iter().take(BATCH) { core.process(item); }
-                core.flush_events();
-            }
-            Some(Control::Status { reply }) = ctl_rx.recv() => { let _ = reply.send(core.statuses()); }
+            _ = sources_rx.recv_async() => break,
+            Some(Control::Status { reply }) = ctl_rx.recv() => { let _ = reply.send(shared.lock().statuses()); }
             _ = tokio::time::sleep_until(deadline) => {
                 warn!("sources did not stop within {DRAIN_LIMIT:?}; leaving the rest unread");
                 break;
             }
         }
     }
-    let reports = core.statuses();
-    let _ = core.out.send(Outbound::Status(Arc::new(reports)));
-    core.save();
-    let Core {
-        out,
-        recorder,
-        counters,
-        ..
-    } = core;
-    drop(out);
+    // A source that has not let go yet is refused from here on.
+    shared.open.store(false, Ordering::SeqCst);
+    let (recorder, counters) = {
+        let mut c = shared.lock();
+        let reports = c.statuses();
+        let _ = c.out.send(Outbound::Status(Arc::new(reports)));
+        c.save();
+        // The sinks finish once every sender of the ring is gone: the core's goes now
+        // (a straggling source may still hold the core itself).
+        let (dead, _) = broadcast::channel(1);
+        drop(std::mem::replace(&mut c.out, dead));
+        (c.recorder.take(), c.counters.clone())
+    };
     drop(out_tx);
     for t in tasks {
         if tokio::time::timeout(DRAIN_LIMIT, t).await.is_err() {

@@ -1,12 +1,15 @@
 //! The transport abstraction: what a source/sink of the daemon (Zenoh now, ROS 2 next)
-//! gets from the shell and gives back. A transport never sees the Monitor: it pushes
-//! decoded [`Inbound`] items into a bounded queue, asks the shell for status through
+//! gets from the shell and gives back. A transport never sees the Monitor: it hands
+//! decoded [`Inbound`] items to an [`InboundSink`], asks the shell for status through
 //! [`Control`], and consumes [`Outbound`] items from a broadcast ring.
 //!
-//! Backpressure: the inbound queue is bounded and sources *wait* when it is full (Zenoh
-//! then pushes back on the publisher), so accepted input is never dropped. Outputs go
-//! through a broadcast ring per sink: a slow sink loses the oldest items, which it counts
-//! in [`ShellCounters::outputs_dropped`], and the Monitor never waits for it.
+//! Backpressure: [`InboundSink::send`] runs the item through the Monitor on the
+//! source's own thread and returns when it is done, so a source can never deliver
+//! faster than the Monitor takes samples (Zenoh then pushes back on the publisher) and
+//! accepted input is never dropped; there is no queue to overflow and no thread to wake
+//! per sample. Outputs go through a broadcast ring per sink: a slow sink loses the
+//! oldest items, which it counts in [`ShellCounters::outputs_dropped`], and the Monitor
+//! never waits for it.
 
 use std::future::Future;
 use std::pin::Pin;
@@ -144,11 +147,51 @@ impl Shutdown {
     }
 }
 
+/// Where a source delivers its items (cloned into every callback or task of a
+/// transport). The shell knows its sources have all stopped when the last clone is
+/// dropped.
+#[derive(Clone)]
+pub struct InboundSink {
+    deliver: Arc<dyn Fn(Inbound) -> bool + Send + Sync>,
+    _alive: flume::Sender<()>,
+}
+
+/// The shell no longer takes input (it is shutting down).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Closed;
+
+impl InboundSink {
+    /// A sink that hands every item to `deliver` (false: closed), and the receiver
+    /// whose `recv` fails once every clone of the sink is gone.
+    pub fn new(
+        deliver: impl Fn(Inbound) -> bool + Send + Sync + 'static,
+    ) -> (Self, flume::Receiver<()>) {
+        let (tx, rx) = flume::bounded(1);
+        (
+            InboundSink {
+                deliver: Arc::new(deliver),
+                _alive: tx,
+            },
+            rx,
+        )
+    }
+
+    /// Runs the item through the shell (the Monitor, then the sinks' rings) and returns
+    /// when it has been taken: the caller's thread does the work, which is the
+    /// backpressure. Err once the shell has stopped taking input.
+    pub fn send(&self, item: Inbound) -> Result<(), Closed> {
+        if (self.deliver)(item) {
+            Ok(())
+        } else {
+            Err(Closed)
+        }
+    }
+}
+
 /// Everything a transport gets from the shell.
 pub struct TransportCtx {
-    /// Decoded input goes here. Bounded: `send` (callbacks, threads) blocks and
-    /// `send_async().await` waits when it is full, which is the backpressure.
-    pub inbound: flume::Sender<Inbound>,
+    /// Decoded input goes here; `send` returns once the Monitor has taken it.
+    pub inbound: InboundSink,
     /// Status requests.
     pub control: mpsc::Sender<Control>,
     /// Outputs (events, status, watched machines).
