@@ -1,6 +1,8 @@
 //! Daemon over Zenoh on loopback, in one run (SPEC.md performance table):
 //!
-//! 1. raw zenoh pub/sub rate for the very payloads the daemon gets (the baseline);
+//! 1. raw zenoh pub/sub rate for the very payloads the daemon gets (the baseline), with
+//!    and without the subscriber declaring the publication keys (the daemon declares
+//!    those of its configured probes); the better one is the baseline;
 //! 2. the daemon's sustained ingest rate with zero loss (target >= 100k samples/s and
 //!    >= 50% of raw), the tg9 demo machine with its rotor model, 18 probes;
 //! 3. publish-to-event latency p50/p99 (target p99 <= 10 ms): a sample the Monitor
@@ -83,13 +85,26 @@ async fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
     }
 }
 
-/// Phase 1: raw zenoh rate, samples/s.
-async fn raw_rate(data: &[(usize, Vec<u8>)]) -> f64 {
+/// Phase 1: raw zenoh rate, samples/s. With `declare_keys` the subscriber's session
+/// declares the 18 publication keys first, as the daemon does for its configured
+/// probes (zenoh then keeps the route of each key instead of matching every sample).
+async fn raw_rate(data: &[(usize, Vec<u8>)], declare_keys: bool) -> f64 {
     let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");
     let sub_s = client_session(&[], std::slice::from_ref(&ep))
         .await
         .unwrap();
+    let mut keys = Vec::new();
+    if declare_keys {
+        for p in PROBES {
+            keys.push(
+                sub_s
+                    .declare_keyexpr(format!("spiral/tg1/vector1x/{p}"))
+                    .await
+                    .unwrap(),
+            );
+        }
+    }
     let count = Arc::new(AtomicU64::new(0));
     let c = count.clone();
     let _sub = sub_s
@@ -169,9 +184,14 @@ async fn main() {
     let data = payloads(0, n);
     println!("daemon benchmark: {n} Vector1X JSON payloads, 18 probes, loopback TCP, one process");
 
-    // 1. raw zenoh
-    let raw = raw_rate(&data).await;
-    println!("raw zenoh pub/sub:            {raw:>10.0} samples/s (baseline)");
+    // 1. raw zenoh, at its best (keys declared on the subscriber, as the daemon does)
+    // and plain; the better of the two is the baseline.
+    let raw_plain = raw_rate(&data, false).await;
+    let raw_keys = raw_rate(&data, true).await;
+    let raw = raw_plain.max(raw_keys);
+    println!(
+        "raw zenoh pub/sub:            {raw:>10.0} samples/s (baseline: the better of {raw_keys:.0}/s with the keys declared on the subscriber, as the daemon does, and {raw_plain:.0}/s without)"
+    );
 
     // 2. the daemon, in process, on its own port
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::io::payload::MessageKind;
 use crate::monitor::config::{MachineConfig, MonitorConfig};
 
 /// Embedded default daemon config: Zenoh peer on loopback, the tg9 demo machine,
@@ -504,6 +505,22 @@ impl DaemonConfig {
             .iter()
             .map(|m| machine_id(m).to_string())
             .collect()
+    }
+
+    /// The inputs the configured machines are expected to send: (kind, machine, probe
+    /// or bearing id). Transports may prepare for them (Zenoh declares their keys so
+    /// its routes to the daemon are computed once, not per sample).
+    pub fn expected_inputs(&self) -> Vec<(MessageKind, String, String)> {
+        let mut v = Vec::new();
+        for m in &self.monitor.machines {
+            for p in &m.probes {
+                v.push((MessageKind::Vector1X, m.machine.clone(), p.id.clone()));
+            }
+            if let Some(b) = &m.oil_bearing {
+                v.push((MessageKind::OilState, m.machine.clone(), b.clone()));
+            }
+        }
+        v
     }
 }
 

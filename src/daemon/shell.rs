@@ -444,6 +444,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     };
     let watching = core.watching.clone();
     let max_payload_bytes = core.cfg.max_payload_bytes;
+    let expected_inputs = core.cfg.expected_inputs();
     let shared = Arc::new(Shared {
         core: Mutex::new(core),
         open: AtomicBool::new(true),
@@ -463,6 +464,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             shutdown: shutdown.clone(),
             max_payload_bytes,
             watching: watching.clone(),
+            expected_inputs: expected_inputs.clone(),
         };
         let task = t
             .start(ctx)

@@ -204,6 +204,9 @@ pub struct TransportCtx {
     pub max_payload_bytes: usize,
     /// Machines the daemon watches at start.
     pub watching: Vec<String>,
+    /// Inputs the configured machines are expected to send (kind, machine, probe or
+    /// bearing id).
+    pub expected_inputs: Vec<(MessageKind, String, String)>,
 }
 
 /// A running transport: resolves when its sources have stopped and its sinks have

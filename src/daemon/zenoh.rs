@@ -167,6 +167,20 @@ impl Transport for ZenohTransport {
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
             let prefix = s.key_prefix.clone();
             let mut tasks = Vec::new();
+            // The keys the configured machines publish on, declared on this session:
+            // zenoh then keeps its route from each of them to our subscribers instead
+            // of matching every sample's key against the subscriptions again.
+            let mut declared = Vec::new();
+            for (kind, m, id) in &ctx.expected_inputs {
+                let key = match kind {
+                    MessageKind::Vector1X => format!("{prefix}/{m}/vector1x/{id}"),
+                    MessageKind::OilState => format!("{prefix}/{m}/oil/{id}"),
+                };
+                match session.declare_keyexpr(key.clone()).await {
+                    Ok(k) => declared.push(k),
+                    Err(e) => debug!("cannot declare the key {key}: {e}"),
+                }
+            }
             // Callbacks decode on zenoh's receive threads and hand items straight to
             // the shell's bounded queue; a full queue blocks the callback, which is
             // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
@@ -262,6 +276,8 @@ impl Transport for ZenohTransport {
                 "zenoh transport ready"
             );
             let task: super::transport::TransportTask = Box::pin(async move {
+                // The declared keys live as long as the session.
+                let _declared = declared;
                 for t in tasks {
                     let _ = t.await;
                 }
