@@ -139,10 +139,22 @@ impl Daemon {
     }
 
     fn start_env(config: &Path, port: u16, state: &Path, env: &[(&str, &str)]) -> Daemon {
+        Self::start_sh(config, port, state, env, "")
+    }
+
+    /// Started by `sh`, which runs `prelude` (shell commands: limits, traps) first.
+    fn start_sh(
+        config: &Path,
+        port: u16,
+        state: &Path,
+        env: &[(&str, &str)],
+        prelude: &str,
+    ) -> Daemon {
         // Through `sh -c exec` so WATCHDOG_PID can name the daemon's own pid, as systemd
         // sets it (sd-notify ignores WATCHDOG_USEC meant for another process).
+        let script = format!("{prelude} export WATCHDOG_PID=$$; exec \"$0\" \"$@\"");
         let mut child = Command::new("sh")
-            .args(["-c", "export WATCHDOG_PID=$$; exec \"$0\" \"$@\"", BIN])
+            .args(["-c", &script, BIN])
             .envs(env.iter().copied())
             .args(["run", "--config"])
             .arg(config)
@@ -737,4 +749,85 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
     );
     drop(c);
     assert_eq!(d.stop(), Some(0));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_full_disk_costs_recordings_not_samples_or_events() {
+    // The daemon runs with a file-size limit (SIGXFSZ ignored, so a write beyond it
+    // fails with EFBIG as on a full disk): the recording of a 1.2 MB trace cannot fit.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let cfg = dir.path().join("spiralwatch.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[[machines]]\nfile = \"{}\"\n\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
+            root.join("config/machines/tg9.toml").display(),
+            rec.display()
+        ),
+    )
+    .unwrap();
+    let trace = root.join("replay/oil_step.mcap");
+    let out = dir.path().join("replay.jsonl");
+    let st = Command::new(BIN)
+        .args(["replay", "--no-progress", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg(&trace)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let expected: Vec<Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mut r = TraceReader::open(std::slice::from_ref(&trace)).unwrap();
+    let mut n = 0u64;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    let port = free_port();
+    // 512 blocks: 256 KiB (dash counts 512-byte blocks), 512 KiB in shells that count KiB.
+    let d = Daemon::start_sh(
+        &cfg,
+        port,
+        &dir.path().join("state"),
+        &[],
+        "trap '' XFSZ; ulimit -f 512;",
+    );
+    let c = Client::connect(port).await;
+    play(&trace, port);
+    c.wait_samples(n).await;
+    let got = c.take();
+    assert_eq!(
+        got, expected,
+        "events with a failing recorder differ from the replay command's"
+    );
+    let st = c.status("spiral/tg1/status").await;
+    let daemon = &st.first().expect("status of tg1")["daemon"];
+    assert_eq!(daemon["samples_in"].as_u64(), Some(n));
+    assert!(
+        daemon["recorder_dropped"].as_u64().unwrap_or(0) > 0,
+        "the recorder lost nothing, so the limit did not bite: {daemon}"
+    );
+    let log = d.log();
+    assert!(
+        log.contains("recording write failed"),
+        "no log line about the failing recording:\n{log}"
+    );
+    // What was written before the disk filled up is within the limit.
+    for f in std::fs::read_dir(&rec).unwrap().flatten() {
+        assert!(f.metadata().unwrap().len() <= 512 * 1024);
+    }
+    drop(c);
+    assert_eq!(d.stop(), Some(0), "{}", log_tail(&log));
+}
+
+fn log_tail(log: &str) -> String {
+    let lines: Vec<&str> = log.lines().collect();
+    lines[lines.len().saturating_sub(30)..].join("\n")
 }
