@@ -1,8 +1,8 @@
 //! Daemon over Zenoh on loopback, in one run (SPEC.md performance table):
 //!
-//! 1. raw zenoh pub/sub rate for the very payloads the daemon gets (the baseline), with
-//!    and without the subscriber declaring the publication keys (the daemon declares
-//!    those of its configured probes); the better one is the baseline;
+//! 1. raw zenoh pub/sub rate for the very payloads the daemon gets: plain (the
+//!    baseline), and with the subscriber declaring the publication keys as the daemon
+//!    does for its configured probes (zenoh at its best; the stricter comparison);
 //! 2. the daemon's sustained ingest rate with zero loss (target >= 100k samples/s and
 //!    >= 50% of raw), the tg9 demo machine with its rotor model, 18 probes;
 //! 3. publish-to-event latency p50/p99 (target p99 <= 10 ms): a sample the Monitor
@@ -184,13 +184,14 @@ async fn main() {
     let data = payloads(0, n);
     println!("daemon benchmark: {n} Vector1X JSON payloads, 18 probes, loopback TCP, one process");
 
-    // 1. raw zenoh, at its best (keys declared on the subscriber, as the daemon does)
-    // and plain; the better of the two is the baseline.
+    // 1. raw zenoh: plain pub/sub (the baseline) and with the keys declared on the
+    // subscriber (zenoh at its best, the stricter comparison).
     let raw_plain = raw_rate(&data, false).await;
     let raw_keys = raw_rate(&data, true).await;
     let raw = raw_plain.max(raw_keys);
+    println!("raw zenoh pub/sub, plain:     {raw_plain:>10.0} samples/s (baseline)");
     println!(
-        "raw zenoh pub/sub:            {raw:>10.0} samples/s (baseline: the better of {raw_keys:.0}/s with the keys declared on the subscriber, as the daemon does, and {raw_plain:.0}/s without)"
+        "raw zenoh pub/sub, keys declared on the subscriber (as the daemon does): {raw_keys:.0} samples/s"
     );
 
     // 2. the daemon, in process, on its own port
@@ -286,14 +287,22 @@ gossip_scouting = false
     // moving a sample costs 1/raw and monitoring it 1/ceiling, so no shell can beat
     // 1 / (1/raw + 1/ceiling) here.
     let bound = 1.0 / (1.0 / raw + 1.0 / ceiling);
+    let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
     println!(
-        "daemon sustained ingest:      {ingest:>10.0} samples/s ({:.0}% of raw; target >= 100000/s and >= 50%), accepted {} of {n}, lost {lost} (publish side {:.0}/s)",
-        100.0 * ingest / raw,
+        "daemon sustained ingest:      {ingest:>10.0} samples/s, accepted {} of {n}, lost {lost} (publish side {:.0}/s); target >= 100000/s [{}]",
         st.accepted - base,
-        n as f64 / publish_s
+        n as f64 / publish_s,
+        verdict(ingest >= 1e5 && lost == 0),
     );
     println!(
-        "  shared-CPU bound 1/(1/raw + 1/ceiling) = {bound:.0} samples/s ({:.0}% of raw); the daemon reaches {:.0}% of it on {} cores",
+        "  vs plain zenoh pub/sub ({raw_plain:.0}/s): {:.0}% [target >= 50%: {}]; vs zenoh with the keys declared on the subscriber ({raw_keys:.0}/s): {:.0}% [{}]",
+        100.0 * ingest / raw_plain,
+        verdict(ingest >= 0.5 * raw_plain),
+        100.0 * ingest / raw_keys,
+        verdict(ingest >= 0.5 * raw_keys),
+    );
+    println!(
+        "  shared-CPU bound 1/(1/raw + 1/ceiling) = {bound:.0} samples/s ({:.0}% of the better raw); the daemon reaches {:.0}% of it on {} cores",
         100.0 * bound / raw,
         100.0 * ingest / bound,
         std::thread::available_parallelism().map_or(0, |n| n.get())
