@@ -174,6 +174,34 @@ fn pct(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() as f64 - 1.0) * q).round() as usize]
 }
 
+/// Decode + Monitor alone on the same payloads (what the shell adds to zenoh), samples/s.
+fn ceiling_rate(data: &[(usize, Vec<u8>)]) -> f64 {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    let cfg = DaemonConfig::parse(
+        "[[machines]]\nfile = \"machines/tg9.toml\"\n",
+        "bench config",
+        &root,
+        &Overrides::default(),
+    )
+    .unwrap();
+    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
+    let mut ev = Vec::new();
+    let t = Instant::now();
+    for (_, body) in data {
+        for s in spiralwatch::io::payload::decode(
+            spiralwatch::io::payload::MessageKind::Vector1X,
+            Encoding::Json,
+            body,
+        )
+        .unwrap()
+        {
+            mon.ingest(&s, &mut ev);
+        }
+    }
+    data.len() as f64 / t.elapsed().as_secs_f64()
+}
+
 #[tokio::main(flavor = "multi_thread")]
 async fn main() {
     let n: u64 = std::env::var("SPIRALWATCH_BENCH_N")
@@ -182,6 +210,15 @@ async fn main() {
         .unwrap_or(300_000);
     let do_24h = std::env::var("SPIRALWATCH_BENCH_24H").map_or(true, |v| v != "0");
     let data = payloads(0, n);
+    if std::env::var_os("SPIRALWATCH_BENCH_CEILING_ONLY").is_some() {
+        // For profiling the daemon's own work: decode + Monitor, ten times over.
+        let mut r = 0.0;
+        for _ in 0..10 {
+            r = ceiling_rate(&data);
+        }
+        println!("decode + Monitor, no transport: {r:.0} samples/s");
+        return;
+    }
     println!("daemon benchmark: {n} Vector1X JSON payloads, 18 probes, loopback TCP, one process");
 
     // 1. raw zenoh: plain pub/sub (the baseline) and with the keys declared on the
@@ -197,35 +234,10 @@ async fn main() {
     // 2. the daemon, in process, on its own port
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     // Reference for what the shell adds: decode + Monitor alone on the same payloads.
-    let ceiling = {
-        let cfg = DaemonConfig::parse(
-            "[[machines]]\nfile = \"machines/tg9.toml\"\n",
-            "bench config",
-            &root,
-            &Overrides::default(),
-        )
-        .unwrap();
-        let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
-        let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
-        let mut ev = Vec::new();
-        let t = Instant::now();
-        for (_, body) in &data {
-            for s in spiralwatch::io::payload::decode(
-                spiralwatch::io::payload::MessageKind::Vector1X,
-                Encoding::Json,
-                body,
-            )
-            .unwrap()
-            {
-                mon.ingest(&s, &mut ev);
-            }
-        }
-        let r = n as f64 / t.elapsed().as_secs_f64();
-        println!(
-            "decode + Monitor, no transport: {r:>9.0} samples/s (same build; the daemon's ceiling)"
-        );
-        r
-    };
+    let ceiling = ceiling_rate(&data);
+    println!(
+        "decode + Monitor, no transport: {ceiling:>9.0} samples/s (same build; the daemon's ceiling)"
+    );
     let state = tempfile::tempdir().unwrap();
     let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");

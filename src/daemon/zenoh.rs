@@ -87,11 +87,12 @@ enum KeyKind<'a> {
 /// `<prefix>/<machine>/ack`.
 fn parse_key<'a>(prefix: &str, key: &'a str) -> Option<KeyKind<'a>> {
     let rest = key.strip_prefix(prefix)?.strip_prefix('/')?;
-    let parts: Vec<&str> = rest.split('/').collect();
-    match parts.as_slice() {
-        [m, "vector1x", p] => Some(KeyKind::Input(MessageKind::Vector1X, m, p)),
-        [m, "oil", b] => Some(KeyKind::Input(MessageKind::OilState, m, b)),
-        [m, "ack"] => Some(KeyKind::Ack(m)),
+    let mut parts = rest.split('/');
+    let (m, what, id, extra) = (parts.next()?, parts.next()?, parts.next(), parts.next());
+    match (what, id, extra) {
+        ("vector1x", Some(p), None) => Some(KeyKind::Input(MessageKind::Vector1X, m, p)),
+        ("oil", Some(b), None) => Some(KeyKind::Input(MessageKind::OilState, m, b)),
+        ("ack", None, None) => Some(KeyKind::Ack(m)),
         _ => None,
     }
 }
@@ -423,6 +424,9 @@ mod tests {
             Some(KeyKind::Ack("tg1"))
         );
         assert_eq!(parse_key("spiral", "spiral/tg1/warning"), None);
+        assert_eq!(parse_key("spiral", "spiral/tg1/vector1x"), None);
+        assert_eq!(parse_key("spiral", "spiral/tg1/vector1x/B8X/extra"), None);
+        assert_eq!(parse_key("spiral", "spiral/tg1/ack/x"), None);
         assert_eq!(parse_key("spiral", "spiralx/tg1/ack"), None);
     }
 

@@ -128,10 +128,11 @@ impl<'a> Scanner<'a> {
         loop {
             self.ws();
             let (raw, escaped) = self.string()?;
-            let key = if escaped {
-                unescape(raw)?
+            // Keys are compared, not kept: only an escaped one needs a copy.
+            let key: std::borrow::Cow<'_, str> = if escaped {
+                std::borrow::Cow::Owned(unescape(raw)?)
             } else {
-                raw.to_string()
+                std::borrow::Cow::Borrowed(raw)
             };
             if !self.eat(b':') {
                 return Err(self.expected("':'"));

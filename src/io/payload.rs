@@ -610,6 +610,11 @@ fn check_id(kind: MessageKind, field: &'static str, id: &str) -> Result<(), Deco
             id.len()
         )));
     }
+    // The usual id is short ASCII: one pass over the bytes decides it.
+    let plain = |b: &u8| b.is_ascii_graphic() && !matches!(b, b'/' | b'*' | b'$' | b'?' | b'#');
+    if id.bytes().all(|b| plain(&b)) {
+        return Ok(());
+    }
     if let Some(c) = id
         .chars()
         .find(|c| c.is_whitespace() || c.is_control() || "/*$?#".contains(*c))
