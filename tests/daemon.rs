@@ -127,6 +127,36 @@ fn replay_events(config: &Path, trace: &Path) -> Vec<Value> {
         .collect()
 }
 
+/// The events of the `replay` command (the binary) on `trace` with `cfg`.
+fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
+    let out = dir.join("replay.jsonl");
+    let st = Command::new(BIN)
+        .args(["replay", "--no-progress", "--config"])
+        .arg(cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg(trace)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Valid items in a trace (what a daemon fed by `play` takes).
+fn items_of(trace: &Path) -> u64 {
+    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
+    let mut n = 0u64;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    n
+}
+
 /// A daemon process whose stderr is collected.
 struct Daemon {
     child: Child,
@@ -710,32 +740,13 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
     )
     .unwrap();
     let trace = root.join("replay/oil_step.mcap");
-    let out = dir.path().join("replay.jsonl");
-    let st = Command::new(BIN)
-        .args(["replay", "--no-progress", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg(&trace)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let expected: Vec<Value> = std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let expected = replay_command_events(&cfg, &trace, dir.path());
     assert!(
         expected.iter().any(|e| e["level"] == "alarm"),
         "the oil-step trace must raise an alarm: {:?}",
         levels(&expected)
     );
-    let mut r = TraceReader::open(std::slice::from_ref(&trace)).unwrap();
-    let mut n = 0u64;
-    while let Some(item) = r.next_item() {
-        item.unwrap();
-        n += 1;
-    }
+    let n = items_of(&trace);
     let port = free_port();
     let d = Daemon::start(&cfg, port, &dir.path().join("state"));
     let c = Client::connect(port).await;
@@ -769,27 +780,8 @@ async fn a_full_disk_costs_recordings_not_samples_or_events() {
     )
     .unwrap();
     let trace = root.join("replay/oil_step.mcap");
-    let out = dir.path().join("replay.jsonl");
-    let st = Command::new(BIN)
-        .args(["replay", "--no-progress", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg(&trace)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let expected: Vec<Value> = std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let mut r = TraceReader::open(std::slice::from_ref(&trace)).unwrap();
-    let mut n = 0u64;
-    while let Some(item) = r.next_item() {
-        item.unwrap();
-        n += 1;
-    }
+    let expected = replay_command_events(&cfg, &trace, dir.path());
+    let n = items_of(&trace);
     let port = free_port();
     // 512 blocks: 256 KiB (dash counts 512-byte blocks), 512 KiB in shells that count KiB.
     let d = Daemon::start_sh(
