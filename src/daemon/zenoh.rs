@@ -4,9 +4,11 @@
 //! `<prefix>/*/status`; a liveliness token `<prefix>/<machine>/monitor` per watched
 //! machine.
 //!
-//! Subscriber callbacks decode and push into the shell's bounded queue, blocking when it
-//! is full: a burst pushes back through zenoh on the publisher (reliable,
-//! `CongestionControl::Block`) instead of losing samples.
+//! Subscriber callbacks decode and run each item through the Monitor on zenoh's receive
+//! thread ([`super::transport::InboundSink`]): a burst the Monitor cannot follow pushes
+//! back through zenoh on the publisher (reliable, `CongestionControl::Block`) instead of
+//! losing samples. The keys of the configured machines' inputs are declared on the
+//! session, so zenoh computes their routes once.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -183,7 +185,7 @@ impl Transport for ZenohTransport {
                 }
             }
             // Callbacks decode on zenoh's receive threads and hand items straight to
-            // the shell's bounded queue; a full queue blocks the callback, which is
+            // the Monitor; while it works the callback does not return, which is
             // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
             let mut subscribers = Vec::new();
             for pattern in ["*/vector1x/*", "*/oil/*", "*/ack"] {
