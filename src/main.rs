@@ -34,6 +34,8 @@ enum Command {
     Run(cli::run::RunArgs),
     /// Publish traces over Zenoh in time order, to feed a running daemon.
     Play(cli::play::PlayArgs),
+    /// Fetch a machine's live report (HTML with the polar plots) from a running daemon.
+    Report(cli::report::ReportArgs),
 }
 
 fn main() {
@@ -49,6 +51,7 @@ fn main() {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Play(a) => cli::play::run(a),
+        Command::Report(a) => cli::report::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

@@ -356,6 +356,27 @@ impl Client {
         }
     }
 
+    /// Replies to a get on `key`, as (key, text).
+    async fn pages(&self, key: &str) -> Vec<(String, String)> {
+        let r = self
+            .session
+            .get(key)
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let mut out = Vec::new();
+        while let Ok(reply) = r.recv_async().await {
+            if let Ok(s) = reply.result() {
+                assert_eq!(s.encoding(), &zenoh::bytes::Encoding::TEXT_HTML);
+                out.push((
+                    s.key_expr().to_string(),
+                    String::from_utf8(s.payload().to_bytes().to_vec()).unwrap(),
+                ));
+            }
+        }
+        out
+    }
+
     async fn status(&self, key: &str) -> Vec<Value> {
         let r = self
             .session
@@ -758,8 +779,59 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
         got, expected,
         "events over zenoh differ from the replay command's"
     );
+
+    // The live report: over zenoh, and through the `report` command.
+    let pages = c.pages("spiral/*/report").await;
+    assert_eq!(pages.len(), 1, "one machine, one page");
+    let (key, html) = &pages[0];
+    assert_eq!(key, "spiral/tg1/report");
+    check_live_page(html);
+    let file = dir.path().join("live.html");
+    let out = Command::new(BIN)
+        .args([
+            "report",
+            "tg1",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+            "-o",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    check_live_page(&std::fs::read_to_string(&file).unwrap());
+    let out = Command::new(BIN)
+        .args(["report", "tg7", "--timeout-s", "1", "--connect"])
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no daemon answered for machine \"tg7\"")
+    );
     drop(c);
     assert_eq!(d.stop(), Some(0));
+}
+
+/// The live page of tg1 after the oil-step trace: every probe's polar and APHT plot
+/// with the fitted spiral, the level timeline, the alarm.
+fn check_live_page(html: &str) {
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(html.contains("level alarm"), "title names the level");
+    assert_eq!(
+        html.matches("<svg").count(),
+        1 + 2 * 18,
+        "timeline + 2 plots x 18 probes"
+    );
+    assert!(html.matches("class=\"fitted-spiral\"").count() >= 18);
+    for p in ["B1X", "B8Y", "B9Y"] {
+        assert!(html.contains(&format!("<h3>Probe {p}</h3>")), "{p} missing");
+    }
+    assert!(html.contains("Alarm on tg1"), "the alarm event is listed");
 }
 
 #[tokio::test(flavor = "multi_thread")]

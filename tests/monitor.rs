@@ -1124,3 +1124,47 @@ fn probes_of_unequal_noise_are_weighted_by_their_own_noise() {
     println!("coverage with unequal probe noise: {c:.3}");
     assert!(c >= 0.85, "coverage {c}");
 }
+
+#[test]
+fn live_trends_are_the_fit_window_in_time_order() {
+    // One probe at 1 Hz for 3 h with a 2 h fit window (the default): the trend the live
+    // report draws covers the window, oldest bin first, and follows the vector.
+    let mut mon = monitor(1);
+    let mut events = Vec::new();
+    let x = |t: f64| Complex64::from_polar(40.0 + t / 720.0, -t / 3600.0);
+    let n = 3 * 3600;
+    for k in 0..n {
+        let t = k as f64;
+        mon.ingest(&vec1x("m1", "P0", t, 3000.0, x(t)), &mut events);
+    }
+    assert!(mon.trends("nope").is_empty());
+    let trends = mon.trends("m1");
+    assert_eq!(trends.len(), 1);
+    let tr = &trends[0];
+    assert_eq!(tr.probe, "P0");
+    assert!((tr.speed_rpm - 3000.0).abs() < 1e-9);
+    let bins = &tr.bins;
+    assert!(bins.len() >= 8, "{} bins", bins.len());
+    assert!(bins.windows(2).all(|w| w[0].stamp_ns < w[1].stamp_ns));
+    let last = T0 + (n as i64 - 1) * 1_000_000_000;
+    let first_s = (last - bins[0].stamp_ns) as f64 / 1e9;
+    assert!(
+        (6000.0..=8000.0).contains(&first_s),
+        "oldest bin {first_s} s back, the window is 7200 s"
+    );
+    assert!((last - bins.last().unwrap().stamp_ns) as f64 / 1e9 < 60.0);
+    let samples: u64 = bins.iter().map(|b| b.samples as u64).sum();
+    assert!(
+        (6000..=8000).contains(&samples),
+        "{samples} samples in the bins"
+    );
+    // Each bin's mean phasor is the vector at (about) its mean time.
+    for b in bins {
+        let t = (b.stamp_ns - T0) as f64 / 1e9;
+        assert!(
+            (b.x_um_pp - x(t)).norm() < 0.5,
+            "bin at {t} s: {}",
+            b.x_um_pp
+        );
+    }
+}

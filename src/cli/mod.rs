@@ -48,6 +48,7 @@ pub mod eigen;
 pub mod estimate;
 pub mod modes;
 pub mod play;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod verify;

@@ -15,15 +15,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use num_complex::Complex64;
 use serde::Serialize;
 
 use super::{CliError, CliResult};
 use crate::io::trace::{SkipReport, TraceReader};
+use crate::monitor::Monitor;
 use crate::monitor::config::{MachineConfig, MonitorConfig};
 use crate::monitor::event::{Event, Level};
 use crate::monitor::predict::Predictor;
-use crate::monitor::{Monitor, ProbeFit};
 use crate::report::{FitCurve, ReportData};
 use crate::sample::{Sample, StampNs};
 
@@ -154,18 +153,6 @@ pub fn load_setup(path: &Path) -> Result<Setup, CliError> {
             config: cfg.monitor,
             predictors,
         })
-    }
-}
-
-/// The report's overlay from the Monitor's fit.
-fn curve(f: &ProbeFit) -> FitCurve {
-    let c = |v: [f64; 2]| Complex64::new(v[0], v[1]);
-    FitCurve {
-        x_now: c(f.x_now_um_pp),
-        velocity: c(f.velocity_um_pp_per_s),
-        s: c(f.s_per_s),
-        t0_ns: f.t0_ns,
-        start_ns: f.start_ns,
     }
 }
 
@@ -418,7 +405,7 @@ pub fn replay_with(
         let names: Vec<String> = r.machines.keys().cloned().collect();
         for name in names {
             for f in monitor.fits(&name) {
-                r.set_fit(&name, &f.probe, curve(&f));
+                r.set_fit(&name, &f.probe, FitCurve::from(&f));
             }
             if let Some(st) = monitor.status(&name) {
                 r.set_limits(&name, st.alert_um_pp, st.danger_um_pp);

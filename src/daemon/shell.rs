@@ -9,7 +9,7 @@
 //! (what they are delivering still goes through the Monitor), the final events and
 //! status go out, the state is written, sinks finish, the recorder closes its file.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -28,7 +28,8 @@ use super::transport::{
 use super::zenoh::ZenohTransport;
 use super::{logging, models, state, systemd};
 use crate::monitor::Monitor;
-use crate::monitor::event::Event;
+use crate::monitor::event::{Event, Level};
+use crate::report::{FitCurve, ReportData, TrendPoint};
 use crate::sample::{Sample, StampNs};
 
 /// How a running daemon is controlled besides its transports.
@@ -69,7 +70,22 @@ struct Core {
     machines_changed: bool,
     last_save: Instant,
     rejected_logged: u64,
+    /// Per machine, the recent level changes and events for the live report.
+    live: BTreeMap<String, LiveLog>,
 }
+
+/// Level changes and events kept per machine for the live report (bounded).
+#[derive(Default)]
+struct LiveLog {
+    levels: VecDeque<(StampNs, Level)>,
+    events: VecDeque<Event>,
+    event_count: u64,
+}
+
+/// Level changes kept per machine for the live report's timeline.
+const LIVE_LEVELS: usize = 1000;
+/// Events listed per machine in the live report.
+const LIVE_EVENTS: usize = 50;
 
 /// The core behind its lock, shared by the sources and the shell's loop.
 struct Shared {
@@ -199,6 +215,20 @@ impl Core {
                 "{}",
                 e.message
             );
+            if self.live.len() < MAX_TRACKED_MACHINES || self.live.contains_key(&e.machine) {
+                let log = self.live.entry(e.machine.clone()).or_default();
+                if e.level != e.previous_level || log.levels.is_empty() {
+                    if log.levels.len() >= LIVE_LEVELS {
+                        log.levels.pop_front();
+                    }
+                    log.levels.push_back((e.stamp_ns, e.level));
+                }
+                if log.events.len() >= LIVE_EVENTS {
+                    log.events.pop_front();
+                }
+                log.events.push_back(e.clone());
+                log.event_count += 1;
+            }
             let e = Arc::new(e);
             if let Some(r) = &self.recorder
                 && r.events
@@ -241,6 +271,66 @@ impl Core {
                     o.insert("daemon".into(), daemon.clone());
                 }
                 Some(StatusReport { machine, json })
+            })
+            .collect()
+    }
+
+    /// Answers a transport's request.
+    fn control(&self, c: Control) {
+        match c {
+            Control::Status { reply } => {
+                let _ = reply.send(self.statuses());
+            }
+            Control::Report { reply } => {
+                let _ = reply.send(self.reports());
+            }
+        }
+    }
+
+    /// The live report page of every machine the Monitor knows: the history bins the
+    /// fit sees, the fitted spiral, the alert and danger limits, the recent level
+    /// changes and events.
+    fn reports(&self) -> Vec<(String, String)> {
+        self.monitor
+            .statuses()
+            .iter()
+            .filter_map(|st| {
+                let name = st.machine.as_str();
+                let mut r = ReportData::new();
+                let mut span: Option<(StampNs, StampNs)> = None;
+                for t in self.monitor.trends(name) {
+                    let pts: Vec<TrendPoint> = t
+                        .bins
+                        .iter()
+                        .map(|b| TrendPoint {
+                            stamp_ns: b.stamp_ns,
+                            x: b.x_um_pp,
+                            speed_rpm: t.speed_rpm,
+                        })
+                        .collect();
+                    if let (Some(a), Some(b)) = (pts.first(), pts.last()) {
+                        span = Some(span.map_or((a.stamp_ns, b.stamp_ns), |(x, y)| {
+                            (x.min(a.stamp_ns), y.max(b.stamp_ns))
+                        }));
+                    }
+                    r.set_trend(name, &t.probe, pts);
+                }
+                for f in self.monitor.fits(name) {
+                    r.set_fit(name, &f.probe, FitCurve::from(&f));
+                }
+                let m = r.machines.entry(name.to_string()).or_default();
+                m.span_ns = span;
+                if let Some(log) = self.live.get(name) {
+                    m.levels = log.levels.iter().copied().collect();
+                    m.events = log.events.iter().cloned().collect();
+                    m.event_count = log.event_count;
+                }
+                r.set_limits(name, st.alert_um_pp, st.danger_um_pp);
+                let title = format!(
+                    "spiralwatch live report: {name}, level {}",
+                    st.level.as_str()
+                );
+                Some((name.to_string(), r.page(name, &title)?))
             })
             .collect()
     }
@@ -440,6 +530,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         machines_changed: false,
         last_save: Instant::now(),
         rejected_logged: 0,
+        live: BTreeMap::new(),
         cfg,
     };
     let watching = core.watching.clone();
@@ -532,9 +623,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             _ = sig(&mut sigint) => { info!("SIGINT: draining"); break; }
             _ = recv_stop(&mut stop) => { info!("stop requested: draining"); break; }
             _ = sig(&mut sighup) => shared.lock().reload(&reload_from),
-            Some(c) = ctl_rx.recv() => match c {
-                Control::Status { reply } => { let _ = reply.send(shared.lock().statuses()); }
-            },
+            Some(c) = ctl_rx.recv() => shared.lock().control(c),
             _ = sources_rx.recv_async() => {
                 warn!("all sources have stopped");
                 break;
@@ -571,7 +660,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     loop {
         tokio::select! {
             _ = sources_rx.recv_async() => break,
-            Some(Control::Status { reply }) = ctl_rx.recv() => { let _ = reply.send(shared.lock().statuses()); }
+            Some(c) = ctl_rx.recv() => shared.lock().control(c),
             _ = tokio::time::sleep_until(deadline) => {
                 warn!("sources did not stop within {DRAIN_LIMIT:?}; leaving the rest unread");
                 break;

@@ -62,6 +62,13 @@ pub enum Control {
         /// Where the answer goes.
         reply: oneshot::Sender<Vec<StatusReport>>,
     },
+    /// The live report of every watched machine: (machine, one HTML page with the
+    /// polar and APHT plots of the Monitor's history and fit, the level timeline and
+    /// the latest events). The transport filters by key.
+    Report {
+        /// Where the answer goes.
+        reply: oneshot::Sender<Vec<(String, String)>>,
+    },
 }
 
 /// One machine's status as published on `<prefix>/<machine>/status`.

@@ -1,7 +1,8 @@
 //! The Zenoh transport (INTERFACES.md "Zenoh"): subscriptions on
 //! `<prefix>/*/vector1x/*`, `<prefix>/*/oil/*` and `<prefix>/*/ack`; puts on
-//! `<prefix>/<machine>/warning` and `<prefix>/<machine>/status`; a queryable on
-//! `<prefix>/*/status`; a liveliness token `<prefix>/<machine>/monitor` per watched
+//! `<prefix>/<machine>/warning` and `<prefix>/<machine>/status`; queryables on
+//! `<prefix>/*/status` (JSON) and `<prefix>/*/report` (the live report, one HTML page
+//! per machine); a liveliness token `<prefix>/<machine>/monitor` per watched
 //! machine.
 //!
 //! Subscriber callbacks decode and run each item through the Monitor on zenoh's receive
@@ -223,45 +224,21 @@ impl Transport for ZenohTransport {
                 }));
             }
 
-            let queryable = session
-                .declare_queryable(format!("{prefix}/*/status"))
-                .await
-                .map_err(|e| format!("cannot declare the status queryable: {e}."))?;
-            {
-                let control = ctx.control.clone();
-                let mut shutdown = ctx.shutdown.clone();
-                let prefix = prefix.clone();
-                tasks.push(tokio::spawn(async move {
-                    loop {
-                        let q = tokio::select! {
-                            _ = shutdown.wait() => break,
-                            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
-                        };
-                        let (tx, rx) = oneshot::channel();
-                        if control.send(Control::Status { reply: tx }).await.is_err() {
-                            break;
-                        }
-                        let Ok(reports) = rx.await else { break };
-                        for r in reports.iter() {
-                            let key = format!("{prefix}/{}/status", r.machine);
-                            let Ok(ke) = KeyExpr::try_from(key) else {
-                                continue;
-                            };
-                            if !q.key_expr().intersects(&ke) {
-                                continue;
-                            }
-                            let body = serde_json::to_vec(&r.json).unwrap_or_default();
-                            if let Err(e) = q
-                                .reply(ke, body)
-                                .encoding(ZEncoding::APPLICATION_JSON)
-                                .await
-                            {
-                                debug!("status reply failed: {e}");
-                            }
-                        }
-                    }
-                    let _ = queryable.undeclare().await;
-                }));
+            // Queryables: `<prefix>/<machine>/status` (JSON) and
+            // `<prefix>/<machine>/report` (one HTML page with the live plots).
+            for what in [Answer::Status, Answer::Report] {
+                let ke = format!("{prefix}/*/{}", what.suffix());
+                let queryable = session
+                    .declare_queryable(&ke)
+                    .await
+                    .map_err(|e| format!("cannot declare the queryable {ke}: {e}."))?;
+                tasks.push(tokio::spawn(answer(
+                    what,
+                    queryable,
+                    ctx.control.clone(),
+                    ctx.shutdown.clone(),
+                    prefix.clone(),
+                )));
             }
 
             let sink = Sink {
@@ -292,6 +269,81 @@ impl Transport for ZenohTransport {
             Ok(task)
         })
     }
+}
+
+/// What a queryable answers.
+#[derive(Debug, Clone, Copy)]
+enum Answer {
+    Status,
+    Report,
+}
+
+impl Answer {
+    fn suffix(self) -> &'static str {
+        match self {
+            Answer::Status => "status",
+            Answer::Report => "report",
+        }
+    }
+}
+
+/// Answers the queries of one queryable until shutdown: asks the shell, replies once
+/// per machine whose key the query's key expression intersects.
+async fn answer(
+    what: Answer,
+    queryable: ::zenoh::query::Queryable<
+        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
+    >,
+    control: tokio::sync::mpsc::Sender<Control>,
+    mut shutdown: super::transport::Shutdown,
+    prefix: String,
+) {
+    loop {
+        let q = tokio::select! {
+            _ = shutdown.wait() => break,
+            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
+        };
+        let replies: Vec<(String, Vec<u8>, ZEncoding)> = match what {
+            Answer::Status => {
+                let (tx, rx) = oneshot::channel();
+                if control.send(Control::Status { reply: tx }).await.is_err() {
+                    break;
+                }
+                let Ok(reports) = rx.await else { break };
+                reports
+                    .iter()
+                    .map(|r| {
+                        let body = serde_json::to_vec(&r.json).unwrap_or_default();
+                        (r.machine.clone(), body, ZEncoding::APPLICATION_JSON)
+                    })
+                    .collect()
+            }
+            Answer::Report => {
+                let (tx, rx) = oneshot::channel();
+                if control.send(Control::Report { reply: tx }).await.is_err() {
+                    break;
+                }
+                let Ok(pages) = rx.await else { break };
+                pages
+                    .into_iter()
+                    .map(|(m, html)| (m, html.into_bytes(), ZEncoding::TEXT_HTML))
+                    .collect()
+            }
+        };
+        for (machine, body, enc) in replies {
+            let key = format!("{prefix}/{machine}/{}", what.suffix());
+            let Ok(ke) = KeyExpr::try_from(key) else {
+                continue;
+            };
+            if !q.key_expr().intersects(&ke) {
+                continue;
+            }
+            if let Err(e) = q.reply(ke, body).encoding(enc).await {
+                debug!("{} reply failed: {e}", what.suffix());
+            }
+        }
+    }
+    let _ = queryable.undeclare().await;
 }
 
 /// The output side: warnings, status, liveliness tokens.

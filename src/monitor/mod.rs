@@ -95,6 +95,28 @@ pub struct ProbeFit {
     pub start_ns: StampNs,
 }
 
+/// One probe's history as the fit sees it ([`Monitor::trends`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveTrend {
+    /// Probe id.
+    pub probe: String,
+    /// Mean shaft speed of the current segment, rpm.
+    pub speed_rpm: f64,
+    /// History bins, oldest first (recent ones fine, older ones coarser).
+    pub bins: Vec<TrendBin>,
+}
+
+/// One history bin of a [`LiveTrend`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrendBin {
+    /// Mean sample time, ns since the epoch.
+    pub stamp_ns: StampNs,
+    /// Mean 1X phasor, um pp (Bently convention of [`crate::sample::Phasor`]).
+    pub x_um_pp: Complex64,
+    /// Samples averaged in the bin.
+    pub samples: u32,
+}
+
 /// The assessment of one refit (kept for status and the level logic).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Finding {
@@ -1126,6 +1148,37 @@ impl Monitor {
             .and_then(|m| m.finding.as_ref().or(m.last_finding.as_ref()))
             .map(|f| f.fits.clone())
             .unwrap_or_default()
+    }
+
+    /// What the fit sees of each probe of a machine now: the history bins of the
+    /// current segment, oldest first. Empty while the machine has no segment (stopped).
+    /// For live pictures.
+    pub fn trends(&self, machine: &str) -> Vec<LiveTrend> {
+        let Some(m) = self.machines.get(machine) else {
+            return Vec::new();
+        };
+        let Some(seg) = m.segment.as_ref() else {
+            return Vec::new();
+        };
+        let mut bins = Vec::new();
+        m.probes
+            .iter()
+            .map(|p| {
+                p.history.bins(&mut bins);
+                LiveTrend {
+                    probe: p.id.clone(),
+                    speed_rpm: seg.mean_speed(),
+                    bins: bins
+                        .iter()
+                        .map(|b| TrendBin {
+                            stamp_ns: seg.start_ns.saturating_add(to_ns(b.t)),
+                            x_um_pp: b.y(),
+                            samples: b.n,
+                        })
+                        .collect(),
+                }
+            })
+            .collect()
     }
 
     /// Bytes of state held for one probe (history, screen, id), for the memory

@@ -23,6 +23,20 @@ pub const MAX_POINTS: usize = 4000;
 /// Most events listed per machine in `index.html`.
 pub const MAX_LISTED_EVENTS: usize = 500;
 
+impl From<&crate::monitor::ProbeFit> for FitCurve {
+    /// The report's overlay from the Monitor's fit of one probe.
+    fn from(f: &crate::monitor::ProbeFit) -> Self {
+        let c = |v: [f64; 2]| Complex64::new(v[0], v[1]);
+        FitCurve {
+            x_now: c(f.x_now_um_pp),
+            velocity: c(f.velocity_um_pp_per_s),
+            s: c(f.s_per_s),
+            t0_ns: f.t0_ns,
+            start_ns: f.start_ns,
+        }
+    }
+}
+
 /// One 1X sample as plotted.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrendPoint {
@@ -194,6 +208,17 @@ impl ReportData {
         }
     }
 
+    /// Replaces a probe's trend (the daemon's live report draws the Monitor's history
+    /// bins, not every sample).
+    pub fn set_trend(&mut self, machine: &str, probe: &str, points: Vec<TrendPoint>) {
+        let m = self.machines.entry(machine.to_string()).or_default();
+        let t = m.probes.entry(probe.to_string()).or_default();
+        t.seen = points.len() as u64;
+        t.stride = 1;
+        t.points = points;
+        t.points.truncate(MAX_POINTS);
+    }
+
     /// Writes the SVGs and `index.html` into `dir` (created if needed); returns the
     /// files written.
     pub fn write(&self, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
@@ -205,85 +230,121 @@ impl ReportData {
         if self.machines.is_empty() {
             html.push_str("<p>No samples were replayed.</p>\n");
         }
+        let mut failed = None;
         for (name, m) in &self.machines {
-            let stem = file_stem(name);
-            let highest = m.levels.iter().map(|l| l.1).max().unwrap_or(Level::Normal);
-            let _ = write!(
-                html,
-                "<section><h2>Machine {}</h2>\n<p>Highest level: <b class=\"{}\">{}</b>; {} events; {} probes.",
-                svg::esc(name),
-                highest.as_str(),
-                highest.as_str(),
-                m.event_count,
-                m.probes.len()
-            );
-            if let Some((a, b)) = m.span_ns {
-                let _ = write!(
-                    html,
-                    " Trace from {} to {} ({:.2} h).",
-                    plots::utc(a),
-                    plots::utc(b),
-                    (b - a) as f64 / 3.6e12
-                );
+            machine_section(&mut html, name, m, "Trace", &mut |file, alt, svg| {
+                if let Err(e) = std::fs::write(dir.join(file), svg) {
+                    failed.get_or_insert(e);
+                }
+                written.push(dir.join(file));
+                format!("<img src=\"{file}\" alt=\"{}\">", svg::esc(alt))
+            });
+            if let Some(e) = failed.take() {
+                return Err(e);
             }
-            html.push_str("</p>\n");
-            let tl = format!("{stem}_levels.svg");
-            std::fs::write(dir.join(&tl), plots::timeline(name, m))?;
-            written.push(dir.join(&tl));
-            let _ = writeln!(
-                html,
-                "<h3>Level timeline</h3>\n<img src=\"{tl}\" alt=\"level timeline of {}\">",
-                svg::esc(name)
-            );
-            for (probe, trend) in &m.probes {
-                let ps = format!("{stem}_{}", file_stem(probe));
-                let polar = format!("{ps}_polar.svg");
-                let apht = format!("{ps}_apht.svg");
-                std::fs::write(dir.join(&polar), plots::polar(name, probe, m, trend))?;
-                std::fs::write(dir.join(&apht), plots::apht(name, probe, m, trend))?;
-                written.push(dir.join(&polar));
-                written.push(dir.join(&apht));
-                let _ = writeln!(
-                    html,
-                    "<h3>Probe {p}</h3>\n<div class=\"row\"><img src=\"{polar}\" alt=\"polar plot of {p}\"><img src=\"{apht}\" alt=\"APHT plot of {p}\"></div>",
-                    p = svg::esc(probe)
-                );
-            }
-            html.push_str("<h3>Events</h3>\n<table><tr><th>time (UTC)</th><th>level</th><th>kind</th><th>probes</th><th>message</th></tr>\n");
-            for e in &m.events {
-                let _ = writeln!(
-                    html,
-                    "<tr><td>{}</td><td class=\"{}\">{} &larr; {}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-                    plots::utc(e.stamp_ns),
-                    e.level.as_str(),
-                    e.level.as_str(),
-                    e.previous_level.as_str(),
-                    svg::esc(
-                        serde_json::to_value(e.kind)
-                            .ok()
-                            .and_then(|v| v.as_str().map(str::to_string))
-                            .as_deref()
-                            .unwrap_or("")
-                    ),
-                    svg::esc(&e.probes.join(", ")),
-                    svg::esc(&e.message)
-                );
-            }
-            html.push_str("</table>\n");
-            if m.event_count > m.events.len() as u64 {
-                let _ = writeln!(
-                    html,
-                    "<p>{} more events not listed (see the JSON-lines output).</p>",
-                    m.event_count - m.events.len() as u64
-                );
-            }
-            html.push_str("</section>\n");
         }
         html.push_str("</body></html>\n");
         std::fs::write(dir.join("index.html"), html)?;
         written.push(dir.join("index.html"));
         Ok(written)
     }
+
+    /// One machine's report as a single HTML page with the SVGs inline (the daemon's
+    /// live report: no files to fetch besides the page). None: no such machine.
+    pub fn page(&self, machine: &str, title: &str) -> Option<String> {
+        let m = self.machines.get(machine)?;
+        let mut html = String::new();
+        html.push_str(HTML_HEAD);
+        let _ = writeln!(html, "<h1>{}</h1>", svg::esc(title));
+        machine_section(&mut html, machine, m, "History", &mut |_, _, svg| svg);
+        html.push_str("</body></html>\n");
+        Some(html)
+    }
+}
+
+/// The HTML of one machine: summary, level timeline, per-probe polar and APHT plots,
+/// events. `image(file name, alt text, svg)` returns what stands for each picture.
+fn machine_section(
+    html: &mut String,
+    name: &str,
+    m: &MachineReport,
+    span_word: &str,
+    image: &mut dyn FnMut(&str, &str, String) -> String,
+) {
+    let stem = file_stem(name);
+    let highest = m.levels.iter().map(|l| l.1).max().unwrap_or(Level::Normal);
+    let _ = write!(
+        html,
+        "<section><h2>Machine {}</h2>\n<p>Highest level: <b class=\"{}\">{}</b>; {} events; {} probes.",
+        svg::esc(name),
+        highest.as_str(),
+        highest.as_str(),
+        m.event_count,
+        m.probes.len()
+    );
+    if let Some((a, b)) = m.span_ns {
+        let _ = write!(
+            html,
+            " {span_word} from {} to {} ({:.2} h).",
+            plots::utc(a),
+            plots::utc(b),
+            (b - a) as f64 / 3.6e12
+        );
+    }
+    html.push_str("</p>\n");
+    let tl = image(
+        &format!("{stem}_levels.svg"),
+        &format!("level timeline of {name}"),
+        plots::timeline(name, m),
+    );
+    let _ = writeln!(html, "<h3>Level timeline</h3>\n{tl}");
+    for (probe, trend) in &m.probes {
+        let ps = format!("{stem}_{}", file_stem(probe));
+        let polar = image(
+            &format!("{ps}_polar.svg"),
+            &format!("polar plot of {probe}"),
+            plots::polar(name, probe, m, trend),
+        );
+        let apht = image(
+            &format!("{ps}_apht.svg"),
+            &format!("APHT plot of {probe}"),
+            plots::apht(name, probe, m, trend),
+        );
+        let _ = writeln!(
+            html,
+            "<h3>Probe {p}</h3>\n<div class=\"row\">{polar}{apht}</div>",
+            p = svg::esc(probe)
+        );
+    }
+    html.push_str("<h3>Events</h3>\n<table><tr><th>time (UTC)</th><th>level</th><th>kind</th><th>probes</th><th>message</th></tr>\n");
+    for e in &m.events {
+        let _ = writeln!(
+            html,
+            "<tr><td>{}</td><td class=\"{}\">{} &larr; {}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            plots::utc(e.stamp_ns),
+            e.level.as_str(),
+            e.level.as_str(),
+            e.previous_level.as_str(),
+            svg::esc(
+                serde_json::to_value(e.kind)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .as_deref()
+                    .unwrap_or("")
+            ),
+            svg::esc(&e.probes.join(", ")),
+            svg::esc(&e.message)
+        );
+    }
+    html.push_str("</table>\n");
+    if m.event_count > m.events.len() as u64 {
+        let _ = writeln!(
+            html,
+            "<p>{} more events not listed (see the JSON-lines output).</p>",
+            m.event_count - m.events.len() as u64
+        );
+    }
+    html.push_str("</section>\n");
 }
 
 /// A file-name-safe form of an id.
