@@ -356,8 +356,8 @@ impl Client {
         }
     }
 
-    /// Replies to a get on `key`, as (key, text).
-    async fn pages(&self, key: &str) -> Vec<(String, String)> {
+    /// The successful replies to a get on `key`.
+    async fn get(&self, key: &str) -> Vec<zenoh::sample::Sample> {
         let r = self
             .session
             .get(key)
@@ -367,30 +367,31 @@ impl Client {
         let mut out = Vec::new();
         while let Ok(reply) = r.recv_async().await {
             if let Ok(s) = reply.result() {
-                assert_eq!(s.encoding(), &zenoh::bytes::Encoding::TEXT_HTML);
-                out.push((
-                    s.key_expr().to_string(),
-                    String::from_utf8(s.payload().to_bytes().to_vec()).unwrap(),
-                ));
+                out.push(s.clone());
             }
         }
         out
     }
 
-    async fn status(&self, key: &str) -> Vec<Value> {
-        let r = self
-            .session
-            .get(key)
-            .timeout(Duration::from_secs(5))
+    /// Replies to a get on `key`, as (key, HTML text).
+    async fn pages(&self, key: &str) -> Vec<(String, String)> {
+        self.get(key)
             .await
-            .unwrap();
-        let mut out = Vec::new();
-        while let Ok(reply) = r.recv_async().await {
-            if let Ok(s) = reply.result() {
-                out.push(serde_json::from_slice(&s.payload().to_bytes()).unwrap());
-            }
-        }
-        out
+            .iter()
+            .map(|s| {
+                assert_eq!(s.encoding(), &zenoh::bytes::Encoding::TEXT_HTML);
+                let text = String::from_utf8(s.payload().to_bytes().to_vec()).unwrap();
+                (s.key_expr().to_string(), text)
+            })
+            .collect()
+    }
+
+    async fn status(&self, key: &str) -> Vec<Value> {
+        self.get(key)
+            .await
+            .iter()
+            .map(|s| serde_json::from_slice(&s.payload().to_bytes()).unwrap())
+            .collect()
     }
 
     /// Waits until the daemon has handed `n` samples to the Monitor and the event
