@@ -3,8 +3,9 @@
 //! 1. raw zenoh pub/sub rate for the very payloads the daemon gets: plain (the
 //!    baseline), and with the subscriber declaring the publication keys as the daemon
 //!    does for its configured probes (zenoh at its best; the stricter comparison);
-//! 2. the daemon's sustained ingest rate with zero loss (target >= 100k samples/s and
-//!    >= 50% of raw), the tg9 demo machine with its rotor model, 18 probes;
+//! 2. the daemon's sustained ingest rate with zero loss (targets: at least 100k
+//!    samples/s and 50% of raw), the tg9 demo machine with its rotor model, 18 probes;
+//!    then the same for a machine the daemon learns from the data (model-free);
 //! 3. publish-to-event latency p50/p99 (target p99 <= 10 ms): a sample the Monitor
 //!    answers with an event (an unconfigured probe -> data_quality), timed from the put
 //!    to the event arriving at a subscriber of `spiral/tg1/warning`;
@@ -43,10 +44,15 @@ fn free_port() -> u16 {
 
 /// Sample `i` of an 18-probe stream at 1 Hz per probe: a slowly turning 1X vector.
 fn sample(i: u64, probe: &str) -> Sample {
+    sample_of("tg1", i, probe)
+}
+
+/// Sample `i` of machine `machine`.
+fn sample_of(machine: &str, i: u64, probe: &str) -> Sample {
     let t = (i / PROBES.len() as u64) as f64;
     Sample::Vector(Vector1X {
         stamp_ns: T0 + (t * 1e9) as i64,
-        machine: "tg1".into(),
+        machine: machine.into(),
         probe: probe.into(),
         speed_rpm: 3000.0,
         amplitude_um_pp: 40.0 + 5.0 * (t / 3600.0).sin(),
@@ -55,10 +61,14 @@ fn sample(i: u64, probe: &str) -> Sample {
 }
 
 fn payloads(from: u64, n: u64) -> Vec<(usize, Vec<u8>)> {
+    payloads_of("tg1", from, n)
+}
+
+fn payloads_of(machine: &str, from: u64, n: u64) -> Vec<(usize, Vec<u8>)> {
     (from..from + n)
         .map(|i| {
             let p = (i % PROBES.len() as u64) as usize;
-            (p, encode(&sample(i, PROBES[p]), Encoding::Json))
+            (p, encode(&sample_of(machine, i, PROBES[p]), Encoding::Json))
         })
         .collect()
 }
@@ -144,8 +154,12 @@ struct Status {
 }
 
 async fn status(s: &zenoh::Session) -> Option<Status> {
+    status_of(s, "tg1").await
+}
+
+async fn status_of(s: &zenoh::Session, machine: &str) -> Option<Status> {
     let r = s
-        .get("spiral/tg1/status")
+        .get(format!("spiral/{machine}/status"))
         .timeout(Duration::from_secs(5))
         .await
         .ok()?;
@@ -243,7 +257,7 @@ async fn main() {
     let ep = format!("tcp/127.0.0.1:{port}");
     let text = r#"
 log_level = "warn"
-accept_unconfigured = false
+accept_unconfigured = true
 data_quality_interval_s = 0
 status_period_s = 10
 snapshot_period_s = 10
@@ -319,6 +333,35 @@ gossip_scouting = false
         100.0 * ingest / bound,
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
+
+    // 2b. a machine the daemon learns from the data (accept_unconfigured, model-free):
+    // its keys are declared once its probes are known.
+    {
+        let learnt = payloads_of("tg5", 0, n / 3);
+        let pubs5 = publishers(&client, "tg5").await;
+        let t = Instant::now();
+        for (p, body) in &learnt {
+            pubs5[*p].put(body.clone()).await.unwrap();
+        }
+        let st = loop {
+            if let Some(s) = status_of(&client, "tg5").await
+                && s.accepted + s.rejected >= learnt.len() as u64
+            {
+                break s;
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(600),
+                "daemon stalled on tg5"
+            );
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        };
+        let rate = learnt.len() as f64 / t.elapsed().as_secs_f64();
+        println!(
+            "learnt machine (accept_unconfigured, model-free): {rate:.0} samples/s, accepted {} of {}",
+            st.accepted,
+            learnt.len()
+        );
+    }
 
     // 3. latency: one sample of an unconfigured probe at a time -> data_quality event.
     let sent: Arc<std::sync::Mutex<HashMap<i64, Instant>>> = Default::default();

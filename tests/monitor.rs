@@ -1168,3 +1168,33 @@ fn live_trends_are_the_fit_window_in_time_order() {
         );
     }
 }
+
+#[test]
+fn learnt_probes_are_counted_and_listed_as_inputs() {
+    let mut cfg = MonitorConfig::new(vec![machine_cfg(1)]).unwrap();
+    cfg.accept_unconfigured = true;
+    let mut mon = Monitor::new(cfg, HashMap::new());
+    assert_eq!(mon.learnt_probes(), 0);
+    assert_eq!(
+        mon.vector_inputs(),
+        vec![("m1".to_string(), "P0".to_string())]
+    );
+    let mut events = Vec::new();
+    let x = Complex64::new(30.0, 10.0);
+    for k in 0..3 {
+        for p in ["A", "B"] {
+            mon.ingest(&vec1x("m9", p, k as f64, 3000.0, x), &mut events);
+        }
+        mon.ingest(&vec1x("m1", "P0", k as f64, 3000.0, x), &mut events);
+    }
+    // A configured machine's unknown probe is rejected, not learnt.
+    mon.ingest(&vec1x("m1", "Q", 5.0, 3000.0, x), &mut events);
+    assert_eq!(mon.learnt_probes(), 2);
+    let mut inputs = mon.vector_inputs();
+    inputs.sort();
+    let want: Vec<(String, String)> = [("m1", "P0"), ("m9", "A"), ("m9", "B")]
+        .iter()
+        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .collect();
+    assert_eq!(inputs, want);
+}

@@ -27,6 +27,7 @@ use super::transport::{
 };
 use super::zenoh::ZenohTransport;
 use super::{logging, models, state, systemd};
+use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};
 use crate::report::{FitCurve, ReportData, TrendPoint};
@@ -72,6 +73,8 @@ struct Core {
     rejected_logged: u64,
     /// Per machine, the recent level changes and events for the live report.
     live: BTreeMap<String, LiveLog>,
+    /// The Monitor's learnt-probe count when the inputs were last announced.
+    learnt_probes: u64,
 }
 
 /// Level changes and events kept per machine for the live report (bounded).
@@ -112,6 +115,9 @@ impl Shared {
         c.flush_events();
         if c.machines_changed {
             c.update_watching();
+        }
+        if c.monitor.learnt_probes() != c.learnt_probes {
+            c.announce_inputs();
         }
         true
     }
@@ -273,6 +279,18 @@ impl Core {
                 Some(StatusReport { machine, json })
             })
             .collect()
+    }
+
+    /// Tells the transports every input the Monitor takes, after it learnt new ones.
+    fn announce_inputs(&mut self) {
+        self.learnt_probes = self.monitor.learnt_probes();
+        let v: Vec<(MessageKind, String, String)> = self
+            .monitor
+            .vector_inputs()
+            .into_iter()
+            .map(|(m, p)| (MessageKind::Vector1X, m, p))
+            .collect();
+        let _ = self.out.send(Outbound::Inputs(Arc::new(v)));
     }
 
     /// Answers a transport's request.
@@ -531,6 +549,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         last_save: Instant::now(),
         rejected_logged: 0,
         live: BTreeMap::new(),
+        learnt_probes: 0,
         cfg,
     };
     let watching = core.watching.clone();

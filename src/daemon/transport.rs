@@ -89,6 +89,10 @@ pub enum Outbound {
     Status(Arc<Vec<StatusReport>>),
     /// The set of watched machines (liveliness tokens follow it).
     Watching(Arc<Vec<String>>),
+    /// Every input the Monitor takes now (kind, machine, probe or bearing id), sent
+    /// when it learnt new ones from the data; transports may prepare for them as for
+    /// [`TransportCtx::expected_inputs`].
+    Inputs(Arc<Vec<(MessageKind, String, String)>>),
 }
 
 /// Counters of the shell itself (the Monitor counts what it accepts and rejects).

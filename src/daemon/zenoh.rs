@@ -171,20 +171,10 @@ impl Transport for ZenohTransport {
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
             let prefix = s.key_prefix.clone();
             let mut tasks = Vec::new();
-            // The keys the configured machines publish on, declared on this session:
-            // zenoh then keeps its route from each of them to our subscribers instead
-            // of matching every sample's key against the subscriptions again.
-            let mut declared = Vec::new();
-            for (kind, m, id) in &ctx.expected_inputs {
-                let key = match kind {
-                    MessageKind::Vector1X => format!("{prefix}/{m}/vector1x/{id}"),
-                    MessageKind::OilState => format!("{prefix}/{m}/oil/{id}"),
-                };
-                match session.declare_keyexpr(key.clone()).await {
-                    Ok(k) => declared.push(k),
-                    Err(e) => debug!("cannot declare the key {key}: {e}"),
-                }
-            }
+            // The keys the configured machines publish on, declared before the first
+            // sample; those of machines and probes learnt later follow (Sink).
+            let mut keys = Keys::default();
+            keys.declare(&session, &prefix, &ctx.expected_inputs).await;
             // Callbacks decode on zenoh's receive threads and hand items straight to
             // the Monitor; while it works the callback does not return, which is
             // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
@@ -246,6 +236,7 @@ impl Transport for ZenohTransport {
                 prefix: prefix.clone(),
                 counters: ctx.counters.clone(),
                 tokens: BTreeMap::new(),
+                keys,
             };
             let sink_task = tokio::spawn(sink.run(ctx.outbound, ctx.watching));
             info!(
@@ -256,8 +247,6 @@ impl Transport for ZenohTransport {
                 "zenoh transport ready"
             );
             let task: super::transport::TransportTask = Box::pin(async move {
-                // The declared keys live as long as the session.
-                let _declared = declared;
                 for t in tasks {
                     let _ = t.await;
                 }
@@ -346,12 +335,52 @@ async fn answer(
     let _ = queryable.undeclare().await;
 }
 
-/// The output side: warnings, status, liveliness tokens.
+/// Most input keys declared on the session (configured and learnt inputs).
+const MAX_DECLARED_KEYS: usize = 4096;
+
+/// The input keys declared on the session: zenoh then keeps the route from each of
+/// them to our subscribers instead of matching every sample's key against the
+/// subscriptions again (about 3x the ingest rate on loopback).
+#[derive(Default)]
+struct Keys {
+    declared: BTreeMap<String, KeyExpr<'static>>,
+}
+
+impl Keys {
+    async fn declare(
+        &mut self,
+        session: &Session,
+        prefix: &str,
+        inputs: &[(MessageKind, String, String)],
+    ) {
+        for (kind, m, id) in inputs {
+            if self.declared.len() >= MAX_DECLARED_KEYS {
+                return;
+            }
+            let key = match kind {
+                MessageKind::Vector1X => format!("{prefix}/{m}/vector1x/{id}"),
+                MessageKind::OilState => format!("{prefix}/{m}/oil/{id}"),
+            };
+            if self.declared.contains_key(&key) {
+                continue;
+            }
+            match session.declare_keyexpr(key.clone()).await {
+                Ok(k) => {
+                    self.declared.insert(key, k);
+                }
+                Err(e) => debug!("cannot declare the key {key}: {e}"),
+            }
+        }
+    }
+}
+
+/// The output side: warnings, status, liveliness tokens, declared input keys.
 struct Sink {
     session: Session,
     prefix: String,
     counters: Arc<ShellCounters>,
     tokens: BTreeMap<String, ::zenoh::liveliness::LivelinessToken>,
+    keys: Keys,
 }
 
 impl Sink {
@@ -372,6 +401,10 @@ impl Sink {
                     }
                 }
                 Ok(Outbound::Watching(m)) => self.watch(&m).await,
+                Ok(Outbound::Inputs(v)) => {
+                    let (session, prefix) = (self.session.clone(), self.prefix.clone());
+                    self.keys.declare(&session, &prefix, &v).await;
+                }
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     ShellCounters::add(&self.counters.outputs_dropped, n);
                     warn!(dropped = n, "zenoh sink too slow: outputs dropped");

@@ -434,6 +434,8 @@ pub struct Monitor {
     counters: Counters,
     unknown_dq: BTreeMap<String, StampNs>,
     scratch: Vec<Bin>,
+    /// Probes learnt from the data so far (not state: a change tells the shell).
+    learnt_probes: u64,
 }
 
 fn new_machine(config: MachineConfig, unconfigured: bool) -> MachineState {
@@ -517,6 +519,7 @@ impl Monitor {
             counters,
             unknown_dq: BTreeMap::new(),
             scratch: Vec::new(),
+            learnt_probes: 0,
         }
     }
 
@@ -774,6 +777,7 @@ impl Monitor {
             Some(i) => i,
             None => {
                 m.probes.push(ProbeState::new(&v.probe));
+                self.learnt_probes += 1;
                 m.probes.len() - 1
             }
         };
@@ -1178,6 +1182,20 @@ impl Monitor {
                         .collect(),
                 }
             })
+            .collect()
+    }
+
+    /// Counts the probes learnt from the data (unconfigured machines and probes) since
+    /// this Monitor was built: when it changes, [`Monitor::vector_inputs`] has grown.
+    pub fn learnt_probes(&self) -> u64 {
+        self.learnt_probes
+    }
+
+    /// Every (machine, probe) the Monitor takes 1X vectors from, configured or learnt.
+    pub fn vector_inputs(&self) -> Vec<(String, String)> {
+        self.machines
+            .iter()
+            .flat_map(|(id, m)| m.probes.iter().map(move |p| (id.clone(), p.id.clone())))
             .collect()
     }
 
