@@ -111,16 +111,39 @@ impl Shared {
             return false;
         }
         let mut c = self.lock();
-        c.process(item);
-        c.flush_events();
-        if c.machines_changed {
-            c.update_watching();
-        }
-        if c.monitor.learnt_probes() != c.learnt_probes {
-            c.announce_inputs();
+        let counters = c.counters.clone();
+        // A panic here is a bug; unwinding into the source (zenoh's receive task) would
+        // silently end that link. Log it, count it, lose this one item, keep going.
+        if let Err(why) = guarded(|| {
+            c.process(item);
+            c.flush_events();
+            if c.machines_changed {
+                c.update_watching();
+            }
+            if c.monitor.learnt_probes() != c.learnt_probes {
+                c.announce_inputs();
+            }
+        }) {
+            let n = counters.internal_errors.fetch_add(1, Ordering::Relaxed) + 1;
+            if n <= 10 || n % 1000 == 0 {
+                error!(
+                    total = n,
+                    "internal error while processing an input (a bug; the item is lost, monitoring goes on): {why}"
+                );
+            }
         }
         true
     }
+}
+
+/// Runs `f`, turning a panic into Err with its message.
+fn guarded(f: impl FnOnce()) -> Result<(), String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
+        p.downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".into())
+    })
 }
 
 impl Core {
@@ -710,4 +733,16 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     }
     info!(counters = %counters.to_json(), "spiralwatch daemon stopped");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::guarded;
+
+    #[test]
+    fn a_panic_becomes_an_error_with_its_message() {
+        assert_eq!(guarded(|| {}), Ok(()));
+        assert_eq!(guarded(|| panic!("bad {}", 7)), Err("bad 7".to_string()));
+        assert_eq!(guarded(|| panic!("plain")), Err("plain".to_string()));
+    }
 }

@@ -114,6 +114,9 @@ pub struct ShellCounters {
     pub snapshots_written: AtomicU64,
     /// State snapshots that failed to write.
     pub snapshot_errors: AtomicU64,
+    /// Items whose processing hit an internal error (a panic, i.e. a bug): the item
+    /// is lost, the daemon and its sources keep running.
+    pub internal_errors: AtomicU64,
 }
 
 impl ShellCounters {
@@ -133,6 +136,7 @@ impl ShellCounters {
             "recorder_dropped": g(&self.recorder_dropped),
             "snapshots_written": g(&self.snapshots_written),
             "snapshot_errors": g(&self.snapshot_errors),
+            "internal_errors": g(&self.internal_errors),
         })
     }
 }
