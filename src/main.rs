@@ -36,6 +36,8 @@ enum Command {
     Play(cli::play::PlayArgs),
     /// Fetch a machine's live report (HTML with the polar plots) from a running daemon.
     Report(cli::report::ReportArgs),
+    /// Print the status of the machines a running daemon watches (JSON lines).
+    Status(cli::report::StatusArgs),
 }
 
 fn main() {
@@ -52,6 +54,7 @@ fn main() {
         Command::Run(a) => cli::run::run(a),
         Command::Play(a) => cli::play::run(a),
         Command::Report(a) => cli::report::run(a),
+        Command::Status(a) => cli::report::run_status(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

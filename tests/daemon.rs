@@ -811,9 +811,29 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("no daemon answered for machine \"tg7\"")
+        err.contains("no daemon answered on spiral/tg7/report") && err.contains("machine \"tg7\""),
+        "{err}"
     );
+    // The status command: one JSON line per watched machine.
+    let out = Command::new(BIN)
+        .args(["status", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 1);
+    assert_eq!(lines[0]["machine"], "tg1");
+    assert_eq!(lines[0]["level"], "alarm");
+    assert_eq!(lines[0]["daemon"]["samples_in"].as_u64(), Some(n));
     drop(c);
     assert_eq!(d.stop(), Some(0));
 }
