@@ -262,22 +262,21 @@ impl Drop for Daemon {
 }
 
 fn play(trace: &Path, port: u16) {
-    let out = Command::new(BIN)
-        .arg("play")
-        .arg(trace)
-        .args([
-            "--rate",
-            "max",
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-        ])
-        .output()
-        .unwrap();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let trace = trace.to_string_lossy();
+    run_ok(&["play", &trace, "--rate", "max", "--connect", &ep]);
+}
+
+/// Runs the binary with `args`; it must succeed. Returns its stdout.
+fn run_ok(args: &[&str]) -> String {
+    let out = Command::new(BIN).args(args).output().unwrap();
     assert!(
         out.status.success(),
-        "play failed: {}",
+        "spiralwatch {} failed: {}",
+        args.join(" "),
         String::from_utf8_lossy(&out.stderr)
     );
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// A test-side zenoh session connected to the daemon, collecting its warnings.
@@ -788,22 +787,15 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
     assert_eq!(key, "spiral/tg1/report");
     check_live_page(html);
     let file = dir.path().join("live.html");
-    let out = Command::new(BIN)
-        .args([
-            "report",
-            "tg1",
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-            "-o",
-        ])
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let ep = format!("tcp/127.0.0.1:{port}");
+    run_ok(&[
+        "report",
+        "tg1",
+        "--connect",
+        &ep,
+        "-o",
+        &file.to_string_lossy(),
+    ]);
     check_live_page(&std::fs::read_to_string(&file).unwrap());
     let out = Command::new(BIN)
         .args(["report", "tg7", "--timeout-s", "1", "--connect"])
@@ -817,16 +809,8 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
         "{err}"
     );
     // The status command: one JSON line per watched machine.
-    let out = Command::new(BIN)
-        .args(["status", "--connect", &format!("tcp/127.0.0.1:{port}")])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+    let stdout = run_ok(&["status", "--connect", &ep]);
+    let lines: Vec<Value> = stdout
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
