@@ -38,6 +38,8 @@ enum Command {
     Report(cli::report::ReportArgs),
     /// Print the status of the machines a running daemon watches (JSON lines).
     Status(cli::report::StatusArgs),
+    /// Acknowledge a machine's alarm on a running daemon.
+    Ack(cli::report::AckArgs),
 }
 
 fn main() {
@@ -55,6 +57,7 @@ fn main() {
         Command::Play(a) => cli::play::run(a),
         Command::Report(a) => cli::report::run(a),
         Command::Status(a) => cli::report::run_status(a),
+        Command::Ack(a) => cli::report::run_ack(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

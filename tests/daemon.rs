@@ -485,18 +485,25 @@ async fn play_gives_the_replay_events_and_status_answers() {
     tokio::time::sleep(Duration::from_millis(1200)).await;
     assert!(c.status_puts.load(std::sync::atomic::Ordering::Relaxed) >= 1);
 
-    // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh.
+    // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh
+    // (`spiralwatch ack` puts on spiral/tg1/ack and waits for the status to show it).
     assert_eq!(st[0]["level"], "alarm");
     assert_eq!(st[0]["acknowledged"], false);
-    c.session
-        .put("spiral/tg1/ack", r#"{"by":"test operator"}"#)
-        .await
-        .unwrap();
-    let until = Instant::now() + Duration::from_secs(10);
-    while c.status("spiral/tg1/status").await[0]["acknowledged"] != true {
-        assert!(Instant::now() < until, "acknowledgement not taken");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let said = run_ok(&["ack", "tg1", "--by", "test operator", "--connect", &ep]);
+    assert!(
+        said.contains("The alarm on tg1 is acknowledged (by test operator)"),
+        "{said}"
+    );
+    assert_eq!(c.status("spiral/tg1/status").await[0]["acknowledged"], true);
+    let said = run_ok(&["ack", "tg1", "--connect", &ep]);
+    assert!(said.contains("already acknowledged"), "{said}");
+    let log = d.log();
+    assert!(
+        log.lines()
+            .any(|l| l.contains("alarm acknowledged") && l.contains("test operator")),
+        "the daemon logs who acknowledged"
+    );
     drop(c);
     assert_eq!(d.stop(), Some(0), "SIGTERM must drain and exit 0");
     assert!(d_log_ok(&dir.path().join("state/monitor-state.cbor")));

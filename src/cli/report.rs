@@ -6,6 +6,8 @@
 //!   and the latest events. Written to `-o FILE` or stdout.
 //! - `spiralwatch status [MACHINE]`: the status JSON of one machine or of every watched
 //!   machine (`<prefix>/<machine>/status`), one line per machine on stdout.
+//! - `spiralwatch ack MACHINE [--by NAME]`: acknowledges a machine's alarm
+//!   (`<prefix>/<machine>/ack`) and waits until the status shows it taken.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -39,6 +41,18 @@ pub struct ReportArgs {
     pub daemon: DaemonAddress,
 }
 
+/// Options of `spiralwatch ack`.
+#[derive(clap::Args, Debug)]
+pub struct AckArgs {
+    /// Machine id whose alarm is acknowledged.
+    pub machine: String,
+    /// Who acknowledges (written to the daemon's log).
+    #[arg(long, default_value = "spiralwatch ack")]
+    pub by: String,
+    #[command(flatten)]
+    pub daemon: DaemonAddress,
+}
+
 /// Options of `spiralwatch status`.
 #[derive(clap::Args, Debug)]
 pub struct StatusArgs {
@@ -57,6 +71,67 @@ fn check_machine(m: &str) -> Result<(), CliError> {
     Ok(())
 }
 
+fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))
+}
+
+fn timeout(d: &DaemonAddress) -> Result<Duration, CliError> {
+    if !(d.timeout_s.is_finite() && d.timeout_s > 0.0) {
+        return Err(CliError::input(
+            "--timeout-s must be a positive number of seconds.",
+        ));
+    }
+    Ok(Duration::from_secs_f64(d.timeout_s))
+}
+
+/// The successful replies (key, payload) to a get on `key`, all or only the first.
+async fn get(
+    session: &::zenoh::Session,
+    key: &str,
+    timeout: Duration,
+    first_only: bool,
+) -> Result<Vec<(String, Vec<u8>)>, CliError> {
+    let replies = session
+        .get(key)
+        .timeout(timeout)
+        .await
+        .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
+    let mut got = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(s) => {
+                got.push((s.key_expr().to_string(), s.payload().to_bytes().to_vec()));
+                if first_only {
+                    break;
+                }
+            }
+            Err(e) => {
+                let why = String::from_utf8_lossy(&e.payload().to_bytes()).into_owned();
+                return Err(CliError::failure(format!(
+                    "the daemon refused {key}: {why}."
+                )));
+            }
+        }
+    }
+    Ok(got)
+}
+
+fn none_answered(d: &DaemonAddress, key: &str, machine: &str) -> CliError {
+    CliError::failure(format!(
+        "no daemon answered on {key} at {} within {} s (is it running, and does it watch {}?).",
+        d.connect.join(", "),
+        d.timeout_s,
+        if machine == "*" {
+            "any machine".to_string()
+        } else {
+            format!("machine {machine:?}")
+        }
+    ))
+}
+
 /// The replies (key, payload) to a get on `<prefix>/<machine>/<what>`, all of them or
 /// only the first; Err when none came within the timeout.
 fn query(
@@ -65,57 +140,18 @@ fn query(
     what: &str,
     first_only: bool,
 ) -> Result<Vec<(String, Vec<u8>)>, CliError> {
-    if !(d.timeout_s.is_finite() && d.timeout_s > 0.0) {
-        return Err(CliError::input(
-            "--timeout-s must be a positive number of seconds.",
-        ));
-    }
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))?;
+    let timeout = timeout(d)?;
     let key = format!("{}/{machine}/{what}", d.key_prefix);
-    let got = rt.block_on(async {
+    let got = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
             .map_err(CliError::failure)?;
-        let replies = session
-            .get(&key)
-            .timeout(Duration::from_secs_f64(d.timeout_s))
-            .await
-            .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
-        let mut got = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            match reply.result() {
-                Ok(s) => {
-                    got.push((s.key_expr().to_string(), s.payload().to_bytes().to_vec()));
-                    if first_only {
-                        break;
-                    }
-                }
-                Err(e) => {
-                    let why = String::from_utf8_lossy(&e.payload().to_bytes()).into_owned();
-                    let _ = session.close().await;
-                    return Err(CliError::failure(format!(
-                        "the daemon refused {key}: {why}."
-                    )));
-                }
-            }
-        }
+        let got = get(&session, &key, timeout, first_only).await;
         let _ = session.close().await;
-        Ok(got)
+        got
     })?;
     if got.is_empty() {
-        return Err(CliError::failure(format!(
-            "no daemon answered on {key} at {} within {} s (is it running, and does it watch {}?).",
-            d.connect.join(", "),
-            d.timeout_s,
-            if machine == "*" {
-                "any machine".to_string()
-            } else {
-                format!("machine {machine:?}")
-            }
-        )));
+        return Err(none_answered(d, &key, machine));
     }
     Ok(got)
 }
@@ -154,4 +190,68 @@ pub fn run_status(args: StatusArgs) -> CliResult {
         text.push(b'\n');
     }
     write_out(&None, &text)
+}
+
+/// Runs `ack`: acknowledges a machine's alarm (a put on `<prefix>/<machine>/ack`) and
+/// waits until the daemon's status shows it taken.
+pub fn run_ack(args: AckArgs) -> CliResult {
+    check_machine(&args.machine)?;
+    let d = &args.daemon;
+    let timeout = timeout(d)?;
+    let status_key = format!("{}/{}/status", d.key_prefix, args.machine);
+    let ack_key = format!("{}/{}/ack", d.key_prefix, args.machine);
+    let status = |got: Vec<(String, Vec<u8>)>| -> Result<serde_json::Value, CliError> {
+        let (_, body) = got
+            .into_iter()
+            .next()
+            .ok_or_else(|| none_answered(d, &status_key, &args.machine))?;
+        serde_json::from_slice(&body)
+            .map_err(|e| CliError::failure(format!("the status on {status_key} is not JSON: {e}.")))
+    };
+    let message = runtime()?.block_on(async {
+        let session = client_session(&d.connect, &[])
+            .await
+            .map_err(CliError::failure)?;
+        let result = async {
+            let st = status(get(&session, &status_key, timeout, true).await?)?;
+            let level = st["level"].as_str().unwrap_or("?").to_string();
+            if level != "alarm" {
+                return Err(CliError::failure(format!(
+                    "{} is at level {level}, not in alarm: nothing to acknowledge.",
+                    args.machine
+                )));
+            }
+            if st["acknowledged"] == true {
+                return Ok(format!("The alarm on {} was already acknowledged.", args.machine));
+            }
+            let body = serde_json::json!({ "by": args.by }).to_string();
+            session
+                .put(&ack_key, body)
+                .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)
+                .await
+                .map_err(|e| CliError::failure(format!("cannot put on {ack_key}: {e}.")))?;
+            let until = std::time::Instant::now() + timeout;
+            loop {
+                let st = status(get(&session, &status_key, timeout, true).await?)?;
+                if st["acknowledged"] == true || st["level"] != "alarm" {
+                    return Ok(format!(
+                        "The alarm on {} is acknowledged (by {}); it is raised again if the spiral worsens.",
+                        args.machine, args.by
+                    ));
+                }
+                if std::time::Instant::now() >= until {
+                    return Err(CliError::failure(format!(
+                        "the daemon did not take the acknowledgement of {} within {} s.",
+                        args.machine, d.timeout_s
+                    )));
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
+        .await;
+        let _ = session.close().await;
+        result
+    })?;
+    println!("{message}");
+    Ok(())
 }
