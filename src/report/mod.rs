@@ -298,6 +298,9 @@ fn machine_section(
         plots::timeline(name, m),
     );
     let _ = writeln!(html, "<h3>Level timeline</h3>\n{tl}");
+    if m.probes.is_empty() {
+        html.push_str("<p>No 1X history to draw: no samples yet, the machine is stopped, or a new steady segment has just begun.</p>\n");
+    }
     for (probe, trend) in &m.probes {
         let ps = format!("{stem}_{}", file_stem(probe));
         let polar = image(
@@ -392,6 +395,28 @@ mod tests {
         assert!(t.points().last().unwrap().stamp_ns > 90_000);
         assert!(t.points().windows(2).all(|w| w[0].stamp_ns < w[1].stamp_ns));
         assert_eq!(t.samples(), 100_000);
+    }
+
+    #[test]
+    fn live_page_is_self_contained_and_says_when_there_is_nothing_to_draw() {
+        let mut r = ReportData::new();
+        r.machines.insert("tg2".into(), MachineReport::default());
+        let empty = r.page("tg2", "live").unwrap();
+        assert!(empty.contains("No 1X history to draw"));
+        assert!(r.page("tg3", "live").is_none());
+        let pts = (0..50)
+            .map(|i| TrendPoint {
+                stamp_ns: i * 60_000_000_000,
+                x: Complex64::from_polar(40.0, i as f64 * 0.05),
+                speed_rpm: 3000.0,
+            })
+            .collect();
+        r.set_trend("tg2", "B1X", pts);
+        let page = r.page("tg2", "live").unwrap();
+        assert!(!page.contains("No 1X history to draw"));
+        assert!(!page.contains("<img"), "pictures are inline");
+        assert_eq!(page.matches("<svg").count(), 3, "timeline, polar, APHT");
+        assert_eq!(r.machines["tg2"].probes["B1X"].samples(), 50);
     }
 
     #[test]
