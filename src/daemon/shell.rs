@@ -111,7 +111,6 @@ impl Shared {
             return false;
         }
         let mut c = self.lock();
-        let counters = c.counters.clone();
         // A panic here is a bug; unwinding into the source (zenoh's receive task) would
         // silently end that link. Log it, count it, lose this one item, keep going.
         if let Err(why) = guarded(|| {
@@ -124,7 +123,7 @@ impl Shared {
                 c.announce_inputs();
             }
         }) {
-            let n = counters.internal_errors.fetch_add(1, Ordering::Relaxed) + 1;
+            let n = c.counters.internal_errors.fetch_add(1, Ordering::Relaxed) + 1;
             if n <= 10 || n % 1000 == 0 {
                 error!(
                     total = n,
