@@ -39,7 +39,7 @@ pub struct Args {
     /// Write the CSV here (default: stdout when neither --svg nor --json is given).
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Mark operating points RPM:VALUE[:LABEL] (VALUE in the chart's unit); repeatable.
+    /// Mark operating points `RPM:VALUE[:LABEL]` (VALUE in the chart's unit); repeatable.
     #[arg(long = "point")]
     pub points: Vec<String>,
     /// Machine-readable output.

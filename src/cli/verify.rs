@@ -14,8 +14,8 @@ use crate::solve::{FastSolver, OperatingPoint, ThermalSpec, dense, modes};
 /// The verification rotor, shipped in the binary so `verify` runs anywhere.
 pub const KELLENBERGER_TOML: &str = include_str!("../../config/models/kellenberger.toml");
 
-/// One row of Table 1: (example, Omega/omega0, p, paper alpha [1e-5 omega0], paper nu
-/// [omega0], paper T [h], reference alpha, reference nu).
+/// One row of Table 1: (example, Omega/omega0, p, paper alpha in 1e-5 omega0, paper nu
+/// in omega0, paper T in h, reference alpha, reference nu).
 pub type Table1Row = (u32, f64, f64, f64, f64, f64, f64, f64);
 
 /// What `compute` finds: the rows, the undamped natural frequencies (omega0) and the

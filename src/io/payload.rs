@@ -120,7 +120,7 @@ pub struct DecodeError {
     pub message: MessageKind,
     /// Field at fault, if one field is.
     pub field: Option<&'static str>,
-    /// What is wrong with it (completes the sentence "field ... <what>").
+    /// What is wrong with it (completes the sentence "field ... `<what>`").
     pub what: String,
     /// Sample stamp, if it was readable.
     pub stamp_ns: Option<StampNs>,

@@ -37,7 +37,7 @@ pub const MAX_RECORD_BYTES: usize = 256 << 20;
 pub struct TraceError {
     /// The file.
     pub path: PathBuf,
-    /// What is wrong (completes "trace <path> ...").
+    /// What is wrong (completes "trace `<path>` ...").
     pub what: String,
     /// True when the user's input is at fault (missing or non-MCAP file), false for IO
     /// failures while writing (CLI exit status 2 vs 1).
