@@ -474,6 +474,8 @@ impl Core {
         };
         self.watching.clear();
         self.update_watching();
+        // Machines the new config adds: their input keys are declared like the others.
+        self.announce_inputs();
         self.save();
         info!(config = %path.display(), machines = ?self.cfg.machine_ids(), "configuration reloaded");
     }
