@@ -276,6 +276,16 @@ impl Answer {
     }
 }
 
+/// Sends the shell a request and waits for its answer; None once the shell is gone.
+async fn ask<T>(
+    control: &tokio::sync::mpsc::Sender<Control>,
+    make: impl FnOnce(oneshot::Sender<T>) -> Control,
+) -> Option<T> {
+    let (tx, rx) = oneshot::channel();
+    control.send(make(tx)).await.ok()?;
+    rx.await.ok()
+}
+
 /// Answers the queries of one queryable until shutdown: asks the shell, replies once
 /// per machine whose key the query's key expression intersects.
 async fn answer(
@@ -294,11 +304,9 @@ async fn answer(
         };
         let replies: Vec<(String, Vec<u8>, ZEncoding)> = match what {
             Answer::Status => {
-                let (tx, rx) = oneshot::channel();
-                if control.send(Control::Status { reply: tx }).await.is_err() {
+                let Some(reports) = ask(&control, |reply| Control::Status { reply }).await else {
                     break;
-                }
-                let Ok(reports) = rx.await else { break };
+                };
                 reports
                     .iter()
                     .map(|r| {
@@ -308,11 +316,9 @@ async fn answer(
                     .collect()
             }
             Answer::Report => {
-                let (tx, rx) = oneshot::channel();
-                if control.send(Control::Report { reply: tx }).await.is_err() {
+                let Some(pages) = ask(&control, |reply| Control::Report { reply }).await else {
                     break;
-                }
-                let Ok(pages) = rx.await else { break };
+                };
                 pages
                     .into_iter()
                     .map(|(m, html)| (m, html.into_bytes(), ZEncoding::TEXT_HTML))
