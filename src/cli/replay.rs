@@ -409,6 +409,7 @@ pub fn replay_with(
             }
             if let Some(st) = monitor.status(&name) {
                 r.set_limits(&name, st.alert_um_pp, st.danger_um_pp);
+                r.set_status(st);
             }
         }
     }

@@ -30,7 +30,6 @@ use super::{logging, models, state, systemd};
 use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};
-use crate::report::{FitCurve, ReportData, TrendPoint};
 use crate::sample::{Sample, StampNs};
 
 /// How a running daemon is controlled besides its transports.
@@ -336,41 +335,17 @@ impl Core {
             .iter()
             .filter_map(|st| {
                 let name = st.machine.as_str();
-                let mut r = ReportData::new();
-                let mut span: Option<(StampNs, StampNs)> = None;
-                for t in self.monitor.trends(name) {
-                    let pts: Vec<TrendPoint> = t
-                        .bins
-                        .iter()
-                        .map(|b| TrendPoint {
-                            stamp_ns: b.stamp_ns,
-                            x: b.x_um_pp,
-                            speed_rpm: t.speed_rpm,
-                        })
-                        .collect();
-                    if let (Some(a), Some(b)) = (pts.first(), pts.last()) {
-                        span = Some(span.map_or((a.stamp_ns, b.stamp_ns), |(x, y)| {
-                            (x.min(a.stamp_ns), y.max(b.stamp_ns))
-                        }));
-                    }
-                    r.set_trend(name, &t.probe, pts);
-                }
-                for f in self.monitor.fits(name) {
-                    r.set_fit(name, &f.probe, FitCurve::from(&f));
-                }
-                let m = r.machines.entry(name.to_string()).or_default();
-                m.span_ns = span;
-                if let Some(log) = self.live.get(name) {
-                    m.levels = log.levels.iter().copied().collect();
-                    m.events = log.events.iter().cloned().collect();
-                    m.event_count = log.event_count;
-                }
-                r.set_limits(name, st.alert_um_pp, st.danger_um_pp);
-                let title = format!(
-                    "spiralwatch live report: {name}, level {}",
-                    st.level.as_str()
-                );
-                Some((name.to_string(), r.page(name, &title)?))
+                let log = self.live.get(name);
+                let page = crate::report::live_page(
+                    &self.monitor,
+                    st,
+                    log.map(|l| l.levels.iter().copied().collect())
+                        .unwrap_or_default(),
+                    log.map(|l| l.events.iter().cloned().collect())
+                        .unwrap_or_default(),
+                    log.map_or(0, |l| l.event_count),
+                )?;
+                Some((name.to_string(), page))
             })
             .collect()
     }

@@ -6,6 +6,7 @@
 //! The collector keeps bounded memory whatever the trace length: each probe's trend is
 //! decimated (every k-th sample, k doubling as needed) to at most [`MAX_POINTS`].
 
+pub mod diagnosis;
 mod plots;
 pub mod svg;
 
@@ -144,6 +145,9 @@ pub struct MachineReport {
     pub span_ns: Option<(StampNs, StampNs)>,
     /// Alert and danger amplitudes to draw, um pp.
     pub alert_danger_um_pp: Option<(f64, f64)>,
+    /// The Monitor's status at the end of the replay (or now, live): the diagnosis
+    /// block at the top of the page.
+    pub status: Option<crate::monitor::MachineStatus>,
 }
 
 /// Collects samples, events and fits during a replay, then writes the report.
@@ -208,6 +212,12 @@ impl ReportData {
         }
     }
 
+    /// The Monitor's status of a machine, shown as its diagnosis.
+    pub fn set_status(&mut self, status: crate::monitor::MachineStatus) {
+        let m = self.machines.entry(status.machine.clone()).or_default();
+        m.status = Some(status);
+    }
+
     /// Replaces a probe's trend (the daemon's live report draws the Monitor's history
     /// bins, not every sample).
     pub fn set_trend(&mut self, machine: &str, probe: &str, points: Vec<TrendPoint>) {
@@ -262,6 +272,54 @@ impl ReportData {
     }
 }
 
+/// The live report of one machine (the daemon's `report` queryable): the history bins
+/// the Monitor's fit sees now, the fitted spirals, the alert and danger limits, the
+/// diagnosis from `status`, and the recent `levels` changes and `events` the shell
+/// kept (`event_count` in all). None when the Monitor does not know the machine.
+pub fn live_page(
+    monitor: &crate::monitor::Monitor,
+    status: &crate::monitor::MachineStatus,
+    levels: Vec<(StampNs, Level)>,
+    events: Vec<Event>,
+    event_count: u64,
+) -> Option<String> {
+    let name = status.machine.as_str();
+    let mut r = ReportData::new();
+    let mut span: Option<(StampNs, StampNs)> = None;
+    for t in monitor.trends(name) {
+        let pts: Vec<TrendPoint> = t
+            .bins
+            .iter()
+            .map(|b| TrendPoint {
+                stamp_ns: b.stamp_ns,
+                x: b.x_um_pp,
+                speed_rpm: t.speed_rpm,
+            })
+            .collect();
+        if let (Some(a), Some(b)) = (pts.first(), pts.last()) {
+            span = Some(span.map_or((a.stamp_ns, b.stamp_ns), |(x, y)| {
+                (x.min(a.stamp_ns), y.max(b.stamp_ns))
+            }));
+        }
+        r.set_trend(name, &t.probe, pts);
+    }
+    for f in monitor.fits(name) {
+        r.set_fit(name, &f.probe, FitCurve::from(&f));
+    }
+    let m = r.machines.entry(name.to_string()).or_default();
+    m.span_ns = span;
+    m.levels = levels;
+    m.events = events;
+    m.event_count = event_count;
+    r.set_limits(name, status.alert_um_pp, status.danger_um_pp);
+    r.set_status(status.clone());
+    let title = format!(
+        "spiralwatch live report: {name}, level {}",
+        status.level.as_str()
+    );
+    r.page(name, &title)
+}
+
 /// The HTML of one machine: summary, level timeline, per-probe polar and APHT plots,
 /// events. `image(file name, alt text, svg)` returns what stands for each picture.
 fn machine_section(
@@ -292,6 +350,9 @@ fn machine_section(
         );
     }
     html.push_str("</p>\n");
+    if let Some(st) = &m.status {
+        html.push_str(&diagnosis::html(st));
+    }
     let tl = image(
         &format!("{stem}_levels.svg"),
         &format!("level timeline of {name}"),
@@ -301,7 +362,7 @@ fn machine_section(
     if m.probes.is_empty() {
         html.push_str("<p>No 1X history to draw: no samples yet, the machine is stopped, or a new steady segment has just begun.</p>\n");
     }
-    for (probe, trend) in &m.probes {
+    for (probe, trend) in probe_order(m) {
         let ps = format!("{stem}_{}", file_stem(probe));
         let polar = image(
             &format!("{ps}_polar.svg"),
@@ -350,6 +411,25 @@ fn machine_section(
     html.push_str("</section>\n");
 }
 
+/// Probes with a fitted spiral by the size of its radius |B| (strongest first: where
+/// the bow shows most), then the others in id order.
+fn probe_order(m: &MachineReport) -> Vec<(&String, &ProbeTrend)> {
+    let radius = |t: &ProbeTrend| {
+        t.fit
+            .and_then(|f| f.centre().map(|c| (f.x_now - c).norm()))
+            .filter(|r| r.is_finite())
+    };
+    let mut v: Vec<(&String, &ProbeTrend, Option<f64>)> =
+        m.probes.iter().map(|(k, t)| (k, t, radius(t))).collect();
+    v.sort_by(|a, b| match (a.2, b.2) {
+        (Some(x), Some(y)) => y.total_cmp(&x).then(a.0.cmp(b.0)),
+        (Some(_), None) => std::cmp::Ordering::Less,
+        (None, Some(_)) => std::cmp::Ordering::Greater,
+        (None, None) => a.0.cmp(b.0),
+    });
+    v.into_iter().map(|(k, t, _)| (k, t)).collect()
+}
+
 /// A file-name-safe form of an id.
 fn file_stem(id: &str) -> String {
     id.chars()
@@ -371,6 +451,9 @@ body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 1.5em; color: #222
 img { border: 1px solid #ddd; }
 table { border-collapse: collapse; font-size: 12px; }
 td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; }
+.diagnosis { border: 2px solid #999; padding: 0 1em 0.6em; margin-bottom: 1em; max-width: 60em; }
+.diagnosis li { margin: 0.2em 0; }
+tr.best td { font-weight: bold; background: #f4f4f4; }
 .normal { color: #2a7a2a; } .watch { color: #9a8a00; } .warning { color: #d06000; } .alarm { color: #c00000; }
 </style></head><body>
 "#;

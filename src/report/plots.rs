@@ -408,6 +408,30 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
     svg.finish()
 }
 
+/// The level steps to draw over the report's span: the level in force at the span's
+/// start (the last change at or before it, else normal), then the changes inside the
+/// span. A live history can start in the middle of a level whose change lies before
+/// the oldest bin; that level is drawn from the start of the axis, not before it.
+fn level_steps(m: &MachineReport) -> Vec<(StampNs, Level)> {
+    let Some((start, end)) = m.span_ns else {
+        return vec![(0, m.levels.last().map_or(Level::Normal, |l| l.1))];
+    };
+    let at_start = m
+        .levels
+        .iter()
+        .take_while(|l| l.0 <= start)
+        .last()
+        .map_or(Level::Normal, |l| l.1);
+    let mut steps = vec![(start, at_start)];
+    steps.extend(
+        m.levels
+            .iter()
+            .copied()
+            .filter(|l| l.0 > start && l.0 <= end),
+    );
+    steps
+}
+
 /// The machine's level over time, as a step line across the four level bands.
 pub fn timeline(machine: &str, m: &MachineReport) -> String {
     let (w, h) = (760.0, 205.0);
@@ -439,15 +463,8 @@ pub fn timeline(machine: &str, m: &MachineReport) -> String {
         );
     }
     ax.ticks(&mut svg, top, top + 4.0 * bh, true);
+    let steps = level_steps(m);
     let end = m.span_ns.map_or(0, |s| s.1);
-    let mut steps: Vec<(StampNs, Level)> = Vec::new();
-    if m.levels
-        .first()
-        .is_none_or(|f| Some(f.0) > m.span_ns.map(|s| s.0))
-    {
-        steps.push((m.span_ns.map_or(0, |s| s.0), Level::Normal));
-    }
-    steps.extend(m.levels.iter().copied());
     for (i, (t, l)) in steps.iter().enumerate() {
         let t_next = steps.get(i + 1).map_or(end, |n| n.0).max(*t);
         let (xa, xb) = (ax.x(*t), ax.x(t_next));
@@ -475,6 +492,48 @@ pub fn timeline(machine: &str, m: &MachineReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn timeline_starting_inside_a_level_stays_within_its_axes() {
+        let h = 3_600_000_000_000i64;
+        let m = MachineReport {
+            // Warning since before the history, alarm inside it, a change after it.
+            levels: vec![
+                (0, Level::Watch),
+                (h, Level::Warning),
+                (5 * h, Level::Alarm),
+                (9 * h, Level::Normal),
+            ],
+            span_ns: Some((3 * h, 8 * h)),
+            ..MachineReport::default()
+        };
+        assert_eq!(
+            level_steps(&m),
+            vec![(3 * h, Level::Warning), (5 * h, Level::Alarm)]
+        );
+        let svg = timeline("tg1", &m);
+        // Every x coordinate of a drawn line lies on the axis [90, 730].
+        for part in svg.split("<line ").skip(1) {
+            for key in ["x1=\"", "x2=\""] {
+                let v: f64 = part
+                    .split(key)
+                    .nth(1)
+                    .unwrap()
+                    .split('"')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                assert!((90.0 - 1e-9..=731.0).contains(&v), "x = {v} in {part}");
+            }
+        }
+        // No history yet: the current level alone.
+        let m0 = MachineReport {
+            levels: vec![(h, Level::Watch)],
+            ..MachineReport::default()
+        };
+        assert_eq!(level_steps(&m0), vec![(0, Level::Watch)]);
+    }
 
     #[test]
     fn lag_is_measured_clockwise_from_the_top() {

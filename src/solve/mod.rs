@@ -1,6 +1,7 @@
 //! Solvers on the rotor model: the structure's matrices, the thermal eigenvalue (fast
 //! and dense reference), natural modes, stability charts and p/q estimation.
 
+pub mod advice;
 pub mod blocklu;
 pub mod chart;
 pub mod chart_svg;
@@ -8,6 +9,7 @@ pub mod dense;
 pub mod estimate;
 pub mod modes;
 pub mod predictor;
+pub mod shape;
 pub mod slow;
 pub mod structure;
 pub mod thermal;

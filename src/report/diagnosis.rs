@@ -1,0 +1,183 @@
+//! The diagnosis block that leads each machine's page: the current finding in words,
+//! measured against predicted per hot-spot candidate, the identified heat parameters
+//! and stability margin, and the model's advice. Rendered from the Monitor's status,
+//! so the page says what the status query and the events say.
+
+use std::fmt::Write as _;
+
+use super::svg::esc;
+use crate::monitor::MachineStatus;
+use crate::monitor::event::{Direction, Measured};
+
+/// A duration for people: seconds, minutes or hours.
+pub fn duration(s: f64) -> String {
+    if !s.is_finite() {
+        "never".into()
+    } else if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+fn direction(d: Option<Direction>) -> &'static str {
+    match d {
+        Some(Direction::AgainstRotation) => "against rotation",
+        Some(Direction::WithRotation) => "with rotation",
+        None => "no rotation established",
+    }
+}
+
+/// "growing, e-folding 1.4 h" / "decaying, halving 20 min".
+fn growth(alpha: f64) -> String {
+    if alpha > 0.0 {
+        format!(
+            "growing ({:.2e} 1/s, e-folding {})",
+            alpha,
+            duration(1.0 / alpha)
+        )
+    } else if alpha < 0.0 {
+        format!(
+            "decaying ({:.2e} 1/s, halving {})",
+            alpha,
+            duration(std::f64::consts::LN_2 / -alpha)
+        )
+    } else {
+        "neither growing nor decaying".into()
+    }
+}
+
+fn measured_words(me: &Measured) -> String {
+    let ci = me.growth_rate_ci95;
+    let turn = match me.spiral_period_s {
+        Some(p) => format!("period {} {}", duration(p), direction(me.direction)),
+        None => "no rotation established (drift)".into(),
+    };
+    format!(
+        "{}, 95% {:.2e} to {:.2e} 1/s; {turn}; {:.0} um pp; over {} of data",
+        growth(me.growth_rate_per_s),
+        ci[0],
+        ci[1],
+        me.amplitude_um_pp,
+        duration(me.fit_window_s)
+    )
+}
+
+/// The diagnosis block of one machine as HTML.
+pub fn html(st: &MachineStatus) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<div class=\"diagnosis\"><h3>Diagnosis</h3>\n<p class=\"finding\">Level <b class=\"{l}\">{l}</b>",
+        l = st.level.as_str()
+    );
+    if let Some(rpm) = st.speed_rpm {
+        let _ = write!(h, " at {rpm:.0} rpm");
+    }
+    if let Some(t) = st.oil_inlet_temperature_c {
+        let _ = write!(h, ", oil inlet {t:.1} degC");
+    }
+    h.push_str(".</p>\n<ul>\n");
+    // What is seen.
+    match &st.measured {
+        Some(me) => {
+            let _ = writeln!(
+                h,
+                "<li><b>Seen</b>: {}{}.</li>",
+                esc(&measured_words(me)),
+                if st.finding_current {
+                    ""
+                } else {
+                    " (from the previous steady segment)"
+                }
+            );
+        }
+        None => h.push_str("<li><b>Seen</b>: no spiral fit yet (not enough steady data).</li>\n"),
+    }
+    // Where.
+    if st.model_free {
+        h.push_str(
+            "<li><b>Where</b>: monitored without a rotor model, so no hot spot is named.</li>\n",
+        );
+    } else if let Some(b) = &st.best_candidate {
+        let _ = writeln!(
+            h,
+            "<li><b>Where</b>: best candidate <b>{}</b>.</li>",
+            esc(b)
+        );
+    } else {
+        h.push_str("<li><b>Where</b>: no candidate attributed yet.</li>\n");
+    }
+    // How close.
+    let mut close = Vec::new();
+    if let Some(id) = &st.identified
+        && let Some(m) = id.margin
+    {
+        close.push(format!(
+            "stability margin {:+.0}% ({})",
+            100.0 * m,
+            if m >= 0.0 {
+                "below the threshold"
+            } else {
+                "past the threshold"
+            }
+        ));
+    }
+    match st.time_to_danger_s {
+        Some(t) => close.push(format!(
+            "danger amplitude {:.0} um pp projected in {}",
+            st.danger_um_pp,
+            duration(t)
+        )),
+        None => close.push(format!(
+            "danger amplitude {:.0} um pp not projected within the horizon",
+            st.danger_um_pp
+        )),
+    }
+    let _ = writeln!(h, "<li><b>How close</b>: {}.</li>", esc(&close.join("; ")));
+    h.push_str("</ul>\n");
+    // Measured against predicted per candidate.
+    if !st.predicted.is_empty() {
+        h.push_str("<table class=\"candidates\"><tr><th></th><th>growth rate, 1/s</th><th>spiral period</th><th>direction</th></tr>\n");
+        if let Some(me) = &st.measured {
+            let _ = writeln!(
+                h,
+                "<tr><td>measured</td><td>{:+.2e}</td><td>{}</td><td>{}</td></tr>",
+                me.growth_rate_per_s,
+                me.spiral_period_s.map_or("-".into(), duration),
+                direction(me.direction)
+            );
+        }
+        for c in &st.predicted {
+            let best = st.best_candidate.as_deref() == Some(c.hot_spot.as_str());
+            let _ = writeln!(
+                h,
+                "<tr{}><td>model: {}</td><td>{:+.2e}</td><td>{}</td><td>{}</td></tr>",
+                if best { " class=\"best\"" } else { "" },
+                esc(&c.hot_spot),
+                c.alpha_per_s,
+                duration(c.spiral_period_s),
+                direction(Some(c.direction))
+            );
+        }
+        h.push_str("</table>\n");
+    }
+    if let Some(id) = &st.identified {
+        let _ = writeln!(
+            h,
+            "<p>Identified for {}: p = {:.3e}, q = {:.3e} 1/s (p/q = {:.3e} s){}.</p>",
+            esc(&id.hot_spot),
+            id.p,
+            id.q_per_s,
+            id.p / id.q_per_s,
+            match id.threshold_p_over_q {
+                Some(t) => format!("; threshold p/q = {t:.3e} s here"),
+                None => "; no stability threshold at this speed".into(),
+            }
+        );
+    }
+    h.push_str("</div>\n");
+    h
+}
