@@ -3,7 +3,10 @@
 //!
 //! Map of the crate, in the order data flows (SPEC.md "The whole, in one picture"):
 //!
-//! - [`sample`]: the boundary types: 1X vectors, oil state, the phasor convention.
+//! - [`sample`]: the boundary types: 1X vectors, oil state.
+//! - [`physics`]: domain types shared by every layer: the phasor convention, levels,
+//!   spiral direction, heat laws, and the rotor-model contract of the Monitor
+//!   ([`physics::Predictor`]).
 //! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
 //! - [`daemon`]: `spiralwatch run`, the online shell around the Monitor (Zenoh,
@@ -30,6 +33,7 @@ pub mod daemon;
 pub mod io;
 pub mod model;
 pub mod monitor;
+pub mod physics;
 pub mod report;
 pub mod sample;
 pub mod sim;

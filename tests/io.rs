@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 use spiralwatch::io::payload::{self, Encoding, MessageKind};
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::io::{schema, warning};
-use spiralwatch::monitor::event::{Direction, Event, EventKind, Level, Measured, Predicted};
+use spiralwatch::monitor::event::{
+    Direction, Event, EventDetails, EventKind, EventReason, Level, Measured, Predicted,
+    SpiralDetails,
+};
 use spiralwatch::sample::{OilState, Sample, Vector1X};
 
 const T0: i64 = 1_765_584_000_000_000_000;
@@ -382,8 +385,6 @@ fn foreign_channels_are_skipped_with_reasons_and_bad_messages_rejected() {
 }
 
 fn event() -> Event {
-    let mut extra = serde_json::Map::new();
-    extra.insert("best_candidate".into(), "B8-journal".into());
     Event {
         stamp_ns: T0 + 3_600_000_000_000,
         machine: "tg1".into(),
@@ -410,7 +411,14 @@ fn event() -> Event {
         }],
         time_to_danger_s: Some(7200.0),
         message: "Increasing spiral on B8X, B8Y.".into(),
-        extra,
+        details: EventDetails {
+            reason: EventReason::Level,
+            spiral: Some(SpiralDetails {
+                condition: Level::Warning,
+                best_candidate: Some("B8-journal".into()),
+                ..SpiralDetails::default()
+            }),
+        },
     }
 }
 

@@ -11,9 +11,9 @@ use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
-use spiralwatch::monitor::event::{Direction, Event, EventKind, Level};
+use spiralwatch::monitor::event::{Direction, Event, EventKind, EventReason, Level};
 use spiralwatch::monitor::predict::{CandidatePrediction, HeatLaw, Identified, Predictor};
-use spiralwatch::monitor::{Monitor, MonitorSnapshot};
+use spiralwatch::monitor::{Monitor, MonitorSnapshot, RejectReason};
 use spiralwatch::sample::{OilState, Sample, Vector1X, rpm_to_rad_s};
 
 const T0: i64 = 1_765_584_000_000_000_000;
@@ -612,8 +612,9 @@ fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
         .iter()
         .find(|e| e.level >= Level::Warning)
         .expect("warning");
-    assert_eq!(warn.extra["best_candidate"], "B8-journal");
-    assert!(warn.extra.contains_key("identified"));
+    let details = warn.spiral().expect("spiral details");
+    assert_eq!(details.best_candidate.as_deref(), Some("B8-journal"));
+    assert!(details.identified.is_some());
     assert_eq!(warn.predicted.len(), 2);
     // Required JSON fields of INTERFACES.md.
     let v = serde_json::to_value(warn).unwrap();
@@ -670,7 +671,7 @@ fn oil_step_starts_a_new_segment_and_moves_the_prediction() {
     assert!(!st.model_advisory);
     let advisories: Vec<&Event> = out
         .iter()
-        .filter(|e| e.kind == EventKind::ModelAdvisory && e.extra["reason"] == "advisory")
+        .filter(|e| e.kind == EventKind::ModelAdvisory && e.reason() == EventReason::Advisory)
         .collect();
     assert_eq!(advisories.len(), 2, "raised at 45 degC, cleared at 55 degC");
     assert!(advisories[1].message.contains("no longer"));
@@ -704,10 +705,18 @@ fn bad_input_is_counted_and_reported_never_fatal() {
         T0 + 3 * SEC,
         Some("m1"),
         Some("P1"),
+        RejectReason::Malformed,
         "bad JSON: expected value at line 1",
         &mut out,
     );
-    mon.reject(T0 + 3 * SEC, None, None, "bad CDR: truncated", &mut out);
+    mon.reject(
+        T0 + 3 * SEC,
+        None,
+        None,
+        RejectReason::UnsupportedEncoding,
+        "\"image/png\" (expected application/json or application/cdr)",
+        &mut out,
+    );
     let c = mon.counters();
     assert_eq!(c.accepted, 1);
     assert_eq!(c.rejected, 6);
@@ -716,8 +725,8 @@ fn bad_input_is_counted_and_reported_never_fatal() {
         "unknown_probe",
         "unknown_machine",
         "out_of_range",
-        "bad_json",
-        "bad_cdr",
+        "malformed",
+        "unsupported_encoding",
     ] {
         assert_eq!(
             c.rejected_by_reason.get(key),
@@ -743,11 +752,12 @@ fn bad_input_is_counted_and_reported_never_fatal() {
         T0 + 4 * SEC,
         Some("m1"),
         Some("P1"),
+        RejectReason::Malformed,
         "bad JSON: again",
         &mut out,
     );
     assert_eq!(out.len(), 6);
-    assert_eq!(mon.counters().rejected_by_reason["bad_json"], 2);
+    assert_eq!(mon.counters().rejected_by_reason["malformed"], 2);
 }
 
 #[test]
@@ -948,7 +958,10 @@ fn tg9_spiral_from_the_models_eigenvalue_is_attributed_and_identified() {
         .expect("a warning");
     assert_eq!(warn.predicted.len(), 2);
     assert!(warn.predicted.iter().any(|p| p.hot_spot == "sliprings"));
-    assert_eq!(warn.extra["best_candidate"], "B8-journal");
+    assert_eq!(
+        warn.spiral().and_then(|d| d.best_candidate.as_deref()),
+        Some("B8-journal")
+    );
 }
 
 #[test]
@@ -975,7 +988,7 @@ fn a_backward_clock_jump_restarts_instead_of_stalling() {
     assert_eq!(c.accepted, 171);
     let jump: Vec<&Event> = out
         .iter()
-        .filter(|e| e.extra["reason"] == "clock_jump")
+        .filter(|e| e.reason() == EventReason::ClockJump)
         .collect();
     assert_eq!(jump.len(), 1);
     assert!(
@@ -1082,7 +1095,7 @@ fn restore_follows_a_reloaded_configuration() {
     )
     .err()
     .unwrap();
-    assert!(e.contains("version 99"), "{e}");
+    assert!(e.to_string().contains("version 99"), "{e}");
 }
 
 #[test]
@@ -1197,4 +1210,176 @@ fn learnt_probes_are_counted_and_listed_as_inputs() {
         .map(|(m, p)| (m.to_string(), p.to_string()))
         .collect();
     assert_eq!(inputs, want);
+}
+
+/// The daemon's carrier: the snapshot as CBOR bytes (what `daemon::state` writes).
+fn through_cbor(snap: &MonitorSnapshot) -> MonitorSnapshot {
+    let mut bytes = Vec::new();
+    ciborium::into_writer(snap, &mut bytes).unwrap();
+    ciborium::from_reader(bytes.as_slice()).unwrap()
+}
+
+#[test]
+fn snapshot_through_cbor_with_a_model_continues_exactly() {
+    let model = fake_model();
+    let (alpha, rate) = model.s_of(0, 3000.0, Some(45.0));
+    let mut sp = Spiral::new(alpha, TAU / rate.abs(), rate < 0.0);
+    sp.duration_s = 2.0 * 3600.0;
+    let mut samples = vec![(
+        0.0,
+        Sample::Oil(OilState {
+            stamp_ns: T0,
+            machine: "m1".into(),
+            bearing: "B8".into(),
+            inlet_temperature_c: 45.0,
+            flow_l_min: f64::NAN,
+        }),
+    )];
+    samples.extend(sp.samples(8));
+    let cfg = || {
+        let mut c = machine_cfg(2);
+        c.model = Some("../models/fake.toml".into());
+        c.oil_bearing = Some("B8".into());
+        MonitorConfig::new(vec![c]).unwrap()
+    };
+    let preds = || {
+        let mut p: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+        p.insert("m1".into(), Box::new(fake_model()));
+        p
+    };
+    let mut full = Monitor::new(cfg(), preds());
+    let all = run(&mut full, &samples, |_, _| {});
+    assert!(max_level(&all) >= Level::Warning);
+    let split = samples.len() * 3 / 5;
+    let mut first = Monitor::new(cfg(), preds());
+    let before = run(&mut first, &samples[..split], |_, _| {});
+    let snap = first.snapshot();
+    let mut second = Monitor::restore(cfg(), preds(), through_cbor(&snap)).unwrap();
+    // The restored state is the saved one, bit for bit.
+    assert_eq!(second.snapshot(), snap);
+    let after = run(&mut second, &samples[split..], |_, _| {});
+    assert!(!after.is_empty(), "events after the restore");
+    let text = |e: &Event| serde_json::to_string(e).unwrap();
+    let joined: Vec<String> = before.iter().chain(after.iter()).map(text).collect();
+    let reference: Vec<String> = all.iter().map(text).collect();
+    assert_eq!(joined, reference);
+    assert_eq!(second.counters(), full.counters());
+    assert_eq!(second.status("m1"), full.status("m1"));
+}
+
+/// A model that hands the Monitor awkward but legal floats: -0.0, a subnormal, an
+/// infinity and a NaN with a payload.
+struct OddModel;
+
+const ODD_NAN: u64 = 0x7ff8_0000_dead_beef;
+
+impl Predictor for OddModel {
+    fn candidates(&self) -> Vec<String> {
+        vec!["odd".into()]
+    }
+    fn predict(
+        &mut self,
+        speed_rpm: f64,
+        oil: Option<f64>,
+    ) -> Result<Vec<CandidatePrediction>, String> {
+        let om = rpm_to_rad_s(speed_rpm);
+        Ok(vec![CandidatePrediction {
+            hot_spot: "odd".into(),
+            law: HeatLaw::Angle(-0.0),
+            alpha_per_s: -0.0,
+            nu_rad_s: om - 1e-3,
+            speed_rad_s: om,
+            oil_inlet_c: oil,
+            p: f64::from_bits(ODD_NAN),
+            q_per_s: 5e-324,
+            threshold_p_over_q: Some(f64::INFINITY),
+        }])
+    }
+    fn identify(
+        &mut self,
+        _hot_spot: &str,
+        _speed_rpm: f64,
+        _oil: Option<f64>,
+        _s: Complex64,
+    ) -> Result<Identified, String> {
+        Err("the odd model identifies nothing".into())
+    }
+}
+
+#[test]
+fn nan_infinity_subnormal_and_negative_zero_survive_the_snapshot() {
+    let cfg = || {
+        let mut c = machine_cfg(1);
+        c.model = Some("odd.toml".into());
+        c.oil_bearing = Some("B1".into());
+        MonitorConfig::new(vec![c]).unwrap()
+    };
+    let preds = || {
+        let mut p: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+        p.insert("m1".into(), Box::new(OddModel));
+        p
+    };
+    let mut mon = Monitor::new(cfg(), preds());
+    let mut out = Vec::new();
+    mon.ingest(
+        &Sample::Oil(OilState {
+            stamp_ns: T0,
+            machine: "m1".into(),
+            bearing: "B1".into(),
+            inlet_temperature_c: -0.0,
+            flow_l_min: f64::NAN,
+        }),
+        &mut out,
+    );
+    for k in 0..120 {
+        let x = Complex64::new(if k == 7 { 5e-324 } else { 40.0 }, -0.0);
+        mon.ingest(&vec1x("m1", "P0", k as f64, 3000.0, x), &mut out);
+    }
+    let snap = mon.snapshot();
+    for carrier in ["cbor", "json"] {
+        let back = match carrier {
+            "cbor" => through_cbor(&snap),
+            _ => serde_json::from_str(&serde_json::to_string(&snap).unwrap()).unwrap(),
+        };
+        let restored = Monitor::restore(cfg(), preds(), back).unwrap();
+        // Re-encoding gives the same bytes only if every float came back bit for bit
+        // (a NaN payload, the sign of zero, the subnormal, the infinity).
+        assert_eq!(restored.snapshot(), snap, "{carrier}");
+        let st = restored.status("m1").unwrap();
+        let oil = st.oil_inlet_temperature_c.unwrap();
+        assert_eq!(oil.to_bits(), (-0.0f64).to_bits(), "{carrier}");
+        assert_eq!(st.predicted.len(), 1);
+        assert_eq!(st.predicted[0].alpha_per_s.to_bits(), (-0.0f64).to_bits());
+    }
+}
+
+#[test]
+fn shell_rejections_are_keyed_by_their_reason() {
+    let mut mon = monitor(1);
+    let mut out = Vec::new();
+    for (i, r) in RejectReason::ALL.into_iter().enumerate() {
+        mon.reject(
+            T0 + i as i64 * SEC,
+            Some("m1"),
+            Some("P0"),
+            r,
+            "it is bad.",
+            &mut out,
+        );
+    }
+    let c = mon.counters();
+    assert_eq!(c.rejected, RejectReason::ALL.len() as u64);
+    for r in RejectReason::ALL {
+        assert_eq!(c.machines["m1"].rejected_by_reason[r.as_str()], 1, "{r}");
+    }
+    assert_eq!(out.len(), RejectReason::ALL.len());
+    for (e, r) in out.iter().zip(RejectReason::ALL) {
+        assert_eq!(e.reason(), EventReason::Rejected(r));
+        assert_eq!(
+            e.message,
+            format!("Input from m1/P0 was rejected: {r}: it is bad.")
+        );
+        let v = serde_json::to_value(e).unwrap();
+        assert_eq!(v["reason"], r.as_str());
+    }
 }

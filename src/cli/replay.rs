@@ -226,13 +226,13 @@ impl Consumer<'_> {
                     .entry(rej.kind.as_str().to_string())
                     .or_insert(0) += 1;
                 self.reason.clear();
-                // The Monitor's counter key is the text before the first ':'.
                 use std::fmt::Write as _;
-                let _ = write!(self.reason, "{}: {}", rej.kind.as_str(), rej);
+                let _ = write!(self.reason, "{rej}");
                 self.monitor.reject(
                     rej.stamp_ns,
                     rej.machine.as_deref(),
                     rej.source_id.as_deref(),
+                    rej.kind.reject_reason(),
                     &self.reason,
                     &mut self.events,
                 );

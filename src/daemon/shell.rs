@@ -173,15 +173,17 @@ impl Core {
                         machine = r.machine.as_deref().unwrap_or("?"),
                         probe = r.probe.as_deref().unwrap_or("?"),
                         total = self.rejected_logged,
-                        "input rejected: {}",
-                        r.reason
+                        "input rejected: {}: {}",
+                        r.reason,
+                        r.detail
                     );
                 }
                 self.monitor.reject(
                     stamp,
                     r.machine.as_deref(),
                     r.probe.as_deref(),
-                    &r.reason,
+                    r.reason,
+                    &r.detail,
                     &mut self.events,
                 );
             }

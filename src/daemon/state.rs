@@ -16,7 +16,16 @@ use crate::monitor::MonitorSnapshot;
 pub const STATE_FILE: &str = "monitor-state.cbor";
 
 /// Format version of the state file; bumped when the layout changes incompatibly.
-const VERSION: u32 = 1;
+/// Version 2: the Monitor state is CBOR of its state structs (version 1 held a JSON
+/// tree with hex-encoded floats).
+const VERSION: u32 = 2;
+
+/// The version field alone, read before the rest so that a file of another version
+/// is named as such rather than as undecodable.
+#[derive(Deserialize)]
+struct VersionOnly {
+    version: u32,
+}
 
 #[derive(Serialize, Deserialize)]
 struct StateFile {
@@ -71,15 +80,18 @@ pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, String> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("cannot read state file {}: {e}.", path.display())),
     };
-    let f: StateFile = ciborium::from_reader(body.as_slice())
-        .map_err(|e| format!("state file {} is not usable: {e}.", path.display()))?;
-    if f.version != VERSION {
+    let unusable = |e: ciborium::de::Error<std::io::Error>| {
+        format!("state file {} is not usable: {e}.", path.display())
+    };
+    let v: VersionOnly = ciborium::from_reader(body.as_slice()).map_err(unusable)?;
+    if v.version != VERSION {
         return Err(format!(
             "state file {} has format version {}, this build reads {VERSION}.",
             path.display(),
-            f.version
+            v.version
         ));
     }
+    let f: StateFile = ciborium::from_reader(body.as_slice()).map_err(unusable)?;
     Ok(Some(f.monitor))
 }
 
@@ -89,4 +101,54 @@ pub fn set_aside(dir: &Path) -> Option<PathBuf> {
     let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
     let to = dir.join(format!("{STATE_FILE}.rejected-{stamp}"));
     fs::rename(&path, &to).ok().map(|_| to)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A state file written by a build before format version 2 (the Monitor state as
+    /// a JSON tree with hex floats) is refused with a sentence naming its version, so
+    /// the daemon sets it aside and starts fresh instead of failing.
+    #[test]
+    fn an_old_format_state_file_is_refused_by_version() {
+        #[derive(Serialize)]
+        struct OldSnapshot {
+            version: u32,
+            state: serde_json::Value,
+        }
+        #[derive(Serialize)]
+        struct OldFile {
+            version: u32,
+            written_unix_ns: i64,
+            monitor: OldSnapshot,
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let mut body = Vec::new();
+        let old = OldFile {
+            version: 1,
+            written_unix_ns: 0,
+            monitor: OldSnapshot {
+                version: 1,
+                state: serde_json::json!({"machines": [], "counters": {"accepted": {"$f64": "3ff0000000000000"}}}),
+            },
+        };
+        ciborium::into_writer(&old, &mut body).unwrap();
+        fs::write(state_path(dir.path()), body).unwrap();
+        let e = load(dir.path()).unwrap_err();
+        assert!(e.contains("format version 1, this build reads 2"), "{e}");
+        assert!(set_aside(dir.path()).is_some());
+        assert!(load(dir.path()).unwrap().is_none());
+    }
+
+    #[test]
+    fn a_saved_snapshot_loads_back_unchanged() {
+        let dir = tempfile::tempdir().unwrap();
+        let snap = MonitorSnapshot {
+            version: crate::monitor::snapshot::SNAPSHOT_VERSION,
+            state: vec![0xa0, 1, 2, 255],
+        };
+        save(dir.path(), snap.clone()).unwrap();
+        assert_eq!(load(dir.path()).unwrap(), Some(snap));
+    }
 }

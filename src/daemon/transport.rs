@@ -20,6 +20,7 @@ use serde::Serialize;
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 use crate::io::payload::{self, Encoding, MessageKind};
+use crate::monitor::RejectReason;
 use crate::monitor::event::Event;
 use crate::sample::{Sample, StampNs};
 
@@ -50,8 +51,10 @@ pub struct Rejection {
     pub machine: Option<String>,
     /// Probe or bearing from the key, if any.
     pub probe: Option<String>,
-    /// One sentence: what is wrong.
-    pub reason: String,
+    /// Why it was refused (the Monitor's counter key).
+    pub reason: RejectReason,
+    /// What is wrong, completing "reason: ..." (one clause, no final period needed).
+    pub detail: String,
 }
 
 /// Requests from a transport that need an answer from the shell.
@@ -252,28 +255,28 @@ pub fn decode_payload(
     bytes: &[u8],
     max_payload_bytes: usize,
 ) -> Inbound {
-    let reject = |stamp_ns: Option<StampNs>, reason: String| {
+    let reject = |stamp_ns: Option<StampNs>, reason: RejectReason, detail: String| {
         Inbound::Rejected(Rejection {
             stamp_ns,
             machine: Some(key_machine.to_string()),
             probe: Some(key_id.to_string()),
             reason,
+            detail,
         })
     };
     if bytes.len() > max_payload_bytes {
         return reject(
             None,
+            RejectReason::TooLarge,
             format!(
-                "too_large: payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
+                "payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
                 bytes.len()
             ),
         );
     }
     let samples = match payload::decode(kind, encoding, bytes) {
         Ok(s) => s,
-        // The text before ':' is the Monitor's counter key (too_large, malformed,
-        // non_finite, out_of_range, bad_id).
-        Err(e) => return reject(e.stamp_ns, format!("{}: {e}", e.kind.as_str())),
+        Err(e) => return reject(e.stamp_ns, e.kind.reject_reason(), e.to_string()),
     };
     for s in &samples {
         let (m, id, what) = match s {
@@ -283,8 +286,9 @@ pub fn decode_payload(
         if m != key_machine || id != key_id {
             return reject(
                 Some(s.stamp_ns()),
+                RejectReason::KeyMismatch,
                 format!(
-                    "key_mismatch: the key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
+                    "the key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
                 ),
             );
         }

@@ -27,6 +27,7 @@ use super::transport::{
     decode_payload,
 };
 use crate::io::payload::{Encoding, MessageKind};
+use crate::monitor::RejectReason;
 
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
@@ -122,7 +123,7 @@ fn wire_encoding(enc: &ZEncoding, bytes: &[u8]) -> Result<Encoding, String> {
         })
     } else {
         Err(format!(
-            "unsupported_encoding: {s:?} (expected application/json or application/cdr)"
+            "{s:?} (expected application/json or application/cdr)"
         ))
     }
 }
@@ -134,11 +135,12 @@ fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<I
     match parse_key(prefix, key)? {
         KeyKind::Input(kind, m, id) => Some(match wire_encoding(s.encoding(), &bytes) {
             Ok(enc) => decode_payload(kind, enc, m, id, &bytes, max),
-            Err(reason) => Inbound::Rejected(Rejection {
+            Err(detail) => Inbound::Rejected(Rejection {
                 stamp_ns: None,
                 machine: Some(m.to_string()),
                 probe: Some(id.to_string()),
-                reason,
+                reason: RejectReason::UnsupportedEncoding,
+                detail,
             }),
         }),
         KeyKind::Ack(m) => {

@@ -7,6 +7,7 @@ use std::fmt;
 
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 use super::json::{self, Scanner, Value};
+use crate::monitor::RejectReason;
 use crate::sample::{OilState, Sample, StampNs, Vector1X};
 
 /// Largest payload accepted, bytes (1 MiB): a batch of ~8000 JSON vectors. Bigger
@@ -105,6 +106,18 @@ impl DecodeErrorKind {
             DecodeErrorKind::OutOfRange => "out_of_range",
             DecodeErrorKind::BadId => "bad_id",
             DecodeErrorKind::KeyMismatch => "key_mismatch",
+        }
+    }
+
+    /// The Monitor's rejection reason for this category (same key).
+    pub fn reject_reason(&self) -> RejectReason {
+        match self {
+            DecodeErrorKind::TooLarge => RejectReason::TooLarge,
+            DecodeErrorKind::Malformed => RejectReason::Malformed,
+            DecodeErrorKind::NonFinite => RejectReason::NonFinite,
+            DecodeErrorKind::OutOfRange => RejectReason::OutOfRange,
+            DecodeErrorKind::BadId => RejectReason::BadId,
+            DecodeErrorKind::KeyMismatch => RejectReason::KeyMismatch,
         }
     }
 }

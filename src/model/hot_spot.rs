@@ -2,7 +2,7 @@
 //! heat law), its parameters p (or p*) and q, and the bow shape (the matrix `I` of
 //! eq. 3, the same shape in both planes).
 
-use crate::monitor::predict::HeatLaw;
+use crate::physics::HeatLaw;
 
 /// Heat parameters, constant or tabulated against oil inlet temperature.
 #[derive(Debug, Clone, PartialEq)]

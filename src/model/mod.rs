@@ -18,7 +18,7 @@ pub use bearing::{BearingCoefficients, CoefficientTable};
 pub use hot_spot::{HeatParams, HotSpot, ThermalShape};
 pub use load::ModelError;
 
-use crate::monitor::predict::HeatLaw;
+use crate::physics::HeatLaw;
 
 /// A shaft material.
 #[derive(Debug, Clone, PartialEq)]

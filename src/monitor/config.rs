@@ -6,14 +6,14 @@
 //! [`MachineConfig::from_toml_str`], loads the rotor model named by
 //! [`MachineConfig::model`] itself and hands the Monitor a `Predictor`.
 
-use std::fmt;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
 /// A configuration error: one sentence naming the file (origin), the field and what is
 /// wrong with it.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}: field `{}`: {}.", .origin, .field, .message.trim_end_matches('.'))]
 pub struct ConfigError {
     /// Where the text came from (file path or a label such as `"<embedded>"`).
     pub origin: String,
@@ -23,15 +23,6 @@ pub struct ConfigError {
     /// What is wrong, without the origin and field.
     pub message: String,
 }
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let msg = self.message.trim_end_matches('.');
-        write!(f, "{}: field `{}`: {}.", self.origin, self.field, msg)
-    }
-}
-
-impl std::error::Error for ConfigError {}
 
 /// The machine's real sense of rotation in the (h, v, z) frame of PHYSICS.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -325,8 +316,19 @@ impl MachineConfig {
     }
 
     /// Validate every field and fill the ISO defaults; `origin` names the file.
+    /// Fields are checked in file order; the first error is returned.
     pub fn validate(&mut self, origin: &str) -> Result<(), ConfigError> {
-        let o = origin;
+        self.validate_thresholds(origin)?;
+        self.fit.validate(origin)?;
+        self.levels.validate(origin)?;
+        self.operating.validate(origin)?;
+        self.validate_probes(origin)?;
+        self.validate_model(origin)
+    }
+
+    /// Machine id, speed class, and the alert and danger amplitudes (ISO defaults
+    /// filled in).
+    fn validate_thresholds(&mut self, o: &str) -> Result<(), ConfigError> {
         let id = self.machine.trim();
         if id.is_empty() || id.contains('/') || id.contains('*') || id.len() > 64 {
             return Err(err(
@@ -379,8 +381,83 @@ impl MachineConfig {
         }
         self.alert_um_pp = Some(alert);
         self.danger_um_pp = Some(danger);
+        Ok(())
+    }
 
-        let f = &self.fit;
+    /// Probe ids (unique), their bearing or node, and angles.
+    fn validate_probes(&self, o: &str) -> Result<(), ConfigError> {
+        if self.probes.is_empty() {
+            return Err(err(o, "probes", "must list at least one probe"));
+        }
+        for (i, pr) in self.probes.iter().enumerate() {
+            let field = |name: &str| format!("probes[{i}].{name}");
+            if pr.id.trim().is_empty() || pr.id.contains('/') || pr.id.len() > 64 {
+                return Err(err(
+                    o,
+                    field("id"),
+                    format!(
+                        "must be a non-empty id of at most 64 characters without '/', got {:?}",
+                        pr.id
+                    ),
+                ));
+            }
+            if self.probes[..i].iter().any(|q| q.id == pr.id) {
+                return Err(err(o, field("id"), format!("repeats probe id {:?}", pr.id)));
+            }
+            match (&pr.bearing, pr.node) {
+                (Some(_), Some(_)) => {
+                    return Err(err(
+                        o,
+                        field("node"),
+                        "must not be given together with bearing (the node follows from the bearing tag)",
+                    ));
+                }
+                (None, None) => {
+                    return Err(err(o, field("bearing"), "is required (or give node)"));
+                }
+                (Some(b), None) if b.trim().is_empty() => {
+                    return Err(err(o, field("bearing"), "must not be empty"));
+                }
+                _ => {}
+            }
+            if !(pr.angle_deg.is_finite() && pr.angle_deg.abs() <= 360.0) {
+                return Err(err(
+                    o,
+                    field("angle_deg"),
+                    format!("must be in [-360, 360] degrees, got {}", pr.angle_deg),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Hot-spot names, their need of a model, and the oil bearing.
+    fn validate_model(&self, o: &str) -> Result<(), ConfigError> {
+        for (i, h) in self.hot_spots.iter().enumerate() {
+            if h.trim().is_empty() {
+                return Err(err(o, format!("hot_spots[{i}]"), "must not be empty"));
+            }
+        }
+        if !self.hot_spots.is_empty() && self.model.is_none() {
+            return Err(err(
+                o,
+                "hot_spots",
+                "needs a model (the candidates are evaluated on the rotor model)",
+            ));
+        }
+        if let Some(b) = &self.oil_bearing
+            && b.trim().is_empty()
+        {
+            return Err(err(o, "oil_bearing", "must not be empty"));
+        }
+        Ok(())
+    }
+}
+
+impl FitConfig {
+    /// Validate the `[fit]` table; `o` names the file.
+    fn validate(&self, o: &str) -> Result<(), ConfigError> {
+        let f = self;
         check_pos(o, "fit.window_s", f.window_s)?;
         check_pos(o, "fit.resolution_s", f.resolution_s)?;
         if f.resolution_s * 4.0 > f.window_s {
@@ -427,7 +504,14 @@ impl MachineConfig {
             ));
         }
 
-        let l = &self.levels;
+        Ok(())
+    }
+}
+
+impl LevelConfig {
+    /// Validate the `[levels]` table; `o` names the file.
+    fn validate(&self, o: &str) -> Result<(), ConfigError> {
+        let l = self;
         check_nonneg(o, "levels.on_delay_s", l.on_delay_s)?;
         check_nonneg(o, "levels.off_delay_s", l.off_delay_s)?;
         if !(l.deadband_sigma.is_finite() && (0.0..=1.9).contains(&l.deadband_sigma)) {
@@ -446,7 +530,14 @@ impl MachineConfig {
         }
         check_pos(o, "levels.horizon_s", l.horizon_s)?;
 
-        let p = &self.operating;
+        Ok(())
+    }
+}
+
+impl OperatingConfig {
+    /// Validate the `[operating]` table; `o` names the file.
+    fn validate(&self, o: &str) -> Result<(), ConfigError> {
+        let p = self;
         check_pos(o, "operating.speed_tolerance_rpm", p.speed_tolerance_rpm)?;
         if let Some(m) = p.min_speed_rpm {
             check_nonneg(o, "operating.min_speed_rpm", m)?;
@@ -465,65 +556,6 @@ impl MachineConfig {
         )?;
         check_pos(o, "operating.max_amplitude_um_pp", p.max_amplitude_um_pp)?;
 
-        if self.probes.is_empty() {
-            return Err(err(o, "probes", "must list at least one probe"));
-        }
-        for (i, pr) in self.probes.iter().enumerate() {
-            let field = |name: &str| format!("probes[{i}].{name}");
-            if pr.id.trim().is_empty() || pr.id.contains('/') || pr.id.len() > 64 {
-                return Err(err(
-                    o,
-                    field("id"),
-                    format!(
-                        "must be a non-empty id of at most 64 characters without '/', got {:?}",
-                        pr.id
-                    ),
-                ));
-            }
-            if self.probes[..i].iter().any(|q| q.id == pr.id) {
-                return Err(err(o, field("id"), format!("repeats probe id {:?}", pr.id)));
-            }
-            match (&pr.bearing, pr.node) {
-                (Some(_), Some(_)) => {
-                    return Err(err(
-                        o,
-                        field("node"),
-                        "must not be given together with bearing (the node follows from the bearing tag)",
-                    ));
-                }
-                (None, None) => {
-                    return Err(err(o, field("bearing"), "is required (or give node)"));
-                }
-                (Some(b), None) if b.trim().is_empty() => {
-                    return Err(err(o, field("bearing"), "must not be empty"));
-                }
-                _ => {}
-            }
-            if !(pr.angle_deg.is_finite() && pr.angle_deg.abs() <= 360.0) {
-                return Err(err(
-                    o,
-                    field("angle_deg"),
-                    format!("must be in [-360, 360] degrees, got {}", pr.angle_deg),
-                ));
-            }
-        }
-        for (i, h) in self.hot_spots.iter().enumerate() {
-            if h.trim().is_empty() {
-                return Err(err(o, format!("hot_spots[{i}]"), "must not be empty"));
-            }
-        }
-        if !self.hot_spots.is_empty() && self.model.is_none() {
-            return Err(err(
-                o,
-                "hot_spots",
-                "needs a model (the candidates are evaluated on the rotor model)",
-            ));
-        }
-        if let Some(b) = &self.oil_bearing
-            && b.trim().is_empty()
-        {
-            return Err(err(o, "oil_bearing", "must not be empty"));
-        }
         Ok(())
     }
 }

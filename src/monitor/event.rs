@@ -1,37 +1,13 @@
 //! Events the Monitor emits: the warning/status JSON of INTERFACES.md ("Outputs").
 //! These types are the contract with every sink (stdout, Zenoh, ROS 2, MCAP recorder).
 
-use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+pub use super::reason::EventReason;
+pub use crate::physics::{Direction, Identified, Level};
 use crate::sample::StampNs;
-
-/// Alarm level of a machine (INTERFACES.md "Levels"), ordered by severity.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Level {
-    /// Nothing notable.
-    Normal,
-    /// A spiral is seen but not confidently growing, or the model predicts an increasing
-    /// spiral at the current operating point.
-    Watch,
-    /// An increasing spiral: growth rate's 95% interval above zero, held for the on-delay.
-    Warning,
-    /// Increasing spiral projected to reach the danger amplitude within the horizon, or
-    /// already above the alert amplitude while growing.
-    Alarm,
-}
-
-impl Level {
-    /// The JSON spelling (`"normal"`, ...).
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Level::Normal => "normal",
-            Level::Watch => "watch",
-            Level::Warning => "warning",
-            Level::Alarm => "alarm",
-        }
-    }
-}
 
 /// What an event is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -43,26 +19,6 @@ pub enum EventKind {
     ModelAdvisory,
     /// Stale probes, rejected input and similar.
     DataQuality,
-}
-
-/// Sense in which the 1X vector (and the thermal bow) travels round the polar plot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Direction {
-    /// The spiral turns against shaft rotation (nu < Omega).
-    AgainstRotation,
-    /// The spiral turns with shaft rotation (nu > Omega).
-    WithRotation,
-}
-
-impl Direction {
-    /// The JSON spelling.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Direction::AgainstRotation => "against_rotation",
-            Direction::WithRotation => "with_rotation",
-        }
-    }
 }
 
 /// The spiral measured from the 1X trend over the fit window.
@@ -125,8 +81,297 @@ pub struct Event {
     pub time_to_danger_s: Option<f64>,
     /// One sentence for an operator.
     pub message: String,
-    /// Further fields (best candidate, identified p and q, stability margin, reasons);
-    /// flattened into the JSON object.
+    /// Why it was emitted and, for spiral and advisory events, the details of the
+    /// assessment; flattened into the JSON object.
     #[serde(flatten)]
-    pub extra: serde_json::Map<String, serde_json::Value>,
+    pub details: EventDetails,
+}
+
+impl Event {
+    /// Why the event was emitted.
+    pub fn reason(&self) -> EventReason {
+        self.details.reason
+    }
+
+    /// The assessment details of a level event (None for data quality).
+    pub fn spiral(&self) -> Option<&SpiralDetails> {
+        self.details.spiral.as_ref()
+    }
+}
+
+/// The fields of an event beyond the common ones: its reason, and for level events
+/// (spiral, advisory) the details of the assessment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventDetails {
+    /// Why the event was emitted (JSON `reason`).
+    pub reason: EventReason,
+    /// Details of the assessment (level events only; None for data quality).
+    pub spiral: Option<SpiralDetails>,
+}
+
+impl EventDetails {
+    /// Details of an event that carries only its reason (data quality).
+    pub fn reason(reason: impl Into<EventReason>) -> Self {
+        EventDetails {
+            reason: reason.into(),
+            spiral: None,
+        }
+    }
+}
+
+/// What a level event says beyond the measured and predicted spiral: the state of the
+/// level logic and the comparison with the rotor model.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SpiralDetails {
+    /// The latched alarm has been acknowledged (JSON `acknowledged`).
+    pub acknowledged: bool,
+    /// The level the latest evaluation called for, before delays and latching (JSON
+    /// `condition`).
+    pub condition: Level,
+    /// Start of the current steady-state segment, ns (JSON `segment_start_ns`, absent
+    /// while stopped).
+    pub segment_start_ns: Option<StampNs>,
+    /// Hot-spot candidate nearest the measured spiral (JSON `best_candidate`).
+    pub best_candidate: Option<String>,
+    /// Distance of every candidate from the measured spiral, in combined standard
+    /// deviations (JSON `candidate_distance`, written with `best_candidate`).
+    pub candidate_distance: BTreeMap<String, f64>,
+    /// p and q identified for the best candidate (JSON `identified`; its margin is
+    /// repeated as `stability_margin`).
+    pub identified: Option<Identified>,
+    /// Whether the finding is significant beyond noise (JSON `significant`; absent
+    /// without a finding).
+    pub significant: Option<bool>,
+    /// Growth rate over its standard deviation (JSON `growth_z`; absent without a
+    /// finding).
+    pub growth_z: Option<f64>,
+}
+
+/// The flattened JSON form of [`EventDetails`]: keys in alphabetical order, as the
+/// map that held them before they were typed wrote them.
+#[derive(Serialize)]
+struct FlatRef<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    acknowledged: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    best_candidate: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    candidate_distance: Option<&'a BTreeMap<String, f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    condition: Option<Level>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    growth_z: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    identified: Option<SortedIdentified<'a>>,
+    reason: EventReason,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    segment_start_ns: Option<StampNs>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    significant: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stability_margin: Option<f64>,
+}
+
+/// [`Identified`] with its keys in alphabetical order (the event JSON's spelling).
+#[derive(Serialize)]
+struct SortedIdentified<'a> {
+    hot_spot: &'a str,
+    margin: Option<f64>,
+    p: f64,
+    q_per_s: f64,
+    threshold_p_over_q: Option<f64>,
+}
+
+/// The flattened JSON form read back; `stability_margin` repeats `identified.margin`.
+/// Non-finite numbers were written as `null` and read back as NaN.
+#[derive(Deserialize)]
+struct Flat {
+    acknowledged: Option<bool>,
+    best_candidate: Option<String>,
+    candidate_distance: Option<BTreeMap<String, Num>>,
+    condition: Option<Level>,
+    #[serde(default, deserialize_with = "present_num")]
+    growth_z: Option<f64>,
+    identified: Option<LooseIdentified>,
+    reason: EventReason,
+    segment_start_ns: Option<StampNs>,
+    significant: Option<bool>,
+}
+
+/// A number that may have been written as `null` (NaN or infinite).
+#[derive(Deserialize)]
+#[serde(transparent)]
+struct Num(#[serde(deserialize_with = "num")] f64);
+
+fn num<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+fn present_num<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    num(d).map(Some)
+}
+
+/// [`Identified`] as read back (p and q may be `null`).
+#[derive(Deserialize)]
+struct LooseIdentified {
+    hot_spot: String,
+    #[serde(deserialize_with = "num")]
+    p: f64,
+    #[serde(deserialize_with = "num")]
+    q_per_s: f64,
+    threshold_p_over_q: Option<f64>,
+    margin: Option<f64>,
+}
+
+impl Serialize for EventDetails {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let d = self.spiral.as_ref();
+        let best = d.and_then(|d| d.best_candidate.as_deref());
+        let identified = d.and_then(|d| d.identified.as_ref());
+        FlatRef {
+            acknowledged: d.map(|d| d.acknowledged),
+            best_candidate: best,
+            candidate_distance: d.filter(|_| best.is_some()).map(|d| &d.candidate_distance),
+            condition: d.map(|d| d.condition),
+            growth_z: d.and_then(|d| d.growth_z),
+            identified: identified.map(|i| SortedIdentified {
+                hot_spot: &i.hot_spot,
+                margin: i.margin,
+                p: i.p,
+                q_per_s: i.q_per_s,
+                threshold_p_over_q: i.threshold_p_over_q,
+            }),
+            reason: self.reason,
+            segment_start_ns: d.and_then(|d| d.segment_start_ns),
+            significant: d.and_then(|d| d.significant),
+            stability_margin: identified.and_then(|i| i.margin),
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for EventDetails {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let f = Flat::deserialize(d)?;
+        let spiral = (f.acknowledged.is_some() || f.condition.is_some()).then(|| SpiralDetails {
+            acknowledged: f.acknowledged.unwrap_or(false),
+            condition: f.condition.unwrap_or(Level::Normal),
+            segment_start_ns: f.segment_start_ns,
+            best_candidate: f.best_candidate,
+            candidate_distance: f
+                .candidate_distance
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(k, v)| (k, v.0))
+                .collect(),
+            identified: f.identified.map(|i| Identified {
+                hot_spot: i.hot_spot,
+                p: i.p,
+                q_per_s: i.q_per_s,
+                threshold_p_over_q: i.threshold_p_over_q,
+                margin: i.margin,
+            }),
+            significant: f.significant,
+            growth_z: f.growth_z,
+        });
+        Ok(EventDetails {
+            reason: f.reason,
+            spiral,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::{Value, json};
+
+    use super::*;
+    use crate::monitor::reason::RejectReason;
+
+    /// The map the details were written from before they were typed (keys sorted by
+    /// serde_json's map).
+    fn old_map(d: &EventDetails) -> serde_json::Map<String, Value> {
+        let mut m = serde_json::Map::new();
+        m.insert("reason".into(), Value::String(d.reason.as_str().into()));
+        let Some(s) = &d.spiral else {
+            return m;
+        };
+        m.insert("acknowledged".into(), Value::Bool(s.acknowledged));
+        m.insert("condition".into(), json!(s.condition));
+        if let Some(t) = s.segment_start_ns {
+            m.insert("segment_start_ns".into(), json!(t));
+        }
+        if let Some(b) = &s.best_candidate {
+            m.insert("best_candidate".into(), Value::String(b.clone()));
+            let d: serde_json::Map<String, Value> = s
+                .candidate_distance
+                .iter()
+                .map(|(k, v)| (k.clone(), json!(v)))
+                .collect();
+            m.insert("candidate_distance".into(), Value::Object(d));
+        }
+        if let Some(i) = &s.identified {
+            m.insert("identified".into(), json!(i));
+            if let Some(mg) = i.margin {
+                m.insert("stability_margin".into(), json!(mg));
+            }
+        }
+        if let Some(sig) = s.significant {
+            m.insert("significant".into(), Value::Bool(sig));
+        }
+        if let Some(z) = s.growth_z {
+            m.insert("growth_z".into(), json!(z));
+        }
+        m
+    }
+
+    #[test]
+    fn details_serialise_as_the_untyped_map_did_and_read_back() {
+        let full = SpiralDetails {
+            acknowledged: true,
+            condition: Level::Alarm,
+            segment_start_ns: Some(1_765_584_000_000_000_000),
+            best_candidate: Some("B8-journal".into()),
+            candidate_distance: [
+                ("sliprings".to_string(), 7.25),
+                ("B8-journal".into(), f64::NAN),
+            ]
+            .into_iter()
+            .collect(),
+            identified: Some(Identified {
+                hot_spot: "B8-journal".into(),
+                p: 1.9e-3,
+                q_per_s: 8.3e-4,
+                threshold_p_over_q: None,
+                margin: Some(-0.25),
+            }),
+            significant: Some(true),
+            growth_z: Some(4.5),
+        };
+        let cases = [
+            EventDetails::reason(RejectReason::OutOfOrder),
+            EventDetails::reason(EventReason::StaleProbe),
+            EventDetails {
+                reason: EventReason::Realarm,
+                spiral: Some(full.clone()),
+            },
+            EventDetails {
+                reason: EventReason::Level,
+                spiral: Some(SpiralDetails {
+                    identified: None,
+                    best_candidate: None,
+                    segment_start_ns: None,
+                    ..full.clone()
+                }),
+            },
+        ];
+        for d in &cases {
+            let typed = serde_json::to_string(d).unwrap();
+            let old = serde_json::to_string(&old_map(d)).unwrap();
+            assert_eq!(typed, old);
+            let back: EventDetails = serde_json::from_str(&typed).unwrap();
+            // NaN distances read back as null, which is not a number: compare the text.
+            assert_eq!(serde_json::to_string(&back).unwrap(), typed);
+        }
+    }
 }

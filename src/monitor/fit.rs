@@ -553,31 +553,11 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         .map(|s| s.iter().map(|o| o.n).collect())
         .collect();
 
-    // Starting points: the previous fit and the finite-difference estimate (both
-    // senses); without a previous fit also a small grid of spiral rates in both
-    // senses (no phase unwrapping anywhere).
-    let mut starts: Vec<Complex64> = Vec::with_capacity(12);
-    if let Some(w) = warm {
-        starts.push(w);
-    }
-    if (opt.explore || warm.is_none())
-        && let Some(d) = derivative_guess(series_used)
-    {
-        starts.push(d);
-        starts.push(Complex64::new(d.re, -d.im));
-    }
-    if warm.is_none() {
-        let base = std::f64::consts::PI / span;
-        for k in [0.25, 1.0, 2.0, 4.0] {
-            starts.push(Complex64::new(0.0, k * base));
-            starts.push(Complex64::new(0.0, -k * base));
-        }
-    }
     let p = series_used.len();
     let mut cur = Eval::new(p);
     let mut cand = Eval::new(p);
     let mut best: Option<(f64, Complex64)> = None;
-    for s0 in starts {
+    for s0 in starts(series_used, warm, opt, span) {
         let s0 = clamp_s(s0, opt, span);
         if cand.compute(series_used, t_ref, s0, &weights, false)
             && best.is_none_or(|b| cand.cost < b.0)
@@ -590,112 +570,203 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         return None;
     }
 
-    // Gauss-Newton with a step-halving line search; Huber reweighting on the first
-    // iterations (3 rounds from a cold start, 2 from a warm one, which starts near the
-    // optimum), then iterate to convergence under fixed weights.
-    let mut iterations = 0;
-    let mut reweights = 0;
-    let rounds = if warm.is_some() { 2 } else { 3 };
-    let mut scratch = Vec::with_capacity(n_obs);
     let mut scales: Vec<f64> = Vec::with_capacity(p);
-    for it in 0..40 {
-        iterations += 1;
-        let due = if warm.is_some() { it < 2 } else { it % 2 == 1 };
-        if reweights < rounds && due {
-            reweight(
-                series_used,
-                &cur,
-                opt.huber_k,
-                &mut weights,
-                &mut scales,
-                &mut scratch,
-            );
-            reweights += 1;
-            if !cur.solve(series_used, &weights) {
-                return None;
-            }
-        }
-        let (step, _) = cur.gn_step(series_used, &weights)?;
-        if step.norm() * span < 1e-7 {
-            if reweights >= rounds {
-                break;
-            }
-            continue;
-        }
-        let mut lambda = 1.0;
-        let mut accepted = false;
-        for _ in 0..10 {
-            let s_new = clamp_s(cur.s + step * lambda, opt, span);
-            if cand.compute(series_used, t_ref, s_new, &weights, true) && cand.cost <= cur.cost {
-                std::mem::swap(&mut cur, &mut cand);
-                accepted = true;
-                break;
-            }
-            lambda *= 0.5;
-        }
-        let small = (step * lambda).norm() * span < 1e-7;
-        if (!accepted || small) && reweights >= rounds {
-            break;
-        }
-    }
-
-    // Final quantities under the final weights.
-    let (_, schur) = cur.gn_step(series_used, &weights)?;
-    let mut probes = vec![
-        ProbeSolution {
-            x_now: Complex64::new(0.0, 0.0),
-            v: Complex64::new(0.0, 0.0),
-            obs: 0,
-        };
-        series.len()
-    ];
-    let mut rss_const = 0.0;
-    let mut samples = 0.0;
-    for (p, obs) in series_used.iter().enumerate() {
-        let (x, v) = cur.sol[p];
-        let sw: f64 = weights[p].iter().sum();
-        let mean: Complex64 = obs
-            .iter()
-            .zip(&weights[p])
-            .map(|(o, &w)| o.y * w)
-            .sum::<Complex64>()
-            / sw;
-        rss_const += obs
-            .iter()
-            .zip(&weights[p])
-            .map(|(o, &w)| w * (o.y - mean).norm_sqr())
-            .sum::<f64>();
-        samples += obs.iter().map(|o| o.n).sum::<f64>();
-        probes[used[p]] = ProbeSolution {
-            x_now: x,
-            v,
-            obs: obs.len(),
-        };
-    }
-    let mut probe_sigma = vec![0.0; series.len()];
-    for (p, &u) in used.iter().enumerate() {
-        probe_sigma[u] = scales.get(p).copied().unwrap_or(0.0);
-    }
-    let rss = cur.cost;
-    let dof = (2 * n_obs - 2 * n_par) as f64;
-    let sigma_r = (rss / dof).sqrt();
-    if !schur.is_finite() || schur <= 0.0 || !sigma_r.is_finite() {
-        return None;
-    }
-    Some(SpiralFit {
-        s: cur.s,
-        sigma_s: sigma_r / schur.sqrt(),
-        sigma: sigma_r,
-        probe_sigma,
-        probes,
+    let gn = GaussNewton {
+        series: series_used,
         t_ref,
         span,
-        rss,
-        rss_const,
+        warm: warm.is_some(),
+        opt,
+    };
+    let iterations = gn.run(&mut cur, &mut cand, &mut weights, &mut scales, n_obs)?;
+    let fit = Converged {
+        cur: &cur,
+        weights: &weights,
+        scales: &scales,
+        t_ref,
+        span,
         n_obs,
-        samples,
+        n_par,
         iterations,
-    })
+    };
+    fit.finish(series.len(), &used, series_used)
+}
+
+/// Starting points: the previous fit and the finite-difference estimate (both
+/// senses); without a previous fit also a small grid of spiral rates in both senses
+/// (no phase unwrapping anywhere).
+fn starts(
+    series: &[Vec<Obs>],
+    warm: Option<Complex64>,
+    opt: &FitOptions,
+    span: f64,
+) -> Vec<Complex64> {
+    let mut starts: Vec<Complex64> = Vec::with_capacity(12);
+    if let Some(w) = warm {
+        starts.push(w);
+    }
+    if (opt.explore || warm.is_none())
+        && let Some(d) = derivative_guess(series)
+    {
+        starts.push(d);
+        starts.push(Complex64::new(d.re, -d.im));
+    }
+    if warm.is_none() {
+        let base = std::f64::consts::PI / span;
+        for k in [0.25, 1.0, 2.0, 4.0] {
+            starts.push(Complex64::new(0.0, k * base));
+            starts.push(Complex64::new(0.0, -k * base));
+        }
+    }
+    starts
+}
+
+/// The iteration of [`fit`] from its best starting point.
+struct GaussNewton<'a> {
+    series: &'a [Vec<Obs>],
+    t_ref: f64,
+    span: f64,
+    warm: bool,
+    opt: &'a FitOptions,
+}
+
+impl GaussNewton<'_> {
+    /// Gauss-Newton with a step-halving line search; Huber reweighting on the first
+    /// iterations (3 rounds from a cold start, 2 from a warm one, which starts near
+    /// the optimum), then iterate to convergence under fixed weights. Returns the
+    /// iterations made (None: singular).
+    fn run(
+        &self,
+        cur: &mut Eval,
+        cand: &mut Eval,
+        weights: &mut [Vec<f64>],
+        scales: &mut Vec<f64>,
+        n_obs: usize,
+    ) -> Option<usize> {
+        let (series_used, t_ref, span, opt) = (self.series, self.t_ref, self.span, self.opt);
+        let warm = self.warm;
+        let mut iterations = 0;
+        let mut reweights = 0;
+        let rounds = if warm { 2 } else { 3 };
+        let mut scratch = Vec::with_capacity(n_obs);
+        for it in 0..40 {
+            iterations += 1;
+            let due = if warm { it < 2 } else { it % 2 == 1 };
+            if reweights < rounds && due {
+                reweight(series_used, cur, opt.huber_k, weights, scales, &mut scratch);
+                reweights += 1;
+                if !cur.solve(series_used, weights) {
+                    return None;
+                }
+            }
+            let (step, _) = cur.gn_step(series_used, weights)?;
+            if step.norm() * span < 1e-7 {
+                if reweights >= rounds {
+                    break;
+                }
+                continue;
+            }
+            let mut lambda = 1.0;
+            let mut accepted = false;
+            for _ in 0..10 {
+                let s_new = clamp_s(cur.s + step * lambda, opt, span);
+                if cand.compute(series_used, t_ref, s_new, weights, true) && cand.cost <= cur.cost {
+                    std::mem::swap(cur, cand);
+                    accepted = true;
+                    break;
+                }
+                lambda *= 0.5;
+            }
+            let small = (step * lambda).norm() * span < 1e-7;
+            if (!accepted || small) && reweights >= rounds {
+                break;
+            }
+        }
+        Some(iterations)
+    }
+}
+
+/// The converged iteration of [`fit`], turned into a [`SpiralFit`].
+struct Converged<'a> {
+    cur: &'a Eval,
+    weights: &'a [Vec<f64>],
+    scales: &'a [f64],
+    t_ref: f64,
+    span: f64,
+    n_obs: usize,
+    n_par: usize,
+    iterations: usize,
+}
+
+impl Converged<'_> {
+    /// Final quantities under the final weights; `n_series` probes in, `used` of
+    /// them fitted (`series_used`). None when the interval is not defined.
+    fn finish(
+        &self,
+        n_series: usize,
+        used: &[usize],
+        series_used: &[Vec<Obs>],
+    ) -> Option<SpiralFit> {
+        let (cur, weights, scales) = (self.cur, self.weights, self.scales);
+        let (t_ref, span, n_obs, n_par) = (self.t_ref, self.span, self.n_obs, self.n_par);
+        let iterations = self.iterations;
+        let (_, schur) = cur.gn_step(series_used, weights)?;
+        let mut probes = vec![
+            ProbeSolution {
+                x_now: Complex64::new(0.0, 0.0),
+                v: Complex64::new(0.0, 0.0),
+                obs: 0,
+            };
+            n_series
+        ];
+        let mut rss_const = 0.0;
+        let mut samples = 0.0;
+        for (p, obs) in series_used.iter().enumerate() {
+            let (x, v) = cur.sol[p];
+            let sw: f64 = weights[p].iter().sum();
+            let mean: Complex64 = obs
+                .iter()
+                .zip(&weights[p])
+                .map(|(o, &w)| o.y * w)
+                .sum::<Complex64>()
+                / sw;
+            rss_const += obs
+                .iter()
+                .zip(&weights[p])
+                .map(|(o, &w)| w * (o.y - mean).norm_sqr())
+                .sum::<f64>();
+            samples += obs.iter().map(|o| o.n).sum::<f64>();
+            probes[used[p]] = ProbeSolution {
+                x_now: x,
+                v,
+                obs: obs.len(),
+            };
+        }
+        let mut probe_sigma = vec![0.0; n_series];
+        for (p, &u) in used.iter().enumerate() {
+            probe_sigma[u] = scales.get(p).copied().unwrap_or(0.0);
+        }
+        let rss = cur.cost;
+        let dof = (2 * n_obs - 2 * n_par) as f64;
+        let sigma_r = (rss / dof).sqrt();
+        if !schur.is_finite() || schur <= 0.0 || !sigma_r.is_finite() {
+            return None;
+        }
+        Some(SpiralFit {
+            s: cur.s,
+            sigma_s: sigma_r / schur.sqrt(),
+            sigma: sigma_r,
+            probe_sigma,
+            probes,
+            t_ref,
+            span,
+            rss,
+            rss_const,
+            n_obs,
+            samples,
+            iterations,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -46,8 +46,8 @@ pub fn coupling(
 }
 
 /// The law with the same angle but p as its own parameter (so `param` is `p_eff`).
-fn unit_law(spec: &ThermalSpec) -> crate::monitor::predict::HeatLaw {
-    use crate::monitor::predict::HeatLaw;
+fn unit_law(spec: &ThermalSpec) -> crate::physics::HeatLaw {
+    use crate::physics::HeatLaw;
     match spec.law {
         HeatLaw::Acceleration => HeatLaw::Displacement,
         l => l,
@@ -57,7 +57,7 @@ fn unit_law(spec: &ThermalSpec) -> crate::monitor::predict::HeatLaw {
 /// Convert an effective p to the law's own parameter at speed omega.
 fn to_param(spec: &ThermalSpec, p_eff: f64, omega: f64) -> f64 {
     match spec.law {
-        crate::monitor::predict::HeatLaw::Acceleration => -p_eff / (omega * omega),
+        crate::physics::HeatLaw::Acceleration => -p_eff / (omega * omega),
         _ => p_eff,
     }
 }

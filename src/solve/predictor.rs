@@ -1,4 +1,4 @@
-//! The Monitor's view of a rotor model ([`crate::monitor::predict::Predictor`]) on the
+//! The Monitor's view of a rotor model ([`crate::physics::Predictor`]) on the
 //! fast solver: thermal eigenvalues of each hot-spot candidate at the current speed and
 //! oil state (cached per operating point), and p, q identified from a measured spiral
 //! (PHYSICS.md §6, in the general 2x2 form).
@@ -12,7 +12,7 @@ use super::chart::{coupling, threshold};
 use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, ThermalSpec};
 use crate::model::RotorModel;
-use crate::monitor::predict::{CandidatePrediction, Identified, Predictor};
+use crate::physics::{CandidatePrediction, Identified, Predictor};
 use crate::sample::rpm_to_rad_s;
 
 /// Operating points are cached at this resolution: 0.5 rpm and 0.05 degC.

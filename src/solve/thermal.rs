@@ -17,8 +17,8 @@ use num_complex::Complex64 as C64;
 use super::blocklu::BlockLu;
 use super::structure::{BearingState, OperatingPoint, PreparedZ, Structure, bearing_states};
 use crate::model::{DOF_PER_NODE, RotorModel};
-use crate::monitor::event::Direction;
-use crate::monitor::predict::HeatLaw;
+use crate::physics::Direction;
+use crate::physics::HeatLaw;
 
 /// One hot spot taking part in a thermal eigenvalue problem.
 #[derive(Debug, Clone, Copy, PartialEq)]

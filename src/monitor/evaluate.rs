@@ -1,0 +1,481 @@
+//! Where the spiral is assessed and compared with the model. One evaluation of a
+//! machine: stale probes, the model's thermal eigenvalues when the operating point
+//! moved, the refit of the shared spiral over the fit window ([`super::fit`]), its
+//! assessment (growth interval, rotation, time to danger: a [`Finding`]), the
+//! comparison with each hot-spot candidate (best candidate, p and q identified), and
+//! the level logic ([`super::levels`]) with the events it calls for.
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use super::event::{
+    Direction, Event, EventDetails, EventKind, EventReason, Level, Measured, Predicted,
+    SpiralDetails,
+};
+use super::fit::{self, FitOptions, Obs, SpiralFit};
+use super::history::Bin;
+use super::levels::LevelInputs;
+use super::machine::{MachineState, Segment};
+use super::predict::Predictor;
+use super::{message, quality, secs, to_ns};
+use crate::sample::{StampNs, rad_s_to_rpm};
+
+/// The fitted spiral of one probe (for polar overlays):
+/// `X(t) = x0 + b exp(s (t - t0))`, t in seconds, phasors in the lead convention
+/// (`[re, im]`, um pp).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeFit {
+    /// Probe id.
+    pub probe: String,
+    /// Fixed point X0 of the spiral, um pp (None for a pure drift).
+    pub x0_um_pp: Option<[f64; 2]>,
+    /// Spiral radius vector B at t0, um pp (None for a pure drift).
+    pub b_um_pp: Option<[f64; 2]>,
+    /// Fitted vector at t0, um pp.
+    pub x_now_um_pp: [f64; 2],
+    /// Fitted velocity at t0, um pp / s (`X(t) = x_now + v (exp(s (t-t0)) - 1)/s`).
+    pub velocity_um_pp_per_s: [f64; 2],
+    /// Shared exponent s = alpha + i (nu - Omega), 1/s.
+    pub s_per_s: [f64; 2],
+    /// Reference time of the fit (newest data), ns since the Unix epoch.
+    pub t0_ns: StampNs,
+    /// Oldest data in the fit, ns since the Unix epoch.
+    pub start_ns: StampNs,
+}
+
+/// The assessment of one refit (kept for status and the level logic).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Finding {
+    /// Evaluation time, ns.
+    pub stamp_ns: StampNs,
+    /// Start of the segment the fit rests on, ns.
+    pub segment_start_ns: StampNs,
+    /// The measured spiral.
+    pub measured: Measured,
+    /// s = alpha + i (nu - Omega), 1/s.
+    pub s_per_s: [f64; 2],
+    /// Standard deviation of alpha and of the spiral rate, 1/s.
+    pub sigma_s_per_s: f64,
+    /// alpha / sigma.
+    pub growth_z: f64,
+    /// Spiral-versus-constant improvement (chi-square units) and its threshold.
+    pub significance: f64,
+    /// Threshold for `significance`.
+    pub significance_threshold: f64,
+    /// Whether rotation (period, direction) is established (enough arc, rate clear
+    /// of zero).
+    pub rotation: bool,
+    /// Projected time to the danger amplitude, s.
+    pub time_to_danger_s: Option<f64>,
+    /// Probes in the fit.
+    pub probes: Vec<String>,
+    /// Per-probe spirals.
+    pub fits: Vec<ProbeFit>,
+}
+
+impl Finding {
+    /// A spiral (or drift) is really there, beyond noise.
+    pub fn significant(&self) -> bool {
+        self.significance > self.significance_threshold
+    }
+}
+
+/// What one evaluation produced.
+pub(super) struct Evaluation {
+    /// Events, in emission order.
+    pub events: Vec<Event>,
+    /// A refit was attempted (enough data in the window).
+    pub fitted: bool,
+}
+
+/// Refit, predict and run the level logic for machine `m` at `now`; `scratch` is a
+/// reusable bin buffer, `dq_interval_s` the data-quality rate limit.
+pub(super) fn evaluate(
+    m: &mut MachineState,
+    pred: Option<&mut Box<dyn Predictor>>,
+    scratch: &mut Vec<Bin>,
+    dq_interval_s: f64,
+    now: StampNs,
+) -> Evaluation {
+    let mut pred: Option<&mut (dyn Predictor + 'static)> = pred.map(|b| &mut **b);
+    let mut events = Vec::new();
+    m.clock.last_eval_ns = Some(now);
+    quality::stale_check(m, now, &mut events);
+    update_predictions(m, pred.as_deref_mut(), dq_interval_s, now, &mut events);
+    let fitted = refit(m, scratch, now);
+    compare(m, pred);
+    level_step(m, now, &mut events);
+    Evaluation { events, fitted }
+}
+
+/// The model's thermal eigenvalues when the operating point moved beyond the
+/// prediction tolerances (none while stopped); a model error gives a rate-limited
+/// `model_error` event.
+fn update_predictions(
+    m: &mut MachineState,
+    pred: Option<&mut (dyn Predictor + 'static)>,
+    dq_interval_s: f64,
+    now: StampNs,
+    events: &mut Vec<Event>,
+) {
+    // No operating point while stopped: no thermal eigenvalue either.
+    if m.operating.segment.is_none() && !m.model.predictions.is_empty() {
+        m.model.predictions.clear();
+        m.model.predicted_at = None;
+    }
+    let (Some(pred), Some(speed)) = (pred, m.speed_rpm()) else {
+        return;
+    };
+    let oil = m.operating.oil_c;
+    let op = &m.config.operating;
+    let moved = match m.model.predicted_at {
+        None => true,
+        Some((s0, o0)) => {
+            (speed - s0).abs() > op.predict_speed_tolerance_rpm
+                || match (oil, o0) {
+                    (Some(a), Some(b)) => (a - b).abs() > op.predict_oil_tolerance_c,
+                    (None, None) => false,
+                    _ => true,
+                }
+        }
+    };
+    if !moved {
+        return;
+    }
+    m.model.predicted_at = Some((speed, oil));
+    m.model.identified_s = None;
+    match pred.predict(speed, oil) {
+        Ok(mut list) => {
+            if !m.config.hot_spots.is_empty() {
+                list.retain(|c| m.config.hot_spots.contains(&c.hot_spot));
+            }
+            m.model.predictions = list;
+        }
+        Err(e) => {
+            m.model.predictions.clear();
+            let msg = message::model_error(&m.config.machine, speed, &e);
+            events.extend(quality::event(
+                m,
+                now,
+                "model_error",
+                Vec::new(),
+                msg,
+                EventReason::ModelError,
+                dq_interval_s,
+            ));
+        }
+    }
+}
+
+/// The history of every probe with enough bins, as fit observations over the window;
+/// with the probe ids and the oldest bin time (s from the segment start).
+fn observations(
+    m: &mut MachineState,
+    scratch: &mut Vec<Bin>,
+    t_now: f64,
+) -> (Vec<Vec<Obs>>, Vec<String>, f64) {
+    let window = m.config.fit.window_s;
+    let mut series: Vec<Vec<Obs>> = Vec::with_capacity(m.probes.len());
+    let mut ids: Vec<String> = Vec::new();
+    let mut t_min = f64::MAX;
+    for p in m.probes.iter_mut() {
+        p.history.forget_before(t_now - window);
+        p.history.bins(scratch);
+        if scratch.len() >= 8 {
+            t_min = t_min.min(scratch[0].t);
+            series.push(
+                scratch
+                    .iter()
+                    .map(|b| Obs {
+                        t: b.t,
+                        h: (3.0 * b.tvar as f64).sqrt(),
+                        y: b.y(),
+                        n: b.n as f64,
+                    })
+                    .collect(),
+            );
+            ids.push(p.id.clone());
+        }
+    }
+    (series, ids, t_min)
+}
+
+/// Refits the current segment once it has `fit.min_fit_s` of data; the finding of
+/// this evaluation replaces the previous one (None when there is no fit). Returns
+/// whether a fit was attempted.
+fn refit(m: &mut MachineState, scratch: &mut Vec<Bin>, now: StampNs) -> bool {
+    let mut fitted = false;
+    let mut finding = None;
+    if let Some(seg_start) = m.operating.segment.as_ref().map(|s| s.start_ns) {
+        let t_now = secs(now.saturating_sub(seg_start));
+        let (series, mut ids, t_min) = observations(m, scratch, t_now);
+        let span_ok = t_min < f64::MAX && t_now - t_min >= m.config.fit.min_fit_s;
+        if span_ok && !series.is_empty() {
+            fitted = true;
+            // Explore other starting points on every 8th refit of a segment (and
+            // whenever there is no previous fit); otherwise refine the last s.
+            m.fit.segment_fits += 1;
+            let opt = FitOptions {
+                max_rate: std::f64::consts::PI / (2.0 * m.config.fit.resolution_s),
+                explore: m.fit.segment_fits % 8 == 1,
+                ..FitOptions::default()
+            };
+            let warm = m.fit.warm_s.map(|w| Complex64::new(w[0], w[1]));
+            let mut f = fit::fit(&series, warm, &opt);
+            if f.is_none() && series.len() > 1 {
+                // Fallback: the probe with the largest spread on its own.
+                let best = (0..series.len())
+                    .max_by(|&a, &b| spread(&series[a]).total_cmp(&spread(&series[b])))
+                    .unwrap_or(0);
+                f = fit::fit(std::slice::from_ref(&series[best]), warm, &opt);
+                if f.is_some() {
+                    ids = vec![ids[best].clone()];
+                }
+            }
+            if let Some(f) = f {
+                m.fit.warm_s = Some([f.s.re, f.s.im]);
+                finding = Some(assess(m, seg_start, now, &f, &ids));
+            }
+        }
+    }
+    m.fit.finding = finding.clone();
+    if let Some(f) = finding {
+        m.fit.last_finding = Some(f);
+    }
+    fitted
+}
+
+/// Weighted spread of a series about its mean, um pp^2.
+fn spread(obs: &[Obs]) -> f64 {
+    let n: f64 = obs.iter().map(|o| o.n).sum();
+    let mean: Complex64 = obs.iter().map(|o| o.y * o.n).sum::<Complex64>() / n;
+    obs.iter()
+        .map(|o| o.n * (o.y - mean).norm_sqr())
+        .sum::<f64>()
+        / n
+}
+
+/// Turn a fit into a finding: measured spiral, intervals, rotation, time to danger.
+fn assess(
+    m: &MachineState,
+    seg_start: StampNs,
+    now: StampNs,
+    f: &SpiralFit,
+    ids: &[String],
+) -> Finding {
+    let cfg = &m.config;
+    let alpha = f.s.re;
+    let beta = f.s.im;
+    let half = 1.96 * f.sigma_s;
+    let arc = beta.abs() * f.span;
+    let rotation = arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > 1.96 * f.sigma_s;
+    let t0_ns = seg_start.saturating_add(to_ns(f.t_ref));
+    let start_ns = seg_start.saturating_add(to_ns(f.t_ref - f.span));
+    let mut lead_amp = -1.0;
+    let mut fits = Vec::new();
+    let mut ttd: Option<f64> = None;
+    let limit = 10.0 * cfg.levels.horizon_s;
+    for (i, id) in ids.iter().enumerate() {
+        let sol = f.probes[i];
+        let amp = sol.x_now.norm();
+        if amp > lead_amp {
+            lead_amp = amp;
+        }
+        let cr = f.centre_and_radius(i);
+        fits.push(ProbeFit {
+            probe: id.clone(),
+            x0_um_pp: cr.map(|(x0, _)| [x0.re, x0.im]),
+            b_um_pp: cr.map(|(_, b)| [b.re, b.im]),
+            x_now_um_pp: [sol.x_now.re, sol.x_now.im],
+            velocity_um_pp_per_s: [sol.v.re, sol.v.im],
+            s_per_s: [alpha, beta],
+            t0_ns,
+            start_ns,
+        });
+        if alpha > 0.0
+            && let Some(t) = f.time_to_amplitude(i, cfg.danger(), limit)
+        {
+            ttd = Some(ttd.map_or(t, |x: f64| x.min(t)));
+        }
+    }
+    let measured = Measured {
+        growth_rate_per_s: alpha,
+        growth_rate_ci95: [alpha - half, alpha + half],
+        spiral_period_s: rotation.then_some(std::f64::consts::TAU / beta.abs()),
+        direction: rotation.then_some(Direction::of_rate(beta)),
+        amplitude_um_pp: lead_amp.max(0.0),
+        fit_window_s: f.span,
+        samples: f.samples.round() as usize,
+    };
+    Finding {
+        stamp_ns: now,
+        segment_start_ns: seg_start,
+        measured,
+        s_per_s: [alpha, beta],
+        sigma_s_per_s: f.sigma_s,
+        growth_z: if f.sigma_s > 0.0 {
+            alpha / f.sigma_s
+        } else {
+            0.0
+        },
+        significance: f.significance().min(1e300),
+        significance_threshold: f.significance_threshold(),
+        rotation,
+        time_to_danger_s: ttd,
+        probes: ids.to_vec(),
+        fits,
+    }
+}
+
+/// Best candidate and identified p, q. The distance of candidate c is
+/// `|s_measured - s_c| / sqrt(sigma_s^2 + (0.1 |s_c|)^2)`: the measured uncertainty
+/// and a 10% model uncertainty, combined; the nearest candidate is the best.
+fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
+    let Some(f) = m.fit.finding.as_ref() else {
+        return;
+    };
+    if m.model.predictions.is_empty() || !f.significant() {
+        return;
+    }
+    let s = Complex64::new(f.s_per_s[0], f.s_per_s[1]);
+    let sig = f.sigma_s_per_s;
+    let rotation = f.rotation;
+    let mut dist: Vec<(String, f64)> = m
+        .model
+        .predictions
+        .iter()
+        .map(|c| {
+            let sc = c.phasor_exponent();
+            let d = (s - sc).norm() / (sig * sig + (0.1 * sc.norm()).powi(2)).sqrt();
+            (c.hot_spot.clone(), d)
+        })
+        .collect();
+    dist.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    let best = dist[0].0.clone();
+    let cmp = &mut m.model;
+    cmp.candidate_distance = dist;
+    let changed_best = cmp.best_candidate.as_deref() != Some(best.as_str());
+    cmp.best_candidate = Some(best.clone());
+    let Some(pred) = pred else {
+        return;
+    };
+    if !rotation {
+        return;
+    }
+    // Identify again only when s moved by more than 5% (or the operating point or
+    // the candidate changed): identification solves the model and is not free.
+    let redo = changed_best
+        || match cmp.identified_s {
+            None => true,
+            Some(prev) => {
+                let p = Complex64::new(prev[0], prev[1]);
+                (s - p).norm() > 0.05 * p.norm()
+            }
+        };
+    if !redo {
+        return;
+    }
+    let speed = m
+        .operating
+        .segment
+        .as_ref()
+        .map_or(0.0, Segment::mean_speed);
+    let cmp = &mut m.model;
+    cmp.identified = pred.identify(&best, speed, m.operating.oil_c, s).ok();
+    cmp.identified_s = Some([s.re, s.im]);
+}
+
+/// What the level logic needs from the current finding of `m`.
+fn level_inputs(m: &MachineState) -> LevelInputs {
+    let f = m.fit.finding.as_ref();
+    LevelInputs {
+        significant: f.is_some_and(|f| f.significant()),
+        growth_z: f.map_or(0.0, |f| f.growth_z),
+        amplitude_um_pp: f.map_or(0.0, |f| f.measured.amplitude_um_pp),
+        time_to_danger_s: f.and_then(|f| f.time_to_danger_s),
+        model_unstable: m.model.unstable,
+        alert_um_pp: m.config.alert(),
+        danger_um_pp: m.config.danger(),
+    }
+}
+
+/// The level logic at `now`: an event for a level change or re-alarm, else for a
+/// change of the model's stability verdict.
+fn level_step(m: &mut MachineState, now: StampNs, events: &mut Vec<Event>) {
+    let unstable = m.model.predictions.iter().any(|c| c.alpha_per_s > 0.0);
+    let advisory_changed = unstable != m.model.unstable;
+    m.model.unstable = unstable;
+    let inputs = level_inputs(m);
+    let step = m.levels.update(now, &inputs, &m.config.levels);
+    if let Some(prev) = step.changed_from {
+        let why = if step.realarm {
+            EventReason::Realarm
+        } else {
+            EventReason::Level
+        };
+        events.push(level_event(m, now, prev, why));
+    } else if advisory_changed {
+        events.push(level_event(m, now, m.levels.level, EventReason::Advisory));
+    }
+}
+
+/// The model's predictions at the operating point, as events and status show them.
+pub(super) fn predicted_list(m: &MachineState) -> Vec<Predicted> {
+    m.model
+        .predictions
+        .iter()
+        .map(|c| {
+            let rate = c.nu_rad_s - c.speed_rad_s;
+            Predicted {
+                hot_spot: c.hot_spot.clone(),
+                alpha_per_s: c.alpha_per_s,
+                spiral_period_s: if rate != 0.0 {
+                    std::f64::consts::TAU / rate.abs()
+                } else {
+                    f64::MAX
+                },
+                direction: Direction::of_rate(rate),
+                speed_rpm: rad_s_to_rpm(c.speed_rad_s),
+                oil_inlet_temperature_c: c.oil_inlet_c,
+            }
+        })
+        .collect()
+}
+
+/// The event for a level change (or re-alarm, acknowledgement, advisory change).
+pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: EventReason) -> Event {
+    let level = m.levels.level;
+    let f = m.fit.finding.as_ref();
+    let model_only = m.model.unstable && !f.is_some_and(|f| f.significant());
+    let kind = if why == EventReason::Advisory || (model_only && level == Level::Watch) {
+        EventKind::ModelAdvisory
+    } else {
+        EventKind::Spiral
+    };
+    let spiral = SpiralDetails {
+        acknowledged: m.levels.acknowledged,
+        condition: m.levels.raw,
+        segment_start_ns: m.operating.segment.as_ref().map(|s| s.start_ns),
+        best_candidate: m.model.best_candidate.clone(),
+        candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
+        identified: m.model.identified.clone(),
+        significant: f.map(|f| f.significant()),
+        growth_z: f.map(|f| f.growth_z),
+    };
+    Event {
+        stamp_ns: now,
+        machine: m.config.machine.clone(),
+        level,
+        previous_level: prev,
+        kind,
+        probes: f.map(|f| f.probes.clone()).unwrap_or_default(),
+        measured: f.map(|f| f.measured.clone()),
+        predicted: predicted_list(m),
+        time_to_danger_s: f.and_then(|f| f.time_to_danger_s),
+        message: message::level(m, why, model_only),
+        details: EventDetails {
+            reason: why,
+            spiral: Some(spiral),
+        },
+    }
+}

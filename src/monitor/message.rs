@@ -1,0 +1,145 @@
+//! Where the warning text is written: the one sentence for an operator that every
+//! event carries (level changes, re-alarms, acknowledgements, advisories, stale and
+//! resumed probes, clock jumps, model errors, shell rejections). The sentences that
+//! refuse a sample are written where the sample is validated (`intake.rs`).
+
+use super::evaluate::Finding;
+use super::event::{EventReason, Level};
+use super::machine::MachineState;
+
+/// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
+pub(super) fn fmt_dur(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+/// A probe went silent; `silent_s`: for how long (None: it never delivered).
+pub(super) fn stale_probe(machine: &str, probe: &str, silent_s: Option<f64>) -> String {
+    match silent_s {
+        Some(s) => format!(
+            "Probe {machine}/{probe} is stale: no samples for {}.",
+            fmt_dur(s)
+        ),
+        None => format!("Probe {machine}/{probe} is stale: it has not delivered any sample."),
+    }
+}
+
+/// A stale probe delivers again.
+pub(super) fn probe_resumed(machine: &str, probe: &str) -> String {
+    format!("Probe {machine}/{probe} delivers samples again.")
+}
+
+/// A probe's clock went back by `back_s` for `run` samples in a row.
+pub(super) fn clock_jump(machine: &str, probe: &str, back_s: f64, run: u32) -> String {
+    format!(
+        "The clock of {machine}/{probe} jumped back by {}: {run} samples in a row were older than the newest one, so the machine's history restarts on the new time line.",
+        fmt_dur(back_s)
+    )
+}
+
+/// The rotor model failed at `speed_rpm`; `error` is its sentence.
+pub(super) fn model_error(machine: &str, speed_rpm: f64, error: &str) -> String {
+    format!(
+        "The rotor model of {machine} could not predict the thermal eigenvalue at {speed_rpm:.0} rpm: {}.",
+        error.trim_end_matches('.')
+    )
+}
+
+/// The shell could not use an input of `machine`/`probe` (either may be unknown);
+/// `reason` is the key, `detail` the decoder's sentence.
+pub(super) fn shell_rejection(
+    machine: Option<&str>,
+    probe: Option<&str>,
+    reason: &str,
+    detail: &str,
+) -> String {
+    let who = match (machine, probe) {
+        (Some(m), Some(p)) => format!("{m}/{p}"),
+        (Some(m), None) => m.to_string(),
+        _ => "an unknown source".into(),
+    };
+    let text = if detail.is_empty() {
+        reason.to_string()
+    } else {
+        format!("{reason}: {detail}")
+    };
+    format!(
+        "Input from {who} was rejected: {}.",
+        text.trim_end_matches('.')
+    )
+}
+
+/// The measured spiral in one clause: growth rate with its interval, period and
+/// sense (or drift), amplitude.
+fn describe(f: &Finding) -> String {
+    let me = &f.measured;
+    let ci = me.growth_rate_ci95;
+    let turn = match (me.spiral_period_s, me.direction) {
+        (Some(p), Some(d)) => {
+            format!(", period {} {}", fmt_dur(p), d.as_str().replace('_', " "))
+        }
+        _ => ", no rotation established (drift)".into(),
+    };
+    format!(
+        "growth rate {:.2e} 1/s (95% {:.2e} to {:.2e}){turn}, {:.0} um pp",
+        me.growth_rate_per_s, ci[0], ci[1], me.amplitude_um_pp
+    )
+}
+
+/// The sentence of a level event of `m` (level change, re-alarm, acknowledgement or
+/// advisory change); `model_only`: the level rests on the model alone.
+pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> String {
+    let level = m.levels.level;
+    let f = m.fit.finding.as_ref();
+    let id = &m.config.machine;
+    let finding = || f.map(|f| format!(" ({})", describe(f))).unwrap_or_default();
+    let text = match (why, level) {
+        (EventReason::Advisory, _) if m.model.unstable => format!(
+            "The rotor model of {id} predicts an increasing spiral at the current operating point ({})",
+            m.model
+                .predictions
+                .iter()
+                .filter(|c| c.alpha_per_s > 0.0)
+                .map(|c| c.hot_spot.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        (EventReason::Advisory, _) => format!(
+            "The rotor model of {id} no longer predicts an increasing spiral at the current operating point"
+        ),
+        (EventReason::Acknowledged, _) => format!(
+            "The alarm of {id} was acknowledged; level now {}",
+            level.as_str()
+        ),
+        (EventReason::Realarm, _) => format!(
+            "Re-alarm on {id}: the acknowledged spiral has worsened{}",
+            finding()
+        ),
+        (_, Level::Alarm) => format!(
+            "Alarm on {id}: increasing spiral{}{}",
+            finding(),
+            f.and_then(|f| f.time_to_danger_s)
+                .map(|t| format!(
+                    ", danger amplitude {:.0} um pp projected in {}",
+                    m.config.danger(),
+                    fmt_dur(t)
+                ))
+                .unwrap_or_default()
+        ),
+        (_, Level::Warning) => format!("Warning on {id}: increasing spiral{}", finding()),
+        (_, Level::Watch) if model_only => format!(
+            "Watch on {id}: the rotor model predicts an increasing spiral at the current operating point"
+        ),
+        (_, Level::Watch) => format!(
+            "Watch on {id}: a spiral is seen but not confidently growing{}",
+            finding()
+        ),
+        (_, Level::Normal) => format!("{id} is back to normal"),
+    };
+    text + "."
+}

@@ -1,0 +1,130 @@
+//! Data-quality events: the rate limit per machine and key, stale-probe detection, and
+//! the events for input of machines the Monitor does not know.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::event::{Event, EventDetails, EventKind, EventReason, Level};
+use super::machine::MachineState;
+use super::message;
+use super::{secs, to_ns};
+use crate::sample::StampNs;
+
+/// Bound on the data-quality rate-limit table for unknown machines.
+const MAX_UNKNOWN_KEYS: usize = 256;
+
+/// When each data-quality key last gave an event, ns.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub(super) struct RateLimit(BTreeMap<String, StampNs>);
+
+impl RateLimit {
+    /// Whether an event for `key` is due at `stamp` (then noted as given): none within
+    /// `interval_ns` before it (a stamp before the last one is always due).
+    fn due(&mut self, key: &str, stamp: StampNs, interval_ns: i64) -> bool {
+        if let Some(&last) = self.0.get(key)
+            && stamp >= last
+            && stamp.saturating_sub(last) < interval_ns
+        {
+            return false;
+        }
+        self.0.insert(key.to_string(), stamp);
+        true
+    }
+}
+
+/// A data-quality event of machine `m`, rate-limited per key (interval in s; 0: always).
+pub(super) fn event(
+    m: &mut MachineState,
+    stamp: StampNs,
+    key: &str,
+    probes: Vec<String>,
+    message: String,
+    reason: EventReason,
+    interval_s: f64,
+) -> Option<Event> {
+    if !m.quality.due(key, stamp, to_ns(interval_s)) {
+        return None;
+    }
+    Some(Event {
+        stamp_ns: stamp,
+        machine: m.config.machine.clone(),
+        level: m.levels.level,
+        previous_level: m.levels.level,
+        kind: EventKind::DataQuality,
+        probes,
+        measured: None,
+        predicted: Vec::new(),
+        time_to_danger_s: None,
+        message,
+        details: EventDetails::reason(reason),
+    })
+}
+
+/// Marks the probes of `m` silent for longer than `operating.stale_after_s` at `now`
+/// stale, with one event each.
+pub(super) fn stale_check(m: &mut MachineState, now: StampNs, evs: &mut Vec<Event>) {
+    let Some(first) = m.clock.first_ns else {
+        return;
+    };
+    let limit = to_ns(m.config.operating.stale_after_s);
+    for i in 0..m.probes.len() {
+        let p = &mut m.probes[i];
+        let last = p.last_stamp.unwrap_or(first);
+        if p.stale || now.saturating_sub(last) <= limit {
+            continue;
+        }
+        p.stale = true;
+        let id = p.id.clone();
+        let silent = p.last_stamp.map(|_| secs(now.saturating_sub(last)));
+        let msg = message::stale_probe(&m.config.machine, &id, silent);
+        let key = format!("stale:{id}");
+        if let Some(ev) = event(m, now, &key, vec![id], msg, EventReason::StaleProbe, 0.0) {
+            evs.push(ev);
+        }
+    }
+}
+
+/// Data-quality rate limit for input of machines the Monitor does not monitor, keyed
+/// `machine/reason`, bounded.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub(super) struct UnknownSources(BTreeMap<String, StampNs>);
+
+impl UnknownSources {
+    /// The event for a rejected input of an unknown machine (`None`: an unknown source),
+    /// if one is due.
+    pub fn event(
+        &mut self,
+        stamp: StampNs,
+        machine: Option<&str>,
+        probes: Vec<String>,
+        reason: EventReason,
+        message: String,
+        interval_s: f64,
+    ) -> Option<Event> {
+        let name = machine.unwrap_or("unknown").to_string();
+        let k = format!("{name}/{reason}");
+        let interval = to_ns(interval_s);
+        let due = match self.0.get(&k) {
+            Some(&last) => stamp.saturating_sub(last) >= interval || stamp < last,
+            None => self.0.len() < MAX_UNKNOWN_KEYS,
+        };
+        if !due {
+            return None;
+        }
+        self.0.insert(k, stamp);
+        Some(Event {
+            stamp_ns: stamp,
+            machine: name,
+            level: Level::Normal,
+            previous_level: Level::Normal,
+            kind: EventKind::DataQuality,
+            probes,
+            measured: None,
+            predicted: Vec::new(),
+            time_to_danger_s: None,
+            message,
+            details: EventDetails::reason(reason),
+        })
+    }
+}

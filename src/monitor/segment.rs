@@ -1,0 +1,94 @@
+//! Operating state and the history push: a steady-state segment starts on a speed
+//! change beyond `operating.speed_tolerance_rpm`, a stop (below `min_speed_rpm`), an
+//! oil step beyond `operating.oil_step_c` or a silence longer than the fit window;
+//! accepted vectors are screened for single-sample outliers and binned into their
+//! probe's history.
+
+use super::machine::MachineState;
+use super::{secs, to_ns};
+use crate::sample::{OilState, Phasor, StampNs, Vector1X};
+
+/// Follows the operating state with an accepted 1X sample; `prev_clock` is the
+/// machine's newest stamp before it. Returns whether a running segment started.
+pub(super) fn track_speed(m: &mut MachineState, v: &Vector1X, prev_clock: Option<StampNs>) -> bool {
+    let stamp = v.stamp_ns;
+    let window_ns = to_ns(m.config.fit.window_s);
+    let gap_reset = prev_clock.is_some_and(|c| stamp.saturating_sub(c) > window_ns);
+    let running = v.speed_rpm >= m.config.min_speed();
+    let tol = m.config.operating.speed_tolerance_rpm;
+    let new_seg = match &m.operating.segment {
+        None => running,
+        Some(seg) => !running || (v.speed_rpm - seg.ref_speed_rpm).abs() > tol || gap_reset,
+    };
+    if new_seg {
+        m.reset_segment(stamp, running.then_some(v.speed_rpm));
+    }
+    new_seg && running
+}
+
+/// Adds an accepted 1X sample of probe `pi` to the segment: its speed to the mean, its
+/// phasor to the history unless the screen calls it an outlier. Returns whether it
+/// was screened out.
+pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
+    let stamp = v.stamp_ns;
+    let mut screened = false;
+    if let Some(seg) = m.operating.segment.as_mut() {
+        seg.speed_sum += v.speed_rpm;
+        seg.speed_n += 1;
+        let t = secs(stamp.saturating_sub(seg.start_ns));
+        let fit = &m.config.fit;
+        let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+        let p = &mut m.probes[pi];
+        if let Some(last) = p.last_stamp {
+            // A long gap makes the screen's recent past meaningless.
+            let dt = secs(stamp.saturating_sub(last)).max(0.0);
+            if p.dt_ewma_s > 0.0 && dt > 10.0 * p.dt_ewma_s {
+                p.screen.clear();
+            }
+            p.dt_ewma_s = if p.dt_ewma_s == 0.0 {
+                dt
+            } else {
+                p.dt_ewma_s + 0.1 * (dt.min(10.0 * p.dt_ewma_s) - p.dt_ewma_s)
+            };
+        }
+        if p.screen.is_outlier(y, fit.outlier_sigma) {
+            screened = true;
+        } else {
+            p.history.push(t, y, fit.resolution_s, fit.bins_per_level);
+        }
+    }
+    let p = &mut m.probes[pi];
+    p.last_stamp = Some(p.last_stamp.map_or(stamp, |l| l.max(stamp)));
+    screened
+}
+
+/// Follows the oil state with an accepted oil sample: the oil bearing's inlet
+/// temperature, and a new segment on a step beyond `operating.oil_step_c`. Returns
+/// whether a segment started.
+pub(super) fn track_oil(m: &mut MachineState, o: &OilState) -> bool {
+    if m.config.oil_bearing.is_none() && m.unconfigured {
+        m.config.oil_bearing = Some(o.bearing.clone());
+    }
+    if m.config.oil_bearing.as_deref() != Some(o.bearing.as_str()) {
+        return false;
+    }
+    let t = o.inlet_temperature_c;
+    m.operating.oil_c = Some(t);
+    let step = m.config.operating.oil_step_c;
+    let mut reset = None;
+    if let Some(seg) = m.operating.segment.as_mut() {
+        match seg.oil_ref_c {
+            None => seg.oil_ref_c = Some(t),
+            Some(r) if (t - r).abs() > step => reset = Some(seg.mean_speed()),
+            _ => {}
+        }
+    }
+    let Some(speed) = reset else {
+        return false;
+    };
+    m.reset_segment(o.stamp_ns, Some(speed));
+    if let Some(seg) = m.operating.segment.as_mut() {
+        seg.oil_ref_c = Some(t);
+    }
+    true
+}

@@ -1,0 +1,205 @@
+//! What the Monitor tells about a machine now: its status (the status queryable's
+//! JSON), the latest fitted spiral per probe, and the history the fit sees (for live
+//! pictures).
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use super::evaluate::{ProbeFit, predicted_list};
+use super::event::{Level, Measured, Predicted};
+use super::predict::Identified;
+use super::{Monitor, to_ns};
+use crate::sample::StampNs;
+
+/// One probe's history as the fit sees it ([`Monitor::trends`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveTrend {
+    /// Probe id.
+    pub probe: String,
+    /// Mean shaft speed of the current segment, rpm.
+    pub speed_rpm: f64,
+    /// History bins, oldest first (recent ones fine, older ones coarser).
+    pub bins: Vec<TrendBin>,
+}
+
+/// One history bin of a [`LiveTrend`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrendBin {
+    /// Mean sample time, ns since the epoch.
+    pub stamp_ns: StampNs,
+    /// Mean 1X phasor, um pp (Bently convention of [`crate::sample::Phasor`]).
+    pub x_um_pp: Complex64,
+    /// Samples averaged in the bin.
+    pub samples: u32,
+}
+
+/// Status of one probe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeStatus {
+    /// Probe id.
+    pub probe: String,
+    /// Stamp of its newest sample, ns.
+    pub last_stamp_ns: Option<StampNs>,
+    /// No samples for longer than `operating.stale_after_s`.
+    pub stale: bool,
+    /// Samples held in its history (current segment, within the window).
+    pub samples: u64,
+    /// Bytes of state it holds.
+    pub state_bytes: usize,
+}
+
+/// Current status of one machine (the status queryable's JSON).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MachineStatus {
+    /// Machine id.
+    pub machine: String,
+    /// Current level.
+    pub level: Level,
+    /// The level the latest evaluation called for, before delays and latching.
+    pub condition: Level,
+    /// An alarm is latched and has been acknowledged.
+    pub acknowledged: bool,
+    /// Newest sample time, ns.
+    pub stamp_ns: Option<StampNs>,
+    /// Monitored from the data alone (no model).
+    pub model_free: bool,
+    /// Learnt from the data (not configured).
+    pub unconfigured: bool,
+    /// Mean speed of the current segment, rpm.
+    pub speed_rpm: Option<f64>,
+    /// Oil inlet temperature of the oil bearing, degC.
+    pub oil_inlet_temperature_c: Option<f64>,
+    /// Start of the current steady-state segment, ns.
+    pub segment_start_ns: Option<StampNs>,
+    /// The latest finding (possibly from the previous segment; see `finding_current`).
+    pub measured: Option<Measured>,
+    /// Whether `measured` rests on the current segment.
+    pub finding_current: bool,
+    /// Projected time to danger, s.
+    pub time_to_danger_s: Option<f64>,
+    /// Model predictions at the current operating point.
+    pub predicted: Vec<Predicted>,
+    /// The model predicts an increasing spiral here.
+    pub model_advisory: bool,
+    /// Hot-spot candidate nearest the measured spiral.
+    pub best_candidate: Option<String>,
+    /// p, q identified for the best candidate.
+    pub identified: Option<Identified>,
+    /// Alert and danger amplitudes in force, um pp.
+    pub alert_um_pp: f64,
+    /// Danger amplitude, um pp.
+    pub danger_um_pp: f64,
+    /// Probes.
+    pub probes: Vec<ProbeStatus>,
+}
+
+impl Monitor {
+    /// Current status of one machine.
+    pub fn status(&self, machine: &str) -> Option<MachineStatus> {
+        let m = self.machines.get(machine)?;
+        let fit = &m.fit;
+        let finding = fit.finding.as_ref().or(fit.last_finding.as_ref());
+        Some(MachineStatus {
+            machine: m.config.machine.clone(),
+            level: m.levels.level,
+            condition: m.levels.raw,
+            acknowledged: m.levels.acknowledged,
+            stamp_ns: m.clock.latest_ns,
+            model_free: !self.predictors.contains_key(machine),
+            unconfigured: m.unconfigured,
+            speed_rpm: m.speed_rpm(),
+            oil_inlet_temperature_c: m.operating.oil_c,
+            segment_start_ns: m.operating.segment.as_ref().map(|s| s.start_ns),
+            measured: finding.map(|f| f.measured.clone()),
+            finding_current: fit.finding.is_some(),
+            time_to_danger_s: fit.finding.as_ref().and_then(|f| f.time_to_danger_s),
+            predicted: predicted_list(m),
+            model_advisory: m.model.unstable,
+            best_candidate: m.model.best_candidate.clone(),
+            identified: m.model.identified.clone(),
+            alert_um_pp: m.config.alert(),
+            danger_um_pp: m.config.danger(),
+            probes: m
+                .probes
+                .iter()
+                .map(|p| ProbeStatus {
+                    probe: p.id.clone(),
+                    last_stamp_ns: p.last_stamp,
+                    stale: p.stale,
+                    samples: p.history.samples(),
+                    state_bytes: p.state_bytes(),
+                })
+                .collect(),
+        })
+    }
+
+    /// Status of every machine, in machine-id order.
+    pub fn statuses(&self) -> Vec<MachineStatus> {
+        self.machines
+            .keys()
+            .filter_map(|k| self.status(k))
+            .collect()
+    }
+
+    /// Latest fitted spiral per probe (for `replay --report` overlays): X0, B, s, t0.
+    pub fn fits(&self, machine: &str) -> Vec<ProbeFit> {
+        self.machines
+            .get(machine)
+            .and_then(|m| m.fit.finding.as_ref().or(m.fit.last_finding.as_ref()))
+            .map(|f| f.fits.clone())
+            .unwrap_or_default()
+    }
+
+    /// What the fit sees of each probe of a machine now: the history bins of the
+    /// current segment, oldest first. Empty while the machine has no segment (stopped).
+    /// For live pictures.
+    pub fn trends(&self, machine: &str) -> Vec<LiveTrend> {
+        let Some(m) = self.machines.get(machine) else {
+            return Vec::new();
+        };
+        let Some(seg) = m.operating.segment.as_ref() else {
+            return Vec::new();
+        };
+        let mut bins = Vec::new();
+        m.probes
+            .iter()
+            .map(|p| {
+                p.history.bins(&mut bins);
+                LiveTrend {
+                    probe: p.id.clone(),
+                    speed_rpm: seg.mean_speed(),
+                    bins: bins
+                        .iter()
+                        .map(|b| TrendBin {
+                            stamp_ns: seg.start_ns.saturating_add(to_ns(b.t)),
+                            x_um_pp: b.y(),
+                            samples: b.n,
+                        })
+                        .collect(),
+                }
+            })
+            .collect()
+    }
+
+    /// Counts the probes learnt from the data (unconfigured machines and probes) since
+    /// this Monitor was built: when it changes, [`Monitor::vector_inputs`] has grown.
+    pub fn learnt_probes(&self) -> u64 {
+        self.learnt_probes
+    }
+
+    /// Every (machine, probe) the Monitor takes 1X vectors from, configured or learnt.
+    pub fn vector_inputs(&self) -> Vec<(String, String)> {
+        self.machines
+            .iter()
+            .flat_map(|(id, m)| m.probes.iter().map(move |p| (id.clone(), p.id.clone())))
+            .collect()
+    }
+
+    /// Bytes of state held for one probe (history, screen, id), for the memory
+    /// benchmark.
+    pub fn probe_state_bytes(&self, machine: &str, probe: &str) -> Option<usize> {
+        let m = self.machines.get(machine)?;
+        let p = m.probes.iter().find(|p| p.id == probe)?;
+        Some(p.state_bytes())
+    }
+}

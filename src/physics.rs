@@ -1,0 +1,220 @@
+//! Domain types of the thermal spiral that several layers share (the rotor model, the
+//! solvers, the Monitor and everything above): the heat laws of a hot spot, the sense
+//! of a spiral, the alarm levels, the phasor convention, and the contract between a
+//! rotor model and the Monitor ([`Predictor`]).
+//!
+//! It sits at the bottom of the crate beside [`crate::sample`] and imports nothing of
+//! the crate, so `model` and `solve` need not import the Monitor to speak its language.
+//!
+//! Phasor convention (PHYSICS.md §1): a probe signal `s(t) = A cos(Omega t - phi)` has
+//! amplitude `A` (micrometres peak-to-peak outside) and phase lag `phi` (degrees
+//! outside). Inside we use the phasor `X = A exp(-i phi)` so that
+//! `s = Re(X exp(i Omega t))`. Convert at the edges only, with [`Phasor::from_lag`] and
+//! [`Phasor::lag_deg`].
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+/// A 1X phasor in the lead convention, `X = A exp(-i phi)`, amplitude in um pp.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Phasor(pub Complex64);
+
+impl Phasor {
+    /// From amplitude (um pp) and phase lag (degrees).
+    pub fn from_lag(amplitude_um_pp: f64, phase_lag_deg: f64) -> Self {
+        Phasor(Complex64::from_polar(
+            amplitude_um_pp,
+            -phase_lag_deg.to_radians(),
+        ))
+    }
+    /// Amplitude, um pp.
+    pub fn amplitude(&self) -> f64 {
+        self.0.norm()
+    }
+    /// Phase lag in degrees, wrapped to [0, 360).
+    pub fn lag_deg(&self) -> f64 {
+        let d = (-self.0.arg()).to_degrees();
+        let w = d.rem_euclid(360.0);
+        if w >= 360.0 { 0.0 } else { w }
+    }
+}
+
+/// Rotational speed conversion: rpm to rad/s.
+pub fn rpm_to_rad_s(rpm: f64) -> f64 {
+    rpm * std::f64::consts::PI / 30.0
+}
+
+/// Rotational speed conversion: rad/s to rpm.
+pub fn rad_s_to_rpm(rad_s: f64) -> f64 {
+    rad_s * 30.0 / std::f64::consts::PI
+}
+
+/// Alarm level of a machine (INTERFACES.md "Levels"), ordered by severity.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum Level {
+    /// Nothing notable.
+    #[default]
+    Normal,
+    /// A spiral is seen but not confidently growing, or the model predicts an increasing
+    /// spiral at the current operating point.
+    Watch,
+    /// An increasing spiral: growth rate's 95% interval above zero, held for the on-delay.
+    Warning,
+    /// Increasing spiral projected to reach the danger amplitude within the horizon, or
+    /// already above the alert amplitude while growing.
+    Alarm,
+}
+
+impl Level {
+    /// The JSON spelling (`"normal"`, ...).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Level::Normal => "normal",
+            Level::Watch => "watch",
+            Level::Warning => "warning",
+            Level::Alarm => "alarm",
+        }
+    }
+}
+
+/// Sense in which the 1X vector (and the thermal bow) travels round the polar plot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    /// The spiral turns against shaft rotation (nu < Omega).
+    AgainstRotation,
+    /// The spiral turns with shaft rotation (nu > Omega).
+    WithRotation,
+}
+
+impl Direction {
+    /// The JSON spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Direction::AgainstRotation => "against_rotation",
+            Direction::WithRotation => "with_rotation",
+        }
+    }
+
+    /// The sense of a spiral whose phasor turns at `rate` rad/s (`nu - Omega`):
+    /// negative is against rotation, zero or positive with it.
+    pub fn of_rate(rate: f64) -> Self {
+        if rate < 0.0 {
+            Direction::AgainstRotation
+        } else {
+            Direction::WithRotation
+        }
+    }
+}
+
+/// How a hot spot's added heat depends on the shaft motion (PHYSICS.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeatLaw {
+    /// Heat proportional to the deflection (journal bearing, eq. 5); parameter p [-].
+    Displacement,
+    /// Heat proportional to the velocity (phi = 90 deg); parameter p [-].
+    Velocity,
+    /// Heat proportional to the radial acceleration (sliprings, eq. 7/8); parameter
+    /// p* [s^2], with p = -p* Omega^2.
+    Acceleration,
+    /// General heat-law angle phi, degrees; parameter p [-].
+    Angle(f64),
+}
+
+/// The model's thermal eigenvalue for one hot-spot candidate at one operating point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidatePrediction {
+    /// Hot-spot name from the rotor model.
+    pub hot_spot: String,
+    /// Heat law of the candidate.
+    pub law: HeatLaw,
+    /// Real part alpha of the thermal eigenvalue, 1/s.
+    pub alpha_per_s: f64,
+    /// Imaginary part nu of the thermal eigenvalue, rad/s.
+    pub nu_rad_s: f64,
+    /// Shaft speed Omega of the prediction, rad/s.
+    pub speed_rad_s: f64,
+    /// Oil inlet temperature of the prediction, degC (None: model's reference state).
+    pub oil_inlet_c: Option<f64>,
+    /// The heat parameter used: p [-] (p* [s^2] for the acceleration law).
+    pub p: f64,
+    /// The heat-removal parameter q used, 1/s.
+    pub q_per_s: f64,
+    /// Stability threshold p/q (p*/q for the acceleration law) at this speed, s (or s^3);
+    /// None where no threshold exists (the candidate cannot become unstable here).
+    pub threshold_p_over_q: Option<f64>,
+}
+
+impl CandidatePrediction {
+    /// The measured-phasor exponent this prediction corresponds to,
+    /// `s = alpha + i (nu - Omega)` (PHYSICS.md §6).
+    pub fn phasor_exponent(&self) -> Complex64 {
+        Complex64::new(self.alpha_per_s, self.nu_rad_s - self.speed_rad_s)
+    }
+}
+
+/// p and q identified from a measured spiral for one candidate (PHYSICS.md §6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Identified {
+    /// Hot-spot name.
+    pub hot_spot: String,
+    /// Identified p [-] (p* [s^2] for the acceleration law).
+    pub p: f64,
+    /// Identified q, 1/s.
+    pub q_per_s: f64,
+    /// Stability threshold p/q at the current speed (None: no threshold here).
+    pub threshold_p_over_q: Option<f64>,
+    /// Stability margin `1 - (p/q) / threshold`: positive is stable, negative unstable.
+    pub margin: Option<f64>,
+}
+
+/// A rotor model as the Monitor uses it: the thermal eigenvalue of each hot-spot
+/// candidate at an operating point, and p, q identified from a measured spiral.
+/// Implementations cache per operating point. The Monitor sees only this trait, so it
+/// stays free of finite elements and can be tested with a fake;
+/// `solve::ModelPredictor` implements it on the FE model.
+pub trait Predictor: Send {
+    /// Names of the hot-spot candidates this predictor evaluates.
+    fn candidates(&self) -> Vec<String>;
+
+    /// Thermal eigenvalues of every candidate at `speed_rpm` and oil inlet temperature
+    /// `oil_inlet_c` (degC; None for the model's reference state). Err is one sentence.
+    fn predict(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Vec<CandidatePrediction>, String>;
+
+    /// Identify p and q of `hot_spot` from the measured phasor exponent
+    /// `s = alpha + i (nu - Omega)` (1/s) at the given operating point.
+    fn identify(
+        &mut self,
+        hot_spot: &str,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+        measured_s: Complex64,
+    ) -> Result<Identified, String>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phasor_round_trip_wraps_lag() {
+        let p = Phasor::from_lag(48.2, 371.5);
+        assert!((p.amplitude() - 48.2).abs() < 1e-12);
+        assert!((p.lag_deg() - 11.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn direction_follows_the_sign_of_the_rate() {
+        assert_eq!(Direction::of_rate(-1e-3), Direction::AgainstRotation);
+        assert_eq!(Direction::of_rate(0.0), Direction::WithRotation);
+        assert_eq!(Direction::of_rate(2e-3), Direction::WithRotation);
+    }
+}
