@@ -1250,7 +1250,13 @@ fn snapshot_through_cbor_with_a_model_continues_exactly() {
     let mut full = Monitor::new(cfg(), preds());
     let all = run(&mut full, &samples, |_, _| {});
     assert!(max_level(&all) >= Level::Warning);
-    let split = samples.len() * 3 / 5;
+    // Split between the first and the last event, while the model comparison runs.
+    assert!(all.len() >= 2);
+    let mid = (all[0].stamp_ns + all[all.len() - 1].stamp_ns) / 2;
+    let split = samples
+        .iter()
+        .position(|(_, s)| s.stamp_ns() > mid)
+        .unwrap();
     let mut first = Monitor::new(cfg(), preds());
     let before = run(&mut first, &samples[..split], |_, _| {});
     let snap = first.snapshot();
@@ -1264,7 +1270,13 @@ fn snapshot_through_cbor_with_a_model_continues_exactly() {
     let reference: Vec<String> = all.iter().map(text).collect();
     assert_eq!(joined, reference);
     assert_eq!(second.counters(), full.counters());
-    assert_eq!(second.status("m1"), full.status("m1"));
+    // Equal status, but for the heap capacity behind `state_bytes` (not state).
+    let status = |m: &Monitor| {
+        let mut st = m.status("m1").unwrap();
+        st.probes.iter_mut().for_each(|p| p.state_bytes = 0);
+        st
+    };
+    assert_eq!(status(&second), status(&full));
 }
 
 /// A model that hands the Monitor awkward but legal floats: -0.0, a subnormal, an
