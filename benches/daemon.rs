@@ -198,7 +198,7 @@ fn ceiling_rate(data: &[(usize, Vec<u8>)]) -> f64 {
         &Overrides::default(),
     )
     .unwrap();
-    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
     let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
     let mut ev = Vec::new();
     let t = Instant::now();
@@ -282,6 +282,7 @@ gossip_scouting = false
             signals: false,
             stop: Some(stop_rx),
             extra_transports: Vec::new(),
+            state_store: None,
         },
     ));
     let client = client_session(&[ep], &[]).await.unwrap();

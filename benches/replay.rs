@@ -20,7 +20,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use spiralwatch::cli::replay::{Threads, model_free, replay_with};
+use spiralwatch::replay::{Threads, model_free, replay_with};
 use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};

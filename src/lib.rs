@@ -1,24 +1,38 @@
 //! spiralwatch: early warning of thermal spiral vibrations (Newkirk effect) on
 //! turbine-generators, with the rotordynamics behind each warning.
 //!
-//! Map of the crate, in the order data flows (SPEC.md "The whole, in one picture"):
+//! Map of the crate, in the order data flows (SPEC.md "The whole, in one picture"),
+//! lowest layer first:
 //!
 //! - [`sample`]: the boundary types: 1X vectors, oil state, the phasor convention.
-//! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
-//!   out) shared by the daemon, `replay` and the tests; it knows no IO.
-//! - [`daemon`]: `spiralwatch run`, the online shell around the Monitor (Zenoh,
-//!   persistence, signals, systemd).
 //! - [`model`]: the finite-element rotor model (what the machine is), validated, SI.
 //! - [`solve`]: the structure's matrices, thermal eigenvalues (fast and dense),
 //!   natural modes, stability charts, p/q estimation, the Monitor's predictor and the
 //!   slow bow dynamics for simulation.
+//! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
+//!   out) shared by the daemon, `replay` and the tests; it knows no IO.
 //! - [`io`]: one codec for Zenoh payloads and MCAP messages (JSON, CDR), MCAP traces,
 //!   CSV logs.
-//! - [`daemon`]: the tokio shell around the Monitor: Zenoh transport, persistence,
-//!   recorder, systemd notification.
-//! - [`report`]: SVG/HTML pictures: polar trends with the fitted spiral, APHT, levels.
+//! - [`config`]: the configuration files: the daemon config, machine files and the one
+//!   loader of a machine with its rotor model and predictor ([`config::load_machine`]).
+//! - [`report`]: SVG/HTML pictures: polar trends with the fitted spiral, APHT, levels,
+//!   stability charts; the one SVG writer ([`report::svg`]).
 //! - [`sim`]: physically consistent traces from the model and a scenario.
-//! - [`cli`]: one file per subcommand of the `spiralwatch` binary.
+//! - [`replay`]: the replay engine: the Monitor over recorded traces, events and a
+//!   summary out.
+//! - [`daemon`]: `spiralwatch run`, the tokio shell around the Monitor: Zenoh transport,
+//!   persistence, recorder, systemd notification.
+//! - [`cli`]: one file per subcommand of the `spiralwatch` binary (arguments in, text
+//!   out).
+//!
+//! # Layering
+//!
+//! From lower to higher:
+//! `sample`/`physics` < `model` < `solve` < `monitor` < `io` < `config` < `report` <
+//! `sim` < `replay` < `daemon` < `cli`. A module may use only the modules below it (and
+//! itself): the Monitor never learns of a file, a solver never of the Monitor's policy,
+//! no library module of the command line. `tests/layers.rs` reads every `crate::` path
+//! of every file under `src/` and fails naming the file and the offending import.
 
 // Index loops mirror the matrix formulas of the FE code; iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
@@ -26,10 +40,12 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
+pub mod config;
 pub mod daemon;
 pub mod io;
 pub mod model;
 pub mod monitor;
+pub mod replay;
 pub mod report;
 pub mod sample;
 pub mod sim;

@@ -4,8 +4,10 @@
 //! repeating an alarm; SIGHUP with a broken config keeps the old one; malformed payloads
 //! are counted and answered with data_quality events while good samples keep flowing.
 //!
-//! Every test starts its own daemon binary on its own 127.0.0.1 port, multicast
-//! scouting off, and bounds every wait.
+//! Every test starts its own daemon binary listening on `tcp/127.0.0.1:0` (the system
+//! picks the port, the daemon logs the endpoint it bound and the test reads it there),
+//! multicast scouting off, and waits on conditions (counters, log lines, files) with
+//! deadlines, never for a fixed time.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
@@ -24,12 +26,16 @@ use spiralwatch::sample::{Sample, Vector1X};
 const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
 const T0: i64 = 1_765_584_000_000_000_000;
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// Polls `f` every 20 ms until it gives Some, for at most `limit`; panics with `what`.
+fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let until = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < until, "gave up waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
@@ -53,6 +59,9 @@ snapshot_period_s = 0.2
 status_period_s = 0.5
 tick_period_s = 0.5
 data_quality_interval_s = 0
+
+[zenoh]
+multicast_scouting = false
 
 [[machines]]
 inline = {{ machine = "tg1", rotation = "h_to_v", model = "{model}", hot_spots = ["B8-journal", "sliprings"], oil_bearing = "B8", speed_class_rpm = 3000, probes = [{{ id = "B8X", bearing = "B8", angle_deg = 45 }}, {{ id = "B8Y", bearing = "B8", angle_deg = 135 }}], fit = {{ window_s = 3600, min_fit_s = 600, refit_interval_s = 60 }}, levels = {{ on_delay_s = 120, off_delay_s = 600 }} }}
@@ -113,7 +122,7 @@ fn write_trace(path: &Path, samples: &[Sample]) {
 /// Events of the Monitor run over the trace in process: what `replay` produces.
 fn replay_events(config: &Path, trace: &Path) -> Vec<Value> {
     let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
-    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
     let mut mon = Monitor::new(cfg.monitor.clone(), preds);
     let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
     let mut ev = Vec::new();
@@ -161,21 +170,22 @@ fn items_of(trace: &Path) -> u64 {
 struct Daemon {
     child: Child,
     log: Arc<Mutex<String>>,
+    /// The port the daemon's zenoh listener bound (chosen by the system).
+    port: u16,
 }
 
 impl Daemon {
-    fn start(config: &Path, port: u16, state: &Path) -> Daemon {
-        Self::start_env(config, port, state, &[])
+    fn start(config: &Path, state: &Path) -> Daemon {
+        Self::start_env(config, state, &[])
     }
 
-    fn start_env(config: &Path, port: u16, state: &Path, env: &[(&str, &str)]) -> Daemon {
-        Self::start_sh(config, port, state, env, "")
+    fn start_env(config: &Path, state: &Path, env: &[(&str, &str)]) -> Daemon {
+        Self::start_sh(config, state, env, "")
     }
 
     /// Started by `sh`, which runs `prelude` (shell commands: limits, traps) first.
     fn start_sh(
         config: &Path,
-        port: u16,
         state: &Path,
         env: &[(&str, &str)],
         prelude: &str,
@@ -188,7 +198,7 @@ impl Daemon {
             .envs(env.iter().copied())
             .args(["run", "--config"])
             .arg(config)
-            .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
+            .args(["--listen", "tcp/127.0.0.1:0", "--state-dir"])
             .arg(state)
             .stderr(Stdio::piped())
             .stdout(Stdio::null())
@@ -204,8 +214,22 @@ impl Daemon {
                 g.push('\n');
             }
         });
-        let d = Daemon { child, log };
+        let mut d = Daemon {
+            child,
+            log,
+            port: 0,
+        };
         d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+        let needle = "zenoh listening on tcp/127.0.0.1:";
+        d.port = d
+            .log()
+            .lines()
+            .find_map(|l| {
+                let rest = &l[l.find(needle)? + needle.len()..];
+                let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+                digits.parse().ok()
+            })
+            .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", d.log()));
         d
     }
 
@@ -345,7 +369,13 @@ impl Client {
                 panic!("no daemon liveliness token ({n} status replies)");
             }
         }
-        tokio::time::sleep(Duration::from_millis(300)).await;
+        // A periodic status put reaching our subscriber shows the daemon has our
+        // subscriptions (both were declared together), so no warning is lost.
+        let until = Instant::now() + Duration::from_secs(20);
+        while status_puts.load(std::sync::atomic::Ordering::Relaxed) == 0 {
+            assert!(Instant::now() < until, "no status put reached the client");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
         Client {
             session,
             events,
@@ -393,37 +423,30 @@ impl Client {
             .collect()
     }
 
-    /// Waits until the daemon has handed `n` samples to the Monitor and the event
-    /// stream has been quiet for a moment.
+    /// Waits until the daemon has handed `n` samples to the Monitor and this client
+    /// has received every event the Monitor counted for them (all machines). The status
+    /// is read under the Monitor's lock, so its sample and event counts agree.
     async fn wait_samples(&self, n: u64) {
         let until = Instant::now() + Duration::from_secs(60);
         loop {
-            let st = self.status("spiral/tg1/status").await;
+            let st = self.status("spiral/*/status").await;
             let got = st
                 .first()
                 .and_then(|s| s["daemon"]["samples_in"].as_u64())
                 .unwrap_or(0);
-            if got >= n {
+            let events: u64 = st
+                .iter()
+                .filter_map(|s| s["counters"]["events"].as_u64())
+                .sum();
+            let received = self.events.lock().unwrap().len() as u64;
+            if got >= n && received >= events {
                 break;
             }
             assert!(
                 Instant::now() < until,
-                "daemon took only {got} of {n} samples"
+                "daemon took {got} of {n} samples; {received} of {events} events received"
             );
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        self.quiet().await;
-    }
-
-    async fn quiet(&self) {
-        let mut last = usize::MAX;
-        loop {
-            tokio::time::sleep(Duration::from_millis(700)).await;
-            let n = self.events.lock().unwrap().len();
-            if n == last {
-                return;
-            }
-            last = n;
+            tokio::time::sleep(Duration::from_millis(20)).await;
         }
     }
 
@@ -465,8 +488,8 @@ async fn play_gives_the_replay_events_and_status_answers() {
         levels(&expected)
     );
 
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let d = Daemon::start(&cfg, &dir.path().join("state"));
+    let port = d.port;
     let c = Client::connect(port).await;
     play(&trace, port);
     c.wait_samples(samples.len() as u64).await;
@@ -481,9 +504,11 @@ async fn play_gives_the_replay_events_and_status_answers() {
     assert_eq!(st[0]["counters"]["accepted"], samples.len() as u64);
     assert_eq!(c.status("spiral/*/status").await.len(), 1);
     assert!(c.status("spiral/nosuch/status").await.is_empty());
-    // Periodic status puts (status_period_s = 0.5).
-    tokio::time::sleep(Duration::from_millis(1200)).await;
-    assert!(c.status_puts.load(std::sync::atomic::Ordering::Relaxed) >= 1);
+    // Periodic status puts (status_period_s = 0.5): more after the first one.
+    let first = c.status_puts.load(std::sync::atomic::Ordering::Relaxed);
+    wait_for("another periodic status put", Duration::from_secs(10), || {
+        (c.status_puts.load(std::sync::atomic::Ordering::Relaxed) > first).then_some(())
+    });
 
     // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh
     // (`spiralwatch ack` puts on spiral/tg1/ack and waits for the status to show it).
@@ -547,19 +572,27 @@ async fn sigkill_mid_spiral_resumes_without_duplicate_alarm() {
     write_trace(&a, &samples[..cut]);
     write_trace(&b, &samples[cut..]);
 
-    let port = free_port();
     let state = dir.path().join("state");
-    let d = Daemon::start(&cfg, port, &state);
+    let d = Daemon::start(&cfg, &state);
+    let port = d.port;
     let c = Client::connect(port).await;
     play(&a, port);
     c.wait_samples(cut as u64).await;
-    // Let a periodic snapshot cover the last samples, then kill without warning.
-    tokio::time::sleep(Duration::from_millis(800)).await;
+    // Wait until a periodic snapshot on disk covers the last samples, then kill
+    // without warning.
+    let dcfg = DaemonConfig::load(&cfg, &Overrides::default()).unwrap();
+    wait_for("a snapshot covering every sample", Duration::from_secs(20), || {
+        let snap = spiralwatch::daemon::state::load(&state).ok()??;
+        let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
+        let m = Monitor::restore(dcfg.monitor.clone(), preds, snap).ok()?;
+        (m.counters().machines.get("tg1")?.accepted == cut as u64).then_some(())
+    });
     d.kill9();
     let mut got = c.take();
     drop(c);
 
-    let d = Daemon::start(&cfg, port, &state);
+    let d = Daemon::start(&cfg, &state);
+    let port = d.port;
     assert!(d.log().contains("state restored"), "{}", d.log());
     let c = Client::connect(port).await;
     play(&b, port);
@@ -578,13 +611,11 @@ async fn sigkill_mid_spiral_resumes_without_duplicate_alarm() {
 async fn sighup_with_a_broken_config_keeps_the_old_one() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write_config(dir.path(), false, false);
-    let port = free_port();
     // Stand in for systemd: a notify socket and a 0.2 s watchdog.
     let sock_path = dir.path().join("notify.sock");
     let sock = std::os::unix::net::UnixDatagram::bind(&sock_path).unwrap();
     let d = Daemon::start_env(
         &cfg,
-        port,
         &dir.path().join("state"),
         &[
             ("NOTIFY_SOCKET", sock_path.to_str().unwrap()),
@@ -624,6 +655,7 @@ async fn sighup_with_a_broken_config_keeps_the_old_one() {
         got.contains("READY=1") && got.contains("STATUS=watching 1 machine"),
         "{got}"
     );
+    let port = d.port;
     let c = Client::connect(port).await;
 
     let good = std::fs::read_to_string(&cfg).unwrap();
@@ -661,8 +693,8 @@ async fn sighup_with_a_broken_config_keeps_the_old_one() {
 async fn malformed_payloads_are_counted_and_good_samples_flow() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write_config(dir.path(), false, false);
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let d = Daemon::start(&cfg, &dir.path().join("state"));
+    let port = d.port;
     let c = Client::connect(port).await;
     let good = spiral_samples(300, 10);
     let s = &c.session;
@@ -762,7 +794,7 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
     std::fs::write(
         &cfg,
         format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[[machines]]\nfile = \"{}\"\n",
+            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[zenoh]\nmulticast_scouting = false\n\n[[machines]]\nfile = \"{}\"\n",
             root.join("config/machines/tg9.toml").display()
         ),
     )
@@ -775,8 +807,8 @@ async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
         levels(&expected)
     );
     let n = items_of(&trace);
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let d = Daemon::start(&cfg, &dir.path().join("state"));
+    let port = d.port;
     let c = Client::connect(port).await;
     play(&trace, port);
     c.wait_samples(n).await;
@@ -857,7 +889,7 @@ async fn a_full_disk_costs_recordings_not_samples_or_events() {
     std::fs::write(
         &cfg,
         format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[[machines]]\nfile = \"{}\"\n\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
+            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[zenoh]\nmulticast_scouting = false\n\n[[machines]]\nfile = \"{}\"\n\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
             root.join("config/machines/tg9.toml").display(),
             rec.display()
         ),
@@ -866,15 +898,14 @@ async fn a_full_disk_costs_recordings_not_samples_or_events() {
     let trace = root.join("replay/oil_step.mcap");
     let expected = replay_command_events(&cfg, &trace, dir.path());
     let n = items_of(&trace);
-    let port = free_port();
     // 512 blocks: 256 KiB (dash counts 512-byte blocks), 512 KiB in shells that count KiB.
     let d = Daemon::start_sh(
         &cfg,
-        port,
         &dir.path().join("state"),
         &[],
         "trap '' XFSZ; ulimit -f 512;",
     );
+    let port = d.port;
     let c = Client::connect(port).await;
     play(&trace, port);
     c.wait_samples(n).await;
@@ -906,4 +937,137 @@ async fn a_full_disk_costs_recordings_not_samples_or_events() {
 fn log_tail(log: &str) -> String {
     let lines: Vec<&str> = log.lines().collect();
     lines[lines.len().saturating_sub(30)..].join("\n")
+}
+
+/// A state store that blocks inside `save` until the test opens its gate: a disk so
+/// slow that a snapshot write is in progress for as long as the test wants.
+struct GatedStore {
+    entered: std::sync::atomic::AtomicU64,
+    open: Mutex<bool>,
+    cv: std::sync::Condvar,
+}
+
+impl spiralwatch::daemon::state::StateStore for GatedStore {
+    fn save(&self, _snap: spiralwatch::monitor::MonitorSnapshot) -> Result<(), String> {
+        self.entered
+            .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let mut open = self.open.lock().unwrap();
+        while !*open {
+            open = self.cv.wait(open).unwrap();
+        }
+        Ok(())
+    }
+}
+
+/// A transport that hands its context to the test: the test is the source.
+struct HandOver(std::sync::mpsc::Sender<spiralwatch::daemon::transport::TransportCtx>);
+
+impl spiralwatch::daemon::transport::Transport for HandOver {
+    fn name(&self) -> &'static str {
+        "test"
+    }
+    fn start(
+        self: Box<Self>,
+        ctx: spiralwatch::daemon::transport::TransportCtx,
+    ) -> spiralwatch::daemon::transport::StartFuture {
+        Box::pin(async move {
+            let mut shutdown = ctx.shutdown.clone();
+            self.0.send(ctx).unwrap();
+            let task: spiralwatch::daemon::transport::TransportTask = Box::pin(async move {
+                shutdown.wait().await;
+            });
+            Ok(task)
+        })
+    }
+}
+
+/// Issue 9: a snapshot write in progress (a store stuck inside `save`) does not stall
+/// ingestion: samples keep being taken, counted and answered for while it lasts.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_slow_state_write_does_not_stall_ingestion() {
+    use spiralwatch::daemon::transport::{Control, Inbound};
+    use std::sync::atomic::Ordering::SeqCst;
+    let text = "log_level = \"warn\"\nsnapshot_period_s = 0.05\nstatus_period_s = 10\n\
+        [[machines]]\ninline = { machine = \"tg1\", rotation = \"h_to_v\", speed_class_rpm = 3000, \
+        probes = [{ id = \"B8X\", bearing = \"B8\", angle_deg = 45 }, { id = \"B8Y\", bearing = \"B8\", angle_deg = 135 }] }\n\
+        [zenoh]\nenabled = false\n";
+    let cfg = DaemonConfig::parse(text, "test config", Path::new("."), &Overrides::default())
+        .unwrap();
+    let store = Arc::new(GatedStore {
+        entered: Default::default(),
+        open: Mutex::new(false),
+        cv: Default::default(),
+    });
+    let (ctx_tx, ctx_rx) = std::sync::mpsc::channel();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let daemon = tokio::spawn(spiralwatch::daemon::serve(
+        cfg,
+        spiralwatch::daemon::ServeOptions {
+            reload_from: None,
+            signals: false,
+            stop: Some(stop_rx),
+            extra_transports: vec![Box::new(HandOver(ctx_tx))],
+            state_store: Some(store.clone()),
+        },
+    ));
+    let ctx = tokio::task::spawn_blocking(move || ctx_rx.recv_timeout(Duration::from_secs(30)))
+        .await
+        .unwrap()
+        .expect("the daemon starts its transports");
+    let samples = spiral_samples(3600, 10);
+    let (first, rest) = samples.split_at(20);
+    let inbound = ctx.inbound.clone();
+    let send = move |batch: Vec<Sample>| inbound.send(Inbound::Samples(batch)).unwrap();
+    send(first.to_vec());
+    // The periodic snapshot of the dirty state is now stuck in the store.
+    let s = store.clone();
+    tokio::task::spawn_blocking(move || {
+        wait_for("a snapshot write to start", Duration::from_secs(20), || {
+            (s.entered.load(SeqCst) >= 1).then_some(())
+        })
+    })
+    .await
+    .unwrap();
+    // While it is stuck, the rest goes in from a source thread...
+    let rest = rest.to_vec();
+    let n_rest = rest.len();
+    let feeder = std::thread::spawn(move || {
+        for chunk in rest.chunks(7) {
+            send(chunk.to_vec());
+        }
+    });
+    // ...and the status (answered under the same lock) counts every sample.
+    let control = ctx.control.clone();
+    let total = samples.len() as u64;
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let (reply, answer) = tokio::sync::oneshot::channel();
+        control.send(Control::Status { reply }).await.unwrap();
+        let st = answer.await.unwrap();
+        let got = st[0].json["daemon"]["samples_in"].as_u64().unwrap();
+        let accepted = st[0].json["counters"]["accepted"].as_u64().unwrap();
+        if got == total && accepted == total {
+            break;
+        }
+        assert!(
+            Instant::now() < until,
+            "ingestion stalled behind the state write: {got} of {total} samples taken"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(!*store.open.lock().unwrap(), "the write was in progress all along");
+    assert_eq!(store.entered.load(SeqCst), 1, "one write, still in progress");
+    feeder.join().unwrap();
+    assert_eq!(n_rest as u64 + 20, total);
+    // Let the disk finish; the daemon stops cleanly and writes its final state.
+    *store.open.lock().unwrap() = true;
+    store.cv.notify_all();
+    stop_tx.send(true).unwrap();
+    drop(ctx);
+    tokio::time::timeout(Duration::from_secs(30), daemon)
+        .await
+        .expect("the daemon stops")
+        .unwrap()
+        .unwrap();
+    assert!(store.entered.load(SeqCst) >= 2, "the final state is written");
 }

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use spiralwatch::cli::replay::{
+use spiralwatch::replay::{
     ReplaySummary, Setup, Threads, load_setup, model_free, replay, replay_with,
 };
 use spiralwatch::io::payload::Encoding;
@@ -337,5 +337,5 @@ fn model_based_replay_from_machine_file_or_daemon_config() {
         .collect();
     assert_eq!(hot, ["B8-journal", "sliprings"]);
     let e = load_setup(&root.join("Cargo.toml")).err().unwrap();
-    assert_eq!(e.status, 2);
+    assert_eq!(spiralwatch::cli::CliError::from(e).status, 2);
 }

@@ -13,7 +13,7 @@ use crate::monitor::predict::HeatLaw;
 use crate::sample::rpm_to_rad_s;
 use crate::solve::FastSolver;
 use crate::solve::chart::{Threshold, chart};
-use crate::solve::chart_svg::{Marker, render};
+use crate::report::chart::{Marker, render};
 
 /// Arguments of `chart`.
 #[derive(Debug, ClapArgs)]

@@ -94,12 +94,22 @@ fn read_history(path: &PathBuf) -> Result<(Vec<f64>, Vec<f64>), CliError> {
             path.display()
         ))
     })?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    match lines.next() {
-        Some((_, h)) if h.replace(' ', "") == "time_s,deflection" => {}
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = rdr
+        .records()
+        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())));
+    let bad_csv = |e: csv::Error| {
+        CliError::input(format!(
+            "heat-up history '{}' is not valid CSV ({e})",
+            path.display()
+        ))
+    };
+    match records.next().transpose().map_err(bad_csv)? {
+        Some(h) if h.iter().eq(["time_s", "deflection"]) => {}
         _ => {
             return Err(CliError::input(format!(
                 "heat-up history '{}' must start with the header 'time_s,deflection'",
@@ -108,13 +118,13 @@ fn read_history(path: &PathBuf) -> Result<(Vec<f64>, Vec<f64>), CliError> {
         }
     }
     let (mut t, mut r) = (Vec::new(), Vec::new());
-    for (n, l) in lines {
-        let cells: Vec<&str> = l.split(',').map(str::trim).collect();
+    for rec in records {
+        let rec = rec.map_err(bad_csv)?;
         let parse = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
         match (
-            cells.len(),
-            cells.first().and_then(|s| parse(s)),
-            cells.get(1).and_then(|s| parse(s)),
+            rec.len(),
+            rec.get(0).and_then(parse),
+            rec.get(1).and_then(parse),
         ) {
             (2, Some(a), Some(b)) => {
                 t.push(a);
@@ -122,9 +132,10 @@ fn read_history(path: &PathBuf) -> Result<(Vec<f64>, Vec<f64>), CliError> {
             }
             _ => {
                 return Err(CliError::input(format!(
-                    "heat-up history '{}' line {}: expected two numbers 'time_s,deflection', got '{l}'",
+                    "heat-up history '{}' line {}: expected two numbers 'time_s,deflection', got '{}'",
                     path.display(),
-                    n + 1
+                    rec.position().map_or(0, |p| p.line()),
+                    rec.iter().collect::<Vec<_>>().join(",")
                 )));
             }
         }

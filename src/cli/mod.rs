@@ -40,6 +40,16 @@ impl fmt::Display for CliError {
 
 impl std::error::Error for CliError {}
 
+impl From<crate::io::trace::TraceError> for CliError {
+    fn from(e: crate::io::trace::TraceError) -> Self {
+        if e.bad_input {
+            CliError::input(e.to_string())
+        } else {
+            CliError::failure(e.to_string())
+        }
+    }
+}
+
 /// Result of a subcommand.
 pub type CliResult = Result<(), CliError>;
 

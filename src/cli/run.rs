@@ -54,7 +54,7 @@ pub fn run(args: RunArgs) -> CliResult {
         daemon::zenoh::zenoh_config(&cfg.zenoh)
             .map_err(|e| CliError::input(format!("{}: {e}", f.display())))?;
     }
-    daemon::models::load_predictors(&cfg).map_err(CliError::input)?;
+    crate::config::load_predictors(&cfg).map_err(|e| CliError::input(e.to_string()))?;
     if args.check {
         println!(
             "{}: valid; machines {:?}; accept_unconfigured = {}",
@@ -75,6 +75,7 @@ pub fn run(args: RunArgs) -> CliResult {
         signals: true,
         stop: None,
         extra_transports: Vec::new(),
+        state_store: None,
     };
     rt.block_on(daemon::serve(cfg, opts))
         .map_err(CliError::failure)

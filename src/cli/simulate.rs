@@ -1,16 +1,15 @@
 //! `spiralwatch simulate`: a physically consistent trace from a machine config, its rotor
 //! model and a scenario file.
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 use serde_json::json;
 
-use super::{CliError, CliResult, load_model, print_json};
+use super::{CliError, CliResult, print_json};
+use crate::config::{Files, load_machine};
 use crate::io::payload::Encoding;
 use crate::io::trace::TraceWriter;
-use crate::monitor::config::MachineConfig;
 use crate::sim::{Scenario, simulate};
 
 /// Message encoding of the written trace.
@@ -42,31 +41,10 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Load a machine config and its rotor model (None when the machine has no model).
-pub fn load_machine(
-    path: &Path,
-) -> Result<(MachineConfig, Option<crate::model::RotorModel>), CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        CliError::input(format!(
-            "cannot read machine config '{}' ({e})",
-            path.display()
-        ))
-    })?;
-    let m = MachineConfig::from_toml_str(&text, &path.display().to_string())
-        .map_err(|e| CliError::input(e.to_string()))?;
-    let model = match &m.model {
-        Some(rel) => Some(load_model(
-            &path.parent().unwrap_or(Path::new(".")).join(rel),
-        )?),
-        None => None,
-    };
-    Ok((m, model))
-}
-
 /// Run `simulate`.
 pub fn run(a: Args) -> CliResult {
-    let (machine, model) = load_machine(&a.machine)?;
-    let model = model.ok_or_else(|| {
+    let machine = load_machine(Files::Disk, &a.machine).map_err(|e| CliError::input(e.to_string()))?;
+    let model = machine.model.ok_or_else(|| {
         CliError::input(format!(
             "machine config '{}' names no rotor model, which simulate needs",
             a.machine.display()
@@ -85,7 +63,7 @@ pub fn run(a: Args) -> CliResult {
         TraceEncoding::Json => Encoding::Json,
     };
     let mut w = TraceWriter::create(&a.out, enc).map_err(|e| CliError::failure(e.to_string()))?;
-    let summary = simulate(&machine, Arc::new(model), &scenario, |s| {
+    let summary = simulate(&machine.config, model, &scenario, |s| {
         w.write(&s).map_err(|e| e.to_string())
     })
     .map_err(CliError::input)?;

@@ -1,6 +1,7 @@
 //! The daemon (`spiralwatch run`): the shell that runs the Monitor online.
 //!
-//! - [`config`]: the daemon config file (machines, transports, state, recorder, logs).
+//! Its config file is read in [`crate::config`] (`replay` reads it too).
+//!
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
@@ -10,12 +11,9 @@
 //!   signals, reload, drain.
 //! - [`state`]: atomic persistence of the Monitor snapshot.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
-//! - [`models`]: rotor models as predictors.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
-pub mod config;
 pub mod logging;
-pub mod models;
 pub mod recorder;
 pub mod shell;
 pub mod state;
@@ -23,5 +21,5 @@ pub mod systemd;
 pub mod transport;
 pub mod zenoh;
 
-pub use config::{DaemonConfig, Overrides};
+pub use crate::config::{DaemonConfig, Overrides};
 pub use shell::{ServeOptions, serve};

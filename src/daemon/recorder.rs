@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 use tracing::{error, info, warn};
 
-use super::config::RecorderSettings;
+use crate::config::RecorderSettings;
 use super::transport::ShellCounters;
 use crate::io::trace::TraceWriter;
 use crate::monitor::event::Event;

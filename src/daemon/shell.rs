@@ -5,6 +5,11 @@
 //! ticks the Monitor's clock, persists state, publishes status and handles signals.
 //! Events fan out to the sinks through a broadcast ring that never blocks the Monitor.
 //!
+//! Nothing slow happens under the lock: state snapshots are taken there and written by
+//! the [`StateWriter`]'s thread; a live report copies the plot data there and renders
+//! the HTML outside; a reload reads and checks the new config and its models outside and
+//! takes the lock only to swap the Monitor. A slow disk therefore never stalls ingestion.
+//!
 //! Shutdown (SIGTERM/SIGINT or the caller's stop signal): sources stop and undeclare
 //! (what they are delivering still goes through the Monitor), the final events and
 //! status go out, the state is written, sinks finish, the recorder closes its file.
@@ -19,14 +24,15 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
-use super::config::{DaemonConfig, Overrides};
+use crate::config::{DaemonConfig, Overrides, load_predictors};
 use super::recorder::{RecordItem, Recorder};
 use super::transport::{
     Control, Inbound, InboundSink, Outbound, ShellCounters, Shutdown, StatusReport, Transport,
     TransportCtx,
 };
+use super::state::{DirStore, StateStore, StateWriter};
 use super::zenoh::ZenohTransport;
-use super::{logging, models, state, systemd};
+use super::{logging, state, systemd};
 use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};
@@ -44,6 +50,10 @@ pub struct ServeOptions {
     pub stop: Option<watch::Receiver<bool>>,
     /// Extra transports next to Zenoh (e.g. ROS 2), started the same way.
     pub extra_transports: Vec<Box<dyn Transport>>,
+    /// Where state snapshots are written instead of the config's state directory
+    /// (None: the state directory, if the config names one). The state is still read
+    /// from the state directory at start.
+    pub state_store: Option<Arc<dyn StateStore>>,
 }
 
 /// Bound on the machines whose latest stamp the shell tracks.
@@ -58,6 +68,8 @@ struct Core {
     out: broadcast::Sender<Outbound>,
     counters: Arc<ShellCounters>,
     recorder: Option<Recorder>,
+    /// Writes the state snapshots (None: no persistence).
+    state: Option<StateWriter>,
     events: Vec<Event>,
     /// Latest sample stamp per machine (acks without a stamp use it), ns.
     latest: BTreeMap<String, StampNs>,
@@ -315,22 +327,11 @@ impl Core {
         let _ = self.out.send(Outbound::Inputs(Arc::new(v)));
     }
 
-    /// Answers a transport's request.
-    fn control(&self, c: Control) {
-        match c {
-            Control::Status { reply } => {
-                let _ = reply.send(self.statuses());
-            }
-            Control::Report { reply } => {
-                let _ = reply.send(self.reports());
-            }
-        }
-    }
-
-    /// The live report page of every machine the Monitor knows: the history bins the
-    /// fit sees, the fitted spiral, the alert and danger limits, the recent level
-    /// changes and events.
-    fn reports(&self) -> Vec<(String, String)> {
+    /// What the live report of every machine the Monitor knows shows: the history bins
+    /// the fit sees, the fitted spiral, the alert and danger limits, the recent level
+    /// changes and events; (machine, data, page title). Copied under the lock; the
+    /// pages are rendered outside it ([`render_reports`]).
+    fn report_data(&self) -> Vec<(String, ReportData, String)> {
         self.monitor
             .statuses()
             .iter()
@@ -370,7 +371,7 @@ impl Core {
                     "spiralwatch live report: {name}, level {}",
                     st.level.as_str()
                 );
-                Some((name.to_string(), r.page(name, &title)?))
+                Some((name.to_string(), r, title))
             })
             .collect()
     }
@@ -395,49 +396,21 @@ impl Core {
         )
     }
 
+    /// Hands a snapshot of the Monitor to the state writer (the write happens on its
+    /// thread, after the lock is released); failures are counted and logged there.
     fn save(&mut self) {
-        let Some(dir) = self.cfg.state_dir.clone() else {
+        let Some(w) = &self.state else {
             return;
         };
-        match state::save(&dir, self.monitor.snapshot()) {
-            Ok(()) => {
-                ShellCounters::add(&self.counters.snapshots_written, 1);
-                self.dirty = false;
-            }
-            Err(e) => {
-                ShellCounters::add(&self.counters.snapshot_errors, 1);
-                error!("{e}");
-            }
-        }
+        w.submit(self.monitor.snapshot());
+        self.dirty = false;
         self.last_save = Instant::now();
     }
 
-    fn reload(&mut self, from: &Option<(PathBuf, Overrides)>) {
-        let Some((path, ov)) = from else {
-            info!("SIGHUP: running on the embedded default, nothing to reload");
-            return;
-        };
-        let new = match DaemonConfig::load(path, ov) {
-            Ok(c) => c,
-            Err(e) => {
-                error!("reload rejected: {e} The running configuration stays in force.");
-                return;
-            }
-        };
-        if let Err(e) = logging::check(&new.log_level) {
-            error!(
-                "reload rejected: {}: {e} The running configuration stays in force.",
-                path.display()
-            );
-            return;
-        }
-        let predictors = match models::load_predictors(&new) {
-            Ok(p) => p,
-            Err(e) => {
-                error!("reload rejected: {e} The running configuration stays in force.");
-                return;
-            }
-        };
+    /// Swaps in a configuration [`prepare_reload`] has read and checked: the Monitor is
+    /// rebuilt from its own snapshot under the new machines (CPU only, under the lock so
+    /// no sample falls between the snapshot and the swap).
+    fn apply_reload(&mut self, path: &std::path::Path, new: DaemonConfig, predictors: Predictors) {
         let snap = self.monitor.snapshot();
         match Monitor::restore(new.monitor.clone(), predictors, snap) {
             Ok(m) => self.monitor = m,
@@ -481,10 +454,70 @@ impl Core {
     }
 }
 
+/// The predictors of a configuration's machines, by machine id.
+type Predictors = std::collections::HashMap<String, Box<dyn crate::monitor::predict::Predictor>>;
+
+/// Reads and checks the config a SIGHUP asks for, with its models: file IO and model
+/// parsing, done outside the lock (on a blocking thread). None: nothing to reload, or
+/// rejected (logged; the running configuration stays).
+fn prepare_reload(
+    from: &Option<(PathBuf, Overrides)>,
+) -> Option<(PathBuf, DaemonConfig, Predictors)> {
+    let Some((path, ov)) = from else {
+        info!("SIGHUP: running on the embedded default, nothing to reload");
+        return None;
+    };
+    let new = match DaemonConfig::load(path, ov) {
+        Ok(c) => c,
+        Err(e) => {
+            error!("reload rejected: {e} The running configuration stays in force.");
+            return None;
+        }
+    };
+    if let Err(e) = logging::check(&new.log_level) {
+        error!(
+            "reload rejected: {}: {e} The running configuration stays in force.",
+            path.display()
+        );
+        return None;
+    }
+    let predictors = match load_predictors(&new) {
+        Ok(p) => p,
+        Err(e) => {
+            error!("reload rejected: {e} The running configuration stays in force.");
+            return None;
+        }
+    };
+    Some((path.clone(), new, predictors))
+}
+
+/// Renders the live report pages from what [`Core::report_data`] copied.
+fn render_reports(data: Vec<(String, ReportData, String)>) -> Vec<(String, String)> {
+    data.into_iter()
+        .filter_map(|(name, r, title)| Some((name.clone(), r.page(&name, &title)?)))
+        .collect()
+}
+
+/// Answers a transport's request: status under the lock (small JSON), the report's
+/// data copied under the lock and rendered on a blocking thread.
+fn control(shared: &Shared, c: Control) {
+    match c {
+        Control::Status { reply } => {
+            let _ = reply.send(shared.lock().statuses());
+        }
+        Control::Report { reply } => {
+            let data = shared.lock().report_data();
+            tokio::task::spawn_blocking(move || {
+                let _ = reply.send(render_reports(data));
+            });
+        }
+    }
+}
+
 /// Builds the Monitor: restored from the state directory when a usable snapshot is
 /// there, fresh otherwise (an unusable file is set aside, with one log line).
 fn start_monitor(cfg: &DaemonConfig) -> Result<Monitor, String> {
-    let predictors = models::load_predictors(cfg)?;
+    let predictors = load_predictors(cfg).map_err(|e| e.to_string())?;
     let Some(dir) = &cfg.state_dir else {
         return Ok(Monitor::new(cfg.monitor.clone(), predictors));
     };
@@ -507,7 +540,7 @@ fn start_monitor(cfg: &DaemonConfig) -> Result<Monitor, String> {
                 );
                 Ok(Monitor::new(
                     cfg.monitor.clone(),
-                    models::load_predictors(cfg)?,
+                    load_predictors(cfg).map_err(|e| e.to_string())?,
                 ))
             }
         },
@@ -536,6 +569,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         signals,
         mut stop,
         extra_transports,
+        state_store,
     } = opts;
     let counters = Arc::new(ShellCounters::default());
     let monitor = start_monitor(&cfg)?;
@@ -559,8 +593,15 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         .recorder
         .clone()
         .map(|r| Recorder::start(r, counters.clone()));
+    let store: Option<Arc<dyn StateStore>> = state_store.or_else(|| {
+        cfg.state_dir
+            .clone()
+            .map(|d| Arc::new(DirStore(d)) as Arc<dyn StateStore>)
+    });
+    let state = store.map(|s| StateWriter::start(s, counters.clone()));
     let core = Core {
         monitor,
+        state,
         out: out_tx.clone(),
         counters: counters.clone(),
         recorder,
@@ -665,8 +706,15 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             _ = sig(&mut sigterm) => { info!("SIGTERM: draining"); break; }
             _ = sig(&mut sigint) => { info!("SIGINT: draining"); break; }
             _ = recv_stop(&mut stop) => { info!("stop requested: draining"); break; }
-            _ = sig(&mut sighup) => shared.lock().reload(&reload_from),
-            Some(c) = ctl_rx.recv() => shared.lock().control(c),
+            _ = sig(&mut sighup) => {
+                let from = reload_from.clone();
+                if let Ok(Some((path, new, predictors))) =
+                    tokio::task::spawn_blocking(move || prepare_reload(&from)).await
+                {
+                    shared.lock().apply_reload(&path, new, predictors);
+                }
+            }
+            Some(c) = ctl_rx.recv() => control(&shared, c),
             _ = sources_rx.recv_async() => {
                 warn!("all sources have stopped");
                 break;
@@ -703,7 +751,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     loop {
         tokio::select! {
             _ = sources_rx.recv_async() => break,
-            Some(c) = ctl_rx.recv() => shared.lock().control(c),
+            Some(c) = ctl_rx.recv() => control(&shared, c),
             _ = tokio::time::sleep_until(deadline) => {
                 warn!("sources did not stop within {DRAIN_LIMIT:?}; leaving the rest unread");
                 break;
@@ -712,7 +760,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     }
     // A source that has not let go yet is refused from here on.
     shared.open.store(false, Ordering::SeqCst);
-    let (recorder, counters) = {
+    let (recorder, state, counters) = {
         let mut c = shared.lock();
         let reports = c.statuses();
         let _ = c.out.send(Outbound::Status(Arc::new(reports)));
@@ -721,8 +769,12 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         // (a straggling source may still hold the core itself).
         let (dead, _) = broadcast::channel(1);
         drop(std::mem::replace(&mut c.out, dead));
-        (c.recorder.take(), c.counters.clone())
+        (c.recorder.take(), c.state.take(), c.counters.clone())
     };
+    // The final snapshot is written before the daemon says it has stopped.
+    if let Some(w) = state {
+        let _ = tokio::task::spawn_blocking(move || w.finish()).await;
+    }
     drop(out_tx);
     for t in tasks {
         if tokio::time::timeout(DRAIN_LIMIT, t).await.is_err() {

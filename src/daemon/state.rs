@@ -3,10 +3,20 @@
 //! so a crash at any instant leaves either the previous or the new state, never half.
 //! CBOR rather than JSON because it keeps every f64 bit-for-bit: a restarted daemon
 //! must continue exactly where the killed one stopped.
+//!
+//! The shell never writes under the Monitor's lock: it takes a snapshot there and hands
+//! it to a [`StateWriter`], whose own thread serialises it and writes it through a
+//! [`StateStore`] (the state directory, or what a test injects), the newest snapshot
+//! first (a snapshot superseded while a write is in progress is skipped: only the
+//! latest state matters).
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+
+use super::transport::ShellCounters;
 
 use serde::{Deserialize, Serialize};
 
@@ -89,4 +99,119 @@ pub fn set_aside(dir: &Path) -> Option<PathBuf> {
     let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
     let to = dir.join(format!("{STATE_FILE}.rejected-{stamp}"));
     fs::rename(&path, &to).ok().map(|_| to)
+}
+
+/// Where snapshots go. The daemon writes to its state directory ([`DirStore`]); a test
+/// may inject a store that is slow or fails, to show that ingestion does not wait.
+pub trait StateStore: Send + Sync {
+    /// Persists the snapshot durably. Err: one sentence naming what failed.
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), String>;
+}
+
+/// The state directory: [`save`] into it.
+#[derive(Debug, Clone)]
+pub struct DirStore(pub PathBuf);
+
+impl StateStore for DirStore {
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), String> {
+        save(&self.0, snap)
+    }
+}
+
+#[derive(Default)]
+struct Slot {
+    /// The newest snapshot not yet taken by the writer thread.
+    next: Option<MonitorSnapshot>,
+    /// Snapshots submitted, and how many of them are written (or superseded).
+    submitted: u64,
+    done: u64,
+    closed: bool,
+}
+
+/// Writes snapshots on a thread of its own, newest first (see the module docs).
+pub struct StateWriter {
+    slot: Arc<(Mutex<Slot>, Condvar)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl StateWriter {
+    /// Starts the writer thread; `counters` count written and failed snapshots.
+    pub fn start(store: Arc<dyn StateStore>, counters: Arc<ShellCounters>) -> StateWriter {
+        let slot = Arc::new((Mutex::new(Slot::default()), Condvar::new()));
+        let s = slot.clone();
+        let thread = std::thread::Builder::new()
+            .name("spiralwatch-state".into())
+            .spawn(move || {
+                let (m, cv) = &*s;
+                loop {
+                    let (snap, upto) = {
+                        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+                        while g.next.is_none() && !g.closed {
+                            g = cv.wait(g).unwrap_or_else(|p| p.into_inner());
+                        }
+                        match g.next.take() {
+                            Some(snap) => (snap, g.submitted),
+                            None => return,
+                        }
+                    };
+                    match store.save(snap) {
+                        Ok(()) => ShellCounters::add(&counters.snapshots_written, 1),
+                        Err(e) => {
+                            ShellCounters::add(&counters.snapshot_errors, 1);
+                            tracing::error!("{e}");
+                        }
+                    }
+                    let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+                    g.done = upto;
+                    cv.notify_all();
+                }
+            })
+            .expect("the state writer thread starts");
+        StateWriter {
+            slot,
+            thread: Some(thread),
+        }
+    }
+
+    /// Queues `snap` for writing, replacing a queued older one; returns at once.
+    pub fn submit(&self, snap: MonitorSnapshot) {
+        let (m, cv) = &*self.slot;
+        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+        g.next = Some(snap);
+        g.submitted += 1;
+        cv.notify_all();
+    }
+
+    /// Blocks until everything submitted so far is written (or has failed, counted).
+    pub fn flush(&self) {
+        let (m, cv) = &*self.slot;
+        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+        let want = g.submitted;
+        while g.done < want {
+            g = cv.wait(g).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+
+    /// Writes what is queued, then stops the thread.
+    pub fn finish(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        {
+            let (m, cv) = &*self.slot;
+            let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+            g.closed = true;
+            cv.notify_all();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for StateWriter {
+    fn drop(&mut self) {
+        self.close();
+    }
 }

@@ -52,16 +52,6 @@ impl fmt::Display for TraceError {
 
 impl std::error::Error for TraceError {}
 
-impl From<TraceError> for crate::cli::CliError {
-    fn from(e: TraceError) -> Self {
-        if e.bad_input {
-            crate::cli::CliError::input(e.to_string())
-        } else {
-            crate::cli::CliError::failure(e.to_string())
-        }
-    }
-}
-
 /// A message of an input channel that did not give a valid sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rejected {

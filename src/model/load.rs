@@ -424,12 +424,24 @@ fn csv_table(ctx: &Ctx, field: &str, name: &str) -> Result<CoefficientTable, Mod
             format!("cannot read bearing table '{}' ({e})", path.display()),
         )
     })?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let header: Vec<String> = match lines.next() {
-        Some((_, h)) => h.split(',').map(|s| s.trim().to_string()).collect(),
+    // Comment lines start with '#'; blank lines are skipped; cells are trimmed.
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = rdr
+        .records()
+        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())));
+    let bad_csv = |e: csv::Error| {
+        ctx.err(
+            field,
+            format!("bearing table '{}' is not valid CSV ({e})", path.display()),
+        )
+    };
+    let header: Vec<String> = match records.next() {
+        Some(h) => h.map_err(bad_csv)?.iter().map(str::to_string).collect(),
         None => {
             return Err(ctx.err(
                 field,
@@ -453,23 +465,23 @@ fn csv_table(ctx: &Ctx, field: &str, name: &str) -> Result<CoefficientTable, Mod
         ));
     }
     let mut rows: Vec<[f64; 10]> = Vec::new();
-    for (ln, l) in lines {
-        let cells: Vec<&str> = l.split(',').collect();
-        if cells.len() != 10 {
+    for rec in records {
+        let rec = rec.map_err(bad_csv)?;
+        let ln = rec.position().map_or(0, |p| p.line());
+        if rec.len() != 10 {
             return Err(ctx.err(
                 field,
                 format!(
                     "bearing table '{}' line {}: expected 10 columns, found {}",
                     path.display(),
-                    ln + 1,
-                    cells.len()
+                    ln,
+                    rec.len()
                 ),
             ));
         }
         let mut r = [0.0; 10];
-        for (k, c) in cells.iter().enumerate() {
+        for (k, c) in rec.iter().enumerate() {
             r[k] = c
-                .trim()
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
@@ -479,9 +491,9 @@ fn csv_table(ctx: &Ctx, field: &str, name: &str) -> Result<CoefficientTable, Mod
                         format!(
                             "bearing table '{}' line {}: column '{}' is not a number ('{}')",
                             path.display(),
-                            ln + 1,
+                            ln,
                             want[k],
-                            c.trim()
+                            c
                         ),
                     )
                 })?;

@@ -1,5 +1,6 @@
-//! Minimal SVG writing: a document buffer, escaping, nice axis ticks. Hand-written so
-//! the pictures are small, deterministic (fixed number formatting) and dependency-free.
+//! The one SVG writer (the report's plots and the stability chart): a document buffer,
+//! escaping, nice axis ticks. Hand-written so the pictures are small, deterministic
+//! (fixed number formatting) and dependency-free.
 
 use std::fmt::Write;
 
@@ -68,6 +69,14 @@ impl Svg {
             let _ = write!(self.buf, "{x:.1},{y:.1} ");
         }
         let _ = write!(self.buf, "\" fill=\"none\" {style}/>");
+    }
+
+    /// A path with the SVG path data `d`; nothing when `d` is empty.
+    pub fn path(&mut self, d: &str, style: &str) {
+        if d.trim().is_empty() {
+            return;
+        }
+        let _ = write!(self.buf, r#"<path d="{}" {style}/>"#, d.trim_end());
     }
 
     /// A circle.

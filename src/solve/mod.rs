@@ -3,7 +3,6 @@
 
 pub mod blocklu;
 pub mod chart;
-pub mod chart_svg;
 pub mod dense;
 pub mod estimate;
 pub mod modes;

@@ -1,12 +1,13 @@
 //! The stability chart as an SVG picture in the style of the paper's Fig. 10/11:
 //! threshold against speed, the unstable region shaded, first-order curve dashed,
 //! operating points marked. Logarithmic ordinate, because thresholds shoot up near
-//! critical speeds.
+//! critical speeds. Drawn with the report's SVG writer ([`super::svg`]).
 
 use std::fmt::Write;
 
-use super::chart::Threshold;
+use super::svg::{Svg, nice_step, tick_label};
 use crate::sample::rad_s_to_rpm;
+use crate::solve::chart::Threshold;
 
 /// An operating point to mark: speed (rpm), the law's parameter over q, a label.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,7 +20,7 @@ pub struct Marker {
     pub label: String,
 }
 
-/// Render the chart. `param_unit` is e.g. `"p/q [s]"`.
+/// Renders the chart (860 x 520 px). `param_label` names the ordinate, e.g. `"p/q [s]"`.
 pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[Marker]) -> String {
     let (w, h) = (860.0, 520.0);
     let (left, right, top, bottom) = (90.0, 30.0, 50.0, 60.0);
@@ -56,16 +57,8 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
     );
     let xs = |rpm: f64| left + (rpm - x0) / (x1 - x0) * pw;
     let ys = |v: f64| top + ph - (v.log10() - ly0) / (ly1 - ly0) * ph;
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="13">
-<rect width="100%" height="100%" fill="white"/>
-<text x="{}" y="28" text-anchor="middle" font-size="16">{}</text>
-"##,
-        w / 2.0,
-        escape(title)
-    );
+    let mut s = Svg::new(w, h);
+    s.text(w / 2.0, 28.0, "middle", r#"font-size="16""#, title);
     // Unstable region: above the exact threshold, column by column.
     for i in 0..points.len() {
         let Some(v) = points[i].exact else { continue };
@@ -80,54 +73,45 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
             0.5 * (xs(speeds[i]) + xs(speeds[i + 1]))
         };
         let y = ys(v).clamp(top, top + ph);
-        let _ = writeln!(
-            s,
-            r##"<rect x="{xa:.2}" y="{top}" width="{:.2}" height="{:.2}" fill="#f4b6b6" stroke="none"/>"##,
+        s.rect(
+            xa,
+            top,
             (xb - xa).max(0.5),
-            y - top
+            y - top,
+            r##"fill="#f4b6b6" stroke="none""##,
         );
     }
     // Grid and axes.
-    let _ = writeln!(
-        s,
-        r##"<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"##
-    );
+    s.rect(left, top, pw, ph, r#"fill="none" stroke="black""#);
     for d in (ly0 as i32)..=(ly1 as i32) {
         let y = ys(10f64.powi(d));
-        let _ = writeln!(
-            s,
-            r##"<line x1="{left}" y1="{y:.2}" x2="{}" y2="{y:.2}" stroke="#cccccc"/><text x="{}" y="{:.2}" text-anchor="end">1e{d}</text>"##,
-            left + pw,
-            left - 6.0,
-            y + 4.0
-        );
+        s.line(left, y, left + pw, y, r##"stroke="#cccccc""##);
+        s.text(left - 6.0, y + 4.0, "end", "", &format!("1e{d}"));
     }
-    let step = nice_step((x1 - x0) / 8.0);
+    let step = nice_step(x1 - x0, 8.0);
     let mut t = (x0 / step).ceil() * step;
     while t <= x1 + 1e-9 {
         let x = xs(t);
-        let _ = writeln!(
-            s,
-            r##"<line x1="{x:.2}" y1="{top}" x2="{x:.2}" y2="{}" stroke="#cccccc"/><text x="{x:.2}" y="{}" text-anchor="middle">{t:.0}</text>"##,
-            top + ph,
-            top + ph + 18.0
-        );
+        s.line(x, top, x, top + ph, r##"stroke="#cccccc""##);
+        s.text(x, top + ph + 18.0, "middle", "", &tick_label(t, step));
         t += step;
     }
-    let _ = writeln!(
-        s,
-        r##"<text x="{}" y="{}" text-anchor="middle">shaft speed n [rpm]</text>"##,
+    s.text(
         left + pw / 2.0,
-        h - 18.0
+        h - 18.0,
+        "middle",
+        "",
+        "shaft speed n [rpm]",
     );
-    let _ = writeln!(
-        s,
-        r##"<text x="22" y="{}" text-anchor="middle" transform="rotate(-90 22 {})">stability threshold {}</text>"##,
+    s.text(
+        22.0,
         top + ph / 2.0,
-        top + ph / 2.0,
-        escape(param_label)
+        "middle",
+        &format!(r#"transform="rotate(-90 22 {:.1})""#, top + ph / 2.0),
+        &format!("stability threshold {param_label}"),
     );
-    // Curves.
+    // Curves: the exact threshold solid, the first-order one dashed; a gap where the
+    // threshold is undefined.
     for (pick, style) in [
         (0, r##"stroke="#b00000" stroke-width="2" fill="none""##),
         (
@@ -153,67 +137,69 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
                 _ => pen = false,
             }
         }
-        if !d.is_empty() {
-            let _ = writeln!(s, r##"<path d="{d}" {style}/>"##);
-        }
+        s.path(&d, style);
     }
     for m in markers {
         let (x, y) = (xs(m.speed_rpm), ys(m.value).clamp(top, top + ph));
-        let _ = writeln!(
-            s,
-            r##"<circle cx="{x:.2}" cy="{y:.2}" r="5" fill="black"/><text x="{:.2}" y="{:.2}">{}</text>"##,
-            x + 8.0,
-            y - 6.0,
-            escape(&m.label)
-        );
+        s.circle(x, y, 5.0, r#"fill="black""#);
+        s.text(x + 8.0, y - 6.0, "start", "", &m.label);
     }
     // Legend.
     let lx = left + 12.0;
-    let _ = writeln!(
-        s,
-        r##"<rect x="{}" y="{}" width="250" height="58" fill="white" fill-opacity="0.85" stroke="#888888"/>"##,
+    s.rect(
         lx - 6.0,
-        top + 4.0
+        top + 4.0,
+        250.0,
+        58.0,
+        r##"fill="white" fill-opacity="0.85" stroke="#888888""##,
     );
-    let _ = writeln!(
-        s,
-        r##"<rect x="{lx}" y="{}" width="14" height="10" fill="#f4b6b6"/><text x="{}" y="{}">increasing spiral (unstable)</text>
-<line x1="{lx}" y1="{}" x2="{}" y2="{}" stroke="#b00000" stroke-width="2"/><text x="{}" y="{}">exact threshold (alpha = 0)</text>
-<line x1="{lx}" y1="{}" x2="{}" y2="{}" stroke="#0040a0" stroke-dasharray="6 4"/><text x="{}" y="{}">first order 1/(Omega Re h)</text>"##,
-        top + 10.0,
-        lx + 20.0,
-        top + 19.0,
+    s.rect(lx, top + 10.0, 14.0, 10.0, r##"fill="#f4b6b6""##);
+    s.text(lx + 20.0, top + 19.0, "start", "", "increasing spiral (unstable)");
+    s.line(
+        lx,
         top + 32.0,
         lx + 14.0,
         top + 32.0,
-        lx + 20.0,
-        top + 36.0,
+        r##"stroke="#b00000" stroke-width="2""##,
+    );
+    s.text(lx + 20.0, top + 36.0, "start", "", "exact threshold (alpha = 0)");
+    s.line(
+        lx,
         top + 50.0,
         lx + 14.0,
         top + 50.0,
-        lx + 20.0,
-        top + 54.0,
+        r##"stroke="#0040a0" stroke-dasharray="6 4""##,
     );
-    s.push_str("</svg>\n");
-    s
+    s.text(lx + 20.0, top + 54.0, "start", "", "first order 1/(Omega Re h)");
+    s.finish()
 }
 
-fn nice_step(raw: f64) -> f64 {
-    let mag = 10f64.powf(raw.max(1e-9).log10().floor());
-    let f = raw / mag;
-    mag * if f < 1.5 {
-        1.0
-    } else if f < 3.5 {
-        2.0
-    } else if f < 7.5 {
-        5.0
-    } else {
-        10.0
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chart_escapes_text_and_draws_both_curves() {
+        let points: Vec<Threshold> = (1..=5)
+            .map(|k| Threshold {
+                speed_rad_s: 100.0 * k as f64,
+                exact: Some(1e-3 * k as f64),
+                first_order: Some(1.2e-3 * k as f64),
+                spiral_rate_rad_s: None,
+            })
+            .collect();
+        let svg = render(
+            "a <b> & c",
+            "p/q [s]",
+            &points,
+            &[Marker {
+                speed_rpm: 3000.0,
+                value: 2e-3,
+                label: "B8 <now>".into(),
+            }],
+        );
+        assert!(svg.contains("a &lt;b&gt; &amp; c") && svg.contains("B8 &lt;now&gt;"));
+        assert_eq!(svg.matches("<path ").count(), 2, "{svg}");
+        assert!(svg.starts_with("<svg ") && svg.ends_with("</svg>\n"));
     }
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }

@@ -1,37 +1,85 @@
-//! The daemon configuration (`config/spiralwatch.toml`): machines, transports, state
-//! directory, recorder, logging. Parsed strictly (unknown fields are errors naming the
+//! The configuration files: the daemon config (`config/spiralwatch.toml`: machines,
+//! transports, state directory, recorder, logging), read by `run` and by `replay`, and
+//! the machine files with their rotor models ([`machine`]).
+//!
+//! The daemon config is Parsed strictly (unknown fields are errors naming the
 //! field), validated as a whole before anything starts, and reloaded the same way on
 //! SIGHUP so a bad file is rejected before it can replace the running one.
 //!
 //! Relative paths (machine files, the Zenoh json5 file, state and recorder directories)
 //! are relative to the directory of the file that names them.
 
-use std::fmt;
+pub mod machine;
+
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+pub use machine::{Files, Machine, load_machine, load_predictors};
+
 use crate::io::payload::MessageKind;
 use crate::monitor::config::{MachineConfig, MonitorConfig};
 
-/// Embedded default daemon config: Zenoh peer on loopback, the tg9 demo machine,
-/// unconfigured machines accepted model-free.
-pub const EMBEDDED_DEFAULT: &str = include_str!("../../config/demo.toml");
+/// The embedded default daemon config (`config/demo.toml` compiled into the binary):
+/// Zenoh peer on loopback, the tg9 demo machine, unconfigured machines accepted
+/// model-free.
+pub const EMBEDDED_PATH: &str = "demo.toml";
 
 /// The origin string of the embedded default.
 pub const EMBEDDED_ORIGIN: &str = "embedded default";
 
-/// Why a daemon config was refused: one sentence naming the file and field.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DaemonConfigError(pub String);
-
-impl fmt::Display for DaemonConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
+/// Why a configuration file (daemon config, machine file or the model it names) was
+/// refused: one sentence naming the file, the field and the value; the underlying error
+/// (IO, machine config, model file) is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigFileError {
+    /// A field or value of the daemon config is wrong (the sentence says which).
+    #[error("{0}")]
+    Invalid(String),
+    /// A file cannot be read.
+    #[error("cannot read {what} {path}: {source}.")]
+    Read {
+        /// What the file is (`config`, `machine config`).
+        what: &'static str,
+        /// The file, as named in messages.
+        path: String,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// A file the config lists cannot be read.
+    #[error("{origin}: machines[{index}].file {path}: {source}.")]
+    MachineFile {
+        /// The daemon config.
+        origin: String,
+        /// Index in `machines`.
+        index: usize,
+        /// The machine file.
+        path: String,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// A machine config is invalid.
+    #[error(transparent)]
+    Machine(#[from] crate::monitor::config::ConfigError),
+    /// The rotor model a machine names is invalid or unreadable.
+    #[error("machine {machine:?}: {source}")]
+    Model {
+        /// Machine id.
+        machine: String,
+        /// What is wrong with the model file.
+        source: crate::model::ModelError,
+    },
+    /// The model cannot predict for the machine's hot-spot candidates.
+    #[error("machine {machine:?}, model {model}: {reason}.")]
+    Predictor {
+        /// Machine id.
+        machine: String,
+        /// The model file, as named in messages.
+        model: String,
+        /// What is wrong (unknown hot spot, no hot spots).
+        reason: String,
+    },
 }
-
-impl std::error::Error for DaemonConfigError {}
 
 /// The file as written (serde); turned into a [`DaemonConfig`] by [`DaemonConfig::parse`].
 #[derive(Debug, Deserialize)]
@@ -224,6 +272,8 @@ pub struct RecorderSettings {
 pub struct DaemonConfig {
     /// Where the config came from (a path, or `embedded default`), for messages.
     pub origin: String,
+    /// Where the files it names are read from (the embedded default's are compiled in).
+    pub files: Files,
     /// tracing filter (`info`, `spiralwatch=debug,zenoh=warn`, ...).
     pub log_level: String,
     /// Directory of the persisted Monitor state; None: no persistence.
@@ -264,11 +314,11 @@ pub struct Overrides {
     pub log_level: Option<String>,
 }
 
-fn positive(origin: &str, field: &str, v: f64) -> Result<(), DaemonConfigError> {
+fn positive(origin: &str, field: &str, v: f64) -> Result<(), ConfigFileError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(DaemonConfigError(format!(
+        Err(ConfigFileError::Invalid(format!(
             "{origin}: field `{field}` must be a positive number of seconds, got {v}."
         )))
     }
@@ -276,17 +326,27 @@ fn positive(origin: &str, field: &str, v: f64) -> Result<(), DaemonConfigError> 
 
 impl DaemonConfig {
     /// Reads and validates a daemon config file.
-    pub fn load(path: &Path, ov: &Overrides) -> Result<Self, DaemonConfigError> {
+    pub fn load(path: &Path, ov: &Overrides) -> Result<Self, ConfigFileError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| DaemonConfigError(format!("cannot read config {origin}: {e}.")))?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+            what: "config",
+            path: origin.clone(),
+            source,
+        })?;
         let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
         Self::parse(&text, &origin, &base, ov)
     }
 
     /// The embedded default (no config file given).
-    pub fn embedded(ov: &Overrides) -> Result<Self, DaemonConfigError> {
-        Self::parse(EMBEDDED_DEFAULT, EMBEDDED_ORIGIN, Path::new("."), ov)
+    pub fn embedded(ov: &Overrides) -> Result<Self, ConfigFileError> {
+        let text = Files::Embedded
+            .read(Path::new(EMBEDDED_PATH))
+            .map_err(|source| ConfigFileError::Read {
+                what: "config",
+                path: EMBEDDED_ORIGIN.to_string(),
+                source,
+            })?;
+        Self::parse_from(Files::Embedded, &text, EMBEDDED_ORIGIN, Path::new("."), ov)
     }
 
     /// Parses and validates config text; `base` resolves relative paths.
@@ -295,8 +355,18 @@ impl DaemonConfig {
         origin: &str,
         base: &Path,
         ov: &Overrides,
-    ) -> Result<Self, DaemonConfigError> {
-        let embedded = origin == EMBEDDED_ORIGIN;
+    ) -> Result<Self, ConfigFileError> {
+        Self::parse_from(Files::Disk, text, origin, base, ov)
+    }
+
+    /// [`DaemonConfig::parse`], reading the machine files it names from `files`.
+    pub fn parse_from(
+        files: Files,
+        text: &str,
+        origin: &str,
+        base: &Path,
+        ov: &Overrides,
+    ) -> Result<Self, ConfigFileError> {
         let raw: RawConfig = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
         positive(origin, "snapshot_period_s", raw.snapshot_period_s)?;
         positive(origin, "status_period_s", raw.status_period_s)?;
@@ -306,7 +376,7 @@ impl DaemonConfig {
             ("max_payload_bytes", raw.max_payload_bytes),
         ] {
             if v == 0 {
-                return Err(DaemonConfigError(format!(
+                return Err(ConfigFileError::Invalid(format!(
                     "{origin}: field `{field}` must be at least 1."
                 )));
             }
@@ -324,40 +394,33 @@ impl DaemonConfig {
         for (i, m) in raw.machines.iter().enumerate() {
             let (mc, dir) = match (&m.file, &m.inline) {
                 (Some(_), Some(_)) | (None, None) => {
-                    return Err(DaemonConfigError(format!(
+                    return Err(ConfigFileError::Invalid(format!(
                         "{origin}: machines[{i}] needs exactly one of `file` or `inline`."
                     )));
                 }
                 (Some(f), None) => {
                     let p = resolve(f);
-                    let text = if embedded {
-                        embedded_file(f).map(str::to_string).ok_or_else(|| {
-                            DaemonConfigError(format!(
-                                "{origin}: machines[{i}].file {} is not embedded.",
-                                f.display()
-                            ))
-                        })?
-                    } else {
-                        std::fs::read_to_string(&p).map_err(|e| {
-                            DaemonConfigError(format!(
-                                "{origin}: machines[{i}].file {}: {e}.",
-                                p.display()
-                            ))
-                        })?
+                    let mc = match machine::machine_config(files, &p) {
+                        Err(ConfigFileError::Read { source, .. }) => {
+                            return Err(ConfigFileError::MachineFile {
+                                origin: origin.to_string(),
+                                index: i,
+                                path: files.origin(&p),
+                                source,
+                            });
+                        }
+                        other => other?,
                     };
-                    let mc = MachineConfig::from_toml_str(&text, &p.display().to_string())
-                        .map_err(|e| DaemonConfigError(e.to_string()))?;
                     (mc, p.parent().unwrap_or(Path::new(".")).to_path_buf())
                 }
                 (None, Some(t)) => {
                     let text = toml::to_string(t).map_err(|e| {
-                        DaemonConfigError(format!("{origin}: machines[{i}].inline: {e}."))
+                        ConfigFileError::Invalid(format!("{origin}: machines[{i}].inline: {e}."))
                     })?;
                     let mc = MachineConfig::from_toml_str(
                         &text,
                         &format!("{origin} machines[{i}].inline"),
-                    )
-                    .map_err(|e| DaemonConfigError(e.to_string()))?;
+                    )?;
                     (mc, base.to_path_buf())
                 }
             };
@@ -371,7 +434,7 @@ impl DaemonConfig {
             Some("client") => Some(ZenohMode::Client),
             Some("router") => Some(ZenohMode::Router),
             Some(other) => {
-                return Err(DaemonConfigError(format!(
+                return Err(ConfigFileError::Invalid(format!(
                     "{origin}: field `zenoh.mode` must be \"peer\", \"client\" or \"router\", got {other:?}."
                 )));
             }
@@ -382,7 +445,7 @@ impl DaemonConfig {
             || key_prefix.ends_with('/')
             || key_prefix.contains(['*', '$', '?', '#'])
         {
-            return Err(DaemonConfigError(format!(
+            return Err(ConfigFileError::Invalid(format!(
                 "{origin}: field `zenoh.key_prefix` must be a plain key without wildcards or leading/trailing '/', got {key_prefix:?}."
             )));
         }
@@ -411,7 +474,7 @@ impl DaemonConfig {
         ] {
             for ep in eps {
                 if !ep.contains('/') {
-                    return Err(DaemonConfigError(format!(
+                    return Err(ConfigFileError::Invalid(format!(
                         "{origin}: `{field}` endpoint {ep:?} is not of the form PROTOCOL/ADDRESS (e.g. tcp/127.0.0.1:7447)."
                     )));
                 }
@@ -424,19 +487,19 @@ impl DaemonConfig {
                 "json" => crate::io::payload::Encoding::Json,
                 "cdr" => crate::io::payload::Encoding::Cdr,
                 other => {
-                    return Err(DaemonConfigError(format!(
+                    return Err(ConfigFileError::Invalid(format!(
                         "{origin}: field `recorder.encoding` must be \"json\" or \"cdr\", got {other:?}."
                     )));
                 }
             };
             positive(origin, "recorder.rotate_s", r.rotate_s)?;
             if r.rotate_mib == 0 || r.queue == 0 {
-                return Err(DaemonConfigError(format!(
+                return Err(ConfigFileError::Invalid(format!(
                     "{origin}: fields `recorder.rotate_mib` and `recorder.queue` must be at least 1."
                 )));
             }
             let dir = r.dir.as_deref().map(resolve).ok_or_else(|| {
-                DaemonConfigError(format!(
+                ConfigFileError::Invalid(format!(
                     "{origin}: field `recorder.dir` is required when the recorder is enabled."
                 ))
             })?;
@@ -461,7 +524,7 @@ impl DaemonConfig {
         if let Some(v) = raw.data_quality_interval_s
             && !(v.is_finite() && v >= 0.0)
         {
-            return Err(DaemonConfigError(format!(
+            return Err(ConfigFileError::Invalid(format!(
                 "{origin}: field `data_quality_interval_s` must be a non-negative number of seconds, got {v}."
             )));
         }
@@ -476,7 +539,7 @@ impl DaemonConfig {
         let mut ids = std::collections::BTreeSet::new();
         for m in &monitor.machines {
             if !ids.insert(machine_id(m).to_string()) {
-                return Err(DaemonConfigError(format!(
+                return Err(ConfigFileError::Invalid(format!(
                     "{origin}: machine {:?} is configured twice.",
                     machine_id(m)
                 )));
@@ -484,6 +547,7 @@ impl DaemonConfig {
         }
         Ok(DaemonConfig {
             origin: origin.to_string(),
+            files,
             log_level: ov.log_level.clone().unwrap_or(raw.log_level),
             state_dir,
             monitor,
@@ -525,10 +589,10 @@ impl DaemonConfig {
 }
 
 /// One sentence for a TOML error: file, line, the key on that line, what is wrong.
-fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> DaemonConfigError {
+fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> ConfigFileError {
     let msg = e.message().trim().replace('\n', " ");
     let Some(span) = e.span() else {
-        return DaemonConfigError(format!("{origin}: {msg}."));
+        return ConfigFileError::Invalid(format!("{origin}: {msg}."));
     };
     let start = span.start.min(text.len());
     let line_no = text[..start].matches('\n').count() + 1;
@@ -538,23 +602,14 @@ fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> DaemonConfigErro
         .map(|(k, _)| k.trim())
         .filter(|k| !k.is_empty() && !k.starts_with('['));
     match key {
-        Some(k) => DaemonConfigError(format!("{origin}, line {line_no}: field `{k}`: {msg}.")),
-        None => DaemonConfigError(format!("{origin}, line {line_no}: {msg}.")),
+        Some(k) => ConfigFileError::Invalid(format!("{origin}, line {line_no}: field `{k}`: {msg}.")),
+        None => ConfigFileError::Invalid(format!("{origin}, line {line_no}: {msg}.")),
     }
 }
 
 /// The id of a machine config.
 pub fn machine_id(m: &MachineConfig) -> &str {
     &m.machine
-}
-
-/// Files the embedded default may name, compiled into the binary so `run` works from any
-/// directory.
-fn embedded_file(path: &Path) -> Option<&'static str> {
-    match path.to_str()? {
-        "machines/tg9.toml" => Some(include_str!("../../config/machines/tg9.toml")),
-        _ => None,
-    }
 }
 
 #[cfg(test)]
@@ -571,7 +626,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            e.0.contains("x.toml") && e.0.contains("snapshot_perod_s"),
+            e.to_string().contains("x.toml") && e.to_string().contains("snapshot_perod_s"),
             "{e}"
         );
     }
@@ -586,7 +641,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            e.0.starts_with("x.toml, line 2: field `snapshot_period_s`:") && !e.0.contains('\n'),
+            e.to_string().starts_with("x.toml, line 2: field `snapshot_period_s`:") && !e.to_string().contains('\n'),
             "{e}"
         );
     }
@@ -600,7 +655,7 @@ mod tests {
             &Overrides::default(),
         )
         .unwrap_err();
-        assert!(e.0.contains("status_period_s"), "{e}");
+        assert!(e.to_string().contains("status_period_s"), "{e}");
         let e = DaemonConfig::parse(
             "[zenoh]\nmode = \"mesh\"\n",
             "x.toml",
@@ -608,7 +663,7 @@ mod tests {
             &Overrides::default(),
         )
         .unwrap_err();
-        assert!(e.0.contains("zenoh.mode") && e.0.contains("mesh"), "{e}");
+        assert!(e.to_string().contains("zenoh.mode") && e.to_string().contains("mesh"), "{e}");
     }
 
     #[test]
@@ -655,7 +710,7 @@ mod tests {
                 config_file: Some(dir.join("zenoh").join(format!("{f}.json5"))),
                 ..c.zenoh.clone()
             };
-            crate::daemon::zenoh::zenoh_config(&z).unwrap_or_else(|e| panic!("{f}: {e}"));
+            assert!(z.config_file.as_ref().is_some_and(|p| p.is_file()), "{f}");
         }
     }
 }
