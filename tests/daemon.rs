@@ -948,7 +948,10 @@ struct GatedStore {
 }
 
 impl spiralwatch::daemon::state::StateStore for GatedStore {
-    fn save(&self, _snap: spiralwatch::monitor::MonitorSnapshot) -> Result<(), String> {
+    fn save(
+        &self,
+        _snap: spiralwatch::monitor::MonitorSnapshot,
+    ) -> Result<(), spiralwatch::daemon::state::StateError> {
         self.entered
             .fetch_add(1, std::sync::atomic::Ordering::SeqCst);
         let mut open = self.open.lock().unwrap();

@@ -103,7 +103,7 @@ pub fn run(args: PlayArgs) -> CliResult {
 async fn play(mut reader: TraceReader, rate: Rate, enc: Encoding, args: &PlayArgs) -> CliResult {
     let session = crate::daemon::zenoh::client_session(&args.connect, &[])
         .await
-        .map_err(CliError::failure)?;
+        .map_err(|e| CliError::failure(e.to_string()))?;
     let zenc = match enc {
         Encoding::Json => ZEncoding::APPLICATION_JSON,
         Encoding::Cdr => ZEncoding::APPLICATION_CDR,

@@ -145,7 +145,7 @@ fn query(
     let got = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
-            .map_err(CliError::failure)?;
+            .map_err(|e| CliError::failure(e.to_string()))?;
         let got = get(&session, &key, timeout, first_only).await;
         let _ = session.close().await;
         got
@@ -211,7 +211,7 @@ pub fn run_ack(args: AckArgs) -> CliResult {
     let message = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
-            .map_err(CliError::failure)?;
+            .map_err(|e| CliError::failure(e.to_string()))?;
         let result = async {
             let st = status(get(&session, &status_key, timeout, true).await?)?;
             let level = st["level"].as_str().unwrap_or("?").to_string();

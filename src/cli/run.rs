@@ -64,7 +64,7 @@ pub fn run(args: RunArgs) -> CliResult {
         );
         return Ok(());
     }
-    daemon::logging::init(&cfg.log_level).map_err(CliError::input)?;
+    daemon::logging::init(&cfg.log_level).map_err(|e| CliError::input(e.to_string()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("spiralwatch")

@@ -13,18 +13,36 @@ type Handle = reload::Handle<EnvFilter, tracing_subscriber::Registry>;
 
 static HANDLE: OnceLock<Handle> = OnceLock::new();
 
-fn filter(level: &str) -> Result<EnvFilter, String> {
-    EnvFilter::try_new(level)
-        .map_err(|e| format!("log_level {level:?} is not a valid filter: {e}."))
+/// Why a log filter was refused: one sentence naming the filter.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The filter does not parse.
+    #[error("log_level {level:?} is not a valid filter: {source}.")]
+    Filter {
+        /// The filter as given.
+        level: String,
+        /// The parser's error.
+        source: tracing_subscriber::filter::ParseError,
+    },
+    /// The running subscriber refused the new filter.
+    #[error("the log filter cannot be replaced: {0}")]
+    Reload(#[from] reload::Error),
+}
+
+fn filter(level: &str) -> Result<EnvFilter, LogError> {
+    EnvFilter::try_new(level).map_err(|source| LogError::Filter {
+        level: level.to_string(),
+        source,
+    })
 }
 
 /// Installs the global subscriber (once; later calls only change the filter).
 /// `RUST_LOG`, when set, wins over `level`.
-pub fn init(level: &str) -> Result<(), String> {
+pub fn init(level: &str) -> Result<(), LogError> {
     let level = std::env::var("RUST_LOG").unwrap_or_else(|_| level.to_string());
     let f = filter(&level)?;
     if let Some(h) = HANDLE.get() {
-        return h.reload(f).map_err(|e| e.to_string());
+        return Ok(h.reload(f)?);
     }
     let (layer, handle) = reload::Layer::new(f);
     let journald = std::env::var_os("JOURNAL_STREAM").is_some();
@@ -45,6 +63,6 @@ pub fn init(level: &str) -> Result<(), String> {
 }
 
 /// Checks a filter without installing it (config validation).
-pub fn check(level: &str) -> Result<(), String> {
+pub fn check(level: &str) -> Result<(), LogError> {
     filter(level).map(|_| ())
 }

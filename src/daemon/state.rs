@@ -41,10 +41,64 @@ pub fn state_path(dir: &Path) -> PathBuf {
     dir.join(STATE_FILE)
 }
 
+/// Why the state could not be written or read: one sentence naming the file; the IO
+/// or CBOR error is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum StateError {
+    /// The state directory cannot be created.
+    #[error("cannot create state directory {}: {source}.", dir.display())]
+    CreateDir {
+        /// The directory.
+        dir: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The snapshot cannot be serialised.
+    #[error("cannot serialise the monitor state: {0}.")]
+    Serialise(#[source] ciborium::ser::Error<std::io::Error>),
+    /// The state file cannot be written (the previous one stays).
+    #[error("cannot write state file {}: {source}.", path.display())]
+    Write {
+        /// The state file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The state file exists but cannot be read.
+    #[error("cannot read state file {}: {source}.", path.display())]
+    Read {
+        /// The state file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The state file is not a readable snapshot.
+    #[error("state file {} is not usable: {source}.", path.display())]
+    Unusable {
+        /// The state file.
+        path: PathBuf,
+        /// The CBOR error.
+        source: ciborium::de::Error<std::io::Error>,
+    },
+    /// The state file was written by a build with another format.
+    #[error("state file {} has format version {found}, this build reads {VERSION}.", path.display())]
+    Version {
+        /// The state file.
+        path: PathBuf,
+        /// Its format version.
+        found: u32,
+    },
+    /// A store other than the state directory failed (one sentence).
+    #[error("{0}")]
+    Store(String),
+}
+
 /// Writes the snapshot atomically. Err: one sentence naming the file.
-pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
-    fs::create_dir_all(dir)
-        .map_err(|e| format!("cannot create state directory {}: {e}.", dir.display()))?;
+pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), StateError> {
+    fs::create_dir_all(dir).map_err(|source| StateError::CreateDir {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
     let path = state_path(dir);
     let tmp = dir.join(format!("{STATE_FILE}.tmp"));
     let mut body = Vec::new();
@@ -56,7 +110,7 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
         },
         &mut body,
     )
-    .map_err(|e| format!("cannot serialise the monitor state: {e}."))?;
+    .map_err(StateError::Serialise)?;
     let write = || -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
         f.write_all(&body)?;
@@ -66,29 +120,33 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
         // The rename is durable only once the directory entry is.
         fs::File::open(dir)?.sync_all()
     };
-    write().map_err(|e| {
+    write().map_err(|source| {
         let _ = fs::remove_file(&tmp);
-        format!("cannot write state file {}: {e}.", path.display())
+        StateError::Write {
+            path: path.clone(),
+            source,
+        }
     })
 }
 
 /// Reads the state file. Ok(None): no state yet. Err: the file exists but cannot be
 /// used (one sentence); the caller sets it aside and starts fresh.
-pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, String> {
+pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, StateError> {
     let path = state_path(dir);
     let body = match fs::read(&path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(format!("cannot read state file {}: {e}.", path.display())),
+        Err(source) => return Err(StateError::Read { path, source }),
     };
-    let f: StateFile = ciborium::from_reader(body.as_slice())
-        .map_err(|e| format!("state file {} is not usable: {e}.", path.display()))?;
+    let f: StateFile = match ciborium::from_reader(body.as_slice()) {
+        Ok(f) => f,
+        Err(source) => return Err(StateError::Unusable { path, source }),
+    };
     if f.version != VERSION {
-        return Err(format!(
-            "state file {} has format version {}, this build reads {VERSION}.",
-            path.display(),
-            f.version
-        ));
+        return Err(StateError::Version {
+            path,
+            found: f.version,
+        });
     }
     Ok(Some(f.monitor))
 }
@@ -105,7 +163,7 @@ pub fn set_aside(dir: &Path) -> Option<PathBuf> {
 /// may inject a store that is slow or fails, to show that ingestion does not wait.
 pub trait StateStore: Send + Sync {
     /// Persists the snapshot durably. Err: one sentence naming what failed.
-    fn save(&self, snap: MonitorSnapshot) -> Result<(), String>;
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError>;
 }
 
 /// The state directory: [`save`] into it.
@@ -113,7 +171,7 @@ pub trait StateStore: Send + Sync {
 pub struct DirStore(pub PathBuf);
 
 impl StateStore for DirStore {
-    fn save(&self, snap: MonitorSnapshot) -> Result<(), String> {
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError> {
         save(&self.0, snap)
     }
 }

@@ -28,18 +28,50 @@ use super::transport::{
 };
 use crate::io::payload::{Encoding, MessageKind};
 
+/// Why a zenoh session could not be configured or opened: one sentence naming the file
+/// or setting; zenoh's own error is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum ZenohError {
+    /// The json5 passthrough file is unreadable or invalid.
+    #[error("zenoh config {}: {source}.", path.display())]
+    ConfigFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Zenoh's error.
+        source: ::zenoh::Error,
+    },
+    /// A setting was refused.
+    #[error("zenoh setting {key} = {value}: {source}.")]
+    Setting {
+        /// The setting's path, e.g. `listen/endpoints`.
+        key: String,
+        /// The value, as json5.
+        value: String,
+        /// Zenoh's error.
+        source: ::zenoh::Error,
+    },
+    /// The session did not open (endpoints, TLS files, ...).
+    #[error("cannot open a zenoh session: {0}.")]
+    Open(#[source] ::zenoh::Error),
+}
+
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
-pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, String> {
+pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, ZenohError> {
     let mut c = match &s.config_file {
-        Some(p) => {
-            Config::from_file(p).map_err(|e| format!("zenoh config {}: {e}.", p.display()))?
-        }
+        Some(p) => Config::from_file(p).map_err(|source| ZenohError::ConfigFile {
+            path: p.clone(),
+            source,
+        })?,
         None => Config::default(),
     };
     let set = |c: &mut Config, key: &str, v: String| {
         c.insert_json5(key, &v)
-            .map_err(|e| format!("zenoh setting {key} = {v}: {e}."))
+            .map_err(|source| ZenohError::Setting {
+                key: key.to_string(),
+                value: v.clone(),
+                source,
+            })
     };
     if let Some(m) = s.mode {
         set(&mut c, "mode", format!("{:?}", m.as_str()))?;
@@ -165,7 +197,7 @@ impl Transport for ZenohTransport {
     fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
         Box::pin(async move {
             let s = self.settings;
-            let cfg = zenoh_config(&s)?;
+            let cfg = zenoh_config(&s).map_err(|e| e.to_string())?;
             let session = ::zenoh::open(cfg)
                 .await
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
@@ -551,7 +583,10 @@ fn key_segment(id: &str) -> &str {
 /// Opens a plain zenoh session for a client tool (`play`, tests, benchmarks): peer mode,
 /// multicast and gossip scouting off (it talks to the given endpoints and nothing else),
 /// listening only where asked (nowhere by default).
-pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Session, String> {
+pub async fn client_session(
+    connect: &[String],
+    listen: &[String],
+) -> Result<Session, ZenohError> {
     let settings = ZenohSettings {
         enabled: true,
         mode: Some(crate::config::ZenohMode::Peer),
@@ -565,11 +600,13 @@ pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Ses
     let mut cfg = zenoh_config(&settings)?;
     if listen.is_empty() {
         cfg.insert_json5("listen/endpoints", "[]")
-            .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
+            .map_err(|source| ZenohError::Setting {
+                key: "listen/endpoints".into(),
+                value: "[]".into(),
+                source,
+            })?;
     }
-    ::zenoh::open(cfg)
-        .await
-        .map_err(|e| format!("cannot open a zenoh session: {e}."))
+    ::zenoh::open(cfg).await.map_err(ZenohError::Open)
 }
 
 #[cfg(test)]

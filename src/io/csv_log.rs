@@ -59,21 +59,14 @@ impl ImportSummary {
 }
 
 /// Why an import could not run at all.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 pub enum ImportError {
     /// The log cannot be read or its header lacks a column (bad input).
+    #[error("{0}")]
     Input(String),
     /// The trace cannot be written.
+    #[error(transparent)]
     Trace(TraceError),
-}
-
-impl std::fmt::Display for ImportError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ImportError::Input(s) => f.write_str(s),
-            ImportError::Trace(e) => e.fmt(f),
-        }
-    }
 }
 
 /// Parses a timestamp: RFC 3339 (`2025-12-13T00:00:00.5Z`, offsets allowed) or Unix

@@ -161,20 +161,20 @@ impl DecodeError {
     }
 }
 
-impl fmt::Display for DecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} ", self.message.name())?;
+impl DecodeError {
+    /// The one sentence: message kind, machine/probe when known, field, what is wrong.
+    fn sentence(&self) -> String {
+        let mut s = format!("{} ", self.message.name());
         if let (Some(m), Some(p)) = (&self.machine, &self.source_id) {
-            write!(f, "of {m}/{p} ")?;
+            s += &format!("of {m}/{p} ");
         }
         match self.field {
-            Some(field) => write!(f, "field {field} {}", self.what),
-            None => write!(f, "payload {}", self.what),
+            Some(field) => s += &format!("field {field} {}", self.what),
+            None => s += &format!("payload {}", self.what),
         }
+        s
     }
 }
-
-impl std::error::Error for DecodeError {}
 
 /// Decodes one payload strictly: all samples, or the first error.
 ///

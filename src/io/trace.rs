@@ -33,7 +33,8 @@ pub const REORDER_WINDOW: usize = 4096;
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
 /// A trace could not be opened, read at all, or written.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("trace {} {what}", path.display())]
 pub struct TraceError {
     /// The file.
     pub path: PathBuf,
@@ -44,13 +45,6 @@ pub struct TraceError {
     pub bad_input: bool,
 }
 
-impl fmt::Display for TraceError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "trace {} {}", self.path.display(), self.what)
-    }
-}
-
-impl std::error::Error for TraceError {}
 
 /// A message of an input channel that did not give a valid sample.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,7 +10,8 @@ use super::hot_spot::{HeatParams, HotSpot, ThermalShape};
 use super::*;
 
 /// A rotor-model file that cannot be used: which file, which field, what is wrong.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.sentence())]
 pub struct ModelError {
     /// The file (or other origin) of the model.
     pub origin: String,
@@ -20,21 +21,16 @@ pub struct ModelError {
     pub message: String,
 }
 
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+impl ModelError {
+    /// The one sentence: `origin: field 'f': message` (no field part without a field).
+    fn sentence(&self) -> String {
         if self.field.is_empty() {
-            write!(f, "{}: {}", self.origin, self.message)
+            format!("{}: {}", self.origin, self.message)
         } else {
-            write!(
-                f,
-                "{}: field '{}': {}",
-                self.origin, self.field, self.message
-            )
+            format!("{}: field '{}': {}", self.origin, self.field, self.message)
         }
     }
 }
-
-impl std::error::Error for ModelError {}
 
 struct Ctx<'a> {
     origin: &'a str,

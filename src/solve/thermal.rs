@@ -92,27 +92,20 @@ impl ThermalEigenvalue {
 }
 
 /// Why a thermal eigenvalue could not be computed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
     /// `Z(lambda)` was singular at an iterate.
+    #[error(
+        "the structure's dynamic stiffness is singular at the thermal eigenvalue (a structural eigenvalue coincides with it)"
+    )]
     Singular,
     /// The iteration did not converge.
+    #[error("the thermal eigenvalue iteration did not converge ({0})")]
     NoConvergence(String),
     /// The request itself is unusable (one sentence).
+    #[error("{0}")]
     Input(String),
 }
-
-impl std::fmt::Display for SolveError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SolveError::Singular => f.write_str("the structure's dynamic stiffness is singular at the thermal eigenvalue (a structural eigenvalue coincides with it)"),
-            SolveError::NoConvergence(m) => write!(f, "the thermal eigenvalue iteration did not converge ({m})"),
-            SolveError::Input(m) => f.write_str(m),
-        }
-    }
-}
-
-impl std::error::Error for SolveError {}
 
 /// Transformation to circular coordinates: `V = [[1, 1], [-i, i]] / sqrt 2`.
 fn to_circular(b: [[C64; 2]; 2]) -> [[C64; 2]; 2] {
