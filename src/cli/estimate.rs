@@ -173,7 +173,7 @@ pub fn run(a: Args) -> CliResult {
             (t[k], rho[k])
         }
     };
-    let two = two_point(rho_inf, t1, rho1).map_err(CliError::input)?;
+    let two = two_point(rho_inf, t1, rho1).map_err(|e| CliError::input(e.to_string()))?;
     let beta = a.beta;
     if !(beta > 0.0 && beta <= 1.0) {
         return Err(CliError::input(format!(

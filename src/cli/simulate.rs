@@ -57,7 +57,7 @@ pub fn run(a: Args) -> CliResult {
         ))
     })?;
     let scenario = Scenario::from_toml_str(&text, &a.scenario.display().to_string())
-        .map_err(CliError::input)?;
+        .map_err(|e| CliError::input(e.to_string()))?;
     let enc = match a.encoding {
         TraceEncoding::Cdr => Encoding::Cdr,
         TraceEncoding::Json => Encoding::Json,

@@ -147,12 +147,48 @@ pub struct Gap {
     pub end_s: f64,
 }
 
+/// Why a scenario file was refused: one sentence naming the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Not valid TOML, or a field of the wrong type or unknown.
+    #[error("{origin}: {message}")]
+    Syntax {
+        /// The file.
+        origin: String,
+        /// The TOML error, on one line.
+        message: String,
+        /// The TOML error.
+        source: toml::de::Error,
+    },
+    /// A field has a value outside its range.
+    #[error("{origin}: field '{field}': {message}")]
+    Field {
+        /// The file.
+        origin: String,
+        /// The field, e.g. `profile[2].duration_s`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
 impl Scenario {
     /// Parse and check a scenario; errors name the origin and the field.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, String> {
-        let s: Scenario = toml::from_str(text)
-            .map_err(|e| format!("{origin}: {}", e.message().replace('\n', " ")))?;
-        let bad = |f: &str, m: String| Err(format!("{origin}: field '{f}': {m}"));
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|source: toml::de::Error| {
+            ScenarioError::Syntax {
+                origin: origin.to_string(),
+                message: source.message().replace('\n', " "),
+                source,
+            }
+        })?;
+        let bad = |f: &str, m: String| {
+            Err(ScenarioError::Field {
+                origin: origin.to_string(),
+                field: f.to_string(),
+                message: m,
+            })
+        };
         if !(s.sample_interval_s.is_finite() && s.sample_interval_s > 0.0) {
             return bad(
                 "sample_interval_s",

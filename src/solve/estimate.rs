@@ -41,17 +41,24 @@ fn best_c(q: f64, t: &[f64], rho: &[f64]) -> (f64, f64) {
     (c, rss)
 }
 
+/// Why a heat-up history gives no estimate: one sentence saying what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct EstimateError(pub String);
+
 /// Least-squares fit of c and q to a heat-up history (`t` in s from the start of
 /// heating, `rho` the bow deflection in any unit). Err names what is wrong.
-pub fn fit_heat_up(t: &[f64], rho: &[f64]) -> Result<HeatUpFit, String> {
+pub fn fit_heat_up(t: &[f64], rho: &[f64]) -> Result<HeatUpFit, EstimateError> {
     if t.len() != rho.len() || t.len() < 3 {
-        return Err(format!(
+        return Err(EstimateError(format!(
             "a heat-up fit needs at least 3 samples, got {}",
             t.len().min(rho.len())
-        ));
+        )));
     }
     if t.iter().chain(rho).any(|v| !v.is_finite()) || t.iter().any(|v| *v < 0.0) {
-        return Err("heat-up history has a negative time or a non-finite value".into());
+        return Err(EstimateError(
+            "heat-up history has a negative time or a non-finite value".into(),
+        ));
     }
     let t_max = t.iter().cloned().fold(0.0, f64::max);
     let t_min = t
@@ -60,7 +67,7 @@ pub fn fit_heat_up(t: &[f64], rho: &[f64]) -> Result<HeatUpFit, String> {
         .filter(|v| *v > 0.0)
         .fold(f64::INFINITY, f64::min);
     if !(t_max > 0.0) || !t_min.is_finite() {
-        return Err("heat-up history spans no time".into());
+        return Err(EstimateError("heat-up history spans no time".into()));
     }
     // Coarse log-spaced scan of q, then golden-section refinement around the best.
     let (lo, hi) = ((0.01 / t_max).ln(), (100.0 / t_min).ln());
@@ -99,15 +106,17 @@ pub fn fit_heat_up(t: &[f64], rho: &[f64]) -> Result<HeatUpFit, String> {
 
 /// The paper's two-point values: `c = q rho_inf` (23) and
 /// `q = -ln(1 - rho_1 / rho_inf) / t_1` (24). Returns (c, q).
-pub fn two_point(rho_inf: f64, t1: f64, rho1: f64) -> Result<(f64, f64), String> {
+pub fn two_point(rho_inf: f64, t1: f64, rho1: f64) -> Result<(f64, f64), EstimateError> {
     if !(t1 > 0.0) {
-        return Err(format!("the two-point formula needs t1 > 0, got {t1} s"));
+        return Err(EstimateError(format!(
+            "the two-point formula needs t1 > 0, got {t1} s"
+        )));
     }
     let r = rho1 / rho_inf;
     if !(r > 0.0 && r < 1.0) {
-        return Err(format!(
+        return Err(EstimateError(format!(
             "the two-point formula needs 0 < rho1/rho_inf < 1, got {r}"
-        ));
+        )));
     }
     let q = -(1.0 - r).ln() / t1;
     Ok((q * rho_inf, q))
