@@ -66,7 +66,7 @@ pub fn run(a: Args) -> CliResult {
     let summary = simulate(&machine.config, model, &scenario, |s| {
         w.write(&s).map_err(|e| e.to_string())
     })
-    .map_err(CliError::input)?;
+    .map_err(|e| CliError::input(e.to_string()))?;
     w.finish().map_err(|e| CliError::failure(e.to_string()))?;
     if a.json {
         print_json(

@@ -161,10 +161,10 @@ impl Machine {
             })?;
         let model = Arc::new(model);
         let predictor = ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(
-            |reason| ConfigFileError::Predictor {
+            |source| ConfigFileError::Predictor {
                 machine: config.machine.clone(),
                 model: origin,
-                reason,
+                source,
             },
         )?;
         Ok(Machine {

@@ -70,14 +70,14 @@ pub enum ConfigFileError {
         source: crate::model::ModelError,
     },
     /// The model cannot predict for the machine's hot-spot candidates.
-    #[error("machine {machine:?}, model {model}: {reason}.")]
+    #[error("machine {machine:?}, model {model}: {source}.")]
     Predictor {
         /// Machine id.
         machine: String,
         /// The model file, as named in messages.
         model: String,
         /// What is wrong (unknown hot spot, no hot spots).
-        reason: String,
+        source: crate::solve::predictor::PredictorError,
     },
 }
 

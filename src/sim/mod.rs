@@ -38,6 +38,24 @@ pub struct Summary {
     pub first_exponents: Vec<C64>,
 }
 
+/// Why a simulation could not run or stopped: one sentence (the scenario against the
+/// model, an operating point the solver cannot do, or the trace writer's failure).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct SimError(pub String);
+
+impl From<String> for SimError {
+    fn from(s: String) -> Self {
+        SimError(s)
+    }
+}
+
+impl From<&str> for SimError {
+    fn from(s: &str) -> Self {
+        SimError(s.to_string())
+    }
+}
+
 /// Run `scenario` on `machine` with rotor `model`, handing every sample to `emit` in
 /// time order of generation. Err is one sentence.
 pub fn simulate(
@@ -45,7 +63,7 @@ pub fn simulate(
     model: Arc<RotorModel>,
     scenario: &Scenario,
     mut emit: impl FnMut(Sample) -> Result<(), String>,
-) -> Result<Summary, String> {
+) -> Result<Summary, SimError> {
     let mirror = if machine.rotation == Rotation::VToH {
         -1.0
     } else {

@@ -27,6 +27,12 @@ fn key(speed_rpm: f64, oil_c: Option<f64>) -> (i64, i64) {
 /// visits few operating points, so this is rare and keeps memory bounded).
 const CACHE_LIMIT: usize = 512;
 
+/// Why a predictor cannot be built on a model: one sentence naming the model and the
+/// hot spot.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct PredictorError(pub String);
+
 /// A [`Predictor`] on a rotor model.
 pub struct ModelPredictor {
     solver: FastSolver,
@@ -36,7 +42,10 @@ pub struct ModelPredictor {
 
 impl ModelPredictor {
     /// A predictor for the hot spots `candidates` (names; empty: all of the model's).
-    pub fn new(model: impl Into<Arc<RotorModel>>, candidates: &[String]) -> Result<Self, String> {
+    pub fn new(
+        model: impl Into<Arc<RotorModel>>,
+        candidates: &[String],
+    ) -> Result<Self, PredictorError> {
         let model: Arc<RotorModel> = model.into();
         let idx = if candidates.is_empty() {
             (0..model.hot_spots.len()).collect()
@@ -44,13 +53,14 @@ impl ModelPredictor {
             candidates
                 .iter()
                 .map(|c| model.hot_spot_index(c))
-                .collect::<Result<Vec<_>, _>>()?
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(PredictorError)?
         };
         if idx.is_empty() {
-            return Err(format!(
+            return Err(PredictorError(format!(
                 "model '{}' has no hot spots to predict",
                 model.name
-            ));
+            )));
         }
         Ok(ModelPredictor {
             solver: FastSolver::new(model),
