@@ -3,7 +3,6 @@
 //! message with its 4-byte encapsulation header), validated here so every source rejects
 //! the same things with the same sentence.
 
-use std::fmt;
 
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 use super::json::{self, Scanner, Value};
@@ -112,7 +111,8 @@ impl DecodeErrorKind {
 /// A payload that could not be turned into a valid sample. Display is one sentence
 /// naming the message, the field and what is wrong; what was readable of the sample
 /// (stamp, machine, probe/bearing) is kept so the rejection can be attributed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.sentence())]
 pub struct DecodeError {
     /// Category, for counters.
     pub kind: DecodeErrorKind,

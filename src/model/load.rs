@@ -1,7 +1,6 @@
 //! Loading and validating a rotor-model file. Every error names the file, the field
 //! and what is wrong, in one sentence.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::bearing::{COEFFICIENT_NAMES, CoefficientTable};

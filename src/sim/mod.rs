@@ -103,10 +103,10 @@ pub fn simulate(
                 })?,
             (None, Some(n)) if n < model.node_count() => n,
             _ => {
-                return Err(format!(
+                return Err(SimError(format!(
                     "probe '{}' names no bearing or node of model '{}'",
                     p.id, model.name
-                ));
+                )));
             }
         };
         probes.push(ProbeLocation {
@@ -127,11 +127,11 @@ pub fn simulate(
         .collect::<Result<_, _>>()?;
     for o in &scenario.hot_spot_params {
         if !names.contains(&o.name) {
-            return Err(format!(
+            return Err(SimError(format!(
                 "scenario sets parameters of hot spot '{}', which is not active (active: {})",
                 o.name,
                 names.join(", ")
-            ));
+            )));
         }
     }
     let unbalances: Vec<Unbalance> = scenario
