@@ -20,9 +20,9 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use spiralwatch::replay::{Threads, model_free, replay_with};
 use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
+use spiralwatch::replay::{Threads, model_free, replay_with};
 use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
 
 const T0: i64 = 1_765_584_000_000_000_000;

@@ -209,7 +209,6 @@ struct Consumer<'a> {
     report: Option<&'a mut ReportData>,
 }
 
-
 impl Consumer<'_> {
     fn item(&mut self, item: &TraceItem) -> Result<(), ReplayError> {
         match item {
@@ -240,8 +239,7 @@ impl Consumer<'_> {
         }
         for e in self.events.drain(..) {
             self.line.clear();
-            serde_json::to_writer(&mut self.line, &e)
-                .map_err(ReplayError::Serialise)?;
+            serde_json::to_writer(&mut self.line, &e).map_err(ReplayError::Serialise)?;
             self.line.push(b'\n');
             self.out.write_all(&self.line).map_err(ReplayError::Write)?;
             self.sum.events += 1;
@@ -369,9 +367,7 @@ pub fn replay_with(
                     }
                 }
                 drop(rx);
-                let counts = producer
-                    .join()
-                    .map_err(|_| ReplayError::ReaderPanicked)?;
+                let counts = producer.join().map_err(|_| ReplayError::ReaderPanicked)?;
                 match failed {
                     Some(e) => Err(e),
                     None => Ok(counts),

@@ -184,12 +184,7 @@ impl Daemon {
     }
 
     /// Started by `sh`, which runs `prelude` (shell commands: limits, traps) first.
-    fn start_sh(
-        config: &Path,
-        state: &Path,
-        env: &[(&str, &str)],
-        prelude: &str,
-    ) -> Daemon {
+    fn start_sh(config: &Path, state: &Path, env: &[(&str, &str)], prelude: &str) -> Daemon {
         // Through `sh -c exec` so WATCHDOG_PID can name the daemon's own pid, as systemd
         // sets it (sd-notify ignores WATCHDOG_USEC meant for another process).
         let script = format!("{prelude} export WATCHDOG_PID=$$; exec \"$0\" \"$@\"");
@@ -506,9 +501,11 @@ async fn play_gives_the_replay_events_and_status_answers() {
     assert!(c.status("spiral/nosuch/status").await.is_empty());
     // Periodic status puts (status_period_s = 0.5): more after the first one.
     let first = c.status_puts.load(std::sync::atomic::Ordering::Relaxed);
-    wait_for("another periodic status put", Duration::from_secs(10), || {
-        (c.status_puts.load(std::sync::atomic::Ordering::Relaxed) > first).then_some(())
-    });
+    wait_for(
+        "another periodic status put",
+        Duration::from_secs(10),
+        || (c.status_puts.load(std::sync::atomic::Ordering::Relaxed) > first).then_some(()),
+    );
 
     // The spiral ended in a latched alarm: an operator acknowledges it over Zenoh
     // (`spiralwatch ack` puts on spiral/tg1/ack and waits for the status to show it).
@@ -581,12 +578,16 @@ async fn sigkill_mid_spiral_resumes_without_duplicate_alarm() {
     // Wait until a periodic snapshot on disk covers the last samples, then kill
     // without warning.
     let dcfg = DaemonConfig::load(&cfg, &Overrides::default()).unwrap();
-    wait_for("a snapshot covering every sample", Duration::from_secs(20), || {
-        let snap = spiralwatch::daemon::state::load(&state).ok()??;
-        let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
-        let m = Monitor::restore(dcfg.monitor.clone(), preds, snap).ok()?;
-        (m.counters().machines.get("tg1")?.accepted == cut as u64).then_some(())
-    });
+    wait_for(
+        "a snapshot covering every sample",
+        Duration::from_secs(20),
+        || {
+            let snap = spiralwatch::daemon::state::load(&state).ok()??;
+            let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
+            let m = Monitor::restore(dcfg.monitor.clone(), preds, snap).ok()?;
+            (m.counters().machines.get("tg1")?.accepted == cut as u64).then_some(())
+        },
+    );
     d.kill9();
     let mut got = c.take();
     drop(c);
@@ -994,8 +995,8 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
         [[machines]]\ninline = { machine = \"tg1\", rotation = \"h_to_v\", speed_class_rpm = 3000, \
         probes = [{ id = \"B8X\", bearing = \"B8\", angle_deg = 45 }, { id = \"B8Y\", bearing = \"B8\", angle_deg = 135 }] }\n\
         [zenoh]\nenabled = false\n";
-    let cfg = DaemonConfig::parse(text, "test config", Path::new("."), &Overrides::default())
-        .unwrap();
+    let cfg =
+        DaemonConfig::parse(text, "test config", Path::new("."), &Overrides::default()).unwrap();
     let store = Arc::new(GatedStore {
         entered: Default::default(),
         open: Mutex::new(false),
@@ -1058,8 +1059,15 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    assert!(!*store.open.lock().unwrap(), "the write was in progress all along");
-    assert_eq!(store.entered.load(SeqCst), 1, "one write, still in progress");
+    assert!(
+        !*store.open.lock().unwrap(),
+        "the write was in progress all along"
+    );
+    assert_eq!(
+        store.entered.load(SeqCst),
+        1,
+        "one write, still in progress"
+    );
     feeder.join().unwrap();
     assert_eq!(n_rest as u64 + 20, total);
     // Let the disk finish; the daemon stops cleanly and writes its final state.
@@ -1072,5 +1080,8 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
         .expect("the daemon stops")
         .unwrap()
         .unwrap();
-    assert!(store.entered.load(SeqCst) >= 2, "the final state is written");
+    assert!(
+        store.entered.load(SeqCst) >= 2,
+        "the final state is written"
+    );
 }

@@ -293,7 +293,10 @@ fn violations(src: &Path) -> (Vec<String>, usize) {
 fn no_module_imports_one_above_it() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let (bad, checked) = violations(&src);
-    assert!(checked > 100, "only {checked} crate paths found: the scan is broken");
+    assert!(
+        checked > 100,
+        "only {checked} crate paths found: the scan is broken"
+    );
     assert!(
         bad.is_empty(),
         "{} import(s) break the layering rule of src/lib.rs:\n{}",

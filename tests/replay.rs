@@ -6,13 +6,13 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use spiralwatch::replay::{
-    ReplaySummary, Setup, Threads, load_setup, model_free, replay, replay_with,
-};
 use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::monitor::Monitor;
 use spiralwatch::monitor::event::{Direction, Level};
+use spiralwatch::replay::{
+    ReplaySummary, Setup, Threads, load_setup, model_free, replay, replay_with,
+};
 use spiralwatch::sample::Sample;
 
 fn replay_dir() -> PathBuf {

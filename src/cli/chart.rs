@@ -10,10 +10,10 @@ use serde_json::json;
 use super::eigen::select_specs;
 use super::{CliError, CliResult, load_model, print_json};
 use crate::monitor::predict::HeatLaw;
+use crate::report::chart::{Marker, render};
 use crate::sample::rpm_to_rad_s;
 use crate::solve::FastSolver;
 use crate::solve::chart::{Threshold, chart};
-use crate::report::chart::{Marker, render};
 
 /// Arguments of `chart`.
 #[derive(Debug, ClapArgs)]

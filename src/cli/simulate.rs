@@ -43,7 +43,8 @@ pub struct Args {
 
 /// Run `simulate`.
 pub fn run(a: Args) -> CliResult {
-    let machine = load_machine(Files::Disk, &a.machine).map_err(|e| CliError::input(e.to_string()))?;
+    let machine =
+        load_machine(Files::Disk, &a.machine).map_err(|e| CliError::input(e.to_string()))?;
     let model = machine.model.ok_or_else(|| {
         CliError::input(format!(
             "machine config '{}' names no rotor model, which simulate needs",

@@ -26,7 +26,10 @@ const EMBEDDED_FILES: &[(&str, &str)] = &[
         "machines/tg9.toml",
         include_str!("../../config/machines/tg9.toml"),
     ),
-    ("models/tg9.toml", include_str!("../../config/models/tg9.toml")),
+    (
+        "models/tg9.toml",
+        include_str!("../../config/models/tg9.toml"),
+    ),
 ];
 
 /// Where configuration files are read from.
@@ -160,13 +163,14 @@ impl Machine {
                 source,
             })?;
         let model = Arc::new(model);
-        let predictor = ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(
-            |source| ConfigFileError::Predictor {
-                machine: config.machine.clone(),
-                model: origin,
-                source,
-            },
-        )?;
+        let predictor =
+            ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(|source| {
+                ConfigFileError::Predictor {
+                    machine: config.machine.clone(),
+                    model: origin,
+                    source,
+                }
+            })?;
         Ok(Machine {
             config,
             model: Some(model),
@@ -200,7 +204,11 @@ mod tests {
             normalize(Path::new("./machines/../models/tg9.toml")),
             PathBuf::from("models/tg9.toml")
         );
-        assert!(Files::Embedded.read(Path::new("./machines/../models/tg9.toml")).is_ok());
+        assert!(
+            Files::Embedded
+                .read(Path::new("./machines/../models/tg9.toml"))
+                .is_ok()
+        );
         let e = Files::Embedded
             .read(Path::new("models/other.toml"))
             .unwrap_err();

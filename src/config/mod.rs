@@ -602,7 +602,9 @@ fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> ConfigFileError 
         .map(|(k, _)| k.trim())
         .filter(|k| !k.is_empty() && !k.starts_with('['));
     match key {
-        Some(k) => ConfigFileError::Invalid(format!("{origin}, line {line_no}: field `{k}`: {msg}.")),
+        Some(k) => {
+            ConfigFileError::Invalid(format!("{origin}, line {line_no}: field `{k}`: {msg}."))
+        }
         None => ConfigFileError::Invalid(format!("{origin}, line {line_no}: {msg}.")),
     }
 }
@@ -641,7 +643,9 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            e.to_string().starts_with("x.toml, line 2: field `snapshot_period_s`:") && !e.to_string().contains('\n'),
+            e.to_string()
+                .starts_with("x.toml, line 2: field `snapshot_period_s`:")
+                && !e.to_string().contains('\n'),
             "{e}"
         );
     }
@@ -663,7 +667,10 @@ mod tests {
             &Overrides::default(),
         )
         .unwrap_err();
-        assert!(e.to_string().contains("zenoh.mode") && e.to_string().contains("mesh"), "{e}");
+        assert!(
+            e.to_string().contains("zenoh.mode") && e.to_string().contains("mesh"),
+            "{e}"
+        );
     }
 
     #[test]

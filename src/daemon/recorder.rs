@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 use tracing::{error, info, warn};
 
-use crate::config::RecorderSettings;
 use super::transport::ShellCounters;
+use crate::config::RecorderSettings;
 use crate::io::trace::TraceWriter;
 use crate::monitor::event::Event;
 use crate::sample::Sample;

@@ -24,15 +24,15 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
-use crate::config::{DaemonConfig, Overrides, load_predictors};
 use super::recorder::{RecordItem, Recorder};
+use super::state::{DirStore, StateStore, StateWriter};
 use super::transport::{
     Control, Inbound, InboundSink, Outbound, ShellCounters, Shutdown, StatusReport, Transport,
     TransportCtx,
 };
-use super::state::{DirStore, StateStore, StateWriter};
 use super::zenoh::ZenohTransport;
 use super::{logging, state, systemd};
+use crate::config::{DaemonConfig, Overrides, load_predictors};
 use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};

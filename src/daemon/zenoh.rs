@@ -21,11 +21,11 @@ use ::zenoh::{Config, Session};
 use tokio::sync::{broadcast, oneshot};
 use tracing::{debug, info, warn};
 
-use crate::config::ZenohSettings;
 use super::transport::{
     Control, Inbound, Outbound, Rejection, ShellCounters, StartFuture, Transport, TransportCtx,
     decode_payload,
 };
+use crate::config::ZenohSettings;
 use crate::io::payload::{Encoding, MessageKind};
 
 /// Why a zenoh session could not be configured or opened: one sentence naming the file
@@ -583,10 +583,7 @@ fn key_segment(id: &str) -> &str {
 /// Opens a plain zenoh session for a client tool (`play`, tests, benchmarks): peer mode,
 /// multicast and gossip scouting off (it talks to the given endpoints and nothing else),
 /// listening only where asked (nowhere by default).
-pub async fn client_session(
-    connect: &[String],
-    listen: &[String],
-) -> Result<Session, ZenohError> {
+pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Session, ZenohError> {
     let settings = ZenohSettings {
         enabled: true,
         mode: Some(crate::config::ZenohMode::Peer),
@@ -633,11 +630,9 @@ mod tests {
     #[test]
     fn shipped_zenoh_files_are_valid() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
-        let c = crate::config::DaemonConfig::load(
-            &dir.join("spiralwatch.toml"),
-            &Default::default(),
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
+        let c =
+            crate::config::DaemonConfig::load(&dir.join("spiralwatch.toml"), &Default::default())
+                .unwrap_or_else(|e| panic!("{e}"));
         for f in ["tls", "usrpwd", "acl", "router-client"] {
             let z = ZenohSettings {
                 config_file: Some(dir.join("zenoh").join(format!("{f}.json5"))),

@@ -3,7 +3,6 @@
 //! message with its 4-byte encapsulation header), validated here so every source rejects
 //! the same things with the same sentence.
 
-
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 use super::json::{self, Scanner, Value};
 use crate::sample::{OilState, Sample, StampNs, Vector1X};

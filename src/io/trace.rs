@@ -45,7 +45,6 @@ pub struct TraceError {
     pub bad_input: bool,
 }
 
-
 /// A message of an input channel that did not give a valid sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rejected {

@@ -78,7 +78,7 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
             top,
             (xb - xa).max(0.5),
             y - top,
-            r##"fill="#f4b6b6" stroke="none""##,
+            r##"fill="#f4b6b6" stroke="none" shape-rendering="crispEdges""##,
         );
     }
     // Grid and axes.
@@ -154,7 +154,13 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
         r##"fill="white" fill-opacity="0.85" stroke="#888888""##,
     );
     s.rect(lx, top + 10.0, 14.0, 10.0, r##"fill="#f4b6b6""##);
-    s.text(lx + 20.0, top + 19.0, "start", "", "increasing spiral (unstable)");
+    s.text(
+        lx + 20.0,
+        top + 19.0,
+        "start",
+        "",
+        "increasing spiral (unstable)",
+    );
     s.line(
         lx,
         top + 32.0,
@@ -162,7 +168,13 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
         top + 32.0,
         r##"stroke="#b00000" stroke-width="2""##,
     );
-    s.text(lx + 20.0, top + 36.0, "start", "", "exact threshold (alpha = 0)");
+    s.text(
+        lx + 20.0,
+        top + 36.0,
+        "start",
+        "",
+        "exact threshold (alpha = 0)",
+    );
     s.line(
         lx,
         top + 50.0,
@@ -170,7 +182,13 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
         top + 50.0,
         r##"stroke="#0040a0" stroke-dasharray="6 4""##,
     );
-    s.text(lx + 20.0, top + 54.0, "start", "", "first order 1/(Omega Re h)");
+    s.text(
+        lx + 20.0,
+        top + 54.0,
+        "start",
+        "",
+        "first order 1/(Omega Re h)",
+    );
     s.finish()
 }
 

@@ -175,13 +175,12 @@ pub enum ScenarioError {
 impl Scenario {
     /// Parse and check a scenario; errors name the origin and the field.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let s: Scenario = toml::from_str(text).map_err(|source: toml::de::Error| {
-            ScenarioError::Syntax {
+        let s: Scenario =
+            toml::from_str(text).map_err(|source: toml::de::Error| ScenarioError::Syntax {
                 origin: origin.to_string(),
                 message: source.message().replace('\n', " "),
                 source,
-            }
-        })?;
+            })?;
         let bad = |f: &str, m: String| {
             Err(ScenarioError::Field {
                 origin: origin.to_string(),
