@@ -304,6 +304,9 @@ struct Client {
     events: Arc<Mutex<Vec<Value>>>,
     /// Periodic status puts seen on `spiral/*/status`.
     status_puts: Arc<std::sync::atomic::AtomicU64>,
+    /// Events the Monitor had counted when this client connected (a restored Monitor
+    /// keeps its counters across a restart).
+    base_events: u64,
     _sub: zenoh::pubsub::Subscriber<()>,
     _status_sub: zenoh::pubsub::Subscriber<()>,
 }
@@ -371,13 +374,23 @@ impl Client {
             assert!(Instant::now() < until, "no status put reached the client");
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
-        Client {
+        let mut c = Client {
             session,
             events,
             status_puts,
+            base_events: 0,
             _sub: sub,
             _status_sub: status_sub,
-        }
+        };
+        c.base_events = c.counted_events(&c.status("spiral/*/status").await);
+        c
+    }
+
+    /// Events the Monitor counted, over the machines of a status answer.
+    fn counted_events(&self, st: &[Value]) -> u64 {
+        st.iter()
+            .filter_map(|s| s["counters"]["events"].as_u64())
+            .sum()
     }
 
     /// The successful replies to a get on `key`.
@@ -429,10 +442,7 @@ impl Client {
                 .first()
                 .and_then(|s| s["daemon"]["samples_in"].as_u64())
                 .unwrap_or(0);
-            let events: u64 = st
-                .iter()
-                .filter_map(|s| s["counters"]["events"].as_u64())
-                .sum();
+            let events = self.counted_events(&st) - self.base_events;
             let received = self.events.lock().unwrap().len() as u64;
             if got >= n && received >= events {
                 break;
