@@ -97,8 +97,8 @@ pub enum ReplayError {
         origin: String,
         /// The TOML error, on one line.
         message: String,
-        /// The TOML error.
-        source: toml::de::Error,
+        /// The TOML error (boxed: it is large).
+        source: Box<toml::de::Error>,
     },
     /// A trace cannot be opened or read.
     #[error(transparent)]
@@ -139,7 +139,7 @@ pub fn load_setup(path: &Path) -> Result<Setup, ReplayError> {
         toml::from_str(&text).map_err(|source: toml::de::Error| ReplayError::ConfigSyntax {
             origin,
             message: source.to_string().trim().replace('\n', " "),
-            source,
+            source: Box::new(source),
         })?;
     if table.contains_key("machine") {
         let m = load_machine(Files::Disk, path)?;

@@ -335,7 +335,7 @@ impl Core {
         self.monitor
             .statuses()
             .iter()
-            .filter_map(|st| {
+            .map(|st| {
                 let name = st.machine.as_str();
                 let mut r = ReportData::new();
                 let mut span: Option<(StampNs, StampNs)> = None;
@@ -371,7 +371,7 @@ impl Core {
                     "spiralwatch live report: {name}, level {}",
                     st.level.as_str()
                 );
-                Some((name.to_string(), r, title))
+                (name.to_string(), r, title)
             })
             .collect()
     }

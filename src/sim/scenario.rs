@@ -157,8 +157,8 @@ pub enum ScenarioError {
         origin: String,
         /// The TOML error, on one line.
         message: String,
-        /// The TOML error.
-        source: toml::de::Error,
+        /// The TOML error (boxed: it is large).
+        source: Box<toml::de::Error>,
     },
     /// A field has a value outside its range.
     #[error("{origin}: field '{field}': {message}")]
@@ -179,7 +179,7 @@ impl Scenario {
             toml::from_str(text).map_err(|source: toml::de::Error| ScenarioError::Syntax {
                 origin: origin.to_string(),
                 message: source.message().replace('\n', " "),
-                source,
+                source: Box::new(source),
             })?;
         let bad = |f: &str, m: String| {
             Err(ScenarioError::Field {
