@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use spiralwatch::cli::replay::{load_setup, replay};
+use spiralwatch::replay::{load_setup, replay};
 use spiralwatch::io::trace::TraceReader;
 use spiralwatch::monitor::event::Event;
 use spiralwatch::report::{ReportData, live_page};

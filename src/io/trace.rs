@@ -33,7 +33,8 @@ pub const REORDER_WINDOW: usize = 4096;
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
 /// A trace could not be opened, read at all, or written.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("trace {} {what}", path.display())]
 pub struct TraceError {
     /// The file.
     pub path: PathBuf,
@@ -42,24 +43,6 @@ pub struct TraceError {
     /// True when the user's input is at fault (missing or non-MCAP file), false for IO
     /// failures while writing (CLI exit status 2 vs 1).
     pub bad_input: bool,
-}
-
-impl fmt::Display for TraceError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "trace {} {}", self.path.display(), self.what)
-    }
-}
-
-impl std::error::Error for TraceError {}
-
-impl From<TraceError> for crate::cli::CliError {
-    fn from(e: TraceError) -> Self {
-        if e.bad_input {
-            crate::cli::CliError::input(e.to_string())
-        } else {
-            crate::cli::CliError::failure(e.to_string())
-        }
-    }
 }
 
 /// A message of an input channel that did not give a valid sample.

@@ -5,7 +5,11 @@
 //!
 //! The collector keeps bounded memory whatever the trace length: each probe's trend is
 //! decimated (every k-th sample, k doubling as needed) to at most [`MAX_POINTS`].
+//!
+//! Also the stability chart picture of `spiralwatch chart` ([`chart`]); every picture is
+//! written with [`svg`].
 
+pub mod chart;
 pub mod diagnosis;
 mod plots;
 pub mod svg;
@@ -272,10 +276,8 @@ impl ReportData {
     }
 }
 
-/// The live report of one machine (the daemon's `report` queryable): the history bins
-/// the Monitor's fit sees now, the fitted spirals, the alert and danger limits, the
-/// diagnosis from `status`, and the recent `levels` changes and `events` the shell
-/// kept (`event_count` in all). None when the Monitor does not know the machine.
+/// The live report of one machine (the daemon's `report` queryable) as one HTML page;
+/// see [`live_data`]. None when the Monitor does not know the machine.
 pub fn live_page(
     monitor: &crate::monitor::Monitor,
     status: &crate::monitor::MachineStatus,
@@ -283,6 +285,21 @@ pub fn live_page(
     events: Vec<Event>,
     event_count: u64,
 ) -> Option<String> {
+    let (r, title) = live_data(monitor, status, levels, events, event_count);
+    r.page(&status.machine, &title)
+}
+
+/// What the live report of one machine shows, and its title: the history bins the
+/// Monitor's fit sees now, the fitted spirals, the alert and danger limits, the
+/// diagnosis from `status`, and the recent `levels` changes and `events` the shell
+/// kept (`event_count` in all).
+pub fn live_data(
+    monitor: &crate::monitor::Monitor,
+    status: &crate::monitor::MachineStatus,
+    levels: Vec<(StampNs, Level)>,
+    events: Vec<Event>,
+    event_count: u64,
+) -> (ReportData, String) {
     let name = status.machine.as_str();
     let mut r = ReportData::new();
     let mut span: Option<(StampNs, StampNs)> = None;
@@ -317,7 +334,7 @@ pub fn live_page(
         "spiralwatch live report: {name}, level {}",
         status.level.as_str()
     );
-    r.page(name, &title)
+    (r, title)
 }
 
 /// The HTML of one machine: summary, level timeline, per-probe polar and APHT plots,

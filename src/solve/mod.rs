@@ -4,7 +4,6 @@
 pub mod advice;
 pub mod blocklu;
 pub mod chart;
-pub mod chart_svg;
 pub mod dense;
 pub mod estimate;
 pub mod modes;
