@@ -7,9 +7,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use spiralwatch::replay::{load_setup, replay};
 use spiralwatch::io::trace::TraceReader;
 use spiralwatch::monitor::event::Event;
+use spiralwatch::replay::{load_setup, replay};
 use spiralwatch::report::{ReportData, live_page};
 
 fn root() -> PathBuf {

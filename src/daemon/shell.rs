@@ -35,8 +35,8 @@ use super::{logging, state, systemd};
 use crate::config::{DaemonConfig, Overrides, load_predictors};
 use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
-use crate::report::ReportData;
 use crate::monitor::event::{Event, Level};
+use crate::report::ReportData;
 use crate::sample::{Sample, StampNs};
 
 /// How a running daemon is controlled besides its transports.
