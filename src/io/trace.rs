@@ -29,8 +29,24 @@ use crate::sample::{Sample, StampNs};
 /// (the Monitor counts it) and [`FileReport::late`] counts it here.
 pub const REORDER_WINDOW: usize = 4096;
 
-/// Largest single MCAP record accepted, bytes: bounds memory against a corrupted length.
-pub const MAX_RECORD_BYTES: usize = 256 << 20;
+/// Largest single MCAP record accepted, bytes (a chunk counts with its compressed
+/// size): bounds memory against a corrupted length. A longer record stops the reading
+/// of its file (reported in [`FileReport::damage`]).
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+
+/// Largest uncompressed chunk decompressed, bytes. A chunk that says it is larger is
+/// reported and skipped without decompressing it; a chunk that expands beyond what it
+/// says is cut off at its stated size and skipped (a zstd bomb costs at most this much
+/// memory). Recorders write chunks of a few MiB (ours 1 MiB, rosbag2 and the MCAP CLI
+/// 4 MiB by default).
+pub const MAX_CHUNK_BYTES: usize = 64 << 20;
+
+/// Largest schema kept, bytes (ROS 2 message definitions are a few KiB); a larger one
+/// makes its channels skipped.
+pub const MAX_SCHEMA_BYTES: usize = 1 << 20;
+
+/// Damage notes kept per file; beyond them one last note says how many more were found.
+pub const MAX_DAMAGE_NOTES: usize = 100;
 
 /// A trace could not be opened, read at all, or written.
 #[derive(Debug)]
@@ -234,6 +250,8 @@ struct SchemaInfo {
     name: String,
     encoding: String,
     data: Vec<u8>,
+    /// The schema was larger than [`MAX_SCHEMA_BYTES`] (its text was not kept).
+    too_large: bool,
 }
 
 /// One item of the merge, with its sort key.
@@ -248,8 +266,10 @@ struct FileSource {
     file: File,
     /// Top-level records, chunks emitted whole.
     outer: LinearReader,
-    /// Records inside one chunk (reused across chunks; replaced after a failure).
-    inner: Option<LinearReader>,
+    /// The decompressed records of one chunk (reused across chunks).
+    chunk_buf: Vec<u8>,
+    /// Damage notes not listed (beyond [`MAX_DAMAGE_NOTES`]).
+    damage_unlisted: u64,
     /// Reused per message: the samples of one payload.
     scratch: Vec<Result<Sample, Rejected>>,
     /// File offset of the next top-level record.
@@ -269,14 +289,71 @@ struct FileSource {
     name: String,
 }
 
-fn chunk_reader() -> LinearReader {
-    LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_skip_start_magic(true)
-            .with_skip_end_magic(true)
-            .with_prevalidate_chunk_crcs(true)
-            .with_record_length_limit(MAX_RECORD_BYTES),
-    )
+/// A chunk record's header and where its records are (MCAP spec "Chunk").
+struct ChunkHeader<'a> {
+    uncompressed_size: u64,
+    uncompressed_crc: u32,
+    compression: &'a str,
+    records: &'a [u8],
+}
+
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+fn le_u32(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+
+/// Parses the body of a chunk record: start and end time (skipped), uncompressed size
+/// and CRC, compression, compressed size, records.
+fn chunk_header(data: &[u8]) -> Result<ChunkHeader<'_>, String> {
+    let short = || "the chunk header is cut short".to_string();
+    let uncompressed_size = le_u64(data, 16).ok_or_else(short)?;
+    let uncompressed_crc = le_u32(data, 24).ok_or_else(short)?;
+    let clen = le_u32(data, 28).ok_or_else(short)? as usize;
+    let cstart = 32usize;
+    let cend = cstart
+        .checked_add(clen)
+        .filter(|&e| e <= data.len())
+        .ok_or_else(short)?;
+    let compression = std::str::from_utf8(&data[cstart..cend])
+        .map_err(|_| "the chunk's compression name is not UTF-8".to_string())?;
+    let csize = le_u64(data, cend).ok_or_else(short)?;
+    let rstart = cend + 8;
+    let rend = usize::try_from(csize)
+        .ok()
+        .and_then(|n| rstart.checked_add(n))
+        .filter(|&e| e <= data.len())
+        .ok_or_else(|| {
+            format!("the chunk says it holds {csize} compressed bytes, more than its record has")
+        })?;
+    Ok(ChunkHeader {
+        uncompressed_size,
+        uncompressed_crc,
+        compression,
+        records: &data[rstart..rend],
+    })
+}
+
+/// Decompresses `input` into `out` (cleared first), streaming, never past `expect`
+/// bytes: memory follows what the data really expands to, not what the header claims,
+/// and a chunk expanding beyond its stated size is cut off there and refused.
+fn inflate(mut r: impl Read, expect: usize, out: &mut Vec<u8>) -> Result<(), String> {
+    out.clear();
+    let got = (&mut r)
+        .take(expect as u64 + 1)
+        .read_to_end(out)
+        .map_err(|e| format!("it does not decompress: {e}"))?;
+    match got.cmp(&expect) {
+        std::cmp::Ordering::Equal => Ok(()),
+        std::cmp::Ordering::Less => Err(format!(
+            "it decompresses to {got} bytes, not the {expect} its header states"
+        )),
+        std::cmp::Ordering::Greater => Err(format!(
+            "it decompresses to more than the {expect} bytes its header states"
+        )),
+    }
 }
 
 /// Parses the fixed 22-byte message header: channel id, sequence, log time, publish time.
@@ -296,6 +373,29 @@ impl FileSource {
             what,
             bad_input: true,
         };
+        // Checked before opening: opening a FIFO would wait for a writer, and reading
+        // a directory or a device is not reading a trace.
+        let meta = std::fs::metadata(path).map_err(|e| err(format!("cannot be opened: {e}")))?;
+        if !meta.is_file() {
+            let what = if meta.is_dir() {
+                "a directory"
+            } else {
+                use std::os::unix::fs::FileTypeExt;
+                let t = meta.file_type();
+                if t.is_fifo() {
+                    "a FIFO"
+                } else if t.is_socket() {
+                    "a socket"
+                } else if t.is_block_device() || t.is_char_device() {
+                    "a device"
+                } else {
+                    "not a regular file"
+                }
+            };
+            return Err(err(format!(
+                "is {what}: a trace must be a regular MCAP file"
+            )));
+        }
         let mut file = File::open(path).map_err(|e| err(format!("cannot be opened: {e}")))?;
         let bytes = file
             .metadata()
@@ -318,7 +418,8 @@ impl FileSource {
                     .with_emit_chunks(true)
                     .with_record_length_limit(MAX_RECORD_BYTES),
             ),
-            inner: Some(chunk_reader()),
+            chunk_buf: Vec::new(),
+            damage_unlisted: 0,
             scratch: Vec::new(),
             offset: 8,
             bytes_read: 0,
@@ -366,9 +467,7 @@ impl FileSource {
                     }
                     Err(e) => {
                         self.outer.notify_read(0);
-                        self.report
-                            .damage
-                            .push(format!("reading stopped at byte {}: {e}", self.bytes_read));
+                        self.damage(format!("reading stopped at byte {}: {e}", self.bytes_read));
                         self.done = true;
                     }
                 }
@@ -377,20 +476,13 @@ impl FileSource {
                 let len = data.len() as u64;
                 let start = self.offset;
                 self.offset += 9 + len;
+                // The record borrows the reader's buffer: copied out so self can be
+                // updated while it is read (chunks are at most MAX_RECORD_BYTES).
+                let data = data.to_vec();
                 if opcode == op::CHUNK {
-                    // Hand the whole chunk record to the chunk reader.
-                    let mut framed = Vec::with_capacity(data.len() + 9);
-                    framed.push(op::CHUNK);
-                    framed.extend_from_slice(&len.to_le_bytes());
-                    framed.extend_from_slice(data);
-                    self.read_chunk(&framed, start);
-                } else {
-                    let data = data.to_vec();
-                    if let Err(what) = self.on_record(opcode, &data, false) {
-                        self.report
-                            .damage
-                            .push(format!("record at byte {start} skipped: {what}"));
-                    }
+                    self.read_chunk(&data, start);
+                } else if let Err(what) = self.on_record(opcode, &data, false) {
+                    self.damage(format!("record at byte {start} skipped: {what}"));
                 }
             }
             Err(mcap::McapError::UnexpectedEof) => {
@@ -399,7 +491,7 @@ impl FileSource {
             }
             Err(e) => {
                 self.done = true;
-                self.report.damage.push(format!(
+                self.damage(format!(
                     "reading stopped at byte {} of {}: {e}",
                     self.offset, self.report.bytes
                 ));
@@ -407,32 +499,35 @@ impl FileSource {
         }
     }
 
-    fn read_chunk(&mut self, framed: &[u8], start: u64) {
-        // Taken out of self so its records can be borrowed while self is updated.
-        let mut inner = self.inner.take().unwrap_or_else(chunk_reader);
-        inner.insert(framed.len()).copy_from_slice(framed);
-        inner.notify_read(framed.len());
+    /// Notes damage in the report (at most [`MAX_DAMAGE_NOTES`] notes per file).
+    fn damage(&mut self, note: String) {
+        let d = &mut self.report.damage;
+        if d.len() + 1 < MAX_DAMAGE_NOTES {
+            d.push(note);
+            return;
+        }
+        self.damage_unlisted += 1;
+        let summary = format!("{} more damage notes not listed", self.damage_unlisted);
+        if d.len() + 1 == MAX_DAMAGE_NOTES {
+            d.push(summary);
+        } else if let Some(last) = d.last_mut() {
+            *last = summary;
+        }
+    }
+
+    /// One chunk record (its body `data`, at file offset `start`): decompressed under
+    /// [`MAX_CHUNK_BYTES`], checked (size, CRC), then its records; a chunk that fails
+    /// any check is skipped whole.
+    fn read_chunk(&mut self, data: &[u8], start: u64) {
         self.staged.clear();
-        let mut failure: Option<String> = None;
-        loop {
-            match inner.next_event() {
-                // The chunk is used up when the reader asks for the next record's header.
-                None | Some(Ok(LinearReadEvent::ReadRequest(_))) => break,
-                Some(Ok(LinearReadEvent::Record { data, opcode })) => {
-                    if let Err(what) = self.on_record(opcode, data, true) {
-                        failure = Some(what);
-                        break;
-                    }
-                }
-                Some(Err(e)) => {
-                    failure = Some(e.to_string());
-                    break;
-                }
-            }
+        let mut buf = std::mem::take(&mut self.chunk_buf);
+        let failure = self.read_chunk_records(data, &mut buf).err();
+        // Keep the buffer for the next chunk, unless an unusually large chunk grew it.
+        if buf.capacity() <= 8 << 20 {
+            self.chunk_buf = buf;
         }
         match failure {
             None => {
-                self.inner = Some(inner);
                 let staged = std::mem::take(&mut self.staged);
                 for it in staged {
                     self.push(it);
@@ -440,11 +535,11 @@ impl FileSource {
             }
             Some(what) => {
                 // The whole chunk goes (its messages may be garbage even where they
-                // parse), and so does the chunk reader, whose state is now undefined.
+                // parse).
                 self.report.chunks_skipped += 1;
                 let lost = self.staged.len();
                 self.staged.clear();
-                self.report.damage.push(format!(
+                self.damage(format!(
                     "damaged chunk at byte {start} skipped ({what}){}",
                     if lost > 0 {
                         format!(", {lost} of its samples discarded")
@@ -454,6 +549,65 @@ impl FileSource {
                 ));
             }
         }
+    }
+
+    fn read_chunk_records(&mut self, data: &[u8], buf: &mut Vec<u8>) -> Result<(), String> {
+        let h = chunk_header(data)?;
+        let size = h.uncompressed_size;
+        if size > MAX_CHUNK_BYTES as u64 {
+            return Err(format!(
+                "its uncompressed size of {size} bytes is over the limit of {MAX_CHUNK_BYTES} bytes"
+            ));
+        }
+        let size = size as usize;
+        let records: &[u8] = match h.compression {
+            "" => {
+                if h.records.len() != size {
+                    return Err(format!(
+                        "it holds {} bytes, not the {size} its header states",
+                        h.records.len()
+                    ));
+                }
+                h.records
+            }
+            "zstd" => {
+                let d = zstd::stream::read::Decoder::with_buffer(h.records)
+                    .map_err(|e| format!("it does not decompress: {e}"))?;
+                inflate(d, size, buf)?;
+                buf
+            }
+            "lz4" => {
+                let d = lz4::Decoder::new(h.records)
+                    .map_err(|e| format!("it does not decompress: {e}"))?;
+                inflate(d, size, buf)?;
+                buf
+            }
+            other => return Err(format!("compression {other:?} is not supported")),
+        };
+        if h.uncompressed_crc != 0 {
+            let crc = crc32fast::hash(records);
+            if crc != h.uncompressed_crc {
+                return Err(format!(
+                    "CRC mismatch: the chunk says {:#010x}, its records give {crc:#010x}",
+                    h.uncompressed_crc
+                ));
+            }
+        }
+        let mut at = 0usize;
+        while at < records.len() {
+            let opcode = records[at];
+            let len =
+                le_u64(records, at + 1).ok_or("a record header inside the chunk is cut short")?;
+            let body = at + 9;
+            let end = usize::try_from(len)
+                .ok()
+                .and_then(|n| body.checked_add(n))
+                .filter(|&e| e <= records.len())
+                .ok_or("a record inside the chunk runs past its end")?;
+            self.on_record(opcode, &records[body..end], true)?;
+            at = end;
+        }
+        Ok(())
     }
 
     /// The file ended inside a record: read what is complete in it.
@@ -523,10 +677,18 @@ impl FileSource {
                     mcap::parse_record(opcode, data)
                         .map_err(|e| format!("bad schema record: {e}"))?
                 {
+                    // An oversized schema is kept without its text (its channels are
+                    // then skipped): memory stays bounded per schema id.
+                    let (data, too_large) = if data.len() > MAX_SCHEMA_BYTES {
+                        (Vec::new(), true)
+                    } else {
+                        (data.into_owned(), false)
+                    };
                     self.schemas.entry(header.id).or_insert(SchemaInfo {
                         name: header.name,
                         encoding: header.encoding,
-                        data: data.into_owned(),
+                        data,
+                        too_large,
                     });
                 }
             }
@@ -603,6 +765,13 @@ impl FileSource {
                     return self.skip(c, &schema_name, reason);
                 };
                 if let Some(s) = &schema {
+                    if s.too_large {
+                        return self.skip(
+                            c,
+                            &schema_name,
+                            format!("its schema is larger than {MAX_SCHEMA_BYTES} bytes"),
+                        );
+                    }
                     if s.encoding == "ros2msg" {
                         let text = String::from_utf8_lossy(&s.data);
                         if let Err(why) = schema::check_ros2msg(kind, &text) {
@@ -763,14 +932,41 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
+/// One input file of a [`TraceReader`]: waiting to be read (its first stamp known),
+/// being read, or finished (its report kept).
+struct Input {
+    path: PathBuf,
+    /// The file's first stamp in the merge (the head of its reorder buffer after the
+    /// first fill); None: no item at all.
+    first: Option<StampNs>,
+    /// The open reader while the merge takes items from the file.
+    src: Option<Box<FileSource>>,
+    /// The report: initial (path, size) while waiting, final once finished.
+    report: FileReport,
+    /// Bytes read from the file (final once finished).
+    bytes_read: u64,
+    finished: bool,
+}
+
 /// One or several MCAP traces, read as one stream of samples in time order of the
 /// samples' own stamps (ties: file order, then order in the file).
+///
+/// Files are opened lazily: [`TraceReader::open`] reads the beginning of each (to check
+/// it and learn its first stamp) and closes it again; a file is reopened when the merge
+/// reaches its first stamp and closed when it is used up. Memory follows the number of
+/// files that overlap in time (one or two for consecutive recordings), not the number of
+/// files given.
 pub struct TraceReader {
-    sources: Vec<FileSource>,
+    inputs: Vec<Input>,
+    /// Indices of the inputs being read.
+    open: Vec<usize>,
+    /// Indices of the inputs still waiting, by (first stamp, index), next first.
+    waiting: VecDeque<usize>,
 }
 
 impl TraceReader {
-    /// Opens the files; fails only if one cannot be opened or is not MCAP at all.
+    /// Opens the files; fails only if one cannot be opened, is not a regular file, or is
+    /// not MCAP at all.
     pub fn open(paths: &[PathBuf]) -> Result<Self, TraceError> {
         if paths.is_empty() {
             return Err(TraceError {
@@ -779,57 +975,142 @@ impl TraceReader {
                 bad_input: true,
             });
         }
-        let sources = paths
-            .iter()
-            .map(|p| FileSource::open(p))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(TraceReader { sources })
+        let mut inputs = Vec::with_capacity(paths.len());
+        let mut open = Vec::new();
+        for (i, p) in paths.iter().enumerate() {
+            let mut s = FileSource::open(p)?;
+            let initial = s.report.clone();
+            s.fill();
+            let first = s.pending.front().map(|it| it.stamp);
+            let mut input = Input {
+                path: p.clone(),
+                first,
+                src: None,
+                report: initial,
+                bytes_read: 0,
+                finished: false,
+            };
+            if first.is_none() {
+                // Nothing in it: its report is already complete.
+                input.report = s.report.clone();
+                input.bytes_read = s.bytes_read;
+                input.finished = true;
+            } else if paths.len() == 1 {
+                input.src = Some(Box::new(s));
+                open.push(i);
+            }
+            inputs.push(input);
+        }
+        let mut waiting: Vec<usize> = (0..inputs.len())
+            .filter(|&i| !inputs[i].finished && inputs[i].src.is_none())
+            .collect();
+        waiting.sort_by_key(|&i| (inputs[i].first, i));
+        Ok(TraceReader {
+            inputs,
+            open,
+            waiting: waiting.into(),
+        })
+    }
+
+    /// Starts reading a waiting input again from its beginning.
+    fn reopen(&mut self, i: usize) {
+        let inp = &mut self.inputs[i];
+        match FileSource::open(&inp.path) {
+            Ok(mut s) => {
+                s.fill();
+                inp.src = Some(Box::new(s));
+                self.open.push(i);
+            }
+            Err(e) => {
+                inp.report
+                    .damage
+                    .push(format!("could not be opened again: {e}"));
+                inp.finished = true;
+            }
+        }
     }
 
     /// The next item in time order: `Ok(sample)`, or `Err` for a message of an input
     /// channel that gave no valid sample (counted; reading continues). `None` at the end
     /// of all files.
     pub fn next_item(&mut self) -> Option<Result<Sample, Rejected>> {
-        let best = if self.sources.len() == 1 {
-            let s = &mut self.sources[0];
-            if s.pending.is_empty() || (!s.done && s.pending.len() <= REORDER_WINDOW) {
-                s.fill();
-            }
-            0
-        } else {
+        loop {
             let mut best: Option<(StampNs, usize)> = None;
-            for (i, s) in self.sources.iter_mut().enumerate() {
+            let mut k = 0;
+            while k < self.open.len() {
+                let i = self.open[k];
+                let inp = &mut self.inputs[i];
+                let s = inp.src.as_mut().expect("an open input has a reader");
                 if s.pending.len() <= REORDER_WINDOW && !s.done {
                     s.fill();
                 }
-                if let Some(h) = s.pending.front() {
-                    if best.is_none_or(|(b, _)| h.stamp < b) {
-                        best = Some((h.stamp, i));
+                match s.pending.front() {
+                    Some(h) => {
+                        if best.is_none_or(|(b, bi)| h.stamp < b || (h.stamp == b && i < bi)) {
+                            best = Some((h.stamp, i));
+                        }
+                        k += 1;
+                    }
+                    None => {
+                        // Used up: keep its report, free its buffers.
+                        let s = inp.src.take().expect("an open input has a reader");
+                        inp.report = s.report;
+                        inp.bytes_read = s.bytes_read;
+                        inp.finished = true;
+                        self.open.swap_remove(k);
                     }
                 }
             }
-            best?.1
-        };
-        self.sources[best].pop().map(|it| {
-            debug_assert!(it.seq > 0);
-            it.item
-        })
+            // A waiting file whose first item would come before (or, earlier in the
+            // list, with) the best open one is opened first.
+            if let Some(&j) = self.waiting.front() {
+                let first = self.inputs[j].first.unwrap_or(StampNs::MIN);
+                if best.is_none_or(|(b, bi)| first < b || (first == b && j < bi)) {
+                    self.waiting.pop_front();
+                    self.reopen(j);
+                    continue;
+                }
+            }
+            let (_, i) = best?;
+            let s = self.inputs[i].src.as_mut().expect("the best input is open");
+            return s.pop().map(|it| {
+                debug_assert!(it.seq > 0);
+                it.item
+            });
+        }
     }
 
     /// Bytes of the files read so far, for progress.
     pub fn bytes_read(&self) -> u64 {
-        self.sources.iter().map(|s| s.bytes_read).sum()
+        self.inputs
+            .iter()
+            .map(|i| i.src.as_ref().map_or(i.bytes_read, |s| s.bytes_read))
+            .sum()
     }
 
     /// Total size of the files, bytes.
     pub fn total_bytes(&self) -> u64 {
-        self.sources.iter().map(|s| s.report.bytes).sum()
+        self.inputs.iter().map(|i| i.report.bytes).sum()
+    }
+
+    /// Files being read at the moment (the rest wait or are finished): what memory
+    /// follows.
+    pub fn files_open(&self) -> usize {
+        self.open.len()
     }
 
     /// What was read and skipped so far (complete once `next_item` returned `None`).
     pub fn report(&self) -> SkipReport {
         SkipReport {
-            files: self.sources.iter().map(|s| s.report.clone()).collect(),
+            files: self
+                .inputs
+                .iter()
+                .map(|i| {
+                    i.src
+                        .as_ref()
+                        .map_or_else(|| i.report.clone(), |s| s.report.clone())
+                })
+                .collect(),
         }
     }
 }
