@@ -686,7 +686,10 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
             json.clone(),
         ),
         ("spiral/tg1/vector1x/B8X", nan_cdr, cdr.clone()),
-        ("spiral/tg1/vector1x/B8X", vec![b' '; 2 << 20], json.clone()),
+        // Over max_payload_bytes (1 MiB) but within zenoh's reassembly limit (that
+        // plus 64 KiB): refused and counted by the daemon. Larger puts zenoh drops
+        // before reassembly (tests/hardening.rs).
+        ("spiral/tg1/vector1x/B8X", vec![b' '; (1 << 20) + 1024], json.clone()),
         (
             "spiral/tg1/vector1x/B99X",
             encode(&Sample::Vector(unknown), Encoding::Json),

@@ -48,13 +48,8 @@ pub fn run(args: RunArgs) -> CliResult {
         None => DaemonConfig::embedded(&ov),
     }
     .map_err(|e| CliError::input(e.to_string()))?;
-    daemon::logging::check(&cfg.log_level)
-        .map_err(|e| CliError::input(format!("{}: {e}", cfg.origin)))?;
-    if let Some(f) = &cfg.zenoh.config_file {
-        daemon::zenoh::zenoh_config(&cfg.zenoh)
-            .map_err(|e| CliError::input(format!("{}: {e}", f.display())))?;
-    }
-    daemon::models::load_predictors(&cfg).map_err(CliError::input)?;
+    // The same validation the daemon runs at start and on SIGHUP.
+    daemon::check::validate(&cfg).map_err(CliError::input)?;
     if args.check {
         println!(
             "{}: valid; machines {:?}; accept_unconfigured = {}",
@@ -63,6 +58,10 @@ pub fn run(args: RunArgs) -> CliResult {
             cfg.monitor.accept_unconfigured
         );
         return Ok(());
+    }
+    // Before anything else: a second daemon on the same state directory stops here.
+    if let Some(dir) = &cfg.state_dir {
+        daemon::state::lock(dir).map_err(CliError::input)?;
     }
     daemon::logging::init(&cfg.log_level).map_err(CliError::input)?;
     let rt = tokio::runtime::Builder::new_multi_thread()

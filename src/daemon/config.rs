@@ -43,6 +43,8 @@ struct RawConfig {
     state_dir: Option<PathBuf>,
     #[serde(default)]
     accept_unconfigured: bool,
+    #[serde(default)]
+    allow_no_machines: bool,
     #[serde(default = "default_snapshot_period")]
     snapshot_period_s: f64,
     #[serde(default = "default_status_period")]
@@ -86,6 +88,8 @@ struct RawZenoh {
     gossip_scouting: Option<bool>,
     config_file: Option<PathBuf>,
     key_prefix: Option<String>,
+    #[serde(default = "default_max_sessions")]
+    max_sessions: u64,
 }
 
 impl Default for RawZenoh {
@@ -141,6 +145,9 @@ fn default_output_queue() -> usize {
 }
 fn default_queue() -> usize {
     65_536
+}
+fn default_max_sessions() -> u64 {
+    DEFAULT_MAX_SESSIONS
 }
 fn default_max_payload() -> usize {
     1 << 20
@@ -198,6 +205,9 @@ pub struct ZenohSettings {
     pub config_file: Option<PathBuf>,
     /// Key prefix of every key (INTERFACES.md: `spiral`).
     pub key_prefix: String,
+    /// Most zenoh sessions (peers, routers, clients) connected to the daemon at once
+    /// (zenoh's `transport/unicast/max_sessions`); bounds the memory peers can hold.
+    pub max_sessions: u64,
 }
 
 /// MCAP recorder settings (inputs and events, rotated by size and time).
@@ -230,6 +240,11 @@ pub struct DaemonConfig {
     pub state_dir: Option<PathBuf>,
     /// The Monitor's machines and policy.
     pub monitor: MonitorConfig,
+    /// The operator allows a config without machines (`allow_no_machines = true`):
+    /// without it such a config (an empty file, a truncated one) is refused at `--check`,
+    /// at start and on reload, so a bad SIGHUP cannot drop every machine and its latched
+    /// alarms.
+    pub allow_no_machines: bool,
     /// Directory each machine's file lives in (models are relative to it), by machine
     /// index in `monitor.machines`.
     pub machine_dirs: Vec<PathBuf>,
@@ -264,12 +279,67 @@ pub struct Overrides {
     pub log_level: Option<String>,
 }
 
-fn positive(origin: &str, field: &str, v: f64) -> Result<(), DaemonConfigError> {
-    if v.is_finite() && v > 0.0 {
+/// Bounds of the periods, s: long enough that the loop is not a busy spin, short enough
+/// that the daemon still does the job (and far from any `Duration` overflow).
+pub const TICK_PERIOD_S: (f64, f64) = (0.01, 3600.0);
+/// Bounds of `status_period_s`, s.
+pub const STATUS_PERIOD_S: (f64, f64) = (0.05, 86_400.0);
+/// Bounds of `snapshot_period_s`, s.
+pub const SNAPSHOT_PERIOD_S: (f64, f64) = (0.05, 86_400.0);
+/// Bounds of `data_quality_interval_s`, s.
+pub const DATA_QUALITY_INTERVAL_S: (f64, f64) = (0.0, 86_400.0);
+/// Bounds of `recorder.rotate_s`, s (at most 30 days).
+pub const ROTATE_S: (f64, f64) = (1.0, 2_592_000.0);
+/// Bounds of `output_queue`, items: each slot of the per-sink ring is allocated at
+/// start (about 64 B each, plus the items it holds).
+pub const OUTPUT_QUEUE: (u64, u64) = (1, 65_536);
+/// Bounds of `recorder.queue`, items (a queued sample is about 200 B).
+pub const RECORDER_QUEUE: (u64, u64) = (1, 1 << 20);
+/// Bounds of `recorder.rotate_mib`, MiB (at most 64 GiB per file).
+pub const ROTATE_MIB: (u64, u64) = (1, 65_536);
+/// Bounds of `max_payload_bytes`, bytes. Zenoh reassembles at most this (plus
+/// [`crate::daemon::zenoh::MESSAGE_OVERHEAD_BYTES`]) per message and peer link.
+pub const MAX_PAYLOAD_BYTES: (u64, u64) = (64, 16 << 20);
+/// Default of `zenoh.max_sessions`.
+pub const DEFAULT_MAX_SESSIONS: u64 = 64;
+/// Bounds of `zenoh.max_sessions`, sessions.
+pub const MAX_SESSIONS: (u64, u64) = (1, 1000);
+/// Most endpoints in `zenoh.listen` or `zenoh.connect`.
+pub const MAX_ENDPOINTS: usize = 64;
+/// Most machines in one config.
+pub const MACHINES: (u64, u64) = (0, 1024);
+/// Most probes over all configured machines (each is a declared Zenoh key).
+pub const PROBES: (u64, u64) = (0, 4096);
+
+/// A number of seconds (or other unit) within `[lo, hi]`; the error states the bound.
+fn within(
+    origin: &str,
+    field: &str,
+    v: f64,
+    (lo, hi): (f64, f64),
+    unit: &str,
+) -> Result<(), DaemonConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
         Err(DaemonConfigError(format!(
-            "{origin}: field `{field}` must be a positive number of seconds, got {v}."
+            "{origin}: field `{field}` must be between {lo} and {hi} {unit}, got {v}."
+        )))
+    }
+}
+
+/// A count within `[lo, hi]`; the error states the bound.
+fn within_int(
+    origin: &str,
+    field: &str,
+    v: u64,
+    (lo, hi): (u64, u64),
+) -> Result<(), DaemonConfigError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(DaemonConfigError(format!(
+            "{origin}: field `{field}` must be between {lo} and {hi}, got {v}."
         )))
     }
 }
@@ -298,18 +368,42 @@ impl DaemonConfig {
     ) -> Result<Self, DaemonConfigError> {
         let embedded = origin == EMBEDDED_ORIGIN;
         let raw: RawConfig = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
-        positive(origin, "snapshot_period_s", raw.snapshot_period_s)?;
-        positive(origin, "status_period_s", raw.status_period_s)?;
-        positive(origin, "tick_period_s", raw.tick_period_s)?;
-        for (field, v) in [
-            ("output_queue", raw.output_queue),
-            ("max_payload_bytes", raw.max_payload_bytes),
+        for (field, v, b) in [
+            (
+                "snapshot_period_s",
+                raw.snapshot_period_s,
+                SNAPSHOT_PERIOD_S,
+            ),
+            ("status_period_s", raw.status_period_s, STATUS_PERIOD_S),
+            ("tick_period_s", raw.tick_period_s, TICK_PERIOD_S),
         ] {
-            if v == 0 {
-                return Err(DaemonConfigError(format!(
-                    "{origin}: field `{field}` must be at least 1."
-                )));
-            }
+            within(origin, field, v, b, "s")?;
+        }
+        for (field, v, b) in [
+            ("output_queue", raw.output_queue, OUTPUT_QUEUE),
+            (
+                "max_payload_bytes",
+                raw.max_payload_bytes,
+                MAX_PAYLOAD_BYTES,
+            ),
+        ] {
+            within_int(origin, field, v as u64, b)?;
+        }
+        if let Some(v) = raw.data_quality_interval_s {
+            within(
+                origin,
+                "data_quality_interval_s",
+                v,
+                DATA_QUALITY_INTERVAL_S,
+                "s",
+            )?;
+        }
+        if raw.machines.len() as u64 > MACHINES.1 {
+            return Err(DaemonConfigError(format!(
+                "{origin}: field `machines` lists {} machines, at most {} are allowed.",
+                raw.machines.len(),
+                MACHINES.1
+            )));
         }
         let resolve = |p: &Path| {
             if p.is_absolute() {
@@ -395,7 +489,14 @@ impl DaemonConfig {
             gossip_scouting: raw.zenoh.gossip_scouting,
             config_file: raw.zenoh.config_file.as_deref().map(resolve),
             key_prefix,
+            max_sessions: raw.zenoh.max_sessions,
         };
+        within_int(
+            origin,
+            "zenoh.max_sessions",
+            zenoh.max_sessions,
+            MAX_SESSIONS,
+        )?;
         if !ov.listen.is_empty() {
             zenoh.listen = ov.listen.clone();
         }
@@ -409,6 +510,12 @@ impl DaemonConfig {
             ("zenoh.listen", &zenoh.listen),
             ("zenoh.connect", &zenoh.connect),
         ] {
+            if eps.len() > MAX_ENDPOINTS {
+                return Err(DaemonConfigError(format!(
+                    "{origin}: `{field}` lists {} endpoints, at most {MAX_ENDPOINTS} are allowed.",
+                    eps.len()
+                )));
+            }
             for ep in eps {
                 if !ep.contains('/') {
                     return Err(DaemonConfigError(format!(
@@ -429,12 +536,9 @@ impl DaemonConfig {
                     )));
                 }
             };
-            positive(origin, "recorder.rotate_s", r.rotate_s)?;
-            if r.rotate_mib == 0 || r.queue == 0 {
-                return Err(DaemonConfigError(format!(
-                    "{origin}: fields `recorder.rotate_mib` and `recorder.queue` must be at least 1."
-                )));
-            }
+            within(origin, "recorder.rotate_s", r.rotate_s, ROTATE_S, "s")?;
+            within_int(origin, "recorder.rotate_mib", r.rotate_mib, ROTATE_MIB)?;
+            within_int(origin, "recorder.queue", r.queue as u64, RECORDER_QUEUE)?;
             let dir = r.dir.as_deref().map(resolve).ok_or_else(|| {
                 DaemonConfigError(format!(
                     "{origin}: field `recorder.dir` is required when the recorder is enabled."
@@ -458,13 +562,6 @@ impl DaemonConfig {
             .clone()
             .or_else(|| raw.state_dir.as_deref().map(resolve));
         let defaults = MonitorConfig::default();
-        if let Some(v) = raw.data_quality_interval_s
-            && !(v.is_finite() && v >= 0.0)
-        {
-            return Err(DaemonConfigError(format!(
-                "{origin}: field `data_quality_interval_s` must be a non-negative number of seconds, got {v}."
-            )));
-        }
         let monitor = MonitorConfig {
             machines,
             accept_unconfigured: raw.accept_unconfigured,
@@ -482,11 +579,24 @@ impl DaemonConfig {
                 )));
             }
         }
+        let probes: usize = monitor.machines.iter().map(|m| m.probes.len()).sum();
+        if probes as u64 > PROBES.1 {
+            return Err(DaemonConfigError(format!(
+                "{origin}: the machines list {probes} probes in all, at most {} are allowed.",
+                PROBES.1
+            )));
+        }
+        if monitor.machines.is_empty() && !raw.allow_no_machines {
+            return Err(DaemonConfigError(format!(
+                "{origin}: no machine is configured (an empty or truncated file?); list them under [[machines]], or set `allow_no_machines = true` to run without any (with `accept_unconfigured = true` to learn them from the data)."
+            )));
+        }
         Ok(DaemonConfig {
             origin: origin.to_string(),
             log_level: ov.log_level.clone().unwrap_or(raw.log_level),
             state_dir,
             monitor,
+            allow_no_machines: raw.allow_no_machines,
             machine_dirs,
             snapshot_period_s: raw.snapshot_period_s,
             status_period_s: raw.status_period_s,
@@ -619,7 +729,7 @@ mod tests {
             ..Default::default()
         };
         let c = DaemonConfig::parse(
-            "state_dir = \"st\"\n[zenoh]\nlisten = [\"tcp/0.0.0.0:7447\"]\n",
+            "allow_no_machines = true\nstate_dir = \"st\"\n[zenoh]\nlisten = [\"tcp/0.0.0.0:7447\"]\n",
             "x.toml",
             Path::new("/etc/spiralwatch"),
             &ov,
@@ -630,6 +740,92 @@ mod tests {
         assert!(!c.monitor.accept_unconfigured);
         assert_eq!(c.zenoh.key_prefix, "spiral");
         assert!(c.zenoh.enabled, "zenoh is on without a [zenoh] table");
+    }
+
+    fn parse(text: &str) -> Result<DaemonConfig, DaemonConfigError> {
+        DaemonConfig::parse(
+            &format!("allow_no_machines = true\n{text}"),
+            "x.toml",
+            Path::new("."),
+            &Overrides::default(),
+        )
+    }
+
+    #[test]
+    fn every_period_queue_and_size_is_bounded_and_the_error_states_the_bound() {
+        let cases = [
+            (
+                "tick_period_s = 1e-300",
+                "tick_period_s",
+                "between 0.01 and 3600 s",
+            ),
+            (
+                "status_period_s = 1e300",
+                "status_period_s",
+                "between 0.05 and 86400 s",
+            ),
+            (
+                "snapshot_period_s = 1e20",
+                "snapshot_period_s",
+                "and 86400 s",
+            ),
+            ("snapshot_period_s = nan", "snapshot_period_s", "got NaN"),
+            (
+                "output_queue = 1000000000000",
+                "output_queue",
+                "between 1 and 65536",
+            ),
+            (
+                "max_payload_bytes = 0",
+                "max_payload_bytes",
+                "between 64 and 16777216",
+            ),
+            (
+                "data_quality_interval_s = -1",
+                "data_quality_interval_s",
+                "between 0 and 86400 s",
+            ),
+            (
+                "[zenoh]\nmax_sessions = 0",
+                "zenoh.max_sessions",
+                "between 1 and 1000",
+            ),
+            (
+                "[recorder]\nenabled = true\ndir = \"r\"\nrotate_s = 1e300",
+                "recorder.rotate_s",
+                "between 1 and 2592000 s",
+            ),
+            (
+                "[recorder]\nenabled = true\ndir = \"r\"\nqueue = 10000000000",
+                "recorder.queue",
+                "between 1 and 1048576",
+            ),
+            (
+                "[recorder]\nenabled = true\ndir = \"r\"\nrotate_mib = 18446744073709551",
+                "recorder.rotate_mib",
+                "between 1 and 65536",
+            ),
+        ];
+        for (text, field, bound) in cases {
+            let e = parse(text).unwrap_err();
+            assert!(
+                e.0.contains(&format!("`{field}`")) && e.0.contains(bound) && !e.0.contains('\n'),
+                "{text}: {e}"
+            );
+        }
+        // The bounds themselves are accepted.
+        parse("tick_period_s = 0.01\nstatus_period_s = 86400\noutput_queue = 65536\n").unwrap();
+    }
+
+    #[test]
+    fn a_config_without_machines_needs_allow_no_machines() {
+        for text in ["", "\n# nothing\n", "accept_unconfigured = true\n"] {
+            let e = DaemonConfig::parse(text, "x.toml", Path::new("."), &Overrides::default())
+                .unwrap_err();
+            assert!(e.0.contains("allow_no_machines = true"), "{e}");
+        }
+        let c = parse("accept_unconfigured = true\n").unwrap();
+        assert!(c.allow_no_machines && c.monitor.machines.is_empty());
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The daemon (`spiralwatch run`): the shell that runs the Monitor online.
 //!
 //! - [`config`]: the daemon config file (machines, transports, state, recorder, logs).
+//! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
@@ -8,12 +9,15 @@
 //!   liveliness, acks).
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
-//! - [`state`]: atomic persistence of the Monitor snapshot.
+//! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
+//! - [`limits`]: bounds on log lines and acknowledgements per machine.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`models`]: rotor models as predictors.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
+pub mod check;
 pub mod config;
+pub mod limits;
 pub mod logging;
 pub mod models;
 pub mod recorder;

@@ -32,6 +32,7 @@ pub fn load_predictors(cfg: &DaemonConfig) -> Result<HashMap<String, Box<dyn Pre
             RotorModel::load(&path)
         }
         .map_err(|e| format!("machine {:?}: {e}", machine_id(m)))?;
+        super::check::machine_fits_model(m, &model, &path)?;
         let p = ModelPredictor::new(model, &candidates(m)).map_err(|e| {
             format!(
                 "machine {:?}, model {}: {e}.",

@@ -20,13 +20,14 @@ use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
 use super::config::{DaemonConfig, Overrides};
+use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::{RecordItem, Recorder};
 use super::transport::{
     Control, Inbound, InboundSink, Outbound, ShellCounters, Shutdown, StatusReport, Transport,
     TransportCtx,
 };
 use super::zenoh::ZenohTransport;
-use super::{logging, models, state, systemd};
+use super::{check, logging, models, state, systemd};
 use crate::io::payload::MessageKind;
 use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};
@@ -70,7 +71,12 @@ struct Core {
     /// A machine not seen before sent samples: the watched set may have grown.
     machines_changed: bool,
     last_save: Instant,
-    rejected_logged: u64,
+    /// Log lines per machine (rejections, acknowledgements, events), rate-limited.
+    log_limits: LogLimiter,
+    /// Acknowledgements per machine, rate-limited.
+    ack_limits: AckLimiter,
+    /// How the Monitor started: state restored, or discarded and why (for the status).
+    state_report: serde_json::Value,
     /// Per machine, the recent level changes and events for the live report.
     live: BTreeMap<String, LiveLog>,
     /// The Monitor's learnt-probe count when the inputs were last announced.
@@ -166,15 +172,15 @@ impl Core {
                     .or_else(|| r.machine.as_ref().and_then(|m| self.latest.get(m).copied()))
                     .unwrap_or_else(|| self.now_ns().unwrap_or(0));
                 // One log line per rejection would flood the journal under a bad
-                // publisher: log the first ten, then every thousandth.
-                self.rejected_logged += 1;
-                if self.rejected_logged <= 10 || self.rejected_logged % 1000 == 0 {
+                // publisher: a few per machine and minute, fields clipped.
+                let who = r.machine.as_deref().unwrap_or("?");
+                if let Some(before) = self.may_log("rejected", who) {
                     warn!(
-                        machine = r.machine.as_deref().unwrap_or("?"),
-                        probe = r.probe.as_deref().unwrap_or("?"),
-                        total = self.rejected_logged,
+                        machine = %clip(who, LOG_FIELD_CHARS),
+                        probe = %clip(r.probe.as_deref().unwrap_or("?"), LOG_FIELD_CHARS),
+                        suppressed_before = before,
                         "input rejected: {}",
-                        r.reason
+                        clip(&r.reason, 4 * LOG_FIELD_CHARS)
                     );
                 }
                 self.monitor.reject(
@@ -190,13 +196,46 @@ impl Core {
                 stamp_ns,
                 by,
             } => {
+                if !self.knows(&machine) {
+                    ShellCounters::add(&self.counters.acks_refused, 1);
+                    if let Some(before) = self.may_log("ack", &machine) {
+                        warn!(machine = %clip(&machine, LOG_FIELD_CHARS), suppressed_before = before,
+                            "acknowledgement for a machine this daemon does not watch: ignored");
+                    }
+                    return;
+                }
+                if !self.ack_limits.allow(&machine) {
+                    ShellCounters::add(&self.counters.acks_rate_limited, 1);
+                    return;
+                }
                 let stamp = stamp_ns
                     .or_else(|| self.latest.get(&machine).copied())
                     .or_else(|| self.now_ns())
                     .unwrap_or(0);
-                info!(machine = %machine, by = by.as_deref().unwrap_or("?"), stamp_ns = stamp, "alarm acknowledged");
+                if let Some(before) = self.may_log("ack", &machine) {
+                    let by = clip(by.as_deref().unwrap_or("?"), limits::MAX_BY_CHARS);
+                    info!(machine = %machine, by = %by, stamp_ns = stamp, suppressed_before = before, "alarm acknowledged");
+                }
                 self.monitor.acknowledge(&machine, stamp, &mut self.events);
                 self.dirty = true;
+            }
+        }
+    }
+
+    /// Whether the Monitor watches `machine` (configured or learnt).
+    fn knows(&self, machine: &str) -> bool {
+        self.monitor.counters().machines.contains_key(machine)
+    }
+
+    /// Whether a log line of `kind` about `machine` may be written now (Some: the
+    /// number of such lines suppressed in the previous window); counts the others.
+    fn may_log(&mut self, kind: &str, machine: &str) -> Option<u64> {
+        let key = format!("{kind}/{}", clip(machine, LOG_FIELD_CHARS));
+        match self.log_limits.check(&key) {
+            LogVerdict::Log { suppressed_before } => Some(suppressed_before),
+            LogVerdict::Suppress => {
+                ShellCounters::add(&self.counters.log_lines_suppressed, 1);
+                None
             }
         }
     }
@@ -233,17 +272,31 @@ impl Core {
             return;
         }
         let mut level_changed = false;
-        for e in self.events.drain(..) {
-            level_changed |= e.level != e.previous_level;
-            info!(
-                machine = %e.machine,
-                level = e.level.as_str(),
-                previous = e.previous_level.as_str(),
-                kind = ?e.kind,
-                "{}",
-                e.message
-            );
-            if self.live.len() < MAX_TRACKED_MACHINES || self.live.contains_key(&e.machine) {
+        let mut events = std::mem::take(&mut self.events);
+        for e in events.drain(..) {
+            let changed = e.level != e.previous_level;
+            level_changed |= changed;
+            // Level changes are always logged; other events (data quality, stale
+            // probes) a few per machine and minute.
+            let before = if changed {
+                Some(0)
+            } else {
+                self.may_log("event", &e.machine)
+            };
+            if let Some(before) = before {
+                info!(
+                    machine = %clip(&e.machine, LOG_FIELD_CHARS),
+                    level = e.level.as_str(),
+                    previous = e.previous_level.as_str(),
+                    kind = ?e.kind,
+                    suppressed_before = before,
+                    "{}",
+                    clip(&e.message, 4 * LOG_FIELD_CHARS)
+                );
+            }
+            // Only machines the Monitor watches have a live report: events about input
+            // from unknown machines (any name a peer makes up) are not kept.
+            if self.knows(&e.machine) {
                 let log = self.live.entry(e.machine.clone()).or_default();
                 if e.level != e.previous_level || log.levels.is_empty() {
                     if log.levels.len() >= LIVE_LEVELS {
@@ -285,7 +338,23 @@ impl Core {
     }
 
     fn statuses(&self) -> Vec<StatusReport> {
-        let daemon = self.counters.to_json();
+        let mut daemon = self.counters.to_json();
+        if let Some(o) = daemon.as_object_mut() {
+            // Every sample the Monitor did not take, whatever machine it named (also
+            // those for unknown machines, which no machine's counters show).
+            let mc = self.monitor.counters();
+            o.insert("monitor_accepted".into(), mc.accepted.into());
+            o.insert("monitor_rejected".into(), mc.rejected.into());
+            o.insert(
+                "monitor_rejected_by_reason".into(),
+                serde_json::to_value(&mc.rejected_by_reason).unwrap_or_default(),
+            );
+            if let Some(st) = self.state_report.as_object() {
+                for (k, v) in st {
+                    o.insert(k.clone(), v.clone());
+                }
+            }
+        }
         self.monitor
             .statuses()
             .iter()
@@ -412,30 +481,25 @@ impl Core {
         self.last_save = Instant::now();
     }
 
-    fn reload(&mut self, from: &Option<(PathBuf, Overrides)>) {
+    /// Re-reads the config (SIGHUP); true when the new one replaced the running one.
+    fn reload(&mut self, from: &Option<(PathBuf, Overrides)>) -> bool {
         let Some((path, ov)) = from else {
             info!("SIGHUP: running on the embedded default, nothing to reload");
-            return;
+            return false;
         };
         let new = match DaemonConfig::load(path, ov) {
             Ok(c) => c,
             Err(e) => {
                 error!("reload rejected: {e} The running configuration stays in force.");
-                return;
+                return false;
             }
         };
-        if let Err(e) = logging::check(&new.log_level) {
-            error!(
-                "reload rejected: {}: {e} The running configuration stays in force.",
-                path.display()
-            );
-            return;
-        }
-        let predictors = match models::load_predictors(&new) {
+        // The same validation as `--check` and the start.
+        let predictors = match check::validate(&new) {
             Ok(p) => p,
             Err(e) => {
                 error!("reload rejected: {e} The running configuration stays in force.");
-                return;
+                return false;
             }
         };
         let snap = self.monitor.snapshot();
@@ -446,7 +510,7 @@ impl Core {
                     "reload rejected: {}: the running state does not fit the new machines: {e} The running configuration stays in force.",
                     path.display()
                 );
-                return;
+                return false;
             }
         }
         if new.zenoh != self.cfg.zenoh {
@@ -466,10 +530,32 @@ impl Core {
         {
             warn!("{e}");
         }
-        let (zenoh, recorder) = (self.cfg.zenoh.clone(), self.cfg.recorder.clone());
+        if new.state_dir != self.cfg.state_dir {
+            warn!(
+                "state_dir changed in {}; it takes effect at the next restart (this daemon holds the lock of the running one)",
+                path.display()
+            );
+        }
+        if new.max_payload_bytes != self.cfg.max_payload_bytes
+            || new.output_queue != self.cfg.output_queue
+        {
+            warn!(
+                "max_payload_bytes or output_queue changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
+        let (zenoh, recorder, state_dir) = (
+            self.cfg.zenoh.clone(),
+            self.cfg.recorder.clone(),
+            self.cfg.state_dir.clone(),
+        );
+        let (max_payload_bytes, output_queue) = (self.cfg.max_payload_bytes, self.cfg.output_queue);
         self.cfg = DaemonConfig {
             zenoh,
             recorder,
+            state_dir,
+            max_payload_bytes,
+            output_queue,
             ..new
         };
         self.watching.clear();
@@ -478,43 +564,74 @@ impl Core {
         self.announce_inputs();
         self.save();
         info!(config = %path.display(), machines = ?self.cfg.machine_ids(), "configuration reloaded");
+        true
+    }
+
+    /// The periods of the loop's timers (tick, status, snapshot), s.
+    fn periods(&self) -> (f64, f64, f64) {
+        (
+            self.cfg.tick_period_s,
+            self.cfg.status_period_s,
+            self.cfg.snapshot_period_s,
+        )
     }
 }
 
 /// Builds the Monitor: restored from the state directory when a usable snapshot is
-/// there, fresh otherwise (an unusable file is set aside, with one log line).
-fn start_monitor(cfg: &DaemonConfig) -> Result<Monitor, String> {
-    let predictors = models::load_predictors(cfg)?;
+/// there, fresh otherwise (an unusable file is set aside, with one log line). The second
+/// value says which, for the status (`state_restored`, `state_discarded` with the
+/// reason, `state_set_aside` with the file it was moved to).
+fn start_monitor(
+    cfg: &DaemonConfig,
+    predictors: check::Predictors,
+) -> Result<(Monitor, serde_json::Value), String> {
+    let report = |restored: bool, discarded: Option<String>, aside: Option<PathBuf>| {
+        serde_json::json!({
+            "state_restored": restored,
+            "state_discarded": discarded,
+            "state_set_aside": aside.map(|p| p.display().to_string()),
+        })
+    };
     let Some(dir) = &cfg.state_dir else {
-        return Ok(Monitor::new(cfg.monitor.clone(), predictors));
+        return Ok((
+            Monitor::new(cfg.monitor.clone(), predictors),
+            report(false, None, None),
+        ));
     };
     match state::load(dir) {
         Ok(None) => {
             info!(dir = %dir.display(), "no saved state, starting fresh");
-            Ok(Monitor::new(cfg.monitor.clone(), predictors))
+            Ok((
+                Monitor::new(cfg.monitor.clone(), predictors),
+                report(false, None, None),
+            ))
         }
         Ok(Some(snap)) => match Monitor::restore(cfg.monitor.clone(), predictors, snap) {
             Ok(m) => {
                 info!(dir = %dir.display(), "state restored");
-                Ok(m)
+                Ok((m, report(true, None, None)))
             }
             Err(e) => {
                 let aside = state::set_aside(dir);
+                let why = format!("the saved state does not fit the configuration: {e}");
                 error!(
                     "saved state in {} does not fit the configuration ({e}); set aside as {:?}, starting fresh",
                     dir.display(),
                     aside
                 );
-                Ok(Monitor::new(
-                    cfg.monitor.clone(),
-                    models::load_predictors(cfg)?,
+                Ok((
+                    Monitor::new(cfg.monitor.clone(), models::load_predictors(cfg)?),
+                    report(false, Some(why), aside),
                 ))
             }
         },
         Err(e) => {
             let aside = state::set_aside(dir);
             error!("{e} Set aside as {aside:?}; starting fresh.");
-            Ok(Monitor::new(cfg.monitor.clone(), predictors))
+            Ok((
+                Monitor::new(cfg.monitor.clone(), predictors),
+                report(false, Some(e), aside),
+            ))
         }
     }
 }
@@ -538,7 +655,12 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         extra_transports,
     } = opts;
     let counters = Arc::new(ShellCounters::default());
-    let monitor = start_monitor(&cfg)?;
+    // The same validation as `--check` and SIGHUP: what it accepts starts.
+    let predictors = check::validate(&cfg)?;
+    if let Some(dir) = &cfg.state_dir {
+        state::lock(dir)?;
+    }
+    let (monitor, state_report) = start_monitor(&cfg, predictors)?;
     let (ctl_tx, mut ctl_rx) = mpsc::channel::<Control>(64);
     let (out_tx, _) = broadcast::channel::<Outbound>(cfg.output_queue);
     let (stop_tx, shutdown) = Shutdown::new();
@@ -571,7 +693,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         dirty: false,
         machines_changed: false,
         last_save: Instant::now(),
-        rejected_logged: 0,
+        log_limits: LogLimiter::default(),
+        ack_limits: AckLimiter::default(),
+        state_report,
         live: BTreeMap::new(),
         learnt_probes: 0,
         cfg,
@@ -611,23 +735,23 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     drop(ctl_tx);
     shared.lock().update_watching();
 
-    let (tick_s, status_s, snap_s) = {
-        let c = shared.lock();
-        (
-            c.cfg.tick_period_s,
-            c.cfg.status_period_s,
-            c.cfg.snapshot_period_s,
-        )
+    let timers = |(tick_s, status_s, snap_s): (f64, f64, f64)| {
+        let secs = Duration::from_secs_f64;
+        let mut t = [
+            interval(secs(tick_s)),
+            interval(secs(status_s)),
+            interval(secs(snap_s)),
+        ];
+        for t in &mut t {
+            t.set_missed_tick_behavior(MissedTickBehavior::Delay);
+        }
+        t
     };
-    let secs = Duration::from_secs_f64;
-    let mut tick = interval(secs(tick_s));
-    let mut status_tick = interval(secs(status_s));
-    let mut snap_tick = interval(secs(snap_s));
+    let mut periods = shared.lock().periods();
+    let [mut tick, mut status_tick, mut snap_tick] = timers(periods);
     let wd_period = systemd::watchdog_period();
     let mut wd_tick = interval(wd_period.unwrap_or(Duration::from_secs(3600)));
-    for t in [&mut tick, &mut status_tick, &mut snap_tick, &mut wd_tick] {
-        t.set_missed_tick_behavior(MissedTickBehavior::Delay);
-    }
+    wd_tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
 
     use tokio::signal::unix::{SignalKind, signal};
     let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, String> {
@@ -665,7 +789,18 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             _ = sig(&mut sigterm) => { info!("SIGTERM: draining"); break; }
             _ = sig(&mut sigint) => { info!("SIGINT: draining"); break; }
             _ = recv_stop(&mut stop) => { info!("stop requested: draining"); break; }
-            _ = sig(&mut sighup) => shared.lock().reload(&reload_from),
+            _ = sig(&mut sighup) => {
+                let p = {
+                    let mut c = shared.lock();
+                    c.reload(&reload_from);
+                    c.periods()
+                };
+                // New periods (tick, status, snapshot) apply from the reload on.
+                if p != periods {
+                    periods = p;
+                    [tick, status_tick, snap_tick] = timers(p);
+                }
+            }
             Some(c) = ctl_rx.recv() => shared.lock().control(c),
             _ = sources_rx.recv_async() => {
                 warn!("all sources have stopped");

@@ -4,9 +4,12 @@
 //! CBOR rather than JSON because it keeps every f64 bit-for-bit: a restarted daemon
 //! must continue exactly where the killed one stopped.
 
+use std::collections::HashMap;
 use std::fs;
-use std::io::Write;
+use std::io::{Read, Seek, Write};
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
@@ -89,4 +92,107 @@ pub fn set_aside(dir: &Path) -> Option<PathBuf> {
     let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
     let to = dir.join(format!("{STATE_FILE}.rejected-{stamp}"));
     fs::rename(&path, &to).ok().map(|_| to)
+}
+
+/// Name of the lock file inside the state directory: held (flock, exclusive) by the
+/// daemon that uses the directory, and holding its pid as text.
+pub const LOCK_FILE: &str = "spiralwatch.lock";
+
+/// Lock files this process holds, by state directory: the lock lives as long as the
+/// process (the kernel releases it when the process ends, however it ends).
+static HELD: Mutex<Option<HashMap<PathBuf, fs::File>>> = Mutex::new(None);
+
+/// Takes the exclusive lock of a state directory (creating the directory), so that two
+/// daemons never share one state file (the last writer would win and the other's
+/// alarms would be lost). Taking it again in the same process is a no-op. Err: one
+/// sentence naming the directory and the pid of the daemon that holds it.
+pub fn lock(dir: &Path) -> Result<(), String> {
+    let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
+    let held = held.get_or_insert_with(HashMap::new);
+    fs::create_dir_all(dir)
+        .map_err(|e| format!("cannot create state directory {}: {e}.", dir.display()))?;
+    let key = fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    if held.contains_key(&key) {
+        return Ok(());
+    }
+    let path = dir.join(LOCK_FILE);
+    let mut f = fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| format!("cannot open the state lock {}: {e}.", path.display()))?;
+    // SAFETY: flock on a file descriptor this function owns; no memory is shared.
+    let r = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if r != 0 {
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+            let mut text = String::new();
+            let _ = (&f).take(32).read_to_string(&mut text);
+            let holder = text.trim();
+            let holder = if holder.is_empty() || !holder.bytes().all(|b| b.is_ascii_digit()) {
+                "another process".to_string()
+            } else {
+                format!("the daemon with pid {holder}")
+            };
+            return Err(format!(
+                "state directory {} is in use by {holder} (lock {}); two daemons must not share one state directory.",
+                dir.display(),
+                path.display()
+            ));
+        }
+        return Err(format!("cannot lock {}: {e}.", path.display()));
+    }
+    let write = |f: &mut fs::File| -> std::io::Result<()> {
+        f.set_len(0)?;
+        f.rewind()?;
+        writeln!(f, "{}", std::process::id())?;
+        f.sync_all()
+    };
+    write(&mut f).map_err(|e| format!("cannot write the state lock {}: {e}.", path.display()))?;
+    held.insert(key, f);
+    Ok(())
+}
+
+/// Checks that the state directory can be used: it is a directory (or can be created
+/// where it is missing) and a file can be created in it. Run by `--check`, at start and
+/// on reload, so an unwritable directory is found before the first snapshot fails.
+/// Err: one sentence naming the directory.
+pub fn check_writable(dir: &Path) -> Result<(), String> {
+    // The nearest existing ancestor is where a file (or the missing directories) would
+    // be created.
+    let mut at = dir;
+    while !at.exists() {
+        match at.parent() {
+            Some(p) if !p.as_os_str().is_empty() => at = p,
+            _ => {
+                at = Path::new(".");
+                break;
+            }
+        }
+    }
+    if !at.is_dir() {
+        return Err(format!(
+            "state directory {}: {} is not a directory.",
+            dir.display(),
+            at.display()
+        ));
+    }
+    let probe = at.join(format!(".spiralwatch-check-{}", std::process::id()));
+    match fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(format!(
+            "state directory {} is not writable ({}: {e}).",
+            dir.display(),
+            at.display()
+        )),
+    }
 }

@@ -117,6 +117,15 @@ pub struct ShellCounters {
     /// Items whose processing hit an internal error (a panic, i.e. a bug): the item
     /// is lost, the daemon and its sources keep running.
     pub internal_errors: AtomicU64,
+    /// Acknowledgements refused: body over [`super::limits::MAX_ACK_BYTES`], a key
+    /// segment over the id limit, or a machine the daemon does not watch.
+    pub acks_refused: AtomicU64,
+    /// Acknowledgements dropped by the per-machine rate limit
+    /// ([`super::limits::ACK_BURST`], then one per [`super::limits::ACK_REFILL`]).
+    pub acks_rate_limited: AtomicU64,
+    /// Log lines not written because their machine exceeded
+    /// [`super::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
+    pub log_lines_suppressed: AtomicU64,
 }
 
 impl ShellCounters {
@@ -137,6 +146,9 @@ impl ShellCounters {
             "snapshots_written": g(&self.snapshots_written),
             "snapshot_errors": g(&self.snapshot_errors),
             "internal_errors": g(&self.internal_errors),
+            "acks_refused": g(&self.acks_refused),
+            "acks_rate_limited": g(&self.acks_rate_limited),
+            "log_lines_suppressed": g(&self.log_lines_suppressed),
         })
     }
 }

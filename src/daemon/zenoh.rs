@@ -22,11 +22,12 @@ use tokio::sync::{broadcast, oneshot};
 use tracing::{debug, info, warn};
 
 use super::config::ZenohSettings;
+use super::limits;
 use super::transport::{
     Control, Inbound, Outbound, Rejection, ShellCounters, StartFuture, Transport, TransportCtx,
     decode_payload,
 };
-use crate::io::payload::{Encoding, MessageKind};
+use crate::io::payload::{Encoding, MAX_ID_BYTES, MessageKind};
 
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
@@ -63,6 +64,35 @@ pub fn zenoh_config(s: &ZenohSettings) -> Result<Config, String> {
     }
     if let Some(g) = s.gossip_scouting {
         set(&mut c, "scouting/gossip/enabled", g.to_string())?;
+    }
+    Ok(c)
+}
+
+/// Room for what a zenoh message carries besides its payload (key expression,
+/// encoding, timestamp, attachment, framing), bytes: zenoh reassembles at most
+/// `max_payload_bytes` plus this per message.
+pub const MESSAGE_OVERHEAD_BYTES: usize = 64 * 1024;
+
+/// The session config of the daemon: [`zenoh_config`] plus the limits that bound what
+/// peers can make it hold. Zenoh drops a message whose fragments add up to more than
+/// `transport/link/rx/max_message_size` while reassembling it, before it is complete
+/// (and keeps the link up), so a put or query larger than `max_payload_bytes` plus
+/// [`MESSAGE_OVERHEAD_BYTES`] never reaches the daemon on any key; smaller oversized
+/// payloads are refused (and counted) by the daemon's own check before decoding. At most
+/// `max_sessions` peers are connected at once, each reassembling at most one message per
+/// reliability channel.
+pub fn session_config(s: &ZenohSettings, max_payload_bytes: usize) -> Result<Config, String> {
+    let mut c = zenoh_config(s)?;
+    let max_message = max_payload_bytes.saturating_add(MESSAGE_OVERHEAD_BYTES);
+    for (key, v) in [
+        (
+            "transport/link/rx/max_message_size",
+            max_message.to_string(),
+        ),
+        ("transport/unicast/max_sessions", s.max_sessions.to_string()),
+    ] {
+        c.insert_json5(key, &v)
+            .map_err(|e| format!("zenoh setting {key} = {v}: {e}."))?;
     }
     Ok(c)
 }
@@ -127,21 +157,39 @@ fn wire_encoding(enc: &ZEncoding, bytes: &[u8]) -> Result<Encoding, String> {
     }
 }
 
-/// Turns one zenoh sample into an [`Inbound`] item (None: a key we do not handle).
+/// Turns one zenoh sample into an [`Inbound`] item. None: a key we do not handle, or an
+/// acknowledgement refused (too large a body or key segment; counted by the caller).
 fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<Inbound> {
     let key = s.key_expr().as_str();
-    let bytes = s.payload().to_bytes();
-    match parse_key(prefix, key)? {
-        KeyKind::Input(kind, m, id) => Some(match wire_encoding(s.encoding(), &bytes) {
-            Ok(enc) => decode_payload(kind, enc, m, id, &bytes, max),
-            Err(reason) => Inbound::Rejected(Rejection {
-                stamp_ns: None,
-                machine: Some(m.to_string()),
-                probe: Some(id.to_string()),
-                reason,
-            }),
-        }),
+    let kind = parse_key(prefix, key)?;
+    let long = |seg: &str| seg.len() > MAX_ID_BYTES;
+    match kind {
+        KeyKind::Input(_, m, id) if long(m) || long(id) => Some(Inbound::Rejected(Rejection {
+            stamp_ns: None,
+            machine: None,
+            probe: None,
+            reason: format!(
+                "bad_id: the key {} names an id of more than {MAX_ID_BYTES} bytes",
+                limits::clip(key, 80)
+            ),
+        })),
+        KeyKind::Input(kind, m, id) => {
+            let bytes = s.payload().to_bytes();
+            Some(match wire_encoding(s.encoding(), &bytes) {
+                Ok(enc) => decode_payload(kind, enc, m, id, &bytes, max),
+                Err(reason) => Inbound::Rejected(Rejection {
+                    stamp_ns: None,
+                    machine: Some(m.to_string()),
+                    probe: Some(id.to_string()),
+                    reason,
+                }),
+            })
+        }
         KeyKind::Ack(m) => {
+            if long(m) || s.payload().len() > limits::MAX_ACK_BYTES {
+                return None;
+            }
+            let bytes = s.payload().to_bytes();
             // Optional JSON body {"stamp_ns": N, "by": "name"}; an empty body is fine.
             let v: serde_json::Value = if bytes.is_empty() {
                 serde_json::Value::Null
@@ -151,7 +199,10 @@ fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<I
             Some(Inbound::Ack {
                 machine: m.to_string(),
                 stamp_ns: v.get("stamp_ns").and_then(|x| x.as_i64()),
-                by: v.get("by").and_then(|x| x.as_str()).map(str::to_string),
+                by: v
+                    .get("by")
+                    .and_then(|x| x.as_str())
+                    .map(|b| limits::clip(b, limits::MAX_BY_CHARS)),
             })
         }
     }
@@ -165,7 +216,7 @@ impl Transport for ZenohTransport {
     fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
         Box::pin(async move {
             let s = self.settings;
-            let cfg = zenoh_config(&s)?;
+            let cfg = session_config(&s, ctx.max_payload_bytes)?;
             let session = ::zenoh::open(cfg)
                 .await
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
@@ -190,6 +241,12 @@ impl Transport for ZenohTransport {
                     .callback(move |zs| {
                         ShellCounters::add(&counters.payloads_in, 1);
                         let Some(item) = to_inbound(&prefix, &zs, max) else {
+                            if matches!(
+                                parse_key(&prefix, zs.key_expr().as_str()),
+                                Some(KeyKind::Ack(_))
+                            ) {
+                                ShellCounters::add(&counters.acks_refused, 1);
+                            }
                             return;
                         };
                         if let Inbound::Rejected(_) = item {
@@ -487,6 +544,7 @@ pub async fn client_session(connect: &[String], listen: &[String]) -> Result<Ses
         gossip_scouting: Some(false),
         config_file: None,
         key_prefix: "spiral".into(),
+        max_sessions: super::config::DEFAULT_MAX_SESSIONS,
     };
     let mut cfg = zenoh_config(&settings)?;
     if listen.is_empty() {

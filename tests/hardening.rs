@@ -1,0 +1,650 @@
+//! Hardening (issue 11): no input, peer or config can crash, exhaust or silently blind
+//! the daemon. Each test reproduces one way it used to break and checks what happens
+//! now: configs that passed `--check` and then panicked at start, the empty reload, the
+//! large put and the name flood under a memory limit, the state directory lock, ...
+//!
+//! Every daemon here runs on its own 127.0.0.1 port, multicast scouting off, and every
+//! wait polls a condition with a deadline.
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::sample::{Sample, Vector1X};
+
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+const T0: i64 = 1_765_584_000_000_000_000;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The machine of most tests: tg1 with two probes at B8 and the tg9 model.
+fn machine_inline(oil_bearing: &str, probe_bearing: &str) -> String {
+    format!(
+        r#"[[machines]]
+inline = {{ machine = "tg1", rotation = "h_to_v", model = "{model}", hot_spots = ["B8-journal"], oil_bearing = "{oil_bearing}", speed_class_rpm = 3000, probes = [{{ id = "B8X", bearing = "{probe_bearing}", angle_deg = 45 }}, {{ id = "B8Y", bearing = "B8", angle_deg = 135 }}] }}
+"#,
+        model = root().join("config/models/tg9.toml").display()
+    )
+}
+
+/// A config: `head` (top-level keys), the tg1 machine, then `tail` (tables).
+fn config_text(head: &str, tail: &str) -> String {
+    format!(
+        "log_level = \"info,zenoh=warn\"\ndata_quality_interval_s = 0\n{head}\n{}\n[zenoh]\nmulticast_scouting = false\ngossip_scouting = false\n{tail}\n",
+        machine_inline("B8", "B8")
+    )
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+fn check(cfg: &Path) -> Output {
+    run(&["run", "--check", "--config", cfg.to_str().unwrap()])
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A daemon process whose stderr is collected.
+struct Daemon {
+    child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Daemon {
+    /// Starts `run --config cfg --listen port --state-dir state` after the shell
+    /// `prelude` (limits); does not wait for it to be ready.
+    fn spawn(cfg: &Path, port: u16, state: &Path, prelude: &str) -> Daemon {
+        let script = format!("{prelude} exec \"$0\" \"$@\"");
+        let mut child = Command::new("sh")
+            .args(["-c", &script, BIN])
+            .args(["run", "--config"])
+            .arg(cfg)
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
+            .arg(state)
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        Daemon { child, log }
+    }
+
+    fn start(cfg: &Path, port: u16, state: &Path) -> Daemon {
+        Self::start_sh(cfg, port, state, "")
+    }
+
+    fn start_sh(cfg: &Path, port: u16, state: &Path, prelude: &str) -> Daemon {
+        let d = Self::spawn(cfg, port, state, prelude);
+        d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+        d
+    }
+
+    fn wait_log(&self, needle: &str, limit: Duration) {
+        self.wait_log_count(needle, 1, limit);
+    }
+
+    fn wait_log_count(&self, needle: &str, n: usize, limit: Duration) {
+        let until = Instant::now() + limit;
+        while Instant::now() < until {
+            if self.log().matches(needle).count() >= n {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        panic!(
+            "daemon log never showed {needle:?} {n} times:\n{}",
+            self.log()
+        );
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    fn signal(&self, sig: &str) {
+        let st = Command::new("kill")
+            .args([&format!("-{sig}"), &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+
+    /// Waits for the process to end by itself; its exit code.
+    fn wait_exit(&mut self, limit: Duration) -> Option<i32> {
+        let until = Instant::now() + limit;
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            if Instant::now() > until {
+                let _ = self.child.kill();
+                panic!("daemon did not exit:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// SIGTERM and wait; the exit code.
+    fn stop(mut self) -> Option<i32> {
+        self.signal("TERM");
+        self.wait_exit(Duration::from_secs(20))
+    }
+
+    fn alive(&mut self) -> bool {
+        self.child.try_wait().unwrap().is_none()
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A test-side zenoh session connected to the daemon.
+struct Client {
+    session: zenoh::Session,
+    status_puts: Arc<std::sync::atomic::AtomicU64>,
+    _status_sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Client {
+    async fn connect(port: u16) -> Client {
+        let session =
+            spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
+                .await
+                .unwrap();
+        let status_puts = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let sp = status_puts.clone();
+        let status_sub = session
+            .declare_subscriber("spiral/*/status")
+            .callback(move |_| {
+                sp.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            })
+            .await
+            .unwrap();
+        let c = Client {
+            session,
+            status_puts,
+            _status_sub: status_sub,
+        };
+        // The daemon's liveliness token shows the link is up and routes are known.
+        let until = Instant::now() + Duration::from_secs(30);
+        loop {
+            let r = c
+                .session
+                .liveliness()
+                .get("spiral/*/monitor")
+                .timeout(Duration::from_secs(1))
+                .await
+                .unwrap();
+            if r.recv_async().await.is_ok() {
+                break;
+            }
+            assert!(Instant::now() < until, "no daemon liveliness token");
+        }
+        c
+    }
+
+    async fn status(&self, key: &str) -> Vec<Value> {
+        let r = self
+            .session
+            .get(key)
+            .timeout(Duration::from_secs(5))
+            .await
+            .unwrap();
+        let mut out = Vec::new();
+        while let Ok(reply) = r.recv_async().await {
+            if let Ok(s) = reply.result() {
+                out.push(serde_json::from_slice(&s.payload().to_bytes()).unwrap());
+            }
+        }
+        out
+    }
+
+    /// Polls tg1's status until `pred` holds (deadline 60 s); the status.
+    async fn wait_status(&self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+        let until = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(st) = self.status("spiral/tg1/status").await.into_iter().next()
+                && pred(&st)
+            {
+                return st;
+            }
+            assert!(Instant::now() < until, "status never showed {what}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+}
+
+fn vector(stamp_ns: i64, probe: &str, amp: f64) -> Sample {
+    Sample::Vector(Vector1X {
+        stamp_ns,
+        machine: "tg1".into(),
+        probe: probe.into(),
+        speed_rpm: 3000.0,
+        amplitude_um_pp: amp,
+        phase_lag_deg: 30.0,
+    })
+}
+
+// ---------------------------------------------------------------------------------
+// 1. Config validation: one path for --check, start and SIGHUP.
+
+/// Each config used to pass `run --check` and then panic or abort at start (or kill the
+/// recorder thread): now `--check` refuses it with the bound in one sentence (exit 2),
+/// and so does the start, before anything runs.
+#[test]
+fn configs_that_used_to_panic_at_start_are_refused_by_check_and_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let rec_table = |extra: &str| {
+        format!(
+            "[recorder]\nenabled = true\ndir = \"{}\"\n{extra}\n",
+            rec.display()
+        )
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "tiny tick",
+            config_text("tick_period_s = 1e-12", ""),
+            "tick_period_s",
+        ),
+        (
+            "huge snapshot",
+            config_text("snapshot_period_s = 1e300", ""),
+            "snapshot_period_s",
+        ),
+        (
+            "huge status",
+            config_text("status_period_s = 1e30", ""),
+            "status_period_s",
+        ),
+        (
+            "terabyte output queue",
+            config_text("output_queue = 1000000000000", ""),
+            "output_queue",
+        ),
+        (
+            "huge recorder queue",
+            config_text("", &rec_table("queue = 4000000000000000000")),
+            "recorder.queue",
+        ),
+        (
+            "huge rotate_s",
+            config_text("", &rec_table("rotate_s = 1e300")),
+            "recorder.rotate_s",
+        ),
+        (
+            "huge rotate_mib",
+            config_text("", &rec_table("rotate_mib = 9000000000000000000")),
+            "recorder.rotate_mib",
+        ),
+        (
+            "oversized payload limit",
+            config_text("max_payload_bytes = 4000000000", ""),
+            "max_payload_bytes",
+        ),
+        (
+            "oil_bearing the model lacks",
+            config_text("", "").replace("oil_bearing = \"B8\"", "oil_bearing = \"B88\""),
+            "oil_bearing",
+        ),
+        (
+            "probe at an unknown bearing",
+            config_text("", "").replacen(
+                "bearing = \"B8\", angle_deg = 45",
+                "bearing = \"B10\", angle_deg = 45",
+                1,
+            ),
+            "probes[0].bearing",
+        ),
+        ("empty file", String::new(), "allow_no_machines"),
+    ];
+    for (what, text, field) in cases {
+        let cfg = write(dir.path(), "c.toml", &text);
+        let out = check(&cfg);
+        let err = stderr(&out);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{what}: --check must refuse: {err}"
+        );
+        assert!(
+            err.contains(field),
+            "{what}: the error names {field}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{what}: one sentence: {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains(".rs:"),
+            "{what}: {err}"
+        );
+        // The start refuses it the same way, before opening anything.
+        let mut d = Daemon::spawn(&cfg, free_port(), &dir.path().join("state"), "");
+        assert_eq!(
+            d.wait_exit(Duration::from_secs(30)),
+            Some(2),
+            "{what}: {}",
+            d.log()
+        );
+        let log = d.log();
+        assert!(
+            log.contains(field) && !log.contains("panicked"),
+            "{what}: {log}"
+        );
+    }
+}
+
+/// The extreme values the checker accepts start and run cleanly: the daemon answers
+/// status, records (a huge `rotate_s` used to kill the recorder thread) and stops with 0.
+#[tokio::test(flavor = "multi_thread")]
+async fn the_bounds_the_checker_accepts_start_and_run_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec");
+    let text = config_text(
+        "tick_period_s = 0.01\nsnapshot_period_s = 86400\nstatus_period_s = 86400\noutput_queue = 65536\nmax_payload_bytes = 16777216",
+        &format!(
+            "[recorder]\nenabled = true\ndir = \"{}\"\nqueue = 1048576\nrotate_s = 2592000\nrotate_mib = 65536\nencoding = \"json\"\n",
+            rec.display()
+        ),
+    );
+    let cfg = write(dir.path(), "c.toml", &text);
+    let out = check(&cfg);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let port = free_port();
+    let mut d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    for (i, p) in ["B8X", "B8Y"].iter().enumerate() {
+        let s = vector(T0 + i as i64, p, 50.0);
+        c.session
+            .put(
+                format!("spiral/tg1/vector1x/{p}"),
+                encode(&s, Encoding::Json),
+            )
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .await
+            .unwrap();
+    }
+    let st = c
+        .wait_status("2 samples", |s| s["daemon"]["samples_in"] == 2)
+        .await;
+    assert_eq!(st["counters"]["accepted"], 2, "{st}");
+    assert!(d.alive());
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+    let files: Vec<_> = std::fs::read_dir(&rec).unwrap().flatten().collect();
+    assert_eq!(files.len(), 1, "the recorder wrote its file");
+    let r = spiralwatch::io::trace::TraceReader::open(&[files[0].path()]).unwrap();
+    assert_eq!(r.count(), 2, "both samples recorded");
+}
+
+/// SIGHUP with an empty config file used to drop every machine (and a latched alarm
+/// with them): it is refused, the running configuration stays. A machine-less config
+/// is taken only with `allow_no_machines = true`. The reload applies
+/// `status_period_s`.
+#[tokio::test(flavor = "multi_thread")]
+async fn an_empty_reload_is_refused_and_a_reload_applies_the_status_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = config_text("status_period_s = 86400", "");
+    let cfg = write(dir.path(), "c.toml", &good);
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+
+    std::fs::write(&cfg, "").unwrap();
+    d.signal("HUP");
+    d.wait_log("reload rejected", Duration::from_secs(10));
+    assert!(d.log().contains("allow_no_machines"), "{}", d.log());
+    assert_eq!(
+        c.status("spiral/*/status").await.len(),
+        1,
+        "tg1 still watched"
+    );
+
+    // A status period of 86400 s gave one put at start; after a reload to 0.2 s the
+    // puts come several times a second.
+    let before = c.status_puts.load(std::sync::atomic::Ordering::Relaxed);
+    std::fs::write(
+        &cfg,
+        good.replace("status_period_s = 86400", "status_period_s = 0.2"),
+    )
+    .unwrap();
+    d.signal("HUP");
+    d.wait_log("configuration reloaded", Duration::from_secs(10));
+    let until = Instant::now() + Duration::from_secs(30);
+    while c.status_puts.load(std::sync::atomic::Ordering::Relaxed) < before + 5 {
+        assert!(
+            Instant::now() < until,
+            "the reloaded status period does not apply"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+
+    // Explicitly machine-less: taken.
+    std::fs::write(
+        &cfg,
+        "allow_no_machines = true\naccept_unconfigured = true\nstatus_period_s = 0.2\n",
+    )
+    .unwrap();
+    d.signal("HUP");
+    d.wait_log_count("configuration reloaded", 2, Duration::from_secs(10));
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
+
+// ---------------------------------------------------------------------------------
+// 3. Replay in bounded memory.
+
+fn write_trace(path: &Path, samples: &[Sample]) {
+    let mut w = spiralwatch::io::trace::TraceWriter::create(path, Encoding::Json).unwrap();
+    for s in samples {
+        w.write(s).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// A chunk record (opcode 0x06) with the given header fields and compressed records.
+fn chunk_record(uncompressed_size: u64, compression: &str, records: &[u8]) -> Vec<u8> {
+    let mut body = Vec::new();
+    body.extend_from_slice(&0u64.to_le_bytes()); // message start time
+    body.extend_from_slice(&0u64.to_le_bytes()); // message end time
+    body.extend_from_slice(&uncompressed_size.to_le_bytes());
+    body.extend_from_slice(&0u32.to_le_bytes()); // CRC 0: not checked
+    body.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+    body.extend_from_slice(compression.as_bytes());
+    body.extend_from_slice(&(records.len() as u64).to_le_bytes());
+    body.extend_from_slice(records);
+    let mut rec = vec![0x06];
+    rec.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    rec.extend_from_slice(&body);
+    rec
+}
+
+/// `good` with `bad` records inserted after its header record (before any schema,
+/// channel or message), so the good samples come after the bad chunks.
+fn splice_after_header(good: &[u8], bad: &[Vec<u8>]) -> Vec<u8> {
+    assert_eq!(good[8], 0x01, "header record after the magic");
+    let len = u64::from_le_bytes(good[9..17].try_into().unwrap()) as usize;
+    let at = 8 + 9 + len;
+    let mut out = good[..at].to_vec();
+    for b in bad {
+        out.extend_from_slice(b);
+    }
+    out.extend_from_slice(&good[at..]);
+    out
+}
+
+/// Peak resident memory of a finished child, KiB (wait4's rusage of that child alone).
+fn wait_peak_kib(child: &mut Child) -> (i32, i64) {
+    let mut status = 0;
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: waits for our own child; status and ru are valid out-pointers.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
+    (libc::WEXITSTATUS(status), ru.ru_maxrss)
+}
+
+/// A zstd bomb (22 KB that expand to 4.5 GB used to be decompressed whole): a chunk that
+/// says it is over the limit is skipped without decompressing; one that expands beyond
+/// what it says is cut at its stated size and skipped; one that claims 60 MiB and holds
+/// a few bytes allocates what it holds. Reading goes on with the good chunk after them,
+/// and the `replay` process stays small.
+#[test]
+fn zstd_bombs_are_skipped_in_bounded_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.mcap");
+    let samples: Vec<Sample> = (0..100)
+        .map(|i| vector(T0 + i * 1_000_000_000, "B8X", 50.0))
+        .collect();
+    write_trace(&good, &samples);
+    // 1 GiB of zeros is about 33 KB of zstd.
+    let zeros = |n: u64| zstd::stream::encode_all(std::io::repeat(0).take(n), 3).unwrap();
+    let gib = zeros(1 << 30);
+    assert!(gib.len() < 64 * 1024, "{}", gib.len());
+    let bad = vec![
+        chunk_record(4_500_000_000, "zstd", &gib),
+        chunk_record(1 << 20, "zstd", &gib),
+        chunk_record(60 << 20, "zstd", &zeros(1000)),
+    ];
+    let bomb = dir.path().join("bomb.mcap");
+    std::fs::write(
+        &bomb,
+        splice_after_header(&std::fs::read(&good).unwrap(), &bad),
+    )
+    .unwrap();
+
+    let mut r = spiralwatch::io::trace::TraceReader::open(std::slice::from_ref(&bomb)).unwrap();
+    let n = r.by_ref().filter(|i| i.is_ok()).count();
+    assert_eq!(n, samples.len(), "the good chunk after the bombs is read");
+    let rep = r.report();
+    let f = &rep.files[0];
+    assert_eq!(f.chunks_skipped, 3, "{:?}", f.damage);
+    let d = f.damage.join(" | ");
+    assert!(d.contains("over the limit of 67108864 bytes"), "{d}");
+    assert!(
+        d.contains("more than the 1048576 bytes its header states"),
+        "{d}"
+    );
+    assert!(d.contains("not the 62914560 its header states"), "{d}");
+
+    // The command, its peak memory measured: far below the 4.5 GB the bomb claims, and
+    // below the 256 MiB the old record limit let a chunk allocate.
+    let mut child = Command::new(BIN)
+        .args(["replay", "--no-progress", "--json", "--out", "/dev/null"])
+        .arg(&bomb)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let (code, peak_kib) = wait_peak_kib(&mut child);
+    assert_eq!(code, 0);
+    eprintln!("replay of the zstd bomb: peak RSS {peak_kib} KiB");
+    assert!(peak_kib < 100 * 1024, "peak RSS {peak_kib} KiB");
+}
+
+/// A FIFO (or a directory) as a trace used to hang `replay`: refused at once with a
+/// sentence, exit 2.
+#[test]
+fn non_regular_traces_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo.mcap");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    for (p, what) in [
+        (fifo.as_path(), "is a FIFO"),
+        (dir.path(), "is a directory"),
+    ] {
+        let out = run(&["replay", "--no-progress", p.to_str().unwrap()]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(what) && err.contains("regular MCAP file"),
+            "{err}"
+        );
+    }
+}
+
+/// 720 hourly recordings (a month) replayed at once: files are opened as the merge
+/// reaches them, so at most two are open and the peak memory is that of a short replay.
+#[test]
+fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut paths = Vec::new();
+    for h in 0..720i64 {
+        let p = dir.path().join(format!("rec-{h:03}.mcap"));
+        let samples: Vec<Sample> = (0..60)
+            .map(|i| vector(T0 + (h * 3600 + i * 60) * 1_000_000_000, "B8X", 50.0))
+            .collect();
+        write_trace(&p, &samples);
+        paths.push(p);
+    }
+    // In process: the merge holds at most two files open and keeps the time order.
+    let mut r = spiralwatch::io::trace::TraceReader::open(&paths).unwrap();
+    let (mut n, mut max_open, mut last) = (0, 0, i64::MIN);
+    while let Some(item) = r.next_item() {
+        let s = item.unwrap();
+        assert!(s.stamp_ns() >= last);
+        last = s.stamp_ns();
+        n += 1;
+        max_open = max_open.max(r.files_open());
+    }
+    assert_eq!(n, 720 * 60);
+    assert!(max_open <= 2, "{max_open} files open at once");
+
+    let peak = |files: &[PathBuf]| {
+        let mut child = Command::new(BIN)
+            .args(["replay", "--no-progress", "--out", "/dev/null"])
+            .args(files)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let (code, kib) = wait_peak_kib(&mut child);
+        assert_eq!(code, 0);
+        kib
+    };
+    let few = peak(&paths[..10]);
+    let month = peak(&paths);
+    eprintln!("replay peak RSS: 10 files {few} KiB, 720 files {month} KiB");
+    // The month costs no more than the ten files plus a little per file of reports
+    // (well under the ~8.6 MB per file the eager reader cost).
+    assert!(
+        month < few + 40 * 1024,
+        "10 files {few} KiB, 720 files {month} KiB"
+    );
+}
