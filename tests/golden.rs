@@ -42,7 +42,9 @@ fn replay_events(trace: &Path, config: Option<&Path>) -> Vec<u8> {
 
 fn check(trace: &Path, mode: &str, config: Option<&Path>) -> Option<String> {
     let name = trace.file_stem().unwrap().to_string_lossy().to_string();
-    let golden = root().join("tests/golden").join(format!("{name}.{mode}.jsonl"));
+    let golden = root()
+        .join("tests/golden")
+        .join(format!("{name}.{mode}.jsonl"));
     let got = replay_events(trace, config);
     if std::env::var_os("SPIRALWATCH_BLESS").is_some() {
         std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
@@ -54,7 +56,10 @@ fn check(trace: &Path, mode: &str, config: Option<&Path>) -> Option<String> {
     if got == want {
         return None;
     }
-    let (g, w) = (String::from_utf8_lossy(&got), String::from_utf8_lossy(&want));
+    let (g, w) = (
+        String::from_utf8_lossy(&got),
+        String::from_utf8_lossy(&want),
+    );
     let line = g
         .lines()
         .zip(w.lines())

@@ -238,13 +238,15 @@ impl Client {
     /// Polls tg1's status until `pred` holds (deadline 60 s); the status.
     async fn wait_status(&self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
         let until = Instant::now() + Duration::from_secs(60);
+        let mut last = Value::Null;
         loop {
-            if let Some(st) = self.status("spiral/tg1/status").await.into_iter().next()
-                && pred(&st)
-            {
-                return st;
+            if let Some(st) = self.status("spiral/tg1/status").await.into_iter().next() {
+                if pred(&st) {
+                    return st;
+                }
+                last = st;
             }
-            assert!(Instant::now() < until, "status never showed {what}");
+            assert!(Instant::now() < until, "status never showed {what}: {last}");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
     }
@@ -647,4 +649,151 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
         month < few + 40 * 1024,
         "10 files {few} KiB, 720 files {month} KiB"
     );
+}
+
+// ---------------------------------------------------------------------------------
+// 2. Bounded resources against peers.
+
+/// `VmHWM` (peak resident set) of a process, KiB.
+fn peak_rss_kib(pid: u32) -> u64 {
+    let st = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    st.lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap()
+}
+
+/// The daemon (production policy: only tg1 accepted) runs under a 1 GiB address-space
+/// limit (the unit's `MemoryMax=1G`) while a peer sends the largest allowed payloads,
+/// 10 000 distinct machine names, an ack flood with oversized fields, and a 64 MiB put
+/// (which used to be reassembled whole): it stays up, answers status, counts every loss,
+/// keeps its log short, and its peak resident memory stays under 100 MiB (27 MB measured).
+#[tokio::test(flavor = "multi_thread")]
+async fn a_hostile_peer_cannot_exhaust_the_daemon() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    let port = free_port();
+    let mut d = Daemon::start_sh(
+        &cfg,
+        port,
+        &dir.path().join("state"),
+        "export MALLOC_ARENA_MAX=2; ulimit -v 1048576;",
+    );
+    let pid = d.child.id();
+    let c = Client::connect(port).await;
+    let json = zenoh::bytes::Encoding::APPLICATION_JSON;
+    // Every put below blocks rather than drops when the link is busy: all of them
+    // reach the daemon, so every count below is exact.
+
+    // The largest allowed payload: a JSON batch just under max_payload_bytes (1 MiB).
+    let one = String::from_utf8(encode(&vector(T0, "B8X", 50.0), Encoding::Json)).unwrap();
+    let mut batch = String::from("[");
+    let mut k = 0i64;
+    while batch.len() + one.len() + 2 < 1 << 20 {
+        if k > 0 {
+            batch.push(',');
+        }
+        let s = vector(T0 + k * 1_000_000, "B8X", 50.0);
+        batch.push_str(std::str::from_utf8(&encode(&s, Encoding::Json)).unwrap());
+        k += 1;
+    }
+    batch.push(']');
+    assert!(batch.len() <= 1 << 20);
+    for _ in 0..10 {
+        c.session
+            .put("spiral/tg1/vector1x/B8X", batch.clone())
+            .encoding(json.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+    // 10 000 distinct machine names (none configured).
+    for i in 0..10_000 {
+        let mut s = vector(T0, "P1", 50.0);
+        if let Sample::Vector(v) = &mut s {
+            v.machine = format!("intruder{i}");
+        }
+        c.session
+            .put(
+                format!("spiral/intruder{i}/vector1x/P1"),
+                encode(&s, Encoding::Json),
+            )
+            .encoding(json.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+    // An ack flood: 2000 acks with a long `by`, 100 over the body limit, 100 for a
+    // machine nobody watches.
+    let long_by = format!("{{\"by\": \"{}\"}}", "x".repeat(3000));
+    for _ in 0..2000 {
+        c.session
+            .put("spiral/tg1/ack", long_by.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+    let huge_ack = format!("{{\"by\": \"{}\"}}", "y".repeat(100_000));
+    for _ in 0..100 {
+        c.session
+            .put("spiral/tg1/ack", huge_ack.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+        c.session
+            .put("spiral/nosuch/ack", "")
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+    // A 64 MiB put: zenoh drops it while reassembling (limit 1 MiB + 64 KiB).
+    c.session
+        .put("spiral/tg1/vector1x/B8X", vec![b' '; 64 << 20])
+        .encoding(json.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .unwrap();
+    // A good sample after it all still goes through.
+    c.session
+        .put(
+            "spiral/tg1/vector1x/B8Y",
+            encode(&vector(T0 + 5, "B8Y", 50.0), Encoding::Json),
+        )
+        .encoding(json.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .unwrap();
+
+    let batch_n = 10 * k as u64;
+    let st = c
+        .wait_status("every input counted", |s| {
+            let d = &s["daemon"];
+            d["monitor_rejected_by_reason"]["unknown_machine"] == 10_000
+                && d["acks_refused"].as_u64() == Some(200)
+                && d["samples_in"].as_u64() == Some(batch_n + 10_001)
+        })
+        .await;
+    let daemon = &st["daemon"];
+    assert!(d.alive(), "the daemon died:\n{}", d.log());
+    let acks = daemon["acks_rate_limited"].as_u64().unwrap();
+    assert!(acks >= 2000 - 50, "ack flood not rate-limited: {daemon}");
+    // The 64 MiB put never reached the daemon: not in payloads_in.
+    assert_eq!(
+        daemon["payloads_in"].as_u64().unwrap(),
+        10 + 10_000 + 2000 + 200 + 1,
+        "{daemon}"
+    );
+    assert!(
+        daemon["log_lines_suppressed"].as_u64().unwrap() > 0,
+        "{daemon}"
+    );
+    let peak = peak_rss_kib(pid);
+    eprintln!("daemon peak RSS under the flood: {peak} KiB; {daemon}");
+    assert!(peak < 100 * 1024, "peak RSS {peak} KiB");
+    let log = d.log();
+    assert!(log.len() < 1 << 20, "log of {} bytes", log.len());
+    assert!(log.lines().all(|l| l.len() < 4096), "a log line over 4 KiB");
+    assert!(!log.contains("panicked"));
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
 }
