@@ -797,3 +797,73 @@ async fn a_hostile_peer_cannot_exhaust_the_daemon() {
     drop(c);
     assert_eq!(d.stop(), Some(0));
 }
+
+// ---------------------------------------------------------------------------------
+// 4. State directory.
+
+/// Two daemons on one state directory used to share it (the last writer won): the
+/// second exits 2 with a sentence naming the first one's pid. An unwritable state
+/// directory is refused by `--check` and at start. A corrupt state file is set aside
+/// and the status says so (`state_discarded` with the reason).
+#[tokio::test(flavor = "multi_thread")]
+async fn the_state_directory_is_locked_checked_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    let port = free_port();
+    let first = Daemon::start(&cfg, port, &state);
+    let c = Client::connect(port).await;
+    let st = c.wait_status("a status", |_| true).await;
+    assert_eq!(st["daemon"]["state_restored"], false, "{st}");
+    assert!(st["daemon"]["state_discarded"].is_null(), "{st}");
+
+    let mut second = Daemon::spawn(&cfg, free_port(), &state, "");
+    assert_eq!(second.wait_exit(Duration::from_secs(30)), Some(2));
+    let log = second.log();
+    assert!(
+        log.contains("is in use by the daemon with pid")
+            && log.contains(&first.child.id().to_string()),
+        "{log}"
+    );
+    drop(c);
+    assert_eq!(first.stop(), Some(0));
+
+    // A corrupt state file: set aside, started fresh, and the status says why.
+    std::fs::write(state.join("monitor-state.cbor"), b"not cbor at all").unwrap();
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &state);
+    let c = Client::connect(port).await;
+    let st = c.wait_status("a status", |_| true).await;
+    let daemon = &st["daemon"];
+    assert_eq!(daemon["state_restored"], false, "{daemon}");
+    assert!(
+        daemon["state_discarded"]
+            .as_str()
+            .is_some_and(|r| r.contains("is not usable")),
+        "{daemon}"
+    );
+    assert!(daemon["state_set_aside"].as_str().is_some(), "{daemon}");
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+    // Restarted on the state it wrote: restored.
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &state);
+    let c = Client::connect(port).await;
+    let st = c.wait_status("a status", |_| true).await;
+    assert_eq!(st["daemon"]["state_restored"], true, "{st}");
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+
+    // Unwritable: below a regular file, and on a file system nobody can write.
+    let file = write(dir.path(), "plain", "x");
+    for bad in [file.join("state"), PathBuf::from("/proc/spiralwatch-state")] {
+        let text = format!("state_dir = \"{}\"\n{}", bad.display(), config_text("", ""));
+        let cfg = write(dir.path(), "bad.toml", &text);
+        let out = check(&cfg);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("state directory"), "{err}");
+        let out = run(&["run", "--config", cfg.to_str().unwrap()]);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    }
+}
