@@ -43,6 +43,8 @@ enum Command {
 }
 
 fn main() {
+    // A panic prints one line without the build machine's source paths.
+    cli::panic::install_hook();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::ImportCsv(a) => cli::import_csv::run(&a),

@@ -867,3 +867,132 @@ async fn the_state_directory_is_locked_checked_and_reported() {
         assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     }
 }
+
+// ---------------------------------------------------------------------------------
+// 6. Security defaults.
+
+/// A peer session on loopback that authenticates as `user`.
+async fn user_session(port: u16, user: &str, password: &str) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("connect/endpoints", format!("[\"tcp/127.0.0.1:{port}\"]")),
+        ("listen/endpoints", "[]".to_string()),
+        ("scouting/multicast/enabled", "false".to_string()),
+        ("scouting/gossip/enabled", "false".to_string()),
+        ("transport/auth/usrpwd/user", format!("\"{user}\"")),
+        ("transport/auth/usrpwd/password", format!("\"{password}\"")),
+    ] {
+        c.insert_json5(k, &v).unwrap();
+    }
+    zenoh::open(c).await.unwrap()
+}
+
+async fn get_n(s: &zenoh::Session, key: &str) -> usize {
+    let r = s.get(key).timeout(Duration::from_secs(3)).await.unwrap();
+    let mut n = 0;
+    while let Ok(reply) = r.recv_async().await {
+        if reply.result().is_ok() {
+            n += 1;
+        }
+    }
+    n
+}
+
+/// The shipped production ACL (config/zenoh/acl.json5, which config/spiralwatch.toml
+/// uses) with its user/password dictionary: a "dcs" reader can put samples, read status
+/// and see the daemon's liveliness, but its acks and report queries are refused by zenoh;
+/// an "operator" can ack and fetch the report. (The shipped file used to refuse the
+/// report queryable to everyone.)
+#[tokio::test(flavor = "multi_thread")]
+async fn the_shipped_acl_gives_acks_and_reports_to_operators_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let users = write(dir.path(), "users.txt", "dcs:dcs-pw\noperator:op-pw\n");
+    let acl = std::fs::read_to_string(root().join("config/zenoh/acl.json5"))
+        .unwrap()
+        .replace("/etc/spiralwatch/zenoh-users.txt", users.to_str().unwrap());
+    let acl = write(dir.path(), "acl.json5", &acl);
+    let prod = std::fs::read_to_string(root().join("config/spiralwatch.toml")).unwrap();
+    assert!(
+        prod.contains("\nconfig_file = \"zenoh/acl.json5\""),
+        "production uses the ACL"
+    );
+    // (config_text's tail lands in its [zenoh] table.)
+    let text = config_text(
+        "status_period_s = 0.2",
+        &format!("config_file = \"{}\"\n", acl.display()),
+    );
+    let cfg = write(dir.path(), "c.toml", &text);
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+
+    let payloads_in = |st: &[Value]| st.first().map(|s| s["daemon"]["payloads_in"].clone());
+    let dcs = user_session(port, "dcs", "dcs-pw").await;
+    let op = user_session(port, "operator", "op-pw").await;
+    // The reader sees the daemon (liveliness, status) once the routes are up.
+    let until = Instant::now() + Duration::from_secs(30);
+    while get_n(&dcs, "spiral/tg1/status").await == 0 {
+        assert!(
+            Instant::now() < until,
+            "dcs never got a status:\n{}",
+            d.log()
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let r = dcs.liveliness().get("spiral/*/monitor").await.unwrap();
+    assert!(
+        r.recv_async().await.is_ok(),
+        "dcs sees the liveliness token"
+    );
+    let status = |s: &zenoh::Session| {
+        let s = s.clone();
+        async move {
+            let r = s.get("spiral/tg1/status").await.unwrap();
+            let mut v = Vec::new();
+            while let Ok(reply) = r.recv_async().await {
+                if let Ok(x) = reply.result() {
+                    v.push(serde_json::from_slice::<Value>(&x.payload().to_bytes()).unwrap());
+                }
+            }
+            v
+        }
+    };
+    // dcs: a sample goes in; an ack and a report query do not.
+    dcs.put(
+        "spiral/tg1/vector1x/B8X",
+        encode(&vector(T0, "B8X", 50.0), Encoding::Json),
+    )
+    .await
+    .unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while payloads_in(&status(&dcs).await) != Some(Value::from(1)) {
+        assert!(Instant::now() < until, "dcs's sample never arrived");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    dcs.put("spiral/tg1/ack", "{\"by\": \"dcs\"}")
+        .await
+        .unwrap();
+    assert_eq!(
+        get_n(&dcs, "spiral/tg1/report").await,
+        0,
+        "dcs must not get the report"
+    );
+    // operator: the ack arrives (payloads_in counts it), the report comes back.
+    op.put("spiral/tg1/ack", "{\"by\": \"op\"}").await.unwrap();
+    let until = Instant::now() + Duration::from_secs(30);
+    while payloads_in(&status(&op).await) != Some(Value::from(2)) {
+        assert!(Instant::now() < until, "the operator's ack never arrived");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(
+        get_n(&op, "spiral/tg1/report").await,
+        1,
+        "the operator gets the report"
+    );
+    // The dcs ack never reached the daemon: still 2 payloads (sample + operator ack).
+    assert_eq!(payloads_in(&status(&op).await), Some(Value::from(2)));
+    assert!(d.log().contains("by=op"), "{}", d.log());
+    assert!(!d.log().contains("by=dcs"), "{}", d.log());
+    drop((dcs, op));
+    assert_eq!(d.stop(), Some(0));
+}

@@ -47,6 +47,7 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod panic;
 pub mod play;
 pub mod report;
 pub mod run;

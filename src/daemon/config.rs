@@ -838,6 +838,23 @@ mod tests {
     }
 
     #[test]
+    fn the_embedded_default_listens_on_loopback_only() {
+        let c = DaemonConfig::embedded(&Overrides::default()).unwrap();
+        let z = crate::daemon::zenoh::session_config(&c.zenoh, c.max_payload_bytes).unwrap();
+        let listen: Vec<String> =
+            serde_json::from_str(&z.get_json("listen/endpoints").unwrap()).unwrap();
+        assert!(!listen.is_empty());
+        for ep in &listen {
+            assert!(ep.starts_with("tcp/127.0.0.1:"), "{ep}");
+        }
+        assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(
+            z.get_json("transport/link/rx/max_message_size").unwrap(),
+            ((1usize << 20) + crate::daemon::zenoh::MESSAGE_OVERHEAD_BYTES).to_string()
+        );
+    }
+
+    #[test]
     fn shipped_configs_are_valid() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
         let c = DaemonConfig::load(&dir.join("spiralwatch.toml"), &Overrides::default())
