@@ -1,0 +1,216 @@
+//! Fuzzing (issue 11 item 7) with proptest: the JSON and CDR payload decoders, the MCAP
+//! reader and the daemon config loader get arbitrary bytes and mutations of a seed
+//! corpus taken from `replay/` (the samples of every trace there, as JSON and CDR
+//! payloads; the traces themselves; the shipped configs). The property is the one a
+//! hostile peer or a damaged file tests: no panic, no hang, and what is accepted is
+//! within the documented bounds.
+//!
+//! The cases per target are bounded for CI (`SPIRALWATCH_FUZZ_CASES`, default 64); a
+//! long run is `SPIRALWATCH_FUZZ_CASES=20000 cargo test --test fuzz` (README "Limits and
+//! failure behaviour" gives its figures). cargo-fuzz/libFuzzer is not used: it needs the
+//! nightly toolchain and a sanitizer build of every dependency (zenoh included), which
+//! this project's CI machine cannot afford.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use proptest::prelude::*;
+use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::io::payload::{self, Encoding, MessageKind};
+use spiralwatch::io::trace::TraceReader;
+
+fn cases() -> u32 {
+    std::env::var("SPIRALWATCH_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(64)
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn traces() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("replay"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Payload seeds: the first samples of every trace in replay/, encoded both ways, with
+/// their kind.
+fn payload_seeds() -> &'static [(MessageKind, Encoding, Vec<u8>)] {
+    static SEEDS: OnceLock<Vec<(MessageKind, Encoding, Vec<u8>)>> = OnceLock::new();
+    SEEDS.get_or_init(|| {
+        let mut out = Vec::new();
+        for t in traces() {
+            let r = TraceReader::open(&[t]).unwrap();
+            for s in r.flatten().take(40) {
+                let kind = match s {
+                    spiralwatch::sample::Sample::Vector(_) => MessageKind::Vector1X,
+                    spiralwatch::sample::Sample::Oil(_) => MessageKind::OilState,
+                };
+                for enc in [Encoding::Json, Encoding::Cdr] {
+                    out.push((kind, enc, payload::encode(&s, enc)));
+                }
+            }
+        }
+        assert!(out.len() > 100, "seed corpus of {} payloads", out.len());
+        out
+    })
+}
+
+/// The start of every trace (first 64 KiB: header, schemas, channels and the first
+/// chunk or part of it) as MCAP seeds; small enough to read thousands of times.
+fn trace_seeds() -> &'static [Vec<u8>] {
+    static SEEDS: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
+    SEEDS.get_or_init(|| {
+        traces()
+            .iter()
+            .map(|p| {
+                let b = std::fs::read(p).unwrap();
+                b[..b.len().min(64 * 1024)].to_vec()
+            })
+            .collect()
+    })
+}
+
+fn config_seeds() -> Vec<String> {
+    let mut v = Vec::new();
+    for f in ["config/spiralwatch.toml", "config/demo.toml"] {
+        v.push(std::fs::read_to_string(root().join(f)).unwrap());
+    }
+    let machine = std::fs::read_to_string(root().join("config/machines/tg9.toml")).unwrap();
+    v.push(format!("allow_no_machines = true\n[[machines]]\ninline = {{ machine = \"m\", rotation = \"h_to_v\", speed_class_rpm = 3000, probes = [{{ id = \"P\", bearing = \"B1\", angle_deg = 45 }}] }}\n"));
+    v.push(machine);
+    v
+}
+
+/// A mutation of `seed`: byte flips, a cut, a splice of random bytes.
+fn mutate(
+    seed: &[u8],
+    flips: &[(usize, u8)],
+    cut: Option<usize>,
+    insert: &(usize, Vec<u8>),
+) -> Vec<u8> {
+    let mut b = seed.to_vec();
+    for &(at, x) in flips {
+        if !b.is_empty() {
+            let i = at % b.len();
+            b[i] ^= x;
+        }
+    }
+    if let Some(c) = cut
+        && !b.is_empty()
+    {
+        b.truncate(c % (b.len() + 1));
+    }
+    let at = if b.is_empty() {
+        0
+    } else {
+        insert.0 % (b.len() + 1)
+    };
+    b.splice(at..at, insert.1.iter().copied());
+    b
+}
+
+fn mutation() -> impl Strategy<Value = (Vec<(usize, u8)>, Option<usize>, (usize, Vec<u8>))> {
+    (
+        prop::collection::vec((any::<usize>(), 1u8..), 0..8),
+        prop::option::weighted(0.3, any::<usize>()),
+        (any::<usize>(), prop::collection::vec(any::<u8>(), 0..16)),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+    /// The JSON and CDR decoders on mutated seeds and on plain random bytes: Ok with
+    /// valid samples or Err with a category, never a panic.
+    #[test]
+    fn payload_decoders_take_any_bytes(
+        pick in any::<usize>(),
+        (flips, cut, ins) in mutation(),
+        noise in prop::collection::vec(any::<u8>(), 0..256),
+    ) {
+        let seeds = payload_seeds();
+        let (kind, enc, seed) = &seeds[pick % seeds.len()];
+        for bytes in [mutate(seed, &flips, cut, &ins), noise.clone()] {
+            for e in [*enc, Encoding::Json, Encoding::Cdr] {
+                match payload::decode(*kind, e, &bytes) {
+                    Ok(samples) => {
+                        for s in samples {
+                            prop_assert!(s.machine().len() <= payload::MAX_ID_BYTES);
+                        }
+                    }
+                    Err(err) => prop_assert!(!err.kind.as_str().is_empty()),
+                }
+            }
+        }
+    }
+
+    /// The MCAP reader on mutated trace starts: it opens or refuses the file with a
+    /// sentence, and reading ends (every item accounted for in the report).
+    #[test]
+    fn the_mcap_reader_takes_any_file((flips, cut, ins) in mutation(), pick in any::<usize>()) {
+        let seeds = trace_seeds();
+        let bytes = mutate(&seeds[pick % seeds.len()], &flips, cut, &ins);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.mcap");
+        std::fs::write(&p, &bytes).unwrap();
+        match TraceReader::open(&[p]) {
+            Ok(mut r) => {
+                let (mut ok, mut bad) = (0u64, 0u64);
+                while let Some(item) = r.next_item() {
+                    match item {
+                        Ok(_) => ok += 1,
+                        Err(_) => bad += 1,
+                    }
+                }
+                let rep = r.report();
+                prop_assert_eq!(rep.samples(), ok);
+                prop_assert_eq!(rep.rejected(), bad);
+            }
+            Err(e) => prop_assert!(e.to_string().starts_with("trace ")),
+        }
+    }
+
+    /// The daemon config loader on mutated configs: refused with one sentence, or
+    /// accepted with every period, queue and size inside its bounds (so nothing the
+    /// checker accepts can panic at start).
+    #[test]
+    fn the_config_loader_takes_any_text((flips, cut, ins) in mutation(), pick in any::<usize>()) {
+        let seeds = config_seeds();
+        let seed = &seeds[pick % seeds.len()];
+        let bytes = mutate(seed.as_bytes(), &flips, cut, &ins);
+        let text = String::from_utf8_lossy(&bytes);
+        let base = root().join("config");
+        match DaemonConfig::parse(&text, "fuzz.toml", &base, &Overrides::default()) {
+            Ok(c) => {
+                use spiralwatch::daemon::config as dc;
+                let inside = |v: f64, (lo, hi): (f64, f64)| v.is_finite() && v >= lo && v <= hi;
+                prop_assert!(inside(c.tick_period_s, dc::TICK_PERIOD_S));
+                prop_assert!(inside(c.status_period_s, dc::STATUS_PERIOD_S));
+                prop_assert!(inside(c.snapshot_period_s, dc::SNAPSHOT_PERIOD_S));
+                prop_assert!((1..=dc::OUTPUT_QUEUE.1 as usize).contains(&c.output_queue));
+                prop_assert!(c.max_payload_bytes as u64 <= dc::MAX_PAYLOAD_BYTES.1);
+                if let Some(r) = &c.recorder {
+                    prop_assert!(inside(r.rotate_s, dc::ROTATE_S));
+                    prop_assert!(r.queue as u64 <= dc::RECORDER_QUEUE.1);
+                }
+                prop_assert!(!c.monitor.machines.is_empty() || c.allow_no_machines);
+                // What start builds from them does not panic.
+                let _ = std::time::Duration::from_secs_f64(c.tick_period_s);
+                let _ = std::time::Duration::from_secs_f64(c.snapshot_period_s);
+            }
+            Err(e) => {
+                prop_assert!(e.0.starts_with("fuzz.toml") || e.0.contains(".toml"), "{}", e);
+                prop_assert!(!e.0.trim_end().contains('\n'), "{}", e);
+            }
+        }
+    }
+}
