@@ -565,16 +565,25 @@ fn zstd_bombs_are_skipped_in_bounded_memory() {
 
     // The command, its peak memory measured: far below the 4.5 GB the bomb claims, and
     // below the 256 MiB the old record limit let a chunk allocate.
-    let mut child = Command::new(BIN)
-        .args(["replay", "--no-progress", "--json", "--out", "/dev/null"])
-        .arg(&bomb)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let (code, peak_kib) = wait_peak_kib(&mut child);
+    let peak = |bin: &str| {
+        let mut child = Command::new(bin)
+            .args(["replay", "--no-progress", "--json", "--out", "/dev/null"])
+            .arg(&bomb)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        wait_peak_kib(&mut child)
+    };
+    let (code, peak_kib) = peak(BIN);
     assert_eq!(code, 0);
     eprintln!("replay of the zstd bomb: peak RSS {peak_kib} KiB");
+    if let Ok(other) = std::env::var("SPIRALWATCH_COMPARE_BIN") {
+        eprintln!(
+            "{other}: replay of the zstd bomb: peak RSS {} KiB",
+            peak(&other).1
+        );
+    }
     assert!(peak_kib < 100 * 1024, "peak RSS {peak_kib} KiB");
 }
 
@@ -628,8 +637,8 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
     assert_eq!(n, 720 * 60);
     assert!(max_open <= 2, "{max_open} files open at once");
 
-    let peak = |files: &[PathBuf]| {
-        let mut child = Command::new(BIN)
+    let peak = |bin: &str, files: &[PathBuf]| {
+        let mut child = Command::new(bin)
             .args(["replay", "--no-progress", "--out", "/dev/null"])
             .args(files)
             .stdout(Stdio::null())
@@ -640,9 +649,14 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
         assert_eq!(code, 0);
         kib
     };
-    let few = peak(&paths[..10]);
-    let month = peak(&paths);
+    let few = peak(BIN, &paths[..10]);
+    let month = peak(BIN, &paths);
     eprintln!("replay peak RSS: 10 files {few} KiB, 720 files {month} KiB");
+    // Before/after figures: SPIRALWATCH_COMPARE_BIN names another build to measure.
+    if let Ok(other) = std::env::var("SPIRALWATCH_COMPARE_BIN") {
+        let (f, m) = (peak(&other, &paths[..10]), peak(&other, &paths));
+        eprintln!("{other}: replay peak RSS: 10 files {f} KiB, 720 files {m} KiB");
+    }
     // The month costs no more than the ten files plus a little per file of reports
     // (well under the ~8.6 MB per file the eager reader cost).
     assert!(
