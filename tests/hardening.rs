@@ -1010,3 +1010,72 @@ async fn the_shipped_acl_gives_acks_and_reports_to_operators_only() {
     drop((dcs, op));
     assert_eq!(d.stop(), Some(0));
 }
+
+// ---------------------------------------------------------------------------------
+// 7. Time sanity.
+
+/// One sample stamped far in the future (i64::MAX) used to move the daemon's clock
+/// there: every probe then flipped stale/resumed each tick. Now it is rejected
+/// (`future_stamp`), as is a negative stamp (`bad_stamp`); neither moves the Monitor's
+/// time, and no stale event follows.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_future_stamp_is_rejected_and_never_moves_the_clock() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(
+        dir.path(),
+        "c.toml",
+        &config_text("tick_period_s = 0.05", ""),
+    );
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    let now = chrono::Utc::now().timestamp_nanos_opt().unwrap();
+    let put = |s: Sample, probe: &'static str| {
+        let session = c.session.clone();
+        async move {
+            session
+                .put(
+                    format!("spiral/tg1/vector1x/{probe}"),
+                    encode(&s, Encoding::Json),
+                )
+                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .await
+                .unwrap();
+        }
+    };
+    put(vector(now, "B8X", 50.0), "B8X").await;
+    put(vector(now, "B8Y", 50.0), "B8Y").await;
+    put(vector(i64::MAX, "B8X", 50.0), "B8X").await;
+    put(vector(now + 3_600_000_000_000, "B8Y", 50.0), "B8Y").await;
+    put(vector(-5, "B8X", 50.0), "B8X").await;
+    let st = c
+        .wait_status("the bad stamps counted", |s| {
+            s["counters"]["rejected_by_reason"]["future_stamp"] == 2
+                && s["counters"]["rejected_by_reason"]["bad_stamp"] == 1
+        })
+        .await;
+    assert_eq!(st["stamp_ns"], now, "the Monitor's time did not move: {st}");
+    assert_eq!(st["counters"]["accepted"], 2, "{st}");
+    // Ten status puts later (each two ticks or more): no probe went stale, the clock
+    // is still near `now`.
+    let seen = c.status_puts.load(std::sync::atomic::Ordering::Relaxed);
+    let until = Instant::now() + Duration::from_secs(30);
+    while c.status_puts.load(std::sync::atomic::Ordering::Relaxed) < seen + 10 {
+        assert!(Instant::now() < until, "no status puts");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let st = c.wait_status("a status", |_| true).await;
+    assert_eq!(st["stamp_ns"], now, "{st}");
+    assert!(
+        st["probes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|p| p["stale"] == false),
+        "{st}"
+    );
+    assert!(!d.log().contains("stale"), "{}", d.log());
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}

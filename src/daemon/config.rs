@@ -57,6 +57,8 @@ struct RawConfig {
     max_payload_bytes: usize,
     #[serde(default)]
     data_quality_interval_s: Option<f64>,
+    #[serde(default = "default_future_tolerance")]
+    future_stamp_tolerance_s: f64,
     #[serde(default)]
     machines: Vec<RawMachine>,
     #[serde(default)]
@@ -145,6 +147,9 @@ fn default_output_queue() -> usize {
 }
 fn default_queue() -> usize {
     65_536
+}
+fn default_future_tolerance() -> f64 {
+    300.0
 }
 fn default_max_sessions() -> u64 {
     DEFAULT_MAX_SESSIONS
@@ -258,6 +263,9 @@ pub struct DaemonConfig {
     pub output_queue: usize,
     /// Payloads larger than this are rejected before decoding, bytes.
     pub max_payload_bytes: usize,
+    /// A live sample stamped more than this ahead of the daemon's wall clock is
+    /// rejected (`future_stamp`) and never moves the Monitor's time, s.
+    pub future_stamp_tolerance_s: f64,
     /// Zenoh transport.
     pub zenoh: ZenohSettings,
     /// MCAP recorder; None when disabled.
@@ -288,6 +296,8 @@ pub const STATUS_PERIOD_S: (f64, f64) = (0.05, 86_400.0);
 pub const SNAPSHOT_PERIOD_S: (f64, f64) = (0.05, 86_400.0);
 /// Bounds of `data_quality_interval_s`, s.
 pub const DATA_QUALITY_INTERVAL_S: (f64, f64) = (0.0, 86_400.0);
+/// Bounds of `future_stamp_tolerance_s`, s.
+pub const FUTURE_STAMP_TOLERANCE_S: (f64, f64) = (1.0, 86_400.0);
 /// Bounds of `recorder.rotate_s`, s (at most 30 days).
 pub const ROTATE_S: (f64, f64) = (1.0, 2_592_000.0);
 /// Bounds of `output_queue`, items: each slot of the per-sink ring is allocated at
@@ -389,6 +399,13 @@ impl DaemonConfig {
         ] {
             within_int(origin, field, v as u64, b)?;
         }
+        within(
+            origin,
+            "future_stamp_tolerance_s",
+            raw.future_stamp_tolerance_s,
+            FUTURE_STAMP_TOLERANCE_S,
+            "s",
+        )?;
         if let Some(v) = raw.data_quality_interval_s {
             within(
                 origin,
@@ -603,6 +620,7 @@ impl DaemonConfig {
             tick_period_s: raw.tick_period_s,
             output_queue: raw.output_queue,
             max_payload_bytes: raw.max_payload_bytes,
+            future_stamp_tolerance_s: raw.future_stamp_tolerance_s,
             zenoh,
             recorder,
         })

@@ -141,6 +141,31 @@ impl Shared {
     }
 }
 
+/// The wall clock, ns since the Unix epoch.
+fn wall_ns() -> StampNs {
+    chrono::Utc::now()
+        .timestamp_nanos_opt()
+        .unwrap_or(StampNs::MAX)
+}
+
+/// Why a live sample's stamp is not believable (the reason, its counter key before the
+/// ':'), or None: more than `ahead_ns` ahead of the wall clock `wall`, or before 1970.
+fn stamp_problem(stamp: StampNs, wall: StampNs, ahead_ns: i64) -> Option<String> {
+    if stamp < 0 {
+        Some(format!(
+            "bad_stamp: stamp {stamp} ns is before 1970 (negative)"
+        ))
+    } else if stamp > wall.saturating_add(ahead_ns) {
+        Some(format!(
+            "future_stamp: stamp {stamp} ns is {:.0} s ahead of the daemon's clock (tolerance {:.0} s)",
+            (stamp as f64 - wall as f64) / 1e9,
+            ahead_ns as f64 / 1e9
+        ))
+    } else {
+        None
+    }
+}
+
 /// Runs `f`, turning a panic into Err with its message.
 fn guarded(f: impl FnOnce()) -> Result<(), String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
@@ -156,7 +181,16 @@ impl Core {
         match item {
             Inbound::Samples(samples) => {
                 ShellCounters::add(&self.counters.samples_in, samples.len() as u64);
+                let wall = wall_ns();
+                let ahead = (self.cfg.future_stamp_tolerance_s * 1e9) as i64;
                 for s in samples {
+                    // Time sanity: a stamp far ahead of the wall clock (or before 1970)
+                    // is rejected before it reaches the Monitor or the shell's clock,
+                    // so it never moves either.
+                    if let Some(reason) = stamp_problem(s.stamp_ns(), wall, ahead) {
+                        self.reject_sample(&s, reason);
+                        continue;
+                    }
                     self.note(&s);
                     self.monitor.ingest(&s, &mut self.events);
                     if let Some(r) = &self.recorder
@@ -220,6 +254,32 @@ impl Core {
                 self.dirty = true;
             }
         }
+    }
+
+    /// Rejects a decoded sample (time sanity): counted by the Monitor under the reason
+    /// key, a data-quality event stamped with the machine's own time, not the sample's.
+    fn reject_sample(&mut self, s: &Sample, reason: String) {
+        let probe = match s {
+            Sample::Vector(v) => v.probe.as_str(),
+            Sample::Oil(o) => o.bearing.as_str(),
+        };
+        let stamp = self
+            .latest
+            .get(s.machine())
+            .copied()
+            .or_else(|| self.now_ns())
+            .unwrap_or_else(wall_ns);
+        if let Some(before) = self.may_log("rejected", s.machine()) {
+            warn!(machine = %clip(s.machine(), LOG_FIELD_CHARS), probe = %clip(probe, LOG_FIELD_CHARS),
+                suppressed_before = before, "input rejected: {reason}");
+        }
+        self.monitor.reject(
+            stamp,
+            Some(s.machine()),
+            Some(probe),
+            &reason,
+            &mut self.events,
+        );
     }
 
     /// Whether the Monitor watches `machine` (configured or learnt).
@@ -873,7 +933,31 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
 
 #[cfg(test)]
 mod tests {
-    use super::guarded;
+    use super::{guarded, stamp_problem};
+
+    #[test]
+    fn stamps_far_ahead_or_before_1970_are_refused_with_their_key() {
+        let wall = 1_800_000_000_000_000_000;
+        let tol = 300_000_000_000;
+        assert_eq!(stamp_problem(wall, wall, tol), None);
+        assert_eq!(stamp_problem(wall + tol, wall, tol), None);
+        assert_eq!(stamp_problem(0, wall, tol), None, "history is fine");
+        assert!(
+            stamp_problem(wall + tol + 1, wall, tol)
+                .unwrap()
+                .starts_with("future_stamp:")
+        );
+        assert!(
+            stamp_problem(i64::MAX, wall, tol)
+                .unwrap()
+                .starts_with("future_stamp:")
+        );
+        assert!(
+            stamp_problem(-1, wall, tol)
+                .unwrap()
+                .starts_with("bad_stamp:")
+        );
+    }
 
     #[test]
     fn a_panic_becomes_an_error_with_its_message() {
