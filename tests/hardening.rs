@@ -1024,7 +1024,7 @@ async fn a_future_stamp_is_rejected_and_never_moves_the_clock() {
     let cfg = write(
         dir.path(),
         "c.toml",
-        &config_text("tick_period_s = 0.05", ""),
+        &config_text("tick_period_s = 0.05\nstatus_period_s = 0.1", ""),
     );
     let port = free_port();
     let d = Daemon::start(&cfg, port, &dir.path().join("state"));
@@ -1062,7 +1062,7 @@ async fn a_future_stamp_is_rejected_and_never_moves_the_clock() {
     let seen = c.status_puts.load(std::sync::atomic::Ordering::Relaxed);
     let until = Instant::now() + Duration::from_secs(30);
     while c.status_puts.load(std::sync::atomic::Ordering::Relaxed) < seen + 10 {
-        assert!(Instant::now() < until, "no status puts");
+        assert!(Instant::now() < until, "no status puts:\n{}", d.log());
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let st = c.wait_status("a status", |_| true).await;
