@@ -62,7 +62,8 @@ pub struct ReplaySummary {
     pub machines: BTreeMap<String, MachineSummary>,
     /// Valid samples fed to the Monitor.
     pub samples: u64,
-    /// Rejected items, by reason key.
+    /// Rejected items by reason key: those the trace reader refused and those the
+    /// Monitor dropped (every sample that did not reach a fit).
     pub rejected: BTreeMap<String, u64>,
     /// Events written.
     pub events: u64,
@@ -388,6 +389,10 @@ pub fn replay_with(
     } = c;
     sum.samples = counts.samples;
     sum.span_ns = counts.span_ns;
+    // Every loss by reason: what the reader refused (handed to the Monitor under the
+    // same key) and what the Monitor itself dropped (duplicates, unknown or too many
+    // machines, out of range, ...).
+    sum.rejected = monitor.counters().rejected_by_reason.clone();
     for (name, n) in counts.machines {
         sum.machines.entry(name).or_default().samples += n;
     }
