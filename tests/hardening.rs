@@ -1079,3 +1079,224 @@ async fn a_future_stamp_is_rejected_and_never_moves_the_clock() {
     drop(c);
     assert_eq!(d.stop(), Some(0));
 }
+
+// ---------------------------------------------------------------------------------
+// Every loss counted.
+
+/// Known numbers of each kind of bad sample, as (key machine, key probe, payload).
+fn bad_inputs(t0: i64) -> Vec<(String, String, Vec<u8>, &'static str)> {
+    let j = |s: &Sample| encode(s, Encoding::Json);
+    let mut v = Vec::new();
+    let at = |i: i64| t0 + i * 60_000_000_000;
+    for _ in 0..3 {
+        // Repeats of the newest good sample's stamp.
+        v.push((
+            "tg1".into(),
+            "B8X".into(),
+            j(&vector(at(19), "B8X", 50.0)),
+            "duplicate",
+        ));
+    }
+    for i in 0..4 {
+        let s = vector(at(i) + 7, "B8Y", 6000.0);
+        v.push(("tg1".into(), "B8Y".into(), j(&s), "out_of_range"));
+    }
+    for _ in 0..2 {
+        v.push((
+            "tg1".into(),
+            "B8X".into(),
+            b"{not json".to_vec(),
+            "malformed",
+        ));
+    }
+    for i in 0..5 {
+        let mut s = vector(at(i), "B8X", 50.0);
+        if let Sample::Vector(x) = &mut s {
+            x.machine = "TG1".into();
+        }
+        v.push(("TG1".into(), "B8X".into(), j(&s), "unknown_machine"));
+    }
+    for i in 0..6 {
+        v.push((
+            "tg1".into(),
+            "B9X".into(),
+            j(&vector(at(i), "B9X", 50.0)),
+            "unknown_probe",
+        ));
+    }
+    v.push((
+        "tg1".into(),
+        "B8X".into(),
+        j(&vector(at(30), "B8Y", 50.0)),
+        "key_mismatch",
+    ));
+    v
+}
+
+fn expected_counts(
+    bad: &[(String, String, Vec<u8>, &'static str)],
+) -> std::collections::BTreeMap<String, u64> {
+    let mut m = std::collections::BTreeMap::new();
+    for b in bad {
+        *m.entry(b.3.to_string()).or_insert(0) += 1;
+    }
+    m
+}
+
+/// `replay` used to say "no samples rejected" while the Monitor dropped samples: its
+/// summary (text and --json) now counts every kind, each with its exact number.
+#[test]
+fn replay_counts_every_loss_by_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    let t0 = T0;
+    let trace = dir.path().join("t.mcap");
+    let mut w = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
+    for i in 0..20 {
+        for p in ["B8X", "B8Y"] {
+            w.write(&vector(t0 + i * 60_000_000_000, p, 50.0)).unwrap();
+        }
+    }
+    let bad = bad_inputs(t0);
+    for (i, (m, p, body, _)) in bad.iter().enumerate() {
+        w.write_raw(
+            spiralwatch::io::payload::MessageKind::Vector1X,
+            m,
+            p,
+            t0 + 30 * 60_000_000_000 + i as i64,
+            body,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let out = run(&[
+        "replay",
+        "--no-progress",
+        "--json",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        "/dev/null",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let sum: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let got: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(sum["rejected"].clone()).unwrap();
+    assert_eq!(got, expected_counts(&bad), "{sum}");
+    let text = run(&[
+        "replay",
+        "--no-progress",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        "/dev/null",
+        trace.to_str().unwrap(),
+    ]);
+    let para = stderr(&text);
+    assert!(
+        para.contains(&format!("{} samples rejected", bad.len()))
+            && para.contains("3 duplicate")
+            && para.contains("5 unknown_machine"),
+        "{para}"
+    );
+}
+
+/// The same bad samples over Zenoh, plus 70 unconfigured machines where 64 may be
+/// learnt: every one is in the daemon's status, by reason.
+#[tokio::test(flavor = "multi_thread")]
+async fn the_daemon_counts_every_loss_by_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
+    let c = Client::connect(port).await;
+    let now = chrono::Utc::now().timestamp_nanos_opt().unwrap() - 3_600_000_000_000;
+    let put = |key: String, body: Vec<u8>| {
+        let s = c.session.clone();
+        async move {
+            s.put(key, body)
+                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .await
+                .unwrap();
+        }
+    };
+    for i in 0..20 {
+        for p in ["B8X", "B8Y"] {
+            let s = vector(now + i * 60_000_000_000, p, 50.0);
+            put(
+                format!("spiral/tg1/vector1x/{p}"),
+                encode(&s, Encoding::Json),
+            )
+            .await;
+        }
+    }
+    let bad = bad_inputs(now);
+    for (m, p, body, _) in &bad {
+        put(format!("spiral/{m}/vector1x/{p}"), body.clone()).await;
+    }
+    let mut want = expected_counts(&bad);
+    // Time sanity: two stamps far ahead, one negative.
+    for (stamp, key) in [
+        (i64::MAX, "future_stamp"),
+        (now + 86_400_000_000_000, "future_stamp"),
+        (-1, "bad_stamp"),
+    ] {
+        put(
+            "spiral/tg1/vector1x/B8X".into(),
+            encode(&vector(stamp, "B8X", 50.0), Encoding::Json),
+        )
+        .await;
+        *want.entry(key.to_string()).or_insert(0) += 1;
+    }
+    let want_total: u64 = want.values().sum();
+    let st = c
+        .wait_status("every loss", |s| {
+            s["daemon"]["monitor_rejected"].as_u64() == Some(want_total)
+        })
+        .await;
+    let got: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(st["daemon"]["monitor_rejected_by_reason"].clone()).unwrap();
+    assert_eq!(got, want, "{st}");
+    // tg1's own counters: all but the unknown machine's.
+    let mine: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(st["counters"]["rejected_by_reason"].clone()).unwrap();
+    let mut want_tg1 = want.clone();
+    want_tg1.remove("unknown_machine");
+    assert_eq!(mine, want_tg1, "{st}");
+    assert_eq!(st["counters"]["accepted"], 40, "{st}");
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+
+    // Learnt machines: 64 at most, the rest counted as too_many_machines.
+    let cfg = write(
+        dir.path(),
+        "learn.toml",
+        &config_text("accept_unconfigured = true", ""),
+    );
+    let port = free_port();
+    let d = Daemon::start(&cfg, port, &dir.path().join("state2"));
+    let c = Client::connect(port).await;
+    for i in 0..70 {
+        let mut s = vector(now, "P1", 50.0);
+        if let Sample::Vector(v) = &mut s {
+            v.machine = format!("m{i}");
+        }
+        let key = format!("spiral/m{i}/vector1x/P1");
+        c.session
+            .put(key, encode(&s, Encoding::Json))
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+    let st = c
+        .wait_status("too_many_machines", |s| {
+            s["daemon"]["monitor_rejected_by_reason"]["too_many_machines"] == 6
+        })
+        .await;
+    assert_eq!(st["daemon"]["monitor_rejected"], 6, "{st}");
+    drop(c);
+    assert_eq!(d.stop(), Some(0));
+}
