@@ -1300,3 +1300,42 @@ async fn the_daemon_counts_every_loss_by_reason() {
     drop(c);
     assert_eq!(d.stop(), Some(0));
 }
+
+/// `replay` used to accept negative and extreme stamps: they are rejected as
+/// `bad_stamp`, counted, and neither moves the Monitor's time nor the trace's span.
+#[test]
+fn replay_rejects_implausible_stamps() {
+    let dir = tempfile::tempdir().unwrap();
+    let trace = dir.path().join("t.mcap");
+    let mut w = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
+    for i in 0..10 {
+        w.write(&vector(T0 + i * 1_000_000_000, "B8X", 50.0))
+            .unwrap();
+    }
+    // Far future (year 2262) and negative stamps, as a JSON payload can carry them.
+    for (k, stamp) in [(1, i64::MAX), (2, 5_000_000_000_000_000_000), (3, -7)] {
+        let body = encode(&vector(stamp, "B8X", 50.0), Encoding::Json);
+        w.write_raw(
+            spiralwatch::io::payload::MessageKind::Vector1X,
+            "tg1",
+            "B8X",
+            T0 + 20_000_000_000 + k,
+            &body,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let out = run(&[
+        "replay",
+        "--no-progress",
+        "--json",
+        "--out",
+        "/dev/null",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let sum: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(sum["rejected"]["bad_stamp"], 3, "{sum}");
+    assert_eq!(sum["samples"], 13, "{sum}");
+    assert_eq!(sum["span_ns"][1], T0 + 9_000_000_000, "{sum}");
+}

@@ -181,7 +181,10 @@ impl Counts {
         if let Ok(s) = item {
             self.samples += 1;
             let t = s.stamp_ns();
-            self.span_ns = Some(self.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+            // A bad stamp (rejected by the consumer) is not part of the trace's span.
+            if (0..=MAX_PLAUSIBLE_STAMP_NS).contains(&t) {
+                self.span_ns = Some(self.span_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+            }
             if let Sample::Vector(_) = s {
                 match self.machines.get_mut(s.machine()) {
                     Some(n) => *n += 1,
@@ -195,6 +198,10 @@ impl Counts {
 }
 
 type TraceItem = Result<Sample, crate::io::trace::Rejected>;
+
+/// Latest stamp a replayed sample may carry: 2100-01-01T00:00:00Z, ns (the earliest is
+/// 1970); outside them a sample is rejected as `bad_stamp`.
+pub const MAX_PLAUSIBLE_STAMP_NS: StampNs = 4_102_444_800_000_000_000;
 
 /// The Monitor side of a replay: items in, JSON lines and summary out.
 struct Consumer<'a> {
@@ -214,6 +221,28 @@ fn write_err(e: std::io::Error) -> CliError {
 impl Consumer<'_> {
     fn item(&mut self, item: &TraceItem) -> Result<(), CliError> {
         match item {
+            Ok(s) if !(0..=MAX_PLAUSIBLE_STAMP_NS).contains(&s.stamp_ns()) => {
+                // Time sanity: a stamp before 1970 or after 2100 is no recording's; it
+                // is counted and never moves the Monitor's time.
+                self.reason.clear();
+                use std::fmt::Write as _;
+                let _ = write!(
+                    self.reason,
+                    "bad_stamp: stamp {} ns is outside 1970-2100",
+                    s.stamp_ns()
+                );
+                let (m, p) = match s {
+                    Sample::Vector(v) => (v.machine.as_str(), v.probe.as_str()),
+                    Sample::Oil(o) => (o.machine.as_str(), o.bearing.as_str()),
+                };
+                self.monitor.reject(
+                    s.stamp_ns().clamp(0, MAX_PLAUSIBLE_STAMP_NS),
+                    Some(m),
+                    Some(p),
+                    &self.reason,
+                    &mut self.events,
+                );
+            }
             Ok(s) => {
                 self.monitor.ingest(s, &mut self.events);
                 if let Some(r) = self.report.as_deref_mut() {
