@@ -228,7 +228,7 @@ impl Consumer<'_> {
                 use std::fmt::Write as _;
                 let _ = write!(
                     self.reason,
-                    "bad_stamp: stamp {} ns is outside 1970-2100",
+                    "stamp {} ns is outside 1970-2100",
                     s.stamp_ns()
                 );
                 let (m, p) = match s {
@@ -239,6 +239,7 @@ impl Consumer<'_> {
                     s.stamp_ns().clamp(0, MAX_PLAUSIBLE_STAMP_NS),
                     Some(m),
                     Some(p),
+                    crate::monitor::RejectReason::BadStamp,
                     &self.reason,
                     &mut self.events,
                 );
@@ -256,13 +257,13 @@ impl Consumer<'_> {
                     .entry(rej.kind.as_str().to_string())
                     .or_insert(0) += 1;
                 self.reason.clear();
-                // The Monitor's counter key is the text before the first ':'.
                 use std::fmt::Write as _;
-                let _ = write!(self.reason, "{}: {}", rej.kind.as_str(), rej);
+                let _ = write!(self.reason, "{rej}");
                 self.monitor.reject(
                     rej.stamp_ns,
                     rej.machine.as_deref(),
                     rej.source_id.as_deref(),
+                    rej.kind.reject_reason(),
                     &self.reason,
                     &mut self.events,
                 );

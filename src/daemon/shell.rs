@@ -29,8 +29,8 @@ use super::transport::{
 use super::zenoh::ZenohTransport;
 use super::{check, logging, models, state, systemd};
 use crate::io::payload::MessageKind;
-use crate::monitor::Monitor;
 use crate::monitor::event::{Event, Level};
+use crate::monitor::{Monitor, RejectReason};
 use crate::report::{FitCurve, ReportData, TrendPoint};
 use crate::sample::{Sample, StampNs};
 
@@ -148,18 +148,22 @@ fn wall_ns() -> StampNs {
         .unwrap_or(StampNs::MAX)
 }
 
-/// Why a live sample's stamp is not believable (the reason, its counter key before the
-/// ':'), or None: more than `ahead_ns` ahead of the wall clock `wall`, or before 1970.
-fn stamp_problem(stamp: StampNs, wall: StampNs, ahead_ns: i64) -> Option<String> {
+/// Why a live sample's stamp is not believable (the reason and what is wrong), or
+/// None: more than `ahead_ns` ahead of the wall clock `wall`, or before 1970.
+fn stamp_problem(stamp: StampNs, wall: StampNs, ahead_ns: i64) -> Option<(RejectReason, String)> {
     if stamp < 0 {
-        Some(format!(
-            "bad_stamp: stamp {stamp} ns is before 1970 (negative)"
+        Some((
+            RejectReason::BadStamp,
+            format!("stamp {stamp} ns is before 1970 (negative)"),
         ))
     } else if stamp > wall.saturating_add(ahead_ns) {
-        Some(format!(
-            "future_stamp: stamp {stamp} ns is {:.0} s ahead of the daemon's clock (tolerance {:.0} s)",
-            (stamp as f64 - wall as f64) / 1e9,
-            ahead_ns as f64 / 1e9
+        Some((
+            RejectReason::FutureStamp,
+            format!(
+                "stamp {stamp} ns is {:.0} s ahead of the daemon's clock (tolerance {:.0} s)",
+                (stamp as f64 - wall as f64) / 1e9,
+                ahead_ns as f64 / 1e9
+            ),
         ))
     } else {
         None
@@ -213,15 +217,17 @@ impl Core {
                         machine = %clip(who, LOG_FIELD_CHARS),
                         probe = %clip(r.probe.as_deref().unwrap_or("?"), LOG_FIELD_CHARS),
                         suppressed_before = before,
-                        "input rejected: {}",
-                        clip(&r.reason, 4 * LOG_FIELD_CHARS)
+                        "input rejected: {}: {}",
+                        r.reason,
+                        clip(&r.detail, 4 * LOG_FIELD_CHARS)
                     );
                 }
                 self.monitor.reject(
                     stamp,
                     r.machine.as_deref(),
                     r.probe.as_deref(),
-                    &r.reason,
+                    r.reason,
+                    &r.detail,
                     &mut self.events,
                 );
             }
@@ -258,7 +264,7 @@ impl Core {
 
     /// Rejects a decoded sample (time sanity): counted by the Monitor under the reason
     /// key, a data-quality event stamped with the machine's own time, not the sample's.
-    fn reject_sample(&mut self, s: &Sample, reason: String) {
+    fn reject_sample(&mut self, s: &Sample, (reason, detail): (RejectReason, String)) {
         let probe = match s {
             Sample::Vector(v) => v.probe.as_str(),
             Sample::Oil(o) => o.bearing.as_str(),
@@ -271,13 +277,14 @@ impl Core {
             .unwrap_or_else(wall_ns);
         if let Some(before) = self.may_log("rejected", s.machine()) {
             warn!(machine = %clip(s.machine(), LOG_FIELD_CHARS), probe = %clip(probe, LOG_FIELD_CHARS),
-                suppressed_before = before, "input rejected: {reason}");
+                suppressed_before = before, "input rejected: {reason}: {detail}");
         }
         self.monitor.reject(
             stamp,
             Some(s.machine()),
             Some(probe),
-            &reason,
+            reason,
+            &detail,
             &mut self.events,
         );
     }
@@ -934,6 +941,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
 #[cfg(test)]
 mod tests {
     use super::{guarded, stamp_problem};
+    use crate::monitor::RejectReason;
 
     #[test]
     fn stamps_far_ahead_or_before_1970_are_refused_with_their_key() {
@@ -942,21 +950,10 @@ mod tests {
         assert_eq!(stamp_problem(wall, wall, tol), None);
         assert_eq!(stamp_problem(wall + tol, wall, tol), None);
         assert_eq!(stamp_problem(0, wall, tol), None, "history is fine");
-        assert!(
-            stamp_problem(wall + tol + 1, wall, tol)
-                .unwrap()
-                .starts_with("future_stamp:")
-        );
-        assert!(
-            stamp_problem(i64::MAX, wall, tol)
-                .unwrap()
-                .starts_with("future_stamp:")
-        );
-        assert!(
-            stamp_problem(-1, wall, tol)
-                .unwrap()
-                .starts_with("bad_stamp:")
-        );
+        let reason = |s| stamp_problem(s, wall, tol).unwrap().0;
+        assert_eq!(reason(wall + tol + 1), RejectReason::FutureStamp);
+        assert_eq!(reason(i64::MAX), RejectReason::FutureStamp);
+        assert_eq!(reason(-1), RejectReason::BadStamp);
     }
 
     #[test]

@@ -28,6 +28,7 @@ use super::transport::{
     decode_payload,
 };
 use crate::io::payload::{Encoding, MAX_ID_BYTES, MessageKind};
+use crate::monitor::RejectReason;
 
 /// Builds the zenoh session config: the json5 passthrough file (if any), then the
 /// daemon's explicit settings on top.
@@ -152,7 +153,7 @@ fn wire_encoding(enc: &ZEncoding, bytes: &[u8]) -> Result<Encoding, String> {
         })
     } else {
         Err(format!(
-            "unsupported_encoding: {s:?} (expected application/json or application/cdr)"
+            "{s:?} (expected application/json or application/cdr)"
         ))
     }
 }
@@ -168,8 +169,9 @@ fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<I
             stamp_ns: None,
             machine: None,
             probe: None,
-            reason: format!(
-                "bad_id: the key {} names an id of more than {MAX_ID_BYTES} bytes",
+            reason: RejectReason::BadId,
+            detail: format!(
+                "the key {} names an id of more than {MAX_ID_BYTES} bytes",
                 limits::clip(key, 80)
             ),
         })),
@@ -177,11 +179,12 @@ fn to_inbound(prefix: &str, s: &::zenoh::sample::Sample, max: usize) -> Option<I
             let bytes = s.payload().to_bytes();
             Some(match wire_encoding(s.encoding(), &bytes) {
                 Ok(enc) => decode_payload(kind, enc, m, id, &bytes, max),
-                Err(reason) => Inbound::Rejected(Rejection {
+                Err(detail) => Inbound::Rejected(Rejection {
                     stamp_ns: None,
                     machine: Some(m.to_string()),
                     probe: Some(id.to_string()),
-                    reason,
+                    reason: RejectReason::UnsupportedEncoding,
+                    detail,
                 }),
             })
         }
