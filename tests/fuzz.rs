@@ -191,7 +191,7 @@ proptest! {
         let base = root().join("config");
         match DaemonConfig::parse(&text, "fuzz.toml", &base, &Overrides::default()) {
             Ok(c) => {
-                use spiralwatch::daemon::config as dc;
+                use spiralwatch::config as dc;
                 let inside = |v: f64, (lo, hi): (f64, f64)| v.is_finite() && v >= lo && v <= hi;
                 prop_assert!(inside(c.tick_period_s, dc::TICK_PERIOD_S));
                 prop_assert!(inside(c.status_period_s, dc::STATUS_PERIOD_S));
@@ -208,8 +208,8 @@ proptest! {
                 let _ = std::time::Duration::from_secs_f64(c.snapshot_period_s);
             }
             Err(e) => {
-                prop_assert!(e.0.starts_with("fuzz.toml") || e.0.contains(".toml"), "{}", e);
-                prop_assert!(!e.0.trim_end().contains('\n'), "{}", e);
+                prop_assert!(e.to_string().contains(".toml"), "{}", e);
+                prop_assert!(!e.to_string().trim_end().contains('\n'), "{}", e);
             }
         }
     }

@@ -63,7 +63,7 @@ pub fn run(args: RunArgs) -> CliResult {
     if let Some(dir) = &cfg.state_dir {
         daemon::state::lock(dir).map_err(CliError::input)?;
     }
-    daemon::logging::init(&cfg.log_level).map_err(CliError::input)?;
+    daemon::logging::init(&cfg.log_level).map_err(|e| CliError::input(e.to_string()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("spiralwatch")
@@ -74,6 +74,7 @@ pub fn run(args: RunArgs) -> CliResult {
         signals: true,
         stop: None,
         extra_transports: Vec::new(),
+        state_store: None,
     };
     rt.block_on(daemon::serve(cfg, opts))
         .map_err(CliError::failure)

@@ -7,12 +7,9 @@
 //! and the state directory (writable).
 
 use std::collections::HashMap;
-use std::path::Path;
 
-use super::config::DaemonConfig;
-use super::{logging, models, state, zenoh};
-use crate::model::RotorModel;
-use crate::monitor::config::MachineConfig;
+use super::{logging, state, zenoh};
+use crate::config::DaemonConfig;
 use crate::monitor::predict::Predictor;
 
 /// The predictors of the machines with a model, built while validating (so the caller
@@ -34,58 +31,5 @@ pub fn validate(cfg: &DaemonConfig) -> Result<Predictors, String> {
     if let Some(dir) = &cfg.state_dir {
         state::check_writable(dir)?;
     }
-    models::load_predictors(cfg)
-}
-
-/// Checks that a machine's probes and oil bearing exist in its rotor model: a probe at a
-/// bearing the model does not have (a typo, "B10" for "B1") would otherwise be monitored
-/// at no node, and an unknown `oil_bearing` would silently drive predictions with the
-/// wrong bearing's oil state. Err: one sentence naming the machine, the field and the
-/// model.
-pub fn machine_fits_model(
-    m: &MachineConfig,
-    model: &RotorModel,
-    model_path: &Path,
-) -> Result<(), String> {
-    let tags = || {
-        model
-            .bearings
-            .iter()
-            .map(|b| b.tag.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    for (i, p) in m.probes.iter().enumerate() {
-        if let Some(b) = &p.bearing
-            && model.bearing_index(b).is_none()
-        {
-            return Err(format!(
-                "machine {:?}: field `probes[{i}].bearing` names bearing {b:?}, which model {} does not have (it has {}).",
-                m.machine,
-                model_path.display(),
-                tags()
-            ));
-        }
-        if let Some(n) = p.node
-            && n >= model.node_count()
-        {
-            return Err(format!(
-                "machine {:?}: field `probes[{i}].node` is {n}, but model {} has nodes 0 to {}.",
-                m.machine,
-                model_path.display(),
-                model.node_count().saturating_sub(1)
-            ));
-        }
-    }
-    if let Some(b) = &m.oil_bearing
-        && model.bearing_index(b).is_none()
-    {
-        return Err(format!(
-            "machine {:?}: field `oil_bearing` names bearing {b:?}, which model {} does not have (it has {}).",
-            m.machine,
-            model_path.display(),
-            tags()
-        ));
-    }
-    Ok(())
+    crate::config::load_predictors(cfg).map_err(|e| e.to_string())
 }

@@ -3,8 +3,6 @@
 //! message with its 4-byte encapsulation header), validated here so every source rejects
 //! the same things with the same sentence.
 
-use std::fmt;
-
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 use super::json::{self, Scanner, Value};
 use crate::monitor::RejectReason;
@@ -125,7 +123,8 @@ impl DecodeErrorKind {
 /// A payload that could not be turned into a valid sample. Display is one sentence
 /// naming the message, the field and what is wrong; what was readable of the sample
 /// (stamp, machine, probe/bearing) is kept so the rejection can be attributed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.sentence())]
 pub struct DecodeError {
     /// Category, for counters.
     pub kind: DecodeErrorKind,
@@ -174,20 +173,20 @@ impl DecodeError {
     }
 }
 
-impl fmt::Display for DecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} ", self.message.name())?;
+impl DecodeError {
+    /// The one sentence: message kind, machine/probe when known, field, what is wrong.
+    fn sentence(&self) -> String {
+        let mut s = format!("{} ", self.message.name());
         if let (Some(m), Some(p)) = (&self.machine, &self.source_id) {
-            write!(f, "of {m}/{p} ")?;
+            s += &format!("of {m}/{p} ");
         }
         match self.field {
-            Some(field) => write!(f, "field {field} {}", self.what),
-            None => write!(f, "payload {}", self.what),
+            Some(field) => s += &format!("field {field} {}", self.what),
+            None => s += &format!("payload {}", self.what),
         }
+        s
     }
 }
-
-impl std::error::Error for DecodeError {}
 
 /// Decodes one payload strictly: all samples, or the first error.
 ///
