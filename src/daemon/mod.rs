@@ -2,6 +2,7 @@
 //!
 //! Its config file is read in [`crate::config`] (`replay` reads it too).
 //!
+//! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
@@ -9,10 +10,13 @@
 //!   liveliness, acks).
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
-//! - [`state`]: atomic persistence of the Monitor snapshot.
+//! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
+//! - [`limits`]: bounds on log lines and acknowledgements per machine.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
+pub mod check;
+pub mod limits;
 pub mod logging;
 pub mod recorder;
 pub mod shell;
