@@ -85,7 +85,7 @@ fn config_seeds() -> Vec<String> {
         v.push(std::fs::read_to_string(root().join(f)).unwrap());
     }
     let machine = std::fs::read_to_string(root().join("config/machines/tg9.toml")).unwrap();
-    v.push(format!("allow_no_machines = true\n[[machines]]\ninline = {{ machine = \"m\", rotation = \"h_to_v\", speed_class_rpm = 3000, probes = [{{ id = \"P\", bearing = \"B1\", angle_deg = 45 }}] }}\n"));
+    v.push("allow_no_machines = true\n[[machines]]\ninline = { machine = \"m\", rotation = \"h_to_v\", speed_class_rpm = 3000, probes = [{ id = \"P\", bearing = \"B1\", angle_deg = 45 }] }\n".to_string());
     v.push(machine);
     v
 }
@@ -118,7 +118,10 @@ fn mutate(
     b
 }
 
-fn mutation() -> impl Strategy<Value = (Vec<(usize, u8)>, Option<usize>, (usize, Vec<u8>))> {
+/// Byte flips, an optional truncation point and an insertion.
+type Mutation = (Vec<(usize, u8)>, Option<usize>, (usize, Vec<u8>));
+
+fn mutation() -> impl Strategy<Value = Mutation> {
     (
         prop::collection::vec((any::<usize>(), 1u8..), 0..8),
         prop::option::weighted(0.3, any::<usize>()),

@@ -195,53 +195,6 @@ pub fn load_predictors(
     Ok(map)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn embedded_paths_fold_dot_and_dot_dot() {
-        assert_eq!(
-            normalize(Path::new("./machines/../models/tg9.toml")),
-            PathBuf::from("models/tg9.toml")
-        );
-        assert!(
-            Files::Embedded
-                .read(Path::new("./machines/../models/tg9.toml"))
-                .is_ok()
-        );
-        let e = Files::Embedded
-            .read(Path::new("models/other.toml"))
-            .unwrap_err();
-        assert_eq!(e.kind(), std::io::ErrorKind::NotFound);
-    }
-
-    #[test]
-    fn embedded_files_are_the_shipped_ones() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
-        for (name, text) in EMBEDDED_FILES {
-            assert_eq!(
-                std::fs::read_to_string(dir.join(name)).unwrap(),
-                *text,
-                "{name}"
-            );
-        }
-    }
-
-    #[test]
-    fn machine_file_loads_model_and_predictor() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
-        let m = load_machine(Files::Disk, &dir.join("machines/tg9.toml")).unwrap();
-        assert_eq!(m.config.machine, "tg1");
-        assert!(m.model.is_some() && m.predictor.is_some());
-        let e = load_machine(Files::Disk, &dir.join("machines/missing.toml"))
-            .err()
-            .unwrap();
-        assert!(e.to_string().contains("missing.toml"), "{e}");
-        assert!(std::error::Error::source(&e).is_some());
-    }
-}
-
 /// Checks that a machine's probes and oil bearing exist in its rotor model: a probe at a
 /// bearing the model does not have (a typo, "B10" for "B1") would otherwise be monitored
 /// at no node, and an unknown `oil_bearing` would silently drive predictions with the
@@ -293,4 +246,51 @@ pub fn machine_fits_model(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_paths_fold_dot_and_dot_dot() {
+        assert_eq!(
+            normalize(Path::new("./machines/../models/tg9.toml")),
+            PathBuf::from("models/tg9.toml")
+        );
+        assert!(
+            Files::Embedded
+                .read(Path::new("./machines/../models/tg9.toml"))
+                .is_ok()
+        );
+        let e = Files::Embedded
+            .read(Path::new("models/other.toml"))
+            .unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::NotFound);
+    }
+
+    #[test]
+    fn embedded_files_are_the_shipped_ones() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        for (name, text) in EMBEDDED_FILES {
+            assert_eq!(
+                std::fs::read_to_string(dir.join(name)).unwrap(),
+                *text,
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn machine_file_loads_model_and_predictor() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let m = load_machine(Files::Disk, &dir.join("machines/tg9.toml")).unwrap();
+        assert_eq!(m.config.machine, "tg1");
+        assert!(m.model.is_some() && m.predictor.is_some());
+        let e = load_machine(Files::Disk, &dir.join("machines/missing.toml"))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("missing.toml"), "{e}");
+        assert!(std::error::Error::source(&e).is_some());
+    }
 }

@@ -1,6 +1,6 @@
 //! One validation of a daemon configuration for every entry: `run --check`, the start of
 //! the daemon and SIGHUP all call [`validate`], so whatever the checker accepts starts
-//! (and reloads) without surprises. [`super::config::DaemonConfig::parse`] has already
+//! (and reloads) without surprises. [`crate::config::DaemonConfig::parse`] has already
 //! checked every field on its own (types, bounds stated in the message); this adds what
 //! needs more than the file: the log filter, the Zenoh config the daemon would open
 //! (with its message-size limits), the rotor models and whether the machines fit them,
