@@ -37,11 +37,17 @@ pub enum RejectReason {
     KeyMismatch,
     /// Shell: the payload's encoding is neither JSON nor CDR.
     UnsupportedEncoding,
+    /// Shell: a live sample stamped further ahead of the daemon's wall clock than the
+    /// configured tolerance (it never moves the Monitor's time).
+    FutureStamp,
+    /// Shell or replay: a stamp outside any plausible time (before 1970, or in replay
+    /// after 2100).
+    BadStamp,
 }
 
 impl RejectReason {
     /// Every reason, in declaration order.
-    pub const ALL: [RejectReason; 13] = [
+    pub const ALL: [RejectReason; 15] = [
         RejectReason::NonFinite,
         RejectReason::OutOfRange,
         RejectReason::UnknownMachine,
@@ -55,6 +61,8 @@ impl RejectReason {
         RejectReason::BadId,
         RejectReason::KeyMismatch,
         RejectReason::UnsupportedEncoding,
+        RejectReason::FutureStamp,
+        RejectReason::BadStamp,
     ];
 
     /// The snake-case key (counters, JSON `reason`).
@@ -73,6 +81,8 @@ impl RejectReason {
             RejectReason::BadId => "bad_id",
             RejectReason::KeyMismatch => "key_mismatch",
             RejectReason::UnsupportedEncoding => "unsupported_encoding",
+            RejectReason::FutureStamp => "future_stamp",
+            RejectReason::BadStamp => "bad_stamp",
         }
     }
 }
