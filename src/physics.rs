@@ -174,6 +174,47 @@ pub struct Identified {
 
 /// A rotor model as the Monitor uses it: the thermal eigenvalue of each hot-spot
 /// candidate at an operating point, and p, q identified from a measured spiral.
+/// Which way the advice asks to move an operating quantity (JSON `advice.oil`,
+/// `advice.speed`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdviceOutcome {
+    /// Raise it to the advised value.
+    Raise,
+    /// Lower it to the advised value.
+    Lower,
+    /// The spiral already decays at the current point in the model.
+    AlreadyStable,
+    /// No value within the model's tables makes the spiral decay.
+    NoneWithinTables,
+    /// No advice possible (no oil reading, or nothing depends on oil).
+    NotApplicable,
+}
+
+/// What the model says would make the identified spiral decay (alpha <= 0): the oil
+/// inlet temperature of the candidate's bearing at the current speed, and the nearest
+/// speed at the current oil temperature, with p and q scaled from the identified
+/// values by the model's oil dependence (`solve::advice`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Advice {
+    /// Hot spot the advice is for.
+    pub hot_spot: String,
+    /// Bearing whose oil inlet temperature is meant.
+    pub oil_bearing: Option<String>,
+    /// Advised oil inlet temperature, degC (None: no change advised or possible).
+    pub oil_inlet_temperature_c: Option<f64>,
+    /// Which way the oil temperature should move.
+    pub oil: AdviceOutcome,
+    /// Advised speed, rpm (None: no change advised or possible).
+    pub speed_rpm: Option<f64>,
+    /// Which way the speed should move.
+    pub speed: AdviceOutcome,
+    /// Oil inlet temperature the advice starts from, degC.
+    pub from_oil_inlet_temperature_c: Option<f64>,
+    /// Speed the advice starts from, rpm.
+    pub from_speed_rpm: f64,
+}
+
 /// Implementations cache per operating point. The Monitor sees only this trait, so it
 /// stays free of finite elements and can be tested with a fake;
 /// `solve::ModelPredictor` implements it on the FE model.
@@ -198,6 +239,19 @@ pub trait Predictor: Send {
         oil_inlet_c: Option<f64>,
         measured_s: Complex64,
     ) -> Result<Identified, String>;
+
+    /// The oil temperature and speed at which the spiral of `identified` would decay,
+    /// from the operating point it was identified at. Err is one sentence (a predictor
+    /// without a model to search gives none).
+    fn advise(
+        &mut self,
+        identified: &Identified,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Advice, String> {
+        let _ = (identified, speed_rpm, oil_inlet_c);
+        Err("this predictor gives no advice".into())
+    }
 }
 
 #[cfg(test)]

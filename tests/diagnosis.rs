@@ -280,3 +280,141 @@ fn the_bow_pattern_tells_apart_two_hot_spots_with_equal_eigenvalues() {
         assert!(match_score(Some(c_mine), 1.0) > match_score(Some(c_other), 1.0));
     }
 }
+
+/// Events of a replay of `trace` with `config` (JSON values).
+fn replay_events(trace: &str, config: &str) -> Vec<serde_json::Value> {
+    let setup = spiralwatch::replay::load_setup(&root().join(config)).unwrap();
+    let mut reader = spiralwatch::io::trace::TraceReader::open(&[root().join(trace)]).unwrap();
+    let mut out = Vec::new();
+    spiralwatch::replay::replay(setup, &mut reader, &mut out, None, |_, _| {}).unwrap();
+    String::from_utf8(out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn the_demo_tells_direction_period_hot_spot_margin_and_oil_advice_soon_after_the_warning() {
+    let events = replay_events("replay/b8_increasing.mcap", "config/machines/tg9.toml");
+    let level = |e: &serde_json::Value| e["level"].as_str().unwrap().to_string();
+    let first_warning = events
+        .iter()
+        .find(|e| level(e) == "warning" || level(e) == "alarm")
+        .expect("a warning")["stamp_ns"]
+        .as_i64()
+        .unwrap();
+    let within = 15 * 60 * 1_000_000_000i64;
+    let told = events
+        .iter()
+        .filter(|e| {
+            let t = e["stamp_ns"].as_i64().unwrap();
+            t >= first_warning && t <= first_warning + within
+        })
+        .find(|e| {
+            e["measured"]["direction"].is_string()
+                && e["measured"]["spiral_period_s"].is_number()
+                && e["best_candidate"] == "B8-journal"
+                && e["stability_margin"].is_number()
+                && e["advice"]["oil_inlet_temperature_c"].is_number()
+        })
+        .unwrap_or_else(|| panic!("nothing complete within 15 min of the warning: {events:#?}"));
+    let msg = told["message"].as_str().unwrap();
+    for word in [
+        "with rotation",
+        "period",
+        "B8-journal",
+        "stability margin",
+        "oil inlet temperature",
+    ] {
+        assert!(msg.contains(word), "{word:?} missing from {msg:?}");
+    }
+    // A diagnosis update is one of the events, and never changes the level.
+    let diag: Vec<_> = events
+        .iter()
+        .filter(|e| e["reason"] == "diagnosis")
+        .collect();
+    assert!(!diag.is_empty());
+    for d in &diag {
+        assert_eq!(d["level"], d["previous_level"]);
+        assert!(d["changes"].as_array().is_some_and(|c| !c.is_empty()));
+    }
+    // The advice fed back to `eigen`, p and q scaled as the advice does: decaying.
+    let model = tg9();
+    let k = model.hot_spot_index("B8-journal").unwrap();
+    let t_adv = told["advice"]["oil_inlet_temperature_c"].as_f64().unwrap();
+    let t0 = told["advice"]["from_oil_inlet_temperature_c"]
+        .as_f64()
+        .unwrap();
+    let rpm = told["advice"]["from_speed_rpm"].as_f64().unwrap();
+    let req = AdviceRequest {
+        hot_spot: k,
+        speed_rpm: rpm,
+        oil_c: Some(t0),
+        param: told["identified"]["p"].as_f64().unwrap(),
+        q_per_s: told["identified"]["q_per_s"].as_f64().unwrap(),
+    };
+    assert!(t_adv > t0, "warmer oil stabilises: {t_adv} vs {t0}");
+    let (p, q) = scaled_params(&model, &req, Some(t_adv));
+    let path = root().join("config/models/tg9.toml");
+    let a = eigen_alpha(path.to_str().unwrap(), "B8-journal", rpm, t_adv, p, q);
+    assert!(a <= 0.0, "alpha {a} at the advised {t_adv} degC");
+}
+
+#[test]
+fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
+    use spiralwatch::monitor::Monitor;
+    use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
+    use spiralwatch::sample::{Sample, Vector1X};
+    let mut cfg = MachineConfig::model_free("m1", 3000.0);
+    cfg.probes = (0..2)
+        .map(|i| spiralwatch::monitor::config::ProbeConfig {
+            id: format!("P{i}"),
+            bearing: None,
+            node: None,
+            angle_deg: 45.0 + 90.0 * i as f64,
+        })
+        .collect();
+    let mut mon = Monitor::new(
+        MonitorConfig::new(vec![cfg]).unwrap(),
+        std::collections::HashMap::new(),
+    );
+    // A steady spiral: constant radius, one turn in 2 h, noise 1 um pp, 24 h at 10 s.
+    let t0 = 1_765_584_000_000_000_000i64;
+    let rate = -std::f64::consts::TAU / 7200.0;
+    let mut state = 12345u64;
+    let mut noise = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0
+    };
+    let mut events = Vec::new();
+    for k in 0..(24 * 360) {
+        let t = k as f64 * 10.0;
+        for p in 0..2 {
+            let x0 = C64::new(60.0, -20.0 + 30.0 * p as f64);
+            let b = C64::from_polar(25.0 - 8.0 * p as f64, 0.3 + 1.7 * p as f64);
+            let x = x0 + b * C64::new(0.0, rate * t).exp() + C64::new(noise(), noise());
+            let s = Sample::Vector(Vector1X {
+                stamp_ns: t0 + (t * 1e9) as i64,
+                machine: "m1".into(),
+                probe: format!("P{p}"),
+                speed_rpm: 3000.0,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: -x.arg().to_degrees(),
+            });
+            mon.ingest(&s, &mut events);
+        }
+    }
+    assert!(!events.is_empty(), "the spiral is seen");
+    let stamps: Vec<i64> = events.iter().map(|e| e.stamp_ns).collect();
+    for w in stamps.windows(2) {
+        assert!(
+            w[1] - w[0] >= 600_000_000_000,
+            "two events {} s apart: {:#?}",
+            (w[1] - w[0]) / 1_000_000_000,
+            events
+        );
+    }
+}

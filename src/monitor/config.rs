@@ -104,6 +104,9 @@ pub struct LevelConfig {
     pub deadband_pct: f64,
     /// Alarm when the danger amplitude is projected within this horizon, s.
     pub horizon_s: f64,
+    /// At most one diagnosis update (reason `diagnosis`) per this interval per
+    /// machine, counted from its last spiral event, s.
+    pub diagnosis_interval_s: f64,
 }
 
 impl Default for LevelConfig {
@@ -114,6 +117,7 @@ impl Default for LevelConfig {
             deadband_sigma: 0.5,
             deadband_pct: 5.0,
             horizon_s: 7200.0,
+            diagnosis_interval_s: 600.0,
         }
     }
 }
@@ -529,6 +533,7 @@ impl LevelConfig {
             ));
         }
         check_pos(o, "levels.horizon_s", l.horizon_s)?;
+        check_pos(o, "levels.diagnosis_interval_s", l.diagnosis_interval_s)?;
 
         Ok(())
     }

@@ -17,7 +17,7 @@ use super::history::Bin;
 use super::levels::LevelInputs;
 use super::machine::{MachineState, Segment};
 use super::predict::Predictor;
-use super::{message, quality, secs, to_ns};
+use super::{diagnosis, message, quality, secs, to_ns};
 use crate::sample::{StampNs, rad_s_to_rpm};
 
 /// The fitted spiral of one probe (for polar overlays):
@@ -103,7 +103,8 @@ pub(super) fn evaluate(
     quality::stale_check(m, now, &mut events);
     update_predictions(m, pred.as_deref_mut(), dq_interval_s, now, &mut events);
     let fitted = refit(m, scratch, now);
-    compare(m, pred);
+    compare(m, pred.as_deref_mut());
+    update_advice(m, pred);
     level_step(m, now, &mut events);
     Evaluation { events, fitted }
 }
@@ -385,6 +386,37 @@ fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     cmp.identified_s = Some([s.re, s.im]);
 }
 
+/// The model's advice for the identified spiral, at watch or above (raised or called
+/// for), recomputed when the identification moved by more than 2 % in p or q or named
+/// another hot spot; dropped with the identification.
+fn update_advice(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
+    let Some(id) = m.model.identified.as_ref() else {
+        m.model.advice = None;
+        m.model.advice_for = None;
+        return;
+    };
+    if m.levels.level.max(m.levels.raw) < Level::Watch {
+        return;
+    }
+    let near = |a: f64, b: f64| (a - b).abs() <= 0.02 * b.abs();
+    let same = m
+        .model
+        .advice_for
+        .is_some_and(|[p, q]| near(p, id.p) && near(q, id.q_per_s))
+        && m.model
+            .advice
+            .as_ref()
+            .is_some_and(|a| a.hot_spot == id.hot_spot);
+    let (Some(pred), Some(speed)) = (pred, m.speed_rpm()) else {
+        return;
+    };
+    if same {
+        return;
+    }
+    m.model.advice = pred.advise(id, speed, m.operating.oil_c).ok();
+    m.model.advice_for = Some([id.p, id.q_per_s]);
+}
+
 /// What the level logic needs from the current finding of `m`.
 fn level_inputs(m: &MachineState) -> LevelInputs {
     let f = m.fit.finding.as_ref();
@@ -414,9 +446,62 @@ fn level_step(m: &mut MachineState, now: StampNs, events: &mut Vec<Event>) {
             EventReason::Level
         };
         events.push(level_event(m, now, prev, why));
+        told(m, now);
     } else if advisory_changed {
         events.push(level_event(m, now, m.levels.level, EventReason::Advisory));
+        told(m, now);
+    } else if let Some(ev) = diagnosis_event(m, now) {
+        events.push(ev);
+        told(m, now);
     }
+}
+
+/// What the operator is told now, by an event of `m` at `now`: kept for the next
+/// diagnosis update (forgotten below watch).
+fn told(m: &mut MachineState, now: StampNs) {
+    m.diagnosis.last_event_ns = Some(now);
+    m.diagnosis.told = (m.levels.level >= Level::Watch).then(|| match m.fit.finding.as_ref() {
+        Some(f) if f.significant() => diagnosis::told_now(
+            f,
+            m.model.best_candidate.as_deref(),
+            m.model.identified.as_ref().and_then(|i| i.margin),
+            1.96,
+        ),
+        _ => diagnosis::Told::default(),
+    });
+}
+
+/// A diagnosis update of `m` at `now`, when at watch or above the finding changed
+/// materially since the operator was last told and the rate limit allows it.
+fn diagnosis_event(m: &MachineState, now: StampNs) -> Option<Event> {
+    if m.levels.level < Level::Watch
+        || !diagnosis::due(&m.diagnosis, now, m.config.levels.diagnosis_interval_s)
+    {
+        return None;
+    }
+    let f = m.fit.finding.as_ref().filter(|f| f.significant())?;
+    let now_told = diagnosis::told_now(
+        f,
+        m.model.best_candidate.as_deref(),
+        m.model.identified.as_ref().and_then(|i| i.margin),
+        1.96,
+    );
+    let prev = m.diagnosis.told.clone().unwrap_or_default();
+    let changes = diagnosis::changes(
+        &prev,
+        &now_told,
+        f.measured.spiral_period_s,
+        f.measured.growth_rate_per_s,
+    );
+    if changes.is_empty() {
+        return None;
+    }
+    let mut ev = level_event(m, now, m.levels.level, EventReason::Diagnosis);
+    ev.message = message::diagnosis(m, &changes);
+    if let Some(d) = ev.details.spiral.as_mut() {
+        d.changes = changes;
+    }
+    Some(ev)
 }
 
 /// The model's predictions at the operating point, as events and status show them.
@@ -461,6 +546,8 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         identified: m.model.identified.clone(),
         significant: f.map(|f| f.significant()),
         growth_z: f.map(|f| f.growth_z),
+        advice: m.model.advice.clone(),
+        changes: Vec::new(),
     };
     Event {
         stamp_ns: now,

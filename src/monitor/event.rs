@@ -5,8 +5,9 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+pub use super::diagnosis::Change;
 pub use super::reason::EventReason;
-pub use crate::physics::{Direction, Identified, Level};
+pub use crate::physics::{Advice, Direction, Identified, Level};
 use crate::sample::StampNs;
 
 /// What an event is about.
@@ -145,6 +146,11 @@ pub struct SpiralDetails {
     /// Growth rate over its standard deviation (JSON `growth_z`; absent without a
     /// finding).
     pub growth_z: Option<f64>,
+    /// The model's advice for the identified spiral (JSON `advice`; absent without).
+    pub advice: Option<Advice>,
+    /// What changed materially since the operator was last told (JSON `changes`;
+    /// diagnosis events only).
+    pub changes: Vec<Change>,
 }
 
 /// The flattened JSON form of [`EventDetails`]: keys in alphabetical order, as the
@@ -154,9 +160,13 @@ struct FlatRef<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     acknowledged: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    advice: Option<&'a Advice>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     best_candidate: Option<&'a str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     candidate_distance: Option<&'a BTreeMap<String, f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    changes: Option<&'a [Change]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     condition: Option<Level>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -187,6 +197,8 @@ struct SortedIdentified<'a> {
 #[derive(Deserialize)]
 struct Flat {
     acknowledged: Option<bool>,
+    advice: Option<Advice>,
+    changes: Option<Vec<Change>>,
     best_candidate: Option<String>,
     candidate_distance: Option<BTreeMap<String, Num>>,
     condition: Option<Level>,
@@ -230,6 +242,8 @@ impl Serialize for EventDetails {
         let identified = d.and_then(|d| d.identified.as_ref());
         FlatRef {
             acknowledged: d.map(|d| d.acknowledged),
+            advice: d.and_then(|d| d.advice.as_ref()),
+            changes: d.map(|d| d.changes.as_slice()).filter(|c| !c.is_empty()),
             best_candidate: best,
             candidate_distance: d.filter(|_| best.is_some()).map(|d| &d.candidate_distance),
             condition: d.map(|d| d.condition),
@@ -273,6 +287,8 @@ impl<'de> Deserialize<'de> for EventDetails {
             }),
             significant: f.significant,
             growth_z: f.growth_z,
+            advice: f.advice,
+            changes: f.changes.unwrap_or_default(),
         });
         Ok(EventDetails {
             reason: f.reason,
@@ -347,6 +363,8 @@ mod tests {
             }),
             significant: Some(true),
             growth_z: Some(4.5),
+            advice: None,
+            changes: Vec::new(),
         };
         let cases = [
             EventDetails::reason(RejectReason::OutOfOrder),

@@ -6,10 +6,11 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::MachineConfig;
+use super::diagnosis::DiagnosisState;
 use super::evaluate::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
-use super::predict::{CandidatePrediction, Identified};
+use super::predict::{Advice, CandidatePrediction, Identified};
 use super::quality::RateLimit;
 use crate::sample::StampNs;
 
@@ -132,6 +133,12 @@ pub(super) struct Comparison {
     pub identified: Option<Identified>,
     /// Measured s the identification was made for, `[re, im]` 1/s.
     pub identified_s: Option<[f64; 2]>,
+    /// The model's advice for the identified spiral (computed at watch or above).
+    #[serde(default)]
+    pub advice: Option<Advice>,
+    /// `[p, q]` of the identification the advice was computed for.
+    #[serde(default)]
+    pub advice_for: Option<[f64; 2]>,
 }
 
 /// Everything the Monitor keeps about one machine.
@@ -158,6 +165,9 @@ pub(super) struct MachineState {
     pub levels: LevelState,
     /// Rate limit of its data-quality events.
     pub quality: RateLimit,
+    /// What the operator was last told, for diagnosis updates.
+    #[serde(default)]
+    pub diagnosis: DiagnosisState,
 }
 
 /// Where the next sample's probe most likely is: acquisition systems send the
@@ -190,6 +200,7 @@ impl MachineState {
             model: Comparison::default(),
             levels: LevelState::default(),
             quality: RateLimit::default(),
+            diagnosis: DiagnosisState::default(),
         }
     }
 

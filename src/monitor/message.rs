@@ -4,8 +4,9 @@
 //! refuse a sample are written where the sample is validated (`intake.rs`).
 
 use super::evaluate::Finding;
-use super::event::{EventReason, Level};
+use super::event::{Change, EventReason, Level};
 use super::machine::MachineState;
+use super::predict::{Advice, AdviceOutcome};
 
 /// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
 pub(super) fn fmt_dur(s: f64) -> String {
@@ -91,13 +92,118 @@ fn describe(f: &Finding) -> String {
     )
 }
 
+/// Where, how close and what would help, as a clause after the finding: the best
+/// candidate and its eigenvalue distance, the stability margin, the time to the danger
+/// amplitude and the model's advice (empty when there is nothing to say).
+fn diagnosis_tail(m: &MachineState) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    if let Some(b) = &m.model.best_candidate {
+        let d = m
+            .model
+            .candidate_distance
+            .iter()
+            .find(|(k, _)| k == b)
+            .map(|(_, d)| format!(" (eigenvalue {:.1} sigma off)", d))
+            .unwrap_or_default();
+        parts.push(format!("hot spot {b}{d}"));
+    }
+    if let Some(mg) = m.model.identified.as_ref().and_then(|i| i.margin) {
+        parts.push(format!(
+            "stability margin {:+.0}% ({})",
+            100.0 * mg,
+            if mg >= 0.0 {
+                "stable"
+            } else {
+                "past the threshold"
+            }
+        ));
+    }
+    if let Some(t) = m.fit.finding.as_ref().and_then(|f| f.time_to_danger_s) {
+        parts.push(format!(
+            "danger {:.0} um pp in {}",
+            m.config.danger(),
+            fmt_dur(t)
+        ));
+    }
+    if let Some(a) = &m.model.advice {
+        parts.push(advice(a));
+    }
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!("; {}", parts.join("; "))
+    }
+}
+
+/// The model's advice in words.
+fn advice(a: &Advice) -> String {
+    let bearing = a.oil_bearing.as_deref().unwrap_or("the");
+    let now = a
+        .from_oil_inlet_temperature_c
+        .map(|t| format!(" (now {t:.1} degC)"))
+        .unwrap_or_default();
+    let oil = match (a.oil, a.oil_inlet_temperature_c) {
+        (AdviceOutcome::Raise, Some(t)) => Some(format!(
+            "raise the {bearing} oil inlet temperature to {t:.1} degC{now}"
+        )),
+        (AdviceOutcome::Lower, Some(t)) => Some(format!(
+            "lower the {bearing} oil inlet temperature to {t:.1} degC{now}"
+        )),
+        (AdviceOutcome::NoneWithinTables, _) => Some(format!(
+            "no {bearing} oil inlet temperature within the model's tables"
+        )),
+        _ => None,
+    };
+    let speed = match (a.speed, a.speed_rpm) {
+        (AdviceOutcome::Raise | AdviceOutcome::Lower, Some(r)) => Some(format!(
+            "run at {r:.0} rpm (now {:.0} rpm)",
+            a.from_speed_rpm
+        )),
+        (AdviceOutcome::NoneWithinTables, _) => Some("no speed within the tables".into()),
+        _ => None,
+    };
+    match (oil, speed, a.oil, a.speed) {
+        (_, _, AdviceOutcome::AlreadyStable, _) | (_, _, _, AdviceOutcome::AlreadyStable) => {
+            "the model predicts this spiral decays at the current operating point".into()
+        }
+        (Some(o), Some(s), _, _) => {
+            format!("the model says the spiral decays if you {o}, or {s}")
+        }
+        (Some(o), None, _, _) => format!("the model says the spiral decays if you {o}"),
+        (None, Some(s), _, _) => format!("the model says the spiral decays if you {s}"),
+        (None, None, _, _) => "the model gives no advice here".into(),
+    }
+}
+
+/// The sentence of a diagnosis update of `m`: what changed, then the finding, where,
+/// how close and the advice.
+pub(super) fn diagnosis(m: &MachineState, changes: &[Change]) -> String {
+    let what: Vec<&str> = changes.iter().map(|c| c.words()).collect();
+    let finding = m
+        .fit
+        .finding
+        .as_ref()
+        .map(|f| format!(" ({})", describe(f)))
+        .unwrap_or_default();
+    format!(
+        "Update on {} at {}: {}; spiral{finding}{}.",
+        m.config.machine,
+        m.levels.level.as_str(),
+        what.join(", "),
+        diagnosis_tail(m)
+    )
+}
+
 /// The sentence of a level event of `m` (level change, re-alarm, acknowledgement or
 /// advisory change); `model_only`: the level rests on the model alone.
 pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> String {
     let level = m.levels.level;
     let f = m.fit.finding.as_ref();
     let id = &m.config.machine;
-    let finding = || f.map(|f| format!(" ({})", describe(f))).unwrap_or_default();
+    let finding = || {
+        f.map(|f| format!(" ({}){}", describe(f), diagnosis_tail(m)))
+            .unwrap_or_default()
+    };
     let text = match (why, level) {
         (EventReason::Advisory, _) if m.model.unstable => format!(
             "The rotor model of {id} predicts an increasing spiral at the current operating point ({})",
@@ -120,17 +226,7 @@ pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> Str
             "Re-alarm on {id}: the acknowledged spiral has worsened{}",
             finding()
         ),
-        (_, Level::Alarm) => format!(
-            "Alarm on {id}: increasing spiral{}{}",
-            finding(),
-            f.and_then(|f| f.time_to_danger_s)
-                .map(|t| format!(
-                    ", danger amplitude {:.0} um pp projected in {}",
-                    m.config.danger(),
-                    fmt_dur(t)
-                ))
-                .unwrap_or_default()
-        ),
+        (_, Level::Alarm) => format!("Alarm on {id}: increasing spiral{}", finding()),
         (_, Level::Warning) => format!("Warning on {id}: increasing spiral{}", finding()),
         (_, Level::Watch) if model_only => format!(
             "Watch on {id}: the rotor model predicts an increasing spiral at the current operating point"

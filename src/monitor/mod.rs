@@ -51,6 +51,7 @@
 
 pub mod config;
 pub mod counters;
+pub mod diagnosis;
 pub mod evaluate;
 pub mod event;
 pub mod fit;

@@ -119,6 +119,8 @@ pub enum EventReason {
     Acknowledged,
     /// The model's stability verdict at the operating point changed.
     Advisory,
+    /// The finding changed materially while at watch or above (no level change).
+    Diagnosis,
     /// A probe stopped delivering samples.
     StaleProbe,
     /// A stale probe delivers samples again.
@@ -139,6 +141,7 @@ impl EventReason {
             EventReason::Realarm => "realarm",
             EventReason::Acknowledged => "acknowledged",
             EventReason::Advisory => "advisory",
+            EventReason::Diagnosis => "diagnosis",
             EventReason::StaleProbe => "stale_probe",
             EventReason::ProbeResumed => "probe_resumed",
             EventReason::ClockJump => "clock_jump",
@@ -162,6 +165,7 @@ impl FromStr for EventReason {
             "realarm" => EventReason::Realarm,
             "acknowledged" => EventReason::Acknowledged,
             "advisory" => EventReason::Advisory,
+            "diagnosis" => EventReason::Diagnosis,
             "stale_probe" => EventReason::StaleProbe,
             "probe_resumed" => EventReason::ProbeResumed,
             "clock_jump" => EventReason::ClockJump,
@@ -213,6 +217,7 @@ mod tests {
             EventReason::Realarm,
             EventReason::Acknowledged,
             EventReason::Advisory,
+            EventReason::Diagnosis,
             EventReason::StaleProbe,
             EventReason::ProbeResumed,
             EventReason::ClockJump,

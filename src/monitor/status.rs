@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::evaluate::{ProbeFit, predicted_list};
 use super::event::{Level, Measured, Predicted};
-use super::predict::Identified;
+use super::predict::{Advice, Identified};
 use super::{Monitor, to_ns};
 use crate::sample::StampNs;
 
@@ -85,6 +85,9 @@ pub struct MachineStatus {
     pub best_candidate: Option<String>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
+    /// The model's advice for the identified spiral (computed at watch or above).
+    #[serde(default)]
+    pub advice: Option<Advice>,
     /// Alert and danger amplitudes in force, um pp.
     pub alert_um_pp: f64,
     /// Danger amplitude, um pp.
@@ -117,6 +120,7 @@ impl Monitor {
             model_advisory: m.model.unstable,
             best_candidate: m.model.best_candidate.clone(),
             identified: m.model.identified.clone(),
+            advice: m.model.advice.clone(),
             alert_um_pp: m.config.alert(),
             danger_um_pp: m.config.danger(),
             probes: m

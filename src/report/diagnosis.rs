@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use super::svg::esc;
 use crate::monitor::MachineStatus;
 use crate::monitor::event::{Direction, Measured};
+use crate::monitor::predict::AdviceOutcome;
 
 /// A duration for people: seconds, minutes or hours.
 pub fn duration(s: f64) -> String {
@@ -176,6 +177,39 @@ pub fn html(st: &MachineStatus) -> String {
                 Some(t) => format!("; threshold p/q = {t:.3e} s here"),
                 None => "; no stability threshold at this speed".into(),
             }
+        );
+    }
+    if let Some(a) = &st.advice {
+        let bearing = a.oil_bearing.as_deref().unwrap_or("the oil bearing");
+        let oil = match (a.oil, a.oil_inlet_temperature_c) {
+            (AdviceOutcome::Raise, Some(t)) => {
+                format!("raise the {bearing} oil inlet temperature to {t:.1} degC")
+            }
+            (AdviceOutcome::Lower, Some(t)) => {
+                format!("lower the {bearing} oil inlet temperature to {t:.1} degC")
+            }
+            (AdviceOutcome::AlreadyStable, _) => {
+                "none needed: the model predicts a decaying spiral here".into()
+            }
+            (AdviceOutcome::NoneWithinTables, _) => format!(
+                "no {bearing} oil inlet temperature within the model's tables makes it decay"
+            ),
+            _ => "not applicable (no oil reading or no oil dependence in the model)".into(),
+        };
+        let speed = match (a.speed, a.speed_rpm) {
+            (AdviceOutcome::Raise | AdviceOutcome::Lower, Some(r)) => format!("run at {r:.0} rpm"),
+            (AdviceOutcome::AlreadyStable, _) => "none needed".into(),
+            (AdviceOutcome::NoneWithinTables, _) => {
+                "no speed within the tables makes it decay".into()
+            }
+            _ => "not applicable".into(),
+        };
+        let _ = writeln!(
+            h,
+            "<p class=\"advice\"><b>Advice</b> (model, for {}): oil: {}; speed: {}.</p>",
+            esc(&a.hot_spot),
+            esc(&oil),
+            esc(&speed)
         );
     }
     h.push_str("</div>\n");

@@ -8,11 +8,12 @@ use std::sync::Arc;
 
 use num_complex::Complex64 as C64;
 
+use super::advice::{AdviceRequest, Search, advise};
 use super::chart::{coupling, threshold};
 use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, ThermalSpec};
 use crate::model::RotorModel;
-use crate::physics::{CandidatePrediction, Identified, Predictor};
+use crate::physics::{Advice, AdviceOutcome, CandidatePrediction, Identified, Predictor};
 use crate::sample::rpm_to_rad_s;
 
 /// Operating points are cached at this resolution: 0.5 rpm and 0.05 degC.
@@ -106,7 +107,53 @@ impl ModelPredictor {
     }
 }
 
+/// The Monitor's form of one search outcome: the advised value and which way it moves.
+fn outcome(search: &Search, from: Option<f64>) -> (Option<f64>, AdviceOutcome) {
+    match search {
+        Search::Found(t) => (
+            Some(t.value),
+            if from.is_some_and(|f| t.value < f) {
+                AdviceOutcome::Lower
+            } else {
+                AdviceOutcome::Raise
+            },
+        ),
+        Search::AlreadyStable => (None, AdviceOutcome::AlreadyStable),
+        Search::NoneWithinTables => (None, AdviceOutcome::NoneWithinTables),
+        Search::NotApplicable(_) => (None, AdviceOutcome::NotApplicable),
+    }
+}
+
 impl Predictor for ModelPredictor {
+    fn advise(
+        &mut self,
+        identified: &Identified,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Advice, String> {
+        let idx = self.solver.model().hot_spot_index(&identified.hot_spot)?;
+        let req = AdviceRequest {
+            hot_spot: idx,
+            speed_rpm,
+            oil_c: oil_inlet_c,
+            param: identified.p,
+            q_per_s: identified.q_per_s,
+        };
+        let a = advise(&mut self.solver, &req).map_err(|e| e.to_string())?;
+        let (oil_t, oil) = outcome(&a.oil, oil_inlet_c);
+        let (speed, sp) = outcome(&a.speed, Some(speed_rpm));
+        Ok(Advice {
+            hot_spot: a.hot_spot,
+            oil_bearing: a.oil_bearing,
+            oil_inlet_temperature_c: oil_t,
+            oil,
+            speed_rpm: speed,
+            speed: sp,
+            from_oil_inlet_temperature_c: oil_inlet_c,
+            from_speed_rpm: speed_rpm,
+        })
+    }
+
     fn candidates(&self) -> Vec<String> {
         self.candidates
             .iter()
