@@ -408,6 +408,13 @@ fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
         }
     }
     assert!(!events.is_empty(), "the spiral is seen");
+    // The rate limit is exercised: the rotation is told by a diagnosis update.
+    assert!(
+        events
+            .iter()
+            .any(|e| e.details.reason == spiralwatch::monitor::event::EventReason::Diagnosis),
+        "{events:#?}"
+    );
     let stamps: Vec<i64> = events.iter().map(|e| e.stamp_ns).collect();
     for w in stamps.windows(2) {
         assert!(

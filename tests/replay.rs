@@ -48,6 +48,87 @@ struct TraceCase {
     best_candidate: Option<String>,
     #[serde(default)]
     rejected: u64,
+    /// Every diagnosis update of the machine, in order (required: `[]` for none).
+    diagnosis: Vec<DiagnosisCase>,
+}
+
+/// One expected diagnosis update.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DiagnosisCase {
+    /// Window of its stamp, s after the trace's first sample.
+    at_s: [f64; 2],
+    /// Level it was told at.
+    level: Level,
+    /// Its material changes, in order.
+    changes: Vec<String>,
+}
+
+/// Checks the diagnosis updates of `machine` in the event lines `events` against
+/// `want`, and the rule: a diagnosis update never changes the level and comes at
+/// least `interval_s` after the machine's previous spiral event.
+fn check_diagnosis(
+    name: &str,
+    events: &[u8],
+    machine: &str,
+    start_ns: i64,
+    interval_s: f64,
+    want: &[DiagnosisCase],
+) {
+    let spiral: Vec<serde_json::Value> = std::str::from_utf8(events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e["machine"] == machine && e["kind"] == "spiral")
+        .collect();
+    let mut got = Vec::new();
+    for (i, e) in spiral.iter().enumerate() {
+        if e["reason"] != "diagnosis" {
+            continue;
+        }
+        assert_eq!(e["level"], e["previous_level"], "{name}: {e}");
+        if i > 0 {
+            let gap = e["stamp_ns"].as_i64().unwrap() - spiral[i - 1]["stamp_ns"].as_i64().unwrap();
+            assert!(
+                gap as f64 * 1e-9 >= interval_s,
+                "{name}: a diagnosis update {} s after the previous spiral event",
+                gap as f64 * 1e-9
+            );
+        }
+        got.push(e);
+    }
+    let summary: Vec<String> = got
+        .iter()
+        .map(|e| {
+            format!(
+                "{:.0} s {} {}",
+                (e["stamp_ns"].as_i64().unwrap() - start_ns) as f64 * 1e-9,
+                e["level"],
+                e["changes"]
+            )
+        })
+        .collect();
+    assert_eq!(
+        got.len(),
+        want.len(),
+        "{name}: diagnosis updates {summary:#?}"
+    );
+    for (e, w) in got.iter().zip(want) {
+        let t = (e["stamp_ns"].as_i64().unwrap() - start_ns) as f64 * 1e-9;
+        let changes: Vec<&str> = e["changes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_str().unwrap())
+            .collect();
+        assert!(
+            w.at_s[0] <= t
+                && t <= w.at_s[1]
+                && e["level"] == w.level.as_str()
+                && changes == w.changes,
+            "{name}: diagnosis updates {summary:#?}"
+        );
+    }
 }
 
 fn run(paths: &[PathBuf], setup: Setup) -> (Vec<u8>, ReplaySummary, Monitor) {
@@ -140,6 +221,9 @@ fn every_trace_in_replay_meets_its_expected_outcome() {
         if let Some(c) = &case.best_candidate {
             assert_eq!(status.best_candidate.as_ref(), Some(c), "{name}");
         }
+        // No trace's config sets levels.diagnosis_interval_s: the default holds.
+        let interval_s = spiralwatch::monitor::config::LevelConfig::default().diagnosis_interval_s;
+        check_diagnosis(name, &a, &case.machine, start, interval_s, &case.diagnosis);
     }
 }
 

@@ -66,9 +66,13 @@ pub struct FitConfig {
     pub refit_interval_s: f64,
     /// Data span a segment needs before it is fitted at all, s.
     pub min_fit_s: f64,
-    /// Arc the spiral must have turned through the window before a rotation (period,
-    /// direction) is claimed, degrees.
+    /// Smallest arc the spiral must have turned through the window before a rotation
+    /// (period, direction) is claimed, degrees: a floor against degenerate fits; the
+    /// claim itself rests on `rotation_z`.
     pub min_arc_deg: f64,
+    /// A rotation is claimed as soon as the fit's interval on the rotation rate,
+    /// +- this many standard deviations, excludes zero (1.96: 95 % confidence).
+    pub rotation_z: f64,
     /// Single samples farther than this many robust sigmas from the running median of
     /// their probe are screened out as outliers.
     pub outlier_sigma: f64,
@@ -82,7 +86,8 @@ impl Default for FitConfig {
             bins_per_level: 8,
             refit_interval_s: 60.0,
             min_fit_s: 600.0,
-            min_arc_deg: 90.0,
+            min_arc_deg: 30.0,
+            rotation_z: 1.96,
             outlier_sigma: 6.0,
         }
     }
@@ -498,6 +503,16 @@ impl FitConfig {
                 o,
                 "fit.min_arc_deg",
                 format!("must be in (0, 720] degrees, got {}", f.min_arc_deg),
+            ));
+        }
+        if !(f.rotation_z.is_finite() && (1.0..=6.0).contains(&f.rotation_z)) {
+            return Err(err(
+                o,
+                "fit.rotation_z",
+                format!(
+                    "must be in [1, 6] standard deviations, got {}",
+                    f.rotation_z
+                ),
             ));
         }
         if !(f.outlier_sigma.is_finite() && f.outlier_sigma >= 3.0) {

@@ -269,7 +269,10 @@ fn assess(
     let beta = f.s.im;
     let half = 1.96 * f.sigma_s;
     let arc = beta.abs() * f.span;
-    let rotation = arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > 1.96 * f.sigma_s;
+    // Rotation is claimed as soon as the rate's interval excludes zero at the
+    // configured confidence (above a small arc floor against degenerate fits).
+    let rotation =
+        arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > cfg.fit.rotation_z * f.sigma_s;
     let t0_ns = seg_start.saturating_add(to_ns(f.t_ref));
     let start_ns = seg_start.saturating_add(to_ns(f.t_ref - f.span));
     let mut lead_amp = -1.0;
@@ -471,10 +474,18 @@ fn told(m: &mut MachineState, now: StampNs) {
     });
 }
 
+/// A level change of `m` is pending: the condition differs from the level inside its
+/// on/off delay (a latched, unacknowledged alarm is not pending: it stays).
+fn level_pending(m: &MachineState) -> bool {
+    let l = &m.levels;
+    l.raw > l.level || (l.raw < l.level && !(l.level == Level::Alarm && !l.acknowledged))
+}
+
 /// A diagnosis update of `m` at `now`, when at watch or above the finding changed
 /// materially since the operator was last told and the rate limit allows it.
 fn diagnosis_event(m: &MachineState, now: StampNs) -> Option<Event> {
     if m.levels.level < Level::Watch
+        || level_pending(m)
         || !diagnosis::due(&m.diagnosis, now, m.config.levels.diagnosis_interval_s)
     {
         return None;
@@ -490,8 +501,8 @@ fn diagnosis_event(m: &MachineState, now: StampNs) -> Option<Event> {
     let changes = diagnosis::changes(
         &prev,
         &now_told,
-        f.measured.spiral_period_s,
-        f.measured.growth_rate_per_s,
+        m.config.levels.horizon_s,
+        m.config.levels.diagnosis_interval_s,
     );
     if changes.is_empty() {
         return None;

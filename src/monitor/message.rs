@@ -10,9 +10,11 @@ use super::predict::{Advice, AdviceOutcome};
 
 /// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
 pub(super) fn fmt_dur(s: f64) -> String {
-    if s < 120.0 {
+    if s < 119.5 {
+        // The bounds are where the rounded figure reaches the next unit's threshold,
+        // so 7199 s reads "2.0 h", not "120 min".
         format!("{s:.0} s")
-    } else if s < 7200.0 {
+    } else if s < 7170.0 {
         format!("{:.0} min", s / 60.0)
     } else {
         format!("{:.1} h", s / 3600.0)
