@@ -182,12 +182,12 @@ pub trait Predictor: Send {
     fn candidates(&self) -> Vec<String>;
 
     /// Thermal eigenvalues of every candidate at `speed_rpm` and oil inlet temperature
-    /// `oil_inlet_c` (degC; None for the model's reference state). Err is one sentence.
+    /// `oil_inlet_c` (degC; None for the model's reference state).
     fn predict(
         &mut self,
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
-    ) -> Result<Vec<CandidatePrediction>, String>;
+    ) -> Result<Vec<CandidatePrediction>, PredictError>;
 
     /// Identify p and q of `hot_spot` from the measured phasor exponent
     /// `s = alpha + i (nu - Omega)` (1/s) at the given operating point.
@@ -197,7 +197,43 @@ pub trait Predictor: Send {
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
         measured_s: Complex64,
-    ) -> Result<Identified, String>;
+    ) -> Result<Identified, PredictError>;
+}
+
+/// An error of a lower layer (the FE solvers), kept as the
+/// [`source`](std::error::Error::source) of a [`PredictError`].
+pub type SourceError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Why a [`Predictor`] has no answer at an operating point: one sentence naming the
+/// speed or the hot spot; a solver failure is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum PredictError {
+    /// The speed is not a positive finite number (rpm): a standing shaft has no
+    /// thermal eigenvalue.
+    #[error("no thermal eigenvalue at a speed of {speed_rpm} rpm (the shaft must turn)")]
+    NotTurning {
+        /// The speed asked for, rpm.
+        speed_rpm: f64,
+    },
+    /// The hot spot is not one of the model's (the sentence lists those it has).
+    #[error("{0}")]
+    UnknownHotSpot(String),
+    /// The solver failed for this hot spot.
+    #[error("hot spot '{hot_spot}': {source}")]
+    Solver {
+        /// The hot spot.
+        hot_spot: String,
+        /// The solver's error.
+        source: SourceError,
+    },
+    /// The measured spiral does not determine p and q here (the sentence says why).
+    #[error("hot spot '{hot_spot}': {reason}")]
+    NotIdentifiable {
+        /// The hot spot.
+        hot_spot: String,
+        /// Why, one clause.
+        reason: String,
+    },
 }
 
 #[cfg(test)]

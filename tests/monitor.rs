@@ -12,7 +12,9 @@ use rand_distr::{Distribution, Normal};
 
 use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
 use spiralwatch::monitor::event::{Direction, Event, EventKind, EventReason, Level};
-use spiralwatch::monitor::predict::{CandidatePrediction, HeatLaw, Identified, Predictor};
+use spiralwatch::monitor::predict::{
+    CandidatePrediction, HeatLaw, Identified, PredictError, Predictor,
+};
 use spiralwatch::monitor::{Monitor, MonitorSnapshot, RejectReason};
 use spiralwatch::sample::{OilState, Sample, Vector1X, rpm_to_rad_s};
 
@@ -489,7 +491,7 @@ impl Predictor for FakeModel {
         &mut self,
         speed_rpm: f64,
         oil: Option<f64>,
-    ) -> Result<Vec<CandidatePrediction>, String> {
+    ) -> Result<Vec<CandidatePrediction>, PredictError> {
         let om = rpm_to_rad_s(speed_rpm);
         Ok((0..self.cands.len())
             .map(|i| {
@@ -515,12 +517,12 @@ impl Predictor for FakeModel {
         speed_rpm: f64,
         _oil: Option<f64>,
         s: Complex64,
-    ) -> Result<Identified, String> {
+    ) -> Result<Identified, PredictError> {
         let (_, h, _, _) = self
             .cands
             .iter()
             .find(|c| c.0 == hot_spot)
-            .ok_or_else(|| format!("no hot spot {hot_spot}"))?;
+            .ok_or_else(|| PredictError::UnknownHotSpot(format!("no hot spot {hot_spot}")))?;
         let om = rpm_to_rad_s(speed_rpm);
         let p = s.im / (om * h.im);
         let q = p * om * h.re - s.re;
@@ -1293,7 +1295,7 @@ impl Predictor for OddModel {
         &mut self,
         speed_rpm: f64,
         oil: Option<f64>,
-    ) -> Result<Vec<CandidatePrediction>, String> {
+    ) -> Result<Vec<CandidatePrediction>, PredictError> {
         let om = rpm_to_rad_s(speed_rpm);
         Ok(vec![CandidatePrediction {
             hot_spot: "odd".into(),
@@ -1309,12 +1311,15 @@ impl Predictor for OddModel {
     }
     fn identify(
         &mut self,
-        _hot_spot: &str,
+        hot_spot: &str,
         _speed_rpm: f64,
         _oil: Option<f64>,
         _s: Complex64,
-    ) -> Result<Identified, String> {
-        Err("the odd model identifies nothing".into())
+    ) -> Result<Identified, PredictError> {
+        Err(PredictError::NotIdentifiable {
+            hot_spot: hot_spot.to_string(),
+            reason: "the odd model identifies nothing".into(),
+        })
     }
 }
 

@@ -70,7 +70,7 @@ pub fn select_specs(
             .iter()
             .map(|n| model.hot_spot_index(n))
             .collect::<Result<_, _>>()
-            .map_err(CliError::input)?
+            .map_err(|e| CliError::input(e.to_string()))?
     };
     if let Some(q) = q {
         if !(q.is_finite() && q > 0.0) {

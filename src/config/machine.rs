@@ -162,7 +162,7 @@ impl Machine {
                 machine: config.machine.clone(),
                 source,
             })?;
-        machine_fits_model(&config, &model, &path).map_err(ConfigFileError::Invalid)?;
+        machine_fits_model(&config, &model, &path)?;
         let model = Arc::new(model);
         let predictor =
             ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(|source| {
@@ -204,7 +204,12 @@ pub fn machine_fits_model(
     m: &MachineConfig,
     model: &RotorModel,
     model_path: &Path,
-) -> Result<(), String> {
+) -> Result<(), ConfigFileError> {
+    let not_in_model = |field: String, detail: String| ConfigFileError::NotInModel {
+        machine: m.machine.clone(),
+        field,
+        detail,
+    };
     let tags = || {
         model
             .bearings
@@ -217,32 +222,38 @@ pub fn machine_fits_model(
         if let Some(b) = &p.bearing
             && model.bearing_index(b).is_none()
         {
-            return Err(format!(
-                "machine {:?}: field `probes[{i}].bearing` names bearing {b:?}, which model {} does not have (it has {}).",
-                m.machine,
-                model_path.display(),
-                tags()
+            return Err(not_in_model(
+                format!("probes[{i}].bearing"),
+                format!(
+                    "names bearing {b:?}, which model {} does not have (it has {}).",
+                    model_path.display(),
+                    tags()
+                ),
             ));
         }
         if let Some(n) = p.node
             && n >= model.node_count()
         {
-            return Err(format!(
-                "machine {:?}: field `probes[{i}].node` is {n}, but model {} has nodes 0 to {}.",
-                m.machine,
-                model_path.display(),
-                model.node_count().saturating_sub(1)
+            return Err(not_in_model(
+                format!("probes[{i}].node"),
+                format!(
+                    "is {n}, but model {} has nodes 0 to {}.",
+                    model_path.display(),
+                    model.node_count().saturating_sub(1)
+                ),
             ));
         }
     }
     if let Some(b) = &m.oil_bearing
         && model.bearing_index(b).is_none()
     {
-        return Err(format!(
-            "machine {:?}: field `oil_bearing` names bearing {b:?}, which model {} does not have (it has {}).",
-            m.machine,
-            model_path.display(),
-            tags()
+        return Err(not_in_model(
+            "oil_bearing".to_string(),
+            format!(
+                "names bearing {b:?}, which model {} does not have (it has {}).",
+                model_path.display(),
+                tags()
+            ),
         ));
     }
     Ok(())

@@ -36,6 +36,16 @@ pub enum ConfigFileError {
     /// A field or value of the daemon config is wrong (the sentence says which).
     #[error("{0}")]
     Invalid(String),
+    /// A machine's probe or oil bearing is not in its rotor model.
+    #[error("machine {machine:?}: field `{field}` {detail}")]
+    NotInModel {
+        /// The machine.
+        machine: String,
+        /// The field, e.g. `probes[2].bearing`.
+        field: String,
+        /// What is wrong, naming the model file and what it has.
+        detail: String,
+    },
     /// A file cannot be read.
     #[error("cannot read {what} {path}: {source}.")]
     Read {

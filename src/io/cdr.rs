@@ -14,10 +14,14 @@ pub(crate) enum Scheme {
     Cdr2 { little_endian: bool },
 }
 
-/// Why a CDR buffer could not be read; `field` is the message field being read.
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) struct CdrError {
+/// Why a CDR buffer could not be read: the message field being read and what is wrong
+/// with it (completes "field `<field>` ...").
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("field {field} {what}")]
+pub struct CdrError {
+    /// The field being read (e.g. `stamp.sec`).
     pub field: &'static str,
+    /// What is wrong.
     pub what: String,
 }
 

@@ -69,12 +69,34 @@ pub enum ImportError {
     Trace(TraceError),
 }
 
+/// Why a timestamp text is not a time: names the text.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TimestampError {
+    /// The cell is empty.
+    #[error("timestamp is empty")]
+    Empty,
+    /// Neither digits with an optional fraction nor RFC 3339.
+    #[error("timestamp {text:?} is neither Unix seconds nor RFC 3339 ({source})")]
+    Unreadable {
+        /// The text.
+        text: String,
+        /// Why RFC 3339 parsing failed.
+        source: chrono::ParseError,
+    },
+    /// Not representable as i64 nanoseconds since 1970.
+    #[error("timestamp {0:?} is outside the years 1677 to 2262")]
+    OutOfRange(String),
+    /// A non-zero digit beyond the ninth decimal.
+    #[error("timestamp {0:?} has more than nanosecond precision")]
+    TooPrecise(String),
+}
+
 /// Parses a timestamp: RFC 3339 (`2025-12-13T00:00:00.5Z`, offsets allowed) or Unix
 /// seconds with an optional fraction (`1765584000.25`), exact to the nanosecond.
-pub fn parse_timestamp(text: &str) -> Result<StampNs, String> {
+pub fn parse_timestamp(text: &str) -> Result<StampNs, TimestampError> {
     let t = text.trim();
     if t.is_empty() {
-        return Err("timestamp is empty".into());
+        return Err(TimestampError::Empty);
     }
     let (neg, body) = match t.strip_prefix('-') {
         Some(rest) => (true, rest),
@@ -84,18 +106,18 @@ pub fn parse_timestamp(text: &str) -> Result<StampNs, String> {
     let unix = !int.is_empty()
         && int.bytes().all(|b| b.is_ascii_digit())
         && frac.bytes().all(|b| b.is_ascii_digit());
+    let bad = || TimestampError::OutOfRange(t.to_string());
     if !unix {
-        let dt = chrono::DateTime::parse_from_rfc3339(t)
-            .map_err(|e| format!("timestamp {t:?} is neither Unix seconds nor RFC 3339 ({e})"))?;
-        return dt
-            .timestamp_nanos_opt()
-            .ok_or_else(|| format!("timestamp {t:?} is outside the years 1677 to 2262"));
+        let dt = chrono::DateTime::parse_from_rfc3339(t).map_err(|source| {
+            TimestampError::Unreadable {
+                text: t.to_string(),
+                source,
+            }
+        })?;
+        return dt.timestamp_nanos_opt().ok_or_else(bad);
     }
-    let bad = || format!("timestamp {t:?} is outside the years 1677 to 2262");
     if frac.len() > 9 && frac[9..].bytes().any(|b| b != b'0') {
-        return Err(format!(
-            "timestamp {t:?} has more than nanosecond precision"
-        ));
+        return Err(TimestampError::TooPrecise(t.to_string()));
     }
     let secs: i64 = int.parse().map_err(|_| bad())?;
     let mut ns_frac: i64 = 0;
@@ -172,7 +194,7 @@ pub fn import(csv_path: &Path, out: &Path, enc: Encoding) -> Result<ImportSummar
                 ));
             }
             let stamp_ns = parse_timestamp(row.get(col[0]).unwrap_or(""))
-                .map_err(|e| ("bad_timestamp".to_string(), e))?;
+                .map_err(|e| ("bad_timestamp".to_string(), e.to_string()))?;
             let s = Sample::Vector(Vector1X {
                 stamp_ns,
                 machine: row.get(col[1]).unwrap_or("").trim().to_string(),
@@ -246,11 +268,13 @@ mod tests {
         assert!(
             parse_timestamp("yesterday")
                 .unwrap_err()
+                .to_string()
                 .contains("neither Unix seconds nor RFC 3339")
         );
         assert!(
             parse_timestamp("2025-13-01T00:00:00Z")
                 .unwrap_err()
+                .to_string()
                 .contains("RFC 3339")
         );
         assert!(parse_timestamp("99999999999999").is_err());

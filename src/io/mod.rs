@@ -2,7 +2,7 @@
 //! MCAP ([`payload`]), MCAP traces ([`trace`]), the `spiral_msgs` schemas ([`schema`])
 //! and CSV logs ([`csv_log`]).
 
-pub(crate) mod cdr;
+pub mod cdr;
 pub mod csv_log;
 pub(crate) mod json;
 pub mod payload;

@@ -140,8 +140,8 @@ fn fields(text: &str) -> Vec<(String, String)> {
 
 /// Checks a foreign `ros2msg` schema against ours: same field types and names in the
 /// same order (CDR has no field names on the wire, so a reordered definition would
-/// silently decode to nonsense). Returns a clause saying what differs.
-pub fn check_ros2msg(kind: MessageKind, text: &str) -> Result<(), String> {
+/// silently decode to nonsense).
+pub fn check_ros2msg(kind: MessageKind, text: &str) -> Result<(), SchemaMismatch> {
     let ours = fields(&ros2msg_schema(kind));
     let theirs = fields(text);
     if ours == theirs {
@@ -153,12 +153,24 @@ pub fn check_ros2msg(kind: MessageKind, text: &str) -> Result<(), String> {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    Err(format!(
-        "its {} definition has fields ({}) instead of ({})",
-        ros2_type(kind),
-        show(&theirs),
-        show(&ours)
-    ))
+    Err(SchemaMismatch {
+        type_name: ros2_type(kind).to_string(),
+        theirs: show(&theirs),
+        ours: show(&ours),
+    })
+}
+
+/// A foreign `ros2msg` definition whose fields differ from ours (a clause: "its
+/// `<type>` definition has fields (...) instead of (...)").
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("its {type_name} definition has fields ({theirs}) instead of ({ours})")]
+pub struct SchemaMismatch {
+    /// Our ROS 2 type name.
+    pub type_name: String,
+    /// Their fields, `type name` comma-separated.
+    pub theirs: String,
+    /// Our fields.
+    pub ours: String,
 }
 
 /// Which message a ROS 2 type name denotes (`spiral_msgs/msg/Vector1X`, also the
@@ -219,7 +231,8 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            e.contains("float64 amplitude_um_pp, float64 speed_rpm"),
+            e.to_string()
+                .contains("float64 amplitude_um_pp, float64 speed_rpm"),
             "{e}"
         );
         serde_json::from_str::<serde_json::Value>(&json_schema(MessageKind::OilState)).unwrap();

@@ -758,7 +758,7 @@ impl FileSource {
                     if s.encoding == "ros2msg" {
                         let text = String::from_utf8_lossy(&s.data);
                         if let Err(why) = schema::check_ros2msg(kind, &text) {
-                            return self.skip(c, &schema_name, why);
+                            return self.skip(c, &schema_name, why.to_string());
                         }
                     } else if s.encoding != "ros2idl" {
                         return self.skip(

@@ -56,58 +56,84 @@ pub fn encode_event(e: &Event, enc: Encoding) -> Vec<u8> {
     }
 }
 
+/// Why a CDR `SpiralWarning` could not be decoded: one sentence naming the field.
+#[derive(Debug, thiserror::Error)]
+pub enum WarningDecodeError {
+    /// A field cannot be read (truncated, misaligned, not UTF-8, ...).
+    #[error("SpiralWarning {0}")]
+    Field(#[from] super::cdr::CdrError),
+    /// A sequence claims more entries than the message has bytes.
+    #[error("SpiralWarning field {field} claims {count} entries")]
+    Count {
+        /// The sequence field.
+        field: &'static str,
+        /// The claimed length.
+        count: u32,
+    },
+    /// `event_json` does not hold an event.
+    #[error("SpiralWarning field event_json is not an event: {0}")]
+    Json(#[source] serde_json::Error),
+    /// The structured fields (machine, level, stamp) disagree with `event_json`.
+    #[error("SpiralWarning fields disagree with its event_json")]
+    Disagree,
+}
+
 /// Decodes a CDR `SpiralWarning`, walking every field (so a layout error shows), and
 /// returns the event from its `event_json`, checked against the structured fields.
-pub fn decode_event_cdr(bytes: &[u8]) -> Result<Event, String> {
-    let e = |e: super::cdr::CdrError| format!("SpiralWarning field {} {}", e.field, e.what);
-    let mut r = CdrReader::new(bytes).map_err(e)?;
-    let sec = r.i32("stamp.sec").map_err(e)?;
-    let nanosec = r.u32("stamp.nanosec").map_err(e)?;
-    let machine = r.string("machine").map_err(e)?.to_string();
-    let level = r.string("level").map_err(e)?.to_string();
-    r.string("previous_level").map_err(e)?;
-    r.string("kind").map_err(e)?;
-    let n = r.u32("probes").map_err(e)?;
+pub fn decode_event_cdr(bytes: &[u8]) -> Result<Event, WarningDecodeError> {
+    let mut r = CdrReader::new(bytes)?;
+    let sec = r.i32("stamp.sec")?;
+    let nanosec = r.u32("stamp.nanosec")?;
+    let machine = r.string("machine")?.to_string();
+    let level = r.string("level")?.to_string();
+    r.string("previous_level")?;
+    r.string("kind")?;
+    let n = r.u32("probes")?;
     if n as usize > bytes.len() {
-        return Err(format!("SpiralWarning field probes claims {n} entries"));
+        return Err(WarningDecodeError::Count {
+            field: "probes",
+            count: n,
+        });
     }
     for _ in 0..n {
-        r.string("probes").map_err(e)?;
+        r.string("probes")?;
     }
     // bool has_measured is one byte; the next f64 realigns.
-    r.u8("has_measured").map_err(e)?;
+    r.u8("has_measured")?;
     for f in [
         "growth_rate_per_s",
         "growth_rate_ci95",
         "growth_rate_ci95",
         "spiral_period_s",
     ] {
-        r.f64(f).map_err(e)?;
+        r.f64(f)?;
     }
-    r.string("direction").map_err(e)?;
-    r.f64("amplitude_um_pp").map_err(e)?;
-    r.f64("fit_window_s").map_err(e)?;
-    r.u32("samples").map_err(e)?;
-    let n = r.u32("predicted").map_err(e)?;
+    r.string("direction")?;
+    r.f64("amplitude_um_pp")?;
+    r.f64("fit_window_s")?;
+    r.u32("samples")?;
+    let n = r.u32("predicted")?;
     if n as usize > bytes.len() {
-        return Err(format!("SpiralWarning field predicted claims {n} entries"));
+        return Err(WarningDecodeError::Count {
+            field: "predicted",
+            count: n,
+        });
     }
     for _ in 0..n {
-        r.string("predicted.hot_spot").map_err(e)?;
-        r.f64("predicted.alpha_per_s").map_err(e)?;
-        r.f64("predicted.spiral_period_s").map_err(e)?;
-        r.string("predicted.direction").map_err(e)?;
-        r.f64("predicted.speed_rpm").map_err(e)?;
-        r.f64("predicted.oil_inlet_temperature_c").map_err(e)?;
+        r.string("predicted.hot_spot")?;
+        r.f64("predicted.alpha_per_s")?;
+        r.f64("predicted.spiral_period_s")?;
+        r.string("predicted.direction")?;
+        r.f64("predicted.speed_rpm")?;
+        r.f64("predicted.oil_inlet_temperature_c")?;
     }
-    r.f64("time_to_danger_s").map_err(e)?;
-    r.string("message").map_err(e)?;
-    let json = r.string("event_json").map_err(e)?;
-    let ev: Event = serde_json::from_str(json)
-        .map_err(|x| format!("SpiralWarning field event_json is not an event: {x}"))?;
+    r.f64("time_to_danger_s")?;
+    r.string("message")?;
+    let json = r.string("event_json")?;
+    let ev: Event = serde_json::from_str(json).map_err(WarningDecodeError::Json)?;
     let stamp = i64::from(sec) * 1_000_000_000 + i64::from(nanosec);
     if ev.machine != machine || ev.level.as_str() != level || ev.stamp_ns != stamp {
-        return Err("SpiralWarning fields disagree with its event_json".into());
+        return Err(WarningDecodeError::Disagree);
     }
     Ok(ev)
 }

@@ -62,6 +62,14 @@ pub struct ThermalShape {
     pub slope: Vec<f64>,
 }
 
+/// A bow shape that does not deflect the hot spot relative to the bearing line cannot
+/// be scaled to unit bow there (PHYSICS.md §3), so it cannot carry a thermal bend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "the bow shape has no deflection at the hot spot relative to the bearings, so it cannot be normalised"
+)]
+pub struct NoBowAtHotSpot;
+
 impl ThermalShape {
     /// Normalise so that the deflection at `node`, measured from the least-squares
     /// straight line through `support_nodes` (at `z`), is 1. Err when that is zero.
@@ -70,11 +78,11 @@ impl ThermalShape {
         node: usize,
         support_nodes: &[usize],
         z: &[f64],
-    ) -> Result<Self, String> {
+    ) -> Result<Self, NoBowAtHotSpot> {
         let (a, b) = line_fit(support_nodes.iter().map(|&n| (z[n], self.deflection[n])));
         let rel = self.deflection[node] - (a + b * z[node]);
         if !(rel.abs() > 1e-300) || !rel.is_finite() {
-            return Err("the bow shape has no deflection at the hot spot relative to the bearings, so it cannot be normalised".into());
+            return Err(NoBowAtHotSpot);
         }
         for d in &mut self.deflection {
             *d /= rel;

@@ -767,5 +767,5 @@ fn thermal_shape(
         }
     };
     raw.normalised(node, &model.bearing_nodes(), &model.node_z_m)
-        .map_err(|m| ctx.err(fld("kind"), m))
+        .map_err(|e| ctx.err(fld("kind"), e.to_string()))
 }

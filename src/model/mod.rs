@@ -15,7 +15,7 @@ mod load;
 pub mod shaft;
 
 pub use bearing::{BearingCoefficients, CoefficientTable};
-pub use hot_spot::{HeatParams, HotSpot, ThermalShape};
+pub use hot_spot::{HeatParams, HotSpot, NoBowAtHotSpot, ThermalShape};
 pub use load::ModelError;
 
 use crate::physics::HeatLaw;
@@ -157,29 +157,42 @@ pub struct RotorModel {
 /// Degrees of freedom per shaft node.
 pub const DOF_PER_NODE: usize = 4;
 
+/// A hot spot asked for by name is not in the model: names the model, the name and
+/// the hot spots it has.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("model '{model}' has no hot spot named '{name}' (it has: {})", known_list(.known))]
+pub struct UnknownHotSpot {
+    /// The model's name.
+    pub model: String,
+    /// The name asked for.
+    pub name: String,
+    /// The model's hot spots.
+    pub known: Vec<String>,
+}
+
+fn known_list(known: &[String]) -> String {
+    if known.is_empty() {
+        "none".to_string()
+    } else {
+        known.join(", ")
+    }
+}
+
 impl RotorModel {
     /// Number of shaft nodes.
     pub fn node_count(&self) -> usize {
         self.node_z_m.len()
     }
 
-    /// Index of the hot spot named `name`, or a sentence listing the known names.
-    pub fn hot_spot_index(&self, name: &str) -> Result<usize, String> {
+    /// Index of the hot spot named `name`; the error lists the names the model has.
+    pub fn hot_spot_index(&self, name: &str) -> Result<usize, UnknownHotSpot> {
         self.hot_spots
             .iter()
             .position(|h| h.name == name)
-            .ok_or_else(|| {
-                let known: Vec<&str> = self.hot_spots.iter().map(|h| h.name.as_str()).collect();
-                format!(
-                    "model '{}' has no hot spot named '{}' (it has: {})",
-                    self.name,
-                    name,
-                    if known.is_empty() {
-                        "none".to_string()
-                    } else {
-                        known.join(", ")
-                    }
-                )
+            .ok_or_else(|| UnknownHotSpot {
+                model: self.name.clone(),
+                name: name.to_string(),
+                known: self.hot_spots.iter().map(|h| h.name.clone()).collect(),
             })
     }
 

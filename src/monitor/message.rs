@@ -6,6 +6,7 @@
 use super::evaluate::Finding;
 use super::event::{EventReason, Level};
 use super::machine::MachineState;
+use crate::physics::PredictError;
 
 /// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
 pub(super) fn fmt_dur(s: f64) -> String {
@@ -43,10 +44,10 @@ pub(super) fn clock_jump(machine: &str, probe: &str, back_s: f64, run: u32) -> S
 }
 
 /// The rotor model failed at `speed_rpm`; `error` is its sentence.
-pub(super) fn model_error(machine: &str, speed_rpm: f64, error: &str) -> String {
+pub(super) fn model_error(machine: &str, speed_rpm: f64, error: &PredictError) -> String {
     format!(
         "The rotor model of {machine} could not predict the thermal eigenvalue at {speed_rpm:.0} rpm: {}.",
-        error.trim_end_matches('.')
+        error.to_string().trim_end_matches('.')
     )
 }
 

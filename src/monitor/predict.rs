@@ -5,4 +5,4 @@
 //! live in [`crate::physics`]; they are re-exported here under the Monitor's name for
 //! them. `solve::ModelPredictor` implements [`Predictor`] on the FE model.
 
-pub use crate::physics::{CandidatePrediction, HeatLaw, Identified, Predictor};
+pub use crate::physics::{CandidatePrediction, HeatLaw, Identified, PredictError, Predictor};

@@ -50,6 +50,12 @@ impl From<String> for SimError {
     }
 }
 
+impl From<crate::model::UnknownHotSpot> for SimError {
+    fn from(e: crate::model::UnknownHotSpot) -> Self {
+        SimError(e.to_string())
+    }
+}
+
 impl From<&str> for SimError {
     fn from(s: &str) -> Self {
         SimError(s.to_string())

@@ -10,9 +10,9 @@ use num_complex::Complex64 as C64;
 
 use super::chart::{coupling, threshold};
 use super::structure::{OperatingPoint, bearing_states};
-use super::thermal::{FastSolver, ThermalSpec};
-use crate::model::RotorModel;
-use crate::physics::{CandidatePrediction, Identified, Predictor};
+use super::thermal::{FastSolver, SolveError, ThermalSpec};
+use crate::model::{RotorModel, UnknownHotSpot};
+use crate::physics::{CandidatePrediction, Identified, PredictError, Predictor};
 use crate::sample::rpm_to_rad_s;
 
 /// Operating points are cached at this resolution: 0.5 rpm and 0.05 degC.
@@ -30,8 +30,14 @@ const CACHE_LIMIT: usize = 512;
 /// Why a predictor cannot be built on a model: one sentence naming the model and the
 /// hot spot.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct PredictorError(pub String);
+pub enum PredictorError {
+    /// A configured hot spot is not in the model.
+    #[error(transparent)]
+    UnknownHotSpot(#[from] UnknownHotSpot),
+    /// The model has no hot spots at all.
+    #[error("model '{0}' has no hot spots to predict")]
+    NoHotSpots(String),
+}
 
 /// A [`Predictor`] on a rotor model.
 pub struct ModelPredictor {
@@ -53,14 +59,10 @@ impl ModelPredictor {
             candidates
                 .iter()
                 .map(|c| model.hot_spot_index(c))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(PredictorError)?
+                .collect::<Result<Vec<_>, _>>()?
         };
         if idx.is_empty() {
-            return Err(PredictorError(format!(
-                "model '{}' has no hot spots to predict",
-                model.name
-            )));
+            return Err(PredictorError::NoHotSpots(model.name.clone()));
         }
         Ok(ModelPredictor {
             solver: FastSolver::new(model),
@@ -78,7 +80,7 @@ impl ModelPredictor {
         &mut self,
         speed_rpm: f64,
         oil_c: Option<f64>,
-    ) -> Result<Vec<CandidatePrediction>, String> {
+    ) -> Result<Vec<CandidatePrediction>, PredictError> {
         let op = OperatingPoint {
             speed_rad_s: rpm_to_rad_s(speed_rpm),
             oil_c,
@@ -86,10 +88,16 @@ impl ModelPredictor {
         let mut out = Vec::with_capacity(self.candidates.len());
         for &c in &self.candidates.clone() {
             let spec = ThermalSpec::from_model(self.solver.model(), c, oil_c);
-            let ev = self.solver.eigenvalues(&op, &[spec]).map_err(|e| {
-                format!("hot spot '{}': {e}", self.solver.model().hot_spots[c].name)
-            })?[0];
-            let th = threshold(&mut self.solver, &op, &spec).map_err(|e| e.to_string())?;
+            let solver_error = |e: SolveError, solver: &FastSolver| PredictError::Solver {
+                hot_spot: solver.model().hot_spots[c].name.clone(),
+                source: Box::new(e),
+            };
+            let ev = self
+                .solver
+                .eigenvalues(&op, &[spec])
+                .map_err(|e| solver_error(e, &self.solver))?[0];
+            let th = threshold(&mut self.solver, &op, &spec)
+                .map_err(|e| solver_error(e, &self.solver))?;
             out.push(CandidatePrediction {
                 hot_spot: self.solver.model().hot_spots[c].name.clone(),
                 law: spec.law,
@@ -118,11 +126,9 @@ impl Predictor for ModelPredictor {
         &mut self,
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
-    ) -> Result<Vec<CandidatePrediction>, String> {
+    ) -> Result<Vec<CandidatePrediction>, PredictError> {
         if !(speed_rpm.is_finite() && speed_rpm > 0.0) {
-            return Err(format!(
-                "no thermal eigenvalue at a speed of {speed_rpm} rpm (the shaft must turn)"
-            ));
+            return Err(PredictError::NotTurning { speed_rpm });
         }
         let k = key(speed_rpm, oil_inlet_c);
         if let Some(v) = self.cache.get(&k) {
@@ -142,14 +148,32 @@ impl Predictor for ModelPredictor {
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
         measured_s: C64,
-    ) -> Result<Identified, String> {
-        let idx = self.solver.model().hot_spot_index(hot_spot)?;
+    ) -> Result<Identified, PredictError> {
+        if !(speed_rpm.is_finite() && speed_rpm > 0.0) {
+            return Err(PredictError::NotTurning { speed_rpm });
+        }
+        let idx = self
+            .solver
+            .model()
+            .hot_spot_index(hot_spot)
+            .map_err(|e| PredictError::UnknownHotSpot(e.to_string()))?;
+        let solver_error = |source: SolveError| PredictError::Solver {
+            hot_spot: hot_spot.to_string(),
+            source: Box::new(source),
+        };
         let op = OperatingPoint {
             speed_rad_s: rpm_to_rad_s(speed_rpm),
             oil_c: oil_inlet_c,
         };
         let spec = ThermalSpec::from_model(self.solver.model(), idx, oil_inlet_c);
-        let (p_eff, q) = identify_pq(&mut self.solver, &op, &spec, measured_s)?;
+        let (p_eff, q) =
+            identify_pq(&mut self.solver, &op, &spec, measured_s).map_err(|e| match e {
+                IdentifyError::Solve(s) => solver_error(s),
+                other => PredictError::NotIdentifiable {
+                    hot_spot: hot_spot.to_string(),
+                    reason: other.to_string(),
+                },
+            })?;
         let param = spec.law.effective_p(1.0, op.speed_rad_s);
         let param = p_eff / param;
         let th = threshold(
@@ -160,7 +184,7 @@ impl Predictor for ModelPredictor {
                 ..spec
             },
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(solver_error)?;
         let margin = th.exact.map(|t| 1.0 - (param / q) / t);
         Ok(Identified {
             hot_spot: hot_spot.to_string(),
@@ -172,6 +196,25 @@ impl Predictor for ModelPredictor {
     }
 }
 
+/// Why [`identify_pq`] cannot give p and q for a measured spiral.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdentifyError {
+    /// The operating point has a standing shaft.
+    #[error("identification needs a turning shaft")]
+    NotTurning,
+    /// `Im b00 = 0`: the spiral's rotation rate carries no information on p.
+    #[error(
+        "the model's receptance at the hot spot has no imaginary part here, so the spiral rate does not determine p"
+    )]
+    NoImaginaryPart,
+    /// Newton on `det(s + q - p B) = 0` did not converge.
+    #[error("identification of p and q did not converge")]
+    NoConvergence,
+    /// The coupling could not be computed.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+}
+
 /// Effective p and q of one hot spot such that the measured phasor exponent `s` is its
 /// thermal exponent at `op`: `det(s + q - p B) = 0` with `B` the circular coupling at s
 /// (2x2: forward and backward whirl), solved by Newton from the isotropic first-order
@@ -181,15 +224,15 @@ pub fn identify_pq(
     op: &OperatingPoint,
     spec: &ThermalSpec,
     s: C64,
-) -> Result<(f64, f64), String> {
+) -> Result<(f64, f64), IdentifyError> {
     let omega = op.speed_rad_s;
     if !(omega > 0.0) {
-        return Err("identification needs a turning shaft".into());
+        return Err(IdentifyError::NotTurning);
     }
     let (bearings, _) = bearing_states(solver.model(), op);
-    let b = coupling(solver, &bearings, spec, omega, s).map_err(|e| e.to_string())?;
+    let b = coupling(solver, &bearings, spec, omega, s)?;
     if b[0][0].im.abs() < 1e-300 {
-        return Err("the model's receptance at the hot spot has no imaginary part here, so the spiral rate does not determine p".into());
+        return Err(IdentifyError::NoImaginaryPart);
     }
     let mut p = s.im / b[0][0].im;
     let mut q = p * b[0][0].re - s.re;
@@ -213,7 +256,7 @@ pub fn identify_pq(
         }
     }
     if !(p.is_finite() && q.is_finite()) {
-        return Err("identification of p and q did not converge".into());
+        return Err(IdentifyError::NoConvergence);
     }
     Ok((p, q))
 }
