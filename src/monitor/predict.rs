@@ -6,5 +6,5 @@
 //! them. `solve::ModelPredictor` implements [`Predictor`] on the FE model.
 
 pub use crate::physics::{
-    Advice, AdviceOutcome, CandidatePrediction, HeatLaw, Identified, Predictor,
+    Advice, AdviceOutcome, CandidatePrediction, HeatLaw, Identified, PredictError, Predictor,
 };
