@@ -83,6 +83,10 @@ pub struct MachineStatus {
     pub model_advisory: bool,
     /// Hot-spot candidate nearest the measured spiral.
     pub best_candidate: Option<String>,
+    /// Eigenvalue distance of every candidate from the measured spiral, in standard
+    /// deviations (the ranking behind `best_candidate`; empty without a finding).
+    #[serde(default)]
+    pub candidate_distance: std::collections::BTreeMap<String, f64>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
     /// The model's advice for the identified spiral (computed at watch or above).
@@ -119,6 +123,7 @@ impl Monitor {
             predicted: predicted_list(m),
             model_advisory: m.model.unstable,
             best_candidate: m.model.best_candidate.clone(),
+            candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
             identified: m.model.identified.clone(),
             advice: m.model.advice.clone(),
             alert_um_pp: m.config.alert(),

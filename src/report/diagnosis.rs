@@ -9,6 +9,7 @@ use super::svg::esc;
 use crate::monitor::MachineStatus;
 use crate::monitor::event::{Direction, Measured};
 use crate::monitor::predict::AdviceOutcome;
+use crate::solve::shape::match_score;
 
 /// A duration for people: seconds, minutes or hours.
 pub fn duration(s: f64) -> String {
@@ -143,11 +144,11 @@ pub fn html(st: &MachineStatus) -> String {
     h.push_str("</ul>\n");
     // Measured against predicted per candidate.
     if !st.predicted.is_empty() {
-        h.push_str("<table class=\"candidates\"><tr><th></th><th>growth rate, 1/s</th><th>spiral period</th><th>direction</th></tr>\n");
+        h.push_str("<table class=\"candidates\"><tr><th></th><th>growth rate, 1/s</th><th>spiral period</th><th>direction</th><th>eigenvalue distance</th><th>match score</th></tr>\n");
         if let Some(me) = &st.measured {
             let _ = writeln!(
                 h,
-                "<tr><td>measured</td><td>{:+.2e}</td><td>{}</td><td>{}</td></tr>",
+                "<tr><td>measured</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td></td><td></td></tr>",
                 me.growth_rate_per_s,
                 me.spiral_period_s.map_or("-".into(), duration),
                 direction(me.direction)
@@ -155,17 +156,23 @@ pub fn html(st: &MachineStatus) -> String {
         }
         for c in &st.predicted {
             let best = st.best_candidate.as_deref() == Some(c.hot_spot.as_str());
+            let d = st.candidate_distance.get(&c.hot_spot).copied();
             let _ = writeln!(
                 h,
-                "<tr{}><td>model: {}</td><td>{:+.2e}</td><td>{}</td><td>{}</td></tr>",
+                "<tr{}><td>model: {}</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 if best { " class=\"best\"" } else { "" },
                 esc(&c.hot_spot),
                 c.alpha_per_s,
                 duration(c.spiral_period_s),
-                direction(Some(c.direction))
+                direction(Some(c.direction)),
+                d.map_or("-".into(), |d| format!("{d:.1} sigma")),
+                d.map_or("-".into(), |d| format!("{:.2}", match_score(None, d)))
             );
         }
         h.push_str("</table>\n");
+        if !st.candidate_distance.is_empty() {
+            h.push_str("<p class=\"note\">Match score <code>exp(-(d/3)^2/2)</code> from the eigenvalue distance d alone (the Monitor does not yet compare the bow pattern across the probes).</p>\n");
+        }
     }
     if let Some(id) = &st.identified {
         let _ = writeln!(
@@ -183,12 +190,16 @@ pub fn html(st: &MachineStatus) -> String {
     }
     if let Some(a) = &st.advice {
         let bearing = a.oil_bearing.as_deref().unwrap_or("the oil bearing");
+        let from_oil = a
+            .from_oil_inlet_temperature_c
+            .map(|t| format!(" (now {t:.1} degC)"))
+            .unwrap_or_default();
         let oil = match (a.oil, a.oil_inlet_temperature_c) {
             (AdviceOutcome::Raise, Some(t)) => {
-                format!("raise the {bearing} oil inlet temperature to {t:.1} degC")
+                format!("raise the {bearing} oil inlet temperature to {t:.1} degC{from_oil}")
             }
             (AdviceOutcome::Lower, Some(t)) => {
-                format!("lower the {bearing} oil inlet temperature to {t:.1} degC")
+                format!("lower the {bearing} oil inlet temperature to {t:.1} degC{from_oil}")
             }
             (AdviceOutcome::AlreadyStable, _) => {
                 "none needed: the model predicts a decaying spiral here".into()
@@ -199,7 +210,12 @@ pub fn html(st: &MachineStatus) -> String {
             _ => "not applicable (no oil reading or no oil dependence in the model)".into(),
         };
         let speed = match (a.speed, a.speed_rpm) {
-            (AdviceOutcome::Raise | AdviceOutcome::Lower, Some(r)) => format!("run at {r:.0} rpm"),
+            (AdviceOutcome::Raise, Some(r)) => {
+                format!("raise it to {r:.0} rpm (now {:.0} rpm)", a.from_speed_rpm)
+            }
+            (AdviceOutcome::Lower, Some(r)) => {
+                format!("lower it to {r:.0} rpm (now {:.0} rpm)", a.from_speed_rpm)
+            }
             (AdviceOutcome::AlreadyStable, _) => "none needed".into(),
             (AdviceOutcome::NoneWithinTables, _) => {
                 "no speed within the tables makes it decay".into()

@@ -89,9 +89,11 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
     for k in 1..=(rings as usize) {
         let rr = k as f64 * step / full * r;
         svg.circle(cx, cy, rr, r##"fill="none" stroke="#ccc""##);
+        // Along the 15 deg direction: clear of the 0 deg spoke label at the top.
+        let (ls, lc) = 15f64.to_radians().sin_cos();
         svg.text(
-            cx + 3.0,
-            cy - rr - 2.0,
+            cx + rr * ls + 2.0,
+            cy - rr * lc - 2.0,
             "start",
             r##"fill="#777" font-size="10""##,
             &format!("{} um pp", tick_label(k as f64 * step, step)),
@@ -178,7 +180,7 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
         let line: Vec<(f64, f64)> = fit.iter().map(|p| at(p.1)).collect();
         svg.polyline(
             &line,
-            r##"class="fitted-spiral" stroke="#d00000" stroke-width="2""##,
+            r##"class="fitted-spiral" stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
         );
         if let Some(c) = f.centre() {
             if c.norm() <= full {
@@ -210,7 +212,7 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
             ly,
             314.0,
             ly,
-            r##"stroke="#d00000" stroke-width="2""##,
+            r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
         );
         svg.text(
             320.0,
@@ -345,12 +347,13 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
                     ya(v),
                     &format!(r#"stroke="{c}" stroke-dasharray="6 4""#),
                 );
+                // At the left end: a growing spiral crosses the line at the right.
                 svg.text(
-                    x0 + pw - 4.0,
+                    x0 + 4.0,
                     ya(v) - 3.0,
-                    "end",
+                    "start",
                     &format!(r#"fill="{c}""#),
-                    name,
+                    &format!("{name} {v} um pp"),
                 );
             }
         }
@@ -387,9 +390,16 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
             .iter()
             .map(|(ts, x)| (ax.x(*ts), ya(x.norm())))
             .collect();
-        svg.polyline(&fa, r##"stroke="#d00000" stroke-width="2""##);
+        // Dashed, so the measurement under it stays visible.
+        svg.polyline(
+            &fa,
+            r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
+        );
         for run in phase_runs(&fit) {
-            svg.polyline(&run, r##"stroke="#d00000" stroke-width="2""##);
+            svg.polyline(
+                &run,
+                r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
+            );
         }
     }
     // Speed, small, under the title.
