@@ -425,3 +425,85 @@ fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
         );
     }
 }
+
+/// A model-free machine first seen during a run-up to `rated` rpm (from 10 % of it, in
+/// 20 min), then 3 h of an increasing spiral at rated speed with +-4 rpm of speed
+/// noise: (rejected samples, alert, danger, level) at the end.
+fn run_up_then_spiral(rated: f64) -> (u64, f64, f64, spiralwatch::monitor::event::Level) {
+    use spiralwatch::monitor::Monitor;
+    use spiralwatch::monitor::config::MonitorConfig;
+    use spiralwatch::sample::{Sample, Vector1X};
+    let mut mon = Monitor::new(
+        MonitorConfig {
+            accept_unconfigured: true,
+            ..MonitorConfig::default()
+        },
+        std::collections::HashMap::new(),
+    );
+    let t0 = 1_765_584_000_000_000_000i64;
+    let mut state = 99u64;
+    let mut noise = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0
+    };
+    let mut events = Vec::new();
+    let ramp_s = 1200.0;
+    let rate = std::f64::consts::TAU / 5400.0;
+    for k in 0..((ramp_s + 3.0 * 3600.0) / 10.0) as usize {
+        let t = k as f64 * 10.0;
+        let (speed, x) = if t < ramp_s {
+            let f = t / ramp_s;
+            (
+                rated * (0.1 + 0.9 * f),
+                C64::from_polar(20.0 + 20.0 * f, 0.5),
+            )
+        } else {
+            let ts = t - ramp_s;
+            let b = C64::from_polar(10.0, 0.2) * C64::new(1.5e-4 * ts, rate * ts).exp();
+            (rated + 4.0 * noise(), C64::new(40.0, 10.0) + b)
+        };
+        for p in ["P1", "P2"] {
+            let x = if p == "P2" { x * C64::new(0.0, 0.8) } else { x };
+            let x = x + C64::new(0.3 * noise(), 0.3 * noise());
+            let s = Sample::Vector(Vector1X {
+                stamp_ns: t0 + (t * 1e9) as i64,
+                machine: "m1".into(),
+                probe: p.into(),
+                speed_rpm: speed,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: -x.arg().to_degrees(),
+            });
+            mon.ingest(&s, &mut events);
+        }
+    }
+    let st = mon.status("m1").unwrap();
+    (
+        mon.counters().rejected,
+        st.alert_um_pp,
+        st.danger_um_pp,
+        st.level,
+    )
+}
+
+#[test]
+fn a_model_free_machine_learns_its_speed_class_from_steady_running_not_the_run_up() {
+    use spiralwatch::monitor::config::{ISO_20816_2_SHAFT_ZONES, iso_defaults};
+    use spiralwatch::monitor::event::Level;
+    for rated in [3000.0, 3600.0] {
+        let (rejected, alert, danger, level) = run_up_then_spiral(rated);
+        assert_eq!(rejected, 0, "{rated} rpm: samples rejected");
+        let (a, d) = iso_defaults(rated).unwrap();
+        assert_eq!((alert, danger), (a, d), "{rated} rpm: ISO class");
+        // The run-up started at 10 % of rated, nearest class 1500 rpm: not kept.
+        assert_ne!(
+            (alert, danger),
+            (ISO_20816_2_SHAFT_ZONES[0].2, ISO_20816_2_SHAFT_ZONES[0].3)
+        );
+        assert!(
+            level >= Level::Warning,
+            "{rated} rpm: the spiral is seen ({level:?})"
+        );
+    }
+}

@@ -215,6 +215,9 @@ pub const ISO_20816_2_SHAFT_ZONES: [(f64, f64, f64, f64); 4] = [
     (3600.0, 80.0, 150.0, 220.0),
 ];
 
+/// The highest ISO 20816-2 speed class of [`ISO_20816_2_SHAFT_ZONES`], rpm.
+pub const MAX_ISO_CLASS_RPM: f64 = 3600.0;
+
 /// Default (alert, danger) amplitudes for a speed class, um pp: the nearest ISO
 /// 20816-2 class within 10%, else None.
 pub fn iso_defaults(speed_class_rpm: f64) -> Option<(f64, f64)> {

@@ -3,7 +3,7 @@
 //! backward clock jump). Each refusal is a [`Rejection`]: its [`RejectReason`] (the
 //! counter key) and one sentence naming the machine, probe, field and value.
 
-use super::config::MachineConfig;
+use super::config::{MAX_ISO_CLASS_RPM, MachineConfig};
 use super::event::{Event, EventReason};
 use super::machine::{MachineState, ProbeState};
 use super::reason::RejectReason;
@@ -72,8 +72,9 @@ pub(super) fn check_oil(o: &OilState) -> Result<(), Rejection> {
     )
 }
 
-/// Amplitude and speed of a 1X sample against its machine's limits.
-fn check_range(c: &MachineConfig, v: &Vector1X) -> Result<(), Rejection> {
+/// Amplitude and speed of a 1X sample against its machine's limits (`unconfigured`:
+/// the machine was learnt from the data).
+fn check_range(c: &MachineConfig, unconfigured: bool, v: &Vector1X) -> Result<(), Rejection> {
     let max_amp = c.operating.max_amplitude_um_pp;
     if v.amplitude_um_pp < 0.0 || v.amplitude_um_pp > max_amp {
         return reject(
@@ -84,7 +85,14 @@ fn check_range(c: &MachineConfig, v: &Vector1X) -> Result<(), Rejection> {
             ),
         );
     }
-    let max_speed = 2.0 * c.speed_class_rpm.max(1000.0);
+    // Twice the class; for a machine learnt from the data (class not yet known from
+    // steady running) at least 1.3 x the highest ISO class, so a run-up seen first
+    // never makes rated speed out of range.
+    let max_speed = if unconfigured {
+        (2.0 * c.speed_class_rpm.max(1000.0)).max(1.3 * MAX_ISO_CLASS_RPM)
+    } else {
+        2.0 * c.speed_class_rpm.max(1000.0)
+    };
     if v.speed_rpm < 0.0 || v.speed_rpm > max_speed {
         return reject(
             RejectReason::OutOfRange,
@@ -106,7 +114,7 @@ pub(super) fn probe_for(
     learnt: &mut u64,
 ) -> Result<usize, Rejection> {
     let at = m.probe_index(&v.probe);
-    check_range(&m.config, v)?;
+    check_range(&m.config, m.unconfigured, v)?;
     if let Some(i) = at {
         return Ok(i);
     }

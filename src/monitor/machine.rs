@@ -70,6 +70,10 @@ pub(super) struct Segment {
     pub speed_n: u64,
     /// Oil inlet temperature the segment started with, degC.
     pub oil_ref_c: Option<f64>,
+    /// An unconfigured machine's speed class and limits were revised from this
+    /// segment (once it had run steadily for `fit.min_fit_s`).
+    #[serde(default)]
+    pub class_learnt: bool,
 }
 
 impl Segment {
@@ -236,6 +240,7 @@ impl MachineState {
             speed_sum: 0.0,
             speed_n: 0,
             oil_ref_c: self.operating.oil_c,
+            class_learnt: false,
         });
     }
 

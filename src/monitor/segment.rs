@@ -4,6 +4,7 @@
 //! accepted vectors are screened for single-sample outliers and binned into their
 //! probe's history.
 
+use super::config::{iso_defaults, nearest_speed_class};
 use super::machine::MachineState;
 use super::{secs, to_ns};
 use crate::sample::{OilState, Phasor, StampNs, Vector1X};
@@ -23,7 +24,34 @@ pub(super) fn track_speed(m: &mut MachineState, v: &Vector1X, prev_clock: Option
     if new_seg {
         m.reset_segment(stamp, running.then_some(v.speed_rpm));
     }
+    learn_class(m, stamp);
     new_seg && running
+}
+
+/// An unconfigured machine learns its speed class, and the limits that follow from it
+/// (ISO 20816-2 alert and danger amplitudes, the stopped speed), from steady
+/// operation: once a segment has run `fit.min_fit_s` at one speed, the class is the
+/// ISO class nearest its mean speed, revised on every such segment (not the first
+/// sample's speed, which may be from a run-up).
+fn learn_class(m: &mut MachineState, stamp: StampNs) {
+    if !m.unconfigured {
+        return;
+    }
+    let min_fit = to_ns(m.config.fit.min_fit_s);
+    let Some(seg) = m.operating.segment.as_mut() else {
+        return;
+    };
+    if seg.class_learnt || seg.speed_n == 0 || stamp.saturating_sub(seg.start_ns) < min_fit {
+        return;
+    }
+    seg.class_learnt = true;
+    let class = nearest_speed_class(seg.mean_speed());
+    if class != m.config.speed_class_rpm {
+        let (alert, danger) = iso_defaults(class).unwrap_or((165.0, 240.0));
+        m.config.speed_class_rpm = class;
+        m.config.alert_um_pp = Some(alert);
+        m.config.danger_um_pp = Some(danger);
+    }
 }
 
 /// Adds an accepted 1X sample of probe `pi` to the segment: its speed to the mean, its
