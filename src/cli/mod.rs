@@ -4,10 +4,9 @@
 pub mod import_csv;
 pub mod replay;
 
-use std::fmt;
-
 /// Why a command failed; the message is one sentence for the user.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
 pub struct CliError {
     /// Exit status: 2 for bad input (files, fields, values), 1 for other failures.
     pub status: i32,
@@ -31,14 +30,6 @@ impl CliError {
         }
     }
 }
-
-impl fmt::Display for CliError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.message)
-    }
-}
-
-impl std::error::Error for CliError {}
 
 impl From<crate::io::trace::TraceError> for CliError {
     fn from(e: crate::io::trace::TraceError) -> Self {

@@ -49,7 +49,7 @@ pub fn run(args: RunArgs) -> CliResult {
     }
     .map_err(|e| CliError::input(e.to_string()))?;
     // The same validation the daemon runs at start and on SIGHUP.
-    daemon::check::validate(&cfg).map_err(CliError::input)?;
+    daemon::check::validate(&cfg).map_err(|e| CliError::input(e.to_string()))?;
     if args.check {
         println!(
             "{}: valid; machines {:?}; accept_unconfigured = {}",
@@ -61,7 +61,7 @@ pub fn run(args: RunArgs) -> CliResult {
     }
     // Before anything else: a second daemon on the same state directory stops here.
     if let Some(dir) = &cfg.state_dir {
-        daemon::state::lock(dir).map_err(CliError::input)?;
+        daemon::state::lock(dir).map_err(|e| CliError::input(e.to_string()))?;
     }
     daemon::logging::init(&cfg.log_level).map_err(|e| CliError::input(e.to_string()))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -77,5 +77,5 @@ pub fn run(args: RunArgs) -> CliResult {
         state_store: None,
     };
     rt.block_on(daemon::serve(cfg, opts))
-        .map_err(CliError::failure)
+        .map_err(|e| CliError::failure(e.to_string()))
 }

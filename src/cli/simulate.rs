@@ -64,10 +64,13 @@ pub fn run(a: Args) -> CliResult {
         TraceEncoding::Json => Encoding::Json,
     };
     let mut w = TraceWriter::create(&a.out, enc).map_err(|e| CliError::failure(e.to_string()))?;
-    let summary = simulate(&machine.config, model, &scenario, |s| {
-        w.write(&s).map_err(|e| e.to_string())
-    })
-    .map_err(|e| CliError::input(e.to_string()))?;
+    let summary = simulate(&machine.config, model, &scenario, |s| w.write(&s)).map_err(|e| {
+        if e.is_bad_input() {
+            CliError::input(e.to_string())
+        } else {
+            CliError::failure(e.to_string())
+        }
+    })?;
     w.finish().map_err(|e| CliError::failure(e.to_string()))?;
     if a.json {
         print_json(

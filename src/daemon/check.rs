@@ -9,27 +9,61 @@
 use std::collections::HashMap;
 
 use super::{logging, state, zenoh};
-use crate::config::DaemonConfig;
+use crate::config::{ConfigFileError, DaemonConfig};
 use crate::monitor::predict::Predictor;
 
 /// The predictors of the machines with a model, built while validating (so the caller
 /// does not load the models twice).
 pub type Predictors = HashMap<String, Box<dyn Predictor>>;
 
+/// Why a configuration cannot run: one sentence naming the file and the field; the
+/// underlying error is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    /// `log_level` is not a filter.
+    #[error("{origin}: {source}")]
+    Log {
+        /// The config file.
+        origin: String,
+        /// The filter's error.
+        source: logging::LogError,
+    },
+    /// The Zenoh settings (or the json5 file they name) are refused by zenoh.
+    #[error("{origin}: {source}")]
+    Zenoh {
+        /// The config file, or the json5 passthrough file when there is one.
+        origin: String,
+        /// Zenoh's error.
+        source: zenoh::ZenohError,
+    },
+    /// The state directory is unusable.
+    #[error(transparent)]
+    State(#[from] state::StateError),
+    /// A machine file or rotor model is refused.
+    #[error(transparent)]
+    Config(#[from] ConfigFileError),
+}
+
 /// Validates everything the daemon needs from `cfg` before it starts (or before a reload
-/// replaces the running configuration). Err: one sentence naming the file and the field.
-pub fn validate(cfg: &DaemonConfig) -> Result<Predictors, String> {
-    logging::check(&cfg.log_level).map_err(|e| format!("{}: {e}", cfg.origin))?;
+/// replaces the running configuration).
+pub fn validate(cfg: &DaemonConfig) -> Result<Predictors, CheckError> {
+    logging::check(&cfg.log_level).map_err(|source| CheckError::Log {
+        origin: cfg.origin.clone(),
+        source,
+    })?;
     if cfg.zenoh.enabled {
-        zenoh::session_config(&cfg.zenoh, cfg.max_payload_bytes).map_err(|e| {
-            match &cfg.zenoh.config_file {
-                Some(f) => format!("{}: {e}", f.display()),
-                None => format!("{}: {e}", cfg.origin),
+        zenoh::session_config(&cfg.zenoh, cfg.max_payload_bytes).map_err(|source| {
+            CheckError::Zenoh {
+                origin: match &cfg.zenoh.config_file {
+                    Some(f) => f.display().to_string(),
+                    None => cfg.origin.clone(),
+                },
+                source,
             }
         })?;
     }
     if let Some(dir) = &cfg.state_dir {
         state::check_writable(dir)?;
     }
-    crate::config::load_predictors(cfg).map_err(|e| e.to_string())
+    Ok(crate::config::load_predictors(cfg)?)
 }

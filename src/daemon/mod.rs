@@ -16,6 +16,7 @@
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
 pub mod check;
+pub mod error;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
@@ -26,4 +27,5 @@ pub mod transport;
 pub mod zenoh;
 
 pub use crate::config::{DaemonConfig, Overrides};
+pub use error::DaemonError;
 pub use shell::{ServeOptions, serve};

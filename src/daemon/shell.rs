@@ -24,6 +24,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
+use super::error::DaemonError;
 use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::{RecordItem, Recorder};
 use super::state::{DirStore, StateStore, StateWriter};
@@ -689,7 +690,7 @@ fn control(shared: &Shared, c: Control) {
 fn start_monitor(
     cfg: &DaemonConfig,
     predictors: check::Predictors,
-) -> Result<(Monitor, serde_json::Value), String> {
+) -> Result<(Monitor, serde_json::Value), DaemonError> {
     let report = |restored: bool, discarded: Option<String>, aside: Option<PathBuf>| {
         serde_json::json!({
             "state_restored": restored,
@@ -725,10 +726,7 @@ fn start_monitor(
                     aside
                 );
                 Ok((
-                    Monitor::new(
-                        cfg.monitor.clone(),
-                        load_predictors(cfg).map_err(|e| e.to_string())?,
-                    ),
+                    Monitor::new(cfg.monitor.clone(), load_predictors(cfg)?),
                     report(false, Some(why), aside),
                 ))
             }
@@ -753,9 +751,9 @@ async fn recv_stop(stop: &mut Option<watch::Receiver<bool>>) {
     }
 }
 
-/// Runs the daemon until stopped; Ok after a clean drain. Err: one sentence (startup
-/// failures: transports, state directory).
-pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> {
+/// Runs the daemon until stopped; Ok after a clean drain. Err: why it could not start
+/// (configuration, state directory, transports, signal handlers).
+pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), DaemonError> {
     let ServeOptions {
         reload_from,
         signals,
@@ -780,10 +778,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     }
     transports.extend(extra_transports);
     if transports.is_empty() {
-        return Err(format!(
-            "{}: no transport is enabled (set [zenoh] enabled = true).",
-            cfg.origin
-        ));
+        return Err(DaemonError::NoTransport {
+            origin: cfg.origin.clone(),
+        });
     }
 
     let recorder = cfg
@@ -843,7 +840,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         let task = t
             .start(ctx)
             .await
-            .map_err(|e| format!("{name} transport: {e}"))?;
+            .map_err(|source| DaemonError::Transport { name, source })?;
         tasks.push(tokio::spawn(task));
     }
     // The shell keeps no sink: `sources_rx` fails once every source has stopped.
@@ -870,11 +867,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     wd_tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
 
     use tokio::signal::unix::{SignalKind, signal};
-    let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, String> {
+    let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, DaemonError> {
         if signals {
-            signal(k)
-                .map(Some)
-                .map_err(|e| format!("cannot install a signal handler: {e}."))
+            signal(k).map(Some).map_err(DaemonError::Signals)
         } else {
             Ok(None)
         }

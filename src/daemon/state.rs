@@ -102,6 +102,48 @@ pub enum StateError {
     /// A store other than the state directory failed (one sentence).
     #[error("{0}")]
     Store(String),
+    /// The state lock file cannot be opened, locked or written.
+    #[error("cannot {action} the state lock {}: {source}.", path.display())]
+    Lock {
+        /// What failed: `open`, `lock` or `write`.
+        action: &'static str,
+        /// The lock file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// Another process holds the lock of the state directory.
+    #[error(
+        "state directory {} is in use by {holder} (lock {}); two daemons must not share one state directory.",
+        dir.display(),
+        path.display()
+    )]
+    InUse {
+        /// The state directory.
+        dir: PathBuf,
+        /// The lock file.
+        path: PathBuf,
+        /// Who holds it ("the daemon with pid N" or "another process").
+        holder: String,
+    },
+    /// The state directory (or its nearest existing ancestor) is not a directory.
+    #[error("state directory {}: {} is not a directory.", dir.display(), at.display())]
+    NotADirectory {
+        /// The state directory.
+        dir: PathBuf,
+        /// The path that exists and is not a directory.
+        at: PathBuf,
+    },
+    /// No file can be created in the state directory.
+    #[error("state directory {} is not writable ({}: {source}).", dir.display(), at.display())]
+    NotWritable {
+        /// The state directory.
+        dir: PathBuf,
+        /// Where the test file was to be created.
+        at: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
 }
 
 /// Writes the snapshot atomically. Err: one sentence naming the file.
@@ -186,11 +228,13 @@ static HELD: Mutex<Option<HashMap<PathBuf, fs::File>>> = Mutex::new(None);
 /// daemons never share one state file (the last writer would win and the other's
 /// alarms would be lost). Taking it again in the same process is a no-op. Err: one
 /// sentence naming the directory and the pid of the daemon that holds it.
-pub fn lock(dir: &Path) -> Result<(), String> {
+pub fn lock(dir: &Path) -> Result<(), StateError> {
     let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
     let held = held.get_or_insert_with(HashMap::new);
-    fs::create_dir_all(dir)
-        .map_err(|e| format!("cannot create state directory {}: {e}.", dir.display()))?;
+    fs::create_dir_all(dir).map_err(|source| StateError::CreateDir {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
     let key = fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
     if held.contains_key(&key) {
         return Ok(());
@@ -202,7 +246,11 @@ pub fn lock(dir: &Path) -> Result<(), String> {
         .create(true)
         .truncate(false)
         .open(&path)
-        .map_err(|e| format!("cannot open the state lock {}: {e}.", path.display()))?;
+        .map_err(|source| StateError::Lock {
+            action: "open",
+            path: path.clone(),
+            source,
+        })?;
     // SAFETY: flock on a file descriptor this function owns; no memory is shared.
     let r = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
     if r != 0 {
@@ -216,13 +264,17 @@ pub fn lock(dir: &Path) -> Result<(), String> {
             } else {
                 format!("the daemon with pid {holder}")
             };
-            return Err(format!(
-                "state directory {} is in use by {holder} (lock {}); two daemons must not share one state directory.",
-                dir.display(),
-                path.display()
-            ));
+            return Err(StateError::InUse {
+                dir: dir.to_path_buf(),
+                path,
+                holder,
+            });
         }
-        return Err(format!("cannot lock {}: {e}.", path.display()));
+        return Err(StateError::Lock {
+            action: "lock",
+            path,
+            source: e,
+        });
     }
     let write = |f: &mut fs::File| -> std::io::Result<()> {
         f.set_len(0)?;
@@ -230,7 +282,11 @@ pub fn lock(dir: &Path) -> Result<(), String> {
         writeln!(f, "{}", std::process::id())?;
         f.sync_all()
     };
-    write(&mut f).map_err(|e| format!("cannot write the state lock {}: {e}.", path.display()))?;
+    write(&mut f).map_err(|source| StateError::Lock {
+        action: "write",
+        path: path.clone(),
+        source,
+    })?;
     held.insert(key, f);
     Ok(())
 }
@@ -239,7 +295,7 @@ pub fn lock(dir: &Path) -> Result<(), String> {
 /// where it is missing) and a file can be created in it. Run by `--check`, at start and
 /// on reload, so an unwritable directory is found before the first snapshot fails.
 /// Err: one sentence naming the directory.
-pub fn check_writable(dir: &Path) -> Result<(), String> {
+pub fn check_writable(dir: &Path) -> Result<(), StateError> {
     // The nearest existing ancestor is where a file (or the missing directories) would
     // be created.
     let mut at = dir;
@@ -253,11 +309,10 @@ pub fn check_writable(dir: &Path) -> Result<(), String> {
         }
     }
     if !at.is_dir() {
-        return Err(format!(
-            "state directory {}: {} is not a directory.",
-            dir.display(),
-            at.display()
-        ));
+        return Err(StateError::NotADirectory {
+            dir: dir.to_path_buf(),
+            at: at.to_path_buf(),
+        });
     }
     let probe = at.join(format!(".spiralwatch-check-{}", std::process::id()));
     match fs::OpenOptions::new()
@@ -269,11 +324,11 @@ pub fn check_writable(dir: &Path) -> Result<(), String> {
             let _ = fs::remove_file(&probe);
             Ok(())
         }
-        Err(e) => Err(format!(
-            "state directory {} is not writable ({}: {e}).",
-            dir.display(),
-            at.display()
-        )),
+        Err(source) => Err(StateError::NotWritable {
+            dir: dir.to_path_buf(),
+            at: at.to_path_buf(),
+            source,
+        }),
     }
 }
 

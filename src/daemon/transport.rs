@@ -243,8 +243,12 @@ pub struct TransportCtx {
 /// drained the output ring.
 pub type TransportTask = Pin<Box<dyn Future<Output = ()> + Send>>;
 
+/// Why a transport could not start: its own error type (e.g.
+/// [`super::zenoh::ZenohError`]), one sentence; the shell prefixes the transport's name.
+pub type StartError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Future returned by [`Transport::start`].
-pub type StartFuture = Pin<Box<dyn Future<Output = Result<TransportTask, String>> + Send>>;
+pub type StartFuture = Pin<Box<dyn Future<Output = Result<TransportTask, StartError>> + Send>>;
 
 /// A source and sink of samples and events. Zenoh implements it; a ROS 2 transport
 /// plugs in the same way, without touching the Monitor.

@@ -114,8 +114,8 @@ pub const MESSAGE_OVERHEAD_BYTES: usize = 64 * 1024;
 /// payloads are refused (and counted) by the daemon's own check before decoding. At most
 /// `max_sessions` peers are connected at once, each reassembling at most one message per
 /// reliability channel.
-pub fn session_config(s: &ZenohSettings, max_payload_bytes: usize) -> Result<Config, String> {
-    let mut c = zenoh_config(s).map_err(|e| e.to_string())?;
+pub fn session_config(s: &ZenohSettings, max_payload_bytes: usize) -> Result<Config, ZenohError> {
+    let mut c = zenoh_config(s)?;
     let max_message = max_payload_bytes.saturating_add(MESSAGE_OVERHEAD_BYTES);
     for (key, v) in [
         (
@@ -125,7 +125,11 @@ pub fn session_config(s: &ZenohSettings, max_payload_bytes: usize) -> Result<Con
         ("transport/unicast/max_sessions", s.max_sessions.to_string()),
     ] {
         c.insert_json5(key, &v)
-            .map_err(|e| format!("zenoh setting {key} = {v}: {e}."))?;
+            .map_err(|source| ZenohError::Setting {
+                key: key.to_string(),
+                value: v.clone(),
+                source,
+            })?;
     }
     Ok(c)
 }
@@ -252,9 +256,7 @@ impl Transport for ZenohTransport {
         Box::pin(async move {
             let s = self.settings;
             let cfg = session_config(&s, ctx.max_payload_bytes)?;
-            let session = ::zenoh::open(cfg)
-                .await
-                .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
+            let session = ::zenoh::open(cfg).await.map_err(ZenohError::Open)?;
             let prefix = s.key_prefix.clone();
             let mut tasks = Vec::new();
             // The keys the configured machines publish on, declared before the first

@@ -38,38 +38,56 @@ pub struct Summary {
     pub first_exponents: Vec<C64>,
 }
 
-/// Why a simulation could not run or stopped: one sentence (the scenario against the
-/// model, an operating point the solver cannot do, or the trace writer's failure).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct SimError(pub String);
+/// Why a simulation could not run or stopped: one sentence.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The scenario does not fit the machine or the model, or an operating point is one
+    /// the solver cannot do (the sentence names it): bad input.
+    #[error("{0}")]
+    Scenario(String),
+    /// The consumer of the samples (e.g. the trace writer) failed.
+    #[error("{0}")]
+    Emit(#[source] Box<dyn std::error::Error + Send + Sync + 'static>),
+}
+
+impl SimError {
+    /// True when the scenario, machine or model is at fault (exit status 2), false when
+    /// writing the samples failed (exit status 1).
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, SimError::Scenario(_))
+    }
+}
 
 impl From<String> for SimError {
     fn from(s: String) -> Self {
-        SimError(s)
+        SimError::Scenario(s)
     }
 }
 
 impl From<crate::model::UnknownHotSpot> for SimError {
     fn from(e: crate::model::UnknownHotSpot) -> Self {
-        SimError(e.to_string())
+        SimError::Scenario(e.to_string())
     }
 }
 
 impl From<&str> for SimError {
     fn from(s: &str) -> Self {
-        SimError(s.to_string())
+        SimError::Scenario(s.to_string())
     }
 }
 
 /// Run `scenario` on `machine` with rotor `model`, handing every sample to `emit` in
-/// time order of generation. Err is one sentence.
-pub fn simulate(
+/// time order of generation; an error of `emit` stops the run as [`SimError::Emit`].
+pub fn simulate<E>(
     machine: &MachineConfig,
     model: Arc<RotorModel>,
     scenario: &Scenario,
-    mut emit: impl FnMut(Sample) -> Result<(), String>,
-) -> Result<Summary, SimError> {
+    mut emit: impl FnMut(Sample) -> Result<(), E>,
+) -> Result<Summary, SimError>
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    let mut emit = |s: Sample| emit(s).map_err(|e| SimError::Emit(Box::new(e)));
     let mirror = if machine.rotation == Rotation::VToH {
         -1.0
     } else {
@@ -109,7 +127,7 @@ pub fn simulate(
                 })?,
             (None, Some(n)) if n < model.node_count() => n,
             _ => {
-                return Err(SimError(format!(
+                return Err(SimError::Scenario(format!(
                     "probe '{}' names no bearing or node of model '{}'",
                     p.id, model.name
                 )));
@@ -133,7 +151,7 @@ pub fn simulate(
         .collect::<Result<_, _>>()?;
     for o in &scenario.hot_spot_params {
         if !names.contains(&o.name) {
-            return Err(SimError(format!(
+            return Err(SimError::Scenario(format!(
                 "scenario sets parameters of hot spot '{}', which is not active (active: {})",
                 o.name,
                 names.join(", ")
