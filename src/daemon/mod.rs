@@ -3,6 +3,7 @@
 //! Its config file is read in [`crate::config`] (`replay` reads it too).
 //!
 //! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
+//! - [`error`]: why the daemon could not start ([`DaemonError`]).
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
