@@ -46,11 +46,31 @@ pub(super) fn event(
     if !m.quality.due(key, stamp, to_ns(interval_s)) {
         return None;
     }
-    Some(Event {
+    Some(data_quality(
+        stamp,
+        m.config.machine.clone(),
+        m.levels.level,
+        probes,
+        message,
+        reason,
+    ))
+}
+
+/// A data-quality event: it reports, it does not change the level (`level` is both the
+/// level and the previous level).
+fn data_quality(
+    stamp: StampNs,
+    machine: String,
+    level: Level,
+    probes: Vec<String>,
+    message: String,
+    reason: EventReason,
+) -> Event {
+    Event {
         stamp_ns: stamp,
-        machine: m.config.machine.clone(),
-        level: m.levels.level,
-        previous_level: m.levels.level,
+        machine,
+        level,
+        previous_level: level,
         kind: EventKind::DataQuality,
         probes,
         measured: None,
@@ -58,7 +78,7 @@ pub(super) fn event(
         time_to_danger_s: None,
         message,
         details: EventDetails::reason(reason),
-    })
+    }
 }
 
 /// Marks the probes of `m` silent for longer than `operating.stale_after_s` at `now`
@@ -113,18 +133,13 @@ impl UnknownSources {
             return None;
         }
         self.0.insert(k, stamp);
-        Some(Event {
-            stamp_ns: stamp,
-            machine: name,
-            level: Level::Normal,
-            previous_level: Level::Normal,
-            kind: EventKind::DataQuality,
+        Some(data_quality(
+            stamp,
+            name,
+            Level::Normal,
             probes,
-            measured: None,
-            predicted: Vec::new(),
-            time_to_danger_s: None,
             message,
-            details: EventDetails::reason(reason),
-        })
+            reason,
+        ))
     }
 }
