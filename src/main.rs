@@ -40,6 +40,8 @@ enum Command {
     Status(cli::report::StatusArgs),
     /// Acknowledge a machine's alarm on a running daemon.
     Ack(cli::report::AckArgs),
+    /// A minimal Zenoh router for tests and small sites (zenohd for real sites).
+    Router(cli::router::RouterArgs),
 }
 
 fn main() {
@@ -60,6 +62,7 @@ fn main() {
         Command::Report(a) => cli::report::run(a),
         Command::Status(a) => cli::report::run_status(a),
         Command::Ack(a) => cli::report::run_ack(a),
+        Command::Router(a) => cli::router::run(a),
     };
     if let Err(e) = result {
         eprintln!("spiralwatch: {e}");

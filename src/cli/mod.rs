@@ -60,6 +60,7 @@ pub mod modes;
 pub mod panic;
 pub mod play;
 pub mod report;
+pub mod router;
 pub mod run;
 pub mod simulate;
 pub mod verify;

@@ -9,12 +9,14 @@
 //! Relative paths (machine files, the Zenoh json5 file, state and recorder directories)
 //! are relative to the directory of the file that names them.
 
+pub mod fleet;
 pub mod machine;
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+pub use fleet::{FleetSettings, Role};
 pub use machine::{Files, Machine, load_machine, load_predictors};
 
 use crate::io::payload::MessageKind;
@@ -107,6 +109,16 @@ struct RawConfig {
     data_quality_interval_s: Option<f64>,
     #[serde(default = "default_future_tolerance")]
     future_stamp_tolerance_s: f64,
+    #[serde(default)]
+    partition: Option<Vec<String>>,
+    #[serde(default)]
+    daemon_id: Option<String>,
+    #[serde(default)]
+    role: Option<String>,
+    #[serde(default)]
+    group: Option<String>,
+    #[serde(default)]
+    takeover_s: Option<f64>,
     #[serde(default)]
     machines: Vec<RawMachine>,
     #[serde(default)]
@@ -318,6 +330,8 @@ pub struct DaemonConfig {
     pub future_stamp_tolerance_s: f64,
     /// Zenoh transport.
     pub zenoh: ZenohSettings,
+    /// Partition, daemon id and standby role ([`fleet`]).
+    pub fleet: FleetSettings,
     /// MCAP recorder; None when disabled.
     pub recorder: Option<RecorderSettings>,
 }
@@ -671,6 +685,22 @@ impl DaemonConfig {
                 "{origin}: no machine is configured (an empty or truncated file?); list them under [[machines]], or set `allow_no_machines = true` to run without any (with `accept_unconfigured = true` to learn them from the data)."
             )));
         }
+        let machine_ids: Vec<String> = monitor
+            .machines
+            .iter()
+            .map(|m| machine_id(m).to_string())
+            .collect();
+        let fleet = fleet::validate(
+            origin,
+            fleet::RawFleet {
+                partition: raw.partition,
+                daemon_id: raw.daemon_id,
+                role: raw.role,
+                group: raw.group,
+                takeover_s: raw.takeover_s,
+            },
+            &machine_ids,
+        )?;
         Ok(DaemonConfig {
             origin: origin.to_string(),
             files,
@@ -686,6 +716,7 @@ impl DaemonConfig {
             max_payload_bytes: raw.max_payload_bytes,
             future_stamp_tolerance_s: raw.future_stamp_tolerance_s,
             zenoh,
+            fleet,
             recorder,
         })
     }

@@ -33,6 +33,10 @@ pub const MAX_ACK_BYTES: usize = 4096;
 /// Longest `by` (who acknowledged) kept, characters.
 pub const MAX_BY_CHARS: usize = 64;
 
+/// Largest published warning a standby reads to learn which events the leader has
+/// published, bytes (an event's JSON is a few KiB).
+pub const MAX_WARNING_BYTES: usize = 256 * 1024;
+
 /// `s` cut to at most `max` characters (`...` marks the cut), control characters
 /// replaced, so one field of a log line stays short and on one line.
 pub fn clip(s: &str, max: usize) -> String {

@@ -8,6 +8,8 @@
 //!   decoding + key checks.
 //! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
 //!   liveliness, acks).
+//! - [`fleet`]: partitions (input scope), the daemon's fleet view, hot-standby
+//!   leadership and the events a standby holds.
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
@@ -16,6 +18,7 @@
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
 pub mod check;
+pub mod fleet;
 pub mod limits;
 pub mod logging;
 pub mod recorder;

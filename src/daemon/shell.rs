@@ -24,6 +24,7 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
+use super::fleet::{FleetView, input_scope};
 use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::{RecordItem, Recorder};
 use super::state::{DirStore, StateStore, StateWriter};
@@ -33,7 +34,7 @@ use super::transport::{
 };
 use super::zenoh::ZenohTransport;
 use super::{check, logging, state, systemd};
-use crate::config::{DaemonConfig, Overrides, load_predictors};
+use crate::config::{DaemonConfig, FleetSettings, Overrides, load_predictors};
 use crate::io::payload::MessageKind;
 use crate::monitor::event::{Event, Level};
 use crate::monitor::{Monitor, RejectReason};
@@ -93,6 +94,8 @@ struct Core {
     live: BTreeMap<String, LiveLog>,
     /// The Monitor's learnt-probe count when the inputs were last announced.
     learnt_probes: u64,
+    /// Partition, id, role and leadership (shown in every status).
+    fleet: Arc<FleetView>,
 }
 
 /// Level changes and events kept per machine for the live report (bounded).
@@ -445,6 +448,7 @@ impl Core {
                         o.insert("counters".into(), serde_json::to_value(c).ok()?);
                     }
                     o.insert("daemon".into(), daemon.clone());
+                    o.extend(self.fleet.status_fields());
                 }
                 Some(StatusReport { machine, json })
             })
@@ -595,6 +599,23 @@ impl Core {
                 path.display()
             );
         }
+        // The partition is re-declared at once; who the daemon is stays until restart.
+        let scope = input_scope(&new);
+        if scope != self.fleet.scope() {
+            info!(partition = ?scope, "input scope changed: re-declaring the subscriptions");
+            self.fleet.set_scope(scope.clone());
+            let _ = self.out.send(Outbound::Scope(Arc::new(scope)));
+        }
+        let fleet = FleetSettings {
+            partition: new.fleet.partition.clone(),
+            ..self.cfg.fleet.clone()
+        };
+        if fleet != new.fleet {
+            warn!(
+                "daemon_id, role, group or takeover_s changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
         let (zenoh, recorder, state_dir) = (
             self.cfg.zenoh.clone(),
             self.cfg.recorder.clone(),
@@ -603,6 +624,7 @@ impl Core {
         let (max_payload_bytes, output_queue) = (self.cfg.max_payload_bytes, self.cfg.output_queue);
         self.cfg = DaemonConfig {
             zenoh,
+            fleet,
             recorder,
             state_dir,
             max_payload_bytes,
@@ -796,7 +818,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             .map(|d| Arc::new(DirStore(d)) as Arc<dyn StateStore>)
     });
     let state = store.map(|s| StateWriter::start(s, counters.clone()));
+    let fleet = FleetView::new(&cfg);
     let core = Core {
+        fleet: fleet.clone(),
         monitor,
         state,
         out: out_tx.clone(),
@@ -839,6 +863,7 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             max_payload_bytes,
             watching: watching.clone(),
             expected_inputs: expected_inputs.clone(),
+            fleet: fleet.clone(),
         };
         let task = t
             .start(ctx)
@@ -896,7 +921,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         let first = c.statuses();
         systemd::ready(&c.status_line(&first));
         info!(config = %c.cfg.origin, machines = ?c.cfg.machine_ids(),
-            accept_unconfigured = c.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
+            accept_unconfigured = c.cfg.monitor.accept_unconfigured,
+            daemon_id = %c.cfg.fleet.daemon_id, role = c.cfg.fleet.role.as_str(),
+            partition = ?c.fleet.scope(), "spiralwatch daemon ready");
     }
 
     loop {

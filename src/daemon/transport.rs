@@ -96,6 +96,9 @@ pub enum Outbound {
     /// when it learnt new ones from the data; transports may prepare for them as for
     /// [`TransportCtx::expected_inputs`].
     Inputs(Arc<Vec<(MessageKind, String, String)>>),
+    /// The machine-id patterns the daemon takes input for changed (a reload): sources
+    /// re-declare their subscriptions ([`super::fleet::input_scope`]).
+    Scope(Arc<Vec<String>>),
 }
 
 /// Counters of the shell itself (the Monitor counts what it accepts and rejects).
@@ -237,6 +240,9 @@ pub struct TransportCtx {
     /// Inputs the configured machines are expected to send (kind, machine, probe or
     /// bearing id).
     pub expected_inputs: Vec<(MessageKind, String, String)>,
+    /// The daemon's place in the fleet: its input scope (partition), id, role and
+    /// leadership; a standby transport publishes nothing while it is not leading.
+    pub fleet: Arc<super::fleet::FleetView>,
 }
 
 /// A running transport: resolves when its sources have stopped and its sinks have

@@ -1,9 +1,14 @@
 //! The Zenoh transport (INTERFACES.md "Zenoh"): subscriptions on
-//! `<prefix>/*/vector1x/*`, `<prefix>/*/oil/*` and `<prefix>/*/ack`; puts on
+//! `<prefix>/<m>/vector1x/*`, `<prefix>/<m>/oil/*` and `<prefix>/<m>/ack` for each
+//! machine pattern `<m>` of the daemon's input scope ([`super::fleet::input_scope`]:
+//! its partition, its configured machines, or `*`), re-declared on reload; puts on
 //! `<prefix>/<machine>/warning` and `<prefix>/<machine>/status`; queryables on
 //! `<prefix>/*/status` (JSON) and `<prefix>/*/report` (the live report, one HTML page
 //! per machine); a liveliness token `<prefix>/<machine>/monitor` per watched
-//! machine.
+//! machine; a liveliness token and a queryable `<prefix>/@daemons/<daemon_id>` (who the
+//! daemon is: id, role, partition, leadership, counters). A member of a standby group
+//! (`role = "active-standby"`) also holds its group's tokens and publishes only while it
+//! leads ([`super::fleet`]).
 //!
 //! Subscriber callbacks decode and run each item through the Monitor on zenoh's receive
 //! thread ([`super::transport::InboundSink`]): a burst the Monitor cannot follow pushes
@@ -17,18 +22,21 @@ use std::sync::Arc;
 use ::zenoh::bytes::Encoding as ZEncoding;
 use ::zenoh::key_expr::KeyExpr;
 use ::zenoh::qos::CongestionControl;
+use ::zenoh::sample::SampleKind;
 use ::zenoh::{Config, Session};
-use tokio::sync::{broadcast, oneshot};
+use tokio::sync::{broadcast, mpsc, oneshot};
 use tracing::{debug, info, warn};
 
+use super::fleet::{self, Change, FleetView, Leadership, Pending, event_id, event_json};
 use super::limits;
 use super::transport::{
     Control, Inbound, Outbound, Rejection, ShellCounters, StartFuture, Transport, TransportCtx,
     decode_payload,
 };
-use crate::config::ZenohSettings;
+use crate::config::{Role, ZenohSettings};
 use crate::io::payload::{Encoding, MAX_ID_BYTES, MessageKind};
 use crate::monitor::RejectReason;
+use crate::monitor::event::Event;
 
 /// Why a zenoh session could not be configured or opened: one sentence naming the file
 /// or setting; zenoh's own error is the [`source`](std::error::Error::source).
@@ -251,63 +259,70 @@ impl Transport for ZenohTransport {
     fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
         Box::pin(async move {
             let s = self.settings;
-            let cfg = session_config(&s, ctx.max_payload_bytes)?;
+            let fleet = ctx.fleet.clone();
+            let standby = fleet.settings.role == Role::ActiveStandby;
+            let mut cfg = session_config(&s, ctx.max_payload_bytes)?;
+            if standby {
+                // A cut link is noticed within the lease (zenoh then drops the peer's
+                // tokens): below takeover_s, so the standby takes over in time.
+                let lease_ms = ((fleet.settings.takeover_s * 800.0) as u64).clamp(400, 10_000);
+                for (key, v) in [
+                    ("transport/link/tx/lease", lease_ms.to_string()),
+                    ("transport/link/tx/keep_alive", "4".to_string()),
+                ] {
+                    cfg.insert_json5(key, &v)
+                        .map_err(|e| format!("zenoh setting {key} = {v}: {e}."))?;
+                }
+            }
             let session = ::zenoh::open(cfg)
                 .await
                 .map_err(|e| format!("cannot open the zenoh session: {e}."))?;
             let prefix = s.key_prefix.clone();
+            let me = fleet.settings.daemon_id.clone();
             let mut tasks = Vec::new();
             // The keys the configured machines publish on, declared before the first
             // sample; those of machines and probes learnt later follow (Sink).
             let mut keys = Keys::default();
             keys.declare(&session, &prefix, &ctx.expected_inputs).await;
-            // Callbacks decode on zenoh's receive threads and hand items straight to
-            // the Monitor; while it works the callback does not return, which is
-            // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
-            let mut subscribers = Vec::new();
-            for pattern in ["*/vector1x/*", "*/oil/*", "*/ack"] {
-                let ke = format!("{prefix}/{pattern}");
-                let inbound = ctx.inbound.clone();
-                let counters = ctx.counters.clone();
-                let prefix = prefix.clone();
-                let max = ctx.max_payload_bytes;
-                let sub = session
-                    .declare_subscriber(&ke)
-                    .callback(move |zs| {
-                        ShellCounters::add(&counters.payloads_in, 1);
-                        let Some(item) = to_inbound(&prefix, &zs, max) else {
-                            if matches!(
-                                parse_key(&prefix, zs.key_expr().as_str()),
-                                Some(KeyKind::Ack(_))
-                            ) {
-                                ShellCounters::add(&counters.acks_refused, 1);
-                            }
-                            return;
-                        };
-                        if let Inbound::Rejected(_) = item {
-                            ShellCounters::add(&counters.payloads_rejected, 1);
-                        }
-                        // Err only once the shell has stopped reading: nothing to do.
-                        let _ = inbound.send(item);
-                    })
-                    .await
-                    .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
-                subscribers.push(sub);
-            }
+            // Subscriptions on the daemon's input scope only (its partition, its
+            // configured machines, or every machine): a router forwards nothing else.
+            let mut inputs = Inputs {
+                session: session.clone(),
+                prefix: prefix.clone(),
+                inbound: ctx.inbound,
+                counters: ctx.counters.clone(),
+                max: ctx.max_payload_bytes,
+                subs: BTreeMap::new(),
+            };
+            inputs.apply(&fleet.scope()).await?;
+            let (scope_tx, mut scope_rx) = tokio::sync::watch::channel(fleet.scope());
             {
                 let mut shutdown = ctx.shutdown.clone();
                 tasks.push(tokio::spawn(async move {
-                    shutdown.wait().await;
-                    // Undeclared (and their queue senders dropped) before the shell
-                    // drains, so the queue closes once the last callback is done.
-                    for s in subscribers {
-                        let _ = s.undeclare().await;
+                    loop {
+                        tokio::select! {
+                            _ = shutdown.wait() => break,
+                            r = scope_rx.changed() => {
+                                if r.is_err() {
+                                    shutdown.wait().await;
+                                    break;
+                                }
+                                let scope = scope_rx.borrow_and_update().clone();
+                                if let Err(e) = inputs.apply(&scope).await {
+                                    warn!("{e}");
+                                }
+                            }
+                        }
                     }
+                    // Undeclared (and their sinks dropped) before the shell drains, so
+                    // the queue closes once the last callback is done.
+                    inputs.close().await;
                 }));
             }
 
             // Queryables: `<prefix>/<machine>/status` (JSON) and
-            // `<prefix>/<machine>/report` (one HTML page with the live plots).
+            // `<prefix>/<machine>/report` (one HTML page with the live plots); a standby
+            // does not answer them.
             for what in [Answer::Status, Answer::Report] {
                 let ke = format!("{prefix}/*/{}", what.suffix());
                 let queryable = session
@@ -320,15 +335,44 @@ impl Transport for ZenohTransport {
                     ctx.control.clone(),
                     ctx.shutdown.clone(),
                     prefix.clone(),
+                    fleet.clone(),
                 )));
             }
+            // Who this daemon is: a liveliness token and a queryable on
+            // `<prefix>/@daemons/<daemon_id>` (id, role, partition, leadership, counters).
+            let info_key = format!("{prefix}/@daemons/{me}");
+            let info_token = session
+                .liveliness()
+                .declare_token(&info_key)
+                .await
+                .map_err(|e| format!("cannot declare the liveliness token {info_key}: {e}."))?;
+            let info_q = session
+                .declare_queryable(&info_key)
+                .await
+                .map_err(|e| format!("cannot declare the queryable {info_key}: {e}."))?;
+            tasks.push(tokio::spawn(answer_info(
+                info_q,
+                info_key.clone(),
+                fleet.clone(),
+                ctx.counters.clone(),
+                ctx.shutdown.clone(),
+            )));
 
+            let group = if standby {
+                Some(Group::join(&session, &prefix, &fleet).await?)
+            } else {
+                None
+            };
             let sink = Sink {
                 session: session.clone(),
                 prefix: prefix.clone(),
                 counters: ctx.counters.clone(),
                 tokens: BTreeMap::new(),
                 keys,
+                fleet: fleet.clone(),
+                scope_tx,
+                group,
+                _info_token: info_token,
             };
             let sink_task = tokio::spawn(sink.run(ctx.outbound, ctx.watching));
             // The endpoints actually bound: with `tcp/ADDR:0` the system chose the port,
@@ -341,6 +385,7 @@ impl Transport for ZenohTransport {
                 listen = ?s.listen,
                 connect = ?s.connect,
                 prefix = %prefix,
+                daemon_id = %me,
                 "zenoh transport ready"
             );
             let task: super::transport::TransportTask = Box::pin(async move {
@@ -353,6 +398,233 @@ impl Transport for ZenohTransport {
                 }
             });
             Ok(task)
+        })
+    }
+}
+
+/// The input subscriptions of the daemon, one set per pattern of its scope, re-declared
+/// when the scope changes (only what changed: the others keep delivering).
+struct Inputs {
+    session: Session,
+    prefix: String,
+    inbound: super::transport::InboundSink,
+    counters: Arc<ShellCounters>,
+    max: usize,
+    subs: BTreeMap<String, ::zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Inputs {
+    /// Declares the subscriptions of `scope`, undeclaring those it no longer has.
+    /// Err: a key that could not be subscribed (the others are in place).
+    async fn apply(&mut self, scope: &[String]) -> Result<(), String> {
+        let want: std::collections::BTreeSet<String> =
+            fleet::input_keys(&self.prefix, scope).into_iter().collect();
+        let gone: Vec<String> = self
+            .subs
+            .keys()
+            .filter(|k| !want.contains(*k))
+            .cloned()
+            .collect();
+        for k in gone {
+            if let Some(sub) = self.subs.remove(&k) {
+                let _ = sub.undeclare().await;
+            }
+        }
+        let mut failed = None;
+        for ke in want {
+            if self.subs.contains_key(&ke) {
+                continue;
+            }
+            // Callbacks decode on zenoh's receive threads and hand items straight to
+            // the Monitor; while it works the callback does not return, which is
+            // zenoh's own backpressure (as its FIFO handler does), so nothing is lost.
+            let inbound = self.inbound.clone();
+            let counters = self.counters.clone();
+            let prefix = self.prefix.clone();
+            let max = self.max;
+            let r = self
+                .session
+                .declare_subscriber(&ke)
+                .callback(move |zs| {
+                    ShellCounters::add(&counters.payloads_in, 1);
+                    let Some(item) = to_inbound(&prefix, &zs, max) else {
+                        if matches!(
+                            parse_key(&prefix, zs.key_expr().as_str()),
+                            Some(KeyKind::Ack(_))
+                        ) {
+                            ShellCounters::add(&counters.acks_refused, 1);
+                        }
+                        return;
+                    };
+                    if let Inbound::Rejected(_) = item {
+                        ShellCounters::add(&counters.payloads_rejected, 1);
+                    }
+                    // Err only once the shell has stopped reading: nothing to do.
+                    let _ = inbound.send(item);
+                })
+                .await;
+            match r {
+                Ok(sub) => {
+                    debug!("subscribed to {ke}");
+                    self.subs.insert(ke, sub);
+                }
+                Err(e) => {
+                    failed.get_or_insert(format!("cannot subscribe to {ke}: {e}."));
+                }
+            }
+        }
+        failed.map_or(Ok(()), Err)
+    }
+
+    /// Undeclares every subscription and lets go of the shell's input.
+    async fn close(self) {
+        for (_, s) in self.subs {
+            let _ = s.undeclare().await;
+        }
+    }
+}
+
+/// Answers `<prefix>/@daemons/<daemon_id>` until shutdown: who this daemon is.
+async fn answer_info(
+    queryable: ::zenoh::query::Queryable<
+        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
+    >,
+    key: String,
+    fleet: Arc<FleetView>,
+    counters: Arc<ShellCounters>,
+    mut shutdown: super::transport::Shutdown,
+) {
+    loop {
+        let q = tokio::select! {
+            _ = shutdown.wait() => break,
+            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
+        };
+        let mut v = serde_json::Value::Object(fleet.status_fields());
+        v["counters"] = counters.to_json();
+        let body = serde_json::to_vec(&v).unwrap_or_default();
+        if let Err(e) = q
+            .reply(key.as_str(), body)
+            .encoding(ZEncoding::APPLICATION_JSON)
+            .await
+        {
+            debug!("daemon info reply failed: {e}");
+        }
+    }
+    let _ = queryable.undeclare().await;
+}
+
+/// What the group's subscriptions tell the sink, in the order zenoh delivered it (a
+/// leader's last warnings arrive before the removal of its token, on the same link).
+#[derive(Debug)]
+enum GroupMsg {
+    /// A warning published by `by` with id `id`.
+    Seen { id: String, by: String },
+    /// A liveliness token of the group appeared or went away.
+    Token { key: String, alive: bool },
+    /// The initial view of the group has been read.
+    Ready,
+}
+
+/// Capacity of the queue from the group's subscriptions to the sink, messages.
+const GROUP_QUEUE: usize = 65_536;
+
+/// This daemon's membership of a standby group.
+struct Group {
+    base: String,
+    lead: Leadership,
+    pending: Pending,
+    rx: mpsc::Receiver<GroupMsg>,
+    _member: ::zenoh::liveliness::LivelinessToken,
+    leader_token: Option<::zenoh::liveliness::LivelinessToken>,
+    subs: Vec<::zenoh::pubsub::Subscriber<()>>,
+    /// Group messages lost because the queue was full.
+    lost: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl Group {
+    /// Subscribes to the group's tokens and to the published warnings, declares the
+    /// member token, and reads the current members (then sends Ready).
+    async fn join(session: &Session, prefix: &str, fleet: &FleetView) -> Result<Group, String> {
+        let me = fleet.settings.daemon_id.clone();
+        let base = fleet::group_key(prefix, &fleet.settings.group);
+        let (tx, rx) = mpsc::channel(GROUP_QUEUE);
+        let lost = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let send = {
+            let (tx, lost) = (tx.clone(), lost.clone());
+            move |m: GroupMsg| {
+                if tx.try_send(m).is_err() {
+                    lost.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        };
+        let mut subs = Vec::new();
+        let warnings = format!("{prefix}/*/warning");
+        let s2 = send.clone();
+        subs.push(
+            session
+                .declare_subscriber(&warnings)
+                .callback(move |zs| {
+                    if zs.payload().len() > limits::MAX_WARNING_BYTES {
+                        return;
+                    }
+                    let bytes = zs.payload().to_bytes();
+                    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+                        return;
+                    };
+                    if let (Some(id), Some(by)) =
+                        (v["event_id"].as_str(), v["published_by"].as_str())
+                    {
+                        s2(GroupMsg::Seen {
+                            id: id.to_string(),
+                            by: by.to_string(),
+                        });
+                    }
+                })
+                .await
+                .map_err(|e| format!("cannot subscribe to {warnings}: {e}."))?,
+        );
+        let all = format!("{base}/**");
+        let s3 = send.clone();
+        subs.push(
+            session
+                .liveliness()
+                .declare_subscriber(&all)
+                .history(true)
+                .callback(move |zs| {
+                    s3(GroupMsg::Token {
+                        key: zs.key_expr().as_str().to_string(),
+                        alive: zs.kind() == SampleKind::Put,
+                    });
+                })
+                .await
+                .map_err(|e| format!("cannot subscribe to the tokens {all}: {e}."))?,
+        );
+        let member_key = format!("{base}/member/{me}");
+        let member = session
+            .liveliness()
+            .declare_token(&member_key)
+            .await
+            .map_err(|e| format!("cannot declare the liveliness token {member_key}: {e}."))?;
+        // A liveliness get after the subscriber: its answer comes after the history
+        // the subscriber was sent, so once it is in, the view is complete.
+        let timeout = std::time::Duration::from_secs_f64(fleet.settings.takeover_s.min(10.0));
+        let session2 = session.clone();
+        tokio::spawn(async move {
+            if let Ok(r) = session2.liveliness().get(&all).timeout(timeout).await {
+                while r.recv_async().await.is_ok() {}
+            }
+            let _ = tx.send(GroupMsg::Ready).await;
+        });
+        info!(group = %base, daemon_id = %me, "joined the standby group");
+        Ok(Group {
+            base,
+            lead: Leadership::new(&me),
+            pending: Pending::default(),
+            rx,
+            _member: member,
+            leader_token: None,
+            subs,
+            lost,
         })
     }
 }
@@ -462,12 +734,17 @@ async fn answer(
     control: tokio::sync::mpsc::Sender<Control>,
     mut shutdown: super::transport::Shutdown,
     prefix: String,
+    fleet: Arc<FleetView>,
 ) {
     loop {
         let q = tokio::select! {
             _ = shutdown.wait() => break,
             r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
         };
+        // A standby stays silent: the leader answers for the group.
+        if !fleet.publishing() {
+            continue;
+        }
         let replies: Vec<(String, Vec<u8>, ZEncoding)> = match what {
             Answer::Status => {
                 let Some(reports) = ask(&control, |reply| Control::Status { reply }).await else {
@@ -546,36 +823,71 @@ impl Keys {
     }
 }
 
-/// The output side: warnings, status, liveliness tokens, declared input keys.
+/// The output side: warnings, status, liveliness tokens, declared input keys, and in a
+/// standby group the leadership and the events held until the leader publishes them.
 struct Sink {
     session: Session,
     prefix: String,
     counters: Arc<ShellCounters>,
     tokens: BTreeMap<String, ::zenoh::liveliness::LivelinessToken>,
     keys: Keys,
+    fleet: Arc<FleetView>,
+    scope_tx: tokio::sync::watch::Sender<Vec<String>>,
+    group: Option<Group>,
+    _info_token: ::zenoh::liveliness::LivelinessToken,
+}
+
+/// The next message of the group, or never (no group).
+async fn group_recv(g: &mut Option<Group>) -> Option<GroupMsg> {
+    match g {
+        Some(g) => g.rx.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// Publishes `body` on `key` (reliable, blocking congestion control).
+async fn put(session: &Session, counters: &ShellCounters, key: String, body: Vec<u8>) {
+    let r = session
+        .put(&key, body)
+        .encoding(ZEncoding::APPLICATION_JSON)
+        .congestion_control(CongestionControl::Block)
+        .await;
+    if let Err(e) = r {
+        ShellCounters::add(&counters.outputs_failed, 1);
+        warn!("publishing on {key} failed: {e}");
+    }
 }
 
 impl Sink {
     async fn run(mut self, mut rx: broadcast::Receiver<Outbound>, watching: Vec<String>) {
         self.watch(&watching).await;
         loop {
-            match rx.recv().await {
-                Ok(Outbound::Event(e)) => {
-                    let key = format!("{}/{}/warning", self.prefix, key_segment(&e.machine));
-                    let body = serde_json::to_vec(&*e).unwrap_or_default();
-                    self.put(key, body).await;
+            let item = tokio::select! {
+                r = rx.recv() => r,
+                Some(m) = group_recv(&mut self.group) => {
+                    self.on_group(m).await;
+                    continue;
                 }
+            };
+            match item {
+                Ok(Outbound::Event(e)) => self.event(e).await,
                 Ok(Outbound::Status(reports)) => {
+                    if !self.fleet.publishing() {
+                        continue;
+                    }
                     for r in reports.iter() {
                         let key = format!("{}/{}/status", self.prefix, r.machine);
                         let body = serde_json::to_vec(&r.json).unwrap_or_default();
-                        self.put(key, body).await;
+                        put(&self.session, &self.counters, key, body).await;
                     }
                 }
                 Ok(Outbound::Watching(m)) => self.watch(&m).await,
                 Ok(Outbound::Inputs(v)) => {
                     let (session, prefix) = (self.session.clone(), self.prefix.clone());
                     self.keys.declare(&session, &prefix, &v).await;
+                }
+                Ok(Outbound::Scope(p)) => {
+                    let _ = self.scope_tx.send(p.to_vec());
                 }
                 Err(broadcast::error::RecvError::Lagged(n)) => {
                     ShellCounters::add(&self.counters.outputs_dropped, n);
@@ -587,19 +899,100 @@ impl Sink {
         for (_, t) in std::mem::take(&mut self.tokens) {
             let _ = t.undeclare().await;
         }
+        if let Some(g) = self.group.take() {
+            if let Some(t) = g.leader_token {
+                let _ = t.undeclare().await;
+            }
+            for s in g.subs {
+                let _ = s.undeclare().await;
+            }
+        }
     }
 
-    async fn put(&self, key: String, body: Vec<u8>) {
-        let r = self
-            .session
-            .put(&key, body)
-            .encoding(ZEncoding::APPLICATION_JSON)
-            .congestion_control(CongestionControl::Block)
-            .await;
-        if let Err(e) = r {
-            ShellCounters::add(&self.counters.outputs_failed, 1);
-            warn!("publishing on {key} failed: {e}");
+    /// One event of the Monitor: published at once by a single daemon or the leader
+    /// (with `event_id` and `published_by` in a group), held by a standby until the
+    /// leader publishes it; never published twice by the group's members when the
+    /// leader's publication has been seen.
+    async fn event(&mut self, e: Arc<Event>) {
+        let key = format!("{}/{}/warning", self.prefix, key_segment(&e.machine));
+        let Some(g) = self.group.as_mut() else {
+            let body = serde_json::to_vec(&*e).unwrap_or_default();
+            put(&self.session, &self.counters, key, body).await;
+            return;
+        };
+        let id = event_id(&e);
+        if g.pending.seen(&id) {
+            return;
         }
+        if g.lead.leading() {
+            g.pending.mark_seen(&id);
+            let body = serde_json::to_vec(&event_json(&e, &id, &self.fleet.settings.daemon_id))
+                .unwrap_or_default();
+            put(&self.session, &self.counters, key, body).await;
+        } else {
+            g.pending.hold(id, e);
+            self.fleet.set_leadership(&g.lead, g.pending.len());
+        }
+    }
+
+    /// A message of the group: a warning the leader published, a token, the first view.
+    async fn on_group(&mut self, m: GroupMsg) {
+        let me = self.fleet.settings.daemon_id.clone();
+        let Some(g) = self.group.as_mut() else {
+            return;
+        };
+        match m {
+            GroupMsg::Seen { id, by } => {
+                if by != me {
+                    g.pending.mark_seen(&id);
+                }
+            }
+            GroupMsg::Token { key, alive } => {
+                if let Some(t) = fleet::parse_token(&g.base, &key) {
+                    g.lead.token(t, alive);
+                }
+            }
+            GroupMsg::Ready => g.lead.ready(),
+        }
+        let lost = g.lost.load(std::sync::atomic::Ordering::Relaxed);
+        if lost > 0 {
+            warn!(lost, "standby group messages lost (queue full)");
+            g.lost.store(0, std::sync::atomic::Ordering::Relaxed);
+        }
+        match g.lead.decide(wall_ns()) {
+            Change::None => {}
+            Change::BecameLeader { previous } => {
+                let key = format!("{}/leader/{me}", g.base);
+                match self.session.liveliness().declare_token(&key).await {
+                    Ok(t) => g.leader_token = Some(t),
+                    Err(e) => warn!("cannot declare the leader token {key}: {e}"),
+                }
+                // The events the old leader had not published, oldest first, then live.
+                let held = g.pending.take();
+                let n = held.len();
+                for (id, e) in held {
+                    g.pending.mark_seen(&id);
+                    let key = format!("{}/{}/warning", self.prefix, key_segment(&e.machine));
+                    let body = serde_json::to_vec(&event_json(&e, &id, &me)).unwrap_or_default();
+                    put(&self.session, &self.counters, key, body).await;
+                }
+                match previous {
+                    Some(p) => warn!(
+                        group = %g.base, previous = %p, published_pending = n,
+                        takeovers = g.lead.takeovers,
+                        "takeover: {me} now leads the group ({p} is gone); {n} pending event(s) published"
+                    ),
+                    None => info!(group = %g.base, "{me} leads the group"),
+                }
+            }
+            Change::SteppedDown { to } => {
+                if let Some(t) = g.leader_token.take() {
+                    let _ = t.undeclare().await;
+                }
+                warn!(group = %g.base, leader = %to, "stepping down: {to} leads the group (a lower id); {me} is standby");
+            }
+        }
+        self.fleet.set_leadership(&g.lead, g.pending.len());
     }
 
     /// Liveliness tokens follow the set of watched machines.
@@ -628,6 +1021,11 @@ impl Sink {
             }
         }
     }
+}
+
+/// The wall clock, ns since the Unix epoch.
+fn wall_ns() -> i64 {
+    chrono::Utc::now().timestamp_nanos_opt().unwrap_or(i64::MAX)
 }
 
 /// A machine id as one key segment: ids that cannot be one (empty, wildcards, '/',
