@@ -1,0 +1,778 @@
+//! A fleet behind a real Zenoh router on loopback (issue 14): `spiralwatch router`
+//! listening on `tcp/127.0.0.1:0` (it prints the port it bound), daemons as Zenoh
+//! clients of it, multicast scouting off, one test session publishing.
+//!
+//! - Partitions: three daemons with disjoint partitions (per-machine declarations, an
+//!   explicit partition, a partition that limits what is learnt) each receive exactly
+//!   their own machines' samples, counted, and their events per machine equal the
+//!   Monitor's over the same samples; a reload re-declares the subscriptions.
+//! - Hot standby: a pair survives SIGKILL of its leader in the middle of a spiral, three
+//!   takeovers in a row, and the warnings published equal the `replay` run of the same
+//!   trace (ignoring `event_id` and `published_by`), none lost, none twice.
+//!
+//! Every wait is on a condition with a deadline, never a fixed time.
+
+use std::collections::{BTreeMap, HashSet};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use spiralwatch::cli::play::sample_key;
+use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::io::trace::TraceWriter;
+use spiralwatch::monitor::Monitor;
+use spiralwatch::sample::{Sample, Vector1X};
+use zenoh::qos::CongestionControl;
+
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+const T0: i64 = 1_765_584_000_000_000_000;
+
+/// A child process whose stderr (daemon) or stdout (router) lines are collected.
+struct Proc {
+    child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Proc {
+    fn spawn(mut cmd: Command, stdout: bool) -> Proc {
+        if stdout {
+            cmd.stdout(Stdio::piped()).stderr(Stdio::null());
+        } else {
+            cmd.stderr(Stdio::piped()).stdout(Stdio::null());
+        }
+        let mut child = cmd.spawn().unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let pipe: Box<dyn std::io::Read + Send> = if stdout {
+            Box::new(child.stdout.take().unwrap())
+        } else {
+            Box::new(child.stderr.take().unwrap())
+        };
+        std::thread::spawn(move || {
+            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        Proc { child, log }
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    fn wait_log(&self, needle: &str, limit: Duration) {
+        wait_for(needle, limit, || self.log().contains(needle).then_some(()));
+    }
+
+    fn signal(&self, sig: &str) {
+        let st = Command::new("kill")
+            .args([&format!("-{sig}"), &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+
+    fn kill9(mut self) {
+        self.child.kill().unwrap();
+        let _ = self.child.wait();
+    }
+
+    /// SIGTERM and wait for the exit status.
+    fn stop(mut self) -> Option<i32> {
+        self.signal("TERM");
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            assert!(
+                Instant::now() < until,
+                "no exit on SIGTERM:\n{}",
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Polls `f` every 20 ms until it gives Some, for at most `limit`; panics with `what`.
+fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let until = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < until, "gave up waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// `spiralwatch router --listen tcp/127.0.0.1:0` and the endpoint it bound.
+fn start_router() -> (Proc, String) {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["router", "--listen", "tcp/127.0.0.1:0"]);
+    let p = Proc::spawn(cmd, true);
+    p.wait_log("ready", Duration::from_secs(30));
+    let needle = "router listening on ";
+    let ep = p
+        .log()
+        .lines()
+        .find_map(|l| l.strip_prefix(needle).map(str::to_string))
+        .unwrap_or_else(|| panic!("the router printed no endpoint:\n{}", p.log()));
+    assert!(ep.starts_with("tcp/127.0.0.1:"), "{ep}");
+    (p, ep)
+}
+
+/// A daemon as a zenoh client of the router at `ep`.
+fn start_daemon(config: &Path, state: &Path, ep: &str) -> Proc {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["run", "--config"])
+        .arg(config)
+        .args(["--connect", ep, "--state-dir"])
+        .arg(state);
+    let p = Proc::spawn(cmd, false);
+    p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+    p
+}
+
+/// An inline machine with two probes at B8 (with the tg9 model when `model`).
+fn machine(id: &str, model: bool) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let m = if model {
+        format!(
+            "model = \"{}\", hot_spots = [\"B8-journal\", \"sliprings\"], oil_bearing = \"B8\", ",
+            root.join("config/models/tg9.toml").display()
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "\n[[machines]]\ninline = {{ machine = \"{id}\", rotation = \"h_to_v\", {m}speed_class_rpm = 3000, probes = [{{ id = \"B8X\", bearing = \"B8\", angle_deg = 45 }}, {{ id = \"B8Y\", bearing = \"B8\", angle_deg = 135 }}], fit = {{ window_s = 3600, min_fit_s = 600, refit_interval_s = 60 }}, levels = {{ on_delay_s = 120, off_delay_s = 600 }} }}\n"
+    )
+}
+
+/// A daemon config: zenoh client, short periods, `head` lines on top, the machines.
+fn write_config(path: &Path, head: &str, machines: &[(&str, bool)]) -> PathBuf {
+    let mut text = format!(
+        "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 0.2\nstatus_period_s = 0.5\ntick_period_s = 0.5\ndata_quality_interval_s = 0\n{head}\n\n[zenoh]\nmode = \"client\"\nmulticast_scouting = false\n"
+    );
+    for (m, model) in machines {
+        text.push_str(&machine(m, *model));
+    }
+    std::fs::write(path, text).unwrap();
+    path.to_path_buf()
+}
+
+/// An increasing spiral on B8X/B8Y of `machine` at 3000 rpm, one sample per probe every
+/// `dt_s` for `duration_s`; it crosses alert a little before 3 h.
+fn spiral(machine: &str, duration_s: i64, dt_s: i64) -> Vec<Sample> {
+    let alpha = 1.0 / 3600.0;
+    let w = -2.0 * std::f64::consts::PI / 7200.0;
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t <= duration_s {
+        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
+            let ts = t as f64;
+            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
+            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
+            let x = x0 + b * (num_complex::Complex64::new(alpha, w) * ts).exp();
+            out.push(Sample::Vector(Vector1X {
+                stamp_ns: T0 + t * 1_000_000_000,
+                machine: machine.into(),
+                probe: probe.into(),
+                speed_rpm: 3000.0,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: (-x.arg()).to_degrees(),
+            }));
+        }
+        t += dt_s;
+    }
+    out
+}
+
+/// The events of the Monitor of `config` over `samples`, through JSON text.
+fn monitor_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
+    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
+    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
+    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
+    let mut ev = Vec::new();
+    for s in samples {
+        mon.ingest(s, &mut ev);
+    }
+    ev.iter()
+        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
+        .collect()
+}
+
+/// The test's zenoh session (peer, connected to the router only) and the warnings it
+/// received, in arrival order.
+struct Site {
+    session: zenoh::Session,
+    warnings: Arc<Mutex<Vec<Value>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Site {
+    async fn connect(ep: &str) -> Site {
+        let session = spiralwatch::daemon::zenoh::client_session(&[ep.to_string()], &[])
+            .await
+            .unwrap();
+        let warnings = Arc::new(Mutex::new(Vec::new()));
+        let w = warnings.clone();
+        let sub = session
+            .declare_subscriber("spiral/*/warning")
+            .callback(move |s| {
+                let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+                w.lock().unwrap().push(v);
+            })
+            .await
+            .unwrap();
+        Site {
+            session,
+            warnings,
+            _sub: sub,
+        }
+    }
+
+    /// The answer of `spiral/@daemons/<id>` (None: no such daemon answers).
+    async fn info(&self, id: &str) -> Option<Value> {
+        let r = self
+            .session
+            .get(format!("spiral/@daemons/{id}"))
+            .timeout(Duration::from_secs(2))
+            .await
+            .ok()?;
+        let mut out = None;
+        while let Ok(reply) = r.recv_async().await {
+            if let Ok(s) = reply.result() {
+                out = serde_json::from_slice(&s.payload().to_bytes()).ok();
+            }
+        }
+        out
+    }
+
+    /// Waits until daemon `id` answers and `pred` holds on its answer.
+    async fn wait_info(&self, id: &str, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+        let until = Instant::now() + Duration::from_secs(60);
+        loop {
+            let v = self.info(id).await;
+            if let Some(v) = &v
+                && pred(v)
+            {
+                return v.clone();
+            }
+            assert!(
+                Instant::now() < until,
+                "daemon {id}: gave up waiting for {what}: {v:?}"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// Waits until the daemon `id` is visible through the router (its liveliness token;
+    /// its subscriptions were declared before it on the same link).
+    async fn wait_daemon(&self, id: &str) {
+        let until = Instant::now() + Duration::from_secs(60);
+        loop {
+            let r = self
+                .session
+                .liveliness()
+                .get(format!("spiral/@daemons/{id}"))
+                .timeout(Duration::from_secs(1))
+                .await
+                .unwrap();
+            if r.recv_async().await.is_ok() {
+                return;
+            }
+            assert!(Instant::now() < until, "no liveliness token of daemon {id}");
+        }
+    }
+
+    async fn publish(&self, samples: &[Sample]) {
+        publish(&self.session, samples).await;
+    }
+
+    fn warnings_of(&self, machine: &str) -> Vec<Value> {
+        self.warnings
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|v| v["machine"] == machine)
+            .cloned()
+            .collect()
+    }
+}
+
+/// Puts every sample on its key, reliable and blocking (nothing dropped).
+async fn publish(session: &zenoh::Session, samples: &[Sample]) {
+    for s in samples {
+        session
+            .put(sample_key("spiral", s), encode(s, Encoding::Json))
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+}
+
+fn counter(v: &Value, name: &str) -> u64 {
+    v["counters"][name].as_u64().unwrap_or(u64::MAX)
+}
+
+/// Samples by time, machine after machine within a stamp.
+fn interleave(mut all: Vec<Sample>) -> Vec<Sample> {
+    all.sort_by_key(|s| s.stamp_ns());
+    all
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn disjoint_partitions_each_receive_only_their_own_machines() {
+    let dir = tempfile::tempdir().unwrap();
+    let (router, ep) = start_router();
+    // d1: no partition, accept_unconfigured = false: one declaration per machine.
+    // d2: an explicit partition of its one machine.
+    // d3: a partition with a pattern; accept_unconfigured = true learns tg5 inside it,
+    //     never tg6 outside it.
+    let cfgs = [
+        (
+            "d1",
+            write_config(
+                &dir.path().join("d1.toml"),
+                "daemon_id = \"d1\"\naccept_unconfigured = false",
+                &[("tg1", true), ("tg2", false)],
+            ),
+            vec!["tg1", "tg2"],
+            vec!["tg1".to_string(), "tg2".to_string()],
+        ),
+        (
+            "d2",
+            write_config(
+                &dir.path().join("d2.toml"),
+                "daemon_id = \"d2\"\naccept_unconfigured = false\npartition = [\"tg3\"]",
+                &[("tg3", false)],
+            ),
+            vec!["tg3"],
+            vec!["tg3".to_string()],
+        ),
+        (
+            "d3",
+            write_config(
+                &dir.path().join("d3.toml"),
+                "daemon_id = \"d3\"\naccept_unconfigured = true\npartition = [\"tg4\", \"tg5$*\"]",
+                &[("tg4", false)],
+            ),
+            vec!["tg4", "tg5a"],
+            vec!["tg4".to_string(), "tg5$*".to_string()],
+        ),
+    ];
+    let mut daemons = Vec::new();
+    for (id, cfg, _, _) in &cfgs {
+        daemons.push(start_daemon(
+            cfg,
+            &dir.path().join(format!("state-{id}")),
+            &ep,
+        ));
+    }
+    let site = Site::connect(&ep).await;
+    for (id, _, _, scope) in &cfgs {
+        site.wait_daemon(id).await;
+        let v = site.wait_info(id, "its info", |_| true).await;
+        assert_eq!(v["partition"], serde_json::json!(scope), "{id}: {v}");
+        assert_eq!(v["daemon_id"], *id);
+        assert_eq!(v["leadership"]["role"], "single");
+    }
+    // Distinct lengths per machine so that a count says whose samples arrived.
+    let machines = ["tg1", "tg2", "tg3", "tg4", "tg5a", "tg6"];
+    let mut by_machine = BTreeMap::new();
+    for (k, m) in machines.iter().enumerate() {
+        by_machine.insert(*m, spiral(m, 3 * 3600 + 600 * k as i64, 10));
+    }
+    let all = interleave(by_machine.values().flatten().cloned().collect());
+    site.publish(&all).await;
+
+    for (id, cfg, owned, _) in &cfgs {
+        let expected: u64 = owned.iter().map(|m| by_machine[m].len() as u64).sum();
+        let v = site
+            .wait_info(id, "every sample of its partition", |v| {
+                counter(v, "samples_in") >= expected
+            })
+            .await;
+        // FIFO per link: the daemon's last own sample came after anything else the
+        // router would have sent it, so these counts are final.
+        assert_eq!(counter(&v, "samples_in"), expected, "{id}: {v}");
+        assert_eq!(
+            counter(&v, "payloads_in"),
+            expected,
+            "{id}: cross traffic: {v}"
+        );
+        assert_eq!(counter(&v, "payloads_rejected"), 0, "{id}: {v}");
+        // Events per machine: those of the Monitor over that machine's samples.
+        for m in owned {
+            let want = monitor_events(cfg, &by_machine[m]);
+            let until = Instant::now() + Duration::from_secs(30);
+            while site.warnings_of(m).len() < want.len() {
+                assert!(Instant::now() < until, "{id}/{m}: events missing");
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
+            assert_eq!(
+                site.warnings_of(m),
+                want,
+                "{id}/{m}: events differ from the Monitor's"
+            );
+        }
+    }
+    assert!(site.warnings_of("tg6").is_empty(), "nobody watches tg6");
+    // The status shows the partition and who answers.
+    let r = site
+        .session
+        .get("spiral/tg3/status")
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    let st: Value = serde_json::from_slice(
+        &r.recv_async()
+            .await
+            .unwrap()
+            .result()
+            .unwrap()
+            .payload()
+            .to_bytes(),
+    )
+    .unwrap();
+    assert_eq!(st["daemon_id"], "d2");
+    assert_eq!(st["partition"], serde_json::json!(["tg3"]));
+
+    // A reload re-declares: d2's partition grows by tg6; tg6 samples now reach it.
+    let (_, d2cfg, _, _) = &cfgs[1];
+    write_config(
+        d2cfg,
+        "daemon_id = \"d2\"\naccept_unconfigured = false\npartition = [\"tg3\", \"tg6\"]",
+        &[("tg3", false)],
+    );
+    daemons[1].signal("HUP");
+    daemons[1].wait_log("configuration reloaded", Duration::from_secs(30));
+    site.wait_info("d2", "the new partition", |v| {
+        v["partition"] == serde_json::json!(["tg3", "tg6"])
+    })
+    .await;
+    let before = counter(&site.info("d2").await.unwrap(), "payloads_in");
+    let mut k = 0i64;
+    let until = Instant::now() + Duration::from_secs(30);
+    loop {
+        let s = Sample::Vector(Vector1X {
+            stamp_ns: T0 + (5 * 3600 + k) * 1_000_000_000,
+            machine: "tg6".into(),
+            probe: "B8X".into(),
+            speed_rpm: 3000.0,
+            amplitude_um_pp: 40.0,
+            phase_lag_deg: 10.0,
+        });
+        site.publish(&[s]).await;
+        if counter(&site.info("d2").await.unwrap(), "payloads_in") > before {
+            break;
+        }
+        assert!(
+            Instant::now() < until,
+            "tg6 never reached d2 after the reload"
+        );
+        k += 1;
+    }
+    let d3 = site.info("d3").await.unwrap();
+    assert_eq!(
+        counter(&d3, "payloads_in"),
+        (by_machine["tg4"].len() + by_machine["tg5a"].len()) as u64,
+        "d3 got tg6 traffic"
+    );
+    drop(site);
+    for d in daemons {
+        assert_eq!(d.stop(), Some(0));
+    }
+    drop(router);
+}
+
+/// The events of the `replay` command on `trace` with `cfg`.
+fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
+    let out = dir.join("replay.jsonl");
+    let st = Command::new(BIN)
+        .args(["replay", "--no-progress", "--config"])
+        .arg(cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg(trace)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Whether the snapshot in `state` covers `n` accepted samples of tg1.
+fn snapshot_covers(cfg: &Path, state: &Path, n: u64) -> bool {
+    let dcfg = DaemonConfig::load(cfg, &Overrides::default()).unwrap();
+    let Ok(Some(snap)) = spiralwatch::daemon::state::load(state) else {
+        return false;
+    };
+    let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
+    Monitor::restore(dcfg.monitor.clone(), preds, snap)
+        .ok()
+        .and_then(|m| m.counters().machines.get("tg1").map(|c| c.accepted == n))
+        .unwrap_or(false)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losing_an_alarm() {
+    let dir = tempfile::tempdir().unwrap();
+    let (router, ep) = start_router();
+    let ids = ["a", "b"];
+    let cfg_of = |id: &str| {
+        write_config(
+            &dir.path().join(format!("{id}.toml")),
+            &format!(
+                "daemon_id = \"{id}\"\nrole = \"active-standby\"\naccept_unconfigured = false"
+            ),
+            &[("tg1", true)],
+        )
+    };
+    let cfgs: BTreeMap<&str, PathBuf> = ids.iter().map(|id| (*id, cfg_of(id))).collect();
+    let state_of = |id: &str| dir.path().join(format!("state-{id}"));
+
+    // The whole trace and what an uninterrupted `replay` makes of it.
+    let samples = spiral("tg1", 4 * 3600, 10);
+    let trace = dir.path().join("spiral.mcap");
+    let mut w = TraceWriter::create(&trace, Encoding::Json).unwrap();
+    for s in &samples {
+        w.write(s).unwrap();
+    }
+    w.finish().unwrap();
+    let expected = replay_command_events(&cfgs["a"], &trace, dir.path());
+    let stamp_of = |level: &str| {
+        expected
+            .iter()
+            .find(|e| e["level"] == level)
+            .unwrap_or_else(|| panic!("the spiral must raise {level}: {expected:?}"))["stamp_ns"]
+            .as_i64()
+            .unwrap()
+    };
+    // Kill the leader right after the samples that raise the warning and the alarm
+    // (their events may still be in flight), then once more later in the spiral.
+    let after = |stamp: i64| samples.iter().position(|s| s.stamp_ns() > stamp).unwrap();
+    let kills = [
+        after(stamp_of("warning")),
+        after(stamp_of("alarm")),
+        samples.len() * 3 / 4,
+    ];
+    assert!(
+        kills[0] + 100 < kills[1] && kills[1] + 100 < kills[2] && kills[2] + 100 < samples.len()
+    );
+    let bounds = [
+        0,
+        kills[0] + 100,
+        kills[1] + 100,
+        kills[2] + 100,
+        samples.len(),
+    ];
+
+    let site = Site::connect(&ep).await;
+    let mut procs: BTreeMap<&str, Proc> = BTreeMap::new();
+    procs.insert("a", start_daemon(&cfgs["a"], &state_of("a"), &ep));
+    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+        .await;
+    procs.insert("b", start_daemon(&cfgs["b"], &state_of("b"), &ep));
+    site.wait_info("b", "standby under a", |v| {
+        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
+    })
+    .await;
+
+    // Samples each process has ingested since it started (counters restart with it).
+    let mut since_start: BTreeMap<&str, u64> = ids.iter().map(|id| (*id, 0)).collect();
+    let mut leader = "a";
+    let segments: Vec<&[Sample]> = bounds.windows(2).map(|b| &samples[b[0]..b[1]]).collect();
+    let mut fed = 0u64;
+    for (round, seg) in segments.iter().enumerate() {
+        let standby = if leader == "a" { "b" } else { "a" };
+        let seg_n = seg.len() as u64;
+        let kill = round < 3;
+        // Publish the segment from another task: up to `hold` (a little before the
+        // kill point), then the rest once told to.
+        let at = if kill {
+            kills[round] - bounds[round]
+        } else {
+            seg.len()
+        };
+        let hold = if kill { at - 10 } else { seg.len() };
+        let session = site.session.clone();
+        let seg_vec = seg.to_vec();
+        let (go_tx, go_rx) = tokio::sync::oneshot::channel::<()>();
+        let feeder = tokio::spawn(async move {
+            let (first, rest) = seg_vec.split_at(hold);
+            publish(&session, first).await;
+            let _ = go_rx.await;
+            publish(&session, rest).await;
+        });
+        if kill {
+            // Freeze the leader just before the samples that raise an event: the
+            // standby computes the event, holds it (the leader never publishes it),
+            // and the SIGKILL then lands in the middle of the spiral.
+            for (id, what) in [(leader, "the hold point"), (standby, "the hold point")] {
+                let base = since_start[id];
+                site.wait_info(id, what, |v| counter(v, "samples_in") >= base + hold as u64)
+                    .await;
+            }
+            let took = site.wait_info(standby, "its info", |_| true).await;
+            let takeovers = took["leadership"]["takeovers"].as_u64().unwrap();
+            procs[leader].signal("STOP");
+            let _ = go_tx.send(());
+            let event_round = round < 2;
+            if event_round {
+                site.wait_info(standby, "a pending event", |v| {
+                    v["leadership"]["pending_events"].as_u64() >= Some(1)
+                })
+                .await;
+            }
+            procs.remove(leader).unwrap().kill9();
+            // The standby takes over (the router drops the dead link's tokens at once).
+            site.wait_info(standby, "the takeover", |v| {
+                v["leadership"]["role"] == "leader"
+                    && v["leadership"]["takeovers"].as_u64() == Some(takeovers + 1)
+            })
+            .await;
+            procs[standby].wait_log("takeover:", Duration::from_secs(10));
+            let line = procs[standby]
+                .log()
+                .lines()
+                .rfind(|l| l.contains("takeover:"))
+                .unwrap()
+                .to_string();
+            eprintln!("round {round}: {line}");
+            if event_round {
+                assert!(
+                    !line.contains("; 0 pending event(s) published"),
+                    "the held event was not published on takeover: {line}"
+                );
+            }
+        } else {
+            let _ = go_tx.send(());
+        }
+        feeder.await.unwrap();
+        fed += seg_n;
+        for (id, n) in since_start.iter_mut() {
+            if procs.contains_key(id) {
+                *n += seg_n;
+            }
+        }
+        let survivor = if kill { standby } else { leader };
+        let want = since_start[survivor];
+        site.wait_info(survivor, "the whole segment", |v| {
+            counter(v, "samples_in") == want
+        })
+        .await;
+        if !kill {
+            let other = standby;
+            let want = since_start[other];
+            site.wait_info(other, "the whole segment", |v| {
+                counter(v, "samples_in") == want
+            })
+            .await;
+            continue;
+        }
+        // The killed member comes back as the new standby, seeded with the survivor's
+        // state (its own missed half a segment): a returning member does not preempt.
+        let killed = leader;
+        wait_for("the survivor's snapshot", Duration::from_secs(20), || {
+            snapshot_covers(&cfgs[survivor], &state_of(survivor), fed).then_some(())
+        });
+        std::fs::copy(
+            state_of(survivor).join(spiralwatch::daemon::state::STATE_FILE),
+            state_of(killed).join(spiralwatch::daemon::state::STATE_FILE),
+        )
+        .unwrap();
+        procs.insert(killed, start_daemon(&cfgs[killed], &state_of(killed), &ep));
+        assert!(procs[killed].log().contains("state restored"));
+        site.wait_info(killed, "standby under the survivor", |v| {
+            v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == survivor
+        })
+        .await;
+        since_start.insert(killed, 0);
+        leader = survivor;
+    }
+    assert_eq!(fed, samples.len() as u64);
+
+    // Every event of the uninterrupted run, once, in order.
+    let strip = |v: &Value| {
+        let mut v = v.clone();
+        let o = v.as_object_mut().unwrap();
+        assert!(o.remove("event_id").is_some(), "no event_id: {v}");
+        assert!(o.remove("published_by").is_some());
+        v
+    };
+    let until = Instant::now() + Duration::from_secs(30);
+    while site.warnings.lock().unwrap().len() < expected.len() {
+        assert!(
+            Instant::now() < until,
+            "{} of {} events received",
+            site.warnings.lock().unwrap().len(),
+            expected.len()
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let got: Vec<Value> = site.warnings.lock().unwrap().clone();
+    let ids_seen: HashSet<&str> = got.iter().filter_map(|v| v["event_id"].as_str()).collect();
+    assert_eq!(ids_seen.len(), got.len(), "an event was published twice");
+    let publishers: HashSet<&str> = got
+        .iter()
+        .filter_map(|v| v["published_by"].as_str())
+        .collect();
+    assert_eq!(
+        publishers.len(),
+        2,
+        "both members led at some point: {publishers:?}"
+    );
+    let stripped: Vec<Value> = got.iter().map(strip).collect();
+    assert_eq!(
+        stripped.len(),
+        expected.len(),
+        "events: {:?}",
+        stripped
+            .iter()
+            .map(|e| format!("{}:{}", e["kind"], e["level"]))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(stripped, expected, "the fleet's events differ from replay");
+    // Only the leader answers the status queryable.
+    let r = site
+        .session
+        .get("spiral/tg1/status")
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    let mut answers = Vec::new();
+    while let Ok(reply) = r.recv_async().await {
+        if let Ok(s) = reply.result() {
+            answers.push(serde_json::from_slice::<Value>(&s.payload().to_bytes()).unwrap());
+        }
+    }
+    assert_eq!(answers.len(), 1, "{answers:?}");
+    assert_eq!(answers[0]["daemon_id"], leader);
+    assert_eq!(answers[0]["leadership"]["role"], "leader");
+    drop(site);
+    for (_, p) in procs {
+        assert_eq!(p.stop(), Some(0));
+    }
+    drop(router);
+}
