@@ -52,10 +52,13 @@ pub fn run(args: RunArgs) -> CliResult {
     daemon::check::validate(&cfg).map_err(CliError::input)?;
     if args.check {
         println!(
-            "{}: valid; machines {:?}; accept_unconfigured = {}",
+            "{}: valid; machines {:?}; accept_unconfigured = {}; daemon_id {}; role {}; input scope {:?}",
             cfg.origin,
             cfg.machine_ids(),
-            cfg.monitor.accept_unconfigured
+            cfg.monitor.accept_unconfigured,
+            cfg.fleet.daemon_id,
+            cfg.fleet.role.as_str(),
+            daemon::fleet::input_scope(&cfg)
         );
         return Ok(());
     }
