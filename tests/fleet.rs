@@ -776,3 +776,54 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     }
     drop(router);
 }
+
+/// A leader that stops answering without closing its link (SIGSTOP: what a network cut
+/// looks like to the router) loses the lead once the router's lease on it expires (the
+/// member sets it below `takeover_s`); when it comes back it sees the later claim and
+/// steps down instead of taking the lead back.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_frozen_leader_is_replaced_after_its_lease_and_yields_when_it_returns() {
+    let dir = tempfile::tempdir().unwrap();
+    let (router, ep) = start_router();
+    let cfg_of = |id: &str| {
+        write_config(
+            &dir.path().join(format!("{id}.toml")),
+            &format!(
+                "daemon_id = \"{id}\"\nrole = \"active-standby\"\ntakeover_s = 2\naccept_unconfigured = false"
+            ),
+            &[("tg1", false)],
+        )
+    };
+    let state_of = |id: &str| dir.path().join(format!("state-{id}"));
+    let site = Site::connect(&ep).await;
+    let a = start_daemon(&cfg_of("a"), &state_of("a"), &ep);
+    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+        .await;
+    let b = start_daemon(&cfg_of("b"), &state_of("b"), &ep);
+    site.wait_info("b", "standby under a", |v| {
+        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
+    })
+    .await;
+    a.signal("STOP");
+    site.wait_info("b", "the takeover after a's lease", |v| {
+        v["leadership"]["role"] == "leader" && v["leadership"]["takeovers"] == 1
+    })
+    .await;
+    b.wait_log(
+        "takeover: b now leads the group (a is gone)",
+        Duration::from_secs(10),
+    );
+    a.signal("CONT");
+    // a reconnects, sees b's later claim and steps down; b keeps the lead.
+    site.wait_info("a", "a back as standby under b", |v| {
+        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "b"
+    })
+    .await;
+    a.wait_log("stepping down: b leads the group", Duration::from_secs(10));
+    let vb = site.info("b").await.unwrap();
+    assert_eq!(vb["leadership"]["role"], "leader", "{vb}");
+    drop(site);
+    assert_eq!(a.stop(), Some(0));
+    assert_eq!(b.stop(), Some(0));
+    drop(router);
+}

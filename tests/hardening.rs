@@ -685,7 +685,13 @@ fn peak_rss_kib(pid: u32) -> u64 {
 #[tokio::test(flavor = "multi_thread")]
 async fn a_hostile_peer_cannot_exhaust_the_daemon() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    // Every machine's keys (partition "*"), so the traffic for unknown machines
+    // reaches the daemon and is counted (without it only tg1's keys are subscribed).
+    let cfg = write(
+        dir.path(),
+        "c.toml",
+        &config_text("partition = [\"*\"]", ""),
+    );
     let port = free_port();
     let mut d = Daemon::start_sh(
         &cfg,
@@ -1207,7 +1213,13 @@ fn replay_counts_every_loss_by_reason() {
 #[tokio::test(flavor = "multi_thread")]
 async fn the_daemon_counts_every_loss_by_reason() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = write(dir.path(), "c.toml", &config_text("", ""));
+    // Every machine's keys (partition "*"), so the traffic for unknown machines
+    // reaches the daemon and is counted (without it only tg1's keys are subscribed).
+    let cfg = write(
+        dir.path(),
+        "c.toml",
+        &config_text("partition = [\"*\"]", ""),
+    );
     let port = free_port();
     let d = Daemon::start(&cfg, port, &dir.path().join("state"));
     let c = Client::connect(port).await;

@@ -4,15 +4,18 @@
 //!
 //! Leadership (role `active-standby`): every member of a group holds a liveliness token
 //! `<prefix>/@group/<group>/member/<daemon_id>`; the leader also holds
-//! `<prefix>/@group/<group>/leader/<daemon_id>`. When no leader token is live, the
-//! member with the lowest id among the live members claims the lead (no election
-//! protocol: every member computes the same answer from the same tokens). A leader
-//! keeps the lead while it lives: a returning member with a lower id does not take it
-//! back (its Monitor may be behind, and every change of leader is a moment in which an
-//! event can be published twice), so the hand-back happens only when the leader stops.
-//! If two leaders see each other (a healed network split), the higher id steps down.
+//! `<prefix>/@group/<group>/leader/<daemon_id>/<since_ns>` (when it claimed the lead).
+//! When no leader token is live, the member with the lowest id among the live members
+//! claims the lead (no election protocol: every member computes the same answer from
+//! the same tokens). A leader keeps the lead while it lives: a returning member with a
+//! lower id does not take it back (its Monitor may be behind, and every change of
+//! leader is a moment in which an event can be published twice), so the hand-back
+//! happens only when the leader stops. If two leaders see each other (a healed network
+//! split, a frozen leader that comes back), the later claim keeps the lead and the
+//! other steps down: the later one took over because the other was gone, so it is the
+//! one that kept ingesting (equal claims: the lower id keeps it).
 
-use std::collections::{BTreeSet, HashSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashSet, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -203,7 +206,8 @@ pub enum Change {
 pub struct Leadership {
     me: String,
     members: BTreeSet<String>,
-    leaders: BTreeSet<String>,
+    /// Other live leader tokens: id -> when it claimed, ns.
+    leaders: BTreeMap<String, StampNs>,
     leading: bool,
     /// The initial view of the group has been read (before it, nobody is claimed).
     ready: bool,
@@ -220,8 +224,8 @@ pub struct Leadership {
 pub enum Token {
     /// `<prefix>/@group/<g>/member/<id>`.
     Member(String),
-    /// `<prefix>/@group/<g>/leader/<id>`.
-    Leader(String),
+    /// `<prefix>/@group/<g>/leader/<id>/<since_ns>`.
+    Leader(String, StampNs),
 }
 
 /// The group's token key prefix: `<prefix>/@group/<group>`.
@@ -233,12 +237,15 @@ pub fn group_key(prefix: &str, group: &str) -> String {
 pub fn parse_token(base: &str, key: &str) -> Option<Token> {
     let rest = key.strip_prefix(base)?.strip_prefix('/')?;
     let (what, id) = rest.split_once('/')?;
-    if id.is_empty() || id.contains('/') {
-        return None;
-    }
     match what {
-        "member" => Some(Token::Member(id.to_string())),
-        "leader" => Some(Token::Leader(id.to_string())),
+        "member" if !id.is_empty() && !id.contains('/') => Some(Token::Member(id.to_string())),
+        "leader" => {
+            let (id, since) = id.split_once('/')?;
+            if id.is_empty() || since.contains('/') {
+                return None;
+            }
+            Some(Token::Leader(id.to_string(), since.parse().ok()?))
+        }
         _ => None,
     }
 }
@@ -249,7 +256,7 @@ impl Leadership {
         Leadership {
             me: me.to_string(),
             members: BTreeSet::new(),
-            leaders: BTreeSet::new(),
+            leaders: BTreeMap::new(),
             leading: false,
             ready: false,
             last_other: None,
@@ -263,31 +270,50 @@ impl Leadership {
         self.leading
     }
 
-    /// The leader: this daemon, or the lowest live leader token; None while vacant.
+    /// The other leader that wins among the live leader tokens: the latest claim, the
+    /// lower id on equal claims.
+    fn other_leader(&self) -> Option<(&String, StampNs)> {
+        self.leaders
+            .iter()
+            .map(|(id, since)| (id, *since))
+            .max_by(|a, b| a.1.cmp(&b.1).then_with(|| b.0.cmp(a.0)))
+    }
+
+    /// The leader: this daemon, or the winning live leader token; None while vacant.
     pub fn leader(&self) -> Option<String> {
         if self.leading {
             Some(self.me.clone())
         } else {
-            self.leaders.first().cloned()
+            self.other_leader().map(|(id, _)| id.clone())
         }
+    }
+
+    /// The leader token key of this daemon's claim, under the group key `base`.
+    pub fn claim_key(&self, base: &str) -> String {
+        format!("{base}/leader/{}/{}", self.me, self.since_ns.unwrap_or(0))
     }
 
     /// A token appeared (`alive`) or went away. Tokens of this daemon itself are
     /// ignored (it knows its own state).
     pub fn token(&mut self, t: Token, alive: bool) {
-        let (set, id) = match t {
-            Token::Member(id) => (&mut self.members, id),
-            Token::Leader(id) => (&mut self.leaders, id),
-        };
-        if id == self.me {
-            return;
+        match t {
+            Token::Member(id) if id != self.me => {
+                if alive {
+                    self.members.insert(id);
+                } else {
+                    self.members.remove(&id);
+                }
+            }
+            Token::Leader(id, since) if id != self.me => {
+                if alive {
+                    self.leaders.insert(id, since);
+                } else if self.leaders.get(&id) == Some(&since) {
+                    self.leaders.remove(&id);
+                }
+            }
+            _ => {}
         }
-        if alive {
-            set.insert(id);
-        } else {
-            set.remove(&id);
-        }
-        if let Some(l) = self.leaders.first() {
+        if let Some((l, _)) = self.other_leader() {
             self.last_other = Some(l.clone());
         }
     }
@@ -303,12 +329,14 @@ impl Leadership {
             return Change::None;
         }
         if self.leading {
-            if let Some(l) = self.leaders.first()
-                && *l < self.me
+            let mine = self.since_ns.unwrap_or(0);
+            if let Some((l, since)) = self.other_leader()
+                && (since > mine || (since == mine && *l < self.me))
             {
+                let to = l.clone();
                 self.leading = false;
                 self.since_ns = Some(now_ns);
-                return Change::SteppedDown { to: l.clone() };
+                return Change::SteppedDown { to };
             }
             return Change::None;
         }
@@ -406,11 +434,11 @@ mod tests {
         let mut b = ready("b");
         b.token(Token::Member("a".into()), true);
         assert_eq!(b.decide(1), Change::None, "a is lower: a claims");
-        b.token(Token::Leader("a".into()), true);
+        b.token(Token::Leader("a".into(), 1), true);
         assert_eq!(b.decide(2), Change::None);
         assert_eq!(b.leader().as_deref(), Some("a"));
         // a dies: both its tokens go.
-        b.token(Token::Leader("a".into()), false);
+        b.token(Token::Leader("a".into(), 1), false);
         b.token(Token::Member("a".into()), false);
         assert_eq!(
             b.decide(3),
@@ -419,23 +447,42 @@ mod tests {
             }
         );
         assert_eq!(b.takeovers, 1);
+        assert_eq!(b.claim_key("g"), "g/leader/b/3");
         // a comes back: it is lower, but b keeps the lead (no preemption).
         b.token(Token::Member("a".into()), true);
         assert_eq!(b.decide(4), Change::None);
         assert!(b.leading());
         let mut a = ready("a");
         a.token(Token::Member("b".into()), true);
-        a.token(Token::Leader("b".into()), true);
+        a.token(Token::Leader("b".into(), 3), true);
         assert_eq!(a.decide(5), Change::None);
         assert!(!a.leading());
-        // Split brain healed: two leaders see each other, the higher id yields.
-        let mut a2 = ready("a");
-        assert_eq!(a2.decide(6), Change::BecameLeader { previous: None });
-        assert_eq!(a2.takeovers, 0, "a first claim is not a takeover");
-        a2.token(Token::Leader("b".into()), true);
-        assert_eq!(a2.decide(7), Change::None, "a is lower: it keeps the lead");
-        b.token(Token::Leader("a".into()), true);
-        assert_eq!(b.decide(8), Change::SteppedDown { to: "a".into() });
+        assert_eq!(a.leader().as_deref(), Some("b"));
+    }
+
+    #[test]
+    fn of_two_leaders_the_later_claim_keeps_the_lead() {
+        // a led since 1, froze; b took over at 5; a comes back and sees b's claim.
+        let mut a = ready("a");
+        assert_eq!(a.decide(1), Change::BecameLeader { previous: None });
+        assert_eq!(a.takeovers, 0, "a first claim is not a takeover");
+        a.token(Token::Leader("b".into(), 5), true);
+        assert_eq!(a.decide(6), Change::SteppedDown { to: "b".into() });
+        let mut b = ready("b");
+        assert!(matches!(b.decide(5), Change::BecameLeader { .. }));
+        b.token(Token::Leader("a".into(), 1), true);
+        assert_eq!(b.decide(6), Change::None, "b's claim is later: it keeps it");
+        // Equal claims: the lower id keeps the lead.
+        let mut c = ready("c");
+        assert!(matches!(c.decide(7), Change::BecameLeader { .. }));
+        c.token(Token::Leader("b".into(), 7), true);
+        assert_eq!(c.decide(8), Change::SteppedDown { to: "b".into() });
+        // A stale removal (an older claim of the same id) keeps the newer one.
+        let mut d = ready("d");
+        d.token(Token::Member("a".into()), true);
+        d.token(Token::Leader("a".into(), 9), true);
+        d.token(Token::Leader("a".into(), 2), false);
+        assert_eq!(d.leader().as_deref(), Some("a"));
     }
 
     #[test]
@@ -454,9 +501,10 @@ mod tests {
             Some(Token::Member("a".into()))
         );
         assert_eq!(
-            parse_token(&base, "spiral/@group/g1/leader/b"),
-            Some(Token::Leader("b".into()))
+            parse_token(&base, "spiral/@group/g1/leader/b/17"),
+            Some(Token::Leader("b".into(), 17))
         );
+        assert_eq!(parse_token(&base, "spiral/@group/g1/leader/b"), None);
         assert_eq!(parse_token(&base, "spiral/@group/g1/other/b"), None);
         assert_eq!(parse_token(&base, "spiral/@group/g2/member/b"), None);
     }

@@ -962,7 +962,7 @@ impl Sink {
         match g.lead.decide(wall_ns()) {
             Change::None => {}
             Change::BecameLeader { previous } => {
-                let key = format!("{}/leader/{me}", g.base);
+                let key = g.lead.claim_key(&g.base);
                 match self.session.liveliness().declare_token(&key).await {
                     Ok(t) => g.leader_token = Some(t),
                     Err(e) => warn!("cannot declare the leader token {key}: {e}"),
@@ -989,7 +989,7 @@ impl Sink {
                 if let Some(t) = g.leader_token.take() {
                     let _ = t.undeclare().await;
                 }
-                warn!(group = %g.base, leader = %to, "stepping down: {to} leads the group (a lower id); {me} is standby");
+                warn!(group = %g.base, leader = %to, "stepping down: {to} leads the group (its claim is later); {me} is standby");
             }
         }
         self.fleet.set_leadership(&g.lead, g.pending.len());
