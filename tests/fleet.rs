@@ -770,6 +770,32 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     assert_eq!(answers.len(), 1, "{answers:?}");
     assert_eq!(answers[0]["daemon_id"], leader);
     assert_eq!(answers[0]["leadership"]["role"], "leader");
+    // The spiral ended in a latched alarm: an acknowledgement reaches both members.
+    assert_eq!(answers[0]["level"], "alarm");
+    let said = Command::new(BIN)
+        .args(["ack", "tg1", "--by", "test operator", "--connect", &ep])
+        .output()
+        .unwrap();
+    assert!(
+        said.status.success(),
+        "{}",
+        String::from_utf8_lossy(&said.stderr)
+    );
+    let standby = if leader == "a" { "b" } else { "a" };
+    let dcfg = DaemonConfig::load(&cfgs[standby], &Overrides::default()).unwrap();
+    wait_for(
+        "the standby's state to show the acknowledgement",
+        Duration::from_secs(20),
+        || {
+            let snap = spiralwatch::daemon::state::load(&state_of(standby)).ok()??;
+            let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
+            let m = Monitor::restore(dcfg.monitor.clone(), preds, snap).ok()?;
+            m.statuses()
+                .iter()
+                .any(|st| st.machine == "tg1" && st.acknowledged)
+                .then_some(())
+        },
+    );
     drop(site);
     for (_, p) in procs {
         assert_eq!(p.stop(), Some(0));
