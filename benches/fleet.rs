@@ -86,7 +86,7 @@ fn config(
 /// In-process daemons and their stop signal.
 struct Daemons {
     stop: tokio::sync::watch::Sender<bool>,
-    tasks: Vec<tokio::task::JoinHandle<Result<(), String>>>,
+    tasks: Vec<tokio::task::JoinHandle<Result<(), spiralwatch::daemon::error::DaemonError>>>,
 }
 
 impl Daemons {

@@ -3,6 +3,7 @@
 //! Its config file is read in [`crate::config`] (`replay` reads it too).
 //!
 //! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
+//! - [`error`]: why the daemon could not start ([`DaemonError`]).
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
@@ -18,6 +19,7 @@
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
 pub mod check;
+pub mod error;
 pub mod fleet;
 pub mod limits;
 pub mod logging;
@@ -29,4 +31,5 @@ pub mod transport;
 pub mod zenoh;
 
 pub use crate::config::{DaemonConfig, Overrides};
+pub use error::DaemonError;
 pub use shell::{ServeOptions, serve};
