@@ -9,6 +9,8 @@
 //!   decoding + key checks.
 //! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
 //!   liveliness, acks).
+//! - [`fleet`]: partitions (input scope), the daemon's fleet view, hot-standby
+//!   leadership and the events a standby holds.
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
@@ -18,6 +20,7 @@
 
 pub mod check;
 pub mod error;
+pub mod fleet;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
