@@ -24,6 +24,8 @@ use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
+use super::error::DaemonError;
+use super::fleet::{FleetView, input_scope};
 use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::{RecordItem, Recorder};
 use super::state::{DirStore, StateStore, StateWriter};
@@ -33,7 +35,7 @@ use super::transport::{
 };
 use super::zenoh::ZenohTransport;
 use super::{check, logging, state, systemd};
-use crate::config::{DaemonConfig, Overrides, load_predictors};
+use crate::config::{DaemonConfig, FleetSettings, Overrides, load_predictors};
 use crate::io::payload::MessageKind;
 use crate::monitor::event::{Event, Level};
 use crate::monitor::{Monitor, RejectReason};
@@ -93,6 +95,8 @@ struct Core {
     live: BTreeMap<String, LiveLog>,
     /// The Monitor's learnt-probe count when the inputs were last announced.
     learnt_probes: u64,
+    /// Partition, id, role and leadership (shown in every status).
+    fleet: Arc<FleetView>,
 }
 
 /// Level changes and events kept per machine for the live report (bounded).
@@ -445,6 +449,7 @@ impl Core {
                         o.insert("counters".into(), serde_json::to_value(c).ok()?);
                     }
                     o.insert("daemon".into(), daemon.clone());
+                    o.extend(self.fleet.status_fields());
                 }
                 Some(StatusReport { machine, json })
             })
@@ -571,6 +576,23 @@ impl Core {
                 path.display()
             );
         }
+        // The partition is re-declared at once; who the daemon is stays until restart.
+        let scope = input_scope(&new);
+        if scope != self.fleet.scope() {
+            info!(partition = ?scope, "input scope changed: re-declaring the subscriptions");
+            self.fleet.set_scope(scope.clone());
+            let _ = self.out.send(Outbound::Scope(Arc::new(scope)));
+        }
+        let fleet = FleetSettings {
+            partition: new.fleet.partition.clone(),
+            ..self.cfg.fleet.clone()
+        };
+        if fleet != new.fleet {
+            warn!(
+                "daemon_id, role, group or takeover_s changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
         let (zenoh, recorder, state_dir) = (
             self.cfg.zenoh.clone(),
             self.cfg.recorder.clone(),
@@ -579,6 +601,7 @@ impl Core {
         let (max_payload_bytes, output_queue) = (self.cfg.max_payload_bytes, self.cfg.output_queue);
         self.cfg = DaemonConfig {
             zenoh,
+            fleet,
             recorder,
             state_dir,
             max_payload_bytes,
@@ -665,7 +688,7 @@ fn control(shared: &Shared, c: Control) {
 fn start_monitor(
     cfg: &DaemonConfig,
     predictors: check::Predictors,
-) -> Result<(Monitor, serde_json::Value), String> {
+) -> Result<(Monitor, serde_json::Value), DaemonError> {
     let report = |restored: bool, discarded: Option<String>, aside: Option<PathBuf>| {
         serde_json::json!({
             "state_restored": restored,
@@ -701,10 +724,7 @@ fn start_monitor(
                     aside
                 );
                 Ok((
-                    Monitor::new(
-                        cfg.monitor.clone(),
-                        load_predictors(cfg).map_err(|e| e.to_string())?,
-                    ),
+                    Monitor::new(cfg.monitor.clone(), load_predictors(cfg)?),
                     report(false, Some(why), aside),
                 ))
             }
@@ -729,9 +749,9 @@ async fn recv_stop(stop: &mut Option<watch::Receiver<bool>>) {
     }
 }
 
-/// Runs the daemon until stopped; Ok after a clean drain. Err: one sentence (startup
-/// failures: transports, state directory).
-pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> {
+/// Runs the daemon until stopped; Ok after a clean drain. Err: why it could not start
+/// (configuration, state directory, transports, signal handlers).
+pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), DaemonError> {
     let ServeOptions {
         reload_from,
         signals,
@@ -756,10 +776,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     }
     transports.extend(extra_transports);
     if transports.is_empty() {
-        return Err(format!(
-            "{}: no transport is enabled (set [zenoh] enabled = true).",
-            cfg.origin
-        ));
+        return Err(DaemonError::NoTransport {
+            origin: cfg.origin.clone(),
+        });
     }
 
     let recorder = cfg
@@ -772,7 +791,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             .map(|d| Arc::new(DirStore(d)) as Arc<dyn StateStore>)
     });
     let state = store.map(|s| StateWriter::start(s, counters.clone()));
+    let fleet = FleetView::new(&cfg);
     let core = Core {
+        fleet: fleet.clone(),
         monitor,
         state,
         out: out_tx.clone(),
@@ -815,11 +836,12 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
             max_payload_bytes,
             watching: watching.clone(),
             expected_inputs: expected_inputs.clone(),
+            fleet: fleet.clone(),
         };
         let task = t
             .start(ctx)
             .await
-            .map_err(|e| format!("{name} transport: {e}"))?;
+            .map_err(|source| DaemonError::Transport { name, source })?;
         tasks.push(tokio::spawn(task));
     }
     // The shell keeps no sink: `sources_rx` fails once every source has stopped.
@@ -846,11 +868,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
     wd_tick.set_missed_tick_behavior(MissedTickBehavior::Delay);
 
     use tokio::signal::unix::{SignalKind, signal};
-    let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, String> {
+    let mk = |k: SignalKind| -> Result<Option<tokio::signal::unix::Signal>, DaemonError> {
         if signals {
-            signal(k)
-                .map(Some)
-                .map_err(|e| format!("cannot install a signal handler: {e}."))
+            signal(k).map(Some).map_err(DaemonError::Signals)
         } else {
             Ok(None)
         }
@@ -872,7 +892,9 @@ pub async fn serve(cfg: DaemonConfig, opts: ServeOptions) -> Result<(), String> 
         let first = c.statuses();
         systemd::ready(&c.status_line(&first));
         info!(config = %c.cfg.origin, machines = ?c.cfg.machine_ids(),
-            accept_unconfigured = c.cfg.monitor.accept_unconfigured, "spiralwatch daemon ready");
+            accept_unconfigured = c.cfg.monitor.accept_unconfigured,
+            daemon_id = %c.cfg.fleet.daemon_id, role = c.cfg.fleet.role.as_str(),
+            partition = ?c.fleet.scope(), "spiralwatch daemon ready");
     }
 
     loop {
