@@ -478,7 +478,8 @@ fn told(m: &mut MachineState, now: StampNs) {
 /// on/off delay (a latched, unacknowledged alarm is not pending: it stays).
 fn level_pending(m: &MachineState) -> bool {
     let l = &m.levels;
-    l.raw > l.level || (l.raw < l.level && !(l.level == Level::Alarm && !l.acknowledged))
+    let latched = l.level == Level::Alarm && !l.acknowledged;
+    l.raw > l.level || (l.raw < l.level && !latched)
 }
 
 /// A diagnosis update of `m` at `now`, when at watch or above the finding changed
