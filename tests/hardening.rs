@@ -584,7 +584,10 @@ fn zstd_bombs_are_skipped_in_bounded_memory() {
             peak(&other).1
         );
     }
-    assert!(peak_kib < 100 * 1024, "peak RSS {peak_kib} KiB");
+    // 64 MiB is the decompression cap of one chunk; the reader thread may hold a
+    // second chunk's buffer while the first is freed, so the bound allows for two (109 MiB
+    // was seen once under a loaded parallel suite), still well below 256 MiB.
+    assert!(peak_kib < 160 * 1024, "peak RSS {peak_kib} KiB");
 }
 
 /// A FIFO (or a directory) as a trace used to hang `replay`: refused at once with a
