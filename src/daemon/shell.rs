@@ -39,7 +39,7 @@ use crate::config::{DaemonConfig, FleetSettings, Overrides, load_predictors};
 use crate::io::payload::MessageKind;
 use crate::monitor::event::{Event, Level};
 use crate::monitor::{Monitor, RejectReason};
-use crate::report::{FitCurve, ReportData, TrendPoint};
+use crate::report::ReportData;
 use crate::sample::{Sample, StampNs};
 
 /// How a running daemon is controlled besides its transports.
@@ -478,39 +478,15 @@ impl Core {
             .iter()
             .map(|st| {
                 let name = st.machine.as_str();
-                let mut r = ReportData::new();
-                let mut span: Option<(StampNs, StampNs)> = None;
-                for t in self.monitor.trends(name) {
-                    let pts: Vec<TrendPoint> = t
-                        .bins
-                        .iter()
-                        .map(|b| TrendPoint {
-                            stamp_ns: b.stamp_ns,
-                            x: b.x_um_pp,
-                            speed_rpm: t.speed_rpm,
-                        })
-                        .collect();
-                    if let (Some(a), Some(b)) = (pts.first(), pts.last()) {
-                        span = Some(span.map_or((a.stamp_ns, b.stamp_ns), |(x, y)| {
-                            (x.min(a.stamp_ns), y.max(b.stamp_ns))
-                        }));
-                    }
-                    r.set_trend(name, &t.probe, pts);
-                }
-                for f in self.monitor.fits(name) {
-                    r.set_fit(name, &f.probe, FitCurve::from(&f));
-                }
-                let m = r.machines.entry(name.to_string()).or_default();
-                m.span_ns = span;
-                if let Some(log) = self.live.get(name) {
-                    m.levels = log.levels.iter().copied().collect();
-                    m.events = log.events.iter().cloned().collect();
-                    m.event_count = log.event_count;
-                }
-                r.set_limits(name, st.alert_um_pp, st.danger_um_pp);
-                let title = format!(
-                    "spiralwatch live report: {name}, level {}",
-                    st.level.as_str()
+                let log = self.live.get(name);
+                let (r, title) = crate::report::live_data(
+                    &self.monitor,
+                    st,
+                    log.map(|l| l.levels.iter().copied().collect())
+                        .unwrap_or_default(),
+                    log.map(|l| l.events.iter().cloned().collect())
+                        .unwrap_or_default(),
+                    log.map_or(0, |l| l.event_count),
                 );
                 (name.to_string(), r, title)
             })

@@ -66,9 +66,13 @@ pub struct FitConfig {
     pub refit_interval_s: f64,
     /// Data span a segment needs before it is fitted at all, s.
     pub min_fit_s: f64,
-    /// Arc the spiral must have turned through the window before a rotation (period,
-    /// direction) is claimed, degrees.
+    /// Smallest arc the spiral must have turned through the window before a rotation
+    /// (period, direction) is claimed, degrees: a floor against degenerate fits; the
+    /// claim itself rests on `rotation_z`.
     pub min_arc_deg: f64,
+    /// A rotation is claimed as soon as the fit's interval on the rotation rate,
+    /// +- this many standard deviations, excludes zero (1.96: 95 % confidence).
+    pub rotation_z: f64,
     /// Single samples farther than this many robust sigmas from the running median of
     /// their probe are screened out as outliers.
     pub outlier_sigma: f64,
@@ -82,7 +86,8 @@ impl Default for FitConfig {
             bins_per_level: 8,
             refit_interval_s: 60.0,
             min_fit_s: 600.0,
-            min_arc_deg: 90.0,
+            min_arc_deg: 30.0,
+            rotation_z: 1.96,
             outlier_sigma: 6.0,
         }
     }
@@ -104,6 +109,9 @@ pub struct LevelConfig {
     pub deadband_pct: f64,
     /// Alarm when the danger amplitude is projected within this horizon, s.
     pub horizon_s: f64,
+    /// At most one diagnosis update (reason `diagnosis`) per this interval per
+    /// machine, counted from its last spiral event, s.
+    pub diagnosis_interval_s: f64,
 }
 
 impl Default for LevelConfig {
@@ -114,6 +122,7 @@ impl Default for LevelConfig {
             deadband_sigma: 0.5,
             deadband_pct: 5.0,
             horizon_s: 7200.0,
+            diagnosis_interval_s: 600.0,
         }
     }
 }
@@ -205,6 +214,9 @@ pub const ISO_20816_2_SHAFT_ZONES: [(f64, f64, f64, f64); 4] = [
     (3000.0, 90.0, 165.0, 240.0),
     (3600.0, 80.0, 150.0, 220.0),
 ];
+
+/// The highest ISO 20816-2 speed class of [`ISO_20816_2_SHAFT_ZONES`], rpm.
+pub const MAX_ISO_CLASS_RPM: f64 = 3600.0;
 
 /// Default (alert, danger) amplitudes for a speed class, um pp: the nearest ISO
 /// 20816-2 class within 10%, else None.
@@ -496,6 +508,16 @@ impl FitConfig {
                 format!("must be in (0, 720] degrees, got {}", f.min_arc_deg),
             ));
         }
+        if !(f.rotation_z.is_finite() && (1.0..=6.0).contains(&f.rotation_z)) {
+            return Err(err(
+                o,
+                "fit.rotation_z",
+                format!(
+                    "must be in [1, 6] standard deviations, got {}",
+                    f.rotation_z
+                ),
+            ));
+        }
         if !(f.outlier_sigma.is_finite() && f.outlier_sigma >= 3.0) {
             return Err(err(
                 o,
@@ -529,6 +551,7 @@ impl LevelConfig {
             ));
         }
         check_pos(o, "levels.horizon_s", l.horizon_s)?;
+        check_pos(o, "levels.diagnosis_interval_s", l.diagnosis_interval_s)?;
 
         Ok(())
     }

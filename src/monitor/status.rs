@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::evaluate::{ProbeFit, predicted_list};
 use super::event::{Level, Measured, Predicted};
-use super::predict::Identified;
+use super::predict::{Advice, Identified};
 use super::{Monitor, to_ns};
 use crate::sample::StampNs;
 
@@ -83,8 +83,15 @@ pub struct MachineStatus {
     pub model_advisory: bool,
     /// Hot-spot candidate nearest the measured spiral.
     pub best_candidate: Option<String>,
+    /// Eigenvalue distance of every candidate from the measured spiral, in standard
+    /// deviations (the ranking behind `best_candidate`; empty without a finding).
+    #[serde(default)]
+    pub candidate_distance: std::collections::BTreeMap<String, f64>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
+    /// The model's advice for the identified spiral (computed at watch or above).
+    #[serde(default)]
+    pub advice: Option<Advice>,
     /// Alert and danger amplitudes in force, um pp.
     pub alert_um_pp: f64,
     /// Danger amplitude, um pp.
@@ -116,7 +123,9 @@ impl Monitor {
             predicted: predicted_list(m),
             model_advisory: m.model.unstable,
             best_candidate: m.model.best_candidate.clone(),
+            candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
             identified: m.model.identified.clone(),
+            advice: m.model.advice.clone(),
             alert_um_pp: m.config.alert(),
             danger_um_pp: m.config.danger(),
             probes: m

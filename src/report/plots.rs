@@ -89,9 +89,11 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
     for k in 1..=(rings as usize) {
         let rr = k as f64 * step / full * r;
         svg.circle(cx, cy, rr, r##"fill="none" stroke="#ccc""##);
+        // Along the 15 deg direction: clear of the 0 deg spoke label at the top.
+        let (ls, lc) = 15f64.to_radians().sin_cos();
         svg.text(
-            cx + 3.0,
-            cy - rr - 2.0,
+            cx + rr * ls + 2.0,
+            cy - rr * lc - 2.0,
             "start",
             r##"fill="#777" font-size="10""##,
             &format!("{} um pp", tick_label(k as f64 * step, step)),
@@ -178,7 +180,7 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
         let line: Vec<(f64, f64)> = fit.iter().map(|p| at(p.1)).collect();
         svg.polyline(
             &line,
-            r##"class="fitted-spiral" stroke="#d00000" stroke-width="2""##,
+            r##"class="fitted-spiral" stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
         );
         if let Some(c) = f.centre() {
             if c.norm() <= full {
@@ -210,7 +212,7 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
             ly,
             314.0,
             ly,
-            r##"stroke="#d00000" stroke-width="2""##,
+            r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
         );
         svg.text(
             320.0,
@@ -345,12 +347,13 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
                     ya(v),
                     &format!(r#"stroke="{c}" stroke-dasharray="6 4""#),
                 );
+                // At the left end: a growing spiral crosses the line at the right.
                 svg.text(
-                    x0 + pw - 4.0,
+                    x0 + 4.0,
                     ya(v) - 3.0,
-                    "end",
+                    "start",
                     &format!(r#"fill="{c}""#),
-                    name,
+                    &format!("{name} {v} um pp"),
                 );
             }
         }
@@ -387,9 +390,16 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
             .iter()
             .map(|(ts, x)| (ax.x(*ts), ya(x.norm())))
             .collect();
-        svg.polyline(&fa, r##"stroke="#d00000" stroke-width="2""##);
+        // Dashed, so the measurement under it stays visible.
+        svg.polyline(
+            &fa,
+            r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
+        );
         for run in phase_runs(&fit) {
-            svg.polyline(&run, r##"stroke="#d00000" stroke-width="2""##);
+            svg.polyline(
+                &run,
+                r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
+            );
         }
     }
     // Speed, small, under the title.
@@ -406,6 +416,30 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
         );
     }
     svg.finish()
+}
+
+/// The level steps to draw over the report's span: the level in force at the span's
+/// start (the last change at or before it, else normal), then the changes inside the
+/// span. A live history can start in the middle of a level whose change lies before
+/// the oldest bin; that level is drawn from the start of the axis, not before it.
+fn level_steps(m: &MachineReport) -> Vec<(StampNs, Level)> {
+    let Some((start, end)) = m.span_ns else {
+        return vec![(0, m.levels.last().map_or(Level::Normal, |l| l.1))];
+    };
+    let at_start = m
+        .levels
+        .iter()
+        .take_while(|l| l.0 <= start)
+        .last()
+        .map_or(Level::Normal, |l| l.1);
+    let mut steps = vec![(start, at_start)];
+    steps.extend(
+        m.levels
+            .iter()
+            .copied()
+            .filter(|l| l.0 > start && l.0 <= end),
+    );
+    steps
 }
 
 /// The machine's level over time, as a step line across the four level bands.
@@ -439,15 +473,8 @@ pub fn timeline(machine: &str, m: &MachineReport) -> String {
         );
     }
     ax.ticks(&mut svg, top, top + 4.0 * bh, true);
+    let steps = level_steps(m);
     let end = m.span_ns.map_or(0, |s| s.1);
-    let mut steps: Vec<(StampNs, Level)> = Vec::new();
-    if m.levels
-        .first()
-        .is_none_or(|f| Some(f.0) > m.span_ns.map(|s| s.0))
-    {
-        steps.push((m.span_ns.map_or(0, |s| s.0), Level::Normal));
-    }
-    steps.extend(m.levels.iter().copied());
     for (i, (t, l)) in steps.iter().enumerate() {
         let t_next = steps.get(i + 1).map_or(end, |n| n.0).max(*t);
         let (xa, xb) = (ax.x(*t), ax.x(t_next));
@@ -475,6 +502,48 @@ pub fn timeline(machine: &str, m: &MachineReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn timeline_starting_inside_a_level_stays_within_its_axes() {
+        let h = 3_600_000_000_000i64;
+        let m = MachineReport {
+            // Warning since before the history, alarm inside it, a change after it.
+            levels: vec![
+                (0, Level::Watch),
+                (h, Level::Warning),
+                (5 * h, Level::Alarm),
+                (9 * h, Level::Normal),
+            ],
+            span_ns: Some((3 * h, 8 * h)),
+            ..MachineReport::default()
+        };
+        assert_eq!(
+            level_steps(&m),
+            vec![(3 * h, Level::Warning), (5 * h, Level::Alarm)]
+        );
+        let svg = timeline("tg1", &m);
+        // Every x coordinate of a drawn line lies on the axis [90, 730].
+        for part in svg.split("<line ").skip(1) {
+            for key in ["x1=\"", "x2=\""] {
+                let v: f64 = part
+                    .split(key)
+                    .nth(1)
+                    .unwrap()
+                    .split('"')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                assert!((90.0 - 1e-9..=731.0).contains(&v), "x = {v} in {part}");
+            }
+        }
+        // No history yet: the current level alone.
+        let m0 = MachineReport {
+            levels: vec![(h, Level::Watch)],
+            ..MachineReport::default()
+        };
+        assert_eq!(level_steps(&m0), vec![(0, Level::Watch)]);
+    }
 
     #[test]
     fn lag_is_measured_clockwise_from_the_top() {
