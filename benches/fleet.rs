@@ -8,7 +8,14 @@
 //!    (the baseline the partitioned total is compared with, same run);
 //! 3. publish-to-event latency p50/p99 through the router vs peer-to-peer (a sample of
 //!    an unconfigured probe, answered with a data_quality event, one at a time), and
-//!    the router's added p99.
+//!    the router's added p99;
+//! 4. takeover time of a hot-standby pair (`role = "active-standby"`, two
+//!    `spiralwatch run` processes, clients of the router): the leader is SIGKILLed
+//!    (the router sees its link close) or SIGSTOPped (a network cut as the router sees
+//!    it: the link's lease expires), and the time from the signal to the survivor's
+//!    `spiral/@daemons/<id>` answer saying `"role": "leader"` is measured, p50 and max
+//!    per case, for the default `takeover_s` and 1 s. `SPIRALWATCH_BENCH_KILLS` and
+//!    `SPIRALWATCH_BENCH_STOPS` set the rounds per case (default 5 and 3).
 //!
 //! Run: `cargo bench --profile dev --bench fleet`. `SPIRALWATCH_BENCH_TICKS` sets the
 //! ticks per probe (default 2000: 64 machines x 2 probes x 2000 = 256000 samples),
@@ -16,7 +23,10 @@
 //! machine's cores: the ratio says what partitioning costs or gains here, not on a site
 //! with one host per daemon.
 
+use std::io::{BufRead, BufReader};
 use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use spiralwatch::config::{ZenohMode, ZenohSettings};
@@ -26,6 +36,7 @@ use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
 
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
 const T0: i64 = 1_765_584_000_000_000_000;
 const MACHINES: usize = 64;
 const DAEMONS: usize = 8;
@@ -281,6 +292,195 @@ async fn pings(s: &zenoh::Session, n: usize) -> Vec<f64> {
     lat
 }
 
+/// A `spiralwatch run` member of a standby pair, its stderr collected (shown when a
+/// wait gives up).
+struct Member {
+    child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Member {
+    fn start(config: &Path, state: &Path, ep: &str) -> Member {
+        let mut child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--connect", ep, "--state-dir"])
+            .arg(state)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let (l, pipe) = (log.clone(), child.stderr.take().unwrap());
+        std::thread::spawn(move || {
+            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        Member { child, log }
+    }
+
+    fn signal(&self, sig: libc::c_int) {
+        // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
+        let r = unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        assert_eq!(r, 0, "kill({sig}) failed");
+    }
+
+    /// SIGTERM and wait (deadline) for a clean exit.
+    fn stop(mut self) {
+        self.signal(libc::SIGTERM);
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                assert!(st.success(), "exit {st}:\n{}", self.log.lock().unwrap());
+                return;
+            }
+            assert!(Instant::now() < until, "no exit on SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Member {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The `spiral/@daemons/<id>` answer of daemon `id` (None: it does not answer).
+async fn info(s: &zenoh::Session, id: &str) -> Option<serde_json::Value> {
+    let r = s
+        .get(format!("spiral/@daemons/{id}"))
+        .timeout(Duration::from_secs(2))
+        .await
+        .ok()?;
+    let reply = r.recv_async().await.ok()?;
+    serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()
+}
+
+/// Polls daemon `id` until `pred` holds on its answer (deadline `limit`); returns
+/// when it first held.
+async fn wait_role(
+    s: &zenoh::Session,
+    id: &str,
+    what: &str,
+    limit: Duration,
+    log: &dyn Fn() -> String,
+    pred: impl Fn(&serde_json::Value) -> bool,
+) -> Instant {
+    let until = Instant::now() + limit;
+    loop {
+        if let Some(v) = info(s, id).await
+            && pred(&v)
+        {
+            return Instant::now();
+        }
+        assert!(
+            Instant::now() < until,
+            "{id}: gave up waiting for {what}:\n{}",
+            log()
+        );
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+}
+
+fn role_is(v: &serde_json::Value, role: &str, leader: &str) -> bool {
+    v["leadership"]["role"] == role && v["leadership"]["leader"] == leader
+}
+
+/// Takeover times of one standby pair, ms: `kills` rounds of SIGKILL of the leader
+/// (restarted as the new standby) then `stops` rounds of SIGSTOP (SIGCONT once the
+/// survivor leads; the old leader then steps down to standby).
+async fn takeovers(
+    s: &zenoh::Session,
+    ep: &str,
+    takeover_s: Option<f64>,
+    kills: usize,
+    stops: usize,
+) -> (Vec<f64>, Vec<f64>) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg_of = |id: &str| {
+        let path = dir.path().join(format!("{id}.toml"));
+        let t = takeover_s.map_or(String::new(), |t| format!("takeover_s = {t}\n"));
+        std::fs::write(
+            &path,
+            format!(
+                "log_level = \"info,zenoh=warn\"\ndaemon_id = \"{id}\"\nrole = \"active-standby\"\n{t}accept_unconfigured = false\ndata_quality_interval_s = 0\nstatus_period_s = 1\nsnapshot_period_s = 10\n[zenoh]\nmode = \"client\"\nmulticast_scouting = false\ngossip_scouting = false\n[[machines]]\ninline = {{ machine = \"tg1\", rotation = \"h_to_v\", speed_class_rpm = 3000, probes = [{{ id = \"B8X\", bearing = \"B8\", angle_deg = 45 }}, {{ id = \"B8Y\", bearing = \"B8\", angle_deg = 135 }}] }}\n"
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let (cfg_a, cfg_b) = (cfg_of("a"), cfg_of("b"));
+    let cfg = |id: &str| if id == "a" { &cfg_a } else { &cfg_b };
+    let state = |id: &str| dir.path().join(format!("state-{id}"));
+    let long = Duration::from_secs(60);
+    let mut members = std::collections::BTreeMap::new();
+    members.insert("a", Member::start(cfg("a"), &state("a"), ep));
+    let la = members["a"].log.clone();
+    wait_role(
+        s,
+        "a",
+        "the lead",
+        long,
+        &|| la.lock().unwrap().clone(),
+        |v| role_is(v, "leader", "a"),
+    )
+    .await;
+    members.insert("b", Member::start(cfg("b"), &state("b"), ep));
+    let lb = members["b"].log.clone();
+    wait_role(
+        s,
+        "b",
+        "standby",
+        long,
+        &|| lb.lock().unwrap().clone(),
+        |v| role_is(v, "standby", "a"),
+    )
+    .await;
+    let (mut leader, mut standby) = ("a", "b");
+    let (mut killed, mut stopped) = (Vec::new(), Vec::new());
+    for round in 0..kills + stops {
+        let kill = round < kills;
+        let survivor_log = members[standby].log.clone();
+        let slog = move || survivor_log.lock().unwrap().clone();
+        let t0 = Instant::now();
+        members[leader].signal(if kill { libc::SIGKILL } else { libc::SIGSTOP });
+        let t1 = wait_role(s, standby, "the takeover", long, &slog, |v| {
+            role_is(v, "leader", standby)
+        })
+        .await;
+        let ms = (t1 - t0).as_secs_f64() * 1e3;
+        if kill {
+            killed.push(ms);
+            drop(members.remove(leader));
+            members.insert(leader, Member::start(cfg(leader), &state(leader), ep));
+        } else {
+            stopped.push(ms);
+            members[leader].signal(libc::SIGCONT);
+        }
+        // The old leader, restarted or resumed, is standby under the survivor.
+        let l = members[leader].log.clone();
+        wait_role(
+            s,
+            leader,
+            "standby under the survivor",
+            long,
+            &|| l.lock().unwrap().clone(),
+            |v| role_is(v, "standby", standby),
+        )
+        .await;
+        std::mem::swap(&mut leader, &mut standby);
+    }
+    for (_, m) in std::mem::take(&mut members) {
+        m.stop();
+    }
+    (killed, stopped)
+}
+
 #[tokio::main(flavor = "multi_thread")]
 async fn main() {
     let ticks: i64 = std::env::var("SPIRALWATCH_BENCH_TICKS")
@@ -386,6 +586,36 @@ async fn main() {
         r99 - d99
     );
     let _ = peer.close().await;
+
+    // 4. Takeover of a standby pair, default takeover_s and 1 s.
+    let kills: usize = std::env::var("SPIRALWATCH_BENCH_KILLS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5);
+    let stops: usize = std::env::var("SPIRALWATCH_BENCH_STOPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
+    for t in [None, Some(1.0)] {
+        let limit = t.unwrap_or(spiralwatch::config::fleet::DEFAULT_TAKEOVER_S);
+        let (mut k, mut st) = takeovers(&client, &router_ep, t, kills, stops).await;
+        for (what, v) in [("SIGKILL", &mut k), ("SIGSTOP", &mut st)] {
+            if v.is_empty() {
+                continue;
+            }
+            let n = v.len();
+            let (p50, max) = (pct(v, 0.5), pct(v, 1.0));
+            println!(
+                "takeover_s = {limit} s{}: leader {what} x{n}: signal to the survivor's answer as leader p50 {p50:.0} ms, max {max:.0} ms [{}]",
+                if t.is_none() { " (default)" } else { "" },
+                if max <= limit * 1e3 {
+                    "within takeover_s"
+                } else {
+                    "EXCEEDS takeover_s"
+                }
+            );
+        }
+    }
     let _ = client.close().await;
     let _ = router.close().await;
 }
