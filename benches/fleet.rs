@@ -23,10 +23,8 @@
 //! machine's cores: the ratio says what partitioning costs or gains here, not on a site
 //! with one host per daemon.
 
-use std::io::{BufRead, BufReader};
+use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use spiralwatch::config::{ZenohMode, ZenohSettings};
@@ -36,19 +34,17 @@ use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+/// The process harness of the tests (spawn, log, signals, zenoh gets).
+#[allow(dead_code)] // the bench uses part of it
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::Proc;
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const MACHINES: usize = 64;
 const DAEMONS: usize = 8;
 const PROBES: [&str; 2] = ["B8X", "B8Y"];
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn machine(k: usize) -> String {
     format!("m{k:02}")
@@ -292,96 +288,35 @@ async fn pings(s: &zenoh::Session, n: usize) -> Vec<f64> {
     lat
 }
 
-/// A `spiralwatch run` member of a standby pair, its stderr collected (shown when a
-/// wait gives up).
-struct Member {
-    child: Child,
-    log: Arc<Mutex<String>>,
-}
-
-impl Member {
-    fn start(config: &Path, state: &Path, ep: &str) -> Member {
-        let mut child = Command::new(BIN)
-            .args(["run", "--config"])
-            .arg(config)
-            .args(["--connect", ep, "--state-dir"])
-            .arg(state)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let (l, pipe) = (log.clone(), child.stderr.take().unwrap());
-        std::thread::spawn(move || {
-            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        Member { child, log }
-    }
-
-    fn signal(&self, sig: libc::c_int) {
-        // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
-        let r = unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
-        assert_eq!(r, 0, "kill({sig}) failed");
-    }
-
-    /// SIGTERM and wait (deadline) for a clean exit.
-    fn stop(mut self) {
-        self.signal(libc::SIGTERM);
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                assert!(st.success(), "exit {st}:\n{}", self.log.lock().unwrap());
-                return;
-            }
-            assert!(Instant::now() < until, "no exit on SIGTERM");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Member {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 /// The `spiral/@daemons/<id>` answer of daemon `id` (None: it does not answer).
 async fn info(s: &zenoh::Session, id: &str) -> Option<serde_json::Value> {
-    let r = s
-        .get(format!("spiral/@daemons/{id}"))
-        .timeout(Duration::from_secs(2))
+    let key = format!("spiral/@daemons/{id}");
+    common::get_replies(s, &key, Duration::from_secs(2))
         .await
-        .ok()?;
-    let reply = r.recv_async().await.ok()?;
-    serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()
+        .iter()
+        .find_map(common::json_of)
 }
 
-/// Polls daemon `id` until `pred` holds on its answer (deadline `limit`); returns
-/// when it first held.
+/// Polls member `id` until it reports `role` under `leader` (deadline 60 s); the
+/// moment it first did.
 async fn wait_role(
     s: &zenoh::Session,
+    members: &BTreeMap<&str, Proc>,
     id: &str,
-    what: &str,
-    limit: Duration,
-    log: &dyn Fn() -> String,
-    pred: impl Fn(&serde_json::Value) -> bool,
+    role: &str,
+    leader: &str,
 ) -> Instant {
-    let until = Instant::now() + limit;
+    let until = Instant::now() + Duration::from_secs(60);
     loop {
         if let Some(v) = info(s, id).await
-            && pred(&v)
+            && role_is(&v, role, leader)
         {
             return Instant::now();
         }
         assert!(
             Instant::now() < until,
-            "{id}: gave up waiting for {what}:\n{}",
-            log()
+            "{id}: gave up waiting for {role} under {leader}:\n{}",
+            members[id].log()
         );
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
@@ -417,80 +352,56 @@ async fn takeovers(
     let (cfg_a, cfg_b) = (cfg_of("a"), cfg_of("b"));
     let cfg = |id: &str| if id == "a" { &cfg_a } else { &cfg_b };
     let state = |id: &str| dir.path().join(format!("state-{id}"));
-    let long = Duration::from_secs(60);
-    let mut members = std::collections::BTreeMap::new();
-    members.insert("a", Member::start(cfg("a"), &state("a"), ep));
-    let la = members["a"].log.clone();
-    wait_role(
-        s,
-        "a",
-        "the lead",
-        long,
-        &|| la.lock().unwrap().clone(),
-        |v| role_is(v, "leader", "a"),
-    )
-    .await;
-    members.insert("b", Member::start(cfg("b"), &state("b"), ep));
-    let lb = members["b"].log.clone();
-    wait_role(
-        s,
-        "b",
-        "standby",
-        long,
-        &|| lb.lock().unwrap().clone(),
-        |v| role_is(v, "standby", "a"),
-    )
-    .await;
+    let mut members = BTreeMap::new();
+    members.insert("a", common::client_daemon(cfg("a"), &state("a"), ep));
+    wait_role(s, &members, "a", "leader", "a").await;
+    members.insert("b", common::client_daemon(cfg("b"), &state("b"), ep));
+    wait_role(s, &members, "b", "standby", "a").await;
     let (mut leader, mut standby) = ("a", "b");
     let (mut killed, mut stopped) = (Vec::new(), Vec::new());
     for round in 0..kills + stops {
         let kill = round < kills;
-        let survivor_log = members[standby].log.clone();
-        let slog = move || survivor_log.lock().unwrap().clone();
+        let sig = if kill { libc::SIGKILL } else { libc::SIGSTOP };
         let t0 = Instant::now();
-        members[leader].signal(if kill { libc::SIGKILL } else { libc::SIGSTOP });
-        let t1 = wait_role(s, standby, "the takeover", long, &slog, |v| {
-            role_is(v, "leader", standby)
-        })
-        .await;
+        // kill(2) directly rather than kill(1): no process start inside the timing.
+        // SAFETY: our own child's pid, not reaped yet.
+        let r = unsafe { libc::kill(members[leader].child.id() as libc::pid_t, sig) };
+        assert_eq!(r, 0, "kill({sig}) failed");
+        let t1 = wait_role(s, &members, standby, "leader", standby).await;
         let ms = (t1 - t0).as_secs_f64() * 1e3;
         if kill {
             killed.push(ms);
             drop(members.remove(leader));
-            members.insert(leader, Member::start(cfg(leader), &state(leader), ep));
+            members.insert(
+                leader,
+                common::client_daemon(cfg(leader), &state(leader), ep),
+            );
         } else {
             stopped.push(ms);
-            members[leader].signal(libc::SIGCONT);
+            members[leader].signal("CONT");
         }
         // The old leader, restarted or resumed, is standby under the survivor.
-        let l = members[leader].log.clone();
-        wait_role(
-            s,
-            leader,
-            "standby under the survivor",
-            long,
-            &|| l.lock().unwrap().clone(),
-            |v| role_is(v, "standby", standby),
-        )
-        .await;
+        wait_role(s, &members, leader, "standby", standby).await;
         std::mem::swap(&mut leader, &mut standby);
     }
     for (_, m) in std::mem::take(&mut members) {
-        m.stop();
+        assert_eq!(m.stop(), Some(0));
     }
     (killed, stopped)
 }
 
+/// `name` from the environment, parsed, else `default`.
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 #[tokio::main(flavor = "multi_thread")]
 async fn main() {
-    let ticks: i64 = std::env::var("SPIRALWATCH_BENCH_TICKS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
-    let n_pings: usize = std::env::var("SPIRALWATCH_BENCH_PINGS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(300);
+    let ticks: i64 = env_or("SPIRALWATCH_BENCH_TICKS", 2000);
+    let n_pings: usize = env_or("SPIRALWATCH_BENCH_PINGS", 300);
     let machines: Vec<String> = (0..MACHINES).map(machine).collect();
     let total = MACHINES as u64 * PROBES.len() as u64 * ticks as u64;
     println!(
@@ -498,7 +409,7 @@ async fn main() {
         PROBES.len(),
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let router_ep = format!("tcp/127.0.0.1:{}", common::free_port());
     let router = zenoh::open(
         zenoh_config(&ZenohSettings {
             enabled: true,
@@ -567,7 +478,7 @@ async fn main() {
     let daemons = Daemons::start(vec![config("lat-r", &m00, true, "client", &via_router)]);
     let mut routed = pings(&client, n_pings).await;
     daemons.stop().await;
-    let p2p_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let p2p_ep = format!("tcp/127.0.0.1:{}", common::free_port());
     let direct = Overrides {
         listen: vec![p2p_ep.clone()],
         ..Default::default()
@@ -588,14 +499,8 @@ async fn main() {
     let _ = peer.close().await;
 
     // 4. Takeover of a standby pair, default takeover_s and 1 s.
-    let kills: usize = std::env::var("SPIRALWATCH_BENCH_KILLS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(5);
-    let stops: usize = std::env::var("SPIRALWATCH_BENCH_STOPS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3);
+    let kills: usize = env_or("SPIRALWATCH_BENCH_KILLS", 5);
+    let stops: usize = env_or("SPIRALWATCH_BENCH_STOPS", 3);
     for t in [None, Some(1.0)] {
         let limit = t.unwrap_or(spiralwatch::config::fleet::DEFAULT_TAKEOVER_S);
         let (mut k, mut st) = takeovers(&client, &router_ep, t, kills, stops).await;

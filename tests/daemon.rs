@@ -10,9 +10,8 @@
 //! deadlines, never for a fixed time.
 
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -23,20 +22,12 @@ use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::monitor::Monitor;
 use spiralwatch::sample::{Sample, Vector1X};
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
-const T0: i64 = 1_765_584_000_000_000_000;
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
 
-/// Polls `f` every 20 ms until it gives Some, for at most `limit`; panics with `what`.
-fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
-    let until = Instant::now() + limit;
-    loop {
-        if let Some(v) = f() {
-            return v;
-        }
-        assert!(Instant::now() < until, "gave up waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use common::{BIN, Proc, get_replies, replay_command_events, run_ok, wait_for, wait_liveliness};
+
+const T0: i64 = 1_765_584_000_000_000_000;
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
 fn write_config(dir: &Path, extra_machine: bool, accept_unconfigured: bool) -> PathBuf {
@@ -136,25 +127,6 @@ fn replay_events(config: &Path, trace: &Path) -> Vec<Value> {
         .collect()
 }
 
-/// The events of the `replay` command (the binary) on `trace` with `cfg`.
-fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
-    let out = dir.join("replay.jsonl");
-    let st = Command::new(BIN)
-        .args(["replay", "--no-progress", "--config"])
-        .arg(cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg(trace)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 /// Valid items in a trace (what a daemon fed by `play` takes).
 fn items_of(trace: &Path) -> u64 {
     let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
@@ -166,12 +138,18 @@ fn items_of(trace: &Path) -> u64 {
     n
 }
 
-/// A daemon process whose stderr is collected.
+/// A daemon process whose stderr is collected, and the port it bound.
 struct Daemon {
-    child: Child,
-    log: Arc<Mutex<String>>,
+    p: Proc,
     /// The port the daemon's zenoh listener bound (chosen by the system).
     port: u16,
+}
+
+impl std::ops::Deref for Daemon {
+    type Target = Proc;
+    fn deref(&self) -> &Proc {
+        &self.p
+    }
 }
 
 impl Daemon {
@@ -187,96 +165,31 @@ impl Daemon {
     fn start_sh(config: &Path, state: &Path, env: &[(&str, &str)], prelude: &str) -> Daemon {
         // Through `sh -c exec` so WATCHDOG_PID can name the daemon's own pid, as systemd
         // sets it (sd-notify ignores WATCHDOG_USEC meant for another process).
-        let script = format!("{prelude} export WATCHDOG_PID=$$; exec \"$0\" \"$@\"");
-        let mut child = Command::new("sh")
-            .args(["-c", &script, BIN])
-            .envs(env.iter().copied())
+        let mut cmd = common::sh_command(&format!("{prelude} export WATCHDOG_PID=$$;"));
+        cmd.envs(env.iter().copied())
             .args(["run", "--config"])
             .arg(config)
             .args(["--listen", "tcp/127.0.0.1:0", "--state-dir"])
-            .arg(state)
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let l = log.clone();
-        let err = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        let mut d = Daemon {
-            child,
-            log,
-            port: 0,
-        };
-        d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-        let needle = "zenoh listening on tcp/127.0.0.1:";
-        d.port = d
-            .log()
-            .lines()
-            .find_map(|l| {
-                let rest = &l[l.find(needle)? + needle.len()..];
+            .arg(state);
+        let p = Proc::spawn(cmd, false);
+        p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+        let port = p
+            .logged_after("zenoh listening on tcp/127.0.0.1:")
+            .and_then(|rest| {
                 let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
                 digits.parse().ok()
             })
-            .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", d.log()));
-        d
-    }
-
-    fn wait_log(&self, needle: &str, limit: Duration) {
-        let until = Instant::now() + limit;
-        while Instant::now() < until {
-            if self.log.lock().unwrap().contains(needle) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        panic!("daemon log never showed {needle:?}:\n{}", self.log());
-    }
-
-    fn log(&self) -> String {
-        self.log.lock().unwrap().clone()
-    }
-
-    fn signal(&self, sig: &str) {
-        let st = Command::new("kill")
-            .args([&format!("-{sig}"), &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(st.success());
+            .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", p.log()));
+        Daemon { p, port }
     }
 
     /// SIGTERM and wait; returns the exit status code.
-    fn stop(mut self) -> Option<i32> {
-        self.signal("TERM");
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            if Instant::now() > until {
-                let _ = self.child.kill();
-                panic!("daemon did not stop on SIGTERM:\n{}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
+    fn stop(self) -> Option<i32> {
+        self.p.stop()
     }
 
-    fn kill9(mut self) {
-        self.child.kill().unwrap();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+    fn kill9(self) {
+        self.p.kill9()
     }
 }
 
@@ -284,18 +197,6 @@ fn play(trace: &Path, port: u16) {
     let ep = format!("tcp/127.0.0.1:{port}");
     let trace = trace.to_string_lossy();
     run_ok(&["play", &trace, "--rate", "max", "--connect", &ep]);
-}
-
-/// Runs the binary with `args`; it must succeed. Returns its stdout.
-fn run_ok(args: &[&str]) -> String {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "spiralwatch {} failed: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// A test-side zenoh session connected to the daemon, collecting its warnings.
@@ -339,33 +240,12 @@ impl Client {
             .await
             .unwrap();
         // The daemon's liveliness token shows the link is up and routes are known.
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            let r = session
-                .liveliness()
-                .get("spiral/*/monitor")
-                .timeout(Duration::from_secs(1))
-                .await
-                .unwrap();
-            if r.recv_async().await.is_ok() {
-                break;
+        if !wait_liveliness(&session, "spiral/*/monitor", Duration::from_secs(20)).await {
+            let st = get_replies(&session, "spiral/*/status", Duration::from_secs(2)).await;
+            for r in &st {
+                eprintln!("status reply: {} bytes", r.payload().to_bytes().len());
             }
-            if Instant::now() > until {
-                let st = session
-                    .get("spiral/*/status")
-                    .timeout(Duration::from_secs(2))
-                    .await
-                    .unwrap();
-                let mut n = 0;
-                while let Ok(r) = st.recv_async().await {
-                    n += 1;
-                    eprintln!(
-                        "status reply: {:?}",
-                        r.result().map(|s| s.payload().to_bytes().len())
-                    );
-                }
-                panic!("no daemon liveliness token ({n} status replies)");
-            }
+            panic!("no daemon liveliness token ({} status replies)", st.len());
         }
         // A periodic status put reaching our subscriber shows the daemon has our
         // subscriptions (both were declared together), so no warning is lost.
@@ -395,19 +275,7 @@ impl Client {
 
     /// The successful replies to a get on `key`.
     async fn get(&self, key: &str) -> Vec<zenoh::sample::Sample> {
-        let r = self
-            .session
-            .get(key)
-            .timeout(Duration::from_secs(5))
-            .await
-            .unwrap();
-        let mut out = Vec::new();
-        while let Ok(reply) = r.recv_async().await {
-            if let Ok(s) = reply.result() {
-                out.push(s.clone());
-            }
-        }
-        out
+        get_replies(&self.session, key, Duration::from_secs(5)).await
     }
 
     /// Replies to a get on `key`, as (key, HTML text).

@@ -13,9 +13,8 @@
 //! Every wait is on a condition with a deadline, never a fixed time.
 
 use std::collections::{BTreeMap, HashSet};
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -28,109 +27,21 @@ use spiralwatch::monitor::Monitor;
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
+use common::{Proc, get_replies, json_of, replay_command_events, wait_for, wait_liveliness};
+
 const T0: i64 = 1_765_584_000_000_000_000;
-
-/// A child process whose stderr (daemon) or stdout (router) lines are collected.
-struct Proc {
-    child: Child,
-    log: Arc<Mutex<String>>,
-}
-
-impl Proc {
-    fn spawn(mut cmd: Command, stdout: bool) -> Proc {
-        if stdout {
-            cmd.stdout(Stdio::piped()).stderr(Stdio::null());
-        } else {
-            cmd.stderr(Stdio::piped()).stdout(Stdio::null());
-        }
-        let mut child = cmd.spawn().unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let l = log.clone();
-        let pipe: Box<dyn std::io::Read + Send> = if stdout {
-            Box::new(child.stdout.take().unwrap())
-        } else {
-            Box::new(child.stderr.take().unwrap())
-        };
-        std::thread::spawn(move || {
-            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        Proc { child, log }
-    }
-
-    fn log(&self) -> String {
-        self.log.lock().unwrap().clone()
-    }
-
-    fn wait_log(&self, needle: &str, limit: Duration) {
-        wait_for(needle, limit, || self.log().contains(needle).then_some(()));
-    }
-
-    fn signal(&self, sig: &str) {
-        let st = Command::new("kill")
-            .args([&format!("-{sig}"), &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(st.success());
-    }
-
-    fn kill9(mut self) {
-        self.child.kill().unwrap();
-        let _ = self.child.wait();
-    }
-
-    /// SIGTERM and wait for the exit status.
-    fn stop(mut self) -> Option<i32> {
-        self.signal("TERM");
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            assert!(
-                Instant::now() < until,
-                "no exit on SIGTERM:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Polls `f` every 20 ms until it gives Some, for at most `limit`; panics with `what`.
-fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
-    let until = Instant::now() + limit;
-    loop {
-        if let Some(v) = f() {
-            return v;
-        }
-        assert!(Instant::now() < until, "gave up waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 /// `spiralwatch router --listen tcp/127.0.0.1:0` and the endpoint it bound.
 fn start_router() -> (Proc, String) {
-    let mut cmd = Command::new(BIN);
+    let mut cmd = Command::new(common::BIN);
     cmd.args(["router", "--listen", "tcp/127.0.0.1:0"]);
     let p = Proc::spawn(cmd, true);
     p.wait_log("ready", Duration::from_secs(30));
-    let needle = "router listening on ";
     let ep = p
-        .log()
-        .lines()
-        .find_map(|l| l.strip_prefix(needle).map(str::to_string))
+        .logged_after("router listening on ")
         .unwrap_or_else(|| panic!("the router printed no endpoint:\n{}", p.log()));
     assert!(ep.starts_with("tcp/127.0.0.1:"), "{ep}");
     (p, ep)
@@ -138,12 +49,7 @@ fn start_router() -> (Proc, String) {
 
 /// A daemon as a zenoh client of the router at `ep`.
 fn start_daemon(config: &Path, state: &Path, ep: &str) -> Proc {
-    let mut cmd = Command::new(BIN);
-    cmd.args(["run", "--config"])
-        .arg(config)
-        .args(["--connect", ep, "--state-dir"])
-        .arg(state);
-    let p = Proc::spawn(cmd, false);
+    let p = common::client_daemon(config, state, ep);
     p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
     p
 }
@@ -249,19 +155,12 @@ impl Site {
 
     /// The answer of `spiral/@daemons/<id>` (None: no such daemon answers).
     async fn info(&self, id: &str) -> Option<Value> {
-        let r = self
-            .session
-            .get(format!("spiral/@daemons/{id}"))
-            .timeout(Duration::from_secs(2))
+        let key = format!("spiral/@daemons/{id}");
+        get_replies(&self.session, &key, Duration::from_secs(2))
             .await
-            .ok()?;
-        let mut out = None;
-        while let Ok(reply) = r.recv_async().await {
-            if let Ok(s) = reply.result() {
-                out = serde_json::from_slice(&s.payload().to_bytes()).ok();
-            }
-        }
-        out
+            .iter()
+            .filter_map(json_of)
+            .next_back()
     }
 
     /// Waits until daemon `id` answers and `pred` holds on its answer.
@@ -285,20 +184,11 @@ impl Site {
     /// Waits until the daemon `id` is visible through the router (its liveliness token;
     /// its subscriptions were declared before it on the same link).
     async fn wait_daemon(&self, id: &str) {
-        let until = Instant::now() + Duration::from_secs(60);
-        loop {
-            let r = self
-                .session
-                .liveliness()
-                .get(format!("spiral/@daemons/{id}"))
-                .timeout(Duration::from_secs(1))
-                .await
-                .unwrap();
-            if r.recv_async().await.is_ok() {
-                return;
-            }
-            assert!(Instant::now() < until, "no liveliness token of daemon {id}");
-        }
+        let key = format!("spiral/@daemons/{id}");
+        assert!(
+            wait_liveliness(&self.session, &key, Duration::from_secs(60)).await,
+            "no liveliness token of daemon {id}"
+        );
     }
 
     async fn publish(&self, samples: &[Sample]) {
@@ -501,25 +391,6 @@ async fn disjoint_partitions_each_receive_only_their_own_machines() {
         assert_eq!(d.stop(), Some(0));
     }
     drop(router);
-}
-
-/// The events of the `replay` command on `trace` with `cfg`.
-fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
-    let out = dir.join("replay.jsonl");
-    let st = Command::new(BIN)
-        .args(["replay", "--no-progress", "--config"])
-        .arg(cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg(trace)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 /// Whether the snapshot in `state` covers `n` accepted samples of tg1.
@@ -772,7 +643,7 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     assert_eq!(answers[0]["leadership"]["role"], "leader");
     // The spiral ended in a latched alarm: an acknowledgement reaches both members.
     assert_eq!(answers[0]["level"], "alarm");
-    let said = Command::new(BIN)
+    let said = Command::new(common::BIN)
         .args(["ack", "tg1", "--by", "test operator", "--connect", &ep])
         .output()
         .unwrap();

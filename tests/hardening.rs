@@ -6,26 +6,22 @@
 //! Every daemon here runs on its own 127.0.0.1 port, multicast scouting off, and every
 //! wait polls a condition with a deadline.
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
-const T0: i64 = 1_765_584_000_000_000_000;
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use common::{BIN, Proc as Daemon, free_port, get_replies, json_of, wait_liveliness, write};
+
+const T0: i64 = 1_765_584_000_000_000_000;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -49,12 +45,6 @@ fn config_text(head: &str, tail: &str) -> String {
     )
 }
 
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
 fn run(args: &[&str]) -> Output {
     Command::new(BIN).args(args).output().unwrap()
 }
@@ -67,38 +57,17 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// A daemon process whose stderr is collected.
-struct Daemon {
-    child: Child,
-    log: Arc<Mutex<String>>,
-}
-
+/// A daemon process ([`Proc`](common::Proc)) whose stderr is collected.
 impl Daemon {
     /// Starts `run --config cfg --listen port --state-dir state` after the shell
     /// `prelude` (limits); does not wait for it to be ready.
-    fn spawn(cfg: &Path, port: u16, state: &Path, prelude: &str) -> Daemon {
-        let script = format!("{prelude} exec \"$0\" \"$@\"");
-        let mut child = Command::new("sh")
-            .args(["-c", &script, BIN])
-            .args(["run", "--config"])
+    fn spawn_run(cfg: &Path, port: u16, state: &Path, prelude: &str) -> Daemon {
+        let mut cmd = common::sh_command(prelude);
+        cmd.args(["run", "--config"])
             .arg(cfg)
             .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
-            .arg(state)
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let l = log.clone();
-        let err = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        Daemon { child, log }
+            .arg(state);
+        Daemon::spawn(cmd, false)
     }
 
     fn start(cfg: &Path, port: u16, state: &Path) -> Daemon {
@@ -106,71 +75,9 @@ impl Daemon {
     }
 
     fn start_sh(cfg: &Path, port: u16, state: &Path, prelude: &str) -> Daemon {
-        let d = Self::spawn(cfg, port, state, prelude);
+        let d = Self::spawn_run(cfg, port, state, prelude);
         d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
         d
-    }
-
-    fn wait_log(&self, needle: &str, limit: Duration) {
-        self.wait_log_count(needle, 1, limit);
-    }
-
-    fn wait_log_count(&self, needle: &str, n: usize, limit: Duration) {
-        let until = Instant::now() + limit;
-        while Instant::now() < until {
-            if self.log().matches(needle).count() >= n {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        panic!(
-            "daemon log never showed {needle:?} {n} times:\n{}",
-            self.log()
-        );
-    }
-
-    fn log(&self) -> String {
-        self.log.lock().unwrap().clone()
-    }
-
-    fn signal(&self, sig: &str) {
-        let st = Command::new("kill")
-            .args([&format!("-{sig}"), &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(st.success());
-    }
-
-    /// Waits for the process to end by itself; its exit code.
-    fn wait_exit(&mut self, limit: Duration) -> Option<i32> {
-        let until = Instant::now() + limit;
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            if Instant::now() > until {
-                let _ = self.child.kill();
-                panic!("daemon did not exit:\n{}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-
-    /// SIGTERM and wait; the exit code.
-    fn stop(mut self) -> Option<i32> {
-        self.signal("TERM");
-        self.wait_exit(Duration::from_secs(20))
-    }
-
-    fn alive(&mut self) -> bool {
-        self.child.try_wait().unwrap().is_none()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -202,37 +109,19 @@ impl Client {
             _status_sub: status_sub,
         };
         // The daemon's liveliness token shows the link is up and routes are known.
-        let until = Instant::now() + Duration::from_secs(30);
-        loop {
-            let r = c
-                .session
-                .liveliness()
-                .get("spiral/*/monitor")
-                .timeout(Duration::from_secs(1))
-                .await
-                .unwrap();
-            if r.recv_async().await.is_ok() {
-                break;
-            }
-            assert!(Instant::now() < until, "no daemon liveliness token");
-        }
+        assert!(
+            wait_liveliness(&c.session, "spiral/*/monitor", Duration::from_secs(30)).await,
+            "no daemon liveliness token"
+        );
         c
     }
 
     async fn status(&self, key: &str) -> Vec<Value> {
-        let r = self
-            .session
-            .get(key)
-            .timeout(Duration::from_secs(5))
+        get_replies(&self.session, key, Duration::from_secs(5))
             .await
-            .unwrap();
-        let mut out = Vec::new();
-        while let Ok(reply) = r.recv_async().await {
-            if let Ok(s) = reply.result() {
-                out.push(serde_json::from_slice(&s.payload().to_bytes()).unwrap());
-            }
-        }
-        out
+            .iter()
+            .map(|s| json_of(s).unwrap())
+            .collect()
     }
 
     /// Polls tg1's status until `pred` holds (deadline 60 s); the status.
@@ -355,7 +244,7 @@ fn configs_that_used_to_panic_at_start_are_refused_by_check_and_start() {
             "{what}: {err}"
         );
         // The start refuses it the same way, before opening anything.
-        let mut d = Daemon::spawn(&cfg, free_port(), &dir.path().join("state"), "");
+        let mut d = Daemon::spawn_run(&cfg, free_port(), &dir.path().join("state"), "");
         assert_eq!(
             d.wait_exit(Duration::from_secs(30)),
             Some(2),
@@ -840,7 +729,7 @@ async fn the_state_directory_is_locked_checked_and_reported() {
     assert_eq!(st["daemon"]["state_restored"], false, "{st}");
     assert!(st["daemon"]["state_discarded"].is_null(), "{st}");
 
-    let mut second = Daemon::spawn(&cfg, free_port(), &state, "");
+    let mut second = Daemon::spawn_run(&cfg, free_port(), &state, "");
     assert_eq!(second.wait_exit(Duration::from_secs(30)), Some(2));
     let log = second.log();
     assert!(

@@ -1,0 +1,256 @@
+//! The harness shared by the tests that run the `spiralwatch` binary (tests/daemon.rs,
+//! tests/hardening.rs, tests/fleet.rs) and by benches/fleet.rs: spawning a process and
+//! collecting its log, free loopback ports, waiting on a condition or a log line with a
+//! deadline, signals through kill(1), SIGTERM with a deadline, zenoh gets and
+//! liveliness waits, config files, the `replay` command's events.
+//!
+//! Each of those crates includes this module (`mod common;`) and uses only part of it:
+//! the rest would be reported as dead code in that crate, which is why the including
+//! file marks the module `#[allow(dead_code)]`.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+/// The `spiralwatch` binary under test.
+pub const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+
+/// A TCP port on 127.0.0.1 that was free a moment ago (the system chose it).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Polls `f` every 20 ms until it gives Some, for at most `limit`; panics with `what`.
+pub fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let until = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < until, "gave up waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Writes `text` to `dir/name`; the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Runs the binary with `args`; it must succeed. Returns its stdout.
+pub fn run_ok(args: &[&str]) -> String {
+    let out = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "spiralwatch {} failed: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The events of the `replay` command on `trace` with `cfg` (written to
+/// `dir/replay.jsonl`).
+pub fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
+    let out = dir.join("replay.jsonl");
+    let st = Command::new(BIN)
+        .args(["replay", "--no-progress", "--config"])
+        .arg(cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg(trace)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// The binary started by `sh`, which runs `prelude` (shell commands: limits, traps,
+/// exports) first and then execs it, so that the daemon keeps the shell's pid.
+pub fn sh_command(prelude: &str) -> Command {
+    let script = format!("{prelude} exec \"$0\" \"$@\"");
+    let mut cmd = Command::new("sh");
+    cmd.args(["-c", &script, BIN]);
+    cmd
+}
+
+/// `spiralwatch run --config config --connect ep --state-dir state` (a zenoh client of
+/// the router at `ep`), its stderr collected; does not wait for it to be ready.
+pub fn client_daemon(config: &Path, state: &Path, ep: &str) -> Proc {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["run", "--config"])
+        .arg(config)
+        .args(["--connect", ep, "--state-dir"])
+        .arg(state);
+    Proc::spawn(cmd, false)
+}
+
+/// A child process whose stderr (or stdout) lines are collected; killed when dropped.
+pub struct Proc {
+    /// The process.
+    pub child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Proc {
+    /// Spawns `cmd` and collects its stdout (`stdout`) or its stderr; the other stream
+    /// goes to /dev/null.
+    pub fn spawn(mut cmd: Command, stdout: bool) -> Proc {
+        if stdout {
+            cmd.stdout(Stdio::piped()).stderr(Stdio::null());
+        } else {
+            cmd.stderr(Stdio::piped()).stdout(Stdio::null());
+        }
+        let mut child = cmd.spawn().unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let pipe: Box<dyn std::io::Read + Send> = if stdout {
+            Box::new(child.stdout.take().unwrap())
+        } else {
+            Box::new(child.stderr.take().unwrap())
+        };
+        std::thread::spawn(move || {
+            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        Proc { child, log }
+    }
+
+    /// The lines collected so far.
+    pub fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    /// Waits until the log contains `needle` (deadline `limit`).
+    pub fn wait_log(&self, needle: &str, limit: Duration) {
+        self.wait_log_count(needle, 1, limit);
+    }
+
+    /// Waits until the log contains `needle` `n` times (deadline `limit`).
+    pub fn wait_log_count(&self, needle: &str, n: usize, limit: Duration) {
+        let until = Instant::now() + limit;
+        while Instant::now() < until {
+            if self.log().matches(needle).count() >= n {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panic!("the log never showed {needle:?} {n} times:\n{}", self.log());
+    }
+
+    /// What follows `needle` on the first log line that contains it.
+    pub fn logged_after(&self, needle: &str) -> Option<String> {
+        self.log()
+            .lines()
+            .find_map(|l| Some(l[l.find(needle)? + needle.len()..].to_string()))
+    }
+
+    /// Sends signal `sig` (`TERM`, `HUP`, `STOP`, ...) with kill(1); it must succeed.
+    pub fn signal(&self, sig: &str) {
+        let st = Command::new("kill")
+            .args([&format!("-{sig}"), &self.child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+
+    /// Waits for the process to end by itself (deadline `limit`, then killed and a
+    /// panic); its exit code.
+    pub fn wait_exit(&mut self, limit: Duration) -> Option<i32> {
+        let until = Instant::now() + limit;
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            if Instant::now() > until {
+                let _ = self.child.kill();
+                panic!("the process did not exit:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// SIGTERM and wait (deadline 20 s); the exit code.
+    pub fn stop(mut self) -> Option<i32> {
+        self.signal("TERM");
+        self.wait_exit(Duration::from_secs(20))
+    }
+
+    /// SIGKILL and reap.
+    pub fn kill9(mut self) {
+        self.child.kill().unwrap();
+        let _ = self.child.wait();
+    }
+
+    /// Whether the process still runs.
+    pub fn alive(&mut self) -> bool {
+        self.child.try_wait().unwrap().is_none()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The successful replies to a get on `key` (none when the get fails).
+pub async fn get_replies(
+    session: &zenoh::Session,
+    key: &str,
+    timeout: Duration,
+) -> Vec<zenoh::sample::Sample> {
+    let mut out = Vec::new();
+    let Ok(r) = session.get(key).timeout(timeout).await else {
+        return out;
+    };
+    while let Ok(reply) = r.recv_async().await {
+        if let Ok(s) = reply.result() {
+            out.push(s.clone());
+        }
+    }
+    out
+}
+
+/// The JSON of a reply or a sample (None: not JSON).
+pub fn json_of(s: &zenoh::sample::Sample) -> Option<Value> {
+    serde_json::from_slice(&s.payload().to_bytes()).ok()
+}
+
+/// Waits until a liveliness token matching `key` answers (gets of 1 s each, deadline
+/// `limit`); false if none did.
+pub async fn wait_liveliness(session: &zenoh::Session, key: &str, limit: Duration) -> bool {
+    let until = Instant::now() + limit;
+    loop {
+        let r = session
+            .liveliness()
+            .get(key)
+            .timeout(Duration::from_secs(1))
+            .await
+            .unwrap();
+        if r.recv_async().await.is_ok() {
+            return true;
+        }
+        if Instant::now() > until {
+            return false;
+        }
+    }
+}
