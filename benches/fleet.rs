@@ -8,7 +8,14 @@
 //!    (the baseline the partitioned total is compared with, same run);
 //! 3. publish-to-event latency p50/p99 through the router vs peer-to-peer (a sample of
 //!    an unconfigured probe, answered with a data_quality event, one at a time), and
-//!    the router's added p99.
+//!    the router's added p99;
+//! 4. takeover time of a hot-standby pair (`role = "active-standby"`, two
+//!    `spiralwatch run` processes, clients of the router): the leader is SIGKILLed
+//!    (the router sees its link close) or SIGSTOPped (a network cut as the router sees
+//!    it: the link's lease expires), and the time from the signal to the survivor's
+//!    `spiral/@daemons/<id>` answer saying `"role": "leader"` is measured, p50 and max
+//!    per case, for the default `takeover_s` and 1 s. `SPIRALWATCH_BENCH_KILLS` and
+//!    `SPIRALWATCH_BENCH_STOPS` set the rounds per case (default 5 and 3).
 //!
 //! Run: `cargo bench --profile dev --bench fleet`. `SPIRALWATCH_BENCH_TICKS` sets the
 //! ticks per probe (default 2000: 64 machines x 2 probes x 2000 = 256000 samples),
@@ -16,6 +23,7 @@
 //! machine's cores: the ratio says what partitioning costs or gains here, not on a site
 //! with one host per daemon.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -26,18 +34,17 @@ use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
 
+/// The process harness of the tests (spawn, log, signals, zenoh gets).
+#[allow(dead_code)] // the bench uses part of it
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::Proc;
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const MACHINES: usize = 64;
 const DAEMONS: usize = 8;
 const PROBES: [&str; 2] = ["B8X", "B8Y"];
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn machine(k: usize) -> String {
     format!("m{k:02}")
@@ -281,16 +288,120 @@ async fn pings(s: &zenoh::Session, n: usize) -> Vec<f64> {
     lat
 }
 
+/// The `spiral/@daemons/<id>` answer of daemon `id` (None: it does not answer).
+async fn info(s: &zenoh::Session, id: &str) -> Option<serde_json::Value> {
+    let key = format!("spiral/@daemons/{id}");
+    common::get_replies(s, &key, Duration::from_secs(2))
+        .await
+        .iter()
+        .find_map(common::json_of)
+}
+
+/// Polls member `id` until it reports `role` under `leader` (deadline 60 s); the
+/// moment it first did.
+async fn wait_role(
+    s: &zenoh::Session,
+    members: &BTreeMap<&str, Proc>,
+    id: &str,
+    role: &str,
+    leader: &str,
+) -> Instant {
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        if let Some(v) = info(s, id).await
+            && role_is(&v, role, leader)
+        {
+            return Instant::now();
+        }
+        assert!(
+            Instant::now() < until,
+            "{id}: gave up waiting for {role} under {leader}:\n{}",
+            members[id].log()
+        );
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+}
+
+fn role_is(v: &serde_json::Value, role: &str, leader: &str) -> bool {
+    v["leadership"]["role"] == role && v["leadership"]["leader"] == leader
+}
+
+/// Takeover times of one standby pair, ms: `kills` rounds of SIGKILL of the leader
+/// (restarted as the new standby) then `stops` rounds of SIGSTOP (SIGCONT once the
+/// survivor leads; the old leader then steps down to standby).
+async fn takeovers(
+    s: &zenoh::Session,
+    ep: &str,
+    takeover_s: Option<f64>,
+    kills: usize,
+    stops: usize,
+) -> (Vec<f64>, Vec<f64>) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg_of = |id: &str| {
+        let path = dir.path().join(format!("{id}.toml"));
+        let t = takeover_s.map_or(String::new(), |t| format!("takeover_s = {t}\n"));
+        std::fs::write(
+            &path,
+            format!(
+                "log_level = \"info,zenoh=warn\"\ndaemon_id = \"{id}\"\nrole = \"active-standby\"\n{t}accept_unconfigured = false\ndata_quality_interval_s = 0\nstatus_period_s = 1\nsnapshot_period_s = 10\n[zenoh]\nmode = \"client\"\nmulticast_scouting = false\ngossip_scouting = false\n[[machines]]\ninline = {{ machine = \"tg1\", rotation = \"h_to_v\", speed_class_rpm = 3000, probes = [{{ id = \"B8X\", bearing = \"B8\", angle_deg = 45 }}, {{ id = \"B8Y\", bearing = \"B8\", angle_deg = 135 }}] }}\n"
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let (cfg_a, cfg_b) = (cfg_of("a"), cfg_of("b"));
+    let cfg = |id: &str| if id == "a" { &cfg_a } else { &cfg_b };
+    let state = |id: &str| dir.path().join(format!("state-{id}"));
+    let mut members = BTreeMap::new();
+    members.insert("a", common::client_daemon(cfg("a"), &state("a"), ep));
+    wait_role(s, &members, "a", "leader", "a").await;
+    members.insert("b", common::client_daemon(cfg("b"), &state("b"), ep));
+    wait_role(s, &members, "b", "standby", "a").await;
+    let (mut leader, mut standby) = ("a", "b");
+    let (mut killed, mut stopped) = (Vec::new(), Vec::new());
+    for round in 0..kills + stops {
+        let kill = round < kills;
+        let sig = if kill { libc::SIGKILL } else { libc::SIGSTOP };
+        let t0 = Instant::now();
+        // kill(2) directly rather than kill(1): no process start inside the timing.
+        // SAFETY: our own child's pid, not reaped yet.
+        let r = unsafe { libc::kill(members[leader].child.id() as libc::pid_t, sig) };
+        assert_eq!(r, 0, "kill({sig}) failed");
+        let t1 = wait_role(s, &members, standby, "leader", standby).await;
+        let ms = (t1 - t0).as_secs_f64() * 1e3;
+        if kill {
+            killed.push(ms);
+            drop(members.remove(leader));
+            members.insert(
+                leader,
+                common::client_daemon(cfg(leader), &state(leader), ep),
+            );
+        } else {
+            stopped.push(ms);
+            members[leader].signal("CONT");
+        }
+        // The old leader, restarted or resumed, is standby under the survivor.
+        wait_role(s, &members, leader, "standby", standby).await;
+        std::mem::swap(&mut leader, &mut standby);
+    }
+    for (_, m) in std::mem::take(&mut members) {
+        assert_eq!(m.stop(), Some(0));
+    }
+    (killed, stopped)
+}
+
+/// `name` from the environment, parsed, else `default`.
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 #[tokio::main(flavor = "multi_thread")]
 async fn main() {
-    let ticks: i64 = std::env::var("SPIRALWATCH_BENCH_TICKS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
-    let n_pings: usize = std::env::var("SPIRALWATCH_BENCH_PINGS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(300);
+    let ticks: i64 = env_or("SPIRALWATCH_BENCH_TICKS", 2000);
+    let n_pings: usize = env_or("SPIRALWATCH_BENCH_PINGS", 300);
     let machines: Vec<String> = (0..MACHINES).map(machine).collect();
     let total = MACHINES as u64 * PROBES.len() as u64 * ticks as u64;
     println!(
@@ -298,7 +409,7 @@ async fn main() {
         PROBES.len(),
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let router_ep = format!("tcp/127.0.0.1:{}", common::free_port());
     let router = zenoh::open(
         zenoh_config(&ZenohSettings {
             enabled: true,
@@ -367,7 +478,7 @@ async fn main() {
     let daemons = Daemons::start(vec![config("lat-r", &m00, true, "client", &via_router)]);
     let mut routed = pings(&client, n_pings).await;
     daemons.stop().await;
-    let p2p_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let p2p_ep = format!("tcp/127.0.0.1:{}", common::free_port());
     let direct = Overrides {
         listen: vec![p2p_ep.clone()],
         ..Default::default()
@@ -386,6 +497,30 @@ async fn main() {
         r99 - d99
     );
     let _ = peer.close().await;
+
+    // 4. Takeover of a standby pair, default takeover_s and 1 s.
+    let kills: usize = env_or("SPIRALWATCH_BENCH_KILLS", 5);
+    let stops: usize = env_or("SPIRALWATCH_BENCH_STOPS", 3);
+    for t in [None, Some(1.0)] {
+        let limit = t.unwrap_or(spiralwatch::config::fleet::DEFAULT_TAKEOVER_S);
+        let (mut k, mut st) = takeovers(&client, &router_ep, t, kills, stops).await;
+        for (what, v) in [("SIGKILL", &mut k), ("SIGSTOP", &mut st)] {
+            if v.is_empty() {
+                continue;
+            }
+            let n = v.len();
+            let (p50, max) = (pct(v, 0.5), pct(v, 1.0));
+            println!(
+                "takeover_s = {limit} s{}: leader {what} x{n}: signal to the survivor's answer as leader p50 {p50:.0} ms, max {max:.0} ms [{}]",
+                if t.is_none() { " (default)" } else { "" },
+                if max <= limit * 1e3 {
+                    "within takeover_s"
+                } else {
+                    "EXCEEDS takeover_s"
+                }
+            );
+        }
+    }
     let _ = client.close().await;
     let _ = router.close().await;
 }
