@@ -1,7 +1,8 @@
 //! `spiralwatch run`: the daemon. With no `--config`, the embedded default (Zenoh peer
 //! listening on tcp/127.0.0.1:7447, multicast scouting off, the tg9 demo machine,
 //! other machines accepted model-free). `--listen`, `--connect` and `--state-dir` work
-//! with or without a config file and win over it.
+//! with or without a config file and win over it. `--ros2` adds the ROS 2 transport
+//! (`[ros2]` in the config; `--ros2-domain`, `--ros2-backend` win over it).
 
 use std::path::PathBuf;
 
@@ -32,6 +33,17 @@ pub struct RunArgs {
     /// Validate the configuration (and its machine files) and exit.
     #[arg(long)]
     pub check: bool,
+    /// Also run the ROS 2 transport (the config's `[ros2]` section; DDS by default):
+    /// subscribes /spiral/vector1x and /spiral/oil_state, publishes /spiral/warnings and
+    /// /diagnostics. Zenoh keeps running beside it (status, ack, report).
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROS 2 domain id; wins over the config's `ros2.domain` and over ROS_DOMAIN_ID.
+    #[arg(long, value_name = "N")]
+    pub ros2_domain: Option<u16>,
+    /// ROS 2 middleware: `dds` (RustDDS) or `zenoh` (the rmw_zenoh wire format).
+    #[arg(long, value_name = "BACKEND")]
+    pub ros2_backend: Option<String>,
 }
 
 /// Runs the daemon until SIGTERM/SIGINT; exit status 0 after a clean drain.
@@ -42,6 +54,11 @@ pub fn run(args: RunArgs) -> CliResult {
         state_dir: args.state_dir,
         zenoh_config: args.zenoh_config,
         log_level: args.log_level,
+        ros2: daemon::ros2::settings::Ros2Overrides {
+            enable: args.ros2,
+            domain: args.ros2_domain,
+            backend: args.ros2_backend,
+        },
     };
     let cfg = match &args.config {
         Some(p) => DaemonConfig::load(p, &ov),
@@ -62,6 +79,16 @@ pub fn run(args: RunArgs) -> CliResult {
             cfg.machine_ids(),
             cfg.monitor.accept_unconfigured
         );
+        if cfg.ros2.enabled {
+            println!(
+                "ros2: {} on domain {}, node {}{}{}",
+                cfg.ros2.backend.as_str(),
+                cfg.ros2.domain_id,
+                cfg.ros2.namespace.trim_end_matches('/'),
+                "/",
+                cfg.ros2.node_name
+            );
+        }
         return Ok(());
     }
     daemon::logging::init(&cfg.log_level).map_err(CliError::input)?;
@@ -74,7 +101,11 @@ pub fn run(args: RunArgs) -> CliResult {
         reload_from: args.config.map(|p| (p, ov)),
         signals: true,
         stop: None,
-        extra_transports: Vec::new(),
+        extra_transports: if cfg.ros2.enabled {
+            vec![daemon::ros2::transport(&cfg.ros2)]
+        } else {
+            Vec::new()
+        },
     };
     rt.block_on(daemon::serve(cfg, opts))
         .map_err(CliError::failure)

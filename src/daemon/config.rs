@@ -61,6 +61,8 @@ struct RawConfig {
     zenoh: RawZenoh,
     #[serde(default)]
     recorder: RawRecorder,
+    #[serde(default)]
+    ros2: super::ros2::settings::RawRos2,
 }
 
 #[derive(Debug, Deserialize)]
@@ -247,6 +249,8 @@ pub struct DaemonConfig {
     pub zenoh: ZenohSettings,
     /// MCAP recorder; None when disabled.
     pub recorder: Option<RecorderSettings>,
+    /// ROS 2 transport (`[ros2]`, `run --ros2`).
+    pub ros2: super::ros2::Ros2Settings,
 }
 
 /// Overrides from the command line; they win over the file (with or without one).
@@ -262,6 +266,8 @@ pub struct Overrides {
     pub zenoh_config: Option<PathBuf>,
     /// `--log-level`.
     pub log_level: Option<String>,
+    /// `--ros2`, `--ros2-domain`, `--ros2-backend`.
+    pub ros2: super::ros2::settings::Ros2Overrides,
 }
 
 fn positive(origin: &str, field: &str, v: f64) -> Result<(), DaemonConfigError> {
@@ -453,6 +459,11 @@ impl DaemonConfig {
             None
         };
 
+        let ros2 = raw.ros2.settings(
+            origin,
+            &ov.ros2,
+            std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+        )?;
         let state_dir = ov
             .state_dir
             .clone()
@@ -495,6 +506,7 @@ impl DaemonConfig {
             max_payload_bytes: raw.max_payload_bytes,
             zenoh,
             recorder,
+            ros2,
         })
     }
 

@@ -8,6 +8,7 @@
 //!   liveliness, acks).
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
+//! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
 //! - [`state`]: atomic persistence of the Monitor snapshot.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`models`]: rotor models as predictors.
@@ -17,6 +18,7 @@ pub mod config;
 pub mod logging;
 pub mod models;
 pub mod recorder;
+pub mod ros2;
 pub mod shell;
 pub mod state;
 pub mod systemd;

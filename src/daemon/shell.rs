@@ -466,10 +466,18 @@ impl Core {
         {
             warn!("{e}");
         }
+        if new.ros2 != self.cfg.ros2 {
+            warn!(
+                "ros2 settings changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
         let (zenoh, recorder) = (self.cfg.zenoh.clone(), self.cfg.recorder.clone());
+        let ros2 = self.cfg.ros2.clone();
         self.cfg = DaemonConfig {
             zenoh,
             recorder,
+            ros2,
             ..new
         };
         self.watching.clear();

@@ -1,0 +1,309 @@
+//! `/diagnostics` from the daemon's status (INTERFACES.md "ROS 2"): one
+//! `DiagnosticStatus` per machine and one per hot-spot candidate of its model, so that
+//! `rqt_robot_monitor`, the diagnostic aggregator or `ros2 topic echo /diagnostics`
+//! show the monitor without a plugin. Levels: normal = OK, watch and warning = WARN,
+//! alarm = ERROR, no data (never a sample, or every probe stale) = STALE.
+//!
+//! Built from the status JSON the shell answers (the Monitor's `MachineStatus` plus
+//! counters), read field by field, so a field the Monitor adds later costs nothing.
+
+use serde_json::Value;
+
+use super::msgs::{DiagnosticArray, DiagnosticStatus, level};
+use crate::daemon::transport::StatusReport;
+
+/// Prefix of every status name (the node's name, as ROS 2 diagnostics name components).
+pub const NAME_PREFIX: &str = "spiralwatch";
+
+/// A number as a key-value (shortest round-trip form), `n/a` when absent or not finite.
+fn num(v: Option<&Value>) -> String {
+    match v.and_then(Value::as_f64) {
+        Some(x) if x.is_finite() => format!("{x}"),
+        _ => "n/a".into(),
+    }
+}
+
+/// A string as a key-value, `n/a` when absent.
+fn text(v: Option<&Value>) -> String {
+    v.and_then(Value::as_str).unwrap_or("n/a").to_string()
+}
+
+/// The diagnostic level of a monitor level (`normal` ... `alarm`).
+pub fn level_of(monitor_level: &str) -> u8 {
+    match monitor_level {
+        "normal" => level::OK,
+        "watch" | "warning" => level::WARN,
+        "alarm" => level::ERROR,
+        _ => level::STALE,
+    }
+}
+
+/// Whether the machine has no usable data: no sample yet, or every probe stale.
+fn stale(st: &Value) -> bool {
+    if st.get("stamp_ns").is_none_or(Value::is_null) {
+        return true;
+    }
+    match st.get("probes").and_then(Value::as_array) {
+        Some(p) if !p.is_empty() => p
+            .iter()
+            .all(|p| p.get("stale").and_then(Value::as_bool).unwrap_or(false)),
+        _ => false,
+    }
+}
+
+/// The statuses of one machine: itself, then each hot-spot candidate.
+fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
+    let st = &r.json;
+    let machine = r.machine.as_str();
+    let mon_level = st.get("level").and_then(Value::as_str).unwrap_or("normal");
+    let is_stale = stale(st);
+    let lvl = if is_stale {
+        level::STALE
+    } else {
+        level_of(mon_level)
+    };
+    let m = st.get("measured").filter(|m| !m.is_null());
+    let identified = st.get("identified").filter(|i| !i.is_null());
+    let best = st.get("best_candidate").and_then(Value::as_str);
+    let ci = m.and_then(|m| m.get("growth_rate_ci95"));
+    let ci_s = match ci.and_then(Value::as_array) {
+        Some(a) if a.len() == 2 => format!("[{}, {}]", num(a.first()), num(a.get(1))),
+        _ => "n/a".into(),
+    };
+    let stale_probes: Vec<&str> = st
+        .get("probes")
+        .and_then(Value::as_array)
+        .map(|ps| {
+            ps.iter()
+                .filter(|p| p.get("stale").and_then(Value::as_bool).unwrap_or(false))
+                .filter_map(|p| p.get("probe").and_then(Value::as_str))
+                .collect()
+        })
+        .unwrap_or_default();
+    let counters = st.get("counters");
+    let message = if is_stale {
+        if st.get("stamp_ns").is_none_or(Value::is_null) {
+            "no data received yet".to_string()
+        } else {
+            format!("no recent data: every probe is stale ({})", stale_probes.join(", "))
+        }
+    } else {
+        let mut s = format!("level {mon_level}");
+        if let Some(m) = m {
+            let g = m.get("growth_rate_per_s").and_then(Value::as_f64);
+            let dir = m.get("direction").and_then(Value::as_str);
+            if let Some(g) = g {
+                s.push_str(&format!(
+                    "; measured spiral growth rate {g:.3e} 1/s{}",
+                    dir.map(|d| format!(", {}", d.replace('_', " "))).unwrap_or_default()
+                ));
+            }
+        }
+        if let Some(t) = st.get("time_to_danger_s").and_then(Value::as_f64) {
+            s.push_str(&format!("; danger amplitude in {t:.0} s"));
+        }
+        if let Some(b) = best {
+            s.push_str(&format!("; best candidate {b}"));
+        }
+        s
+    };
+    let values = vec![
+        ("level".to_string(), mon_level.to_string()),
+        ("condition".into(), text(st.get("condition"))),
+        (
+            "acknowledged".into(),
+            st.get("acknowledged")
+                .and_then(Value::as_bool)
+                .map_or("n/a".into(), |b| b.to_string()),
+        ),
+        (
+            "growth_rate_per_s".into(),
+            num(m.and_then(|m| m.get("growth_rate_per_s"))),
+        ),
+        ("growth_rate_ci95_per_s".into(), ci_s),
+        (
+            "spiral_period_s".into(),
+            num(m.and_then(|m| m.get("spiral_period_s"))),
+        ),
+        ("direction".into(), text(m.and_then(|m| m.get("direction")))),
+        (
+            "amplitude_um_pp".into(),
+            num(m.and_then(|m| m.get("amplitude_um_pp"))),
+        ),
+        ("best_candidate".into(), best.unwrap_or("n/a").to_string()),
+        (
+            "stability_margin".into(),
+            num(identified.and_then(|i| i.get("margin"))),
+        ),
+        ("time_to_danger_s".into(), num(st.get("time_to_danger_s"))),
+        ("speed_rpm".into(), num(st.get("speed_rpm"))),
+        (
+            "oil_inlet_temperature_c".into(),
+            num(st.get("oil_inlet_temperature_c")),
+        ),
+        ("alert_um_pp".into(), num(st.get("alert_um_pp"))),
+        ("danger_um_pp".into(), num(st.get("danger_um_pp"))),
+        (
+            "stale_probes".into(),
+            if stale_probes.is_empty() {
+                "none".into()
+            } else {
+                stale_probes.join(",")
+            },
+        ),
+        (
+            "samples_accepted".into(),
+            num(counters.and_then(|c| c.get("accepted"))),
+        ),
+        (
+            "samples_rejected".into(),
+            num(counters.and_then(|c| c.get("rejected"))),
+        ),
+        ("stamp_ns".into(), num(st.get("stamp_ns"))),
+    ];
+    out.push(DiagnosticStatus {
+        level: lvl,
+        name: format!("{NAME_PREFIX}: {machine}"),
+        message,
+        hardware_id: machine.to_string(),
+        values,
+    });
+
+    // One status per hot-spot candidate: WARN when the model predicts an increasing
+    // spiral for it here (or the identified margin is negative); the candidate the
+    // measured spiral is attributed to carries the machine's level when that is worse.
+    for p in st
+        .get("predicted")
+        .and_then(Value::as_array)
+        .into_iter()
+        .flatten()
+    {
+        let Some(hs) = p.get("hot_spot").and_then(Value::as_str) else {
+            continue;
+        };
+        let alpha = p.get("alpha_per_s").and_then(Value::as_f64);
+        let margin = identified
+            .filter(|i| i.get("hot_spot").and_then(Value::as_str) == Some(hs))
+            .and_then(|i| i.get("margin"));
+        let unstable = alpha.is_some_and(|a| a > 0.0)
+            || margin.and_then(Value::as_f64).is_some_and(|m| m < 0.0);
+        let mut l = if unstable { level::WARN } else { level::OK };
+        if best == Some(hs) && !is_stale {
+            l = l.max(level_of(mon_level));
+        }
+        if is_stale {
+            l = level::STALE;
+        }
+        let message = match (is_stale, unstable) {
+            (true, _) => "no recent data".to_string(),
+            (false, true) => format!(
+                "model predicts an increasing spiral (alpha {} 1/s)",
+                num(p.get("alpha_per_s"))
+            ),
+            (false, false) => format!(
+                "model predicts a decreasing spiral (alpha {} 1/s)",
+                num(p.get("alpha_per_s"))
+            ),
+        };
+        out.push(DiagnosticStatus {
+            level: l,
+            name: format!("{NAME_PREFIX}: {machine}/{hs}"),
+            message,
+            hardware_id: machine.to_string(),
+            values: vec![
+                ("hot_spot".into(), hs.to_string()),
+                ("alpha_per_s".into(), num(p.get("alpha_per_s"))),
+                ("spiral_period_s".into(), num(p.get("spiral_period_s"))),
+                ("direction".into(), text(p.get("direction"))),
+                ("speed_rpm".into(), num(p.get("speed_rpm"))),
+                (
+                    "oil_inlet_temperature_c".into(),
+                    num(p.get("oil_inlet_temperature_c")),
+                ),
+                ("best_candidate".into(), (best == Some(hs)).to_string()),
+                ("stability_margin".into(), num(margin)),
+            ],
+        });
+    }
+}
+
+/// The DiagnosticArray of every machine in `reports`, stamped `stamp_ns`.
+pub fn diagnostics(reports: &[StatusReport], stamp_ns: i64) -> DiagnosticArray {
+    let mut status = Vec::new();
+    for r in reports {
+        machine_statuses(r, &mut status);
+    }
+    DiagnosticArray {
+        stamp_ns,
+        frame_id: String::new(),
+        status,
+    }
+}
+
+/// Each machine's monitor level in `reports`, to tell when diagnostics must go out
+/// at once (a level change) rather than at the next 1 Hz tick.
+pub fn levels(a: &DiagnosticArray) -> Vec<(String, u8)> {
+    a.status.iter().map(|s| (s.name.clone(), s.level)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn report(v: Value) -> StatusReport {
+        StatusReport {
+            machine: v["machine"].as_str().unwrap().to_string(),
+            json: v,
+        }
+    }
+
+    #[test]
+    fn machine_and_candidates_get_their_levels() {
+        let r = report(json!({
+            "machine": "tg1", "level": "alarm", "condition": "alarm", "acknowledged": false,
+            "stamp_ns": 5, "speed_rpm": 3000.0, "oil_inlet_temperature_c": 40.0,
+            "measured": {"growth_rate_per_s": 2e-4, "growth_rate_ci95": [1e-4, 3e-4],
+                "spiral_period_s": 5400.0, "direction": "with_rotation",
+                "amplitude_um_pp": 150.0, "fit_window_s": 3600.0, "samples": 100},
+            "time_to_danger_s": 1200.0, "best_candidate": "B8-journal",
+            "identified": {"hot_spot": "B8-journal", "p": 1.0, "q_per_s": 1.0, "margin": -0.2},
+            "predicted": [
+                {"hot_spot": "B8-journal", "alpha_per_s": 1.9e-4, "spiral_period_s": 5395.0,
+                 "direction": "with_rotation", "speed_rpm": 3000.0, "oil_inlet_temperature_c": 40.0},
+                {"hot_spot": "sliprings", "alpha_per_s": -3e-4, "spiral_period_s": 900.0,
+                 "direction": "against_rotation", "speed_rpm": 3000.0, "oil_inlet_temperature_c": null}
+            ],
+            "alert_um_pp": 165.0, "danger_um_pp": 250.0,
+            "probes": [{"probe": "B8X", "stale": false}, {"probe": "B8Y", "stale": true}],
+            "counters": {"accepted": 10, "rejected": 2}
+        }));
+        let a = diagnostics(&[r], 7);
+        assert_eq!(a.status.len(), 3);
+        let m = &a.status[0];
+        assert_eq!((m.level, m.hardware_id.as_str()), (level::ERROR, "tg1"));
+        assert_eq!(m.value("growth_rate_per_s"), Some("0.0002"));
+        assert_eq!(m.value("best_candidate"), Some("B8-journal"));
+        assert_eq!(m.value("stability_margin"), Some("-0.2"));
+        assert_eq!(m.value("time_to_danger_s"), Some("1200"));
+        assert_eq!(m.value("stale_probes"), Some("B8Y"));
+        assert_eq!(a.status[1].name, "spiralwatch: tg1/B8-journal");
+        assert_eq!(a.status[1].level, level::ERROR);
+        assert_eq!(a.status[2].level, level::OK);
+        assert_eq!(a.status[2].value("oil_inlet_temperature_c"), Some("n/a"));
+    }
+
+    #[test]
+    fn no_data_is_stale() {
+        let r = report(json!({"machine": "tg2", "level": "normal", "stamp_ns": null,
+            "probes": [{"probe": "B1X", "stale": false}]}));
+        let a = diagnostics(&[r], 0);
+        assert_eq!(a.status[0].level, level::STALE);
+        let r = report(json!({"machine": "tg2", "level": "watch", "stamp_ns": 9,
+            "probes": [{"probe": "B1X", "stale": true}]}));
+        assert_eq!(diagnostics(&[r], 0).status[0].level, level::STALE);
+        let r = report(json!({"machine": "tg2", "level": "watch", "stamp_ns": 9,
+            "probes": [{"probe": "B1X", "stale": false}]}));
+        assert_eq!(diagnostics(&[r], 0).status[0].level, level::WARN);
+    }
+}

@@ -1,0 +1,410 @@
+//! The rmw_zenoh backend: the daemon as a ROS 2 Jazzy node on rmw_zenoh, written with
+//! the zenoh crate directly.
+//!
+//! Why not ros2-client's Zenoh backend: it knows REP 2011 type hashes only for a
+//! built-in table of standard types and publishes `RIHS01_000...0` for every other
+//! type. A C++ rmw_zenoh subscriber declares the exact key, hash included, so it never
+//! receives such samples. Here the hashes are computed from the `.msg` files
+//! ([`super::type_hash`], [`super::msgs::type_hash`]) and every key, attachment and
+//! liveliness token is written as rmw_zenoh writes it:
+//!
+//! - data key `<domain>/<fully qualified topic without leading '/'>/<dds type>/RIHS01_<hash>`,
+//!   payload the CDR message with its 4-byte encapsulation header;
+//! - attachment (zenoh-ext serialization, 33 bytes): i64 sequence number from 1, i64
+//!   source timestamp in ns, the 16-byte publisher GID preceded by its length 0x10;
+//! - liveliness tokens `@ros2_lv/<domain>/<zid>/<nid>/<eid>/<NN|MP|MS>/<enclave>/<ns>/<node>`
+//!   and, for endpoints, `/<topic>/<dds type>/<hash>/<qos>` with '/' written as '%'.
+//!
+//! Inputs: every type and hash on `/spiral/vector1x` and `/spiral/oil_state` is taken
+//! (`<domain>/spiral/vector1x/*/*`), so a wrong type on our topic is a counted
+//! rejection rather than silence; samples without an attachment (which C++ rmw_zenoh
+//! drops) are accepted.
+
+use std::sync::Arc;
+
+use ::zenoh::Session;
+use ::zenoh::bytes::ZBytes;
+use ::zenoh::qos::CongestionControl;
+use sha2::{Digest, Sha256};
+use tracing::{info, warn};
+
+use super::msgs::{self, Topic};
+use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver, wrong_type};
+use crate::daemon::config::{ZenohMode, ZenohSettings};
+use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
+use crate::io::payload::MessageKind;
+
+/// rmw_zenoh's attachment of one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Attachment {
+    /// Sequence number of the publisher, from 1.
+    pub sequence_number: i64,
+    /// Source timestamp, ns since the Unix epoch.
+    pub source_timestamp_ns: i64,
+    /// Publisher GID.
+    pub gid: [u8; 16],
+}
+
+impl Attachment {
+    /// The 33 bytes: two little-endian i64 (zenoh-ext serialization), the GID length as
+    /// a LEB128 varint (16 = one byte), the GID.
+    pub fn encode(&self) -> [u8; 33] {
+        let mut b = [0u8; 33];
+        b[..8].copy_from_slice(&self.sequence_number.to_le_bytes());
+        b[8..16].copy_from_slice(&self.source_timestamp_ns.to_le_bytes());
+        b[16] = 16;
+        b[17..].copy_from_slice(&self.gid);
+        b
+    }
+
+    /// Reads the 33 bytes; Err: one sentence.
+    pub fn decode(b: &[u8]) -> Result<Attachment, String> {
+        if b.len() != 33 || b[16] != 16 {
+            return Err(format!(
+                "an rmw_zenoh attachment has 33 bytes with the GID length 16 at byte 16; got {} bytes",
+                b.len()
+            ));
+        }
+        let i = |r: std::ops::Range<usize>| i64::from_le_bytes(b[r].try_into().expect("8 bytes"));
+        Ok(Attachment {
+            sequence_number: i(0..8),
+            source_timestamp_ns: i(8..16),
+            gid: b[17..].try_into().expect("16 bytes"),
+        })
+    }
+}
+
+/// '/' as '%', as rmw_zenoh mangles names in liveliness tokens.
+pub fn mangle(name: &str) -> String {
+    name.replace('/', "%")
+}
+
+/// The data key of `topic` in `namespace` on `domain`.
+pub fn data_key(domain: u16, namespace: &str, topic: &Topic) -> String {
+    let fq = topic.qualified(namespace);
+    format!(
+        "{domain}/{}/{}/{}",
+        fq.trim_start_matches('/'),
+        topic.dds_type(),
+        msgs::type_hash(topic.type_name)
+    )
+}
+
+/// Reliability, durability, history and depth in rmw_zenoh's token form: only what
+/// differs from rmw_zenoh's default (reliable, volatile, keep last 42) is written.
+pub fn qos_token(depth: usize) -> String {
+    let d = if depth == 42 {
+        String::new()
+    } else {
+        depth.to_string()
+    };
+    format!("::,{d}:,:,:,,")
+}
+
+/// Entity kinds of liveliness tokens.
+#[derive(Debug, Clone, Copy)]
+pub enum EntityKind {
+    /// A node.
+    Node,
+    /// A publisher.
+    Publisher,
+    /// A subscription.
+    Subscription,
+}
+
+/// The liveliness token of an entity of our node (`eid` 0 is the node itself).
+pub fn liveliness_token(
+    s: &Ros2Settings,
+    zid: &str,
+    eid: u32,
+    kind: EntityKind,
+    topic: Option<(&Topic, usize)>,
+) -> String {
+    let k = match kind {
+        EntityKind::Node => "NN",
+        EntityKind::Publisher => "MP",
+        EntityKind::Subscription => "MS",
+    };
+    let mut t = format!(
+        "@ros2_lv/{}/{zid}/0/{eid}/{k}/%/{}/{}",
+        s.domain_id,
+        mangle(&s.namespace),
+        s.node_name
+    );
+    if let Some((topic, depth)) = topic {
+        t.push_str(&format!(
+            "/{}/{}/{}/{}",
+            mangle(&topic.qualified(&s.namespace)),
+            topic.dds_type(),
+            msgs::type_hash(topic.type_name),
+            qos_token(depth)
+        ));
+    }
+    t
+}
+
+/// A GID for a token: 16 bytes of the SHA-256 of its key (rmw_zenoh hashes the same
+/// key, with XXH3; any stable value unique per entity serves).
+pub fn gid_of(token: &str) -> [u8; 16] {
+    let d = Sha256::digest(token.as_bytes());
+    d[..16].try_into().expect("16 bytes")
+}
+
+/// The rmw_zenoh transport of the daemon.
+pub struct RmwZenohTransport {
+    settings: Ros2Settings,
+}
+
+impl RmwZenohTransport {
+    /// A transport with these settings (not connected until started).
+    pub fn new(settings: Ros2Settings) -> Self {
+        RmwZenohTransport { settings }
+    }
+}
+
+/// Opens the session: peer, multicast scouting off, the configured endpoints.
+pub async fn open_session(s: &Ros2Settings) -> Result<Session, String> {
+    let z = ZenohSettings {
+        enabled: true,
+        mode: Some(ZenohMode::Peer),
+        listen: s.zenoh_listen.clone(),
+        connect: s.zenoh_connect.clone(),
+        multicast_scouting: Some(false),
+        gossip_scouting: None,
+        config_file: None,
+        key_prefix: "spiral".into(),
+    };
+    let mut cfg = crate::daemon::zenoh::zenoh_config(&z)?;
+    if s.zenoh_listen.is_empty() {
+        cfg.insert_json5("listen/endpoints", "[]")
+            .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
+    }
+    ::zenoh::open(cfg)
+        .await
+        .map_err(|e| format!("cannot open the rmw_zenoh session: {e}."))
+}
+
+/// Input depth announced in the subscriptions' tokens (the Monitor takes each sample
+/// on zenoh's receive thread, so this is only what a ROS 2 tool shows).
+const TOKEN_INPUT_DEPTH: usize = 1000;
+/// Output depth announced in the publishers' tokens.
+const TOKEN_OUTPUT_DEPTH: usize = 10;
+
+/// The writers of the output topics.
+struct Writers {
+    session: Session,
+    keys: [String; 2],
+    gids: [[u8; 16]; 2],
+    seq: [i64; 2],
+}
+
+impl Publish for Writers {
+    fn publish(&mut self, topic: OutTopic, cdr: Vec<u8>) -> PublishFuture<'_> {
+        let i = match topic {
+            OutTopic::Warnings => 0,
+            OutTopic::Diagnostics => 1,
+        };
+        self.seq[i] += 1;
+        let att = Attachment {
+            sequence_number: self.seq[i],
+            source_timestamp_ns: super::now_ns(),
+            gid: self.gids[i],
+        };
+        Box::pin(async move {
+            self.session
+                .put(&self.keys[i], cdr)
+                .attachment(ZBytes::from(att.encode().to_vec()))
+                .congestion_control(CongestionControl::Block)
+                .await
+                .map_err(|e| format!("zenoh put on {}: {e}", self.keys[i]))
+        })
+    }
+}
+
+impl Transport for RmwZenohTransport {
+    fn name(&self) -> &'static str {
+        "ros2 (rmw_zenoh)"
+    }
+
+    fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
+        Box::pin(async move {
+            let s = self.settings;
+            let session = open_session(&s).await?;
+            let zid = session.zid().to_string();
+            let mut tokens = Vec::new();
+            let mut declare = |t: String| {
+                let session = session.clone();
+                async move {
+                    session
+                        .liveliness()
+                        .declare_token(t.clone())
+                        .await
+                        .map_err(|e| format!("cannot declare the liveliness token {t}: {e}."))
+                }
+            };
+            tokens.push(declare(liveliness_token(&s, &zid, 0, EntityKind::Node, None)).await?);
+
+            let mut subscribers = Vec::new();
+            for (eid, kind) in [(1u32, MessageKind::Vector1X), (2, MessageKind::OilState)] {
+                let topic = msgs::input_topic(kind);
+                let fq = topic.qualified(&s.namespace);
+                let ke = format!("{}/{}/*/*", s.domain_id, fq.trim_start_matches('/'));
+                let expected_type = topic.dds_type();
+                let inbound = ctx.inbound.clone();
+                let counters = ctx.counters.clone();
+                let max = ctx.max_payload_bytes;
+                let sub = session
+                    .declare_subscriber(&ke)
+                    .callback(move |zs| {
+                        let key = zs.key_expr().as_str();
+                        // <domain>/<topic...>/<type>/<hash>: the type is the next-to-last segment.
+                        let ty = key.rsplit('/').nth(1).unwrap_or_default();
+                        let item = if ty != expected_type {
+                            wrong_type(&fq, ty, &expected_type)
+                        } else {
+                            decode_message(kind, &zs.payload().to_bytes(), max)
+                        };
+                        let _ = deliver(&inbound, &counters, item);
+                    })
+                    .await
+                    .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
+                subscribers.push(sub);
+                tokens.push(
+                    declare(liveliness_token(
+                        &s,
+                        &zid,
+                        eid,
+                        EntityKind::Subscription,
+                        Some((&topic, TOKEN_INPUT_DEPTH)),
+                    ))
+                    .await?,
+                );
+            }
+
+            let outs = [msgs::TOPIC_WARNINGS, msgs::TOPIC_DIAGNOSTICS];
+            let mut gids = [[0u8; 16]; 2];
+            for (i, topic) in outs.iter().enumerate() {
+                let t = liveliness_token(
+                    &s,
+                    &zid,
+                    3 + i as u32,
+                    EntityKind::Publisher,
+                    Some((topic, TOKEN_OUTPUT_DEPTH)),
+                );
+                gids[i] = gid_of(&t);
+                tokens.push(declare(t).await?);
+            }
+            let writers = Writers {
+                session: session.clone(),
+                keys: [
+                    data_key(s.domain_id, &s.namespace, &outs[0]),
+                    data_key(s.domain_id, &s.namespace, &outs[1]),
+                ],
+                gids,
+                seq: [0, 0],
+            };
+            info!(
+                domain = s.domain_id,
+                namespace = %s.namespace,
+                node = %s.node_name,
+                connect = ?s.zenoh_connect,
+                listen = ?s.zenoh_listen,
+                warnings = %writers.keys[0],
+                "ros2 transport ready (rmw_zenoh)"
+            );
+
+            let mut shutdown = ctx.shutdown.clone();
+            let stop_sources = tokio::spawn(async move {
+                shutdown.wait().await;
+                for sub in subscribers {
+                    let _ = sub.undeclare().await;
+                }
+            });
+            let outputs = tokio::spawn(super::run_outputs(
+                writers,
+                ctx.outbound,
+                ctx.control.clone(),
+                Arc::clone(&ctx.counters),
+                ctx.shutdown.clone(),
+            ));
+            drop(ctx.inbound);
+            let task: crate::daemon::transport::TransportTask = Box::pin(async move {
+                let _ = stop_sources.await;
+                let _ = outputs.await;
+                for t in tokens {
+                    let _ = t.undeclare().await;
+                }
+                if let Err(e) = session.close().await {
+                    warn!("closing the rmw_zenoh session: {e}");
+                }
+            });
+            Ok(task)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::daemon::ros2::settings::Ros2Backend;
+
+    fn settings() -> Ros2Settings {
+        Ros2Settings {
+            enabled: true,
+            backend: Ros2Backend::Zenoh,
+            domain_id: 0,
+            namespace: "/".into(),
+            node_name: "spiralwatch".into(),
+            interfaces: vec![],
+            input_history_depth: 10,
+            zenoh_connect: vec![],
+            zenoh_listen: vec![],
+        }
+    }
+
+    #[test]
+    fn attachment_is_33_bytes_and_round_trips() {
+        let a = Attachment {
+            sequence_number: 1,
+            source_timestamp_ns: 1_765_584_000_000_000_000,
+            gid: [7; 16],
+        };
+        let b = a.encode();
+        assert_eq!(b.len(), 33);
+        assert_eq!(&b[..8], &[1, 0, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(b[16], 0x10);
+        assert_eq!(Attachment::decode(&b).unwrap(), a);
+        assert!(Attachment::decode(&b[..32]).is_err());
+    }
+
+    #[test]
+    fn keys_and_tokens_follow_rmw_zenoh() {
+        let s = settings();
+        let k = data_key(0, "/", &msgs::TOPIC_VECTOR1X);
+        assert!(
+            k.starts_with("0/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/RIHS01_"),
+            "{k}"
+        );
+        assert_eq!(k.len(), "0/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/".len() + 71);
+        assert!(data_key(3, "/site", &msgs::TOPIC_DIAGNOSTICS)
+            .starts_with("3/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/RIHS01_"));
+        assert_eq!(
+            liveliness_token(&s, "abc", 0, EntityKind::Node, None),
+            "@ros2_lv/0/abc/0/0/NN/%/%/spiralwatch"
+        );
+        let t = liveliness_token(
+            &s,
+            "abc",
+            3,
+            EntityKind::Publisher,
+            Some((&msgs::TOPIC_WARNINGS, 10)),
+        );
+        assert!(
+            t.starts_with(
+                "@ros2_lv/0/abc/0/3/MP/%/%/spiralwatch/%spiral%warnings/spiral_msgs::msg::dds_::SpiralWarning_/RIHS01_"
+            ) && t.ends_with("/::,10:,:,:,,"),
+            "{t}"
+        );
+        assert_eq!(qos_token(42), "::,:,:,:,,");
+    }
+}
