@@ -48,6 +48,7 @@ pub mod eigen;
 pub mod estimate;
 pub mod modes;
 pub mod play;
+pub mod play_ros2;
 pub mod report;
 pub mod run;
 pub mod simulate;

@@ -1,7 +1,8 @@
 //! `spiralwatch play TRACE...`: publishes traces over Zenoh on the input keys of
 //! INTERFACES.md, in the traces' time order, at real time, a speed factor, or as fast as
 //! the link takes them (reliable, blocking congestion control: nothing is dropped), so
-//! historical logs can feed a live daemon.
+//! historical logs can feed a live daemon. `--ros2` publishes them as ROS 2 messages
+//! instead (see [`super::play_ros2`]).
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -39,6 +40,24 @@ pub struct PlayArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Publish as ROS 2 messages (/spiral/vector1x, /spiral/oil_state) instead of
+    /// Zenoh keys: over DDS, or with `--ros2-backend zenoh` in the rmw_zenoh format to
+    /// `--connect`.
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N")]
+    pub ros2_domain: Option<u16>,
+    /// ROS 2 middleware: dds or zenoh.
+    #[arg(long, value_name = "BACKEND")]
+    pub ros2_backend: Option<String>,
+    /// ROS 2 namespace of the topics (default /).
+    #[arg(long, value_name = "NS")]
+    pub ros2_namespace: Option<String>,
+    /// DDS: network interface (name or address) discovery may use (repeatable;
+    /// default: all).
+    #[arg(long, value_name = "IFACE")]
+    pub ros2_interface: Vec<String>,
 }
 
 /// Playback pace.
@@ -97,6 +116,10 @@ pub fn run(args: PlayArgs) -> CliResult {
         .enable_all()
         .build()
         .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))?;
+    // ROS 2 messages are CDR whatever --encoding says.
+    if args.ros2 {
+        return rt.block_on(super::play_ros2::play(reader, rate, &args));
+    }
     rt.block_on(play(reader, rate, enc, &args))
 }
 

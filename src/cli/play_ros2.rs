@@ -1,0 +1,322 @@
+//! `spiralwatch play --ros2 TRACE...`: publishes traces as ROS 2 messages, Vector1X on
+//! `/spiral/vector1x` and OilState on `/spiral/oil_state`, over DDS (RustDDS) or the
+//! rmw_zenoh wire format, in the traces' time order and at the same pace as over Zenoh
+//! (`--rate realtime|max|FACTOR`). Reliable, keep all: a writer waits for the reader's
+//! acknowledgements when its window is full, so nothing is lost at `--rate max`, and
+//! at the end `play` waits until every sample has been acknowledged.
+
+use std::time::{Duration, Instant};
+
+use ::zenoh::bytes::ZBytes;
+use ::zenoh::qos::CongestionControl;
+
+use super::play::{PlayArgs, Rate};
+use super::{CliError, CliResult};
+use crate::daemon::ros2::dds::{DdsNode, RawCdr, RawWriter, wait_for_reader};
+use crate::daemon::ros2::msgs::{self, Topic};
+use crate::daemon::ros2::rmw_zenoh::{Attachment, EntityKind, data_key, gid_of, liveliness_token};
+use crate::daemon::ros2::settings::{Ros2Backend, Ros2Settings};
+use crate::daemon::ros2::{sample_cdr, settings};
+use crate::io::payload::MessageKind;
+use crate::io::trace::TraceReader;
+use crate::sample::Sample;
+
+/// Longest a DDS write waits for room in the writer's history (the reader is slower).
+const MAX_BLOCKING: Duration = Duration::from_secs(30);
+
+/// The ROS 2 settings of `play`: domain from `--ros2-domain`, else ROS_DOMAIN_ID, else 0.
+fn settings_of(args: &PlayArgs) -> Result<Ros2Settings, CliError> {
+    let mut t = toml::Table::new();
+    if let Some(ns) = &args.ros2_namespace {
+        t.insert("namespace".into(), toml::Value::String(ns.clone()));
+    }
+    t.insert(
+        "node_name".into(),
+        toml::Value::String(format!("spiralwatch_play_{}", std::process::id())),
+    );
+    t.insert(
+        "interfaces".into(),
+        toml::Value::Array(
+            args.ros2_interface
+                .iter()
+                .map(|s| toml::Value::String(s.clone()))
+                .collect(),
+        ),
+    );
+    t.insert(
+        "zenoh_connect".into(),
+        toml::Value::Array(
+            args.connect
+                .iter()
+                .map(|s| toml::Value::String(s.clone()))
+                .collect(),
+        ),
+    );
+    let raw: settings::RawRos2 = t
+        .try_into()
+        .map_err(|e| CliError::input(format!("play --ros2: {e}")))?;
+    let ov = settings::Ros2Overrides {
+        enable: true,
+        domain: args.ros2_domain,
+        backend: args.ros2_backend.clone(),
+    };
+    raw.settings(
+        "play --ros2",
+        &ov,
+        std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+    )
+    .map_err(|e| CliError::input(e.to_string()))
+}
+
+/// The two input topics' publishers of one backend.
+enum Writers {
+    Dds {
+        _node: DdsNode,
+        w: [RawWriter; 2],
+    },
+    Zenoh {
+        session: ::zenoh::Session,
+        publishers: [::zenoh::pubsub::Publisher<'static>; 2],
+        gids: [[u8; 16]; 2],
+        seq: [i64; 2],
+        _tokens: Vec<::zenoh::liveliness::LivelinessToken>,
+        domain: u16,
+    },
+}
+
+fn index(kind: MessageKind) -> usize {
+    match kind {
+        MessageKind::Vector1X => 0,
+        MessageKind::OilState => 1,
+    }
+}
+
+const TOPICS: [Topic; 2] = [msgs::TOPIC_VECTOR1X, msgs::TOPIC_OIL_STATE];
+
+impl Writers {
+    async fn open(s: &Ros2Settings) -> Result<Writers, CliError> {
+        match s.backend {
+            Ros2Backend::Dds => {
+                let node = DdsNode::new(s.domain_id, &s.namespace, &s.node_name, &s.interfaces)
+                    .map_err(CliError::failure)?;
+                let w = [
+                    node.writer(&TOPICS[0], None, MAX_BLOCKING)
+                        .map_err(CliError::failure)?,
+                    node.writer(&TOPICS[1], None, MAX_BLOCKING)
+                        .map_err(CliError::failure)?,
+                ];
+                Ok(Writers::Dds { _node: node, w })
+            }
+            Ros2Backend::Zenoh => {
+                let session = crate::daemon::ros2::rmw_zenoh::open_session(s)
+                    .await
+                    .map_err(CliError::failure)?;
+                let zid = session.zid().to_string();
+                let mut tokens = Vec::new();
+                let mut gids = [[0u8; 16]; 2];
+                let node_t = liveliness_token(s, &zid, 0, EntityKind::Node, None);
+                tokens.push(
+                    session
+                        .liveliness()
+                        .declare_token(node_t)
+                        .await
+                        .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
+                );
+                let mut pubs = Vec::new();
+                for (i, t) in TOPICS.iter().enumerate() {
+                    let tok =
+                        liveliness_token(s, &zid, 1 + i as u32, EntityKind::Publisher, Some((t, 1000)));
+                    gids[i] = gid_of(&tok);
+                    tokens.push(
+                        session
+                            .liveliness()
+                            .declare_token(tok)
+                            .await
+                            .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
+                    );
+                    let key = data_key(s.domain_id, &s.namespace, t);
+                    pubs.push(
+                        session
+                            .declare_publisher(key.clone())
+                            .congestion_control(CongestionControl::Block)
+                            .await
+                            .map_err(|e| {
+                                CliError::failure(format!("cannot declare a publisher on {key}: {e}."))
+                            })?,
+                    );
+                }
+                let publishers: [_; 2] = pubs.try_into().map_err(|_| CliError::failure("publishers"))?;
+                Ok(Writers::Zenoh {
+                    session,
+                    publishers,
+                    gids,
+                    seq: [0, 0],
+                    _tokens: tokens,
+                    domain: s.domain_id,
+                })
+            }
+        }
+    }
+
+    /// Waits up to `wait_s` for a subscriber of `kind`'s topic.
+    async fn wait(&self, kind: MessageKind, wait_s: f64) -> bool {
+        let limit = Duration::from_secs_f64(wait_s);
+        match self {
+            Writers::Dds { w, .. } => wait_for_reader(&w[index(kind)], limit).await,
+            Writers::Zenoh { publishers, .. } => {
+                let until = Instant::now() + limit;
+                loop {
+                    if publishers[index(kind)]
+                        .matching_status()
+                        .await
+                        .map(|m| m.matching())
+                        .unwrap_or(false)
+                    {
+                        return true;
+                    }
+                    if Instant::now() >= until {
+                        return false;
+                    }
+                    tokio::time::sleep(Duration::from_millis(20)).await;
+                }
+            }
+        }
+    }
+
+    async fn publish(&mut self, s: &Sample) -> Result<(), String> {
+        let kind = match s {
+            Sample::Vector(_) => MessageKind::Vector1X,
+            Sample::Oil(_) => MessageKind::OilState,
+        };
+        let i = index(kind);
+        let cdr = sample_cdr(s);
+        match self {
+            Writers::Dds { w, .. } => w[i]
+                .async_write(RawCdr(cdr), None)
+                .await
+                .map_err(|e| format!("DDS write on {}: {e}", TOPICS[i].name)),
+            Writers::Zenoh {
+                publishers,
+                gids,
+                seq,
+                ..
+            } => {
+                seq[i] += 1;
+                let att = Attachment {
+                    sequence_number: seq[i],
+                    source_timestamp_ns: s.stamp_ns(),
+                    gid: gids[i],
+                };
+                publishers[i]
+                    .put(cdr)
+                    .attachment(ZBytes::from(att.encode().to_vec()))
+                    .await
+                    .map_err(|e| format!("zenoh put on {}: {e}", publishers[i].key_expr()))
+            }
+        }
+    }
+
+    /// Waits until what was published has reached the subscribers.
+    async fn flush(&self) -> Result<(), String> {
+        match self {
+            Writers::Dds { w, .. } => {
+                for (i, w) in w.iter().enumerate() {
+                    if w.get_matched_subscriptions().is_empty() {
+                        continue;
+                    }
+                    match w.async_wait_for_acknowledgments().await {
+                        Ok(true) => {}
+                        Ok(false) => {
+                            return Err(format!(
+                                "the subscribers of {} did not acknowledge every sample",
+                                TOPICS[i].name
+                            ));
+                        }
+                        Err(e) => return Err(format!("waiting for acknowledgements: {e}")),
+                    }
+                }
+                Ok(())
+            }
+            Writers::Zenoh {
+                session, domain, ..
+            } => {
+                // A liveliness query round trip on the same link: once it returns,
+                // every put before it has left this process.
+                if let Ok(replies) = session
+                    .liveliness()
+                    .get(format!("@ros2_lv/{domain}/**"))
+                    .timeout(Duration::from_secs(5))
+                    .await
+                {
+                    while replies.recv_async().await.is_ok() {}
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Publishes every item of `reader` as ROS 2 messages (the `play --ros2` command).
+pub async fn play(mut reader: TraceReader, rate: Rate, args: &PlayArgs) -> CliResult {
+    let s = settings_of(args)?;
+    let mut w = Writers::open(&s).await?;
+    let mut waited = [false; 2];
+    let mut start: Option<(Instant, i64)> = None;
+    let (mut published, mut skipped) = (0u64, 0u64);
+    let t0 = Instant::now();
+    while let Some(item) = reader.next_item() {
+        let s_ = match item {
+            Ok(s) => s,
+            Err(r) => {
+                skipped += 1;
+                if skipped <= 10 {
+                    eprintln!("spiralwatch play: skipped a trace item: {r}");
+                }
+                continue;
+            }
+        };
+        let kind = match &s_ {
+            Sample::Vector(_) => MessageKind::Vector1X,
+            Sample::Oil(_) => MessageKind::OilState,
+        };
+        if !waited[index(kind)] {
+            waited[index(kind)] = true;
+            if !w.wait(kind, args.wait_s).await {
+                return Err(CliError::failure(format!(
+                    "no subscriber of {} on ROS 2 domain {} ({}) within {} s: is a daemon running with --ros2 on that domain?",
+                    TOPICS[index(kind)].qualified(&s.namespace),
+                    s.domain_id,
+                    s.backend.as_str(),
+                    args.wait_s
+                )));
+            }
+        }
+        let stamp = s_.stamp_ns();
+        if let Rate::Factor(f) = rate {
+            let (wall0, stamp0) = *start.get_or_insert((Instant::now(), stamp));
+            let due = wall0 + Duration::from_secs_f64(((stamp - stamp0).max(0) as f64) * 1e-9 / f);
+            tokio::time::sleep_until(due.into()).await;
+        }
+        w.publish(&s_).await.map_err(CliError::failure)?;
+        published += 1;
+    }
+    w.flush().await.map_err(CliError::failure)?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    let rate_s = published as f64 / elapsed.max(1e-9);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({"published": published, "skipped": skipped, "elapsed_s": elapsed,
+                "samples_per_s": rate_s, "ros2": {"backend": s.backend.as_str(), "domain": s.domain_id}})
+        );
+    } else {
+        eprintln!(
+            "spiralwatch play: published {published} samples as ROS 2 messages ({} on domain {}; {skipped} trace items skipped) in {elapsed:.2} s ({rate_s:.0} samples/s).",
+            s.backend.as_str(),
+            s.domain_id
+        );
+    }
+    // DDS: the participant leaves when `w` drops, after every sample was acknowledged.
+    drop(w);
+    Ok(())
+}

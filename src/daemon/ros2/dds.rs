@@ -1,0 +1,433 @@
+//! The DDS backend: a ros2-client node `spiralwatch` (name and namespace configurable)
+//! on its own RustDDS participant, with DDS readers and writers that carry the
+//! messages' CDR as bytes.
+//!
+//! Readers and writers are RustDDS entities on the node's participant with byte
+//! adapters ([`RawCdr`]) rather than ros2-client's typed ones, so a Vector1X that comes
+//! over DDS is decoded, validated and rejected (with the same sentence) by the same
+//! decoder as one from Zenoh or a trace, and a SpiralWarning is written by the same
+//! encoder. The node itself is ros2-client's, so `ros2 node list` shows it; its
+//! endpoints are plain DDS endpoints (ROS 2 tools see them by topic: `ros2 topic
+//! list`, `ros2 topic info -v`, `ros2 topic echo` work; `ros2 node info` lists none).
+//!
+//! QoS (ROS2.md): inputs reliable, volatile, keep last `input_history_depth` (10000 by
+//! default: a burst of 1000 samples loses none); outputs reliable, volatile, keep last
+//! 100. The domain comes from the config or `ROS_DOMAIN_ID` (ros2-client's default
+//! context would ignore it). `[ros2] interfaces` restricts discovery and data to the
+//! given interfaces (RustDDS `with_only_networks`).
+
+use std::net::IpAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use futures::StreamExt;
+use ros2_client::rustdds::{
+    self, DomainParticipant, DomainParticipantBuilder, QosPolicies, QosPolicyBuilder,
+    RepresentationIdentifier, TopicKind, no_key, policy,
+};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
+use tracing::{debug, info, warn};
+
+use super::msgs::{self, Topic};
+use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver};
+use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
+use crate::io::payload::MessageKind;
+
+/// One message as CDR with its 4-byte encapsulation header (what `io::payload` reads
+/// and `io::warning` writes).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawCdr(pub Vec<u8>);
+
+/// RustDDS adapter that passes the CDR through as bytes, both ways.
+pub struct RawAdapter;
+
+/// The decoder of [`RawAdapter`]: puts the encapsulation header back in front.
+#[derive(Debug, Clone, Copy)]
+pub struct RawDecoder;
+
+/// Encodings a reader accepts: plain CDR (XCDR1) and plain CDR2, either byte order.
+const ACCEPTED: [RepresentationIdentifier; 4] = [
+    RepresentationIdentifier::CDR_LE,
+    RepresentationIdentifier::CDR_BE,
+    RepresentationIdentifier::XCDR2_LE,
+    RepresentationIdentifier::XCDR2_BE,
+];
+
+impl<'de> no_key::Decode<'de, RawCdr> for RawDecoder {
+    type Error = std::convert::Infallible;
+
+    fn decode_bytes(
+        self,
+        input_bytes: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> Result<RawCdr, Self::Error> {
+        let mut v = Vec::with_capacity(input_bytes.len() + 4);
+        v.extend_from_slice(&encoding.to_bytes());
+        v.extend_from_slice(&[0, 0]);
+        v.extend_from_slice(input_bytes);
+        Ok(RawCdr(v))
+    }
+}
+
+impl no_key::DeserializerAdapter<RawCdr> for RawAdapter {
+    type Error = std::convert::Infallible;
+    type Decoded = RawCdr;
+
+    fn supported_encodings() -> &'static [RepresentationIdentifier] {
+        &ACCEPTED
+    }
+
+    fn transform_decoded(decoded: RawCdr) -> RawCdr {
+        decoded
+    }
+}
+
+impl no_key::DefaultDecoder<RawCdr> for RawAdapter {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+/// Why a message could not be written as it is: not CDR little endian with a header.
+#[derive(Debug)]
+pub struct NotCdrLe;
+
+impl std::fmt::Display for NotCdrLe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the message is not CDR little endian with its encapsulation header")
+    }
+}
+
+impl std::error::Error for NotCdrLe {}
+
+impl no_key::SerializerAdapter<RawCdr> for RawAdapter {
+    type Error = NotCdrLe;
+
+    fn output_encoding() -> RepresentationIdentifier {
+        RepresentationIdentifier::CDR_LE
+    }
+
+    fn to_bytes(value: &RawCdr) -> Result<rustdds::bytes::Bytes, NotCdrLe> {
+        match value.0.get(..2) {
+            Some([0, 1]) => Ok(rustdds::bytes::Bytes::copy_from_slice(&value.0[4..])),
+            _ => Err(NotCdrLe),
+        }
+    }
+}
+
+/// A reader of one topic.
+pub type RawReader = no_key::SimpleDataReader<RawCdr, RawAdapter>;
+/// A writer of one topic.
+pub type RawWriter = no_key::DataWriter<RawCdr, RawAdapter>;
+
+/// Reliable, volatile, keep last `depth` (None: keep all); writers block up to
+/// `max_blocking` when the history is full of unacknowledged samples.
+pub fn qos(depth: Option<usize>, max_blocking: Duration) -> QosPolicies {
+    let history = match depth {
+        Some(d) => policy::History::KeepLast {
+            depth: d.min(i32::MAX as usize) as i32,
+        },
+        None => policy::History::KeepAll,
+    };
+    QosPolicyBuilder::new()
+        .reliability(policy::Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::from_std(max_blocking),
+        })
+        .durability(policy::Durability::Volatile)
+        .history(history)
+        .build()
+}
+
+/// The addresses of `[ros2] interfaces` entries: an IP address as it is, an interface
+/// name as its addresses. Err: one sentence naming the entry.
+pub fn interface_addresses(entries: &[String]) -> Result<Vec<IpAddr>, String> {
+    let mut out = Vec::new();
+    let mut ifaces = None;
+    for e in entries {
+        if let Ok(ip) = e.parse::<IpAddr>() {
+            out.push(ip);
+            continue;
+        }
+        let all = ifaces.get_or_insert_with(netdev::get_interfaces);
+        let Some(i) = all.iter().find(|i| &i.name == e) else {
+            let names: Vec<&str> = all.iter().map(|i| i.name.as_str()).collect();
+            return Err(format!(
+                "ros2.interfaces: there is no network interface {e:?} on this host (it has {names:?})."
+            ));
+        };
+        let before = out.len();
+        out.extend(i.ipv4.iter().map(|n| IpAddr::V4(n.addr())));
+        out.extend(i.ipv6.iter().map(|n| IpAddr::V6(n.addr())));
+        if out.len() == before {
+            return Err(format!(
+                "ros2.interfaces: the network interface {e:?} has no IP address."
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// A ROS 2 node on its own DDS participant, with raw readers and writers.
+pub struct DdsNode {
+    // Field order is drop order: endpoints' participant after the node and context.
+    node: Node,
+    context: Context,
+    participant: DomainParticipant,
+    subscriber: rustdds::Subscriber,
+    publisher: rustdds::Publisher,
+    namespace: String,
+}
+
+impl DdsNode {
+    /// Joins `domain` as node `name` in `namespace`, discovery and data only on
+    /// `interfaces` (names or addresses; empty: all). Err: one sentence.
+    pub fn new(
+        domain: u16,
+        namespace: &str,
+        name: &str,
+        interfaces: &[String],
+    ) -> Result<DdsNode, String> {
+        let mut b = DomainParticipantBuilder::new(domain);
+        if !interfaces.is_empty() {
+            b = b.with_only_networks(interface_addresses(interfaces)?);
+        }
+        let participant = b
+            .build()
+            .map_err(|e| format!("cannot join DDS domain {domain}: {e}."))?;
+        let context = Context::from_domain_participant(participant.clone())
+            .map_err(|e| format!("cannot start the ROS 2 context: {e}."))?;
+        let node_name = NodeName::new(namespace, name)
+            .map_err(|e| format!("ROS 2 node name {namespace}/{name}: {e:?}."))?;
+        let node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| format!("cannot create the ROS 2 node {name}: {e:?}."))?;
+        let dq = QosPolicyBuilder::new().build();
+        let subscriber = participant
+            .create_subscriber(&dq)
+            .map_err(|e| format!("cannot create a DDS subscriber: {e}."))?;
+        let publisher = participant
+            .create_publisher(&dq)
+            .map_err(|e| format!("cannot create a DDS publisher: {e}."))?;
+        Ok(DdsNode {
+            node,
+            context,
+            participant,
+            subscriber,
+            publisher,
+            namespace: namespace.to_string(),
+        })
+    }
+
+    /// The DDS topic of `t` (`rt/<fully qualified name>`).
+    fn topic(&self, t: &Topic, q: &QosPolicies) -> Result<rustdds::Topic, String> {
+        let fq = t.qualified(&self.namespace);
+        self.participant
+            .create_topic(format!("rt{fq}"), t.dds_type(), q, TopicKind::NoKey)
+            .map_err(|e| format!("cannot create the DDS topic rt{fq}: {e}."))
+    }
+
+    /// A reader of `t` keeping up to `depth` samples.
+    pub fn reader(&self, t: &Topic, depth: usize) -> Result<RawReader, String> {
+        let q = qos(Some(depth), Duration::from_millis(100));
+        let topic = self.topic(t, &q)?;
+        self.subscriber
+            .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&topic, Some(q))
+            .map_err(|e| format!("cannot create a DDS reader of {}: {e}.", t.name))
+    }
+
+    /// A writer of `t`: keep last `depth` (None: keep all, `write` blocks while the
+    /// history is full of unacknowledged samples, up to `max_blocking`).
+    pub fn writer(
+        &self,
+        t: &Topic,
+        depth: Option<usize>,
+        max_blocking: Duration,
+    ) -> Result<RawWriter, String> {
+        let q = qos(depth, max_blocking);
+        let topic = self.topic(t, &q)?;
+        self.publisher
+            .create_datawriter_no_key::<RawCdr, RawAdapter>(&topic, Some(q))
+            .map_err(|e| format!("cannot create a DDS writer of {}: {e}.", t.name))
+    }
+
+    /// The node's fully qualified name.
+    pub fn name(&self) -> String {
+        self.node.fully_qualified_name()
+    }
+
+    /// The DDS domain.
+    pub fn domain(&self) -> u16 {
+        self.context.domain_id()
+    }
+}
+
+/// Waits up to `limit` for `w` to match a reader; false when none came.
+pub async fn wait_for_reader(w: &RawWriter, limit: Duration) -> bool {
+    let until = tokio::time::Instant::now() + limit;
+    loop {
+        if !w.get_matched_subscriptions().is_empty() {
+            return true;
+        }
+        if tokio::time::Instant::now() >= until {
+            return false;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// The DDS transport of the daemon.
+pub struct DdsTransport {
+    settings: Ros2Settings,
+}
+
+impl DdsTransport {
+    /// A transport with these settings (not started).
+    pub fn new(settings: Ros2Settings) -> Self {
+        DdsTransport { settings }
+    }
+}
+
+/// History depth of the output writers, samples.
+const OUTPUT_DEPTH: usize = 100;
+
+/// The writers of the output topics.
+struct Writers {
+    warnings: RawWriter,
+    diagnostics: RawWriter,
+}
+
+impl Publish for Writers {
+    fn publish(&mut self, topic: OutTopic, cdr: Vec<u8>) -> PublishFuture<'_> {
+        let w = match topic {
+            OutTopic::Warnings => &self.warnings,
+            OutTopic::Diagnostics => &self.diagnostics,
+        };
+        Box::pin(async move {
+            w.async_write(RawCdr(cdr), None)
+                .await
+                .map_err(|e| format!("DDS write: {e}"))
+        })
+    }
+}
+
+impl Transport for DdsTransport {
+    fn name(&self) -> &'static str {
+        "ros2 (dds)"
+    }
+
+    fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
+        Box::pin(async move {
+            let s = self.settings;
+            let node = DdsNode::new(s.domain_id, &s.namespace, &s.node_name, &s.interfaces)?;
+            let node = Arc::new(node);
+            let mut sources = Vec::new();
+            for kind in [MessageKind::Vector1X, MessageKind::OilState] {
+                let topic = msgs::input_topic(kind);
+                let reader = node.reader(&topic, s.input_history_depth)?;
+                let inbound = ctx.inbound.clone();
+                let counters = ctx.counters.clone();
+                let max = ctx.max_payload_bytes;
+                let mut shutdown = ctx.shutdown.clone();
+                let node = node.clone();
+                sources.push(tokio::spawn(async move {
+                    let stream = reader.as_async_stream();
+                    futures::pin_mut!(stream);
+                    loop {
+                        let next = tokio::select! {
+                            _ = shutdown.wait() => break,
+                            n = stream.next() => n,
+                        };
+                        let item = match next {
+                            Some(Ok(dcc)) => decode_message(kind, &dcc.value().0, max),
+                            Some(Err(e)) => {
+                                // A sample RustDDS could not hand over (not CDR, ...):
+                                // counted as a rejected payload, the reader goes on.
+                                debug!("DDS read on {}: {e}", topic.name);
+                                super::wrong_type(
+                                    &topic.qualified("/"),
+                                    &format!("a sample that cannot be read ({e})"),
+                                    topic.type_name,
+                                )
+                            }
+                            None => break,
+                        };
+                        if !deliver(&inbound, &counters, item) {
+                            break;
+                        }
+                    }
+                    drop(node);
+                }));
+            }
+            let writers = Writers {
+                warnings: node.writer(
+                    &msgs::TOPIC_WARNINGS,
+                    Some(OUTPUT_DEPTH),
+                    Duration::from_millis(100),
+                )?,
+                diagnostics: node.writer(
+                    &msgs::TOPIC_DIAGNOSTICS,
+                    Some(OUTPUT_DEPTH),
+                    Duration::from_millis(100),
+                )?,
+            };
+            info!(
+                domain = node.domain(),
+                node = %node.name(),
+                interfaces = ?s.interfaces,
+                input_history_depth = s.input_history_depth,
+                "ros2 transport ready (dds)"
+            );
+            let outputs = tokio::spawn(super::run_outputs(
+                writers,
+                ctx.outbound,
+                ctx.control.clone(),
+                ctx.counters.clone(),
+                ctx.shutdown.clone(),
+            ));
+            drop(ctx.inbound);
+            let task: crate::daemon::transport::TransportTask = Box::pin(async move {
+                for t in sources {
+                    let _ = t.await;
+                }
+                let _ = outputs.await;
+                // The participant leaves (and tells its peers) when the last handle goes.
+                if Arc::strong_count(&node) > 1 {
+                    warn!("the DDS node is still in use at shutdown");
+                }
+                drop(node);
+            });
+            Ok(task)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rustdds::no_key::{Decode, SerializerAdapter};
+
+    #[test]
+    fn raw_adapter_round_trips_the_header() {
+        let b = RawDecoder
+            .decode_bytes(&[1, 2, 3], RepresentationIdentifier::CDR_LE)
+            .unwrap();
+        assert_eq!(b.0, vec![0, 1, 0, 0, 1, 2, 3]);
+        let out = <RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&b).unwrap();
+        assert_eq!(&out[..], &[1, 2, 3]);
+        assert!(<RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&RawCdr(vec![0, 0, 0, 0])).is_err());
+    }
+
+    #[test]
+    fn interfaces_resolve_or_are_named() {
+        assert_eq!(
+            interface_addresses(&["127.0.0.1".into()]).unwrap(),
+            vec!["127.0.0.1".parse::<IpAddr>().unwrap()]
+        );
+        let e = interface_addresses(&["no-such-if0".into()]).unwrap_err();
+        assert!(e.contains("no-such-if0"), "{e}");
+    }
+}

@@ -1,0 +1,576 @@
+//! The daemon over ROS 2 DDS (issue 10): `play --ros2` of a `replay/` trace into
+//! `run --ros2` gives on /spiral/warnings the events of `replay`, and /diagnostics
+//! shows the machine at the right level; an independent DDS implementation (Eclipse
+//! Cyclone DDS through its Python binding) publishes Vector1X and receives
+//! SpiralWarning and DiagnosticArray; bad ROS 2 input is counted and a burst of 1000
+//! samples loses none; `status` keeps working over Zenoh beside ROS 2.
+//!
+//! Not one packet may leave the machine, and DDS discovers by multicast on every
+//! interface: each test therefore runs itself again inside a private network namespace
+//! (`unshare -n`, with `-r` when not root), where only `lo` exists, brought up with
+//! multicast routed to it. The daemon, `play` and the peers all run inside it. Where a
+//! namespace cannot be made the test says so and passes without running.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, wait_for_reader};
+use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::io::trace::TraceReader;
+use spiralwatch::io::warning::decode_event_cdr;
+use spiralwatch::sample::{Sample, Vector1X};
+
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+const T0: i64 = 1_765_584_000_000_000_000;
+const INSIDE: &str = "SPIRALWATCH_TEST_NETNS";
+
+/// True inside the test's private network namespace (go on with the test). Outside,
+/// runs this test binary again for `test` inside a new namespace, asserts that it
+/// passed, and returns false (the caller returns).
+fn in_private_netns(test: &str) -> bool {
+    if std::env::var_os(INSIDE).is_some() {
+        return true;
+    }
+    let root = Command::new("id")
+        .arg("-u")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .unwrap_or(false);
+    let flags = if root { "-n" } else { "-rn" };
+    let probe = Command::new("unshare")
+        .args([flags, "true"])
+        .stderr(Stdio::null())
+        .status();
+    if !probe.map(|s| s.success()).unwrap_or(false) {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "{test}: cannot make a private network namespace (unshare {flags}) on CI"
+        );
+        eprintln!(
+            "{test}: SKIPPED: cannot make a private network namespace (unshare {flags} failed), and DDS tests run only inside one so that no packet leaves loopback"
+        );
+        return false;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let script = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" \"$@\"";
+    let st = Command::new("unshare")
+        .args([flags, "--", "sh", "-c", script])
+        .arg(exe)
+        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .env(INSIDE, "1")
+        .status()
+        .unwrap();
+    assert!(st.success(), "{test} failed inside its network namespace");
+    false
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A daemon process whose stderr is collected.
+struct Daemon {
+    child: Child,
+    log: Arc<Mutex<String>>,
+    port: u16,
+}
+
+impl Daemon {
+    fn start(config: &Path, extra: &[&str]) -> Daemon {
+        let port = free_port();
+        let mut child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+            .args(extra)
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        let d = Daemon { child, log, port };
+        let until = Instant::now() + Duration::from_secs(60);
+        while !d.log().contains("spiralwatch daemon ready") {
+            assert!(Instant::now() < until, "daemon not ready:\n{}", d.log());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert!(d.log().contains("ros2 transport ready (dds)"), "{}", d.log());
+        d
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    /// tg1's status through the `status` command over the daemon's Zenoh.
+    fn status(&self) -> Value {
+        let out = Command::new(BIN)
+            .args([
+                "status",
+                "tg1",
+                "--connect",
+                &format!("tcp/127.0.0.1:{}", self.port),
+            ])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        serde_json::from_str(text.lines().next().unwrap()).unwrap()
+    }
+
+    /// Waits until the daemon has handed `n` samples to the Monitor.
+    fn wait_samples(&self, n: u64) -> Value {
+        let until = Instant::now() + Duration::from_secs(120);
+        loop {
+            let st = self.status();
+            if st["daemon"]["samples_in"].as_u64() >= Some(n) {
+                return st;
+            }
+            assert!(Instant::now() < until, "daemon took only {st} of {n} samples");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn stop(mut self) -> Option<i32> {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            assert!(Instant::now() < until, "no stop on SIGTERM:\n{}", self.log());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Runs the binary; it must succeed. Returns stdout.
+fn run_ok(args: &[&str]) -> String {
+    let out = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "spiralwatch {} failed: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The events of the `replay` command on `trace` with `cfg`.
+fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
+    let out = dir.join("replay.jsonl");
+    run_ok(&[
+        "replay",
+        "--no-progress",
+        "--config",
+        &cfg.to_string_lossy(),
+        "--out",
+        &out.to_string_lossy(),
+        &trace.to_string_lossy(),
+    ]);
+    std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn items_of(trace: &Path) -> u64 {
+    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
+    let mut n = 0;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    n
+}
+
+/// Everything a reader holds now.
+fn drain(r: &RawReader) -> Vec<Vec<u8>> {
+    r.drain_read_notifications();
+    let mut out = Vec::new();
+    while let Ok(Some(c)) = r.try_take_one() {
+        out.push(c.value().0.clone());
+    }
+    out
+}
+
+/// A test-side ROS 2 node listening to the daemon's outputs.
+struct Listener {
+    _node: DdsNode,
+    warnings: RawReader,
+    diagnostics: RawReader,
+    got_w: Vec<Value>,
+    got_d: Vec<DiagnosticArray>,
+}
+
+impl Listener {
+    fn new(domain: u16) -> Listener {
+        let node = DdsNode::new(domain, "/", "test_listener", &[]).unwrap();
+        let warnings = node.reader(&msgs::TOPIC_WARNINGS, 100_000).unwrap();
+        let diagnostics = node.reader(&msgs::TOPIC_DIAGNOSTICS, 1000).unwrap();
+        Listener {
+            _node: node,
+            warnings,
+            diagnostics,
+            got_w: Vec::new(),
+            got_d: Vec::new(),
+        }
+    }
+
+    fn poll(&mut self) {
+        for b in drain(&self.warnings) {
+            let e = decode_event_cdr(&b).unwrap();
+            self.got_w.push(serde_json::to_value(e).unwrap());
+        }
+        for b in drain(&self.diagnostics) {
+            self.got_d.push(DiagnosticArray::decode(&b).unwrap());
+        }
+    }
+
+    /// Polls until `n` warnings have come and nothing more comes for a moment.
+    fn wait_warnings(&mut self, n: usize) {
+        let until = Instant::now() + Duration::from_secs(60);
+        while self.got_w.len() < n {
+            assert!(Instant::now() < until, "{} of {n} warnings", self.got_w.len());
+            std::thread::sleep(Duration::from_millis(50));
+            self.poll();
+        }
+        std::thread::sleep(Duration::from_millis(700));
+        self.poll();
+    }
+
+    /// Polls until a DiagnosticArray whose machine status is at `lvl`.
+    fn wait_diagnostics(&mut self, lvl: u8) -> DiagnosticArray {
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            self.poll();
+            if let Some(a) = self.got_d.last()
+                && a.status.first().map(|s| s.level) == Some(lvl)
+            {
+                return a.clone();
+            }
+            assert!(
+                Instant::now() < until,
+                "no diagnostics at level {lvl}: {:?}",
+                self.got_d.last()
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+fn levels(ev: &[Value]) -> Vec<String> {
+    ev.iter()
+        .map(|e| format!("{}:{}", e["kind"], e["level"]))
+        .collect()
+}
+
+/// A config of the tg9 machine (model-based), short periods, ROS 2 section `ros2`.
+fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cfg = dir.join("spiralwatch.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\ndata_quality_interval_s = 0\n\n[[machines]]\nfile = \"{}\"\n\n{ros2}\n",
+            root.join("config/machines/tg9.toml").display()
+        ),
+    )
+    .unwrap();
+    cfg
+}
+
+/// Issue 10's acceptance: `play --ros2` of a `replay/` trace into `run --ros2` gives on
+/// /spiral/warnings exactly the events that `replay` gives for it, and /diagnostics
+/// shows the machine in alarm; `status` answers over Zenoh beside ROS 2.
+#[test]
+fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
+    if !in_private_netns("play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds") {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let trace = root.join("replay/oil_step.mcap");
+    let expected = replay_command_events(&cfg, &trace, dir.path());
+    assert!(
+        expected.iter().any(|e| e["level"] == "alarm"),
+        "the oil-step trace must raise an alarm: {:?}",
+        levels(&expected)
+    );
+    let n = items_of(&trace);
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "3"]);
+    let mut l = Listener::new(3);
+    let out = run_ok(&[
+        "play",
+        &trace.to_string_lossy(),
+        "--ros2",
+        "--ros2-domain",
+        "3",
+        "--rate",
+        "max",
+        "--json",
+    ]);
+    let summary: Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(summary["published"].as_u64(), Some(n), "{summary}");
+    let st = d.wait_samples(n);
+    assert_eq!(st["daemon"]["samples_in"].as_u64(), Some(n), "{st}");
+    assert_eq!(st["level"], "alarm", "{st}");
+    l.wait_warnings(expected.len());
+    assert_eq!(levels(&l.got_w), levels(&expected));
+    assert_eq!(l.got_w, expected, "events over ROS 2 differ from the replay command's");
+    let a = l.wait_diagnostics(level::ERROR);
+    let m = &a.status[0];
+    assert_eq!((m.hardware_id.as_str(), m.name.as_str()), ("tg1", "spiralwatch: tg1"));
+    assert_eq!(m.value("level"), Some("alarm"));
+    assert!(m.value("growth_rate_per_s").is_some_and(|g| g.parse::<f64>().is_ok()), "{m:?}");
+    let candidates: Vec<&str> = a.status[1..].iter().map(|s| s.name.as_str()).collect();
+    assert!(candidates.contains(&"spiralwatch: tg1/B8-journal"), "{candidates:?}");
+    assert!(a.status.iter().all(|s| s.hardware_id == "tg1"));
+    assert_eq!(d.stop(), Some(0));
+}
+
+/// One Vector1X of tg1.
+fn vector(t_s: i64, probe: &str, amp: f64) -> Vector1X {
+    Vector1X {
+        stamp_ns: T0 + t_s * 1_000_000_000,
+        machine: "tg1".into(),
+        probe: probe.into(),
+        speed_rpm: 3000.0,
+        amplitude_um_pp: amp,
+        phase_lag_deg: 120.0,
+    }
+}
+
+/// Bad ROS 2 input (a message of another type, NaN, an unknown machine, huge strings)
+/// is counted and never stops the transport; a burst of 1000 samples loses none.
+#[test]
+fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
+    if !in_private_netns("bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "4"]);
+    let mut l = Listener::new(4);
+    let node = DdsNode::new(4, "/", "test_publisher", &[]).unwrap();
+    let w = node
+        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
+        .unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
+
+    // A std_msgs/String's CDR on the topic, NaN, an unknown machine, a 300 kB id.
+    let mut wrong = vec![0u8, 1, 0, 0, 14, 0, 0, 0];
+    wrong.extend_from_slice(b"not a vector\0\0");
+    let mut nan = vector(0, "B8X", 50.0);
+    nan.amplitude_um_pp = f64::NAN;
+    let mut unknown = vector(0, "B8X", 50.0);
+    unknown.machine = "tg7".into();
+    let mut huge = vector(0, "B8X", 50.0);
+    huge.probe = "P".repeat(300_000);
+    let bad = [
+        wrong,
+        encode(&Sample::Vector(nan), Encoding::Cdr),
+        encode(&Sample::Vector(huge), Encoding::Cdr),
+    ];
+    let mut burst = Vec::new();
+    for i in 0..500 {
+        for p in ["B8X", "B8Y"] {
+            burst.push(encode(&Sample::Vector(vector(i, p, 40.0)), Encoding::Cdr));
+        }
+    }
+    // The bad ones first, then the unknown machine inside the burst of 1000.
+    for b in &bad {
+        w.write(RawCdr(b.clone()), None).unwrap();
+    }
+    for (i, b) in burst.iter().enumerate() {
+        if i == 500 {
+            w.write(RawCdr(encode(&Sample::Vector(unknown.clone()), Encoding::Cdr)), None)
+                .unwrap();
+        }
+        w.write(RawCdr(b.clone()), None).unwrap();
+    }
+    assert!(w.wait_for_acknowledgments(rustdds_duration(30)).unwrap());
+    // 1000 good + the unknown machine reach the Monitor; the 3 bad are rejected before.
+    let st = d.wait_samples(1001);
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(1000), "{st}");
+    assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(3), "{st}");
+    let by_reason = &st["counters"]["rejected_by_reason"];
+    assert_eq!(by_reason["non_finite"].as_u64(), Some(1), "{st}");
+    assert_eq!(by_reason["bad_id"].as_u64(), Some(1), "{st}");
+    // The unknown machine and the unreadable message are data_quality events too.
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        l.poll();
+        let dq: Vec<&Value> = l.got_w.iter().filter(|e| e["kind"] == "data_quality").collect();
+        let has = |r: &str| dq.iter().any(|e| e["reason"] == r);
+        if has("unknown_machine") && has("malformed") {
+            break;
+        }
+        assert!(Instant::now() < until, "data_quality events: {dq:#?}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // And the transport still takes samples.
+    w.write(RawCdr(encode(&Sample::Vector(vector(600, "B8X", 41.0)), Encoding::Cdr)), None)
+        .unwrap();
+    let st = d.wait_samples(1002);
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(1001), "{st}");
+    assert!(!d.log().contains("panicked"), "{}", d.log());
+    drop(w);
+    drop(node);
+    assert_eq!(d.stop(), Some(0));
+}
+
+fn rustdds_duration(s: u64) -> ros2_client::rustdds::Duration {
+    ros2_client::rustdds::Duration::from_secs(s as i64)
+}
+
+/// The Python interpreter with `cyclonedds` (.ci/run makes the venv and sets
+/// SPIRALWATCH_CYCLONE_PYTHON); None when there is none here (never on CI).
+fn cyclone_python() -> Option<PathBuf> {
+    let p = std::env::var_os("SPIRALWATCH_CYCLONE_PYTHON")
+        .map(PathBuf::from)
+        .or_else(|| {
+            let v = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-ci/bin/python");
+            v.exists().then_some(v)
+        });
+    let ok = p.as_ref().is_some_and(|p| {
+        Command::new(p)
+            .args(["-c", "import cyclonedds"])
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false)
+    });
+    if ok {
+        return p;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "no Python with cyclonedds on CI (SPIRALWATCH_CYCLONE_PYTHON={p:?})"
+    );
+    None
+}
+
+/// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
+/// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x (and first a
+/// std_msgs/String on the same topic), and receives the SpiralWarnings (the events of
+/// an in-process replay) and a DiagnosticArray at the machine's level.
+#[test]
+fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
+    let Some(python) = cyclone_python() else {
+        eprintln!(
+            "a_cyclone_dds_peer_interoperates_with_the_daemon: SKIPPED: no Python with cyclonedds (run .ci/run, or set SPIRALWATCH_CYCLONE_PYTHON)"
+        );
+        return;
+    };
+    if !in_private_netns("a_cyclone_dds_peer_interoperates_with_the_daemon") {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    // An increasing spiral (the daemon tests' shape), 3 h at one sample per probe per 20 s.
+    let alpha = 1.0 / 3600.0;
+    let w = -2.0 * std::f64::consts::PI / 7200.0;
+    let mut samples = Vec::new();
+    let mut t = 0;
+    while t <= 3 * 3600 {
+        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
+            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
+            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
+            let x = x0 + b * (num_complex::Complex64::new(alpha, w) * t as f64).exp();
+            let mut v = vector(t, probe, x.norm());
+            v.phase_lag_deg = (-x.arg()).to_degrees();
+            samples.push(Sample::Vector(v));
+        }
+        t += 20;
+    }
+    let trace = dir.path().join("spiral.mcap");
+    let mut tw = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
+    for s in &samples {
+        tw.write(s).unwrap();
+    }
+    tw.finish().unwrap();
+    let expected = replay_command_events(&cfg, &trace, dir.path());
+    let last = expected.last().unwrap()["level"].as_str().unwrap().to_string();
+    let want_level = spiralwatch::daemon::ros2::diagnostics::level_of(&last);
+    let jsonl = dir.path().join("samples.jsonl");
+    let text: String = samples
+        .iter()
+        .map(|s| format!("{}\n", String::from_utf8(encode(s, Encoding::Json)).unwrap()))
+        .collect();
+    std::fs::write(&jsonl, text).unwrap();
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "6"]);
+    let out = dir.path().join("peer.jsonl");
+    let st = Command::new(&python)
+        .arg(root.join("tests/ros2_peer/cyclone_peer.py"))
+        .args(["6"])
+        .arg(&jsonl)
+        .arg(&out)
+        .arg(expected.len().to_string())
+        .arg(want_level.to_string())
+        .args(["90", "bad"])
+        .status()
+        .unwrap();
+    assert!(st.success(), "the Cyclone DDS peer failed; daemon log:\n{}", d.log());
+    let lines: Vec<Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let got: Vec<Value> = lines
+        .iter()
+        .filter_map(|l| l.get("warning"))
+        .map(|w| {
+            // The typed fields agree with the JSON event they carry.
+            let e = &w["event"];
+            assert_eq!(w["machine"], e["machine"]);
+            assert_eq!(w["level"], e["level"]);
+            assert_eq!(w["kind"], e["kind"]);
+            assert_eq!(w["stamp_ns"], e["stamp_ns"]);
+            assert_eq!(w["has_measured"].as_bool(), Some(!e["measured"].is_null()));
+            e.clone()
+        })
+        .collect();
+    assert_eq!(got, expected, "SpiralWarnings at the Cyclone peer differ from replay");
+    let diag = lines.iter().filter_map(|l| l.get("diagnostics")).last().unwrap();
+    assert_eq!(diag[0]["hardware_id"], "tg1");
+    assert_eq!(diag[0]["level"].as_u64(), Some(u64::from(want_level)));
+    assert_eq!(diag[0]["values"]["level"], last.as_str());
+    // Every Vector1X the peer wrote was taken (the String on the topic is not one).
+    let st = d.status();
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(samples.len() as u64), "{st}");
+    assert_eq!(d.stop(), Some(0));
+}

@@ -1,0 +1,375 @@
+//! The daemon on the rmw_zenoh wire format (issue 10 item 2): a peer that publishes
+//! exactly as a ROS 2 Jazzy node on rmw_zenoh does (the key with the REP 2011 hash,
+//! the 33-byte attachment, liveliness tokens) feeds `run` with the zenoh backend; the
+//! peer subscribes to the exact keys a C++ rmw_zenoh subscriber declares and gets the
+//! warnings (the replay's events) and the diagnostics, each with its attachment; the
+//! daemon's node and endpoints are in the ROS graph; a wrong type on the topic is
+//! counted; `status` keeps working over the daemon's own Zenoh.
+//!
+//! Everything on 127.0.0.1 with explicit endpoints, multicast scouting off.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
+use spiralwatch::daemon::ros2::rmw_zenoh::Attachment;
+use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::io::payload::{Encoding, encode};
+use spiralwatch::io::warning::decode_event_cdr;
+use spiralwatch::monitor::Monitor;
+use spiralwatch::sample::{Sample, Vector1X};
+
+const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+const T0: i64 = 1_765_584_000_000_000_000;
+const DOMAIN: u16 = 5;
+/// ROS 2 Jazzy's own hash of diagnostic_msgs/msg/DiagnosticArray: the key a C++
+/// subscriber of /diagnostics declares.
+const DIAGNOSTIC_ARRAY_HASH: &str =
+    "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e";
+const STRING_HASH: &str = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18";
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn write_config(dir: &Path, ros_port: u16) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let model = root.join("config/models/tg9.toml");
+    let text = format!(
+        r#"
+log_level = "info,zenoh=warn"
+status_period_s = 0.5
+tick_period_s = 0.5
+data_quality_interval_s = 0
+
+[[machines]]
+inline = {{ machine = "tg1", rotation = "h_to_v", model = "{model}", hot_spots = ["B8-journal", "sliprings"], oil_bearing = "B8", speed_class_rpm = 3000, probes = [{{ id = "B8X", bearing = "B8", angle_deg = 45 }}, {{ id = "B8Y", bearing = "B8", angle_deg = 135 }}], fit = {{ window_s = 3600, min_fit_s = 600, refit_interval_s = 60 }}, levels = {{ on_delay_s = 120, off_delay_s = 600 }} }}
+
+[ros2]
+enabled = true
+backend = "zenoh"
+domain = {DOMAIN}
+zenoh_connect = []
+zenoh_listen = ["tcp/127.0.0.1:{ros_port}"]
+"#,
+        model = model.display()
+    );
+    let p = dir.join("spiralwatch.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// An increasing spiral against rotation on B8X/B8Y at 3000 rpm (growth 1/h, period
+/// 2 h), one sample per probe every `dt_s`.
+fn spiral_samples(duration_s: i64, dt_s: i64) -> Vec<Sample> {
+    let alpha = 1.0 / 3600.0;
+    let w = -2.0 * std::f64::consts::PI / 7200.0;
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t <= duration_s {
+        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
+            let ts = t as f64;
+            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
+            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
+            let s = num_complex::Complex64::new(alpha, w);
+            let x = x0 + b * (s * ts).exp();
+            out.push(Sample::Vector(Vector1X {
+                stamp_ns: T0 + t * 1_000_000_000,
+                machine: "tg1".into(),
+                probe: probe.into(),
+                speed_rpm: 3000.0,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: (-x.arg()).to_degrees(),
+            }));
+        }
+        t += dt_s;
+    }
+    out
+}
+
+/// The Monitor's events over `samples` in process (what `replay` gives), as JSON.
+fn replay_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
+    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
+    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
+    let mut ev = Vec::new();
+    for s in samples {
+        mon.ingest(s, &mut ev);
+    }
+    ev.iter()
+        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
+        .collect()
+}
+
+struct Daemon {
+    child: Child,
+    log: Arc<Mutex<String>>,
+}
+
+impl Daemon {
+    fn start(config: &Path, port: u16) -> Daemon {
+        let mut child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let log = Arc::new(Mutex::new(String::new()));
+        let l = log.clone();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let mut g = l.lock().unwrap();
+                g.push_str(&line);
+                g.push('\n');
+            }
+        });
+        let d = Daemon { child, log };
+        let until = Instant::now() + Duration::from_secs(60);
+        while !d.log().contains("spiralwatch daemon ready") {
+            assert!(Instant::now() < until, "daemon not ready:\n{}", d.log());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        d
+    }
+
+    fn log(&self) -> String {
+        self.log.lock().unwrap().clone()
+    }
+
+    fn stop(mut self) -> Option<i32> {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let until = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st.code();
+            }
+            assert!(Instant::now() < until, "no stop on SIGTERM:\n{}", self.log());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The daemon's status of tg1 through the `status` command over its own Zenoh.
+fn status(port: u16) -> Value {
+    let out = Command::new(BIN)
+        .args(["status", "tg1", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(String::from_utf8_lossy(&out.stdout).lines().next().unwrap().as_bytes())
+        .unwrap()
+}
+
+/// What the peer received on one key: payload and attachment.
+type Got = Arc<Mutex<Vec<(Vec<u8>, Option<Vec<u8>>)>>>;
+
+async fn collect(session: &zenoh::Session, key: &str) -> (zenoh::pubsub::Subscriber<()>, Got) {
+    let got: Got = Arc::new(Mutex::new(Vec::new()));
+    let g = got.clone();
+    let sub = session
+        .declare_subscriber(key)
+        .callback(move |s| {
+            g.lock().unwrap().push((
+                s.payload().to_bytes().to_vec(),
+                s.attachment().map(|a| a.to_bytes().to_vec()),
+            ));
+        })
+        .await
+        .unwrap();
+    (sub, got)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() {
+    let dir = tempfile::tempdir().unwrap();
+    let ros_port = free_port();
+    let port = free_port();
+    let cfg = write_config(dir.path(), ros_port);
+    let samples = spiral_samples(3 * 3600, 20);
+    let expected = replay_events(&cfg, &samples);
+    assert!(
+        expected.iter().any(|e| e["level"] == "alarm"),
+        "the spiral must raise an alarm"
+    );
+    let d = Daemon::start(&cfg, port);
+
+    let peer = spiralwatch::daemon::zenoh::client_session(
+        &[format!("tcp/127.0.0.1:{ros_port}")],
+        &[],
+    )
+    .await
+    .unwrap();
+    let zid = peer.zid().to_string();
+    // The exact keys a C++ rmw_zenoh subscriber declares (no wildcard on the hash).
+    let warn_key = format!(
+        "{DOMAIN}/spiral/warnings/spiral_msgs::msg::dds_::SpiralWarning_/{}",
+        msgs::type_hash(msgs::SPIRAL_WARNING)
+    );
+    let diag_key = format!(
+        "{DOMAIN}/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/{DIAGNOSTIC_ARRAY_HASH}"
+    );
+    let (_ws, warnings) = collect(&peer, &warn_key).await;
+    let (_ds, diags) = collect(&peer, &diag_key).await;
+
+    // The daemon's node and endpoints are in the ROS graph.
+    let until = Instant::now() + Duration::from_secs(20);
+    let tokens = loop {
+        let replies = peer
+            .liveliness()
+            .get(format!("@ros2_lv/{DOMAIN}/**"))
+            .timeout(Duration::from_secs(2))
+            .await
+            .unwrap();
+        let mut t = Vec::new();
+        while let Ok(r) = replies.recv_async().await {
+            if let Ok(s) = r.result() {
+                t.push(s.key_expr().as_str().to_string());
+            }
+        }
+        if t.len() >= 5 || Instant::now() > until {
+            break t;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    let has = |needle: &str| tokens.iter().any(|t| t.contains(needle));
+    assert!(has("/NN/%/%/spiralwatch"), "{tokens:#?}");
+    assert!(
+        has(&format!(
+            "/MS/%/%/spiralwatch/%spiral%vector1x/spiral_msgs::msg::dds_::Vector1X_/{}/",
+            msgs::type_hash(msgs::VECTOR1X)
+        )),
+        "{tokens:#?}"
+    );
+    assert!(
+        has(&format!(
+            "/MP/%/%/spiralwatch/%diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/{DIAGNOSTIC_ARRAY_HASH}/"
+        )),
+        "{tokens:#?}"
+    );
+    assert!(has("/MP/%/%/spiralwatch/%spiral%warnings/"), "{tokens:#?}");
+    // Our own node and publisher, as rmw_zenoh declares them.
+    let node_token = peer
+        .liveliness()
+        .declare_token(format!("@ros2_lv/{DOMAIN}/{zid}/0/0/NN/%/%/vibration_frontend"))
+        .await
+        .unwrap();
+    let in_key = format!(
+        "{DOMAIN}/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{}",
+        msgs::type_hash(msgs::VECTOR1X)
+    );
+    let pub_token = peer
+        .liveliness()
+        .declare_token(format!(
+            "@ros2_lv/{DOMAIN}/{zid}/0/1/MP/%/%/vibration_frontend/%spiral%vector1x/spiral_msgs::msg::dds_::Vector1X_/{}/::,10:,:,:,,",
+            msgs::type_hash(msgs::VECTOR1X)
+        ))
+        .await
+        .unwrap();
+    let publisher = peer
+        .declare_publisher(in_key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while !publisher.matching_status().await.unwrap().matching() {
+        assert!(Instant::now() < until, "the daemon never subscribed to {in_key}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let gid = [9u8; 16];
+    // A message of another type on the topic first: counted, nothing else happens.
+    let mut wrong = vec![0, 1, 0, 0, 6, 0, 0, 0];
+    wrong.extend_from_slice(b"hello\0");
+    peer.put(
+        format!("{DOMAIN}/spiral/vector1x/std_msgs::msg::dds_::String_/{STRING_HASH}"),
+        wrong,
+    )
+    .attachment(Attachment { sequence_number: 1, source_timestamp_ns: T0, gid: [8; 16] }.encode().to_vec())
+    .await
+    .unwrap();
+    for (i, s) in samples.iter().enumerate() {
+        let att = Attachment {
+            sequence_number: i as i64 + 1,
+            source_timestamp_ns: s.stamp_ns(),
+            gid,
+        };
+        publisher
+            .put(encode(s, Encoding::Cdr))
+            .attachment(att.encode().to_vec())
+            .await
+            .unwrap();
+    }
+
+    // Every sample taken, the events those of the replay, in order.
+    let until = Instant::now() + Duration::from_secs(60);
+    loop {
+        let st = status(port);
+        if st["daemon"]["samples_in"].as_u64() == Some(samples.len() as u64)
+            && warnings.lock().unwrap().len() >= expected.len()
+        {
+            break;
+        }
+        assert!(Instant::now() < until, "status {st}, {} warnings", warnings.lock().unwrap().len());
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let got = warnings.lock().unwrap().clone();
+    let events: Vec<Value> = got
+        .iter()
+        .map(|(p, _)| serde_json::to_value(decode_event_cdr(p).unwrap()).unwrap())
+        .collect();
+    assert_eq!(events, expected, "warnings over rmw_zenoh differ from replay");
+    let mut last_seq = 0;
+    for (_, a) in &got {
+        let a = a.as_ref().expect("every warning carries an attachment");
+        assert_eq!(a.len(), 33);
+        let a = Attachment::decode(a).unwrap();
+        assert_eq!(a.sequence_number, last_seq + 1, "sequence numbers count from 1");
+        last_seq = a.sequence_number;
+        assert!(a.source_timestamp_ns > T0);
+    }
+    // Diagnostics: at 1 Hz and on level changes, the machine at the replay's last level.
+    let last_level = expected.last().unwrap()["level"].as_str().unwrap().to_string();
+    let until = Instant::now() + Duration::from_secs(10);
+    let diag = loop {
+        let d = diags.lock().unwrap().last().cloned();
+        if let Some((p, a)) = d {
+            assert_eq!(a.map(|a| a.len()), Some(33));
+            let arr = DiagnosticArray::decode(&p).unwrap();
+            if arr.status.first().map(|s| s.level) == Some(level::ERROR) || Instant::now() > until {
+                break arr;
+            }
+        }
+        assert!(Instant::now() < until, "no diagnostics");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(last_level, "alarm");
+    let m = &diag.status[0];
+    assert_eq!((m.hardware_id.as_str(), m.level), ("tg1", level::ERROR), "{m:?}");
+    assert_eq!(m.value("level"), Some("alarm"));
+    assert!(diag.status.iter().any(|s| s.name == "spiralwatch: tg1/B8-journal"), "{diag:?}");
+    // The wrong type was counted as a rejected payload.
+    let st = status(port);
+    assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(1), "{st}");
+    assert!(d.log().contains("wrong_type"), "{}", d.log());
+    drop((node_token, pub_token));
+    assert_eq!(d.stop(), Some(0));
+}
