@@ -34,14 +34,14 @@ const T0: i64 = 1_765_584_000_000_000_000;
 const INSIDE: &str = "SPIRALWATCH_BENCH_NETNS";
 const PROBES: [&str; 4] = ["B8X", "B8Y", "B7X", "B7Y"];
 
-#[derive(Serialize, Deserialize, Clone)]
+#[derive(Serialize, Deserialize, Clone, Debug)]
 struct Time {
     sec: i32,
     nanosec: u32,
 }
 
 /// spiral_msgs/msg/Vector1X as a ros2-client user writes it.
-#[derive(Serialize, Deserialize, Clone)]
+#[derive(Serialize, Deserialize, Clone, Debug)]
 struct Vector1XMsg {
     stamp: Time,
     machine: String,

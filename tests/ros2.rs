@@ -217,7 +217,7 @@ fn drain(r: &RawReader) -> Vec<Vec<u8>> {
     r.drain_read_notifications();
     let mut out = Vec::new();
     while let Ok(Some(c)) = r.try_take_one() {
-        out.push(c.value().0.clone());
+        out.push(c.into_value().0);
     }
     out
 }
@@ -422,7 +422,7 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
         }
         w.write(RawCdr(b.clone()), None).unwrap();
     }
-    assert!(w.wait_for_acknowledgments(rustdds_duration(30)).unwrap());
+    assert!(w.wait_for_acknowledgments(Duration::from_secs(30)).unwrap());
     // 1000 good + the unknown machine reach the Monitor; the 3 bad are rejected before.
     let st = d.wait_samples(1001);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(1000), "{st}");
@@ -451,10 +451,6 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     drop(w);
     drop(node);
     assert_eq!(d.stop(), Some(0));
-}
-
-fn rustdds_duration(s: u64) -> ros2_client::rustdds::Duration {
-    ros2_client::rustdds::Duration::from_secs(s as i64)
 }
 
 /// The Python interpreter with `cyclonedds` (.ci/run makes the venv and sets

@@ -221,9 +221,6 @@ impl Writers {
         match self {
             Writers::Dds { w, .. } => {
                 for (i, w) in w.iter().enumerate() {
-                    if w.get_matched_subscriptions().is_empty() {
-                        continue;
-                    }
                     match w.async_wait_for_acknowledgments().await {
                         Ok(true) => {}
                         Ok(false) => {

@@ -21,7 +21,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use futures::StreamExt;
-use ros2_client::rustdds::{
+use ros2_client::dds::rustdds::{
     self, DomainParticipant, DomainParticipantBuilder, QosPolicies, QosPolicyBuilder,
     RepresentationIdentifier, TopicKind, no_key, policy,
 };
@@ -60,7 +60,7 @@ impl<'de> no_key::Decode<'de, RawCdr> for RawDecoder {
         self,
         input_bytes: &'de [u8],
         encoding: RepresentationIdentifier,
-    ) -> Result<RawCdr, Self::Error> {
+    ) -> Result<RawCdr, std::convert::Infallible> {
         let mut v = Vec::with_capacity(input_bytes.len() + 4);
         v.extend_from_slice(&encoding.to_bytes());
         v.extend_from_slice(&[0, 0]);
@@ -265,12 +265,18 @@ impl DdsNode {
     }
 }
 
-/// Waits up to `limit` for `w` to match a reader; false when none came.
+/// Waits up to `limit` for `w` to match a reader (its publication-matched status);
+/// false when none came.
 pub async fn wait_for_reader(w: &RawWriter, limit: Duration) -> bool {
+    use rustdds::{DataWriterStatus, StatusEvented};
     let until = tokio::time::Instant::now() + limit;
     loop {
-        if !w.get_matched_subscriptions().is_empty() {
-            return true;
+        while let Some(st) = w.try_recv_status() {
+            if let DataWriterStatus::PublicationMatched { current, .. } = st
+                && current.count() > 0
+            {
+                return true;
+            }
         }
         if tokio::time::Instant::now() >= until {
             return false;
@@ -342,7 +348,7 @@ impl Transport for DdsTransport {
                             n = stream.next() => n,
                         };
                         let item = match next {
-                            Some(Ok(dcc)) => decode_message(kind, &dcc.value().0, max),
+                            Some(Ok(dcc)) => decode_message(kind, &dcc.into_value().0, max),
                             Some(Err(e)) => {
                                 // A sample RustDDS could not hand over (not CDR, ...):
                                 // counted as a rejected payload, the reader goes on.

@@ -232,7 +232,7 @@ impl Transport for RmwZenohTransport {
             let session = open_session(&s).await?;
             let zid = session.zid().to_string();
             let mut tokens = Vec::new();
-            let mut declare = |t: String| {
+            let declare = |t: String| {
                 let session = session.clone();
                 async move {
                     session
