@@ -324,7 +324,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     loop {
         let st = status(port);
         if st["daemon"]["samples_in"].as_u64() == Some(samples.len() as u64)
-            && warnings.lock().unwrap().len() >= expected.len()
+            && warnings.lock().unwrap().len() > expected.len()
         {
             break;
         }
@@ -332,10 +332,18 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let got = warnings.lock().unwrap().clone();
-    let events: Vec<Value> = got
+    let mut events: Vec<Value> = got
         .iter()
         .map(|(p, _)| serde_json::to_value(decode_event_cdr(p).unwrap()).unwrap())
         .collect();
+    // The message of another type came first: a data_quality event naming it.
+    let first = events.remove(0);
+    assert_eq!(
+        (first["kind"].as_str(), first["reason"].as_str()),
+        (Some("data_quality"), Some("wrong_type")),
+        "{first}"
+    );
+    assert!(first["message"].as_str().unwrap().contains("std_msgs::msg::dds_::String_"));
     assert_eq!(events, expected, "warnings over rmw_zenoh differ from replay");
     let mut last_seq = 0;
     for (_, a) in &got {
