@@ -115,8 +115,12 @@ async fn raw_rate(n: u64) -> (f64, u64) {
     let ty = MessageTypeName::new("spiral_msgs", "Vector1X");
     let ta = na.create_topic(&name, ty.clone(), &qos_w).unwrap();
     let tb = nb.create_topic(&name, ty, &qos_r).unwrap();
-    let publisher = na.create_publisher::<Vector1XMsg>(&ta, Some(qos_w)).unwrap();
-    let sub = nb.create_subscription::<Vector1XMsg>(&tb, Some(qos_r)).unwrap();
+    let publisher = na
+        .create_publisher::<Vector1XMsg>(&ta, Some(qos_w))
+        .unwrap();
+    let sub = nb
+        .create_subscription::<Vector1XMsg>(&tb, Some(qos_r))
+        .unwrap();
     let until = Instant::now() + Duration::from_secs(30);
     while publisher.get_subscription_count(&na) == 0 {
         assert!(Instant::now() < until, "raw: no subscription matched");
@@ -261,6 +265,7 @@ domain = 12
             signals: false,
             stop: Some(stop_rx),
             extra_transports: vec![ros2],
+            state_store: None,
         },
     ));
     let client = client_session(&[ep], &[]).await.unwrap();
@@ -269,7 +274,10 @@ domain = 12
         .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
         .unwrap();
     let warnings = node.reader(&msgs::TOPIC_WARNINGS, 10_000).unwrap();
-    assert!(wait_for_reader(&w, Duration::from_secs(30)).await, "daemon reader");
+    assert!(
+        wait_for_reader(&w, Duration::from_secs(30)).await,
+        "daemon reader"
+    );
     let base = loop {
         if let Some((a, _)) = accepted(&client).await {
             break a;
@@ -289,7 +297,10 @@ domain = 12
         if s.0 + s.1 >= base + n {
             break s;
         }
-        assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled at {s:?}");
+        assert!(
+            t.elapsed() < Duration::from_secs(600),
+            "daemon stalled at {s:?}"
+        );
         tokio::time::sleep(Duration::from_millis(10)).await;
     };
     let elapsed = t.elapsed().as_secs_f64();

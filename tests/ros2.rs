@@ -112,7 +112,11 @@ impl Daemon {
             assert!(Instant::now() < until, "daemon not ready:\n{}", d.log());
             std::thread::sleep(Duration::from_millis(50));
         }
-        assert!(d.log().contains("ros2 transport ready (dds)"), "{}", d.log());
+        assert!(
+            d.log().contains("ros2 transport ready (dds)"),
+            "{}",
+            d.log()
+        );
         d
     }
 
@@ -131,7 +135,11 @@ impl Daemon {
             ])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
         serde_json::from_str(text.lines().next().unwrap()).unwrap()
     }
@@ -144,7 +152,10 @@ impl Daemon {
             if st["daemon"]["samples_in"].as_u64() >= Some(n) {
                 return st;
             }
-            assert!(Instant::now() < until, "daemon took only {st} of {n} samples");
+            assert!(
+                Instant::now() < until,
+                "daemon took only {st} of {n} samples"
+            );
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -158,7 +169,11 @@ impl Daemon {
             if let Some(st) = self.child.try_wait().unwrap() {
                 return st.code();
             }
-            assert!(Instant::now() < until, "no stop on SIGTERM:\n{}", self.log());
+            assert!(
+                Instant::now() < until,
+                "no stop on SIGTERM:\n{}",
+                self.log()
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -259,7 +274,11 @@ impl Listener {
     fn wait_warnings(&mut self, n: usize) {
         let until = Instant::now() + Duration::from_secs(60);
         while self.got_w.len() < n {
-            assert!(Instant::now() < until, "{} of {n} warnings", self.got_w.len());
+            assert!(
+                Instant::now() < until,
+                "{} of {n} warnings",
+                self.got_w.len()
+            );
             std::thread::sleep(Duration::from_millis(50));
             self.poll();
         }
@@ -346,14 +365,27 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     assert_eq!(st["level"], "alarm", "{st}");
     l.wait_warnings(expected.len());
     assert_eq!(levels(&l.got_w), levels(&expected));
-    assert_eq!(l.got_w, expected, "events over ROS 2 differ from the replay command's");
+    assert_eq!(
+        l.got_w, expected,
+        "events over ROS 2 differ from the replay command's"
+    );
     let a = l.wait_diagnostics(level::ERROR);
     let m = &a.status[0];
-    assert_eq!((m.hardware_id.as_str(), m.name.as_str()), ("tg1", "spiralwatch: tg1"));
+    assert_eq!(
+        (m.hardware_id.as_str(), m.name.as_str()),
+        ("tg1", "spiralwatch: tg1")
+    );
     assert_eq!(m.value("level"), Some("alarm"));
-    assert!(m.value("growth_rate_per_s").is_some_and(|g| g.parse::<f64>().is_ok()), "{m:?}");
+    assert!(
+        m.value("growth_rate_per_s")
+            .is_some_and(|g| g.parse::<f64>().is_ok()),
+        "{m:?}"
+    );
     let candidates: Vec<&str> = a.status[1..].iter().map(|s| s.name.as_str()).collect();
-    assert!(candidates.contains(&"spiralwatch: tg1/B8-journal"), "{candidates:?}");
+    assert!(
+        candidates.contains(&"spiralwatch: tg1/B8-journal"),
+        "{candidates:?}"
+    );
     assert!(a.status.iter().all(|s| s.hardware_id == "tg1"));
     assert_eq!(d.stop(), Some(0));
 }
@@ -417,8 +449,11 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     }
     for (i, b) in burst.iter().enumerate() {
         if i == 500 {
-            w.write(RawCdr(encode(&Sample::Vector(unknown.clone()), Encoding::Cdr)), None)
-                .unwrap();
+            w.write(
+                RawCdr(encode(&Sample::Vector(unknown.clone()), Encoding::Cdr)),
+                None,
+            )
+            .unwrap();
         }
         w.write(RawCdr(b.clone()), None).unwrap();
     }
@@ -434,7 +469,11 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     let until = Instant::now() + Duration::from_secs(20);
     loop {
         l.poll();
-        let dq: Vec<&Value> = l.got_w.iter().filter(|e| e["kind"] == "data_quality").collect();
+        let dq: Vec<&Value> = l
+            .got_w
+            .iter()
+            .filter(|e| e["kind"] == "data_quality")
+            .collect();
         let has = |r: &str| dq.iter().any(|e| e["reason"] == r);
         if has("unknown_machine") && has("malformed") {
             break;
@@ -443,8 +482,14 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
         std::thread::sleep(Duration::from_millis(100));
     }
     // And the transport still takes samples.
-    w.write(RawCdr(encode(&Sample::Vector(vector(600, "B8X", 41.0)), Encoding::Cdr)), None)
-        .unwrap();
+    w.write(
+        RawCdr(encode(
+            &Sample::Vector(vector(600, "B8X", 41.0)),
+            Encoding::Cdr,
+        )),
+        None,
+    )
+    .unwrap();
     let st = d.wait_samples(1002);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(1001), "{st}");
     assert!(!d.log().contains("panicked"), "{}", d.log());
@@ -520,12 +565,20 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
     }
     tw.finish().unwrap();
     let expected = replay_command_events(&cfg, &trace, dir.path());
-    let last = expected.last().unwrap()["level"].as_str().unwrap().to_string();
+    let last = expected.last().unwrap()["level"]
+        .as_str()
+        .unwrap()
+        .to_string();
     let want_level = spiralwatch::daemon::ros2::diagnostics::level_of(&last);
     let jsonl = dir.path().join("samples.jsonl");
     let text: String = samples
         .iter()
-        .map(|s| format!("{}\n", String::from_utf8(encode(s, Encoding::Json)).unwrap()))
+        .map(|s| {
+            format!(
+                "{}\n",
+                String::from_utf8(encode(s, Encoding::Json)).unwrap()
+            )
+        })
         .collect();
     std::fs::write(&jsonl, text).unwrap();
     let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "6"]);
@@ -540,7 +593,11 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
         .args(["90", "bad"])
         .status()
         .unwrap();
-    assert!(st.success(), "the Cyclone DDS peer failed; daemon log:\n{}", d.log());
+    assert!(
+        st.success(),
+        "the Cyclone DDS peer failed; daemon log:\n{}",
+        d.log()
+    );
     let lines: Vec<Value> = std::fs::read_to_string(&out)
         .unwrap()
         .lines()
@@ -560,13 +617,24 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
             e.clone()
         })
         .collect();
-    assert_eq!(got, expected, "SpiralWarnings at the Cyclone peer differ from replay");
-    let diag = lines.iter().filter_map(|l| l.get("diagnostics")).last().unwrap();
+    assert_eq!(
+        got, expected,
+        "SpiralWarnings at the Cyclone peer differ from replay"
+    );
+    let diag = lines
+        .iter()
+        .filter_map(|l| l.get("diagnostics"))
+        .last()
+        .unwrap();
     assert_eq!(diag[0]["hardware_id"], "tg1");
     assert_eq!(diag[0]["level"].as_u64(), Some(u64::from(want_level)));
     assert_eq!(diag[0]["values"]["level"], last.as_str());
     // Every Vector1X the peer wrote was taken (the String on the topic is not one).
     let st = d.status();
-    assert_eq!(st["counters"]["accepted"].as_u64(), Some(samples.len() as u64), "{st}");
+    assert_eq!(
+        st["counters"]["accepted"].as_u64(),
+        Some(samples.len() as u64),
+        "{st}"
+    );
     assert_eq!(d.stop(), Some(0));
 }

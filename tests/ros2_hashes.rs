@@ -172,7 +172,10 @@ fn the_spiral_msgs_package_lists_every_message() {
         ]
     );
     for f in &files {
-        assert!(cmake.contains(&format!("\"msg/{f}\"")), "CMakeLists.txt lacks msg/{f}");
+        assert!(
+            cmake.contains(&format!("\"msg/{f}\"")),
+            "CMakeLists.txt lacks msg/{f}"
+        );
         let name = format!("spiral_msgs/msg/{}", f.trim_end_matches(".msg"));
         assert!(msgs::library().type_hash(&name).is_ok(), "{name}");
     }

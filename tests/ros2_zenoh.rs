@@ -98,7 +98,7 @@ fn spiral_samples(duration_s: i64, dt_s: i64) -> Vec<Sample> {
 /// The Monitor's events over `samples` in process (what `replay` gives), as JSON.
 fn replay_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
     let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
-    let preds = spiralwatch::daemon::models::load_predictors(&cfg).unwrap();
+    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
     let mut mon = Monitor::new(cfg.monitor.clone(), preds);
     let mut ev = Vec::new();
     for s in samples {
@@ -156,7 +156,11 @@ impl Daemon {
             if let Some(st) = self.child.try_wait().unwrap() {
                 return st.code();
             }
-            assert!(Instant::now() < until, "no stop on SIGTERM:\n{}", self.log());
+            assert!(
+                Instant::now() < until,
+                "no stop on SIGTERM:\n{}",
+                self.log()
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }
@@ -172,12 +176,27 @@ impl Drop for Daemon {
 /// The daemon's status of tg1 through the `status` command over its own Zenoh.
 fn status(port: u16) -> Value {
     let out = Command::new(BIN)
-        .args(["status", "tg1", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .args([
+            "status",
+            "tg1",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(String::from_utf8_lossy(&out.stdout).lines().next().unwrap().as_bytes())
-        .unwrap()
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .next()
+            .unwrap()
+            .as_bytes(),
+    )
+    .unwrap()
 }
 
 /// What the peer received on one key: payload and attachment.
@@ -213,12 +232,10 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     );
     let d = Daemon::start(&cfg, port);
 
-    let peer = spiralwatch::daemon::zenoh::client_session(
-        &[format!("tcp/127.0.0.1:{ros_port}")],
-        &[],
-    )
-    .await
-    .unwrap();
+    let peer =
+        spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
+            .await
+            .unwrap();
     let zid = peer.zid().to_string();
     // The exact keys a C++ rmw_zenoh subscriber declares (no wildcard on the hash).
     let warn_key = format!(
@@ -270,7 +287,9 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     // Our own node and publisher, as rmw_zenoh declares them.
     let node_token = peer
         .liveliness()
-        .declare_token(format!("@ros2_lv/{DOMAIN}/{zid}/0/0/NN/%/%/vibration_frontend"))
+        .declare_token(format!(
+            "@ros2_lv/{DOMAIN}/{zid}/0/0/NN/%/%/vibration_frontend"
+        ))
         .await
         .unwrap();
     let in_key = format!(
@@ -292,7 +311,10 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         .unwrap();
     let until = Instant::now() + Duration::from_secs(20);
     while !publisher.matching_status().await.unwrap().matching() {
-        assert!(Instant::now() < until, "the daemon never subscribed to {in_key}");
+        assert!(
+            Instant::now() < until,
+            "the daemon never subscribed to {in_key}"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let gid = [9u8; 16];
@@ -303,7 +325,15 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         format!("{DOMAIN}/spiral/vector1x/std_msgs::msg::dds_::String_/{STRING_HASH}"),
         wrong,
     )
-    .attachment(Attachment { sequence_number: 1, source_timestamp_ns: T0, gid: [8; 16] }.encode().to_vec())
+    .attachment(
+        Attachment {
+            sequence_number: 1,
+            source_timestamp_ns: T0,
+            gid: [8; 16],
+        }
+        .encode()
+        .to_vec(),
+    )
     .await
     .unwrap();
     for (i, s) in samples.iter().enumerate() {
@@ -328,7 +358,11 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         {
             break;
         }
-        assert!(Instant::now() < until, "status {st}, {} warnings", warnings.lock().unwrap().len());
+        assert!(
+            Instant::now() < until,
+            "status {st}, {} warnings",
+            warnings.lock().unwrap().len()
+        );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let got = warnings.lock().unwrap().clone();
@@ -343,19 +377,34 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         (Some("data_quality"), Some("wrong_type")),
         "{first}"
     );
-    assert!(first["message"].as_str().unwrap().contains("std_msgs::msg::dds_::String_"));
-    assert_eq!(events, expected, "warnings over rmw_zenoh differ from replay");
+    assert!(
+        first["message"]
+            .as_str()
+            .unwrap()
+            .contains("std_msgs::msg::dds_::String_")
+    );
+    assert_eq!(
+        events, expected,
+        "warnings over rmw_zenoh differ from replay"
+    );
     let mut last_seq = 0;
     for (_, a) in &got {
         let a = a.as_ref().expect("every warning carries an attachment");
         assert_eq!(a.len(), 33);
         let a = Attachment::decode(a).unwrap();
-        assert_eq!(a.sequence_number, last_seq + 1, "sequence numbers count from 1");
+        assert_eq!(
+            a.sequence_number,
+            last_seq + 1,
+            "sequence numbers count from 1"
+        );
         last_seq = a.sequence_number;
         assert!(a.source_timestamp_ns > T0);
     }
     // Diagnostics: at 1 Hz and on level changes, the machine at the replay's last level.
-    let last_level = expected.last().unwrap()["level"].as_str().unwrap().to_string();
+    let last_level = expected.last().unwrap()["level"]
+        .as_str()
+        .unwrap()
+        .to_string();
     let until = Instant::now() + Duration::from_secs(10);
     let diag = loop {
         let d = diags.lock().unwrap().last().cloned();
@@ -371,9 +420,18 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     };
     assert_eq!(last_level, "alarm");
     let m = &diag.status[0];
-    assert_eq!((m.hardware_id.as_str(), m.level), ("tg1", level::ERROR), "{m:?}");
+    assert_eq!(
+        (m.hardware_id.as_str(), m.level),
+        ("tg1", level::ERROR),
+        "{m:?}"
+    );
     assert_eq!(m.value("level"), Some("alarm"));
-    assert!(diag.status.iter().any(|s| s.name == "spiralwatch: tg1/B8-journal"), "{diag:?}");
+    assert!(
+        diag.status
+            .iter()
+            .any(|s| s.name == "spiralwatch: tg1/B8-journal"),
+        "{diag:?}"
+    );
     // The wrong type was counted as a rejected payload.
     let st = status(port);
     assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(1), "{st}");

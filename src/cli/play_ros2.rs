@@ -124,8 +124,13 @@ impl Writers {
                 );
                 let mut pubs = Vec::new();
                 for (i, t) in TOPICS.iter().enumerate() {
-                    let tok =
-                        liveliness_token(s, &zid, 1 + i as u32, EntityKind::Publisher, Some((t, 1000)));
+                    let tok = liveliness_token(
+                        s,
+                        &zid,
+                        1 + i as u32,
+                        EntityKind::Publisher,
+                        Some((t, 1000)),
+                    );
                     gids[i] = gid_of(&tok);
                     tokens.push(
                         session
@@ -141,11 +146,15 @@ impl Writers {
                             .congestion_control(CongestionControl::Block)
                             .await
                             .map_err(|e| {
-                                CliError::failure(format!("cannot declare a publisher on {key}: {e}."))
+                                CliError::failure(format!(
+                                    "cannot declare a publisher on {key}: {e}."
+                                ))
                             })?,
                     );
                 }
-                let publishers: [_; 2] = pubs.try_into().map_err(|_| CliError::failure("publishers"))?;
+                let publishers: [_; 2] = pubs
+                    .try_into()
+                    .map_err(|_| CliError::failure("publishers"))?;
                 Ok(Writers::Zenoh {
                     session,
                     publishers,

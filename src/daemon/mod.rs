@@ -1,6 +1,7 @@
 //! The daemon (`spiralwatch run`): the shell that runs the Monitor online.
 //!
-//! - [`config`]: the daemon config file (machines, transports, state, recorder, logs).
+//! Its config file is read in [`crate::config`] (`replay` reads it too).
+//!
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
@@ -11,12 +12,9 @@
 //! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
 //! - [`state`]: atomic persistence of the Monitor snapshot.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
-//! - [`models`]: rotor models as predictors.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
-pub mod config;
 pub mod logging;
-pub mod models;
 pub mod recorder;
 pub mod ros2;
 pub mod shell;
@@ -25,5 +23,5 @@ pub mod systemd;
 pub mod transport;
 pub mod zenoh;
 
-pub use config::{DaemonConfig, Overrides};
+pub use crate::config::{DaemonConfig, Overrides};
 pub use shell::{ServeOptions, serve};

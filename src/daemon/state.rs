@@ -3,10 +3,20 @@
 //! so a crash at any instant leaves either the previous or the new state, never half.
 //! CBOR rather than JSON because it keeps every f64 bit-for-bit: a restarted daemon
 //! must continue exactly where the killed one stopped.
+//!
+//! The shell never writes under the Monitor's lock: it takes a snapshot there and hands
+//! it to a [`StateWriter`], whose own thread serialises it and writes it through a
+//! [`StateStore`] (the state directory, or what a test injects), the newest snapshot
+//! first (a snapshot superseded while a write is in progress is skipped: only the
+//! latest state matters).
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+
+use super::transport::ShellCounters;
 
 use serde::{Deserialize, Serialize};
 
@@ -16,7 +26,16 @@ use crate::monitor::MonitorSnapshot;
 pub const STATE_FILE: &str = "monitor-state.cbor";
 
 /// Format version of the state file; bumped when the layout changes incompatibly.
-const VERSION: u32 = 1;
+/// Version 2: the Monitor state is CBOR of its state structs (version 1 held a JSON
+/// tree with hex-encoded floats).
+const VERSION: u32 = 2;
+
+/// The version field alone, read before the rest so that a file of another version
+/// is named as such rather than as undecodable.
+#[derive(Deserialize)]
+struct VersionOnly {
+    version: u32,
+}
 
 #[derive(Serialize, Deserialize)]
 struct StateFile {
@@ -31,10 +50,64 @@ pub fn state_path(dir: &Path) -> PathBuf {
     dir.join(STATE_FILE)
 }
 
+/// Why the state could not be written or read: one sentence naming the file; the IO
+/// or CBOR error is the [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum StateError {
+    /// The state directory cannot be created.
+    #[error("cannot create state directory {}: {source}.", dir.display())]
+    CreateDir {
+        /// The directory.
+        dir: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The snapshot cannot be serialised.
+    #[error("cannot serialise the monitor state: {0}.")]
+    Serialise(#[source] ciborium::ser::Error<std::io::Error>),
+    /// The state file cannot be written (the previous one stays).
+    #[error("cannot write state file {}: {source}.", path.display())]
+    Write {
+        /// The state file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The state file exists but cannot be read.
+    #[error("cannot read state file {}: {source}.", path.display())]
+    Read {
+        /// The state file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The state file is not a readable snapshot.
+    #[error("state file {} is not usable: {source}.", path.display())]
+    Unusable {
+        /// The state file.
+        path: PathBuf,
+        /// The CBOR error.
+        source: ciborium::de::Error<std::io::Error>,
+    },
+    /// The state file was written by a build with another format.
+    #[error("state file {} has format version {found}, this build reads {VERSION}.", path.display())]
+    Version {
+        /// The state file.
+        path: PathBuf,
+        /// Its format version.
+        found: u32,
+    },
+    /// A store other than the state directory failed (one sentence).
+    #[error("{0}")]
+    Store(String),
+}
+
 /// Writes the snapshot atomically. Err: one sentence naming the file.
-pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
-    fs::create_dir_all(dir)
-        .map_err(|e| format!("cannot create state directory {}: {e}.", dir.display()))?;
+pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), StateError> {
+    fs::create_dir_all(dir).map_err(|source| StateError::CreateDir {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
     let path = state_path(dir);
     let tmp = dir.join(format!("{STATE_FILE}.tmp"));
     let mut body = Vec::new();
@@ -46,7 +119,7 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
         },
         &mut body,
     )
-    .map_err(|e| format!("cannot serialise the monitor state: {e}."))?;
+    .map_err(StateError::Serialise)?;
     let write = || -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
         f.write_all(&body)?;
@@ -56,30 +129,38 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), String> {
         // The rename is durable only once the directory entry is.
         fs::File::open(dir)?.sync_all()
     };
-    write().map_err(|e| {
+    write().map_err(|source| {
         let _ = fs::remove_file(&tmp);
-        format!("cannot write state file {}: {e}.", path.display())
+        StateError::Write {
+            path: path.clone(),
+            source,
+        }
     })
 }
 
 /// Reads the state file. Ok(None): no state yet. Err: the file exists but cannot be
 /// used (one sentence); the caller sets it aside and starts fresh.
-pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, String> {
+pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, StateError> {
     let path = state_path(dir);
     let body = match fs::read(&path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(format!("cannot read state file {}: {e}.", path.display())),
+        Err(source) => return Err(StateError::Read { path, source }),
     };
-    let f: StateFile = ciborium::from_reader(body.as_slice())
-        .map_err(|e| format!("state file {} is not usable: {e}.", path.display()))?;
-    if f.version != VERSION {
-        return Err(format!(
-            "state file {} has format version {}, this build reads {VERSION}.",
-            path.display(),
-            f.version
-        ));
+    let v: VersionOnly = match ciborium::from_reader(body.as_slice()) {
+        Ok(v) => v,
+        Err(source) => return Err(StateError::Unusable { path, source }),
+    };
+    if v.version != VERSION {
+        return Err(StateError::Version {
+            path,
+            found: v.version,
+        });
     }
+    let f: StateFile = match ciborium::from_reader(body.as_slice()) {
+        Ok(f) => f,
+        Err(source) => return Err(StateError::Unusable { path, source }),
+    };
     Ok(Some(f.monitor))
 }
 
@@ -89,4 +170,169 @@ pub fn set_aside(dir: &Path) -> Option<PathBuf> {
     let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
     let to = dir.join(format!("{STATE_FILE}.rejected-{stamp}"));
     fs::rename(&path, &to).ok().map(|_| to)
+}
+
+/// Where snapshots go. The daemon writes to its state directory ([`DirStore`]); a test
+/// may inject a store that is slow or fails, to show that ingestion does not wait.
+pub trait StateStore: Send + Sync {
+    /// Persists the snapshot durably. Err: one sentence naming what failed.
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError>;
+}
+
+/// The state directory: [`save`] into it.
+#[derive(Debug, Clone)]
+pub struct DirStore(pub PathBuf);
+
+impl StateStore for DirStore {
+    fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError> {
+        save(&self.0, snap)
+    }
+}
+
+#[derive(Default)]
+struct Slot {
+    /// The newest snapshot not yet taken by the writer thread.
+    next: Option<MonitorSnapshot>,
+    /// Snapshots submitted, and how many of them are written (or superseded).
+    submitted: u64,
+    done: u64,
+    closed: bool,
+}
+
+/// Writes snapshots on a thread of its own, newest first (see the module docs).
+pub struct StateWriter {
+    slot: Arc<(Mutex<Slot>, Condvar)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl StateWriter {
+    /// Starts the writer thread; `counters` count written and failed snapshots.
+    pub fn start(store: Arc<dyn StateStore>, counters: Arc<ShellCounters>) -> StateWriter {
+        let slot = Arc::new((Mutex::new(Slot::default()), Condvar::new()));
+        let s = slot.clone();
+        let thread = std::thread::Builder::new()
+            .name("spiralwatch-state".into())
+            .spawn(move || {
+                let (m, cv) = &*s;
+                loop {
+                    let (snap, upto) = {
+                        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+                        while g.next.is_none() && !g.closed {
+                            g = cv.wait(g).unwrap_or_else(|p| p.into_inner());
+                        }
+                        match g.next.take() {
+                            Some(snap) => (snap, g.submitted),
+                            None => return,
+                        }
+                    };
+                    match store.save(snap) {
+                        Ok(()) => ShellCounters::add(&counters.snapshots_written, 1),
+                        Err(e) => {
+                            ShellCounters::add(&counters.snapshot_errors, 1);
+                            tracing::error!("{e}");
+                        }
+                    }
+                    let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+                    g.done = upto;
+                    cv.notify_all();
+                }
+            })
+            .expect("the state writer thread starts");
+        StateWriter {
+            slot,
+            thread: Some(thread),
+        }
+    }
+
+    /// Queues `snap` for writing, replacing a queued older one; returns at once.
+    pub fn submit(&self, snap: MonitorSnapshot) {
+        let (m, cv) = &*self.slot;
+        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+        g.next = Some(snap);
+        g.submitted += 1;
+        cv.notify_all();
+    }
+
+    /// Blocks until everything submitted so far is written (or has failed, counted).
+    pub fn flush(&self) {
+        let (m, cv) = &*self.slot;
+        let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+        let want = g.submitted;
+        while g.done < want {
+            g = cv.wait(g).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+
+    /// Writes what is queued, then stops the thread.
+    pub fn finish(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        {
+            let (m, cv) = &*self.slot;
+            let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
+            g.closed = true;
+            cv.notify_all();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for StateWriter {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A state file written by a build before format version 2 (the Monitor state as
+    /// a JSON tree with hex floats) is refused with a sentence naming its version, so
+    /// the daemon sets it aside and starts fresh instead of failing.
+    #[test]
+    fn an_old_format_state_file_is_refused_by_version() {
+        #[derive(Serialize)]
+        struct OldSnapshot {
+            version: u32,
+            state: serde_json::Value,
+        }
+        #[derive(Serialize)]
+        struct OldFile {
+            version: u32,
+            written_unix_ns: i64,
+            monitor: OldSnapshot,
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let mut body = Vec::new();
+        let old = OldFile {
+            version: 1,
+            written_unix_ns: 0,
+            monitor: OldSnapshot {
+                version: 1,
+                state: serde_json::json!({"machines": [], "counters": {"accepted": {"$f64": "3ff0000000000000"}}}),
+            },
+        };
+        ciborium::into_writer(&old, &mut body).unwrap();
+        fs::write(state_path(dir.path()), body).unwrap();
+        let e = load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("format version 1, this build reads 2"), "{e}");
+        assert!(set_aside(dir.path()).is_some());
+        assert!(load(dir.path()).unwrap().is_none());
+    }
+
+    #[test]
+    fn a_saved_snapshot_loads_back_unchanged() {
+        let dir = tempfile::tempdir().unwrap();
+        let snap = MonitorSnapshot {
+            version: crate::monitor::snapshot::SNAPSHOT_VERSION,
+            state: vec![0xa0, 1, 2, 255],
+        };
+        save(dir.path(), snap.clone()).unwrap();
+        assert_eq!(load(dir.path()).unwrap(), Some(snap));
+    }
 }

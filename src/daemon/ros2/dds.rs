@@ -424,7 +424,9 @@ mod tests {
         assert_eq!(b.0, vec![0, 1, 0, 0, 1, 2, 3]);
         let out = <RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&b).unwrap();
         assert_eq!(&out[..], &[1, 2, 3]);
-        assert!(<RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&RawCdr(vec![0, 0, 0, 0])).is_err());
+        assert!(
+            <RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&RawCdr(vec![0, 0, 0, 0])).is_err()
+        );
     }
 
     #[test]

@@ -85,7 +85,10 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
         if st.get("stamp_ns").is_none_or(Value::is_null) {
             "no data received yet".to_string()
         } else {
-            format!("no recent data: every probe is stale ({})", stale_probes.join(", "))
+            format!(
+                "no recent data: every probe is stale ({})",
+                stale_probes.join(", ")
+            )
         }
     } else {
         let mut s = format!("level {mon_level}");
@@ -95,7 +98,8 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
             if let Some(g) = g {
                 s.push_str(&format!(
                     "; measured spiral growth rate {g:.3e} 1/s{}",
-                    dir.map(|d| format!(", {}", d.replace('_', " "))).unwrap_or_default()
+                    dir.map(|d| format!(", {}", d.replace('_', " ")))
+                        .unwrap_or_default()
                 ));
             }
         }
@@ -295,8 +299,10 @@ mod tests {
 
     #[test]
     fn no_data_is_stale() {
-        let r = report(json!({"machine": "tg2", "level": "normal", "stamp_ns": null,
-            "probes": [{"probe": "B1X", "stale": false}]}));
+        let r = report(
+            json!({"machine": "tg2", "level": "normal", "stamp_ns": null,
+            "probes": [{"probe": "B1X", "stale": false}]}),
+        );
         let a = diagnostics(&[r], 0);
         assert_eq!(a.status[0].level, level::STALE);
         let r = report(json!({"machine": "tg2", "level": "watch", "stamp_ns": 9,

@@ -36,6 +36,7 @@ use super::transport::{
 };
 use crate::io::payload::{self, Encoding, MessageKind};
 use crate::io::warning::encode_event;
+use crate::monitor::RejectReason;
 use crate::sample::Sample;
 
 /// The ROS 2 transport of the daemon, for [`super::ServeOptions::extra_transports`].
@@ -55,8 +56,9 @@ pub fn decode_message(kind: MessageKind, bytes: &[u8], max_payload_bytes: usize)
             stamp_ns: None,
             machine: None,
             probe: None,
-            reason: format!(
-                "too_large: a {} message of {} bytes exceeds the limit of {max_payload_bytes} bytes",
+            reason: RejectReason::TooLarge,
+            detail: format!(
+                "a {} message of {} bytes exceeds the limit of {max_payload_bytes} bytes",
                 msgs::input_topic(kind).type_name,
                 bytes.len()
             ),
@@ -71,9 +73,9 @@ pub fn decode_message(kind: MessageKind, bytes: &[u8], max_payload_bytes: usize)
                 stamp_ns: e.stamp_ns,
                 machine,
                 probe,
-                reason: format!(
-                    "{}: {} on ROS 2 topic {}: {e}",
-                    e.kind.as_str(),
+                reason: e.kind.reject_reason(),
+                detail: format!(
+                    "{} on ROS 2 topic /{}: {e}",
                     msgs::input_topic(kind).type_name,
                     msgs::input_topic(kind).name
                 ),
@@ -94,25 +96,33 @@ fn peek_ids(bytes: &[u8]) -> (Option<String>, Option<String>) {
     if r.i32("stamp.sec").is_err() || r.u32("stamp.nanosec").is_err() {
         return (None, None);
     }
-    let m = r.string("machine").ok().filter(|s| ok(s)).map(str::to_string);
+    let m = r
+        .string("machine")
+        .ok()
+        .filter(|s| ok(s))
+        .map(str::to_string);
     let p = r.string("probe").ok().filter(|s| ok(s)).map(str::to_string);
     (m, p)
 }
 
-/// A rejection for a message of another type on one of our topics.
+/// A rejection for a message of another type on one of our topics (counted as
+/// `malformed`: it cannot be read as ours).
 pub fn wrong_type(topic: &str, got: &str, expected: &str) -> Inbound {
     Inbound::Rejected(Rejection {
         stamp_ns: None,
         machine: None,
         probe: None,
-        reason: format!(
-            "wrong_type: ROS 2 topic {topic} carries {got}, expected {expected}"
-        ),
+        reason: RejectReason::Malformed,
+        detail: format!("wrong type: ROS 2 topic {topic} carries {got}, expected {expected}"),
     })
 }
 
 /// Hands one decoded item to the shell, counting it like the Zenoh transport does.
-pub(crate) fn deliver(ctx_inbound: &super::transport::InboundSink, counters: &ShellCounters, item: Inbound) -> bool {
+pub(crate) fn deliver(
+    ctx_inbound: &super::transport::InboundSink,
+    counters: &ShellCounters,
+    item: Inbound,
+) -> bool {
     ShellCounters::add(&counters.payloads_in, 1);
     if let Inbound::Rejected(_) = item {
         ShellCounters::add(&counters.payloads_rejected, 1);

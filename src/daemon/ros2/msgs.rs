@@ -58,10 +58,7 @@ const STANDARD_MSGS: [(&str, &str); 5] = [
         "diagnostic_msgs/msg/DiagnosticStatus",
         "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n",
     ),
-    (
-        "diagnostic_msgs/msg/KeyValue",
-        "string key\nstring value\n",
-    ),
+    ("diagnostic_msgs/msg/KeyValue", "string key\nstring value\n"),
 ];
 
 /// Every definition the transport knows.
@@ -220,7 +217,8 @@ impl DiagnosticArray {
     /// Reads the CDR of a DiagnosticArray (any ROS 2 publisher's). Err: one sentence
     /// naming the field.
     pub fn decode(bytes: &[u8]) -> Result<DiagnosticArray, String> {
-        let e = |e: crate::io::cdr::CdrError| format!("DiagnosticArray field {} {}", e.field, e.what);
+        let e =
+            |e: crate::io::cdr::CdrError| format!("DiagnosticArray field {} {}", e.field, e.what);
         let mut r = CdrReader::new(bytes).map_err(e)?;
         let sec = r.i32("header.stamp.sec").map_err(e)?;
         let nanosec = r.u32("header.stamp.nanosec").map_err(e)?;

@@ -30,7 +30,7 @@ use tracing::{info, warn};
 
 use super::msgs::{self, Topic};
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver, wrong_type};
-use crate::daemon::config::{ZenohMode, ZenohSettings};
+use crate::config::{ZenohMode, ZenohSettings};
 use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
 use crate::io::payload::MessageKind;
 
@@ -174,7 +174,7 @@ pub async fn open_session(s: &Ros2Settings) -> Result<Session, String> {
         config_file: None,
         key_prefix: "spiral".into(),
     };
-    let mut cfg = crate::daemon::zenoh::zenoh_config(&z)?;
+    let mut cfg = crate::daemon::zenoh::zenoh_config(&z).map_err(|e| e.to_string())?;
     if s.zenoh_listen.is_empty() {
         cfg.insert_json5("listen/endpoints", "[]")
             .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
@@ -385,9 +385,14 @@ mod tests {
             k.starts_with("0/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/RIHS01_"),
             "{k}"
         );
-        assert_eq!(k.len(), "0/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/".len() + 71);
-        assert!(data_key(3, "/site", &msgs::TOPIC_DIAGNOSTICS)
-            .starts_with("3/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/RIHS01_"));
+        assert_eq!(
+            k.len(),
+            "0/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/".len() + 71
+        );
+        assert!(
+            data_key(3, "/site", &msgs::TOPIC_DIAGNOSTICS)
+                .starts_with("3/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/RIHS01_")
+        );
         assert_eq!(
             liveliness_token(&s, "abc", 0, EntityKind::Node, None),
             "@ros2_lv/0/abc/0/0/NN/%/%/spiralwatch"

@@ -15,7 +15,7 @@
 
 use serde::Deserialize;
 
-use crate::daemon::config::DaemonConfigError;
+use crate::config::ConfigFileError;
 
 /// Which ROS 2 middleware the transport speaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,8 +131,8 @@ impl RawRos2 {
         origin: &str,
         ov: &Ros2Overrides,
         env_domain: Option<&str>,
-    ) -> Result<Ros2Settings, DaemonConfigError> {
-        let err = |m: String| Err(DaemonConfigError(format!("{origin}: {m}")));
+    ) -> Result<Ros2Settings, ConfigFileError> {
+        let err = |m: String| Err(ConfigFileError::Invalid(format!("{origin}: {m}")));
         let backend_s = ov
             .backend
             .clone()
@@ -225,7 +225,7 @@ mod tests {
 
     fn parse(t: &str, ov: &Ros2Overrides, env: Option<&str>) -> Result<Ros2Settings, String> {
         let raw: RawRos2 = toml::from_str(t).map_err(|e| e.to_string())?;
-        raw.settings("x.toml", ov, env).map_err(|e| e.0)
+        raw.settings("x.toml", ov, env).map_err(|e| e.to_string())
     }
 
     #[test]
@@ -269,6 +269,9 @@ mod tests {
         let e = parse("zenoh_connect = [\"localhost\"]", &d, None).unwrap_err();
         assert!(e.contains("ros2.zenoh_connect"), "{e}");
         assert!(parse("namespace = \"/site_a/hall2\"", &d, None).is_ok());
-        assert!(parse("speed = 1", &d, None).is_err(), "unknown fields are errors");
+        assert!(
+            parse("speed = 1", &d, None).is_err(),
+            "unknown fields are errors"
+        );
     }
 }

@@ -188,18 +188,14 @@ pub fn parse_msg(type_name: &str, text: &str) -> Result<TypeDescription, String>
             continue;
         }
         let name: String = rest.split('#').next().unwrap_or_default().to_string();
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_')
-        {
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
             return Err(format!(
                 "{type_name} line {}: field name {name:?} is not an identifier",
                 i + 1
             ));
         }
-        let ty = field_type(spec, package)
-            .map_err(|e| format!("{type_name} line {}: {e}", i + 1))?;
+        let ty =
+            field_type(spec, package).map_err(|e| format!("{type_name} line {}: {e}", i + 1))?;
         fields.push(Field { name, ty });
     }
     if fields.is_empty() {
