@@ -374,7 +374,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     let first = events.remove(0);
     assert_eq!(
         (first["kind"].as_str(), first["reason"].as_str()),
-        (Some("data_quality"), Some("wrong_type")),
+        (Some("data_quality"), Some("malformed")),
         "{first}"
     );
     assert!(
@@ -435,7 +435,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     // The wrong type was counted as a rejected payload.
     let st = status(port);
     assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(1), "{st}");
-    assert!(d.log().contains("wrong_type"), "{}", d.log());
+    assert!(d.log().contains("wrong type"), "{}", d.log());
     drop((node_token, pub_token));
     assert_eq!(d.stop(), Some(0));
 }
