@@ -68,7 +68,9 @@ fn settings_of(args: &PlayArgs) -> Result<Ros2Settings, CliError> {
     .map_err(|e| CliError::input(e.to_string()))
 }
 
-/// The two input topics' publishers of one backend.
+/// The two input topics' publishers of one backend (one value per `play`: the size
+/// difference of the variants does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Writers {
     Dds {
         _node: DdsNode,

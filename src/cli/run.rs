@@ -81,11 +81,10 @@ pub fn run(args: RunArgs) -> CliResult {
         );
         if cfg.ros2.enabled {
             println!(
-                "ros2: {} on domain {}, node {}{}{}",
+                "ros2: {} on domain {}, node {}/{}",
                 cfg.ros2.backend.as_str(),
                 cfg.ros2.domain_id,
                 cfg.ros2.namespace.trim_end_matches('/'),
-                "/",
                 cfg.ros2.node_name
             );
         }
