@@ -57,6 +57,7 @@ pub mod chart;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
+pub mod panic;
 pub mod play;
 pub mod play_ros2;
 pub mod report;

@@ -110,7 +110,7 @@ impl Writers {
                 Ok(Writers::Dds { _node: node, w })
             }
             Ros2Backend::Zenoh => {
-                let session = crate::daemon::ros2::rmw_zenoh::open_session(s)
+                let session = crate::daemon::ros2::rmw_zenoh::open_session(s, crate::io::payload::MAX_PAYLOAD_BYTES)
                     .await
                     .map_err(CliError::failure)?;
                 let zid = session.zid().to_string();

@@ -162,8 +162,10 @@ impl RmwZenohTransport {
     }
 }
 
-/// Opens the session: peer, multicast scouting off, the configured endpoints.
-pub async fn open_session(s: &Ros2Settings) -> Result<Session, String> {
+/// The zenoh config of the rmw_zenoh session: peer, multicast scouting off, the
+/// configured endpoints, and the daemon's message-size and session limits (as the
+/// Zenoh transport has them). Err: one sentence.
+pub fn session_config(s: &Ros2Settings, max_payload_bytes: usize) -> Result<::zenoh::Config, String> {
     let z = ZenohSettings {
         enabled: true,
         mode: Some(ZenohMode::Peer),
@@ -173,12 +175,19 @@ pub async fn open_session(s: &Ros2Settings) -> Result<Session, String> {
         gossip_scouting: None,
         config_file: None,
         key_prefix: "spiral".into(),
+        max_sessions: crate::config::DEFAULT_MAX_SESSIONS,
     };
-    let mut cfg = crate::daemon::zenoh::zenoh_config(&z).map_err(|e| e.to_string())?;
+    let mut cfg = crate::daemon::zenoh::session_config(&z, max_payload_bytes)?;
     if s.zenoh_listen.is_empty() {
         cfg.insert_json5("listen/endpoints", "[]")
             .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
     }
+    Ok(cfg)
+}
+
+/// Opens the rmw_zenoh session ([`session_config`]).
+pub async fn open_session(s: &Ros2Settings, max_payload_bytes: usize) -> Result<Session, String> {
+    let cfg = session_config(s, max_payload_bytes)?;
     ::zenoh::open(cfg)
         .await
         .map_err(|e| format!("cannot open the rmw_zenoh session: {e}."))
@@ -229,7 +238,7 @@ impl Transport for RmwZenohTransport {
     fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture {
         Box::pin(async move {
             let s = self.settings;
-            let session = open_session(&s).await?;
+            let session = open_session(&s, ctx.max_payload_bytes).await?;
             let zid = session.zid().to_string();
             let mut tokens = Vec::new();
             let declare = |t: String| {
