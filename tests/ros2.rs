@@ -331,7 +331,6 @@ fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
 /// /spiral/warnings exactly the events that `replay` gives for it, and /diagnostics
 /// shows the machine in alarm; `status` answers over Zenoh beside ROS 2.
 #[test]
-#[ignore = "not yet passing: DDS keeps order within a topic, not across /spiral/vector1x and /spiral/oil_state, so the oil-step trace's predictions differ slightly (levels match); see the ros2 report"]
 fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     if !in_private_netns("play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds") {
         return;
@@ -526,11 +525,10 @@ fn cyclone_python() -> Option<PathBuf> {
 }
 
 /// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
-/// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x (and first a
-/// std_msgs/String on the same topic), and receives the SpiralWarnings (the events of
-/// an in-process replay) and a DiagnosticArray at the machine's level.
+/// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x, and receives the
+/// SpiralWarnings (the events of `replay` of the same samples) and a DiagnosticArray
+/// at the machine's level.
 #[test]
-#[ignore = "not yet passing: the peer is run with its wrong-type writer, which RustDDS (rightly) never matches, so the peer times out; see the ros2 report"]
 fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
     let Some(python) = cyclone_python() else {
         eprintln!(
@@ -592,7 +590,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
         .arg(&out)
         .arg(expected.len().to_string())
         .arg(want_level.to_string())
-        .args(["90", "bad"])
+        .args(["90", "good"])
         .status()
         .unwrap();
     assert!(
@@ -638,5 +636,80 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
         Some(samples.len() as u64),
         "{st}"
     );
+    assert_eq!(d.stop(), Some(0));
+}
+
+/// Bad input from the Cyclone DDS peer, in the forms that reach a reader of ours: a
+/// message that calls itself spiral_msgs/msg/Vector1X but is laid out otherwise (a
+/// std_msgs/String's body: what a writer of another type name sends never matches),
+/// NaN, an unknown machine, a 300 kB probe id. All counted by reason; the transport
+/// keeps taking samples.
+#[test]
+fn a_cyclone_dds_peer_s_bad_input_is_counted() {
+    let Some(python) = cyclone_python() else {
+        eprintln!(
+            "a_cyclone_dds_peer_s_bad_input_is_counted: SKIPPED: no Python with cyclonedds (run .ci/run, or set SPIRALWATCH_CYCLONE_PYTHON)"
+        );
+        return;
+    };
+    if !in_private_netns("a_cyclone_dds_peer_s_bad_input_is_counted") {
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "7"]);
+    let peer = |jsonl: &Path, mode: &str| {
+        let st = Command::new(&python)
+            .arg(root.join("tests/ros2_peer/cyclone_peer.py"))
+            .arg("7")
+            .arg(jsonl)
+            .arg(dir.path().join("peer.jsonl"))
+            .args(["0", "-1", "60", mode])
+            .status()
+            .unwrap();
+        assert!(
+            st.success(),
+            "the Cyclone DDS peer ({mode}) failed; daemon log:\n{}",
+            d.log()
+        );
+    };
+    let empty = dir.path().join("empty.jsonl");
+    std::fs::write(&empty, "").unwrap();
+    peer(&empty, "wrong-layout");
+    // Python's json reads NaN; the good samples around the bad ones go through.
+    let line = |t: i64, machine: &str, probe: &str, amp: &str| {
+        format!(
+            "{{\"stamp_ns\": {}, \"machine\": \"{machine}\", \"probe\": \"{probe}\", \"speed_rpm\": 3000.0, \"amplitude_um_pp\": {amp}, \"phase_lag_deg\": 120.0}}\n",
+            T0 + t * 1_000_000_000
+        )
+    };
+    let huge = "P".repeat(300_000);
+    let text = [
+        line(0, "tg1", "B8X", "40.0"),
+        line(20, "tg1", "B8X", "NaN"),
+        line(40, "tg7", "B8X", "40.0"),
+        line(60, "tg1", &huge, "40.0"),
+        line(80, "tg1", "B8X", "41.0"),
+    ]
+    .concat();
+    let samples = dir.path().join("bad.jsonl");
+    std::fs::write(&samples, text).unwrap();
+    peer(&samples, "good");
+    // 3 wrong layouts, NaN and the huge id are refused before the Monitor; the two good
+    // samples and the unknown machine reach it.
+    let st = d.wait_samples(3);
+    assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(5), "{st}");
+    // Daemon-wide: the wrong layouts name no machine; tg1's own counters have the rest.
+    let by_reason = &st["daemon"]["monitor_rejected_by_reason"];
+    assert_eq!(by_reason["malformed"].as_u64(), Some(3), "{st}");
+    assert_eq!(by_reason["non_finite"].as_u64(), Some(1), "{st}");
+    assert_eq!(by_reason["bad_id"].as_u64(), Some(1), "{st}");
+    assert_eq!(by_reason["unknown_machine"].as_u64(), Some(1), "{st}");
+    let tg1 = &st["counters"]["rejected_by_reason"];
+    assert_eq!(tg1["non_finite"].as_u64(), Some(1), "{st}");
+    assert_eq!(tg1["bad_id"].as_u64(), Some(1), "{st}");
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(2), "{st}");
+    assert!(!d.log().contains("panicked"), "{}", d.log());
     assert_eq!(d.stop(), Some(0));
 }

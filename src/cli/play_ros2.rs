@@ -4,6 +4,13 @@
 //! (`--rate realtime|max|FACTOR`). Reliable, keep all: a writer waits for the reader's
 //! acknowledgements when its window is full, so nothing is lost at `--rate max`, and
 //! at the end `play` waits until every sample has been acknowledged.
+//!
+//! DDS orders each topic, not the two together. So that the daemon sees the trace's
+//! order across topics, `play` over DDS waits for the acknowledgement of what it wrote
+//! on one topic before it writes on the other (the samples are then in the daemon's
+//! reader before the next one is sent; the daemon merges the topics by stamp, see
+//! `daemon/ros2/reorder.rs`), and stamps each sample with its write time (the DDS
+//! source timestamp, which orders samples of equal stamps as in the trace).
 
 use std::time::{Duration, Instant};
 
@@ -12,6 +19,8 @@ use ::zenoh::qos::CongestionControl;
 
 use super::play::{PlayArgs, Rate};
 use super::{CliError, CliResult};
+use ros2_client::dds::rustdds::Timestamp;
+
 use crate::daemon::ros2::dds::{DdsNode, RawCdr, RawWriter, wait_for_reader};
 use crate::daemon::ros2::msgs::{self, Topic};
 use crate::daemon::ros2::rmw_zenoh::{Attachment, EntityKind, data_key, gid_of, liveliness_token};
@@ -75,6 +84,8 @@ enum Writers {
     Dds {
         _node: DdsNode,
         w: [RawWriter; 2],
+        /// The topic written last (its samples are acknowledged before the other's).
+        last: Option<usize>,
     },
     Zenoh {
         session: ::zenoh::Session,
@@ -107,7 +118,11 @@ impl Writers {
                     node.writer(&TOPICS[1], None, MAX_BLOCKING)
                         .map_err(CliError::failure)?,
                 ];
-                Ok(Writers::Dds { _node: node, w })
+                Ok(Writers::Dds {
+                    _node: node,
+                    w,
+                    last: None,
+                })
             }
             Ros2Backend::Zenoh => {
                 let session = crate::daemon::ros2::rmw_zenoh::open_session(s, crate::io::payload::MAX_PAYLOAD_BYTES)
@@ -202,10 +217,26 @@ impl Writers {
         let i = index(kind);
         let cdr = sample_cdr(s);
         match self {
-            Writers::Dds { w, .. } => w[i]
-                .async_write(RawCdr(cdr), None)
-                .await
-                .map_err(|e| format!("DDS write on {}: {e}", TOPICS[i].name)),
+            Writers::Dds { w, last, .. } => {
+                if let Some(j) = *last
+                    && j != i
+                {
+                    match w[j].async_wait_for_acknowledgments().await {
+                        Ok(true) => {}
+                        Ok(false) => {
+                            return Err(format!(
+                                "the subscribers of {} did not acknowledge its samples",
+                                TOPICS[j].name
+                            ));
+                        }
+                        Err(e) => return Err(format!("waiting for acknowledgements: {e}")),
+                    }
+                }
+                *last = Some(i);
+                w[i].async_write(RawCdr(cdr), Some(Timestamp::now()))
+                    .await
+                    .map_err(|e| format!("DDS write on {}: {e}", TOPICS[i].name))
+            }
             Writers::Zenoh {
                 publishers,
                 gids,

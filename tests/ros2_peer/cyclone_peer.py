@@ -4,13 +4,20 @@ diagnostic_msgs. It publishes Vector1X samples on rt/spiral/vector1x (XCDR1, as 
 ROS 2 publisher writes), receives SpiralWarning on rt/spiral/warnings and
 DiagnosticArray on rt/diagnostics, and writes what it received as JSON lines.
 
-Usage: cyclone_peer.py DOMAIN SAMPLES.jsonl OUT.jsonl WANT_WARNINGS WANT_DIAG_LEVEL TIMEOUT_S [BAD]
+Usage: cyclone_peer.py DOMAIN SAMPLES.jsonl OUT.jsonl WANT_WARNINGS WANT_DIAG_LEVEL TIMEOUT_S [MODE]
 
-SAMPLES.jsonl: one Vector1X per line in the JSON form of INTERFACES.md. The peer waits
-for the daemon's reader, publishes every sample (reliable, keep all), waits for their
-acknowledgement, then reads until it has WANT_WARNINGS warnings and a DiagnosticArray
-whose first status has level WANT_DIAG_LEVEL (0..3), or TIMEOUT_S passes (exit 1).
-With BAD = "bad", it first publishes a wrong type (std_msgs/String) on the same topic.
+SAMPLES.jsonl: one Vector1X per line in the JSON form of INTERFACES.md (NaN allowed,
+as Python's json reads it). The peer waits for the daemon's reader, publishes every
+sample (reliable, keep all), waits for their acknowledgement, then reads until it has
+WANT_WARNINGS warnings and a DiagnosticArray whose first status has level
+WANT_DIAG_LEVEL (0..3), or TIMEOUT_S passes (exit 1). WANT_DIAG_LEVEL -1: publish
+only, exit once acknowledged.
+
+MODE "wrong-layout": instead of the samples, publishes 3 messages of a type that calls
+itself spiral_msgs/msg/Vector1X but is laid out as std_msgs/String (one string), on
+rt/spiral/vector1x: the wrong type in the only form that reaches a reader of ours. (A
+writer of another type *name*, e.g. std_msgs::msg::dds_::String_, is never matched
+with our reader by DDS, RustDDS and Cyclone alike, so nothing of it arrives.)
 Runs inside the test's private network namespace: only loopback exists there.
 """
 
@@ -46,7 +53,7 @@ class Vector1X(IdlStruct, typename="spiral_msgs::msg::dds_::Vector1X_"):
 
 
 @dataclass
-class WrongType(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+class WrongLayout(IdlStruct, typename="spiral_msgs::msg::dds_::Vector1X_"):
     data: str
 
 
@@ -116,7 +123,10 @@ def main():
     want_warnings = int(sys.argv[4])
     want_level = int(sys.argv[5])
     deadline = time.monotonic() + float(sys.argv[6])
-    bad = len(sys.argv) > 7 and sys.argv[7] == "bad"
+    mode = sys.argv[7] if len(sys.argv) > 7 else "good"
+    if mode not in ("good", "wrong-layout"):
+        print(f"cyclone peer: unknown mode {mode!r}", file=sys.stderr)
+        sys.exit(2)
 
     # Reliable, volatile; XCDR1 as ROS 2 writes it; deep history so nothing is lost.
     wqos = Qos(
@@ -131,8 +141,19 @@ def main():
         Policy.History.KeepAll,
     )
     dp = DomainParticipant(domain)
-    if bad:
-        wt = DataWriter(dp, Topic(dp, "rt/spiral/vector1x", WrongType), qos=wqos)
+    if mode == "wrong-layout":
+        wt = DataWriter(dp, Topic(dp, "rt/spiral/vector1x", WrongLayout), qos=wqos)
+        while not wt.get_matched_subscriptions():
+            if time.monotonic() > deadline:
+                print("cyclone peer: no reader matched the wrong layout", file=sys.stderr)
+                sys.exit(1)
+            time.sleep(0.05)
+        for i in range(3):
+            wt.write(WrongLayout(data=f"not a Vector1X {i}"))
+        if not wt.wait_for_acks(duration(seconds=30)):
+            print("cyclone peer: wrong-layout messages not acknowledged", file=sys.stderr)
+            sys.exit(1)
+        return
     writer = DataWriter(dp, Topic(dp, "rt/spiral/vector1x", Vector1X), qos=wqos)
     warnings = DataReader(dp, Topic(dp, "rt/spiral/warnings", SpiralWarning), qos=rqos)
     diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray), qos=rqos)
@@ -142,14 +163,6 @@ def main():
             print("cyclone peer: the daemon's endpoints were not discovered", file=sys.stderr)
             sys.exit(1)
         time.sleep(0.05)
-    if bad:
-        while not wt.get_matched_subscriptions():
-            if time.monotonic() > deadline:
-                print("cyclone peer: no reader matched the wrong type", file=sys.stderr)
-                sys.exit(1)
-            time.sleep(0.05)
-        wt.write(WrongType(data="not a Vector1X"))
-        wt.wait_for_acks(duration(seconds=10))
     for s in samples:
         ns = int(s["stamp_ns"])
         writer.write(Vector1X(
@@ -159,6 +172,8 @@ def main():
     if not writer.wait_for_acks(duration(seconds=60)):
         print("cyclone peer: samples not acknowledged", file=sys.stderr)
         sys.exit(1)
+    if want_level < 0:
+        return
 
     got_w, got_d = [], []
     done = False

@@ -18,7 +18,7 @@
 
 use std::net::IpAddr;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use futures::StreamExt;
 use ros2_client::dds::rustdds::{
@@ -29,8 +29,11 @@ use ros2_client::{Context, Node, NodeName, NodeOptions};
 use tracing::{debug, info, warn};
 
 use super::msgs::{self, Topic};
+use super::reorder::Reorder;
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver};
-use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
+use crate::daemon::transport::{
+    Inbound, InboundSink, ShellCounters, Shutdown, StartFuture, Transport, TransportCtx,
+};
 use crate::io::payload::MessageKind;
 
 /// One message as CDR with its 4-byte encapsulation header (what `io::payload` reads
@@ -320,6 +323,117 @@ impl Publish for Writers {
     }
 }
 
+/// Most items taken from one reader in one pass (the other reader's turn comes after).
+const PASS_MAX: usize = 4096;
+
+/// The input topics in [`Reorder`]'s numbering.
+const INPUT_KINDS: [MessageKind; 2] = [MessageKind::Vector1X, MessageKind::OilState];
+
+/// One taken DDS sample (or a read error) as a merge item: its stamp, source
+/// timestamp and the decoded inbound item.
+fn taken(
+    i: usize,
+    r: rustdds::dds::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>,
+    max_payload_bytes: usize,
+) -> (Option<i64>, Option<u64>, Inbound) {
+    let kind = INPUT_KINDS[i];
+    match r {
+        Ok(dcc) => {
+            let src = dcc.write_options.source_timestamp().map(|t| t.to_ticks());
+            let item = decode_message(kind, &dcc.into_value().0, max_payload_bytes);
+            let stamp = match &item {
+                Inbound::Samples(v) => v.first().map(|s| s.stamp_ns()),
+                Inbound::Rejected(r) => r.stamp_ns,
+                Inbound::Ack { .. } => None,
+            };
+            (stamp, src, item)
+        }
+        Err(e) => {
+            // A sample RustDDS could not hand over (not CDR, ...): counted as a
+            // rejected payload, the reader goes on.
+            let topic = msgs::input_topic(kind);
+            debug!("DDS read on {}: {e}", topic.name);
+            let item = super::wrong_type(
+                &topic.qualified("/"),
+                &format!("a sample that cannot be read ({e})"),
+                topic.type_name,
+            );
+            (None, None, item)
+        }
+    }
+}
+
+/// The input side: waits for a sample on either topic (or the merge's next deadline),
+/// then reads both readers until empty, and hands what the merge releases to the
+/// Monitor. At shutdown what is still held is delivered, in order.
+async fn read_inputs(
+    readers: [RawReader; 2],
+    mut merge: Reorder<Inbound>,
+    inbound: InboundSink,
+    counters: Arc<ShellCounters>,
+    max: usize,
+    mut shutdown: Shutdown,
+    node: Arc<DdsNode>,
+) {
+    let s0 = readers[0].as_async_stream();
+    let s1 = readers[1].as_async_stream();
+    futures::pin_mut!(s0, s1);
+    let mut open = true;
+    'run: loop {
+        let deadline = merge.deadline().map(tokio::time::Instant::from_std);
+        let first = tokio::select! {
+            _ = shutdown.wait() => break 'run,
+            n = s0.next() => Some((0, n)),
+            n = s1.next() => Some((1, n)),
+            _ = tokio::time::sleep_until(deadline.unwrap_or_else(tokio::time::Instant::now)),
+                if deadline.is_some() => None,
+        };
+        if let Some((i, n)) = first {
+            let Some(r) = n else { break 'run };
+            merge.begin_pass();
+            let (stamp, src, item) = taken(i, r, max);
+            merge.push(i, stamp, src, item, Instant::now());
+        }
+        for (i, reader) in readers.iter().enumerate() {
+            reader.drain_read_notifications();
+            let pass = merge.begin_pass();
+            let now = Instant::now();
+            let mut n = 0;
+            loop {
+                if n == PASS_MAX {
+                    break;
+                }
+                match reader.try_take_one() {
+                    Ok(None) => {
+                        merge.read_empty(i, pass);
+                        break;
+                    }
+                    r => {
+                        let (stamp, src, item) = taken(i, r.map(|o| o.expect("Some")), max);
+                        merge.push(i, stamp, src, item, now);
+                    }
+                }
+                n += 1;
+            }
+        }
+        let now = Instant::now();
+        while let Some(item) = merge.pop_ready(now) {
+            if !deliver(&inbound, &counters, item) {
+                open = false;
+                break 'run;
+            }
+        }
+    }
+    if open {
+        for item in merge.drain() {
+            if !deliver(&inbound, &counters, item) {
+                break;
+            }
+        }
+    }
+    drop(node);
+}
+
 impl Transport for DdsTransport {
     fn name(&self) -> &'static str {
         "ros2 (dds)"
@@ -330,44 +444,22 @@ impl Transport for DdsTransport {
             let s = self.settings;
             let node = DdsNode::new(s.domain_id, &s.namespace, &s.node_name, &s.interfaces)?;
             let node = Arc::new(node);
-            let mut sources = Vec::new();
-            for kind in [MessageKind::Vector1X, MessageKind::OilState] {
-                let topic = msgs::input_topic(kind);
-                let reader = node.reader(&topic, s.input_history_depth)?;
-                let inbound = ctx.inbound.clone();
-                let counters = ctx.counters.clone();
-                let max = ctx.max_payload_bytes;
-                let mut shutdown = ctx.shutdown.clone();
-                let node = node.clone();
-                sources.push(tokio::spawn(async move {
-                    let stream = reader.as_async_stream();
-                    futures::pin_mut!(stream);
-                    loop {
-                        let next = tokio::select! {
-                            _ = shutdown.wait() => break,
-                            n = stream.next() => n,
-                        };
-                        let item = match next {
-                            Some(Ok(dcc)) => decode_message(kind, &dcc.into_value().0, max),
-                            Some(Err(e)) => {
-                                // A sample RustDDS could not hand over (not CDR, ...):
-                                // counted as a rejected payload, the reader goes on.
-                                debug!("DDS read on {}: {e}", topic.name);
-                                super::wrong_type(
-                                    &topic.qualified("/"),
-                                    &format!("a sample that cannot be read ({e})"),
-                                    topic.type_name,
-                                )
-                            }
-                            None => break,
-                        };
-                        if !deliver(&inbound, &counters, item) {
-                            break;
-                        }
-                    }
-                    drop(node);
-                }));
-            }
+            // One task reads both input topics and merges them in sample-time order
+            // (reorder.rs): DDS orders each topic, not the two together.
+            let readers = [
+                node.reader(&msgs::input_topic(MessageKind::Vector1X), s.input_history_depth)?,
+                node.reader(&msgs::input_topic(MessageKind::OilState), s.input_history_depth)?,
+            ];
+            let merge = Reorder::new(s.reorder_window, s.input_history_depth);
+            let source = tokio::spawn(read_inputs(
+                readers,
+                merge,
+                ctx.inbound.clone(),
+                ctx.counters.clone(),
+                ctx.max_payload_bytes,
+                ctx.shutdown.clone(),
+                node.clone(),
+            ));
             let writers = Writers {
                 warnings: node.writer(
                     &msgs::TOPIC_WARNINGS,
@@ -385,6 +477,7 @@ impl Transport for DdsTransport {
                 node = %node.name(),
                 interfaces = ?s.interfaces,
                 input_history_depth = s.input_history_depth,
+                reorder_window_s = s.reorder_window.as_secs_f64(),
                 "ros2 transport ready (dds)"
             );
             let outputs = tokio::spawn(super::run_outputs(
@@ -396,9 +489,7 @@ impl Transport for DdsTransport {
             ));
             drop(ctx.inbound);
             let task: crate::daemon::transport::TransportTask = Box::pin(async move {
-                for t in sources {
-                    let _ = t.await;
-                }
+                let _ = source.await;
                 let _ = outputs.await;
                 // The participant leaves (and tells its peers) when the last handle goes.
                 if Arc::strong_count(&node) > 1 {

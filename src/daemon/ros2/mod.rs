@@ -18,6 +18,7 @@
 pub mod dds;
 pub mod diagnostics;
 pub mod msgs;
+pub mod reorder;
 pub mod rmw_zenoh;
 pub mod settings;
 pub mod type_hash;

@@ -366,6 +366,7 @@ mod tests {
             node_name: "spiralwatch".into(),
             interfaces: vec![],
             input_history_depth: 10,
+            reorder_window: std::time::Duration::ZERO,
             zenoh_connect: vec![],
             zenoh_listen: vec![],
         }

@@ -9,6 +9,7 @@
 //! node_name = "spiralwatch"
 //! interfaces = ["lo"]       # DDS: discovery and data only on these interfaces (names or IPv4 addresses)
 //! input_history_depth = 10000  # DDS: samples a reader holds before the Monitor takes them
+//! reorder_window_s = 0.005  # DDS: hold-back that merges vector1x and oil_state by stamp
 //! zenoh_connect = ["tcp/127.0.0.1:7447"]  # zenoh backend: the rmw_zenoh router (rmw_zenohd)
 //! zenoh_listen = []
 //! ```
@@ -66,6 +67,10 @@ pub struct Ros2Settings {
     /// DDS: history depth of the input readers (samples held until the Monitor takes
     /// them; a burst larger than this from one writer can overrun it), samples.
     pub input_history_depth: usize,
+    /// DDS: how long an input is held back so that the two input topics can be merged
+    /// in sample-stamp order (`reorder_window_s`; see `reorder.rs`). The latency it
+    /// adds to every input.
+    pub reorder_window: std::time::Duration,
     /// Zenoh backend: endpoints to connect to (the rmw_zenoh router).
     pub zenoh_connect: Vec<String>,
     /// Zenoh backend: endpoints to listen on.
@@ -90,6 +95,8 @@ pub(crate) struct RawRos2 {
     interfaces: Vec<String>,
     #[serde(default)]
     input_history_depth: Option<usize>,
+    #[serde(default)]
+    reorder_window_s: Option<f64>,
     #[serde(default)]
     zenoh_connect: Option<Vec<String>>,
     #[serde(default)]
@@ -116,6 +123,13 @@ pub struct Ros2Overrides {
 
 /// Default input reader depth, samples.
 pub const DEFAULT_INPUT_DEPTH: usize = 10_000;
+
+/// Default hold-back of the DDS input merge, s: above the spread of two publishers on
+/// one host or LAN, well below the daemon's latency target (20 ms).
+pub const DEFAULT_REORDER_WINDOW_S: f64 = 0.005;
+
+/// Largest hold-back of the DDS input merge, s.
+pub const MAX_REORDER_WINDOW_S: f64 = 1.0;
 
 /// A ROS 2 name segment (node name, namespace part): `[A-Za-z_][A-Za-z0-9_]*`.
 fn ros_name_ok(s: &str) -> bool {
@@ -190,6 +204,12 @@ impl RawRos2 {
                 "field `ros2.input_history_depth` must be 1..=1000000 samples, got {input_history_depth}."
             ));
         }
+        let reorder_window_s = self.reorder_window_s.unwrap_or(DEFAULT_REORDER_WINDOW_S);
+        if !(0.0..=MAX_REORDER_WINDOW_S).contains(&reorder_window_s) {
+            return err(format!(
+                "field `ros2.reorder_window_s` must be between 0 and {MAX_REORDER_WINDOW_S} s, got {reorder_window_s}."
+            ));
+        }
         let zenoh_connect = self
             .zenoh_connect
             .unwrap_or_else(|| vec!["tcp/127.0.0.1:7447".into()]);
@@ -213,6 +233,7 @@ impl RawRos2 {
             node_name,
             interfaces: self.interfaces,
             input_history_depth,
+            reorder_window: std::time::Duration::from_secs_f64(reorder_window_s),
             zenoh_connect,
             zenoh_listen: self.zenoh_listen,
         })
@@ -237,6 +258,7 @@ mod tests {
             (Ros2Backend::Dds, 0, "/")
         );
         assert_eq!(s.node_name, "spiralwatch");
+        assert_eq!(s.reorder_window, std::time::Duration::from_millis(5));
         let s = parse("", &Ros2Overrides::default(), Some("7")).unwrap();
         assert_eq!(s.domain_id, 7, "ROS_DOMAIN_ID is read");
         let s = parse("domain = 3", &Ros2Overrides::default(), Some("7")).unwrap();
@@ -266,6 +288,14 @@ mod tests {
         assert!(e.contains("ros2.node_name"), "{e}");
         let e = parse("input_history_depth = 0", &d, None).unwrap_err();
         assert!(e.contains("input_history_depth"), "{e}");
+        let e = parse("reorder_window_s = -0.1", &d, None).unwrap_err();
+        assert!(e.contains("ros2.reorder_window_s") && e.contains("-0.1"), "{e}");
+        let e = parse("reorder_window_s = nan", &d, None).unwrap_err();
+        assert!(e.contains("ros2.reorder_window_s"), "{e}");
+        assert_eq!(
+            parse("reorder_window_s = 0", &d, None).unwrap().reorder_window,
+            std::time::Duration::ZERO
+        );
         let e = parse("zenoh_connect = [\"localhost\"]", &d, None).unwrap_err();
         assert!(e.contains("ros2.zenoh_connect"), "{e}");
         assert!(parse("namespace = \"/site_a/hall2\"", &d, None).is_ok());
