@@ -337,7 +337,11 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tg9_config(dir.path(), "");
+    // RustDDS readers acknowledge what they receive, taken or not, and keep the latest
+    // `input_history_depth`: `play --rate max` is not slowed down by the Monitor, so
+    // the history holds the whole trace (a daemon on a loaded machine may fall behind
+    // by more than the default 10000; it would count the loss in `inputs_lost`).
+    let cfg = tg9_config(dir.path(), "[ros2]\ninput_history_depth = 50000");
     let trace = root.join("replay/oil_step.mcap");
     let expected = replay_command_events(&cfg, &trace, dir.path());
     assert!(
@@ -362,6 +366,7 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     assert_eq!(summary["published"].as_u64(), Some(n), "{summary}");
     let st = d.wait_samples(n);
     assert_eq!(st["daemon"]["samples_in"].as_u64(), Some(n), "{st}");
+    assert_eq!(st["daemon"]["inputs_lost"].as_u64(), Some(0), "{st}");
     assert_eq!(st["level"], "alarm", "{st}");
     l.wait_warnings(expected.len());
     assert_eq!(levels(&l.got_w), levels(&expected));

@@ -107,6 +107,10 @@ pub struct ShellCounters {
     pub payloads_rejected: AtomicU64,
     /// Samples handed to the Monitor.
     pub samples_in: AtomicU64,
+    /// Inputs a source knows were lost before the daemon could take them (ROS 2 DDS:
+    /// gaps in a writer's sequence numbers, i.e. the reader's history was overrun
+    /// while the daemon fell behind; raise `[ros2] input_history_depth`).
+    pub inputs_lost: AtomicU64,
     /// Outputs a slow sink lost (broadcast ring overrun).
     pub outputs_dropped: AtomicU64,
     /// Outputs a sink failed to publish (transport error).
@@ -143,6 +147,7 @@ impl ShellCounters {
             "payloads_in": g(&self.payloads_in),
             "payloads_rejected": g(&self.payloads_rejected),
             "samples_in": g(&self.samples_in),
+            "inputs_lost": g(&self.inputs_lost),
             "outputs_dropped": g(&self.outputs_dropped),
             "outputs_failed": g(&self.outputs_failed),
             "recorder_dropped": g(&self.recorder_dropped),

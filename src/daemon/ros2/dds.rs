@@ -329,16 +329,60 @@ const PASS_MAX: usize = 4096;
 /// The input topics in [`Reorder`]'s numbering.
 const INPUT_KINDS: [MessageKind; 2] = [MessageKind::Vector1X, MessageKind::OilState];
 
+/// Most writers whose sequence numbers are followed for [`Gaps`].
+const MAX_WRITERS_FOLLOWED: usize = 4096;
+
+/// Samples lost before the daemon took them: RustDDS readers keep the latest
+/// `input_history_depth` samples and acknowledge what they received, taken or not, so
+/// DDS has no flow control from the Monitor back to the publisher; a daemon that falls
+/// further behind than the history loses the oldest. Each writer numbers its samples
+/// 1, 2, 3...: a jump is that many lost, counted in `inputs_lost`.
+#[derive(Default)]
+struct Gaps {
+    last: std::collections::HashMap<rustdds::GUID, i64>,
+}
+
+impl Gaps {
+    /// The samples lost before `sn` of `writer` (0 for the first one seen).
+    fn lost_before(&mut self, writer: rustdds::GUID, sn: rustdds::SequenceNumber) -> u64 {
+        let sn = i64::from(sn);
+        match self.last.get_mut(&writer) {
+            Some(last) => {
+                let lost = (sn - *last - 1).max(0) as u64;
+                *last = (*last).max(sn);
+                lost
+            }
+            None => {
+                if self.last.len() < MAX_WRITERS_FOLLOWED {
+                    self.last.insert(writer, sn);
+                }
+                0
+            }
+        }
+    }
+}
+
 /// One taken DDS sample (or a read error) as a merge item: its stamp, source
-/// timestamp and the decoded inbound item.
+/// timestamp and the decoded inbound item; counts the samples lost before it.
 fn taken(
     i: usize,
     r: rustdds::dds::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>,
     max_payload_bytes: usize,
+    gaps: &mut Gaps,
+    counters: &ShellCounters,
 ) -> (Option<i64>, Option<u64>, Inbound) {
     let kind = INPUT_KINDS[i];
     match r {
         Ok(dcc) => {
+            let lost = gaps.lost_before(dcc.writer_guid, dcc.sequence_number);
+            if lost > 0 {
+                ShellCounters::add(&counters.inputs_lost, lost);
+                warn!(
+                    lost,
+                    topic = msgs::input_topic(kind).name,
+                    "DDS samples lost before the daemon took them (the reader's history was overrun; raise [ros2] input_history_depth)"
+                );
+            }
             let src = dcc.write_options.source_timestamp().map(|t| t.to_ticks());
             let item = decode_message(kind, &dcc.into_value().0, max_payload_bytes);
             let stamp = match &item {
@@ -379,6 +423,7 @@ async fn read_inputs(
     let s1 = readers[1].as_async_stream();
     futures::pin_mut!(s0, s1);
     let mut open = true;
+    let mut gaps = Gaps::default();
     'run: loop {
         let deadline = merge.deadline().map(tokio::time::Instant::from_std);
         let first = tokio::select! {
@@ -391,7 +436,7 @@ async fn read_inputs(
         if let Some((i, n)) = first {
             let Some(r) = n else { break 'run };
             merge.begin_pass();
-            let (stamp, src, item) = taken(i, r, max);
+            let (stamp, src, item) = taken(i, r, max, &mut gaps, &counters);
             merge.push(i, stamp, src, item, Instant::now());
         }
         for (i, reader) in readers.iter().enumerate() {
@@ -409,7 +454,8 @@ async fn read_inputs(
                         break;
                     }
                     r => {
-                        let (stamp, src, item) = taken(i, r.map(|o| o.expect("Some")), max);
+                        let r = r.map(|o| o.expect("Ok(None) is matched above"));
+                        let (stamp, src, item) = taken(i, r, max, &mut gaps, &counters);
                         merge.push(i, stamp, src, item, now);
                     }
                 }
@@ -518,6 +564,24 @@ mod tests {
         assert!(
             <RawAdapter as SerializerAdapter<RawCdr>>::to_bytes(&RawCdr(vec![0, 0, 0, 0])).is_err()
         );
+    }
+
+    #[test]
+    fn sequence_number_jumps_are_counted_per_writer() {
+        let (a, b) = (
+            rustdds::GUID::from_bytes([1; 16]),
+            rustdds::GUID::from_bytes([2; 16]),
+        );
+        let sn = rustdds::SequenceNumber::new;
+        let mut g = Gaps::default();
+        assert_eq!(g.lost_before(a, sn(1)), 0);
+        assert_eq!(g.lost_before(a, sn(2)), 0);
+        assert_eq!(g.lost_before(b, sn(40)), 0, "a writer first seen mid-stream");
+        assert_eq!(g.lost_before(a, sn(10)), 7, "3..=9 lost");
+        assert_eq!(g.lost_before(a, sn(11)), 0);
+        assert_eq!(g.lost_before(b, sn(41)), 0);
+        assert_eq!(g.lost_before(a, sn(5)), 0, "an old one is not a loss");
+        assert_eq!(g.lost_before(a, sn(12)), 0);
     }
 
     #[test]
