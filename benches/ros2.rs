@@ -11,8 +11,10 @@
 //!    answers with an event (a NaN amplitude -> data_quality), timed from the DDS write
 //!    to the SpiralWarning arriving at a DDS reader of /spiral/warnings.
 //!
-//! Run: `cargo bench --bench ros2`. `SPIRALWATCH_BENCH_N` sets the sample count of
-//! phases 1-2 (default 100000).
+//! Run: `cargo bench --profile dev --bench ros2` (the dev profile is optimised: opt-level
+//! 1, dependencies 2; release figures are higher). `SPIRALWATCH_BENCH_N` sets the sample count of
+//! phases 1-2 (default 100000); `SPIRALWATCH_BENCH_REORDER_S` the daemon's
+//! `[ros2] reorder_window_s` (default 0.002).
 
 use std::path::Path;
 use std::process::Command;
@@ -111,7 +113,7 @@ async fn raw_rate(n: u64) -> (f64, u64) {
             NodeOptions::new().enable_rosout(false),
         )
         .unwrap();
-    let name = Name::new("/", "spiral/vector1x").unwrap();
+    let name = Name::new("/spiral", "vector1x").unwrap();
     let ty = MessageTypeName::new("spiral_msgs", "Vector1X");
     let ta = na.create_topic(&name, ty.clone(), &qos_w).unwrap();
     let tb = nb.create_topic(&name, ty, &qos_r).unwrap();
@@ -121,6 +123,9 @@ async fn raw_rate(n: u64) -> (f64, u64) {
     let sub = nb
         .create_subscription::<Vector1XMsg>(&tb, Some(qos_r))
         .unwrap();
+    // The nodes learn of each other's endpoints through their spinners.
+    let spin_a = tokio::spawn(na.spinner().unwrap().spin());
+    let spin_b = tokio::spawn(nb.spinner().unwrap().spin());
     let until = Instant::now() + Duration::from_secs(30);
     while publisher.get_subscription_count(&na) == 0 {
         assert!(Instant::now() < until, "raw: no subscription matched");
@@ -151,6 +156,8 @@ async fn raw_rate(n: u64) -> (f64, u64) {
         publisher.async_publish(m).await.unwrap();
     }
     let (got, end) = reader.await.unwrap();
+    spin_a.abort();
+    spin_b.abort();
     drop((publisher, na, nb, ca, cb));
     (got as f64 / (end - t).as_secs_f64(), got)
 }
@@ -164,7 +171,8 @@ fn drain_count(r: &RawReader) -> usize {
     n
 }
 
-async fn accepted(s: &zenoh::Session) -> Option<(u64, u64)> {
+/// tg1's (accepted, rejected) and the daemon's inputs_lost.
+async fn accepted(s: &zenoh::Session) -> Option<(u64, u64, u64)> {
     let r = s
         .get("spiral/tg1/status")
         .timeout(Duration::from_secs(5))
@@ -176,6 +184,7 @@ async fn accepted(s: &zenoh::Session) -> Option<(u64, u64)> {
     Some((
         v["counters"]["accepted"].as_u64()?,
         v["counters"]["rejected"].as_u64()?,
+        v["daemon"]["inputs_lost"].as_u64()?,
     ))
 }
 
@@ -237,7 +246,18 @@ async fn run() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let text = r#"
+    // The hold-back of the input merge (reorder.rs) is latency added to every sample:
+    // SPIRALWATCH_BENCH_REORDER_S sets it (default: the daemon's default).
+    let reorder_s: f64 = std::env::var("SPIRALWATCH_BENCH_REORDER_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(spiralwatch::daemon::ros2::settings::DEFAULT_REORDER_WINDOW_S);
+    println!("daemon: [ros2] reorder_window_s = {reorder_s}");
+    // The reader's history holds the whole run: RustDDS acknowledges what it receives,
+    // taken or not (no flow control back to the publisher), so the publisher may run
+    // ahead and the ingest rate is how fast the daemon takes the samples.
+    let text = format!(
+        r#"
 log_level = "warn"
 data_quality_interval_s = 0
 status_period_s = 10
@@ -250,12 +270,16 @@ gossip_scouting = false
 [ros2]
 enabled = true
 domain = 12
-"#;
+input_history_depth = {}
+reorder_window_s = {reorder_s}
+"#,
+        n.max(10_000)
+    );
     let ov = Overrides {
         listen: vec![ep.clone()],
         ..Default::default()
     };
-    let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
+    let cfg = DaemonConfig::parse(&text, "bench config", &root, &ov).unwrap();
     let ros2 = spiralwatch::daemon::ros2::transport(&cfg.ros2);
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let daemon = tokio::spawn(serve(
@@ -279,7 +303,7 @@ domain = 12
         "daemon reader"
     );
     let base = loop {
-        if let Some((a, _)) = accepted(&client).await {
+        if let Some((a, _, _)) = accepted(&client).await {
             break a;
         }
         tokio::time::sleep(Duration::from_millis(50)).await;
@@ -292,9 +316,9 @@ domain = 12
         w.async_write(RawCdr(b), None).await.unwrap();
     }
     let publish_s = t.elapsed().as_secs_f64();
-    let (acc, rej) = loop {
+    let (acc, rej, dds_lost) = loop {
         let s = accepted(&client).await.expect("status");
-        if s.0 + s.1 >= base + n {
+        if s.0 + s.1 + s.2 >= base + n {
             break s;
         }
         assert!(
@@ -305,10 +329,10 @@ domain = 12
     };
     let elapsed = t.elapsed().as_secs_f64();
     let ingest = n as f64 / elapsed;
-    let lost = base + n - acc;
+    let lost = (base + n).saturating_sub(acc);
     let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
     println!(
-        "daemon sustained ingest over DDS: {ingest:>9.0} samples/s, accepted {} of {n} ({rej} rejected), lost {lost} (publish side {:.0}/s); target >= 50000/s [{}]",
+        "daemon sustained ingest over DDS: {ingest:>9.0} samples/s, accepted {} of {n} ({rej} rejected), lost {lost} ({dds_lost} counted as inputs_lost) (publish side {:.0}/s); target >= 50000/s with zero loss [{}]",
         acc - base,
         n as f64 / publish_s,
         verdict(ingest >= 5e4 && lost == 0),

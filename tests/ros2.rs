@@ -329,19 +329,29 @@ fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
 
 /// Issue 10's acceptance: `play --ros2` of a `replay/` trace into `run --ros2` gives on
 /// /spiral/warnings exactly the events that `replay` gives for it, and /diagnostics
-/// shows the machine in alarm; `status` answers over Zenoh beside ROS 2.
+/// shows the machine in alarm; `status` answers over Zenoh beside ROS 2. Run with the
+/// default hold-back of the topic merge and with none: `play` acknowledges one topic
+/// before it writes the other, so the merge's empty-reader rule alone keeps the order.
 #[test]
 fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     if !in_private_netns("play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds") {
         return;
     }
+    play_ros2_into_the_daemon("", 3);
+    play_ros2_into_the_daemon("reorder_window_s = 0", 13);
+}
+
+fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     // RustDDS readers acknowledge what they receive, taken or not, and keep the latest
     // `input_history_depth`: `play --rate max` is not slowed down by the Monitor, so
     // the history holds the whole trace (a daemon on a loaded machine may fall behind
     // by more than the default 10000; it would count the loss in `inputs_lost`).
-    let cfg = tg9_config(dir.path(), "[ros2]\ninput_history_depth = 50000");
+    let cfg = tg9_config(
+        dir.path(),
+        &format!("[ros2]\ninput_history_depth = 50000\n{ros2}"),
+    );
     let trace = root.join("replay/oil_step.mcap");
     let expected = replay_command_events(&cfg, &trace, dir.path());
     assert!(
@@ -350,14 +360,15 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
         levels(&expected)
     );
     let n = items_of(&trace);
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "3"]);
-    let mut l = Listener::new(3);
+    let dom = domain.to_string();
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", &dom]);
+    let mut l = Listener::new(domain);
     let out = run_ok(&[
         "play",
         &trace.to_string_lossy(),
         "--ros2",
         "--ros2-domain",
-        "3",
+        &dom,
         "--rate",
         "max",
         "--json",
@@ -372,7 +383,7 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
     assert_eq!(levels(&l.got_w), levels(&expected));
     assert_eq!(
         l.got_w, expected,
-        "events over ROS 2 differ from the replay command's"
+        "events over ROS 2 ({ros2:?}) differ from the replay command's"
     );
     let a = l.wait_diagnostics(level::ERROR);
     let m = &a.status[0];

@@ -408,17 +408,38 @@ fn taken(
 }
 
 /// The input side: waits for a sample on either topic (or the merge's next deadline),
-/// then reads both readers until empty, and hands what the merge releases to the
-/// Monitor. At shutdown what is still held is delivered, in order.
+/// then reads both readers until empty, and hands what the merge releases, in order,
+/// to a thread that runs it through the Monitor. At shutdown what is still held is
+/// delivered, in order.
+///
+/// Taking and delivering are apart because RustDDS hides the samples of a writer that
+/// has left (its participant closed; `forget_reliable_writer`) from `take`, even those
+/// it received and acknowledged: a publisher that writes a burst faster than the
+/// Monitor takes it and then exits (`play --rate max`) would lose whatever was still
+/// in the reader. So the samples leave the reader as fast as DDS brings them, into the
+/// merge and a queue of `queue` items; only when that is full do they wait in the
+/// reader (where a daemon further behind than `input_history_depth` loses the oldest,
+/// counted in `inputs_lost`).
+#[allow(clippy::too_many_arguments)]
 async fn read_inputs(
     readers: [RawReader; 2],
     mut merge: Reorder<Inbound>,
     inbound: InboundSink,
     counters: Arc<ShellCounters>,
     max: usize,
+    queue: usize,
     mut shutdown: Shutdown,
     node: Arc<DdsNode>,
 ) {
+    let (tx, rx) = flume::bounded::<Inbound>(queue.max(1));
+    let c = counters.clone();
+    let deliverer = tokio::task::spawn_blocking(move || {
+        for item in rx.iter() {
+            if !deliver(&inbound, &c, item) {
+                break;
+            }
+        }
+    });
     let s0 = readers[0].as_async_stream();
     let s1 = readers[1].as_async_stream();
     futures::pin_mut!(s0, s1);
@@ -464,7 +485,8 @@ async fn read_inputs(
         }
         let now = Instant::now();
         while let Some(item) = merge.pop_ready(now) {
-            if !deliver(&inbound, &counters, item) {
+            if tx.send_async(item).await.is_err() {
+                // The Monitor takes no more input (the shell is stopping).
                 open = false;
                 break 'run;
             }
@@ -472,11 +494,13 @@ async fn read_inputs(
     }
     if open {
         for item in merge.drain() {
-            if !deliver(&inbound, &counters, item) {
+            if tx.send_async(item).await.is_err() {
                 break;
             }
         }
     }
+    drop(tx);
+    let _ = deliverer.await;
     drop(node);
 }
 
@@ -503,6 +527,7 @@ impl Transport for DdsTransport {
                 ctx.inbound.clone(),
                 ctx.counters.clone(),
                 ctx.max_payload_bytes,
+                s.input_history_depth,
                 ctx.shutdown.clone(),
                 node.clone(),
             ));

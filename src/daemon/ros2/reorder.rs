@@ -15,7 +15,7 @@
 //!   participant into the caches in the order they came off the wire, so by then
 //!   everything sent before the item on the other topic is held here too and goes
 //!   first. That costs no waiting (the next pass of the loop, microseconds);
-//! - and it is held at least the hold-back window (`[ros2] reorder_window_s`, 5 ms by
+//! - and it is held at least the hold-back window (`[ros2] reorder_window_s`, 2 ms by
 //!   default) after it was taken, which puts samples of independent publishers (a
 //!   vibration front end and an oil-system gateway, each with its own latency) in
 //!   order when they are at most that far apart. The window is the latency it adds

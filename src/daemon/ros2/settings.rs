@@ -9,7 +9,7 @@
 //! node_name = "spiralwatch"
 //! interfaces = ["lo"]       # DDS: discovery and data only on these interfaces (names or IPv4 addresses)
 //! input_history_depth = 10000  # DDS: samples a reader holds before the Monitor takes them
-//! reorder_window_s = 0.005  # DDS: hold-back that merges vector1x and oil_state by stamp
+//! reorder_window_s = 0.002  # DDS: hold-back that merges vector1x and oil_state by stamp
 //! zenoh_connect = ["tcp/127.0.0.1:7447"]  # zenoh backend: the rmw_zenoh router (rmw_zenohd)
 //! zenoh_listen = []
 //! ```
@@ -126,7 +126,7 @@ pub const DEFAULT_INPUT_DEPTH: usize = 10_000;
 
 /// Default hold-back of the DDS input merge, s: above the spread of two publishers on
 /// one host or LAN, well below the daemon's latency target (20 ms).
-pub const DEFAULT_REORDER_WINDOW_S: f64 = 0.005;
+pub const DEFAULT_REORDER_WINDOW_S: f64 = 0.002;
 
 /// Largest hold-back of the DDS input merge, s.
 pub const MAX_REORDER_WINDOW_S: f64 = 1.0;
@@ -258,7 +258,7 @@ mod tests {
             (Ros2Backend::Dds, 0, "/")
         );
         assert_eq!(s.node_name, "spiralwatch");
-        assert_eq!(s.reorder_window, std::time::Duration::from_millis(5));
+        assert_eq!(s.reorder_window, std::time::Duration::from_millis(2));
         let s = parse("", &Ros2Overrides::default(), Some("7")).unwrap();
         assert_eq!(s.domain_id, 7, "ROS_DOMAIN_ID is read");
         let s = parse("domain = 3", &Ros2Overrides::default(), Some("7")).unwrap();
