@@ -640,7 +640,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
     let diag = lines
         .iter()
         .filter_map(|l| l.get("diagnostics"))
-        .last()
+        .next_back()
         .unwrap();
     assert_eq!(diag[0]["hardware_id"], "tg1");
     assert_eq!(diag[0]["level"].as_u64(), Some(u64::from(want_level)));

@@ -125,9 +125,12 @@ impl Writers {
                 })
             }
             Ros2Backend::Zenoh => {
-                let session = crate::daemon::ros2::rmw_zenoh::open_session(s, crate::io::payload::MAX_PAYLOAD_BYTES)
-                    .await
-                    .map_err(CliError::failure)?;
+                let session = crate::daemon::ros2::rmw_zenoh::open_session(
+                    s,
+                    crate::io::payload::MAX_PAYLOAD_BYTES,
+                )
+                .await
+                .map_err(CliError::failure)?;
                 let zid = session.zid().to_string();
                 let mut tokens = Vec::new();
                 let mut gids = [[0u8; 16]; 2];

@@ -517,8 +517,14 @@ impl Transport for DdsTransport {
             // One task reads both input topics and merges them in sample-time order
             // (reorder.rs): DDS orders each topic, not the two together.
             let readers = [
-                node.reader(&msgs::input_topic(MessageKind::Vector1X), s.input_history_depth)?,
-                node.reader(&msgs::input_topic(MessageKind::OilState), s.input_history_depth)?,
+                node.reader(
+                    &msgs::input_topic(MessageKind::Vector1X),
+                    s.input_history_depth,
+                )?,
+                node.reader(
+                    &msgs::input_topic(MessageKind::OilState),
+                    s.input_history_depth,
+                )?,
             ];
             let merge = Reorder::new(s.reorder_window, s.input_history_depth);
             let source = tokio::spawn(read_inputs(
@@ -601,7 +607,11 @@ mod tests {
         let mut g = Gaps::default();
         assert_eq!(g.lost_before(a, sn(1)), 0);
         assert_eq!(g.lost_before(a, sn(2)), 0);
-        assert_eq!(g.lost_before(b, sn(40)), 0, "a writer first seen mid-stream");
+        assert_eq!(
+            g.lost_before(b, sn(40)),
+            0,
+            "a writer first seen mid-stream"
+        );
         assert_eq!(g.lost_before(a, sn(10)), 7, "3..=9 lost");
         assert_eq!(g.lost_before(a, sn(11)), 0);
         assert_eq!(g.lost_before(b, sn(41)), 0);

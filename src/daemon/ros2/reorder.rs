@@ -213,7 +213,10 @@ mod tests {
         r.read_empty(1, p);
         let p = r.begin_pass();
         r.read_empty(0, p);
-        assert_eq!(ready(&mut r, t0), vec!["v-no-ts", "o", "v-late", "bad-after-o"]);
+        assert_eq!(
+            ready(&mut r, t0),
+            vec!["v-no-ts", "o", "v-late", "bad-after-o"]
+        );
     }
 
     #[test]

@@ -165,7 +165,10 @@ impl RmwZenohTransport {
 /// The zenoh config of the rmw_zenoh session: peer, multicast scouting off, the
 /// configured endpoints, and the daemon's message-size and session limits (as the
 /// Zenoh transport has them). Err: one sentence.
-pub fn session_config(s: &Ros2Settings, max_payload_bytes: usize) -> Result<::zenoh::Config, String> {
+pub fn session_config(
+    s: &Ros2Settings,
+    max_payload_bytes: usize,
+) -> Result<::zenoh::Config, String> {
     let z = ZenohSettings {
         enabled: true,
         mode: Some(ZenohMode::Peer),

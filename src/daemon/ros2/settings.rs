@@ -289,11 +289,16 @@ mod tests {
         let e = parse("input_history_depth = 0", &d, None).unwrap_err();
         assert!(e.contains("input_history_depth"), "{e}");
         let e = parse("reorder_window_s = -0.1", &d, None).unwrap_err();
-        assert!(e.contains("ros2.reorder_window_s") && e.contains("-0.1"), "{e}");
+        assert!(
+            e.contains("ros2.reorder_window_s") && e.contains("-0.1"),
+            "{e}"
+        );
         let e = parse("reorder_window_s = nan", &d, None).unwrap_err();
         assert!(e.contains("ros2.reorder_window_s"), "{e}");
         assert_eq!(
-            parse("reorder_window_s = 0", &d, None).unwrap().reorder_window,
+            parse("reorder_window_s = 0", &d, None)
+                .unwrap()
+                .reorder_window,
             std::time::Duration::ZERO
         );
         let e = parse("zenoh_connect = [\"localhost\"]", &d, None).unwrap_err();
