@@ -1,6 +1,7 @@
 //! The configuration files: the daemon config (`config/spiralwatch.toml`: machines,
 //! transports, state directory, recorder, logging), read by `run` and by `replay`, and
-//! the machine files with their rotor models ([`machine`]).
+//! the machine files with their rotor models ([`machine`]); the `[ros2]` section in
+//! [`ros2`].
 //!
 //! The daemon config is Parsed strictly (unknown fields are errors naming the
 //! field), validated as a whole before anything starts, and reloaded the same way on
@@ -10,6 +11,7 @@
 //! are relative to the directory of the file that names them.
 
 pub mod machine;
+pub mod ros2;
 
 use std::path::{Path, PathBuf};
 
@@ -114,7 +116,7 @@ struct RawConfig {
     #[serde(default)]
     recorder: RawRecorder,
     #[serde(default)]
-    ros2: crate::daemon::ros2::settings::RawRos2,
+    ros2: ros2::RawRos2,
 }
 
 #[derive(Debug, Deserialize)]
@@ -323,7 +325,7 @@ pub struct DaemonConfig {
     /// MCAP recorder; None when disabled.
     pub recorder: Option<RecorderSettings>,
     /// ROS 2 transport (`[ros2]`, `run --ros2`).
-    pub ros2: crate::daemon::ros2::Ros2Settings,
+    pub ros2: ros2::Ros2Settings,
 }
 
 /// Overrides from the command line; they win over the file (with or without one).
@@ -340,7 +342,7 @@ pub struct Overrides {
     /// `--log-level`.
     pub log_level: Option<String>,
     /// `--ros2`, `--ros2-domain`, `--ros2-backend`.
-    pub ros2: crate::daemon::ros2::settings::Ros2Overrides,
+    pub ros2: ros2::Ros2Overrides,
 }
 
 /// Bounds of the periods, s: long enough that the loop is not a busy spin, short enough

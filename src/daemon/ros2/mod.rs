@@ -20,7 +20,8 @@ pub mod diagnostics;
 pub mod msgs;
 pub mod reorder;
 pub mod rmw_zenoh;
-pub mod settings;
+/// The `[ros2]` settings live in the config layer (`crate::config::ros2`).
+pub use crate::config::ros2 as settings;
 pub mod type_hash;
 
 use std::future::Future;

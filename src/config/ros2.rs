@@ -68,7 +68,7 @@ pub struct Ros2Settings {
     /// them; a burst larger than this from one writer can overrun it), samples.
     pub input_history_depth: usize,
     /// DDS: how long an input is held back so that the two input topics can be merged
-    /// in sample-stamp order (`reorder_window_s`; see `reorder.rs`). The latency it
+    /// in sample-stamp order (`reorder_window_s`; see `daemon/ros2/reorder.rs`). The latency it
     /// adds to every input.
     pub reorder_window: std::time::Duration,
     /// Zenoh backend: endpoints to connect to (the rmw_zenoh router).
