@@ -130,7 +130,7 @@ impl Writers {
                     crate::io::payload::MAX_PAYLOAD_BYTES,
                 )
                 .await
-                .map_err(CliError::failure)?;
+                .map_err(|e| CliError::failure(e.to_string()))?;
                 let zid = session.zid().to_string();
                 let mut tokens = Vec::new();
                 let mut gids = [[0u8; 16]; 2];

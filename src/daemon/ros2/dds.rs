@@ -140,9 +140,27 @@ pub fn qos(depth: Option<usize>, max_blocking: Duration) -> QosPolicies {
         .build()
 }
 
+/// An entry of `[ros2] interfaces` that does not name a usable interface.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum InterfaceError {
+    /// No interface of that name on this host.
+    #[error(
+        "ros2.interfaces: there is no network interface {name:?} on this host (it has {have:?})."
+    )]
+    NoSuchInterface {
+        /// The entry.
+        name: String,
+        /// The interfaces this host has.
+        have: Vec<String>,
+    },
+    /// The interface exists but has no IP address.
+    #[error("ros2.interfaces: the network interface {0:?} has no IP address.")]
+    NoAddress(String),
+}
+
 /// The addresses of `[ros2] interfaces` entries: an IP address as it is, an interface
-/// name as its addresses. Err: one sentence naming the entry.
-pub fn interface_addresses(entries: &[String]) -> Result<Vec<IpAddr>, String> {
+/// name as its addresses.
+pub fn interface_addresses(entries: &[String]) -> Result<Vec<IpAddr>, InterfaceError> {
     let mut out = Vec::new();
     let mut ifaces = None;
     for e in entries {
@@ -152,18 +170,16 @@ pub fn interface_addresses(entries: &[String]) -> Result<Vec<IpAddr>, String> {
         }
         let all = ifaces.get_or_insert_with(netdev::get_interfaces);
         let Some(i) = all.iter().find(|i| &i.name == e) else {
-            let names: Vec<&str> = all.iter().map(|i| i.name.as_str()).collect();
-            return Err(format!(
-                "ros2.interfaces: there is no network interface {e:?} on this host (it has {names:?})."
-            ));
+            return Err(InterfaceError::NoSuchInterface {
+                name: e.clone(),
+                have: all.iter().map(|i| i.name.clone()).collect(),
+            });
         };
         let before = out.len();
         out.extend(i.ipv4.iter().map(|n| IpAddr::V4(n.addr())));
         out.extend(i.ipv6.iter().map(|n| IpAddr::V6(n.addr())));
         if out.len() == before {
-            return Err(format!(
-                "ros2.interfaces: the network interface {e:?} has no IP address."
-            ));
+            return Err(InterfaceError::NoAddress(e.clone()));
         }
     }
     Ok(out)
@@ -191,7 +207,7 @@ impl DdsNode {
     ) -> Result<DdsNode, String> {
         let mut b = DomainParticipantBuilder::new(domain);
         if !interfaces.is_empty() {
-            b = b.with_only_networks(interface_addresses(interfaces)?);
+            b = b.with_only_networks(interface_addresses(interfaces).map_err(|e| e.to_string())?);
         }
         let participant = b
             .build()
@@ -625,7 +641,9 @@ mod tests {
             interface_addresses(&["127.0.0.1".into()]).unwrap(),
             vec!["127.0.0.1".parse::<IpAddr>().unwrap()]
         );
-        let e = interface_addresses(&["no-such-if0".into()]).unwrap_err();
+        let e = interface_addresses(&["no-such-if0".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no-such-if0"), "{e}");
     }
 }

@@ -32,6 +32,7 @@ use super::msgs::{self, Topic};
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver, wrong_type};
 use crate::config::{ZenohMode, ZenohSettings};
 use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
+use crate::daemon::zenoh::ZenohError;
 use crate::io::payload::MessageKind;
 
 /// rmw_zenoh's attachment of one sample.
@@ -164,11 +165,11 @@ impl RmwZenohTransport {
 
 /// The zenoh config of the rmw_zenoh session: peer, multicast scouting off, the
 /// configured endpoints, and the daemon's message-size and session limits (as the
-/// Zenoh transport has them). Err: one sentence.
+/// Zenoh transport has them).
 pub fn session_config(
     s: &Ros2Settings,
     max_payload_bytes: usize,
-) -> Result<::zenoh::Config, String> {
+) -> Result<::zenoh::Config, ZenohError> {
     let z = ZenohSettings {
         enabled: true,
         mode: Some(ZenohMode::Peer),
@@ -183,17 +184,22 @@ pub fn session_config(
     let mut cfg = crate::daemon::zenoh::session_config(&z, max_payload_bytes)?;
     if s.zenoh_listen.is_empty() {
         cfg.insert_json5("listen/endpoints", "[]")
-            .map_err(|e| format!("zenoh setting listen/endpoints: {e}."))?;
+            .map_err(|source| ZenohError::Setting {
+                key: "listen/endpoints".into(),
+                value: "[]".into(),
+                source,
+            })?;
     }
     Ok(cfg)
 }
 
 /// Opens the rmw_zenoh session ([`session_config`]).
-pub async fn open_session(s: &Ros2Settings, max_payload_bytes: usize) -> Result<Session, String> {
+pub async fn open_session(
+    s: &Ros2Settings,
+    max_payload_bytes: usize,
+) -> Result<Session, ZenohError> {
     let cfg = session_config(s, max_payload_bytes)?;
-    ::zenoh::open(cfg)
-        .await
-        .map_err(|e| format!("cannot open the rmw_zenoh session: {e}."))
+    ::zenoh::open(cfg).await.map_err(ZenohError::Open)
 }
 
 /// Input depth announced in the subscriptions' tokens (the Monitor takes each sample
