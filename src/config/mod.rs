@@ -1,6 +1,7 @@
 //! The configuration files: the daemon config (`config/spiralwatch.toml`: machines,
 //! transports, state directory, recorder, logging), read by `run` and by `replay`, and
-//! the machine files with their rotor models ([`machine`]).
+//! the machine files with their rotor models ([`machine`]); the `[ros2]` section in
+//! [`ros2`].
 //!
 //! The daemon config is Parsed strictly (unknown fields are errors naming the
 //! field), validated as a whole before anything starts, and reloaded the same way on
@@ -11,6 +12,7 @@
 
 pub mod fleet;
 pub mod machine;
+pub mod ros2;
 
 use std::path::{Path, PathBuf};
 
@@ -135,6 +137,8 @@ struct RawConfig {
     zenoh: RawZenoh,
     #[serde(default)]
     recorder: RawRecorder,
+    #[serde(default)]
+    ros2: ros2::RawRos2,
 }
 
 #[derive(Debug, Deserialize)]
@@ -344,6 +348,8 @@ pub struct DaemonConfig {
     pub fleet: FleetSettings,
     /// MCAP recorder; None when disabled.
     pub recorder: Option<RecorderSettings>,
+    /// ROS 2 transport (`[ros2]`, `run --ros2`).
+    pub ros2: ros2::Ros2Settings,
 }
 
 /// Overrides from the command line; they win over the file (with or without one).
@@ -359,6 +365,8 @@ pub struct Overrides {
     pub zenoh_config: Option<PathBuf>,
     /// `--log-level`.
     pub log_level: Option<String>,
+    /// `--ros2`, `--ros2-domain`, `--ros2-backend`.
+    pub ros2: ros2::Ros2Overrides,
 }
 
 /// Bounds of the periods, s: long enough that the loop is not a busy spin, short enough
@@ -661,6 +669,11 @@ impl DaemonConfig {
             None
         };
 
+        let ros2 = raw.ros2.settings(
+            origin,
+            &ov.ros2,
+            std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
+        )?;
         let state_dir = ov
             .state_dir
             .clone()
@@ -728,6 +741,7 @@ impl DaemonConfig {
             zenoh,
             fleet,
             recorder,
+            ros2,
         })
     }
 

@@ -3,11 +3,13 @@
 //! (and reloads) without surprises. [`crate::config::DaemonConfig::parse`] has already
 //! checked every field on its own (types, bounds stated in the message); this adds what
 //! needs more than the file: the log filter, the Zenoh config the daemon would open
-//! (with its message-size limits), the rotor models and whether the machines fit them,
-//! and the state directory (writable).
+//! (with its message-size limits), the ROS 2 transport's (the interfaces of `[ros2]
+//! interfaces` exist on this host, or the rmw_zenoh session config builds), the rotor
+//! models and whether the machines fit them, and the state directory (writable).
 
 use std::collections::HashMap;
 
+use super::ros2::{Ros2Backend, dds as ros2_dds, rmw_zenoh};
 use super::{logging, state, zenoh};
 use crate::config::{ConfigFileError, DaemonConfig};
 use crate::monitor::predict::Predictor;
@@ -36,6 +38,14 @@ pub enum CheckError {
         /// Zenoh's error.
         source: zenoh::ZenohError,
     },
+    /// An entry of `[ros2] interfaces` names no usable interface of this host.
+    #[error("{origin}: {source}")]
+    Ros2Interfaces {
+        /// The config file.
+        origin: String,
+        /// What is wrong with the entry.
+        source: super::ros2::dds::InterfaceError,
+    },
     /// The state directory is unusable.
     #[error(transparent)]
     State(#[from] state::StateError),
@@ -61,6 +71,28 @@ pub fn validate(cfg: &DaemonConfig) -> Result<Predictors, CheckError> {
                 source,
             }
         })?;
+    }
+    if cfg.ros2.enabled {
+        match cfg.ros2.backend {
+            // An interface named in the config that this host lacks would make RustDDS
+            // listen nowhere (or everywhere): refuse it here, not at the first sample.
+            Ros2Backend::Dds => {
+                ros2_dds::interface_addresses(&cfg.ros2.interfaces).map_err(|source| {
+                    CheckError::Ros2Interfaces {
+                        origin: cfg.origin.clone(),
+                        source,
+                    }
+                })?;
+            }
+            Ros2Backend::Zenoh => {
+                rmw_zenoh::session_config(&cfg.ros2, cfg.max_payload_bytes).map_err(|source| {
+                    CheckError::Zenoh {
+                        origin: format!("{} [ros2]", cfg.origin),
+                        source,
+                    }
+                })?;
+            }
+        }
     }
     if let Some(dir) = &cfg.state_dir {
         state::check_writable(dir)?;

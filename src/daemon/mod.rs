@@ -13,6 +13,7 @@
 //!   leadership and the events a standby holds.
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
+//! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
 //! - [`limits`]: bounds on log lines and acknowledgements per machine.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
@@ -24,6 +25,7 @@ pub mod fleet;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
+pub mod ros2;
 pub mod shell;
 pub mod state;
 pub mod systemd;

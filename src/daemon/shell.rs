@@ -562,6 +562,12 @@ impl Core {
         {
             warn!("{e}");
         }
+        if new.ros2 != self.cfg.ros2 {
+            warn!(
+                "ros2 settings changed in {}; they take effect at the next restart",
+                path.display()
+            );
+        }
         if new.state_dir != self.cfg.state_dir {
             warn!(
                 "state_dir changed in {}; it takes effect at the next restart (this daemon holds the lock of the running one)",
@@ -598,11 +604,13 @@ impl Core {
             self.cfg.recorder.clone(),
             self.cfg.state_dir.clone(),
         );
+        let ros2 = self.cfg.ros2.clone();
         let (max_payload_bytes, output_queue) = (self.cfg.max_payload_bytes, self.cfg.output_queue);
         self.cfg = DaemonConfig {
             zenoh,
             fleet,
             recorder,
+            ros2,
             state_dir,
             max_payload_bytes,
             output_queue,
