@@ -20,6 +20,8 @@ enum Command {
     Replay(cli::replay::ReplayArgs),
     /// Natural frequencies, damping and dominant direction (the paper's Fig. 12 table).
     Modes(cli::modes::Args),
+    /// Campbell diagram: damped frequencies and damping against speed, critical speeds.
+    Campbell(cli::campbell::Args),
     /// The thermal eigenvalue: alpha, nu, spiral period and direction.
     Eigen(cli::eigen::Args),
     /// Stability chart: threshold p/q (p*/q) against speed, as CSV and SVG.
@@ -48,6 +50,7 @@ fn main() {
         Command::ImportCsv(a) => cli::import_csv::run(&a),
         Command::Replay(a) => cli::replay::run(&a),
         Command::Modes(a) => cli::modes::run(a),
+        Command::Campbell(a) => cli::campbell::run(a),
         Command::Eigen(a) => cli::eigen::run(a),
         Command::Chart(a) => cli::chart::run(a),
         Command::Estimate(a) => cli::estimate::run(a),

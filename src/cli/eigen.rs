@@ -8,6 +8,7 @@ use serde_json::json;
 use super::{CliError, CliResult, load_model, print_json, speed_arg};
 use crate::model::RotorModel;
 use crate::sample::rpm_to_rad_s;
+use crate::solve::campbell::{CRITICAL_DAMPING_MAX, nearest_critical_speed};
 use crate::solve::{FastSolver, OperatingPoint, ThermalEigenvalue, ThermalSpec, dense};
 
 /// Solver selection.
@@ -116,6 +117,30 @@ pub fn run(a: Args) -> CliResult {
     } else {
         vec![specs]
     };
+    // The critical speed nearest the operating point (paper section 7 reasons with it).
+    let critical = match nearest_critical_speed(model.clone(), rpm, a.oil_c) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("spiralwatch: no nearest critical speed ({e})");
+            None
+        }
+    };
+    if !a.json {
+        match critical {
+            Some(c) => println!(
+                "nearest critical speed: {:.1} rpm ({:+.1} rpm from here; track {}, {} whirl, damping ratio {:.3})",
+                c.speed_rpm,
+                c.speed_rpm - rpm,
+                c.track,
+                c.whirl.as_str(),
+                c.damping_ratio
+            ),
+            None => println!(
+                "nearest critical speed: none up to {:.0} rpm (damping ratio < {CRITICAL_DAMPING_MAX})",
+                crate::solve::campbell::critical_search_top(&model, rpm)
+            ),
+        }
+    }
     let mut fast = FastSolver::new(model.clone());
     for group in groups {
         let evs: Vec<ThermalEigenvalue> = match a.method {
@@ -145,6 +170,9 @@ pub fn run(a: Args) -> CliResult {
                     "direction": ev.direction().as_str(),
                     "increasing": ev.alpha_per_s > 0.0,
                     "iterations": ev.iterations,
+                    "nearest_critical_speed_rpm": critical.map(|c| c.speed_rpm),
+                    "nearest_critical_damping_ratio": critical.map(|c| c.damping_ratio),
+                    "nearest_critical_whirl": critical.map(|c| c.whirl.as_str()),
                 });
                 let key = if spec.law.param_name() == "p*" {
                     "p_star"

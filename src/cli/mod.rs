@@ -43,6 +43,7 @@ impl std::error::Error for CliError {}
 /// Result of a subcommand.
 pub type CliResult = Result<(), CliError>;
 
+pub mod campbell;
 pub mod chart;
 pub mod eigen;
 pub mod estimate;

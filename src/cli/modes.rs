@@ -8,7 +8,17 @@ use serde_json::json;
 
 use super::{CliError, CliResult, load_model, print_json};
 use crate::sample::rpm_to_rad_s;
-use crate::solve::{OperatingPoint, modes};
+use crate::solve::modes::Method as SolveMethod;
+use crate::solve::{OperatingPoint, SolveError, modes};
+
+/// Solver selection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// The structured solver on the block-tridiagonal Z(lambda) (default).
+    Structured,
+    /// Dense eigen solve of the whole first-order system (reference; slow on big models).
+    Dense,
+}
 
 /// Arguments of `modes`.
 #[derive(Debug, ClapArgs)]
@@ -31,6 +41,9 @@ pub struct Args {
     /// Remove all damping (undamped natural frequencies).
     #[arg(long)]
     pub undamped: bool,
+    /// Solver.
+    #[arg(long, value_enum, default_value = "structured")]
+    pub method: Method,
     /// Machine-readable output.
     #[arg(long)]
     pub json: bool,
@@ -55,8 +68,19 @@ pub fn run(a: Args) -> CliResult {
         speed_rad_s: rpm_to_rad_s(a.speed_rpm),
         oil_c: a.oil_c,
     };
-    let list = modes::modes(&model, &op, a.undamped, a.max_hz)
-        .map_err(|e| CliError::failure(e.to_string()))?;
+    if let Some(t) = a.oil_c {
+        if !t.is_finite() {
+            return Err(CliError::input(format!("--oil-c must be finite, got {t}")));
+        }
+    }
+    let method = match a.method {
+        Method::Structured => SolveMethod::Structured,
+        Method::Dense => SolveMethod::Dense,
+    };
+    let list = modes::modes_with(&model, &op, a.undamped, a.max_hz, method).map_err(|e| match e {
+        SolveError::Input(m) => CliError::input(m),
+        other => CliError::failure(other.to_string()),
+    })?;
     let list: Vec<_> = list
         .into_iter()
         .filter(|m| m.frequency_hz >= a.min_hz)
@@ -66,12 +90,12 @@ pub fn run(a: Args) -> CliResult {
             .iter()
             .map(|m| {
                 json!({"number": m.number, "frequency_hz": m.frequency_hz, "damping_ratio": m.damping_ratio,
-                       "log_decrement": m.log_decrement, "direction": m.direction.to_string(), "h_share": m.h_share,
+                       "log_decrement": m.log_decrement, "direction": m.direction.to_string(), "h_share": m.h_share, "whirl": m.whirl.as_str(),
                        "eigenvalue_re_per_s": m.eigenvalue.re, "eigenvalue_im_rad_s": m.eigenvalue.im})
             })
             .collect();
         print_json(
-            &json!({"model": model.name, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "modes": rows}),
+            &json!({"model": model.name, "method": match a.method { Method::Structured => "structured", Method::Dense => "dense" }, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "modes": rows}),
         );
         return Ok(());
     }
@@ -85,16 +109,17 @@ pub fn run(a: Args) -> CliResult {
         if a.undamped { ", undamped" } else { "" }
     );
     println!(
-        "{:>4}  {:>10}  {:>7}  {:>8}  dominating direction",
-        "No.", "f [Hz]", "D", "log dec"
+        "{:>4}  {:>10}  {:>7}  {:>8}  {:>8}  dominating direction",
+        "No.", "f [Hz]", "D", "log dec", "whirl"
     );
     for m in &list {
         println!(
-            "{:>4}  {:>10.3}  {:>7.3}  {:>8.3}  {} ({:.0} % h)",
+            "{:>4}  {:>10.3}  {:>7.3}  {:>8.3}  {:>8}  {} ({:.0} % h)",
             m.number,
             m.frequency_hz,
             m.damping_ratio,
             m.log_decrement,
+            m.whirl.as_str(),
             m.direction,
             100.0 * m.h_share
         );

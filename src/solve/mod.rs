@@ -2,10 +2,13 @@
 //! and dense reference), natural modes, stability charts and p/q estimation.
 
 pub mod blocklu;
+pub mod campbell;
+pub mod campbell_svg;
 pub mod chart;
 pub mod chart_svg;
 pub mod dense;
 pub mod estimate;
+pub mod modal;
 pub mod modes;
 pub mod predictor;
 pub mod slow;

@@ -4,9 +4,10 @@
 use num_complex::Complex64 as C64;
 
 use super::dense::{dense_structure, quadratic_eigenvalues};
-use super::structure::{OperatingPoint, bearing_states};
-use super::thermal::{FastSolver, SolveError};
-use crate::model::{CoefficientTable, DOF_PER_NODE, RotorModel};
+use super::modal::{MIN_DAMPED_HZ, ModalSolver, Whirl, whirl_of};
+use super::structure::OperatingPoint;
+use super::thermal::SolveError;
+use crate::model::{CoefficientTable, RotorModel};
 
 /// One natural mode.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,6 +26,8 @@ pub struct Mode {
     pub direction: char,
     /// Share of the shaft's modal motion in h, 0..1.
     pub h_share: f64,
+    /// Sense of whirl (see [`whirl_of`] for the rule).
+    pub whirl: Whirl,
 }
 
 impl RotorModel {
@@ -50,12 +53,35 @@ impl RotorModel {
     }
 }
 
-/// Natural modes of `model` at `op` up to `max_hz` (damping removed when `undamped`).
+/// Which solver finds the modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The structured solver on the block-tridiagonal `Z(lambda)` ([`super::modal`]).
+    Structured,
+    /// The dense eigen solve of the whole first-order system (the reference).
+    Dense,
+}
+
+/// Natural modes of `model` at `op` up to `max_hz` (damping removed when `undamped`),
+/// by the structured solver.
 pub fn modes(
     model: &RotorModel,
     op: &OperatingPoint,
     undamped: bool,
     max_hz: f64,
+) -> Result<Vec<Mode>, SolveError> {
+    modes_with(model, op, undamped, max_hz, Method::Structured)
+}
+
+/// Natural modes of `model` at `op` with damped frequencies from
+/// [`MIN_DAMPED_HZ`] up to `max_hz` (Hz), by `method`. Both methods list the same
+/// modes; the dense one is the reference (O(N^3)).
+pub fn modes_with(
+    model: &RotorModel,
+    op: &OperatingPoint,
+    undamped: bool,
+    max_hz: f64,
+    method: Method,
 ) -> Result<Vec<Mode>, SolveError> {
     let owned;
     let model = if undamped {
@@ -64,52 +90,63 @@ pub fn modes(
     } else {
         model
     };
+    let mut solver = ModalSolver::new(model.clone());
+    match method {
+        Method::Structured => {
+            let set = solver.solve(op, max_hz)?;
+            Ok(set
+                .eigenvalues
+                .iter()
+                .zip(&set.shapes)
+                .enumerate()
+                .map(|(i, (l, x))| mode_of(i + 1, *l, x))
+                .collect())
+        }
+        Method::Dense => {
+            let ev = dense_band(model, op, max_hz)?;
+            solver.prepare(op);
+            Ok(ev
+                .iter()
+                .enumerate()
+                .map(|(i, l)| {
+                    let x = solver.shape(*l);
+                    mode_of(i + 1, *l, &x)
+                })
+                .collect())
+        }
+    }
+}
+
+/// The dense path's eigenvalues with `MIN_DAMPED_HZ <= Im lambda / 2 pi <= max_hz`,
+/// ascending in Im lambda.
+pub fn dense_band(
+    model: &RotorModel,
+    op: &OperatingPoint,
+    max_hz: f64,
+) -> Result<Vec<C64>, SolveError> {
     let ds = dense_structure(model, op);
     let ev = quadratic_eigenvalues(&ds.m, &ds.d, &ds.k)?;
+    let lo = 2.0 * std::f64::consts::PI * MIN_DAMPED_HZ;
+    let hi = 2.0 * std::f64::consts::PI * max_hz;
     let mut osc: Vec<C64> = ev
         .into_iter()
-        .filter(|l| l.im > 1e-9 * l.norm().max(1e-300) && l.im.is_finite())
+        .filter(|l| l.im >= lo && l.im <= hi && l.re.is_finite())
         .collect();
     osc.sort_by(|a, b| a.im.total_cmp(&b.im));
-    let mut solver = FastSolver::new(model.clone());
-    let (bearings, _) = bearing_states(model, op);
-    let n = solver.structure().nodes;
-    let mut out = Vec::new();
-    for (i, l) in osc.iter().enumerate() {
-        let f = l.im / (2.0 * std::f64::consts::PI);
-        if f > max_hz {
-            break;
-        }
-        // Dominant direction by inverse iteration on Z near the eigenvalue.
-        let shift = *l * C64::new(1.0 + 1e-9, 1e-9);
-        let mut x: Vec<C64> = (0..n * DOF_PER_NODE)
-            .map(|k| C64::new(1.0 + (k % 7) as f64 * 0.1, (k % 3) as f64 * 0.2))
-            .collect();
-        let h_share = match solver.factor(&bearings, op.speed_rad_s, shift) {
-            Ok(()) => {
-                for _ in 0..2 {
-                    solver.solve_in_place(&mut x);
-                    let norm = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
-                    x.iter_mut().for_each(|v| *v /= norm);
-                }
-                let (mut eh, mut evv) = (0.0, 0.0);
-                for k in 0..n {
-                    eh += x[DOF_PER_NODE * k].norm_sqr();
-                    evv += x[DOF_PER_NODE * k + 1].norm_sqr();
-                }
-                eh / (eh + evv)
-            }
-            Err(_) => 0.5,
-        };
-        out.push(Mode {
-            number: i + 1,
-            eigenvalue: *l,
-            frequency_hz: f,
-            damping_ratio: -l.re / l.norm(),
-            log_decrement: -2.0 * std::f64::consts::PI * l.re / l.im,
-            direction: if h_share >= 0.5 { 'h' } else { 'v' },
-            h_share,
-        });
+    Ok(osc)
+}
+
+/// A [`Mode`] from its eigenvalue and shaft shape.
+pub fn mode_of(number: usize, l: C64, shape: &[C64]) -> Mode {
+    let (whirl, h_share) = whirl_of(shape);
+    Mode {
+        number,
+        eigenvalue: l,
+        frequency_hz: l.im / (2.0 * std::f64::consts::PI),
+        damping_ratio: -l.re / l.norm(),
+        log_decrement: -2.0 * std::f64::consts::PI * l.re / l.im,
+        direction: if h_share >= 0.5 { 'h' } else { 'v' },
+        h_share,
+        whirl,
     }
-    Ok(out)
 }

@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use num_complex::Complex64 as C64;
 
+use super::campbell::{CRITICAL_SEARCH_SPEEDS, Crossing, critical_search_top, critical_speeds};
 use super::chart::{coupling, threshold};
 use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, ThermalSpec};
@@ -32,6 +33,10 @@ pub struct ModelPredictor {
     solver: FastSolver,
     candidates: Vec<usize>,
     cache: BTreeMap<(i64, i64), Vec<CandidatePrediction>>,
+    /// Per oil-temperature key: the top of the searched speed range (rpm) and the
+    /// crossings with 1X found below it. Critical speeds depend on the oil state, not
+    /// on the current speed, so one search serves a whole run-up.
+    criticals: BTreeMap<i64, (f64, Vec<Crossing>)>,
 }
 
 impl ModelPredictor {
@@ -56,12 +61,60 @@ impl ModelPredictor {
             solver: FastSolver::new(model),
             candidates: idx,
             cache: BTreeMap::new(),
+            criticals: BTreeMap::new(),
         })
     }
 
     /// The model.
     pub fn model(&self) -> &RotorModel {
         self.solver.model()
+    }
+
+    /// The critical speed nearest `speed_rpm` at oil inlet temperature `oil_c`
+    /// (crossing of a mode with damping ratio below 0.2 with 1X, see
+    /// [`super::campbell`]); None when the model has none between standstill and 25 %
+    /// above the larger of its rated speed and `speed_rpm`. The crossings are computed
+    /// once per oil state (0.05 degC) and kept; a speed above the searched range
+    /// extends it.
+    pub fn nearest_critical_speed(
+        &mut self,
+        speed_rpm: f64,
+        oil_c: Option<f64>,
+    ) -> Result<Option<Crossing>, String> {
+        if !(speed_rpm.is_finite() && speed_rpm >= 0.0) {
+            return Err(format!(
+                "no critical speed search at a speed of {speed_rpm} rpm"
+            ));
+        }
+        let k = key(0.0, oil_c).1;
+        let fresh = match self.criticals.get(&k) {
+            Some((top, _)) => speed_rpm * 1.25 > *top,
+            None => true,
+        };
+        if fresh {
+            let top = critical_search_top(self.solver.model(), speed_rpm);
+            let c = critical_speeds(
+                self.solver.model_arc(),
+                oil_c,
+                top,
+                CRITICAL_SEARCH_SPEEDS,
+            )
+            .map_err(|e| format!("critical speeds: {e}"))?;
+            if self.criticals.len() >= CACHE_LIMIT {
+                self.criticals.clear();
+            }
+            self.criticals.insert(k, (top, c.crossings));
+        }
+        let (_, list) = &self.criticals[&k];
+        Ok(list
+            .iter()
+            .filter(|c| c.critical)
+            .min_by(|a, b| {
+                (a.speed_rpm - speed_rpm)
+                    .abs()
+                    .total_cmp(&(b.speed_rpm - speed_rpm).abs())
+            })
+            .copied())
     }
 
     fn predict_uncached(

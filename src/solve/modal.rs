@@ -1,0 +1,813 @@
+//! The structured modal solver: damped modes of
+//! `(lambda^2 M + lambda (C + Omega G) + K) x = 0` in a frequency band, from the
+//! block-tridiagonal form of `Z(lambda)` (pedestals condensed exactly), without the
+//! dense first-order eigen solve.
+//!
+//! # Method
+//!
+//! The eigenvalues are the roots of the polynomial
+//! `f(lambda) = det Z_full(lambda) = det Z(lambda) * prod_p det A_p(lambda)`, where `Z` is
+//! the condensed node-block matrix of [`PreparedZ`] and `A_p = Zb + Zp` the 2x2 film plus
+//! pedestal block that the condensation divides out (so `f` has no poles). `ln f` costs
+//! one twisted block LU ([`BlockLu`], O(nodes)). Massless DOFs need nothing special: they
+//! only lower the degree of `f`.
+//!
+//! 1. **Count** the roots in the search region `R` (below) by the argument principle:
+//!    the winding of `f` along the boundary of `R`, sampled adaptively until the phase
+//!    changes by less than [`PHASE_STEP`] between neighbouring samples.
+//! 2. **Find** them: secant iteration on `f` deflated by the roots already found
+//!    (`f / prod (lambda - r)(lambda - conj r)`), started from the centre of a
+//!    sub-rectangle; rectangles whose count is not yet matched by found roots are split
+//!    in two (counting one half, the other gets the rest) until every root is isolated.
+//!    Repeated roots (isotropic supports) are found by deflation, not by splitting.
+//! 3. **Polish** each root to `1e-13` relative (the secant stops at the rounding level of
+//!    `det Z`), then take its shape by two steps of inverse iteration on `Z`.
+//!
+//! # Search region
+//!
+//! `R = { lambda : x_lo <= Re lambda <= x_hi, delta <= Im lambda <= 2 pi f_max }`, with
+//! `delta` = [`MIN_DAMPED_HZ`] `* 2 pi` (oscillating modes; a root with a damped frequency
+//! below 1e-4 Hz counts as aperiodic, in the dense path as well) and
+//! `x_hi = -x_lo = X` from [`Region::for_model`]: 100 times the largest of
+//! `|d_ii| / m_ii + sqrt(|k_ii| / m_ii)` over the DOFs that carry mass (shaft DOFs and
+//! pedestals), at least `10 * 2 pi f_max`. That quantity bounds the size of the
+//! modes a lumped system can have; the factor 100 leaves room for consistent mass
+//! matrices, and the tests check on both shipped models, against the dense path, that
+//! no mode of the band lies outside. The real axis (overdamped, aperiodic roots) and
+//! the modes above `f_max` are outside by definition. Heavily damped modes (tg9 has two
+//! with damping ratios 0.94-0.97, near `Re lambda = -1300 1/s`) are well inside.
+//!
+//! The abscissa is sampled in `u = asinh(x / s)` (`s = 2 pi f_max`): even near the
+//! origin, logarithmic far out, so the far parts of the region cost a few samples.
+
+use std::sync::Arc;
+
+use num_complex::Complex64 as C64;
+
+use super::blocklu::BlockLu;
+use super::structure::{BearingState, OperatingPoint, PreparedZ, Structure, bearing_states};
+use super::thermal::SolveError;
+use crate::model::{DOF_PER_NODE, RotorModel};
+
+/// Damped frequencies below this (Hz) count as aperiodic roots, not modes (both paths).
+pub const MIN_DAMPED_HZ: f64 = 1e-4;
+
+/// Largest phase change (rad) accepted between neighbouring samples of the boundary.
+pub const PHASE_STEP: f64 = 0.8;
+
+/// Relative size below which a secant step means convergence.
+const STEP_TOL: f64 = 1e-13;
+
+/// Secant starts spread over the band when no guesses are given.
+const SEEDS: usize = 24;
+
+/// Deepest bisection of a boundary segment before the edge is declared to touch a root.
+const MAX_DEPTH: usize = 52;
+
+/// The search region, a rectangle in the lambda plane (1/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    /// Left edge, Re lambda, 1/s.
+    pub x_lo: f64,
+    /// Right edge, Re lambda, 1/s.
+    pub x_hi: f64,
+    /// Bottom edge, Im lambda, rad/s.
+    pub y_lo: f64,
+    /// Top edge, Im lambda, rad/s.
+    pub y_hi: f64,
+}
+
+impl Region {
+    /// Whether `z` lies inside (edges included).
+    pub fn contains(&self, z: C64) -> bool {
+        z.re >= self.x_lo && z.re <= self.x_hi && z.im >= self.y_lo && z.im <= self.y_hi
+    }
+
+    /// The band `MIN_DAMPED_HZ <= Im lambda / 2 pi <= max_hz` of the prepared operating
+    /// point, bounded in Re lambda by `+-X` (see the module docs).
+    pub fn for_model(z: &PreparedZ, max_hz: f64) -> Region {
+        let y_hi = 2.0 * std::f64::consts::PI * max_hz;
+        let bound = size_bound(z);
+        let x = (100.0 * bound).max(10.0 * y_hi).max(1.0);
+        Region {
+            x_lo: -x,
+            x_hi: x,
+            y_lo: 2.0 * std::f64::consts::PI * MIN_DAMPED_HZ,
+            y_hi,
+        }
+    }
+}
+
+/// `max |d_ii| / m_ii + sqrt(|k_ii| / m_ii)` over DOFs with mass: the scale of the
+/// largest eigenvalues, 1/s.
+fn size_bound(z: &PreparedZ) -> f64 {
+    let mut b: f64 = 0.0;
+    for (k, nc) in z.nodes.iter().enumerate() {
+        for i in 0..4 {
+            let m = nc.diag.m[i][i];
+            if m > 0.0 {
+                let mut d = (z.omega * nc.diag.g[i][i]).abs();
+                let mut kk = nc.diag.k[i][i].abs();
+                for e in z.extras.iter().filter(|e| e.node == k) {
+                    d += e.c[i][i].abs();
+                    kk += e.k[i][i].abs();
+                }
+                for p in z.pedestals.iter().filter(|p| p.node == k) {
+                    if i < 2 {
+                        d += p.film.c[i][i].abs();
+                        kk += p.film.k[i][i].abs();
+                    }
+                }
+                b = b.max(d / m + (kk / m).sqrt());
+            }
+        }
+    }
+    for p in &z.pedestals {
+        let [pm, kh, kv, ch, cv] = p.pedestal;
+        if pm > 0.0 {
+            for i in 0..2 {
+                let d = p.film.c[i][i].abs() + if i == 0 { ch } else { cv };
+                let kk = p.film.k[i][i].abs() + if i == 0 { kh } else { kv };
+                b = b.max(d / pm + (kk / pm).sqrt());
+            }
+        }
+    }
+    b
+}
+
+/// Why the boundary phase could not be tracked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum EdgeTrouble {
+    /// A sample or a refinement came (numerically) onto a root.
+    OnRoot,
+    /// The total phase was not a whole number of turns.
+    NotWhole,
+}
+
+/// One straight edge of a rectangle, parametrised by `t` in 0..1.
+#[derive(Debug, Clone, Copy)]
+enum Edge {
+    /// `Im = y`, `Re = s sinh(u)` with `u` from `u0` to `u1`.
+    Horizontal { y: f64, u0: f64, u1: f64, s: f64 },
+    /// `Re = x`, `Im` from `y0` to `y1`.
+    Vertical { x: f64, y0: f64, y1: f64 },
+}
+
+impl Edge {
+    fn point(&self, t: f64) -> C64 {
+        match *self {
+            Edge::Horizontal { y, u0, u1, s } => C64::new(s * (u0 + t * (u1 - u0)).sinh(), y),
+            Edge::Vertical { x, y0, y1 } => C64::new(x, y0 + t * (y1 - y0)),
+        }
+    }
+}
+
+/// A rectangle of the search, in the mapped abscissa `u` and the ordinate `y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rect {
+    u0: f64,
+    u1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+/// The modes found in a region, with their shapes.
+#[derive(Debug, Clone)]
+pub struct ModalSet {
+    /// Eigenvalues in the region, ascending in Im lambda, 1/s.
+    pub eigenvalues: Vec<C64>,
+    /// Shaft shapes (node layout, 4 entries per node, unit 2-norm), one per eigenvalue.
+    pub shapes: Vec<Vec<C64>>,
+    /// Number of roots the argument principle counted in the region (equal to
+    /// `eigenvalues.len()`, or the solve fails).
+    pub counted: usize,
+    /// The region searched.
+    pub region: Region,
+    /// Evaluations of `det Z` used (factorisations).
+    pub evaluations: usize,
+}
+
+/// The structured modal solver for one model; holds the factorisation storage.
+pub struct ModalSolver {
+    model: Arc<RotorModel>,
+    structure: Structure,
+    prepared: PreparedZ,
+    lu: BlockLu,
+    evaluations: usize,
+}
+
+impl ModalSolver {
+    /// Prepare the solver for `model` (assembles the speed-independent matrices).
+    pub fn new(model: impl Into<Arc<RotorModel>>) -> Self {
+        let model: Arc<RotorModel> = model.into();
+        let structure = Structure::new(&model);
+        let (bearings, _) = bearing_states(
+            &model,
+            &OperatingPoint {
+                speed_rad_s: 0.0,
+                oil_c: None,
+            },
+        );
+        let prepared = PreparedZ::new(&structure, &bearings, 0.0);
+        let lu = BlockLu::new(structure.nodes);
+        ModalSolver {
+            model,
+            structure,
+            prepared,
+            lu,
+            evaluations: 0,
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &RotorModel {
+        &self.model
+    }
+
+    /// The assembled structure.
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+
+    /// Evaluations of `det Z` so far (for benchmarks).
+    pub fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+
+    /// Set the operating point (speed and bearing states).
+    pub fn prepare(&mut self, op: &OperatingPoint) {
+        let (bearings, _) = bearing_states(&self.model, op);
+        self.prepare_bearings(&bearings, op.speed_rad_s);
+    }
+
+    fn prepare_bearings(&mut self, bearings: &[BearingState], omega: f64) {
+        if !self.prepared.is_for(bearings, omega) {
+            self.prepared.refill(&self.structure, bearings, omega);
+        }
+    }
+
+    /// The default search region at the prepared operating point.
+    pub fn region(&self, max_hz: f64) -> Region {
+        Region::for_model(&self.prepared, max_hz)
+    }
+
+    /// `ln det Z_full(lambda)` at the prepared operating point (complex logarithm; its
+    /// imaginary part is the phase of the determinant modulo 2 pi).
+    pub fn log_det(&mut self, lambda: C64) -> Option<C64> {
+        self.evaluations += 1;
+        self.lu.factor(&self.prepared, lambda, usize::MAX).ok()?;
+        let mut acc = self.lu.log_det();
+        let l2 = lambda * lambda;
+        for p in &self.prepared.pedestals {
+            let [m, kh, kv, ch, cv] = p.pedestal;
+            let zb = |i: usize, j: usize| p.film.k[i][j] + lambda * p.film.c[i][j];
+            let a00 = zb(0, 0) + l2 * m + lambda * ch + kh;
+            let a11 = zb(1, 1) + l2 * m + lambda * cv + kv;
+            let det = a00 * a11 - zb(0, 1) * zb(1, 0);
+            if det.norm() == 0.0 {
+                return None;
+            }
+            acc += det.ln();
+        }
+        if acc.re.is_finite() && acc.im.is_finite() {
+            Some(acc)
+        } else {
+            None
+        }
+    }
+
+    /// `ln` of `f` deflated by `roots` and their conjugates.
+    fn log_deflated(&mut self, lambda: C64, roots: &[C64]) -> Option<C64> {
+        let mut v = self.log_det(lambda)?;
+        for r in roots {
+            let a = lambda - r;
+            let b = lambda - r.conj();
+            if a.norm() == 0.0 || b.norm() == 0.0 {
+                return None;
+            }
+            v -= a.ln() + b.ln();
+        }
+        Some(v)
+    }
+
+    /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`.
+    fn edge_phase(&mut self, edge: Edge, roots: &[C64], n0: usize) -> Result<f64, EdgeTrouble> {
+        let phase = |s: &mut Self, t: f64| -> Result<f64, EdgeTrouble> {
+            s.log_deflated(edge.point(t), roots)
+                .map(|v| v.im)
+                .ok_or(EdgeTrouble::OnRoot)
+        };
+        let mut total = 0.0;
+        let mut ta = 0.0;
+        let mut pa = phase(self, 0.0)?;
+        for i in 1..=n0 {
+            let tb = i as f64 / n0 as f64;
+            let pb = phase(self, tb)?;
+            // Bisect where the phase moves too fast (explicit stack, no recursion).
+            let mut stack = vec![(ta, tb, pa, pb, 0usize)];
+            while let Some((a, b, fa, fb, depth)) = stack.pop() {
+                let d = wrap(fb - fa);
+                if d.abs() <= PHASE_STEP {
+                    total += d;
+                    continue;
+                }
+                if depth >= MAX_DEPTH {
+                    return Err(EdgeTrouble::OnRoot);
+                }
+                let m = 0.5 * (a + b);
+                let fm = phase(self, m)?;
+                // Second half pushed first, so the first half is summed first.
+                stack.push((m, b, fm, fb, depth + 1));
+                stack.push((a, m, fa, fm, depth + 1));
+            }
+            ta = tb;
+            pa = pb;
+        }
+        Ok(total)
+    }
+
+    /// Number of roots of the deflated `f` inside `rect` (argument principle).
+    fn count(&mut self, rect: &Rect, s: f64, roots: &[C64]) -> Result<usize, EdgeTrouble> {
+        let (x0, x1) = (s * rect.u0.sinh(), s * rect.u1.sinh());
+        let edges = [
+            (
+                Edge::Horizontal {
+                    y: rect.y0,
+                    u0: rect.u0,
+                    u1: rect.u1,
+                    s,
+                },
+                24,
+            ),
+            (
+                Edge::Vertical {
+                    x: x1,
+                    y0: rect.y0,
+                    y1: rect.y1,
+                },
+                8,
+            ),
+            (
+                Edge::Horizontal {
+                    y: rect.y1,
+                    u0: rect.u1,
+                    u1: rect.u0,
+                    s,
+                },
+                24,
+            ),
+            (
+                Edge::Vertical {
+                    x: x0,
+                    y0: rect.y1,
+                    y1: rect.y0,
+                },
+                8,
+            ),
+        ];
+        let mut total = 0.0;
+        for (e, n0) in edges {
+            total += self.edge_phase(e, roots, n0)?;
+        }
+        let turns = total / (2.0 * std::f64::consts::PI);
+        let r = turns.round();
+        if (turns - r).abs() > 0.05 || r < 0.0 {
+            return Err(EdgeTrouble::NotWhole);
+        }
+        Ok(r as usize)
+    }
+
+    /// A root of `f` deflated by `roots`, by the secant method from `start` with a
+    /// first step of `h`; None if it does not converge or runs away.
+    fn secant(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
+        let mut z0 = start;
+        let mut l0 = self.log_deflated(z0, roots)?;
+        let mut z1 = start + h;
+        let mut l1 = match self.log_deflated(z1, roots) {
+            Some(v) => v,
+            None => return Some(z1),
+        };
+        let mut last = f64::INFINITY;
+        for _ in 0..80 {
+            // g1 / g0 with g = exp(ln f), kept in range.
+            let mut d = l1 - l0;
+            d.re = d.re.clamp(-700.0, 700.0);
+            let r = d.exp();
+            let den = r - 1.0;
+            if den.norm() == 0.0 || !den.norm().is_finite() {
+                return None;
+            }
+            let step = -r * (z1 - z0) / den;
+            if !step.norm().is_finite() || step.norm() > limit {
+                return None;
+            }
+            z0 = z1;
+            l0 = l1;
+            z1 += step;
+            let size = z1.norm().max(1e-300);
+            if step.norm() <= STEP_TOL * size
+                || (step.norm() <= 1e-9 * size && step.norm() >= last)
+            {
+                return Some(z1);
+            }
+            last = step.norm();
+            l1 = match self.log_deflated(z1, roots) {
+                Some(v) => v,
+                // Landing exactly on the root makes Z singular: that is convergence.
+                None => return Some(z1),
+            };
+        }
+        None
+    }
+
+    /// Whether a square of half-width `1e-6 |r|` around `r` holds a root of `f`
+    /// deflated by `found` (so that `r` repeats a root of `found`).
+    fn repeated(&mut self, r: C64, s: f64, found: &[C64]) -> bool {
+        let a = 1e-6 * r.norm();
+        let rect = Rect {
+            u0: ((r.re - a) / s).asinh(),
+            u1: ((r.re + a) / s).asinh(),
+            y0: r.im - a,
+            y1: r.im + a,
+        };
+        matches!(self.count(&rect, s, found), Ok(c) if c >= 1)
+    }
+
+    /// Shaft shape at eigenvalue `lambda`: two steps of inverse iteration on `Z` at a
+    /// shift `1e-10` away, normalised to unit 2-norm with its largest entry real.
+    pub fn shape(&mut self, lambda: C64) -> Vec<C64> {
+        let n = self.structure.nodes * DOF_PER_NODE;
+        let mut x: Vec<C64> = (0..n)
+            .map(|k| C64::new(1.0 + (k % 7) as f64 * 0.1, (k % 3) as f64 * 0.2))
+            .collect();
+        for k in 0..n {
+            if self.structure.is_fixed(k) {
+                x[k] = C64::new(0.0, 0.0);
+            }
+        }
+        let mut shift = lambda * C64::new(1.0 + 1e-10, 1e-10);
+        let mut ok = false;
+        for _ in 0..4 {
+            self.evaluations += 1;
+            if self.lu.factor(&self.prepared, shift, usize::MAX).is_ok() {
+                ok = true;
+                break;
+            }
+            shift *= C64::new(1.0 + 1e-9, 1e-9);
+        }
+        if !ok {
+            return x;
+        }
+        for _ in 0..2 {
+            self.lu.solve_in_place(&mut x);
+            for k in 0..n {
+                if self.structure.is_fixed(k) {
+                    x[k] = C64::new(0.0, 0.0);
+                }
+            }
+            normalise(&mut x);
+        }
+        x
+    }
+
+    /// The root of `det Z` nearest `start` at `op` (secant; None if it does not
+    /// converge within `|start|` of it). For following one mode, e.g. to a crossing.
+    pub fn root_near(&mut self, op: &OperatingPoint, start: C64) -> Option<C64> {
+        self.prepare(op);
+        let a = 1e-7 * start.norm().max(1.0);
+        self.secant(start, C64::new(a, a), &[], start.norm().max(1.0))
+    }
+
+    /// All modes in the band `MIN_DAMPED_HZ..=max_hz` at `op`.
+    pub fn solve(&mut self, op: &OperatingPoint, max_hz: f64) -> Result<ModalSet, SolveError> {
+        self.solve_from(op, max_hz, &[])
+    }
+
+    /// [`Self::solve`], trying `guesses` (e.g. the modes at a neighbouring speed) as
+    /// secant starts before searching; the count decides what is still missing.
+    pub fn solve_from(
+        &mut self,
+        op: &OperatingPoint,
+        max_hz: f64,
+        guesses: &[C64],
+    ) -> Result<ModalSet, SolveError> {
+        if !(max_hz.is_finite() && max_hz > 0.0) {
+            return Err(SolveError::Input(format!(
+                "the highest frequency must be positive, got {max_hz} Hz"
+            )));
+        }
+        if !(op.speed_rad_s.is_finite() && op.speed_rad_s >= 0.0) {
+            return Err(SolveError::Input(format!(
+                "the shaft speed must be zero or positive, got {} rad/s",
+                op.speed_rad_s
+            )));
+        }
+        let e0 = self.evaluations;
+        self.prepare(op);
+        let mut region = self.region(max_hz);
+        let s = region.y_hi.max(1.0);
+        let mut found: Vec<C64> = Vec::new();
+        // Continuation: polish the guesses first (each deflated by those found).
+        for &g in guesses {
+            let h = C64::new(1e-7 * g.norm().max(1.0), 1e-7 * g.norm().max(1.0));
+            if let Some(r) = self.secant(g, h, &found, 0.05 * g.norm().max(s)) {
+                if region.contains(r) && !near_found(&found, r) {
+                    found.push(r);
+                }
+            }
+        }
+        // Without guesses, seed the secant along the band: lightly damped modes sit
+        // near the imaginary axis, a few starts further left catch the heavily damped.
+        if guesses.is_empty() {
+            let k = SEEDS;
+            for i in 0..k {
+                let y = region.y_hi * (i as f64 + 0.5) / k as f64;
+                for zeta_like in [0.03, 3.0] {
+                    if zeta_like > 1.0 && i % 4 != 0 {
+                        continue;
+                    }
+                    let g = C64::new(-zeta_like * y, y);
+                    let h = C64::new(1e-4 * g.norm(), 0.7e-4 * g.norm());
+                    if let Some(r) = self.secant(g, h, &found, 0.5 * region.y_hi + g.norm()) {
+                        if region.contains(r) && !near_found(&found, r) {
+                            found.push(r);
+                        }
+                    }
+                }
+            }
+        }
+        // Count in the whole region; nudge the top edge off a root if it touches one.
+        let mut total = None;
+        for attempt in 0..6 {
+            let rect = Rect {
+                u0: (region.x_lo / s).asinh(),
+                u1: (region.x_hi / s).asinh(),
+                y0: region.y_lo,
+                y1: region.y_hi,
+            };
+            match self.count(&rect, s, &found) {
+                Ok(c) => {
+                    total = Some((rect, c));
+                    break;
+                }
+                Err(_) => {
+                    let f = 1.0 + 1e-9 * (attempt + 1) as f64;
+                    region.y_hi *= f;
+                    region.y_lo *= f;
+                    region.x_lo *= f;
+                    region.x_hi *= f;
+                }
+            }
+        }
+        let (rect0, missing) = total.ok_or_else(|| {
+            SolveError::NoConvergence(
+                "the boundary of the search region keeps touching a root".into(),
+            )
+        })?;
+        let counted = found.len() + missing;
+        if missing > 0 {
+            self.search(rect0, missing, s, &mut found)?;
+        }
+        if found.len() != counted {
+            return Err(SolveError::NoConvergence(format!(
+                "the argument principle counts {counted} modes in the band but {} were found",
+                found.len()
+            )));
+        }
+        found.sort_by(|a, b| a.im.total_cmp(&b.im));
+        let shapes = found.iter().map(|&l| self.shape(l)).collect();
+        Ok(ModalSet {
+            eigenvalues: found,
+            shapes,
+            counted,
+            region,
+            evaluations: self.evaluations - e0,
+        })
+    }
+
+    /// Find the `want` roots of `f` (deflated by `found`) in `rect`, appending them.
+    fn search(
+        &mut self,
+        rect0: Rect,
+        want: usize,
+        s: f64,
+        found: &mut Vec<C64>,
+    ) -> Result<(), SolveError> {
+        // Each entry: a rectangle and how many roots not yet found lie in it (as counted
+        // with the roots found when it was counted deflated).
+        let mut queue = vec![(rect0, want, found.len())];
+        let mut budget = 4000usize;
+        while let Some((rect, c, known)) = queue.pop() {
+            // Roots found since this rectangle was counted, inside it.
+            let inside = |z: &C64| in_rect(&rect, s, *z);
+            let new_here = found[known..].iter().filter(|z| inside(z)).count();
+            if new_here >= c {
+                if new_here > c {
+                    return Err(SolveError::NoConvergence(
+                        "more roots found in a sub-rectangle than it holds".into(),
+                    ));
+                }
+                continue;
+            }
+            budget = budget.checked_sub(1).ok_or_else(|| {
+                SolveError::NoConvergence("modal search did not isolate the roots".into())
+            })?;
+            let (x0, x1) = (s * rect.u0.sinh(), s * rect.u1.sinh());
+            let width = (x1 - x0).abs().max(rect.y1 - rect.y0);
+            let size = (rect.u1 - rect.u0).abs() * s + (rect.y1 - rect.y0);
+            // Try the secant from the centre (in the mapped abscissa) while it finds roots
+            // inside this rectangle; small rectangles hold isolated or repeated roots.
+            let centre = C64::new(
+                s * (0.5 * (rect.u0 + rect.u1)).sinh(),
+                0.5 * (rect.y0 + rect.y1),
+            );
+            let mut progress = true;
+            let mut remaining = c - new_here;
+            while progress && remaining > 0 {
+                progress = false;
+                let scale = centre.norm() + (rect.y1 - rect.y0);
+                let h = C64::new(1e-4 * scale, 0.7e-4 * scale);
+                if let Some(r) = self.secant(centre, h, found, 4.0 * width) {
+                    // A root next to a found one is taken only when a small square
+                    // around it still holds a root after deflation (a repeated root,
+                    // not the found one again).
+                    if in_rect(&rect, s, r) && (!near_found(found, r) || self.repeated(r, s, found))
+                    {
+                        found.push(r);
+                        remaining -= 1;
+                        progress = true;
+                    }
+                }
+            }
+            if remaining == 0 {
+                continue;
+            }
+            if size <= 1e-12 * centre.norm() {
+                return Err(SolveError::NoConvergence(format!(
+                    "roots near {centre} could not be resolved"
+                )));
+            }
+            // Split the longer side (in the mapped metric) a little off centre, so that
+            // symmetric spectra (Re lambda = 0 when undamped) do not sit on the cut.
+            let (a, b) = split(&rect, s);
+            let mut done = false;
+            for shift in [0.0, 0.037, -0.061, 0.113] {
+                let (a, b) = if shift == 0.0 {
+                    (a, b)
+                } else {
+                    split_at(&rect, s, 0.5 + 0.0137 + shift)
+                };
+                match self.count(&a, s, found) {
+                    Ok(ca) if ca <= remaining => {
+                        let k = found.len();
+                        queue.push((b, remaining - ca, k));
+                        queue.push((a, ca, k));
+                        done = true;
+                        break;
+                    }
+                    _ => continue,
+                }
+            }
+            if !done {
+                return Err(SolveError::NoConvergence(
+                    "the modal search could not split a rectangle cleanly".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether `r` is within `1e-8 |r|` of a root in `found`.
+fn near_found(found: &[C64], r: C64) -> bool {
+    found.iter().any(|f| (f - r).norm() <= 1e-8 * r.norm())
+}
+
+fn in_rect(rect: &Rect, s: f64, z: C64) -> bool {
+    let u = (z.re / s).asinh();
+    let (ua, ub) = (rect.u0.min(rect.u1), rect.u0.max(rect.u1));
+    u >= ua && u < ub && z.im >= rect.y0 && z.im < rect.y1
+}
+
+fn split(rect: &Rect, s: f64) -> (Rect, Rect) {
+    split_at(rect, s, 0.5 + 0.0137)
+}
+
+/// Split at fraction `f` of the longer side; the mapped abscissa counts `s` per unit.
+fn split_at(rect: &Rect, s: f64, f: f64) -> (Rect, Rect) {
+    let du = (rect.u1 - rect.u0).abs() * s;
+    let dy = rect.y1 - rect.y0;
+    if du >= dy {
+        let um = rect.u0 + f * (rect.u1 - rect.u0);
+        (Rect { u1: um, ..*rect }, Rect { u0: um, ..*rect })
+    } else {
+        let ym = rect.y0 + f * dy;
+        (Rect { y1: ym, ..*rect }, Rect { y0: ym, ..*rect })
+    }
+}
+
+/// Wrap a phase difference into (-pi, pi].
+fn wrap(d: f64) -> f64 {
+    let tau = 2.0 * std::f64::consts::PI;
+    let mut d = d % tau;
+    if d > std::f64::consts::PI {
+        d -= tau;
+    } else if d <= -std::f64::consts::PI {
+        d += tau;
+    }
+    d
+}
+
+/// Unit 2-norm, largest entry real positive.
+fn normalise(x: &mut [C64]) {
+    let norm = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+    if !(norm > 0.0) || !norm.is_finite() {
+        return;
+    }
+    let big = x
+        .iter()
+        .copied()
+        .max_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr()))
+        .unwrap_or(C64::new(1.0, 0.0));
+    let phase = big.conj() / big.norm();
+    x.iter_mut().for_each(|v| *v = *v * phase / norm);
+}
+
+/// Sense of whirl of a mode's orbit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Whirl {
+    /// The orbit turns from +h toward +v, the sense of positive shaft rotation.
+    Forward,
+    /// The orbit turns from +v toward +h, against rotation.
+    Backward,
+}
+
+impl Whirl {
+    /// `"forward"` or `"backward"`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Whirl::Forward => "forward",
+            Whirl::Backward => "backward",
+        }
+    }
+}
+
+/// Whirl of a shaft shape (node layout): at the node of largest translational
+/// amplitude, the orbit `(h, v)(t) = Re((H, V) exp(lambda t))` with `Im lambda > 0`
+/// turns from +h toward +v (forward, the sense of positive rotation) when
+/// `Im(H conj(V)) > 0`, else backward. Also returns the share of the shaft's
+/// translational motion in h, 0..1.
+pub fn whirl_of(shape: &[C64]) -> (Whirl, f64) {
+    let nodes = shape.len() / DOF_PER_NODE;
+    let (mut eh, mut ev) = (0.0, 0.0);
+    let mut best = (0.0, C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+    for k in 0..nodes {
+        let (h, v) = (shape[DOF_PER_NODE * k], shape[DOF_PER_NODE * k + 1]);
+        eh += h.norm_sqr();
+        ev += v.norm_sqr();
+        let a = h.norm_sqr() + v.norm_sqr();
+        if a > best.0 {
+            best = (a, h, v);
+        }
+    }
+    let sense = (best.1 * best.2.conj()).im;
+    let whirl = if sense > 0.0 {
+        Whirl::Forward
+    } else {
+        Whirl::Backward
+    };
+    let share = if eh + ev > 0.0 { eh / (eh + ev) } else { 0.5 };
+    (whirl, share)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_keeps_phase_in_range() {
+        assert!((wrap(3.5) - (3.5 - 2.0 * std::f64::consts::PI)).abs() < 1e-15);
+        assert!((wrap(-3.5) - (-3.5 + 2.0 * std::f64::consts::PI)).abs() < 1e-15);
+        assert_eq!(wrap(0.25), 0.25);
+    }
+
+    #[test]
+    fn whirl_rule_follows_the_orbit() {
+        // H = 1, V = -i: h = cos(w t), v = sin(w t), turning from +h toward +v.
+        let fwd = vec![
+            C64::new(1.0, 0.0),
+            C64::new(0.0, -1.0),
+            C64::new(0.0, 0.0),
+            C64::new(0.0, 0.0),
+        ];
+        assert_eq!(whirl_of(&fwd).0, Whirl::Forward);
+        let bwd = vec![
+            C64::new(1.0, 0.0),
+            C64::new(0.0, 1.0),
+            C64::new(0.0, 0.0),
+            C64::new(0.0, 0.0),
+        ];
+        assert_eq!(whirl_of(&bwd).0, Whirl::Backward);
+    }
+}
