@@ -8,10 +8,10 @@ use num_complex::Complex64 as C64;
 use spiralwatch::model::RotorModel;
 use spiralwatch::sample::rpm_to_rad_s;
 use spiralwatch::solve::OperatingPoint;
-use spiralwatch::solve::structure::{Structure, ZBlocks, bearing_states};
 use spiralwatch::solve::campbell::{campbell, critical_speeds};
 use spiralwatch::solve::modal::{ModalSolver, Whirl};
 use spiralwatch::solve::modes::{self, Method, dense_band};
+use spiralwatch::solve::structure::{Structure, ZBlocks, bearing_states};
 
 fn kellenberger() -> RotorModel {
     RotorModel::load(Path::new("config/models/kellenberger.toml")).unwrap()
@@ -208,10 +208,12 @@ cyy = 2e3
 #[test]
 fn gyroscopic_split_forward_stiffens_backward_softens() {
     let m = RotorModel::from_toml_str(GYRO, "gyro.toml", None).unwrap();
-    let speeds: Vec<f64> = (0..25).map(|i| rpm_to_rad_s(400.0 * i as f64)).collect();
+    // From 400 rpm: at standstill the isotropic pairs are repeated roots whose shapes
+    // are any combination of the two planes, so no shape continuity defines them.
+    let speeds: Vec<f64> = (1..25).map(|i| rpm_to_rad_s(400.0 * i as f64)).collect();
     let c = campbell(m.clone(), &speeds, None, 150.0).unwrap();
     // The same modes as the dense path at each speed (counted).
-    for &w in [speeds[1], speeds[12], speeds[24]].iter() {
+    for &w in [speeds[0], speeds[12], speeds[23]].iter() {
         let op = OperatingPoint {
             speed_rad_s: w,
             oil_c: None,
@@ -222,9 +224,12 @@ fn gyroscopic_split_forward_stiffens_backward_softens() {
     for t in &c.tracks {
         assert_eq!(t.points.len(), speeds.len(), "track {} is broken", t.number);
         // Whirl does not flip along a track once the shaft turns.
-        let w0 = t.points[2].whirl;
-        assert!(t.points[2..].iter().all(|p| p.whirl == w0), "track {}", t.number);
-        let (f0, f1) = (t.points[1].frequency_hz, t.points.last().unwrap().frequency_hz);
+        let w0 = t.points[0].whirl;
+        assert!(t.points.iter().all(|p| p.whirl == w0), "track {}", t.number);
+        let (f0, f1) = (
+            t.points[0].frequency_hz,
+            t.points.last().unwrap().frequency_hz,
+        );
         if (f1 - f0).abs() > 0.02 * f0 {
             match w0 {
                 Whirl::Forward => {
@@ -238,7 +243,11 @@ fn gyroscopic_split_forward_stiffens_backward_softens() {
             }
         }
     }
-    assert!(seen[0] && seen[1], "a split pair is expected: {:?}", c.tracks);
+    assert!(
+        seen[0] && seen[1],
+        "a split pair is expected: {:?}",
+        c.tracks
+    );
 }
 
 #[test]
@@ -296,7 +305,11 @@ fn modes_command_methods_agree_and_campbell_command_writes_files() {
             method,
             "--json",
         ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         v["modes"]
             .as_array()
@@ -327,7 +340,11 @@ fn modes_command_methods_agree_and_campbell_command_writes_files() {
         csv.to_str().unwrap(),
         "--json",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["modes_per_speed"].as_array().unwrap().len(), 11);
     assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));

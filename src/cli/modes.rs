@@ -77,10 +77,11 @@ pub fn run(a: Args) -> CliResult {
         Method::Structured => SolveMethod::Structured,
         Method::Dense => SolveMethod::Dense,
     };
-    let list = modes::modes_with(&model, &op, a.undamped, a.max_hz, method).map_err(|e| match e {
-        SolveError::Input(m) => CliError::input(m),
-        other => CliError::failure(other.to_string()),
-    })?;
+    let list =
+        modes::modes_with(&model, &op, a.undamped, a.max_hz, method).map_err(|e| match e {
+            SolveError::Input(m) => CliError::input(m),
+            other => CliError::failure(other.to_string()),
+        })?;
     let list: Vec<_> = list
         .into_iter()
         .filter(|m| m.frequency_hz >= a.min_hz)

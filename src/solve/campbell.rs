@@ -189,13 +189,14 @@ pub fn campbell(
                 }
             })
             .collect();
-        let set = solver.solve_from(&op, max_hz, &guesses).map_err(|e| match e {
-            SolveError::NoConvergence(m) => SolveError::NoConvergence(format!(
-                "{m} at {:.1} rpm",
-                rad_s_to_rpm(omega)
-            )),
-            other => other,
-        })?;
+        let set = solver
+            .solve_from(&op, max_hz, &guesses)
+            .map_err(|e| match e {
+                SolveError::NoConvergence(m) => {
+                    SolveError::NoConvergence(format!("{m} at {:.1} rpm", rad_s_to_rpm(omega)))
+                }
+                other => other,
+            })?;
         counts.push(set.counted);
         // Greedy assignment in descending MAC.
         let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
@@ -263,8 +264,7 @@ pub fn campbell(
             let (wa, wb) = (speeds_rad_s[a.speed_index], speeds_rad_s[b.speed_index]);
             let (ga, gb) = (a.eigenvalue.im - wa, b.eigenvalue.im - wb);
             if ga == 0.0 || ga.signum() != gb.signum() {
-                if let Some(c) = refine_crossing(&mut solver, t.number, oil_c, (wa, a), (wb, b))
-                {
+                if let Some(c) = refine_crossing(&mut solver, t.number, oil_c, (wa, a), (wb, b)) {
                     crossings.push(c);
                 }
             }

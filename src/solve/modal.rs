@@ -194,6 +194,8 @@ pub struct ModalSolver {
     prepared: PreparedZ,
     lu: BlockLu,
     evaluations: usize,
+    /// Sampling refinement of the boundary (1 normally; raised for a retry).
+    fine: usize,
 }
 
 impl ModalSolver {
@@ -216,6 +218,7 @@ impl ModalSolver {
             prepared,
             lu,
             evaluations: 0,
+            fine: 1,
         }
     }
 
@@ -290,38 +293,42 @@ impl ModalSolver {
         Some(v)
     }
 
-    /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`.
+    /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
+    /// marching with step control: a step is accepted when the phase moves by at most
+    /// [`PHASE_STEP`], and the next step grows by at most half. The phase of `det Z`
+    /// varies smoothly but by many turns along long edges (every mode above the band
+    /// turns it), so the growth limit, not only the bisection of large jumps, keeps a
+    /// step from skipping a whole turn.
     fn edge_phase(&mut self, edge: Edge, roots: &[C64], n0: usize) -> Result<f64, EdgeTrouble> {
         let phase = |s: &mut Self, t: f64| -> Result<f64, EdgeTrouble> {
             s.log_deflated(edge.point(t), roots)
                 .map(|v| v.im)
                 .ok_or(EdgeTrouble::OnRoot)
         };
+        let h_max = 1.0 / (n0 * self.fine) as f64;
+        let step = PHASE_STEP / self.fine as f64;
+        let h_min = h_max * 0.5f64.powi(MAX_DEPTH as i32);
+        let mut h = h_max / 4.0;
         let mut total = 0.0;
-        let mut ta = 0.0;
-        let mut pa = phase(self, 0.0)?;
-        for i in 1..=n0 {
-            let tb = i as f64 / n0 as f64;
+        let mut t = 0.0;
+        let mut p = phase(self, 0.0)?;
+        while t < 1.0 {
+            let tb = (t + h).min(1.0);
             let pb = phase(self, tb)?;
-            // Bisect where the phase moves too fast (explicit stack, no recursion).
-            let mut stack = vec![(ta, tb, pa, pb, 0usize)];
-            while let Some((a, b, fa, fb, depth)) = stack.pop() {
-                let d = wrap(fb - fa);
-                if d.abs() <= PHASE_STEP {
-                    total += d;
-                    continue;
-                }
-                if depth >= MAX_DEPTH {
+            let d = wrap(pb - p);
+            if d.abs() > step {
+                h *= 0.5;
+                if h < h_min {
                     return Err(EdgeTrouble::OnRoot);
                 }
-                let m = 0.5 * (a + b);
-                let fm = phase(self, m)?;
-                // Second half pushed first, so the first half is summed first.
-                stack.push((m, b, fm, fb, depth + 1));
-                stack.push((a, m, fa, fm, depth + 1));
+                continue;
             }
-            ta = tb;
-            pa = pb;
+            total += d;
+            t = tb;
+            p = pb;
+            if d.abs() < 0.5 * step {
+                h = (h * 1.5).min(h_max);
+            }
         }
         Ok(total)
     }
@@ -337,7 +344,7 @@ impl ModalSolver {
                     u1: rect.u1,
                     s,
                 },
-                24,
+                128,
             ),
             (
                 Edge::Vertical {
@@ -345,7 +352,7 @@ impl ModalSolver {
                     y0: rect.y0,
                     y1: rect.y1,
                 },
-                8,
+                64,
             ),
             (
                 Edge::Horizontal {
@@ -354,7 +361,7 @@ impl ModalSolver {
                     u1: rect.u0,
                     s,
                 },
-                24,
+                128,
             ),
             (
                 Edge::Vertical {
@@ -362,7 +369,7 @@ impl ModalSolver {
                     y0: rect.y1,
                     y1: rect.y0,
                 },
-                8,
+                64,
             ),
         ];
         let mut total = 0.0;
@@ -405,8 +412,7 @@ impl ModalSolver {
             l0 = l1;
             z1 += step;
             let size = z1.norm().max(1e-300);
-            if step.norm() <= STEP_TOL * size
-                || (step.norm() <= 1e-9 * size && step.norm() >= last)
+            if step.norm() <= STEP_TOL * size || (step.norm() <= 1e-9 * size && step.norm() >= last)
             {
                 return Some(z1);
             }
@@ -485,7 +491,30 @@ impl ModalSolver {
 
     /// [`Self::solve`], trying `guesses` (e.g. the modes at a neighbouring speed) as
     /// secant starts before searching; the count decides what is still missing.
+    ///
+    /// When the search fails (a count that the roots found cannot match, which means a
+    /// boundary step skipped a turn of the phase), it is redone with the boundary
+    /// sampled four times as finely.
     pub fn solve_from(
+        &mut self,
+        op: &OperatingPoint,
+        max_hz: f64,
+        guesses: &[C64],
+    ) -> Result<ModalSet, SolveError> {
+        self.fine = 1;
+        let first = self.solve_once(op, max_hz, guesses);
+        match first {
+            Err(SolveError::NoConvergence(_)) => {
+                self.fine = 4;
+                let again = self.solve_once(op, max_hz, guesses);
+                self.fine = 1;
+                again
+            }
+            other => other,
+        }
+    }
+
+    fn solve_once(
         &mut self,
         op: &OperatingPoint,
         max_hz: f64,
@@ -536,18 +565,15 @@ impl ModalSolver {
                 }
             }
         }
-        // Count in the whole region; nudge the top edge off a root if it touches one.
-        let mut total = None;
+        // Count in the region, as a chain of pieces along Re lambda (a piece's edges are
+        // sampled relative to its own width, so the band near the imaginary axis is not
+        // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
+        // touches one.
+        let mut pieces = None;
         for attempt in 0..6 {
-            let rect = Rect {
-                u0: (region.x_lo / s).asinh(),
-                u1: (region.x_hi / s).asinh(),
-                y0: region.y_lo,
-                y1: region.y_hi,
-            };
-            match self.count(&rect, s, &found) {
-                Ok(c) => {
-                    total = Some((rect, c));
+            match self.count_pieces(&region, s, &found, attempt) {
+                Ok(p) => {
+                    pieces = Some(p);
                     break;
                 }
                 Err(_) => {
@@ -559,14 +585,17 @@ impl ModalSolver {
                 }
             }
         }
-        let (rect0, missing) = total.ok_or_else(|| {
+        let pieces = pieces.ok_or_else(|| {
             SolveError::NoConvergence(
                 "the boundary of the search region keeps touching a root".into(),
             )
         })?;
+        let missing: usize = pieces.iter().map(|(_, c)| c).sum();
         let counted = found.len() + missing;
-        if missing > 0 {
-            self.search(rect0, missing, s, &mut found)?;
+        for (rect, c) in pieces {
+            if c > 0 {
+                self.search(rect, c, s, &mut found)?;
+            }
         }
         if found.len() != counted {
             return Err(SolveError::NoConvergence(format!(
@@ -583,6 +612,39 @@ impl ModalSolver {
             region,
             evaluations: self.evaluations - e0,
         })
+    }
+
+    /// Counts of the roots of `f` deflated by `found` in the pieces of `region`:
+    /// Re lambda cut at `+-20 s` and `+-200 s` (`s = 2 pi f_max`) and just right of 0
+    /// (at `0.0123 s (1 + attempt)`, so that undamped modes, Re lambda = 0, are not on
+    /// the cut; a retry moves it).
+    fn count_pieces(
+        &mut self,
+        region: &Region,
+        s: f64,
+        found: &[C64],
+        attempt: usize,
+    ) -> Result<Vec<(Rect, usize)>, EdgeTrouble> {
+        let mut cuts = vec![region.x_lo];
+        let c0 = 0.0123 * s * (1 + attempt) as f64;
+        for c in [-200.0 * s, -20.0 * s, c0, 20.0 * s, 200.0 * s] {
+            if c > region.x_lo && c < region.x_hi {
+                cuts.push(c);
+            }
+        }
+        cuts.push(region.x_hi);
+        let mut out = Vec::new();
+        for w in cuts.windows(2) {
+            let rect = Rect {
+                u0: (w[0] / s).asinh(),
+                u1: (w[1] / s).asinh(),
+                y0: region.y_lo,
+                y1: region.y_hi,
+            };
+            let c = self.count(&rect, s, found)?;
+            out.push((rect, c));
+        }
+        Ok(out)
     }
 
     /// Find the `want` roots of `f` (deflated by `found`) in `rect`, appending them.

@@ -93,13 +93,8 @@ impl ModelPredictor {
         };
         if fresh {
             let top = critical_search_top(self.solver.model(), speed_rpm);
-            let c = critical_speeds(
-                self.solver.model_arc(),
-                oil_c,
-                top,
-                CRITICAL_SEARCH_SPEEDS,
-            )
-            .map_err(|e| format!("critical speeds: {e}"))?;
+            let c = critical_speeds(self.solver.model_arc(), oil_c, top, CRITICAL_SEARCH_SPEEDS)
+                .map_err(|e| format!("critical speeds: {e}"))?;
             if self.criticals.len() >= CACHE_LIMIT {
                 self.criticals.clear();
             }
