@@ -3,10 +3,9 @@
 //! message with its 4-byte encapsulation header), validated here so every source rejects
 //! the same things with the same sentence.
 
-use std::fmt;
-
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 use super::json::{self, Scanner, Value};
+use crate::monitor::RejectReason;
 use crate::sample::{OilState, Sample, StampNs, Vector1X};
 
 /// Largest payload accepted, bytes (1 MiB): a batch of ~8000 JSON vectors. Bigger
@@ -107,12 +106,25 @@ impl DecodeErrorKind {
             DecodeErrorKind::KeyMismatch => "key_mismatch",
         }
     }
+
+    /// The Monitor's rejection reason for this category (same key).
+    pub fn reject_reason(&self) -> RejectReason {
+        match self {
+            DecodeErrorKind::TooLarge => RejectReason::TooLarge,
+            DecodeErrorKind::Malformed => RejectReason::Malformed,
+            DecodeErrorKind::NonFinite => RejectReason::NonFinite,
+            DecodeErrorKind::OutOfRange => RejectReason::OutOfRange,
+            DecodeErrorKind::BadId => RejectReason::BadId,
+            DecodeErrorKind::KeyMismatch => RejectReason::KeyMismatch,
+        }
+    }
 }
 
 /// A payload that could not be turned into a valid sample. Display is one sentence
 /// naming the message, the field and what is wrong; what was readable of the sample
 /// (stamp, machine, probe/bearing) is kept so the rejection can be attributed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.sentence())]
 pub struct DecodeError {
     /// Category, for counters.
     pub kind: DecodeErrorKind,
@@ -161,20 +173,20 @@ impl DecodeError {
     }
 }
 
-impl fmt::Display for DecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} ", self.message.name())?;
+impl DecodeError {
+    /// The one sentence: message kind, machine/probe when known, field, what is wrong.
+    fn sentence(&self) -> String {
+        let mut s = format!("{} ", self.message.name());
         if let (Some(m), Some(p)) = (&self.machine, &self.source_id) {
-            write!(f, "of {m}/{p} ")?;
+            s += &format!("of {m}/{p} ");
         }
         match self.field {
-            Some(field) => write!(f, "field {field} {}", self.what),
-            None => write!(f, "payload {}", self.what),
+            Some(field) => s += &format!("field {field} {}", self.what),
+            None => s += &format!("payload {}", self.what),
         }
+        s
     }
 }
-
-impl std::error::Error for DecodeError {}
 
 /// Decodes one payload strictly: all samples, or the first error.
 ///

@@ -5,7 +5,6 @@ pub mod blocklu;
 pub mod campbell;
 pub mod campbell_svg;
 pub mod chart;
-pub mod chart_svg;
 pub mod dense;
 pub mod estimate;
 pub mod modal;
