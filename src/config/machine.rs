@@ -162,6 +162,7 @@ impl Machine {
                 machine: config.machine.clone(),
                 source,
             })?;
+        machine_fits_model(&config, &model, &path).map_err(ConfigFileError::Invalid)?;
         let model = Arc::new(model);
         let predictor =
             ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(|source| {
@@ -192,6 +193,59 @@ pub fn load_predictors(
         }
     }
     Ok(map)
+}
+
+/// Checks that a machine's probes and oil bearing exist in its rotor model: a probe at a
+/// bearing the model does not have (a typo, "B10" for "B1") would otherwise be monitored
+/// at no node, and an unknown `oil_bearing` would silently drive predictions with the
+/// wrong bearing's oil state. Err: one sentence naming the machine, the field and the
+/// model.
+pub fn machine_fits_model(
+    m: &MachineConfig,
+    model: &RotorModel,
+    model_path: &Path,
+) -> Result<(), String> {
+    let tags = || {
+        model
+            .bearings
+            .iter()
+            .map(|b| b.tag.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for (i, p) in m.probes.iter().enumerate() {
+        if let Some(b) = &p.bearing
+            && model.bearing_index(b).is_none()
+        {
+            return Err(format!(
+                "machine {:?}: field `probes[{i}].bearing` names bearing {b:?}, which model {} does not have (it has {}).",
+                m.machine,
+                model_path.display(),
+                tags()
+            ));
+        }
+        if let Some(n) = p.node
+            && n >= model.node_count()
+        {
+            return Err(format!(
+                "machine {:?}: field `probes[{i}].node` is {n}, but model {} has nodes 0 to {}.",
+                m.machine,
+                model_path.display(),
+                model.node_count().saturating_sub(1)
+            ));
+        }
+    }
+    if let Some(b) = &m.oil_bearing
+        && model.bearing_index(b).is_none()
+    {
+        return Err(format!(
+            "machine {:?}: field `oil_bearing` names bearing {b:?}, which model {} does not have (it has {}).",
+            m.machine,
+            model_path.display(),
+            tags()
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
