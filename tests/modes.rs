@@ -259,14 +259,29 @@ fn campbell_tracks_follow_shapes_not_sorting() {
     // Every mode at every speed is on exactly one track.
     let on_tracks: usize = c.tracks.iter().map(|t| t.points.len()).sum();
     assert_eq!(on_tracks, c.counts.iter().sum::<usize>());
-    // Tracks move smoothly: no jump larger than 15 % of the frequency between speeds.
+    // Tracks move smoothly: no jump larger than 15 % of the eigenvalue between speeds
+    // for the lightly damped modes. Heavily damped ones (damping ratio near 1) are born
+    // from a pair of real roots and move like sqrt(Omega - Omega_0) just after, i.e. fast
+    // by nature; they are held to continuity of the whirl sense and the plane.
+    let mut light = 0;
     for t in &c.tracks {
         for w in t.points.windows(2) {
             assert_eq!(w[1].speed_index, w[0].speed_index + 1);
             let d = (w[1].eigenvalue - w[0].eigenvalue).norm() / w[0].eigenvalue.norm();
-            assert!(d < 0.15, "track {} jumps by {d}", t.number);
+            if w[0].damping_ratio < 0.5 && w[1].damping_ratio < 0.5 {
+                light += 1;
+                assert!(d < 0.15, "track {} jumps by {d}", t.number);
+            } else if w[0].damping_ratio > 0.9 && w[1].damping_ratio > 0.9 {
+                assert_eq!(w[0].whirl, w[1].whirl, "track {}", t.number);
+                assert!(
+                    (w[0].h_share - w[1].h_share).abs() < 0.2,
+                    "track {} changes plane",
+                    t.number
+                );
+            }
         }
     }
+    assert!(light > 200, "{light} lightly damped steps");
 }
 
 #[test]
@@ -395,5 +410,20 @@ fn shapes_are_eigenvectors() {
         }
         let r = y.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
         assert!(r <= 1e-8 * scale, "{l}: residual {r:e} of {scale:e}");
+    }
+}
+
+/// Regression: at these tg9 speeds pairs of nearly equal real (overdamped) roots sit
+/// just below the band's bottom edge (Im lambda = 2 pi 1e-4 Hz); a boundary step over
+/// both turned the phase by -2 pi, read as no change, and counted a mode too many.
+#[test]
+fn tg9_real_root_pairs_below_the_band_are_not_counted() {
+    let m = tg9();
+    for rpm in [3600.0 * 3.0 / 29.0, 3600.0 * 4.0 / 23.0] {
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(rpm),
+            oil_c: Some(45.0),
+        };
+        assert_same_modes(&m, &op, 70.0, 1e-9);
     }
 }

@@ -192,8 +192,8 @@ pub fn campbell(
         let set = solver
             .solve_from(&op, max_hz, &guesses)
             .map_err(|e| match e {
-                SolveError::NoConvergence(m) => {
-                    SolveError::NoConvergence(format!("{m} at {:.1} rpm", rad_s_to_rpm(omega)))
+                SolveError::Modal(m) => {
+                    SolveError::Modal(format!("{m} at {:.1} rpm", rad_s_to_rpm(omega)))
                 }
                 other => other,
             })?;

@@ -55,6 +55,10 @@ pub const MIN_DAMPED_HZ: f64 = 1e-4;
 /// Largest phase change (rad) accepted between neighbouring samples of the boundary.
 pub const PHASE_STEP: f64 = 0.8;
 
+/// Largest departure of `ln f` (complex) from the line through the previous boundary
+/// step accepted in one step; see `edge_phase`.
+pub const BEND: f64 = 0.4;
+
 /// Relative size below which a secant step means convergence.
 const STEP_TOL: f64 = 1e-13;
 
@@ -294,41 +298,62 @@ impl ModalSolver {
     }
 
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
-    /// marching with step control: a step is accepted when the phase moves by at most
-    /// [`PHASE_STEP`], and the next step grows by at most half. The phase of `det Z`
-    /// varies smoothly but by many turns along long edges (every mode above the band
-    /// turns it), so the growth limit, not only the bisection of large jumps, keeps a
-    /// step from skipping a whole turn.
+    /// marching `g = ln f` with step control. A step is accepted when
+    ///
+    /// * the phase moves by at most [`PHASE_STEP`] (so the wrapped difference is the
+    ///   true one), and
+    /// * `g` stays on the line extrapolated from the previous step to within
+    ///   [`BEND`] (complex: modulus and phase).
+    ///
+    /// The second test is what makes the count safe next to roots: near a root at
+    /// distance `d`, `g'' ~ 1/d^2`, so accepted steps shrink to a fraction of the
+    /// distance to the nearest root and no step can jump over a cluster of roots close
+    /// to the edge (a pair of nearly equal real roots just below the bottom edge turns
+    /// the phase by `-2 pi` in a short stretch, which the phase test alone would read
+    /// as no change). The trend of `ln |f|` along long edges (the degree of `f` times
+    /// `ln |lambda|`) is close to linear in the mapped abscissa, so it costs few steps.
     fn edge_phase(&mut self, edge: Edge, roots: &[C64], n0: usize) -> Result<f64, EdgeTrouble> {
-        let phase = |s: &mut Self, t: f64| -> Result<f64, EdgeTrouble> {
+        let eval = |s: &mut Self, t: f64| -> Result<C64, EdgeTrouble> {
             s.log_deflated(edge.point(t), roots)
-                .map(|v| v.im)
                 .ok_or(EdgeTrouble::OnRoot)
         };
-        let h_max = 1.0 / (n0 * self.fine) as f64;
-        let step = PHASE_STEP / self.fine as f64;
+        let fine = self.fine as f64;
+        let h_max = 1.0 / (n0 as f64 * fine);
+        let step = PHASE_STEP / fine;
+        let bend = BEND / fine;
         let h_min = h_max * 0.5f64.powi(MAX_DEPTH as i32);
-        let mut h = h_max / 4.0;
+        // A first half-size step gives the slope that the first full step is checked
+        // against.
+        let mut h = h_max / 64.0;
         let mut total = 0.0;
         let mut t = 0.0;
-        let mut p = phase(self, 0.0)?;
+        let mut g = eval(self, 0.0)?;
+        let mut prev: Option<(f64, C64)> = None;
         while t < 1.0 {
-            let tb = (t + h).min(1.0);
-            let pb = phase(self, tb)?;
-            let d = wrap(pb - p);
-            if d.abs() > step {
-                h *= 0.5;
+            let tb = (t + if prev.is_none() { 0.5 * h } else { h }).min(1.0);
+            let hb = tb - t;
+            let gb = eval(self, tb)?;
+            let dg = C64::new(gb.re - g.re, wrap(gb.im - g.im));
+            let bent = match prev {
+                Some((hp, dp)) => (dg - dp * (hb / hp)).norm(),
+                None => 0.0,
+            };
+            if dg.im.abs() > step || bent > bend || !dg.re.is_finite() {
+                h = 0.5 * hb;
                 if h < h_min {
                     return Err(EdgeTrouble::OnRoot);
                 }
                 continue;
             }
-            total += d;
+            total += dg.im;
             t = tb;
-            p = pb;
-            if d.abs() < 0.5 * step {
-                h = (h * 1.5).min(h_max);
-            }
+            g = gb;
+            prev = Some((hb, dg));
+            h = if dg.im.abs() < 0.5 * step && bent < 0.5 * bend {
+                (hb * 1.5).min(h_max)
+            } else {
+                hb
+            };
         }
         Ok(total)
     }
@@ -492,26 +517,27 @@ impl ModalSolver {
     /// [`Self::solve`], trying `guesses` (e.g. the modes at a neighbouring speed) as
     /// secant starts before searching; the count decides what is still missing.
     ///
-    /// When the search fails (a count that the roots found cannot match, which means a
-    /// boundary step skipped a turn of the phase), it is redone with the boundary
-    /// sampled four times as finely.
+    /// When the search fails (a count that the roots found cannot match, or halves of a
+    /// rectangle whose counts do not add up to its own, which means a boundary step
+    /// skipped a turn of the phase), it is redone with the boundary sampled four, then
+    /// sixteen times as finely; a search that still fails is an error, never a
+    /// partial list.
     pub fn solve_from(
         &mut self,
         op: &OperatingPoint,
         max_hz: f64,
         guesses: &[C64],
     ) -> Result<ModalSet, SolveError> {
-        self.fine = 1;
-        let first = self.solve_once(op, max_hz, guesses);
-        match first {
-            Err(SolveError::NoConvergence(_)) => {
-                self.fine = 4;
-                let again = self.solve_once(op, max_hz, guesses);
-                self.fine = 1;
-                again
+        let mut result = Err(SolveError::Modal(String::new()));
+        for fine in [1, 4, 16] {
+            self.fine = fine;
+            result = self.solve_once(op, max_hz, guesses);
+            if !matches!(result, Err(SolveError::Modal(_))) {
+                break;
             }
-            other => other,
         }
+        self.fine = 1;
+        result
     }
 
     fn solve_once(
@@ -586,7 +612,7 @@ impl ModalSolver {
             }
         }
         let pieces = pieces.ok_or_else(|| {
-            SolveError::NoConvergence(
+            SolveError::Modal(
                 "the boundary of the search region keeps touching a root".into(),
             )
         })?;
@@ -598,7 +624,7 @@ impl ModalSolver {
             }
         }
         if found.len() != counted {
-            return Err(SolveError::NoConvergence(format!(
+            return Err(SolveError::Modal(format!(
                 "the argument principle counts {counted} modes in the band but {} were found",
                 found.len()
             )));
@@ -665,14 +691,14 @@ impl ModalSolver {
             let new_here = found[known..].iter().filter(|z| inside(z)).count();
             if new_here >= c {
                 if new_here > c {
-                    return Err(SolveError::NoConvergence(
+                    return Err(SolveError::Modal(
                         "more roots found in a sub-rectangle than it holds".into(),
                     ));
                 }
                 continue;
             }
             budget = budget.checked_sub(1).ok_or_else(|| {
-                SolveError::NoConvergence("modal search did not isolate the roots".into())
+                SolveError::Modal("modal search did not isolate the roots".into())
             })?;
             let (x0, x1) = (s * rect.u0.sinh(), s * rect.u1.sinh());
             let width = (x1 - x0).abs().max(rect.y1 - rect.y0);
@@ -705,7 +731,7 @@ impl ModalSolver {
                 continue;
             }
             if size <= 1e-12 * centre.norm() {
-                return Err(SolveError::NoConvergence(format!(
+                return Err(SolveError::Modal(format!(
                     "roots near {centre} could not be resolved"
                 )));
             }
@@ -713,27 +739,37 @@ impl ModalSolver {
             // symmetric spectra (Re lambda = 0 when undamped) do not sit on the cut.
             let (a, b) = split(&rect, s);
             let mut done = false;
+            let mut mismatch = None;
             for shift in [0.0, 0.037, -0.061, 0.113] {
                 let (a, b) = if shift == 0.0 {
                     (a, b)
                 } else {
                     split_at(&rect, s, 0.5 + 0.0137 + shift)
                 };
-                match self.count(&a, s, found) {
-                    Ok(ca) if ca <= remaining => {
-                        let k = found.len();
-                        queue.push((b, remaining - ca, k));
-                        queue.push((a, ca, k));
-                        done = true;
-                        break;
-                    }
+                // Both halves are counted: their counts must add up to what the
+                // rectangle holds, or some boundary was sampled too coarsely (the
+                // solve is then redone with finer sampling, never accepted).
+                let (ca, cb) = match (self.count(&a, s, found), self.count(&b, s, found)) {
+                    (Ok(ca), Ok(cb)) => (ca, cb),
                     _ => continue,
+                };
+                if ca + cb != remaining {
+                    mismatch = Some((ca, cb));
+                    continue;
                 }
+                let k = found.len();
+                queue.push((b, cb, k));
+                queue.push((a, ca, k));
+                done = true;
+                break;
             }
             if !done {
-                return Err(SolveError::NoConvergence(
-                    "the modal search could not split a rectangle cleanly".into(),
-                ));
+                return Err(SolveError::Modal(match mismatch {
+                    Some((ca, cb)) => format!(
+                        "a rectangle near {centre} counts {remaining} modes but its halves {ca} and {cb}"
+                    ),
+                    None => "the modal search could not split a rectangle cleanly".into(),
+                }));
             }
         }
         Ok(())

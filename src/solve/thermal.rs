@@ -102,6 +102,10 @@ pub enum SolveError {
     /// The iteration did not converge.
     #[error("the thermal eigenvalue iteration did not converge ({0})")]
     NoConvergence(String),
+    /// The structured modal search could not account for every mode it counted (the
+    /// count and the roots found disagree even with the finest boundary sampling).
+    #[error("the modal search failed ({0})")]
+    Modal(String),
     /// The request itself is unusable (one sentence).
     #[error("{0}")]
     Input(String),
