@@ -226,6 +226,14 @@ pub enum PredictError {
         /// The solver's error.
         source: SourceError,
     },
+    /// The natural modes against speed (critical speeds) could not be computed.
+    #[error("critical speeds at {speed_rpm} rpm: {source}")]
+    CriticalSpeeds {
+        /// The speed asked for, rpm.
+        speed_rpm: f64,
+        /// The solver's error.
+        source: SourceError,
+    },
     /// The measured spiral does not determine p and q here (the sentence says why).
     #[error("hot spot '{hot_spot}': {reason}")]
     NotIdentifiable {

@@ -427,3 +427,20 @@ fn tg9_real_root_pairs_below_the_band_are_not_counted() {
         assert_same_modes(&m, &op, 70.0, 1e-9);
     }
 }
+
+/// The solve-side predictor gives the same nearest critical speed as the free function
+/// (same search: 0 to 25 % above the rated speed, oil rounded to 1 degC), and a bad
+/// speed is one sentence.
+#[test]
+fn predictor_nearest_critical_speed_matches_the_search() {
+    use spiralwatch::solve::ModelPredictor;
+    use spiralwatch::solve::campbell::nearest_critical_speed;
+    let m = tg9();
+    let mut p = ModelPredictor::new(m.clone(), &[]).unwrap();
+    let got = p.nearest_critical_speed(3000.0, Some(45.0)).unwrap().unwrap();
+    let want = nearest_critical_speed(m, 3000.0, Some(45.0)).unwrap().unwrap();
+    assert!((got.speed_rpm - want.speed_rpm).abs() <= 1e-9 * want.speed_rpm);
+    assert!(got.critical && got.damping_ratio < 0.2);
+    let e = p.nearest_critical_speed(f64::NAN, None).unwrap_err().to_string();
+    assert!(e.contains("zero or positive") && !e.contains('\n'), "{e}");
+}

@@ -24,6 +24,12 @@ fn key(speed_rpm: f64, oil_c: Option<f64>) -> (i64, i64) {
     )
 }
 
+/// Critical speeds are cached per oil state at 1 degC: they move by well under 1 %
+/// per degC of oil inlet temperature, and each search is a whole Campbell diagram.
+fn critical_key(oil_c: Option<f64>) -> i64 {
+    oil_c.map(|t| t.round() as i64).unwrap_or(i64::MIN)
+}
+
 /// Bound on cached operating points; the cache is cleared when it is full (a machine
 /// visits few operating points, so this is rare and keeps memory bounded).
 const CACHE_LIMIT: usize = 512;
@@ -86,27 +92,38 @@ impl ModelPredictor {
     /// (crossing of a mode with damping ratio below 0.2 with 1X, see
     /// [`super::campbell`]); None when the model has none between standstill and 25 %
     /// above the larger of its rated speed and `speed_rpm`. The crossings are computed
-    /// once per oil state (0.05 degC) and kept; a speed above the searched range
+    /// once per oil state, rounded to 1 degC (the search runs at the rounded
+    /// temperature, so the answer does not depend on which temperature came first),
+    /// and kept; a speed above the searched range
     /// extends it.
     pub fn nearest_critical_speed(
         &mut self,
         speed_rpm: f64,
         oil_c: Option<f64>,
-    ) -> Result<Option<Crossing>, String> {
+    ) -> Result<Option<Crossing>, PredictError> {
         if !(speed_rpm.is_finite() && speed_rpm >= 0.0) {
-            return Err(format!(
-                "no critical speed search at a speed of {speed_rpm} rpm"
-            ));
+            return Err(PredictError::CriticalSpeeds {
+                speed_rpm,
+                source: "the speed must be zero or positive".into(),
+            });
         }
-        let k = key(0.0, oil_c).1;
+        let k = critical_key(oil_c);
         let fresh = match self.criticals.get(&k) {
             Some((top, _)) => speed_rpm * 1.25 > *top,
             None => true,
         };
         if fresh {
             let top = critical_search_top(self.solver.model(), speed_rpm);
-            let c = critical_speeds(self.solver.model_arc(), oil_c, top, CRITICAL_SEARCH_SPEEDS)
-                .map_err(|e| format!("critical speeds: {e}"))?;
+            let c = critical_speeds(
+                self.solver.model_arc(),
+                oil_c.map(f64::round),
+                top,
+                CRITICAL_SEARCH_SPEEDS,
+            )
+                .map_err(|e| PredictError::CriticalSpeeds {
+                    speed_rpm,
+                    source: Box::new(e),
+                })?;
             if self.criticals.len() >= CACHE_LIMIT {
                 self.criticals.clear();
             }
