@@ -3,11 +3,14 @@
 //! Its config file is read in [`crate::config`] (`replay` reads it too).
 //!
 //! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
+//! - [`error`]: why the daemon could not start ([`DaemonError`]).
 //! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
 //!   inbound sink (the Monitor on the source's thread) and the output ring; payload
 //!   decoding + key checks.
 //! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
 //!   liveliness, acks).
+//! - [`fleet`]: partitions (input scope), the daemon's fleet view, hot-standby
+//!   leadership and the events a standby holds.
 //! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
 //!   signals, reload, drain.
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
@@ -16,6 +19,8 @@
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
 pub mod check;
+pub mod error;
+pub mod fleet;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
@@ -26,4 +31,5 @@ pub mod transport;
 pub mod zenoh;
 
 pub use crate::config::{DaemonConfig, Overrides};
+pub use error::DaemonError;
 pub use shell::{ServeOptions, serve};
