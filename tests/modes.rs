@@ -437,10 +437,18 @@ fn predictor_nearest_critical_speed_matches_the_search() {
     use spiralwatch::solve::campbell::nearest_critical_speed;
     let m = tg9();
     let mut p = ModelPredictor::new(m.clone(), &[]).unwrap();
-    let got = p.nearest_critical_speed(3000.0, Some(45.0)).unwrap().unwrap();
-    let want = nearest_critical_speed(m, 3000.0, Some(45.0)).unwrap().unwrap();
+    let got = p
+        .nearest_critical_speed(3000.0, Some(45.0))
+        .unwrap()
+        .unwrap();
+    let want = nearest_critical_speed(m, 3000.0, Some(45.0))
+        .unwrap()
+        .unwrap();
     assert!((got.speed_rpm - want.speed_rpm).abs() <= 1e-9 * want.speed_rpm);
     assert!(got.critical && got.damping_ratio < 0.2);
-    let e = p.nearest_critical_speed(f64::NAN, None).unwrap_err().to_string();
+    let e = p
+        .nearest_critical_speed(f64::NAN, None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("zero or positive") && !e.contains('\n'), "{e}");
 }

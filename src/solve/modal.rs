@@ -612,9 +612,7 @@ impl ModalSolver {
             }
         }
         let pieces = pieces.ok_or_else(|| {
-            SolveError::Modal(
-                "the boundary of the search region keeps touching a root".into(),
-            )
+            SolveError::Modal("the boundary of the search region keeps touching a root".into())
         })?;
         let missing: usize = pieces.iter().map(|(_, c)| c).sum();
         let counted = found.len() + missing;

@@ -120,10 +120,10 @@ impl ModelPredictor {
                 top,
                 CRITICAL_SEARCH_SPEEDS,
             )
-                .map_err(|e| PredictError::CriticalSpeeds {
-                    speed_rpm,
-                    source: Box::new(e),
-                })?;
+            .map_err(|e| PredictError::CriticalSpeeds {
+                speed_rpm,
+                source: Box::new(e),
+            })?;
             if self.criticals.len() >= CACHE_LIMIT {
                 self.criticals.clear();
             }
