@@ -16,8 +16,10 @@ const DAMPED: &str = r##"stroke="#9a9a9a" stroke-width="1" fill="none""##;
 
 /// Render `c` with `title`.
 pub fn render(title: &str, c: &Campbell) -> String {
-    let (w, h) = (860.0, 520.0);
-    let (left, right, top, bottom) = (90.0, 30.0, 50.0, 60.0);
+    // The legend and the list of critical speeds sit in a panel right of the plot, so
+    // that they never cover a track or each other.
+    let (w, h) = (1100.0, 560.0);
+    let (left, right, top, bottom) = (90.0, 290.0, 50.0, 60.0);
     let (pw, ph) = (w - left - right, h - top - bottom);
     let rpm: Vec<f64> = c.speeds_rad_s.iter().map(|s| rad_s_to_rpm(*s)).collect();
     let x0 = rpm.first().copied().unwrap_or(0.0);
@@ -145,61 +147,68 @@ pub fn render(title: &str, c: &Campbell) -> String {
             top + 14.0
         );
     }
-    // Crossings.
-    for (k, cr) in c.crossings.iter().enumerate() {
+    // Crossings: critical ones numbered on the plot (alternately above and below the
+    // 1X line) and listed in the panel; the others as open circles.
+    let criticals: Vec<_> = c.crossings.iter().filter(|x| x.critical).collect();
+    for (k, cr) in criticals.iter().enumerate() {
         let (x, y) = (xs(cr.speed_rpm), ys(cr.frequency_hz));
-        if cr.critical {
-            let dy = if k % 2 == 0 { -8.0 } else { 16.0 };
-            let _ = writeln!(
-                s,
-                r##"<circle cx="{x:.2}" cy="{y:.2}" r="4.5" fill="black"/><text x="{:.2}" y="{:.2}" font-size="11">{:.0} rpm</text>"##,
-                x + 7.0,
-                y + dy,
-                cr.speed_rpm
-            );
+        let (dx, dy, anchor) = if k % 2 == 0 {
+            (-6.0, -6.0, "end")
         } else {
-            let _ = writeln!(
-                s,
-                r##"<circle cx="{x:.2}" cy="{y:.2}" r="3.5" fill="white" stroke="#6a6a6a"/>"##
-            );
-        }
+            (7.0, 13.0, "start")
+        };
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.2}" cy="{y:.2}" r="4.5" fill="black"/><text x="{:.2}" y="{:.2}" font-size="11" text-anchor="{anchor}">{}</text>"##,
+            x + dx,
+            y + dy,
+            k + 1
+        );
     }
-    // Legend.
-    let lx = left + 12.0;
-    let rows: [(&str, String); 5] = [
+    for cr in c.crossings.iter().filter(|x| !x.critical) {
+        let (x, y) = (xs(cr.speed_rpm), ys(cr.frequency_hz));
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.2}" cy="{y:.2}" r="3.5" fill="white" stroke="#6a6a6a"/>"##
+        );
+    }
+    // Legend, in the panel.
+    let lx = left + pw + 24.0;
+    let rows: [(&str, String); 6] = [
         (FORWARD, "forward whirl".into()),
         (BACKWARD, "backward whirl".into()),
-        (
-            DAMPED,
-            format!("damping ratio >= {CRITICAL_DAMPING_MAX} (not critical)"),
-        ),
+        (DAMPED, format!("damping ratio >= {CRITICAL_DAMPING_MAX}")),
         (
             r##"stroke="black" stroke-width="1.2" stroke-dasharray="2 3""##,
             "1X (running speed)".into(),
         ),
-        ("", "critical speed (1X crossing)".into()),
+        ("dot", "critical speed (numbered)".into()),
+        ("open", "1X crossing, not critical".into()),
     ];
-    let _ = writeln!(
-        s,
-        r##"<rect x="{}" y="{}" width="270" height="{}" fill="white" fill-opacity="0.85" stroke="#888888"/>"##,
-        lx - 6.0,
-        top + 4.0,
-        10.0 + 17.0 * rows.len() as f64
-    );
     for (i, (style, label)) in rows.iter().enumerate() {
-        let y = top + 16.0 + 17.0 * i as f64;
-        if style.is_empty() {
-            let _ = writeln!(
-                s,
-                r##"<circle cx="{}" cy="{y:.2}" r="4.5" fill="black"/>"##,
-                lx + 12.0
-            );
-        } else {
-            let _ = writeln!(
-                s,
-                r##"<line x1="{lx}" y1="{y:.2}" x2="{}" y2="{y:.2}" {style}/>"##,
-                lx + 24.0
-            );
+        let y = top + 10.0 + 18.0 * i as f64;
+        match *style {
+            "dot" => {
+                let _ = writeln!(
+                    s,
+                    r##"<circle cx="{}" cy="{y:.2}" r="4.5" fill="black"/>"##,
+                    lx + 12.0
+                );
+            }
+            "open" => {
+                let _ = writeln!(
+                    s,
+                    r##"<circle cx="{}" cy="{y:.2}" r="3.5" fill="white" stroke="#6a6a6a"/>"##,
+                    lx + 12.0
+                );
+            }
+            _ => {
+                let _ = writeln!(
+                    s,
+                    r##"<line x1="{lx}" y1="{y:.2}" x2="{}" y2="{y:.2}" {style}/>"##,
+                    lx + 24.0
+                );
+            }
         }
         let _ = writeln!(
             s,
@@ -207,6 +216,26 @@ pub fn render(title: &str, c: &Campbell) -> String {
             lx + 32.0,
             y + 4.0,
             escape(label)
+        );
+    }
+    // The critical speeds, listed.
+    let mut y = top + 10.0 + 18.0 * rows.len() as f64 + 16.0;
+    let _ = writeln!(
+        s,
+        r##"<text x="{lx}" y="{y:.2}" font-weight="bold">critical speeds</text>"##
+    );
+    for (k, cr) in criticals.iter().enumerate() {
+        y += 15.0;
+        if y > h - 10.0 {
+            break;
+        }
+        let _ = writeln!(
+            s,
+            r##"<text x="{lx}" y="{y:.2}" font-size="12">{:>2}. {:.0} rpm, {}, damping {:.3}</text>"##,
+            k + 1,
+            cr.speed_rpm,
+            cr.whirl.as_str(),
+            cr.damping_ratio
         );
     }
     s.push_str("</svg>\n");
