@@ -3,9 +3,12 @@
 
 pub mod advice;
 pub mod blocklu;
+pub mod campbell;
+pub mod campbell_svg;
 pub mod chart;
 pub mod dense;
 pub mod estimate;
+pub mod modal;
 pub mod modes;
 pub mod predictor;
 pub mod shape;
