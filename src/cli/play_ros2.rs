@@ -21,7 +21,7 @@ use super::play::{PlayArgs, Rate};
 use super::{CliError, CliResult};
 use ros2_client::dds::rustdds::Timestamp;
 
-use crate::daemon::ros2::dds::{DdsNode, RawCdr, RawWriter, wait_for_reader};
+use crate::daemon::ros2::dds::{DdsError, DdsNode, RawCdr, RawWriter, wait_for_reader};
 use crate::daemon::ros2::msgs::{self, Topic};
 use crate::daemon::ros2::rmw_zenoh::{Attachment, EntityKind, data_key, gid_of, liveliness_token};
 use crate::daemon::ros2::settings::{Ros2Backend, Ros2Settings};
@@ -110,13 +110,12 @@ impl Writers {
     async fn open(s: &Ros2Settings) -> Result<Writers, CliError> {
         match s.backend {
             Ros2Backend::Dds => {
+                let fail = |e: DdsError| CliError::failure(e.to_string());
                 let node = DdsNode::new(s.domain_id, &s.namespace, &s.node_name, &s.interfaces)
-                    .map_err(CliError::failure)?;
+                    .map_err(fail)?;
                 let w = [
-                    node.writer(&TOPICS[0], None, MAX_BLOCKING)
-                        .map_err(CliError::failure)?,
-                    node.writer(&TOPICS[1], None, MAX_BLOCKING)
-                        .map_err(CliError::failure)?,
+                    node.writer(&TOPICS[0], None, MAX_BLOCKING).map_err(fail)?,
+                    node.writer(&TOPICS[1], None, MAX_BLOCKING).map_err(fail)?,
                 ];
                 Ok(Writers::Dds {
                     _node: node,

@@ -196,26 +196,60 @@ pub struct DdsNode {
     namespace: String,
 }
 
+/// Why a DDS entity (participant, context, node, topic, reader, writer) could not be
+/// created: names the entity; the DDS library's own message follows (its error types do
+/// not all implement `Error`, so it is kept as text).
+#[derive(Debug, thiserror::Error)]
+pub enum DdsError {
+    /// `[ros2] interfaces` names no usable interface.
+    #[error(transparent)]
+    Interfaces(#[from] InterfaceError),
+    /// The node name is not a valid ROS 2 name.
+    #[error("ROS 2 node name {name}: {detail}.")]
+    NodeName {
+        /// `namespace/name` as configured.
+        name: String,
+        /// Why ros2-client refused it.
+        detail: String,
+    },
+    /// An entity could not be created.
+    #[error("cannot {what}: {detail}.")]
+    Create {
+        /// What was being created, e.g. `join DDS domain 0`, `create a DDS reader of
+        /// /spiral/vector1x`.
+        what: String,
+        /// RustDDS's or ros2-client's message.
+        detail: String,
+    },
+}
+
+fn create(what: impl Into<String>) -> impl FnOnce(String) -> DdsError {
+    let what = what.into();
+    move |detail| DdsError::Create { what, detail }
+}
+
 impl DdsNode {
     /// Joins `domain` as node `name` in `namespace`, discovery and data only on
-    /// `interfaces` (names or addresses; empty: all). Err: one sentence.
+    /// `interfaces` (names or addresses; empty: all).
     pub fn new(
         domain: u16,
         namespace: &str,
         name: &str,
         interfaces: &[String],
-    ) -> Result<DdsNode, String> {
+    ) -> Result<DdsNode, DdsError> {
         let mut b = DomainParticipantBuilder::new(domain);
         if !interfaces.is_empty() {
-            b = b.with_only_networks(interface_addresses(interfaces).map_err(|e| e.to_string())?);
+            b = b.with_only_networks(interface_addresses(interfaces)?);
         }
         let participant = b
             .build()
-            .map_err(|e| format!("cannot join DDS domain {domain}: {e}."))?;
+            .map_err(|e| create(format!("join DDS domain {domain}"))(e.to_string()))?;
         let context = Context::from_domain_participant(participant.clone())
-            .map_err(|e| format!("cannot start the ROS 2 context: {e}."))?;
-        let node_name = NodeName::new(namespace, name)
-            .map_err(|e| format!("ROS 2 node name {namespace}/{name}: {e:?}."))?;
+            .map_err(|e| create("start the ROS 2 context")(e.to_string()))?;
+        let node_name = NodeName::new(namespace, name).map_err(|e| DdsError::NodeName {
+            name: format!("{namespace}/{name}"),
+            detail: format!("{e:?}"),
+        })?;
         let node = context
             .new_node(
                 node_name,
@@ -223,14 +257,14 @@ impl DdsNode {
                     .enable_rosout(false)
                     .start_parameter_services(false),
             )
-            .map_err(|e| format!("cannot create the ROS 2 node {name}: {e:?}."))?;
+            .map_err(|e| create(format!("create the ROS 2 node {name}"))(format!("{e:?}")))?;
         let dq = QosPolicyBuilder::new().build();
         let subscriber = participant
             .create_subscriber(&dq)
-            .map_err(|e| format!("cannot create a DDS subscriber: {e}."))?;
+            .map_err(|e| create("create a DDS subscriber")(e.to_string()))?;
         let publisher = participant
             .create_publisher(&dq)
-            .map_err(|e| format!("cannot create a DDS publisher: {e}."))?;
+            .map_err(|e| create("create a DDS publisher")(e.to_string()))?;
         Ok(DdsNode {
             node,
             context,
@@ -242,20 +276,20 @@ impl DdsNode {
     }
 
     /// The DDS topic of `t` (`rt/<fully qualified name>`).
-    fn topic(&self, t: &Topic, q: &QosPolicies) -> Result<rustdds::Topic, String> {
+    fn topic(&self, t: &Topic, q: &QosPolicies) -> Result<rustdds::Topic, DdsError> {
         let fq = t.qualified(&self.namespace);
         self.participant
             .create_topic(format!("rt{fq}"), t.dds_type(), q, TopicKind::NoKey)
-            .map_err(|e| format!("cannot create the DDS topic rt{fq}: {e}."))
+            .map_err(|e| create(format!("create the DDS topic rt{fq}"))(e.to_string()))
     }
 
     /// A reader of `t` keeping up to `depth` samples.
-    pub fn reader(&self, t: &Topic, depth: usize) -> Result<RawReader, String> {
+    pub fn reader(&self, t: &Topic, depth: usize) -> Result<RawReader, DdsError> {
         let q = qos(Some(depth), Duration::from_millis(100));
         let topic = self.topic(t, &q)?;
         self.subscriber
             .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&topic, Some(q))
-            .map_err(|e| format!("cannot create a DDS reader of {}: {e}.", t.name))
+            .map_err(|e| create(format!("create a DDS reader of {}", t.name))(e.to_string()))
     }
 
     /// A writer of `t`: keep last `depth` (None: keep all, `write` blocks while the
@@ -265,12 +299,12 @@ impl DdsNode {
         t: &Topic,
         depth: Option<usize>,
         max_blocking: Duration,
-    ) -> Result<RawWriter, String> {
+    ) -> Result<RawWriter, DdsError> {
         let q = qos(depth, max_blocking);
         let topic = self.topic(t, &q)?;
         self.publisher
             .create_datawriter_no_key::<RawCdr, RawAdapter>(&topic, Some(q))
-            .map_err(|e| format!("cannot create a DDS writer of {}: {e}.", t.name))
+            .map_err(|e| create(format!("create a DDS writer of {}", t.name))(e.to_string()))
     }
 
     /// The node's fully qualified name.
@@ -334,7 +368,10 @@ impl Publish for Writers {
         Box::pin(async move {
             w.async_write(RawCdr(cdr), None)
                 .await
-                .map_err(|e| format!("DDS write: {e}"))
+                .map_err(|e| super::PublishError {
+                    operation: "DDS write".into(),
+                    detail: e.to_string(),
+                })
         })
     }
 }

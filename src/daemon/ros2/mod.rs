@@ -147,11 +147,22 @@ pub enum OutTopic {
 }
 
 /// A future returned by [`Publish::publish`].
-pub type PublishFuture<'a> = Pin<Box<dyn Future<Output = Result<(), String>> + Send + 'a>>;
+pub type PublishFuture<'a> = Pin<Box<dyn Future<Output = Result<(), PublishError>> + Send + 'a>>;
+
+/// A message could not be written: the backend's operation (`DDS write`, `zenoh put on
+/// <key>`) and its message (the libraries' error types are not all `Error`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{operation}: {detail}")]
+pub struct PublishError {
+    /// What was being done.
+    pub operation: String,
+    /// The library's message.
+    pub detail: String,
+}
 
 /// One backend's writers of the output topics (CDR with its encapsulation header).
 pub trait Publish: Send {
-    /// Publishes one message; Err: one sentence.
+    /// Publishes one message.
     fn publish(&mut self, topic: OutTopic, cdr: Vec<u8>) -> PublishFuture<'_>;
 }
 

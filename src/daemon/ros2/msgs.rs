@@ -214,35 +214,36 @@ impl DiagnosticArray {
         w.finish()
     }
 
-    /// Reads the CDR of a DiagnosticArray (any ROS 2 publisher's). Err: one sentence
-    /// naming the field.
-    pub fn decode(bytes: &[u8]) -> Result<DiagnosticArray, String> {
-        let e =
-            |e: crate::io::cdr::CdrError| format!("DiagnosticArray field {} {}", e.field, e.what);
-        let mut r = CdrReader::new(bytes).map_err(e)?;
-        let sec = r.i32("header.stamp.sec").map_err(e)?;
-        let nanosec = r.u32("header.stamp.nanosec").map_err(e)?;
-        let frame_id = r.string("header.frame_id").map_err(e)?.to_string();
-        let n = r.u32("status").map_err(e)? as usize;
+    /// Reads the CDR of a DiagnosticArray (any ROS 2 publisher's).
+    pub fn decode(bytes: &[u8]) -> Result<DiagnosticArray, DiagnosticDecodeError> {
+        let mut r = CdrReader::new(bytes)?;
+        let sec = r.i32("header.stamp.sec")?;
+        let nanosec = r.u32("header.stamp.nanosec")?;
+        let frame_id = r.string("header.frame_id")?.to_string();
+        let n = r.u32("status")? as usize;
         if n > bytes.len() {
-            return Err(format!("DiagnosticArray field status claims {n} entries"));
+            return Err(DiagnosticDecodeError::Count {
+                field: "status",
+                count: n,
+            });
         }
         let mut status = Vec::with_capacity(n);
         for _ in 0..n {
-            let level = r.u8("status.level").map_err(e)?;
-            let name = r.string("status.name").map_err(e)?.to_string();
-            let message = r.string("status.message").map_err(e)?.to_string();
-            let hardware_id = r.string("status.hardware_id").map_err(e)?.to_string();
-            let m = r.u32("status.values").map_err(e)? as usize;
+            let level = r.u8("status.level")?;
+            let name = r.string("status.name")?.to_string();
+            let message = r.string("status.message")?.to_string();
+            let hardware_id = r.string("status.hardware_id")?.to_string();
+            let m = r.u32("status.values")? as usize;
             if m > bytes.len() {
-                return Err(format!(
-                    "DiagnosticArray field status.values claims {m} entries"
-                ));
+                return Err(DiagnosticDecodeError::Count {
+                    field: "status.values",
+                    count: m,
+                });
             }
             let mut values = Vec::with_capacity(m);
             for _ in 0..m {
-                let k = r.string("status.values.key").map_err(e)?.to_string();
-                let v = r.string("status.values.value").map_err(e)?.to_string();
+                let k = r.string("status.values.key")?.to_string();
+                let v = r.string("status.values.value")?.to_string();
                 values.push((k, v));
             }
             status.push(DiagnosticStatus {
@@ -259,6 +260,22 @@ impl DiagnosticArray {
             status,
         })
     }
+}
+
+/// Why the CDR of a DiagnosticArray could not be read: names the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DiagnosticDecodeError {
+    /// A field cannot be read (truncated, misaligned, not UTF-8, ...).
+    #[error("DiagnosticArray {0}")]
+    Field(#[from] crate::io::cdr::CdrError),
+    /// A sequence claims more entries than the message has bytes.
+    #[error("DiagnosticArray field {field} claims {count} entries")]
+    Count {
+        /// The sequence field.
+        field: &'static str,
+        /// The claimed length.
+        count: usize,
+    },
 }
 
 impl DiagnosticStatus {

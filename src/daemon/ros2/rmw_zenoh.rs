@@ -58,13 +58,10 @@ impl Attachment {
         b
     }
 
-    /// Reads the 33 bytes; Err: one sentence.
-    pub fn decode(b: &[u8]) -> Result<Attachment, String> {
+    /// Reads the 33 bytes.
+    pub fn decode(b: &[u8]) -> Result<Attachment, BadAttachment> {
         if b.len() != 33 || b[16] != 16 {
-            return Err(format!(
-                "an rmw_zenoh attachment has 33 bytes with the GID length 16 at byte 16; got {} bytes",
-                b.len()
-            ));
+            return Err(BadAttachment { len: b.len() });
         }
         let i = |r: std::ops::Range<usize>| i64::from_le_bytes(b[r].try_into().expect("8 bytes"));
         Ok(Attachment {
@@ -73,6 +70,15 @@ impl Attachment {
             gid: b[17..].try_into().expect("16 bytes"),
         })
     }
+}
+
+/// An attachment that is not rmw_zenoh's 33 bytes (sequence number, source timestamp,
+/// GID length 16, GID).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("an rmw_zenoh attachment has 33 bytes with the GID length 16 at byte 16; got {len} bytes")]
+pub struct BadAttachment {
+    /// The attachment's length, bytes.
+    pub len: usize,
 }
 
 /// '/' as '%', as rmw_zenoh mangles names in liveliness tokens.
@@ -234,7 +240,10 @@ impl Publish for Writers {
                 .attachment(ZBytes::from(att.encode().to_vec()))
                 .congestion_control(CongestionControl::Block)
                 .await
-                .map_err(|e| format!("zenoh put on {}: {e}", self.keys[i]))
+                .map_err(|e| super::PublishError {
+                    operation: format!("zenoh put on {}", self.keys[i]),
+                    detail: e.to_string(),
+                })
         })
     }
 }
