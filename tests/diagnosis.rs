@@ -361,12 +361,15 @@ fn the_demo_tells_direction_period_hot_spot_margin_and_oil_advice_soon_after_the
     assert!(a <= 0.0, "alpha {a} at the advised {t_adv} degC");
 }
 
-#[test]
-fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
+/// A steady spiral: constant radius, one turn in 2 h, noise 1 um pp, 24 h at 10 s, on a
+/// model-free machine with `levels.growth_horizon_s` set to `growth_horizon_s`: the
+/// events and the time of the first sample, ns.
+fn a_day_of_steady_spiral(growth_horizon_s: f64) -> (Vec<spiralwatch::monitor::event::Event>, i64) {
     use spiralwatch::monitor::Monitor;
     use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
     use spiralwatch::sample::{Sample, Vector1X};
     let mut cfg = MachineConfig::model_free("m1", 3000.0);
+    cfg.levels.growth_horizon_s = growth_horizon_s;
     cfg.probes = (0..2)
         .map(|i| spiralwatch::monitor::config::ProbeConfig {
             id: format!("P{i}"),
@@ -379,7 +382,6 @@ fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
         MonitorConfig::new(vec![cfg]).unwrap(),
         std::collections::HashMap::new(),
     );
-    // A steady spiral: constant radius, one turn in 2 h, noise 1 um pp, 24 h at 10 s.
     let t0 = 1_765_584_000_000_000_000i64;
     let rate = -std::f64::consts::TAU / 7200.0;
     let mut state = 12345u64;
@@ -407,7 +409,50 @@ fn a_day_of_steady_spiral_gives_at_most_one_event_per_ten_minutes() {
             mon.ingest(&s, &mut events);
         }
     }
+    (events, t0)
+}
+
+/// Level changes of `events`: (s after `t0`, from, to).
+fn level_changes(
+    events: &[spiralwatch::monitor::event::Event],
+    t0: i64,
+) -> Vec<(
+    i64,
+    spiralwatch::monitor::event::Level,
+    spiralwatch::monitor::event::Level,
+)> {
+    events
+        .iter()
+        .filter(|e| e.level != e.previous_level)
+        .map(|e| ((e.stamp_ns - t0) / 1_000_000_000, e.previous_level, e.level))
+        .collect()
+}
+
+#[test]
+fn a_day_of_steady_spiral_stays_at_watch_with_at_most_one_event_per_ten_minutes() {
+    use spiralwatch::monitor::event::Level;
+    // Without the physical floor on growth (a growth horizon no rate falls short of),
+    // the statistically significant but tiny fitted rates chatter into warning: the
+    // trace exercises the problem.
+    let (unfloored, t0) = a_day_of_steady_spiral(1e30);
+    let before = level_changes(&unfloored, t0);
+    let warnings = before.iter().filter(|c| c.2 == Level::Warning).count();
+    eprintln!("steady spiral, 24 h, no floor: {warnings} warnings, level changes {before:?}");
+    assert!(warnings >= 1, "{before:?}");
+
+    let (events, t0) = a_day_of_steady_spiral(
+        spiralwatch::monitor::config::LevelConfig::default().growth_horizon_s,
+    );
     assert!(!events.is_empty(), "the spiral is seen");
+    // No false warning on a spiral that does not grow (EEMUA 191 / ISA-18.2: no
+    // chattering): the fitted growth rates of order 1e-6 1/s (doubling in days) are
+    // below the physical floor levels.growth_horizon_s, so the level never leaves
+    // watch, and it changes once (normal -> watch).
+    let highest = events.iter().map(|e| e.level).max().unwrap();
+    let changes = level_changes(&events, t0);
+    eprintln!("steady spiral, 24 h: highest {highest:?}, level changes {changes:?}");
+    assert!(highest <= Level::Watch, "false warning: {changes:?}");
+    assert_eq!(changes.len(), 1, "level changes (s, from, to): {changes:?}");
     // The rate limit is exercised: the rotation is told by a diagnosis update.
     assert!(
         events

@@ -109,6 +109,14 @@ pub struct LevelConfig {
     pub deadband_pct: f64,
     /// Alarm when the danger amplitude is projected within this horizon, s.
     pub horizon_s: f64,
+    /// Physical floor on "growing", s: a growth rate whose interval excludes zero
+    /// counts as growth (warning) only when the amplitude would double
+    /// (`ln 2 / alpha <= growth_horizon_s`) or reach the danger amplitude within this
+    /// time. Once at warning the doubling test holds down to twice this time
+    /// (hysteresis). A steady spiral fits rates of order 1e-6 1/s (doubling in days)
+    /// that are statistically but not physically significant; without this floor
+    /// they chatter watch -> warning -> watch.
+    pub growth_horizon_s: f64,
     /// At most one diagnosis update (reason `diagnosis`) per this interval per
     /// machine, counted from its last spiral event, s.
     pub diagnosis_interval_s: f64,
@@ -122,6 +130,7 @@ impl Default for LevelConfig {
             deadband_sigma: 0.5,
             deadband_pct: 5.0,
             horizon_s: 7200.0,
+            growth_horizon_s: 86_400.0,
             diagnosis_interval_s: 600.0,
         }
     }
@@ -551,6 +560,7 @@ impl LevelConfig {
             ));
         }
         check_pos(o, "levels.horizon_s", l.horizon_s)?;
+        check_pos(o, "levels.growth_horizon_s", l.growth_horizon_s)?;
         check_pos(o, "levels.diagnosis_interval_s", l.diagnosis_interval_s)?;
 
         Ok(())

@@ -426,6 +426,7 @@ fn level_inputs(m: &MachineState) -> LevelInputs {
     LevelInputs {
         significant: f.is_some_and(|f| f.significant()),
         growth_z: f.map_or(0.0, |f| f.growth_z),
+        growth_rate_per_s: f.map_or(0.0, |f| f.measured.growth_rate_per_s),
         amplitude_um_pp: f.map_or(0.0, |f| f.measured.amplitude_um_pp),
         time_to_danger_s: f.and_then(|f| f.time_to_danger_s),
         model_unstable: m.model.unstable,

@@ -19,6 +19,8 @@ pub struct LevelInputs {
     pub significant: bool,
     /// Growth rate over its standard deviation.
     pub growth_z: f64,
+    /// Fitted growth rate alpha, 1/s.
+    pub growth_rate_per_s: f64,
     /// Current amplitude of the leading probe, um pp.
     pub amplitude_um_pp: f64,
     /// Projected time to the danger amplitude, s.
@@ -91,7 +93,18 @@ impl LevelState {
         } else {
             Z95
         };
-        let growing = i.significant && i.growth_z > z_on;
+        // Growth must be statistically clear of zero AND physically relevant: the
+        // amplitude doubles, or reaches danger, within levels.growth_horizon_s (the
+        // doubling test holds down to twice that time once at warning).
+        let doubling_s = if self.level >= Level::Warning {
+            2.0 * cfg.growth_horizon_s
+        } else {
+            cfg.growth_horizon_s
+        };
+        let relevant = i.growth_rate_per_s * doubling_s >= std::f64::consts::LN_2
+            || i.time_to_danger_s
+                .is_some_and(|t| t <= cfg.growth_horizon_s);
+        let growing = i.significant && i.growth_z > z_on && relevant;
         let alert = if self.level == Level::Alarm {
             i.alert_um_pp * (1.0 - cfg.deadband_pct / 100.0)
         } else {
@@ -210,6 +223,7 @@ mod tests {
         LevelInputs {
             significant: true,
             growth_z: z,
+            growth_rate_per_s: 1e-4,
             amplitude_um_pp: amp,
             time_to_danger_s: None,
             model_unstable: false,
@@ -249,6 +263,35 @@ mod tests {
         assert_eq!(s.level, Level::Alarm, "latched until acknowledged");
         assert_eq!(s.acknowledge(4000 * sec), Some(Level::Alarm));
         assert_eq!(s.level, Level::Normal);
+    }
+
+    #[test]
+    fn significant_but_negligible_growth_does_not_warn() {
+        let cfg = LevelConfig::default();
+        let s = LevelState::default();
+        // z = 8 but doubling in 8 days (alpha = 1e-6 1/s): watch, not warning.
+        let mut i = inputs(8.0, 100.0);
+        i.growth_rate_per_s = 1e-6;
+        assert_eq!(s.condition(&i, &cfg), Level::Watch);
+        // Doubling in 24 h exactly (the default floor): growth.
+        i.growth_rate_per_s = std::f64::consts::LN_2 / cfg.growth_horizon_s;
+        assert_eq!(s.condition(&i, &cfg), Level::Warning);
+        // Slow, but danger projected within the growth horizon: growth.
+        i.growth_rate_per_s = 1e-6;
+        i.time_to_danger_s = Some(0.5 * cfg.growth_horizon_s);
+        assert_eq!(s.condition(&i, &cfg), Level::Warning);
+        // Hysteresis: at warning, doubling within twice the horizon still holds.
+        let mut w = LevelState {
+            level: Level::Warning,
+            ..LevelState::default()
+        };
+        i.time_to_danger_s = None;
+        i.growth_rate_per_s = std::f64::consts::LN_2 / (1.5 * cfg.growth_horizon_s);
+        assert_eq!(w.condition(&i, &cfg), Level::Warning);
+        assert_eq!(s.condition(&i, &cfg), Level::Watch);
+        i.growth_rate_per_s = 1e-6;
+        w.level = Level::Warning;
+        assert_eq!(w.condition(&i, &cfg), Level::Watch);
     }
 
     #[test]
