@@ -8,9 +8,8 @@
 //!
 //! Everything on 127.0.0.1 with explicit endpoints, multicast scouting off.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -23,7 +22,11 @@ use spiralwatch::io::warning::decode_event_cdr;
 use spiralwatch::monitor::Monitor;
 use spiralwatch::sample::{Sample, Vector1X};
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
+use common::{BIN, Proc};
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const DOMAIN: u16 = 5;
 /// ROS 2 Jazzy's own hash of diagnostic_msgs/msg/DiagnosticArray: the key a C++
@@ -109,68 +112,15 @@ fn replay_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
         .collect()
 }
 
-struct Daemon {
-    child: Child,
-    log: Arc<Mutex<String>>,
-}
-
-impl Daemon {
-    fn start(config: &Path, port: u16) -> Daemon {
-        let mut child = Command::new(BIN)
-            .args(["run", "--config"])
-            .arg(config)
-            .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let l = log.clone();
-        let err = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        let d = Daemon { child, log };
-        let until = Instant::now() + Duration::from_secs(60);
-        while !d.log().contains("spiralwatch daemon ready") {
-            assert!(Instant::now() < until, "daemon not ready:\n{}", d.log());
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        d
-    }
-
-    fn log(&self) -> String {
-        self.log.lock().unwrap().clone()
-    }
-
-    fn stop(mut self) -> Option<i32> {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            assert!(
-                Instant::now() < until,
-                "no stop on SIGTERM:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// `spiralwatch run` with `config`, its Zenoh listening on `port`, once it is ready.
+fn start_daemon(config: &Path, port: u16) -> Proc {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["run", "--config"])
+        .arg(config)
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}")]);
+    let d = Proc::spawn(cmd, false);
+    d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+    d
 }
 
 /// The daemon's status of tg1 through the `status` command over its own Zenoh.
@@ -230,7 +180,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         expected.iter().any(|e| e["level"] == "alarm"),
         "the spiral must raise an alarm"
     );
-    let d = Daemon::start(&cfg, port);
+    let d = start_daemon(&cfg, port);
 
     let peer =
         spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
