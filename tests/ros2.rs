@@ -11,10 +11,8 @@
 //! multicast routed to it. The daemon, `play` and the peers all run inside it. Where a
 //! namespace cannot be made the test says so and passes without running.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
@@ -25,7 +23,11 @@ use spiralwatch::io::trace::TraceReader;
 use spiralwatch::io::warning::decode_event_cdr;
 use spiralwatch::sample::{Sample, Vector1X};
 
-const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
+use common::{BIN, Proc, free_port, replay_command_events, run_ok};
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const INSIDE: &str = "SPIRALWATCH_TEST_NETNS";
 
@@ -69,49 +71,23 @@ fn in_private_netns(test: &str) -> bool {
     false
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A daemon process whose stderr is collected.
+/// A daemon process (stderr collected) and the port its Zenoh listens on.
 struct Daemon {
-    child: Child,
-    log: Arc<Mutex<String>>,
+    proc: Proc,
     port: u16,
 }
 
 impl Daemon {
     fn start(config: &Path, extra: &[&str]) -> Daemon {
         let port = free_port();
-        let mut child = Command::new(BIN)
-            .args(["run", "--config"])
+        let mut cmd = Command::new(BIN);
+        cmd.args(["run", "--config"])
             .arg(config)
             .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-            .args(extra)
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
-        let log = Arc::new(Mutex::new(String::new()));
-        let l = log.clone();
-        let err = child.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                let mut g = l.lock().unwrap();
-                g.push_str(&line);
-                g.push('\n');
-            }
-        });
-        let d = Daemon { child, log, port };
-        let until = Instant::now() + Duration::from_secs(60);
-        while !d.log().contains("spiralwatch daemon ready") {
-            assert!(Instant::now() < until, "daemon not ready:\n{}", d.log());
-            std::thread::sleep(Duration::from_millis(50));
-        }
+            .args(extra);
+        let proc = Proc::spawn(cmd, false);
+        proc.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+        let d = Daemon { proc, port };
         assert!(
             d.log().contains("ros2 transport ready (dds)"),
             "{}",
@@ -121,7 +97,11 @@ impl Daemon {
     }
 
     fn log(&self) -> String {
-        self.log.lock().unwrap().clone()
+        self.proc.log()
+    }
+
+    fn stop(self) -> Option<i32> {
+        self.proc.stop()
     }
 
     /// tg1's status through the `status` command over the daemon's Zenoh.
@@ -159,62 +139,6 @@ impl Daemon {
             std::thread::sleep(Duration::from_millis(100));
         }
     }
-
-    fn stop(mut self) -> Option<i32> {
-        let _ = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status();
-        let until = Instant::now() + Duration::from_secs(20);
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return st.code();
-            }
-            assert!(
-                Instant::now() < until,
-                "no stop on SIGTERM:\n{}",
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-/// Runs the binary; it must succeed. Returns stdout.
-fn run_ok(args: &[&str]) -> String {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "spiralwatch {} failed: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// The events of the `replay` command on `trace` with `cfg`.
-fn replay_command_events(cfg: &Path, trace: &Path, dir: &Path) -> Vec<Value> {
-    let out = dir.join("replay.jsonl");
-    run_ok(&[
-        "replay",
-        "--no-progress",
-        "--config",
-        &cfg.to_string_lossy(),
-        "--out",
-        &out.to_string_lossy(),
-        &trace.to_string_lossy(),
-    ]);
-    std::fs::read_to_string(&out)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 fn items_of(trace: &Path) -> u64 {
