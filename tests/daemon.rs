@@ -20,14 +20,12 @@ use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::monitor::Monitor;
-use spiralwatch::sample::{Sample, Vector1X};
+use spiralwatch::sample::Sample;
 
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
 use common::{BIN, Proc, get_replies, replay_command_events, run_ok, wait_for, wait_liveliness};
-
-const T0: i64 = 1_765_584_000_000_000_000;
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
 fn write_config(dir: &Path, extra_machine: bool, accept_unconfigured: bool) -> PathBuf {
@@ -71,35 +69,6 @@ inline = { machine = "tg2", rotation = "h_to_v", speed_class_rpm = 3000, probes 
     let p = dir.join("spiralwatch.toml");
     std::fs::write(&p, text).unwrap();
     p
-}
-
-/// An increasing spiral against rotation on B8X/B8Y at 3000 rpm, one sample per probe
-/// every `dt_s`: X = X0 + B exp(s t), growth 1/h, period 2 h; it crosses alert (165 um)
-/// a little before 3 h.
-fn spiral_samples(duration_s: i64, dt_s: i64) -> Vec<Sample> {
-    let alpha = 1.0 / 3600.0;
-    let w = -2.0 * std::f64::consts::PI / 7200.0;
-    let mut out = Vec::new();
-    let mut t = 0;
-    while t <= duration_s {
-        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
-            let ts = t as f64;
-            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
-            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
-            let s = num_complex::Complex64::new(alpha, w);
-            let x = x0 + b * (s * ts).exp();
-            out.push(Sample::Vector(Vector1X {
-                stamp_ns: T0 + t * 1_000_000_000,
-                machine: "tg1".into(),
-                probe: probe.into(),
-                speed_rpm: 3000.0,
-                amplitude_um_pp: x.norm(),
-                phase_lag_deg: (-x.arg()).to_degrees(),
-            }));
-        }
-        t += dt_s;
-    }
-    out
 }
 
 fn write_trace(path: &Path, samples: &[Sample]) {
@@ -352,7 +321,7 @@ async fn play_gives_the_replay_events_and_status_answers() {
         ),
     );
     let trace = dir.path().join("spiral.mcap");
-    let samples = spiral_samples(4 * 3600, 10);
+    let samples = common::spiral("tg1", 4 * 3600, 10);
     write_trace(&trace, &samples);
     let expected = replay_events(&cfg, &trace);
     assert!(
@@ -427,7 +396,7 @@ async fn play_gives_the_replay_events_and_status_answers() {
 async fn sigkill_mid_spiral_resumes_without_duplicate_alarm() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = write_config(dir.path(), false, false);
-    let samples = spiral_samples(4 * 3600, 10);
+    let samples = common::spiral("tg1", 4 * 3600, 10);
     let whole = dir.path().join("whole.mcap");
     write_trace(&whole, &samples);
     let expected = replay_events(&cfg, &whole);
@@ -548,7 +517,7 @@ async fn sighup_with_a_broken_config_keeps_the_old_one() {
     assert!(d.log().contains("snapshot_period_s"), "{}", d.log());
     // Still running on the old config: tg1 answers, samples are taken.
     let trace = dir.path().join("t.mcap");
-    write_trace(&trace, &spiral_samples(600, 10));
+    write_trace(&trace, &common::spiral("tg1", 600, 10));
     play(&trace, port);
     c.wait_samples(122).await;
     assert_eq!(c.status("spiral/*/status").await.len(), 1);
@@ -575,7 +544,7 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
     let d = Daemon::start(&cfg, &dir.path().join("state"));
     let port = d.port;
     let c = Client::connect(port).await;
-    let good = spiral_samples(300, 10);
+    let good = common::spiral("tg1", 300, 10);
     let s = &c.session;
     let json = zenoh::bytes::Encoding::APPLICATION_JSON;
     let cdr = zenoh::bytes::Encoding::APPLICATION_CDR;
@@ -899,7 +868,7 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
         .await
         .unwrap()
         .expect("the daemon starts its transports");
-    let samples = spiral_samples(3600, 10);
+    let samples = common::spiral("tg1", 3600, 10);
     let (first, rest) = samples.split_at(20);
     let inbound = ctx.inbound.clone();
     let send = move |batch: Vec<Sample>| inbound.send(Inbound::Samples(batch)).unwrap();

@@ -82,47 +82,6 @@ fn write_config(path: &Path, head: &str, machines: &[(&str, bool)]) -> PathBuf {
     path.to_path_buf()
 }
 
-/// An increasing spiral on B8X/B8Y of `machine` at 3000 rpm, one sample per probe every
-/// `dt_s` for `duration_s`; it crosses alert a little before 3 h.
-fn spiral(machine: &str, duration_s: i64, dt_s: i64) -> Vec<Sample> {
-    let alpha = 1.0 / 3600.0;
-    let w = -2.0 * std::f64::consts::PI / 7200.0;
-    let mut out = Vec::new();
-    let mut t = 0;
-    while t <= duration_s {
-        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
-            let ts = t as f64;
-            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
-            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
-            let x = x0 + b * (num_complex::Complex64::new(alpha, w) * ts).exp();
-            out.push(Sample::Vector(Vector1X {
-                stamp_ns: T0 + t * 1_000_000_000,
-                machine: machine.into(),
-                probe: probe.into(),
-                speed_rpm: 3000.0,
-                amplitude_um_pp: x.norm(),
-                phase_lag_deg: (-x.arg()).to_degrees(),
-            }));
-        }
-        t += dt_s;
-    }
-    out
-}
-
-/// The events of the Monitor of `config` over `samples`, through JSON text.
-fn monitor_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
-    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
-    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
-    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
-    let mut ev = Vec::new();
-    for s in samples {
-        mon.ingest(s, &mut ev);
-    }
-    ev.iter()
-        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
-        .collect()
-}
-
 /// The test's zenoh session (peer, connected to the router only) and the warnings it
 /// received, in arrival order.
 struct Site {
@@ -288,7 +247,7 @@ async fn disjoint_partitions_each_receive_only_their_own_machines() {
     let machines = ["tg1", "tg2", "tg3", "tg4", "tg5a", "tg6"];
     let mut by_machine = BTreeMap::new();
     for (k, m) in machines.iter().enumerate() {
-        by_machine.insert(*m, spiral(m, 3 * 3600 + 600 * k as i64, 10));
+        by_machine.insert(*m, common::spiral(m, 3 * 3600 + 600 * k as i64, 10));
     }
     let all = interleave(by_machine.values().flatten().cloned().collect());
     site.publish(&all).await;
@@ -311,7 +270,7 @@ async fn disjoint_partitions_each_receive_only_their_own_machines() {
         assert_eq!(counter(&v, "payloads_rejected"), 0, "{id}: {v}");
         // Events per machine: those of the Monitor over that machine's samples.
         for m in owned {
-            let want = monitor_events(cfg, &by_machine[m]);
+            let want = common::monitor_events(cfg, &by_machine[m]);
             let until = Instant::now() + Duration::from_secs(30);
             while site.warnings_of(m).len() < want.len() {
                 assert!(Instant::now() < until, "{id}/{m}: events missing");
@@ -424,7 +383,7 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     let state_of = |id: &str| dir.path().join(format!("state-{id}"));
 
     // The whole trace and what an uninterrupted `replay` makes of it.
-    let samples = spiral("tg1", 4 * 3600, 10);
+    let samples = common::spiral("tg1", 4 * 3600, 10);
     let trace = dir.path().join("spiral.mcap");
     let mut w = TraceWriter::create(&trace, Encoding::Json).unwrap();
     for s in &samples {

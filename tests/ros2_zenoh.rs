@@ -16,11 +16,8 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
 use spiralwatch::daemon::ros2::rmw_zenoh::Attachment;
-use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::io::warning::decode_event_cdr;
-use spiralwatch::monitor::Monitor;
-use spiralwatch::sample::{Sample, Vector1X};
 
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
@@ -68,48 +65,6 @@ zenoh_listen = ["tcp/127.0.0.1:{ros_port}"]
     let p = dir.join("spiralwatch.toml");
     std::fs::write(&p, text).unwrap();
     p
-}
-
-/// An increasing spiral against rotation on B8X/B8Y at 3000 rpm (growth 1/h, period
-/// 2 h), one sample per probe every `dt_s`.
-fn spiral_samples(duration_s: i64, dt_s: i64) -> Vec<Sample> {
-    let alpha = 1.0 / 3600.0;
-    let w = -2.0 * std::f64::consts::PI / 7200.0;
-    let mut out = Vec::new();
-    let mut t = 0;
-    while t <= duration_s {
-        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
-            let ts = t as f64;
-            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
-            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
-            let s = num_complex::Complex64::new(alpha, w);
-            let x = x0 + b * (s * ts).exp();
-            out.push(Sample::Vector(Vector1X {
-                stamp_ns: T0 + t * 1_000_000_000,
-                machine: "tg1".into(),
-                probe: probe.into(),
-                speed_rpm: 3000.0,
-                amplitude_um_pp: x.norm(),
-                phase_lag_deg: (-x.arg()).to_degrees(),
-            }));
-        }
-        t += dt_s;
-    }
-    out
-}
-
-/// The Monitor's events over `samples` in process (what `replay` gives), as JSON.
-fn replay_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
-    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
-    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
-    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
-    let mut ev = Vec::new();
-    for s in samples {
-        mon.ingest(s, &mut ev);
-    }
-    ev.iter()
-        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
-        .collect()
 }
 
 /// `spiralwatch run` with `config`, its Zenoh listening on `port`, once it is ready.
@@ -174,8 +129,8 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     let ros_port = free_port();
     let port = free_port();
     let cfg = write_config(dir.path(), ros_port);
-    let samples = spiral_samples(3 * 3600, 20);
-    let expected = replay_events(&cfg, &samples);
+    let samples = common::spiral("tg1", 3 * 3600, 20);
+    let expected = common::monitor_events(&cfg, &samples);
     assert!(
         expected.iter().any(|e| e["level"] == "alarm"),
         "the spiral must raise an alarm"

@@ -15,6 +15,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::monitor::Monitor;
+use spiralwatch::sample::{Sample, Vector1X};
 
 /// The `spiralwatch` binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_spiralwatch");
@@ -253,4 +256,49 @@ pub async fn wait_liveliness(session: &zenoh::Session, key: &str, limit: Duratio
             return false;
         }
     }
+}
+
+/// The trace epoch of the shared samples: 2025-12-13 00:00 UTC, ns.
+pub const T0: i64 = 1_765_584_000_000_000_000;
+
+/// An increasing spiral on B8X/B8Y of `machine` at 3000 rpm, one sample per probe every
+/// `dt_s` for `duration_s` from [`T0`]: X = X0 + B exp(s t), growth 1/h, period 2 h,
+/// against rotation; it crosses alert (165 um) a little before 3 h.
+pub fn spiral(machine: &str, duration_s: i64, dt_s: i64) -> Vec<Sample> {
+    let alpha = 1.0 / 3600.0;
+    let w = -2.0 * std::f64::consts::PI / 7200.0;
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t <= duration_s {
+        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
+            let ts = t as f64;
+            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
+            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
+            let x = x0 + b * (num_complex::Complex64::new(alpha, w) * ts).exp();
+            out.push(Sample::Vector(Vector1X {
+                stamp_ns: T0 + t * 1_000_000_000,
+                machine: machine.into(),
+                probe: probe.into(),
+                speed_rpm: 3000.0,
+                amplitude_um_pp: x.norm(),
+                phase_lag_deg: (-x.arg()).to_degrees(),
+            }));
+        }
+        t += dt_s;
+    }
+    out
+}
+
+/// The events of the Monitor of `config` over `samples`, through JSON text.
+pub fn monitor_events(config: &Path, samples: &[Sample]) -> Vec<Value> {
+    let cfg = DaemonConfig::load(config, &Overrides::default()).unwrap();
+    let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
+    let mut mon = Monitor::new(cfg.monitor.clone(), preds);
+    let mut ev = Vec::new();
+    for s in samples {
+        mon.ingest(s, &mut ev);
+    }
+    ev.iter()
+        .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
+        .collect()
 }
