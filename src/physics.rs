@@ -157,6 +157,38 @@ impl CandidatePrediction {
     }
 }
 
+/// The model's pattern of one candidate's thermal bow at the machine's probes: the
+/// 1X phasor each configured probe reads per unit forward bow of the candidate's
+/// thermal mode (lead convention), normalised to unit length with its largest entry
+/// real and positive. A fitted spiral of this hot spot has radius vectors B
+/// proportional to it, up to one complex factor common to all probes (`solve::shape`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidatePattern {
+    /// Hot-spot name from the rotor model.
+    pub hot_spot: String,
+    /// `(probe id, phasor)` per configured probe, in configuration order; phasors
+    /// dimensionless (unit-length vector).
+    pub probes: Vec<(String, Complex64)>,
+}
+
+/// How well one candidate explains the measured spiral: its eigenvalue distance, its
+/// shape correlation and the match score combining the two (`solve::shape`), as the
+/// Monitor ranks the candidates (JSON `ranking`, best first; keys in alphabetical
+/// order like the rest of the event).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateMatch {
+    /// Distance d of the measured exponent from the candidate's, in combined standard
+    /// deviations (measurement and a 10 % model uncertainty).
+    pub eigenvalue_distance: f64,
+    /// Hot-spot name.
+    pub hot_spot: String,
+    /// Match score `c^2 exp(-(d/3)^2/2)` in [0, 1] (c counted as 1 without a shape).
+    pub match_score: f64,
+    /// Normalised complex correlation c in [0, 1] of the model's pattern with the
+    /// fitted per-probe spiral radii B (None: no pattern, or fewer than two probes).
+    pub shape_correlation: Option<f64>,
+}
+
 /// p and q identified from a measured spiral for one candidate (PHYSICS.md §6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Identified {
@@ -239,6 +271,20 @@ pub trait Predictor: Send {
         oil_inlet_c: Option<f64>,
         measured_s: Complex64,
     ) -> Result<Identified, PredictError>;
+
+    /// The pattern of every candidate's bow at the machine's probes at `speed_rpm` and
+    /// `oil_inlet_c`, for attribution by shape (the candidates of
+    /// [`predict`](Self::predict), cached per operating point like the eigenvalues). A predictor
+    /// that knows no probe positions gives none (an empty list): the ranking then rests
+    /// on the eigenvalue alone.
+    fn patterns(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Vec<CandidatePattern>, PredictError> {
+        let _ = (speed_rpm, oil_inlet_c);
+        Ok(Vec::new())
+    }
 
     /// The oil temperature and speed at which the spiral of `identified` would decay,
     /// from the operating point it was identified at. A predictor without a model to

@@ -167,8 +167,18 @@ fn advice_says_already_stable_or_none_within_the_tables() {
 /// tg9 with more journal hot spots `(name, bearing tag, node)`, the heated length of
 /// B8's; p and q are set per test.
 pub fn tg9_with_spots(spots: &[(String, String, usize)]) -> RotorModel {
+    let with: Vec<_> = spots
+        .iter()
+        .map(|(n, t, k)| (n.clone(), t.clone(), *k, 1.0e-4, 0.003))
+        .collect();
+    tg9_with_spots_pq(&with)
+}
+
+/// tg9 with more journal hot spots `(name, bearing tag, node, p, q)` (p [-], q 1/s,
+/// independent of the oil temperature), the heated length of B8's.
+pub fn tg9_with_spots_pq(spots: &[(String, String, usize, f64, f64)]) -> RotorModel {
     let mut text = std::fs::read_to_string(root().join("config/models/tg9.toml")).unwrap();
-    for (name, tag, node) in spots {
+    for (name, tag, node, p, q) in spots {
         text += &format!(
             r#"
 [[hot_spots]]
@@ -176,8 +186,8 @@ name = "{name}"
 node = {node}
 law = "displacement"
 oil_bearing = "{tag}"
-p = 1.0e-4
-q = 0.003
+p = {p:e}
+q = {q:e}
 [hot_spots.shape]
 kind = "thermal"
 delta_t_k = 10.0
@@ -278,6 +288,172 @@ fn the_bow_pattern_tells_apart_two_hot_spots_with_equal_eigenvalues() {
         assert!(c_mine > c_other + 0.05, "{c_mine} vs {c_other}");
         // Equal eigenvalue distance: the score follows the shape.
         assert!(match_score(Some(c_mine), 1.0) > match_score(Some(c_other), 1.0));
+    }
+}
+
+/// What the Monitor made of a simulated trace: its status at the end, and the best
+/// candidate of every spiral event that names one.
+struct Attribution {
+    status: spiralwatch::monitor::MachineStatus,
+    named: Vec<String>,
+}
+
+/// Simulates `hours` of the two-candidate train at 3000 rpm and 45 degC with only
+/// `truth` active (its bow offset by 8 um, 0.5 um pp noise), on the 18 probes of the
+/// tg9 machine, and runs the Monitor over it with `model`'s predictor for both
+/// candidates; `shape`: the predictor knows the probes (bow patterns), else it ranks
+/// by eigenvalue alone.
+fn attribute(model: &Arc<RotorModel>, truth: &str, hours: f64, shape: bool) -> Attribution {
+    use spiralwatch::config::machine::probe_location;
+    use spiralwatch::monitor::Monitor;
+    use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
+    use spiralwatch::monitor::predict::Predictor;
+    use spiralwatch::solve::ModelPredictor;
+
+    let path = root().join("config/machines/tg9.toml");
+    let mut cfg =
+        MachineConfig::from_toml_str(&std::fs::read_to_string(&path).unwrap(), "tg9").unwrap();
+    cfg.hot_spots = vec!["B4-journal".into(), "B2-journal".into()];
+    let scenario: spiralwatch::sim::Scenario = toml::from_str(&format!(
+        r#"
+name = "two candidates, {truth} active"
+start = "2026-03-01T06:00:00Z"
+sample_interval_s = 10.0
+seed = 7
+hot_spots = ["{truth}"]
+[[unbalance]]
+node = 200
+magnitude_kg_m = 0.02
+angle_deg = 30.0
+[[initial_bow]]
+hot_spot = "{truth}"
+offset_um = 8.0
+angle_deg = 0.0
+[[profile]]
+duration_s = {:.1}
+speed_rpm = 3000.0
+oil_c = 45.0
+[noise]
+sigma_um_pp = 0.5
+oil_sigma_c = 0.05
+"#,
+        hours * 3600.0
+    ))
+    .unwrap();
+    let mut samples = Vec::new();
+    spiralwatch::sim::simulate(&cfg, model.clone(), &scenario, |s| {
+        samples.push(s);
+        Ok::<(), std::io::Error>(())
+    })
+    .unwrap();
+    let mut pred = ModelPredictor::new(model.clone(), &cfg.hot_spots).unwrap();
+    if shape {
+        let probes = cfg
+            .probes
+            .iter()
+            .map(|p| {
+                (
+                    p.id.clone(),
+                    probe_location(p, cfg.rotation, model).unwrap(),
+                )
+            })
+            .collect();
+        pred = pred.with_probes(probes);
+    }
+    let mut preds: std::collections::HashMap<String, Box<dyn Predictor>> = Default::default();
+    preds.insert(cfg.machine.clone(), Box::new(pred));
+    let machine = cfg.machine.clone();
+    let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
+    let mut events = Vec::new();
+    for s in &samples {
+        mon.ingest(s, &mut events);
+    }
+    Attribution {
+        status: mon.status(&machine).unwrap(),
+        named: events
+            .iter()
+            .filter_map(|e| e.spiral().and_then(|d| d.best_candidate.clone()))
+            .collect(),
+    }
+}
+
+/// Attribution by shape on simulated traces (issue 12, Deliver 3): two candidate hot
+/// spots at different bearings (B4 on LP1, B2 on HP) whose p and q make their
+/// predicted eigenvalues equal, so the eigenvalue distance cannot tell them apart;
+/// the simulator makes a trace of each with only that hot spot active (its probe
+/// radii follow the model's bow response), and the Monitor's ranking by match score
+/// names the right one for each, while by eigenvalue alone both score the same.
+#[test]
+fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
+    let (m, [s4, s2], op) = two_candidate_train();
+    let node = |t: &str| m.bearings.iter().find(|b| b.tag == t).unwrap().node;
+    let model = Arc::new(tg9_with_spots_pq(&[
+        (
+            "B4-journal".into(),
+            "B4".into(),
+            node("B4"),
+            s4.param,
+            s4.q_per_s,
+        ),
+        (
+            "B2-journal".into(),
+            "B2".into(),
+            node("B2"),
+            s2.param,
+            s2.q_per_s,
+        ),
+    ]));
+    let mut solver = FastSolver::new(model.clone());
+    let spec =
+        |name: &str| ThermalSpec::from_model(&model, model.hot_spot_index(name).unwrap(), op.oil_c);
+    let e4 = solver.eigenvalues(&op, &[spec("B4-journal")]).unwrap()[0].phasor_exponent();
+    let e2 = solver.eigenvalues(&op, &[spec("B2-journal")]).unwrap()[0].phasor_exponent();
+    println!(
+        "B4 {e4}, B2 {e2} 1/s: e-folding {:.0} min, period {:.0} min",
+        1.0 / e4.re / 60.0,
+        std::f64::consts::TAU / e4.im.abs() / 60.0
+    );
+    assert!((e4 - e2).norm() < 1e-4 * e4.norm(), "{e4} vs {e2}");
+    let hours = 2.5;
+    for (truth, other) in [("B4-journal", "B2-journal"), ("B2-journal", "B4-journal")] {
+        let a = attribute(&model, truth, hours, true);
+        let st = &a.status;
+        let r = |h: &str| st.ranking.iter().find(|r| r.hot_spot == h).unwrap().clone();
+        let (mine, theirs) = (r(truth), r(other));
+        println!("{truth} active: {:?}", st.ranking);
+        assert_eq!(
+            st.best_candidate.as_deref(),
+            Some(truth),
+            "{:?}",
+            st.ranking
+        );
+        assert_eq!(st.ranking[0].hot_spot, truth);
+        // The eigenvalue cannot decide: both are as far from the measured exponent
+        // (well within the fit's uncertainty of each other).
+        assert!(
+            (mine.eigenvalue_distance - theirs.eigenvalue_distance).abs() < 0.1,
+            "{mine:?} {theirs:?}"
+        );
+        // The shape does.
+        let (c_mine, c_theirs) = (
+            mine.shape_correlation.unwrap(),
+            theirs.shape_correlation.unwrap(),
+        );
+        assert!(c_mine > 0.95, "own pattern {c_mine}");
+        assert!(c_mine > c_theirs + 0.05, "{c_mine} vs {c_theirs}");
+        assert!(mine.match_score > theirs.match_score);
+        // Every event that names a candidate names the right one.
+        assert!(!a.named.is_empty(), "no event named a candidate");
+        assert!(a.named.iter().all(|n| n == truth), "{:?}", a.named);
+        // By eigenvalue alone (no probe positions) the two score the same, so the
+        // ranking cannot tell which bearing it is.
+        let blind = attribute(&model, truth, hours, false);
+        let b = &blind.status.ranking;
+        assert!(b.iter().all(|r| r.shape_correlation.is_none()), "{b:?}");
+        assert!(
+            (b[0].match_score - b[1].match_score).abs() < 0.01,
+            "eigenvalue alone separates them: {b:?}"
+        );
     }
 }
 

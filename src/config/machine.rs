@@ -15,9 +15,10 @@ use std::sync::Arc;
 
 use super::ConfigFileError;
 use crate::model::RotorModel;
-use crate::monitor::config::MachineConfig;
+use crate::monitor::config::{MachineConfig, ProbeConfig, Rotation};
 use crate::monitor::predict::Predictor;
 use crate::solve::ModelPredictor;
+use crate::solve::slow::ProbeLocation;
 
 /// The configuration files compiled into the binary, by path relative to `config/`.
 const EMBEDDED_FILES: &[(&str, &str)] = &[
@@ -164,14 +165,19 @@ impl Machine {
             })?;
         machine_fits_model(&config, &model, &path)?;
         let model = Arc::new(model);
-        let predictor =
-            ModelPredictor::new(Arc::clone(&model), &config.hot_spots).map_err(|source| {
-                ConfigFileError::Predictor {
-                    machine: config.machine.clone(),
-                    model: origin,
-                    source,
-                }
-            })?;
+        // Every probe resolves: machine_fits_model checked its bearing or node.
+        let probes = config
+            .probes
+            .iter()
+            .filter_map(|p| probe_location(p, config.rotation, &model).map(|l| (p.id.clone(), l)))
+            .collect();
+        let predictor = ModelPredictor::new(Arc::clone(&model), &config.hot_spots)
+            .map_err(|source| ConfigFileError::Predictor {
+                machine: config.machine.clone(),
+                model: origin,
+                source,
+            })?
+            .with_probes(probes);
         Ok(Machine {
             config,
             model: Some(model),
@@ -179,6 +185,32 @@ impl Machine {
             predictor: Some(predictor),
         })
     }
+}
+
+/// Where probe `p` reads the shaft of `model`: the node of its bearing tag (or the
+/// node it gives), and its angle, mirrored for a machine turning from +v toward +h
+/// (`rotation`), as the simulator (`sim`) reads it and the predictor's bow patterns
+/// ([`ModelPredictor::with_probes`]) expect. None when the bearing is not
+/// in the model or the node is off the shaft.
+pub fn probe_location(
+    p: &ProbeConfig,
+    rotation: Rotation,
+    model: &RotorModel,
+) -> Option<ProbeLocation> {
+    let mirror = if rotation == Rotation::VToH {
+        -1.0
+    } else {
+        1.0
+    };
+    let node = match (&p.bearing, p.node) {
+        (Some(tag), _) => model.bearings.iter().find(|b| &b.tag == tag)?.node,
+        (None, Some(n)) if n < model.node_count() => n,
+        _ => return None,
+    };
+    Some(ProbeLocation {
+        node,
+        angle_deg: mirror * p.angle_deg,
+    })
 }
 
 /// One predictor per machine of a daemon config that names a model, by machine id.

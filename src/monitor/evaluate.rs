@@ -16,9 +16,10 @@ use super::fit::{self, FitOptions, Obs, SpiralFit};
 use super::history::Bin;
 use super::levels::LevelInputs;
 use super::machine::{MachineState, Segment};
-use super::predict::Predictor;
+use super::predict::{CandidateMatch, CandidatePattern, Predictor};
 use super::{diagnosis, message, quality, secs, to_ns};
 use crate::sample::{StampNs, rad_s_to_rpm};
+use crate::solve::shape;
 
 /// The fitted spiral of one probe (for polar overlays):
 /// `X(t) = x0 + b exp(s (t - t0))`, t in seconds, phasors in the lead convention
@@ -122,6 +123,7 @@ fn update_predictions(
     // No operating point while stopped: no thermal eigenvalue either.
     if m.operating.segment.is_none() && !m.model.predictions.is_empty() {
         m.model.predictions.clear();
+        m.model.patterns.clear();
         m.model.predicted_at = None;
     }
     let (Some(pred), Some(speed)) = (pred, m.speed_rpm()) else {
@@ -145,15 +147,21 @@ fn update_predictions(
     }
     m.model.predicted_at = Some((speed, oil));
     m.model.identified_s = None;
-    match pred.predict(speed, oil) {
-        Ok(mut list) => {
+    let both = pred
+        .predict(speed, oil)
+        .and_then(|list| Ok((list, pred.patterns(speed, oil)?)));
+    match both {
+        Ok((mut list, mut patterns)) => {
             if !m.config.hot_spots.is_empty() {
                 list.retain(|c| m.config.hot_spots.contains(&c.hot_spot));
+                patterns.retain(|c| m.config.hot_spots.contains(&c.hot_spot));
             }
             m.model.predictions = list;
+            m.model.patterns = patterns;
         }
         Err(e) => {
             m.model.predictions.clear();
+            m.model.patterns.clear();
             let msg = message::model_error(&m.config.machine, speed, &e);
             events.extend(quality::event(
                 m,
@@ -331,9 +339,49 @@ fn assess(
     }
 }
 
-/// Best candidate and identified p, q. The distance of candidate c is
-/// `|s_measured - s_c| / sqrt(sigma_s^2 + (0.1 |s_c|)^2)`: the measured uncertainty
-/// and a 10% model uncertainty, combined; the nearest candidate is the best.
+/// The fitted per-probe spiral radii B of a finding, by probe id (um pp). For a fit
+/// too short to separate B from the fixed point (a drift) the velocities `v = s B`
+/// stand in: they share the one exponent s, so their pattern across the probes is
+/// B's up to a common factor, which the shape correlation ignores.
+fn fitted_radii(f: &Finding) -> Vec<(&str, Complex64)> {
+    let all_b = f.fits.iter().all(|p| p.b_um_pp.is_some());
+    f.fits
+        .iter()
+        .map(|p| {
+            let [re, im] = if all_b {
+                p.b_um_pp.unwrap_or(p.velocity_um_pp_per_s)
+            } else {
+                p.velocity_um_pp_per_s
+            };
+            (p.probe.as_str(), Complex64::new(re, im))
+        })
+        .collect()
+}
+
+/// The shape correlation of a candidate's pattern with the fitted radii, over the
+/// probes both have (None: no pattern, or fewer than two common probes).
+fn shape_correlation(
+    pattern: Option<&CandidatePattern>,
+    radii: &[(&str, Complex64)],
+) -> Option<f64> {
+    let pattern = pattern?;
+    let (b, fitted): (Vec<Complex64>, Vec<Option<Complex64>>) = radii
+        .iter()
+        .filter_map(|(id, r)| {
+            let b = pattern.probes.iter().find(|(p, _)| p == id)?.1;
+            Some((b, Some(*r)))
+        })
+        .unzip();
+    shape::correlation(&b, &fitted)
+}
+
+/// Ranking of the candidates and identified p, q of the best. The eigenvalue distance
+/// of candidate c is `d = |s_measured - s_c| / sqrt(sigma_s^2 + (0.1 |s_c|)^2)`: the
+/// measured uncertainty and a 10% model uncertainty, combined. The shape correlation
+/// c compares the model's bow pattern of the candidate at the probes with the fitted
+/// spiral radii B (magnitude ratios and relative phases, `solve::shape`). The match
+/// score `c^2 exp(-(d/3)^2/2)` ranks them (ties: nearer eigenvalue, then name); the
+/// highest is the best candidate. Without patterns c counts as 1: eigenvalue only.
 fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     let Some(f) = m.fit.finding.as_ref() else {
         return;
@@ -344,20 +392,37 @@ fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     let s = Complex64::new(f.s_per_s[0], f.s_per_s[1]);
     let sig = f.sigma_s_per_s;
     let rotation = f.rotation;
-    let mut dist: Vec<(String, f64)> = m
+    let radii = fitted_radii(f);
+    let mut ranking: Vec<CandidateMatch> = m
         .model
         .predictions
         .iter()
         .map(|c| {
             let sc = c.phasor_exponent();
             let d = (s - sc).norm() / (sig * sig + (0.1 * sc.norm()).powi(2)).sqrt();
-            (c.hot_spot.clone(), d)
+            let pattern = m.model.patterns.iter().find(|p| p.hot_spot == c.hot_spot);
+            let corr = shape_correlation(pattern, &radii);
+            CandidateMatch {
+                hot_spot: c.hot_spot.clone(),
+                match_score: shape::match_score(corr, d),
+                shape_correlation: corr,
+                eigenvalue_distance: d,
+            }
         })
         .collect();
-    dist.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-    let best = dist[0].0.clone();
+    ranking.sort_by(|a, b| {
+        b.match_score
+            .total_cmp(&a.match_score)
+            .then(a.eigenvalue_distance.total_cmp(&b.eigenvalue_distance))
+            .then(a.hot_spot.cmp(&b.hot_spot))
+    });
+    let best = ranking[0].hot_spot.clone();
     let cmp = &mut m.model;
-    cmp.candidate_distance = dist;
+    cmp.candidate_distance = ranking
+        .iter()
+        .map(|r| (r.hot_spot.clone(), r.eigenvalue_distance))
+        .collect();
+    cmp.ranking = ranking;
     let changed_best = cmp.best_candidate.as_deref() != Some(best.as_str());
     cmp.best_candidate = Some(best.clone());
     let Some(pred) = pred else {
@@ -556,6 +621,7 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         segment_start_ns: m.operating.segment.as_ref().map(|s| s.start_ns),
         best_candidate: m.model.best_candidate.clone(),
         candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
+        ranking: m.model.ranking.clone(),
         identified: m.model.identified.clone(),
         significant: f.map(|f| f.significant()),
         growth_z: f.map(|f| f.growth_z),

@@ -7,7 +7,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 pub use super::diagnosis::Change;
 pub use super::reason::EventReason;
-pub use crate::physics::{Advice, Direction, Identified, Level};
+pub use crate::physics::{Advice, CandidateMatch, Direction, Identified, Level};
 use crate::sample::StampNs;
 
 /// What an event is about.
@@ -137,6 +137,10 @@ pub struct SpiralDetails {
     /// Distance of every candidate from the measured spiral, in combined standard
     /// deviations (JSON `candidate_distance`, written with `best_candidate`).
     pub candidate_distance: BTreeMap<String, f64>,
+    /// Every candidate's match with the measured spiral, best first: match score,
+    /// shape correlation and eigenvalue distance (JSON `ranking`, written with
+    /// `best_candidate`).
+    pub ranking: Vec<CandidateMatch>,
     /// p and q identified for the best candidate (JSON `identified`; its margin is
     /// repeated as `stability_margin`).
     pub identified: Option<Identified>,
@@ -173,6 +177,8 @@ struct FlatRef<'a> {
     growth_z: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     identified: Option<SortedIdentified<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ranking: Option<&'a [CandidateMatch]>,
     reason: EventReason,
     #[serde(skip_serializing_if = "Option::is_none")]
     segment_start_ns: Option<StampNs>,
@@ -205,6 +211,7 @@ struct Flat {
     #[serde(default, deserialize_with = "present_num")]
     growth_z: Option<f64>,
     identified: Option<LooseIdentified>,
+    ranking: Option<Vec<LooseMatch>>,
     reason: EventReason,
     segment_start_ns: Option<StampNs>,
     significant: Option<bool>,
@@ -221,6 +228,17 @@ fn num<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
 
 fn present_num<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
     num(d).map(Some)
+}
+
+/// [`CandidateMatch`] as read back (a NaN distance was written as `null`).
+#[derive(Deserialize)]
+struct LooseMatch {
+    #[serde(deserialize_with = "num")]
+    eigenvalue_distance: f64,
+    hot_spot: String,
+    #[serde(deserialize_with = "num")]
+    match_score: f64,
+    shape_correlation: Option<f64>,
 }
 
 /// [`Identified`] as read back (p and q may be `null`).
@@ -255,6 +273,9 @@ impl Serialize for EventDetails {
                 q_per_s: i.q_per_s,
                 threshold_p_over_q: i.threshold_p_over_q,
             }),
+            ranking: d
+                .filter(|d| best.is_some() && !d.ranking.is_empty())
+                .map(|d| d.ranking.as_slice()),
             reason: self.reason,
             segment_start_ns: d.and_then(|d| d.segment_start_ns),
             significant: d.and_then(|d| d.significant),
@@ -285,6 +306,17 @@ impl<'de> Deserialize<'de> for EventDetails {
                 threshold_p_over_q: i.threshold_p_over_q,
                 margin: i.margin,
             }),
+            ranking: f
+                .ranking
+                .unwrap_or_default()
+                .into_iter()
+                .map(|r| CandidateMatch {
+                    eigenvalue_distance: r.eigenvalue_distance,
+                    hot_spot: r.hot_spot,
+                    match_score: r.match_score,
+                    shape_correlation: r.shape_correlation,
+                })
+                .collect(),
             significant: f.significant,
             growth_z: f.growth_z,
             advice: f.advice,
@@ -354,6 +386,7 @@ mod tests {
             ]
             .into_iter()
             .collect(),
+            ranking: Vec::new(),
             identified: Some(Identified {
                 hot_spot: "B8-journal".into(),
                 p: 1.9e-3,

@@ -10,7 +10,7 @@ use super::diagnosis::DiagnosisState;
 use super::evaluate::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
-use super::predict::{Advice, CandidatePrediction, Identified};
+use super::predict::{Advice, CandidateMatch, CandidatePattern, CandidatePrediction, Identified};
 use super::quality::RateLimit;
 use crate::sample::StampNs;
 
@@ -129,10 +129,17 @@ pub(super) struct Comparison {
     pub predicted_at: Option<(f64, Option<f64>)>,
     /// The model predicts an increasing spiral here.
     pub unstable: bool,
-    /// Candidate nearest the measured spiral.
+    /// The model's bow pattern of each candidate at the machine's probes, at the
+    /// operating point of `predictions` (empty: no probe positions known).
+    #[serde(default)]
+    pub patterns: Vec<CandidatePattern>,
+    /// Candidate with the highest match score (shape and eigenvalue).
     pub best_candidate: Option<String>,
-    /// Distance of every candidate, nearest first.
+    /// Eigenvalue distance of every candidate, in the order of `ranking`.
     pub candidate_distance: Vec<(String, f64)>,
+    /// Every candidate's match with the measured spiral, best first.
+    #[serde(default)]
+    pub ranking: Vec<CandidateMatch>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
     /// Measured s the identification was made for, `[re, im]` 1/s.

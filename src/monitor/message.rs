@@ -6,7 +6,7 @@
 use super::evaluate::Finding;
 use super::event::{Change, EventReason, Level};
 use super::machine::MachineState;
-use super::predict::{Advice, AdviceOutcome};
+use super::predict::{Advice, AdviceOutcome, CandidateMatch};
 use crate::physics::PredictError;
 
 /// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
@@ -96,17 +96,17 @@ fn describe(f: &Finding) -> String {
 }
 
 /// Where, how close and what would help, as a clause after the finding: the best
-/// candidate and its eigenvalue distance, the stability margin, the time to the danger
+/// candidate and how well it matches, the stability margin, the time to the danger
 /// amplitude and the model's advice (empty when there is nothing to say).
 fn diagnosis_tail(m: &MachineState) -> String {
     let mut parts: Vec<String> = Vec::new();
     if let Some(b) = &m.model.best_candidate {
         let d = m
             .model
-            .candidate_distance
+            .ranking
             .iter()
-            .find(|(k, _)| k == b)
-            .map(|(_, d)| format!(" (eigenvalue {:.1} sigma off)", d))
+            .find(|r| &r.hot_spot == b)
+            .map(|r| match_words(r, m.model.ranking.get(1)))
             .unwrap_or_default();
         parts.push(format!("hot spot {b}{d}"));
     }
@@ -136,6 +136,23 @@ fn diagnosis_tail(m: &MachineState) -> String {
     } else {
         format!("; {}", parts.join("; "))
     }
+}
+
+/// How well the best candidate matches, in a parenthesis: its match score, shape
+/// correlation (when the model gave a pattern) and eigenvalue distance, and the
+/// runner-up's score when there is one.
+fn match_words(best: &CandidateMatch, next: Option<&CandidateMatch>) -> String {
+    let shape = best
+        .shape_correlation
+        .map(|c| format!("shape correlation {c:.2}, "))
+        .unwrap_or_default();
+    let next = next
+        .map(|n| format!("; next {} at {:.2}", n.hot_spot, n.match_score))
+        .unwrap_or_default();
+    format!(
+        " (match score {:.2}: {shape}eigenvalue {:.1} sigma off{next})",
+        best.match_score, best.eigenvalue_distance
+    )
 }
 
 /// The model's advice in words.

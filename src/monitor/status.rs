@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::evaluate::{ProbeFit, predicted_list};
 use super::event::{Level, Measured, Predicted};
-use super::predict::{Advice, Identified};
+use super::predict::{Advice, CandidateMatch, Identified};
 use super::{Monitor, to_ns};
 use crate::sample::StampNs;
 
@@ -87,6 +87,10 @@ pub struct MachineStatus {
     /// deviations (the ranking behind `best_candidate`; empty without a finding).
     #[serde(default)]
     pub candidate_distance: std::collections::BTreeMap<String, f64>,
+    /// Every candidate's match with the measured spiral, best first: match score,
+    /// shape correlation and eigenvalue distance (empty without a finding).
+    #[serde(default)]
+    pub ranking: Vec<CandidateMatch>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
     /// The model's advice for the identified spiral (computed at watch or above).
@@ -124,6 +128,7 @@ impl Monitor {
             model_advisory: m.model.unstable,
             best_candidate: m.model.best_candidate.clone(),
             candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
+            ranking: m.model.ranking.clone(),
             identified: m.model.identified.clone(),
             advice: m.model.advice.clone(),
             alert_um_pp: m.config.alert(),

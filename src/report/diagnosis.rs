@@ -9,7 +9,6 @@ use super::svg::esc;
 use crate::monitor::MachineStatus;
 use crate::monitor::event::{Direction, Measured};
 use crate::monitor::predict::AdviceOutcome;
-use crate::solve::shape::match_score;
 
 /// A duration for people: seconds, minutes or hours.
 pub fn duration(s: f64) -> String {
@@ -106,10 +105,26 @@ pub fn html(st: &MachineStatus) -> String {
             "<li><b>Where</b>: monitored without a rotor model, so no hot spot is named.</li>\n",
         );
     } else if let Some(b) = &st.best_candidate {
+        let how = st
+            .ranking
+            .iter()
+            .find(|r| &r.hot_spot == b)
+            .map(|r| {
+                let shape = r
+                    .shape_correlation
+                    .map(|c| format!("shape correlation {c:.2}, "))
+                    .unwrap_or_default();
+                format!(
+                    " (match score {:.2}: {shape}eigenvalue {:.1} sigma off)",
+                    r.match_score, r.eigenvalue_distance
+                )
+            })
+            .unwrap_or_default();
         let _ = writeln!(
             h,
-            "<li><b>Where</b>: best candidate <b>{}</b>.</li>",
-            esc(b)
+            "<li><b>Where</b>: best candidate <b>{}</b>{}.</li>",
+            esc(b),
+            esc(&how)
         );
     } else {
         h.push_str("<li><b>Where</b>: no candidate attributed yet.</li>\n");
@@ -144,34 +159,53 @@ pub fn html(st: &MachineStatus) -> String {
     h.push_str("</ul>\n");
     // Measured against predicted per candidate.
     if !st.predicted.is_empty() {
-        h.push_str("<table class=\"candidates\"><tr><th></th><th>growth rate, 1/s</th><th>spiral period</th><th>direction</th><th>eigenvalue distance</th><th>match score</th></tr>\n");
+        h.push_str("<table class=\"candidates\"><tr><th></th><th>growth rate, 1/s</th><th>spiral period</th><th>direction</th><th>eigenvalue distance</th><th>shape correlation</th><th>match score</th></tr>\n");
         if let Some(me) = &st.measured {
             let _ = writeln!(
                 h,
-                "<tr><td>measured</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td></td><td></td></tr>",
+                "<tr><td>measured</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td></td><td></td><td></td></tr>",
                 me.growth_rate_per_s,
                 me.spiral_period_s.map_or("-".into(), duration),
                 direction(me.direction)
             );
         }
-        for c in &st.predicted {
+        // Best match first, then the candidates the ranking does not list.
+        let rank = |name: &str| {
+            st.ranking
+                .iter()
+                .position(|r| r.hot_spot == name)
+                .unwrap_or(usize::MAX)
+        };
+        let mut order: Vec<_> = st.predicted.iter().collect();
+        order.sort_by_key(|c| rank(&c.hot_spot));
+        for c in order {
             let best = st.best_candidate.as_deref() == Some(c.hot_spot.as_str());
-            let d = st.candidate_distance.get(&c.hot_spot).copied();
+            let r = st.ranking.iter().find(|r| r.hot_spot == c.hot_spot);
             let _ = writeln!(
                 h,
-                "<tr{}><td>model: {}</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                "<tr{}><td>model: {}</td><td>{:+.2e}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
                 if best { " class=\"best\"" } else { "" },
                 esc(&c.hot_spot),
                 c.alpha_per_s,
                 duration(c.spiral_period_s),
                 direction(Some(c.direction)),
-                d.map_or("-".into(), |d| format!("{d:.1} sigma")),
-                d.map_or("-".into(), |d| format!("{:.2}", match_score(None, d)))
+                r.map_or("-".into(), |r| format!(
+                    "{:.1} sigma",
+                    r.eigenvalue_distance
+                )),
+                r.and_then(|r| r.shape_correlation)
+                    .map_or("-".into(), |c| format!("{c:.2}")),
+                r.map_or("-".into(), |r| format!("{:.2}", r.match_score))
             );
         }
         h.push_str("</table>\n");
-        if !st.candidate_distance.is_empty() {
-            h.push_str("<p class=\"note\">Match score <code>exp(-(d/3)^2/2)</code> from the eigenvalue distance d alone (the Monitor does not yet compare the bow pattern across the probes).</p>\n");
+        if !st.ranking.is_empty() {
+            let shape = st.ranking.iter().any(|r| r.shape_correlation.is_some());
+            h.push_str(if shape {
+                "<p class=\"note\">Match score <code>c^2 exp(-(d/3)^2/2)</code>: c is the correlation of the model's bow pattern across the probes (magnitude ratios and relative phases) with the fitted spiral radii, d the eigenvalue distance.</p>\n"
+            } else {
+                "<p class=\"note\">Match score <code>exp(-(d/3)^2/2)</code> from the eigenvalue distance d alone (no probe positions in the model to compare the bow pattern with).</p>\n"
+            });
         }
     }
     if let Some(id) = &st.identified {

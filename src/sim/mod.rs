@@ -16,10 +16,11 @@ use rand_distr::{Distribution, Normal};
 
 pub use scenario::Scenario;
 
+use crate::config::machine::probe_location;
 use crate::model::RotorModel;
 use crate::monitor::config::{MachineConfig, Rotation};
 use crate::sample::{OilState, Phasor, Sample, Vector1X, rpm_to_rad_s};
-use crate::solve::slow::{ProbeLocation, SlowModel, Unbalance};
+use crate::solve::slow::{SlowModel, Unbalance};
 use crate::solve::{FastSolver, OperatingPoint, ThermalSpec};
 
 /// Below this speed a monitoring system gives no 1X vectors, rpm.
@@ -113,30 +114,17 @@ where
     };
     let mut probes = Vec::new();
     for p in &wanted {
-        let node = match (&p.bearing, p.node) {
-            (Some(tag), _) => model
-                .bearings
-                .iter()
-                .find(|b| &b.tag == tag)
-                .map(|b| b.node)
-                .ok_or_else(|| {
-                    format!(
-                        "probe '{}' sits at bearing '{tag}', which model '{}' lacks",
-                        p.id, model.name
-                    )
-                })?,
-            (None, Some(n)) if n < model.node_count() => n,
-            _ => {
-                return Err(SimError::Scenario(format!(
-                    "probe '{}' names no bearing or node of model '{}'",
-                    p.id, model.name
-                )));
-            }
-        };
-        probes.push(ProbeLocation {
-            node,
-            angle_deg: mirror * p.angle_deg,
-        });
+        let loc = probe_location(p, machine.rotation, &model).ok_or_else(|| match &p.bearing {
+            Some(tag) => format!(
+                "probe '{}' sits at bearing '{tag}', which model '{}' lacks",
+                p.id, model.name
+            ),
+            None => format!(
+                "probe '{}' names no bearing or node of model '{}'",
+                p.id, model.name
+            ),
+        })?;
+        probes.push(loc);
     }
     let names: Vec<String> = if !scenario.hot_spots.is_empty() {
         scenario.hot_spots.clone()

@@ -11,11 +11,14 @@ use num_complex::Complex64 as C64;
 use super::advice::{AdviceRequest, Search, advise};
 use super::campbell::{CRITICAL_SEARCH_SPEEDS, Crossing, critical_search_top, critical_speeds};
 use super::chart::{coupling, threshold};
+use super::shape::bow_pattern;
+use super::slow::ProbeLocation;
 use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, SolveError, ThermalSpec};
 use crate::model::{RotorModel, UnknownHotSpot};
 use crate::physics::{
-    Advice, AdviceOutcome, CandidatePrediction, Identified, PredictError, Predictor,
+    Advice, AdviceOutcome, CandidatePattern, CandidatePrediction, Identified, PredictError,
+    Predictor,
 };
 use crate::sample::rpm_to_rad_s;
 
@@ -54,6 +57,11 @@ pub struct ModelPredictor {
     solver: FastSolver,
     candidates: Vec<usize>,
     cache: BTreeMap<(i64, i64), Vec<CandidatePrediction>>,
+    /// The machine's probes (id, node, angle) the bow patterns are read at; empty: no
+    /// patterns.
+    probes: Vec<(String, ProbeLocation)>,
+    /// Bow patterns per operating point (same keys as `cache`).
+    patterns: BTreeMap<(i64, i64), Vec<CandidatePattern>>,
     /// Per oil-temperature key: the top of the searched speed range (rpm) and the
     /// crossings with 1X found below it. Critical speeds depend on the oil state, not
     /// on the current speed, so one search serves a whole run-up.
@@ -82,8 +90,62 @@ impl ModelPredictor {
             solver: FastSolver::new(model),
             candidates: idx,
             cache: BTreeMap::new(),
+            probes: Vec::new(),
+            patterns: BTreeMap::new(),
             criticals: BTreeMap::new(),
         })
+    }
+
+    /// The same predictor reading the bow patterns ([`Predictor::patterns`]) at the
+    /// machine's probes: `(probe id, node and angle in the model's frame)`, in the
+    /// machine's configuration order. Without probes it gives no patterns.
+    pub fn with_probes(mut self, probes: Vec<(String, ProbeLocation)>) -> Self {
+        self.probes = probes;
+        self.patterns.clear();
+        self
+    }
+
+    /// The probes the bow patterns are read at.
+    pub fn probes(&self) -> &[(String, ProbeLocation)] {
+        &self.probes
+    }
+
+    fn patterns_uncached(
+        &mut self,
+        speed_rpm: f64,
+        oil_c: Option<f64>,
+    ) -> Result<Vec<CandidatePattern>, PredictError> {
+        let predictions = self.predict(speed_rpm, oil_c)?;
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(speed_rpm),
+            oil_c,
+        };
+        let locations: Vec<ProbeLocation> = self.probes.iter().map(|(_, l)| *l).collect();
+        let mut out = Vec::with_capacity(self.candidates.len());
+        for (&c, pr) in self.candidates.clone().iter().zip(&predictions) {
+            let spec = ThermalSpec::from_model(self.solver.model(), c, oil_c);
+            let pattern = bow_pattern(
+                &mut self.solver,
+                &op,
+                &spec,
+                pr.phasor_exponent(),
+                &locations,
+            )
+            .map_err(|e| PredictError::Solver {
+                hot_spot: pr.hot_spot.clone(),
+                source: Box::new(e),
+            })?;
+            out.push(CandidatePattern {
+                hot_spot: pr.hot_spot.clone(),
+                probes: self
+                    .probes
+                    .iter()
+                    .map(|(id, _)| id.clone())
+                    .zip(pattern)
+                    .collect(),
+            });
+        }
+        Ok(out)
     }
 
     /// The model.
@@ -260,6 +322,29 @@ impl Predictor for ModelPredictor {
             self.cache.clear();
         }
         self.cache.insert(k, v.clone());
+        Ok(v)
+    }
+
+    fn patterns(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Vec<CandidatePattern>, PredictError> {
+        if self.probes.is_empty() {
+            return Ok(Vec::new());
+        }
+        if !(speed_rpm.is_finite() && speed_rpm > 0.0) {
+            return Err(PredictError::NotTurning { speed_rpm });
+        }
+        let k = key(speed_rpm, oil_inlet_c);
+        if let Some(v) = self.patterns.get(&k) {
+            return Ok(v.clone());
+        }
+        let v = self.patterns_uncached(speed_rpm, oil_inlet_c)?;
+        if self.patterns.len() >= CACHE_LIMIT {
+            self.patterns.clear();
+        }
+        self.patterns.insert(k, v.clone());
         Ok(v)
     }
 
