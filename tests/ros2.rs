@@ -466,6 +466,38 @@ fn cyclone_python() -> Option<PathBuf> {
 
 /// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
 /// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x, and receives the
+
+/// The typed diagnosis fields of a SpiralWarning as the Cyclone peer decoded them
+/// (`w`) agree with the JSON event it carries (`e`): reason, best candidate, the
+/// ranking, the identification, the advice and the changes (absent JSON values are
+/// NaN / "" / a false has_ flag in the message; the peer turns NaN into null).
+fn typed_diagnosis_agrees(w: &Value, e: &Value) {
+    let or = |v: &Value, d: Value| if v.is_null() { d } else { v.clone() };
+    assert_eq!(w["reason"], e["reason"]);
+    assert_eq!(
+        w["best_candidate"],
+        or(&e["best_candidate"], Value::from(""))
+    );
+    assert_eq!(
+        w["ranking"],
+        or(&e["ranking"], Value::Array(Vec::new())),
+        "{e}"
+    );
+    assert_eq!(
+        w["has_identified"].as_bool(),
+        Some(!e["identified"].is_null())
+    );
+    if !e["identified"].is_null() {
+        assert_eq!(w["identified"], e["identified"]);
+        assert_eq!(w["identified"]["margin"], e["stability_margin"]);
+    }
+    assert_eq!(w["has_advice"].as_bool(), Some(!e["advice"].is_null()));
+    if !e["advice"].is_null() {
+        assert_eq!(w["advice"], e["advice"]);
+    }
+    assert_eq!(w["changes"], or(&e["changes"], Value::Array(Vec::new())));
+}
+
 /// SpiralWarnings (the events of `replay` of the same samples) and a DiagnosticArray
 /// at the machine's level.
 #[test]
@@ -554,6 +586,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
             assert_eq!(w["kind"], e["kind"]);
             assert_eq!(w["stamp_ns"], e["stamp_ns"]);
             assert_eq!(w["has_measured"].as_bool(), Some(!e["measured"].is_null()));
+            typed_diagnosis_agrees(w, e);
             e.clone()
         })
         .collect();

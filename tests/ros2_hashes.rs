@@ -142,6 +142,8 @@ fn the_transport_uses_the_same_hashes() {
         msgs::OIL_STATE,
         msgs::SPIRAL_WARNING,
         msgs::SPIRAL_PREDICTION,
+        msgs::SPIRAL_CANDIDATE,
+        msgs::SPIRAL_ADVICE,
     ];
     let hashes: std::collections::BTreeSet<String> =
         ours.iter().map(|t| msgs::type_hash(t)).collect();
@@ -150,6 +152,80 @@ fn the_transport_uses_the_same_hashes() {
         dds_type_name(msgs::SPIRAL_WARNING),
         "spiral_msgs::msg::dds_::SpiralWarning_"
     );
+}
+
+/// RIHS01 hashes of the shipped `spiral_msgs`, computed independently of the Rust
+/// code by `tests/ros2_peer/type_hash.py` (written from REP 2011 and rosidl's
+/// generator; it first reproduces the Jazzy hashes of std_msgs/String,
+/// builtin_interfaces/Time, std_msgs/Header and diagnostic_msgs/DiagnosticArray):
+/// `python3 tests/ros2_peer/type_hash.py config/ros2/spiral_msgs/msg`. A change of a
+/// `.msg` file changes these on purpose: recompute them with that command.
+const SPIRAL_MSGS_HASHES: [(&str, &str); 6] = [
+    (
+        "spiral_msgs/msg/OilState",
+        "RIHS01_7ca30b97d9b6688c4870fa3da621d4b96c7f59d29f383526b58b22a4c0449312",
+    ),
+    (
+        "spiral_msgs/msg/SpiralAdvice",
+        "RIHS01_7c781e167cd081ba326b115c51978343319b912b87879ccee417bcb04d8008fe",
+    ),
+    (
+        "spiral_msgs/msg/SpiralCandidate",
+        "RIHS01_f573e2e4cd58f53422eb80c6b49725a9f2ba0e3450639d7f1f8dfbaa08dd750a",
+    ),
+    (
+        "spiral_msgs/msg/SpiralPrediction",
+        "RIHS01_76929b4539517e324325bf0dbf68e90d6d2782dcd5692eda37002477847f831a",
+    ),
+    (
+        "spiral_msgs/msg/SpiralWarning",
+        "RIHS01_8237733ac61d1edc8823d7dade1f289f14576494ce095db4c26bb1b7cb51f2bb",
+    ),
+    (
+        "spiral_msgs/msg/Vector1X",
+        "RIHS01_25137bd343d3abca7f166e3332d79233c2b00f3164f68b39ecf3b314a917a58f",
+    ),
+];
+
+#[test]
+fn spiral_msgs_hashes_match_an_independent_computation() {
+    for (name, want) in SPIRAL_MSGS_HASHES {
+        assert_eq!(msgs::type_hash(name), want, "{name}");
+    }
+    // And the Python computation itself, where a python3 is at hand: it must still
+    // print exactly these (so the constants above cannot drift from the .msg files).
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = match std::process::Command::new("python3")
+        .arg(root.join("tests/ros2_peer/type_hash.py"))
+        .arg(root.join("config/ros2/spiral_msgs/msg"))
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!(
+                "spiral_msgs_hashes_match_an_independent_computation: python3 part SKIPPED: {e}"
+            );
+            return;
+        }
+    };
+    assert!(
+        out.status.success(),
+        "type_hash.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed: Vec<(String, String)> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let (n, h) = l.split_once(' ').unwrap();
+            (n.to_string(), h.to_string())
+        })
+        .collect();
+    let want: Vec<(String, String)> = SPIRAL_MSGS_HASHES
+        .iter()
+        .map(|(n, h)| (n.to_string(), h.to_string()))
+        .collect();
+    assert_eq!(printed, want);
 }
 
 #[test]
@@ -166,6 +242,8 @@ fn the_spiral_msgs_package_lists_every_message() {
         files,
         [
             "OilState.msg",
+            "SpiralAdvice.msg",
+            "SpiralCandidate.msg",
             "SpiralPrediction.msg",
             "SpiralWarning.msg",
             "Vector1X.msg"

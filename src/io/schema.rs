@@ -24,6 +24,12 @@ pub const SPIRAL_WARNING_MSG: &str =
 /// See [`VECTOR1X_MSG`].
 pub const SPIRAL_PREDICTION_MSG: &str =
     include_str!("../../config/ros2/spiral_msgs/msg/SpiralPrediction.msg");
+/// See [`VECTOR1X_MSG`].
+pub const SPIRAL_CANDIDATE_MSG: &str =
+    include_str!("../../config/ros2/spiral_msgs/msg/SpiralCandidate.msg");
+/// See [`VECTOR1X_MSG`].
+pub const SPIRAL_ADVICE_MSG: &str =
+    include_str!("../../config/ros2/spiral_msgs/msg/SpiralAdvice.msg");
 
 const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
 const SEPARATOR: &str =
@@ -58,7 +64,7 @@ pub fn ros2msg_schema(kind: MessageKind) -> String {
 /// Full `ros2msg` schema text of `spiral_msgs/msg/SpiralWarning`.
 pub fn warning_schema() -> String {
     format!(
-        "{SPIRAL_WARNING_MSG}{SEPARATOR}MSG: builtin_interfaces/Time\n{TIME_MSG}{SEPARATOR}MSG: spiral_msgs/SpiralPrediction\n{SPIRAL_PREDICTION_MSG}"
+        "{SPIRAL_WARNING_MSG}{SEPARATOR}MSG: builtin_interfaces/Time\n{TIME_MSG}{SEPARATOR}MSG: spiral_msgs/SpiralPrediction\n{SPIRAL_PREDICTION_MSG}{SEPARATOR}MSG: spiral_msgs/SpiralCandidate\n{SPIRAL_CANDIDATE_MSG}{SEPARATOR}MSG: spiral_msgs/SpiralAdvice\n{SPIRAL_ADVICE_MSG}"
     )
 }
 

@@ -1,7 +1,8 @@
 """An independent ROS 2-style DDS peer for tests/ros2.rs: Eclipse Cyclone DDS (PyPI
 `cyclonedds`), with the ROS 2 DDS type and topic names of spiral_msgs and
 diagnostic_msgs. It publishes Vector1X samples on rt/spiral/vector1x (XCDR1, as every
-ROS 2 publisher writes), receives SpiralWarning on rt/spiral/warnings and
+ROS 2 publisher writes), receives SpiralWarning on rt/spiral/warnings (with its typed
+diagnosis: SpiralCandidate[] ranking, identification, SpiralAdvice, changes) and
 DiagnosticArray on rt/diagnostics, and writes what it received as JSON lines.
 
 Usage: cyclone_peer.py DOMAIN SAMPLES.jsonl OUT.jsonl WANT_WARNINGS WANT_DIAG_LEVEL TIMEOUT_S [MODE]
@@ -22,6 +23,7 @@ Runs inside the test's private network namespace: only loopback exists there.
 """
 
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -68,6 +70,26 @@ class SpiralPrediction(IdlStruct, typename="spiral_msgs::msg::dds_::SpiralPredic
 
 
 @dataclass
+class SpiralCandidate(IdlStruct, typename="spiral_msgs::msg::dds_::SpiralCandidate_"):
+    hot_spot: str
+    match_score: float64
+    shape_correlation: float64
+    eigenvalue_distance: float64
+
+
+@dataclass
+class SpiralAdvice(IdlStruct, typename="spiral_msgs::msg::dds_::SpiralAdvice_"):
+    hot_spot: str
+    oil_bearing: str
+    oil_inlet_temperature_c: float64
+    oil: str
+    speed_rpm: float64
+    speed: str
+    from_oil_inlet_temperature_c: float64
+    from_speed_rpm: float64
+
+
+@dataclass
 class SpiralWarning(IdlStruct, typename="spiral_msgs::msg::dds_::SpiralWarning_"):
     stamp: Time
     machine: str
@@ -85,6 +107,18 @@ class SpiralWarning(IdlStruct, typename="spiral_msgs::msg::dds_::SpiralWarning_"
     samples: uint32
     predicted: sequence[SpiralPrediction]
     time_to_danger_s: float64
+    reason: str
+    best_candidate: str
+    ranking: sequence[SpiralCandidate]
+    has_identified: bool
+    identified_hot_spot: str
+    identified_p: float64
+    identified_q_per_s: float64
+    threshold_p_over_q: float64
+    stability_margin: float64
+    has_advice: bool
+    advice: SpiralAdvice
+    changes: sequence[str]
     message: str
     event_json: str
 
@@ -114,6 +148,11 @@ class DiagnosticStatus(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnost
 class DiagnosticArray(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticArray_"):
     header: Header
     status: sequence[DiagnosticStatus]
+
+
+def num(x):
+    """A float64 field as JSON: NaN (the message's "none") as null, like the event."""
+    return None if math.isnan(x) else x
 
 
 def main():
@@ -184,6 +223,27 @@ def main():
                     "machine": w.machine, "level": w.level, "previous_level": w.previous_level,
                     "kind": w.kind, "stamp_ns": w.stamp.sec * 1_000_000_000 + w.stamp.nanosec,
                     "has_measured": w.has_measured, "probes": list(w.probes),
+                    "reason": w.reason, "best_candidate": w.best_candidate,
+                    "ranking": [{"hot_spot": r.hot_spot, "match_score": num(r.match_score),
+                                 "shape_correlation": num(r.shape_correlation),
+                                 "eigenvalue_distance": num(r.eigenvalue_distance)}
+                                for r in w.ranking],
+                    "has_identified": w.has_identified,
+                    "identified": {"hot_spot": w.identified_hot_spot, "p": num(w.identified_p),
+                                   "q_per_s": num(w.identified_q_per_s),
+                                   "threshold_p_over_q": num(w.threshold_p_over_q),
+                                   "margin": num(w.stability_margin)},
+                    "has_advice": w.has_advice,
+                    "advice": {"hot_spot": w.advice.hot_spot,
+                               "oil_bearing": w.advice.oil_bearing or None,
+                               "oil_inlet_temperature_c": num(w.advice.oil_inlet_temperature_c),
+                               "oil": w.advice.oil,
+                               "speed_rpm": num(w.advice.speed_rpm),
+                               "speed": w.advice.speed,
+                               "from_oil_inlet_temperature_c":
+                                   num(w.advice.from_oil_inlet_temperature_c),
+                               "from_speed_rpm": num(w.advice.from_speed_rpm)},
+                    "changes": list(w.changes),
                     "event": json.loads(w.event_json)})
         for d in diags.take(N=100):
             if isinstance(d, DiagnosticArray):

@@ -9,6 +9,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Vector1X.msg"
   "msg/OilState.msg"
   "msg/SpiralPrediction.msg"
+  "msg/SpiralCandidate.msg"
+  "msg/SpiralAdvice.msg"
   "msg/SpiralWarning.msg"
   DEPENDENCIES builtin_interfaces
 )

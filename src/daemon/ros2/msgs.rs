@@ -19,11 +19,15 @@ pub const OIL_STATE: &str = "spiral_msgs/msg/OilState";
 pub const SPIRAL_WARNING: &str = "spiral_msgs/msg/SpiralWarning";
 /// `spiral_msgs/msg/SpiralPrediction`.
 pub const SPIRAL_PREDICTION: &str = "spiral_msgs/msg/SpiralPrediction";
+/// `spiral_msgs/msg/SpiralCandidate`.
+pub const SPIRAL_CANDIDATE: &str = "spiral_msgs/msg/SpiralCandidate";
+/// `spiral_msgs/msg/SpiralAdvice`.
+pub const SPIRAL_ADVICE: &str = "spiral_msgs/msg/SpiralAdvice";
 /// `diagnostic_msgs/msg/DiagnosticArray`.
 pub const DIAGNOSTIC_ARRAY: &str = "diagnostic_msgs/msg/DiagnosticArray";
 
 /// The `.msg` files of the package `spiral_msgs`, as shipped in `config/ros2`.
-const SPIRAL_MSGS: [(&str, &str); 4] = [
+const SPIRAL_MSGS: [(&str, &str); 6] = [
     (
         VECTOR1X,
         include_str!("../../../config/ros2/spiral_msgs/msg/Vector1X.msg"),
@@ -39,6 +43,14 @@ const SPIRAL_MSGS: [(&str, &str); 4] = [
     (
         SPIRAL_PREDICTION,
         include_str!("../../../config/ros2/spiral_msgs/msg/SpiralPrediction.msg"),
+    ),
+    (
+        SPIRAL_CANDIDATE,
+        include_str!("../../../config/ros2/spiral_msgs/msg/SpiralCandidate.msg"),
+    ),
+    (
+        SPIRAL_ADVICE,
+        include_str!("../../../config/ros2/spiral_msgs/msg/SpiralAdvice.msg"),
     ),
 ];
 
@@ -83,6 +95,8 @@ pub fn type_hash(type_name: &str) -> String {
             OIL_STATE,
             SPIRAL_WARNING,
             SPIRAL_PREDICTION,
+            SPIRAL_CANDIDATE,
+            SPIRAL_ADVICE,
             DIAGNOSTIC_ARRAY,
         ]
         .into_iter()
