@@ -186,6 +186,13 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
             continue;
         };
         let alpha = p.get("alpha_per_s").and_then(Value::as_f64);
+        // Its entry in the Monitor's ranking (match score, shape, eigenvalue distance).
+        let rank = st
+            .get("ranking")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+            .find(|r| r.get("hot_spot").and_then(Value::as_str) == Some(hs));
         let margin = identified
             .filter(|i| i.get("hot_spot").and_then(Value::as_str) == Some(hs))
             .and_then(|i| i.get("margin"));
@@ -225,6 +232,18 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
                     num(p.get("oil_inlet_temperature_c")),
                 ),
                 ("best_candidate".into(), (best == Some(hs)).to_string()),
+                (
+                    "match_score".into(),
+                    num(rank.and_then(|r| r.get("match_score"))),
+                ),
+                (
+                    "shape_correlation".into(),
+                    num(rank.and_then(|r| r.get("shape_correlation"))),
+                ),
+                (
+                    "eigenvalue_distance".into(),
+                    num(rank.and_then(|r| r.get("eigenvalue_distance"))),
+                ),
                 ("stability_margin".into(), num(margin)),
             ],
         });
@@ -271,6 +290,8 @@ mod tests {
                 "spiral_period_s": 5400.0, "direction": "with_rotation",
                 "amplitude_um_pp": 150.0, "fit_window_s": 3600.0, "samples": 100},
             "time_to_danger_s": 1200.0, "best_candidate": "B8-journal",
+            "ranking": [{"hot_spot": "B8-journal", "match_score": 0.97,
+                "shape_correlation": 0.999, "eigenvalue_distance": 0.7}],
             "identified": {"hot_spot": "B8-journal", "p": 1.0, "q_per_s": 1.0, "margin": -0.2},
             "predicted": [
                 {"hot_spot": "B8-journal", "alpha_per_s": 1.9e-4, "spiral_period_s": 5395.0,
@@ -295,6 +316,10 @@ mod tests {
         assert_eq!(a.status[1].level, level::ERROR);
         assert_eq!(a.status[2].level, level::OK);
         assert_eq!(a.status[2].value("oil_inlet_temperature_c"), Some("n/a"));
+        assert_eq!(a.status[1].value("match_score"), Some("0.97"));
+        assert_eq!(a.status[1].value("shape_correlation"), Some("0.999"));
+        assert_eq!(a.status[1].value("eigenvalue_distance"), Some("0.7"));
+        assert_eq!(a.status[2].value("match_score"), Some("n/a"));
     }
 
     #[test]
