@@ -129,6 +129,12 @@ fn report_pages_lead_with_the_diagnosis_and_render_in_a_browser() {
         assert!(d < at(page, "level timeline"));
         assert!(d < at(page, "<h3>Probe "));
         assert!(page.contains("B8-journal"), "the best candidate is named");
+        // How well it matches: the ranking's columns, and its score in the finding.
+        assert!(page.contains("<th>shape correlation</th><th>match score</th>"));
+        assert!(
+            page.contains("best candidate <b>B8-journal</b> (match score "),
+            "the match of the best candidate is stated"
+        );
         // Probes by spiral radius: B8 (at the hot spot's bearing) before B1.
         let b8 = at(page, "<h3>Probe B8").min(at(page, "<h3>Probe B9"));
         assert!(
