@@ -464,9 +464,6 @@ fn cyclone_python() -> Option<PathBuf> {
     None
 }
 
-/// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
-/// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x, and receives the
-
 /// The typed diagnosis fields of a SpiralWarning as the Cyclone peer decoded them
 /// (`w`) agree with the JSON event it carries (`e`): reason, best candidate, the
 /// ranking, the identification, the advice and the changes (absent JSON values are
@@ -498,6 +495,8 @@ fn typed_diagnosis_agrees(w: &Value, e: &Value) {
     assert_eq!(w["changes"], or(&e["changes"], Value::Array(Vec::new())));
 }
 
+/// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
+/// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x, and receives the
 /// SpiralWarnings (the events of `replay` of the same samples) and a DiagnosticArray
 /// at the machine's level.
 #[test]
