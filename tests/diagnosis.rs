@@ -304,6 +304,20 @@ struct Attribution {
 /// candidates; `shape`: the predictor knows the probes (bow patterns), else it ranks
 /// by eigenvalue alone.
 fn attribute(model: &Arc<RotorModel>, truth: &str, hours: f64, shape: bool) -> Attribution {
+    attribute_with(model, truth, hours, shape, false)
+}
+
+/// [`attribute`]; `old_state`: half way through, the Monitor's state is saved,
+/// stripped of the bow patterns and the ranking (as a build before shape attribution
+/// saved it: same snapshot version, fields absent) and restored into a new Monitor,
+/// which runs the rest.
+fn attribute_with(
+    model: &Arc<RotorModel>,
+    truth: &str,
+    hours: f64,
+    shape: bool,
+    old_state: bool,
+) -> Attribution {
     use spiralwatch::config::machine::probe_location;
     use spiralwatch::monitor::Monitor;
     use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
@@ -346,26 +360,57 @@ oil_sigma_c = 0.05
         Ok::<(), std::io::Error>(())
     })
     .unwrap();
-    let mut pred = ModelPredictor::new(model.clone(), &cfg.hot_spots).unwrap();
-    if shape {
-        let probes = cfg
-            .probes
-            .iter()
-            .map(|p| {
-                (
-                    p.id.clone(),
-                    probe_location(p, cfg.rotation, model).unwrap(),
-                )
-            })
-            .collect();
-        pred = pred.with_probes(probes);
-    }
-    let mut preds: std::collections::HashMap<String, Box<dyn Predictor>> = Default::default();
-    preds.insert(cfg.machine.clone(), Box::new(pred));
+    let predictors = || {
+        let mut pred = ModelPredictor::new(model.clone(), &cfg.hot_spots).unwrap();
+        if shape {
+            let probes = cfg
+                .probes
+                .iter()
+                .map(|p| {
+                    (
+                        p.id.clone(),
+                        probe_location(p, cfg.rotation, model).unwrap(),
+                    )
+                })
+                .collect();
+            pred = pred.with_probes(probes);
+        }
+        let mut preds: std::collections::HashMap<String, Box<dyn Predictor>> = Default::default();
+        preds.insert(cfg.machine.clone(), Box::new(pred));
+        preds
+    };
     let machine = cfg.machine.clone();
-    let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
+    let config = MonitorConfig::new(vec![cfg.clone()]).unwrap();
+    let mut mon = Monitor::new(config.clone(), predictors());
     let mut events = Vec::new();
-    for s in &samples {
+    let half = samples.len() / 2;
+    for (i, s) in samples.iter().enumerate() {
+        if old_state && i == half {
+            let mut snap = mon.snapshot();
+            let mut state: ciborium::Value = ciborium::from_reader(snap.state.as_slice()).unwrap();
+            let mut stripped = 0;
+            for (k, machines) in state.as_map_mut().unwrap() {
+                if k.as_text() != Some("machines") {
+                    continue;
+                }
+                for m in machines.as_array_mut().unwrap() {
+                    for (k, model) in m.as_map_mut().unwrap() {
+                        if k.as_text() == Some("model") {
+                            let fields = model.as_map_mut().unwrap();
+                            let n = fields.len();
+                            fields.retain(|(k, _)| {
+                                !matches!(k.as_text(), Some("patterns" | "ranking"))
+                            });
+                            stripped += n - fields.len();
+                        }
+                    }
+                }
+            }
+            assert_eq!(stripped, 2, "the saved state has patterns and ranking");
+            snap.state.clear();
+            ciborium::into_writer(&state, &mut snap.state).unwrap();
+            mon = Monitor::restore(config.clone(), predictors(), snap).unwrap();
+        }
         mon.ingest(s, &mut events);
     }
     Attribution {
@@ -455,6 +500,39 @@ fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
             "eigenvalue alone separates them: {b:?}"
         );
     }
+}
+
+/// A Monitor restored from a state saved before it compared shapes (no patterns in
+/// it) asks the predictor for the patterns again and ranks by shape from there on.
+#[test]
+fn a_state_saved_without_patterns_is_ranked_by_shape_after_restore() {
+    let (m, [s4, s2], _) = two_candidate_train();
+    let node = |t: &str| m.bearings.iter().find(|b| b.tag == t).unwrap().node;
+    let model = Arc::new(tg9_with_spots_pq(&[
+        (
+            "B4-journal".into(),
+            "B4".into(),
+            node("B4"),
+            s4.param,
+            s4.q_per_s,
+        ),
+        (
+            "B2-journal".into(),
+            "B2".into(),
+            node("B2"),
+            s2.param,
+            s2.q_per_s,
+        ),
+    ]));
+    let a = attribute_with(&model, "B4-journal", 2.5, true, true);
+    let r = &a.status.ranking;
+    assert_eq!(
+        a.status.best_candidate.as_deref(),
+        Some("B4-journal"),
+        "{r:?}"
+    );
+    assert!(r.iter().all(|c| c.shape_correlation.is_some()), "{r:?}");
+    assert!(a.named.iter().all(|n| n == "B4-journal"), "{:?}", a.named);
 }
 
 /// Events of a replay of `trace` with `config` (JSON values).

@@ -143,6 +143,19 @@ fn update_predictions(
         }
     };
     if !moved {
+        // Predictions without patterns (a state saved before the Monitor compared
+        // shapes): ask for the patterns of the same operating point again. A predictor
+        // without probe positions answers at once with none.
+        if m.model.patterns.is_empty()
+            && !m.model.predictions.is_empty()
+            && let Some((s0, o0)) = m.model.predicted_at
+            && let Ok(mut patterns) = pred.patterns(s0, o0)
+        {
+            if !m.config.hot_spots.is_empty() {
+                patterns.retain(|c| m.config.hot_spots.contains(&c.hot_spot));
+            }
+            m.model.patterns = patterns;
+        }
         return;
     }
     m.model.predicted_at = Some((speed, oil));

@@ -132,7 +132,8 @@ pub struct SpiralDetails {
     /// Start of the current steady-state segment, ns (JSON `segment_start_ns`, absent
     /// while stopped).
     pub segment_start_ns: Option<StampNs>,
-    /// Hot-spot candidate nearest the measured spiral (JSON `best_candidate`).
+    /// Hot-spot candidate with the highest match score, shape and eigenvalue (JSON
+    /// `best_candidate`).
     pub best_candidate: Option<String>,
     /// Distance of every candidate from the measured spiral, in combined standard
     /// deviations (JSON `candidate_distance`, written with `best_candidate`).

@@ -43,7 +43,9 @@
 //!   `clock_jump`, `model_error`, or a rejection key). Spiral events also carry
 //!   [`event::SpiralDetails`]: `condition` (the level the evaluation called for),
 //!   `acknowledged`, `segment_start_ns`, `significant`, `growth_z`, and with a model
-//!   `best_candidate`, `candidate_distance`, `identified` and `stability_margin`.
+//!   `best_candidate`, `candidate_distance`, `ranking` (match score, shape
+//!   correlation, eigenvalue distance per candidate), `identified`,
+//!   `stability_margin`, `advice` and, for diagnosis updates, `changes`.
 //! - A fit runs every `fit.refit_interval_s` of trace time once a steady segment has
 //!   `fit.min_fit_s` of data; a new segment starts on a speed change beyond
 //!   `operating.speed_tolerance_rpm`, a stop (below `min_speed_rpm`), an oil step

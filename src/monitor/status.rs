@@ -81,7 +81,7 @@ pub struct MachineStatus {
     pub predicted: Vec<Predicted>,
     /// The model predicts an increasing spiral here.
     pub model_advisory: bool,
-    /// Hot-spot candidate nearest the measured spiral.
+    /// Hot-spot candidate with the highest match score (shape and eigenvalue).
     pub best_candidate: Option<String>,
     /// Eigenvalue distance of every candidate from the measured spiral, in standard
     /// deviations (the ranking behind `best_candidate`; empty without a finding).
