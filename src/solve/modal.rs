@@ -59,6 +59,22 @@ pub const PHASE_STEP: f64 = 0.8;
 /// step accepted in one step; see `edge_phase`.
 pub const BEND: f64 = 0.4;
 
+/// Largest step along a horizontal edge in the mapped abscissa `u = asinh(x / s)` where
+/// `|u| <=` [`NEAR_U`] (the part of the plane where the band's modes lie), -.
+/// At `u = 0` it is `0.04 s` in Re lambda (`s = 2 pi f_max`: 0.28 % of the band per step
+/// for 70 Hz), so no two roots near the edge fit between neighbouring samples unless
+/// their features are also resolved by the phase and bend tests.
+pub const U_STEP_NEAR: f64 = 0.04;
+
+/// Largest step in `u` along a horizontal edge beyond [`NEAR_U`], -.
+pub const U_STEP_FAR: f64 = 0.4;
+
+/// Mapped abscissa bounding the near part, `|Re lambda| <= s sinh(4) = 27.3 s`, -.
+pub const NEAR_U: f64 = 4.0;
+
+/// Fewest samples along any edge (before step control refines).
+const MIN_SAMPLES: f64 = 8.0;
+
 /// Relative size below which a secant step means convergence.
 const STEP_TOL: f64 = 1e-13;
 
@@ -158,6 +174,29 @@ enum Edge {
 }
 
 impl Edge {
+    /// Largest step in `t` at `t` (before the retry refinement `fine`): at most
+    /// `1 / MIN_SAMPLES` of the edge, and along horizontal edges at most
+    /// [`U_STEP_NEAR`] / [`U_STEP_FAR`] in `u`.
+    fn max_step(&self, t: f64) -> f64 {
+        let floor = 1.0 / MIN_SAMPLES;
+        match *self {
+            Edge::Horizontal { u0, u1, .. } => {
+                let len = (u1 - u0).abs();
+                if len == 0.0 {
+                    return floor;
+                }
+                let u = u0 + t * (u1 - u0);
+                let du = if u.abs() <= NEAR_U {
+                    U_STEP_NEAR
+                } else {
+                    U_STEP_FAR
+                };
+                floor.min(du / len)
+            }
+            Edge::Vertical { .. } => floor,
+        }
+    }
+
     fn point(&self, t: f64) -> C64 {
         match *self {
             Edge::Horizontal { y, u0, u1, s } => C64::new(s * (u0 + t * (u1 - u0)).sinh(), y),
@@ -312,19 +351,19 @@ impl ModalSolver {
     /// the phase by `-2 pi` in a short stretch, which the phase test alone would read
     /// as no change). The trend of `ln |f|` along long edges (the degree of `f` times
     /// `ln |lambda|`) is close to linear in the mapped abscissa, so it costs few steps.
-    fn edge_phase(&mut self, edge: Edge, roots: &[C64], n0: usize) -> Result<f64, EdgeTrouble> {
+    fn edge_phase(&mut self, edge: Edge, roots: &[C64]) -> Result<f64, EdgeTrouble> {
         let eval = |s: &mut Self, t: f64| -> Result<C64, EdgeTrouble> {
             s.log_deflated(edge.point(t), roots)
                 .ok_or(EdgeTrouble::OnRoot)
         };
         let fine = self.fine as f64;
-        let h_max = 1.0 / (n0 as f64 * fine);
+        let h_max = |t: f64| edge.max_step(t) / fine;
         let step = PHASE_STEP / fine;
         let bend = BEND / fine;
-        let h_min = h_max * 0.5f64.powi(MAX_DEPTH as i32);
-        // A first half-size step gives the slope that the first full step is checked
+        let h_min = h_max(0.0) * 0.5f64.powi(MAX_DEPTH as i32);
+        // A first small step gives the slope that the first full step is checked
         // against.
-        let mut h = h_max / 64.0;
+        let mut h = h_max(0.0) / 64.0;
         let mut total = 0.0;
         let mut t = 0.0;
         let mut g = eval(self, 0.0)?;
@@ -350,9 +389,9 @@ impl ModalSolver {
             g = gb;
             prev = Some((hb, dg));
             h = if dg.im.abs() < 0.5 * step && bent < 0.5 * bend {
-                (hb * 1.5).min(h_max)
+                (hb * 1.5).min(h_max(t))
             } else {
-                hb
+                hb.min(h_max(t))
             };
         }
         Ok(total)
@@ -362,44 +401,32 @@ impl ModalSolver {
     fn count(&mut self, rect: &Rect, s: f64, roots: &[C64]) -> Result<usize, EdgeTrouble> {
         let (x0, x1) = (s * rect.u0.sinh(), s * rect.u1.sinh());
         let edges = [
-            (
-                Edge::Horizontal {
-                    y: rect.y0,
-                    u0: rect.u0,
-                    u1: rect.u1,
-                    s,
-                },
-                128,
-            ),
-            (
-                Edge::Vertical {
-                    x: x1,
-                    y0: rect.y0,
-                    y1: rect.y1,
-                },
-                64,
-            ),
-            (
-                Edge::Horizontal {
-                    y: rect.y1,
-                    u0: rect.u1,
-                    u1: rect.u0,
-                    s,
-                },
-                128,
-            ),
-            (
-                Edge::Vertical {
-                    x: x0,
-                    y0: rect.y1,
-                    y1: rect.y0,
-                },
-                64,
-            ),
+            Edge::Horizontal {
+                y: rect.y0,
+                u0: rect.u0,
+                u1: rect.u1,
+                s,
+            },
+            Edge::Vertical {
+                x: x1,
+                y0: rect.y0,
+                y1: rect.y1,
+            },
+            Edge::Horizontal {
+                y: rect.y1,
+                u0: rect.u1,
+                u1: rect.u0,
+                s,
+            },
+            Edge::Vertical {
+                x: x0,
+                y0: rect.y1,
+                y1: rect.y0,
+            },
         ];
         let mut total = 0.0;
-        for (e, n0) in edges {
-            total += self.edge_phase(e, roots, n0)?;
+        for e in edges {
+            total += self.edge_phase(e, roots)?;
         }
         let turns = total / (2.0 * std::f64::consts::PI);
         let r = turns.round();
@@ -595,6 +622,19 @@ impl ModalSolver {
         // sampled relative to its own width, so the band near the imaginary axis is not
         // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
         // touches one.
+        //
+        // First one contour around the whole region: when the roots found already
+        // account for everything in it (the deflated count is zero), there is nothing
+        // left to search and the pieces are not needed.
+        let whole = Rect {
+            u0: (region.x_lo / s).asinh(),
+            u1: (region.x_hi / s).asinh(),
+            y0: region.y_lo,
+            y1: region.y_hi,
+        };
+        if !found.is_empty() && matches!(self.count(&whole, s, &found), Ok(0)) {
+            return Ok(self.finish(found, region, e0));
+        }
         let mut pieces = None;
         for attempt in 0..6 {
             match self.count_pieces(&region, s, &found, attempt) {
@@ -627,15 +667,20 @@ impl ModalSolver {
                 found.len()
             )));
         }
+        Ok(self.finish(found, region, e0))
+    }
+
+    /// The modal set of the roots `found` (all of the region's), sorted, with shapes.
+    fn finish(&mut self, mut found: Vec<C64>, region: Region, e0: usize) -> ModalSet {
         found.sort_by(|a, b| a.im.total_cmp(&b.im));
         let shapes = found.iter().map(|&l| self.shape(l)).collect();
-        Ok(ModalSet {
+        ModalSet {
+            counted: found.len(),
             eigenvalues: found,
             shapes,
-            counted,
             region,
             evaluations: self.evaluations - e0,
-        })
+        }
     }
 
     /// Counts of the roots of `f` deflated by `found` in the pieces of `region`:
