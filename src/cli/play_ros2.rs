@@ -77,6 +77,10 @@ fn settings_of(args: &PlayArgs) -> Result<Ros2Settings, CliError> {
     .map_err(|e| CliError::input(e.to_string()))
 }
 
+/// How long `play` over DDS keeps its writers after the last acknowledgement, so that
+/// subscribers take what they received before the writers leave (see the end of `run`).
+const DDS_LINGER: Duration = Duration::from_secs(2);
+
 /// The two input topics' publishers of one backend (one value per `play`: the size
 /// difference of the variants does not matter).
 #[allow(clippy::large_enum_variant)]
@@ -357,7 +361,13 @@ pub async fn play(mut reader: TraceReader, rate: Rate, args: &PlayArgs) -> CliRe
             s.domain_id
         );
     }
-    // DDS: the participant leaves when `w` drops, after every sample was acknowledged.
+    // DDS: the participant leaves when `w` drops, after every sample was acknowledged
+    // and after DDS_LINGER: a RustDDS reader acknowledges a sample when it receives
+    // it, not when its application takes it, and hides the samples of a writer that
+    // has left, so a subscriber still busy taking the last burst would lose its tail.
+    if matches!(w, Writers::Dds { .. }) {
+        tokio::time::sleep(DDS_LINGER).await;
+    }
     drop(w);
     Ok(())
 }
