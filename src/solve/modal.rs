@@ -75,6 +75,9 @@ pub const NEAR_U: f64 = 4.0;
 /// Grid step in `u` of the real-axis scan where `|u| <=` [`NEAR_U`], -.
 const REAL_SCAN_STEP: f64 = 0.1;
 
+/// How much smaller `|f|` must be at an accepted root than `1e-5 |r|` away.
+const ROOT_DIP: f64 = 100.0;
+
 /// Fewest samples along any edge (before step control refines).
 const MIN_SAMPLES: f64 = 8.0;
 
@@ -308,8 +311,16 @@ impl ModalSolver {
     /// `ln det Z_full(lambda)` at the prepared operating point (complex logarithm; its
     /// imaginary part is the phase of the determinant modulo 2 pi).
     pub fn log_det(&mut self, lambda: C64) -> Option<C64> {
+        self.log_det_twist(lambda, usize::MAX)
+    }
+
+    /// [`Self::log_det`] with the block LU twisted at node `twist` (`usize::MAX`: the
+    /// forward sweep only, 0: the backward sweep only). The sweeps eliminate in
+    /// different orders, so a point where one sweep's Schur complements are nearly
+    /// singular (and its determinant is inaccurate) is an ordinary point for another.
+    fn log_det_twist(&mut self, lambda: C64, twist: usize) -> Option<C64> {
         self.evaluations += 1;
-        self.lu.factor(&self.prepared, lambda, usize::MAX).ok()?;
+        self.lu.factor(&self.prepared, lambda, twist).ok()?;
         let mut acc = self.lu.log_det();
         let l2 = lambda * lambda;
         for p in &self.prepared.pedestals {
@@ -537,8 +548,41 @@ impl ModalSolver {
     }
 
     /// A root of `f` deflated by `roots`, by the secant method from `start` with a
-    /// first step of `h`; None if it does not converge or runs away.
+    /// first step of `h`; None if it does not converge, runs away, or stops at a point
+    /// that is not a root (see [`Self::is_root`]).
     fn secant(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
+        let r = self.secant_raw(start, h, roots, limit)?;
+        self.is_root(r).then_some(r)
+    }
+
+    /// Whether `r`, where a secant stopped, is a root of `f`: evaluated with the
+    /// backward sweep (or twisted in the middle, if that is singular there), `|f|` at
+    /// `r` is at least [`ROOT_DIP`] times smaller than `1e-5 |r|` away. The secant also
+    /// stops where its steps stagnate, which happens next to a root polished to the
+    /// rounding level, but also next to a point where a Schur complement of the
+    /// forward sweep is singular: there the forward determinant is noise. Such a point
+    /// taken as a root would be divided out and cancel a missing mode in the count.
+    fn is_root(&mut self, r: C64) -> bool {
+        let h = 1e-5 * r.norm();
+        if !(h > 0.0) {
+            return true;
+        }
+        let nodes = self.structure.nodes;
+        for twist in [0, nodes / 2] {
+            match (
+                self.log_det_twist(r, twist),
+                self.log_det_twist(r + C64::new(h, 0.6 * h), twist),
+            ) {
+                (Some(a), Some(b)) => return b.re - a.re >= ROOT_DIP.ln(),
+                (Some(_), None) => return false,
+                (None, _) => continue,
+            }
+        }
+        // Singular in every sweep: r is on the root.
+        true
+    }
+
+    fn secant_raw(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
         let mut z0 = start;
         let mut l0 = self.log_deflated(z0, roots)?;
         let mut z1 = start + h;
