@@ -107,6 +107,8 @@ pub struct Proc {
     /// The process.
     pub child: Child,
     log: Arc<Mutex<String>>,
+    /// Set when the collector has read the pipe to its end.
+    drained: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Proc {
@@ -126,14 +128,21 @@ impl Proc {
         } else {
             Box::new(child.stderr.take().unwrap())
         };
+        let drained = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let d = drained.clone();
         std::thread::spawn(move || {
             for line in BufReader::new(pipe).lines().map_while(Result::ok) {
                 let mut g = l.lock().unwrap();
                 g.push_str(&line);
                 g.push('\n');
             }
+            d.store(true, std::sync::atomic::Ordering::SeqCst);
         });
-        Proc { child, log }
+        Proc {
+            child,
+            log,
+            drained,
+        }
     }
 
     /// The lines collected so far.
@@ -180,6 +189,14 @@ impl Proc {
         let until = Instant::now() + limit;
         loop {
             if let Some(st) = self.child.try_wait().unwrap() {
+                // The process is gone but its last lines may still be in the pipe: let
+                // the collector read to the end (bounded), so that `log()` has them.
+                let until = Instant::now() + Duration::from_secs(5);
+                while !self.drained.load(std::sync::atomic::Ordering::SeqCst)
+                    && Instant::now() < until
+                {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
                 return st.code();
             }
             if Instant::now() > until {
