@@ -245,6 +245,8 @@ pub struct ModalSolver {
     evaluations: usize,
     /// Sampling refinement of the boundary (1 normally; raised for a retry).
     fine: usize,
+    /// Moments accumulated by the boundary march while set (see [`Moments`]).
+    moments: Option<Moments>,
     /// Real roots of `f` located at the prepared operating point (see
     /// [`Self::scan_real_axis`]), divided out of `f` by every deflated evaluation.
     real: Vec<f64>,
@@ -272,6 +274,7 @@ impl ModalSolver {
             evaluations: 0,
             fine: 1,
             real: Vec::new(),
+            moments: None,
         }
     }
 
@@ -496,6 +499,9 @@ impl ModalSolver {
                 continue;
             }
             total += dg.im;
+            if let Some(m) = self.moments.as_mut() {
+                m.add(edge.point(t + 0.5 * hb), dg);
+            }
             t = tb;
             g = gb;
             prev = Some((hb, dg));
@@ -777,8 +783,38 @@ impl ModalSolver {
             y0: region.y_lo,
             y1: region.y_hi,
         };
-        if !found.is_empty() && matches!(self.count(&whole, s, &found), Ok(0)) {
-            return Ok(self.finish(found, region, e0));
+        if !found.is_empty() {
+            // The same march gives the moments of the roots still missing: when a few are,
+            // they seed the secant directly (cheaper than splitting the region); a round
+            // that finds some is counted again, up to MOMENT_ROUNDS times.
+            for _ in 0..MOMENT_ROUNDS {
+                self.moments = Some(Moments::new(
+                    C64::new(-0.5 * s, 0.5 * region.y_hi),
+                    C64::new(-0.5 * s, -2.0 * region.y_hi),
+                ));
+                let counted = self.count(&whole, s, &found);
+                let moments = self.moments.take();
+                let (m, mo) = match (counted, moments) {
+                    (Ok(0), _) => return Ok(self.finish(found, region, e0)),
+                    (Ok(m), Some(mo)) if m <= MOMENT_ROOTS => (m, mo),
+                    _ => break,
+                };
+                let before = found.len();
+                for z in mo.roots(m) {
+                    if !(z.re.is_finite() && z.im.is_finite()) {
+                        continue;
+                    }
+                    let h = C64::new(1e-4 * z.norm().max(1.0), 0.7e-4 * z.norm().max(1.0));
+                    if let Some(r) = self.secant(z, h, &found, 0.5 * region.y_hi + z.norm()) {
+                        if region.contains(r) && !near_found(&found, r) {
+                            found.push(r);
+                        }
+                    }
+                }
+                if found.len() == before {
+                    break;
+                }
+            }
         }
         let mut pieces = None;
         for attempt in 0..6 {
@@ -961,6 +997,95 @@ impl ModalSolver {
             }
         }
         Ok(())
+    }
+}
+
+/// Most roots located from the boundary's moments (more go to the splitting search).
+const MOMENT_ROOTS: usize = 6;
+
+/// Rounds of count, moments and secant before the splitting search takes over.
+const MOMENT_ROUNDS: usize = 3;
+
+/// Moments of the roots inside a contour, from the boundary march of `g = ln f`
+/// (Delves and Lyness): `(1 / 2 pi i) oint w(lambda)^k dg = sum_roots w(r)^k`, with the
+/// Moebius map `w = (lambda - c) / (lambda - a)` (`a` outside the region), which stays
+/// bounded on the far parts of the contour where `lambda^k` would not. Summed by the
+/// midpoint rule over the march's accepted steps: approximate, good for secant starts.
+#[derive(Debug, Clone)]
+struct Moments {
+    c: C64,
+    a: C64,
+    /// `sum w^k dg`, k = 0..=MOMENT_ROOTS.
+    sums: [C64; MOMENT_ROOTS + 1],
+}
+
+impl Moments {
+    fn new(c: C64, a: C64) -> Self {
+        Moments {
+            c,
+            a,
+            sums: [C64::new(0.0, 0.0); MOMENT_ROOTS + 1],
+        }
+    }
+
+    fn add(&mut self, lambda: C64, dg: C64) {
+        let w = (lambda - self.c) / (lambda - self.a);
+        let mut p = C64::new(1.0, 0.0);
+        for s in self.sums.iter_mut() {
+            *s += p * dg;
+            p *= w;
+        }
+    }
+
+    /// Approximate locations of the `m` roots inside (`m <= MOMENT_ROOTS`): power sums
+    /// to elementary symmetric functions (Newton's identities), the roots of that
+    /// polynomial in `w` (Durand-Kerner), mapped back to lambda.
+    fn roots(&self, m: usize) -> Vec<C64> {
+        let m = m.min(MOMENT_ROOTS);
+        let two_pi_i = C64::new(0.0, 2.0 * std::f64::consts::PI);
+        let p: Vec<C64> = (0..=m).map(|k| self.sums[k] / two_pi_i).collect();
+        // e_0 = 1, e_k = (1/k) sum_{i=1..k} (-1)^(i-1) e_{k-i} p_i.
+        let mut e = vec![C64::new(1.0, 0.0)];
+        for k in 1..=m {
+            let mut acc = C64::new(0.0, 0.0);
+            for i in 1..=k {
+                let sign = if i % 2 == 1 { 1.0 } else { -1.0 };
+                acc += sign * e[k - i] * p[i];
+            }
+            e.push(acc / k as f64);
+        }
+        // Monic polynomial w^m - e1 w^(m-1) + e2 w^(m-2) - ...: coefficients, highest first.
+        let coef: Vec<C64> = (0..=m)
+            .map(|k| if k % 2 == 0 { e[k] } else { -e[k] })
+            .collect();
+        let eval = |w: C64| coef.iter().fold(C64::new(0.0, 0.0), |acc, &c| acc * w + c);
+        let mut z: Vec<C64> = (0..m)
+            .map(|k| C64::new(0.4, 0.9).powu(k as u32) * 0.5)
+            .collect();
+        for _ in 0..200 {
+            let mut moved: f64 = 0.0;
+            for i in 0..m {
+                let mut den = C64::new(1.0, 0.0);
+                for j in 0..m {
+                    if j != i {
+                        den *= z[i] - z[j];
+                    }
+                }
+                if den.norm() == 0.0 {
+                    continue;
+                }
+                let step = eval(z[i]) / den;
+                z[i] -= step;
+                moved = moved.max(step.norm());
+            }
+            if moved < 1e-14 {
+                break;
+            }
+        }
+        // lambda = (a w - c) / (w - 1).
+        z.into_iter()
+            .map(|w| (self.a * w - self.c) / (w - 1.0))
+            .collect()
     }
 }
 
