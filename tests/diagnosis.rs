@@ -422,14 +422,9 @@ oil_sigma_c = 0.05
     }
 }
 
-/// Attribution by shape on simulated traces (issue 12, Deliver 3): two candidate hot
-/// spots at different bearings (B4 on LP1, B2 on HP) whose p and q make their
-/// predicted eigenvalues equal, so the eigenvalue distance cannot tell them apart;
-/// the simulator makes a trace of each with only that hot spot active (its probe
-/// radii follow the model's bow response), and the Monitor's ranking by match score
-/// names the right one for each, while by eigenvalue alone both score the same.
-#[test]
-fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
+/// tg9 with the two journal hot spots of [`two_candidate_train`] (B4 and B2, p and q
+/// chosen for equal eigenvalues), and the operating point they were matched at.
+fn two_candidate_model() -> (Arc<RotorModel>, OperatingPoint) {
     let (m, [s4, s2], op) = two_candidate_train();
     let node = |t: &str| m.bearings.iter().find(|b| b.tag == t).unwrap().node;
     let model = Arc::new(tg9_with_spots_pq(&[
@@ -448,6 +443,18 @@ fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
             s2.q_per_s,
         ),
     ]));
+    (model, op)
+}
+
+/// Attribution by shape on simulated traces (issue 12, Deliver 3): two candidate hot
+/// spots at different bearings (B4 on LP1, B2 on HP) whose p and q make their
+/// predicted eigenvalues equal, so the eigenvalue distance cannot tell them apart;
+/// the simulator makes a trace of each with only that hot spot active (its probe
+/// radii follow the model's bow response), and the Monitor's ranking by match score
+/// names the right one for each, while by eigenvalue alone both score the same.
+#[test]
+fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
+    let (model, op) = two_candidate_model();
     let mut solver = FastSolver::new(model.clone());
     let spec =
         |name: &str| ThermalSpec::from_model(&model, model.hot_spot_index(name).unwrap(), op.oil_c);
@@ -506,24 +513,7 @@ fn the_monitor_attributes_by_shape_two_candidates_with_equal_eigenvalues() {
 /// it) asks the predictor for the patterns again and ranks by shape from there on.
 #[test]
 fn a_state_saved_without_patterns_is_ranked_by_shape_after_restore() {
-    let (m, [s4, s2], _) = two_candidate_train();
-    let node = |t: &str| m.bearings.iter().find(|b| b.tag == t).unwrap().node;
-    let model = Arc::new(tg9_with_spots_pq(&[
-        (
-            "B4-journal".into(),
-            "B4".into(),
-            node("B4"),
-            s4.param,
-            s4.q_per_s,
-        ),
-        (
-            "B2-journal".into(),
-            "B2".into(),
-            node("B2"),
-            s2.param,
-            s2.q_per_s,
-        ),
-    ]));
+    let (model, _) = two_candidate_model();
     let a = attribute_with(&model, "B4-journal", 2.5, true, true);
     let r = &a.status.ranking;
     assert_eq!(
