@@ -72,6 +72,9 @@ pub const U_STEP_FAR: f64 = 0.4;
 /// Mapped abscissa bounding the near part, `|Re lambda| <= s sinh(4) = 27.3 s`, -.
 pub const NEAR_U: f64 = 4.0;
 
+/// Grid step in `u` of the real-axis scan where `|u| <=` [`NEAR_U`], -.
+const REAL_SCAN_STEP: f64 = 0.1;
+
 /// How much smaller `|f|` must be at an accepted root than `1e-5 |r|` away.
 const ROOT_DIP: f64 = 100.0;
 
@@ -244,6 +247,9 @@ pub struct ModalSolver {
     fine: usize,
     /// Moments accumulated by the boundary march while set (see [`Moments`]).
     moments: Option<Moments>,
+    /// Real roots of `f` located at the prepared operating point (see
+    /// [`Self::scan_real_axis`]), divided out of `f` by every deflated evaluation.
+    real: Vec<f64>,
 }
 
 impl ModalSolver {
@@ -267,6 +273,7 @@ impl ModalSolver {
             lu,
             evaluations: 0,
             fine: 1,
+            real: Vec::new(),
             moments: None,
         }
     }
@@ -295,6 +302,7 @@ impl ModalSolver {
     fn prepare_bearings(&mut self, bearings: &[BearingState], omega: f64) {
         if !self.prepared.is_for(bearings, omega) {
             self.prepared.refill(&self.structure, bearings, omega);
+            self.real.clear();
         }
     }
 
@@ -336,7 +344,15 @@ impl ModalSolver {
         }
     }
 
-    /// `ln` of `f` deflated by `roots` and their conjugates.
+    /// `ln` of `f` deflated by `roots` and their conjugates, and by the real roots
+    /// located by [`Self::scan_real_axis`].
+    ///
+    /// The real roots lie outside every rectangle of the search (`Im lambda >= delta > 0`),
+    /// so dividing them out changes no count, whether or not a located point is exactly
+    /// a root (a point outside adds no winding either way). What it changes is the
+    /// boundary's cost: a real root sits `delta` below the bottom edge and turns the
+    /// phase by `pi` within a few `delta`, which the step control otherwise resolves by
+    /// some 50 bisections per root.
     fn log_deflated(&mut self, lambda: C64, roots: &[C64]) -> Option<C64> {
         let mut v = self.log_det(lambda)?;
         for r in roots {
@@ -347,7 +363,91 @@ impl ModalSolver {
             }
             v -= a.ln() + b.ln();
         }
+        for &x in &self.real {
+            let a = lambda - x;
+            if a.norm() == 0.0 {
+                return None;
+            }
+            v -= a.ln();
+        }
         Some(v)
+    }
+
+    /// Locate the real roots of `f` in `x_lo..x_hi` of `region` at the prepared
+    /// operating point (sign changes of the real `f` on a grid in the mapped abscissa,
+    /// 0.1 apart near the band and [`U_STEP_FAR`] beyond, each refined by the
+    /// Illinois method), into the list that the deflated evaluations divide out. Two
+    /// real roots within one grid step give no sign change and stay in `f`: the
+    /// boundary's step control resolves them as before, at its usual cost.
+    fn scan_real_axis(&mut self, region: &Region, s: f64) {
+        self.real.clear();
+        let (u_lo, u_hi) = ((region.x_lo / s).asinh(), (region.x_hi / s).asinh());
+        // (x, sign of f, ln |f|)
+        let sample = |me: &mut Self, x: f64| -> Option<(f64, f64, f64)> {
+            let l = me.log_det(C64::new(x, 0.0))?;
+            Some((x, l.im.cos().signum(), l.re))
+        };
+        let mut found = Vec::new();
+        let mut u = u_lo;
+        let mut prev = sample(self, s * u.sinh());
+        while u < u_hi {
+            let du = if u.abs() <= NEAR_U {
+                REAL_SCAN_STEP
+            } else {
+                U_STEP_FAR
+            };
+            u = (u + du).min(u_hi);
+            let next = sample(self, s * u.sinh());
+            if let (Some(a), Some(b)) = (prev, next) {
+                if a.1 != b.1 {
+                    if let Some(x) = self.illinois(a, b) {
+                        found.push(x);
+                    }
+                }
+            }
+            prev = next;
+        }
+        self.real = found;
+    }
+
+    /// A real root of `f` between `a` and `b` (x, sign, ln |f|; signs differ) by the
+    /// Illinois method.
+    fn illinois(&mut self, mut a: (f64, f64, f64), mut b: (f64, f64, f64)) -> Option<f64> {
+        let mut side = 0i8;
+        let (mut wa, mut wb) = (1.0, 1.0);
+        for _ in 0..60 {
+            let m = a.2.max(b.2);
+            let fa = wa * a.1 * (a.2 - m).exp();
+            let fb = wb * b.1 * (b.2 - m).exp();
+            let x = (a.0 * fb - b.0 * fa) / (fb - fa);
+            if !x.is_finite() {
+                return None;
+            }
+            if (b.0 - a.0).abs() <= 1e-13 * x.abs().max(1e-300) {
+                return Some(x);
+            }
+            let Some(l) = self.log_det(C64::new(x, 0.0)) else {
+                // Exactly singular: x is the root.
+                return Some(x);
+            };
+            let c = (x, l.im.cos().signum(), l.re);
+            if c.1 == b.1 {
+                b = c;
+                wb = 1.0;
+                if side == 1 {
+                    wa *= 0.5;
+                }
+                side = 1;
+            } else {
+                a = c;
+                wa = 1.0;
+                if side == -1 {
+                    wb *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        Some(0.5 * (a.0 + b.0))
     }
 
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
@@ -638,6 +738,7 @@ impl ModalSolver {
         self.prepare(op);
         let mut region = self.region(max_hz);
         let s = region.y_hi.max(1.0);
+        self.scan_real_axis(&region, s);
         let mut found: Vec<C64> = Vec::new();
         // Continuation: polish the guesses first (each deflated by those found).
         for &g in guesses {
