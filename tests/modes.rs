@@ -106,6 +106,23 @@ fn tg9_structured_modes_equal_dense_below_70_hz() {
     }
 }
 
+/// Structured = dense across the speed range, and at 2369.1 rpm, where the real-axis
+/// refinement once returned an unconverged point that was divided out as a real root:
+/// the symmetric count then came out zero with a heavily damped mode (39.5 Hz,
+/// damping ratio 0.96) still missing.
+#[test]
+fn tg9_structured_modes_equal_dense_across_the_speed_range() {
+    let m = tg9();
+    for rpm in [0.0, 700.0, 1600.0, 2369.1074424246635, 3600.0] {
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(rpm),
+            oil_c: Some(45.0),
+        };
+        let n = assert_same_modes(&m, &op, 70.0, 1e-9);
+        assert!(n >= 15, "{n} modes at {rpm} rpm");
+    }
+}
+
 #[test]
 fn tg9_heavily_damped_modes_are_found() {
     let m = tg9();

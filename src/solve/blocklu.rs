@@ -163,6 +163,20 @@ impl Lu4 {
     }
 }
 
+/// The binary exponent of a positive finite `x` (`x = m 2^e`, `1 <= m < 2`; subnormals
+/// give the exponent of the smallest normal, which is fine for rescaling).
+#[inline]
+fn ilogb(x: f64) -> i32 {
+    ((x.to_bits() >> 52) & 0x7ff) as i32 - 1023
+}
+
+/// `2^e` for `|e| <= 1022` (exactly), as a real scale factor.
+#[inline]
+fn pow2(e: i32) -> f64 {
+    let e = e.clamp(-1022, 1023);
+    f64::from_bits(((e + 1023) as u64) << 52)
+}
+
 /// `s -= a x` for 4x4 blocks.
 #[inline(always)]
 fn sub_product<const FMA: bool>(s: &mut SoaBlock, a: &SoaBlock, x: &SoaBlock) {
@@ -336,10 +350,50 @@ impl BlockLu {
         Ok(())
     }
 
-    /// Natural logarithm of the determinant of the factorised matrix (complex, so that
-    /// it varies continuously with lambda; used to find natural frequencies as roots
-    /// of `det Z`).
+    /// Natural logarithm of the determinant of the factorised matrix (complex; its
+    /// imaginary part, the phase, is defined modulo 2 pi; used to find natural
+    /// frequencies as roots of `det Z`).
+    ///
+    /// The pivots are multiplied, not their logarithms summed: one complex logarithm in
+    /// all instead of four per node (a logarithm costs as much as the node's
+    /// elimination). The running product is rescaled by a power of two after each node
+    /// (exact), so it neither overflows nor underflows.
     pub fn log_det(&self) -> C64 {
+        let mut prod = C64::new(1.0, 0.0);
+        let mut exp2: i64 = 0;
+        let mut negative = false;
+        for lu in &self.lu {
+            let mut p = lu.piv;
+            for i in 0..4 {
+                while p[i] as usize != i {
+                    let j = p[i] as usize;
+                    p.swap(i, j);
+                    negative = !negative;
+                }
+            }
+            for i in 0..4 {
+                prod *= lu.a.get(i, i);
+            }
+            let big = prod.re.abs().max(prod.im.abs());
+            if !(big > 0.0 && big.is_finite()) {
+                // A zero (or overflowed) pivot: fall back to the logarithms.
+                return self.log_det_by_sums();
+            }
+            let e = ilogb(big).clamp(-1022, 1022);
+            if e != 0 {
+                prod *= pow2(-e);
+                exp2 += e as i64;
+            }
+        }
+        let mut acc = prod.ln() + C64::new(exp2 as f64 * std::f64::consts::LN_2, 0.0);
+        if negative {
+            acc += C64::new(0.0, std::f64::consts::PI);
+        }
+        acc
+    }
+
+    /// [`Self::log_det`] as the sum of the pivots' logarithms.
+    fn log_det_by_sums(&self) -> C64 {
         let mut acc = C64::new(0.0, 0.0);
         for lu in &self.lu {
             let mut sign = 1.0;

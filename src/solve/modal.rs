@@ -75,6 +75,16 @@ pub const NEAR_U: f64 = 4.0;
 /// Grid step in `u` of the real-axis scan where `|u| <=` [`NEAR_U`], -.
 const REAL_SCAN_STEP: f64 = 0.1;
 
+/// Second difference of `ln |f|` on the real-axis grid above which a sample is taken
+/// as the sign of a pair of real roots between grid points.
+const CONVEX: f64 = 0.5;
+
+/// Most steps of a real secant from a grid sample or a moment seed.
+const REAL_SECANT_STEPS: usize = 20;
+
+/// Moment seeds with `|Im z| <= NEAR_REAL |z|` are tried as real roots first.
+const NEAR_REAL: f64 = 0.05;
+
 /// How much smaller `|f|` must be at an accepted root than `1e-5 |r|` away.
 const ROOT_DIP: f64 = 100.0;
 
@@ -250,6 +260,11 @@ pub struct ModalSolver {
     /// Real roots of `f` located at the prepared operating point (see
     /// [`Self::scan_real_axis`]), divided out of `f` by every deflated evaluation.
     real: Vec<f64>,
+    /// Roots of `f` found outside the region (above the band, mostly), divided out of
+    /// every deflated evaluation as well: a point outside a contour changes no count,
+    /// and with them divided out, the secant does not find them again and the top edge
+    /// passes them smoothly.
+    outside: Vec<C64>,
 }
 
 impl ModalSolver {
@@ -274,6 +289,7 @@ impl ModalSolver {
             evaluations: 0,
             fine: 1,
             real: Vec::new(),
+            outside: Vec::new(),
             moments: None,
         }
     }
@@ -370,63 +386,125 @@ impl ModalSolver {
             }
             v -= a.ln();
         }
+        for r in &self.outside {
+            let a = lambda - r;
+            let b = lambda - r.conj();
+            if a.norm() == 0.0 || b.norm() == 0.0 {
+                return None;
+            }
+            v -= a.ln() + b.ln();
+        }
         Some(v)
     }
 
-    /// Locate the real roots of `f` in `x_lo..x_hi` of `region` at the prepared
-    /// operating point (sign changes of the real `f` on a grid in the mapped abscissa,
-    /// 0.1 apart near the band and [`U_STEP_FAR`] beyond, each refined by the
-    /// Illinois method), into the list that the deflated evaluations divide out. Two
-    /// real roots within one grid step give no sign change and stay in `f`: the
-    /// boundary's step control resolves them as before, at its usual cost.
-    fn scan_real_axis(&mut self, region: &Region, s: f64) {
+    /// Locate the real roots of `f` (deflated by the complex roots `found`) in
+    /// `x_lo..x_hi` of `region` at the prepared operating point, into the list that the
+    /// deflated evaluations divide out.
+    ///
+    /// `f` is sampled on a grid in the mapped abscissa ([`REAL_SCAN_STEP`] apart near
+    /// the band, [`U_STEP_FAR`] beyond). A sign change between neighbouring samples
+    /// brackets a root (refined by the Illinois method). Two roots within one grid step
+    /// (an isotropic bearing's pair) give no sign change, but make `ln |f|` convex there
+    /// (it is concave away from the real roots once the complex roots near the axis
+    /// are divided out): a real secant from such a sample finds one of them. Each root
+    /// located is divided out of the samples (no new evaluation), which turns the
+    /// partner of a pair into a sign change, and the grid is looked at again until it
+    /// shows nothing more. Roots it misses stay in `f`: the count then finds them
+    /// missing, and the search locates them at higher cost.
+    fn scan_real_axis(&mut self, region: &Region, s: f64, found: &[C64]) {
         self.real.clear();
         let (u_lo, u_hi) = ((region.x_lo / s).asinh(), (region.x_hi / s).asinh());
-        // (x, sign of f, ln |f|)
-        let sample = |me: &mut Self, x: f64| -> Option<(f64, f64, f64)> {
-            let l = me.log_det(C64::new(x, 0.0))?;
-            Some((x, l.im.cos().signum(), l.re))
-        };
-        let mut found = Vec::new();
+        // (x, sign of f, ln |f|), deflated by `found` (positive on the real axis).
+        let mut samples = Vec::new();
         let mut u = u_lo;
-        let mut prev = sample(self, s * u.sinh());
-        while u < u_hi {
+        loop {
+            let x = s * u.sinh();
+            if let Some(l) = self.log_deflated(C64::new(x, 0.0), found) {
+                samples.push((x, l.im.cos().signum(), l.re));
+            }
+            if u >= u_hi {
+                break;
+            }
             let du = if u.abs() <= NEAR_U {
                 REAL_SCAN_STEP
             } else {
                 U_STEP_FAR
             };
             u = (u + du).min(u_hi);
-            let next = sample(self, s * u.sinh());
-            if let (Some(a), Some(b)) = (prev, next) {
-                if a.1 != b.1 {
-                    if let Some(x) = self.illinois(a, b) {
-                        found.push(x);
+        }
+        let mut tried = vec![false; samples.len()];
+        'grid: loop {
+            // The samples with the roots located so far divided out.
+            let view: Vec<(f64, f64, f64)> = samples
+                .iter()
+                .map(|&(x, sign, l)| {
+                    self.real.iter().fold((x, sign, l), |(x, sg, l), &r| {
+                        (x, sg * (x - r).signum(), l - (x - r).abs().ln())
+                    })
+                })
+                .collect();
+            for w in view.windows(2) {
+                if w[0].1 != w[1].1 {
+                    match self.illinois(w[0], w[1], found) {
+                        Some(x) if !self.real.contains(&x) => {
+                            self.real.push(x);
+                            continue 'grid;
+                        }
+                        _ => {}
                     }
                 }
             }
-            prev = next;
+            for (i, w) in view.windows(3).enumerate() {
+                let (a, b, c) = (w[0], w[1], w[2]);
+                if tried[i + 1] || !(a.1 == b.1 && b.1 == c.1) {
+                    continue;
+                }
+                // Second divided difference in x, made dimensionless by the spacing.
+                let d2 =
+                    2.0 * ((c.2 - b.2) / (c.0 - b.0) - (b.2 - a.2) / (b.0 - a.0)) / (c.0 - a.0);
+                if d2 * 0.25 * (c.0 - a.0).powi(2) > CONVEX {
+                    tried[i + 1] = true;
+                    if self.add_real_root_near(b.0, found) {
+                        continue 'grid;
+                    }
+                }
+            }
+            break;
         }
-        self.real = found;
     }
 
-    /// A real root of `f` between `a` and `b` (x, sign, ln |f|; signs differ) by the
-    /// Illinois method.
-    fn illinois(&mut self, mut a: (f64, f64, f64), mut b: (f64, f64, f64)) -> Option<f64> {
+    /// A real root of `f` (deflated by `found`) between `a` and `b` (x, sign, ln |f|;
+    /// signs differ), by the Illinois method, safeguarded by bisection where it
+    /// stalls; None unless the bracket closes to `1e-13` relative. (The sign change
+    /// is the certificate: a point returned without a closed bracket would be divided
+    /// out as a root that is not there and cancel a missing one in the count.) With
+    /// `ln |f|` differing by tens between the ends, the false-position point sits next
+    /// to one end for many steps; bisection then halves the bracket instead.
+    fn illinois(
+        &mut self,
+        mut a: (f64, f64, f64),
+        mut b: (f64, f64, f64),
+        found: &[C64],
+    ) -> Option<f64> {
         let mut side = 0i8;
         let (mut wa, mut wb) = (1.0, 1.0);
-        for _ in 0..60 {
+        let mut width = (b.0 - a.0).abs();
+        let mut stalled = 0;
+        for _ in 0..200 {
+            let size = a.0.abs().max(b.0.abs()).max(1e-300);
+            if (b.0 - a.0).abs() <= 1e-13 * size {
+                return Some(if a.2 <= b.2 { a.0 } else { b.0 });
+            }
             let m = a.2.max(b.2);
             let fa = wa * a.1 * (a.2 - m).exp();
             let fb = wb * b.1 * (b.2 - m).exp();
-            let x = (a.0 * fb - b.0 * fa) / (fb - fa);
-            if !x.is_finite() {
-                return None;
+            let mut x = (a.0 * fb - b.0 * fa) / (fb - fa);
+            let (lo, hi) = (a.0.min(b.0), a.0.max(b.0));
+            if !(x > lo && x < hi) || stalled >= 2 {
+                x = 0.5 * (a.0 + b.0);
+                stalled = 0;
             }
-            if (b.0 - a.0).abs() <= 1e-13 * x.abs().max(1e-300) {
-                return Some(x);
-            }
-            let Some(l) = self.log_det(C64::new(x, 0.0)) else {
+            let Some(l) = self.log_deflated(C64::new(x, 0.0), found) else {
                 // Exactly singular: x is the root.
                 return Some(x);
             };
@@ -446,8 +524,48 @@ impl ModalSolver {
                 }
                 side = -1;
             }
+            let w = (b.0 - a.0).abs();
+            if w > 0.5 * width {
+                stalled += 1;
+            } else {
+                stalled = 0;
+                width = w;
+            }
         }
-        Some(0.5 * (a.0 + b.0))
+        None
+    }
+
+    /// Polish a real root of `f` near `x` (a seed from the moments) by the secant in real
+    /// arithmetic, deflated by `found` and the real roots already located, and add it
+    /// to those when `f` changes sign across it (a simple real root, not one located
+    /// before); whether it was added.
+    fn add_real_root_near(&mut self, x: f64, found: &[C64]) -> bool {
+        let size = x.abs().max(1.0);
+        let Some(r) = self.secant_raw(
+            C64::new(x, 0.0),
+            C64::new(1e-4 * size, 0.0),
+            found,
+            size,
+            REAL_SECANT_STEPS,
+        ) else {
+            return false;
+        };
+        let x = r.re;
+        if !(r.im.abs() <= 1e-9 * size) || self.real.iter().any(|&y| (y - x).abs() <= 1e-9 * size) {
+            return false;
+        }
+        let h = 1e-9 * size;
+        let sign = |me: &mut Self, x: f64| {
+            me.log_deflated(C64::new(x, 0.0), found)
+                .map(|l| l.im.cos().signum())
+        };
+        match (sign(self, x - h), sign(self, x + h)) {
+            (Some(a), Some(b)) if a != b => {
+                self.real.push(x);
+                true
+            }
+            _ => false,
+        }
     }
 
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
@@ -482,14 +600,21 @@ impl ModalSolver {
         let mut t = 0.0;
         let mut g = eval(self, 0.0)?;
         let mut prev: Option<(f64, C64)> = None;
+        let mut prev2: Option<(f64, C64)> = None;
         while t < 1.0 {
             let tb = (t + if prev.is_none() { 0.5 * h } else { h }).min(1.0);
             let hb = tb - t;
             let gb = eval(self, tb)?;
             let dg = C64::new(gb.re - g.re, wrap(gb.im - g.im));
-            let bent = match prev {
-                Some((hp, dp)) => (dg - dp * (hb / hp)).norm(),
-                None => 0.0,
+            // Departure from the quadratic through the last three accepted points (the
+            // line through the last two after the first step).
+            let bent = match (prev2, prev) {
+                (Some((h1, d1)), Some((h2, d2))) => {
+                    let curv = (d2 / h2 - d1 / h1) / (h1 + h2);
+                    (dg - d2 * (hb / h2) - curv * hb * (hb + h2)).norm()
+                }
+                (None, Some((hp, dp))) => (dg - dp * (hb / hp)).norm(),
+                _ => 0.0,
             };
             if dg.im.abs() > step || bent > bend || !dg.re.is_finite() {
                 h = 0.5 * hb;
@@ -504,6 +629,7 @@ impl ModalSolver {
             }
             t = tb;
             g = gb;
+            prev2 = prev;
             prev = Some((hb, dg));
             h = if dg.im.abs() < 0.5 * step && bent < 0.5 * bend {
                 (hb * 1.5).min(h_max(t))
@@ -553,11 +679,62 @@ impl ModalSolver {
         Ok(r as usize)
     }
 
+    /// Number of roots of the deflated `f` inside the rectangle symmetric about the real
+    /// axis, `u0 <= asinh(Re lambda / s) <= u1`, `|Im lambda| <= y_top` (argument
+    /// principle): real roots once, complex ones with their conjugates.
+    ///
+    /// `f` is real on the real axis (`Z` has real coefficients), so the winding along
+    /// the lower half is that along the upper half (the lower half is the mirror image,
+    /// traversed the other way): only the right edge from the real axis up, the top edge
+    /// and the left edge down to the real axis are sampled, and the phase change along
+    /// them is a whole multiple of `pi`. No edge runs along the real axis, where the real
+    /// roots are (the bottom edge of the upper-half rectangle of [`Self::count`] passes
+    /// `delta` above each real root that is not divided out, which costs some 50
+    /// evaluations per root).
+    fn count_symmetric(
+        &mut self,
+        u0: f64,
+        u1: f64,
+        y_top: f64,
+        s: f64,
+        roots: &[C64],
+    ) -> Result<usize, EdgeTrouble> {
+        let (x0, x1) = (s * u0.sinh(), s * u1.sinh());
+        let edges = [
+            Edge::Vertical {
+                x: x1,
+                y0: 0.0,
+                y1: y_top,
+            },
+            Edge::Horizontal {
+                y: y_top,
+                u0: u1,
+                u1: u0,
+                s,
+            },
+            Edge::Vertical {
+                x: x0,
+                y0: y_top,
+                y1: 0.0,
+            },
+        ];
+        let mut total = 0.0;
+        for e in edges {
+            total += self.edge_phase(e, roots)?;
+        }
+        let halves = total / std::f64::consts::PI;
+        let r = halves.round();
+        if (halves - r).abs() > 0.05 || r < 0.0 {
+            return Err(EdgeTrouble::NotWhole);
+        }
+        Ok(r as usize)
+    }
+
     /// A root of `f` deflated by `roots`, by the secant method from `start` with a
     /// first step of `h`; None if it does not converge, runs away, or stops at a point
     /// that is not a root (see [`Self::is_root`]).
     fn secant(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
-        let r = self.secant_raw(start, h, roots, limit)?;
+        let r = self.secant_raw(start, h, roots, limit, 80)?;
         self.is_root(r).then_some(r)
     }
 
@@ -588,7 +765,14 @@ impl ModalSolver {
         true
     }
 
-    fn secant_raw(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
+    fn secant_raw(
+        &mut self,
+        start: C64,
+        h: C64,
+        roots: &[C64],
+        limit: f64,
+        max_iter: usize,
+    ) -> Option<C64> {
         let mut z0 = start;
         let mut l0 = self.log_deflated(z0, roots)?;
         let mut z1 = start + h;
@@ -597,7 +781,7 @@ impl ModalSolver {
             None => return Some(z1),
         };
         let mut last = f64::INFINITY;
-        for _ in 0..80 {
+        for _ in 0..max_iter {
             // g1 / g0 with g = exp(ln f), kept in range.
             let mut d = l1 - l0;
             d.re = d.re.clamp(-700.0, 700.0);
@@ -738,15 +922,13 @@ impl ModalSolver {
         self.prepare(op);
         let mut region = self.region(max_hz);
         let s = region.y_hi.max(1.0);
-        self.scan_real_axis(&region, s);
+        self.outside.clear();
         let mut found: Vec<C64> = Vec::new();
         // Continuation: polish the guesses first (each deflated by those found).
         for &g in guesses {
             let h = C64::new(1e-7 * g.norm().max(1.0), 1e-7 * g.norm().max(1.0));
             if let Some(r) = self.secant(g, h, &found, 0.05 * g.norm().max(s)) {
-                if region.contains(r) && !near_found(&found, r) {
-                    found.push(r);
-                }
+                self.keep(&region, &mut found, r);
             }
         }
         // Without guesses, seed the secant along the band: lightly damped modes sit
@@ -762,13 +944,14 @@ impl ModalSolver {
                     let g = C64::new(-zeta_like * y, y);
                     let h = C64::new(1e-4 * g.norm(), 0.7e-4 * g.norm());
                     if let Some(r) = self.secant(g, h, &found, 0.5 * region.y_hi + g.norm()) {
-                        if region.contains(r) && !near_found(&found, r) {
-                            found.push(r);
-                        }
+                        self.keep(&region, &mut found, r);
                     }
                 }
             }
         }
+        // The real roots, with the complex roots found divided out (see
+        // `scan_real_axis`).
+        self.scan_real_axis(&region, s, &found);
         // Count in the region, as a chain of pieces along Re lambda (a piece's edges are
         // sampled relative to its own width, so the band near the imaginary axis is not
         // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
@@ -784,34 +967,43 @@ impl ModalSolver {
             y1: region.y_hi,
         };
         if !found.is_empty() {
-            // The same march gives the moments of the roots still missing: when a few are,
+            // One contour around the region and its mirror image below the real axis:
+            // when the roots found (and the real roots located) account for everything
+            // in it, the deflated count is zero and there is nothing left to search. The
+            // same march gives the moments of the roots still missing: when a few are,
             // they seed the secant directly (cheaper than splitting the region); a round
             // that finds some is counted again, up to MOMENT_ROUNDS times.
             for _ in 0..MOMENT_ROUNDS {
                 self.moments = Some(Moments::new(
                     C64::new(-0.5 * s, 0.5 * region.y_hi),
                     C64::new(-0.5 * s, -2.0 * region.y_hi),
+                    true,
                 ));
-                let counted = self.count(&whole, s, &found);
+                let counted = self.count_symmetric(whole.u0, whole.u1, whole.y1, s, &found);
                 let moments = self.moments.take();
                 let (m, mo) = match (counted, moments) {
                     (Ok(0), _) => return Ok(self.finish(found, region, e0)),
-                    (Ok(m), Some(mo)) if m <= MOMENT_ROOTS => (m, mo),
+                    (Ok(m), Some(mo)) if m <= MOMENT_MAX => (m, mo),
                     _ => break,
                 };
-                let before = found.len();
+                let before = found.len() + self.real.len();
                 for z in mo.roots(m) {
                     if !(z.re.is_finite() && z.im.is_finite()) {
                         continue;
                     }
+                    if z.im.abs() <= NEAR_REAL * z.norm() && self.add_real_root_near(z.re, &found) {
+                        continue;
+                    }
+                    if z.im < 0.0 {
+                        // The conjugate of a root above (the seeds come in pairs).
+                        continue;
+                    }
                     let h = C64::new(1e-4 * z.norm().max(1.0), 0.7e-4 * z.norm().max(1.0));
                     if let Some(r) = self.secant(z, h, &found, 0.5 * region.y_hi + z.norm()) {
-                        if region.contains(r) && !near_found(&found, r) {
-                            found.push(r);
-                        }
+                        self.keep(&region, &mut found, r);
                     }
                 }
-                if found.len() == before {
+                if found.len() + self.real.len() == before {
                     break;
                 }
             }
@@ -849,6 +1041,27 @@ impl ModalSolver {
             )));
         }
         Ok(self.finish(found, region, e0))
+    }
+
+    /// File a root `r` (or its conjugate) that a secant found: into `found` when it lies
+    /// in `region` and is new, else into the roots outside when it lies above the real
+    /// axis by at least the band's lower edge and is new; whether it went into `found`.
+    /// (A root closer to the real axis is not divided out: taken for a complex pair, a
+    /// real root would be divided out twice.)
+    fn keep(&mut self, region: &Region, found: &mut Vec<C64>, r: C64) -> bool {
+        let r = if r.im < 0.0 { r.conj() } else { r };
+        if near_found(found, r) || near_found(&self.outside, r) {
+            return false;
+        }
+        if region.contains(r) {
+            found.push(r);
+            true
+        } else {
+            if r.im >= region.y_lo {
+                self.outside.push(r);
+            }
+            false
+        }
     }
 
     /// The modal set of the roots `found` (all of the region's), sorted, with shapes.
@@ -1003,6 +1216,10 @@ impl ModalSolver {
 /// Most roots located from the boundary's moments (more go to the splitting search).
 const MOMENT_ROOTS: usize = 6;
 
+/// Most roots located from the moments of a symmetric contour (a complex root and its
+/// conjugate are two).
+const MOMENT_MAX: usize = 2 * MOMENT_ROOTS;
+
 /// Rounds of count, moments and secant before the splitting search takes over.
 const MOMENT_ROUNDS: usize = 3;
 
@@ -1015,25 +1232,40 @@ const MOMENT_ROUNDS: usize = 3;
 struct Moments {
     c: C64,
     a: C64,
-    /// `sum w^k dg`, k = 0..=MOMENT_ROOTS.
-    sums: [C64; MOMENT_ROOTS + 1],
+    /// Whether the march runs along the upper half of a contour symmetric about the real
+    /// axis ([`ModalSolver::count_symmetric`]): each step then also adds its mirror
+    /// image on the lower half.
+    mirror: bool,
+    /// `sum w^k dg`, k = 0..=MOMENT_MAX.
+    sums: [C64; MOMENT_MAX + 1],
 }
 
 impl Moments {
-    fn new(c: C64, a: C64) -> Self {
+    fn new(c: C64, a: C64, mirror: bool) -> Self {
         Moments {
             c,
             a,
-            sums: [C64::new(0.0, 0.0); MOMENT_ROOTS + 1],
+            mirror,
+            sums: [C64::new(0.0, 0.0); MOMENT_MAX + 1],
         }
     }
 
+    /// A step of the march with midpoint `lambda` and change `dg` of `ln f`. Its
+    /// mirror image runs from the conjugate of the step's end to that of its start, so
+    /// `ln f` changes by `-conj(dg)` there (`f(conj l) = conj f(l)`).
     fn add(&mut self, lambda: C64, dg: C64) {
         let w = (lambda - self.c) / (lambda - self.a);
         let mut p = C64::new(1.0, 0.0);
+        let (mut q, wm, dm) = if self.mirror {
+            let l = lambda.conj();
+            (C64::new(1.0, 0.0), (l - self.c) / (l - self.a), -dg.conj())
+        } else {
+            (C64::new(0.0, 0.0), C64::new(0.0, 0.0), C64::new(0.0, 0.0))
+        };
         for s in self.sums.iter_mut() {
-            *s += p * dg;
+            *s += p * dg + q * dm;
             p *= w;
+            q *= wm;
         }
     }
 
@@ -1041,7 +1273,7 @@ impl Moments {
     /// to elementary symmetric functions (Newton's identities), the roots of that
     /// polynomial in `w` (Durand-Kerner), mapped back to lambda.
     fn roots(&self, m: usize) -> Vec<C64> {
-        let m = m.min(MOMENT_ROOTS);
+        let m = m.min(MOMENT_MAX);
         let two_pi_i = C64::new(0.0, 2.0 * std::f64::consts::PI);
         let p: Vec<C64> = (0..=m).map(|k| self.sums[k] / two_pi_i).collect();
         // e_0 = 1, e_k = (1/k) sum_{i=1..k} (-1)^(i-1) e_{k-i} p_i.
