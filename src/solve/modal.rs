@@ -79,11 +79,25 @@ const REAL_SCAN_STEP: f64 = 0.1;
 /// as the sign of a pair of real roots between grid points.
 const CONVEX: f64 = 0.5;
 
+/// Roots above the band followed from one operating point to the next up to this
+/// multiple of the band's top (those nearer the top edge make its march costly when
+/// left in `f`).
+const OUTSIDE_FOLLOWED: f64 = 1.5;
+
+/// Half-width of the bracket, relative, in which a real root of the previous
+/// operating point is looked for (see `follow_real_roots`).
+const REAL_FOLLOW: f64 = 2e-3;
+
 /// Most steps of a real secant from a grid sample or a moment seed.
 const REAL_SECANT_STEPS: usize = 20;
 
 /// Moment seeds with `|Im z| <= NEAR_REAL |z|` are tried as real roots first.
 const NEAR_REAL: f64 = 0.05;
+
+/// The real-axis scan keeps its fine step on the left out to `u = -6`
+/// (`Re lambda = -177 s`): overdamped roots of stiff, heavily damped supports lie there
+/// (tg9 near standstill: a pair 4 % apart near -17000 1/s).
+const REAL_SCAN_LEFT_U: f64 = 6.0;
 
 /// How much smaller `|f|` must be at an accepted root than `1e-5 |r|` away.
 const ROOT_DIP: f64 = 100.0;
@@ -265,6 +279,12 @@ pub struct ModalSolver {
     /// and with them divided out, the secant does not find them again and the top edge
     /// passes them smoothly.
     outside: Vec<C64>,
+    /// The real roots of the solve before the previous one and its shaft speed, rad/s:
+    /// with the previous solve's, they give each real root's rate of change in speed.
+    real_before: (f64, Vec<f64>),
+    /// Whether the last secant stopped on superlinearly falling steps (see
+    /// [`Self::secant`]).
+    clean_stop: bool,
 }
 
 impl ModalSolver {
@@ -290,6 +310,8 @@ impl ModalSolver {
             fine: 1,
             real: Vec::new(),
             outside: Vec::new(),
+            clean_stop: false,
+            real_before: (f64::NAN, Vec::new()),
             moments: None,
         }
     }
@@ -425,7 +447,7 @@ impl ModalSolver {
             if u >= u_hi {
                 break;
             }
-            let du = if u.abs() <= NEAR_U {
+            let du = if (-REAL_SCAN_LEFT_U..=NEAR_U).contains(&u) {
                 REAL_SCAN_STEP
             } else {
                 U_STEP_FAR
@@ -464,7 +486,7 @@ impl ModalSolver {
                     2.0 * ((c.2 - b.2) / (c.0 - b.0) - (b.2 - a.2) / (b.0 - a.0)) / (c.0 - a.0);
                 if d2 * 0.25 * (c.0 - a.0).powi(2) > CONVEX {
                     tried[i + 1] = true;
-                    if self.add_real_root_near(b.0, found) {
+                    if self.add_real_root_near(b.0, 1e-4, found) {
                         continue 'grid;
                     }
                 }
@@ -535,15 +557,16 @@ impl ModalSolver {
         None
     }
 
-    /// Polish a real root of `f` near `x` (a seed from the moments) by the secant in real
-    /// arithmetic, deflated by `found` and the real roots already located, and add it
-    /// to those when `f` changes sign across it (a simple real root, not one located
+    /// Polish a real root of `f` near `x` (a grid sample, a moment seed, or the root at
+    /// the previous operating point) by the secant in real arithmetic, first step
+    /// `first_step |x|`, deflated by `found` and the real roots already located, and add
+    /// it to those when `f` changes sign across it (a simple real root, not one located
     /// before); whether it was added.
-    fn add_real_root_near(&mut self, x: f64, found: &[C64]) -> bool {
+    fn add_real_root_near(&mut self, x: f64, first_step: f64, found: &[C64]) -> bool {
         let size = x.abs().max(1.0);
         let Some(r) = self.secant_raw(
             C64::new(x, 0.0),
-            C64::new(1e-4 * size, 0.0),
+            C64::new(first_step * size, 0.0),
             found,
             size,
             REAL_SECANT_STEPS,
@@ -566,6 +589,78 @@ impl ModalSolver {
             }
             _ => false,
         }
+    }
+
+    /// Follow the real roots `prev` of a neighbouring operating point: each is
+    /// bracketed by `+-` [`REAL_FOLLOW`] of itself, and where `f` changes sign across
+    /// that bracket (two evaluations) the false-position point is taken. The sign
+    /// change certifies a root in the bracket, which is all the count needs: a point
+    /// divided out inside the contour cancels that root, and the bracket is far
+    /// narrower than the distance to the contour. Brackets that overlap, or show no
+    /// sign change (the root moved further, or merged with its neighbour), fall back to
+    /// the secant from the old root.
+    fn follow_real_roots(&mut self, prev: &[f64], found: &[C64]) {
+        let mut sorted = prev.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let bracket = |x: f64| (x - REAL_FOLLOW * x.abs(), x + REAL_FOLLOW * x.abs());
+        let mut retry = Vec::new();
+        for (i, &x) in sorted.iter().enumerate() {
+            let (a, b) = bracket(x);
+            let clear_left = i == 0 || bracket(sorted[i - 1]).1 < a;
+            let clear_right = i + 1 == sorted.len() || bracket(sorted[i + 1]).0 > b;
+            if !(clear_left && clear_right) || x == 0.0 {
+                retry.push(x);
+                continue;
+            }
+            let sample = |me: &mut Self, x: f64| -> Option<(f64, f64)> {
+                me.log_det(C64::new(x, 0.0))
+                    .map(|l| (l.im.cos().signum(), l.re))
+            };
+            match (sample(self, a), sample(self, b)) {
+                (Some((sa, la)), Some((sb, lb))) if sa != sb => {
+                    // False position from |f| at the ends (ln, kept in range).
+                    let m = la.max(lb);
+                    let (fa, fb) = ((la - m).exp(), (lb - m).exp());
+                    let r = (a * fb + b * fa) / (fa + fb);
+                    self.real
+                        .push(if r > a && r < b { r } else { 0.5 * (a + b) });
+                }
+                _ => retry.push(x),
+            }
+        }
+        for x in retry {
+            self.add_real_root_near(x, 1e-7, found);
+        }
+    }
+
+    /// [`Self::secant`] stopped at `1e-8` relative steps, without the root check: for
+    /// roots outside the region, which only need to be near.
+    fn secant_loose(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
+        let mut z0 = start;
+        let mut l0 = self.log_deflated(z0, roots)?;
+        let mut z1 = start + h;
+        let mut l1 = self.log_deflated(z1, roots)?;
+        for _ in 0..20 {
+            let mut d = l1 - l0;
+            d.re = d.re.clamp(-700.0, 700.0);
+            let r = d.exp();
+            let den = r - 1.0;
+            if den.norm() == 0.0 || !den.norm().is_finite() {
+                return None;
+            }
+            let step = -r * (z1 - z0) / den;
+            if !step.norm().is_finite() || step.norm() > limit {
+                return None;
+            }
+            z0 = z1;
+            l0 = l1;
+            z1 += step;
+            if step.norm() <= 1e-8 * z1.norm() {
+                return Some(z1);
+            }
+            l1 = self.log_deflated(z1, roots)?;
+        }
+        None
     }
 
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
@@ -733,9 +828,13 @@ impl ModalSolver {
     /// A root of `f` deflated by `roots`, by the secant method from `start` with a
     /// first step of `h`; None if it does not converge, runs away, or stops at a point
     /// that is not a root (see [`Self::is_root`]).
+    ///
+    /// A stop where the steps fell superlinearly to the rounding level (the secant's
+    /// convergence to a simple root) needs no check; a stagnating one does.
     fn secant(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
+        self.clean_stop = false;
         let r = self.secant_raw(start, h, roots, limit, 80)?;
-        self.is_root(r).then_some(r)
+        (self.clean_stop || self.is_root(r)).then_some(r)
     }
 
     /// Whether `r`, where a secant stopped, is a root of `f`: evaluated with the
@@ -800,6 +899,9 @@ impl ModalSolver {
             let size = z1.norm().max(1e-300);
             if step.norm() <= STEP_TOL * size || (step.norm() <= 1e-9 * size && step.norm() >= last)
             {
+                self.clean_stop = step.norm() <= STEP_TOL * size
+                    && last <= 1e-5 * size
+                    && step.norm() <= 1e-3 * last;
                 return Some(z1);
             }
             last = step.norm();
@@ -919,10 +1021,38 @@ impl ModalSolver {
             )));
         }
         let e0 = self.evaluations;
+        // The real roots and the roots above the band of the previous solve: with
+        // guesses (a neighbouring operating point), they are followed as well.
+        let prev_real = std::mem::take(&mut self.real);
+        let prev_outside = std::mem::take(&mut self.outside);
+        let prev_omega = self.prepared.omega;
+        // Each real root extrapolated linearly in speed from the solve before (matched to
+        // the nearest root there, within 5 %).
+        let predicted: Vec<f64> = {
+            let (w0, before) = &self.real_before;
+            let dw = prev_omega - w0;
+            prev_real
+                .iter()
+                .map(|&x| {
+                    let near = before
+                        .iter()
+                        .copied()
+                        .min_by(|a, b| (a - x).abs().total_cmp(&(b - x).abs()));
+                    match near {
+                        Some(y)
+                            if dw != 0.0 && dw.is_finite() && (y - x).abs() <= 0.05 * x.abs() =>
+                        {
+                            x + (x - y) * (op.speed_rad_s - prev_omega) / dw
+                        }
+                        _ => x,
+                    }
+                })
+                .collect()
+        };
+        self.real_before = (prev_omega, prev_real.clone());
         self.prepare(op);
         let mut region = self.region(max_hz);
         let s = region.y_hi.max(1.0);
-        self.outside.clear();
         let mut found: Vec<C64> = Vec::new();
         // Continuation: polish the guesses first (each deflated by those found).
         for &g in guesses {
@@ -930,6 +1060,30 @@ impl ModalSolver {
             if let Some(r) = self.secant(g, h, &found, 0.05 * g.norm().max(s)) {
                 self.keep(&region, &mut found, r);
             }
+        }
+        let follow = !guesses.is_empty() && !prev_real.is_empty();
+        if follow {
+            // Roots above the band only smooth the top edge when divided out: any point
+            // outside the region may be, root or not, so a loose polish will do; one
+            // that has come into the band is polished in full.
+            for &g in prev_outside
+                .iter()
+                .filter(|g| g.im <= OUTSIDE_FOLLOWED * region.y_hi)
+            {
+                let h = C64::new(1e-7 * g.norm().max(1.0), 1e-7 * g.norm().max(1.0));
+                let Some(r) = self.secant_loose(g, h, &found, 0.05 * g.norm().max(s)) else {
+                    continue;
+                };
+                let r = if r.im < 0.0 { r.conj() } else { r };
+                if region.contains(r) {
+                    if let Some(r) = self.secant(r, h, &found, 0.05 * g.norm().max(s)) {
+                        self.keep(&region, &mut found, r);
+                    }
+                } else if r.im >= region.y_lo && !near_found(&self.outside, r) {
+                    self.outside.push(r);
+                }
+            }
+            self.follow_real_roots(&predicted, &found);
         }
         // Without guesses, seed the secant along the band: lightly damped modes sit
         // near the imaginary axis, a few starts further left catch the heavily damped.
@@ -951,7 +1105,12 @@ impl ModalSolver {
         }
         // The real roots, with the complex roots found divided out (see
         // `scan_real_axis`).
-        self.scan_real_axis(&region, s, &found);
+        // Followed from the previous solve, they need no scan: one that is gone, or new,
+        // shows in the count, and the moments locate what is missing.
+        let mut scanned = !follow;
+        if !follow {
+            self.scan_real_axis(&region, s, &found);
+        }
         // Count in the region, as a chain of pieces along Re lambda (a piece's edges are
         // sampled relative to its own width, so the band near the imaginary axis is not
         // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
@@ -991,7 +1150,9 @@ impl ModalSolver {
                     if !(z.re.is_finite() && z.im.is_finite()) {
                         continue;
                     }
-                    if z.im.abs() <= NEAR_REAL * z.norm() && self.add_real_root_near(z.re, &found) {
+                    if z.im.abs() <= NEAR_REAL * z.norm()
+                        && self.add_real_root_near(z.re, 1e-4, &found)
+                    {
                         continue;
                     }
                     if z.im < 0.0 {
@@ -1004,6 +1165,13 @@ impl ModalSolver {
                     }
                 }
                 if found.len() + self.real.len() == before {
+                    if follow && !scanned {
+                        // Real roots lost in following (or born between the operating
+                        // points) are what the moments locate worst: scan for them.
+                        self.scan_real_axis(&region, s, &found);
+                        scanned = true;
+                        continue;
+                    }
                     break;
                 }
             }
