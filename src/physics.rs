@@ -189,6 +189,26 @@ pub struct CandidateMatch {
     pub shape_correlation: Option<f64>,
 }
 
+/// A critical speed of the rotor model: a crossing of a natural mode with damping ratio
+/// below 0.2 with 1X (the shaft speed), at an oil inlet temperature. Operators keep
+/// the running speed away from these (separation margin), and the paper's §7 reasons
+/// with the nearest one: near a critical speed the bow's response, and so the spiral's
+/// growth, is amplified.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CriticalSpeed {
+    /// Speed of the crossing, rpm.
+    pub speed_rpm: f64,
+    /// Damped natural frequency there (equal to the speed), Hz.
+    pub frequency_hz: f64,
+    /// Damping ratio of the mode there, -.
+    pub damping_ratio: f64,
+    /// Sense of whirl of the mode there: `"forward"` or `"backward"`.
+    pub whirl: String,
+    /// Oil inlet temperature the modes were computed at, degC (None: the model's
+    /// reference state).
+    pub oil_inlet_temperature_c: Option<f64>,
+}
+
 /// p and q identified from a measured spiral for one candidate (PHYSICS.md §6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Identified {
@@ -284,6 +304,18 @@ pub trait Predictor: Send {
     ) -> Result<Vec<CandidatePattern>, PredictError> {
         let _ = (speed_rpm, oil_inlet_c);
         Ok(Vec::new())
+    }
+
+    /// The critical speed nearest `speed_rpm` at oil inlet temperature `oil_inlet_c`
+    /// (None: the model has none in the speed range it searches). A predictor without
+    /// a structural model gives none.
+    fn nearest_critical_speed(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Option<CriticalSpeed>, PredictError> {
+        let _ = (speed_rpm, oil_inlet_c);
+        Ok(None)
     }
 
     /// The oil temperature and speed at which the spiral of `identified` would decay,

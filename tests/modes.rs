@@ -469,3 +469,127 @@ fn predictor_nearest_critical_speed_matches_the_search() {
         .to_string();
     assert!(e.contains("zero or positive") && !e.contains('\n'), "{e}");
 }
+
+/// The Monitor reports the model's critical speed nearest the running speed in the
+/// status (Deliver 3), the same one `eigen` names (the predictor's search), with the
+/// separation from the current speed; a model-free Monitor reports none. (The search
+/// runs in the caller here, so the status has it when the trace ends; the daemon's
+/// predictor searches on a thread of its own, see the next test.)
+#[test]
+fn the_monitor_reports_the_nearest_critical_speed() {
+    use std::collections::HashMap;
+    use std::sync::Arc;
+
+    use spiralwatch::monitor::Monitor;
+    use spiralwatch::monitor::config::{MachineConfig, MonitorConfig};
+    use spiralwatch::monitor::predict::Predictor;
+    use spiralwatch::solve::ModelPredictor;
+    use spiralwatch::solve::campbell::nearest_critical_speed;
+
+    let model = Arc::new(tg9());
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/machines/tg9.toml");
+    let cfg =
+        MachineConfig::from_toml_str(&std::fs::read_to_string(&path).unwrap(), "tg9").unwrap();
+    let scenario: spiralwatch::sim::Scenario = toml::from_str(
+        r#"
+name = "steady at 3000 rpm"
+start = "2026-03-01T06:00:00Z"
+sample_interval_s = 10.0
+seed = 3
+[[unbalance]]
+node = 200
+magnitude_kg_m = 0.02
+angle_deg = 30.0
+[[profile]]
+duration_s = 2400.0
+speed_rpm = 3000.0
+oil_c = 45.0
+[noise]
+sigma_um_pp = 0.5
+oil_sigma_c = 0.05
+"#,
+    )
+    .unwrap();
+    let mut samples = Vec::new();
+    spiralwatch::sim::simulate(&cfg, model.clone(), &scenario, |s| {
+        samples.push(s);
+        Ok::<(), std::io::Error>(())
+    })
+    .unwrap();
+    let config = MonitorConfig::new(vec![cfg.clone()]).unwrap();
+    let run = |preds: HashMap<String, Box<dyn Predictor>>| {
+        let mut mon = Monitor::new(config.clone(), preds);
+        let mut events = Vec::new();
+        for s in &samples {
+            mon.ingest(s, &mut events);
+        }
+        mon.status(&cfg.machine).unwrap()
+    };
+    let mut preds: HashMap<String, Box<dyn Predictor>> = HashMap::new();
+    preds.insert(
+        cfg.machine.clone(),
+        Box::new(
+            ModelPredictor::new(model.clone(), &cfg.hot_spots)
+                .unwrap()
+                .with_inline_critical_speeds(),
+        ),
+    );
+    let st = run(preds);
+    let speed = st.speed_rpm.expect("a steady segment");
+    let got = st
+        .nearest_critical_speed
+        .clone()
+        .expect("tg9 has a critical speed near 3000 rpm");
+    let want = nearest_critical_speed(model.clone(), speed, Some(45.0))
+        .unwrap()
+        .expect("the search finds it");
+    assert!(
+        (got.critical.speed_rpm - want.speed_rpm).abs() <= 1e-6 * want.speed_rpm,
+        "{got:?} vs {want:?}"
+    );
+    assert_eq!(got.critical.whirl, want.whirl.as_str());
+    assert!((got.separation_rpm - (want.speed_rpm - speed)).abs() < 1e-9);
+    assert!((got.separation_percent - 100.0 * (want.speed_rpm - speed).abs() / speed).abs() < 1e-9);
+    assert_eq!(got.critical.oil_inlet_temperature_c, Some(45.0));
+    // And in the status JSON, under its documented names.
+    let json = serde_json::to_value(&st).unwrap();
+    let c = &json["nearest_critical_speed"];
+    assert!(
+        c["speed_rpm"].as_f64().is_some() && c["separation_percent"].as_f64().is_some(),
+        "{c}"
+    );
+    // Without a model there is none.
+    let st = run(HashMap::new());
+    assert!(st.model_free && st.nearest_critical_speed.is_none());
+}
+
+/// By default the predictor searches for critical speeds on a thread of its own: the
+/// first asks answer None at once, and once the search is done the answer is the one
+/// the blocking search gives.
+#[test]
+fn the_predictor_searches_critical_speeds_without_blocking_the_caller() {
+    use spiralwatch::monitor::predict::Predictor;
+    use spiralwatch::solve::ModelPredictor;
+
+    let model = std::sync::Arc::new(tg9());
+    let mut bg = ModelPredictor::new(model.clone(), &[]).unwrap();
+    let t = std::time::Instant::now();
+    let first = Predictor::nearest_critical_speed(&mut bg, 3000.0, Some(45.2)).unwrap();
+    // The first answer does not wait for the search (which takes seconds).
+    assert!(first.is_none(), "{first:?} after {:?}", t.elapsed());
+    let got = loop {
+        if let Some(c) = Predictor::nearest_critical_speed(&mut bg, 3000.0, Some(45.2)).unwrap() {
+            break c;
+        }
+        assert!(t.elapsed().as_secs() < 300, "the search did not finish");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let mut inline = ModelPredictor::new(model, &[]).unwrap();
+    let want = inline
+        .nearest_critical_speed(3000.0, Some(45.2))
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.speed_rpm, want.speed_rpm);
+    assert_eq!(got.whirl, want.whirl.as_str());
+    assert_eq!(got.oil_inlet_temperature_c, Some(45.0));
+}

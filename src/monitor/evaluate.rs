@@ -16,7 +16,7 @@ use super::fit::{self, FitOptions, Obs, SpiralFit};
 use super::history::Bin;
 use super::levels::LevelInputs;
 use super::machine::{MachineState, Segment};
-use super::predict::{CandidateMatch, CandidatePattern, Predictor};
+use super::predict::{CandidateMatch, CandidatePattern, PredictError, Predictor};
 use super::{diagnosis, message, quality, secs, to_ns};
 use crate::sample::{StampNs, rad_s_to_rpm};
 use crate::solve::shape;
@@ -143,6 +143,14 @@ fn update_predictions(
         }
     };
     if !moved {
+        // A critical speed still being searched for (or none in range: the answer is
+        // then cached and asking costs nothing).
+        if m.model.critical.is_none()
+            && let Some((s0, o0)) = m.model.predicted_at
+            && let Ok(c) = pred.nearest_critical_speed(s0, o0)
+        {
+            m.model.critical = c;
+        }
         // Predictions without patterns (a state saved before the Monitor compared
         // shapes): ask for the patterns of the same operating point again. A predictor
         // without probe positions answers at once with none.
@@ -163,6 +171,9 @@ fn update_predictions(
     let both = pred
         .predict(speed, oil)
         .and_then(|list| Ok((list, pred.patterns(speed, oil)?)));
+    // The nearest critical speed: a model that searches in the background answers
+    // None until it is done (asked again below while it is None).
+    let critical = pred.nearest_critical_speed(speed, oil);
     match both {
         Ok((mut list, mut patterns)) => {
             if !m.config.hot_spots.is_empty() {
@@ -175,18 +186,37 @@ fn update_predictions(
         Err(e) => {
             m.model.predictions.clear();
             m.model.patterns.clear();
-            let msg = message::model_error(&m.config.machine, speed, &e);
-            events.extend(quality::event(
-                m,
-                now,
-                "model_error",
-                Vec::new(),
-                msg,
-                EventReason::ModelError,
-                dq_interval_s,
-            ));
+            model_error(m, now, speed, &e, dq_interval_s, events);
         }
     }
+    match critical {
+        Ok(c) => m.model.critical = c,
+        Err(e) => {
+            m.model.critical = None;
+            model_error(m, now, speed, &e, dq_interval_s, events);
+        }
+    }
+}
+
+/// A `model_error` notice (rate limited like every data-quality notice).
+fn model_error(
+    m: &mut MachineState,
+    now: StampNs,
+    speed: f64,
+    e: &PredictError,
+    dq_interval_s: f64,
+    events: &mut Vec<Event>,
+) {
+    let msg = message::model_error(&m.config.machine, speed, e);
+    events.extend(quality::event(
+        m,
+        now,
+        "model_error",
+        Vec::new(),
+        msg,
+        EventReason::ModelError,
+        dq_interval_s,
+    ));
 }
 
 /// The history of every probe with enough bins, as fit observations over the window;

@@ -10,7 +10,9 @@ use super::diagnosis::DiagnosisState;
 use super::evaluate::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
-use super::predict::{Advice, CandidateMatch, CandidatePattern, CandidatePrediction, Identified};
+use super::predict::{
+    Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
+};
 use super::quality::RateLimit;
 use crate::sample::StampNs;
 
@@ -133,6 +135,10 @@ pub(super) struct Comparison {
     /// operating point of `predictions` (empty: no probe positions known).
     #[serde(default)]
     pub patterns: Vec<CandidatePattern>,
+    /// The model's critical speed nearest the speed of `predictions`, at their oil
+    /// state (None: none in the range searched, or no model).
+    #[serde(default)]
+    pub critical: Option<CriticalSpeed>,
     /// Candidate with the highest match score (shape and eigenvalue).
     pub best_candidate: Option<String>,
     /// Eigenvalue distance of every candidate, in the order of `ranking`.

@@ -48,10 +48,16 @@ pub(super) fn clock_jump(machine: &str, probe: &str, back_s: f64, run: u32) -> S
 
 /// The rotor model failed at `speed_rpm`; `error` is its sentence.
 pub(super) fn model_error(machine: &str, speed_rpm: f64, error: &PredictError) -> String {
-    format!(
-        "The rotor model of {machine} could not predict the thermal eigenvalue at {speed_rpm:.0} rpm: {}.",
-        error.to_string().trim_end_matches('.')
-    )
+    match error {
+        PredictError::CriticalSpeeds { source, .. } => format!(
+            "The rotor model of {machine} could not compute its critical speeds near {speed_rpm:.0} rpm: {}.",
+            source.to_string().trim_end_matches('.')
+        ),
+        _ => format!(
+            "The rotor model of {machine} could not predict the thermal eigenvalue at {speed_rpm:.0} rpm: {}.",
+            error.to_string().trim_end_matches('.')
+        ),
+    }
 }
 
 /// The shell could not use an input of `machine`/`probe` (either may be unknown);

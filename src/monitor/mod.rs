@@ -85,7 +85,7 @@ pub use counters::{Counters, MachineCounters};
 pub use evaluate::{Finding, ProbeFit};
 pub use reason::RejectReason;
 pub use snapshot::{MonitorSnapshot, SnapshotError};
-pub use status::{LiveTrend, MachineStatus, ProbeStatus, TrendBin};
+pub use status::{LiveTrend, MachineStatus, NearestCritical, ProbeStatus, TrendBin};
 
 const NS: f64 = 1e-9;
 

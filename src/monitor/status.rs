@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::evaluate::{ProbeFit, predicted_list};
 use super::event::{Level, Measured, Predicted};
-use super::predict::{Advice, CandidateMatch, Identified};
+use super::predict::{Advice, CandidateMatch, CriticalSpeed, Identified};
 use super::{Monitor, to_ns};
 use crate::sample::StampNs;
 
@@ -46,6 +46,18 @@ pub struct ProbeStatus {
     pub samples: u64,
     /// Bytes of state it holds.
     pub state_bytes: usize,
+}
+
+/// A critical speed seen from the current speed: the separation an operator keeps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NearestCritical {
+    /// The critical speed (crossing of a mode with damping ratio below 0.2 with 1X).
+    #[serde(flatten)]
+    pub critical: CriticalSpeed,
+    /// Critical speed minus the current mean speed, rpm (negative: below it).
+    pub separation_rpm: f64,
+    /// `|separation| / current speed`, percent (the separation margin of API 684).
+    pub separation_percent: f64,
 }
 
 /// Current status of one machine (the status queryable's JSON).
@@ -96,6 +108,11 @@ pub struct MachineStatus {
     /// The model's advice for the identified spiral (computed at watch or above).
     #[serde(default)]
     pub advice: Option<Advice>,
+    /// The model's critical speed nearest the current speed, at the oil state of the
+    /// latest predictions (None: no model, no critical speed in the range searched, or
+    /// not computed yet).
+    #[serde(default)]
+    pub nearest_critical_speed: Option<NearestCritical>,
     /// Alert and danger amplitudes in force, um pp.
     pub alert_um_pp: f64,
     /// Danger amplitude, um pp.
@@ -131,6 +148,14 @@ impl Monitor {
             ranking: m.model.ranking.clone(),
             identified: m.model.identified.clone(),
             advice: m.model.advice.clone(),
+            nearest_critical_speed: match (&m.model.critical, m.speed_rpm()) {
+                (Some(c), Some(speed)) if speed > 0.0 => Some(NearestCritical {
+                    critical: c.clone(),
+                    separation_rpm: c.speed_rpm - speed,
+                    separation_percent: 100.0 * (c.speed_rpm - speed).abs() / speed,
+                }),
+                _ => None,
+            },
             alert_um_pp: m.config.alert(),
             danger_um_pp: m.config.danger(),
             probes: m

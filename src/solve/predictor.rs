@@ -17,8 +17,8 @@ use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, SolveError, ThermalSpec};
 use crate::model::{RotorModel, UnknownHotSpot};
 use crate::physics::{
-    Advice, AdviceOutcome, CandidatePattern, CandidatePrediction, Identified, PredictError,
-    Predictor,
+    Advice, AdviceOutcome, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
+    PredictError, Predictor,
 };
 use crate::sample::rpm_to_rad_s;
 
@@ -32,6 +32,18 @@ fn key(speed_rpm: f64, oil_c: Option<f64>) -> (i64, i64) {
 
 /// Critical speeds are cached per oil state at 1 degC: they move by well under 1 %
 /// per degC of oil inlet temperature, and each search is a whole Campbell diagram.
+/// Run the calling thread at the lowest scheduling priority (nice 19): the background
+/// critical-speed search yields the CPU to ingest and to everything else.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority on the calling thread's id (nice values are per thread on
+    // Linux); no memory is involved, a failure only leaves the priority as it was.
+    unsafe {
+        let tid = libc::gettid();
+        let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19);
+    }
+}
+
 fn critical_key(oil_c: Option<f64>) -> i64 {
     oil_c.map(|t| t.round() as i64).unwrap_or(i64::MIN)
 }
@@ -66,6 +78,28 @@ pub struct ModelPredictor {
     /// crossings with 1X found below it. Critical speeds depend on the oil state, not
     /// on the current speed, so one search serves a whole run-up.
     criticals: BTreeMap<i64, (f64, Vec<Crossing>)>,
+    /// Whether [`Predictor::nearest_critical_speed`] searches on a thread of its own
+    /// (the default) rather than in the caller.
+    background_criticals: bool,
+    /// The critical-speed search running on its own thread, if any.
+    job: Option<CriticalJob>,
+}
+
+/// A critical-speed search on a thread of its own: oil key, top of the speed range
+/// (rpm), and the thread, which returns the crossings.
+struct CriticalJob {
+    key: i64,
+    top: f64,
+    handle: std::thread::JoinHandle<Result<Vec<Crossing>, SolveError>>,
+}
+
+impl std::fmt::Debug for CriticalJob {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CriticalJob")
+            .field("key", &self.key)
+            .field("top", &self.top)
+            .finish_non_exhaustive()
+    }
 }
 
 impl ModelPredictor {
@@ -93,7 +127,18 @@ impl ModelPredictor {
             probes: Vec::new(),
             patterns: BTreeMap::new(),
             criticals: BTreeMap::new(),
+            background_criticals: true,
+            job: None,
         })
+    }
+
+    /// The same predictor answering [`Predictor::nearest_critical_speed`] in the
+    /// caller, blocking for the search (several seconds at a new oil state in a debug
+    /// build). By default the search runs on a thread of its own and the answer is
+    /// None until it is done, so the Monitor's ingest never waits for it.
+    pub fn with_inline_critical_speeds(mut self) -> Self {
+        self.background_criticals = false;
+        self
     }
 
     /// The same predictor reading the bow patterns ([`Predictor::patterns`]) at the
@@ -173,11 +218,7 @@ impl ModelPredictor {
             });
         }
         let k = critical_key(oil_c);
-        let fresh = match self.criticals.get(&k) {
-            Some((top, _)) => speed_rpm * 1.25 > *top,
-            None => true,
-        };
-        if fresh {
+        if self.needs_search(k, speed_rpm) {
             let top = critical_search_top(self.solver.model(), speed_rpm);
             let c = critical_speeds(
                 self.solver.model_arc(),
@@ -189,21 +230,97 @@ impl ModelPredictor {
                 speed_rpm,
                 source: Box::new(e),
             })?;
-            if self.criticals.len() >= CACHE_LIMIT {
-                self.criticals.clear();
-            }
-            self.criticals.insert(k, (top, c.crossings));
+            self.keep_criticals(k, top, c.crossings);
         }
-        let (_, list) = &self.criticals[&k];
-        Ok(list
-            .iter()
-            .filter(|c| c.critical)
-            .min_by(|a, b| {
-                (a.speed_rpm - speed_rpm)
-                    .abs()
-                    .total_cmp(&(b.speed_rpm - speed_rpm).abs())
-            })
-            .copied())
+        Ok(self.nearest_known(k, speed_rpm))
+    }
+
+    /// [`Self::nearest_critical_speed`] without waiting: the answer when the search for
+    /// this oil state is done, else None, with the search started on a thread of its
+    /// own (one at a time; a search for another oil state runs to its end first).
+    pub fn nearest_critical_speed_nowait(
+        &mut self,
+        speed_rpm: f64,
+        oil_c: Option<f64>,
+    ) -> Result<Option<Crossing>, PredictError> {
+        if !(speed_rpm.is_finite() && speed_rpm >= 0.0) {
+            return Err(PredictError::CriticalSpeeds {
+                speed_rpm,
+                source: "the speed must be zero or positive".into(),
+            });
+        }
+        if self.job.as_ref().is_some_and(|j| j.handle.is_finished()) {
+            let job = self.job.take().expect("checked above");
+            match job.handle.join() {
+                Ok(Ok(list)) => self.keep_criticals(job.key, job.top, list),
+                Ok(Err(e)) => {
+                    return Err(PredictError::CriticalSpeeds {
+                        speed_rpm,
+                        source: Box::new(e),
+                    });
+                }
+                Err(_) => {
+                    return Err(PredictError::CriticalSpeeds {
+                        speed_rpm,
+                        source: "the critical-speed search failed".into(),
+                    });
+                }
+            }
+        }
+        let k = critical_key(oil_c);
+        if !self.needs_search(k, speed_rpm) {
+            return Ok(self.nearest_known(k, speed_rpm));
+        }
+        if self.job.is_none() {
+            let top = critical_search_top(self.solver.model(), speed_rpm);
+            let model = self.solver.model_arc();
+            let oil = oil_c.map(f64::round);
+            let handle = std::thread::Builder::new()
+                .name("critical-speeds".into())
+                .spawn(move || {
+                    lower_priority();
+                    critical_speeds(model, oil, top, CRITICAL_SEARCH_SPEEDS).map(|c| c.crossings)
+                })
+                .map_err(|e| PredictError::CriticalSpeeds {
+                    speed_rpm,
+                    source: Box::new(e),
+                })?;
+            self.job = Some(CriticalJob {
+                key: k,
+                top,
+                handle,
+            });
+        }
+        Ok(None)
+    }
+
+    /// Whether the crossings known for oil key `k` do not cover `speed_rpm`.
+    fn needs_search(&self, k: i64, speed_rpm: f64) -> bool {
+        match self.criticals.get(&k) {
+            Some((top, _)) => speed_rpm * 1.25 > *top,
+            None => true,
+        }
+    }
+
+    fn keep_criticals(&mut self, k: i64, top: f64, list: Vec<Crossing>) {
+        if self.criticals.len() >= CACHE_LIMIT {
+            self.criticals.clear();
+        }
+        self.criticals.insert(k, (top, list));
+    }
+
+    /// The critical crossing nearest `speed_rpm` among those known for oil key `k`.
+    fn nearest_known(&self, k: i64, speed_rpm: f64) -> Option<Crossing> {
+        self.criticals.get(&k).and_then(|(_, list)| {
+            list.iter()
+                .filter(|c| c.critical)
+                .min_by(|a, b| {
+                    (a.speed_rpm - speed_rpm)
+                        .abs()
+                        .total_cmp(&(b.speed_rpm - speed_rpm).abs())
+                })
+                .copied()
+        })
     }
 
     fn predict_uncached(
@@ -262,6 +379,25 @@ fn outcome(search: &Search, from: Option<f64>) -> (Option<f64>, AdviceOutcome) {
 }
 
 impl Predictor for ModelPredictor {
+    fn nearest_critical_speed(
+        &mut self,
+        speed_rpm: f64,
+        oil_inlet_c: Option<f64>,
+    ) -> Result<Option<CriticalSpeed>, PredictError> {
+        let c = if self.background_criticals {
+            self.nearest_critical_speed_nowait(speed_rpm, oil_inlet_c)?
+        } else {
+            ModelPredictor::nearest_critical_speed(self, speed_rpm, oil_inlet_c)?
+        };
+        Ok(c.map(|c| CriticalSpeed {
+            speed_rpm: c.speed_rpm,
+            frequency_hz: c.frequency_hz,
+            damping_ratio: c.damping_ratio,
+            whirl: c.whirl.as_str().to_string(),
+            oil_inlet_temperature_c: oil_inlet_c.map(f64::round),
+        }))
+    }
+
     fn advise(
         &mut self,
         identified: &Identified,

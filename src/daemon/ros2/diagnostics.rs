@@ -142,6 +142,18 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
         ("time_to_danger_s".into(), num(st.get("time_to_danger_s"))),
         ("speed_rpm".into(), num(st.get("speed_rpm"))),
         (
+            "nearest_critical_speed_rpm".into(),
+            num(st
+                .get("nearest_critical_speed")
+                .and_then(|c| c.get("speed_rpm"))),
+        ),
+        (
+            "critical_speed_separation_percent".into(),
+            num(st
+                .get("nearest_critical_speed")
+                .and_then(|c| c.get("separation_percent"))),
+        ),
+        (
             "oil_inlet_temperature_c".into(),
             num(st.get("oil_inlet_temperature_c")),
         ),
@@ -299,6 +311,9 @@ mod tests {
                 {"hot_spot": "sliprings", "alpha_per_s": -3e-4, "spiral_period_s": 900.0,
                  "direction": "against_rotation", "speed_rpm": 3000.0, "oil_inlet_temperature_c": null}
             ],
+            "nearest_critical_speed": {"speed_rpm": 2917.5, "frequency_hz": 48.625,
+                "damping_ratio": 0.074, "whirl": "backward", "oil_inlet_temperature_c": 40.0,
+                "separation_rpm": -82.5, "separation_percent": 2.75},
             "alert_um_pp": 165.0, "danger_um_pp": 250.0,
             "probes": [{"probe": "B8X", "stale": false}, {"probe": "B8Y", "stale": true}],
             "counters": {"accepted": 10, "rejected": 2}
@@ -311,6 +326,8 @@ mod tests {
         assert_eq!(m.value("best_candidate"), Some("B8-journal"));
         assert_eq!(m.value("stability_margin"), Some("-0.2"));
         assert_eq!(m.value("time_to_danger_s"), Some("1200"));
+        assert_eq!(m.value("nearest_critical_speed_rpm"), Some("2917.5"));
+        assert_eq!(m.value("critical_speed_separation_percent"), Some("2.75"));
         assert_eq!(m.value("stale_probes"), Some("B8Y"));
         assert_eq!(a.status[1].name, "spiralwatch: tg1/B8-journal");
         assert_eq!(a.status[1].level, level::ERROR);
