@@ -663,6 +663,57 @@ impl ModalSolver {
         None
     }
 
+    /// The root of the deflated `f` in the disc of `radius` around `centre`, when the
+    /// disc holds exactly one: its winding number on a circle of 32 samples (doubled
+    /// once to 64 while a phase step exceeds [`PHASE_STEP`]), and its position from the
+    /// first moment, `centre + (1 / 2 pi i) oint (lambda - centre) dg`, which the
+    /// midpoint sum on a circle gives to a small fraction of the radius.
+    fn locate_in_disc(&mut self, centre: C64, radius: f64, found: &[C64]) -> Option<C64> {
+        if !(radius > 0.0) || centre.im - radius <= 0.0 {
+            return None;
+        }
+        let mut n = 32;
+        while n <= 64 {
+            let point = |k: usize| {
+                centre
+                    + radius
+                        * C64::from_polar(1.0, 2.0 * std::f64::consts::PI * k as f64 / n as f64)
+            };
+            let mut g = Vec::with_capacity(n + 1);
+            for k in 0..n {
+                g.push(self.log_deflated(point(k), found)?);
+            }
+            g.push(g[0]);
+            let mut turns = 0.0;
+            let mut first = C64::new(0.0, 0.0);
+            let mut smooth = true;
+            for k in 0..n {
+                let d = C64::new(g[k + 1].re - g[k].re, wrap(g[k + 1].im - g[k].im));
+                if d.im.abs() > PHASE_STEP {
+                    smooth = false;
+                    break;
+                }
+                turns += d.im;
+                let mid = centre
+                    + radius
+                        * C64::from_polar(
+                            1.0,
+                            2.0 * std::f64::consts::PI * (k as f64 + 0.5) / n as f64,
+                        );
+                first += (mid - centre) * d;
+            }
+            if smooth {
+                let w = turns / (2.0 * std::f64::consts::PI);
+                if (w - 1.0).abs() > 0.05 {
+                    return None;
+                }
+                return Some(centre + first / C64::new(0.0, 2.0 * std::f64::consts::PI));
+            }
+            n *= 2;
+        }
+        None
+    }
+
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
     /// marching `g = ln f` with step control. A step is accepted when
     ///
@@ -1146,21 +1197,22 @@ impl ModalSolver {
                     _ => break,
                 };
                 let before = found.len() + self.real.len();
-                for z in mo.roots(m) {
-                    if !(z.re.is_finite() && z.im.is_finite()) {
-                        continue;
-                    }
+                for (z, spread) in symmetrised(&mo.roots(m)) {
                     if z.im.abs() <= NEAR_REAL * z.norm()
                         && self.add_real_root_near(z.re, 1e-4, &found)
                     {
                         continue;
                     }
                     if z.im < 0.0 {
-                        // The conjugate of a root above (the seeds come in pairs).
                         continue;
                     }
+                    // The secant from a seed some tens of 1/s off a heavily damped mode
+                    // can run to another root: the disc around the seed locates it
+                    // first (one root inside: its position is the first moment).
+                    let radius = (0.5 * spread).max(0.05 * z.norm());
+                    let start = self.locate_in_disc(z, radius, &found).unwrap_or(z);
                     let h = C64::new(1e-4 * z.norm().max(1.0), 0.7e-4 * z.norm().max(1.0));
-                    if let Some(r) = self.secant(z, h, &found, 0.5 * region.y_hi + z.norm()) {
+                    if let Some(r) = self.secant(start, h, &found, 0.5 * region.y_hi + z.norm()) {
                         self.keep(&region, &mut found, r);
                     }
                 }
@@ -1489,6 +1541,51 @@ impl Moments {
     }
 }
 
+/// Secant starts from the moment seeds of a symmetric contour. The roots inside come
+/// as conjugate pairs (and real roots), but the seeds do not quite (the moments are
+/// approximate and the Moebius map is not symmetric): each seed above the real axis is
+/// paired with the nearest conjugate of a seed below and replaced by their mean,
+/// with their distance as a measure of its error (tg9 at 3600 rpm: seeds 120-150 1/s
+/// off two heavily damped modes, their means 30-35 off). Seeds near the real axis are
+/// kept as they are, for the real-root polish.
+fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64)> {
+    let ok: Vec<C64> = seeds
+        .iter()
+        .copied()
+        .filter(|z| z.re.is_finite() && z.im.is_finite())
+        .collect();
+    let near_real = |z: &C64| z.im.abs() <= NEAR_REAL * z.norm();
+    let mut below: Vec<Option<C64>> = ok
+        .iter()
+        .map(|z| (z.im < 0.0 && !near_real(z)).then_some(z.conj()))
+        .collect();
+    let mut out = Vec::new();
+    for z in &ok {
+        if near_real(z) {
+            out.push((*z, 0.0));
+            continue;
+        }
+        if z.im < 0.0 {
+            continue;
+        }
+        let best = below
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| b.map(|b| (i, (b - z).norm())))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((i, d)) => {
+                let b = below[i].take().expect("chosen among the present");
+                out.push((0.5 * (z + b), d));
+            }
+            None => out.push((*z, 0.0)),
+        }
+    }
+    // Seeds below without a partner above: their conjugates.
+    out.extend(below.into_iter().flatten().map(|z| (z, 0.0)));
+    out
+}
+
 /// Whether `r` is within `1e-8 |r|` of a root in `found`.
 fn near_found(found: &[C64], r: C64) -> bool {
     found.iter().any(|f| (f - r).norm() <= 1e-8 * r.norm())
@@ -1595,6 +1692,23 @@ pub fn whirl_of(shape: &[C64]) -> (Whirl, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn symmetrised_seeds_average_each_pair_and_keep_real_ones() {
+        let r = C64::new(-900.0, 400.0);
+        let seeds = [
+            r + C64::new(-40.0, 60.0),
+            C64::new(-500.0, 1.0),
+            r.conj() + C64::new(40.0, 60.0),
+        ];
+        let out = symmetrised(&seeds);
+        assert_eq!(out.len(), 2, "{out:?}");
+        // The pair's mean is the root here (errors mirror each other), with their
+        // distance as the spread.
+        assert!((out[0].0 - r).norm() < 1e-12, "{out:?}");
+        assert!((out[0].1 - (80.0f64.powi(2) + 120.0f64.powi(2)).sqrt()).abs() < 1e-12);
+        assert_eq!(out[1], (C64::new(-500.0, 1.0), 0.0));
+    }
 
     #[test]
     fn wrap_keeps_phase_in_range() {
