@@ -1197,7 +1197,7 @@ impl ModalSolver {
                     _ => break,
                 };
                 let before = found.len() + self.real.len();
-                for (z, spread) in symmetrised(&mo.roots(m)) {
+                for (z, spread, raw) in symmetrised(&mo.roots(m)) {
                     if z.im.abs() <= NEAR_REAL * z.norm()
                         && self.add_real_root_near(z.re, 1e-4, &found)
                     {
@@ -1206,14 +1206,29 @@ impl ModalSolver {
                     if z.im < 0.0 {
                         continue;
                     }
-                    // The secant from a seed some tens of 1/s off a heavily damped mode
-                    // can run to another root: the disc around the seed locates it
-                    // first (one root inside: its position is the first moment).
-                    let radius = (0.5 * spread).max(0.05 * z.norm());
-                    let start = self.locate_in_disc(z, radius, &found).unwrap_or(z);
                     let h = C64::new(1e-4 * z.norm().max(1.0), 0.7e-4 * z.norm().max(1.0));
-                    if let Some(r) = self.secant(start, h, &found, 0.5 * region.y_hi + z.norm()) {
-                        self.keep(&region, &mut found, r);
+                    let limit = 0.5 * region.y_hi + z.norm();
+                    if let Some(r) = self.secant(raw, h, &found, limit) {
+                        if self.keep(&region, &mut found, r) {
+                            continue;
+                        }
+                    }
+                    // The mean with its mirror partner, when the seed itself was not it.
+                    if raw != z {
+                        if let Some(r) = self.secant(z, h, &found, limit) {
+                            if self.keep(&region, &mut found, r) {
+                                continue;
+                            }
+                        }
+                    }
+                    // The secant from a seed some tens of 1/s off a heavily damped mode
+                    // can run to another root: then the disc around the seed locates it
+                    // (one root inside: its position is the first moment).
+                    let radius = (0.5 * spread).max(0.05 * z.norm());
+                    if let Some(start) = self.locate_in_disc(z, radius, &found) {
+                        if let Some(r) = self.secant(start, h, &found, limit) {
+                            self.keep(&region, &mut found, r);
+                        }
                     }
                 }
                 if found.len() + self.real.len() == before {
@@ -1544,11 +1559,12 @@ impl Moments {
 /// Secant starts from the moment seeds of a symmetric contour. The roots inside come
 /// as conjugate pairs (and real roots), but the seeds do not quite (the moments are
 /// approximate and the Moebius map is not symmetric): each seed above the real axis is
-/// paired with the nearest conjugate of a seed below and replaced by their mean,
-/// with their distance as a measure of its error (tg9 at 3600 rpm: seeds 120-150 1/s
-/// off two heavily damped modes, their means 30-35 off). Seeds near the real axis are
-/// kept as they are, for the real-root polish.
-fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64)> {
+/// paired with the nearest conjugate of a seed below: `(mean, their distance as a
+/// measure of its error, the seed)` (tg9 at 3600 rpm: seeds 120-150 1/s off two
+/// heavily damped modes, their means 30-35 off). Seeds near the real axis are kept as
+/// they are, for the real-root polish; seeds below without a partner give their
+/// conjugates.
+fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64, C64)> {
     let ok: Vec<C64> = seeds
         .iter()
         .copied()
@@ -1562,7 +1578,7 @@ fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64)> {
     let mut out = Vec::new();
     for z in &ok {
         if near_real(z) {
-            out.push((*z, 0.0));
+            out.push((*z, 0.0, *z));
             continue;
         }
         if z.im < 0.0 {
@@ -1576,13 +1592,13 @@ fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64)> {
         match best {
             Some((i, d)) => {
                 let b = below[i].take().expect("chosen among the present");
-                out.push((0.5 * (z + b), d));
+                out.push((0.5 * (z + b), d, *z));
             }
-            None => out.push((*z, 0.0)),
+            None => out.push((*z, 0.0, *z)),
         }
     }
     // Seeds below without a partner above: their conjugates.
-    out.extend(below.into_iter().flatten().map(|z| (z, 0.0)));
+    out.extend(below.into_iter().flatten().map(|z| (z, 0.0, z)));
     out
 }
 
@@ -1707,7 +1723,8 @@ mod tests {
         // distance as the spread.
         assert!((out[0].0 - r).norm() < 1e-12, "{out:?}");
         assert!((out[0].1 - (80.0f64.powi(2) + 120.0f64.powi(2)).sqrt()).abs() < 1e-12);
-        assert_eq!(out[1], (C64::new(-500.0, 1.0), 0.0));
+        assert_eq!(out[0].2, seeds[0]);
+        assert_eq!(out[1], (C64::new(-500.0, 1.0), 0.0, C64::new(-500.0, 1.0)));
     }
 
     #[test]
