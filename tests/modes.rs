@@ -572,7 +572,9 @@ fn the_predictor_searches_critical_speeds_without_blocking_the_caller() {
     use spiralwatch::solve::ModelPredictor;
 
     let model = std::sync::Arc::new(tg9());
-    let mut bg = ModelPredictor::new(model.clone(), &[]).unwrap();
+    let mut bg = ModelPredictor::new(model.clone(), &[])
+        .unwrap()
+        .with_critical_search_delay(std::time::Duration::from_millis(200));
     let t = std::time::Instant::now();
     let first = Predictor::nearest_critical_speed(&mut bg, 3000.0, Some(45.2)).unwrap();
     // The first answer does not wait for the search (which takes seconds).

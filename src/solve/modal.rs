@@ -12,14 +12,30 @@
 //! one twisted block LU ([`BlockLu`], O(nodes)). Massless DOFs need nothing special: they
 //! only lower the degree of `f`.
 //!
-//! 1. **Count** the roots in the search region `R` (below) by the argument principle:
-//!    the winding of `f` along the boundary of `R`, sampled adaptively until the phase
-//!    changes by less than [`PHASE_STEP`] between neighbouring samples.
-//! 2. **Find** them: secant iteration on `f` deflated by the roots already found
-//!    (`f / prod (lambda - r)(lambda - conj r)`), started from the centre of a
-//!    sub-rectangle; rectangles whose count is not yet matched by found roots are split
-//!    in two (counting one half, the other gets the rest) until every root is isolated.
+//! 1. **Find** roots: secant iteration on `f` deflated by the roots already found
+//!    (`f / prod (lambda - r)(lambda - conj r)`), from seeds spread over the band, or,
+//!    following a neighbouring operating point (a Campbell diagram), from its modes,
+//!    its real roots and the roots just above its band. The real roots of `f`
+//!    (overdamped, aperiodic) are located too: sign changes on a grid of the real
+//!    axis, pairs within one grid step from the convexity of `ln |f|`, or followed in
+//!    a bracket that certifies each by a sign change. Roots found above the band are
+//!    kept and divided out like the others (a point outside a contour changes no
+//!    count).
+//! 2. **Count** what is still missing by the argument principle, along one contour
+//!    around `R` and its mirror image below the real axis (`f` is real on the real
+//!    axis, so only the upper half is sampled, and no edge runs along the real axis
+//!    where the real roots are): sampled adaptively until the phase changes by less
+//!    than [`PHASE_STEP`] and `ln f` departs from a quadratic by less than [`BEND`]
+//!    between samples. Zero missing ends the search. A few missing are located from
+//!    the same march's moments (Delves-Lyness; a disc around a seed when the secant
+//!    runs off it) and counted again. Otherwise the upper half of `R` is cut into
+//!    pieces and rectangles whose count is not matched by found roots are split in two
+//!    (counting one half, the other gets the rest) until every root is isolated.
 //!    Repeated roots (isotropic supports) are found by deflation, not by splitting.
+//!    Every point divided out inside the contour must be a distinct root (a secant
+//!    stop that is not one would cancel a missing root in the count): complex roots
+//!    pass a root check unless the secant converged superlinearly, real roots carry a
+//!    sign change across a closed bracket.
 //! 3. **Polish** each root to `1e-13` relative (the secant stops at the rounding level of
 //!    `det Z`), then take its shape by two steps of inverse iteration on `Z`.
 //!
@@ -34,7 +50,8 @@
 //! modes a lumped system can have; the factor 100 leaves room for consistent mass
 //! matrices, and the tests check on both shipped models, against the dense path, that
 //! no mode of the band lies outside. The real axis (overdamped, aperiodic roots) and
-//! the modes above `f_max` are outside by definition. Heavily damped modes (tg9 has two
+//! the modes above `f_max` are outside the band by definition (the real roots are
+//! inside the symmetric contour of the count, and located for it). Heavily damped modes (tg9 has two
 //! with damping ratios 0.94-0.97, near `Re lambda = -1300 1/s`) are well inside.
 //!
 //! The abscissa is sampled in `u = asinh(x / s)` (`s = 2 pi f_max`): even near the

@@ -83,7 +83,14 @@ pub struct ModelPredictor {
     background_criticals: bool,
     /// The critical-speed search running on its own thread, if any.
     job: Option<CriticalJob>,
+    /// How long a background search waits before it starts.
+    critical_delay: std::time::Duration,
 }
+
+/// How long a background critical-speed search waits before it starts: a daemon's
+/// first minute (state restore, queued samples, the first predictions of every
+/// machine) gets the CPU first. The search then takes a few seconds (tg9: 48 speeds).
+pub const CRITICAL_SEARCH_DELAY: std::time::Duration = std::time::Duration::from_secs(30);
 
 /// A critical-speed search on a thread of its own: oil key, top of the speed range
 /// (rpm), and the thread, which returns the crossings.
@@ -129,6 +136,7 @@ impl ModelPredictor {
             criticals: BTreeMap::new(),
             background_criticals: true,
             job: None,
+            critical_delay: CRITICAL_SEARCH_DELAY,
         })
     }
 
@@ -138,6 +146,13 @@ impl ModelPredictor {
     /// None until it is done, so the Monitor's ingest never waits for it.
     pub fn with_inline_critical_speeds(mut self) -> Self {
         self.background_criticals = false;
+        self
+    }
+
+    /// The same predictor with background critical-speed searches starting `delay`
+    /// after they are asked for (default [`CRITICAL_SEARCH_DELAY`]).
+    pub fn with_critical_search_delay(mut self, delay: std::time::Duration) -> Self {
+        self.critical_delay = delay;
         self
     }
 
@@ -237,7 +252,8 @@ impl ModelPredictor {
 
     /// [`Self::nearest_critical_speed`] without waiting: the answer when the search for
     /// this oil state is done, else None, with the search started on a thread of its
-    /// own (one at a time; a search for another oil state runs to its end first).
+    /// own (one at a time; a search for another oil state runs to its end first),
+    /// after the delay of [`Self::with_critical_search_delay`].
     pub fn nearest_critical_speed_nowait(
         &mut self,
         speed_rpm: f64,
@@ -275,10 +291,12 @@ impl ModelPredictor {
             let top = critical_search_top(self.solver.model(), speed_rpm);
             let model = self.solver.model_arc();
             let oil = oil_c.map(f64::round);
+            let delay = self.critical_delay;
             let handle = std::thread::Builder::new()
                 .name("critical-speeds".into())
                 .spawn(move || {
                     lower_priority();
+                    std::thread::sleep(delay);
                     critical_speeds(model, oil, top, CRITICAL_SEARCH_SPEEDS).map(|c| c.crossings)
                 })
                 .map_err(|e| PredictError::CriticalSpeeds {
