@@ -101,16 +101,21 @@ pub struct Campbell {
 impl Campbell {
     /// The critical speed nearest `speed_rpm`, if any.
     pub fn nearest_critical(&self, speed_rpm: f64) -> Option<Crossing> {
-        self.crossings
-            .iter()
-            .filter(|c| c.critical)
-            .min_by(|a, b| {
-                (a.speed_rpm - speed_rpm)
-                    .abs()
-                    .total_cmp(&(b.speed_rpm - speed_rpm).abs())
-            })
-            .copied()
+        nearest_critical_in(&self.crossings, speed_rpm)
     }
+}
+
+/// The critical speed among `crossings` nearest `speed_rpm`, if any.
+pub fn nearest_critical_in(crossings: &[Crossing], speed_rpm: f64) -> Option<Crossing> {
+    crossings
+        .iter()
+        .filter(|c| c.critical)
+        .min_by(|a, b| {
+            (a.speed_rpm - speed_rpm)
+                .abs()
+                .total_cmp(&(b.speed_rpm - speed_rpm).abs())
+        })
+        .copied()
 }
 
 /// MAC of two shapes.

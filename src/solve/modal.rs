@@ -658,17 +658,7 @@ impl ModalSolver {
         let mut z1 = start + h;
         let mut l1 = self.log_deflated(z1, roots)?;
         for _ in 0..20 {
-            let mut d = l1 - l0;
-            d.re = d.re.clamp(-700.0, 700.0);
-            let r = d.exp();
-            let den = r - 1.0;
-            if den.norm() == 0.0 || !den.norm().is_finite() {
-                return None;
-            }
-            let step = -r * (z1 - z0) / den;
-            if !step.norm().is_finite() || step.norm() > limit {
-                return None;
-            }
+            let step = secant_step(l0, l1, z1 - z0, limit)?;
             z0 = z1;
             l0 = l1;
             z1 += step;
@@ -949,18 +939,7 @@ impl ModalSolver {
         };
         let mut last = f64::INFINITY;
         for _ in 0..max_iter {
-            // g1 / g0 with g = exp(ln f), kept in range.
-            let mut d = l1 - l0;
-            d.re = d.re.clamp(-700.0, 700.0);
-            let r = d.exp();
-            let den = r - 1.0;
-            if den.norm() == 0.0 || !den.norm().is_finite() {
-                return None;
-            }
-            let step = -r * (z1 - z0) / den;
-            if !step.norm().is_finite() || step.norm() > limit {
-                return None;
-            }
+            let step = secant_step(l0, l1, z1 - z0, limit)?;
             z0 = z1;
             l0 = l1;
             z1 += step;
@@ -1617,6 +1596,24 @@ fn symmetrised(seeds: &[C64]) -> Vec<(C64, f64, C64)> {
     // Seeds below without a partner above: their conjugates.
     out.extend(below.into_iter().flatten().map(|z| (z, 0.0, z)));
     out
+}
+
+/// The secant step from `z1` (`dz = z1 - z0`) on `g = exp(ln f)` given `l0 = ln f(z0)`
+/// and `l1 = ln f(z1)`, with `g1 / g0` kept in range; None if it is degenerate or longer
+/// than `limit`.
+fn secant_step(l0: C64, l1: C64, dz: C64, limit: f64) -> Option<C64> {
+    let mut d = l1 - l0;
+    d.re = d.re.clamp(-700.0, 700.0);
+    let r = d.exp();
+    let den = r - 1.0;
+    if den.norm() == 0.0 || !den.norm().is_finite() {
+        return None;
+    }
+    let step = -r * dz / den;
+    if !step.norm().is_finite() || step.norm() > limit {
+        return None;
+    }
+    Some(step)
 }
 
 /// Whether `r` is within `1e-8 |r|` of a root in `found`.

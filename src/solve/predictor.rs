@@ -9,7 +9,9 @@ use std::sync::Arc;
 use num_complex::Complex64 as C64;
 
 use super::advice::{AdviceRequest, Search, advise};
-use super::campbell::{CRITICAL_SEARCH_SPEEDS, Crossing, critical_search_top, critical_speeds};
+use super::campbell::{
+    CRITICAL_SEARCH_SPEEDS, Crossing, critical_search_top, critical_speeds, nearest_critical_in,
+};
 use super::chart::{coupling, threshold};
 use super::shape::bow_pattern;
 use super::slow::ProbeLocation;
@@ -41,6 +43,18 @@ fn lower_priority() {
     unsafe {
         let tid = libc::gettid();
         let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 19);
+    }
+}
+
+/// A speed a critical-speed search can start from: zero or positive, rpm.
+fn check_critical_speed(speed_rpm: f64) -> Result<(), PredictError> {
+    if speed_rpm.is_finite() && speed_rpm >= 0.0 {
+        Ok(())
+    } else {
+        Err(PredictError::CriticalSpeeds {
+            speed_rpm,
+            source: "the speed must be zero or positive".into(),
+        })
     }
 }
 
@@ -226,12 +240,7 @@ impl ModelPredictor {
         speed_rpm: f64,
         oil_c: Option<f64>,
     ) -> Result<Option<Crossing>, PredictError> {
-        if !(speed_rpm.is_finite() && speed_rpm >= 0.0) {
-            return Err(PredictError::CriticalSpeeds {
-                speed_rpm,
-                source: "the speed must be zero or positive".into(),
-            });
-        }
+        check_critical_speed(speed_rpm)?;
         let k = critical_key(oil_c);
         if self.needs_search(k, speed_rpm) {
             let top = critical_search_top(self.solver.model(), speed_rpm);
@@ -259,12 +268,7 @@ impl ModelPredictor {
         speed_rpm: f64,
         oil_c: Option<f64>,
     ) -> Result<Option<Crossing>, PredictError> {
-        if !(speed_rpm.is_finite() && speed_rpm >= 0.0) {
-            return Err(PredictError::CriticalSpeeds {
-                speed_rpm,
-                source: "the speed must be zero or positive".into(),
-            });
-        }
+        check_critical_speed(speed_rpm)?;
         if self.job.as_ref().is_some_and(|j| j.handle.is_finished()) {
             let job = self.job.take().expect("checked above");
             match job.handle.join() {
@@ -329,16 +333,9 @@ impl ModelPredictor {
 
     /// The critical crossing nearest `speed_rpm` among those known for oil key `k`.
     fn nearest_known(&self, k: i64, speed_rpm: f64) -> Option<Crossing> {
-        self.criticals.get(&k).and_then(|(_, list)| {
-            list.iter()
-                .filter(|c| c.critical)
-                .min_by(|a, b| {
-                    (a.speed_rpm - speed_rpm)
-                        .abs()
-                        .total_cmp(&(b.speed_rpm - speed_rpm).abs())
-                })
-                .copied()
-        })
+        self.criticals
+            .get(&k)
+            .and_then(|(_, list)| nearest_critical_in(list, speed_rpm))
     }
 
     fn predict_uncached(
