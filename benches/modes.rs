@@ -5,8 +5,9 @@
 //!   outside the project; target <= 34 ms, i.e. >= 100x),
 //! - a 200-speed Campbell diagram of tg9, 0..3600 rpm, below 70 Hz (target <= 2 s).
 //!
-//! Run: `cargo bench --profile dev --bench modes` (the dev profile is optimised:
-//! opt-level 1, dependencies at 2; release figures would be lower).
+//! Run: `cargo bench --bench modes` (release: the figures the targets are about), or
+//! `cargo bench --profile dev --bench modes` to reuse the test build (our crate at
+//! opt-level 1: about 1.6x the release times).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
