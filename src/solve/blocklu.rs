@@ -163,6 +163,21 @@ impl Lu4 {
     }
 }
 
+/// Whether the row permutation `piv` of a 4x4 pivot block is odd (its determinant
+/// changes sign).
+fn odd_permutation(piv: [u8; 4]) -> bool {
+    let mut p = piv;
+    let mut odd = false;
+    for i in 0..4 {
+        while p[i] as usize != i {
+            let j = p[i] as usize;
+            p.swap(i, j);
+            odd = !odd;
+        }
+    }
+    odd
+}
+
 /// The binary exponent of a positive finite `x` (`x = m 2^e`, `1 <= m < 2`; subnormals
 /// give the exponent of the smallest normal, which is fine for rescaling).
 #[inline]
@@ -363,14 +378,7 @@ impl BlockLu {
         let mut exp2: i64 = 0;
         let mut negative = false;
         for lu in &self.lu {
-            let mut p = lu.piv;
-            for i in 0..4 {
-                while p[i] as usize != i {
-                    let j = p[i] as usize;
-                    p.swap(i, j);
-                    negative = !negative;
-                }
-            }
+            negative ^= odd_permutation(lu.piv);
             for i in 0..4 {
                 prod *= lu.a.get(i, i);
             }
@@ -396,19 +404,10 @@ impl BlockLu {
     fn log_det_by_sums(&self) -> C64 {
         let mut acc = C64::new(0.0, 0.0);
         for lu in &self.lu {
-            let mut sign = 1.0;
-            let mut p = lu.piv;
-            for i in 0..4 {
-                while p[i] as usize != i {
-                    let j = p[i] as usize;
-                    p.swap(i, j);
-                    sign = -sign;
-                }
-            }
             for i in 0..4 {
                 acc += lu.a.get(i, i).ln();
             }
-            if sign < 0.0 {
+            if odd_permutation(lu.piv) {
                 acc += C64::new(0.0, std::f64::consts::PI);
             }
         }

@@ -89,7 +89,7 @@ pub const U_STEP_FAR: f64 = 0.4;
 /// Mapped abscissa bounding the near part, `|Re lambda| <= s sinh(4) = 27.3 s`, -.
 pub const NEAR_U: f64 = 4.0;
 
-/// Grid step in `u` of the real-axis scan where `|u| <=` [`NEAR_U`], -.
+/// Grid step in `u` of the real-axis scan for `-`[`REAL_SCAN_LEFT_U`] `<= u <=` [`NEAR_U`], -.
 const REAL_SCAN_STEP: f64 = 0.1;
 
 /// Second difference of `ln |f|` on the real-axis grid above which a sample is taken
