@@ -18,17 +18,20 @@
 //!    its real roots and the roots just above its band. The real roots of `f`
 //!    (overdamped, aperiodic) are located too: sign changes on a grid of the real
 //!    axis, pairs within one grid step from the convexity of `ln |f|`, or followed in
-//!    a bracket that certifies each by a sign change. Roots found above the band are
+//!    a bracket that certifies each by a sign change (widened while it shows none; a
+//!    root still lost is looked for on a fine local grid). Roots found above the band are
 //!    kept and divided out like the others (a point outside a contour changes no
 //!    count).
 //! 2. **Count** what is still missing by the argument principle, along one contour
 //!    around `R` and its mirror image below the real axis (`f` is real on the real
 //!    axis, so only the upper half is sampled, and no edge runs along the real axis
 //!    where the real roots are): sampled adaptively until the phase changes by less
-//!    than [`PHASE_STEP`] and `ln f` departs from a quadratic by less than [`BEND`]
+//!    than [`MAX_PHASE_STEP`] and `ln f` departs from a quadratic by less than [`BEND`]
 //!    between samples. Zero missing ends the search. A few missing are located from
 //!    the same march's moments (Delves-Lyness; a disc around a seed when the secant
-//!    runs off it) and counted again. Otherwise the upper half of `R` is cut into
+//!    runs off it); when the roots so located add up to the number missing (each
+//!    checked as a root) the tally is complete, else the region is counted again.
+//!    Otherwise the upper half of `R` is cut into
 //!    pieces and rectangles whose count is not matched by found roots are split in two
 //!    (counting one half, the other gets the rest) until every root is isolated.
 //!    Repeated roots (isotropic supports) are found by deflation, not by splitting.
@@ -69,8 +72,15 @@ use crate::model::{DOF_PER_NODE, RotorModel};
 /// Damped frequencies below this (Hz) count as aperiodic roots, not modes (both paths).
 pub const MIN_DAMPED_HZ: f64 = 1e-4;
 
-/// Largest phase change (rad) accepted between neighbouring samples of the boundary.
+/// Largest phase change (rad) accepted on the first step along an edge, where there is
+/// no predicted increment yet to unwrap it against.
 pub const PHASE_STEP: f64 = 0.8;
+
+/// Largest phase change (rad) accepted in any later step along an edge: the increment
+/// is unwrapped next to the one predicted from the previous steps, and accepted only
+/// within [`BEND`] of it, so it may be larger than [`PHASE_STEP`] where the phase turns
+/// steadily (the far field of many distant roots).
+pub const MAX_PHASE_STEP: f64 = 2.0;
 
 /// Largest departure of `ln f` (complex) from the line through the previous boundary
 /// step accepted in one step; see `edge_phase`.
@@ -78,10 +88,10 @@ pub const BEND: f64 = 0.4;
 
 /// Largest step along a horizontal edge in the mapped abscissa `u = asinh(x / s)` where
 /// `|u| <=` [`NEAR_U`] (the part of the plane where the band's modes lie), -.
-/// At `u = 0` it is `0.04 s` in Re lambda (`s = 2 pi f_max`: 0.28 % of the band per step
-/// for 70 Hz), so no two roots near the edge fit between neighbouring samples unless
-/// their features are also resolved by the phase and bend tests.
-pub const U_STEP_NEAR: f64 = 0.04;
+/// At `u = 0` it is `0.1 s` in Re lambda (`s = 2 pi f_max`: 0.7 Hz per step for a
+/// 70 Hz band), a backstop to the bend test, which holds the steps to a fraction of the
+/// distance to any root near the edge.
+pub const U_STEP_NEAR: f64 = 0.1;
 
 /// Largest step in `u` along a horizontal edge beyond [`NEAR_U`], -.
 pub const U_STEP_FAR: f64 = 0.4;
@@ -104,6 +114,19 @@ const OUTSIDE_FOLLOWED: f64 = 1.5;
 /// Half-width of the bracket, relative, in which a real root of the previous
 /// operating point is looked for (see `follow_real_roots`).
 const REAL_FOLLOW: f64 = 2e-3;
+
+/// Grid step of [`ModalSolver::local_real_scan`], relative to the lost root.
+const LOCAL_SCAN_STEP: f64 = 5e-3;
+
+/// Grid points of [`ModalSolver::local_real_scan`] on either side of the lost root.
+const LOCAL_SCAN_HALF: i32 = 10;
+
+/// Widening factors of the [`REAL_FOLLOW`] bracket tried in turn (two evaluations
+/// each) while `f` shows no sign change across it.
+const REAL_FOLLOW_WIDEN: [f64; 3] = [1.0, 5.0, 25.0];
+
+/// Relative width to which the real-axis scan closes a sign-change bracket.
+const REAL_SCAN_TOL: f64 = 1e-13;
 
 /// Most steps of a real secant from a grid sample or a moment seed.
 const REAL_SECANT_STEPS: usize = 20;
@@ -472,7 +495,14 @@ impl ModalSolver {
             u = (u + du).min(u_hi);
         }
         let mut tried = vec![false; samples.len()];
+        // Each pass adds a root; there cannot be more than samples (a bound that only
+        // matters if the samples were inconsistent).
+        let mut passes = 0;
         'grid: loop {
+            passes += 1;
+            if passes > 2 * samples.len() + 2 {
+                break;
+            }
             // The samples with the roots located so far divided out.
             let view: Vec<(f64, f64, f64)> = samples
                 .iter()
@@ -484,7 +514,7 @@ impl ModalSolver {
                 .collect();
             for w in view.windows(2) {
                 if w[0].1 != w[1].1 {
-                    match self.illinois(w[0], w[1], found) {
+                    match self.illinois(w[0], w[1], found, REAL_SCAN_TOL) {
                         Some(x) if !self.real.contains(&x) => {
                             self.real.push(x);
                             continue 'grid;
@@ -524,6 +554,7 @@ impl ModalSolver {
         mut a: (f64, f64, f64),
         mut b: (f64, f64, f64),
         found: &[C64],
+        tol: f64,
     ) -> Option<f64> {
         let mut side = 0i8;
         let (mut wa, mut wb) = (1.0, 1.0);
@@ -531,7 +562,19 @@ impl ModalSolver {
         let mut stalled = 0;
         for _ in 0..200 {
             let size = a.0.abs().max(b.0.abs()).max(1e-300);
-            if (b.0 - a.0).abs() <= 1e-13 * size {
+            if (b.0 - a.0).abs() <= tol * size {
+                if tol >= 1e-10 {
+                    // False position between the ends (ln |f|, kept in range).
+                    let m = a.2.max(b.2);
+                    let (fa, fb) = ((a.2 - m).exp(), (b.2 - m).exp());
+                    let r = (a.0 * fb + b.0 * fa) / (fa + fb);
+                    let (lo, hi) = (a.0.min(b.0), a.0.max(b.0));
+                    return Some(if r > lo && r < hi {
+                        r
+                    } else {
+                        0.5 * (a.0 + b.0)
+                    });
+                }
                 return Some(if a.2 <= b.2 { a.0 } else { b.0 });
             }
             let m = a.2.max(b.2);
@@ -619,35 +662,95 @@ impl ModalSolver {
     fn follow_real_roots(&mut self, prev: &[f64], found: &[C64]) {
         let mut sorted = prev.to_vec();
         sorted.sort_by(f64::total_cmp);
-        let bracket = |x: f64| (x - REAL_FOLLOW * x.abs(), x + REAL_FOLLOW * x.abs());
+        sorted.dedup();
         let mut retry = Vec::new();
         for (i, &x) in sorted.iter().enumerate() {
-            let (a, b) = bracket(x);
-            let clear_left = i == 0 || bracket(sorted[i - 1]).1 < a;
-            let clear_right = i + 1 == sorted.len() || bracket(sorted[i + 1]).0 > b;
-            if !(clear_left && clear_right) || x == 0.0 {
+            if x == 0.0 {
                 retry.push(x);
                 continue;
             }
-            let sample = |me: &mut Self, x: f64| -> Option<(f64, f64)> {
-                me.log_det(C64::new(x, 0.0))
-                    .map(|l| (l.im.cos().signum(), l.re))
+            // Each bracket stays between the midpoints to its neighbours' predictions,
+            // so that no two brackets share a root.
+            let lo_lim = if i > 0 {
+                0.5 * (sorted[i - 1] + x)
+            } else {
+                f64::NEG_INFINITY
             };
-            match (sample(self, a), sample(self, b)) {
-                (Some((sa, la)), Some((sb, lb))) if sa != sb => {
-                    // False position from |f| at the ends (ln, kept in range).
-                    let m = la.max(lb);
-                    let (fa, fb) = ((la - m).exp(), (lb - m).exp());
-                    let r = (a * fb + b * fa) / (fa + fb);
-                    self.real
-                        .push(if r > a && r < b { r } else { 0.5 * (a + b) });
+            let hi_lim = if i + 1 < sorted.len() {
+                0.5 * (x + sorted[i + 1])
+            } else {
+                f64::INFINITY
+            };
+            let mut located = false;
+            for widen in REAL_FOLLOW_WIDEN {
+                let w = widen * REAL_FOLLOW * x.abs();
+                let (a, b) = ((x - w).max(lo_lim), (x + w).min(hi_lim));
+                if !(a < b) {
+                    break;
                 }
-                _ => retry.push(x),
+                let sample = |me: &mut Self, x: f64| {
+                    me.log_deflated(C64::new(x, 0.0), found)
+                        .map(|l| (x, l.im.cos().signum(), l.re))
+                };
+                let (Some(sa), Some(sb)) = (sample(self, a), sample(self, b)) else {
+                    break;
+                };
+                if sa.1 != sb.1 {
+                    // A sign change certifies a root in the bracket: narrowed to
+                    // REAL_FOLLOW (the next operating point's bracket), the
+                    // false-position point is taken.
+                    if let Some(r) = self.illinois(sa, sb, found, REAL_FOLLOW) {
+                        self.real.push(r);
+                        located = true;
+                    }
+                    break;
+                }
+                if a == lo_lim && b == hi_lim {
+                    break;
+                }
+            }
+            if !located {
+                retry.push(x);
             }
         }
         for x in retry {
+            if x != 0.0 && self.local_real_scan(x, found) {
+                continue;
+            }
             self.add_real_root_near(x, 1e-7, found);
         }
+    }
+
+    /// Look for real roots of `f` (deflated by `found` and the real roots located) on a
+    /// grid [`LOCAL_SCAN_STEP`] `|x|` apart within [`LOCAL_SCAN_HALF`] steps of `x`, for a
+    /// root that following lost (a close pair whose brackets shared it, or a root that
+    /// moved further than its bracket); each sign change is refined like a followed
+    /// root; whether any was added.
+    fn local_real_scan(&mut self, x: f64, found: &[C64]) -> bool {
+        let before = self.real.len();
+        let step = LOCAL_SCAN_STEP * x.abs();
+        let mut prev: Option<(f64, f64, f64)> = None;
+        for k in -LOCAL_SCAN_HALF..=LOCAL_SCAN_HALF {
+            let xk = x + k as f64 * step;
+            let Some(l) = self.log_deflated(C64::new(xk, 0.0), found) else {
+                prev = None;
+                continue;
+            };
+            // (The roots this scan adds are divided out of the later samples too.)
+            let mut c = (xk, l.im.cos().signum(), l.re);
+            if let Some(p) = prev {
+                if p.1 != c.1 {
+                    if let Some(r) = self.illinois(p, c, found, REAL_FOLLOW) {
+                        self.real.push(r);
+                        // Divided out of this sample too (it lies right of the root:
+                        // the sign stays).
+                        c.2 -= (xk - r).abs().ln();
+                    }
+                }
+            }
+            prev = Some(c);
+        }
+        self.real.len() > before
     }
 
     /// [`Self::secant`] stopped at `1e-8` relative steps, without the root check: for
@@ -724,10 +827,11 @@ impl ModalSolver {
     /// Phase change of the deflated `f` along `edge` from `t = 0` to `t = 1`, by
     /// marching `g = ln f` with step control. A step is accepted when
     ///
-    /// * the phase moves by at most [`PHASE_STEP`] (so the wrapped difference is the
-    ///   true one), and
-    /// * `g` stays on the line extrapolated from the previous step to within
-    ///   [`BEND`] (complex: modulus and phase).
+    /// * `g` stays on the quadratic extrapolated from the previous steps to within
+    ///   [`BEND`] (complex: modulus and phase; the phase increment is unwrapped next to
+    ///   the predicted one, so the wrapped difference is the true one), and
+    /// * the phase moves by at most [`MAX_PHASE_STEP`] ([`PHASE_STEP`] on the first
+    ///   step, which has no prediction).
     ///
     /// The second test is what makes the count safe next to roots: near a root at
     /// distance `d`, `g'' ~ 1/d^2`, so accepted steps shrink to a fraction of the
@@ -744,6 +848,7 @@ impl ModalSolver {
         let fine = self.fine as f64;
         let h_max = |t: f64| edge.max_step(t) / fine;
         let step = PHASE_STEP / fine;
+        let step_max = MAX_PHASE_STEP / fine;
         let bend = BEND / fine;
         let h_min = h_max(0.0) * 0.5f64.powi(MAX_DEPTH as i32);
         // A first small step gives the slope that the first full step is checked
@@ -758,18 +863,30 @@ impl ModalSolver {
             let tb = (t + if prev.is_none() { 0.5 * h } else { h }).min(1.0);
             let hb = tb - t;
             let gb = eval(self, tb)?;
-            let dg = C64::new(gb.re - g.re, wrap(gb.im - g.im));
-            // Departure from the quadratic through the last three accepted points (the
-            // line through the last two after the first step).
-            let bent = match (prev2, prev) {
+            // The increment predicted from the quadratic through the last three accepted
+            // points (the line through the last two after the first step).
+            let pred = match (prev2, prev) {
                 (Some((h1, d1)), Some((h2, d2))) => {
                     let curv = (d2 / h2 - d1 / h1) / (h1 + h2);
-                    (dg - d2 * (hb / h2) - curv * hb * (hb + h2)).norm()
+                    Some(d2 * (hb / h2) + curv * hb * (hb + h2))
                 }
-                (None, Some((hp, dp))) => (dg - dp * (hb / hp)).norm(),
-                _ => 0.0,
+                (None, Some((hp, dp))) => Some(dp * (hb / hp)),
+                _ => None,
             };
-            if dg.im.abs() > step || bent > bend || !dg.re.is_finite() {
+            // The phase increment is unwrapped next to the predicted one (next to zero
+            // on the first step, which alone is held to PHASE_STEP).
+            let raw = gb.im - g.im;
+            let (dg, bent, phase_ok) = match pred {
+                Some(p) => {
+                    let dg = C64::new(gb.re - g.re, p.im + wrap(raw - p.im));
+                    (dg, (dg - p).norm(), dg.im.abs() <= step_max)
+                }
+                None => {
+                    let dg = C64::new(gb.re - g.re, wrap(raw));
+                    (dg, 0.0, dg.im.abs() <= step)
+                }
+            };
+            if !phase_ok || bent > bend || !dg.re.is_finite() {
                 h = 0.5 * hb;
                 if h < h_min {
                     return Err(EdgeTrouble::OnRoot);
@@ -784,7 +901,7 @@ impl ModalSolver {
             g = gb;
             prev2 = prev;
             prev = Some((hb, dg));
-            h = if dg.im.abs() < 0.5 * step && bent < 0.5 * bend {
+            h = if bent < 0.5 * bend {
                 (hb * 1.5).min(h_max(t))
             } else {
                 hb.min(h_max(t))
@@ -1075,19 +1192,33 @@ impl ModalSolver {
         let prev_omega = self.prepared.omega;
         // Each real root extrapolated linearly in speed from the solve before (matched to
         // the nearest root there, within 5 %).
+        // Each real root extrapolated linearly in speed from the solve before, when its
+        // match there is unambiguous: the nearest root there (within 5 %), whose nearest
+        // root here it is, nearer than half the gap to its neighbour here (in a close
+        // pair, a match with the partner would send the prediction the wrong way).
         let predicted: Vec<f64> = {
             let (w0, before) = &self.real_before;
             let dw = prev_omega - w0;
+            let nearest = |list: &[f64], x: f64, skip: Option<usize>| {
+                list.iter()
+                    .enumerate()
+                    .filter(|(i, _)| Some(*i) != skip)
+                    .map(|(i, &y)| (i, y))
+                    .min_by(|a, b| (a.1 - x).abs().total_cmp(&(b.1 - x).abs()))
+            };
             prev_real
                 .iter()
-                .map(|&x| {
-                    let near = before
-                        .iter()
-                        .copied()
-                        .min_by(|a, b| (a - x).abs().total_cmp(&(b - x).abs()));
-                    match near {
-                        Some(y)
-                            if dw != 0.0 && dw.is_finite() && (y - x).abs() <= 0.05 * x.abs() =>
+                .enumerate()
+                .map(|(i, &x)| {
+                    let gap = nearest(&prev_real, x, Some(i))
+                        .map_or(f64::INFINITY, |(_, z)| (z - x).abs());
+                    match nearest(before, x, None) {
+                        Some((_, y))
+                            if dw != 0.0
+                                && dw.is_finite()
+                                && (y - x).abs() <= 0.05 * x.abs()
+                                && (y - x).abs() < 0.5 * gap
+                                && nearest(&prev_real, y, None).map(|(j, _)| j) == Some(i) =>
                         {
                             x + (x - y) * (op.speed_rad_s - prev_omega) / dw
                         }
@@ -1188,11 +1319,11 @@ impl ModalSolver {
                 let counted = self.count_symmetric(whole.u0, whole.u1, whole.y1, s, &found);
                 let moments = self.moments.take();
                 let (m, mo) = match (counted, moments) {
-                    (Ok(0), _) => return Ok(self.finish(found, region, e0)),
                     (Ok(m), Some(mo)) if m <= MOMENT_MAX => (m, mo),
                     _ => break,
                 };
                 let before = found.len() + self.real.len();
+                let (found_before, real_before) = (found.len(), self.real.len());
                 for (z, spread, raw) in symmetrised(&mo.roots(m)) {
                     if z.im.abs() <= NEAR_REAL * z.norm()
                         && self.add_real_root_near(z.re, 1e-4, &found)
@@ -1225,6 +1356,22 @@ impl ModalSolver {
                         if let Some(r) = self.secant(start, h, &found, limit) {
                             self.keep(&region, &mut found, r);
                         }
+                    }
+                }
+                // The count said m were missing: when the roots just located add up to
+                // m (a complex one with its conjugate, a real one once), the tally is
+                // complete without counting again. Every one must be a distinct root
+                // (see `keep`; real ones carry a sign change): the complex ones are
+                // checked as roots here even where the secant converged cleanly.
+                let new_real = self.real[real_before..]
+                    .iter()
+                    .filter(|&&x| x >= region.x_lo && x <= region.x_hi)
+                    .count();
+                let new_complex = found.len() - found_before;
+                if 2 * new_complex + new_real == m {
+                    let fresh: Vec<C64> = found[found_before..].to_vec();
+                    if fresh.iter().all(|&r| self.is_root(r)) {
+                        return Ok(self.finish(found, region, e0));
                     }
                 }
                 if found.len() + self.real.len() == before {
