@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use spiralwatch::model::RotorModel;
 use spiralwatch::sample::rpm_to_rad_s;
 use spiralwatch::solve::OperatingPoint;
-use spiralwatch::solve::campbell::campbell;
+use spiralwatch::solve::campbell::{campbell, chunks_for};
 use spiralwatch::solve::modal::ModalSolver;
 use spiralwatch::solve::modes::{Method, dense_band, modes_with};
 
@@ -48,6 +48,18 @@ fn main() {
         structured = set.eigenvalues;
     }
     let t_struct = median(times);
+    // The same on one thread (the default splits a solve over two where there are
+    // two cores: seeds beside the real-axis scan, the count's top edge in halves).
+    let mut times1 = Vec::new();
+    for _ in 0..15 {
+        let t = Instant::now();
+        let mut s = ModalSolver::new(model.clone());
+        s.set_parallel(false);
+        s.solve(&op, max_hz).expect("structured modes");
+        times1.push(t.elapsed());
+    }
+    let t_struct1 = median(times1);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     // The whole `modes` library call (what the command does), structured.
     let t = Instant::now();
     let list = modes_with(&model, &op, false, max_hz, Method::Structured).expect("modes");
@@ -78,6 +90,15 @@ fn main() {
         heavy,
         evals,
         t_struct.as_secs_f64() * 1e6 / evals as f64
+    );
+    println!(
+        "  structured on one thread: {:.3} ms ({cores} cores here; the figure above uses {})",
+        t_struct1.as_secs_f64() * 1e3,
+        if cores >= 2 {
+            "two threads"
+        } else {
+            "one thread"
+        }
     );
     println!(
         "  modes() call incl. model setup: {:.3} ms",
@@ -113,7 +134,8 @@ fn main() {
     let c = campbell(model.clone(), &speeds, Some(45.0), max_hz).expect("campbell");
     let t_c = t.elapsed();
     println!(
-        "Campbell diagram of tg9, 200 speeds 0..3600 rpm, below {max_hz} Hz: {:.3} s ({} tracks, {}..{} modes per speed, {} crossings with 1X, {} critical; {} det Z evaluations) (target <= 2 s: {})",
+        "Campbell diagram of tg9, 200 speeds 0..3600 rpm, below {max_hz} Hz, on {} threads: {:.3} s ({} tracks, {}..{} modes per speed, {} crossings with 1X, {} critical; {} det Z evaluations) (target <= 2 s: {})",
+        chunks_for(speeds.len()),
         t_c.as_secs_f64(),
         c.tracks.len(),
         c.counts.iter().min().unwrap_or(&0),

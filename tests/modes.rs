@@ -8,7 +8,7 @@ use num_complex::Complex64 as C64;
 use spiralwatch::model::RotorModel;
 use spiralwatch::sample::rpm_to_rad_s;
 use spiralwatch::solve::OperatingPoint;
-use spiralwatch::solve::campbell::{campbell, critical_speeds};
+use spiralwatch::solve::campbell::{campbell, campbell_in_chunks, critical_speeds};
 use spiralwatch::solve::modal::{ModalSolver, Whirl};
 use spiralwatch::solve::modes::{self, Method, dense_band};
 use spiralwatch::solve::structure::{Structure, ZBlocks, bearing_states};
@@ -594,4 +594,57 @@ fn the_predictor_searches_critical_speeds_without_blocking_the_caller() {
     assert_eq!(got.speed_rpm, want.speed_rpm);
     assert_eq!(got.whirl, want.whirl.as_str());
     assert_eq!(got.oil_inlet_temperature_c, Some(45.0));
+}
+
+#[test]
+fn structured_modes_are_the_same_on_one_thread_and_two() {
+    let m = tg9();
+    for rpm in [700.0, 3000.0] {
+        let op = OperatingPoint {
+            speed_rad_s: rpm_to_rad_s(rpm),
+            oil_c: Some(45.0),
+        };
+        let mut one = ModalSolver::new(m.clone());
+        one.set_parallel(false);
+        let a = one.solve(&op, 70.0).unwrap();
+        let mut two = ModalSolver::new(m.clone());
+        two.set_parallel(true);
+        let b = two.solve(&op, 70.0).unwrap();
+        assert_eq!(a.counted, b.counted, "{rpm} rpm");
+        assert_eq!(a.eigenvalues.len(), b.eigenvalues.len(), "{rpm} rpm");
+        for (x, y) in a.eigenvalues.iter().zip(&b.eigenvalues) {
+            assert!((x - y).norm() <= 1e-10 * x.norm(), "{rpm} rpm: {x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn campbell_chunks_join_into_the_same_diagram() {
+    // Two chunks meet between 900 and 1000 rpm of the 40 speeds; the tracks must run
+    // through as they do in one chunk.
+    let m = kellenberger();
+    let speeds: Vec<f64> = (0..40).map(|i| rpm_to_rad_s(50.0 * i as f64)).collect();
+    let one = campbell_in_chunks(m.clone(), &speeds, None, 100.0, 1).unwrap();
+    let two = campbell_in_chunks(m, &speeds, None, 100.0, 2).unwrap();
+    assert_eq!(one.counts, two.counts);
+    assert_eq!(one.tracks.len(), two.tracks.len());
+    for (a, b) in one.tracks.iter().zip(&two.tracks) {
+        assert_eq!(a.points.len(), b.points.len(), "track {}", a.number);
+        for (p, q) in a.points.iter().zip(&b.points) {
+            assert_eq!(p.speed_index, q.speed_index);
+            assert!(
+                (p.eigenvalue - q.eigenvalue).norm() <= 1e-9 * p.eigenvalue.norm(),
+                "track {} at speed {}: {} vs {}",
+                a.number,
+                p.speed_index,
+                p.eigenvalue,
+                q.eigenvalue
+            );
+        }
+    }
+    assert_eq!(one.crossings.len(), two.crossings.len());
+    for (a, b) in one.crossings.iter().zip(&two.crossings) {
+        assert_eq!(a.track, b.track);
+        assert!((a.speed_rpm - b.speed_rpm).abs() <= 1e-6 * a.speed_rpm);
+    }
 }

@@ -181,13 +181,13 @@ fn odd_permutation(piv: [u8; 4]) -> bool {
 /// The binary exponent of a positive finite `x` (`x = m 2^e`, `1 <= m < 2`; subnormals
 /// give the exponent of the smallest normal, which is fine for rescaling).
 #[inline]
-fn ilogb(x: f64) -> i32 {
+pub(crate) fn ilogb(x: f64) -> i32 {
     ((x.to_bits() >> 52) & 0x7ff) as i32 - 1023
 }
 
 /// `2^e` for `|e| <= 1022` (exactly), as a real scale factor.
 #[inline]
-fn pow2(e: i32) -> f64 {
+pub(crate) fn pow2(e: i32) -> f64 {
     let e = e.clamp(-1022, 1023);
     f64::from_bits(((e + 1023) as u64) << 52)
 }

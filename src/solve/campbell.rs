@@ -8,9 +8,11 @@
 //!   MAC >= [`MAC_MIN`]. A mode without partner starts a new track (it entered the
 //!   band); a track without partner ends. Sorting by frequency is never used, so
 //!   crossing and veering modes keep their identity.
-//! - **Continuation**: the modes at the previous speeds, extrapolated linearly in speed,
+//! - **Continuation**: the modes at the previous speeds, extrapolated in speed,
 //!   start the structured solver's secant at the next speed; the argument principle
-//!   still counts the band at every speed, so a mode entering it is found too.
+//!   still counts the band at every speed, so a mode entering it is found too. Long
+//!   diagrams are solved in contiguous chunks on one thread per core (see
+//!   [`campbell`]), joined by the same MAC assignment.
 //! - **Whirl**: [`super::modal::whirl_of`] (orbit sense at the node of largest
 //!   amplitude).
 //! - **Critical speeds**: where `Im lambda(Omega) - Omega` of a track changes sign
@@ -23,7 +25,7 @@ use std::sync::Arc;
 
 use num_complex::Complex64 as C64;
 
-use super::modal::{ModalSolver, Whirl, whirl_of};
+use super::modal::{ModalSet, ModalSolver, Whirl, whirl_of};
 use super::structure::OperatingPoint;
 use super::thermal::SolveError;
 use crate::model::RotorModel;
@@ -155,45 +157,103 @@ fn check_speeds(speeds: &[f64]) -> Result<(), SolveError> {
     Ok(())
 }
 
-/// The Campbell diagram of `model` at `speeds_rad_s` (ascending), oil inlet
-/// temperature `oil_c`, modes up to `max_hz`.
-pub fn campbell(
-    model: impl Into<Arc<RotorModel>>,
-    speeds_rad_s: &[f64],
+/// Fewest speeds a chunk of the diagram solved on a thread of its own has (a chunk
+/// starts without guesses, which costs about three followed speeds).
+pub const MIN_CHUNK_SPEEDS: usize = 25;
+
+/// Most threads a Campbell diagram uses.
+pub const MAX_THREADS: usize = 8;
+
+/// The modes at consecutive speeds of one chunk, each linked to its partner at the
+/// speed before.
+struct Chunk {
+    sets: Vec<ModalSet>,
+    /// Per set after the first: for each mode, the index of its partner in the set
+    /// before (greedy MAC), if it has one.
+    links: Vec<Vec<Option<usize>>>,
+    evaluations: usize,
+}
+
+/// Greedy assignment in descending MAC (at least [`MAC_MIN`]): for each of `new`, the
+/// index of its partner among `old`, each used at most once.
+fn assign(old: &[Vec<C64>], new: &[Vec<C64>]) -> Vec<Option<usize>> {
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, x) in old.iter().enumerate() {
+        for (j, y) in new.iter().enumerate() {
+            let m = mac(x, y);
+            if m >= MAC_MIN {
+                pairs.push((m, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut old_taken = vec![false; old.len()];
+    let mut new_of = vec![None; new.len()];
+    for (_, i, j) in pairs {
+        if !old_taken[i] && new_of[j].is_none() {
+            old_taken[i] = true;
+            new_of[j] = Some(i);
+        }
+    }
+    new_of
+}
+
+/// Solve the speeds of one chunk in order, each from the modes of the speeds before
+/// (extrapolated in speed along the links: quadratically through the last three,
+/// linearly while a mode has only two).
+fn solve_chunk(
+    model: Arc<RotorModel>,
+    speeds: &[f64],
     oil_c: Option<f64>,
     max_hz: f64,
-) -> Result<Campbell, SolveError> {
-    check_speeds(speeds_rad_s)?;
+    alone: bool,
+) -> Result<Chunk, SolveError> {
     let mut solver = ModalSolver::new(model);
+    // A chunk alone may split each solve over two threads; chunks side by side keep
+    // every core busy already.
+    if !alone {
+        solver.set_parallel(false);
+    }
     let e0 = solver.evaluations();
-    // Open tracks: index into `tracks`, with the last shape.
-    let mut tracks: Vec<Track> = Vec::new();
-    let mut open: Vec<(usize, Vec<C64>)> = Vec::new();
-    let mut counts = Vec::with_capacity(speeds_rad_s.len());
-    for (k, &omega) in speeds_rad_s.iter().enumerate() {
+    let mut sets: Vec<ModalSet> = Vec::with_capacity(speeds.len());
+    let mut links: Vec<Vec<Option<usize>>> = Vec::with_capacity(speeds.len());
+    for (k, &omega) in speeds.iter().enumerate() {
         let op = OperatingPoint {
             speed_rad_s: omega,
             oil_c,
         };
-        // Guesses: open tracks extrapolated linearly in speed.
-        let guesses: Vec<C64> = open
-            .iter()
-            .map(|(t, _)| {
-                let p = &tracks[*t].points;
-                let last = p[p.len() - 1];
-                if p.len() >= 2 {
-                    let prev = p[p.len() - 2];
-                    let (w0, w1) = (
-                        speeds_rad_s[prev.speed_index],
-                        speeds_rad_s[last.speed_index],
-                    );
-                    let f = (omega - w1) / (w1 - w0);
-                    last.eigenvalue + f * (last.eigenvalue - prev.eigenvalue)
-                } else {
-                    last.eigenvalue
-                }
-            })
-            .collect();
+        let guesses: Vec<C64> = match sets.last() {
+            None => Vec::new(),
+            Some(last) => last
+                .eigenvalues
+                .iter()
+                .enumerate()
+                .map(|(j, &l)| {
+                    // Back along the links: the mode one and two speeds before.
+                    let b1 = (k >= 2).then(|| links[k - 2][j]).flatten();
+                    let b2 = b1.and_then(|i| (k >= 3).then(|| links[k - 3][i]).flatten());
+                    let w = |i: usize| speeds[i];
+                    match (b1, b2) {
+                        // Quadratic through the last three (Lagrange in speed).
+                        (Some(i1), Some(i2)) => {
+                            let (l1, l2) =
+                                (sets[k - 2].eigenvalues[i1], sets[k - 3].eigenvalues[i2]);
+                            let (x0, x1, x2, x) = (w(k - 1), w(k - 2), w(k - 3), omega);
+                            let c0 = (x - x1) * (x - x2) / ((x0 - x1) * (x0 - x2));
+                            let c1 = (x - x0) * (x - x2) / ((x1 - x0) * (x1 - x2));
+                            let c2 = (x - x0) * (x - x1) / ((x2 - x0) * (x2 - x1));
+                            l * c0 + l1 * c1 + l2 * c2
+                        }
+                        (Some(i1), _) => {
+                            let p = sets[k - 2].eigenvalues[i1];
+                            let f = (omega - w(k - 1)) / (w(k - 1) - w(k - 2));
+                            l + f * (l - p)
+                        }
+                        _ => l,
+                    }
+                })
+                .collect(),
+        };
         let set = solver
             .solve_from(&op, max_hz, &guesses)
             .map_err(|e| match e {
@@ -202,27 +262,104 @@ pub fn campbell(
                 }
                 other => other,
             })?;
-        counts.push(set.counted);
-        // Greedy assignment in descending MAC.
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (i, (_, shape)) in open.iter().enumerate() {
-            for (j, y) in set.shapes.iter().enumerate() {
-                let m = mac(shape, y);
-                if m >= MAC_MIN {
-                    pairs.push((m, i, j));
-                }
-            }
+        if let Some(last) = sets.last() {
+            links.push(assign(&last.shapes, &set.shapes));
         }
-        pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut old_taken = vec![false; open.len()];
-        let mut new_of = vec![None; set.eigenvalues.len()];
-        for (_, i, j) in pairs {
-            if !old_taken[i] && new_of[j].is_none() {
-                old_taken[i] = true;
-                new_of[j] = Some(open[i].0);
-            }
+        sets.push(set);
+    }
+    Ok(Chunk {
+        sets,
+        links,
+        evaluations: solver.evaluations() - e0,
+    })
+}
+
+/// Threads for `jobs` pieces of work: the machine's parallelism, at most
+/// [`MAX_THREADS`] and at most `jobs`, at least one.
+fn threads_for(jobs: usize) -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(MAX_THREADS)
+        .min(jobs)
+        .max(1)
+}
+
+/// How many chunks (threads) [`campbell`] solves a diagram of `speeds` speeds in.
+pub fn chunks_for(speeds: usize) -> usize {
+    threads_for(speeds / MIN_CHUNK_SPEEDS)
+}
+
+/// The Campbell diagram of `model` at `speeds_rad_s` (ascending), oil inlet
+/// temperature `oil_c`, modes up to `max_hz`.
+///
+/// The speeds are cut into contiguous chunks of at least [`MIN_CHUNK_SPEEDS`], solved
+/// on threads of their own (one per core, at most [`MAX_THREADS`]); each chunk
+/// follows its modes from speed to speed, and the tracks are joined across the
+/// chunks' ends by the same MAC assignment. The crossings are refined on as many
+/// threads.
+pub fn campbell(
+    model: impl Into<Arc<RotorModel>>,
+    speeds_rad_s: &[f64],
+    oil_c: Option<f64>,
+    max_hz: f64,
+) -> Result<Campbell, SolveError> {
+    campbell_in_chunks(
+        model,
+        speeds_rad_s,
+        oil_c,
+        max_hz,
+        chunks_for(speeds_rad_s.len()),
+    )
+}
+
+/// [`campbell`] with the speeds cut into `chunks` chunks (at least one, at most one per
+/// speed), each on a thread of its own: the diagram is the same for any number.
+pub fn campbell_in_chunks(
+    model: impl Into<Arc<RotorModel>>,
+    speeds_rad_s: &[f64],
+    oil_c: Option<f64>,
+    max_hz: f64,
+    chunks: usize,
+) -> Result<Campbell, SolveError> {
+    check_speeds(speeds_rad_s)?;
+    let model: Arc<RotorModel> = model.into();
+    let n = speeds_rad_s.len();
+    let chunks = chunks.clamp(1, n);
+    let bounds: Vec<(usize, usize)> = (0..chunks)
+        .map(|c| (c * n / chunks, (c + 1) * n / chunks))
+        .collect();
+    let solved: Vec<Result<Chunk, SolveError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = bounds
+            .iter()
+            .map(|&(a, b)| {
+                let model = model.clone();
+                let speeds = &speeds_rad_s[a..b];
+                scope.spawn(move || solve_chunk(model, speeds, oil_c, max_hz, chunks == 1))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    let mut sets: Vec<ModalSet> = Vec::with_capacity(n);
+    let mut links: Vec<Vec<Option<usize>>> = Vec::with_capacity(n);
+    let mut evaluations = 0;
+    for chunk in solved {
+        let chunk = chunk?;
+        evaluations += chunk.evaluations;
+        if let (Some(last), Some(first)) = (sets.last(), chunk.sets.first()) {
+            links.push(assign(&last.shapes, &first.shapes));
         }
-        let mut next_open = Vec::with_capacity(set.eigenvalues.len());
+        links.extend(chunk.links);
+        sets.extend(chunk.sets);
+    }
+    let counts = sets.iter().map(|s| s.counted).collect();
+    // Tracks from the links: a mode without partner starts a new track.
+    let mut tracks: Vec<Track> = Vec::new();
+    let mut track_of: Vec<usize> = Vec::new();
+    for (k, set) in sets.iter().enumerate() {
+        let mut next = Vec::with_capacity(set.eigenvalues.len());
         for (j, (&l, shape)) in set.eigenvalues.iter().zip(&set.shapes).enumerate() {
             let (whirl, h_share) = whirl_of(shape);
             let point = TrackPoint {
@@ -233,8 +370,9 @@ pub fn campbell(
                 whirl,
                 h_share,
             };
-            let t = match new_of[j] {
-                Some(t) => t,
+            let partner = if k == 0 { None } else { links[k - 1][j] };
+            let t = match partner {
+                Some(i) => track_of[i],
                 None => {
                     tracks.push(Track {
                         number: 0,
@@ -244,9 +382,9 @@ pub fn campbell(
                 }
             };
             tracks[t].points.push(point);
-            next_open.push((t, shape.clone()));
+            next.push(t);
         }
-        open = next_open;
+        track_of = next;
     }
     // Number tracks by the frequency where they start (then by starting speed).
     let mut order: Vec<usize> = (0..tracks.len()).collect();
@@ -262,18 +400,47 @@ pub fn campbell(
     for (n, t) in sorted.iter_mut().enumerate() {
         t.number = n + 1;
     }
-    let mut crossings = Vec::new();
+    // The crossings: each bracket of a sign change of Im lambda - Omega along a track,
+    // refined on threads of their own.
+    let mut jobs = Vec::new();
     for t in &sorted {
         for w in t.points.windows(2) {
             let (a, b) = (w[0], w[1]);
             let (wa, wb) = (speeds_rad_s[a.speed_index], speeds_rad_s[b.speed_index]);
             let (ga, gb) = (a.eigenvalue.im - wa, b.eigenvalue.im - wb);
             if ga == 0.0 || ga.signum() != gb.signum() {
-                if let Some(c) = refine_crossing(&mut solver, t.number, oil_c, (wa, a), (wb, b)) {
-                    crossings.push(c);
-                }
+                jobs.push((t.number, (wa, a), (wb, b)));
             }
         }
+    }
+    let workers = threads_for(jobs.len() / 2);
+    let refined: Vec<(Vec<Crossing>, usize)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|w| {
+                let model = model.clone();
+                let mine: Vec<_> = jobs.iter().skip(w).step_by(workers).copied().collect();
+                scope.spawn(move || {
+                    let mut solver = ModalSolver::new(model);
+                    solver.set_parallel(false);
+                    let found = mine
+                        .into_iter()
+                        .filter_map(|(track, a, b)| {
+                            refine_crossing(&mut solver, track, oil_c, a, b)
+                        })
+                        .collect();
+                    (found, solver.evaluations())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    let mut crossings = Vec::new();
+    for (c, e) in refined {
+        crossings.extend(c);
+        evaluations += e;
     }
     crossings.sort_by(|a, b| a.speed_rpm.total_cmp(&b.speed_rpm));
     Ok(Campbell {
@@ -283,7 +450,7 @@ pub fn campbell(
         counts,
         tracks: sorted,
         crossings,
-        evaluations: solver.evaluations() - e0,
+        evaluations,
     })
 }
 

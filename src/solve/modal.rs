@@ -64,7 +64,7 @@ use std::sync::Arc;
 
 use num_complex::Complex64 as C64;
 
-use super::blocklu::BlockLu;
+use super::blocklu::{BlockLu, ilogb, pow2};
 use super::structure::{BearingState, OperatingPoint, PreparedZ, Structure, bearing_states};
 use super::thermal::SolveError;
 use crate::model::{DOF_PER_NODE, RotorModel};
@@ -142,11 +142,22 @@ const REAL_SCAN_LEFT_U: f64 = 6.0;
 /// How much smaller `|f|` must be at an accepted root than `1e-5 |r|` away.
 const ROOT_DIP: f64 = 100.0;
 
+/// Points of the polynomial that predicts the next step along an edge (4: cubic).
+const PREDICTOR_POINTS: usize = 4;
+
+/// The first step along an edge is the largest step divided by this (it gives the
+/// slope the next steps are predicted from; they grow by 1.5 from there).
+const FIRST_STEP_DIVISOR: f64 = 8.0;
+
 /// Fewest samples along any edge (before step control refines).
 const MIN_SAMPLES: f64 = 8.0;
 
 /// Relative size below which a secant step means convergence.
 const STEP_TOL: f64 = 1e-13;
+
+/// Relative step at which [`ModalSolver::secant_loose`] stops: a root above the band
+/// divided out this near its place leaves the top edge as smooth as the root itself.
+const LOOSE_TOL: f64 = 1e-6;
 
 /// Secant starts spread over the band when no guesses are given.
 const SEEDS: usize = 24;
@@ -325,6 +336,12 @@ pub struct ModalSolver {
     /// Whether the last secant stopped on superlinearly falling steps (see
     /// [`Self::secant`]).
     clean_stop: bool,
+    /// Whether a solve splits its independent parts over two threads (see
+    /// [`Self::set_parallel`]).
+    parallel: bool,
+    /// The solver for the second thread (same model, prepared like this one before each
+    /// use), made on first use.
+    helper: Option<Box<ModalSolver>>,
 }
 
 impl ModalSolver {
@@ -353,7 +370,49 @@ impl ModalSolver {
             clean_stop: false,
             real_before: (f64::NAN, Vec::new()),
             moments: None,
+            parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+            helper: None,
         }
+    }
+
+    /// Split each solve over two threads (the default where the machine has two cores
+    /// or more) or keep it on the caller's: a solve from nothing runs its seeds and the
+    /// real-axis scan side by side, and every count samples the two halves of its top
+    /// edge side by side. The roots are the same either way; callers that already
+    /// keep every core busy (the chunks of a Campbell diagram) turn it off.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on;
+        if !on {
+            self.helper = None;
+        }
+    }
+
+    /// The helper solver, prepared at this one's operating point with its real roots,
+    /// roots above the band and sampling refinement; None when solves do not split.
+    /// Hand it back with [`Self::put_helper`].
+    fn take_helper(&mut self) -> Option<Box<ModalSolver>> {
+        if !self.parallel {
+            return None;
+        }
+        let mut h = self.helper.take().unwrap_or_else(|| {
+            let mut h = Box::new(ModalSolver::new(self.model.clone()));
+            h.parallel = false;
+            h
+        });
+        let bearings = self.prepared.bearings.clone();
+        h.prepare_bearings(&bearings, self.prepared.omega);
+        h.real.clone_from(&self.real);
+        h.outside.clone_from(&self.outside);
+        h.fine = self.fine;
+        h.moments = None;
+        h.evaluations = 0;
+        Some(h)
+    }
+
+    /// Take back the helper of [`Self::take_helper`], counting its evaluations.
+    fn put_helper(&mut self, h: Box<ModalSolver>) {
+        self.evaluations += h.evaluations;
+        self.helper = Some(h);
     }
 
     /// The model.
@@ -432,31 +491,18 @@ impl ModalSolver {
     /// phase by `pi` within a few `delta`, which the step control otherwise resolves by
     /// some 50 bisections per root.
     fn log_deflated(&mut self, lambda: C64, roots: &[C64]) -> Option<C64> {
-        let mut v = self.log_det(lambda)?;
-        for r in roots {
-            let a = lambda - r;
-            let b = lambda - r.conj();
-            if a.norm() == 0.0 || b.norm() == 0.0 {
-                return None;
-            }
-            v -= a.ln() + b.ln();
+        let v = self.log_det(lambda)?;
+        // The divisor as one product (rescaled by powers of two) and one logarithm: a
+        // logarithm per root would cost a tenth of the factorisation.
+        let mut p = ScaledProduct::new();
+        for r in roots.iter().chain(&self.outside) {
+            p.mul(lambda - r);
+            p.mul(lambda - r.conj());
         }
         for &x in &self.real {
-            let a = lambda - x;
-            if a.norm() == 0.0 {
-                return None;
-            }
-            v -= a.ln();
+            p.mul(lambda - x);
         }
-        for r in &self.outside {
-            let a = lambda - r;
-            let b = lambda - r.conj();
-            if a.norm() == 0.0 || b.norm() == 0.0 {
-                return None;
-            }
-            v -= a.ln() + b.ln();
-        }
-        Some(v)
+        Some(v - p.ln()?)
     }
 
     /// Locate the real roots of `f` (deflated by the complex roots `found`) in
@@ -475,6 +521,20 @@ impl ModalSolver {
     /// missing, and the search locates them at higher cost.
     fn scan_real_axis(&mut self, region: &Region, s: f64, found: &[C64]) {
         self.real.clear();
+        let samples = self.real_axis_samples(region, s, found);
+        self.locate_real_roots(&samples, found, true);
+    }
+
+    /// The grid samples of [`Self::scan_real_axis`]: (x, sign of f, ln |f|), deflated
+    /// by `found` (and the roots above the band; positive on the real axis) but not by
+    /// the real roots.
+    fn real_axis_samples(
+        &mut self,
+        region: &Region,
+        s: f64,
+        found: &[C64],
+    ) -> Vec<(f64, f64, f64)> {
+        let real = std::mem::take(&mut self.real);
         let (u_lo, u_hi) = ((region.x_lo / s).asinh(), (region.x_hi / s).asinh());
         // (x, sign of f, ln |f|), deflated by `found` (positive on the real axis).
         let mut samples = Vec::new();
@@ -494,6 +554,15 @@ impl ModalSolver {
             };
             u = (u + du).min(u_hi);
         }
+        self.real = real;
+        samples
+    }
+
+    /// The real roots that `samples` (of [`Self::real_axis_samples`]) show, added to
+    /// those located: each sign change refined, and with `convex`, pairs within a grid
+    /// step from the convexity of `ln |f|` (which needs the complex roots near the axis
+    /// divided out of the samples, see [`Self::scan_real_axis`]).
+    fn locate_real_roots(&mut self, samples: &[(f64, f64, f64)], found: &[C64], convex: bool) {
         let mut tried = vec![false; samples.len()];
         // Each pass adds a root; there cannot be more than samples (a bound that only
         // matters if the samples were inconsistent).
@@ -525,7 +594,7 @@ impl ModalSolver {
             }
             for (i, w) in view.windows(3).enumerate() {
                 let (a, b, c) = (w[0], w[1], w[2]);
-                if tried[i + 1] || !(a.1 == b.1 && b.1 == c.1) {
+                if !convex || tried[i + 1] || !(a.1 == b.1 && b.1 == c.1) {
                     continue;
                 }
                 // Second divided difference in x, made dimensionless by the spacing.
@@ -651,15 +720,19 @@ impl ModalSolver {
         }
     }
 
-    /// Follow the real roots `prev` of a neighbouring operating point: each is
-    /// bracketed by `+-` [`REAL_FOLLOW`] of itself, and where `f` changes sign across
-    /// that bracket (two evaluations) the false-position point is taken. The sign
-    /// change certifies a root in the bracket, which is all the count needs: a point
-    /// divided out inside the contour cancels that root, and the bracket is far
-    /// narrower than the distance to the contour. Brackets that overlap, or show no
-    /// sign change (the root moved further, or merged with its neighbour), fall back to
-    /// the secant from the old root.
-    fn follow_real_roots(&mut self, prev: &[f64], found: &[C64]) {
+    /// Follow the real roots `prev` of a neighbouring operating point (predicted at
+    /// this one): each is bracketed by `+-` [`REAL_FOLLOW`] of itself, widened by
+    /// [`REAL_FOLLOW_WIDEN`] while `f` shows no sign change but never past the midpoints
+    /// to its neighbours, and a sign change is narrowed to `REAL_FOLLOW` by the Illinois
+    /// method. The sign change certifies a root in the bracket, which is all the count
+    /// needs: a point divided out inside the contour cancels that root, and the bracket
+    /// is far narrower than the distance to the contour. A root still lost is looked
+    /// for on a fine grid around it ([`Self::local_real_scan`]), then by the secant.
+    ///
+    /// Returns starts for the secant where two neighbouring roots were both lost: a
+    /// pair of real roots that has merged into a complex pair (a mode born from the
+    /// real axis) lies near their midpoint, off the axis by about half their distance.
+    fn follow_real_roots(&mut self, prev: &[f64], found: &[C64]) -> Vec<C64> {
         let mut sorted = prev.to_vec();
         sorted.sort_by(f64::total_cmp);
         sorted.dedup();
@@ -696,10 +769,11 @@ impl ModalSolver {
                     break;
                 };
                 if sa.1 != sb.1 {
-                    // A sign change certifies a root in the bracket: narrowed to
-                    // REAL_FOLLOW (the next operating point's bracket), the
+                    // A sign change certifies a root in the bracket: narrowed to the
+                    // first bracket's width (the false-position point of which is
+                    // good to a fraction of the next operating point's bracket), the
                     // false-position point is taken.
-                    if let Some(r) = self.illinois(sa, sb, found, REAL_FOLLOW) {
+                    if let Some(r) = self.illinois(sa, sb, found, 2.5 * REAL_FOLLOW) {
                         self.real.push(r);
                         located = true;
                     }
@@ -713,12 +787,24 @@ impl ModalSolver {
                 retry.push(x);
             }
         }
+        let mut lost = Vec::new();
         for x in retry {
             if x != 0.0 && self.local_real_scan(x, found) {
                 continue;
             }
-            self.add_real_root_near(x, 1e-7, found);
+            if !self.add_real_root_near(x, 1e-7, found) {
+                lost.push(x);
+            }
         }
+        // Neighbours in `sorted` both lost: a merged pair.
+        let mut born = Vec::new();
+        for w in sorted.windows(2) {
+            if lost.contains(&w[0]) && lost.contains(&w[1]) {
+                let (a, b) = (w[0], w[1]);
+                born.push(C64::new(0.5 * (a + b), 0.5 * (b - a).abs()));
+            }
+        }
+        born
     }
 
     /// Look for real roots of `f` (deflated by `found` and the real roots located) on a
@@ -753,7 +839,7 @@ impl ModalSolver {
         self.real.len() > before
     }
 
-    /// [`Self::secant`] stopped at `1e-8` relative steps, without the root check: for
+    /// [`Self::secant`] stopped at [`LOOSE_TOL`] relative steps, without the root check: for
     /// roots outside the region, which only need to be near.
     fn secant_loose(&mut self, start: C64, h: C64, roots: &[C64], limit: f64) -> Option<C64> {
         let mut z0 = start;
@@ -765,7 +851,7 @@ impl ModalSolver {
             z0 = z1;
             l0 = l1;
             z1 += step;
-            if step.norm() <= 1e-8 * z1.norm() {
+            if step.norm() <= LOOSE_TOL * z1.norm() {
                 return Some(z1);
             }
             l1 = self.log_deflated(z1, roots)?;
@@ -853,26 +939,33 @@ impl ModalSolver {
         let h_min = h_max(0.0) * 0.5f64.powi(MAX_DEPTH as i32);
         // A first small step gives the slope that the first full step is checked
         // against.
-        let mut h = h_max(0.0) / 64.0;
+        let mut h = h_max(0.0) / FIRST_STEP_DIVISOR;
         let mut total = 0.0;
         let mut t = 0.0;
         let mut g = eval(self, 0.0)?;
-        let mut prev: Option<(f64, C64)> = None;
-        let mut prev2: Option<(f64, C64)> = None;
+        // The last accepted points (t, ln f with the phase unwrapped), newest last.
+        let mut hist: Vec<(f64, C64)> = vec![(0.0, g)];
         while t < 1.0 {
-            let tb = (t + if prev.is_none() { 0.5 * h } else { h }).min(1.0);
+            let tb = (t + if hist.len() < 2 { 0.5 * h } else { h }).min(1.0);
             let hb = tb - t;
             let gb = eval(self, tb)?;
-            // The increment predicted from the quadratic through the last three accepted
-            // points (the line through the last two after the first step).
-            let pred = match (prev2, prev) {
-                (Some((h1, d1)), Some((h2, d2))) => {
-                    let curv = (d2 / h2 - d1 / h1) / (h1 + h2);
-                    Some(d2 * (hb / h2) + curv * hb * (hb + h2))
+            // The increment predicted by the polynomial through the last accepted points
+            // (up to PREDICTOR_POINTS of them: the line through two after the first
+            // step).
+            let pred = (hist.len() >= 2).then(|| {
+                let pts = &hist[hist.len().saturating_sub(PREDICTOR_POINTS)..];
+                let mut v = C64::new(0.0, 0.0);
+                for (i, &(ti, gi)) in pts.iter().enumerate() {
+                    let mut w = 1.0;
+                    for (j, &(tj, _)) in pts.iter().enumerate() {
+                        if i != j {
+                            w *= (tb - tj) / (ti - tj);
+                        }
+                    }
+                    v += gi * w;
                 }
-                (None, Some((hp, dp))) => Some(dp * (hb / hp)),
-                _ => None,
-            };
+                v - hist[hist.len() - 1].1
+            });
             // The phase increment is unwrapped next to the predicted one (next to zero
             // on the first step, which alone is held to PHASE_STEP).
             let raw = gb.im - g.im;
@@ -899,8 +992,11 @@ impl ModalSolver {
             }
             t = tb;
             g = gb;
-            prev2 = prev;
-            prev = Some((hb, dg));
+            let last = hist[hist.len() - 1].1;
+            hist.push((tb, last + dg));
+            if hist.len() > PREDICTOR_POINTS {
+                hist.remove(0);
+            }
             h = if bent < 0.5 * bend {
                 (hb * 1.5).min(h_max(t))
             } else {
@@ -970,7 +1066,14 @@ impl ModalSolver {
         roots: &[C64],
     ) -> Result<usize, EdgeTrouble> {
         let (x0, x1) = (s * u0.sinh(), s * u1.sinh());
-        let edges = [
+        // The top edge in two halves, at the imaginary axis (or the middle, if the
+        // rectangle does not reach across it): one per thread when the solve splits.
+        let um = if u0 < 0.0 && u1 > 0.0 {
+            0.0
+        } else {
+            0.5 * (u0 + u1)
+        };
+        let right = [
             Edge::Vertical {
                 x: x1,
                 y0: 0.0,
@@ -979,6 +1082,14 @@ impl ModalSolver {
             Edge::Horizontal {
                 y: y_top,
                 u0: u1,
+                u1: um,
+                s,
+            },
+        ];
+        let left = [
+            Edge::Horizontal {
+                y: y_top,
+                u0: um,
                 u1: u0,
                 s,
             },
@@ -988,10 +1099,45 @@ impl ModalSolver {
                 y1: 0.0,
             },
         ];
-        let mut total = 0.0;
-        for e in edges {
-            total += self.edge_phase(e, roots)?;
-        }
+        let march = |me: &mut Self, edges: &[Edge]| -> Result<f64, EdgeTrouble> {
+            let mut total = 0.0;
+            for &e in edges {
+                total += me.edge_phase(e, roots)?;
+            }
+            Ok(total)
+        };
+        let total = match self.take_helper() {
+            // On one thread, the top edge in one march (no second start-up).
+            None => march(
+                self,
+                &[
+                    right[0],
+                    Edge::Horizontal {
+                        y: y_top,
+                        u0: u1,
+                        u1: u0,
+                        s,
+                    },
+                    left[1],
+                ],
+            )?,
+            Some(mut helper) => {
+                helper.moments = self.moments.as_ref().map(Moments::empty_like);
+                let (mine, theirs) = std::thread::scope(|scope| {
+                    let h = scope.spawn(|| march(&mut helper, &left));
+                    let mine = march(self, &right);
+                    (
+                        mine,
+                        h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+                    )
+                });
+                if let (Some(m), Some(hm)) = (self.moments.as_mut(), helper.moments.take()) {
+                    m.merge(&hm);
+                }
+                self.put_helper(helper);
+                mine? + theirs?
+            }
+        };
         let halves = total / std::f64::consts::PI;
         let r = halves.round();
         if (halves - r).abs() > 0.05 || r < 0.0 {
@@ -1261,34 +1407,99 @@ impl ModalSolver {
                     self.outside.push(r);
                 }
             }
-            self.follow_real_roots(&predicted, &found);
+            // Modes born from the real axis since the previous operating point.
+            for g in self.follow_real_roots(&predicted, &found) {
+                let h = C64::new(1e-4 * g.norm(), 0.7e-4 * g.norm());
+                if let Some(r) = self.secant(g, h, &found, 0.5 * g.norm()) {
+                    self.keep(&region, &mut found, r);
+                }
+            }
         }
         // Without guesses, seed the secant along the band: lightly damped modes sit
         // near the imaginary axis, a few starts further left catch the heavily damped.
+        // Then the real roots, with the complex roots found divided out (see
+        // `scan_real_axis`). Followed from the previous solve, they need no scan: one
+        // that is gone, or new, shows in the count, and the moments locate what is
+        // missing.
+        let scanned = !follow;
         if guesses.is_empty() {
-            let k = SEEDS;
-            for i in 0..k {
-                let y = region.y_hi * (i as f64 + 0.5) / k as f64;
+            let mut seeds = Vec::new();
+            for i in 0..SEEDS {
+                let y = region.y_hi * (i as f64 + 0.5) / SEEDS as f64;
                 for zeta_like in [0.03, 3.0] {
                     if zeta_like > 1.0 && i % 4 != 0 {
                         continue;
                     }
-                    let g = C64::new(-zeta_like * y, y);
-                    let h = C64::new(1e-4 * g.norm(), 0.7e-4 * g.norm());
-                    if let Some(r) = self.secant(g, h, &found, 0.5 * region.y_hi + g.norm()) {
+                    seeds.push(C64::new(-zeta_like * y, y));
+                }
+            }
+            let limit = |g: C64| 0.5 * region.y_hi + g.norm();
+            let step = |g: C64| C64::new(1e-4 * g.norm(), 0.7e-4 * g.norm());
+            match self.take_helper() {
+                None => {
+                    for g in seeds {
+                        if let Some(r) = self.secant(g, step(g), &found, limit(g)) {
+                            self.keep(&region, &mut found, r);
+                        }
+                    }
+                    self.scan_real_axis(&region, s, &found);
+                }
+                Some(mut helper) => {
+                    // The helper samples the real axis and refines its sign changes
+                    // (neither needs the complex roots: they are positive factors on
+                    // the axis) while this thread runs the seeds (split between the
+                    // threads, the seeds would lose the roots the other one found,
+                    // which the deflation needs: more evaluations in all).
+                    let theirs: Vec<C64> = Vec::new();
+                    let mine = seeds;
+                    let (samples, theirs_found) = std::thread::scope(|scope| {
+                        let h = scope.spawn(|| {
+                            helper.real.clear();
+                            let samples = helper.real_axis_samples(&region, s, &[]);
+                            helper.locate_real_roots(&samples, &[], false);
+                            let mut hf = Vec::new();
+                            for g in theirs {
+                                if let Some(r) = helper.secant(g, step(g), &hf, limit(g)) {
+                                    helper.keep(&region, &mut hf, r);
+                                }
+                            }
+                            (samples, hf)
+                        });
+                        for g in mine {
+                            if let Some(r) = self.secant(g, step(g), &found, limit(g)) {
+                                self.keep(&region, &mut found, r);
+                            }
+                        }
+                        h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
+                    });
+                    for r in theirs_found {
                         self.keep(&region, &mut found, r);
                     }
+                    for &r in &helper.outside {
+                        if !near_found(&self.outside, r) && !near_found(&found, r) {
+                            self.outside.push(r);
+                        }
+                    }
+                    self.real.clone_from(&helper.real);
+                    self.put_helper(helper);
+                    // The samples with the complex roots divided out; then what the
+                    // sign changes did not show (pairs within a grid step).
+                    let samples: Vec<(f64, f64, f64)> = samples
+                        .into_iter()
+                        .map(|(x, sign, l)| {
+                            let mut p = ScaledProduct::new();
+                            for r in found.iter().chain(&self.outside) {
+                                p.mul(x - r);
+                                p.mul(x - r.conj());
+                            }
+                            (x, sign, l - p.ln().map_or(0.0, |v| v.re))
+                        })
+                        .collect();
+                    self.locate_real_roots(&samples, &found, true);
                 }
             }
         }
-        // The real roots, with the complex roots found divided out (see
-        // `scan_real_axis`).
-        // Followed from the previous solve, they need no scan: one that is gone, or new,
-        // shows in the count, and the moments locate what is missing.
-        let mut scanned = !follow;
-        if !follow {
-            self.scan_real_axis(&region, s, &found);
-        }
+        let mut scanned = scanned;
         // Count in the region, as a chain of pieces along Re lambda (a piece's edges are
         // sampled relative to its own width, so the band near the imaginary axis is not
         // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
@@ -1628,6 +1839,19 @@ impl Moments {
         }
     }
 
+    /// The same accumulator with nothing added yet.
+    fn empty_like(&self) -> Self {
+        Moments::new(self.c, self.a, self.mirror)
+    }
+
+    /// Add what `other` (the same accumulator, over another part of the contour)
+    /// accumulated.
+    fn merge(&mut self, other: &Moments) {
+        for (s, o) in self.sums.iter_mut().zip(&other.sums) {
+            *s += o;
+        }
+    }
+
     /// A step of the march with midpoint `lambda` and change `dg` of `ln f`. Its
     /// mirror image runs from the conjugate of the step's end to that of its start, so
     /// `ln f` changes by `-conj(dg)` there (`f(conj l) = conj f(l)`).
@@ -1761,6 +1985,48 @@ fn secant_step(l0: C64, l1: C64, dz: C64, limit: f64) -> Option<C64> {
         return None;
     }
     Some(step)
+}
+
+/// A product of complex factors kept as `prod 2^exp2` (the exponent taken out after
+/// each factor, exactly), so that a product of hundreds of factors of any size neither
+/// overflows nor underflows.
+struct ScaledProduct {
+    prod: C64,
+    exp2: i64,
+    zero: bool,
+}
+
+impl ScaledProduct {
+    fn new() -> Self {
+        ScaledProduct {
+            prod: C64::new(1.0, 0.0),
+            exp2: 0,
+            zero: false,
+        }
+    }
+
+    #[inline]
+    fn mul(&mut self, z: C64) {
+        self.prod *= z;
+        let big = self.prod.re.abs().max(self.prod.im.abs());
+        if !(big > 0.0 && big.is_finite()) {
+            self.zero = true;
+            self.prod = C64::new(1.0, 0.0);
+            return;
+        }
+        let e = ilogb(big).clamp(-1022, 1022);
+        if e != 0 {
+            self.prod *= pow2(-e);
+            self.exp2 += e as i64;
+        }
+    }
+
+    /// `ln` of the product (imaginary part in `(-pi, pi]`); None if a factor was zero
+    /// or not finite.
+    fn ln(&self) -> Option<C64> {
+        (!self.zero)
+            .then(|| self.prod.ln() + C64::new(self.exp2 as f64 * std::f64::consts::LN_2, 0.0))
+    }
 }
 
 /// Whether `r` is within `1e-8 |r|` of a root in `found`.
