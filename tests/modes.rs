@@ -548,8 +548,10 @@ oil_sigma_c = 0.05
         "{got:?} vs {want:?}"
     );
     assert_eq!(got.critical.whirl, want.whirl.as_str());
-    assert!((got.separation_rpm - (want.speed_rpm - speed)).abs() < 1e-9);
-    assert!((got.separation_percent - 100.0 * (want.speed_rpm - speed).abs() / speed).abs() < 1e-9);
+    // The separation is that of the critical speed reported.
+    let c = got.critical.speed_rpm;
+    assert!((got.separation_rpm - (c - speed)).abs() < 1e-9);
+    assert!((got.separation_percent - 100.0 * (c - speed).abs() / speed).abs() < 1e-9);
     assert_eq!(got.critical.oil_inlet_temperature_c, Some(45.0));
     // And in the status JSON, under its documented names.
     let json = serde_json::to_value(&st).unwrap();
@@ -591,7 +593,14 @@ fn the_predictor_searches_critical_speeds_without_blocking_the_caller() {
         .nearest_critical_speed(3000.0, Some(45.2))
         .unwrap()
         .unwrap();
-    assert_eq!(got.speed_rpm, want.speed_rpm);
+    // The same search (to rounding: on two threads, which seed finds which root, and
+    // so the last digits, may differ between runs).
+    assert!(
+        (got.speed_rpm - want.speed_rpm).abs() <= 1e-9 * want.speed_rpm,
+        "{} vs {}",
+        got.speed_rpm,
+        want.speed_rpm
+    );
     assert_eq!(got.whirl, want.whirl.as_str());
     assert_eq!(got.oil_inlet_temperature_c, Some(45.0));
 }

@@ -60,7 +60,8 @@
 //! The abscissa is sampled in `u = asinh(x / s)` (`s = 2 pi f_max`): even near the
 //! origin, logarithmic far out, so the far parts of the region cost a few samples.
 
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use num_complex::Complex64 as C64;
 
@@ -1447,39 +1448,48 @@ impl ModalSolver {
                 Some(mut helper) => {
                     // The helper samples the real axis and refines its sign changes
                     // (neither needs the complex roots: they are positive factors on
-                    // the axis) while this thread runs the seeds (split between the
-                    // threads, the seeds would lose the roots the other one found,
-                    // which the deflation needs: more evaluations in all).
-                    let theirs: Vec<C64> = Vec::new();
-                    let mine = seeds;
-                    let (samples, theirs_found) = std::thread::scope(|scope| {
+                    // the axis), then joins this thread in taking the seeds in turn.
+                    // Each secant divides out every root either thread has filed when
+                    // it starts (a seed's secant without them finds them again).
+                    let next = AtomicUsize::new(0);
+                    let filed = Mutex::new((found.clone(), self.outside.clone()));
+                    let run = |me: &mut ModalSolver| loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&g) = seeds.get(i) else {
+                            break;
+                        };
+                        let (now, outside) = {
+                            let f = filed.lock().unwrap_or_else(|e| e.into_inner());
+                            (f.0.clone(), f.1.clone())
+                        };
+                        me.outside = outside;
+                        if let Some(r) = me.secant(g, step(g), &now, limit(g)) {
+                            let r = if r.im < 0.0 { r.conj() } else { r };
+                            let mut f = filed.lock().unwrap_or_else(|e| e.into_inner());
+                            if near_found(&f.0, r) || near_found(&f.1, r) {
+                                continue;
+                            }
+                            if region.contains(r) {
+                                f.0.push(r);
+                            } else if r.im >= region.y_lo {
+                                f.1.push(r);
+                            }
+                        }
+                    };
+                    let samples = std::thread::scope(|scope| {
                         let h = scope.spawn(|| {
                             helper.real.clear();
                             let samples = helper.real_axis_samples(&region, s, &[]);
                             helper.locate_real_roots(&samples, &[], false);
-                            let mut hf = Vec::new();
-                            for g in theirs {
-                                if let Some(r) = helper.secant(g, step(g), &hf, limit(g)) {
-                                    helper.keep(&region, &mut hf, r);
-                                }
-                            }
-                            (samples, hf)
+                            run(&mut helper);
+                            samples
                         });
-                        for g in mine {
-                            if let Some(r) = self.secant(g, step(g), &found, limit(g)) {
-                                self.keep(&region, &mut found, r);
-                            }
-                        }
+                        run(self);
                         h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
                     });
-                    for r in theirs_found {
-                        self.keep(&region, &mut found, r);
-                    }
-                    for &r in &helper.outside {
-                        if !near_found(&self.outside, r) && !near_found(&found, r) {
-                            self.outside.push(r);
-                        }
-                    }
+                    let (f, outside) = filed.into_inner().unwrap_or_else(|e| e.into_inner());
+                    found = f;
+                    self.outside = outside;
                     self.real.clone_from(&helper.real);
                     self.put_helper(helper);
                     // The samples with the complex roots divided out; then what the
