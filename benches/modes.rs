@@ -84,7 +84,7 @@ fn main() {
     let heavy = list.iter().filter(|m| m.damping_ratio > 0.9).count();
     println!("tg9 at 3000 rpm, oil 45 degC, modes below {max_hz} Hz:");
     println!(
-        "  structured: {:>10.3} ms ({} modes counted and found, {} of them with damping ratio > 0.9; {} det Z evaluations, {:.2} us each)",
+        "  structured: {:>10.3} ms ({} modes counted and found, {} of them with damping ratio > 0.9; {} det Z evaluations, {:.2} us of wall time each)",
         t_struct.as_secs_f64() * 1e3,
         structured.len(),
         heavy,

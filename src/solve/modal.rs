@@ -59,6 +59,15 @@
 //!
 //! The abscissa is sampled in `u = asinh(x / s)` (`s = 2 pi f_max`): even near the
 //! origin, logarithmic far out, so the far parts of the region cost a few samples.
+//!
+//! # Threads
+//!
+//! Where the machine has two cores, a solve uses a second solver on a second thread
+//! ([`ModalSolver::set_parallel`]): from nothing, it scans the real axis while this
+//! one starts the seeds, then both take the remaining seeds in turn (each secant divides
+//! out every root either has filed); every count marches the two halves of its top
+//! edge side by side and adds their phases and moments. The roots are the same on one
+//! thread (to rounding: which seed finds which root may differ).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
