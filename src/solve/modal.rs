@@ -1431,7 +1431,7 @@ impl ModalSolver {
         // `scan_real_axis`). Followed from the previous solve, they need no scan: one
         // that is gone, or new, shows in the count, and the moments locate what is
         // missing.
-        let scanned = !follow;
+        let mut scanned = !follow;
         if guesses.is_empty() {
             let mut seeds = Vec::new();
             for i in 0..SEEDS {
@@ -1518,7 +1518,6 @@ impl ModalSolver {
                 }
             }
         }
-        let mut scanned = scanned;
         // Count in the region, as a chain of pieces along Re lambda (a piece's edges are
         // sampled relative to its own width, so the band near the imaginary axis is not
         // sampled as coarsely as the far parts); nudge the pieces off a root if an edge
