@@ -23,11 +23,7 @@ pub fn encode_event(e: &Event, enc: Encoding) -> Vec<u8> {
             w.string(&e.machine);
             w.string(e.level.as_str());
             w.string(e.previous_level.as_str());
-            w.string(match e.kind {
-                crate::monitor::event::EventKind::Spiral => "spiral",
-                crate::monitor::event::EventKind::ModelAdvisory => "model_advisory",
-                crate::monitor::event::EventKind::DataQuality => "data_quality",
-            });
+            w.string(e.kind.as_str());
             w.u32(e.probes.len() as u32);
             for p in &e.probes {
                 w.string(p);

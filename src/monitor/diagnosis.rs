@@ -23,8 +23,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::evaluate::Finding;
-use super::event::Direction;
+use super::event::{Change, Direction};
+use super::finding::Finding;
 use crate::sample::StampNs;
 
 /// Margin deadband: a sign change counts once the new margin is this far past zero.
@@ -59,46 +59,6 @@ pub struct Told {
     /// Growth rate told, 1/s.
     #[serde(default)]
     pub growth_per_s: Option<f64>,
-}
-
-/// A material change of the finding since the operator was last told (JSON
-/// `changes` of a diagnosis event).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Change {
-    /// The spiral's rotation (period, direction) is now established.
-    RotationEstablished,
-    /// The spiral turns the other way.
-    RotationReversed,
-    /// Another hot-spot candidate explains the spiral best (or one is named for the
-    /// first time).
-    BestCandidateChanged,
-    /// The stability margin is known for the first time.
-    MarginIdentified,
-    /// The stability margin crossed zero.
-    MarginCrossedZero,
-    /// The projected time to the danger amplitude halved (or appeared).
-    TimeToDangerHalved,
-    /// The spiral period left the previous 95 % interval.
-    PeriodChanged,
-    /// The growth rate left the previous 95 % interval.
-    GrowthChanged,
-}
-
-impl Change {
-    /// A few words for the operator.
-    pub fn words(self) -> &'static str {
-        match self {
-            Change::RotationEstablished => "rotation established",
-            Change::RotationReversed => "rotation reversed",
-            Change::BestCandidateChanged => "best candidate changed",
-            Change::MarginIdentified => "stability margin identified",
-            Change::MarginCrossedZero => "stability margin crossed zero",
-            Change::TimeToDangerHalved => "time to danger halved",
-            Change::PeriodChanged => "period changed",
-            Change::GrowthChanged => "growth rate changed",
-        }
-    }
 }
 
 /// Per machine: what was told, and when the last spiral event went out.

@@ -6,80 +6,18 @@
 //! the level logic ([`super::levels`]) with the events it calls for.
 
 use num_complex::Complex64;
-use serde::{Deserialize, Serialize};
 
 use super::event::{
-    Direction, Event, EventDetails, EventKind, EventReason, Level, Measured, Predicted,
-    SpiralDetails,
+    Direction, Event, EventDetails, EventKind, EventReason, Level, Predicted, SpiralDetails, Trend,
 };
-use super::fit::{self, FitOptions, Obs, SpiralFit};
+use super::finding::Finding;
 use super::history::Bin;
 use super::levels::LevelInputs;
 use super::machine::{MachineState, Segment};
 use super::predict::{CandidateMatch, CandidatePattern, PredictError, Predictor};
-use super::{diagnosis, message, quality, secs, to_ns};
+use super::{diagnosis, message, quality, refit, vector_change};
 use crate::sample::{StampNs, rad_s_to_rpm};
 use crate::solve::shape;
-
-/// The fitted spiral of one probe (for polar overlays):
-/// `X(t) = x0 + b exp(s (t - t0))`, t in seconds, phasors in the lead convention
-/// (`[re, im]`, um pp).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProbeFit {
-    /// Probe id.
-    pub probe: String,
-    /// Fixed point X0 of the spiral, um pp (None for a pure drift).
-    pub x0_um_pp: Option<[f64; 2]>,
-    /// Spiral radius vector B at t0, um pp (None for a pure drift).
-    pub b_um_pp: Option<[f64; 2]>,
-    /// Fitted vector at t0, um pp.
-    pub x_now_um_pp: [f64; 2],
-    /// Fitted velocity at t0, um pp / s (`X(t) = x_now + v (exp(s (t-t0)) - 1)/s`).
-    pub velocity_um_pp_per_s: [f64; 2],
-    /// Shared exponent s = alpha + i (nu - Omega), 1/s.
-    pub s_per_s: [f64; 2],
-    /// Reference time of the fit (newest data), ns since the Unix epoch.
-    pub t0_ns: StampNs,
-    /// Oldest data in the fit, ns since the Unix epoch.
-    pub start_ns: StampNs,
-}
-
-/// The assessment of one refit (kept for status and the level logic).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Finding {
-    /// Evaluation time, ns.
-    pub stamp_ns: StampNs,
-    /// Start of the segment the fit rests on, ns.
-    pub segment_start_ns: StampNs,
-    /// The measured spiral.
-    pub measured: Measured,
-    /// s = alpha + i (nu - Omega), 1/s.
-    pub s_per_s: [f64; 2],
-    /// Standard deviation of alpha and of the spiral rate, 1/s.
-    pub sigma_s_per_s: f64,
-    /// alpha / sigma.
-    pub growth_z: f64,
-    /// Spiral-versus-constant improvement (chi-square units) and its threshold.
-    pub significance: f64,
-    /// Threshold for `significance`.
-    pub significance_threshold: f64,
-    /// Whether rotation (period, direction) is established (enough arc, rate clear
-    /// of zero).
-    pub rotation: bool,
-    /// Projected time to the danger amplitude, s.
-    pub time_to_danger_s: Option<f64>,
-    /// Probes in the fit.
-    pub probes: Vec<String>,
-    /// Per-probe spirals.
-    pub fits: Vec<ProbeFit>,
-}
-
-impl Finding {
-    /// A spiral (or drift) is really there, beyond noise.
-    pub fn significant(&self) -> bool {
-        self.significance > self.significance_threshold
-    }
-}
 
 /// What one evaluation produced.
 pub(super) struct Evaluation {
@@ -103,10 +41,11 @@ pub(super) fn evaluate(
     m.clock.last_eval_ns = Some(now);
     quality::stale_check(m, now, &mut events);
     update_predictions(m, pred.as_deref_mut(), dq_interval_s, now, &mut events);
-    let fitted = refit(m, scratch, now);
+    let fitted = refit::refit(m, scratch, now, &mut events);
     compare(m, pred.as_deref_mut());
     update_advice(m, pred);
     level_step(m, now, &mut events);
+    vector_change::drift(m, now, &mut events);
     Evaluation { events, fitted }
 }
 
@@ -219,169 +158,6 @@ fn model_error(
     ));
 }
 
-/// The history of every probe with enough bins, as fit observations over the window;
-/// with the probe ids and the oldest bin time (s from the segment start).
-fn observations(
-    m: &mut MachineState,
-    scratch: &mut Vec<Bin>,
-    t_now: f64,
-) -> (Vec<Vec<Obs>>, Vec<String>, f64) {
-    let window = m.config.fit.window_s;
-    let mut series: Vec<Vec<Obs>> = Vec::with_capacity(m.probes.len());
-    let mut ids: Vec<String> = Vec::new();
-    let mut t_min = f64::MAX;
-    for p in m.probes.iter_mut() {
-        p.history.forget_before(t_now - window);
-        p.history.bins(scratch);
-        if scratch.len() >= 8 {
-            t_min = t_min.min(scratch[0].t);
-            series.push(
-                scratch
-                    .iter()
-                    .map(|b| Obs {
-                        t: b.t,
-                        h: (3.0 * b.tvar as f64).sqrt(),
-                        y: b.y(),
-                        n: b.n as f64,
-                    })
-                    .collect(),
-            );
-            ids.push(p.id.clone());
-        }
-    }
-    (series, ids, t_min)
-}
-
-/// Refits the current segment once it has `fit.min_fit_s` of data; the finding of
-/// this evaluation replaces the previous one (None when there is no fit). Returns
-/// whether a fit was attempted.
-fn refit(m: &mut MachineState, scratch: &mut Vec<Bin>, now: StampNs) -> bool {
-    let mut fitted = false;
-    let mut finding = None;
-    if let Some(seg_start) = m.operating.segment.as_ref().map(|s| s.start_ns) {
-        let t_now = secs(now.saturating_sub(seg_start));
-        let (series, mut ids, t_min) = observations(m, scratch, t_now);
-        let span_ok = t_min < f64::MAX && t_now - t_min >= m.config.fit.min_fit_s;
-        if span_ok && !series.is_empty() {
-            fitted = true;
-            // Explore other starting points on every 8th refit of a segment (and
-            // whenever there is no previous fit); otherwise refine the last s.
-            m.fit.segment_fits += 1;
-            let opt = FitOptions {
-                max_rate: std::f64::consts::PI / (2.0 * m.config.fit.resolution_s),
-                explore: m.fit.segment_fits % 8 == 1,
-                ..FitOptions::default()
-            };
-            let warm = m.fit.warm_s.map(|w| Complex64::new(w[0], w[1]));
-            let mut f = fit::fit(&series, warm, &opt);
-            if f.is_none() && series.len() > 1 {
-                // Fallback: the probe with the largest spread on its own.
-                let best = (0..series.len())
-                    .max_by(|&a, &b| spread(&series[a]).total_cmp(&spread(&series[b])))
-                    .unwrap_or(0);
-                f = fit::fit(std::slice::from_ref(&series[best]), warm, &opt);
-                if f.is_some() {
-                    ids = vec![ids[best].clone()];
-                }
-            }
-            if let Some(f) = f {
-                m.fit.warm_s = Some([f.s.re, f.s.im]);
-                finding = Some(assess(m, seg_start, now, &f, &ids));
-            }
-        }
-    }
-    m.fit.finding = finding.clone();
-    if let Some(f) = finding {
-        m.fit.last_finding = Some(f);
-    }
-    fitted
-}
-
-/// Weighted spread of a series about its mean, um pp^2.
-fn spread(obs: &[Obs]) -> f64 {
-    let n: f64 = obs.iter().map(|o| o.n).sum();
-    let mean: Complex64 = obs.iter().map(|o| o.y * o.n).sum::<Complex64>() / n;
-    obs.iter()
-        .map(|o| o.n * (o.y - mean).norm_sqr())
-        .sum::<f64>()
-        / n
-}
-
-/// Turn a fit into a finding: measured spiral, intervals, rotation, time to danger.
-fn assess(
-    m: &MachineState,
-    seg_start: StampNs,
-    now: StampNs,
-    f: &SpiralFit,
-    ids: &[String],
-) -> Finding {
-    let cfg = &m.config;
-    let alpha = f.s.re;
-    let beta = f.s.im;
-    let half = 1.96 * f.sigma_s;
-    let arc = beta.abs() * f.span;
-    // Rotation is claimed as soon as the rate's interval excludes zero at the
-    // configured confidence (above a small arc floor against degenerate fits).
-    let rotation =
-        arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > cfg.fit.rotation_z * f.sigma_s;
-    let t0_ns = seg_start.saturating_add(to_ns(f.t_ref));
-    let start_ns = seg_start.saturating_add(to_ns(f.t_ref - f.span));
-    let mut lead_amp = -1.0;
-    let mut fits = Vec::new();
-    let mut ttd: Option<f64> = None;
-    let limit = 10.0 * cfg.levels.horizon_s;
-    for (i, id) in ids.iter().enumerate() {
-        let sol = f.probes[i];
-        let amp = sol.x_now.norm();
-        if amp > lead_amp {
-            lead_amp = amp;
-        }
-        let cr = f.centre_and_radius(i);
-        fits.push(ProbeFit {
-            probe: id.clone(),
-            x0_um_pp: cr.map(|(x0, _)| [x0.re, x0.im]),
-            b_um_pp: cr.map(|(_, b)| [b.re, b.im]),
-            x_now_um_pp: [sol.x_now.re, sol.x_now.im],
-            velocity_um_pp_per_s: [sol.v.re, sol.v.im],
-            s_per_s: [alpha, beta],
-            t0_ns,
-            start_ns,
-        });
-        if alpha > 0.0
-            && let Some(t) = f.time_to_amplitude(i, cfg.danger(), limit)
-        {
-            ttd = Some(ttd.map_or(t, |x: f64| x.min(t)));
-        }
-    }
-    let measured = Measured {
-        growth_rate_per_s: alpha,
-        growth_rate_ci95: [alpha - half, alpha + half],
-        spiral_period_s: rotation.then_some(std::f64::consts::TAU / beta.abs()),
-        direction: rotation.then_some(Direction::of_rate(beta)),
-        amplitude_um_pp: lead_amp.max(0.0),
-        fit_window_s: f.span,
-        samples: f.samples.round() as usize,
-    };
-    Finding {
-        stamp_ns: now,
-        segment_start_ns: seg_start,
-        measured,
-        s_per_s: [alpha, beta],
-        sigma_s_per_s: f.sigma_s,
-        growth_z: if f.sigma_s > 0.0 {
-            alpha / f.sigma_s
-        } else {
-            0.0
-        },
-        significance: f.significance().min(1e300),
-        significance_threshold: f.significance_threshold(),
-        rotation,
-        time_to_danger_s: ttd,
-        probes: ids.to_vec(),
-        fits,
-    }
-}
-
 /// The fitted per-probe spiral radii B of a finding, by probe id (um pp). For a fit
 /// too short to separate B from the fixed point (a drift) the velocities `v = s B`
 /// stand in: they share the one exponent s, so their pattern across the probes is
@@ -429,7 +205,7 @@ fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     let Some(f) = m.fit.finding.as_ref() else {
         return;
     };
-    if m.model.predictions.is_empty() || !f.significant() {
+    if m.model.predictions.is_empty() || !f.significant() || !f.trend.spiral_seen() {
         return;
     }
     let s = Complex64::new(f.s_per_s[0], f.s_per_s[1]);
@@ -537,6 +313,8 @@ fn level_inputs(m: &MachineState) -> LevelInputs {
         growth_rate_per_s: f.map_or(0.0, |f| f.measured.growth_rate_per_s),
         amplitude_um_pp: f.map_or(0.0, |f| f.measured.amplitude_um_pp),
         time_to_danger_s: f.and_then(|f| f.time_to_danger_s),
+        increasing: f.is_some_and(|f| f.trend == Trend::IncreasingSpiral),
+        spiral_seen: f.is_some_and(|f| f.trend.spiral_seen()),
         model_unstable: m.model.unstable,
         alert_um_pp: m.config.alert(),
         danger_um_pp: m.config.danger(),
@@ -550,6 +328,13 @@ fn level_step(m: &mut MachineState, now: StampNs, events: &mut Vec<Event>) {
     let advisory_changed = unstable != m.model.unstable;
     m.model.unstable = unstable;
     let inputs = level_inputs(m);
+    // After a change point the level may rise but not fall until the new fit can
+    // judge a spiral going on through the step.
+    let held = m.detect.hold_until_ns.is_some_and(|t| now < t)
+        && m.levels.condition(&inputs, &m.config.levels) < m.levels.level;
+    if held {
+        return;
+    }
     let step = m.levels.update(now, &inputs, &m.config.levels);
     if let Some(prev) = step.changed_from {
         let why = if step.realarm {
@@ -670,6 +455,7 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         growth_z: f.map(|f| f.growth_z),
         advice: m.model.advice.clone(),
         changes: Vec::new(),
+        trend: Some(m.detect.trend),
     };
     Event {
         stamp_ns: now,
@@ -685,6 +471,7 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         details: EventDetails {
             reason: why,
             spiral: Some(spiral),
+            vector_change: None,
         },
     }
 }

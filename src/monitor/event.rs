@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-pub use super::diagnosis::Change;
 pub use super::reason::EventReason;
+pub use super::trend::Trend;
 pub use crate::physics::{Advice, CandidateMatch, Direction, Identified, Level};
 use crate::sample::StampNs;
 
@@ -20,6 +20,21 @@ pub enum EventKind {
     ModelAdvisory,
     /// Stale probes, rejected input and similar.
     DataQuality,
+    /// The 1X vector stepped or drifted: reported, not a spiral (like the acceptance
+    /// regions of plant monitoring systems); never raises the level.
+    VectorChange,
+}
+
+impl EventKind {
+    /// The snake-case spelling (JSON `kind`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EventKind::Spiral => "spiral",
+            EventKind::ModelAdvisory => "model_advisory",
+            EventKind::DataQuality => "data_quality",
+            EventKind::VectorChange => "vector_change",
+        }
+    }
 }
 
 /// The spiral measured from the 1X trend over the fit window.
@@ -108,6 +123,8 @@ pub struct EventDetails {
     pub reason: EventReason,
     /// Details of the assessment (level events only; None for data quality).
     pub spiral: Option<SpiralDetails>,
+    /// The change of a vector-change event (JSON `vector_change`).
+    pub vector_change: Option<VectorChange>,
 }
 
 impl EventDetails {
@@ -116,6 +133,7 @@ impl EventDetails {
         EventDetails {
             reason: reason.into(),
             spiral: None,
+            vector_change: None,
         }
     }
 }
@@ -156,6 +174,43 @@ pub struct SpiralDetails {
     /// What changed materially since the operator was last told (JSON `changes`;
     /// diagnosis events only).
     pub changes: Vec<Change>,
+    /// What the trend is doing (JSON `trend`; absent in events written before it).
+    pub trend: Option<Trend>,
+}
+
+/// Whether a vector change came at once or over time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChangeShape {
+    /// At a change point (within a minute or two).
+    Step,
+    /// Over time, without rotating.
+    Drift,
+}
+
+/// How one probe's 1X vector changed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProbeChange {
+    /// Probe id.
+    pub probe: String,
+    /// Size of the change, um pp.
+    pub size_um_pp: f64,
+    /// Direction of the change as a phase lag (the 1X convention), degrees in
+    /// [0, 360).
+    pub angle_deg: f64,
+}
+
+/// A vector change (JSON `vector_change` of a `vector_change` event).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VectorChange {
+    /// Step or drift.
+    pub shape: ChangeShape,
+    /// When it began: the change point of a step, the reference time of a drift, ns.
+    pub at_ns: StampNs,
+    /// Over how long it happened, s.
+    pub over_s: f64,
+    /// Per probe, the change.
+    pub probes: Vec<ProbeChange>,
 }
 
 /// The flattened JSON form of [`EventDetails`]: keys in alphabetical order, as the
@@ -187,6 +242,10 @@ struct FlatRef<'a> {
     significant: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     stability_margin: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    trend: Option<Trend>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    vector_change: Option<&'a VectorChange>,
 }
 
 /// [`Identified`] with its keys in alphabetical order (the event JSON's spelling).
@@ -216,6 +275,8 @@ struct Flat {
     reason: EventReason,
     segment_start_ns: Option<StampNs>,
     significant: Option<bool>,
+    trend: Option<Trend>,
+    vector_change: Option<VectorChange>,
 }
 
 /// A number that may have been written as `null` (NaN or infinite).
@@ -281,6 +342,8 @@ impl Serialize for EventDetails {
             segment_start_ns: d.and_then(|d| d.segment_start_ns),
             significant: d.and_then(|d| d.significant),
             stability_margin: identified.and_then(|i| i.margin),
+            trend: d.and_then(|d| d.trend),
+            vector_change: self.vector_change.as_ref(),
         }
         .serialize(s)
     }
@@ -322,10 +385,12 @@ impl<'de> Deserialize<'de> for EventDetails {
             growth_z: f.growth_z,
             advice: f.advice,
             changes: f.changes.unwrap_or_default(),
+            trend: f.trend,
         });
         Ok(EventDetails {
             reason: f.reason,
             spiral,
+            vector_change: f.vector_change,
         })
     }
 }
@@ -424,6 +489,46 @@ mod tests {
             let back: EventDetails = serde_json::from_str(&typed).unwrap();
             // NaN distances read back as null, which is not a number: compare the text.
             assert_eq!(serde_json::to_string(&back).unwrap(), typed);
+        }
+    }
+}
+
+/// A material change of the finding since the operator was last told (JSON
+/// `changes` of a diagnosis event).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Change {
+    /// The spiral's rotation (period, direction) is now established.
+    RotationEstablished,
+    /// The spiral turns the other way.
+    RotationReversed,
+    /// Another hot-spot candidate explains the spiral best (or one is named for the
+    /// first time).
+    BestCandidateChanged,
+    /// The stability margin is known for the first time.
+    MarginIdentified,
+    /// The stability margin crossed zero.
+    MarginCrossedZero,
+    /// The projected time to the danger amplitude halved (or appeared).
+    TimeToDangerHalved,
+    /// The spiral period left the previous 95 % interval.
+    PeriodChanged,
+    /// The growth rate left the previous 95 % interval.
+    GrowthChanged,
+}
+
+impl Change {
+    /// A few words for the operator.
+    pub fn words(self) -> &'static str {
+        match self {
+            Change::RotationEstablished => "rotation established",
+            Change::RotationReversed => "rotation reversed",
+            Change::BestCandidateChanged => "best candidate changed",
+            Change::MarginIdentified => "stability margin identified",
+            Change::MarginCrossedZero => "stability margin crossed zero",
+            Change::TimeToDangerHalved => "time to danger halved",
+            Change::PeriodChanged => "period changed",
+            Change::GrowthChanged => "growth rate changed",
         }
     }
 }

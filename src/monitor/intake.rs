@@ -7,7 +7,8 @@ use super::config::{MAX_ISO_CLASS_RPM, MachineConfig};
 use super::event::{Event, EventReason};
 use super::machine::{MachineState, ProbeState};
 use super::reason::RejectReason;
-use super::{Monitor, message, quality, secs};
+use super::time::secs;
+use super::{Monitor, message, quality};
 use crate::sample::{OilState, StampNs, Vector1X};
 
 /// This many consecutive late samples of one probe are taken as a backward clock jump.

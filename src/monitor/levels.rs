@@ -25,6 +25,11 @@ pub struct LevelInputs {
     pub amplitude_um_pp: f64,
     /// Projected time to the danger amplitude, s.
     pub time_to_danger_s: Option<f64>,
+    /// The trend is an increasing spiral (rotating, growing materially: see
+    /// `monitor::trend`): the one trend that can raise a warning.
+    pub increasing: bool,
+    /// A spiral is seen (increasing, steady or decaying): watch.
+    pub spiral_seen: bool,
     /// The model predicts an increasing spiral at this operating point.
     pub model_unstable: bool,
     /// Alert amplitude, um pp.
@@ -104,7 +109,7 @@ impl LevelState {
         let relevant = i.growth_rate_per_s * doubling_s >= std::f64::consts::LN_2
             || i.time_to_danger_s
                 .is_some_and(|t| t <= cfg.growth_horizon_s);
-        let growing = i.significant && i.growth_z > z_on && relevant;
+        let growing = i.increasing && i.significant && i.growth_z > z_on && relevant;
         let alert = if self.level == Level::Alarm {
             i.alert_um_pp * (1.0 - cfg.deadband_pct / 100.0)
         } else {
@@ -115,7 +120,7 @@ impl LevelState {
             Level::Alarm
         } else if growing {
             Level::Warning
-        } else if i.significant || i.model_unstable {
+        } else if (i.significant && i.spiral_seen) || i.model_unstable {
             Level::Watch
         } else {
             Level::Normal
@@ -226,6 +231,8 @@ mod tests {
             growth_rate_per_s: 1e-4,
             amplitude_um_pp: amp,
             time_to_danger_s: None,
+            increasing: true,
+            spiral_seen: true,
             model_unstable: false,
             alert_um_pp: 165.0,
             danger_um_pp: 240.0,
@@ -248,6 +255,19 @@ mod tests {
             Some(Level::Normal)
         );
         assert_eq!(s.level, Level::Warning);
+        // A trend that is not an increasing spiral (a drift, a step) never warns:
+        // watch at most, and only where a spiral is seen.
+        let drift = LevelInputs {
+            increasing: false,
+            spiral_seen: false,
+            ..inputs(9.0, 200.0)
+        };
+        assert_eq!(LevelState::default().condition(&drift, &cfg), Level::Normal);
+        let steady = LevelInputs {
+            increasing: false,
+            ..inputs(9.0, 200.0)
+        };
+        assert_eq!(LevelState::default().condition(&steady, &cfg), Level::Watch);
         // Deadband: z = 1.7 keeps the warning.
         s.update(400 * sec, &inputs(1.7, 100.0), &cfg);
         assert_eq!(s.raw, Level::Warning);

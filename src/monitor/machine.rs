@@ -6,14 +6,15 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::MachineConfig;
+use super::detect::DetectState;
 use super::diagnosis::DiagnosisState;
-use super::evaluate::Finding;
+use super::finding::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
 use super::predict::{
     Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
 };
-use super::quality::RateLimit;
+use super::ratelimit::RateLimit;
 use crate::sample::StampNs;
 
 /// One probe: its bounded history of the current segment and what the intake knows of
@@ -185,6 +186,9 @@ pub(super) struct MachineState {
     /// What the operator was last told, for diagnosis updates.
     #[serde(default)]
     pub diagnosis: DiagnosisState,
+    /// Inputs, change points, trend and vector-change reporting.
+    #[serde(default)]
+    pub detect: DetectState,
 }
 
 /// Where the next sample's probe most likely is: acquisition systems send the
@@ -218,6 +222,7 @@ impl MachineState {
             levels: LevelState::default(),
             quality: RateLimit::default(),
             diagnosis: DiagnosisState::default(),
+            detect: DetectState::default(),
         }
     }
 
@@ -247,6 +252,7 @@ impl MachineState {
         self.fit.warm_s = None;
         self.fit.segment_fits = 0;
         self.fit.finding = None;
+        self.detect.reset_segment();
         self.operating.segment = speed.map(|s| Segment {
             start_ns: stamp,
             ref_speed_rpm: s,

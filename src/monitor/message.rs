@@ -3,10 +3,11 @@
 //! resumed probes, clock jumps, model errors, shell rejections). The sentences that
 //! refuse a sample are written where the sample is validated (`intake.rs`).
 
-use super::evaluate::Finding;
-use super::event::{Change, EventReason, Level};
+use super::event::{Change, EventReason, Level, ProbeChange};
+use super::finding::Finding;
 use super::machine::MachineState;
 use super::predict::{Advice, AdviceOutcome, CandidateMatch};
+use super::trend::Trend;
 use crate::physics::PredictError;
 
 /// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
@@ -258,10 +259,80 @@ pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> Str
             "Watch on {id}: the rotor model predicts an increasing spiral at the current operating point"
         ),
         (_, Level::Watch) => format!(
-            "Watch on {id}: a spiral is seen but not confidently growing{}",
+            "Watch on {id}: {}{}",
+            watch_words(m.detect.trend),
             finding()
         ),
         (_, Level::Normal) => format!("{id} is back to normal"),
     };
     text + "."
+}
+
+/// What a watch rests on, by the trend.
+fn watch_words(trend: Trend) -> &'static str {
+    match trend {
+        Trend::IncreasingSpiral => "an increasing spiral is seen, still growing too slowly to warn",
+        Trend::SteadyRotating => "a steady rotating vector is seen, not growing",
+        Trend::DecayingSpiral => "a decaying spiral is seen",
+        _ => "a spiral is seen but not confidently growing",
+    }
+}
+
+/// A stamp as the operator's clock shows it: `HH:MM UTC`.
+fn clock(stamp_ns: i64) -> String {
+    let day = stamp_ns.div_euclid(1_000_000_000).rem_euclid(86_400);
+    format!("{:02}:{:02} UTC", day / 3600, (day % 3600) / 60)
+}
+
+/// The probes after the first: ` (B8Y 18 um pp at 95 deg, ...)`, or nothing.
+fn other_changes(changes: &[ProbeChange]) -> String {
+    if changes.len() < 2 {
+        return String::new();
+    }
+    let rest: Vec<String> = changes[1..]
+        .iter()
+        .map(|c| {
+            format!(
+                "{} {:.0} um pp at {:.0} deg",
+                c.probe, c.size_um_pp, c.angle_deg
+            )
+        })
+        .collect();
+    format!(" ({})", rest.join(", "))
+}
+
+/// A step of the 1X vectors at `at_ns`, largest change first.
+pub(super) fn vector_step(changes: &[ProbeChange], at_ns: i64) -> String {
+    let Some(c) = changes.first() else {
+        return format!(
+            "The 1X vectors stepped at {}: a step, not a spiral.",
+            clock(at_ns)
+        );
+    };
+    format!(
+        "1X vector of {} moved {:.0} um pp at {:.0} deg at {}{}: a step, not a spiral.",
+        c.probe,
+        c.size_um_pp,
+        c.angle_deg,
+        clock(at_ns),
+        other_changes(changes)
+    )
+}
+
+/// A drift of the 1X vectors over `over_s`, largest change first.
+pub(super) fn vector_drift(changes: &[ProbeChange], over_s: f64) -> String {
+    let Some(c) = changes.first() else {
+        return format!(
+            "The 1X vectors drifted over {}: a drift, not a spiral.",
+            fmt_dur(over_s)
+        );
+    };
+    format!(
+        "1X vector of {} drifted {:.0} um pp at {:.0} deg over {} without rotating{}: a drift, not a spiral.",
+        c.probe,
+        c.size_um_pp,
+        c.angle_deg,
+        fmt_dur(over_s),
+        other_changes(changes)
+    )
 }

@@ -51,11 +51,14 @@
 //!   `operating.speed_tolerance_rpm`, a stop (below `min_speed_rpm`), an oil step
 //!   beyond `operating.oil_step_c`, or a silence longer than the fit window.
 
+pub mod changepoint;
 pub mod config;
 pub mod counters;
+mod detect;
 pub mod diagnosis;
 pub mod evaluate;
 pub mod event;
+pub mod finding;
 pub mod fit;
 pub mod history;
 mod intake;
@@ -64,10 +67,15 @@ mod machine;
 mod message;
 pub mod predict;
 mod quality;
+mod ratelimit;
 pub mod reason;
+mod refit;
 mod segment;
 pub mod snapshot;
 pub mod status;
+mod time;
+pub mod trend;
+mod vector_change;
 
 use std::collections::{BTreeMap, HashMap};
 
@@ -79,25 +87,14 @@ use intake::Rejection;
 use machine::MachineState;
 use predict::Predictor;
 use quality::UnknownSources;
+use time::to_ns;
 
 pub use config::ConfigError;
 pub use counters::{Counters, MachineCounters};
-pub use evaluate::{Finding, ProbeFit};
+pub use finding::{Finding, ProbeFit};
 pub use reason::RejectReason;
 pub use snapshot::{MonitorSnapshot, SnapshotError};
 pub use status::{LiveTrend, MachineStatus, NearestCritical, ProbeStatus, TrendBin};
-
-const NS: f64 = 1e-9;
-
-/// Nanoseconds to seconds.
-fn secs(ns: i64) -> f64 {
-    ns as f64 * NS
-}
-
-/// Seconds to nanoseconds, rounded.
-fn to_ns(s: f64) -> i64 {
-    (s * 1e9).round() as i64
-}
 
 /// The Monitor (see the module docs).
 pub struct Monitor {
@@ -217,6 +214,7 @@ impl Monitor {
         let prev_clock = intake::note_stamp(m, pi, v, &mut evs);
         let new_segment = segment::track_speed(m, v, prev_clock);
         let screened = segment::push(m, pi, v);
+        segment::push_inputs(m, v);
         let due = match m.clock.last_eval_ns {
             None => true,
             Some(t) => stamp.saturating_sub(t) >= to_ns(m.config.fit.refit_interval_s) || stamp < t,

@@ -8,30 +8,11 @@ use serde::{Deserialize, Serialize};
 use super::event::{Event, EventDetails, EventKind, EventReason, Level};
 use super::machine::MachineState;
 use super::message;
-use super::{secs, to_ns};
+use super::time::{secs, to_ns};
 use crate::sample::StampNs;
 
 /// Bound on the data-quality rate-limit table for unknown machines.
 const MAX_UNKNOWN_KEYS: usize = 256;
-
-/// When each data-quality key last gave an event, ns.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub(super) struct RateLimit(BTreeMap<String, StampNs>);
-
-impl RateLimit {
-    /// Whether an event for `key` is due at `stamp` (then noted as given): none within
-    /// `interval_ns` before it (a stamp before the last one is always due).
-    fn due(&mut self, key: &str, stamp: StampNs, interval_ns: i64) -> bool {
-        if let Some(&last) = self.0.get(key)
-            && stamp >= last
-            && stamp.saturating_sub(last) < interval_ns
-        {
-            return false;
-        }
-        self.0.insert(key.to_string(), stamp);
-        true
-    }
-}
 
 /// A data-quality event of machine `m`, rate-limited per key (interval in s; 0: always).
 pub(super) fn event(

@@ -129,6 +129,8 @@ pub enum EventReason {
     ClockJump,
     /// The rotor model could not predict the thermal eigenvalue.
     ModelError,
+    /// The 1X vector changed (a step or a drift), not as a spiral.
+    VectorChange,
     /// Input was rejected, for this reason.
     Rejected(RejectReason),
 }
@@ -146,6 +148,7 @@ impl EventReason {
             EventReason::ProbeResumed => "probe_resumed",
             EventReason::ClockJump => "clock_jump",
             EventReason::ModelError => "model_error",
+            EventReason::VectorChange => "vector_change",
             EventReason::Rejected(r) => r.as_str(),
         }
     }
@@ -170,6 +173,7 @@ impl FromStr for EventReason {
             "probe_resumed" => EventReason::ProbeResumed,
             "clock_jump" => EventReason::ClockJump,
             "model_error" => EventReason::ModelError,
+            "vector_change" => EventReason::VectorChange,
             other => EventReason::Rejected(other.parse()?),
         })
     }

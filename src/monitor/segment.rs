@@ -6,7 +6,7 @@
 
 use super::config::{iso_defaults, nearest_speed_class};
 use super::machine::MachineState;
-use super::{secs, to_ns};
+use super::time::{secs, to_ns};
 use crate::sample::{OilState, Phasor, StampNs, Vector1X};
 
 /// Follows the operating state with an accepted 1X sample; `prev_clock` is the
@@ -88,6 +88,27 @@ pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
     let p = &mut m.probes[pi];
     p.last_stamp = Some(p.last_stamp.map_or(stamp, |l| l.max(stamp)));
     screened
+}
+
+/// Adds the measured inputs at an accepted 1X sample (the current oil inlet
+/// temperature, NaN when none is measured, and the sample's speed) to the machine's
+/// input history, the fit's covariates.
+pub(super) fn push_inputs(m: &mut MachineState, v: &Vector1X) {
+    let Some(seg) = m.operating.segment.as_ref() else {
+        return;
+    };
+    let t = secs(v.stamp_ns.saturating_sub(seg.start_ns));
+    if !m.detect.inputs.accepts(t) {
+        return;
+    }
+    let oil = m.operating.oil_c.unwrap_or(f64::NAN);
+    let fit = &m.config.fit;
+    m.detect.inputs.push(
+        t,
+        num_complex::Complex64::new(oil, v.speed_rpm),
+        fit.resolution_s,
+        fit.bins_per_level,
+    );
 }
 
 /// Follows the oil state with an accepted oil sample: the oil bearing's inlet

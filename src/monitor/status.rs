@@ -5,10 +5,13 @@
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use super::evaluate::{ProbeFit, predicted_list};
+use super::Monitor;
+use super::evaluate::predicted_list;
 use super::event::{Level, Measured, Predicted};
+use super::finding::ProbeFit;
 use super::predict::{Advice, CandidateMatch, CriticalSpeed, Identified};
-use super::{Monitor, to_ns};
+use super::time::to_ns;
+use super::trend::Trend;
 use crate::sample::StampNs;
 
 /// One probe's history as the fit sees it ([`Monitor::trends`]).
@@ -119,6 +122,21 @@ pub struct MachineStatus {
     pub danger_um_pp: f64,
     /// Probes.
     pub probes: Vec<ProbeStatus>,
+    /// What the trend is doing now (`monitor::trend`).
+    #[serde(default)]
+    pub trend: Trend,
+    /// The measured inputs the latest fit took as covariates.
+    #[serde(default)]
+    pub covariates: Vec<String>,
+    /// Start of the last change point (step) of the segment, ns.
+    #[serde(default)]
+    pub last_change_ns: Option<StampNs>,
+    /// Change points found since the start.
+    #[serde(default)]
+    pub change_points: u64,
+    /// Vector-change events emitted since the start.
+    #[serde(default)]
+    pub vector_changes: u64,
 }
 
 impl Monitor {
@@ -169,6 +187,11 @@ impl Monitor {
                     state_bytes: p.state_bytes(),
                 })
                 .collect(),
+            trend: m.detect.trend,
+            covariates: finding.map(|f| f.covariates.clone()).unwrap_or_default(),
+            last_change_ns: m.detect.last_change_ns,
+            change_points: m.detect.change_points,
+            vector_changes: m.detect.vector_changes,
         })
     }
 

@@ -10,6 +10,10 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+mod detect;
+
+pub use detect::{ChangeConfig, TrendConfig};
+
 /// A configuration error: one sentence naming the file (origin), the field and what is
 /// wrong with it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -208,6 +212,12 @@ pub struct MachineConfig {
     /// Operating-state tracking and plausibility limits.
     #[serde(default)]
     pub operating: OperatingConfig,
+    /// What counts as a spiral, and when inputs enter the fit.
+    #[serde(default)]
+    pub trend: TrendConfig,
+    /// Change points (steps) and vector-change events.
+    #[serde(default)]
+    pub change: ChangeConfig,
     /// The machine's probes (at least one).
     #[serde(default)]
     pub probes: Vec<ProbeConfig>,
@@ -247,7 +257,11 @@ pub fn nearest_speed_class(speed_rpm: f64) -> f64 {
     best
 }
 
-fn err(origin: &str, field: impl Into<String>, message: impl Into<String>) -> ConfigError {
+pub(super) fn err(
+    origin: &str,
+    field: impl Into<String>,
+    message: impl Into<String>,
+) -> ConfigError {
     ConfigError {
         origin: origin.to_string(),
         field: field.into(),
@@ -255,7 +269,7 @@ fn err(origin: &str, field: impl Into<String>, message: impl Into<String>) -> Co
     }
 }
 
-fn check_pos(origin: &str, field: &str, v: f64) -> Result<(), ConfigError> {
+pub(super) fn check_pos(origin: &str, field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
@@ -267,7 +281,7 @@ fn check_pos(origin: &str, field: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn check_nonneg(origin: &str, field: &str, v: f64) -> Result<(), ConfigError> {
+pub(super) fn check_nonneg(origin: &str, field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
@@ -315,6 +329,8 @@ impl MachineConfig {
             fit: FitConfig::default(),
             levels: LevelConfig::default(),
             operating: OperatingConfig::default(),
+            trend: TrendConfig::default(),
+            change: ChangeConfig::default(),
             probes: Vec::new(),
         }
     }
@@ -343,6 +359,8 @@ impl MachineConfig {
         self.fit.validate(origin)?;
         self.levels.validate(origin)?;
         self.operating.validate(origin)?;
+        self.trend.validate(origin)?;
+        self.change.validate(origin)?;
         self.validate_probes(origin)?;
         self.validate_model(origin)
     }

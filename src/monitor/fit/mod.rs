@@ -25,6 +25,14 @@
 
 use num_complex::Complex64;
 
+mod basis;
+mod linear;
+
+pub use basis::{basis, basis_d};
+pub use linear::MAX_COV;
+
+use linear::Theta;
+
 /// One observation: a bin mean.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obs {
@@ -36,6 +44,11 @@ pub struct Obs {
     pub y: Complex64,
     /// Number of samples (the weight).
     pub n: f64,
+    /// Covariate values of the bin (e.g. oil inlet temperature, degC, and speed,
+    /// rpm), as deviations from their newest values so that the fitted current
+    /// vector is the vector at the current operating point; only the first
+    /// [`FitOptions::covariates`] are used.
+    pub u: [f64; MAX_COV],
 }
 
 /// Bounds and robustness settings of one fit.
@@ -50,6 +63,9 @@ pub struct FitOptions {
     /// Try the finite-difference start (both senses) besides the warm start; always
     /// done, with a grid of rates, when there is no warm start.
     pub explore: bool,
+    /// Covariates in the model (0 to [`MAX_COV`]): a linear response of every
+    /// probe's vector to each, `X(t) = x + v (exp(s t) - 1)/s + sum c_k u_k(t)`.
+    pub covariates: usize,
 }
 
 impl Default for FitOptions {
@@ -59,17 +75,20 @@ impl Default for FitOptions {
             max_efolds: 12.0,
             huber_k: 3.0,
             explore: true,
+            covariates: 0,
         }
     }
 }
 
 /// The fitted spiral of one probe, in the current-vector parametrisation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ProbeSolution {
     /// Fitted vector at the newest time, um pp.
     pub x_now: Complex64,
     /// Fitted velocity at the newest time, um pp / s.
     pub v: Complex64,
+    /// Response to each covariate, um pp per unit of it (zero where not fitted).
+    pub cov: [Complex64; MAX_COV],
     /// Observations used.
     pub obs: usize,
 }
@@ -97,6 +116,11 @@ pub struct SpiralFit {
     pub rss: f64,
     /// Weighted residual sum of squares of a constant vector per probe, um^2.
     pub rss_const: f64,
+    /// Weighted residual sum of squares of the null model, a constant vector plus
+    /// the covariate responses (equal to `rss_const` without covariates), um^2.
+    pub rss_null: f64,
+    /// Covariates fitted.
+    pub covariates: usize,
     /// Number of observations (bins).
     pub n_obs: usize,
     /// Number of samples behind them.
@@ -110,10 +134,30 @@ impl SpiralFit {
     /// (per-component noise variance): large means a spiral (or drift) is really there.
     pub fn significance(&self) -> f64 {
         if self.sigma > 0.0 {
-            (self.rss_const - self.rss).max(0.0) / (self.sigma * self.sigma)
+            (self.rss_null - self.rss).max(0.0) / (self.sigma * self.sigma)
         } else {
             f64::INFINITY
         }
+    }
+
+    /// Improvement of the covariate responses over a constant vector, in chi-square
+    /// units: large means the measured inputs explain the vector's motion (0 without
+    /// covariates).
+    pub fn covariate_significance(&self) -> f64 {
+        if self.covariates == 0 {
+            0.0
+        } else if self.sigma > 0.0 {
+            (self.rss_const - self.rss_null).max(0.0) / (self.sigma * self.sigma)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Threshold for [`SpiralFit::covariate_significance`]: the chi-square of the
+    /// covariate coefficients (2 per probe and covariate) plus five sigmas.
+    pub fn covariate_threshold(&self) -> f64 {
+        let df = (2 * self.probes.len() * self.covariates.max(1)) as f64;
+        df + 5.0 * (2.0 * df).sqrt()
     }
 
     /// Threshold for [`SpiralFit::significance`]: the chi-square of the extra
@@ -199,92 +243,34 @@ impl SpiralFit {
     }
 }
 
-/// `expm1(z) / z` given `e = exp(z)`, accurate near 0.
-fn e1(z: Complex64, e: Complex64) -> Complex64 {
-    if z.norm_sqr() < 1e-4 {
-        Complex64::new(1.0, 0.0) + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)))
-    } else {
-        (e - 1.0) / z
-    }
-}
-
-/// d/dz of `expm1(z) / z`, given `e = exp(z)` and `e1(z)`.
-fn e1_d(z: Complex64, e: Complex64, e1z: Complex64) -> Complex64 {
-    if z.norm_sqr() < 1e-4 {
-        Complex64::new(0.5, 0.0) + z * (1.0 / 3.0 + z * (1.0 / 8.0 + z / 30.0))
-    } else {
-        (e - e1z) / z
-    }
-}
-
-/// `sinhc(w) = sinh(w)/w`, `S2(w) = (sinhc(w) - 1)/w^2`, and their derivatives.
-fn sinhc_all(w: Complex64) -> (Complex64, Complex64, Complex64, Complex64) {
-    let one = Complex64::new(1.0, 0.0);
-    if w.norm_sqr() < 1e-2 {
-        let w2 = w * w;
-        let s = one + w2 * (1.0 / 6.0 + w2 * (1.0 / 120.0 + w2 / 5040.0));
-        let sd = w * (1.0 / 3.0 + w2 * (1.0 / 30.0 + w2 / 840.0));
-        let s2 = Complex64::new(1.0 / 6.0, 0.0)
-            + w2 * (1.0 / 120.0 + w2 * (1.0 / 5040.0 + w2 / 362_880.0));
-        let s2d = w * (1.0 / 60.0 + w2 * (1.0 / 1260.0 + w2 * (1.0 / 60_480.0 + w2 / 4_989_600.0)));
-        (s, sd, s2, s2d)
-    } else {
-        let ep = w.exp();
-        let em = 1.0 / ep;
-        let sinh = (ep - em) * 0.5;
-        let cosh = (ep + em) * 0.5;
-        let s = sinh / w;
-        let sd = (cosh - s) / w;
-        let w2 = w * w;
-        let s2 = (s - 1.0) / w2;
-        let s2d = (sd * w - (s - 1.0) * 2.0) / (w2 * w);
-        (s, sd, s2, s2d)
-    }
-}
-
-/// The basis `(mean over the bin of exp(s t) - 1) / s` for a bin at `t` (relative to
-/// the newest data) with spread `h`; regular at s = 0 (where it is `t`).
-pub fn basis(s: Complex64, t: f64, h: f64) -> Complex64 {
-    basis_d(s, t, h).0
-}
-
-/// The basis and its derivative with respect to s. Written as
-/// `t E1(s t) S(s h) + s h^2 S2(s h)` (E1 = expm1(z)/z, S = sinhc, S2 = (S-1)/z^2),
-/// which equals `(exp(s t) S(s h) - 1)/s` without its cancellation near s = 0.
-pub fn basis_d(s: Complex64, t: f64, h: f64) -> (Complex64, Complex64) {
-    let z = s * t;
-    let e = z.exp();
-    let ez = e1(z, e);
-    let ezd = e1_d(z, e, ez);
-    if h == 0.0 {
-        return (ez * t, ezd * (t * t));
-    }
-    let w = s * h;
-    let (sh, shd, s2, s2d) = sinhc_all(w);
-    let g = ez * sh * t + s * (h * h) * s2;
-    let dg = ezd * sh * (t * t) + ez * shd * (t * h) + s2 * (h * h) + s * s2d * (h * h * h);
-    (g, dg)
-}
-
 /// Basis values (and derivatives) and the linear solution of every probe at one s.
 #[derive(Default)]
 struct Eval {
     s: Complex64,
+    /// Active covariates.
+    k: usize,
     g: Vec<Vec<Complex64>>,
     dg: Vec<Vec<Complex64>>,
-    sol: Vec<(Complex64, Complex64)>,
+    sol: Vec<Theta>,
     cost: f64,
 }
 
 impl Eval {
-    fn new(probes: usize) -> Self {
+    fn new(probes: usize, k: usize) -> Self {
         Eval {
             s: Complex64::new(0.0, 0.0),
+            k,
             g: vec![Vec::new(); probes],
             dg: vec![Vec::new(); probes],
-            sol: vec![(Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0)); probes],
+            sol: vec![[Complex64::new(0.0, 0.0); linear::MAX_N]; probes],
             cost: f64::INFINITY,
         }
+    }
+
+    /// Residual of observation `i` of probe `p` under the current solution.
+    #[inline]
+    fn resid(&self, p: usize, i: usize, o: &Obs) -> Complex64 {
+        o.y - linear::value(&self.sol[p], self.g[p][i], o, self.k)
     }
 
     /// Fill bases at s (with derivatives if asked) and solve; false if singular.
@@ -339,9 +325,9 @@ impl Eval {
     fn solve(&mut self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> bool {
         let mut cost = 0.0;
         for (p, obs) in series.iter().enumerate() {
-            match solve_probe(obs, &weights[p], &self.g[p]) {
-                Some((x, v, r)) => {
-                    self.sol[p] = (x, v);
+            match linear::solve_probe(obs, &weights[p], &self.g[p], self.k, true) {
+                Some((theta, r)) => {
+                    self.sol[p] = theta;
                     cost += r;
                 }
                 None => {
@@ -359,60 +345,22 @@ impl Eval {
         let mut grad = Complex64::new(0.0, 0.0);
         let mut schur = 0.0;
         for (p, obs) in series.iter().enumerate() {
-            let w = &weights[p];
-            let (x, v) = self.sol[p];
-            let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
-            let (mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
-            let mut d = 0.0;
-            for i in 0..obs.len() {
-                let g = self.g[p][i];
-                let j = v * self.dg[p][i];
-                let r = obs[i].y - x - v * g;
-                let wk = w[i];
-                sw += wk;
-                sg += g * wk;
-                sq += wk * g.norm_sqr();
-                c1 += j * wk;
-                c2 += g.conj() * j * wk;
-                d += wk * j.norm_sqr();
-                grad += j.conj() * r * wk;
-            }
-            let det = sw * sq - sg.norm_sqr();
-            let proj =
-                (sq * c1.norm_sqr() + sw * c2.norm_sqr() - 2.0 * (c1.conj() * sg * c2).re) / det;
-            schur += d - proj;
+            let (gp, sp) = linear::gn_terms(
+                obs,
+                &weights[p],
+                &self.g[p],
+                &self.dg[p],
+                &self.sol[p],
+                self.k,
+            )?;
+            grad += gp;
+            schur += sp;
         }
         if !schur.is_finite() || schur <= 0.0 {
             return None;
         }
         Some((grad / schur, schur))
     }
-}
-
-/// Per-probe linear solve for given bases; returns (x, v, weighted rss) or None if
-/// singular.
-fn solve_probe(obs: &[Obs], w: &[f64], g: &[Complex64]) -> Option<(Complex64, Complex64, f64)> {
-    let (mut sw, mut sg, mut sq) = (0.0, Complex64::new(0.0, 0.0), 0.0);
-    let (mut sy, mut sz) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
-    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
-        sw += wk;
-        sg += gk * wk;
-        sq += wk * gk.norm_sqr();
-        sy += o.y * wk;
-        sz += gk.conj() * o.y * wk;
-    }
-    let det = sw * sq - sg.norm_sqr();
-    if !det.is_finite() || det <= 1e-12 * sw * sq {
-        return None;
-    }
-    let x = (sy * sq - sg * sz) / det;
-    let v = (sz * sw - sg.conj() * sy) / det;
-    // rss from the sums would cancel badly; do the pass.
-    let mut rss = 0.0;
-    for ((o, &wk), &gk) in obs.iter().zip(w).zip(g) {
-        rss += wk * (o.y - x - v * gk).norm_sqr();
-    }
-    Some((x, v, rss))
 }
 
 fn clamp_s(s: Complex64, opt: &FitOptions, span: f64) -> Complex64 {
@@ -485,9 +433,8 @@ fn reweight(
 ) {
     scratch.clear();
     for (p, obs) in series.iter().enumerate() {
-        let (x, v) = ev.sol[p];
         for (i, o) in obs.iter().enumerate() {
-            scratch.push(((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt());
+            scratch.push((ev.resid(p, i, o).norm_sqr() * o.n).sqrt());
         }
     }
     let pooled = median_of(scratch) / RAYLEIGH_MEDIAN;
@@ -496,11 +443,10 @@ fn reweight(
     }
     scales.clear();
     for (p, obs) in series.iter().enumerate() {
-        let (x, v) = ev.sol[p];
         let mut r: Vec<f64> = obs
             .iter()
             .enumerate()
-            .map(|(i, o)| ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt())
+            .map(|(i, o)| (ev.resid(p, i, o).norm_sqr() * o.n).sqrt())
             .collect();
         let sigma = if r.len() >= 8 {
             (median_of(&mut r) / RAYLEIGH_MEDIAN).max(0.05 * pooled)
@@ -511,7 +457,7 @@ fn reweight(
         let k = huber_k * sigma;
         let inv = 1.0 / (sigma * sigma);
         for (i, o) in obs.iter().enumerate() {
-            let ri = ((o.y - x - v * ev.g[p][i]).norm_sqr() * o.n).sqrt();
+            let ri = (ev.resid(p, i, o).norm_sqr() * o.n).sqrt();
             weights[p][i] = inv * if ri <= k { o.n } else { o.n * k / ri };
         }
     }
@@ -535,7 +481,8 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         &owned
     };
     let n_obs: usize = series_used.iter().map(|s| s.len()).sum();
-    let n_par = 2 * series_used.len() + 1;
+    let k = opt.covariates.min(MAX_COV);
+    let n_par = (2 + k) * series_used.len() + 1;
     if n_obs < n_par + 3 {
         return None;
     }
@@ -554,8 +501,8 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         .collect();
 
     let p = series_used.len();
-    let mut cur = Eval::new(p);
-    let mut cand = Eval::new(p);
+    let mut cur = Eval::new(p, k);
+    let mut cand = Eval::new(p, k);
     let mut best: Option<(f64, Complex64)> = None;
     for s0 in starts(series_used, warm, opt, span) {
         let s0 = clamp_s(s0, opt, span);
@@ -711,18 +658,19 @@ impl Converged<'_> {
         let (t_ref, span, n_obs, n_par) = (self.t_ref, self.span, self.n_obs, self.n_par);
         let iterations = self.iterations;
         let (_, schur) = cur.gn_step(series_used, weights)?;
-        let mut probes = vec![
-            ProbeSolution {
-                x_now: Complex64::new(0.0, 0.0),
-                v: Complex64::new(0.0, 0.0),
-                obs: 0,
-            };
-            n_series
-        ];
+        let mut probes = vec![ProbeSolution::default(); n_series];
         let mut rss_const = 0.0;
+        let mut rss_null = 0.0;
         let mut samples = 0.0;
+        let k = cur.k;
         for (p, obs) in series_used.iter().enumerate() {
-            let (x, v) = cur.sol[p];
+            let theta = cur.sol[p];
+            // The null model: a constant vector plus the covariate responses.
+            rss_null += if k > 0 {
+                linear::solve_probe(obs, &weights[p], &[], k, false)?.1
+            } else {
+                f64::NAN
+            };
             let sw: f64 = weights[p].iter().sum();
             let mean: Complex64 = obs
                 .iter()
@@ -736,9 +684,12 @@ impl Converged<'_> {
                 .map(|(o, &w)| w * (o.y - mean).norm_sqr())
                 .sum::<f64>();
             samples += obs.iter().map(|o| o.n).sum::<f64>();
+            let mut cov = [Complex64::new(0.0, 0.0); MAX_COV];
+            cov[..k].copy_from_slice(&theta[2..2 + k]);
             probes[used[p]] = ProbeSolution {
-                x_now: x,
-                v,
+                x_now: theta[0],
+                v: theta[1],
+                cov,
                 obs: obs.len(),
             };
         }
@@ -762,6 +713,8 @@ impl Converged<'_> {
             span,
             rss,
             rss_const,
+            rss_null: if k > 0 { rss_null } else { rss_const },
+            covariates: k,
             n_obs,
             samples,
             iterations,
@@ -831,6 +784,7 @@ mod tests {
                             h: 0.0,
                             y: x0 + b * (s_true * t).exp(),
                             n: 1.0,
+                            u: [0.0; MAX_COV],
                         }
                     })
                     .collect()

@@ -1,0 +1,268 @@
+//! The linear part of the fit: for a given exponent s, each probe's current vector x,
+//! velocity v and covariate coefficients c_k solve a small weighted least-squares
+//! problem in the regressors `(1, g(s, t), u_1(t), .., u_K(t))`. With at most two
+//! covariates the normal matrix is at most 4x4 (complex Hermitian), solved by Cholesky.
+//! The same matrix gives the Schur complement of the Gauss-Newton step for s.
+
+use num_complex::Complex64;
+
+use super::Obs;
+
+/// Most covariates a fit takes (oil inlet temperature and speed).
+pub const MAX_COV: usize = 2;
+
+/// Most linear parameters per probe: x, v and the covariate coefficients.
+pub(super) const MAX_N: usize = 2 + MAX_COV;
+
+const ZERO: Complex64 = Complex64::new(0.0, 0.0);
+
+/// Linear parameters of one probe: `[x, v, c_1, .., c_K]`, unused entries zero.
+pub(super) type Theta = [Complex64; MAX_N];
+
+/// A small Hermitian positive definite matrix (upper triangle used) of order `n`.
+#[derive(Clone, Copy)]
+pub(super) struct Hpd {
+    n: usize,
+    a: [[Complex64; MAX_N]; MAX_N],
+}
+
+impl Hpd {
+    fn zero(n: usize) -> Self {
+        Hpd {
+            n,
+            a: [[ZERO; MAX_N]; MAX_N],
+        }
+    }
+
+    /// Cholesky factor in place (`A = L L^H`, L stored in the lower triangle); false
+    /// when a pivot is not clearly positive (relative to the matrix's diagonal).
+    fn factor(&mut self) -> bool {
+        let n = self.n;
+        // Mirror the upper triangle into the lower one first.
+        for i in 0..n {
+            for j in 0..i {
+                self.a[i][j] = self.a[j][i].conj();
+            }
+        }
+        for j in 0..n {
+            let diag = self.a[j][j].re;
+            let mut d = diag;
+            for k in 0..j {
+                d -= self.a[j][k].norm_sqr();
+            }
+            if !d.is_finite() || d <= 1e-12 * diag.abs() || d <= 0.0 {
+                return false;
+            }
+            let l = d.sqrt();
+            self.a[j][j] = Complex64::new(l, 0.0);
+            for i in j + 1..n {
+                let mut s = self.a[i][j];
+                for k in 0..j {
+                    s -= self.a[i][k] * self.a[j][k].conj();
+                }
+                self.a[i][j] = s / l;
+            }
+        }
+        true
+    }
+
+    /// Solves `A z = b` with the factor of [`Hpd::factor`].
+    fn solve(&self, b: &Theta) -> Theta {
+        let n = self.n;
+        let mut z = *b;
+        for i in 0..n {
+            let mut s = z[i];
+            for k in 0..i {
+                s -= self.a[i][k] * z[k];
+            }
+            z[i] = s / self.a[i][i].re;
+        }
+        for i in (0..n).rev() {
+            let mut s = z[i];
+            for k in i + 1..n {
+                s -= self.a[k][i].conj() * z[k];
+            }
+            z[i] = s / self.a[i][i].re;
+        }
+        z
+    }
+}
+
+/// The regressors of one observation: `(1, g, u_1, .., u_K)` with `g` skipped when
+/// `with_g` is false (the null model of a constant vector plus covariates).
+#[inline]
+fn regressors(g: Complex64, o: &Obs, k: usize, with_g: bool) -> (Theta, usize) {
+    let mut phi = [ZERO; MAX_N];
+    phi[0] = Complex64::new(1.0, 0.0);
+    let mut n = 1;
+    if with_g {
+        phi[1] = g;
+        n = 2;
+    }
+    for c in 0..k {
+        phi[n] = Complex64::new(o.u[c], 0.0);
+        n += 1;
+    }
+    (phi, n)
+}
+
+/// The fitted value of one observation.
+#[inline]
+pub(super) fn value(theta: &Theta, g: Complex64, o: &Obs, k: usize) -> Complex64 {
+    let mut y = theta[0] + theta[1] * g;
+    for c in 0..k {
+        y += theta[2 + c] * o.u[c];
+    }
+    y
+}
+
+/// Weighted least squares of one probe in `(1, g, u..)` (or `(1, u..)` without g):
+/// the parameters (in the `Theta` layout: x, v, c..; v zero without g) and the
+/// weighted residual sum of squares; None when singular.
+pub(super) fn solve_probe(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    k: usize,
+    with_g: bool,
+) -> Option<(Theta, f64)> {
+    let n = 1 + usize::from(with_g) + k;
+    let mut a = Hpd::zero(n);
+    let mut b = [ZERO; MAX_N];
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let gi = if with_g { g[i] } else { ZERO };
+        let (phi, _) = regressors(gi, o, k, with_g);
+        for r in 0..n {
+            let pr = phi[r].conj() * wk;
+            for c in r..n {
+                a.a[r][c] += pr * phi[c];
+            }
+            b[r] += pr * o.y;
+        }
+    }
+    if !a.factor() {
+        return None;
+    }
+    let z = a.solve(&b);
+    // Back to the (x, v, c..) layout.
+    let mut theta = [ZERO; MAX_N];
+    theta[0] = z[0];
+    let off = if with_g {
+        theta[1] = z[1];
+        2
+    } else {
+        1
+    };
+    for c in 0..k {
+        theta[2 + c] = z[off + c];
+    }
+    // rss from the sums would cancel badly; do the pass.
+    let mut rss = 0.0;
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let gi = if with_g { g[i] } else { ZERO };
+        rss += wk * (o.y - value(&theta, gi, o, k)).norm_sqr();
+    }
+    Some((theta, rss))
+}
+
+/// Gradient and Schur complement of one probe for the Gauss-Newton step in s: with
+/// the model's derivative `J_i = v dg_i`, `grad = sum w conj(J) r` and
+/// `schur = sum w |J|^2 - c^H A^-1 c`, `c = sum w conj(phi) J` (the derivative
+/// projected off the linear parameters). None when singular.
+pub(super) fn gn_terms(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    dg: &[Complex64],
+    theta: &Theta,
+    k: usize,
+) -> Option<(Complex64, f64)> {
+    let n = 2 + k;
+    let mut a = Hpd::zero(n);
+    let mut c = [ZERO; MAX_N];
+    let mut grad = ZERO;
+    let mut d = 0.0;
+    let v = theta[1];
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let (phi, _) = regressors(g[i], o, k, true);
+        let j = v * dg[i];
+        let r = o.y - value(theta, g[i], o, k);
+        for rr in 0..n {
+            let pr = phi[rr].conj() * wk;
+            for cc in rr..n {
+                a.a[rr][cc] += pr * phi[cc];
+            }
+            c[rr] += pr * j;
+        }
+        d += wk * j.norm_sqr();
+        grad += j.conj() * r * wk;
+    }
+    if !a.factor() {
+        return None;
+    }
+    let z = a.solve(&c);
+    let mut proj = 0.0;
+    for r in 0..n {
+        proj += (c[r].conj() * z[r]).re;
+    }
+    Some((grad, d - proj))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_hermitian_system() {
+        let mut a = Hpd::zero(3);
+        let m = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]];
+        for r in 0..3 {
+            for c in r..3 {
+                a.a[r][c] = Complex64::new(m[r][c], 0.1 * (c as f64 - r as f64));
+            }
+        }
+        let full = a;
+        assert!(a.factor());
+        let b = [
+            Complex64::new(1.0, 2.0),
+            Complex64::new(-1.0, 0.5),
+            Complex64::new(0.3, -0.7),
+            ZERO,
+        ];
+        let z = a.solve(&b);
+        for r in 0..3 {
+            let mut s = ZERO;
+            for c in 0..3 {
+                let arc = if c >= r {
+                    full.a[r][c]
+                } else {
+                    full.a[c][r].conj()
+                };
+                s += arc * z[c];
+            }
+            assert!((s - b[r]).norm() < 1e-12, "{r}: {s} vs {}", b[r]);
+        }
+    }
+
+    #[test]
+    fn a_covariate_response_is_recovered() {
+        // y = 10 + 2i + (1.5 - 0.5i) u with u a sine: no spiral (g unused).
+        let obs: Vec<Obs> = (0..50)
+            .map(|i| {
+                let u = (i as f64 * 0.3).sin();
+                Obs {
+                    t: i as f64,
+                    h: 0.0,
+                    y: Complex64::new(10.0, 2.0) + Complex64::new(1.5, -0.5) * u,
+                    n: 1.0,
+                    u: [u, 0.0],
+                }
+            })
+            .collect();
+        let w = vec![1.0; 50];
+        let (theta, rss) = solve_probe(&obs, &w, &[], 1, false).unwrap();
+        assert!((theta[0] - Complex64::new(10.0, 2.0)).norm() < 1e-10);
+        assert!((theta[2] - Complex64::new(1.5, -0.5)).norm() < 1e-10);
+        assert!(rss < 1e-18);
+    }
+}
