@@ -3,8 +3,16 @@
 //! thermal dynamics of the model ([`crate::solve::slow`]: exact matrix exponential per
 //! step, coefficients re-evaluated as speed and oil temperature move); the structure's
 //! 1X response to unbalance and bow is read at each probe; measurement noise, outliers,
-//! gaps, jitter and duplicates are added as the scenario says.
+//! gaps, jitter and duplicates are added as the scenario says; so are ordinary plant
+//! behaviour ([`plant`]: load steps, drifts, runout, the oil-temperature control loop,
+//! speed wander) and sensor faults ([`faults`]: frozen and dead probes, spikes,
+//! bursts). [`catalog`] builds the scenarios of issue 21's acceptance matrix at chosen
+//! magnitudes, and [`simulate_samples`] runs one in memory, with the noise-free truth
+//! of every sample.
 
+pub mod catalog;
+pub mod faults;
+pub mod plant;
 pub mod scenario;
 
 use std::collections::BTreeMap;
@@ -22,6 +30,8 @@ use crate::monitor::config::{MachineConfig, Rotation};
 use crate::sample::{OilState, Phasor, Sample, Vector1X, rpm_to_rad_s};
 use crate::solve::slow::{SlowModel, Unbalance};
 use crate::solve::{FastSolver, OperatingPoint, ThermalSpec};
+use faults::Faults;
+use plant::{Plant, ProbeSite};
 
 /// Below this speed a monitoring system gives no 1X vectors, rpm.
 pub const MIN_SPEED_RPM: f64 = 60.0;
@@ -77,6 +87,58 @@ impl From<&str> for SimError {
     }
 }
 
+/// The noise-free truth behind one simulated 1X sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Truth {
+    /// Time of the sample, s after the scenario's start (before stamp jitter).
+    pub t_s: f64,
+    /// The probe's 1X vector without noise and sensor faults: the model's response to
+    /// unbalance and bow plus the plant effects, um pp (`X = A exp(-i lag)`).
+    pub clean: Phasor,
+    /// Shaft speed of the sample, rpm.
+    pub speed_rpm: f64,
+}
+
+/// A simulated trace in memory: the samples in order of generation, the truth of
+/// each (`None` for oil states), and the summary.
+#[derive(Debug, Clone, Default)]
+pub struct SimulatedTrace {
+    /// The samples, as [`simulate`] hands them to its consumer.
+    pub samples: Vec<Sample>,
+    /// Per sample: the truth of a 1X vector, `None` for an oil state.
+    pub truth: Vec<Option<Truth>>,
+    /// What the simulation produced.
+    pub summary: Summary,
+}
+
+impl SimulatedTrace {
+    /// First time (s after the start) the clean 1X amplitude of any probe reaches
+    /// `level_um_pp`, e.g. the alert amplitude a spiral must be warned of before.
+    pub fn first_crossing_s(&self, level_um_pp: f64) -> Option<f64> {
+        self.truth
+            .iter()
+            .flatten()
+            .find(|t| t.clean.amplitude() >= level_um_pp)
+            .map(|t| t.t_s)
+    }
+}
+
+/// Run `scenario` in memory: every sample and its truth (tests and benchmarks need no
+/// trace file; `simulate` writes the same samples).
+pub fn simulate_samples(
+    machine: &MachineConfig,
+    model: Arc<RotorModel>,
+    scenario: &Scenario,
+) -> Result<SimulatedTrace, SimError> {
+    let mut out = SimulatedTrace::default();
+    out.summary = simulate_with_truth(machine, model, scenario, |s, t| {
+        out.samples.push(s);
+        out.truth.push(t);
+        Ok::<(), std::convert::Infallible>(())
+    })?;
+    Ok(out)
+}
+
 /// Run `scenario` on `machine` with rotor `model`, handing every sample to `emit` in
 /// time order of generation; an error of `emit` stops the run as [`SimError::Emit`].
 pub fn simulate<E>(
@@ -88,7 +150,22 @@ pub fn simulate<E>(
 where
     E: std::error::Error + Send + Sync + 'static,
 {
-    let mut emit = |s: Sample| emit(s).map_err(|e| SimError::Emit(Box::new(e)));
+    simulate_with_truth(machine, model, scenario, |s, _| emit(s))
+}
+
+/// [`simulate`], handing `emit` the truth of each 1X sample beside it (`None` for an
+/// oil state).
+pub fn simulate_with_truth<E>(
+    machine: &MachineConfig,
+    model: Arc<RotorModel>,
+    scenario: &Scenario,
+    mut emit: impl FnMut(Sample, Option<Truth>) -> Result<(), E>,
+) -> Result<Summary, SimError>
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    let mut emit =
+        |s: Sample, t: Option<Truth>| emit(s, t).map_err(|e| SimError::Emit(Box::new(e)));
     let mirror = if machine.rotation == Rotation::VToH {
         -1.0
     } else {
@@ -113,6 +190,7 @@ where
             .collect::<Result<_, _>>()?
     };
     let mut probes = Vec::new();
+    let mut sites = Vec::new();
     for p in &wanted {
         let loc = probe_location(p, machine.rotation, &model).ok_or_else(|| match &p.bearing {
             Some(tag) => format!(
@@ -124,8 +202,25 @@ where
                 p.id, model.name
             ),
         })?;
+        sites.push(ProbeSite {
+            id: p.id.clone(),
+            bearing: p.bearing.clone(),
+            angle_deg: loc.angle_deg,
+        });
         probes.push(loc);
     }
+    let plant = Plant::new(scenario, &sites)?;
+    let mut faults = Faults::new(scenario, &sites)?;
+    let min_speed = scenario.min_speed_rpm.unwrap_or(MIN_SPEED_RPM);
+    // The operating point: the profile's, moved by speed wander and the oil loop.
+    let state_at = |t: f64| -> (f64, f64) {
+        let (rpm, oil) = scenario.state_at(t);
+        if plant.moves_operating_point() {
+            ((rpm + plant.speed_dev(t)).max(0.0), oil + plant.oil_dev(t))
+        } else {
+            (rpm, oil)
+        }
+    };
     let names: Vec<String> = if !scenario.hot_spots.is_empty() {
         scenario.hot_spots.clone()
     } else if !machine.hot_spots.is_empty() {
@@ -230,10 +325,10 @@ where
     let first_running = (0..)
         .map(|k| k as f64 * scenario.sample_interval_s)
         .take_while(|t| *t < scenario.duration_s())
-        .find(|t| scenario.state_at(*t).0 >= MIN_SPEED_RPM);
+        .find(|t| state_at(*t).0 >= min_speed);
     let mut bow = vec![C64::new(0.0, 0.0); spots.len()];
     if let Some(t) = first_running {
-        let (rpm, oil) = scenario.state_at(t);
+        let (rpm, oil) = state_at(t);
         let m = slow_at(rpm, oil, &mut solver)?;
         bow = m
             .fixed_point()
@@ -256,11 +351,11 @@ where
     let mut t_prev = 0.0;
     for k in 0..=steps {
         let t = k as f64 * dt;
-        let (rpm, oil) = scenario.state_at(t);
+        let (rpm, oil) = state_at(t);
         // Advance the bow from t_prev to t at the current operating point.
         let h = t - t_prev;
         t_prev = t;
-        let running = rpm >= MIN_SPEED_RPM;
+        let running = rpm >= min_speed;
         let model_now = if running {
             Some(slow_at(rpm, oil, &mut solver)?)
         } else {
@@ -298,16 +393,20 @@ where
                     inlet_temperature_c: oil + oil_noise.sample(&mut rng),
                     flow_l_min: f64::NAN,
                 });
-                emit(s)?;
+                emit(s, None)?;
                 summary.oil_states += 1;
             }
             next_oil = t + scenario.oil_sample_interval_s - 1e-9;
         }
         let Some(m) = model_now else { continue };
         let phasors = m.probes(&bow);
-        for (id, x) in ids.iter().zip(phasors) {
-            // m 0-pk -> um pp, then measurement noise and outliers.
-            let mut z = x * 2e6;
+        for (k, (id, x)) in ids.iter().zip(phasors).enumerate() {
+            // m 0-pk -> um pp, the plant's effects, then measurement noise and outliers.
+            let mut clean = x * 2e6;
+            if !plant.is_empty() {
+                clean += plant.vector(k, t);
+            }
+            let mut z = clean;
             z += C64::new(noise.sample(&mut rng), noise.sample(&mut rng));
             if scenario.noise.outlier_fraction > 0.0
                 && rng.random::<f64>() < scenario.noise.outlier_fraction
@@ -317,6 +416,14 @@ where
                     rng.random_range(0.0..std::f64::consts::TAU),
                 );
             }
+            if !faults.is_empty() {
+                z = faults.report(k, t, dt, clean, z);
+            }
+            let truth = Some(Truth {
+                t_s: t,
+                clean: Phasor(clean),
+                speed_rpm: rpm,
+            });
             let ph = Phasor(z);
             let v = Vector1X {
                 stamp_ns: stamp(&mut rng),
@@ -329,10 +436,10 @@ where
             let dup = scenario.noise.duplicate_fraction > 0.0
                 && rng.random::<f64>() < scenario.noise.duplicate_fraction;
             if dup {
-                emit(Sample::Vector(v.clone()))?;
+                emit(Sample::Vector(v.clone()), truth)?;
                 summary.vectors += 1;
             }
-            emit(Sample::Vector(v))?;
+            emit(Sample::Vector(v), truth)?;
             summary.vectors += 1;
         }
     }

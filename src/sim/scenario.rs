@@ -1,12 +1,17 @@
 //! Scenario files (`config/scenarios/*.toml`): what happens to the machine during a
 //! simulated trace: speed and oil-temperature profile, unbalance, the active hot spots
-//! and their parameters, the initial bow, and measurement imperfections. Fields and
-//! units are documented in `config/scenarios/README.md`.
+//! and their parameters, the initial bow, measurement imperfections, ordinary plant
+//! behaviour ([`super::plant`]) and sensor faults ([`super::faults`]). Fields and units
+//! are documented in `config/scenarios/README.md`.
 
 use serde::Deserialize;
 
-/// A scenario as written in the file.
-#[derive(Debug, Clone, Deserialize)]
+use super::faults::{Burst, Dead, Freeze, Spikes};
+use super::plant::{Drift, LoadStep, OilOscillation, PlantVector, SpeedWander};
+
+/// A scenario as written in the file. `Default` is no valid scenario (no start, no
+/// profile): it is the base for building one in code with `..Default::default()`.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// Scenario name.
@@ -47,6 +52,38 @@ pub struct Scenario {
     /// Periods without any samples (relative to the start, s).
     #[serde(default)]
     pub gap: Vec<Gap>,
+    /// Lowest speed at which the monitoring system gives 1X vectors, rpm (default
+    /// [`super::MIN_SPEED_RPM`]); lower it to see a slow roll at 50 rpm.
+    #[serde(default)]
+    pub min_speed_rpm: Option<f64>,
+    /// Slow-roll runout (mechanical and electrical runout of the probe track): a
+    /// constant 1X vector added at every speed.
+    #[serde(default)]
+    pub runout: Vec<PlantVector>,
+    /// Load steps with thermal settling.
+    #[serde(default)]
+    pub load_step: Vec<LoadStep>,
+    /// Straight drifts that then hold.
+    #[serde(default)]
+    pub drift: Vec<Drift>,
+    /// Oil-inlet temperature oscillation of the control loop.
+    #[serde(default)]
+    pub oil_oscillation: Option<OilOscillation>,
+    /// Speed wander about the profile's speed.
+    #[serde(default)]
+    pub speed_wander: Option<SpeedWander>,
+    /// Frozen probes.
+    #[serde(default)]
+    pub freeze: Vec<Freeze>,
+    /// Dead probes.
+    #[serde(default)]
+    pub dead: Vec<Dead>,
+    /// Spikes on single samples.
+    #[serde(default)]
+    pub spikes: Vec<Spikes>,
+    /// Bursts of noise.
+    #[serde(default)]
+    pub burst: Vec<Burst>,
 }
 
 fn default_oil_interval() -> f64 {
@@ -54,7 +91,7 @@ fn default_oil_interval() -> f64 {
 }
 
 /// Parameter overrides for one hot spot.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HotSpotParams {
     /// Hot-spot name in the model.
@@ -68,7 +105,7 @@ pub struct HotSpotParams {
 }
 
 /// A mass unbalance.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UnbalanceFile {
     /// Model node.
@@ -83,7 +120,7 @@ pub struct UnbalanceFile {
 
 /// Offset of a hot spot's initial bow from its settled bow (the fixed point of the
 /// spiral at the first operating point).
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialBow {
     /// Hot-spot name.
@@ -96,7 +133,7 @@ pub struct InitialBow {
 }
 
 /// One phase of the operating profile.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Phase {
     /// Duration, s.
@@ -114,7 +151,7 @@ pub struct Phase {
 }
 
 /// Measurement imperfections.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Noise {
     /// Gaussian noise on each phasor component, um pp (standard deviation).
@@ -138,7 +175,7 @@ pub struct Noise {
 }
 
 /// A gap without samples.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gap {
     /// Start, s after the trace start.
@@ -263,7 +300,92 @@ impl Scenario {
                 return bad(&format!("gap[{i}]"), "end_s must be after start_s".into());
             }
         }
+        if let Err((f, m)) = s.check_plant() {
+            return bad(&f, m);
+        }
         Ok(s)
+    }
+
+    /// Ranges of the plant and fault sections: the field and what is wrong.
+    fn check_plant(&self) -> Result<(), (String, String)> {
+        let nonneg = |f: String, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err((f, format!("must be zero or positive, got {v}")))
+            }
+        };
+        let pos = |f: String, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((f, format!("must be positive, got {v}")))
+            }
+        };
+        let after = |f: String, start: f64, end: Option<f64>| match end {
+            Some(e) if !(e > start) => Err((f, format!("must be after the start ({start} s)"))),
+            _ => Ok(()),
+        };
+        if let Some(v) = self.min_speed_rpm {
+            pos("min_speed_rpm".into(), v)?;
+        }
+        for (i, v) in self.runout.iter().enumerate() {
+            nonneg(format!("runout[{i}].size_um_pp"), v.size_um_pp)?;
+        }
+        for (i, v) in self.load_step.iter().enumerate() {
+            nonneg(format!("load_step[{i}].at_s"), v.at_s)?;
+            nonneg(format!("load_step[{i}].size_um_pp"), v.size_um_pp)?;
+            pos(format!("load_step[{i}].settling_tau_s"), v.settling_tau_s)?;
+            if !(0.0..=1.0).contains(&v.settling_fraction) {
+                return Err((
+                    format!("load_step[{i}].settling_fraction"),
+                    format!("must lie in 0..1, got {}", v.settling_fraction),
+                ));
+            }
+        }
+        for (i, v) in self.drift.iter().enumerate() {
+            nonneg(format!("drift[{i}].start_s"), v.start_s)?;
+            nonneg(format!("drift[{i}].duration_s"), v.duration_s)?;
+            nonneg(format!("drift[{i}].rate_um_pp_per_h"), v.rate_um_pp_per_h)?;
+        }
+        if let Some(o) = &self.oil_oscillation {
+            nonneg("oil_oscillation.amplitude_c".into(), o.amplitude_c)?;
+            pos("oil_oscillation.period_s".into(), o.period_s)?;
+            after("oil_oscillation.end_s".into(), o.start_s, o.end_s)?;
+            for (i, v) in o.response.iter().enumerate() {
+                nonneg(
+                    format!("oil_oscillation.response[{i}].size_um_pp"),
+                    v.size_um_pp,
+                )?;
+            }
+        }
+        if let Some(w) = &self.speed_wander {
+            nonneg("speed_wander.amplitude_rpm".into(), w.amplitude_rpm)?;
+            pos("speed_wander.period_s".into(), w.period_s)?;
+            after("speed_wander.end_s".into(), w.start_s, w.end_s)?;
+            for (i, v) in w.response.iter().enumerate() {
+                nonneg(
+                    format!("speed_wander.response[{i}].size_um_pp"),
+                    v.size_um_pp,
+                )?;
+            }
+        }
+        for (i, f) in self.freeze.iter().enumerate() {
+            after(format!("freeze[{i}].end_s"), f.start_s, f.end_s)?;
+        }
+        for (i, d) in self.dead.iter().enumerate() {
+            after(format!("dead[{i}].end_s"), d.start_s, d.end_s)?;
+            nonneg(format!("dead[{i}].residual_um_pp"), d.residual_um_pp)?;
+        }
+        for (i, x) in self.spikes.iter().enumerate() {
+            nonneg(format!("spikes[{i}].rate_per_h"), x.rate_per_h)?;
+            nonneg(format!("spikes[{i}].size_um_pp"), x.size_um_pp)?;
+        }
+        for (i, b) in self.burst.iter().enumerate() {
+            nonneg(format!("burst[{i}].duration_s"), b.duration_s)?;
+            nonneg(format!("burst[{i}].sigma_um_pp"), b.sigma_um_pp)?;
+        }
+        Ok(())
     }
 
     /// Total duration, s.
