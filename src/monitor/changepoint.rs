@@ -12,11 +12,15 @@
 //! `[change]`. A rub or a fast spiral is no quadratic over the window: its misfit is
 //! large and it is never called a step.
 //!
-//! The noise is estimated from successive bin differences (median, so one jump does
-//! not inflate it; smooth motion does, which only makes the test more cautious).
+//! The noise is estimated from second differences of the bins (the middle bin of each
+//! three against the chord of its neighbours: blind to a straight motion, a jump
+//! touches two of them and the median ignores it), or taken from the latest spiral
+//! fit's residual scale when that is smaller (a spiral's curvature inflates the local
+//! estimate, and an inflated noise would let a spiral pass for a step).
 
 use num_complex::Complex64;
 
+use super::config::ChangeConfig;
 use super::fit::Obs;
 
 /// The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
@@ -79,11 +83,21 @@ fn quad(inv: &[[f64; 3]; 3], u: &[f64; 3], v: &[f64; 3]) -> f64 {
     s
 }
 
-/// Noise per sample and component from successive bin differences, um pp.
+/// Noise per sample and component from second differences of the bins, um pp.
 pub fn noise_sigma(obs: &[Obs]) -> Option<f64> {
     let mut d: Vec<f64> = obs
-        .windows(2)
-        .map(|p| (p[1].y - p[0].y).norm() / (1.0 / p[0].n + 1.0 / p[1].n).sqrt())
+        .windows(3)
+        .filter_map(|p| {
+            let span = p[2].t - p[0].t;
+            if !(span > 0.0) {
+                return None;
+            }
+            let a = (p[2].t - p[1].t) / span;
+            let b = (p[1].t - p[0].t) / span;
+            let dev = p[1].y - (p[0].y * a + p[2].y * b);
+            let var = 1.0 / p[1].n + a * a / p[0].n + b * b / p[2].n;
+            Some(dev.norm() / var.sqrt())
+        })
         .collect();
     if d.len() < 3 {
         return None;
@@ -151,21 +165,26 @@ impl Local {
 }
 
 /// The best step among `obs` (one probe's bins in time order; only those within
-/// `window_s` of `t_now` are looked at), with at least `min_before_s` of data before it
-/// and `min_after_s` after it. None when there are too few bins.
+/// `change.window_s` of `t_now` are looked at), with at least `change.min_before_s` of
+/// data before it and `change.min_after_s` after it; `fitted_sigma`: the noise of the
+/// latest spiral fit of the probe, um pp. None when there are too few bins.
 pub fn best_step(
     obs: &[Obs],
     t_now: f64,
-    window_s: f64,
-    min_before_s: f64,
-    min_after_s: f64,
+    change: &ChangeConfig,
+    fitted_sigma: Option<f64>,
 ) -> Option<StepTest> {
-    let first = obs.partition_point(|o| o.t < t_now - window_s);
+    let (min_before_s, min_after_s) = (change.min_before_s, change.min_after_s);
+    let first = obs.partition_point(|o| o.t < t_now - change.window_s);
     let obs = &obs[first..];
     if obs.len() < 8 {
         return None;
     }
-    let sigma = noise_sigma(obs)?.max(1e-3);
+    let local = noise_sigma(obs)?;
+    let sigma = fitted_sigma
+        .filter(|s| *s > 0.0)
+        .map_or(local, |f| f.min(local))
+        .max(1e-3);
     let local = Local::new(obs, sigma)?;
     let t_first = obs[0].t - obs[0].h;
     let t_last = obs[obs.len() - 1].t + obs[obs.len() - 1].h;
@@ -262,7 +281,8 @@ mod tests {
             |t| Complex64::new(60.0, 20.0) + if t >= 600.0 { step } else { 0.0.into() },
             3,
         );
-        let s = best_step(&obs, 885.0, 900.0, 300.0, 60.0).unwrap();
+        let c = ChangeConfig::default();
+        let s = best_step(&obs, 885.0, &c, None).unwrap();
         assert!((s.at_t - 592.5).abs() < 10.0, "{s:?}");
         assert!((s.jump - step).norm() < 1.0, "{s:?}");
         assert!(s.statistic > 1000.0 && s.misfit < 2.0, "{s:?}");
@@ -279,7 +299,7 @@ mod tests {
             |t| Complex64::new(50.0, 0.0) + Complex64::from_polar(10.0, w * t),
             5,
         );
-        let s = best_step(&obs, 885.0, 900.0, 300.0, 60.0).unwrap();
+        let s = best_step(&obs, 885.0, &ChangeConfig::default(), None).unwrap();
         assert!(s.misfit > 4.0, "{s:?}");
     }
 
@@ -289,7 +309,7 @@ mod tests {
             |t| Complex64::new(50.0, 10.0) + Complex64::new(0.002, 0.001) * t,
             9,
         );
-        let s = best_step(&obs, 885.0, 900.0, 300.0, 60.0).unwrap();
+        let s = best_step(&obs, 885.0, &ChangeConfig::default(), None).unwrap();
         assert!(s.statistic < 25.0 && s.misfit < 2.0, "{s:?}");
     }
 }

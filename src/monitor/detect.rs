@@ -51,6 +51,10 @@ pub(super) struct DetectState {
     pub change_points: u64,
     /// Vector-change events emitted.
     pub vector_changes: u64,
+    /// Per probe, the noise per sample and component of the latest fit, um pp (the
+    /// step test's noise when it is below the test's own estimate).
+    #[serde(default)]
+    pub noise: Vec<(String, f64)>,
 }
 
 impl DetectState {

@@ -71,8 +71,13 @@ pub(super) struct Segment {
     pub speed_sum: f64,
     /// Number of speeds summed.
     pub speed_n: u64,
-    /// Oil inlet temperature the segment started with, degC.
+    /// Oil inlet temperature reference of the step test, degC: the temperature the
+    /// segment started with, following the oil with the time constant
+    /// `operating.oil_step_window_s`.
     pub oil_ref_c: Option<f64>,
+    /// Stamp of the oil sample the reference last followed, ns.
+    #[serde(default)]
+    pub oil_ref_ns: Option<StampNs>,
     /// An unconfigured machine's speed class and limits were revised from this
     /// segment (once it had run steadily for `fit.min_fit_s`).
     #[serde(default)]
@@ -259,6 +264,7 @@ impl MachineState {
             speed_sum: 0.0,
             speed_n: 0,
             oil_ref_c: self.operating.oil_c,
+            oil_ref_ns: None,
             class_learnt: false,
         });
     }

@@ -101,14 +101,25 @@ fn change_points(
     events: &mut Vec<Event>,
 ) {
     let c = m.config.change.clone();
-    let test =
-        |obs: &[Obs]| changepoint::best_step(obs, t_now, c.window_s, c.min_before_s, c.min_after_s);
+    // A fit gets its chance after a change point: no other one within `fit.min_fit_s`.
+    let min_gap = to_ns(m.config.fit.min_fit_s);
+    if m.detect
+        .last_change_ns
+        .is_some_and(|t| now.saturating_sub(t) < min_gap)
+    {
+        return;
+    }
+    let noise = &m.detect.noise;
+    let test = |obs: &[Obs], id: &str| {
+        let fitted = noise.iter().find(|(p, _)| p == id).map(|n| n.1);
+        changepoint::best_step(obs, t_now, &c, fitted)
+    };
     let passing = |s: &StepTest| {
         s.statistic >= c.threshold && s.jump.norm() >= c.min_step_um_pp && s.misfit <= c.max_misfit
     };
     let mut best: Option<(usize, StepTest)> = None;
-    for (i, obs) in w.series.iter().enumerate() {
-        if let Some(s) = test(obs)
+    for (i, (obs, id)) in w.series.iter().zip(&w.ids).enumerate() {
+        if let Some(s) = test(obs, id)
             && passing(&s)
             && best.is_none_or(|b| s.statistic > b.1.statistic)
         {
@@ -197,6 +208,12 @@ pub(super) fn refit(
             }
             if let Some(f) = f {
                 m.fit.warm_s = Some([f.s.re, f.s.im]);
+                m.detect.noise = w
+                    .ids
+                    .iter()
+                    .zip(&f.probe_sigma)
+                    .map(|(id, s)| (id.clone(), *s))
+                    .collect();
                 finding = Some(assess(m, seg_start, now, &f, &w.ids, &w.covariates));
             }
         }
@@ -245,10 +262,23 @@ fn spread(obs: &[Obs]) -> f64 {
         / n
 }
 
-/// The largest ratio over the probes of the spiral radius's growth within the window
-/// to its materiality margin (`[trend]`): 0 for a decaying or neutral spiral.
-fn growth_margin_ratio(m: &MachineState, f: &SpiralFit) -> f64 {
+/// The materiality margin of probe `i` of a fit (`[trend]`): the largest of the noise
+/// allowance, the share of |X0| and the floor, um pp; with the spiral's current radius
+/// |B| (None for a pure drift).
+fn margin_and_radius(m: &MachineState, f: &SpiralFit, i: usize) -> Option<(f64, f64)> {
     let t = &m.config.trend;
+    let (x0, b) = f.centre_and_radius(i)?;
+    let sigma = f.probe_sigma.get(i).copied().unwrap_or(0.0);
+    let margin = (t.growth_noise_sigmas * sigma)
+        .max(t.growth_rel_x0 * x0.norm())
+        .max(t.growth_min_um_pp)
+        .max(1e-9);
+    Some((margin, b.norm()))
+}
+
+/// The largest ratio over the probes of the spiral radius's growth within the window
+/// to its materiality margin: 0 for a decaying or neutral spiral.
+fn growth_margin_ratio(m: &MachineState, f: &SpiralFit) -> f64 {
     let alpha = f.s.re;
     if !(alpha > 0.0) {
         return 0.0;
@@ -256,14 +286,35 @@ fn growth_margin_ratio(m: &MachineState, f: &SpiralFit) -> f64 {
     let shrink = (-alpha * f.span).exp();
     (0..f.probes.len())
         .filter_map(|i| {
-            let (x0, b) = f.centre_and_radius(i)?;
-            let grown = b.norm() * (1.0 - shrink);
-            let sigma = f.probe_sigma.get(i).copied().unwrap_or(0.0);
-            let margin = (t.growth_noise_sigmas * sigma)
-                .max(t.growth_rel_x0 * x0.norm())
-                .max(t.growth_min_um_pp)
-                .max(1e-9);
-            Some(grown / margin)
+            let (margin, radius) = margin_and_radius(m, f, i)?;
+            Some(radius * (1.0 - shrink) / margin)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The arc the fitted spiral swept while its radius was material (at least the
+/// margin) within the window, largest over the probes, radians. The fit's own arc
+/// `|rate| x span` would count the turning of a component too small to see: the
+/// onset of a straight drift fits as a tiny spiral that turns for an hour before it
+/// is a few micrometres wide.
+fn material_arc(m: &MachineState, f: &SpiralFit) -> f64 {
+    let (alpha, rate, span) = (f.s.re, f.s.im.abs(), f.span);
+    (0..f.probes.len())
+        .filter_map(|i| {
+            let (margin, radius) = margin_and_radius(m, f, i)?;
+            // |B(tau)| = radius exp(alpha tau), tau in [-span, 0]: how long it is above
+            // the margin.
+            let l = (radius / margin).ln();
+            let material = if alpha > 0.0 {
+                l / alpha
+            } else if alpha < 0.0 {
+                span + l / -alpha
+            } else if l >= 0.0 {
+                span
+            } else {
+                0.0
+            };
+            Some(rate * material.clamp(0.0, span))
         })
         .fold(0.0, f64::max)
 }
@@ -282,9 +333,10 @@ fn assess(
     let alpha = f.s.re;
     let beta = f.s.im;
     let half = 1.96 * f.sigma_s;
-    let arc = beta.abs() * f.span;
+    let arc = material_arc(m, f);
     // Period and direction are told as soon as the rate's interval excludes zero at
-    // the configured confidence (above a small arc floor against degenerate fits).
+    // the configured confidence and the spiral has swept `fit.min_arc_deg` while its
+    // radius was material.
     let rotation =
         arc >= cfg.fit.min_arc_deg.to_radians() && beta.abs() > cfg.fit.rotation_z * f.sigma_s;
     let growth_z = if f.sigma_s > 0.0 {

@@ -124,12 +124,21 @@ pub(super) fn track_oil(m: &mut MachineState, o: &OilState) -> bool {
     let t = o.inlet_temperature_c;
     m.operating.oil_c = Some(t);
     let step = m.config.operating.oil_step_c;
+    let tau = m.config.operating.oil_step_window_s;
     let mut reset = None;
     if let Some(seg) = m.operating.segment.as_mut() {
+        // A step is a fast change: the oil against a reference that follows it with
+        // the time constant `oil_step_window_s`. A control loop's slow oscillation
+        // stays within the tolerance of its follower (it is a covariate of the fit);
+        // a step runs away from it.
+        let dt = seg
+            .oil_ref_ns
+            .map_or(0.0, |last| secs(o.stamp_ns.saturating_sub(last)).max(0.0));
+        seg.oil_ref_ns = Some(o.stamp_ns);
         match seg.oil_ref_c {
             None => seg.oil_ref_c = Some(t),
             Some(r) if (t - r).abs() > step => reset = Some(seg.mean_speed()),
-            _ => {}
+            Some(r) => seg.oil_ref_c = Some(r + (t - r) * (1.0 - (-dt / tau).exp())),
         }
     }
     let Some(speed) = reset else {
@@ -138,6 +147,7 @@ pub(super) fn track_oil(m: &mut MachineState, o: &OilState) -> bool {
     m.reset_segment(o.stamp_ns, Some(speed));
     if let Some(seg) = m.operating.segment.as_mut() {
         seg.oil_ref_c = Some(t);
+        seg.oil_ref_ns = Some(o.stamp_ns);
     }
     true
 }

@@ -149,8 +149,12 @@ pub struct OperatingConfig {
     /// Below this speed the machine counts as stopped and nothing is fitted, rpm
     /// (None: 10% of the speed class).
     pub min_speed_rpm: Option<f64>,
-    /// An oil inlet temperature step larger than this starts a new segment, degC.
+    /// An oil inlet temperature step larger than this starts a new segment, degC: the
+    /// change against a reference following the oil with the time constant
+    /// `oil_step_window_s` (so a control loop's slow oscillation is no step).
     pub oil_step_c: f64,
+    /// Time constant of the oil step test's reference, s.
+    pub oil_step_window_s: f64,
     /// A probe without samples for this long is reported stale, s.
     pub stale_after_s: f64,
     /// The model is re-evaluated when the speed moved this much since, rpm.
@@ -167,6 +171,7 @@ impl Default for OperatingConfig {
             speed_tolerance_rpm: 30.0,
             min_speed_rpm: None,
             oil_step_c: 3.0,
+            oil_step_window_s: 300.0,
             stale_after_s: 120.0,
             predict_speed_tolerance_rpm: 5.0,
             predict_oil_tolerance_c: 0.5,
@@ -594,6 +599,7 @@ impl OperatingConfig {
             check_nonneg(o, "operating.min_speed_rpm", m)?;
         }
         check_pos(o, "operating.oil_step_c", p.oil_step_c)?;
+        check_pos(o, "operating.oil_step_window_s", p.oil_step_window_s)?;
         check_pos(o, "operating.stale_after_s", p.stale_after_s)?;
         check_pos(
             o,
