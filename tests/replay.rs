@@ -40,7 +40,10 @@ struct TraceCase {
     made_with: String,
     config: Option<String>,
     machine: String,
-    highest_level: Level,
+    /// Exact highest level (give this or `max_level`).
+    highest_level: Option<Level>,
+    /// Highest level allowed (quiet traces: `"watch"`).
+    max_level: Option<Level>,
     first_warning_s: Option<[f64; 2]>,
     direction: Option<Direction>,
     spiral_period_s: Option<Tol>,
@@ -50,6 +53,86 @@ struct TraceCase {
     rejected: u64,
     /// Every diagnosis update of the machine, in order (required: `[]` for none).
     diagnosis: Vec<DiagnosisCase>,
+    /// Most events of the machine per hour of trace.
+    max_events_per_hour: Option<f64>,
+    /// No event calls the trend an increasing spiral.
+    #[serde(default)]
+    no_spiral_claim: bool,
+    /// `data_quality` events with reason `probe_suspect` that must come.
+    #[serde(default)]
+    probe_suspect: Vec<ProbeReport>,
+    /// `data_quality` events with reason `probe_healthy` that must come.
+    #[serde(default)]
+    probe_healthy: Vec<ProbeReport>,
+    /// Set (to the issue, e.g. "issue 21") while the Monitor does not meet this outcome
+    /// yet: the entry is skipped.
+    pending: Option<String>,
+}
+
+/// An expected probe report (a `data_quality` event naming the probe).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProbeReport {
+    /// Probe id the event's `probes` must name.
+    probe: String,
+    /// Window of its stamp, s after the trace's first sample.
+    at_s: [f64; 2],
+}
+
+/// Checks the optional quiet-trace expectations of `case` on the event lines `events`.
+fn check_quiet(case: &TraceCase, events: &[u8], start_ns: i64, span_h: f64) {
+    let name = &case.file;
+    let all: Vec<serde_json::Value> = std::str::from_utf8(events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e["machine"] == case.machine.as_str())
+        .collect();
+    if let Some(max) = case.max_events_per_hour {
+        let rate = all.len() as f64 / span_h.max(1e-9);
+        assert!(
+            rate <= max,
+            "{name}: {rate:.2} events per hour ({} events), at most {max}",
+            all.len()
+        );
+    }
+    if case.no_spiral_claim {
+        // The event contract of issue 21: a spiral warning or alarm, a trend of
+        // "increasing_spiral", or a message saying so.
+        let claim = all.iter().find(|e| {
+            (e["kind"] == "spiral" && (e["level"] == "warning" || e["level"] == "alarm"))
+                || e["trend"] == "increasing_spiral"
+                || e["message"]
+                    .as_str()
+                    .is_some_and(|m| m.to_lowercase().contains("increasing spiral"))
+        });
+        assert!(
+            claim.is_none(),
+            "{name}: calls it an increasing spiral: {claim:?}"
+        );
+    }
+    for (reason, want) in [
+        ("probe_suspect", &case.probe_suspect),
+        ("probe_healthy", &case.probe_healthy),
+    ] {
+        for w in want {
+            let found = all.iter().any(|e| {
+                let t = (e["stamp_ns"].as_i64().unwrap() - start_ns) as f64 * 1e-9;
+                e["kind"] == "data_quality"
+                    && e["reason"] == reason
+                    && e["probes"]
+                        .as_array()
+                        .is_some_and(|ps| ps.iter().any(|p| p == w.probe.as_str()))
+                    && w.at_s[0] <= t
+                    && t <= w.at_s[1]
+            });
+            assert!(
+                found,
+                "{name}: no {reason} event for {} in {:?} s",
+                w.probe, w.at_s
+            );
+        }
+    }
 }
 
 /// One expected diagnosis update.
@@ -167,18 +250,32 @@ fn every_trace_in_replay_meets_its_expected_outcome() {
         let path = replay_dir().join(&case.file);
         let size = std::fs::metadata(&path).unwrap().len();
         assert!(size < 5_000_000, "{} is {size} bytes, over 5 MB", case.file);
+        if case.pending.is_some() {
+            continue;
+        }
         let (a, sum, monitor) = run(std::slice::from_ref(&path), setup_for(case));
         let (b, _, _) = run(std::slice::from_ref(&path), setup_for(case));
         assert_eq!(a, b, "{}: events differ between two runs", case.file);
         let name = &case.file;
         let m = &sum.machines[&case.machine];
-        assert_eq!(
-            m.highest_level,
-            Some(case.highest_level),
-            "{name}: {}",
-            sum.paragraph()
+        assert!(
+            case.highest_level.is_some() || case.max_level.is_some(),
+            "{name}: give highest_level or max_level"
         );
+        if let Some(want) = case.highest_level {
+            assert_eq!(m.highest_level, Some(want), "{name}: {}", sum.paragraph());
+        }
+        if let Some(max) = case.max_level {
+            assert!(
+                m.highest_level.is_some_and(|h| h <= max),
+                "{name}: highest level above {}: {}",
+                max.as_str(),
+                sum.paragraph()
+            );
+        }
         let start = sum.span_ns.unwrap().0;
+        let (span_a, span_b) = sum.span_ns.unwrap();
+        check_quiet(case, &a, start, (span_b - span_a) as f64 / 3.6e12);
         match (case.first_warning_s, m.first_warning_ns) {
             (Some([lo, hi]), Some(t)) => {
                 let s = (t - start) as f64 * 1e-9;

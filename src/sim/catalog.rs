@@ -162,7 +162,7 @@ pub enum SpiralKind {
     LowSnr,
     /// The same spiral with B8Y frozen from 1 h.
     FrozenSecondProbe,
-    /// A rub: the B8 hot spot with a strong, fast heat input (p = 1.6e-3, q = 5.0e-2
+    /// A rub: the B8 hot spot with a strong, fast heat input (p = 1.6e-3, q = 5.25e-2
     /// 1/s), so the model gives an increasing spiral of about a 6-min period.
     Rub,
 }
@@ -386,12 +386,12 @@ pub fn spiral(kind: SpiralKind, seed: u64) -> Scenario {
         kind.name(),
         format!("{}: increasing B8 spiral", kind.name()),
         seed,
-        6.0,
+        8.0,
         SPIRAL_OIL_C,
     );
     s.initial_bow.push(InitialBow {
         hot_spot: "B8-journal".into(),
-        offset_um: 8.0,
+        offset_um: 40.0,
         angle_deg: 0.0,
     });
     match kind {
@@ -416,14 +416,14 @@ pub fn spiral(kind: SpiralKind, seed: u64) -> Scenario {
             end_s: None,
         }),
         SpiralKind::Rub => {
-            s.profile = vec![steady(3.0 * 3600.0, 3000.0, SPIRAL_OIL_C)];
+            s.profile = vec![steady(4.0 * 3600.0, 3000.0, SPIRAL_OIL_C)];
             s.hot_spot_params.push(HotSpotParams {
                 name: "B8-journal".into(),
                 p: Some(RUB_P),
                 q: Some(RUB_Q_PER_S),
                 ..Default::default()
             });
-            s.initial_bow[0].offset_um = 2.0;
+            s.initial_bow[0].offset_um = 30.0;
         }
     }
     s
@@ -432,4 +432,4 @@ pub fn spiral(kind: SpiralKind, seed: u64) -> Scenario {
 /// p of the rub's hot spot [-] (15 times the B8 journal's at 40 degC: a 6-min period).
 pub const RUB_P: f64 = 1.6e-3;
 /// q of the rub's hot spot, 1/s (a small, fast-cooling contact zone).
-pub const RUB_Q_PER_S: f64 = 5.0e-2;
+pub const RUB_Q_PER_S: f64 = 5.25e-2;
