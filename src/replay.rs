@@ -411,7 +411,12 @@ pub fn replay_with(
     // Every loss by reason: what the reader refused (handed to the Monitor under the
     // same key) and what the Monitor itself dropped (duplicates, unknown or too many
     // machines, out of range, ...).
-    sum.rejected = monitor.counters().rejected_by_reason.clone();
+    sum.rejected = monitor
+        .counters()
+        .rejected_by_reason
+        .iter()
+        .map(|(r, n)| (r.to_string(), *n))
+        .collect();
     sum.span_ns = counts.span_ns;
     for (name, n) in counts.machines {
         sum.machines.entry(name).or_default().samples += n;

@@ -14,8 +14,8 @@ pub struct MachineCounters {
     pub accepted: u64,
     /// Samples rejected.
     pub rejected: u64,
-    /// Rejections by reason key.
-    pub rejected_by_reason: BTreeMap<String, u64>,
+    /// Rejections by reason (serialized by reason key).
+    pub rejected_by_reason: BTreeMap<RejectReason, u64>,
     /// Accepted vectors screened out of the fit as single-sample outliers.
     pub outliers: u64,
     /// Steady-state segments started.
@@ -35,7 +35,7 @@ pub struct Counters {
     pub rejected: u64,
     /// Rejections by reason key (`non_finite`, `duplicate`, `unknown_machine`, ...;
     /// the keys of [`RejectReason`]).
-    pub rejected_by_reason: BTreeMap<String, u64>,
+    pub rejected_by_reason: BTreeMap<RejectReason, u64>,
     /// Per-machine counters (known machines only).
     pub machines: BTreeMap<String, MachineCounters>,
 }
@@ -43,12 +43,11 @@ pub struct Counters {
 impl Counters {
     /// Counts a rejection, for `machine` too when it is monitored.
     pub(super) fn reject(&mut self, machine: Option<&str>, reason: RejectReason) {
-        let key = reason.as_str();
         self.rejected += 1;
-        *self.rejected_by_reason.entry(key.to_string()).or_default() += 1;
+        *self.rejected_by_reason.entry(reason).or_default() += 1;
         if let Some(c) = machine.and_then(|m| self.machines.get_mut(m)) {
             c.rejected += 1;
-            *c.rejected_by_reason.entry(key.to_string()).or_default() += 1;
+            *c.rejected_by_reason.entry(reason).or_default() += 1;
         }
     }
 

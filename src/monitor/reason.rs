@@ -8,8 +8,10 @@ use std::str::FromStr;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// Why an input sample was refused: the counter key of [`super::Counters`] and the
-/// `reason` of the `data_quality` event that reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+/// `reason` of the `data_quality` event that reports it. Ordered, hashed and
+/// borrowed as its key (`Borrow<str>`), so a map keyed by reasons lists them as the
+/// string-keyed JSON does and is indexed by key.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RejectReason {
     /// A number is NaN or infinite where a finite value is required.
     NonFinite,
@@ -84,6 +86,30 @@ impl RejectReason {
             RejectReason::FutureStamp => "future_stamp",
             RejectReason::BadStamp => "bad_stamp",
         }
+    }
+}
+
+impl PartialOrd for RejectReason {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for RejectReason {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.as_str().cmp(other.as_str())
+    }
+}
+
+impl std::hash::Hash for RejectReason {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.as_str().hash(h)
+    }
+}
+
+impl std::borrow::Borrow<str> for RejectReason {
+    fn borrow(&self) -> &str {
+        self.as_str()
     }
 }
 
