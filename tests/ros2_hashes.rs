@@ -125,7 +125,7 @@ fn hashable_json_is_rosidl_s() {
     let mut l = MsgLibrary::new();
     l.insert("a/msg/A", "b/B x\n");
     let e = l.type_hash("a/msg/A").unwrap_err();
-    assert!(e.contains("b/msg/B"), "{e}");
+    assert!(e.to_string().contains("b/msg/B"), "{e}");
 }
 
 #[test]

@@ -80,6 +80,28 @@ pub struct TypeDescription {
     pub fields: Vec<Field>,
 }
 
+/// Why a `.msg` definition could not be hashed: one clause naming the type (and the
+/// line).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum MsgError {
+    /// The type name is not `pkg/msg/Name`.
+    #[error("type name {0:?} has no package")]
+    NoPackage(String),
+    /// A type it uses has no definition in the library.
+    #[error("no .msg definition of {0} is known")]
+    Unknown(String),
+    /// A line of the definition is not a field, a constant or a comment.
+    #[error("{type_name} line {line}: {what}")]
+    Line {
+        /// `pkg/msg/Name`.
+        type_name: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong with it.
+        what: String,
+    },
+}
+
 /// Parses one field type (`float64`, `string<=8`, `Time[]`, `pkg/Name[<=3]`, `int32[4]`)
 /// of a message of package `package`.
 fn field_type(spec: &str, package: &str) -> Result<FieldType, String> {
@@ -162,12 +184,17 @@ fn field_type(spec: &str, package: &str) -> Result<FieldType, String> {
 /// Parses the `.msg` text of `type_name` (`pkg/msg/Name`): fields in order; comments,
 /// constants and default values left out. A message without fields gets rosidl's one
 /// `uint8 structure_needs_at_least_one_member`.
-pub fn parse_msg(type_name: &str, text: &str) -> Result<TypeDescription, String> {
+pub fn parse_msg(type_name: &str, text: &str) -> Result<TypeDescription, MsgError> {
     let package = type_name
         .split('/')
         .next()
         .filter(|p| !p.is_empty())
-        .ok_or_else(|| format!("type name {type_name:?} has no package"))?;
+        .ok_or_else(|| MsgError::NoPackage(type_name.to_string()))?;
+    let at = |i: usize, what: String| MsgError::Line {
+        type_name: type_name.to_string(),
+        line: i + 1,
+        what,
+    };
     let mut fields = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -176,12 +203,9 @@ pub fn parse_msg(type_name: &str, text: &str) -> Result<TypeDescription, String>
         }
         let mut parts = line.split_whitespace();
         let spec = parts.next().unwrap_or_default();
-        let rest = parts.next().ok_or_else(|| {
-            format!(
-                "{type_name} line {}: {line:?} has a type but no field name",
-                i + 1
-            )
-        })?;
+        let rest = parts
+            .next()
+            .ok_or_else(|| at(i, format!("{line:?} has a type but no field name")))?;
         // `TYPE NAME=VALUE` or `TYPE NAME = VALUE` is a constant, not a field.
         let after = parts.next();
         if rest.contains('=') || after.is_some_and(|a| a.starts_with('=')) {
@@ -189,13 +213,9 @@ pub fn parse_msg(type_name: &str, text: &str) -> Result<TypeDescription, String>
         }
         let name: String = rest.split('#').next().unwrap_or_default().to_string();
         if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(format!(
-                "{type_name} line {}: field name {name:?} is not an identifier",
-                i + 1
-            ));
+            return Err(at(i, format!("field name {name:?} is not an identifier")));
         }
-        let ty =
-            field_type(spec, package).map_err(|e| format!("{type_name} line {}: {e}", i + 1))?;
+        let ty = field_type(spec, package).map_err(|e| at(i, e))?;
         fields.push(Field { name, ty });
     }
     if fields.is_empty() {
@@ -238,12 +258,12 @@ impl MsgLibrary {
     pub fn describe(
         &self,
         type_name: &str,
-    ) -> Result<(TypeDescription, Vec<TypeDescription>), String> {
+    ) -> Result<(TypeDescription, Vec<TypeDescription>), MsgError> {
         let parse = |name: &str| {
             let text = self
                 .texts
                 .get(name)
-                .ok_or_else(|| format!("no .msg definition of {name} is known"))?;
+                .ok_or_else(|| MsgError::Unknown(name.to_string()))?;
             parse_msg(name, text)
         };
         let top = parse(type_name)?;
@@ -271,7 +291,7 @@ impl MsgLibrary {
     }
 
     /// The JSON text that is hashed (rosidl's hashable representation).
-    pub fn hashable_json(&self, type_name: &str) -> Result<String, String> {
+    pub fn hashable_json(&self, type_name: &str) -> Result<String, MsgError> {
         let (top, refs) = self.describe(type_name)?;
         let mut s = String::with_capacity(512);
         s.push_str("{\"type_description\": ");
@@ -288,7 +308,7 @@ impl MsgLibrary {
     }
 
     /// The REP 2011 type hash of `type_name`: `RIHS01_` and 64 lowercase hex digits.
-    pub fn type_hash(&self, type_name: &str) -> Result<String, String> {
+    pub fn type_hash(&self, type_name: &str) -> Result<String, MsgError> {
         let json = self.hashable_json(type_name)?;
         let digest = Sha256::digest(json.as_bytes());
         let mut out = String::with_capacity(71);
