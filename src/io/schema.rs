@@ -11,8 +11,6 @@ pub const TOPIC_VECTOR1X: &str = "/spiral/vector1x";
 pub const TOPIC_OIL_STATE: &str = "/spiral/oil_state";
 /// Topic of monitor events in ROS 2 traces.
 pub const TOPIC_WARNINGS: &str = "/spiral/warnings";
-/// Default Zenoh key prefix (INTERFACES.md).
-pub const DEFAULT_KEY_PREFIX: &str = "spiral";
 
 /// `.msg` texts, embedded from the ROS 2 package so trace and package cannot drift.
 pub const VECTOR1X_MSG: &str = include_str!("../../config/ros2/spiral_msgs/msg/Vector1X.msg");
@@ -189,33 +187,6 @@ pub fn kind_of_type(name: &str) -> Option<MessageKind> {
     }
 }
 
-/// Which message a Zenoh key denotes: `<prefix...>/<machine>/vector1x/<probe>` or
-/// `<prefix...>/<machine>/oil/<bearing>`; returns the kind, machine and probe/bearing.
-pub fn parse_key(key: &str) -> Option<(MessageKind, &str, &str)> {
-    let parts: Vec<&str> = key.trim_start_matches('/').split('/').collect();
-    if parts.len() < 4 {
-        return None;
-    }
-    let n = parts.len();
-    let kind = match parts[n - 2] {
-        "vector1x" => MessageKind::Vector1X,
-        "oil" => MessageKind::OilState,
-        _ => return None,
-    };
-    if parts[n - 3].is_empty() || parts[n - 1].is_empty() {
-        return None;
-    }
-    Some((kind, parts[n - 3], parts[n - 1]))
-}
-
-/// The Zenoh key of a sample: `spiral/<machine>/vector1x/<probe>` or `.../oil/<bearing>`.
-pub fn key_of(prefix: &str, sample: &crate::sample::Sample) -> String {
-    match sample {
-        crate::sample::Sample::Vector(v) => format!("{prefix}/{}/vector1x/{}", v.machine, v.probe),
-        crate::sample::Sample::Oil(o) => format!("{prefix}/{}/oil/{}", o.machine, o.bearing),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -242,19 +213,5 @@ mod tests {
             "{e}"
         );
         serde_json::from_str::<serde_json::Value>(&json_schema(MessageKind::OilState)).unwrap();
-    }
-
-    #[test]
-    fn keys_parse() {
-        assert_eq!(
-            parse_key("spiral/tg1/vector1x/B8X"),
-            Some((MessageKind::Vector1X, "tg1", "B8X"))
-        );
-        assert_eq!(
-            parse_key("site/a/spiral/tg2/oil/B8"),
-            Some((MessageKind::OilState, "tg2", "B8"))
-        );
-        assert_eq!(parse_key("spiral/tg1/warning"), None);
-        assert_eq!(parse_key("/spiral/vector1x"), None);
     }
 }

@@ -1,0 +1,346 @@
+//! The Zenoh key scheme of INTERFACES.md, as types: every key the project reads or
+//! writes is built by [`Display`](std::fmt::Display) and read back by `parse` here,
+//! so the transport, the fleet, `play` and the trace reader cannot disagree on a
+//! segment (and no other file spells one).
+//!
+//! - [`MachineKey`]: `<prefix>/<machine>/vector1x/<probe>`, `.../oil/<bearing>` (inputs),
+//!   `.../ack` (acknowledgements), `.../warning`, `.../status`, `.../report`,
+//!   `.../monitor` (outputs, queryables, the liveliness token of a watched machine). With
+//!   `*` as the machine or id the same type spells the key expressions subscribed to.
+//! - [`DaemonKey`]: `<prefix>/@daemons/<daemon_id>` (who a daemon is).
+//! - [`GroupKey`] and [`GroupToken`]: `<prefix>/@group/<group>/member/<id>` and
+//!   `<prefix>/@group/<group>/leader/<id>/<since_ns>` (hot-standby leadership).
+//!
+//! The prefix may have several segments (`site/a`); machine and probe ids are one
+//! segment each.
+
+use std::fmt;
+
+use super::payload::MessageKind;
+use crate::sample::{Sample, StampNs};
+
+/// Default key prefix (INTERFACES.md).
+pub const DEFAULT_PREFIX: &str = "spiral";
+
+/// What a key under `<prefix>/<machine>/` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Leaf<'a> {
+    /// `vector1x/<probe>`: a 1X vector input.
+    Vector1X(&'a str),
+    /// `oil/<bearing>`: an oil-state input.
+    Oil(&'a str),
+    /// `ack`: an operator's acknowledgement.
+    Ack,
+    /// `warning`: the Monitor's events.
+    Warning,
+    /// `status`: the periodic status and its queryable.
+    Status,
+    /// `report`: the live report queryable.
+    Report,
+    /// `monitor`: the liveliness token of a watched machine.
+    Monitor,
+}
+
+impl<'a> Leaf<'a> {
+    /// The input leaf of a message kind and its probe or bearing id.
+    pub fn input(kind: MessageKind, id: &'a str) -> Self {
+        match kind {
+            MessageKind::Vector1X => Leaf::Vector1X(id),
+            MessageKind::OilState => Leaf::Oil(id),
+        }
+    }
+
+    /// The message kind and id of an input leaf; None for the others.
+    pub fn as_input(self) -> Option<(MessageKind, &'a str)> {
+        match self {
+            Leaf::Vector1X(p) => Some((MessageKind::Vector1X, p)),
+            Leaf::Oil(b) => Some((MessageKind::OilState, b)),
+            _ => None,
+        }
+    }
+
+    /// Parses the segments after the machine.
+    fn parse(what: &'a str, id: Option<&'a str>) -> Option<Self> {
+        Some(match (what, id) {
+            ("vector1x", Some(p)) if !p.is_empty() => Leaf::Vector1X(p),
+            ("oil", Some(b)) if !b.is_empty() => Leaf::Oil(b),
+            ("ack", None) => Leaf::Ack,
+            ("warning", None) => Leaf::Warning,
+            ("status", None) => Leaf::Status,
+            ("report", None) => Leaf::Report,
+            ("monitor", None) => Leaf::Monitor,
+            _ => return None,
+        })
+    }
+}
+
+impl fmt::Display for Leaf<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Leaf::Vector1X(p) => write!(f, "vector1x/{p}"),
+            Leaf::Oil(b) => write!(f, "oil/{b}"),
+            Leaf::Ack => f.write_str("ack"),
+            Leaf::Warning => f.write_str("warning"),
+            Leaf::Status => f.write_str("status"),
+            Leaf::Report => f.write_str("report"),
+            Leaf::Monitor => f.write_str("monitor"),
+        }
+    }
+}
+
+/// A key about one machine: `<prefix>/<machine>/<leaf>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MachineKey<'a> {
+    /// The key prefix (one or more segments).
+    pub prefix: &'a str,
+    /// The machine id (or a pattern such as `*` in a key expression).
+    pub machine: &'a str,
+    /// What the key names.
+    pub leaf: Leaf<'a>,
+}
+
+impl<'a> MachineKey<'a> {
+    /// `<prefix>/<machine>/<leaf>`.
+    pub fn new(prefix: &'a str, machine: &'a str, leaf: Leaf<'a>) -> Self {
+        MachineKey {
+            prefix,
+            machine,
+            leaf,
+        }
+    }
+
+    /// The input key of a sample.
+    pub fn of_sample(prefix: &'a str, s: &'a Sample) -> Self {
+        match s {
+            Sample::Vector(v) => Self::new(prefix, &v.machine, Leaf::Vector1X(&v.probe)),
+            Sample::Oil(o) => Self::new(prefix, &o.machine, Leaf::Oil(&o.bearing)),
+        }
+    }
+
+    /// An output key of a machine named in an event or status: an id that cannot be
+    /// one key segment ([`segment`]) goes to `_unknown`.
+    pub fn output(prefix: &'a str, machine: &'a str, leaf: Leaf<'a>) -> Self {
+        Self::new(prefix, segment(machine), leaf)
+    }
+
+    /// Parses a key under `prefix`; None for any other key.
+    pub fn parse(prefix: &'a str, key: &'a str) -> Option<Self> {
+        let rest = key.strip_prefix(prefix)?.strip_prefix('/')?;
+        let mut parts = rest.split('/');
+        let (m, what, id) = (parts.next()?, parts.next()?, parts.next());
+        if parts.next().is_some() || m.is_empty() {
+            return None;
+        }
+        Some(Self::new(prefix, m, Leaf::parse(what, id)?))
+    }
+
+    /// Parses an input key whatever its prefix (traces from elsewhere): the last three
+    /// segments are `<machine>/vector1x/<probe>` or `<machine>/oil/<bearing>`, after at
+    /// least one prefix segment. A leading `/` is ignored.
+    pub fn parse_input_any_prefix(key: &'a str) -> Option<Self> {
+        let key = key.trim_start_matches('/');
+        let mut it = key.rsplitn(4, '/');
+        let (id, what, m, prefix) = (it.next()?, it.next()?, it.next()?, it.next()?);
+        if m.is_empty() || !matches!(what, "vector1x" | "oil") {
+            return None;
+        }
+        Some(Self::new(prefix, m, Leaf::parse(what, Some(id))?))
+    }
+}
+
+impl fmt::Display for MachineKey<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}/{}", self.prefix, self.machine, self.leaf)
+    }
+}
+
+/// The key expressions of the inputs of one machine pattern:
+/// `<prefix>/<pattern>/vector1x/*`, `<prefix>/<pattern>/oil/*`, `<prefix>/<pattern>/ack`.
+pub fn input_patterns(prefix: &str, pattern: &str) -> [String; 3] {
+    [Leaf::Vector1X("*"), Leaf::Oil("*"), Leaf::Ack]
+        .map(|l| MachineKey::new(prefix, pattern, l).to_string())
+}
+
+/// A machine id as one key segment: ids that cannot be one (empty, wildcards, '/', as
+/// in events about input from an unknown source) go to `_unknown`.
+pub fn segment(id: &str) -> &str {
+    if id.is_empty() || id.contains(['/', '*', '$', '?', '#']) {
+        "_unknown"
+    } else {
+        id
+    }
+}
+
+/// `<prefix>/@daemons/<daemon_id>`: the liveliness token and queryable of a daemon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DaemonKey<'a> {
+    /// The key prefix.
+    pub prefix: &'a str,
+    /// The daemon's id (`*` in a key expression).
+    pub daemon_id: &'a str,
+}
+
+impl<'a> DaemonKey<'a> {
+    /// Parses a daemon key under `prefix`.
+    pub fn parse(prefix: &'a str, key: &'a str) -> Option<Self> {
+        let id = key.strip_prefix(prefix)?.strip_prefix("/@daemons/")?;
+        (!id.is_empty() && !id.contains('/')).then_some(DaemonKey {
+            prefix,
+            daemon_id: id,
+        })
+    }
+}
+
+impl fmt::Display for DaemonKey<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/@daemons/{}", self.prefix, self.daemon_id)
+    }
+}
+
+/// The liveliness keys of a standby group, under `<prefix>/@group/<group>`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GroupKey {
+    base: String,
+}
+
+/// What a liveliness token of a group says.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum GroupToken {
+    /// `<base>/member/<id>`.
+    Member(String),
+    /// `<base>/leader/<id>/<since_ns>`.
+    Leader(String, StampNs),
+}
+
+impl GroupKey {
+    /// The group `group` under `prefix`.
+    pub fn new(prefix: &str, group: &str) -> Self {
+        GroupKey {
+            base: format!("{prefix}/@group/{group}"),
+        }
+    }
+
+    /// Every token of the group: `<base>/**`.
+    pub fn all(&self) -> String {
+        format!("{}/**", self.base)
+    }
+
+    /// The key of a token of the group.
+    pub fn token(&self, t: &GroupToken) -> String {
+        match t {
+            GroupToken::Member(id) => format!("{}/member/{id}", self.base),
+            GroupToken::Leader(id, since) => format!("{}/leader/{id}/{since}", self.base),
+        }
+    }
+
+    /// Parses a token key of this group.
+    pub fn parse(&self, key: &str) -> Option<GroupToken> {
+        let rest = key.strip_prefix(&self.base)?.strip_prefix('/')?;
+        let (what, id) = rest.split_once('/')?;
+        match what {
+            "member" if !id.is_empty() && !id.contains('/') => {
+                Some(GroupToken::Member(id.to_string()))
+            }
+            "leader" => {
+                let (id, since) = id.split_once('/')?;
+                if id.is_empty() || since.contains('/') {
+                    return None;
+                }
+                Some(GroupToken::Leader(id.to_string(), since.parse().ok()?))
+            }
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for GroupKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.base)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn machine_keys_parse_and_display_back() {
+        for (prefix, key) in [
+            ("spiral", "spiral/tg1/vector1x/B8X"),
+            ("site/a", "site/a/tg1/oil/B8"),
+            ("spiral", "spiral/tg1/ack"),
+            ("spiral", "spiral/tg1/warning"),
+            ("spiral", "spiral/tg1/status"),
+            ("spiral", "spiral/tg1/report"),
+            ("spiral", "spiral/tg1/monitor"),
+        ] {
+            let k = MachineKey::parse(prefix, key).unwrap_or_else(|| panic!("{key}"));
+            assert_eq!(k.to_string(), key);
+        }
+        let k = MachineKey::parse("spiral", "spiral/tg1/vector1x/B8X").unwrap();
+        assert_eq!(k.machine, "tg1");
+        assert_eq!(k.leaf.as_input(), Some((MessageKind::Vector1X, "B8X")));
+        for bad in [
+            "spiral/tg1/vector1x",
+            "spiral/tg1/vector1x/B8X/extra",
+            "spiral/tg1/ack/x",
+            "spiralx/tg1/ack",
+            "spiral/tg1/other",
+            "spiral//ack",
+        ] {
+            assert_eq!(MachineKey::parse("spiral", bad), None, "{bad}");
+        }
+        assert_eq!(
+            input_patterns("spiral", "unit3-*"),
+            [
+                "spiral/unit3-*/vector1x/*",
+                "spiral/unit3-*/oil/*",
+                "spiral/unit3-*/ack"
+            ]
+        );
+        assert_eq!(
+            MachineKey::output("spiral", "a/b", Leaf::Warning).to_string(),
+            "spiral/_unknown/warning"
+        );
+    }
+
+    #[test]
+    fn input_keys_parse_under_any_prefix() {
+        let k = MachineKey::parse_input_any_prefix("site/a/spiral/tg2/oil/B8").unwrap();
+        assert_eq!(
+            (k.prefix, k.machine, k.leaf),
+            ("site/a/spiral", "tg2", Leaf::Oil("B8"))
+        );
+        let k = MachineKey::parse_input_any_prefix("spiral/tg1/vector1x/B8X").unwrap();
+        assert_eq!(k.leaf.as_input(), Some((MessageKind::Vector1X, "B8X")));
+        assert_eq!(
+            MachineKey::parse_input_any_prefix("spiral/tg1/warning"),
+            None
+        );
+        assert_eq!(MachineKey::parse_input_any_prefix("/spiral/vector1x"), None);
+        assert_eq!(MachineKey::parse_input_any_prefix("tg1/vector1x/B8X"), None);
+    }
+
+    #[test]
+    fn daemon_and_group_keys_read_back() {
+        let d = DaemonKey {
+            prefix: "spiral",
+            daemon_id: "a",
+        };
+        assert_eq!(d.to_string(), "spiral/@daemons/a");
+        assert_eq!(DaemonKey::parse("spiral", "spiral/@daemons/a"), Some(d));
+        assert_eq!(DaemonKey::parse("spiral", "spiral/@daemons/a/b"), None);
+        let g = GroupKey::new("spiral", "g1");
+        assert_eq!(g.to_string(), "spiral/@group/g1");
+        assert_eq!(g.all(), "spiral/@group/g1/**");
+        for t in [
+            GroupToken::Member("a".into()),
+            GroupToken::Leader("b".into(), 17),
+        ] {
+            assert_eq!(g.parse(&g.token(&t)), Some(t));
+        }
+        assert_eq!(g.parse("spiral/@group/g1/leader/b"), None);
+        assert_eq!(g.parse("spiral/@group/g1/other/b"), None);
+        assert_eq!(g.parse("spiral/@group/g2/member/b"), None);
+    }
+}
