@@ -274,13 +274,13 @@ gossip_scouting = false
         ..Default::default()
     };
     let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stop_tx = spiralwatch::daemon::Shutdown::new();
     let daemon = tokio::spawn(serve(
         cfg,
         ServeOptions {
             reload_from: None,
             signals: false,
-            stop: Some(stop_rx),
+            stop: Some(stop_tx.clone()),
             extra_transports: Vec::new(),
             state_store: None,
         },
@@ -450,7 +450,7 @@ gossip_scouting = false
         );
     }
 
-    let _ = stop_tx.send(true);
+    stop_tx.trigger();
     let _ = daemon.await;
     let _ = client.close().await;
 }

@@ -92,13 +92,13 @@ fn config(
 
 /// In-process daemons and their stop signal.
 struct Daemons {
-    stop: tokio::sync::watch::Sender<bool>,
+    stop: spiralwatch::daemon::Shutdown,
     tasks: Vec<tokio::task::JoinHandle<Result<(), spiralwatch::daemon::error::DaemonError>>>,
 }
 
 impl Daemons {
     fn start(cfgs: Vec<DaemonConfig>) -> Daemons {
-        let (stop, rx) = tokio::sync::watch::channel(false);
+        let stop = spiralwatch::daemon::Shutdown::new();
         let tasks = cfgs
             .into_iter()
             .map(|cfg| {
@@ -107,7 +107,7 @@ impl Daemons {
                     ServeOptions {
                         reload_from: None,
                         signals: false,
-                        stop: Some(rx.clone()),
+                        stop: Some(stop.clone()),
                         extra_transports: Vec::new(),
                         state_store: None,
                     },
@@ -118,7 +118,7 @@ impl Daemons {
     }
 
     async fn stop(self) {
-        let _ = self.stop.send(true);
+        self.stop.trigger();
         for t in self.tasks {
             t.await.unwrap().unwrap();
         }

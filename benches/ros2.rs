@@ -281,13 +281,13 @@ reorder_window_s = {reorder_s}
     };
     let cfg = DaemonConfig::parse(&text, "bench config", &root, &ov).unwrap();
     let ros2 = spiralwatch::daemon::ros2::transport(&cfg.ros2);
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stop_tx = spiralwatch::daemon::Shutdown::new();
     let daemon = tokio::spawn(serve(
         cfg,
         ServeOptions {
             reload_from: None,
             signals: false,
-            stop: Some(stop_rx),
+            stop: Some(stop_tx.clone()),
             extra_transports: vec![ros2],
             state_store: None,
         },
@@ -376,6 +376,6 @@ reorder_window_s = {reorder_s}
         verdict(p99 <= 20.0 && answered == 300)
     );
     drop((w, warnings, node));
-    let _ = stop_tx.send(true);
+    stop_tx.trigger();
     let _ = tokio::time::timeout(Duration::from_secs(20), daemon).await;
 }

@@ -853,13 +853,13 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
         cv: Default::default(),
     });
     let (ctx_tx, ctx_rx) = std::sync::mpsc::channel();
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stop_tx = spiralwatch::daemon::Shutdown::new();
     let daemon = tokio::spawn(spiralwatch::daemon::serve(
         cfg,
         spiralwatch::daemon::ServeOptions {
             reload_from: None,
             signals: false,
-            stop: Some(stop_rx),
+            stop: Some(stop_tx.clone()),
             extra_transports: vec![Box::new(HandOver(ctx_tx))],
             state_store: Some(store.clone()),
         },
@@ -923,7 +923,7 @@ async fn a_slow_state_write_does_not_stall_ingestion() {
     // Let the disk finish; the daemon stops cleanly and writes its final state.
     *store.open.lock().unwrap() = true;
     store.cv.notify_all();
-    stop_tx.send(true).unwrap();
+    stop_tx.trigger();
     drop(ctx);
     tokio::time::timeout(Duration::from_secs(30), daemon)
         .await

@@ -20,6 +20,8 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::config::{DaemonConfig, FleetSettings, Role};
+use crate::io::key;
+pub use crate::io::key::GroupToken as Token;
 use crate::monitor::event::Event;
 use crate::sample::StampNs;
 
@@ -36,13 +38,10 @@ pub fn input_scope(cfg: &DaemonConfig) -> Vec<String> {
 /// The input key expressions of a scope: `<prefix>/<pattern>/vector1x/*`,
 /// `<prefix>/<pattern>/oil/*` and `<prefix>/<pattern>/ack` per pattern.
 pub fn input_keys(prefix: &str, scope: &[String]) -> Vec<String> {
-    let mut v = Vec::new();
-    for p in scope {
-        for what in ["vector1x/*", "oil/*", "ack"] {
-            v.push(format!("{prefix}/{p}/{what}"));
-        }
-    }
-    v
+    scope
+        .iter()
+        .flat_map(|p| key::input_patterns(prefix, p))
+        .collect()
 }
 
 /// The deterministic id of an event (16 hex digits of an FNV-1a 64 hash of its
@@ -219,37 +218,6 @@ pub struct Leadership {
     pub takeovers: u64,
 }
 
-/// What a liveliness token of a group says.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Token {
-    /// `<prefix>/@group/<g>/member/<id>`.
-    Member(String),
-    /// `<prefix>/@group/<g>/leader/<id>/<since_ns>`.
-    Leader(String, StampNs),
-}
-
-/// The group's token key prefix: `<prefix>/@group/<group>`.
-pub fn group_key(prefix: &str, group: &str) -> String {
-    format!("{prefix}/@group/{group}")
-}
-
-/// Parses a token key of the group `base` ([`group_key`]).
-pub fn parse_token(base: &str, key: &str) -> Option<Token> {
-    let rest = key.strip_prefix(base)?.strip_prefix('/')?;
-    let (what, id) = rest.split_once('/')?;
-    match what {
-        "member" if !id.is_empty() && !id.contains('/') => Some(Token::Member(id.to_string())),
-        "leader" => {
-            let (id, since) = id.split_once('/')?;
-            if id.is_empty() || since.contains('/') {
-                return None;
-            }
-            Some(Token::Leader(id.to_string(), since.parse().ok()?))
-        }
-        _ => None,
-    }
-}
-
 impl Leadership {
     /// The state of member `me`, before its first view of the group.
     pub fn new(me: &str) -> Self {
@@ -288,9 +256,9 @@ impl Leadership {
         }
     }
 
-    /// The leader token key of this daemon's claim, under the group key `base`.
-    pub fn claim_key(&self, base: &str) -> String {
-        format!("{base}/leader/{}/{}", self.me, self.since_ns.unwrap_or(0))
+    /// The leader token of this daemon's claim.
+    pub fn claim(&self) -> Token {
+        Token::Leader(self.me.clone(), self.since_ns.unwrap_or(0))
     }
 
     /// A token appeared (`alive`) or went away. Tokens of this daemon itself are
@@ -447,7 +415,7 @@ mod tests {
             }
         );
         assert_eq!(b.takeovers, 1);
-        assert_eq!(b.claim_key("g"), "g/leader/b/3");
+        assert_eq!(b.claim(), Token::Leader("b".into(), 3));
         // a comes back: it is lower, but b keeps the lead (no preemption).
         b.token(Token::Member("a".into()), true);
         assert_eq!(b.decide(4), Change::None);
@@ -491,22 +459,6 @@ mod tests {
         assert_eq!(a.decide(1), Change::None);
         a.ready();
         assert!(matches!(a.decide(2), Change::BecameLeader { .. }));
-    }
-
-    #[test]
-    fn tokens_parse() {
-        let base = group_key("spiral", "g1");
-        assert_eq!(
-            parse_token(&base, "spiral/@group/g1/member/a"),
-            Some(Token::Member("a".into()))
-        );
-        assert_eq!(
-            parse_token(&base, "spiral/@group/g1/leader/b/17"),
-            Some(Token::Leader("b".into(), 17))
-        );
-        assert_eq!(parse_token(&base, "spiral/@group/g1/leader/b"), None);
-        assert_eq!(parse_token(&base, "spiral/@group/g1/other/b"), None);
-        assert_eq!(parse_token(&base, "spiral/@group/g2/member/b"), None);
     }
 
     #[test]

@@ -2,36 +2,42 @@
 //!
 //! Its config file is read in [`crate::config`] (`replay` reads it too).
 //!
+//! - [`core`]: the daemon's rules, sans IO: the Monitor plus stamp sanity, the ack and
+//!   log rate limits, the Monitor's clock between samples, reload diffing, the status
+//!   content; inputs and the time go in, outputs come out.
+//! - [`shell`]: the tokio loop that moves items between the transports, the core and
+//!   the disk: ticks, status, signals, reload, drain.
+//! - [`shutdown`], [`clock`]: the one stop signal and the one clock.
 //! - [`check`]: the one validation `--check`, start and SIGHUP run on a config.
 //! - [`error`]: why the daemon could not start ([`DaemonError`]).
-//! - [`transport`]: what a transport (Zenoh now, ROS 2 next) gives and gets; the
-//!   inbound sink (the Monitor on the source's thread) and the output ring; payload
-//!   decoding + key checks.
-//! - [`zenoh`]: the Zenoh transport (subscriptions, warnings, status, queryable,
-//!   liveliness, acks).
+//! - [`transport`]: what a transport (Zenoh, ROS 2) gives and gets; the inbound sink
+//!   (the Monitor on the source's thread) and the output ring; the one decode-and-count
+//!   path of every transport.
+//! - [`zenoh`]: the Zenoh transport (session, inputs, sink, standby group, queryables).
 //! - [`fleet`]: partitions (input scope), the daemon's fleet view, hot-standby
 //!   leadership and the events a standby holds.
-//! - [`shell`]: the Monitor behind its lock and the loop around it: ticks, status,
-//!   signals, reload, drain.
 //! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
-//! - [`limits`]: bounds on log lines and acknowledgements per machine.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
 pub mod check;
+pub mod clock;
+pub mod core;
 pub mod error;
 pub mod fleet;
-pub mod limits;
 pub mod logging;
 pub mod recorder;
 pub mod ros2;
 pub mod shell;
+pub mod shutdown;
 pub mod state;
 pub mod systemd;
 pub mod transport;
 pub mod zenoh;
 
+pub use self::core::limits;
 pub use crate::config::{DaemonConfig, Overrides};
 pub use error::DaemonError;
-pub use shell::{ServeOptions, serve};
+pub use shell::{ServeOptions, serve, serve_with_clock};
+pub use shutdown::Shutdown;

@@ -10,6 +10,9 @@
 //! per sample. Outputs go through a broadcast ring per sink: a slow sink loses the
 //! oldest items, which it counts in [`ShellCounters::outputs_dropped`], and the Monitor
 //! never waits for it.
+//!
+//! Every transport decodes with [`decode_payload`] and hands each payload over with
+//! [`InboundSink::deliver`], which counts it: one decode-and-count path.
 
 use std::future::Future;
 use std::pin::Pin;
@@ -17,7 +20,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use serde::Serialize;
-use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use tokio::sync::{broadcast, mpsc, oneshot};
 
 use crate::io::payload::{self, Encoding, MessageKind};
 use crate::monitor::RejectReason;
@@ -127,14 +130,14 @@ pub struct ShellCounters {
     /// Items whose processing hit an internal error (a panic, i.e. a bug): the item
     /// is lost, the daemon and its sources keep running.
     pub internal_errors: AtomicU64,
-    /// Acknowledgements refused: body over [`super::limits::MAX_ACK_BYTES`], a key
+    /// Acknowledgements refused: body over [`super::core::limits::MAX_ACK_BYTES`], a key
     /// segment over the id limit, or a machine the daemon does not watch.
     pub acks_refused: AtomicU64,
     /// Acknowledgements dropped by the per-machine rate limit
-    /// ([`super::limits::ACK_BURST`], then one per [`super::limits::ACK_REFILL`]).
+    /// ([`super::core::limits::ACK_BURST`], then one per [`super::core::limits::ACK_REFILL`]).
     pub acks_rate_limited: AtomicU64,
     /// Log lines not written because their machine exceeded
-    /// [`super::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
+    /// [`super::core::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
     pub log_lines_suppressed: AtomicU64,
 }
 
@@ -164,26 +167,7 @@ impl ShellCounters {
     }
 }
 
-/// A stop signal passed down to every task (mini-redis style): sources stop taking
-/// input when it fires; sinks keep going until the output ring closes.
-#[derive(Debug, Clone)]
-pub struct Shutdown(watch::Receiver<bool>);
-
-impl Shutdown {
-    /// A new signal and its trigger.
-    pub fn new() -> (watch::Sender<bool>, Shutdown) {
-        let (tx, rx) = watch::channel(false);
-        (tx, Shutdown(rx))
-    }
-    /// Resolves once shutdown has been requested (or the trigger is gone).
-    pub async fn wait(&mut self) {
-        let _ = self.0.wait_for(|v| *v).await;
-    }
-    /// Whether shutdown has been requested.
-    pub fn is_set(&self) -> bool {
-        *self.0.borrow()
-    }
-}
+pub use super::shutdown::Shutdown;
 
 /// Where a source delivers its items (cloned into every callback or task of a
 /// transport). The shell knows its sources have all stopped when the last clone is
@@ -224,6 +208,16 @@ impl InboundSink {
             Err(Closed)
         }
     }
+
+    /// [`send`](Self::send) for one received payload, counted the same way whichever
+    /// transport it came by: `payloads_in`, and `payloads_rejected` when it was refused.
+    pub fn deliver(&self, counters: &ShellCounters, item: Inbound) -> Result<(), Closed> {
+        ShellCounters::add(&counters.payloads_in, 1);
+        if let Inbound::Rejected(_) = item {
+            ShellCounters::add(&counters.payloads_rejected, 1);
+        }
+        self.send(item)
+    }
 }
 
 /// Everything a transport gets from the shell.
@@ -238,6 +232,8 @@ pub struct TransportCtx {
     pub counters: Arc<ShellCounters>,
     /// Stop signal.
     pub shutdown: Shutdown,
+    /// The daemon's clock (leadership claims are stamped with it).
+    pub clock: Arc<dyn super::clock::Clock>,
     /// Payload size limit, bytes.
     pub max_payload_bytes: usize,
     /// Machines the daemon watches at start.
@@ -271,39 +267,87 @@ pub trait Transport: Send {
     fn start(self: Box<Self>, ctx: TransportCtx) -> StartFuture;
 }
 
-/// Decodes one payload whose kind and ids come from its key/topic, checking size and
-/// that the key and the payload agree. The one place transports turn bytes into
-/// [`Inbound`] (decoding itself is `io::payload::decode`, shared with traces).
+/// Where a payload came from, which says where its ids are and how a rejection names
+/// it.
+#[derive(Debug, Clone, Copy)]
+pub enum Origin<'a> {
+    /// A Zenoh key naming the machine and the probe or bearing: the payload must agree.
+    Key {
+        /// Machine id from the key.
+        machine: &'a str,
+        /// Probe or bearing id from the key.
+        id: &'a str,
+    },
+    /// A ROS 2 topic, which carries every machine: the ids come from the message.
+    Topic {
+        /// The ROS 2 type name (`spiral_msgs/msg/Vector1X`).
+        type_name: &'a str,
+        /// The topic name relative to the namespace (`spiral/vector1x`).
+        name: &'a str,
+    },
+}
+
+/// Decodes one payload, checking its size and, for a key, that the key and the payload
+/// agree. The one place every transport turns bytes into [`Inbound`] (decoding itself
+/// is `io::payload::decode`, shared with traces).
 pub fn decode_payload(
     kind: MessageKind,
     encoding: Encoding,
-    key_machine: &str,
-    key_id: &str,
+    origin: Origin<'_>,
     bytes: &[u8],
     max_payload_bytes: usize,
 ) -> Inbound {
-    let reject = |stamp_ns: Option<StampNs>, reason: RejectReason, detail: String| {
+    let (key_machine, key_id) = match origin {
+        Origin::Key { machine, id } => (Some(machine), Some(id)),
+        Origin::Topic { .. } => (None, None),
+    };
+    let reject = |stamp_ns: Option<StampNs>,
+                  ids: (Option<String>, Option<String>),
+                  reason: RejectReason,
+                  detail: String| {
         Inbound::Rejected(Rejection {
             stamp_ns,
-            machine: Some(key_machine.to_string()),
-            probe: Some(key_id.to_string()),
+            machine: ids.0,
+            probe: ids.1,
             reason,
             detail,
         })
     };
+    let key_ids = || (key_machine.map(str::to_string), key_id.map(str::to_string));
     if bytes.len() > max_payload_bytes {
+        let what = match origin {
+            Origin::Key { .. } => "payload".to_string(),
+            Origin::Topic { type_name, .. } => format!("a {type_name} message"),
+        };
         return reject(
             None,
+            key_ids(),
             RejectReason::TooLarge,
             format!(
-                "payload of {} bytes exceeds the limit of {max_payload_bytes} bytes",
+                "{what} of {} bytes exceeds the limit of {max_payload_bytes} bytes",
                 bytes.len()
             ),
         );
     }
     let samples = match payload::decode(kind, encoding, bytes) {
         Ok(s) => s,
-        Err(e) => return reject(e.stamp_ns, e.kind.reject_reason(), e.to_string()),
+        Err(e) => {
+            return match origin {
+                Origin::Key { .. } => {
+                    reject(e.stamp_ns, key_ids(), e.kind.reject_reason(), e.to_string())
+                }
+                // What could be read of the message names the machine, if anything.
+                Origin::Topic { type_name, name } => reject(
+                    e.stamp_ns,
+                    peek_ids(bytes),
+                    e.kind.reject_reason(),
+                    format!("{type_name} on ROS 2 topic /{name}: {e}"),
+                ),
+            };
+        }
+    };
+    let (Some(key_machine), Some(key_id)) = (key_machine, key_id) else {
+        return Inbound::Samples(samples);
     };
     for s in &samples {
         let (m, id, what) = match s {
@@ -313,6 +357,7 @@ pub fn decode_payload(
         if m != key_machine || id != key_id {
             return reject(
                 Some(s.stamp_ns()),
+                key_ids(),
                 RejectReason::KeyMismatch,
                 format!(
                     "the key names machine {key_machine:?} {what} {key_id:?} but the payload says machine {m:?} {what} {id:?}"
@@ -321,4 +366,25 @@ pub fn decode_payload(
         }
     }
     Inbound::Samples(samples)
+}
+
+/// Machine and probe ids of a CDR message that did not decode, when its first strings
+/// can be read and are plausible ids (bounded, printable).
+fn peek_ids(bytes: &[u8]) -> (Option<String>, Option<String>) {
+    let Ok(mut r) = crate::io::cdr::CdrReader::new(bytes) else {
+        return (None, None);
+    };
+    let ok = |s: &str| {
+        !s.is_empty() && s.len() <= payload::MAX_ID_BYTES && s.chars().all(|c| c.is_ascii_graphic())
+    };
+    if r.i32("stamp.sec").is_err() || r.u32("stamp.nanosec").is_err() {
+        return (None, None);
+    }
+    let m = r
+        .string("machine")
+        .ok()
+        .filter(|s| ok(s))
+        .map(str::to_string);
+    let p = r.string("probe").ok().filter(|s| ok(s)).map(str::to_string);
+    (m, p)
 }

@@ -30,7 +30,7 @@ use tracing::{debug, info, warn};
 
 use super::msgs::{self, Topic};
 use super::reorder::Reorder;
-use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver};
+use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message};
 use crate::daemon::transport::{
     Inbound, InboundSink, ShellCounters, Shutdown, StartFuture, Transport, TransportCtx,
 };
@@ -488,7 +488,7 @@ async fn read_inputs(
     let c = counters.clone();
     let deliverer = tokio::task::spawn_blocking(move || {
         for item in rx.iter() {
-            if !deliver(&inbound, &c, item) {
+            if inbound.deliver(&c, item).is_err() {
                 break;
             }
         }
@@ -616,6 +616,7 @@ impl Transport for DdsTransport {
                 ctx.control.clone(),
                 ctx.counters.clone(),
                 ctx.shutdown.clone(),
+                ctx.clock.clone(),
             ));
             drop(ctx.inbound);
             let task: crate::daemon::transport::TransportTask = Box::pin(async move {

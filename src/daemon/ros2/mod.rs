@@ -34,7 +34,8 @@ use tracing::warn;
 pub use settings::{Ros2Backend, Ros2Settings};
 
 use super::transport::{
-    Control, Inbound, Outbound, Rejection, ShellCounters, Shutdown, StatusReport, Transport,
+    Control, Inbound, Origin, Outbound, Rejection, ShellCounters, Shutdown, StatusReport,
+    Transport, decode_payload,
 };
 use crate::io::payload::{self, Encoding, MessageKind};
 use crate::io::warning::encode_event;
@@ -53,58 +54,12 @@ pub fn transport(settings: &Ros2Settings) -> Box<dyn Transport> {
 /// inbound item: the samples, or a rejection naming what is wrong. On ROS 2 the
 /// machine and probe come from the message itself (one topic carries every machine).
 pub fn decode_message(kind: MessageKind, bytes: &[u8], max_payload_bytes: usize) -> Inbound {
-    if bytes.len() > max_payload_bytes {
-        return Inbound::Rejected(Rejection {
-            stamp_ns: None,
-            machine: None,
-            probe: None,
-            reason: RejectReason::TooLarge,
-            detail: format!(
-                "a {} message of {} bytes exceeds the limit of {max_payload_bytes} bytes",
-                msgs::input_topic(kind).type_name,
-                bytes.len()
-            ),
-        });
-    }
-    match payload::decode(kind, Encoding::Cdr, bytes) {
-        Ok(s) => Inbound::Samples(s),
-        Err(e) => {
-            // What could be read of the message names the machine, if anything.
-            let (machine, probe) = peek_ids(bytes);
-            Inbound::Rejected(Rejection {
-                stamp_ns: e.stamp_ns,
-                machine,
-                probe,
-                reason: e.kind.reject_reason(),
-                detail: format!(
-                    "{} on ROS 2 topic /{}: {e}",
-                    msgs::input_topic(kind).type_name,
-                    msgs::input_topic(kind).name
-                ),
-            })
-        }
-    }
-}
-
-/// Machine and probe ids of a message that did not decode, when its first strings
-/// can be read and are plausible ids (bounded, printable).
-fn peek_ids(bytes: &[u8]) -> (Option<String>, Option<String>) {
-    let Ok(mut r) = crate::io::cdr::CdrReader::new(bytes) else {
-        return (None, None);
+    let topic = msgs::input_topic(kind);
+    let origin = Origin::Topic {
+        type_name: topic.type_name,
+        name: topic.name,
     };
-    let ok = |s: &str| {
-        !s.is_empty() && s.len() <= payload::MAX_ID_BYTES && s.chars().all(|c| c.is_ascii_graphic())
-    };
-    if r.i32("stamp.sec").is_err() || r.u32("stamp.nanosec").is_err() {
-        return (None, None);
-    }
-    let m = r
-        .string("machine")
-        .ok()
-        .filter(|s| ok(s))
-        .map(str::to_string);
-    let p = r.string("probe").ok().filter(|s| ok(s)).map(str::to_string);
-    (m, p)
+    decode_payload(kind, Encoding::Cdr, origin, bytes, max_payload_bytes)
 }
 
 /// A rejection for a message of another type on one of our topics (counted as
@@ -117,19 +72,6 @@ pub fn wrong_type(topic: &str, got: &str, expected: &str) -> Inbound {
         reason: RejectReason::Malformed,
         detail: format!("wrong type: ROS 2 topic {topic} carries {got}, expected {expected}"),
     })
-}
-
-/// Hands one decoded item to the shell, counting it like the Zenoh transport does.
-pub(crate) fn deliver(
-    ctx_inbound: &super::transport::InboundSink,
-    counters: &ShellCounters,
-    item: Inbound,
-) -> bool {
-    ShellCounters::add(&counters.payloads_in, 1);
-    if let Inbound::Rejected(_) = item {
-        ShellCounters::add(&counters.payloads_rejected, 1);
-    }
-    ctx_inbound.send(item).is_ok()
 }
 
 /// The CDR of a sample as its ROS 2 message (what `play --ros2` publishes).
@@ -179,13 +121,6 @@ async fn statuses(control: &mpsc::Sender<Control>) -> Option<Vec<StatusReport>> 
     rx.await.ok()
 }
 
-fn now_ns() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos().min(i64::MAX as u128) as i64)
-        .unwrap_or(0)
-}
-
 /// The output side shared by both backends: one SpiralWarning per event, and the
 /// DiagnosticArray every [`DIAGNOSTICS_PERIOD`] and whenever an event changes a level.
 /// Runs until the output ring closes (the shell has drained).
@@ -195,6 +130,7 @@ pub(crate) async fn run_outputs<P: Publish>(
     control: mpsc::Sender<Control>,
     counters: std::sync::Arc<ShellCounters>,
     mut shutdown: Shutdown,
+    clock: std::sync::Arc<dyn super::clock::Clock>,
 ) {
     let mut tick = tokio::time::interval(DIAGNOSTICS_PERIOD);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -213,7 +149,7 @@ pub(crate) async fn run_outputs<P: Publish>(
                 }
                 // The shell's final status at shutdown: the last diagnostics.
                 Ok(Outbound::Status(reports)) if stopping => {
-                    let a = diagnostics::diagnostics(&reports, now_ns());
+                    let a = diagnostics::diagnostics(&reports, clock.wall_ns());
                     if let Err(why) = out.publish(OutTopic::Diagnostics, a.encode()).await {
                         ShellCounters::add(&counters.outputs_failed, 1);
                         warn!("publishing on /diagnostics failed: {why}");
@@ -244,7 +180,7 @@ pub(crate) async fn run_outputs<P: Publish>(
                 // Busy: the next tick asks again.
                 Err(_) => continue,
             };
-            let a = diagnostics::diagnostics(&reports, now_ns());
+            let a = diagnostics::diagnostics(&reports, clock.wall_ns());
             if let Err(why) = out.publish(OutTopic::Diagnostics, a.encode()).await {
                 ShellCounters::add(&counters.outputs_failed, 1);
                 warn!("publishing on /diagnostics failed: {why}");

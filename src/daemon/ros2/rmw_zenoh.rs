@@ -29,7 +29,7 @@ use sha2::{Digest, Sha256};
 use tracing::{info, warn};
 
 use super::msgs::{self, Topic};
-use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, deliver, wrong_type};
+use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, wrong_type};
 use crate::config::{ZenohMode, ZenohSettings};
 use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
 use crate::daemon::zenoh::ZenohError;
@@ -95,6 +95,18 @@ pub fn data_key(domain: u16, namespace: &str, topic: &Topic) -> String {
         topic.dds_type(),
         msgs::type_hash(topic.type_name)
     )
+}
+
+/// The data keys of `topic` in `namespace` on `domain` with any type and hash: what
+/// the daemon subscribes to, so a wrong type on our topic is a counted rejection.
+pub fn any_type_key(domain: u16, namespace: &str, topic: &Topic) -> String {
+    let fq = topic.qualified(namespace);
+    format!("{domain}/{}/*/*", fq.trim_start_matches('/'))
+}
+
+/// Every liveliness token of `domain` (`@ros2_lv/<domain>/**`).
+pub fn domain_tokens(domain: u16) -> String {
+    format!("@ros2_lv/{domain}/**")
 }
 
 /// Reliability, durability, history and depth in rmw_zenoh's token form: only what
@@ -220,6 +232,8 @@ struct Writers {
     keys: [String; 2],
     gids: [[u8; 16]; 2],
     seq: [i64; 2],
+    /// The daemon's clock: the attachments' source timestamps.
+    clock: Arc<dyn crate::daemon::clock::Clock>,
 }
 
 impl Publish for Writers {
@@ -231,7 +245,7 @@ impl Publish for Writers {
         self.seq[i] += 1;
         let att = Attachment {
             sequence_number: self.seq[i],
-            source_timestamp_ns: super::now_ns(),
+            source_timestamp_ns: self.clock.wall_ns(),
             gid: self.gids[i],
         };
         Box::pin(async move {
@@ -275,7 +289,7 @@ impl Transport for RmwZenohTransport {
             for (eid, kind) in [(1u32, MessageKind::Vector1X), (2, MessageKind::OilState)] {
                 let topic = msgs::input_topic(kind);
                 let fq = topic.qualified(&s.namespace);
-                let ke = format!("{}/{}/*/*", s.domain_id, fq.trim_start_matches('/'));
+                let ke = any_type_key(s.domain_id, &s.namespace, &topic);
                 let expected_type = topic.dds_type();
                 let inbound = ctx.inbound.clone();
                 let counters = ctx.counters.clone();
@@ -291,7 +305,7 @@ impl Transport for RmwZenohTransport {
                         } else {
                             decode_message(kind, &zs.payload().to_bytes(), max)
                         };
-                        let _ = deliver(&inbound, &counters, item);
+                        let _ = inbound.deliver(&counters, item);
                     })
                     .await
                     .map_err(|e| format!("cannot subscribe to {ke}: {e}."))?;
@@ -328,6 +342,7 @@ impl Transport for RmwZenohTransport {
                     data_key(s.domain_id, &s.namespace, &outs[1]),
                 ],
                 gids,
+                clock: ctx.clock.clone(),
                 seq: [0, 0],
             };
             info!(
@@ -353,6 +368,7 @@ impl Transport for RmwZenohTransport {
                 ctx.control.clone(),
                 Arc::clone(&ctx.counters),
                 ctx.shutdown.clone(),
+                ctx.clock.clone(),
             ));
             drop(ctx.inbound);
             let task: crate::daemon::transport::TransportTask = Box::pin(async move {

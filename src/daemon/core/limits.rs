@@ -88,12 +88,8 @@ pub enum LogVerdict {
 }
 
 impl LogLimiter {
-    /// Whether a line for `key` may be logged now.
-    pub fn check(&mut self, key: &str) -> LogVerdict {
-        self.check_at(key, Instant::now())
-    }
-
-    fn check_at(&mut self, key: &str, now: Instant) -> LogVerdict {
+    /// Whether a line for `key` may be logged at `now`.
+    pub fn check_at(&mut self, key: &str, now: Instant) -> LogVerdict {
         let k = bucket(&self.windows, key).to_string();
         let w = self.windows.entry(k).or_insert(Window {
             start: now,
@@ -129,12 +125,8 @@ pub struct AckLimiter {
 }
 
 impl AckLimiter {
-    /// Whether an acknowledgement for `machine` is taken now.
-    pub fn allow(&mut self, machine: &str) -> bool {
-        self.allow_at(machine, Instant::now())
-    }
-
-    fn allow_at(&mut self, machine: &str, now: Instant) -> bool {
+    /// Whether an acknowledgement for `machine` is taken at `now`.
+    pub fn allow_at(&mut self, machine: &str, now: Instant) -> bool {
         let k = bucket(&self.tokens, machine).to_string();
         let (tokens, at) = self.tokens.entry(k).or_insert((ACK_BURST, now));
         let refill = now.duration_since(*at).as_secs_f64() / ACK_REFILL.as_secs_f64();

@@ -1,0 +1,751 @@
+//! The daemon's core, sans IO (as the Monitor is): the Monitor plus the shell's rules
+//! around it, driven by plain method calls with the time passed in, its effects
+//! collected as [`Output`]s for the shell to carry out. It holds no socket, no runtime,
+//! no clock and no logger, so every rule is tested by calling it (see the tests here
+//! and in the files below) and the shell ([`super::shell`]) only moves items:
+//!
+//! - in: sample batches, rejections and acknowledgements from the transports
+//!   ([`Core::input`]), ticks ([`Core::tick`]), status and report requests, reloads
+//!   ([`Core::reload`]), the end ([`Core::close`]);
+//! - out: events, status, watched machines, inputs and scope for the sinks
+//!   ([`Output::Out`]), items for the recorder, Monitor snapshots to write, log records
+//!   ([`Log`]) and a new log level.
+//!
+//! The rules: stamp sanity ([`stamp_problem`]), the ack and log rate limits
+//! ([`limits`]), the Monitor's clock between samples, persisting at once on a level
+//! change, reload diffing ([`reload`]), the status content ([`status`]) and the live
+//! report's memory ([`live`]).
+
+pub mod limits;
+pub mod live;
+pub mod log;
+pub mod reload;
+pub mod status;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use self::limits::{AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
+use self::live::LiveLog;
+pub use self::log::Log;
+use super::check::Predictors;
+use super::fleet::FleetView;
+use super::recorder::RecordItem;
+use super::transport::{Inbound, Outbound, Rejection, ShellCounters};
+use crate::config::DaemonConfig;
+use crate::io::payload::MessageKind;
+use crate::monitor::event::Event;
+use crate::monitor::{Monitor, MonitorSnapshot, RejectReason};
+use crate::sample::{Sample, StampNs};
+
+/// The time the core is given with every call: the wall clock (stamp sanity, the
+/// stamps of rejections with no better time) and a monotonic instant (rate limits, the
+/// Monitor's clock between samples).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Now {
+    /// Wall clock, ns since the Unix epoch.
+    pub wall_ns: StampNs,
+    /// Monotonic time.
+    pub mono: Instant,
+}
+
+/// What the core asks the shell to do.
+#[derive(Debug)]
+pub enum Output {
+    /// Hand to every sink (events, status, watched machines, inputs, scope).
+    Out(Outbound),
+    /// Hand to the recorder.
+    Record(RecordItem),
+    /// Write this snapshot of the Monitor.
+    Save(Box<MonitorSnapshot>),
+    /// Write this log record.
+    Log(Log),
+    /// Set the log filter to this level (a reload changed it).
+    LogLevel(String),
+}
+
+/// How the core is built: the running configuration, its Monitor, and what the shell
+/// has wired (recorder, state writer).
+pub struct CoreSetup {
+    /// The configuration in force.
+    pub cfg: DaemonConfig,
+    /// The Monitor, fresh or restored.
+    pub monitor: Monitor,
+    /// How the Monitor started (`state_restored`, ...), shown in every status.
+    pub state_report: serde_json::Value,
+    /// The shell's counters, shared with the transports.
+    pub counters: Arc<ShellCounters>,
+    /// Partition, id, role and leadership.
+    pub fleet: Arc<FleetView>,
+    /// A recorder takes the accepted inputs.
+    pub record_inputs: bool,
+    /// A recorder takes the events.
+    pub record_events: bool,
+    /// A state writer takes snapshots.
+    pub persist: bool,
+}
+
+/// Bound on the machines whose latest stamp the core tracks.
+const MAX_TRACKED_MACHINES: usize = 4096;
+
+/// The Monitor and the shell's rules around it.
+pub struct Core {
+    cfg: DaemonConfig,
+    monitor: Monitor,
+    counters: Arc<ShellCounters>,
+    fleet: Arc<FleetView>,
+    record_inputs: bool,
+    record_events: bool,
+    persist: bool,
+    outputs: Vec<Output>,
+    events: Vec<Event>,
+    /// Latest sample stamp per machine (acks without a stamp use it), ns.
+    latest: BTreeMap<String, StampNs>,
+    /// Newest stamp of any sample and when it arrived: the Monitor's clock between
+    /// samples advances from it in monotonic time, so a replayed historical stream is
+    /// not stale while a stream that stops goes stale after its timeout in real time.
+    clock: Option<(StampNs, Instant)>,
+    watching: Vec<String>,
+    dirty: bool,
+    /// A machine not seen before sent samples: the watched set may have grown.
+    machines_changed: bool,
+    /// Log lines per machine (rejections, acknowledgements, events), rate-limited.
+    log_limits: LogLimiter,
+    /// Acknowledgements per machine, rate-limited.
+    ack_limits: AckLimiter,
+    /// How the Monitor started: state restored, or discarded and why (for the status).
+    state_report: serde_json::Value,
+    /// Per machine, the recent level changes and events for the live report.
+    live: BTreeMap<String, LiveLog>,
+    /// The Monitor's learnt-probe count when the inputs were last announced.
+    learnt_probes: u64,
+    /// Input is refused from here on (shutdown has drained the sources).
+    closed: bool,
+}
+
+/// Why a live sample's stamp is not believable (the reason and what is wrong), or
+/// None: more than `ahead_ns` ahead of the wall clock `wall`, or before 1970.
+pub fn stamp_problem(
+    stamp: StampNs,
+    wall: StampNs,
+    ahead_ns: i64,
+) -> Option<(RejectReason, String)> {
+    if stamp < 0 {
+        Some((
+            RejectReason::BadStamp,
+            format!("stamp {stamp} ns is before 1970 (negative)"),
+        ))
+    } else if stamp > wall.saturating_add(ahead_ns) {
+        Some((
+            RejectReason::FutureStamp,
+            format!(
+                "stamp {stamp} ns is {:.0} s ahead of the daemon's clock (tolerance {:.0} s)",
+                (stamp as f64 - wall as f64) / 1e9,
+                ahead_ns as f64 / 1e9
+            ),
+        ))
+    } else {
+        None
+    }
+}
+
+impl Core {
+    /// The core of a daemon that starts now.
+    pub fn new(s: CoreSetup) -> Core {
+        Core {
+            watching: s.cfg.machine_ids(),
+            cfg: s.cfg,
+            monitor: s.monitor,
+            counters: s.counters,
+            fleet: s.fleet,
+            record_inputs: s.record_inputs,
+            record_events: s.record_events,
+            persist: s.persist,
+            outputs: Vec::new(),
+            events: Vec::new(),
+            latest: BTreeMap::new(),
+            clock: None,
+            dirty: false,
+            machines_changed: false,
+            log_limits: LogLimiter::default(),
+            ack_limits: AckLimiter::default(),
+            state_report: s.state_report,
+            live: BTreeMap::new(),
+            learnt_probes: 0,
+            closed: false,
+        }
+    }
+
+    /// The configuration in force.
+    pub fn cfg(&self) -> &DaemonConfig {
+        &self.cfg
+    }
+
+    /// The shell's counters.
+    pub fn counters(&self) -> &Arc<ShellCounters> {
+        &self.counters
+    }
+
+    /// The Monitor.
+    pub fn monitor(&self) -> &Monitor {
+        &self.monitor
+    }
+
+    /// The machines watched now (configured and learnt).
+    pub fn watching(&self) -> &[String] {
+        &self.watching
+    }
+
+    /// The outputs produced since the last call, in order.
+    pub fn outputs(&mut self) -> std::vec::Drain<'_, Output> {
+        self.outputs.drain(..)
+    }
+
+    /// One item from a source: through the Monitor, events out, watched machines and
+    /// inputs announced when they changed. False once the core is closed (the item is
+    /// not taken).
+    pub fn input(&mut self, item: Inbound, now: Now) -> bool {
+        if self.closed {
+            return false;
+        }
+        match item {
+            Inbound::Samples(samples) => self.samples(samples, now),
+            Inbound::Rejected(r) => self.rejected(r, now),
+            Inbound::Ack {
+                machine,
+                stamp_ns,
+                by,
+            } => self.ack(machine, stamp_ns, by, now),
+        }
+        self.flush_events(now);
+        if self.machines_changed {
+            self.update_watching();
+        }
+        if self.monitor.learnt_probes() != self.learnt_probes {
+            self.announce_inputs();
+        }
+        true
+    }
+
+    fn samples(&mut self, samples: Vec<Sample>, now: Now) {
+        ShellCounters::add(&self.counters.samples_in, samples.len() as u64);
+        let ahead = (self.cfg.future_stamp_tolerance_s * 1e9) as i64;
+        for s in samples {
+            // Time sanity: a stamp far ahead of the wall clock (or before 1970) is
+            // rejected before it reaches the Monitor or the core's clock, so it never
+            // moves either.
+            if let Some(reason) = stamp_problem(s.stamp_ns(), now.wall_ns, ahead) {
+                self.reject_sample(&s, reason, now);
+                continue;
+            }
+            self.note(&s, now);
+            self.monitor.ingest(&s, &mut self.events);
+            if self.record_inputs {
+                self.outputs.push(Output::Record(RecordItem::Sample(s)));
+            }
+        }
+    }
+
+    fn rejected(&mut self, r: Rejection, now: Now) {
+        let stamp = r
+            .stamp_ns
+            .or_else(|| r.machine.as_ref().and_then(|m| self.latest.get(m).copied()))
+            .unwrap_or_else(|| self.now_ns(now).unwrap_or(0));
+        // One log line per rejection would flood the journal under a bad publisher: a
+        // few per machine and minute, fields clipped.
+        let who = r.machine.as_deref().unwrap_or("?");
+        if let Some(before) = self.may_log("rejected", who, now) {
+            self.log(Log::Rejected {
+                machine: clip(who, LOG_FIELD_CHARS),
+                probe: clip(r.probe.as_deref().unwrap_or("?"), LOG_FIELD_CHARS),
+                suppressed_before: before,
+                reason: r.reason,
+                detail: clip(&r.detail, 4 * LOG_FIELD_CHARS),
+            });
+        }
+        self.monitor.reject(
+            stamp,
+            r.machine.as_deref(),
+            r.probe.as_deref(),
+            r.reason,
+            &r.detail,
+            &mut self.events,
+        );
+    }
+
+    fn ack(&mut self, machine: String, stamp_ns: Option<StampNs>, by: Option<String>, now: Now) {
+        if !self.knows(&machine) {
+            ShellCounters::add(&self.counters.acks_refused, 1);
+            if let Some(before) = self.may_log("ack", &machine, now) {
+                self.log(Log::AckUnwatched {
+                    machine: clip(&machine, LOG_FIELD_CHARS),
+                    suppressed_before: before,
+                });
+            }
+            return;
+        }
+        if !self.ack_limits.allow_at(&machine, now.mono) {
+            ShellCounters::add(&self.counters.acks_rate_limited, 1);
+            return;
+        }
+        let stamp = stamp_ns
+            .or_else(|| self.latest.get(&machine).copied())
+            .or_else(|| self.now_ns(now))
+            .unwrap_or(0);
+        if let Some(before) = self.may_log("ack", &machine, now) {
+            self.log(Log::Acknowledged {
+                machine: machine.clone(),
+                by: clip(by.as_deref().unwrap_or("?"), limits::MAX_BY_CHARS),
+                stamp_ns: stamp,
+                suppressed_before: before,
+            });
+        }
+        self.monitor.acknowledge(&machine, stamp, &mut self.events);
+        self.dirty = true;
+    }
+
+    /// Rejects a decoded sample (time sanity): counted by the Monitor under the reason,
+    /// a data-quality event stamped with the machine's own time, not the sample's.
+    fn reject_sample(&mut self, s: &Sample, (reason, detail): (RejectReason, String), now: Now) {
+        let probe = match s {
+            Sample::Vector(v) => v.probe.as_str(),
+            Sample::Oil(o) => o.bearing.as_str(),
+        };
+        let stamp = self
+            .latest
+            .get(s.machine())
+            .copied()
+            .or_else(|| self.now_ns(now))
+            .unwrap_or(now.wall_ns);
+        if let Some(before) = self.may_log("rejected", s.machine(), now) {
+            self.log(Log::Rejected {
+                machine: clip(s.machine(), LOG_FIELD_CHARS),
+                probe: clip(probe, LOG_FIELD_CHARS),
+                suppressed_before: before,
+                reason,
+                detail: detail.clone(),
+            });
+        }
+        self.monitor.reject(
+            stamp,
+            Some(s.machine()),
+            Some(probe),
+            reason,
+            &detail,
+            &mut self.events,
+        );
+    }
+
+    /// Whether the Monitor watches `machine` (configured or learnt).
+    fn knows(&self, machine: &str) -> bool {
+        self.monitor.counters().machines.contains_key(machine)
+    }
+
+    /// Whether a log line of `kind` about `machine` may be written at `now` (Some: the
+    /// number of such lines suppressed in the previous window); counts the others.
+    fn may_log(&mut self, kind: &str, machine: &str, now: Now) -> Option<u64> {
+        let key = format!("{kind}/{}", clip(machine, LOG_FIELD_CHARS));
+        match self.log_limits.check_at(&key, now.mono) {
+            LogVerdict::Log { suppressed_before } => Some(suppressed_before),
+            LogVerdict::Suppress => {
+                ShellCounters::add(&self.counters.log_lines_suppressed, 1);
+                None
+            }
+        }
+    }
+
+    fn log(&mut self, l: Log) {
+        self.outputs.push(Output::Log(l));
+    }
+
+    fn note(&mut self, s: &Sample, now: Now) {
+        let st = s.stamp_ns();
+        let m = s.machine();
+        let room = self.latest.len() < MAX_TRACKED_MACHINES;
+        match self.latest.get_mut(m) {
+            Some(v) => *v = (*v).max(st),
+            // Machine ids come from the wire: bound the table so a flood of made-up
+            // ids cannot grow it (the Monitor bounds the machines it learns far lower).
+            None if room => {
+                self.latest.insert(m.to_string(), st);
+                self.machines_changed = true;
+            }
+            None => {}
+        }
+        if self.clock.is_none_or(|(c, _)| st >= c) {
+            self.clock = Some((st, now.mono));
+        }
+        self.dirty = true;
+    }
+
+    /// The Monitor's time at `now`: the newest stamp plus the time since it arrived.
+    /// None before the first sample.
+    pub fn now_ns(&self, now: Now) -> Option<StampNs> {
+        self.clock.map(|(c, at)| {
+            let since = now.mono.saturating_duration_since(at).as_nanos();
+            c.saturating_add(since.min(i64::MAX as u128) as i64)
+        })
+    }
+
+    /// Advances the Monitor's clock (stale probes); a no-op before the first sample.
+    pub fn tick(&mut self, now: Now) {
+        if let Some(t) = self.now_ns(now) {
+            self.monitor.tick(t, &mut self.events);
+            self.flush_events(now);
+        }
+    }
+
+    /// Sends the events of this turn out; persists at once when a level changed so a
+    /// crash cannot make the restarted daemon raise the same alarm again.
+    fn flush_events(&mut self, now: Now) {
+        if self.events.is_empty() {
+            return;
+        }
+        let mut level_changed = false;
+        let mut events = std::mem::take(&mut self.events);
+        for e in events.drain(..) {
+            let changed = e.level != e.previous_level;
+            level_changed |= changed;
+            // Level changes are always logged; other events (data quality, stale
+            // probes) a few per machine and minute.
+            let before = if changed {
+                Some(0)
+            } else {
+                self.may_log("event", &e.machine, now)
+            };
+            if let Some(before) = before {
+                self.log(Log::event(&e, before));
+            }
+            // Only machines the Monitor watches have a live report: events about input
+            // from unknown machines (any name a peer makes up) are not kept.
+            if self.knows(&e.machine) {
+                self.live.entry(e.machine.clone()).or_default().push(&e);
+            }
+            let e = Arc::new(e);
+            if self.record_events {
+                self.outputs
+                    .push(Output::Record(RecordItem::Event(e.clone())));
+            }
+            self.outputs.push(Output::Out(Outbound::Event(e)));
+        }
+        // Keep the buffer's capacity for the next turn.
+        self.events = events;
+        if level_changed {
+            self.save();
+        }
+    }
+
+    /// Liveliness tokens follow the watched machines: the configured ones plus those
+    /// the Monitor learnt from the data (accept_unconfigured).
+    pub fn update_watching(&mut self) {
+        self.machines_changed = false;
+        let mut set: BTreeSet<String> = self.cfg.machine_ids().into_iter().collect();
+        set.extend(self.monitor.statuses().into_iter().map(|st| st.machine));
+        let v: Vec<String> = set.into_iter().collect();
+        if v != self.watching {
+            self.watching = v.clone();
+            self.outputs
+                .push(Output::Out(Outbound::Watching(Arc::new(v))));
+        }
+    }
+
+    /// Tells the transports every input the Monitor takes, after it learnt new ones.
+    fn announce_inputs(&mut self) {
+        self.learnt_probes = self.monitor.learnt_probes();
+        let v: Vec<(MessageKind, String, String)> = self
+            .monitor
+            .vector_inputs()
+            .into_iter()
+            .map(|(m, p)| (MessageKind::Vector1X, m, p))
+            .collect();
+        self.outputs
+            .push(Output::Out(Outbound::Inputs(Arc::new(v))));
+    }
+
+    /// A snapshot of the Monitor for the state writer, if there is one.
+    fn save(&mut self) {
+        if !self.persist {
+            return;
+        }
+        self.outputs
+            .push(Output::Save(Box::new(self.monitor.snapshot())));
+        self.dirty = false;
+    }
+
+    /// The periodic snapshot: only when something changed since the last one.
+    pub fn snapshot_due(&mut self) {
+        if self.dirty {
+            self.save();
+        }
+    }
+
+    /// The periodic status: every machine's report out to the sinks; returns the
+    /// one-line summary (systemd's STATUS=).
+    pub fn publish_status(&mut self) -> String {
+        let reports = self.statuses();
+        let line = self.status_line(&reports);
+        self.outputs
+            .push(Output::Out(Outbound::Status(Arc::new(reports))));
+        line
+    }
+
+    /// Swaps in a configuration the shell has read and checked (with its models): the
+    /// Monitor is rebuilt from its own snapshot under the new machines; settings that
+    /// only a restart applies stay as they are (each one logged). True when the new
+    /// configuration replaced the running one.
+    pub fn reload(&mut self, path: &Path, new: DaemonConfig, predictors: Predictors) -> bool {
+        let snap = self.monitor.snapshot();
+        match Monitor::restore(new.monitor.clone(), predictors, snap) {
+            Ok(m) => self.monitor = m,
+            Err(e) => {
+                self.log(Log::ReloadRejected {
+                    path: path.to_path_buf(),
+                    why: e.to_string(),
+                });
+                return false;
+            }
+        }
+        let scope = super::fleet::input_scope(&new);
+        for change in reload::diff(&self.cfg, &new, &scope, &self.fleet.scope()) {
+            match change {
+                reload::Change::RestartOnly(what) => self.log(Log::RestartOnly {
+                    what,
+                    path: path.to_path_buf(),
+                }),
+                reload::Change::LogLevel(l) => self.outputs.push(Output::LogLevel(l)),
+                reload::Change::Scope(scope) => {
+                    self.log(Log::ScopeChanged {
+                        partition: scope.clone(),
+                    });
+                    self.fleet.set_scope(scope.clone());
+                    self.outputs
+                        .push(Output::Out(Outbound::Scope(Arc::new(scope))));
+                }
+            }
+        }
+        self.cfg = reload::merged(&self.cfg, new);
+        self.watching.clear();
+        self.update_watching();
+        // Machines the new config adds: their input keys are declared like the others.
+        self.announce_inputs();
+        self.save();
+        self.log(Log::Reloaded {
+            path: path.to_path_buf(),
+            machines: self.cfg.machine_ids(),
+        });
+        true
+    }
+
+    /// The periods of the shell's timers (tick, status, snapshot), s.
+    pub fn periods(&self) -> (f64, f64, f64) {
+        (
+            self.cfg.tick_period_s,
+            self.cfg.status_period_s,
+            self.cfg.snapshot_period_s,
+        )
+    }
+
+    /// The end: input is refused from here on, the final status goes out and the
+    /// state is saved.
+    pub fn close(&mut self) {
+        self.closed = true;
+        self.publish_status();
+        self.save();
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::config::Overrides;
+
+    /// A core on the embedded configuration (the bundled demo machine), persisting.
+    pub(crate) fn core() -> Core {
+        let cfg = DaemonConfig::embedded(&Overrides::default()).unwrap();
+        let predictors = super::super::check::validate(&cfg).unwrap();
+        Core::new(CoreSetup {
+            monitor: Monitor::new(cfg.monitor.clone(), predictors),
+            state_report: serde_json::json!({"state_restored": false}),
+            counters: Arc::default(),
+            fleet: FleetView::new(&cfg),
+            record_inputs: false,
+            record_events: false,
+            persist: true,
+            cfg,
+        })
+    }
+
+    pub(crate) const WALL: StampNs = 1_800_000_000_000_000_000;
+
+    pub(crate) fn at(t0: Instant, s: f64) -> Now {
+        Now {
+            wall_ns: WALL + (s * 1e9) as i64,
+            mono: t0 + std::time::Duration::from_secs_f64(s),
+        }
+    }
+
+    fn logs(c: &mut Core) -> Vec<Log> {
+        c.outputs()
+            .filter_map(|o| match o {
+                Output::Log(l) => Some(l),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn machine(c: &Core) -> String {
+        c.cfg().machine_ids()[0].clone()
+    }
+
+    #[test]
+    fn stamps_far_ahead_or_before_1970_are_refused_with_their_key() {
+        let wall = WALL;
+        let tol = 300_000_000_000;
+        assert_eq!(stamp_problem(wall, wall, tol), None);
+        assert_eq!(stamp_problem(wall + tol, wall, tol), None);
+        assert_eq!(stamp_problem(0, wall, tol), None, "history is fine");
+        let reason = |s| stamp_problem(s, wall, tol).unwrap().0;
+        assert_eq!(reason(wall + tol + 1), RejectReason::FutureStamp);
+        assert_eq!(reason(i64::MAX), RejectReason::FutureStamp);
+        assert_eq!(reason(-1), RejectReason::BadStamp);
+    }
+
+    #[test]
+    fn a_future_sample_is_counted_by_reason_and_never_moves_the_clock() {
+        let mut c = core();
+        let t0 = Instant::now();
+        let m = machine(&c);
+        let s = Sample::Vector(crate::sample::Vector1X {
+            stamp_ns: WALL + 3_600_000_000_000,
+            machine: m.clone(),
+            probe: "B8X".into(),
+            speed_rpm: 3000.0,
+            amplitude_um_pp: 40.0,
+            phase_lag_deg: 120.0,
+        });
+        assert!(c.input(Inbound::Samples(vec![s]), at(t0, 0.0)));
+        assert_eq!(c.now_ns(at(t0, 1.0)), None, "the clock did not move");
+        assert_eq!(
+            c.monitor().counters().rejected_by_reason[&RejectReason::FutureStamp],
+            1
+        );
+        assert!(logs(&mut c).iter().any(|l| matches!(
+            l,
+            Log::Rejected {
+                reason: RejectReason::FutureStamp,
+                ..
+            }
+        )));
+    }
+
+    #[test]
+    fn acks_are_rate_limited_per_machine_and_refused_for_unwatched_machines() {
+        let mut c = core();
+        let t0 = Instant::now();
+        let m = machine(&c);
+        let ack = |m: &str| Inbound::Ack {
+            machine: m.to_string(),
+            stamp_ns: Some(WALL),
+            by: Some("op".into()),
+        };
+        for _ in 0..20 {
+            c.input(ack(&m), at(t0, 0.0));
+        }
+        let n = limits::ACK_BURST as u64;
+        let g = |a: &std::sync::atomic::AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(g(&c.counters.acks_rate_limited), 20 - n);
+        // The bucket refills in (injected) time.
+        c.input(ack(&m), at(t0, limits::ACK_REFILL.as_secs_f64() * 1.5));
+        assert_eq!(g(&c.counters.acks_rate_limited), 20 - n);
+        c.input(ack("nobody"), at(t0, 2.0));
+        assert_eq!(g(&c.counters.acks_refused), 1);
+        let l = logs(&mut c);
+        assert_eq!(
+            l.iter()
+                .filter(|l| matches!(l, Log::Acknowledged { .. }))
+                .count() as u64,
+            n + 1
+        );
+        assert!(l.iter().any(|l| matches!(l, Log::AckUnwatched { .. })));
+    }
+
+    #[test]
+    fn rejection_logs_are_rate_limited_per_machine_and_say_what_they_dropped() {
+        let mut c = core();
+        let t0 = Instant::now();
+        let rej = |m: &str| {
+            Inbound::Rejected(Rejection {
+                stamp_ns: Some(WALL),
+                machine: Some(m.to_string()),
+                probe: Some("p".into()),
+                reason: RejectReason::Malformed,
+                detail: "not JSON".into(),
+            })
+        };
+        let per = limits::LOG_LINES_PER_WINDOW as usize;
+        for _ in 0..per + 7 {
+            c.input(rej("x"), at(t0, 0.0));
+        }
+        c.input(rej("y"), at(t0, 0.0));
+        let rejected = |l: &Vec<Log>| {
+            l.iter()
+                .filter(|l| matches!(l, Log::Rejected { .. }))
+                .count()
+        };
+        assert_eq!(rejected(&logs(&mut c)), per + 1, "a window per machine");
+        let g = c
+            .counters
+            .log_lines_suppressed
+            .load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(g, 7);
+        c.input(rej("x"), at(t0, limits::LOG_WINDOW.as_secs_f64()));
+        let l = logs(&mut c);
+        assert!(matches!(
+            l[..],
+            [Log::Rejected {
+                suppressed_before: 7,
+                ..
+            }]
+        ));
+        // Every rejection reached the Monitor, logged or not.
+        assert_eq!(c.monitor().counters().rejected as usize, per + 9);
+    }
+
+    #[test]
+    fn the_clock_between_samples_runs_in_monotonic_time() {
+        let mut c = core();
+        let t0 = Instant::now();
+        let m = machine(&c);
+        let stamp = WALL - 86_400_000_000_000; // a day old: history is fine
+        let s = Sample::Oil(crate::sample::OilState {
+            stamp_ns: stamp,
+            machine: m,
+            bearing: "B8".into(),
+            inlet_temperature_c: 45.0,
+            flow_l_min: f64::NAN,
+        });
+        c.input(Inbound::Samples(vec![s]), at(t0, 0.0));
+        assert_eq!(c.now_ns(at(t0, 2.0)), Some(stamp + 2_000_000_000));
+        let out: Vec<_> = c.outputs().collect();
+        assert!(
+            !out.iter().any(|o| matches!(o, Output::Save(_))),
+            "no level change, no immediate save"
+        );
+        c.snapshot_due();
+        assert!(c.outputs().any(|o| matches!(o, Output::Save(_))));
+        c.snapshot_due();
+        assert_eq!(c.outputs().count(), 0, "nothing changed since");
+    }
+
+    #[test]
+    fn a_closed_core_takes_no_input_and_says_its_last_status() {
+        let mut c = core();
+        c.close();
+        let out: Vec<_> = c.outputs().collect();
+        assert!(matches!(out[0], Output::Out(Outbound::Status(_))));
+        assert!(matches!(out[1], Output::Save(_)));
+        assert!(!c.input(Inbound::Samples(vec![]), at(Instant::now(), 0.0)));
+    }
+}

@@ -1,0 +1,132 @@
+//! The queryables of the Zenoh transport: `<prefix>/*/status` (JSON) and
+//! `<prefix>/*/report` (one HTML page per machine), answered by asking the shell
+//! through [`Control`] and replying once per machine the query's key expression
+//! intersects; and `<prefix>/@daemons/<daemon_id>` (who the daemon is). A standby does
+//! not answer the machine queryables: the leader answers for the group.
+
+use std::sync::Arc;
+
+use ::zenoh::bytes::Encoding as ZEncoding;
+use ::zenoh::key_expr::KeyExpr;
+use tokio::sync::oneshot;
+use tracing::debug;
+
+use super::super::fleet::FleetView;
+use super::super::transport::{Control, ShellCounters, Shutdown};
+use crate::io::key::{Leaf, MachineKey};
+
+/// What a queryable answers.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Answer {
+    Status,
+    Report,
+}
+
+impl Answer {
+    /// The key leaf it answers on.
+    pub(super) fn leaf(self) -> Leaf<'static> {
+        match self {
+            Answer::Status => Leaf::Status,
+            Answer::Report => Leaf::Report,
+        }
+    }
+}
+
+/// Sends the shell a request and waits for its answer; None once the shell is gone.
+async fn ask<T>(
+    control: &tokio::sync::mpsc::Sender<Control>,
+    make: impl FnOnce(oneshot::Sender<T>) -> Control,
+) -> Option<T> {
+    let (tx, rx) = oneshot::channel();
+    control.send(make(tx)).await.ok()?;
+    rx.await.ok()
+}
+
+/// Answers the queries of one queryable until shutdown: asks the shell, replies once
+/// per machine whose key the query's key expression intersects.
+pub(super) async fn answer(
+    what: Answer,
+    queryable: ::zenoh::query::Queryable<
+        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
+    >,
+    control: tokio::sync::mpsc::Sender<Control>,
+    mut shutdown: Shutdown,
+    prefix: String,
+    fleet: Arc<FleetView>,
+) {
+    loop {
+        let q = tokio::select! {
+            _ = shutdown.wait() => break,
+            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
+        };
+        // A standby stays silent: the leader answers for the group.
+        if !fleet.publishing() {
+            continue;
+        }
+        let replies: Vec<(String, Vec<u8>, ZEncoding)> = match what {
+            Answer::Status => {
+                let Some(reports) = ask(&control, |reply| Control::Status { reply }).await else {
+                    break;
+                };
+                reports
+                    .iter()
+                    .map(|r| {
+                        let body = serde_json::to_vec(&r.json).unwrap_or_default();
+                        (r.machine.clone(), body, ZEncoding::APPLICATION_JSON)
+                    })
+                    .collect()
+            }
+            Answer::Report => {
+                let Some(pages) = ask(&control, |reply| Control::Report { reply }).await else {
+                    break;
+                };
+                pages
+                    .into_iter()
+                    .map(|(m, html)| (m, html.into_bytes(), ZEncoding::TEXT_HTML))
+                    .collect()
+            }
+        };
+        for (machine, body, enc) in replies {
+            let key = MachineKey::new(&prefix, &machine, what.leaf()).to_string();
+            let Ok(ke) = KeyExpr::try_from(key) else {
+                continue;
+            };
+            if !q.key_expr().intersects(&ke) {
+                continue;
+            }
+            if let Err(e) = q.reply(ke, body).encoding(enc).await {
+                debug!("{} reply failed: {e}", what.leaf());
+            }
+        }
+    }
+    let _ = queryable.undeclare().await;
+}
+
+/// Answers `<prefix>/@daemons/<daemon_id>` until shutdown: who this daemon is.
+pub(super) async fn answer_info(
+    queryable: ::zenoh::query::Queryable<
+        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
+    >,
+    key: String,
+    fleet: Arc<FleetView>,
+    counters: Arc<ShellCounters>,
+    mut shutdown: Shutdown,
+) {
+    loop {
+        let q = tokio::select! {
+            _ = shutdown.wait() => break,
+            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
+        };
+        let mut v = serde_json::Value::Object(fleet.status_fields());
+        v["counters"] = counters.to_json();
+        let body = serde_json::to_vec(&v).unwrap_or_default();
+        if let Err(e) = q
+            .reply(key.as_str(), body)
+            .encoding(ZEncoding::APPLICATION_JSON)
+            .await
+        {
+            debug!("daemon info reply failed: {e}");
+        }
+    }
+    let _ = queryable.undeclare().await;
+}
