@@ -19,8 +19,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use spiralwatch::cli::play::sample_key;
 use spiralwatch::daemon::{DaemonConfig, Overrides};
+use spiralwatch::io::key::MachineKey;
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::io::trace::TraceWriter;
 use spiralwatch::monitor::Monitor;
@@ -169,7 +169,10 @@ impl Site {
 async fn publish(session: &zenoh::Session, samples: &[Sample]) {
     for s in samples {
         session
-            .put(sample_key("spiral", s), encode(s, Encoding::Json))
+            .put(
+                MachineKey::of_sample("spiral", s).to_string(),
+                encode(s, Encoding::Json),
+            )
             .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
             .congestion_control(CongestionControl::Block)
             .await

@@ -51,7 +51,6 @@ pub mod estimate;
 pub mod modes;
 pub mod panic;
 pub mod play;
-pub mod play_ros2;
 pub mod report;
 pub mod router;
 pub mod run;

@@ -1,18 +1,21 @@
-//! `spiralwatch play TRACE...`: publishes traces over Zenoh on the input keys of
-//! INTERFACES.md, in the traces' time order, at real time, a speed factor, or as fast as
-//! the link takes them (reliable, blocking congestion control: nothing is dropped), so
-//! historical logs can feed a live daemon. `--ros2` publishes them as ROS 2 messages
-//! instead (see [`super::play_ros2`]).
+//! `spiralwatch play TRACE...`: publishes traces on the daemon's inputs, in the traces'
+//! time order, at real time, a speed factor, or as fast as the link takes them
+//! (reliable, blocking: nothing is dropped), so historical logs can feed a live daemon.
+//!
+//! One pacing loop ([`pace`]) drives a [`Publisher`] per transport:
+//!
+//! - [`zenoh`]: the Zenoh input keys of INTERFACES.md, JSON or CDR payloads;
+//! - [`ros2`] (`--ros2`): ROS 2 messages on `/spiral/vector1x` and `/spiral/oil_state`,
+//!   over DDS or in the rmw_zenoh format.
 
-use std::collections::HashMap;
+mod ros2;
+mod zenoh;
+
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use ::zenoh::bytes::Encoding as ZEncoding;
-use ::zenoh::qos::CongestionControl;
-
 use super::{CliError, CliResult};
-use crate::io::payload::{Encoding, encode};
+use crate::io::payload::Encoding;
 use crate::io::trace::TraceReader;
 use crate::sample::Sample;
 
@@ -71,31 +74,40 @@ pub enum Rate {
 
 impl Rate {
     /// Parses `realtime`, `max` or a positive factor.
-    pub fn parse(s: &str) -> Result<Rate, String> {
+    pub fn parse(s: &str) -> Result<Rate, CliError> {
         match s {
             "max" => Ok(Rate::Max),
             "realtime" => Ok(Rate::Factor(1.0)),
             f => match f.parse::<f64>() {
                 Ok(x) if x.is_finite() && x > 0.0 => Ok(Rate::Factor(x)),
-                _ => Err(format!(
+                _ => Err(CliError::input(format!(
                     "--rate must be realtime, max or a positive factor, got {s:?}."
-                )),
+                ))),
             },
         }
     }
 }
 
-/// The Zenoh key of a sample.
-pub fn sample_key(prefix: &str, s: &Sample) -> String {
-    match s {
-        Sample::Vector(v) => format!("{prefix}/{}/vector1x/{}", v.machine, v.probe),
-        Sample::Oil(o) => format!("{prefix}/{}/oil/{}", o.machine, o.bearing),
-    }
+/// A transport `play` publishes on. The pacing loop calls [`prepare`](Self::prepare)
+/// before waiting for a sample's due time and [`publish`](Self::publish) at it.
+trait Publisher {
+    /// Gets ready for `s` (declares its key, waits up to `wait_s` for the first
+    /// subscriber). Err: nobody listens, or the transport refused.
+    async fn prepare(&mut self, s: &Sample, wait_s: f64) -> CliResult;
+    /// Publishes `s`.
+    async fn publish(&mut self, s: &Sample) -> CliResult;
+    /// Waits until everything published has left (or been acknowledged).
+    async fn flush(&mut self) -> CliResult;
+    /// What the summary says about the transport: a JSON field, and the text after
+    /// "published N samples" and inside the parenthesis (empty for plain Zenoh).
+    fn describe(&self) -> Option<(&'static str, serde_json::Value, String, String)>;
+    /// Lets go of the transport (after the summary).
+    async fn close(self);
 }
 
 /// Runs `play`.
 pub fn run(args: PlayArgs) -> CliResult {
-    let rate = Rate::parse(&args.rate).map_err(CliError::input)?;
+    let rate = Rate::parse(&args.rate)?;
     let enc = match args.encoding.as_str() {
         "json" => Encoding::Json,
         "cdr" => Encoding::Cdr,
@@ -116,22 +128,25 @@ pub fn run(args: PlayArgs) -> CliResult {
         .enable_all()
         .build()
         .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))?;
-    // ROS 2 messages are CDR whatever --encoding says.
-    if args.ros2 {
-        return rt.block_on(super::play_ros2::play(reader, rate, &args));
-    }
-    rt.block_on(play(reader, rate, enc, &args))
+    rt.block_on(async {
+        // ROS 2 messages are CDR whatever --encoding says.
+        if args.ros2 {
+            pace(reader, rate, ros2::Ros2Publisher::open(&args).await?, &args).await
+        } else {
+            let p = zenoh::ZenohPublisher::open(&args, enc).await?;
+            pace(reader, rate, p, &args).await
+        }
+    })
 }
 
-async fn play(mut reader: TraceReader, rate: Rate, enc: Encoding, args: &PlayArgs) -> CliResult {
-    let session = crate::daemon::zenoh::client_session(&args.connect, &[])
-        .await
-        .map_err(|e| CliError::failure(e.to_string()))?;
-    let zenc = match enc {
-        Encoding::Json => ZEncoding::APPLICATION_JSON,
-        Encoding::Cdr => ZEncoding::APPLICATION_CDR,
-    };
-    let mut publishers = HashMap::new();
+/// The pacing loop: every item of `reader` in order, each sample at its due time
+/// (`rate`), then the summary.
+async fn pace(
+    mut reader: TraceReader,
+    rate: Rate,
+    mut p: impl Publisher,
+    args: &PlayArgs,
+) -> CliResult {
     let mut start: Option<(Instant, i64)> = None;
     let (mut published, mut skipped) = (0u64, 0u64);
     let t0 = Instant::now();
@@ -146,79 +161,50 @@ async fn play(mut reader: TraceReader, rate: Rate, enc: Encoding, args: &PlayArg
                 continue;
             }
         };
-        let key = sample_key(&args.key_prefix, &s);
-        if !publishers.contains_key(&key) {
-            let p = session
-                .declare_publisher(key.clone())
-                .encoding(zenc.clone())
-                .congestion_control(CongestionControl::Block)
-                .await
-                .map_err(|e| {
-                    CliError::failure(format!("cannot declare a publisher on {key}: {e}."))
-                })?;
-            if publishers.is_empty() {
-                wait_for_subscriber(&p, &key, &args.connect, args.wait_s).await?;
-            }
-            publishers.insert(key.clone(), p);
-        }
-        let stamp = s.stamp_ns();
+        p.prepare(&s, args.wait_s).await?;
         if let Rate::Factor(f) = rate {
+            let stamp = s.stamp_ns();
             let (wall0, stamp0) = *start.get_or_insert((Instant::now(), stamp));
             let due = wall0 + Duration::from_secs_f64(((stamp - stamp0).max(0) as f64) * 1e-9 / f);
             tokio::time::sleep_until(due.into()).await;
         }
-        publishers[&key]
-            .put(encode(&s, enc))
-            .await
-            .map_err(|e| CliError::failure(format!("publishing on {key} failed: {e}.")))?;
+        p.publish(&s).await?;
         published += 1;
     }
-    // A query round trip on the same link: once it returns, every put before it has
-    // left this process, so closing the session loses nothing.
-    if let Ok(replies) = session
-        .get(format!("{}/*/status", args.key_prefix))
-        .timeout(Duration::from_secs(5))
-        .await
-    {
-        while replies.recv_async().await.is_ok() {}
-    }
+    p.flush().await?;
     let elapsed = t0.elapsed().as_secs_f64();
-    let _ = session.close().await;
     let rate_s = published as f64 / elapsed.max(1e-9);
+    let about = p.describe();
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({"published": published, "skipped": skipped, "elapsed_s": elapsed, "samples_per_s": rate_s})
-        );
+        let mut v = serde_json::json!({"published": published, "skipped": skipped, "elapsed_s": elapsed, "samples_per_s": rate_s});
+        if let Some((k, x, _, _)) = &about {
+            v[*k] = x.clone();
+        }
+        println!("{v}");
     } else {
+        let (via, on) = about.map(|(_, _, a, b)| (a, b)).unwrap_or_default();
         eprintln!(
-            "spiralwatch play: published {published} samples ({skipped} trace items skipped) in {elapsed:.2} s ({rate_s:.0} samples/s)."
+            "spiralwatch play: published {published} samples{via} ({on}{skipped} trace items skipped) in {elapsed:.2} s ({rate_s:.0} samples/s)."
         );
     }
+    p.close().await;
     Ok(())
 }
 
-async fn wait_for_subscriber(
-    p: &::zenoh::pubsub::Publisher<'_>,
-    key: &str,
-    connect: &[String],
+/// Polls `matching` every `every` until it says true or `wait_s` has passed.
+async fn wait_until<F: Future<Output = bool>>(
     wait_s: f64,
-) -> CliResult {
+    every: Duration,
+    mut matching: impl FnMut() -> F,
+) -> bool {
     let until = Instant::now() + Duration::from_secs_f64(wait_s);
     loop {
-        if p.matching_status()
-            .await
-            .map(|m| m.matching())
-            .unwrap_or(false)
-        {
-            return Ok(());
+        if matching().await {
+            return true;
         }
         if Instant::now() >= until {
-            return Err(CliError::failure(format!(
-                "no subscriber for {key} within {wait_s} s: is a daemon running and reachable at {}?",
-                connect.join(", ")
-            )));
+            return false;
         }
-        tokio::time::sleep(Duration::from_millis(50)).await;
+        tokio::time::sleep(every).await;
     }
 }

@@ -1,7 +1,6 @@
-//! `spiralwatch play --ros2 TRACE...`: publishes traces as ROS 2 messages, Vector1X on
-//! `/spiral/vector1x` and OilState on `/spiral/oil_state`, over DDS (RustDDS) or the
-//! rmw_zenoh wire format, in the traces' time order and at the same pace as over Zenoh
-//! (`--rate realtime|max|FACTOR`). Reliable, keep all: a writer waits for the reader's
+//! `play --ros2`: publishes traces as ROS 2 messages, Vector1X on `/spiral/vector1x`
+//! and OilState on `/spiral/oil_state`, over DDS (RustDDS) or the rmw_zenoh wire
+//! format, paced by the same loop as over Zenoh (`--rate realtime|max|FACTOR`). Reliable, keep all: a writer waits for the reader's
 //! acknowledgements when its window is full, so nothing is lost at `--rate max`, and
 //! at the end `play` waits until every sample has been acknowledged.
 //!
@@ -12,22 +11,24 @@
 //! `daemon/ros2/reorder.rs`), and stamps each sample with its write time (the DDS
 //! source timestamp, which orders samples of equal stamps as in the trace).
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ::zenoh::bytes::ZBytes;
 use ::zenoh::qos::CongestionControl;
 
-use super::play::{PlayArgs, Rate};
-use super::{CliError, CliResult};
 use ros2_client::dds::rustdds::Timestamp;
+
+use super::{PlayArgs, Publisher, wait_until};
+use crate::cli::{CliError, CliResult};
 
 use crate::daemon::ros2::dds::{DdsError, DdsNode, RawCdr, RawWriter, wait_for_reader};
 use crate::daemon::ros2::msgs::{self, Topic};
-use crate::daemon::ros2::rmw_zenoh::{Attachment, EntityKind, data_key, gid_of, liveliness_token};
+use crate::daemon::ros2::rmw_zenoh::{
+    Attachment, EntityKind, data_key, domain_tokens, gid_of, liveliness_token,
+};
 use crate::daemon::ros2::settings::{Ros2Backend, Ros2Settings};
 use crate::daemon::ros2::{sample_cdr, settings};
 use crate::io::payload::MessageKind;
-use crate::io::trace::TraceReader;
 use crate::sample::Sample;
 
 /// Longest a DDS write waits for room in the writer's history (the reader is slower).
@@ -192,51 +193,32 @@ impl Writers {
 
     /// Waits up to `wait_s` for a subscriber of `kind`'s topic.
     async fn wait(&self, kind: MessageKind, wait_s: f64) -> bool {
-        let limit = Duration::from_secs_f64(wait_s);
         match self {
-            Writers::Dds { w, .. } => wait_for_reader(&w[index(kind)], limit).await,
+            Writers::Dds { w, .. } => {
+                wait_for_reader(&w[index(kind)], Duration::from_secs_f64(wait_s)).await
+            }
             Writers::Zenoh { publishers, .. } => {
-                let until = Instant::now() + limit;
-                loop {
-                    if publishers[index(kind)]
+                let matching = || async {
+                    publishers[index(kind)]
                         .matching_status()
                         .await
                         .map(|m| m.matching())
                         .unwrap_or(false)
-                    {
-                        return true;
-                    }
-                    if Instant::now() >= until {
-                        return false;
-                    }
-                    tokio::time::sleep(Duration::from_millis(20)).await;
-                }
+                };
+                wait_until(wait_s, Duration::from_millis(20), matching).await
             }
         }
     }
 
     async fn publish(&mut self, s: &Sample) -> Result<(), String> {
-        let kind = match s {
-            Sample::Vector(_) => MessageKind::Vector1X,
-            Sample::Oil(_) => MessageKind::OilState,
-        };
-        let i = index(kind);
+        let i = index(kind_of(s));
         let cdr = sample_cdr(s);
         match self {
             Writers::Dds { w, last, .. } => {
                 if let Some(j) = *last
                     && j != i
                 {
-                    match w[j].async_wait_for_acknowledgments().await {
-                        Ok(true) => {}
-                        Ok(false) => {
-                            return Err(format!(
-                                "the subscribers of {} did not acknowledge its samples",
-                                TOPICS[j].name
-                            ));
-                        }
-                        Err(e) => return Err(format!("waiting for acknowledgements: {e}")),
-                    }
+                    acknowledged(&w[j], j, "its samples").await?;
                 }
                 *last = Some(i);
                 w[i].async_write(RawCdr(cdr), Some(Timestamp::now()))
@@ -269,16 +251,7 @@ impl Writers {
         match self {
             Writers::Dds { w, .. } => {
                 for (i, w) in w.iter().enumerate() {
-                    match w.async_wait_for_acknowledgments().await {
-                        Ok(true) => {}
-                        Ok(false) => {
-                            return Err(format!(
-                                "the subscribers of {} did not acknowledge every sample",
-                                TOPICS[i].name
-                            ));
-                        }
-                        Err(e) => return Err(format!("waiting for acknowledgements: {e}")),
-                    }
+                    acknowledged(w, i, "every sample").await?;
                 }
                 Ok(())
             }
@@ -289,7 +262,7 @@ impl Writers {
                 // every put before it has left this process.
                 if let Ok(replies) = session
                     .liveliness()
-                    .get(format!("@ros2_lv/{domain}/**"))
+                    .get(domain_tokens(*domain))
                     .timeout(Duration::from_secs(5))
                     .await
                 {
@@ -301,73 +274,94 @@ impl Writers {
     }
 }
 
-/// Publishes every item of `reader` as ROS 2 messages (the `play --ros2` command).
-pub async fn play(mut reader: TraceReader, rate: Rate, args: &PlayArgs) -> CliResult {
-    let s = settings_of(args)?;
-    let mut w = Writers::open(&s).await?;
-    let mut waited = [false; 2];
-    let mut start: Option<(Instant, i64)> = None;
-    let (mut published, mut skipped) = (0u64, 0u64);
-    let t0 = Instant::now();
-    while let Some(item) = reader.next_item() {
-        let s_ = match item {
-            Ok(s) => s,
-            Err(r) => {
-                skipped += 1;
-                if skipped <= 10 {
-                    eprintln!("spiralwatch play: skipped a trace item: {r}");
-                }
-                continue;
-            }
-        };
-        let kind = match &s_ {
-            Sample::Vector(_) => MessageKind::Vector1X,
-            Sample::Oil(_) => MessageKind::OilState,
-        };
-        if !waited[index(kind)] {
-            waited[index(kind)] = true;
-            if !w.wait(kind, args.wait_s).await {
-                return Err(CliError::failure(format!(
-                    "no subscriber of {} on ROS 2 domain {} ({}) within {} s: is a daemon running with --ros2 on that domain?",
-                    TOPICS[index(kind)].qualified(&s.namespace),
-                    s.domain_id,
-                    s.backend.as_str(),
-                    args.wait_s
-                )));
-            }
+/// Waits until the subscribers of topic `i` have acknowledged what `w` wrote; Err names
+/// the topic and `what` was not acknowledged.
+async fn acknowledged(w: &RawWriter, i: usize, what: &str) -> Result<(), String> {
+    match w.async_wait_for_acknowledgments().await {
+        Ok(true) => Ok(()),
+        Ok(false) => Err(format!(
+            "the subscribers of {} did not acknowledge {what}",
+            TOPICS[i].name
+        )),
+        Err(e) => Err(format!("waiting for acknowledgements: {e}")),
+    }
+}
+
+/// `play --ros2`: the two topics' writers of the chosen backend.
+pub(super) struct Ros2Publisher {
+    settings: Ros2Settings,
+    w: Writers,
+    /// Whether the first subscriber of each topic has been waited for.
+    waited: [bool; 2],
+}
+
+impl Ros2Publisher {
+    /// Joins the ROS 2 domain of `args` with writers on both input topics.
+    pub(super) async fn open(args: &PlayArgs) -> Result<Self, CliError> {
+        let settings = settings_of(args)?;
+        let w = Writers::open(&settings).await?;
+        Ok(Ros2Publisher {
+            settings,
+            w,
+            waited: [false; 2],
+        })
+    }
+}
+
+impl Publisher for Ros2Publisher {
+    async fn prepare(&mut self, s: &Sample, wait_s: f64) -> CliResult {
+        let kind = kind_of(s);
+        if self.waited[index(kind)] {
+            return Ok(());
         }
-        let stamp = s_.stamp_ns();
-        if let Rate::Factor(f) = rate {
-            let (wall0, stamp0) = *start.get_or_insert((Instant::now(), stamp));
-            let due = wall0 + Duration::from_secs_f64(((stamp - stamp0).max(0) as f64) * 1e-9 / f);
-            tokio::time::sleep_until(due.into()).await;
+        self.waited[index(kind)] = true;
+        if self.w.wait(kind, wait_s).await {
+            return Ok(());
         }
-        w.publish(&s_).await.map_err(CliError::failure)?;
-        published += 1;
+        let st = &self.settings;
+        Err(CliError::failure(format!(
+            "no subscriber of {} on ROS 2 domain {} ({}) within {} s: is a daemon running with --ros2 on that domain?",
+            TOPICS[index(kind)].qualified(&st.namespace),
+            st.domain_id,
+            st.backend.as_str(),
+            wait_s
+        )))
     }
-    w.flush().await.map_err(CliError::failure)?;
-    let elapsed = t0.elapsed().as_secs_f64();
-    let rate_s = published as f64 / elapsed.max(1e-9);
-    if args.json {
-        println!(
-            "{}",
-            serde_json::json!({"published": published, "skipped": skipped, "elapsed_s": elapsed,
-                "samples_per_s": rate_s, "ros2": {"backend": s.backend.as_str(), "domain": s.domain_id}})
-        );
-    } else {
-        eprintln!(
-            "spiralwatch play: published {published} samples as ROS 2 messages ({} on domain {}; {skipped} trace items skipped) in {elapsed:.2} s ({rate_s:.0} samples/s).",
-            s.backend.as_str(),
-            s.domain_id
-        );
+
+    async fn publish(&mut self, s: &Sample) -> CliResult {
+        self.w.publish(s).await.map_err(CliError::failure)
     }
-    // DDS: the participant leaves when `w` drops, after every sample was acknowledged
-    // and after DDS_LINGER: a RustDDS reader acknowledges a sample when it receives
-    // it, not when its application takes it, and hides the samples of a writer that
-    // has left, so a subscriber still busy taking the last burst would lose its tail.
-    if matches!(w, Writers::Dds { .. }) {
-        tokio::time::sleep(DDS_LINGER).await;
+
+    async fn flush(&mut self) -> CliResult {
+        self.w.flush().await.map_err(CliError::failure)
     }
-    drop(w);
-    Ok(())
+
+    fn describe(&self) -> Option<(&'static str, serde_json::Value, String, String)> {
+        let st = &self.settings;
+        Some((
+            "ros2",
+            serde_json::json!({"backend": st.backend.as_str(), "domain": st.domain_id}),
+            " as ROS 2 messages".into(),
+            format!("{} on domain {}; ", st.backend.as_str(), st.domain_id),
+        ))
+    }
+
+    async fn close(self) {
+        // DDS: the participant leaves when `w` drops, after every sample was
+        // acknowledged and after DDS_LINGER: a RustDDS reader acknowledges a sample when
+        // it receives it, not when its application takes it, and hides the samples of a
+        // writer that has left, so a subscriber still busy taking the last burst would
+        // lose its tail.
+        if matches!(self.w, Writers::Dds { .. }) {
+            tokio::time::sleep(DDS_LINGER).await;
+        }
+        drop(self.w);
+    }
+}
+
+fn kind_of(s: &Sample) -> MessageKind {
+    match s {
+        Sample::Vector(_) => MessageKind::Vector1X,
+        Sample::Oil(_) => MessageKind::OilState,
+    }
 }
