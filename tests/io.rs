@@ -418,6 +418,7 @@ fn event() -> Event {
                 best_candidate: Some("B8-journal".into()),
                 ..SpiralDetails::default()
             }),
+            vector_change: None,
         },
     }
 }

@@ -16,8 +16,7 @@
 //!
 //! `cargo test --test plant -- --nocapture` prints a table per test (scenario,
 //! magnitude, seed, mode, highest level, events/h, first warning vs alert crossing).
-//! Tests the Monitor does not pass yet are marked `#[ignore = "issue 21: ..."]`; run
-//! them with `-- --ignored`.
+
 
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
@@ -328,85 +327,71 @@ fn assert_spiral_warned_early(kind: SpiralKind) {
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_load_steps() {
     assert_quiet(QuietKind::LoadSteps);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_drift() {
     assert_quiet(QuietKind::Drift);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_oil_oscillation() {
     assert_quiet(QuietKind::OilOscillation);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_speed_wander() {
     assert_quiet(QuietKind::SpeedWander);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_speed_random_walk() {
     assert_quiet(QuietKind::SpeedRandomWalk);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_coastdown_slow_roll() {
     assert_quiet(QuietKind::CoastDownSlowRoll);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_steady() {
     assert_quiet(QuietKind::Steady);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_spikes() {
     assert_quiet(QuietKind::Spikes);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_frozen_probe() {
     assert_quiet(QuietKind::FrozenProbe);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_dead_probe() {
     assert_quiet(QuietKind::DeadProbe);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn quiet_dead_probe_constant_phase() {
     assert_quiet(QuietKind::DeadProbeConstantPhase);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn frozen_probe_reported_and_recovered() {
     assert_fault_reported(QuietKind::FrozenProbe);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn dead_probe_reported_and_recovered() {
     assert_fault_reported(QuietKind::DeadProbe);
 }
 
 #[test]
-#[ignore = "issue 21: fails before the plant-proof Monitor"]
 fn dead_probe_constant_phase_reported_and_recovered() {
     assert_fault_reported(QuietKind::DeadProbeConstantPhase);
 }

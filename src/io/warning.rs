@@ -435,6 +435,7 @@ mod tests {
                     changes: vec![Change::GrowthChanged, Change::TimeToDangerHalved],
                     ..SpiralDetails::default()
                 }),
+                vector_change: None,
             },
         }
     }

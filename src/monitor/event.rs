@@ -464,6 +464,7 @@ mod tests {
             growth_z: Some(4.5),
             advice: None,
             changes: Vec::new(),
+            trend: Some(Trend::IncreasingSpiral),
         };
         let cases = [
             EventDetails::reason(RejectReason::OutOfOrder),
@@ -471,6 +472,7 @@ mod tests {
             EventDetails {
                 reason: EventReason::Realarm,
                 spiral: Some(full.clone()),
+                vector_change: None,
             },
             EventDetails {
                 reason: EventReason::Level,
@@ -479,6 +481,21 @@ mod tests {
                     best_candidate: None,
                     segment_start_ns: None,
                     ..full.clone()
+                }),
+                vector_change: None,
+            },
+            EventDetails {
+                reason: EventReason::VectorChange,
+                spiral: None,
+                vector_change: Some(VectorChange {
+                    shape: ChangeShape::Step,
+                    at_ns: 1_765_584_000_000_000_000,
+                    over_s: 75.0,
+                    probes: vec![ProbeChange {
+                        probe: "B8X".into(),
+                        size_um_pp: 22.0,
+                        angle_deg: 130.0,
+                    }],
                 }),
             },
         ];
