@@ -5,9 +5,9 @@
 //! lowest layer first:
 //!
 //! - [`sample`]: the boundary types: 1X vectors, oil state.
-//! - [`physics`]: domain types shared by every layer: the phasor convention, levels,
-//!   spiral direction, heat laws, and the rotor-model contract of the Monitor
-//!   ([`physics::Predictor`]).
+//! - [`physics`]: domain types shared by every layer, one file each: the phasor
+//!   convention, speed units, levels, spiral direction, heat laws, what a rotor model
+//!   predicts, and the rotor-model contract of the Monitor ([`physics::Predictor`]).
 //! - [`model`]: the finite-element rotor model (what the machine is), validated, SI.
 //! - [`solve`]: the structure's matrices, thermal eigenvalues (fast and dense),
 //!   natural modes, stability charts, p/q estimation, the Monitor's predictor and the
@@ -16,10 +16,12 @@
 //!   out) shared by the daemon, `replay` and the tests; it knows no IO.
 //! - [`io`]: one codec for Zenoh payloads and MCAP messages (JSON, CDR), MCAP traces,
 //!   CSV logs.
-//! - [`config`]: the configuration files: the daemon config, machine files and the one
-//!   loader of a machine with its rotor model and predictor ([`config::load_machine`]).
+//! - [`config`]: the configuration files, one file per section of the daemon config
+//!   (top level, `[zenoh]`, `[recorder]`, `[ros2]`, fleet), the machine files and the
+//!   one loader of a machine with its rotor model and predictor
+//!   ([`config::load_machine`]).
 //! - [`report`]: SVG/HTML pictures: polar trends with the fitted spiral, APHT, levels,
-//!   stability charts; the one SVG writer ([`report::svg`]).
+//!   stability charts, the Campbell diagram; the one SVG writer ([`report::svg`]).
 //! - [`sim`]: physically consistent traces from the model and a scenario.
 //! - [`replay`]: the replay engine: the Monitor over recorded traces, events and a
 //!   summary out.

@@ -9,10 +9,10 @@ use clap::Args as ClapArgs;
 use serde_json::json;
 
 use super::{CliError, CliResult, load_model, print_json};
+use crate::report::campbell::render;
 use crate::sample::{rad_s_to_rpm, rpm_to_rad_s};
 use crate::solve::SolveError;
 use crate::solve::campbell::{CRITICAL_DAMPING_MAX, Campbell, campbell};
-use crate::solve::campbell_svg::render;
 
 /// Arguments of `campbell`.
 #[derive(Debug, ClapArgs)]
@@ -40,29 +40,30 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Parse FROM:TO:COUNT (rpm) with `0 <= FROM < TO` and `COUNT >= 2`.
+/// Most speeds of one `--speeds` grid.
+pub const MAX_SPEED_COUNT: usize = 100_000;
+
+/// Parses `--speeds FROM:TO:COUNT` (rpm), the one rule of every command that sweeps the
+/// speed (`campbell`, `chart`): `0 <= FROM < TO` and `2 <= COUNT <= 100000`, COUNT
+/// speeds evenly spaced from FROM to TO inclusive. A command that cannot start at a
+/// standing shaft says so itself. Err: one sentence naming the value.
 pub fn parse_speeds(s: &str) -> Result<Vec<f64>, CliError> {
+    let bad = |why: &str| CliError::input(format!("--speeds '{s}' {why}"));
     let parts: Vec<&str> = s.split(':').collect();
-    let bad = || {
-        CliError::input(format!(
-            "--speeds '{s}' must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"
-        ))
+    let [from, to, count] = parts[..] else {
+        return Err(bad("must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"));
     };
-    if parts.len() != 3 {
-        return Err(bad());
+    let number = |p: &str| p.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    let (Some(from), Some(to), Ok(count)) =
+        (number(from), number(to), count.trim().parse::<usize>())
+    else {
+        return Err(bad("must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"));
+    };
+    if !(from >= 0.0 && to > from) {
+        return Err(bad("needs 0 <= FROM < TO"));
     }
-    let from: f64 = parts[0].trim().parse().map_err(|_| bad())?;
-    let to: f64 = parts[1].trim().parse().map_err(|_| bad())?;
-    let count: usize = parts[2].trim().parse().map_err(|_| bad())?;
-    if !(from.is_finite() && to.is_finite() && from >= 0.0 && to > from && count >= 2) {
-        return Err(CliError::input(format!(
-            "--speeds '{s}': need 0 <= FROM < TO and COUNT >= 2"
-        )));
-    }
-    if count > 100_000 {
-        return Err(CliError::input(format!(
-            "--speeds '{s}': COUNT must be at most 100000"
-        )));
+    if !(2..=MAX_SPEED_COUNT).contains(&count) {
+        return Err(bad(&format!("needs a COUNT from 2 to {MAX_SPEED_COUNT}")));
     }
     Ok((0..count)
         .map(|i| from + (to - from) * i as f64 / (count - 1) as f64)
@@ -208,9 +209,25 @@ mod tests {
     fn speeds_parse_and_reject() {
         let v = parse_speeds("0:3000:4").unwrap();
         assert_eq!(v, vec![0.0, 1000.0, 2000.0, 3000.0]);
-        assert_eq!(parse_speeds("10:5:3").unwrap_err().status, 2);
-        assert_eq!(parse_speeds("a:5:3").unwrap_err().status, 2);
-        assert_eq!(parse_speeds("0:5:1").unwrap_err().status, 2);
-        assert_eq!(parse_speeds("-1:5:3").unwrap_err().status, 2);
+        assert_eq!(
+            parse_speeds(" 500 : 3600 : 2 ").unwrap(),
+            vec![500.0, 3600.0]
+        );
+        assert_eq!(parse_speeds("0:3600:100000").unwrap().len(), 100_000);
+        for (bad, why) in [
+            ("10:5:3", "needs 0 <= FROM < TO"),
+            ("5:5:3", "needs 0 <= FROM < TO"),
+            ("-1:5:3", "needs 0 <= FROM < TO"),
+            ("0:5:1", "needs a COUNT from 2 to 100000"),
+            ("0:5:100001", "needs a COUNT from 2 to 100000"),
+            ("a:5:3", "must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"),
+            ("0:inf:3", "must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"),
+            ("0:5:-3", "must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"),
+            ("0:5", "must be FROM:TO:COUNT in rpm, e.g. 0:3600:200"),
+        ] {
+            let e = parse_speeds(bad).unwrap_err();
+            assert_eq!(e.status, 2, "{bad}");
+            assert_eq!(e.message, format!("--speeds '{bad}' {why}"), "{bad}");
+        }
     }
 }

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use clap::Args as ClapArgs;
 use serde_json::json;
 
+use super::campbell::parse_speeds;
 use super::eigen::select_specs;
 use super::{CliError, CliResult, load_model, print_json};
 use crate::physics::HeatLaw;
@@ -47,33 +48,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Parse FROM:TO:COUNT (rpm).
-pub fn parse_speeds(s: &str) -> Result<Vec<f64>, CliError> {
-    let parts: Vec<&str> = s.split(':').collect();
-    let bad = || {
-        CliError::input(format!(
-            "--speeds '{s}' must be FROM:TO:COUNT in rpm, e.g. 500:3600:400"
-        ))
-    };
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let from: f64 = parts[0].trim().parse().map_err(|_| bad())?;
-    let to: f64 = parts[1].trim().parse().map_err(|_| bad())?;
-    let count: usize = parts[2].trim().parse().map_err(|_| bad())?;
-    if !(from.is_finite() && to.is_finite() && from > 0.0 && to >= from && count >= 1) {
-        return Err(CliError::input(format!(
-            "--speeds '{s}': need 0 < FROM <= TO and COUNT >= 1"
-        )));
-    }
-    if count == 1 {
-        return Ok(vec![from]);
-    }
-    Ok((0..count)
-        .map(|i| from + (to - from) * i as f64 / (count - 1) as f64)
-        .collect())
-}
-
 /// The chart as CSV text: `speed_rpm,p_over_q_threshold,first_order` (empty cells where
 /// no threshold exists).
 pub fn to_csv(speeds_rpm: &[f64], pts: &[Threshold]) -> String {
@@ -107,6 +81,14 @@ pub fn run(a: Args) -> CliResult {
     };
     let spec = select_specs(&model, &names, a.oil_c, None, a.q)?[0];
     let speeds = parse_speeds(&a.speeds)?;
+    if speeds[0] == 0.0 {
+        // The grid rule admits a standing shaft (the Campbell diagram starts there); a
+        // stability threshold does not exist at 0 rpm.
+        return Err(CliError::input(format!(
+            "--speeds '{}' starts at 0 rpm, but a stability chart needs FROM > 0 (a standing shaft has no threshold)",
+            a.speeds
+        )));
+    }
     let mut markers = Vec::new();
     for p in &a.points {
         let parts: Vec<&str> = p.splitn(3, ':').collect();

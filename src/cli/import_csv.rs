@@ -27,9 +27,14 @@ pub struct ImportCsvArgs {
     pub json: bool,
 }
 
+/// An `--encoding` value that is neither `cdr` nor `json` (clap prints the sentence).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("encoding {0:?} is not cdr or json")]
+pub struct UnknownEncoding(pub String);
+
 /// Parses `cdr` / `json` for `--encoding`.
-pub fn parse_encoding(s: &str) -> Result<Encoding, String> {
-    Encoding::parse(s).ok_or_else(|| format!("encoding {s:?} is not cdr or json"))
+pub fn parse_encoding(s: &str) -> Result<Encoding, UnknownEncoding> {
+    Encoding::parse(s).ok_or_else(|| UnknownEncoding(s.to_string()))
 }
 
 /// Runs `import-csv`.

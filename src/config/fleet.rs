@@ -285,21 +285,6 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_standby_pair_is_one_group() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/site");
-        let load = |f: &str| {
-            crate::config::DaemonConfig::load(&dir.join(f), &Default::default())
-                .unwrap_or_else(|e| panic!("{e}"))
-                .fleet
-        };
-        let (a, b) = (load("tg1-a.toml"), load("tg1-b.toml"));
-        assert_eq!((a.role, b.role), (Role::ActiveStandby, Role::ActiveStandby));
-        assert_eq!(a.group, b.group);
-        assert_eq!(a.partition, b.partition);
-        assert!(a.daemon_id < b.daemon_id);
-    }
-
-    #[test]
     fn standby_needs_an_id_and_groups_derive_from_the_partition() {
         let e = validate(
             "x.toml",

@@ -9,14 +9,12 @@
 //! their path relative to `config/`. No file name is special: the embedded default goes
 //! through the same code as a file on disk.
 
-use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 
 use super::ConfigFileError;
 use crate::model::RotorModel;
 use crate::monitor::config::{MachineConfig, ProbeConfig, Rotation};
-use crate::monitor::predict::Predictor;
 use crate::solve::ModelPredictor;
 use crate::solve::slow::ProbeLocation;
 
@@ -211,20 +209,6 @@ pub fn probe_location(
         node,
         angle_deg: mirror * p.angle_deg,
     })
-}
-
-/// One predictor per machine of a daemon config that names a model, by machine id.
-pub fn load_predictors(
-    cfg: &super::DaemonConfig,
-) -> Result<HashMap<String, Box<dyn Predictor>>, ConfigFileError> {
-    let mut map: HashMap<String, Box<dyn Predictor>> = HashMap::new();
-    for (m, dir) in cfg.monitor.machines.iter().zip(&cfg.machine_dirs) {
-        let machine = Machine::with_model(cfg.files, m.clone(), dir)?;
-        if let Some(p) = machine.predictor {
-            map.insert(machine.config.machine, Box::new(p));
-        }
-    }
-    Ok(map)
 }
 
 /// Checks that a machine's probes and oil bearing exist in its rotor model: a probe at a

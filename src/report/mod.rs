@@ -6,9 +6,11 @@
 //! The collector keeps bounded memory whatever the trace length: each probe's trend is
 //! decimated (every k-th sample, k doubling as needed) to at most [`MAX_POINTS`].
 //!
-//! Also the stability chart picture of `spiralwatch chart` ([`chart`]); every picture is
-//! written with [`svg`].
+//! Also the stability chart picture of `spiralwatch chart` ([`chart`]) and the Campbell
+//! diagram of `spiralwatch campbell` ([`campbell`]); every picture is written with
+//! [`svg`].
 
+pub mod campbell;
 pub mod chart;
 pub mod diagnosis;
 mod plots;

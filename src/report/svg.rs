@@ -1,6 +1,6 @@
-//! The one SVG writer (the report's plots and the stability chart): a document buffer,
-//! escaping, nice axis ticks. Hand-written so the pictures are small, deterministic
-//! (fixed number formatting) and dependency-free.
+//! The one SVG writer (the report's plots, the stability chart and the Campbell
+//! diagram): a document buffer, escaping, nice axis ticks. Hand-written so the pictures
+//! are small, deterministic (fixed number formatting) and dependency-free.
 
 use std::fmt::Write;
 
@@ -103,23 +103,32 @@ impl Svg {
 }
 
 /// "Nice" tick step (1, 2 or 5 times a power of ten) giving about `n` intervals over
-/// `span`.
+/// `span`: the smallest nice step at least `span / n`, so there are at most `n`.
 pub fn nice_step(span: f64, n: f64) -> f64 {
+    nice(span, n, [1.0, 2.0, 5.0], |m, bound| m <= bound)
+}
+
+/// The nice step nearest `span / n` (on a log scale, roughly): a few more or fewer
+/// intervals than `n`, for axes whose density matters more than their count (the
+/// Campbell diagram).
+pub fn nice_step_nearest(span: f64, n: f64) -> f64 {
+    nice(span, n, [1.5, 3.5, 7.5], |m, bound| m < bound)
+}
+
+/// 1, 2, 5 or 10 times the power of ten below `span / n`, the first whose `bounds`
+/// entry the mantissa is `within`.
+fn nice(span: f64, n: f64, bounds: [f64; 3], within: impl Fn(f64, f64) -> bool) -> f64 {
     if !(span > 0.0) || !span.is_finite() {
         return 1.0;
     }
     let raw = span / n;
     let p = 10f64.powf(raw.log10().floor());
     let m = raw / p;
-    let k = if m <= 1.0 {
-        1.0
-    } else if m <= 2.0 {
-        2.0
-    } else if m <= 5.0 {
-        5.0
-    } else {
-        10.0
-    };
+    let k = [1.0, 2.0, 5.0]
+        .into_iter()
+        .zip(bounds)
+        .find(|&(_, bound)| within(m, bound))
+        .map_or(10.0, |(k, _)| k);
     k * p
 }
 
@@ -154,6 +163,11 @@ mod tests {
         assert_eq!(nice_step(100.0, 5.0), 20.0);
         assert_eq!(nice_step(7.0, 4.0), 2.0);
         assert_eq!(nice_step(0.3, 3.0), 0.1);
+        assert_eq!(nice_step(100.0, 7.0), 20.0);
+        assert_eq!(nice_step_nearest(100.0, 7.0), 10.0);
+        assert_eq!(nice_step_nearest(3600.0, 8.0), 500.0);
+        assert_eq!(nice_step_nearest(70.0, 7.0), 10.0);
+        assert_eq!(nice_step_nearest(0.0, 7.0), 1.0);
         assert_eq!(tick_label(0.30000000000000004, 0.1), "0.3");
         assert_eq!(esc("a<b&\"c\""), "a&lt;b&amp;&quot;c&quot;");
     }

@@ -4,7 +4,6 @@
 pub mod advice;
 pub mod blocklu;
 pub mod campbell;
-pub mod campbell_svg;
 pub mod chart;
 pub mod dense;
 pub mod estimate;
