@@ -1400,3 +1400,427 @@ fn shell_rejections_are_keyed_by_their_reason() {
         assert_eq!(v["reason"], r.as_str());
     }
 }
+
+// ---------------------------------------------------------------------------------
+// Sensor validation and machine state (issue 21, deliverables 5 and 6).
+
+/// Two probes of bearing B1 at 10 s, 0.4 um pp noise per component, on a slowly
+/// turning vector (no spiral growth); `speed(t)` rpm, and `edit(p, t, x)` may change a
+/// probe's phasor. Returns the samples with their times.
+fn plant(
+    duration_s: f64,
+    seed: u64,
+    speed: impl Fn(f64) -> f64,
+    mut edit: impl FnMut(usize, f64, Complex64) -> Complex64,
+) -> Vec<(f64, Sample)> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let n = Normal::new(0.0, 0.4).unwrap();
+    let mut out = Vec::new();
+    let mut t = 0.0;
+    while t <= duration_s {
+        let turn = Complex64::from_polar(12.0, TAU * t / 7200.0);
+        for p in 0..2 {
+            let base = [Complex64::new(50.0, -20.0), Complex64::new(-25.0, 40.0)][p];
+            let x = base + turn + Complex64::new(n.sample(&mut rng), n.sample(&mut rng));
+            let x = edit(p, t, x);
+            out.push((t, vec1x("m1", &format!("P{p}"), t, speed(t), x)));
+        }
+        t += 10.0;
+    }
+    out
+}
+
+fn at_3000(_: f64) -> f64 {
+    3000.0
+}
+
+/// The events of `reason` for probe `probe`.
+fn reasons<'a>(events: &'a [Event], reason: EventReason, probe: &str) -> Vec<&'a Event> {
+    events
+        .iter()
+        .filter(|e| e.reason() == reason && e.probes == [probe])
+        .collect()
+}
+
+#[test]
+fn a_frozen_probe_is_reported_within_30_min_left_out_and_healthy_again() {
+    // P1 repeats its sample of t = 3600 s until t = 5400 s, then lives again.
+    let mut held = None;
+    let samples = plant(9000.0, 21, at_3000, |p, t, x| {
+        if p == 1 && (3600.0..5400.0).contains(&t) {
+            *held.get_or_insert(x)
+        } else {
+            x
+        }
+    });
+    let mut mon = monitor(2);
+    let mut fitted_during_freeze = Vec::new();
+    let mut samples_during_freeze = Vec::new();
+    let events = run(&mut mon, &samples, |m, t| {
+        if (4200.0..5400.0).contains(&t) {
+            let probes: Vec<String> = m.fits("m1").iter().map(|f| f.probe.clone()).collect();
+            fitted_during_freeze.push(probes);
+            samples_during_freeze.push(m.status("m1").unwrap().probes[1].samples);
+        }
+        if (t - 4000.0).abs() < 1.0 {
+            let st = m.status("m1").unwrap();
+            assert!(st.probes[1].suspect && !st.probes[0].suspect);
+            let reason = serde_json::to_value(st.probes[1].suspect_reason).unwrap();
+            assert_eq!(reason, "frozen");
+            assert_eq!(st.probes[1].suspect_since_ns, Some(T0 + 3600 * SEC));
+        }
+    });
+    let suspect = reasons(&events, EventReason::ProbeSuspect, "P1");
+    assert_eq!(suspect.len(), 1, "{suspect:?}");
+    let ev = suspect[0];
+    assert_eq!(ev.kind, EventKind::DataQuality);
+    assert!(ev.stamp_ns <= T0 + (3600 + 1800) * SEC, "{}", ev.message);
+    assert!(
+        ev.message.contains("frozen signal") && ev.message.contains("for 20 samples"),
+        "{}",
+        ev.message
+    );
+    let json = serde_json::to_value(ev).unwrap();
+    assert_eq!(json["reason"], "probe_suspect");
+    // Left out of the fit, its frozen samples forgotten and no new ones kept.
+    assert!(
+        fitted_during_freeze.iter().all(|p| p == &["P0"]),
+        "{fitted_during_freeze:?}"
+    );
+    assert!(samples_during_freeze.windows(2).all(|w| w[1] <= w[0]));
+    let healthy = reasons(&events, EventReason::ProbeHealthy, "P1");
+    assert_eq!(healthy.len(), 1);
+    assert!(healthy[0].stamp_ns > T0 + 5400 * SEC && healthy[0].stamp_ns <= T0 + 6000 * SEC);
+    let st = mon.status("m1").unwrap();
+    assert!(!st.probes[1].suspect && st.probes[1].suspect_reason.is_none());
+    let probes: Vec<String> = mon.fits("m1").iter().map(|f| f.probe.clone()).collect();
+    assert_eq!(probes, ["P0", "P1"]);
+    assert_eq!(mon.counters().machines["m1"].probes_suspect, 1);
+    assert!(max_level(&events) <= Level::Watch);
+}
+
+#[test]
+fn a_dead_probe_is_reported() {
+    let samples = plant(7200.0, 22, at_3000, |p, t, x| {
+        if p == 0 && t >= 3600.0 {
+            // An open transducer: a few tenths of a micrometre of pick-up.
+            Complex64::new(0.08, 0.04) + Complex64::new((t * 0.37).sin(), (t * 0.91).cos()) * 0.03
+        } else {
+            x
+        }
+    });
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &samples, |_, _| {});
+    let suspect = reasons(&events, EventReason::ProbeSuspect, "P0");
+    assert_eq!(suspect.len(), 1);
+    assert!(suspect[0].stamp_ns <= T0 + (3600 + 1800) * SEC);
+    assert!(
+        suspect[0].message.contains("dead probe"),
+        "{}",
+        suspect[0].message
+    );
+    assert!(reasons(&events, EventReason::ProbeHealthy, "P0").is_empty());
+    assert!(mon.status("m1").unwrap().probes[0].suspect);
+}
+
+#[test]
+fn a_burst_of_spikes_is_reported_but_scattered_outliers_are_not() {
+    let samples = plant(7200.0, 23, at_3000, |p, t, x| {
+        let k = (t / 10.0).round() as i64;
+        let burst = (3600.0..4200.0).contains(&t) && k % 2 == 0;
+        let scattered = k % 97 == 5;
+        if p == 1 && (burst || scattered) {
+            x + Complex64::new(60.0, 0.0)
+        } else {
+            x
+        }
+    });
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &samples, |_, _| {});
+    let suspect = reasons(&events, EventReason::ProbeSuspect, "P1");
+    assert_eq!(suspect.len(), 1, "{suspect:?}");
+    let at = (suspect[0].stamp_ns - T0) / SEC;
+    assert!(at > 3600 && at <= 4200, "{at}: {}", suspect[0].message);
+    assert!(
+        suspect[0].message.contains("burst of spikes"),
+        "{}",
+        suspect[0].message
+    );
+    assert_eq!(reasons(&events, EventReason::ProbeHealthy, "P1").len(), 1);
+    assert!(reasons(&events, EventReason::ProbeSuspect, "P0").is_empty());
+}
+
+#[test]
+fn a_jump_of_one_probe_is_a_probe_fault_but_a_step_of_both_is_not() {
+    let step = Complex64::new(0.0, 15.0);
+    let one = plant(7200.0, 24, at_3000, |p, t, x| {
+        if p == 1 && t >= 3600.0 { x + step } else { x }
+    });
+    let mut mon = monitor(2);
+    let mut samples_after = None;
+    let events = run(&mut mon, &one, |m, t| {
+        if (t - 3900.0).abs() < 1.0 {
+            samples_after = Some(m.status("m1").unwrap().probes[1].samples);
+        }
+    });
+    let suspect = reasons(&events, EventReason::ProbeSuspect, "P1");
+    assert_eq!(
+        suspect.len(),
+        1,
+        "{:?}",
+        events.iter().map(|e| &e.message).collect::<Vec<_>>()
+    );
+    assert!(
+        suspect[0].stamp_ns <= T0 + 3720 * SEC,
+        "{}",
+        suspect[0].stamp_ns
+    );
+    let msg = &suspect[0].message;
+    assert!(
+        msg.contains("jumped 1") && msg.contains("while P0"),
+        "{msg}"
+    );
+    // Its history restarted at the jump: nothing from before it is kept.
+    assert_eq!(samples_after, Some(0));
+    assert_eq!(reasons(&events, EventReason::ProbeHealthy, "P1").len(), 1);
+
+    let both = plant(
+        7200.0,
+        24,
+        at_3000,
+        |_, t, x| if t >= 3600.0 { x + step } else { x },
+    );
+    let mut mon = monitor(2);
+    let events = run(&mut mon, &both, |_, _| {});
+    assert!(
+        events
+            .iter()
+            .all(|e| e.reason() != EventReason::ProbeSuspect),
+        "{:?}",
+        events.iter().map(|e| &e.message).collect::<Vec<_>>()
+    );
+}
+
+/// Turning gear at 200 rpm for 10 min, a run-up at 300 rpm/min, at speed with
+/// +-`wander` rpm (15 min period) until `down_s`, a coast-down at 300 rpm/min, 10 min
+/// slow roll, then stopped; a restart at `restart_s` (if given) runs up again.
+fn start_run_stop(down_s: f64, restart_s: Option<f64>, wander: f64) -> impl Fn(f64) -> f64 + Copy {
+    let ramp = (3000.0 - 200.0) / 300.0 * 60.0;
+    move |t: f64| {
+        let t = match restart_s {
+            Some(r) if t >= r => t - r,
+            _ => t,
+        };
+        if t < 600.0 {
+            200.0
+        } else if t < 600.0 + ramp {
+            200.0 + 300.0 * (t - 600.0) / 60.0
+        } else if t < down_s {
+            3000.0 + wander * (TAU * (t - 600.0 - ramp) / 900.0).sin()
+        } else if t < down_s + ramp {
+            3000.0 - 300.0 * (t - down_s) / 60.0
+        } else if t < down_s + ramp + 600.0 {
+            200.0
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The runout of each probe (um pp), present at every speed.
+fn runout(p: usize) -> Complex64 {
+    [
+        Complex64::from_polar(6.0, 0.5),
+        Complex64::from_polar(4.0, -2.0),
+    ][p]
+}
+
+/// `plant` along a speed profile, with runout at every speed and the running
+/// vector scaled in with the speed squared.
+fn plant_with_runout(duration_s: f64, speed: impl Fn(f64) -> f64 + Copy) -> Vec<(f64, Sample)> {
+    plant(duration_s, 31, speed, move |p, t, x| {
+        let r = (speed(t) / 3000.0).powi(2);
+        runout(p) + x * r
+    })
+}
+
+fn state_of(m: &Monitor) -> String {
+    let st = m.status("m1").unwrap();
+    serde_json::to_value(st.machine_state)
+        .unwrap()
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn the_machine_state_follows_start_running_with_wander_coast_down_slow_roll_and_stop() {
+    let speed = start_run_stop(8000.0, None, 50.0);
+    let samples = plant_with_runout(10_000.0, speed);
+    let mut mon = monitor(2);
+    let mut seen: Vec<(f64, String)> = Vec::new();
+    let mut fits_outside_at_speed = 0;
+    let mut last_fits = 0;
+    run(&mut mon, &samples, |m, t| {
+        let s = state_of(m);
+        if seen.last().is_none_or(|l| l.1 != s) {
+            seen.push((t, s.clone()));
+        }
+        let fits = m.counters().machines["m1"].fits;
+        if fits > last_fits && s != "at_speed" {
+            fits_outside_at_speed += 1;
+        }
+        last_fits = fits;
+    });
+    let names: Vec<&str> = seen.iter().map(|s| s.1.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "slow_roll",
+            "run_up",
+            "at_speed",
+            "coast_down",
+            "slow_roll",
+            "stopped"
+        ],
+        "{seen:?}"
+    );
+    assert!(seen[1].0 <= 660.0 && seen[3].0 <= 8060.0, "{seen:?}");
+    assert_eq!(fits_outside_at_speed, 0);
+    let st = mon.status("m1").unwrap();
+    assert_eq!(
+        st.machine_state_since_ns,
+        Some(T0 + (8000 + 560 + 600) * SEC)
+    );
+    // The slow-roll vectors of the second slow roll, reported per probe.
+    for (p, ps) in st.probes.iter().enumerate() {
+        let v = ps.slow_roll.expect("slow-roll vector");
+        let y = Complex64::from_polar(v.amplitude_um_pp, -v.phase_lag_deg.to_radians());
+        assert!((y - runout(p)).norm() < 0.5, "{p}: {v:?}");
+        assert!(
+            v.samples >= 50 && (v.speed_rpm - 200.0).abs() < 10.0,
+            "{v:?}"
+        );
+    }
+    assert!(!st.slow_roll_compensation);
+}
+
+#[test]
+fn slow_roll_compensation_subtracts_the_runout_only_when_configured() {
+    // Stop the trace at speed, after the fit window has filled.
+    let speed = start_run_stop(1e9, None, 0.0);
+    let samples = plant_with_runout(5000.0, speed);
+    let mean_of_trend = |compensate: bool| {
+        let mut cfg = machine_cfg(2);
+        cfg.operating.slow_roll_compensation = compensate;
+        let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), HashMap::new());
+        run(&mut mon, &samples, |_, _| {});
+        let st = mon.status("m1").unwrap();
+        assert!(st.finding_current && mon.counters().machines["m1"].fits > 0);
+        assert_eq!(st.slow_roll_compensation, compensate);
+        assert!(st.probes[0].slow_roll.is_some());
+        mon.trends("m1")
+            .iter()
+            .map(|tr| {
+                let n: f64 = tr.bins.iter().map(|b| b.samples as f64).sum();
+                tr.bins
+                    .iter()
+                    .map(|b| b.x_um_pp * b.samples as f64)
+                    .sum::<Complex64>()
+                    / n
+            })
+            .collect::<Vec<_>>()
+    };
+    let raw = mean_of_trend(false);
+    let comp = mean_of_trend(true);
+    for p in 0..2 {
+        assert!(
+            (raw[p] - comp[p] - runout(p)).norm() < 0.3,
+            "{p}: {} {}",
+            raw[p],
+            comp[p]
+        );
+    }
+}
+
+#[test]
+fn a_restart_starts_the_spiral_history_fresh() {
+    let speed = start_run_stop(6000.0, Some(8000.0), 0.0);
+    let samples = plant_with_runout(13_000.0, speed);
+    let mut mon = monitor(2);
+    let mut before_stop = None;
+    run(&mut mon, &samples, |m, t| {
+        if (t - 5990.0).abs() < 1.0 {
+            before_stop = m.status("m1").unwrap().segment_start_ns;
+        }
+    });
+    let st = mon.status("m1").unwrap();
+    assert_eq!(state_of(&mon), "at_speed");
+    let restart_at_speed = T0 + (8000 + 600 + 560) * SEC;
+    let seg = st.segment_start_ns.unwrap();
+    assert!(before_stop.unwrap() < T0 + 6000 * SEC);
+    assert!(seg >= T0 + 8000 * SEC, "segment from {seg}");
+    for tr in mon.trends("m1") {
+        assert!(
+            tr.bins
+                .iter()
+                .all(|b| b.stamp_ns >= restart_at_speed - 120 * SEC)
+        );
+    }
+    assert!(st.finding_current);
+    let finding = st.measured.unwrap();
+    assert!(
+        finding.fit_window_s <= 13_000.0 - 8000.0 - 600.0 - 560.0,
+        "{finding:?}"
+    );
+    let held = st.probes[0].samples as f64;
+    assert!(held <= (13_000.0 - 9150.0) / 10.0 + 1.0, "{held}");
+}
+
+#[test]
+fn the_new_state_survives_a_snapshot_round_trip() {
+    // A frozen P1 (suspect at the split) during running after a slow roll, with
+    // slow-roll compensation on.
+    let speed = start_run_stop(1e9, None, 0.0);
+    let mut held = None;
+    let samples = plant(9000.0, 41, speed, |p, t, x| {
+        let x = runout(p) + x * (speed(t) / 3000.0).powi(2);
+        if p == 1 && (4000.0..6000.0).contains(&t) {
+            *held.get_or_insert(x)
+        } else {
+            x
+        }
+    });
+    let cfg = || {
+        let mut c = machine_cfg(2);
+        c.operating.slow_roll_compensation = true;
+        MonitorConfig::new(vec![c]).unwrap()
+    };
+    let mut full = Monitor::new(cfg(), HashMap::new());
+    let all = run(&mut full, &samples, |_, _| {});
+    let split = samples.iter().position(|(t, _)| *t >= 5000.0).unwrap();
+    let mut first = Monitor::new(cfg(), HashMap::new());
+    let before = run(&mut first, &samples[..split], |_, _| {});
+    let st = first.status("m1").unwrap();
+    assert!(st.probes[1].suspect && st.probes[0].slow_roll.is_some());
+    let json = serde_json::to_string(&first.snapshot()).unwrap();
+    let snap: MonitorSnapshot = serde_json::from_str(&json).unwrap();
+    let mut second = Monitor::restore(cfg(), HashMap::new(), snap).unwrap();
+    // Heap capacities (state_bytes) need not survive; the state does.
+    let state = |m: &Monitor| {
+        let mut st = m.status("m1").unwrap();
+        st.probes.iter_mut().for_each(|p| p.state_bytes = 0);
+        st
+    };
+    assert_eq!(state(&second), state(&first));
+    let after = run(&mut second, &samples[split..], |_, _| {});
+    let joined: Vec<&Event> = before.iter().chain(after.iter()).collect();
+    assert_eq!(joined, all.iter().collect::<Vec<_>>());
+    assert_eq!(state(&second), state(&full));
+    assert_eq!(second.counters(), full.counters());
+    assert!(
+        after
+            .iter()
+            .any(|e| e.reason() == EventReason::ProbeHealthy)
+    );
+}

@@ -155,6 +155,20 @@ pub struct OperatingConfig {
     pub predict_oil_tolerance_c: f64,
     /// Amplitudes above this are rejected as implausible, um pp.
     pub max_amplitude_um_pp: f64,
+    /// Machine state (`run_state.rs`): below this speed the machine is stopped, rpm.
+    pub slow_roll_min_rpm: f64,
+    /// Machine state: a steady speed up to this is slow roll (the 1X vector is the
+    /// probe's runout, learnt per probe), rpm.
+    pub slow_roll_max_rpm: f64,
+    /// Machine state: a steady speed within this of `speed_class_rpm` is at speed, rpm
+    /// (None: 10 % of the speed class).
+    pub at_speed_band_rpm: Option<f64>,
+    /// Machine state: a robust speed slope beyond this is a run-up or coast-down, which
+    /// ends when the slope falls below half of it, rpm/min.
+    pub ramp_rpm_per_min: f64,
+    /// Subtract each probe's learnt slow-roll (runout) vector from every vector before
+    /// it enters the history (slow-roll compensation); off by default.
+    pub slow_roll_compensation: bool,
 }
 
 impl Default for OperatingConfig {
@@ -167,6 +181,54 @@ impl Default for OperatingConfig {
             predict_speed_tolerance_rpm: 5.0,
             predict_oil_tolerance_c: 0.5,
             max_amplitude_um_pp: 5000.0,
+            slow_roll_min_rpm: 50.0,
+            slow_roll_max_rpm: 300.0,
+            at_speed_band_rpm: None,
+            ramp_rpm_per_min: 60.0,
+            slow_roll_compensation: false,
+        }
+    }
+}
+
+/// Sensor validation per probe (`[sensor]`, see `sensor.rs`): frozen, dead, spiking
+/// and jumping probes are left out of the fit. A count of 0 turns its test off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Identical amplitude and phase for this many consecutive samples is a frozen
+    /// signal (20: reported 190 s after the freeze at 10 s sampling).
+    pub frozen_samples: u32,
+    /// At speed, an amplitude below this is implausibly near zero (a dead probe), um pp.
+    pub dead_floor_um_pp: f64,
+    /// Samples in a row below the floor, or with the noise collapsed, that make a
+    /// dead probe.
+    pub dead_samples: u32,
+    /// The noise has collapsed when a sample differs from the previous one by less
+    /// than this fraction of the probe's learnt rms sample-to-sample change.
+    pub noise_collapse_ratio: f64,
+    /// Window of the spike count, samples (at most 64).
+    pub burst_window_samples: u32,
+    /// This many samples screened as outliers within the window are a burst of spikes.
+    pub burst_outliers: u32,
+    /// A step of one probe larger than this many of its noise sigmas, within one or
+    /// two samples, while the other probe of its bearing stays put, is a probe jump
+    /// (0: off).
+    pub jump_sigma: f64,
+    /// A suspect probe is healthy again after this many plausible samples in a row.
+    pub healthy_samples: u32,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        SensorConfig {
+            frozen_samples: 20,
+            dead_floor_um_pp: 0.25,
+            dead_samples: 20,
+            noise_collapse_ratio: 0.1,
+            burst_window_samples: 30,
+            burst_outliers: 10,
+            jump_sigma: 8.0,
+            healthy_samples: 30,
         }
     }
 }
@@ -208,6 +270,9 @@ pub struct MachineConfig {
     /// Operating-state tracking and plausibility limits.
     #[serde(default)]
     pub operating: OperatingConfig,
+    /// Sensor validation (frozen, dead, spiking, jumping probes).
+    #[serde(default)]
+    pub sensor: SensorConfig,
     /// The machine's probes (at least one).
     #[serde(default)]
     pub probes: Vec<ProbeConfig>,
@@ -315,6 +380,7 @@ impl MachineConfig {
             fit: FitConfig::default(),
             levels: LevelConfig::default(),
             operating: OperatingConfig::default(),
+            sensor: SensorConfig::default(),
             probes: Vec::new(),
         }
     }
@@ -336,6 +402,13 @@ impl MachineConfig {
             .unwrap_or(0.1 * self.speed_class_rpm)
     }
 
+    /// Half-width of the at-speed band around `speed_class_rpm`, rpm.
+    pub fn at_speed_band(&self) -> f64 {
+        self.operating
+            .at_speed_band_rpm
+            .unwrap_or(0.1 * self.speed_class_rpm)
+    }
+
     /// Validate every field and fill the ISO defaults; `origin` names the file.
     /// Fields are checked in file order; the first error is returned.
     pub fn validate(&mut self, origin: &str) -> Result<(), ConfigError> {
@@ -343,6 +416,7 @@ impl MachineConfig {
         self.fit.validate(origin)?;
         self.levels.validate(origin)?;
         self.operating.validate(origin)?;
+        self.sensor.validate(origin)?;
         self.validate_probes(origin)?;
         self.validate_model(origin)
     }
@@ -588,7 +662,88 @@ impl OperatingConfig {
             p.predict_oil_tolerance_c,
         )?;
         check_pos(o, "operating.max_amplitude_um_pp", p.max_amplitude_um_pp)?;
+        check_nonneg(o, "operating.slow_roll_min_rpm", p.slow_roll_min_rpm)?;
+        check_pos(o, "operating.slow_roll_max_rpm", p.slow_roll_max_rpm)?;
+        if p.slow_roll_max_rpm <= p.slow_roll_min_rpm {
+            return Err(err(
+                o,
+                "operating.slow_roll_max_rpm",
+                format!(
+                    "must exceed operating.slow_roll_min_rpm ({}), got {}",
+                    p.slow_roll_min_rpm, p.slow_roll_max_rpm
+                ),
+            ));
+        }
+        if let Some(b) = p.at_speed_band_rpm {
+            check_pos(o, "operating.at_speed_band_rpm", b)?;
+        }
+        check_pos(o, "operating.ramp_rpm_per_min", p.ramp_rpm_per_min)?;
 
+        Ok(())
+    }
+}
+
+impl SensorConfig {
+    /// Validate the `[sensor]` table; `o` names the file.
+    fn validate(&self, o: &str) -> Result<(), ConfigError> {
+        let s = self;
+        for (field, n) in [
+            ("sensor.frozen_samples", s.frozen_samples),
+            ("sensor.dead_samples", s.dead_samples),
+        ] {
+            if n == 1 {
+                return Err(err(
+                    o,
+                    field,
+                    "must be 0 (off) or at least 2 samples, got 1",
+                ));
+            }
+        }
+        check_nonneg(o, "sensor.dead_floor_um_pp", s.dead_floor_um_pp)?;
+        if !(s.noise_collapse_ratio.is_finite() && (0.0..1.0).contains(&s.noise_collapse_ratio)) {
+            return Err(err(
+                o,
+                "sensor.noise_collapse_ratio",
+                format!("must be in [0, 1), got {}", s.noise_collapse_ratio),
+            ));
+        }
+        if !(1..=64).contains(&s.burst_window_samples) {
+            return Err(err(
+                o,
+                "sensor.burst_window_samples",
+                format!(
+                    "must be between 1 and 64 samples, got {}",
+                    s.burst_window_samples
+                ),
+            ));
+        }
+        if s.burst_outliers > s.burst_window_samples {
+            return Err(err(
+                o,
+                "sensor.burst_outliers",
+                format!(
+                    "must not exceed sensor.burst_window_samples ({}), got {}",
+                    s.burst_window_samples, s.burst_outliers
+                ),
+            ));
+        }
+        if !(s.jump_sigma == 0.0 || (s.jump_sigma.is_finite() && s.jump_sigma >= 4.0)) {
+            return Err(err(
+                o,
+                "sensor.jump_sigma",
+                format!(
+                    "must be 0 (off) or a finite number >= 4 sigmas, got {}",
+                    s.jump_sigma
+                ),
+            ));
+        }
+        if s.healthy_samples == 0 {
+            return Err(err(
+                o,
+                "sensor.healthy_samples",
+                "must be at least 1 sample, got 0",
+            ));
+        }
         Ok(())
     }
 }

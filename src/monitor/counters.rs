@@ -24,6 +24,10 @@ pub struct MachineCounters {
     pub fits: u64,
     /// Events emitted.
     pub events: u64,
+    /// Times a probe of the machine was found suspect by sensor validation (frozen,
+    /// dead, spikes, jump), whether or not the rate limit let its event out.
+    #[serde(default)]
+    pub probes_suspect: u64,
 }
 
 /// Counters of the whole Monitor: accepted, rejected by reason, per machine.

@@ -232,6 +232,9 @@ fn observations(
     let mut t_min = f64::MAX;
     for p in m.probes.iter_mut() {
         p.history.forget_before(t_now - window);
+        if p.suspect.is_some() {
+            continue; // sensor validation: a suspect probe stays out of the fit
+        }
         p.history.bins(scratch);
         if scratch.len() >= 8 {
             t_min = t_min.min(scratch[0].t);
@@ -258,7 +261,9 @@ fn observations(
 fn refit(m: &mut MachineState, scratch: &mut Vec<Bin>, now: StampNs) -> bool {
     let mut fitted = false;
     let mut finding = None;
-    if let Some(seg_start) = m.operating.segment.as_ref().map(|s| s.start_ns) {
+    let seg = m.operating.segment.as_ref().map(|s| s.start_ns);
+    // Machine state (run_state.rs): no spiral fit in a run-up, coast-down or slow roll.
+    if let Some(seg_start) = seg.filter(|_| m.run.state.allows_spiral_fit()) {
         let t_now = secs(now.saturating_sub(seg_start));
         let (series, mut ids, t_min) = observations(m, scratch, t_now);
         let span_ok = t_min < f64::MAX && t_now - t_min >= m.config.fit.min_fit_s;

@@ -14,6 +14,8 @@ use super::predict::{
     Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
 };
 use super::quality::RateLimit;
+use super::run_state::{RunTracker, SlowRoll};
+use super::sensor::{SensorCheck, Suspect};
 use crate::sample::StampNs;
 
 /// One probe: its bounded history of the current segment and what the intake knows of
@@ -34,6 +36,16 @@ pub(super) struct ProbeState {
     pub stale: bool,
     /// Consecutive late (out-of-order) samples; a long run is a clock jump.
     pub ooo_run: u32,
+    /// Sensor validation (`sensor.rs`): why the probe is suspect now (None: healthy).
+    /// A suspect probe's samples stay out of its history and the probe out of the fit.
+    #[serde(default)]
+    pub suspect: Option<Suspect>,
+    /// Sensor validation: the validator's state.
+    #[serde(default)]
+    pub sensor: SensorCheck,
+    /// Its slow-roll (runout) vector (`run_state.rs`).
+    #[serde(default)]
+    pub slow_roll: SlowRoll,
 }
 
 impl ProbeState {
@@ -47,6 +59,9 @@ impl ProbeState {
             dt_ewma_s: 0.0,
             stale: false,
             ooo_run: 0,
+            suspect: None,
+            sensor: SensorCheck::default(),
+            slow_roll: SlowRoll::default(),
         }
     }
 
@@ -56,6 +71,7 @@ impl ProbeState {
             + self.id.capacity()
             + self.history.heap_bytes()
             + self.screen.heap_bytes()
+            + self.sensor.heap_bytes()
     }
 }
 
@@ -185,6 +201,9 @@ pub(super) struct MachineState {
     /// What the operator was last told, for diagnosis updates.
     #[serde(default)]
     pub diagnosis: DiagnosisState,
+    /// Machine state from the speed signal (`run_state.rs`).
+    #[serde(default)]
+    pub run: RunTracker,
 }
 
 /// Where the next sample's probe most likely is: acquisition systems send the
@@ -218,6 +237,7 @@ impl MachineState {
             levels: LevelState::default(),
             quality: RateLimit::default(),
             diagnosis: DiagnosisState::default(),
+            run: RunTracker::default(),
         }
     }
 

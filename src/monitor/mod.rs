@@ -11,8 +11,14 @@
 //! - `intake`: where samples are validated (finite, in range, known or learnable
 //!   machine and probe) and their stamp order checked (duplicates, late samples,
 //!   backward clock jumps).
+//! - [`run_state`]: the machine state from the speed signal (stopped, slow roll,
+//!   run-up, coast-down, at speed, off speed; the spiral is fitted only at a steady
+//!   speed) and the slow-roll (runout) vector learnt per probe.
 //! - `segment`: the operating state (steady-speed segments, oil steps, stops,
-//!   silences) and the push into the probe's history.
+//!   silences), the push into the probe's history (slow-roll compensated when
+//!   configured) and the glue of the machine state.
+//! - [`sensor`] and `probe_check`: sensor validation per probe (frozen, dead, spikes,
+//!   a jump the bearing partner does not show); a suspect probe leaves the fit.
 //! - [`history`]: the bounded multi-resolution history per probe.
 //! - [`evaluate`]: where the spiral is assessed and compared with the model: refit on
 //!   a trace-time schedule ([`fit`]), the model's thermal eigenvalues when the
@@ -40,7 +46,8 @@
 //! - The `reason` of an event ([`EventReason`]) says why it was emitted: `level`
 //!   (level change), `realarm`, `acknowledged`, `advisory` (the model's stability
 //!   verdict changed), or a data-quality reason (`stale_probe`, `probe_resumed`,
-//!   `clock_jump`, `model_error`, or a rejection key). Spiral events also carry
+//!   `clock_jump`, `model_error`, `probe_suspect`, `probe_healthy`, or a rejection
+//!   key). Spiral events also carry
 //!   [`event::SpiralDetails`]: `condition` (the level the evaluation called for),
 //!   `acknowledged`, `segment_start_ns`, `significant`, `growth_z`, and with a model
 //!   `best_candidate`, `candidate_distance`, `ranking` (match score, shape
@@ -63,9 +70,12 @@ pub mod levels;
 mod machine;
 mod message;
 pub mod predict;
+mod probe_check;
 mod quality;
 pub mod reason;
+pub mod run_state;
 mod segment;
+pub mod sensor;
 pub mod snapshot;
 pub mod status;
 
@@ -215,8 +225,13 @@ impl Monitor {
             Err(r) => return self.refuse(stamp, Some(&v.machine), Some(&v.probe), r, out),
         };
         let prev_clock = intake::note_stamp(m, pi, v, &mut evs);
+        segment::track_run_state(m, pi, v);
         let new_segment = segment::track_speed(m, v, prev_clock);
         let screened = segment::push(m, pi, v);
+        // Sensor validation (probe_check.rs): a suspect probe leaves the fit.
+        let steady = m.run.state.allows_spiral_fit();
+        let dq = self.config.data_quality_interval_s;
+        let suspect = probe_check::check(m, pi, v, screened, steady, dq, &mut evs);
         let due = match m.clock.last_eval_ns {
             None => true,
             Some(t) => stamp.saturating_sub(t) >= to_ns(m.config.fit.refit_interval_s) || stamp < t,
@@ -233,6 +248,7 @@ impl Monitor {
             c.segments += u64::from(new_segment);
             c.outliers += u64::from(screened);
             c.fits += u64::from(fitted);
+            c.probes_suspect += u64::from(suspect);
         });
         self.emit(&v.machine, evs, out);
     }

@@ -129,6 +129,11 @@ pub enum EventReason {
     ClockJump,
     /// The rotor model could not predict the thermal eigenvalue.
     ModelError,
+    /// Sensor validation found a probe implausible (frozen, dead, spikes, a jump its
+    /// bearing partner does not show); it is left out of the fit.
+    ProbeSuspect,
+    /// A suspect probe delivers plausible samples again; it is back in the fit.
+    ProbeHealthy,
     /// Input was rejected, for this reason.
     Rejected(RejectReason),
 }
@@ -146,6 +151,8 @@ impl EventReason {
             EventReason::ProbeResumed => "probe_resumed",
             EventReason::ClockJump => "clock_jump",
             EventReason::ModelError => "model_error",
+            EventReason::ProbeSuspect => "probe_suspect",
+            EventReason::ProbeHealthy => "probe_healthy",
             EventReason::Rejected(r) => r.as_str(),
         }
     }
@@ -170,6 +177,8 @@ impl FromStr for EventReason {
             "probe_resumed" => EventReason::ProbeResumed,
             "clock_jump" => EventReason::ClockJump,
             "model_error" => EventReason::ModelError,
+            "probe_suspect" => EventReason::ProbeSuspect,
+            "probe_healthy" => EventReason::ProbeHealthy,
             other => EventReason::Rejected(other.parse()?),
         })
     }
@@ -222,6 +231,8 @@ mod tests {
             EventReason::ProbeResumed,
             EventReason::ClockJump,
             EventReason::ModelError,
+            EventReason::ProbeSuspect,
+            EventReason::ProbeHealthy,
         ] {
             let json = serde_json::to_string(&e).unwrap();
             assert_eq!(serde_json::from_str::<EventReason>(&json).unwrap(), e);

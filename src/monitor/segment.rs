@@ -6,6 +6,7 @@
 
 use super::config::{iso_defaults, nearest_speed_class};
 use super::machine::MachineState;
+use super::run_state::RunState;
 use super::{secs, to_ns};
 use crate::sample::{OilState, Phasor, StampNs, Vector1X};
 
@@ -65,8 +66,12 @@ pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
         seg.speed_n += 1;
         let t = secs(stamp.saturating_sub(seg.start_ns));
         let fit = &m.config.fit;
-        let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
         let p = &mut m.probes[pi];
+        // Slow-roll compensation (run_state.rs; zero unless configured and learnt).
+        let runout = p
+            .slow_roll
+            .compensation(m.config.operating.slow_roll_compensation);
+        let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0 - runout;
         if let Some(last) = p.last_stamp {
             // A long gap makes the screen's recent past meaningless.
             let dt = secs(stamp.saturating_sub(last)).max(0.0);
@@ -81,7 +86,8 @@ pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
         }
         if p.screen.is_outlier(y, fit.outlier_sigma) {
             screened = true;
-        } else {
+        } else if p.suspect.is_none() {
+            // A suspect probe's samples stay out of the history (sensor.rs).
             p.history.push(t, y, fit.resolution_s, fit.bins_per_level);
         }
     }
@@ -119,4 +125,19 @@ pub(super) fn track_oil(m: &mut MachineState, o: &OilState) -> bool {
         seg.oil_ref_c = Some(t);
     }
     true
+}
+
+/// Follows the machine state (`run_state.rs`) with an accepted 1X sample of probe
+/// `pi`, and learns the probe's slow-roll vector while in slow roll (each probe learns
+/// afresh when a slow roll begins). Returns whether the state changed.
+pub(super) fn track_run_state(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
+    let changed = m.run.update(v.stamp_ns, v.speed_rpm, &m.config);
+    if m.run.state == RunState::SlowRoll {
+        if changed {
+            m.probes.iter_mut().for_each(|p| p.slow_roll.restart());
+        }
+        let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+        m.probes[pi].slow_roll.learn(y, v.speed_rpm);
+    }
+    changed
 }

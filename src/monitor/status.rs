@@ -8,6 +8,8 @@ use serde::{Deserialize, Serialize};
 use super::evaluate::{ProbeFit, predicted_list};
 use super::event::{Level, Measured, Predicted};
 use super::predict::{Advice, CandidateMatch, CriticalSpeed, Identified};
+use super::run_state::{RunState, SlowRollVector};
+use super::sensor::SuspectReason;
 use super::{Monitor, to_ns};
 use crate::sample::StampNs;
 
@@ -46,6 +48,19 @@ pub struct ProbeStatus {
     pub samples: u64,
     /// Bytes of state it holds.
     pub state_bytes: usize,
+    /// Sensor validation found it implausible; it is left out of the fit.
+    #[serde(default)]
+    pub suspect: bool,
+    /// Why it is suspect (`frozen`, `dead`, `spikes`, `jump`; None: healthy).
+    #[serde(default)]
+    pub suspect_reason: Option<SuspectReason>,
+    /// Since when what made it suspect was seen, ns.
+    #[serde(default)]
+    pub suspect_since_ns: Option<StampNs>,
+    /// Its slow-roll (runout) vector, learnt in the latest slow roll with enough
+    /// samples (None: none yet).
+    #[serde(default)]
+    pub slow_roll: Option<SlowRollVector>,
 }
 
 /// A critical speed seen from the current speed: the separation an operator keeps.
@@ -79,6 +94,21 @@ pub struct MachineStatus {
     pub unconfigured: bool,
     /// Mean speed of the current segment, rpm.
     pub speed_rpm: Option<f64>,
+    /// Machine state from the speed signal: `stopped`, `slow_roll`, `run_up`,
+    /// `coast_down`, `at_speed` or `off_speed` (the spiral is fitted only at a steady
+    /// speed: `at_speed`, `off_speed`).
+    #[serde(default)]
+    pub machine_state: RunState,
+    /// When the machine state was entered, ns.
+    #[serde(default)]
+    pub machine_state_since_ns: Option<StampNs>,
+    /// Robust speed slope over the last minute, rpm/min.
+    #[serde(default)]
+    pub speed_slope_rpm_per_min: Option<f64>,
+    /// The probes' slow-roll vectors are subtracted before the history
+    /// (`operating.slow_roll_compensation`).
+    #[serde(default)]
+    pub slow_roll_compensation: bool,
     /// Oil inlet temperature of the oil bearing, degC.
     pub oil_inlet_temperature_c: Option<f64>,
     /// Start of the current steady-state segment, ns.
@@ -136,6 +166,10 @@ impl Monitor {
             model_free: !self.predictors.contains_key(machine),
             unconfigured: m.unconfigured,
             speed_rpm: m.speed_rpm(),
+            machine_state: m.run.state,
+            machine_state_since_ns: m.run.since_ns,
+            speed_slope_rpm_per_min: m.run.slope_rpm_per_min,
+            slow_roll_compensation: m.config.operating.slow_roll_compensation,
             oil_inlet_temperature_c: m.operating.oil_c,
             segment_start_ns: m.operating.segment.as_ref().map(|s| s.start_ns),
             measured: finding.map(|f| f.measured.clone()),
@@ -167,6 +201,10 @@ impl Monitor {
                     stale: p.stale,
                     samples: p.history.samples(),
                     state_bytes: p.state_bytes(),
+                    suspect: p.suspect.is_some(),
+                    suspect_reason: p.suspect.map(|s| s.reason),
+                    suspect_since_ns: p.suspect.map(|s| s.since_ns),
+                    slow_roll: p.slow_roll.learnt,
                 })
                 .collect(),
         })
