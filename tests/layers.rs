@@ -339,28 +339,10 @@ fn scanner_finds_real_paths_only() {
 // longer) means neither can be read or changed without the other: the files are one
 // concept split badly, or two concepts tangled.
 
-/// Cycles found when this check was written, outside the files the change that wrote it
-/// owned: (module folder, the files of one strongly connected group, sorted). Each is
-/// being removed; this list must become empty. An entry must match exactly: a cycle
-/// that grows fails as new, one that shrinks or disappears fails until its entry is
-/// updated or removed.
-const KNOWN_CYCLES: &[(&str, &[&str])] = &[
-    // `play` is becoming one module with a publisher per transport (issue 22).
-    ("src/cli", &["play.rs", "play_ros2.rs"]),
-    // The Monitor's per-machine state, evaluation and messages (issue 22).
-    (
-        "src/monitor",
-        &[
-            "diagnosis.rs",
-            "evaluate.rs",
-            "event.rs",
-            "levels.rs",
-            "machine.rs",
-            "message.rs",
-            "quality.rs",
-        ],
-    ),
-];
+/// Import cycles between the files of one module that are known and tolerated: none.
+/// A new entry needs a reason; the test fails for any cycle not listed here and for
+/// any entry that no longer applies.
+const KNOWN_CYCLES: &[(&str, &[&str])] = &[];
 
 /// A module's name in paths: `a.rs` and `a/` are both `a`.
 fn node_name(entry: &str) -> &str {
@@ -783,16 +765,9 @@ fn cycle_scanner_resolves_paths() {
 /// Most lines of a file under `src/`.
 const MAX_LINES: usize = 800;
 
-/// Files over [`MAX_LINES`] when this check was written, outside the files the change
-/// that wrote it owned; each is being split. This list must become empty, and must be
-/// exact: a file that is split fails until its entry is removed.
-const OVERSIZED: &[&str] = &[
-    "src/daemon/shell.rs",
-    "src/daemon/zenoh.rs",
-    "src/io/trace.rs",
-    "src/monitor/fit.rs",
-    "src/solve/modal.rs",
-];
+/// Files tolerated over [`MAX_LINES`]: none. An entry must be exact: a file that is
+/// split fails until its entry is removed.
+const OVERSIZED: &[&str] = &[];
 
 #[test]
 fn no_source_file_over_800_lines() {

@@ -49,6 +49,11 @@ fn tg9_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/machines/tg9.toml")
 }
 
+/// The demo machine as a site monitoring the two simulated probes (B8X, B8Y) only.
+fn tg9_b8_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/machines/tg9_b8.toml")
+}
+
 /// The tg9 machine and its model, loaded once.
 fn tg9() -> &'static (MachineConfig, Arc<RotorModel>) {
     static M: OnceLock<(MachineConfig, Arc<RotorModel>)> = OnceLock::new();
@@ -69,7 +74,7 @@ impl Mode {
     fn setup(self) -> Setup {
         match self {
             Mode::ModelFree => model_free(),
-            Mode::Model => load_setup(&tg9_path()).unwrap(),
+            Mode::Model => load_setup(&tg9_b8_path()).unwrap(),
         }
     }
     fn name(self) -> &'static str {

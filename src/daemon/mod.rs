@@ -26,6 +26,7 @@ pub mod clock;
 pub mod core;
 pub mod error;
 pub mod fleet;
+pub mod limits;
 pub mod logging;
 pub mod recorder;
 pub mod ros2;
@@ -36,7 +37,6 @@ pub mod systemd;
 pub mod transport;
 pub mod zenoh;
 
-pub use self::core::limits;
 pub use crate::config::{DaemonConfig, Overrides};
 pub use error::DaemonError;
 pub use shell::{ServeOptions, serve, serve_with_clock};

@@ -130,7 +130,7 @@ pub struct ShellCounters {
     /// Items whose processing hit an internal error (a panic, i.e. a bug): the item
     /// is lost, the daemon and its sources keep running.
     pub internal_errors: AtomicU64,
-    /// Acknowledgements refused: body over [`super::core::limits::MAX_ACK_BYTES`], a key
+    /// Acknowledgements refused: body over [`super::limits::MAX_ACK_BYTES`], a key
     /// segment over the id limit, or a machine the daemon does not watch.
     pub acks_refused: AtomicU64,
     /// Acknowledgements dropped by the per-machine rate limit

@@ -59,13 +59,15 @@ fn update_predictions(
     now: StampNs,
     events: &mut Vec<Event>,
 ) {
-    // No operating point while stopped: no thermal eigenvalue either.
-    if m.operating.segment.is_none() && !m.model.predictions.is_empty() {
+    // No operating point while stopped or in a transient (run-up, coast-down, slow
+    // roll): no thermal eigenvalue either, so no advisory from a speed passed through.
+    let steady = m.operating.segment.is_some() && m.run.state.allows_spiral_fit();
+    if !steady && !m.model.predictions.is_empty() {
         m.model.predictions.clear();
         m.model.patterns.clear();
         m.model.predicted_at = None;
     }
-    let (Some(pred), Some(speed)) = (pred, m.speed_rpm()) else {
+    let (Some(pred), Some(speed), true) = (pred, m.speed_rpm(), steady) else {
         return;
     };
     let oil = m.operating.oil_c;

@@ -188,29 +188,30 @@ pub enum ChangeShape {
     Drift,
 }
 
-/// How one probe's 1X vector changed.
+/// How one probe's 1X vector changed (fields in the JSON's alphabetical order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ProbeChange {
+    /// Direction of the change as a phase lag (the 1X convention), degrees in
+    /// [0, 360).
+    pub angle_deg: f64,
     /// Probe id.
     pub probe: String,
     /// Size of the change, um pp.
     pub size_um_pp: f64,
-    /// Direction of the change as a phase lag (the 1X convention), degrees in
-    /// [0, 360).
-    pub angle_deg: f64,
 }
 
-/// A vector change (JSON `vector_change` of a `vector_change` event).
+/// A vector change (JSON `vector_change` of a `vector_change` event; fields in the
+/// JSON's alphabetical order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VectorChange {
-    /// Step or drift.
-    pub shape: ChangeShape,
     /// When it began: the change point of a step, the reference time of a drift, ns.
     pub at_ns: StampNs,
     /// Over how long it happened, s.
     pub over_s: f64,
-    /// Per probe, the change.
+    /// Per probe, the change, largest first.
     pub probes: Vec<ProbeChange>,
+    /// Step or drift.
+    pub shape: ChangeShape,
 }
 
 /// The flattened JSON form of [`EventDetails`]: keys in alphabetical order, as the
@@ -407,9 +408,15 @@ mod tests {
     fn old_map(d: &EventDetails) -> serde_json::Map<String, Value> {
         let mut m = serde_json::Map::new();
         m.insert("reason".into(), Value::String(d.reason.as_str().into()));
+        if let Some(v) = &d.vector_change {
+            m.insert("vector_change".into(), json!(v));
+        }
         let Some(s) = &d.spiral else {
             return m;
         };
+        if let Some(t) = s.trend {
+            m.insert("trend".into(), json!(t));
+        }
         m.insert("acknowledged".into(), Value::Bool(s.acknowledged));
         m.insert("condition".into(), json!(s.condition));
         if let Some(t) = s.segment_start_ns {

@@ -15,6 +15,8 @@ use super::predict::{
     Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
 };
 use super::ratelimit::RateLimit;
+use super::run_state::{RunTracker, SlowRoll};
+use super::sensor::{SensorCheck, Suspect};
 use crate::sample::StampNs;
 
 /// One probe: its bounded history of the current segment and what the intake knows of
@@ -35,6 +37,16 @@ pub(super) struct ProbeState {
     pub stale: bool,
     /// Consecutive late (out-of-order) samples; a long run is a clock jump.
     pub ooo_run: u32,
+    /// Sensor validation (`sensor.rs`): why the probe is suspect now (None: healthy).
+    /// A suspect probe's samples stay out of its history and the probe out of the fit.
+    #[serde(default)]
+    pub suspect: Option<Suspect>,
+    /// Sensor validation: the validator's state.
+    #[serde(default)]
+    pub sensor: SensorCheck,
+    /// Its slow-roll (runout) vector (`run_state.rs`).
+    #[serde(default)]
+    pub slow_roll: SlowRoll,
 }
 
 impl ProbeState {
@@ -48,6 +60,9 @@ impl ProbeState {
             dt_ewma_s: 0.0,
             stale: false,
             ooo_run: 0,
+            suspect: None,
+            sensor: SensorCheck::default(),
+            slow_roll: SlowRoll::default(),
         }
     }
 
@@ -57,6 +72,7 @@ impl ProbeState {
             + self.id.capacity()
             + self.history.heap_bytes()
             + self.screen.heap_bytes()
+            + self.sensor.heap_bytes()
     }
 }
 
@@ -194,6 +210,9 @@ pub(super) struct MachineState {
     /// Inputs, change points, trend and vector-change reporting.
     #[serde(default)]
     pub detect: DetectState,
+    /// Machine state from the speed signal (`run_state.rs`).
+    #[serde(default)]
+    pub run: RunTracker,
 }
 
 /// Where the next sample's probe most likely is: acquisition systems send the
@@ -228,6 +247,7 @@ impl MachineState {
             quality: RateLimit::default(),
             diagnosis: DiagnosisState::default(),
             detect: DetectState::default(),
+            run: RunTracker::default(),
         }
     }
 

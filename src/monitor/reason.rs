@@ -157,6 +157,11 @@ pub enum EventReason {
     ModelError,
     /// The 1X vector changed (a step or a drift), not as a spiral.
     VectorChange,
+    /// Sensor validation found a probe implausible (frozen, dead, spikes, a jump its
+    /// bearing partner does not show); it is left out of the fit.
+    ProbeSuspect,
+    /// A suspect probe delivers plausible samples again; it is back in the fit.
+    ProbeHealthy,
     /// Input was rejected, for this reason.
     Rejected(RejectReason),
 }
@@ -175,6 +180,8 @@ impl EventReason {
             EventReason::ClockJump => "clock_jump",
             EventReason::ModelError => "model_error",
             EventReason::VectorChange => "vector_change",
+            EventReason::ProbeSuspect => "probe_suspect",
+            EventReason::ProbeHealthy => "probe_healthy",
             EventReason::Rejected(r) => r.as_str(),
         }
     }
@@ -200,6 +207,8 @@ impl FromStr for EventReason {
             "clock_jump" => EventReason::ClockJump,
             "model_error" => EventReason::ModelError,
             "vector_change" => EventReason::VectorChange,
+            "probe_suspect" => EventReason::ProbeSuspect,
+            "probe_healthy" => EventReason::ProbeHealthy,
             other => EventReason::Rejected(other.parse()?),
         })
     }
@@ -252,6 +261,8 @@ mod tests {
             EventReason::ProbeResumed,
             EventReason::ClockJump,
             EventReason::ModelError,
+            EventReason::ProbeSuspect,
+            EventReason::ProbeHealthy,
         ] {
             let json = serde_json::to_string(&e).unwrap();
             assert_eq!(serde_json::from_str::<EventReason>(&json).unwrap(), e);

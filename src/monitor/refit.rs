@@ -45,6 +45,9 @@ fn observations(m: &mut MachineState, scratch: &mut Vec<Bin>, t_now: f64) -> Win
     let mut ids: Vec<String> = Vec::new();
     for p in m.probes.iter_mut() {
         p.history.forget_before(t_now - window);
+        if p.suspect.is_some() {
+            continue; // sensor validation: a suspect probe stays out of the fit
+        }
         p.history.bins(scratch);
         if scratch.len() >= 8 {
             let mut obs: Vec<Obs> = scratch
@@ -110,9 +113,32 @@ fn change_points(
         return;
     }
     let noise = &m.detect.noise;
+    // The test runs on what the latest spiral fit leaves unexplained: a smooth spiral
+    // leaves noise, a step leaves a jump. Without a fit of this segment, on the data.
+    let last_fit = m
+        .fit
+        .finding
+        .as_ref()
+        .filter(|f| f.segment_start_ns == seg_start);
+    let residuals = |obs: &[Obs], id: &str| -> Vec<Obs> {
+        let Some(pf) = last_fit.and_then(|f| f.fits.iter().find(|p| p.probe == id)) else {
+            return obs.to_vec();
+        };
+        let s = Complex64::new(pf.s_per_s[0], pf.s_per_s[1]);
+        let x = Complex64::new(pf.x_now_um_pp[0], pf.x_now_um_pp[1]);
+        let v = Complex64::new(pf.velocity_um_pp_per_s[0], pf.velocity_um_pp_per_s[1]);
+        let t_ref = secs(pf.t0_ns.saturating_sub(seg_start));
+        obs.iter()
+            .filter(|o| o.t >= t_now - c.window_s)
+            .map(|o| Obs {
+                y: o.y - (x + v * fit::basis(s, o.t - t_ref, o.h)),
+                ..*o
+            })
+            .collect()
+    };
     let test = |obs: &[Obs], id: &str| {
         let fitted = noise.iter().find(|(p, _)| p == id).map(|n| n.1);
-        changepoint::best_step(obs, t_now, &c, fitted)
+        changepoint::best_step(&residuals(obs, id), t_now, &c, fitted)
     };
     let passing = |s: &StepTest| {
         s.statistic >= c.threshold && s.jump.norm() >= c.min_step_um_pp && s.misfit <= c.max_misfit
@@ -134,7 +160,8 @@ fn change_points(
         .iter()
         .zip(&w.ids)
         .filter_map(|(obs, id)| {
-            changepoint::jump_at(obs, t_now, c.window_s, step.at_t).map(|d| (id.clone(), d))
+            changepoint::jump_at(&residuals(obs, id), t_now, c.window_s, step.at_t)
+                .map(|d| (id.clone(), d))
         })
         .collect();
     if let Some(pi) = partner(m, w, &w.ids[i]) {
@@ -177,7 +204,8 @@ pub(super) fn refit(
     let mut fitted = false;
     let mut finding = None;
     let seg_start = m.operating.segment.as_ref().map(|s| s.start_ns);
-    if let Some(seg_start) = seg_start {
+    // Machine state (run_state.rs): no spiral fit in a run-up, coast-down or slow roll.
+    if let Some(seg_start) = seg_start.filter(|_| m.run.state.allows_spiral_fit()) {
         let t_now = secs(now.saturating_sub(seg_start));
         let mut w = observations(m, scratch, t_now);
         change_points(m, &mut w, seg_start, t_now, now, events);
@@ -233,7 +261,7 @@ pub(super) fn refit(
 /// change point, else not enough data.
 fn no_fit_trend(m: &MachineState, now: StampNs) -> Trend {
     let facts = TrendFacts {
-        steady: m.operating.segment.is_some(),
+        steady: m.operating.segment.is_some() && m.run.state.allows_spiral_fit(),
         since_change_s: since_change(m, now),
         ..TrendFacts::default()
     };

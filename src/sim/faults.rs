@@ -115,9 +115,24 @@ fn probe_index(what: &str, id: &str, sites: &[ProbeSite]) -> Result<usize, Strin
         .ok_or_else(|| format!("{what} names probe '{id}', which is not simulated"))
 }
 
+/// The sensor faults of a scenario, as the simulator hands them over (the scenario
+/// file's sections; this file knows nothing else of the scenario).
+pub(super) struct FaultSpec<'a> {
+    /// `[[freeze]]`.
+    pub freeze: &'a [Freeze],
+    /// `[[dead]]`.
+    pub dead: &'a [Dead],
+    /// `[[spikes]]`.
+    pub spikes: &'a [Spikes],
+    /// `[[burst]]`.
+    pub burst: &'a [Burst],
+    /// The scenario's seed.
+    pub seed: u64,
+}
+
 impl Faults {
     /// Resolves the scenario's faults for `sites`.
-    pub(super) fn new(s: &super::Scenario, sites: &[ProbeSite]) -> Result<Faults, String> {
+    pub(super) fn new(s: &FaultSpec<'_>, sites: &[ProbeSite]) -> Result<Faults, String> {
         let opt = |what: &str, p: &Option<String>| -> Result<Option<usize>, String> {
             p.as_deref()
                 .map(|id| probe_index(what, id, sites))

@@ -30,8 +30,8 @@ use crate::monitor::config::{MachineConfig, Rotation};
 use crate::sample::{OilState, Phasor, Sample, Vector1X, rpm_to_rad_s};
 use crate::solve::slow::{SlowModel, Unbalance};
 use crate::solve::{FastSolver, OperatingPoint, ThermalSpec};
-use faults::Faults;
-use plant::{Plant, ProbeSite};
+use faults::{FaultSpec, Faults};
+use plant::{Plant, PlantSpec, ProbeSite};
 
 /// Below this speed a monitoring system gives no 1X vectors, rpm.
 pub const MIN_SPEED_RPM: f64 = 60.0;
@@ -209,8 +209,29 @@ where
         });
         probes.push(loc);
     }
-    let plant = Plant::new(scenario, &sites)?;
-    let mut faults = Faults::new(scenario, &sites)?;
+    let plant = Plant::new(
+        &PlantSpec {
+            runout: &scenario.runout,
+            load_step: &scenario.load_step,
+            drift: &scenario.drift,
+            oil_oscillation: &scenario.oil_oscillation,
+            speed_wander: &scenario.speed_wander,
+            sample_interval_s: scenario.sample_interval_s,
+            duration_s: scenario.duration_s(),
+            seed: scenario.seed,
+        },
+        &sites,
+    )?;
+    let mut faults = Faults::new(
+        &FaultSpec {
+            freeze: &scenario.freeze,
+            dead: &scenario.dead,
+            spikes: &scenario.spikes,
+            burst: &scenario.burst,
+            seed: scenario.seed,
+        },
+        &sites,
+    )?;
     let min_speed = scenario.min_speed_rpm.unwrap_or(MIN_SPEED_RPM);
     // The operating point: the profile's, moved by speed wander and the oil loop.
     let state_at = |t: f64| -> (f64, f64) {

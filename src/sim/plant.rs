@@ -226,11 +226,33 @@ fn window(t: f64, start: f64, end: Option<f64>) -> bool {
     t >= start && end.is_none_or(|e| t < e)
 }
 
+/// The plant effects of a scenario, as the simulator hands them over (the scenario
+/// file's sections and the few scalars they need; this file knows nothing else of the
+/// scenario).
+pub(super) struct PlantSpec<'a> {
+    /// `[[runout]]`.
+    pub runout: &'a [PlantVector],
+    /// `[[load_step]]`.
+    pub load_step: &'a [LoadStep],
+    /// `[[drift]]`.
+    pub drift: &'a [Drift],
+    /// `[oil_oscillation]`.
+    pub oil_oscillation: &'a Option<OilOscillation>,
+    /// `[speed_wander]`.
+    pub speed_wander: &'a Option<SpeedWander>,
+    /// Interval between 1X samples, s.
+    pub sample_interval_s: f64,
+    /// Length of the scenario, s.
+    pub duration_s: f64,
+    /// The scenario's seed.
+    pub seed: u64,
+}
+
 impl Plant {
     /// Resolves the scenario's plant effects for `sites`; the random walk is drawn
     /// from its own generator (seeded from `seed`), so adding plant effects never
     /// changes the measurement noise of a scenario.
-    pub(super) fn new(s: &super::Scenario, sites: &[ProbeSite]) -> Result<Plant, String> {
+    pub(super) fn new(s: &PlantSpec<'_>, sites: &[ProbeSite]) -> Result<Plant, String> {
         for (i, v) in s.runout.iter().enumerate() {
             check_target(&format!("runout[{i}]"), &v.probe, &v.bearing, sites)?;
         }
@@ -272,7 +294,7 @@ impl Plant {
                 let sd = w.amplitude_rpm / 2.0;
                 let a = (-dt / w.period_s).exp();
                 let b = sd * (1.0 - a * a).sqrt();
-                let steps = (s.duration_s() / dt).floor() as usize;
+                let steps = (s.duration_s / dt).floor() as usize;
                 let mut x: f64 = 0.0;
                 for _ in 0..=steps {
                     walk.push(x.clamp(-w.amplitude_rpm, w.amplitude_rpm));

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use tracing::{error, info, warn};
 
-use super::limits::{LOG_FIELD_CHARS, clip};
+use super::super::limits::{LOG_FIELD_CHARS, clip};
 use super::reload::RestartOnly;
 use crate::monitor::RejectReason;
 use crate::monitor::event::{Event, Level};

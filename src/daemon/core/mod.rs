@@ -16,7 +16,6 @@
 //! change, reload diffing ([`reload`]), the status content ([`status`]) and the live
 //! report's memory ([`live`]).
 
-pub mod limits;
 pub mod live;
 pub mod log;
 pub mod reload;
@@ -27,7 +26,8 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use self::limits::{AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
+pub use super::clock::Now;
+use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use self::live::LiveLog;
 pub use self::log::Log;
 use super::check::Predictors;
@@ -40,16 +40,6 @@ use crate::monitor::event::Event;
 use crate::monitor::{Monitor, MonitorSnapshot, RejectReason};
 use crate::sample::{Sample, StampNs};
 
-/// The time the core is given with every call: the wall clock (stamp sanity, the
-/// stamps of rejections with no better time) and a monotonic instant (rate limits, the
-/// Monitor's clock between samples).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Now {
-    /// Wall clock, ns since the Unix epoch.
-    pub wall_ns: StampNs,
-    /// Monotonic time.
-    pub mono: Instant,
-}
 
 /// What the core asks the shell to do.
 #[derive(Debug)]

@@ -10,7 +10,7 @@ use ::zenoh::sample::SampleKind;
 use tokio::sync::mpsc;
 use tracing::info;
 
-use super::super::core::limits;
+use super::super::limits;
 use super::super::fleet::{FleetView, Leadership, Pending, Token};
 use super::ZenohError;
 use crate::io::key::{GroupKey, Leaf, MachineKey};

@@ -11,7 +11,7 @@ use ::zenoh::Session;
 use ::zenoh::bytes::Encoding as ZEncoding;
 use tracing::debug;
 
-use super::super::core::limits;
+use super::super::limits;
 use super::super::fleet;
 use super::super::transport::{
     Inbound, InboundSink, Origin, Rejection, ShellCounters, decode_payload,

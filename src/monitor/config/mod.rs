@@ -11,8 +11,10 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 mod detect;
+mod sensor;
 
 pub use detect::{ChangeConfig, TrendConfig};
+pub use sensor::SensorConfig;
 
 /// A configuration error: one sentence naming the file (origin), the field and what is
 /// wrong with it.
@@ -163,6 +165,20 @@ pub struct OperatingConfig {
     pub predict_oil_tolerance_c: f64,
     /// Amplitudes above this are rejected as implausible, um pp.
     pub max_amplitude_um_pp: f64,
+    /// Machine state (`run_state.rs`): below this speed the machine is stopped, rpm.
+    pub slow_roll_min_rpm: f64,
+    /// Machine state: a steady speed up to this is slow roll (the 1X vector is the
+    /// probe's runout, learnt per probe), rpm.
+    pub slow_roll_max_rpm: f64,
+    /// Machine state: a steady speed within this of `speed_class_rpm` is at speed, rpm
+    /// (None: 10 % of the speed class).
+    pub at_speed_band_rpm: Option<f64>,
+    /// Machine state: a robust speed slope beyond this is a run-up or coast-down, which
+    /// ends when the slope falls below half of it, rpm/min.
+    pub ramp_rpm_per_min: f64,
+    /// Subtract each probe's learnt slow-roll (runout) vector from every vector before
+    /// it enters the history (slow-roll compensation); off by default.
+    pub slow_roll_compensation: bool,
 }
 
 impl Default for OperatingConfig {
@@ -176,6 +192,11 @@ impl Default for OperatingConfig {
             predict_speed_tolerance_rpm: 5.0,
             predict_oil_tolerance_c: 0.5,
             max_amplitude_um_pp: 5000.0,
+            slow_roll_min_rpm: 50.0,
+            slow_roll_max_rpm: 300.0,
+            at_speed_band_rpm: None,
+            ramp_rpm_per_min: 60.0,
+            slow_roll_compensation: false,
         }
     }
 }
@@ -223,6 +244,9 @@ pub struct MachineConfig {
     /// Change points (steps) and vector-change events.
     #[serde(default)]
     pub change: ChangeConfig,
+    /// Sensor validation (frozen, dead, spiking, jumping probes).
+    #[serde(default)]
+    pub sensor: SensorConfig,
     /// The machine's probes (at least one).
     #[serde(default)]
     pub probes: Vec<ProbeConfig>,
@@ -336,6 +360,7 @@ impl MachineConfig {
             operating: OperatingConfig::default(),
             trend: TrendConfig::default(),
             change: ChangeConfig::default(),
+            sensor: SensorConfig::default(),
             probes: Vec::new(),
         }
     }
@@ -357,6 +382,13 @@ impl MachineConfig {
             .unwrap_or(0.1 * self.speed_class_rpm)
     }
 
+    /// Half-width of the at-speed band around `speed_class_rpm`, rpm.
+    pub fn at_speed_band(&self) -> f64 {
+        self.operating
+            .at_speed_band_rpm
+            .unwrap_or(0.1 * self.speed_class_rpm)
+    }
+
     /// Validate every field and fill the ISO defaults; `origin` names the file.
     /// Fields are checked in file order; the first error is returned.
     pub fn validate(&mut self, origin: &str) -> Result<(), ConfigError> {
@@ -366,6 +398,7 @@ impl MachineConfig {
         self.operating.validate(origin)?;
         self.trend.validate(origin)?;
         self.change.validate(origin)?;
+        self.sensor.validate(origin)?;
         self.validate_probes(origin)?;
         self.validate_model(origin)
     }
@@ -612,10 +645,27 @@ impl OperatingConfig {
             p.predict_oil_tolerance_c,
         )?;
         check_pos(o, "operating.max_amplitude_um_pp", p.max_amplitude_um_pp)?;
+        check_nonneg(o, "operating.slow_roll_min_rpm", p.slow_roll_min_rpm)?;
+        check_pos(o, "operating.slow_roll_max_rpm", p.slow_roll_max_rpm)?;
+        if p.slow_roll_max_rpm <= p.slow_roll_min_rpm {
+            return Err(err(
+                o,
+                "operating.slow_roll_max_rpm",
+                format!(
+                    "must exceed operating.slow_roll_min_rpm ({}), got {}",
+                    p.slow_roll_min_rpm, p.slow_roll_max_rpm
+                ),
+            ));
+        }
+        if let Some(b) = p.at_speed_band_rpm {
+            check_pos(o, "operating.at_speed_band_rpm", b)?;
+        }
+        check_pos(o, "operating.ramp_rpm_per_min", p.ramp_rpm_per_min)?;
 
         Ok(())
     }
 }
+
 
 /// Everything the Monitor is configured with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
