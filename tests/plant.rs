@@ -17,7 +17,6 @@
 //! `cargo test --test plant -- --nocapture` prints a table per test (scenario,
 //! magnitude, seed, mode, highest level, events/h, first warning vs alert crossing).
 
-
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 

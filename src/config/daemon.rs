@@ -316,12 +316,12 @@ impl DaemonConfig {
 
         let zenoh = raw.zenoh.settings(
             origin,
-            &resolve,
+            resolve,
             &ov.listen,
             &ov.connect,
             ov.zenoh_config.as_ref(),
         )?;
-        let recorder = raw.recorder.settings(origin, &resolve)?;
+        let recorder = raw.recorder.settings(origin, resolve)?;
 
         let ros2 = raw.ros2.settings(
             origin,

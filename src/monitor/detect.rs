@@ -68,6 +68,9 @@ impl DetectState {
     }
 }
 
+/// Reads one input from an input bin.
+type Pick = fn(&Bin) -> f64;
+
 /// The active covariates of a window of input bins and each bin's values.
 pub(super) struct Covariates {
     /// How many are active (the first `k` of `names`).
@@ -108,7 +111,7 @@ impl Covariates {
     /// temperature and speed each enter when their spread reaches the configured
     /// minimum.
     pub fn of(bins: &[Bin], cfg: &TrendConfig) -> Covariates {
-        let mut pick: Vec<(&'static str, fn(&Bin) -> f64)> = Vec::new();
+        let mut pick: Vec<(&'static str, Pick)> = Vec::new();
         let oil: fn(&Bin) -> f64 = |b| b.re as f64;
         let speed: fn(&Bin) -> f64 = |b| b.im as f64;
         if spread(bins, oil).is_some_and(|s| s >= cfg.oil_covariate_min_c) {

@@ -10,8 +10,8 @@
 
 use super::event::{Event, EventReason};
 use super::machine::MachineState;
-use super::sensor::{self, Observation, Seen, Suspect, SuspectReason};
 use super::quality;
+use super::sensor::{self, Observation, Seen, Suspect, SuspectReason};
 use super::time::secs;
 use crate::sample::{Phasor, StampNs, Vector1X};
 

@@ -304,7 +304,7 @@ impl Plant {
             (w.clone(), per_site(&|p| sum_at(&w.response, p)), walk)
         });
         Ok(Plant {
-            runout: per_site(&|p| sum_at(&s.runout, p)),
+            runout: per_site(&|p| sum_at(s.runout, p)),
             steps: s
                 .load_step
                 .iter()

@@ -26,12 +26,12 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-pub use super::clock::Now;
-use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use self::live::LiveLog;
 pub use self::log::Log;
 use super::check::Predictors;
+pub use super::clock::Now;
 use super::fleet::FleetView;
+use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::RecordItem;
 use super::transport::{Inbound, Outbound, Rejection, ShellCounters};
 use crate::config::DaemonConfig;
@@ -39,7 +39,6 @@ use crate::io::payload::MessageKind;
 use crate::monitor::event::Event;
 use crate::monitor::{Monitor, MonitorSnapshot, RejectReason};
 use crate::sample::{Sample, StampNs};
-
 
 /// What the core asks the shell to do.
 #[derive(Debug)]

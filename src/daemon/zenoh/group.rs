@@ -10,8 +10,8 @@ use ::zenoh::sample::SampleKind;
 use tokio::sync::mpsc;
 use tracing::info;
 
-use super::super::limits;
 use super::super::fleet::{FleetView, Leadership, Pending, Token};
+use super::super::limits;
 use super::ZenohError;
 use crate::io::key::{GroupKey, Leaf, MachineKey};
 

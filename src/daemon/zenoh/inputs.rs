@@ -11,8 +11,8 @@ use ::zenoh::Session;
 use ::zenoh::bytes::Encoding as ZEncoding;
 use tracing::debug;
 
-use super::super::limits;
 use super::super::fleet;
+use super::super::limits;
 use super::super::transport::{
     Inbound, InboundSink, Origin, Rejection, ShellCounters, decode_payload,
 };

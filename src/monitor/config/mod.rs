@@ -666,7 +666,6 @@ impl OperatingConfig {
     }
 }
 
-
 /// Everything the Monitor is configured with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MonitorConfig {

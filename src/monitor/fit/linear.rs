@@ -153,9 +153,7 @@ pub(super) fn solve_probe(
     } else {
         1
     };
-    for c in 0..k {
-        theta[2 + c] = z[off + c];
-    }
+    theta[2..2 + k].copy_from_slice(&z[off..off + k]);
     // rss from the sums would cancel badly; do the pass.
     let mut rss = 0.0;
     for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
