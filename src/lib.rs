@@ -13,9 +13,12 @@
 //!   natural modes, stability charts, p/q estimation, the Monitor's predictor and the
 //!   slow bow dynamics for simulation.
 //! - [`monitor`]: the Monitor, a pure synchronous state machine (samples in, events
-//!   out) shared by the daemon, `replay` and the tests; it knows no IO.
+//!   out) shared by the daemon, `replay` and the tests; it knows no IO. One way
+//!   through: intake -> sensor validation and machine state -> segment -> refit (step
+//!   test, covariates, the spiral fit, the trend) -> levels -> events.
 //! - [`io`]: one codec for Zenoh payloads and MCAP messages (JSON, CDR), MCAP traces,
-//!   CSV logs.
+//!   CSV logs, and the one typed key scheme ([`io::key`]): every Zenoh key the
+//!   project reads or writes.
 //! - [`config`]: the configuration files, one file per section of the daemon config
 //!   (top level, `[zenoh]`, `[recorder]`, `[ros2]`, fleet), the machine files and the
 //!   one loader of a machine with its rotor model and predictor
@@ -25,8 +28,10 @@
 //! - [`sim`]: physically consistent traces from the model and a scenario.
 //! - [`replay`]: the replay engine: the Monitor over recorded traces, events and a
 //!   summary out.
-//! - [`daemon`]: `spiralwatch run`, the tokio shell around the Monitor: Zenoh transport,
-//!   persistence, recorder, systemd notification.
+//! - [`daemon`]: `spiralwatch run`: a sans-IO core ([`daemon::core`]: inputs and the
+//!   time in, events, status, log records and state to write out) and the tokio shell
+//!   that only moves them: Zenoh and ROS 2 transports, persistence, recorder, systemd
+//!   notification; one clock, one shutdown.
 //! - [`cli`]: one file per subcommand of the `spiralwatch` binary (arguments in, text
 //!   out).
 //!

@@ -675,14 +675,15 @@ fn level_changes(
 #[test]
 fn a_day_of_steady_spiral_stays_at_watch_with_at_most_one_event_per_ten_minutes() {
     use spiralwatch::monitor::event::Level;
-    // Without the physical floor on growth (a growth horizon no rate falls short of),
-    // the statistically significant but tiny fitted rates chatter into warning: the
-    // trace exercises the problem.
+    // Without the physical floor on growth (a growth horizon no rate falls short of)
+    // the statistically significant but tiny fitted rates used to chatter into
+    // warning. The materiality gate of the trend (the spiral's radius must grow by a
+    // stated margin within the window, docs/trends.md) now keeps them out by itself.
     let (unfloored, t0) = a_day_of_steady_spiral(1e30);
     let before = level_changes(&unfloored, t0);
     let warnings = before.iter().filter(|c| c.2 == Level::Warning).count();
     eprintln!("steady spiral, 24 h, no floor: {warnings} warnings, level changes {before:?}");
-    assert!(warnings >= 1, "{before:?}");
+    assert_eq!(warnings, 0, "{before:?}");
 
     let (events, t0) = a_day_of_steady_spiral(
         spiralwatch::monitor::config::LevelConfig::default().growth_horizon_s,
@@ -697,11 +698,16 @@ fn a_day_of_steady_spiral_stays_at_watch_with_at_most_one_event_per_ten_minutes(
     eprintln!("steady spiral, 24 h: highest {highest:?}, level changes {changes:?}");
     assert!(highest <= Level::Watch, "false warning: {changes:?}");
     assert_eq!(changes.len(), 1, "level changes (s, from, to): {changes:?}");
-    // The rate limit is exercised: the rotation is told by a diagnosis update.
-    assert!(
-        events
-            .iter()
-            .any(|e| e.details.reason == spiralwatch::monitor::event::EventReason::Diagnosis),
+    // The watch says what is seen: a steady rotating vector (watch needs the rotation
+    // established, so it is told with the level change, not by a later update).
+    let watch = events
+        .iter()
+        .find(|e| e.level == Level::Watch)
+        .and_then(|e| e.spiral())
+        .and_then(|d| d.trend);
+    assert_eq!(
+        watch,
+        Some(spiralwatch::monitor::trend::Trend::SteadyRotating),
         "{events:#?}"
     );
     let stamps: Vec<i64> = events.iter().map(|e| e.stamp_ns).collect();

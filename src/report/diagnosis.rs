@@ -82,6 +82,12 @@ pub fn html(st: &MachineStatus) -> String {
     if let Some(t) = st.oil_inlet_temperature_c {
         let _ = write!(h, ", oil inlet {t:.1} degC");
     }
+    let _ = write!(
+        h,
+        "; machine state <b>{}</b>, trend <b>{}</b>",
+        st.machine_state.as_str().replace('_', " "),
+        esc(st.trend.words())
+    );
     h.push_str(".</p>\n<ul>\n");
     // What is seen.
     match &st.measured {
