@@ -134,10 +134,10 @@ pub struct ShellCounters {
     /// segment over the id limit, or a machine the daemon does not watch.
     pub acks_refused: AtomicU64,
     /// Acknowledgements dropped by the per-machine rate limit
-    /// ([`super::core::limits::ACK_BURST`], then one per [`super::core::limits::ACK_REFILL`]).
+    /// ([`super::limits::ACK_BURST`], then one per [`super::limits::ACK_REFILL`]).
     pub acks_rate_limited: AtomicU64,
     /// Log lines not written because their machine exceeded
-    /// [`super::core::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
+    /// [`super::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
     pub log_lines_suppressed: AtomicU64,
 }
 

@@ -2,10 +2,10 @@
 //! time order, at real time, a speed factor, or as fast as the link takes them
 //! (reliable, blocking: nothing is dropped), so historical logs can feed a live daemon.
 //!
-//! One pacing loop ([`pace`]) drives a [`Publisher`] per transport:
+//! One pacing loop (`pace`) drives a `Publisher` per transport:
 //!
-//! - [`zenoh`]: the Zenoh input keys of INTERFACES.md, JSON or CDR payloads;
-//! - [`ros2`] (`--ros2`): ROS 2 messages on `/spiral/vector1x` and `/spiral/oil_state`,
+//! - `zenoh`: the Zenoh input keys (`io::key`), JSON or CDR payloads;
+//! - `ros2` (`--ros2`): ROS 2 messages on `/spiral/vector1x` and `/spiral/oil_state`,
 //!   over DDS or in the rmw_zenoh format.
 
 mod ros2;

@@ -16,12 +16,12 @@
 //! losing samples. The keys of the configured machines' inputs are declared on the
 //! session, so zenoh computes their routes once.
 //!
-//! - [`session`]: the session config (json5 file, settings, limits) and client sessions;
-//! - [`inputs`]: the subscriptions and the callback that decodes and counts;
-//! - [`sink`]: warnings, status, liveliness tokens, declared keys, standby publication;
-//! - [`group`]: the standby group's tokens and subscriptions;
-//! - [`queryables`]: status, report and daemon-info answers;
-//! - [`proc_net`]: the bound TCP endpoints, read from `/proc`.
+//! - `session`: the session config (json5 file, settings, limits) and client sessions;
+//! - `inputs`: the subscriptions and the callback that decodes and counts;
+//! - `sink`: warnings, status, liveliness tokens, declared keys, standby publication;
+//! - `group`: the standby group's tokens and subscriptions;
+//! - `queryables`: status, report and daemon-info answers;
+//! - `proc_net`: the bound TCP endpoints, read from `/proc`.
 //!
 //! Every key is spelt by [`crate::io::key`].
 

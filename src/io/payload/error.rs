@@ -10,7 +10,7 @@ use crate::sample::StampNs;
 /// Short, stable category of a [`DecodeError`], for counters (the sentence varies).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum DecodeErrorKind {
-    /// Larger than [`MAX_PAYLOAD_BYTES`].
+    /// Larger than `MAX_PAYLOAD_BYTES`.
     TooLarge,
     /// Not parseable JSON or CDR, or a field is missing or has the wrong type.
     Malformed,

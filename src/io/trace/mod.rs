@@ -9,10 +9,10 @@
 //! salvaged: the complete messages of the unfinished chunk are still read. Everything
 //! skipped is counted in a [`SkipReport`].
 //!
-//! - [`source`]: one file: records, chunks (checked whole), salvage of a cut tail, the
+//! - `source`: one file: records, chunks (checked whole), salvage of a cut tail, the
 //!   classification of its channels and the decoding of its messages;
-//! - [`reader`]: the merge of several files in sample-time order ([`TraceReader`]);
-//! - [`writer`]: writing a trace in one encoding ([`TraceWriter`]).
+//! - `reader`: the merge of several files in sample-time order (`TraceReader`);
+//! - `writer`: writing a trace in one encoding (`TraceWriter`).
 
 mod reader;
 mod source;

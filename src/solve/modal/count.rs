@@ -26,7 +26,7 @@ pub const PHASE_STEP: f64 = 0.8;
 pub const MAX_PHASE_STEP: f64 = 2.0;
 
 /// Largest departure of `ln f` (complex) from the line through the previous boundary
-/// step accepted in one step; see [`Counter::edge_phase`].
+/// step accepted in one step; see `Counter::edge_phase`.
 pub const BEND: f64 = 0.4;
 
 /// Largest step along a horizontal edge in the mapped abscissa `u = asinh(x / s)` where
