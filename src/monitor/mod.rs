@@ -224,12 +224,14 @@ impl Monitor {
         let prev_clock = intake::note_stamp(m, pi, v, &mut evs);
         segment::track_run_state(m, pi, v);
         let new_segment = segment::track_speed(m, v, prev_clock);
-        let screened = segment::push(m, pi, v);
+        // The phasor once (a sincos per sample is a good part of the per-sample cost).
+        let y = crate::sample::Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+        let screened = segment::push(m, pi, v, y);
         segment::push_inputs(m, v);
         // Sensor validation (probe_check.rs): a suspect probe leaves the fit.
         let steady = m.run.state.allows_spiral_fit();
         let dq = self.config.data_quality_interval_s;
-        let suspect = probe_check::check(m, pi, v, screened, steady, dq, &mut evs);
+        let suspect = probe_check::check(m, pi, v, y, screened, steady, dq, &mut evs);
         let due = match m.clock.last_eval_ns {
             None => true,
             Some(t) => stamp.saturating_sub(t) >= to_ns(m.config.fit.refit_interval_s) || stamp < t,

@@ -13,7 +13,9 @@ use super::machine::MachineState;
 use super::quality;
 use super::sensor::{self, Observation, Seen, Suspect, SuspectReason};
 use super::time::secs;
-use crate::sample::{Phasor, StampNs, Vector1X};
+use num_complex::Complex64;
+
+use crate::sample::{StampNs, Vector1X};
 
 /// A partner moved less than this many of its own sigmas across the step...
 const PARTNER_PUT_SIGMA: f64 = 4.0;
@@ -23,10 +25,12 @@ const PARTNER_PUT_FRACTION: f64 = 0.25;
 /// Validates sample `v` of probe `pi` (`screened`: the outlier screen set it aside;
 /// `steady`: the machine runs steadily at speed); events go to `evs`, rate-limited per
 /// `interval_s`. Returns whether the probe became suspect with it.
+#[allow(clippy::too_many_arguments)] // one sample's facts, each of them used
 pub(super) fn check(
     m: &mut MachineState,
     pi: usize,
     v: &Vector1X,
+    y: Complex64,
     screened: bool,
     steady: bool,
     interval_s: f64,
@@ -39,7 +43,7 @@ pub(super) fn check(
         stamp_ns: v.stamp_ns,
         amplitude_um_pp: v.amplitude_um_pp,
         phase_lag_deg: v.phase_lag_deg,
-        y: Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0,
+        y,
         screened,
         steady,
         segment_start_ns: seg_start,
@@ -121,7 +125,7 @@ fn judge_jump(
     interval_s: f64,
     evs: &mut Vec<Event>,
 ) -> bool {
-    let Some(j) = m.probes[pi].sensor.pending else {
+    let Some(j) = m.probes[pi].sensor.pending.as_deref().copied() else {
         return false;
     };
     let Some(qi) = partner(m, pi) else {

@@ -4,6 +4,8 @@
 //! accepted vectors are screened for single-sample outliers and binned into their
 //! probe's history.
 
+use num_complex::Complex64;
+
 use super::config::{iso_defaults, nearest_speed_class};
 use super::machine::MachineState;
 use super::run_state::RunState;
@@ -58,7 +60,7 @@ fn learn_class(m: &mut MachineState, stamp: StampNs) {
 /// Adds an accepted 1X sample of probe `pi` to the segment: its speed to the mean, its
 /// phasor to the history unless the screen calls it an outlier. Returns whether it
 /// was screened out.
-pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
+pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X, y: Complex64) -> bool {
     let stamp = v.stamp_ns;
     let mut screened = false;
     if let Some(seg) = m.operating.segment.as_mut() {
@@ -71,7 +73,7 @@ pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X) -> bool {
         let runout = p
             .slow_roll
             .compensation(m.config.operating.slow_roll_compensation);
-        let y = Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0 - runout;
+        let y = y - runout;
         if let Some(last) = p.last_stamp {
             // A long gap makes the screen's recent past meaningless.
             let dt = secs(stamp.saturating_sub(last)).max(0.0);

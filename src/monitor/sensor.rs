@@ -180,9 +180,9 @@ pub struct SensorCheck {
     /// Screened flags of the latest steady samples, newest in bit 0.
     outlier_bits: u64,
     /// Recent plausible (not screened) steady samples, oldest first: (ns, `[re, im]`).
-    ring: Vec<(StampNs, [f64; 2])>,
+    ring: Vec<(StampNs, [f32; 2])>,
     /// A step waiting for the partner's verdict.
-    pub pending: Option<PendingJump>,
+    pub pending: Option<Box<PendingJump>>,
     /// Plausible samples in a row (counts while suspect).
     healthy_run: u32,
     /// Steady samples seen (the noise is learnt once the screen has filled).
@@ -198,7 +198,11 @@ impl SensorCheck {
 
     /// Bytes on the heap (the ring).
     pub fn heap_bytes(&self) -> usize {
-        self.ring.capacity() * std::mem::size_of::<(StampNs, [f64; 2])>()
+        self.ring.capacity() * std::mem::size_of::<(StampNs, [f32; 2])>()
+            + self
+                .pending
+                .as_ref()
+                .map_or(0, |_| std::mem::size_of::<PendingJump>())
     }
 
     /// Feed one accepted sample of a running machine; `suspect`: the probe is suspect
@@ -336,7 +340,7 @@ impl SensorCheck {
         if self.ring.len() == RING {
             self.ring.remove(0);
         }
-        self.ring.push((o.stamp_ns, [o.y.re, o.y.im]));
+        self.ring.push((o.stamp_ns, [o.y.re as f32, o.y.im as f32]));
         if let Some(p) = self.pending.as_mut() {
             p.ttl = p.ttl.saturating_sub(1);
             if p.ttl == 0 {
@@ -351,7 +355,7 @@ impl SensorCheck {
         if n < 6 {
             return;
         }
-        let c = |e: &(StampNs, [f64; 2])| Complex64::new(e.1[0], e.1[1]);
+        let c = |e: &(StampNs, [f32; 2])| Complex64::new(e.1[0] as f64, e.1[1] as f64);
         let pre = &self.ring[n - 6..n - 3];
         let post = &self.ring[n - 2..];
         let pre_mean = pre.iter().map(c).sum::<Complex64>() / 3.0;
@@ -368,13 +372,13 @@ impl SensorCheck {
             return; // a fall to nothing is a dead probe, found by its own test
         }
         if sudden && pre_ok && post_ok && size > (cfg.jump_sigma * sigma).max(MIN_JUMP_UM_PP) {
-            self.pending = Some(PendingJump {
+            self.pending = Some(Box::new(PendingJump {
                 before_ns: pre[2].0,
                 after_ns: post[0].0,
                 step: [step.re, step.im],
                 sigmas: size / sigma,
                 ttl: RING as u32,
-            });
+            }));
         }
     }
 
@@ -392,7 +396,7 @@ impl SensorCheck {
     /// side yet, or the noise not learnt).
     pub fn step_between(&self, before_ns: StampNs, after_ns: StampNs) -> Option<(f64, f64)> {
         let sigma = self.noise_um_pp()?;
-        let c = |e: &(StampNs, [f64; 2])| Complex64::new(e.1[0], e.1[1]);
+        let c = |e: &(StampNs, [f32; 2])| Complex64::new(e.1[0] as f64, e.1[1] as f64);
         let pre: Vec<Complex64> = self
             .ring
             .iter()

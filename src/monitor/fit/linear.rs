@@ -116,6 +116,31 @@ pub(super) fn value(theta: &Theta, g: Complex64, o: &Obs, k: usize) -> Complex64
     y
 }
 
+/// The weighted normal equations of order `N` of one probe: `A = sum w conj(phi)
+/// phi^T` (upper triangle) and `b = sum w conj(phi) y`.
+fn normal<const N: usize>(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    k: usize,
+    with_g: bool,
+) -> (Hpd, Theta) {
+    let mut a = Hpd::zero(N);
+    let mut b = [ZERO; MAX_N];
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let gi = if with_g { g[i] } else { ZERO };
+        let (phi, _) = regressors(gi, o, k, with_g);
+        for r in 0..N {
+            let pr = phi[r].conj() * wk;
+            for c in r..N {
+                a.a[r][c] += pr * phi[c];
+            }
+            b[r] += pr * o.y;
+        }
+    }
+    (a, b)
+}
+
 /// Weighted least squares of one probe in `(1, g, u..)` (or `(1, u..)` without g):
 /// the parameters (in the `Theta` layout: x, v, c..; v zero without g) and the
 /// weighted residual sum of squares; None when singular.
@@ -127,19 +152,13 @@ pub(super) fn solve_probe(
     with_g: bool,
 ) -> Option<(Theta, f64)> {
     let n = 1 + usize::from(with_g) + k;
-    let mut a = Hpd::zero(n);
-    let mut b = [ZERO; MAX_N];
-    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
-        let gi = if with_g { g[i] } else { ZERO };
-        let (phi, _) = regressors(gi, o, k, with_g);
-        for r in 0..n {
-            let pr = phi[r].conj() * wk;
-            for c in r..n {
-                a.a[r][c] += pr * phi[c];
-            }
-            b[r] += pr * o.y;
-        }
-    }
+    // The order as a constant, so the per-bin loops unroll (this is the fit's hot path).
+    let (mut a, b) = match n {
+        1 => normal::<1>(obs, w, g, k, with_g),
+        2 => normal::<2>(obs, w, g, k, with_g),
+        3 => normal::<3>(obs, w, g, k, with_g),
+        _ => normal::<MAX_N>(obs, w, g, k, with_g),
+    };
     if !a.factor() {
         return None;
     }
@@ -163,6 +182,38 @@ pub(super) fn solve_probe(
     Some((theta, rss))
 }
 
+/// The sums of [`gn_terms`] for order `N`: the normal matrix, `c`, the gradient and
+/// `sum w |J|^2`.
+fn gn_sums<const N: usize>(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    dg: &[Complex64],
+    theta: &Theta,
+    k: usize,
+) -> (Hpd, Theta, Complex64, f64) {
+    let mut a = Hpd::zero(N);
+    let mut c = [ZERO; MAX_N];
+    let mut grad = ZERO;
+    let mut d = 0.0;
+    let v = theta[1];
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let (phi, _) = regressors(g[i], o, k, true);
+        let j = v * dg[i];
+        let r = o.y - value(theta, g[i], o, k);
+        for rr in 0..N {
+            let pr = phi[rr].conj() * wk;
+            for cc in rr..N {
+                a.a[rr][cc] += pr * phi[cc];
+            }
+            c[rr] += pr * j;
+        }
+        d += wk * j.norm_sqr();
+        grad += j.conj() * r * wk;
+    }
+    (a, c, grad, d)
+}
+
 /// Gradient and Schur complement of one probe for the Gauss-Newton step in s: with
 /// the model's derivative `J_i = v dg_i`, `grad = sum w conj(J) r` and
 /// `schur = sum w |J|^2 - c^H A^-1 c`, `c = sum w conj(phi) J` (the derivative
@@ -176,25 +227,11 @@ pub(super) fn gn_terms(
     k: usize,
 ) -> Option<(Complex64, f64)> {
     let n = 2 + k;
-    let mut a = Hpd::zero(n);
-    let mut c = [ZERO; MAX_N];
-    let mut grad = ZERO;
-    let mut d = 0.0;
-    let v = theta[1];
-    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
-        let (phi, _) = regressors(g[i], o, k, true);
-        let j = v * dg[i];
-        let r = o.y - value(theta, g[i], o, k);
-        for rr in 0..n {
-            let pr = phi[rr].conj() * wk;
-            for cc in rr..n {
-                a.a[rr][cc] += pr * phi[cc];
-            }
-            c[rr] += pr * j;
-        }
-        d += wk * j.norm_sqr();
-        grad += j.conj() * r * wk;
-    }
+    let (mut a, c, grad, d) = match n {
+        2 => gn_sums::<2>(obs, w, g, dg, theta, k),
+        3 => gn_sums::<3>(obs, w, g, dg, theta, k),
+        _ => gn_sums::<MAX_N>(obs, w, g, dg, theta, k),
+    };
     if !a.factor() {
         return None;
     }
