@@ -720,8 +720,9 @@ mod tests {
                 (noisy(&mut rng, base, 0.4), false)
             });
         }
-        let j = a
+        let j = *a
             .pending
+            .clone()
             .expect("a step of 10 um pp at 0.4 um noise is a candidate");
         assert!((j.step[1] - 10.0).abs() < 1.5 && j.sigmas > 8.0, "{j:?}");
         let (moved, sigma) = b.step_between(j.before_ns, j.after_ns).unwrap();
