@@ -96,7 +96,8 @@ pub fn noise_sigma(obs: &[Obs]) -> Option<f64> {
             let b = (p[1].t - p[0].t) / span;
             let dev = p[1].y - (p[0].y * a + p[2].y * b);
             let var = 1.0 / p[1].n + a * a / p[0].n + b * b / p[2].n;
-            Some(dev.norm() / var.sqrt())
+            // Squared: the median of the squares is the square of the median.
+            Some(dev.norm_sqr() / var)
         })
         .collect();
     if d.len() < 3 {
@@ -104,7 +105,7 @@ pub fn noise_sigma(obs: &[Obs]) -> Option<f64> {
     }
     let mid = d.len() / 2;
     let med = *d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
-    Some(med / RAYLEIGH_MEDIAN)
+    Some(med.sqrt() / RAYLEIGH_MEDIAN)
 }
 
 impl Local {

@@ -175,6 +175,15 @@ impl History {
         }
     }
 
+    /// The bins newer than `t` (s since the segment origin), newest first, the open
+    /// bin included: what arrived since a fit whose newest data were at `t`.
+    pub fn newer_than(&self, t: f64) -> impl Iterator<Item = Bin> + '_ {
+        let open = (self.open.n > 0).then(|| self.open.close());
+        open.into_iter()
+            .chain(self.levels.iter().flat_map(|l| l.iter().rev().copied()))
+            .take_while(move |b| b.t > t)
+    }
+
     /// Number of samples held.
     pub fn samples(&self) -> u64 {
         self.levels

@@ -142,6 +142,10 @@ pub(super) struct FitState {
     pub warm_s: Option<[f64; 2]>,
     /// Refits in the current segment.
     pub segment_fits: u64,
+    /// The step test and the refit run at every evaluation until then, ns: the newest
+    /// data left the last fit (see `schedule.rs`).
+    #[serde(default)]
+    pub active_until_ns: Option<StampNs>,
 }
 
 /// The rotor model's view of the operating point and its comparison with the fit.
@@ -277,6 +281,7 @@ impl MachineState {
         self.fit.warm_s = None;
         self.fit.segment_fits = 0;
         self.fit.finding = None;
+        self.fit.active_until_ns = None;
         self.detect.reset_segment();
         self.operating.segment = speed.map(|s| Segment {
             start_ns: stamp,

@@ -79,8 +79,10 @@ mod ratelimit;
 pub mod reason;
 mod refit;
 pub mod run_state;
+mod schedule;
 mod segment;
 pub mod sensor;
+mod shard;
 pub mod snapshot;
 pub mod status;
 mod time;
@@ -97,7 +99,6 @@ use intake::Rejection;
 use machine::MachineState;
 use predict::Predictor;
 use quality::UnknownSources;
-use time::to_ns;
 
 pub use config::ConfigError;
 pub use counters::{Counters, MachineCounters};
@@ -232,10 +233,8 @@ impl Monitor {
         let steady = m.run.state.allows_spiral_fit();
         let dq = self.config.data_quality_interval_s;
         let suspect = probe_check::check(m, pi, v, y, screened, steady, dq, &mut evs);
-        let due = match m.clock.last_eval_ns {
-            None => true,
-            Some(t) => stamp.saturating_sub(t) >= to_ns(m.config.fit.refit_interval_s) || stamp < t,
-        };
+        let due =
+            schedule::evaluation_due(m.clock.last_eval_ns, stamp, m.config.fit.refit_interval_s);
         let mut fitted = false;
         if due {
             let pred = self.predictors.get_mut(&v.machine);

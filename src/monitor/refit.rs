@@ -13,6 +13,7 @@ use super::finding::{Finding, ProbeFit};
 use super::fit::{self, FitOptions, MAX_COV, Obs, SpiralFit};
 use super::history::Bin;
 use super::machine::MachineState;
+use super::schedule;
 use super::time::{secs, to_ns};
 use super::trend::{self, Trend, TrendFacts};
 use super::vector_change;
@@ -120,32 +121,42 @@ fn change_points(
         .finding
         .as_ref()
         .filter(|f| f.segment_start_ns == seg_start);
-    let residuals = |obs: &[Obs], id: &str| -> Vec<Obs> {
-        let Some(pf) = last_fit.and_then(|f| f.fits.iter().find(|p| p.probe == id)) else {
-            return obs.to_vec();
-        };
-        let s = Complex64::new(pf.s_per_s[0], pf.s_per_s[1]);
-        let x = Complex64::new(pf.x_now_um_pp[0], pf.x_now_um_pp[1]);
-        let v = Complex64::new(pf.velocity_um_pp_per_s[0], pf.velocity_um_pp_per_s[1]);
-        let t_ref = secs(pf.t0_ns.saturating_sub(seg_start));
-        obs.iter()
-            .filter(|o| o.t >= t_now - c.window_s)
-            .map(|o| Obs {
-                y: o.y - (x + v * fit::basis(s, o.t - t_ref, o.h)),
-                ..*o
-            })
-            .collect()
-    };
-    let test = |obs: &[Obs], id: &str| {
-        let fitted = noise.iter().find(|(p, _)| p == id).map(|n| n.1);
-        changepoint::best_step(&residuals(obs, id), t_now, &c, fitted)
-    };
+    // Each probe's residuals over the step test's window, once (the basis along the
+    // series by recurrence: the fit's s is shared by the probes).
+    let residuals: Vec<Vec<Obs>> = w
+        .series
+        .iter()
+        .zip(&w.ids)
+        .map(|(obs, id)| {
+            let first = obs.partition_point(|o| o.t < t_now - c.window_s);
+            let obs = &obs[first..];
+            let Some(pf) = last_fit.and_then(|f| f.fits.iter().find(|p| p.probe == *id)) else {
+                return obs.to_vec();
+            };
+            let s = Complex64::new(pf.s_per_s[0], pf.s_per_s[1]);
+            let x = Complex64::new(pf.x_now_um_pp[0], pf.x_now_um_pp[1]);
+            let v = Complex64::new(pf.velocity_um_pp_per_s[0], pf.velocity_um_pp_per_s[1]);
+            let t_ref = secs(pf.t0_ns.saturating_sub(seg_start));
+            let mut walk = fit::BasisWalk::new(s);
+            let mut r: Vec<Obs> = obs
+                .iter()
+                .rev()
+                .map(|o| Obs {
+                    y: o.y - (x + v * walk.next(o.t - t_ref, o.h).0),
+                    ..*o
+                })
+                .collect();
+            r.reverse();
+            r
+        })
+        .collect();
     let passing = |s: &StepTest| {
         s.statistic >= c.threshold && s.jump.norm() >= c.min_step_um_pp && s.misfit <= c.max_misfit
     };
     let mut best: Option<(usize, StepTest)> = None;
-    for (i, (obs, id)) in w.series.iter().zip(&w.ids).enumerate() {
-        if let Some(s) = test(obs, id)
+    for (i, (res, id)) in residuals.iter().zip(&w.ids).enumerate() {
+        let fitted = noise.iter().find(|(p, _)| p == id).map(|n| n.1);
+        if let Some(s) = changepoint::best_step(res, t_now, &c, fitted)
             && passing(&s)
             && best.is_none_or(|b| s.statistic > b.1.statistic)
         {
@@ -155,13 +166,11 @@ fn change_points(
     let Some((i, step)) = best else {
         return;
     };
-    let jumps: Vec<(String, Complex64)> = w
-        .series
+    let jumps: Vec<(String, Complex64)> = residuals
         .iter()
         .zip(&w.ids)
-        .filter_map(|(obs, id)| {
-            changepoint::jump_at(&residuals(obs, id), t_now, c.window_s, step.at_t)
-                .map(|d| (id.clone(), d))
+        .filter_map(|(res, id)| {
+            changepoint::jump_at(res, t_now, c.window_s, step.at_t).map(|d| (id.clone(), d))
         })
         .collect();
     if let Some(pi) = partner(m, w, &w.ids[i]) {
@@ -206,6 +215,15 @@ pub(super) fn refit(
     let seg_start = m.operating.segment.as_ref().map(|s| s.start_ns);
     // Machine state (run_state.rs): no spiral fit in a run-up, coast-down or slow roll.
     if let Some(seg_start) = seg_start.filter(|_| m.run.state.allows_spiral_fit()) {
+        if schedule::idle(m, seg_start, now) {
+            // A quiet machine whose newest data the last fit still describes.
+            m.detect.trend = m
+                .fit
+                .finding
+                .as_ref()
+                .map_or(Trend::InsufficientData, |f| f.trend);
+            return false;
+        }
         let t_now = secs(now.saturating_sub(seg_start));
         let mut w = observations(m, scratch, t_now);
         change_points(m, &mut w, seg_start, t_now, now, events);

@@ -360,18 +360,22 @@ impl SensorCheck {
         let post = &self.ring[n - 2..];
         let pre_mean = pre.iter().map(c).sum::<Complex64>() / 3.0;
         let post_mean = post.iter().map(c).sum::<Complex64>() / 2.0;
-        let pre_ok = pre.iter().all(|e| (c(e) - pre_mean).norm() <= 3.0 * sigma);
-        let post_ok = (c(&post[0]) - c(&post[1])).norm() <= 4.0 * sigma;
+        // Squared distances: no square root per sample.
+        let pre_ok = pre
+            .iter()
+            .all(|e| (c(e) - pre_mean).norm_sqr() <= 9.0 * sigma * sigma);
+        let post_ok = (c(&post[0]) - c(&post[1])).norm_sqr() <= 16.0 * sigma * sigma;
         // Within a couple of samples (and the few the screen sets aside after a
         // step), not across a silence: the vector moves over a gap.
         let dt = (pre[2].0 - pre[0].0) / 2;
         let sudden = post[0].0.saturating_sub(pre[2].0) <= MAX_STEP_SPACINGS * dt.max(1);
         let step = post_mean - pre_mean;
-        let size = step.norm();
-        if post_mean.norm() < cfg.dead_floor_um_pp {
+        if post_mean.norm_sqr() < cfg.dead_floor_um_pp * cfg.dead_floor_um_pp {
             return; // a fall to nothing is a dead probe, found by its own test
         }
-        if sudden && pre_ok && post_ok && size > (cfg.jump_sigma * sigma).max(MIN_JUMP_UM_PP) {
+        let floor = (cfg.jump_sigma * sigma).max(MIN_JUMP_UM_PP);
+        if sudden && pre_ok && post_ok && step.norm_sqr() > floor * floor {
+            let size = step.norm();
             self.pending = Some(Box::new(PendingJump {
                 before_ns: pre[2].0,
                 after_ns: post[0].0,

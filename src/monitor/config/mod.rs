@@ -68,8 +68,14 @@ pub struct FitConfig {
     pub resolution_s: f64,
     /// Bins kept per resolution level (memory per probe ~ 24 B x this x levels).
     pub bins_per_level: usize,
-    /// Trace time between refits, s (the fit is not redone on every sample).
+    /// Trace time between evaluations, s, on a grid of this interval (the fit is not
+    /// redone on every sample): the step test, the model comparison and the level
+    /// logic run at each; the spiral is refitted at each while anything is going on.
     pub refit_interval_s: f64,
+    /// On a quiet machine (level normal, no increasing spiral, no recent change
+    /// point) the spiral is refitted at least this often, s, and sooner as soon as the
+    /// newest data leave the last fit's projection by more than the noise.
+    pub quiet_refit_s: f64,
     /// Data span a segment needs before it is fitted at all, s.
     pub min_fit_s: f64,
     /// Smallest arc the spiral must have turned through the window before a rotation
@@ -91,6 +97,7 @@ impl Default for FitConfig {
             resolution_s: 15.0,
             bins_per_level: 8,
             refit_interval_s: 60.0,
+            quiet_refit_s: 600.0,
             min_fit_s: 600.0,
             min_arc_deg: 30.0,
             rotation_z: 1.96,
@@ -555,6 +562,17 @@ impl FitConfig {
             ));
         }
         check_pos(o, "fit.refit_interval_s", f.refit_interval_s)?;
+        check_pos(o, "fit.quiet_refit_s", f.quiet_refit_s)?;
+        if f.quiet_refit_s < f.refit_interval_s {
+            return Err(err(
+                o,
+                "fit.quiet_refit_s",
+                format!(
+                    "must not be less than fit.refit_interval_s ({}), got {}",
+                    f.refit_interval_s, f.quiet_refit_s
+                ),
+            ));
+        }
         check_nonneg(o, "fit.min_fit_s", f.min_fit_s)?;
         if f.min_fit_s > f.window_s {
             return Err(err(

@@ -28,6 +28,7 @@ use num_complex::Complex64;
 mod basis;
 mod linear;
 
+pub(crate) use basis::BasisWalk;
 pub use basis::{basis, basis_d};
 pub use linear::MAX_COV;
 
@@ -283,6 +284,7 @@ impl Eval {
         deriv: bool,
     ) -> bool {
         self.s = s;
+        let mut walk = BasisWalk::new(s);
         for (p, obs) in series.iter().enumerate() {
             // Probes sampled together (one acquisition unit) have bins with the same
             // times and spreads: their bases are the previous probe's, bit for bit.
@@ -290,31 +292,34 @@ impl Eval {
             let (done_d, rest_d) = self.dg.split_at_mut(p);
             let g = &mut rest[0];
             let dg = &mut rest_d[0];
+            let same = p.checked_sub(1).is_some_and(|q| {
+                let po = &series[q];
+                po.len() == obs.len()
+                    && done[q].len() == obs.len()
+                    && (!deriv || done_d[q].len() == obs.len())
+                    && po.iter().zip(obs).all(|(a, b)| {
+                        a.t.to_bits() == b.t.to_bits() && a.h.to_bits() == b.h.to_bits()
+                    })
+            });
             g.clear();
             dg.clear();
-            let prev = p.checked_sub(1).map(|q| (&series[q], &done[q], &done_d[q]));
-            for (i, o) in obs.iter().enumerate() {
-                let same = prev.and_then(|(po, pg, pd)| {
-                    let q = po.get(i)?;
-                    (q.t.to_bits() == o.t.to_bits()
-                        && q.h.to_bits() == o.h.to_bits()
-                        && i < pg.len()
-                        && (!deriv || i < pd.len()))
-                    .then(|| (pg[i], pd.get(i).copied()))
-                });
-                match same {
-                    Some((a, b)) => {
-                        g.push(a);
-                        if deriv {
-                            dg.push(b.expect("checked above"));
-                        }
-                    }
-                    None if deriv => {
-                        let (a, b) = basis_d(s, o.t - t_ref, o.h);
-                        g.push(a);
-                        dg.push(b);
-                    }
-                    None => g.push(basis_d(s, o.t - t_ref, o.h).0),
+            if same {
+                g.extend_from_slice(&done[p - 1]);
+                if deriv {
+                    dg.extend_from_slice(&done_d[p - 1]);
+                }
+                continue;
+            }
+            g.resize(obs.len(), Complex64::new(0.0, 0.0));
+            if deriv {
+                dg.resize(obs.len(), Complex64::new(0.0, 0.0));
+            }
+            walk.restart();
+            for (i, o) in obs.iter().enumerate().rev() {
+                let (a, b) = walk.next(o.t - t_ref, o.h);
+                g[i] = a;
+                if deriv {
+                    dg[i] = b;
                 }
             }
         }
@@ -503,16 +508,22 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
     let p = series_used.len();
     let mut cur = Eval::new(p, k);
     let mut cand = Eval::new(p, k);
-    let mut best: Option<(f64, Complex64)> = None;
-    for s0 in starts(series_used, warm, opt, span) {
-        let s0 = clamp_s(s0, opt, span);
-        if cand.compute(series_used, t_ref, s0, &weights, false)
-            && best.is_none_or(|b| cand.cost < b.0)
-        {
-            best = Some((cand.cost, s0));
+    let starts = starts(series_used, warm, opt, span);
+    let s0 = if let [only] = starts[..] {
+        // A refinement of the last s: nothing to compare it with.
+        clamp_s(only, opt, span)
+    } else {
+        let mut best: Option<(f64, Complex64)> = None;
+        for s0 in starts {
+            let s0 = clamp_s(s0, opt, span);
+            if cand.compute(series_used, t_ref, s0, &weights, false)
+                && best.is_none_or(|b| cand.cost < b.0)
+            {
+                best = Some((cand.cost, s0));
+            }
         }
-    }
-    let (_, s0) = best?;
+        best?.1
+    };
     if !cur.compute(series_used, t_ref, s0, &weights, true) {
         return None;
     }
@@ -525,7 +536,7 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         warm: warm.is_some(),
         opt,
     };
-    let iterations = gn.run(&mut cur, &mut cand, &mut weights, &mut scales, n_obs)?;
+    let iterations = gn.run(&mut cur, &mut cand, &mut weights, &mut scales, n_obs, n_par)?;
     let fit = Converged {
         cur: &cur,
         weights: &weights,
@@ -589,6 +600,7 @@ impl GaussNewton<'_> {
         weights: &mut [Vec<f64>],
         scales: &mut Vec<f64>,
         n_obs: usize,
+        n_par: usize,
     ) -> Option<usize> {
         let (series_used, t_ref, span, opt) = (self.series, self.t_ref, self.span, self.opt);
         let warm = self.warm;
@@ -596,6 +608,7 @@ impl GaussNewton<'_> {
         let mut reweights = 0;
         let rounds = if warm { 2 } else { 3 };
         let mut scratch = Vec::with_capacity(n_obs);
+        let dof = (2 * n_obs).saturating_sub(2 * n_par).max(1) as f64;
         for it in 0..40 {
             iterations += 1;
             let due = if warm { it < 2 } else { it % 2 == 1 };
@@ -606,8 +619,13 @@ impl GaussNewton<'_> {
                     return None;
                 }
             }
-            let (step, _) = cur.gn_step(series_used, weights)?;
-            if step.norm() * span < 1e-7 {
+            let (step, schur) = cur.gn_step(series_used, weights)?;
+            // Converged when the step is a hundredth of the standard deviation of s
+            // (or below a 1e-7 rad turn over the data): what is left is far below what
+            // the data can tell.
+            let sigma_s = (cur.cost / dof).sqrt() / schur.sqrt();
+            let tol = (1e-7 / span).max(0.01 * sigma_s);
+            if step.norm() < tol {
                 if reweights >= rounds {
                     break;
                 }
@@ -624,7 +642,7 @@ impl GaussNewton<'_> {
                 }
                 lambda *= 0.5;
             }
-            let small = (step * lambda).norm() * span < 1e-7;
+            let small = (step * lambda).norm() < tol;
             if (!accepted || small) && reweights >= rounds {
                 break;
             }

@@ -26,6 +26,8 @@ use crate::monitor::predict::Predictor;
 use crate::report::{FitCurve, ReportData};
 use crate::sample::{Sample, StampNs};
 
+mod shard;
+
 /// What a replay did, for the closing paragraph (and `--json`).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct ReplaySummary {
@@ -113,6 +115,9 @@ pub enum ReplayError {
     /// The reading thread panicked.
     #[error("the trace reader thread panicked")]
     ReaderPanicked,
+    /// A Monitor thread of `--threads N` panicked.
+    #[error("a Monitor thread of the replay panicked")]
+    ShardPanicked,
 }
 
 impl ReplayError {
@@ -169,6 +174,10 @@ pub enum Threads {
     Two,
     /// Everything on the caller's thread (one core).
     One,
+    /// The machines spread over this many Monitors, each on a thread of its own, with
+    /// reading and decoding on the caller's thread (`replay --threads N`, N >= 2): for
+    /// traces of many machines. The events are byte for byte those of one thread.
+    Machines(usize),
 }
 
 /// The summary's sample counts, kept on the reading side.
@@ -217,51 +226,62 @@ struct Consumer<'a> {
     report: Option<&'a mut ReportData>,
 }
 
+/// Feeds one item to `monitor`: a sample, a bad stamp (rejected, never moving the
+/// Monitor's time) or the reader's rejection; events go to `events`. The same for the
+/// one Monitor of a plain replay and for each shard of `--threads N`.
+pub(crate) fn feed(
+    monitor: &mut Monitor,
+    item: &TraceItem,
+    reason: &mut String,
+    events: &mut Vec<Event>,
+) {
+    match item {
+        Ok(s) if !(0..=MAX_PLAUSIBLE_STAMP_NS).contains(&s.stamp_ns()) => {
+            // Time sanity: a stamp before 1970 or after 2100 is no recording's; it
+            // is counted and never moves the Monitor's time.
+            let detail = format!("stamp {} ns is outside 1970-2100", s.stamp_ns());
+            let (m, p) = match s {
+                Sample::Vector(v) => (v.machine.as_str(), v.probe.as_str()),
+                Sample::Oil(o) => (o.machine.as_str(), o.bearing.as_str()),
+            };
+            monitor.reject(
+                s.stamp_ns().clamp(0, MAX_PLAUSIBLE_STAMP_NS),
+                Some(m),
+                Some(p),
+                crate::monitor::RejectReason::BadStamp,
+                &detail,
+                events,
+            );
+        }
+        Ok(s) => monitor.ingest(s, events),
+        Err(rej) => {
+            reason.clear();
+            use std::fmt::Write as _;
+            let _ = write!(reason, "{rej}");
+            monitor.reject(
+                rej.stamp_ns,
+                rej.machine.as_deref(),
+                rej.source_id.as_deref(),
+                rej.kind.reject_reason(),
+                reason,
+                events,
+            );
+        }
+    }
+}
+
 impl Consumer<'_> {
     fn item(&mut self, item: &TraceItem) -> Result<(), ReplayError> {
-        match item {
-            Ok(s) if !(0..=MAX_PLAUSIBLE_STAMP_NS).contains(&s.stamp_ns()) => {
-                // Time sanity: a stamp before 1970 or after 2100 is no recording's; it
-                // is counted and never moves the Monitor's time.
-                let detail = format!("stamp {} ns is outside 1970-2100", s.stamp_ns());
-                let (m, p) = match s {
-                    Sample::Vector(v) => (v.machine.as_str(), v.probe.as_str()),
-                    Sample::Oil(o) => (o.machine.as_str(), o.bearing.as_str()),
-                };
-                self.monitor.reject(
-                    s.stamp_ns().clamp(0, MAX_PLAUSIBLE_STAMP_NS),
-                    Some(m),
-                    Some(p),
-                    crate::monitor::RejectReason::BadStamp,
-                    &detail,
-                    &mut self.events,
-                );
-            }
-            Ok(s) => {
-                self.monitor.ingest(s, &mut self.events);
-                if let Some(r) = self.report.as_deref_mut() {
-                    r.add_sample(s);
-                }
-            }
-            Err(rej) => {
-                *self
-                    .sum
-                    .rejected
-                    .entry(rej.kind.as_str().to_string())
-                    .or_insert(0) += 1;
-                self.reason.clear();
-                use std::fmt::Write as _;
-                let _ = write!(self.reason, "{rej}");
-                self.monitor.reject(
-                    rej.stamp_ns,
-                    rej.machine.as_deref(),
-                    rej.source_id.as_deref(),
-                    rej.kind.reject_reason(),
-                    &self.reason,
-                    &mut self.events,
-                );
-            }
+        feed(&mut self.monitor, item, &mut self.reason, &mut self.events);
+        if let (Ok(s), Some(r)) = (item, self.report.as_deref_mut()) {
+            r.add_sample(s);
         }
+        self.write_events()
+    }
+
+    /// Writes the pending events as JSON lines and counts them in the summary (and the
+    /// report).
+    fn write_events(&mut self) -> Result<(), ReplayError> {
         for e in self.events.drain(..) {
             self.line.clear();
             serde_json::to_writer(&mut self.line, &e).map_err(ReplayError::Serialise)?;
@@ -307,8 +327,20 @@ pub fn replay_with(
     threads: Threads,
 ) -> Result<(ReplaySummary, Monitor), ReplayError> {
     let started = Instant::now();
+    let Setup {
+        config,
+        mut predictors,
+    } = setup;
+    let sharded = matches!(threads, Threads::Machines(_));
     let mut c = Consumer {
-        monitor: Monitor::new(setup.config, setup.predictors),
+        monitor: Monitor::new(
+            config.clone(),
+            if sharded {
+                HashMap::new()
+            } else {
+                std::mem::take(&mut predictors)
+            },
+        ),
         events: Vec::new(),
         sum: ReplaySummary::default(),
         line: Vec::with_capacity(1024),
@@ -331,6 +363,7 @@ pub fn replay_with(
             }
             counts
         }
+        Threads::Machines(n) => shard::run(&mut c, &config, predictors, reader, &mut progress, n)?,
         Threads::Two => {
             // Batches keep the hand-over cheap; the channel keeps the order, so the
             // events are the same as on one thread.
