@@ -39,8 +39,10 @@ pub struct ReplayArgs {
     /// Never draw a progress bar.
     #[arg(long)]
     pub no_progress: bool,
-    /// Threads: 2 reads and decodes beside the Monitor, 1 does all on one core.
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=2))]
+    /// Threads: 1 does everything on one core; N >= 2 reads and decodes on one thread
+    /// and spreads the machines over N Monitors, each on a thread of its own (for
+    /// traces of many machines; the events are byte for byte those of one thread).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=64))]
     pub threads: u8,
 }
 
@@ -87,7 +89,7 @@ pub fn run(args: &ReplayArgs) -> CliResult {
     let threads = if args.threads == 1 {
         Threads::One
     } else {
-        Threads::Two
+        Threads::Machines(usize::from(args.threads))
     };
     let (sum, _monitor) = replay_with(
         setup,

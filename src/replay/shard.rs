@@ -80,9 +80,11 @@ pub(super) fn run(
                         mon.insert_predictor(&name, p);
                     }
                     let mut events = Vec::new();
-                    for (seq, item) in round.items.drain(..) {
-                        feed(&mut mon, &item, &mut reason, &mut evs);
-                        events.extend(evs.drain(..).map(|e| (seq, e)));
+                    // The items go back whole: the reading thread allocated them and
+                    // frees them there (cheaper than freeing across threads).
+                    for (seq, item) in &round.items {
+                        feed(&mut mon, item, &mut reason, &mut evs);
+                        events.extend(evs.drain(..).map(|e| (*seq, e)));
                     }
                     if dtx
                         .send(Done {
@@ -112,7 +114,9 @@ pub(super) fn run(
             for b in &back {
                 let done = b.recv().map_err(|_| ReplayError::ShardPanicked)?;
                 merged.extend(done.events);
-                spare.push(done.items);
+                let mut items = done.items;
+                items.clear();
+                spare.push(items);
             }
             // Stable: the events of one item (all from one shard) keep their order.
             merged.sort_by_key(|(s, _)| *s);
