@@ -115,6 +115,7 @@ pub fn run(a: Args) -> CliResult {
     }
     let speeds: Vec<f64> = rpm.iter().map(|r| rpm_to_rad_s(*r)).collect();
     let name = model.name.clone();
+    let rated_rpm = model.rated_speed_rpm;
     let c = campbell(model, &speeds, a.oil_c, a.max_hz).map_err(|e| match e {
         SolveError::Input(m) => CliError::input(m),
         other => CliError::failure(other.to_string()),
@@ -126,7 +127,8 @@ pub fn run(a: Args) -> CliResult {
                 .map(|t| format!(", oil {t} degC"))
                 .unwrap_or_default()
         );
-        write_file(p, &render(&title, &c), "--svg")?;
+        // The model's rated speed is the operating speed the picture marks.
+        write_file(p, &render(&title, &c, rated_rpm), "--svg")?;
     }
     if let Some(p) = &a.csv {
         write_file(p, &to_csv(&c), "--csv")?;

@@ -208,9 +208,9 @@ pub fn html(st: &MachineStatus) -> String {
         if !st.ranking.is_empty() {
             let shape = st.ranking.iter().any(|r| r.shape_correlation.is_some());
             h.push_str(if shape {
-                "<p class=\"note\">Match score <code>c^2 exp(-(d/3)^2/2)</code>: c is the correlation of the model's bow pattern across the probes (magnitude ratios and relative phases) with the fitted spiral radii, d the eigenvalue distance.</p>\n"
+                "<p class=\"note\">The match score (0 to 1) is high when the model's bow pattern across the probes (magnitude ratios and relative phases) agrees with the fitted spiral, and the model's thermal eigenvalue lies within a few standard deviations of the measured one.</p>\n"
             } else {
-                "<p class=\"note\">Match score <code>exp(-(d/3)^2/2)</code> from the eigenvalue distance d alone (no probe positions in the model to compare the bow pattern with).</p>\n"
+                "<p class=\"note\">The match score (0 to 1) is high when the model's thermal eigenvalue lies within a few standard deviations of the measured one (the model has no probe positions to compare the bow pattern with).</p>\n"
             });
         }
     }

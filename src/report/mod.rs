@@ -241,7 +241,7 @@ impl ReportData {
         std::fs::create_dir_all(dir)?;
         let mut written = Vec::new();
         let mut html = String::new();
-        html.push_str(HTML_HEAD);
+        html_head(&mut html, "spiralwatch replay report");
         html.push_str("<h1>spiralwatch replay report</h1>\n");
         if self.machines.is_empty() {
             html.push_str("<p>No samples were replayed.</p>\n");
@@ -270,7 +270,7 @@ impl ReportData {
     pub fn page(&self, machine: &str, title: &str) -> Option<String> {
         let m = self.machines.get(machine)?;
         let mut html = String::new();
-        html.push_str(HTML_HEAD);
+        html_head(&mut html, title);
         let _ = writeln!(html, "<h1>{}</h1>", svg::esc(title));
         machine_section(&mut html, machine, m, "History", &mut |_, _, svg| svg);
         html.push_str("</body></html>\n");
@@ -352,7 +352,7 @@ fn machine_section(
     let highest = m.levels.iter().map(|l| l.1).max().unwrap_or(Level::Normal);
     let _ = write!(
         html,
-        "<section><h2>Machine {}</h2>\n<p>Highest level: <b class=\"{}\">{}</b>; {} events; {} probes.",
+        "<section><h2 id=\"machine-{stem}\">Machine {}</h2>\n<p>Highest level: <b class=\"{}\">{}</b>; {} events; {} probes.",
         svg::esc(name),
         highest.as_str(),
         highest.as_str(),
@@ -378,10 +378,28 @@ fn machine_section(
         plots::timeline(name, m),
     );
     let _ = writeln!(html, "<h3>Level timeline</h3>\n{tl}");
+    let order = probe_order(m);
+    let anchor = |probe: &str| format!("probe-{stem}-{}", file_stem(probe));
+    events_table(html, m, &stem, &anchor);
     if m.probes.is_empty() {
         html.push_str("<p>No 1X history to draw: no samples yet, the machine is stopped, or a new steady segment has just begun.</p>\n");
+    } else {
+        // The probes, strongest spiral first, each a link to its plots.
+        let _ = write!(
+            html,
+            "<h3 id=\"probes-{stem}\">Probes</h3>\n<p class=\"nav\">Strongest spiral first:"
+        );
+        for (probe, _) in &order {
+            let _ = write!(
+                html,
+                " <a href=\"#{}\">{}</a>",
+                anchor(probe),
+                svg::esc(probe)
+            );
+        }
+        html.push_str("</p>\n");
     }
-    for (probe, trend) in probe_order(m) {
+    for (probe, trend) in order {
         let ps = format!("{stem}_{}", file_stem(probe));
         let polar = image(
             &format!("{ps}_polar.svg"),
@@ -395,11 +413,23 @@ fn machine_section(
         );
         let _ = writeln!(
             html,
-            "<h3>Probe {p}</h3>\n<div class=\"row\">{polar}{apht}</div>",
+            "<h3 id=\"{id}\">Probe {p} <a class=\"up\" href=\"#machine-{stem}\">(top)</a></h3>\n<div class=\"row\">{polar}{apht}</div>",
+            id = anchor(probe),
             p = svg::esc(probe)
         );
     }
-    html.push_str("<h3>Events</h3>\n<table><tr><th>time (UTC)</th><th>level</th><th>kind</th><th>probes</th><th>message</th></tr>\n");
+    html.push_str("</section>\n");
+}
+
+/// The events of a machine, newest last, in a scrolling box: time, level, kind, the
+/// probes the event concerns (each a link to its plots) and the message.
+fn events_table(html: &mut String, m: &MachineReport, stem: &str, anchor: &dyn Fn(&str) -> String) {
+    let _ = writeln!(html, "<h3 id=\"events-{stem}\">Events</h3>");
+    if m.events.is_empty() {
+        html.push_str("<p>No events.</p>\n");
+        return;
+    }
+    html.push_str("<div class=\"events\"><table><tr><th>time (UTC)</th><th>level</th><th>kind</th><th>probes</th><th>message</th></tr>\n");
     for e in &m.events {
         let _ = writeln!(
             html,
@@ -408,18 +438,12 @@ fn machine_section(
             e.level.as_str(),
             e.level.as_str(),
             e.previous_level.as_str(),
-            svg::esc(
-                serde_json::to_value(e.kind)
-                    .ok()
-                    .and_then(|v| v.as_str().map(str::to_string))
-                    .as_deref()
-                    .unwrap_or("")
-            ),
-            svg::esc(&e.probes.join(", ")),
+            svg::esc(e.kind.as_str()),
+            probes_cell(&e.probes, m, stem, anchor),
             svg::esc(&e.message)
         );
     }
-    html.push_str("</table>\n");
+    html.push_str("</table></div>\n");
     if m.event_count > m.events.len() as u64 {
         let _ = writeln!(
             html,
@@ -427,7 +451,42 @@ fn machine_section(
             m.event_count - m.events.len() as u64
         );
     }
-    html.push_str("</section>\n");
+}
+
+/// The probes cell of an event: a link to each probe it names that has plots, or, for
+/// a finding that rests on (nearly) every probe of the machine (a spiral is one
+/// exponent shared by all probes), "all N probes" with the few it leaves out.
+fn probes_cell(
+    probes: &[String],
+    m: &MachineReport,
+    stem: &str,
+    anchor: &dyn Fn(&str) -> String,
+) -> String {
+    let link = |p: &str| {
+        if m.probes.contains_key(p) {
+            format!("<a href=\"#{}\">{}</a>", anchor(p), svg::esc(p))
+        } else {
+            svg::esc(p)
+        }
+    };
+    let missing: Vec<&String> = m.probes.keys().filter(|k| !probes.contains(k)).collect();
+    let named = probes.iter().filter(|p| m.probes.contains_key(*p)).count();
+    if probes.len() > 3 && named == probes.len() && missing.len() <= 2 {
+        let all = format!(
+            "<a href=\"#probes-{stem}\">all {} probes</a>",
+            m.probes.len()
+        );
+        if missing.is_empty() {
+            return all;
+        }
+        let but: Vec<String> = missing.iter().map(|p| link(p)).collect();
+        return format!("{} of {all} (not {})", probes.len(), but.join(", "));
+    }
+    probes
+        .iter()
+        .map(|p| link(p))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Probes with a fitted spiral by the size of its radius |B| (strongest first: where
@@ -462,9 +521,16 @@ fn file_stem(id: &str) -> String {
         .collect()
 }
 
-const HTML_HEAD: &str = r#"<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>spiralwatch replay report</title>
-<style>
+/// Starts a page: doctype, `title`, the style sheet, the body.
+fn html_head(html: &mut String, title: &str) {
+    let _ = write!(
+        html,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title>\n{STYLE}",
+        svg::esc(title)
+    );
+}
+
+const STYLE: &str = r#"<style>
 body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 1.5em; color: #222; }
 .row { display: flex; flex-wrap: wrap; gap: 12px; align-items: flex-start; }
 img { border: 1px solid #ddd; }
@@ -474,6 +540,8 @@ td, th { border: 1px solid #ccc; padding: 2px 6px; text-align: left; }
 .diagnosis li { margin: 0.2em 0; }
 tr.best td { font-weight: bold; background: #f4f4f4; }
 .normal { color: #2a7a2a; } .watch { color: #9a8a00; } .warning { color: #d06000; } .alarm { color: #c00000; }
+.events { max-height: 22em; overflow-y: auto; border: 1px solid #ddd; display: inline-block; max-width: 100%; }
+.nav a, a.up { margin-right: 0.5em; } a.up { font-size: 12px; font-weight: normal; }
 </style></head><body>
 "#;
 

@@ -20,9 +20,23 @@ fn lag_deg(x: Complex64) -> f64 {
     if d >= 360.0 { 0.0 } else { d }
 }
 
-/// Points of the fitted curve over its window.
-fn fit_samples(f: &FitCurve, n: usize) -> Vec<(StampNs, Complex64)> {
-    let (a, b) = (f.start_ns, f.t0_ns);
+/// Points of the fitted curve over the part of its window the report shows: the fit
+/// may reach back before the oldest history drawn (the live report draws the bins the
+/// Monitor keeps, the fit window can be longer), and nothing is drawn outside the time
+/// axis.
+fn fit_samples(
+    f: &FitCurve,
+    n: usize,
+    shown: Option<(StampNs, StampNs)>,
+) -> Vec<(StampNs, Complex64)> {
+    let (mut a, mut b) = (f.start_ns, f.t0_ns);
+    if let Some((lo, hi)) = shown {
+        a = a.max(lo);
+        b = b.min(hi);
+    }
+    if b <= a {
+        return Vec::new();
+    }
     (0..=n)
         .map(|k| {
             let t = a + ((b - a) as f64 * k as f64 / n as f64) as StampNs;
@@ -50,7 +64,10 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
     let (w, h) = (520.0, 600.0);
     let (cx, cy, r) = (260.0, 325.0, 200.0);
     let mut svg = Svg::new(w, h);
-    let fit = t.fit.map(|f| fit_samples(&f, 200)).unwrap_or_default();
+    let fit = t
+        .fit
+        .map(|f| fit_samples(&f, 200, m.span_ns))
+        .unwrap_or_default();
     let mut amax = t
         .points()
         .iter()
@@ -85,18 +102,27 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
         r##"fill="#555""##,
         "amplitude um pp, phase lag deg; 0 deg at the probe, lag increasing against rotation",
     );
-    // Rings and their labels.
-    for k in 1..=(rings as usize) {
-        let rr = k as f64 * step / full * r;
-        svg.circle(cx, cy, rr, r##"fill="none" stroke="#ccc""##);
-        // Along the 15 deg direction: clear of the 0 deg spoke label at the top.
-        let (ls, lc) = 15f64.to_radians().sin_cos();
+    // Rings; their labels go along the direction where they cover the fewest trend
+    // and fit points, on a white halo, so the curve does not cross them.
+    let screen: Vec<(f64, f64)> = t
+        .points()
+        .iter()
+        .map(|p| at(p.x))
+        .chain(fit.iter().map(|p| at(p.1)))
+        .collect();
+    let radii: Vec<f64> = (1..=(rings as usize))
+        .map(|k| k as f64 * step / full * r)
+        .collect();
+    let label_th = label_angle(&screen, (cx, cy), &radii).to_radians();
+    for (k, rr) in radii.iter().enumerate() {
+        svg.circle(cx, cy, *rr, r##"fill="none" stroke="#ccc""##);
+        let (ls, lc) = label_th.sin_cos();
         svg.text(
-            cx + rr * ls + 2.0,
-            cy - rr * lc - 2.0,
-            "start",
-            r##"fill="#777" font-size="10""##,
-            &format!("{} um pp", tick_label(k as f64 * step, step)),
+            cx + rr * ls,
+            cy - rr * lc + 4.0,
+            "middle",
+            HALO_GREY,
+            &format!("{} um pp", tick_label((k + 1) as f64 * step, step)),
         );
     }
     if let Some((alert, danger)) = m.alert_danger_um_pp {
@@ -108,11 +134,14 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
                     v / full * r,
                     &format!(r#"fill="none" stroke="{c}" stroke-dasharray="6 4""#),
                 );
+                // Inside the ring at the bottom, on a halo.
                 svg.text(
-                    cx - 3.0,
-                    cy + v / full * r - 3.0,
-                    "end",
-                    &format!(r#"fill="{c}" font-size="10""#),
+                    cx,
+                    cy + v / full * r - 6.0,
+                    "middle",
+                    &format!(
+                        r#"fill="{c}" font-size="10" stroke="white" stroke-width="3" paint-order="stroke""#
+                    ),
                     &format!("{name} {v} um pp"),
                 );
             }
@@ -225,6 +254,62 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
     svg.finish()
 }
 
+/// Ring labels in grey on a white halo (the stroke is painted under the fill).
+const HALO_GREY: &str =
+    r##"fill="#666" font-size="10" stroke="white" stroke-width="3" paint-order="stroke""##;
+
+/// Direction (degrees clockwise from the top) along which to write the ring labels:
+/// of the directions midway between the 30 deg spokes (clear of the spokes' labels),
+/// the one whose labels, one on each ring of `radii` about `centre`, cover the fewest
+/// of the drawn `points` (screen px); ties go to the one nearest 45 deg.
+fn label_angle(points: &[(f64, f64)], centre: (f64, f64), radii: &[f64]) -> f64 {
+    let covered = |th: f64| label_cover(points, centre, radii, th);
+    let from45 = |c: f64| (c - 45.0).abs().min(360.0 - (c - 45.0).abs());
+    (0..12)
+        .map(|k| 15.0 + 30.0 * k as f64)
+        .min_by(|a, b| {
+            covered(*a)
+                .cmp(&covered(*b))
+                .then(from45(*a).total_cmp(&from45(*b)))
+        })
+        .unwrap_or(45.0)
+}
+
+/// How many of `points` the ring labels cover when written along `th` degrees
+/// (clockwise from the top): a box of 60 x 18 px about each label's centre.
+fn label_cover(points: &[(f64, f64)], centre: (f64, f64), radii: &[f64], th: f64) -> usize {
+    let (cx, cy) = centre;
+    let (s, c) = th.to_radians().sin_cos();
+    radii
+        .iter()
+        .map(|rr| {
+            let (lx, ly) = (cx + rr * s, cy - rr * c);
+            points
+                .iter()
+                .filter(|(x, y)| (x - lx).abs() < 30.0 && (y - ly).abs() < 9.0)
+                .count()
+        })
+        .sum()
+}
+
+/// Measurement noise of a trend, um pp per phasor component, from its second
+/// differences (a straight or slowly curving trend cancels; the median keeps steps
+/// and spikes out). For white noise of standard deviation sigma per component the
+/// second difference has 6 sigma^2 per component, so its modulus is Rayleigh with
+/// median `1.1774 sqrt(6) sigma`. 0 for fewer than five points.
+fn noise_sigma(points: &[super::TrendPoint]) -> f64 {
+    let mut d: Vec<f64> = points
+        .windows(3)
+        .map(|w| (w[2].x - 2.0 * w[1].x + w[0].x).norm())
+        .filter(|v| v.is_finite())
+        .collect();
+    if d.len() < 3 {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2] / (1.1774 * 6f64.sqrt())
+}
+
 /// Time axis shared by the APHT and timeline plots: hours since the first sample.
 struct TimeAxis {
     t0: StampNs,
@@ -290,7 +375,10 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
         r#"font-size="14" font-weight="bold""#,
         &format!("{machine} {probe}: amplitude and phase against time (APHT)"),
     );
-    let fit = t.fit.map(|f| fit_samples(&f, 300)).unwrap_or_default();
+    let fit = t
+        .fit
+        .map(|f| fit_samples(&f, 300, m.span_ns))
+        .unwrap_or_default();
     let amax = t
         .points()
         .iter()
@@ -359,32 +447,25 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
         }
     }
     let pts = t.points();
+    // Data are drawn inside their frames only: clipped, besides being restricted to
+    // the time axis. The clip ids carry the probe, as the live page inlines every SVG.
+    let mut clip = |top: f64, hh: f64, which: &str| {
+        let id = format!("clip-{which}-{}", clip_id(machine, probe));
+        svg.raw(&format!(
+            r#"<defs><clipPath id="{id}"><rect x="{x0}" y="{top}" width="{pw}" height="{hh}"/></clipPath></defs>"#
+        ));
+        id
+    };
+    let clip_a = clip(a_top, a_h, "a");
+    let clip_p = clip(p_top, p_h, "p");
     let amp: Vec<(f64, f64)> = pts
         .iter()
         .map(|p| (ax.x(p.stamp_ns), ya(p.x.norm())))
         .collect();
+    svg.raw(&format!(
+        r#"<g class="amplitude" clip-path="url(#{clip_a})">"#
+    ));
     svg.polyline(&amp, r##"stroke="#08308c" stroke-width="1""##);
-    // Phase: break the line where it wraps.
-    let phase_runs = |series: &[(StampNs, Complex64)]| {
-        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-        let mut prev: Option<f64> = None;
-        for (ts, x) in series {
-            let l = lag_deg(*x);
-            if prev.is_some_and(|p| (l - p).abs() > 180.0) {
-                runs.push(Vec::new());
-            }
-            runs.last_mut().expect("non-empty").push((ax.x(*ts), yp(l)));
-            prev = Some(l);
-        }
-        runs
-    };
-    let measured: Vec<(StampNs, Complex64)> = pts.iter().map(|p| (p.stamp_ns, p.x)).collect();
-    for run in phase_runs(&measured) {
-        svg.polyline(&run, r##"stroke="#08308c" stroke-width="1""##);
-        if run.len() == 1 {
-            svg.circle(run[0].0, run[0].1, 1.2, r##"fill="#08308c""##);
-        }
-    }
     if !fit.is_empty() {
         let fa: Vec<(f64, f64)> = fit
             .iter()
@@ -395,27 +476,88 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
             &fa,
             r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
         );
-        for run in phase_runs(&fit) {
-            svg.polyline(
-                &run,
-                r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
-            );
+    }
+    svg.raw("</g>");
+    // Phase: not drawn where the amplitude is within the noise of zero (there the
+    // phase is meaningless and would streak across the panel); the line breaks there
+    // and where it wraps.
+    let floor = 3.0 * noise_sigma(pts);
+    let mut masked = false;
+    let mut phase_runs = |series: &[(StampNs, Complex64)]| {
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        let mut prev: Option<f64> = None;
+        for (ts, x) in series {
+            if !(x.norm() >= floor) || x.norm() == 0.0 {
+                masked = true;
+                prev = None;
+                runs.push(Vec::new());
+                continue;
+            }
+            let l = lag_deg(*x);
+            if prev.is_some_and(|p| (l - p).abs() > 180.0) {
+                runs.push(Vec::new());
+            }
+            runs.last_mut().expect("non-empty").push((ax.x(*ts), yp(l)));
+            prev = Some(l);
+        }
+        runs.retain(|r| !r.is_empty());
+        runs
+    };
+    let measured: Vec<(StampNs, Complex64)> = pts.iter().map(|p| (p.stamp_ns, p.x)).collect();
+    let measured_runs = phase_runs(&measured);
+    let fit_runs = phase_runs(&fit);
+    svg.raw(&format!(r#"<g class="phase" clip-path="url(#{clip_p})">"#));
+    for run in measured_runs {
+        svg.polyline(&run, r##"stroke="#08308c" stroke-width="1""##);
+        if run.len() == 1 {
+            svg.circle(run[0].0, run[0].1, 1.2, r##"fill="#08308c""##);
         }
     }
-    // Speed, small, under the title.
-    if let (Some(a), Some(b)) = (pts.first(), pts.last()) {
+    for run in fit_runs {
+        svg.polyline(
+            &run,
+            r##"stroke="#d00000" stroke-width="1.6" stroke-dasharray="7 3""##,
+        );
+    }
+    svg.raw("</g>");
+    if masked {
+        svg.text(
+            x0 + pw,
+            p_top + p_h + 50.0,
+            "end",
+            r##"fill="#555" font-size="10""##,
+            &format!("phase not drawn below {floor:.2} um pp (3 x the noise)"),
+        );
+    }
+    // Speed, small, under the title: one figure when it held (to the rpm).
+    let (lo, hi) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.speed_rpm), b.max(p.speed_rpm))
+        });
+    if lo.is_finite() && hi.is_finite() {
+        let speed = if lo.round() == hi.round() {
+            format!("speed {lo:.0} rpm")
+        } else {
+            format!("speed {lo:.0} to {hi:.0} rpm")
+        };
         svg.text(
             w / 2.0,
             40.0,
             "middle",
             r##"fill="#555""##,
-            &format!(
-                "speed {:.0} to {:.0} rpm; blue measured, red fitted spiral",
-                a.speed_rpm, b.speed_rpm
-            ),
+            &format!("{speed}; blue measured, red fitted spiral"),
         );
     }
     svg.finish()
+}
+
+/// An XML-id-safe form of machine and probe, for ids that must be unique on a page.
+fn clip_id(machine: &str, probe: &str) -> String {
+    format!("{machine}-{probe}")
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
 }
 
 /// The level steps to draw over the report's span: the level in force at the span's
@@ -543,6 +685,55 @@ mod tests {
             ..MachineReport::default()
         };
         assert_eq!(level_steps(&m0), vec![(0, Level::Watch)]);
+    }
+
+    #[test]
+    fn ring_labels_avoid_the_curve_and_noise_is_measured_on_a_moving_trend() {
+        // A curve along the 45 deg direction (and 15 deg): the labels go elsewhere,
+        // to the nearest free direction between the spokes.
+        let (cx, cy) = (260.0, 325.0);
+        let radii = [50.0, 100.0, 150.0, 200.0];
+        let along = |deg: f64| {
+            let (s, c) = deg.to_radians().sin_cos();
+            (0..200).map(move |k| {
+                let rr = k as f64;
+                (cx + rr * s, cy - rr * c)
+            })
+        };
+        let pts: Vec<(f64, f64)> = along(45.0).chain(along(15.0)).collect();
+        assert_eq!(label_angle(&[], (cx, cy), &radii), 45.0);
+        let th = label_angle(&pts, (cx, cy), &radii);
+        assert!(th != 15.0 && th != 45.0, "{th}");
+        assert!(label_cover(&pts, (cx, cy), &radii, 45.0) > 0);
+        assert_eq!(label_cover(&pts, (cx, cy), &radii, th), 0, "{th}");
+        // A spiralling trend with noise of 0.5 um pp per component (a deterministic
+        // pseudo-random stream): the estimate is within 15 %.
+        let mut seed = 12345u64;
+        let mut uniform = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let mut gauss = || {
+            let (u, v) = (uniform(), uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let pts: Vec<super::super::TrendPoint> = (0..4000)
+            .map(|i| {
+                let t = i as f64 * 4.0;
+                let clean =
+                    Complex64::from_polar(40.0 + 0.01 * t, 2.0 * std::f64::consts::PI * t / 5400.0);
+                super::super::TrendPoint {
+                    stamp_ns: (t * 1e9) as i64,
+                    x: clean + Complex64::new(0.5 * gauss(), 0.5 * gauss()),
+                    speed_rpm: 3000.0,
+                }
+            })
+            .collect();
+        let sigma = noise_sigma(&pts);
+        assert!((sigma / 0.5 - 1.0).abs() < 0.15, "sigma {sigma}");
+        assert_eq!(noise_sigma(&pts[..3]), 0.0);
     }
 
     #[test]
