@@ -148,12 +148,52 @@ fn exists(files: &BTreeSet<String>, dir: &str, path: &str) -> bool {
             .any(|f| f.rsplit('/').next().is_some_and(|b| glob(path, b)))
 }
 
-/// The bad citations of `text`, a file in directory `dir` of the clone (`""`: the
-/// root; help texts are read from the root). Markdown link targets must exist relative
-/// to `dir`; other path-like tokens relative to `dir` or the root.
-fn scan(text: &str, dir: &str, files: &BTreeSet<String>) -> Vec<Bad> {
+/// The anchors of a Markdown text's headings, as GitHub makes them: lower case,
+/// punctuation dropped (but `-` and `_`), spaces as `-`; a repeated heading gets `-1`,
+/// `-2`, ...
+fn anchors(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let mut in_code = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+        }
+        let Some(h) = line.strip_prefix('#') else {
+            continue;
+        };
+        if in_code || !(h.starts_with(' ') || h.starts_with('#')) {
+            continue;
+        }
+        let slug: String = h
+            .trim_start_matches('#')
+            .trim()
+            .to_lowercase()
+            .chars()
+            .filter(|c| c.is_alphanumeric() || *c == ' ' || *c == '-' || *c == '_')
+            .map(|c| if c == ' ' { '-' } else { c })
+            .collect();
+        let mut name = slug.clone();
+        let mut k = 1;
+        while out.contains(&name) {
+            name = format!("{slug}-{k}");
+            k += 1;
+        }
+        out.insert(name);
+    }
+    out
+}
+
+/// The bad citations of `text`, the file `own` of the clone (`""`: a help text, read
+/// from the root). Markdown link targets must exist relative to the file's directory
+/// (and a `#heading` in the file they name); other path-like tokens relative to that
+/// directory or the root.
+fn scan(text: &str, own: &str, files: &BTreeSet<String>) -> Vec<Bad> {
+    let dir = own.rsplit_once('/').map_or("", |p| p.0);
     let mut bad = Vec::new();
     let mut in_code = false;
+    // Files a command shown earlier in the text writes (`-o FILE`): later lines may
+    // read them.
+    let mut written: BTreeSet<String> = BTreeSet::new();
     for (i, line) in text.lines().enumerate() {
         let n = i + 1;
         if line.trim_start().starts_with("```") {
@@ -165,20 +205,40 @@ fn scan(text: &str, dir: &str, files: &BTreeSet<String>) -> Vec<Bad> {
         while let Some(k) = rest.find("](") {
             let after = &rest[k + 2..];
             let Some(end) = after.find(')') else { break };
-            let target = after[..end].split('#').next().unwrap_or("");
-            links.push(target);
+            let full_target = &after[..end];
+            let (target, fragment) = full_target.split_once('#').unwrap_or((full_target, ""));
+            links.push(full_target);
             let external = ["http://", "https://", "mailto:"]
                 .iter()
                 .any(|p| after.starts_with(p));
-            if !external && !target.is_empty() {
-                let ok = normalise(&format!("{dir}/{target}"))
-                    .is_some_and(|f| files.contains(f.trim_end_matches('/')));
-                if !ok {
-                    bad.push(Bad {
+            if !external {
+                let file = if target.is_empty() {
+                    Some(own.to_string())
+                } else {
+                    normalise(&format!("{dir}/{target}"))
+                        .filter(|f| files.contains(f.trim_end_matches('/')))
+                };
+                match file {
+                    None => bad.push(Bad {
                         line: n,
-                        token: target.to_string(),
+                        token: full_target.to_string(),
                         why: "link target does not exist",
-                    });
+                    }),
+                    Some(f) if !fragment.is_empty() && f.ends_with(".md") => {
+                        let text = if target.is_empty() {
+                            Some(text.to_string())
+                        } else {
+                            std::fs::read_to_string(root().join(&f)).ok()
+                        };
+                        if !text.is_some_and(|t| anchors(&t).contains(fragment)) {
+                            bad.push(Bad {
+                                line: n,
+                                token: full_target.to_string(),
+                                why: "link to a heading that does not exist",
+                            });
+                        }
+                    }
+                    Some(_) => {}
                 }
             }
             rest = &after[end..];
@@ -191,6 +251,7 @@ fn scan(text: &str, dir: &str, files: &BTreeSet<String>) -> Vec<Bad> {
         for (k, raw) in tokens.iter().enumerate() {
             let t = raw.trim_end_matches(['.', ':', '!', '?']);
             let t = t.trim_start_matches("./");
+            let t = t.split('#').next().unwrap_or(t);
             if t.is_empty() || t.contains("://") || links.contains(raw) {
                 continue;
             }
@@ -230,9 +291,10 @@ fn scan(text: &str, dir: &str, files: &BTreeSet<String>) -> Vec<Bad> {
                 continue;
             }
             if k > 0 && OUTPUT_FLAGS.contains(&tokens[k - 1]) {
+                written.insert(t.to_string());
                 continue;
             }
-            if !exists(files, dir, t) {
+            if !written.contains(t) && !exists(files, dir, t) {
                 bad.push(Bad {
                     line: n,
                     token: t.to_string(),
@@ -279,8 +341,7 @@ fn every_path_the_docs_and_the_help_cite_exists() {
     let mut report = Vec::new();
     for d in &docs {
         let text = std::fs::read_to_string(root().join(d)).unwrap();
-        let dir = d.rsplit_once('/').map_or("", |p| p.0);
-        for b in scan(&text, dir, &files) {
+        for b in scan(&text, d, &files) {
             report.push(format!("{d}:{}: `{}`: {}", b.line, b.token, b.why));
         }
     }
@@ -331,8 +392,10 @@ fn the_scanner_finds_what_it_must() {
     let text = "See PHYSICS.md §1, [physics](physics.md), [gone](nope.md),\n\
         `config/machines/tg9.toml`, `config/machines/*.toml`, `src/missing.rs`,\n\
         ../shared/design/SPEC.md, `spiralwatch replay LOG.csv -o out.mcap`,\n\
-        tg9.toml and `spiral/<machine>/status` and ../README.md.";
-    let bad = scan(text, "docs", &files);
+        tg9.toml and `spiral/<machine>/status` and ../README.md.\n\
+        [up](#top-heading), [down](#nowhere)\n\
+        # Top heading";
+    let bad = scan(text, "docs/guide.md", &files);
     let tokens: Vec<&str> = bad.iter().map(|b| b.token.as_str()).collect();
     assert_eq!(
         tokens,
@@ -340,7 +403,8 @@ fn the_scanner_finds_what_it_must() {
             "nope.md",
             "PHYSICS.md",
             "src/missing.rs",
-            "../shared/design/SPEC.md"
+            "../shared/design/SPEC.md",
+            "#nowhere"
         ],
         "{bad:?}"
     );
@@ -348,6 +412,7 @@ fn the_scanner_finds_what_it_must() {
     assert_eq!(bad[1].why, "cites a file outside the clone");
     assert_eq!(bad[1].line, 1);
     assert_eq!(bad[2].line, 2);
+    assert_eq!(bad[4].why, "link to a heading that does not exist");
     assert!(glob("*.toml", "tg9.toml") && !glob("*.toml", "tg9.json"));
 }
 
@@ -528,7 +593,7 @@ fn import_csv_and_replay_of_the_example_log_warn_of_the_b8_spiral() {
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 401:"), "the bad row is named: {err}");
-    assert!(err.contains("959 of 960 rows written"), "{err}");
+    assert!(err.contains("963 of 964 rows written"), "{err}");
     let out = run(
         &REPLAY_ARGS.replace("b8_historian.mcap", trace.to_str().unwrap()),
         &root(),

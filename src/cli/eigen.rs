@@ -14,7 +14,7 @@ use crate::solve::{FastSolver, OperatingPoint, ThermalEigenvalue, ThermalSpec, d
 /// Solver selection.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
-    /// Block-tridiagonal elimination of the structure (PHYSICS.md §4, default).
+    /// Block-tridiagonal elimination of the structure (docs/physics.md §4, default).
     Fast,
     /// Dense eigen solve of the whole first-order system (reference; slow on big models).
     Dense,
