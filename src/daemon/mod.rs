@@ -17,7 +17,9 @@
 //! - [`fleet`]: partitions (input scope), the daemon's fleet view, hot-standby
 //!   leadership and the events a standby holds.
 //! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
-//! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
+//! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock;
+//!   [`state_format`]: the state file's bytes (header, CRC-32, CBOR); [`journal`]: the
+//!   write-ahead journal of the samples between snapshots.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
@@ -26,13 +28,16 @@ pub mod clock;
 pub mod core;
 pub mod error;
 pub mod fleet;
+pub mod journal;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
+pub mod restore;
 pub mod ros2;
 pub mod shell;
 pub mod shutdown;
 pub mod state;
+pub mod state_format;
 pub mod systemd;
 pub mod transport;
 pub mod zenoh;

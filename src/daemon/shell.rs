@@ -38,7 +38,7 @@ use super::transport::{
     Control, Inbound, InboundSink, Outbound, ShellCounters, Shutdown, Transport, TransportCtx,
 };
 use super::zenoh::ZenohTransport;
-use super::{check, logging, state, systemd};
+use super::{check, journal, logging, restore, state, systemd};
 use crate::config::{DaemonConfig, Overrides, load_predictors};
 use crate::monitor::Monitor;
 use crate::report::ReportData;
@@ -69,6 +69,8 @@ struct Outlets {
     out: broadcast::Sender<Outbound>,
     recorder: Option<Recorder>,
     state: Option<StateWriter>,
+    /// The write-ahead journal of delivered samples (with a state directory).
+    journal: Option<journal::Journal>,
 }
 
 impl Outlets {
@@ -86,7 +88,8 @@ impl Outlets {
             }
             Output::Save(snap) => {
                 if let Some(w) = &self.state {
-                    w.submit(*snap);
+                    // What comes after this snapshot goes to a new journal segment.
+                    w.submit_marked(*snap, self.journal.as_ref().map(|j| j.rotate()));
                 }
             }
             Output::Log(l) => l.write(),
@@ -131,6 +134,11 @@ impl Shared {
     /// One item from a source, on the source's thread. False once the core is closed.
     fn deliver(&self, item: Inbound) -> bool {
         let mut c = self.lock();
+        // The journal gets a copy of what the core takes (not what it refuses once closed).
+        let copy = match (&c.outlets.journal, &item) {
+            (Some(_), Inbound::Samples(batch)) => Some(batch.clone()),
+            _ => None,
+        };
         let now = self.clock.now();
         let mut taken = true;
         // A panic here is a bug; unwinding into the source (zenoh's receive task) would
@@ -147,6 +155,12 @@ impl Shared {
                     total = n,
                     "internal error while processing an input (a bug; the item is lost, monitoring goes on): {why}"
                 );
+            }
+        }
+        if let (Some(j), Some(batch), true) = (&c.outlets.journal, copy, taken) {
+            let n = batch.len() as u64;
+            if !j.append(batch) {
+                ShellCounters::add(&c.core.counters().journal_dropped, n);
             }
         }
         c.flush();
@@ -223,14 +237,22 @@ fn control(shared: &Shared, c: Control) {
     }
 }
 
+/// How the Monitor started.
+struct Started {
+    monitor: Monitor,
+    /// For the status: `state_restored`, `state_discarded` with the reason,
+    /// `state_set_aside` with the file it was moved to, the snapshot's age.
+    report: serde_json::Value,
+    /// The journal to replay (the restored state file's mark).
+    journal: Option<journal::JournalMark>,
+    /// A snapshot was restored.
+    restored: bool,
+}
+
 /// Builds the Monitor: restored from the state directory when a usable snapshot is
-/// there, fresh otherwise (an unusable file is set aside, with one log line). The second
-/// value says which, for the status (`state_restored`, `state_discarded` with the
-/// reason, `state_set_aside` with the file it was moved to).
-fn start_monitor(
-    cfg: &DaemonConfig,
-    predictors: check::Predictors,
-) -> Result<(Monitor, serde_json::Value), DaemonError> {
+/// there, fresh otherwise (an unusable file is set aside, with one log line). A restore
+/// says how old the snapshot is.
+fn start_monitor(cfg: &DaemonConfig, predictors: check::Predictors) -> Result<Started, DaemonError> {
     let report = |restored: bool, discarded: Option<String>, aside: Option<PathBuf>| {
         serde_json::json!({
             "state_restored": restored,
@@ -238,24 +260,49 @@ fn start_monitor(
             "state_set_aside": aside.map(|p| p.display().to_string()),
         })
     };
+    let fresh = |monitor, report| Started {
+        monitor,
+        report,
+        journal: None,
+        restored: false,
+    };
     let Some(dir) = &cfg.state_dir else {
-        return Ok((
+        return Ok(fresh(
             Monitor::new(cfg.monitor.clone(), predictors),
             report(false, None, None),
         ));
     };
-    match state::load(dir) {
+    match state::load_full(dir) {
         Ok(None) => {
             info!(dir = %dir.display(), "no saved state, starting fresh");
-            Ok((
+            Ok(fresh(
                 Monitor::new(cfg.monitor.clone(), predictors),
                 report(false, None, None),
             ))
         }
-        Ok(Some(snap)) => match Monitor::restore(cfg.monitor.clone(), predictors, snap) {
+        Ok(Some(loaded)) => match Monitor::restore(cfg.monitor.clone(), predictors, loaded.monitor) {
             Ok(m) => {
-                info!(dir = %dir.display(), "state restored");
-                Ok((m, report(true, None, None)))
+                let now = chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0);
+                let age_s = (now.saturating_sub(loaded.written_unix_ns)) as f64 / 1e9;
+                let newest = m.statuses().iter().filter_map(|s| s.stamp_ns).max();
+                info!(
+                    dir = %dir.display(),
+                    "state restored: snapshot written {age_s:.0} s ago ({}), newest sample {}",
+                    restore::utc(loaded.written_unix_ns),
+                    newest.map_or("none".into(), restore::utc)
+                );
+                let mut r = report(true, None, None);
+                if let Some(o) = r.as_object_mut() {
+                    o.insert("state_written_unix_ns".into(), loaded.written_unix_ns.into());
+                    o.insert("state_age_s".into(), age_s.into());
+                    o.insert("state_newest_stamp_ns".into(), newest.into());
+                }
+                Ok(Started {
+                    monitor: m,
+                    report: r,
+                    journal: loaded.journal,
+                    restored: true,
+                })
             }
             Err(e) => {
                 let aside = state::set_aside(dir);
@@ -265,7 +312,7 @@ fn start_monitor(
                     dir.display(),
                     aside
                 );
-                Ok((
+                Ok(fresh(
                     Monitor::new(cfg.monitor.clone(), load_predictors(cfg)?),
                     report(false, Some(why), aside),
                 ))
@@ -274,11 +321,37 @@ fn start_monitor(
         Err(e) => {
             let aside = state::set_aside(dir);
             error!("{e} Set aside as {aside:?}; starting fresh.");
-            Ok((
+            Ok(fresh(
                 Monitor::new(cfg.monitor.clone(), predictors),
                 report(false, Some(e.to_string()), aside),
             ))
         }
+    }
+}
+
+/// Replays the journal of a restored state into its Monitor (before any source
+/// starts), says what it found in the log and the status report.
+fn replay_journal(dir: &std::path::Path, started: &mut Started, cfg: &DaemonConfig) {
+    let Some(mark) = started.journal else {
+        return;
+    };
+    let wall = chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0);
+    let ahead = (cfg.future_stamp_tolerance_s * 1e9) as i64;
+    let r = journal::replay_into(dir, mark, &mut started.monitor, wall, ahead);
+    if r.samples > 0 || !r.damaged.is_empty() {
+        info!(
+            segments = r.segments,
+            "journal replayed: {} samples delivered after the snapshot, newest {}",
+            r.samples,
+            r.newest_ns.map_or("none".into(), restore::utc)
+        );
+    }
+    for d in &r.damaged {
+        warn!("{d}");
+    }
+    if let Some(o) = started.report.as_object_mut() {
+        o.insert("journal_replayed".into(), r.samples.into());
+        o.insert("journal_damaged".into(), r.damaged.into());
     }
 }
 
@@ -308,7 +381,21 @@ pub async fn serve_with_clock(
     if let Some(dir) = &cfg.state_dir {
         state::lock(dir)?;
     }
-    let (monitor, state_report) = start_monitor(&cfg, predictors)?;
+    let mut started = start_monitor(&cfg, predictors)?;
+    // The journal goes with snapshots in the state directory (they prune it).
+    let journal_dir = match &state_store {
+        None => cfg.state_dir.clone(),
+        Some(_) => None,
+    };
+    if let Some(dir) = &journal_dir {
+        replay_journal(dir, &mut started, &cfg);
+    }
+    let Started {
+        monitor,
+        report: state_report,
+        restored,
+        ..
+    } = started;
     let (ctl_tx, mut ctl_rx) = mpsc::channel::<Control>(64);
     let (out_tx, _) = broadcast::channel::<Outbound>(cfg.output_queue);
 
@@ -333,6 +420,13 @@ pub async fn serve_with_clock(
             .map(|d| Arc::new(DirStore(d)) as Arc<dyn StateStore>)
     });
     let state = store.map(|s| StateWriter::start(s, counters.clone()));
+    let journal = journal_dir.and_then(|d| match journal::Journal::start(&d, counters.clone()) {
+        Ok(j) => Some(j),
+        Err(e) => {
+            error!("{e} Samples are not journalled: a crash loses what came after the last snapshot.");
+            None
+        }
+    });
     let fleet = FleetView::new(&cfg);
     let core = Core::new(CoreSetup {
         monitor,
@@ -354,10 +448,22 @@ pub async fn serve_with_clock(
                 out: out_tx.clone(),
                 recorder,
                 state,
+                journal,
             },
         }),
         clock: clock.clone(),
     });
+    {
+        let mut l = shared.lock();
+        if restored {
+            l.core.arm_resume();
+        }
+        // With a journal, a first snapshot (the restored state plus the replayed
+        // journal) is its base: what comes from now on goes to the journal's segment.
+        if let (Some(w), Some(j)) = (&l.outlets.state, &l.outlets.journal) {
+            w.submit_marked(l.core.monitor().snapshot(), Some(j.mark()));
+        }
+    }
     let (in_tx, sources_rx) = {
         let shared = shared.clone();
         InboundSink::new(move |item| shared.deliver(item))
@@ -499,11 +605,24 @@ pub async fn serve_with_clock(
         // (a straggling source may still hold the core itself).
         let (dead, _) = broadcast::channel(1);
         drop(std::mem::replace(&mut l.outlets.out, dead));
-        (l.outlets.recorder.take(), l.outlets.state.take())
+        let journal = l.outlets.journal.take();
+        (l.outlets.recorder.take(), (journal, l.outlets.state.take()))
     };
-    // The final snapshot is written before the daemon says it has stopped.
+    // The journal is durable first: should the final snapshot fail, the next start
+    // replays it onto the older snapshot. The final snapshot is written before the
+    // daemon says it has stopped.
+    let (journal, state) = state;
+    if let Some(j) = journal {
+        let _ = tokio::task::spawn_blocking(move || j.finish()).await;
+    }
+    let mut final_save = Ok(());
     if let Some(w) = state {
-        let _ = tokio::task::spawn_blocking(move || w.finish()).await;
+        if let Ok(Err(why)) = tokio::task::spawn_blocking(move || w.finish()).await {
+            error!(
+                "the final state could not be written ({why}); the state on disk is older than this daemon's (the journal, if any, holds the rest)"
+            );
+            final_save = Err(DaemonError::FinalSave(why));
+        }
     }
     drop(out_tx);
     for t in tasks {
@@ -515,7 +634,7 @@ pub async fn serve_with_clock(
         let _ = tokio::task::spawn_blocking(move || r.finish()).await;
     }
     info!(counters = %counters.to_json(), "spiralwatch daemon stopped");
-    Ok(())
+    final_save
 }
 
 #[cfg(test)]

@@ -1,14 +1,17 @@
-//! Persistence of the Monitor state: one CBOR file in the state directory, replaced
+//! Persistence of the Monitor state: one file in the state directory, replaced
 //! atomically (write a temp file, fsync, rename over the old one, fsync the directory)
 //! so a crash at any instant leaves either the previous or the new state, never half.
-//! CBOR rather than JSON because it keeps every f64 bit-for-bit: a restarted daemon
-//! must continue exactly where the killed one stopped.
+//! The layout (`state_format`: a header with the length and a CRC-32, then CBOR) keeps
+//! every f64 bit-for-bit (a restarted daemon must continue exactly where the killed
+//! one stopped) and refuses a damaged file instead of restoring something else; its
+//! size is checked from the metadata before it is read ([`MAX_STATE_BYTES`]).
 //!
 //! The shell never writes under the Monitor's lock: it takes a snapshot there and hands
 //! it to a [`StateWriter`], whose own thread serialises it and writes it through a
 //! [`StateStore`] (the state directory, or what a test injects), the newest snapshot
 //! first (a snapshot superseded while a write is in progress is skipped: only the
-//! latest state matters).
+//! latest state matters). Once a snapshot with a journal mark is durable, the journal
+//! segments it covers are deleted (super::journal).
 
 use std::collections::HashMap;
 use std::fs;
@@ -18,34 +21,15 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 
+use super::journal::{self, JournalMark};
+use super::state_format::{self, Body, EncodeError, FormatError};
+pub use super::state_format::{MAX_STATE_BYTES, VERSION};
 use super::transport::ShellCounters;
-
-use serde::{Deserialize, Serialize};
 
 use crate::monitor::MonitorSnapshot;
 
 /// Name of the state file inside the state directory.
 pub const STATE_FILE: &str = "monitor-state.cbor";
-
-/// Format version of the state file; bumped when the layout changes incompatibly.
-/// Version 2: the Monitor state is CBOR of its state structs (version 1 held a JSON
-/// tree with hex-encoded floats).
-const VERSION: u32 = 2;
-
-/// The version field alone, read before the rest so that a file of another version
-/// is named as such rather than as undecodable.
-#[derive(Deserialize)]
-struct VersionOnly {
-    version: u32,
-}
-
-#[derive(Serialize, Deserialize)]
-struct StateFile {
-    version: u32,
-    /// Wall-clock time of the write, ns since the Unix epoch (for operators only).
-    written_unix_ns: i64,
-    monitor: MonitorSnapshot,
-}
 
 /// The state file of a state directory.
 pub fn state_path(dir: &Path) -> PathBuf {
@@ -53,7 +37,7 @@ pub fn state_path(dir: &Path) -> PathBuf {
 }
 
 /// Why the state could not be written or read: one sentence naming the file; the IO
-/// or CBOR error is the [`source`](std::error::Error::source).
+/// or format error is the [`source`](std::error::Error::source).
 #[derive(Debug, thiserror::Error)]
 pub enum StateError {
     /// The state directory cannot be created.
@@ -64,9 +48,9 @@ pub enum StateError {
         /// The IO error.
         source: std::io::Error,
     },
-    /// The snapshot cannot be serialised.
-    #[error("cannot serialise the monitor state: {0}.")]
-    Serialise(#[source] ciborium::ser::Error<std::io::Error>),
+    /// The snapshot cannot be serialised, or is over the size limit.
+    #[error("{0}.")]
+    Serialise(#[source] EncodeError),
     /// The state file cannot be written (the previous one stays).
     #[error("cannot write state file {}: {source}.", path.display())]
     Write {
@@ -83,13 +67,21 @@ pub enum StateError {
         /// The IO error.
         source: std::io::Error,
     },
-    /// The state file is not a readable snapshot.
+    /// The state file is larger than any this build writes (checked before reading).
+    #[error("state file {} is not usable: it is {bytes} bytes, more than the limit of {MAX_STATE_BYTES}.", path.display())]
+    TooLarge {
+        /// The state file.
+        path: PathBuf,
+        /// Its size.
+        bytes: u64,
+    },
+    /// The state file is not a readable snapshot (damaged, truncated, foreign).
     #[error("state file {} is not usable: {source}.", path.display())]
     Unusable {
         /// The state file.
         path: PathBuf,
-        /// The CBOR error.
-        source: ciborium::de::Error<std::io::Error>,
+        /// What is wrong with it.
+        source: FormatError,
     },
     /// The state file was written by a build with another format.
     #[error("state file {} has format version {found}, this build reads {VERSION}.", path.display())]
@@ -146,23 +138,29 @@ pub enum StateError {
     },
 }
 
-/// Writes the snapshot atomically. Err: one sentence naming the file.
+/// Writes the snapshot atomically, with the journal mark it covers up to. Err: one
+/// sentence naming the file.
 pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), StateError> {
+    save_marked(dir, snap, None)
+}
+
+/// [`save`] with the journal mark written beside the snapshot.
+pub fn save_marked(
+    dir: &Path,
+    snap: MonitorSnapshot,
+    journal: Option<JournalMark>,
+) -> Result<(), StateError> {
     fs::create_dir_all(dir).map_err(|source| StateError::CreateDir {
         dir: dir.to_path_buf(),
         source,
     })?;
     let path = state_path(dir);
     let tmp = dir.join(format!("{STATE_FILE}.tmp"));
-    let mut body = Vec::new();
-    ciborium::into_writer(
-        &StateFile {
-            version: VERSION,
-            written_unix_ns: chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0),
-            monitor: snap,
-        },
-        &mut body,
-    )
+    let body = state_format::encode(&Body {
+        written_unix_ns: chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0),
+        journal,
+        monitor: snap,
+    })
     .map_err(StateError::Serialise)?;
     let write = || -> std::io::Result<()> {
         let mut f = fs::File::create(&tmp)?;
@@ -182,30 +180,65 @@ pub fn save(dir: &Path, snap: MonitorSnapshot) -> Result<(), StateError> {
     })
 }
 
+/// A state file as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loaded {
+    /// The Monitor's state.
+    pub monitor: MonitorSnapshot,
+    /// When it was written, ns since the Unix epoch (wall clock of the writer).
+    pub written_unix_ns: i64,
+    /// The journal segments that hold what came after it.
+    pub journal: Option<JournalMark>,
+}
+
 /// Reads the state file. Ok(None): no state yet. Err: the file exists but cannot be
 /// used (one sentence); the caller sets it aside and starts fresh.
 pub fn load(dir: &Path) -> Result<Option<MonitorSnapshot>, StateError> {
+    Ok(load_full(dir)?.map(|l| l.monitor))
+}
+
+/// [`load`] with the write time and the journal mark. The size is checked from the
+/// metadata first: a file over [`MAX_STATE_BYTES`] is refused unread.
+pub fn load_full(dir: &Path) -> Result<Option<Loaded>, StateError> {
     let path = state_path(dir);
-    let body = match fs::read(&path) {
-        Ok(b) => b,
+    let file = match fs::File::open(&path) {
+        Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(source) => return Err(StateError::Read { path, source }),
     };
-    let v: VersionOnly = match ciborium::from_reader(body.as_slice()) {
-        Ok(v) => v,
-        Err(source) => return Err(StateError::Unusable { path, source }),
-    };
-    if v.version != VERSION {
-        return Err(StateError::Version {
+    let meta = file.metadata().map_err(|source| StateError::Read {
+        path: path.clone(),
+        source,
+    })?;
+    if !meta.is_file() {
+        return Err(StateError::Read {
             path,
-            found: v.version,
+            source: std::io::Error::other("not a regular file"),
         });
     }
-    let f: StateFile = match ciborium::from_reader(body.as_slice()) {
-        Ok(f) => f,
-        Err(source) => return Err(StateError::Unusable { path, source }),
-    };
-    Ok(Some(f.monitor))
+    if meta.len() > MAX_STATE_BYTES {
+        return Err(StateError::TooLarge {
+            path,
+            bytes: meta.len(),
+        });
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    // Read at most one byte past the limit, whatever the file grows to meanwhile.
+    file.take(MAX_STATE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|source| StateError::Read {
+            path: path.clone(),
+            source,
+        })?;
+    match state_format::decode(&bytes) {
+        Ok(b) => Ok(Some(Loaded {
+            monitor: b.monitor,
+            written_unix_ns: b.written_unix_ns,
+            journal: b.journal,
+        })),
+        Err(FormatError::Version(found)) => Err(StateError::Version { path, found }),
+        Err(source) => Err(StateError::Unusable { path, source }),
+    }
 }
 
 /// Moves an unusable state file aside (kept for inspection) so the daemon can start.
@@ -337,9 +370,21 @@ pub fn check_writable(dir: &Path) -> Result<(), StateError> {
 pub trait StateStore: Send + Sync {
     /// Persists the snapshot durably. Err: one sentence naming what failed.
     fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError>;
+
+    /// Persists the snapshot with the journal mark it covers up to; once durable, the
+    /// journal segments it covers may go. The default ignores the mark.
+    fn save_marked(
+        &self,
+        snap: MonitorSnapshot,
+        journal: Option<JournalMark>,
+    ) -> Result<(), StateError> {
+        let _ = journal;
+        self.save(snap)
+    }
 }
 
-/// The state directory: [`save`] into it.
+/// The state directory: [`save`] into it; after a durable save, the journal segments
+/// the snapshot covers are deleted.
 #[derive(Debug, Clone)]
 pub struct DirStore(pub PathBuf);
 
@@ -347,15 +392,29 @@ impl StateStore for DirStore {
     fn save(&self, snap: MonitorSnapshot) -> Result<(), StateError> {
         save(&self.0, snap)
     }
+
+    fn save_marked(
+        &self,
+        snap: MonitorSnapshot,
+        mark: Option<JournalMark>,
+    ) -> Result<(), StateError> {
+        save_marked(&self.0, snap, mark)?;
+        if let Some(m) = mark {
+            journal::prune(&self.0, m);
+        }
+        Ok(())
+    }
 }
 
 #[derive(Default)]
 struct Slot {
-    /// The newest snapshot not yet taken by the writer thread.
-    next: Option<MonitorSnapshot>,
+    /// The newest snapshot not yet taken by the writer thread, with its journal mark.
+    next: Option<(MonitorSnapshot, Option<JournalMark>)>,
     /// Snapshots submitted, and how many of them are written (or superseded).
     submitted: u64,
     done: u64,
+    /// The error of the latest write (None: it succeeded, or none was made).
+    last_error: Option<String>,
     closed: bool,
 }
 
@@ -375,25 +434,30 @@ impl StateWriter {
             .spawn(move || {
                 let (m, cv) = &*s;
                 loop {
-                    let (snap, upto) = {
+                    let ((snap, mark), upto) = {
                         let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
                         while g.next.is_none() && !g.closed {
                             g = cv.wait(g).unwrap_or_else(|p| p.into_inner());
                         }
                         match g.next.take() {
-                            Some(snap) => (snap, g.submitted),
+                            Some(next) => (next, g.submitted),
                             None => return,
                         }
                     };
-                    match store.save(snap) {
-                        Ok(()) => ShellCounters::add(&counters.snapshots_written, 1),
+                    let last_error = match store.save_marked(snap, mark) {
+                        Ok(()) => {
+                            ShellCounters::add(&counters.snapshots_written, 1);
+                            None
+                        }
                         Err(e) => {
                             ShellCounters::add(&counters.snapshot_errors, 1);
                             tracing::error!("{e}");
+                            Some(e.to_string())
                         }
-                    }
+                    };
                     let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
                     g.done = upto;
+                    g.last_error = last_error;
                     cv.notify_all();
                 }
             })
@@ -406,9 +470,14 @@ impl StateWriter {
 
     /// Queues `snap` for writing, replacing a queued older one; returns at once.
     pub fn submit(&self, snap: MonitorSnapshot) {
+        self.submit_marked(snap, None);
+    }
+
+    /// [`submit`](Self::submit) with the journal mark the snapshot covers up to.
+    pub fn submit_marked(&self, snap: MonitorSnapshot, mark: Option<JournalMark>) {
         let (m, cv) = &*self.slot;
         let mut g = m.lock().unwrap_or_else(|p| p.into_inner());
-        g.next = Some(snap);
+        g.next = Some((snap, mark));
         g.submitted += 1;
         cv.notify_all();
     }
@@ -423,9 +492,17 @@ impl StateWriter {
         }
     }
 
-    /// Writes what is queued, then stops the thread.
-    pub fn finish(mut self) {
+    /// Writes what is queued, then stops the thread. Err: the last write (the final
+    /// state, at shutdown) failed, with its sentence: the state on disk is older than
+    /// the daemon's.
+    pub fn finish(mut self) -> Result<(), String> {
         self.close();
+        let (m, _) = &*self.slot;
+        let g = m.lock().unwrap_or_else(|p| p.into_inner());
+        match &g.last_error {
+            Some(e) => Err(e.clone()),
+            None => Ok(()),
+        }
     }
 
     fn close(&mut self) {
@@ -450,8 +527,9 @@ impl Drop for StateWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde::Serialize;
 
-    /// A state file written by a build before format version 2 (the Monitor state as
+    /// A state file written by a build before format version 3 (the Monitor state as
     /// a JSON tree with hex floats) is refused with a sentence naming its version, so
     /// the daemon sets it aside and starts fresh instead of failing.
     #[test]
@@ -480,7 +558,7 @@ mod tests {
         ciborium::into_writer(&old, &mut body).unwrap();
         fs::write(state_path(dir.path()), body).unwrap();
         let e = load(dir.path()).unwrap_err().to_string();
-        assert!(e.contains("format version 1, this build reads 2"), "{e}");
+        assert!(e.contains("format version 1, this build reads 3"), "{e}");
         assert!(set_aside(dir.path()).is_some());
         assert!(load(dir.path()).unwrap().is_none());
     }
@@ -494,5 +572,64 @@ mod tests {
         };
         save(dir.path(), snap.clone()).unwrap();
         assert_eq!(load(dir.path()).unwrap(), Some(snap));
+    }
+}
+
+#[cfg(test)]
+mod more_tests {
+    use super::*;
+
+    fn snap() -> MonitorSnapshot {
+        MonitorSnapshot {
+            version: crate::monitor::snapshot::SNAPSHOT_VERSION,
+            state: vec![7; 1000],
+        }
+    }
+
+    /// A state file over the limit (here a sparse 1.5 GB one, which used to be read
+    /// whole) is refused from its metadata, unread, with one sentence.
+    #[test]
+    fn an_oversized_state_file_is_refused_unread() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = fs::File::create(state_path(dir.path())).unwrap();
+        f.set_len(1_500_000_000).unwrap();
+        let e = load(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("is 1500000000 bytes, more than the limit of 268435456"),
+            "{e}"
+        );
+    }
+
+    /// A bit flipped in the body is refused by its checksum, named in one sentence.
+    #[test]
+    fn a_flipped_bit_is_refused_by_the_checksum() {
+        let dir = tempfile::tempdir().unwrap();
+        save_marked(dir.path(), snap(), Some(JournalMark { id: 1, seq: 2 })).unwrap();
+        let l = load_full(dir.path()).unwrap().unwrap();
+        assert_eq!(l.journal, Some(JournalMark { id: 1, seq: 2 }));
+        let p = state_path(dir.path());
+        let mut b = fs::read(&p).unwrap();
+        let n = b.len();
+        b[n - 100] ^= 0x20;
+        fs::write(&p, b).unwrap();
+        let e = load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("is not usable: its checksum does not match"), "{e}");
+    }
+
+    /// The final write's failure is what `finish` returns.
+    #[test]
+    fn finish_reports_a_failed_final_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let w = StateWriter::start(
+            Arc::new(DirStore(dir.path().to_path_buf())),
+            Arc::default(),
+        );
+        w.submit(snap());
+        w.flush();
+        // The temp file's name taken by a directory: the next write fails (even as root).
+        fs::create_dir(dir.path().join(format!("{STATE_FILE}.tmp"))).unwrap();
+        w.submit(snap());
+        let e = w.finish().unwrap_err();
+        assert!(e.starts_with("cannot write state file"), "{e}");
     }
 }

@@ -139,6 +139,11 @@ pub struct ShellCounters {
     /// Log lines not written because their machine exceeded
     /// [`super::limits::LOG_LINES_PER_WINDOW`] (level changes are always logged).
     pub log_lines_suppressed: AtomicU64,
+    /// Samples written and fsynced into the write-ahead journal (super::journal).
+    pub journal_written: AtomicU64,
+    /// Samples not journalled (bound reached or write error): the Monitor took them,
+    /// but a crash before the next snapshot would lose them.
+    pub journal_dropped: AtomicU64,
 }
 
 impl ShellCounters {
@@ -163,6 +168,8 @@ impl ShellCounters {
             "acks_refused": g(&self.acks_refused),
             "acks_rate_limited": g(&self.acks_rate_limited),
             "log_lines_suppressed": g(&self.log_lines_suppressed),
+            "journal_written": g(&self.journal_written),
+            "journal_dropped": g(&self.journal_dropped),
         })
     }
 }

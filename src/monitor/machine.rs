@@ -120,6 +120,10 @@ pub(super) struct Clock {
     pub latest_ns: Option<StampNs>,
     /// Time of the last evaluation, ns.
     pub last_eval_ns: Option<StampNs>,
+    /// Where input resumed after a restore ([`super::Monitor::resume_at`]): stale probes
+    /// count from here, not across the span the daemon did not see. Not persisted.
+    #[serde(skip)]
+    pub resumed_ns: Option<StampNs>,
 }
 
 /// Where the machine runs: the current segment and the oil state.

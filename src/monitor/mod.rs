@@ -287,6 +287,15 @@ impl Monitor {
         }
     }
 
+    /// Input resumes at `stamp_ns` after a restore (the daemon's first live sample):
+    /// from here on every probe's silence is judged from `stamp_ns` at the earliest, so
+    /// the span the daemon did not see does not make every probe stale at once.
+    pub fn resume_at(&mut self, stamp_ns: StampNs) {
+        for m in self.machines.values_mut() {
+            m.clock.resumed_ns = Some(stamp_ns);
+        }
+    }
+
     /// Operator acknowledges the machine's alarm (latched until then).
     pub fn acknowledge(&mut self, machine: &str, stamp_ns: StampNs, out: &mut Vec<Event>) {
         let Some(m) = self.machines.get_mut(machine) else {

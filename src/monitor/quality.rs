@@ -71,7 +71,9 @@ pub(super) fn stale_check(m: &mut MachineState, now: StampNs, evs: &mut Vec<Even
     let limit = to_ns(m.config.operating.stale_after_s);
     for i in 0..m.probes.len() {
         let p = &mut m.probes[i];
+        // After a restore, silence counts from where input resumed.
         let last = p.last_stamp.unwrap_or(first);
+        let last = m.clock.resumed_ns.map_or(last, |r| r.max(last));
         if p.stale || now.saturating_sub(last) <= limit {
             continue;
         }

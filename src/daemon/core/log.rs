@@ -80,6 +80,11 @@ pub enum Log {
         /// The new partition.
         partition: Vec<String>,
     },
+    /// Input resumed after a restore: the span not seen (super::super::restore).
+    Resumed {
+        /// The sentence saying it.
+        message: String,
+    },
     /// A reload took effect.
     Reloaded {
         /// The config file.
@@ -154,6 +159,7 @@ impl Log {
             Log::ScopeChanged { partition } => {
                 info!(partition = ?partition, "input scope changed: re-declaring the subscriptions")
             }
+            Log::Resumed { message } => warn!("{message}"),
             Log::Reloaded { path, machines } => {
                 info!(config = %path.display(), machines = ?machines, "configuration reloaded")
             }

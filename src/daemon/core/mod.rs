@@ -112,6 +112,8 @@ pub struct Core {
     learnt_probes: u64,
     /// Input is refused from here on (shutdown has drained the sources).
     closed: bool,
+    /// A restore waiting for its first live sample (the gap it did not see).
+    resume: Option<super::restore::Resume>,
 }
 
 /// Why a live sample's stamp is not believable (the reason and what is wrong), or
@@ -164,6 +166,7 @@ impl Core {
             live: BTreeMap::new(),
             learnt_probes: 0,
             closed: false,
+            resume: None,
         }
     }
 
@@ -220,6 +223,9 @@ impl Core {
 
     fn samples(&mut self, samples: Vec<Sample>, now: Now) {
         ShellCounters::add(&self.counters.samples_in, samples.len() as u64);
+        if let (Some(r), Some(first)) = (self.resume, samples.first()) {
+            self.resumed(r, first.stamp_ns());
+        }
         let ahead = (self.cfg.future_stamp_tolerance_s * 1e9) as i64;
         for s in samples {
             // Time sanity: a stamp far ahead of the wall clock (or before 1970) is
@@ -325,6 +331,25 @@ impl Core {
             &detail,
             &mut self.events,
         );
+    }
+
+    /// The state was restored (snapshot, journal): the first live sample says what the
+    /// restart did not see.
+    pub fn arm_resume(&mut self) {
+        let before_ns = self.monitor.statuses().iter().filter_map(|s| s.stamp_ns).max();
+        self.resume = Some(super::restore::Resume { before_ns });
+    }
+
+    fn resumed(&mut self, r: super::restore::Resume, first_ns: StampNs) {
+        self.resume = None;
+        let gap = r.resumed(first_ns);
+        self.monitor.resume_at(first_ns);
+        if let Some(o) = self.state_report.as_object_mut() {
+            o.insert("state_gap".into(), gap.json());
+        }
+        self.log(Log::Resumed {
+            message: gap.sentence(),
+        });
     }
 
     /// Whether the Monitor watches `machine` (configured or learnt).

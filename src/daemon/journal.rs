@@ -1,0 +1,578 @@
+//! The write-ahead journal of the samples delivered between two state snapshots, so
+//! that a daemon killed without warning (SIGKILL, power loss, OOM) loses at most
+//! [`SYNC_PERIOD`] of input instead of everything since the last snapshot
+//! (`snapshot_period_s`).
+//!
+//! Files: `journal-<id>-<seq>.log` in the state directory; `<id>` is drawn at each start
+//! (a state file copied from another daemon never replays this one's journal), `<seq>`
+//! counts the segments of one run. Each segment is a sequence of records: the body's
+//! length (u32, little endian), its CRC-32 (u32 LE, ISO-HDLC as in zlib), the body (CBOR
+//! of at most [`RECORD_SAMPLES`] samples). The shell appends every batch a source
+//! delivers (under the core's lock: a clone into memory, no IO); the journal's thread
+//! writes what is pending and fsyncs the segment every [`SYNC_PERIOD`].
+//!
+//! At each snapshot the shell starts a new segment ([`Journal::rotate`]) and writes the
+//! snapshot with the returned [`JournalMark`]; once that snapshot is durable the older
+//! segments are deleted ([`prune`]). At start the segments at or after the state file's
+//! mark are replayed ([`replay`]) in order, before any source starts. A record that is
+//! torn (the process died while writing it) or damaged ends the replay of its segment,
+//! counted and said.
+//!
+//! Bounds: at most [`MAX_PENDING_SAMPLES`] samples wait for the thread, a segment holds
+//! at most [`MAX_SEGMENT_BYTES`]; beyond either, samples are not journalled (counted in
+//! `journal_dropped`; the Monitor still takes them, only a crash would lose them).
+
+use std::fs;
+use std::io::{BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use super::transport::ShellCounters;
+use crate::sample::{OilState, Sample, Vector1X};
+
+/// How often the journal's thread writes and fsyncs what was delivered: the most input
+/// a SIGKILL can lose (plus the time of one write).
+pub const SYNC_PERIOD: Duration = Duration::from_secs(1);
+
+/// Most samples waiting for the journal's thread (about 100 MB at the worst).
+pub const MAX_PENDING_SAMPLES: usize = 1 << 20;
+
+/// Most bytes of one segment (one snapshot period of input), 64 MiB.
+pub const MAX_SEGMENT_BYTES: u64 = 64 << 20;
+
+/// Most samples in one record.
+pub const RECORD_SAMPLES: usize = 4096;
+
+/// Most bytes of one record's body (4096 samples of 64-byte ids and more).
+const MAX_RECORD_BYTES: u32 = 4 << 20;
+
+/// Which journal a snapshot covers up to: the segments of run `id` from `seq` on hold
+/// what came after it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct JournalMark {
+    /// The run's journal id (drawn at start).
+    pub id: u64,
+    /// The first segment the snapshot does not cover.
+    pub seq: u64,
+}
+
+/// A journalled sample: tagged (the wire form of [`Sample`] is untagged).
+#[derive(Serialize, Deserialize)]
+enum Entry {
+    V(Vector1X),
+    O(OilState),
+}
+
+fn segment_name(id: u64, seq: u64) -> String {
+    format!("journal-{id:016x}-{seq:08}.log")
+}
+
+/// The (id, seq) of a segment file name.
+fn parse_name(name: &str) -> Option<(u64, u64)> {
+    let rest = name.strip_prefix("journal-")?.strip_suffix(".log")?;
+    let (id, seq) = rest.split_once('-')?;
+    Some((
+        u64::from_str_radix(id, 16).ok()?,
+        seq.parse().ok()?,
+    ))
+}
+
+/// The segments in `dir`: (id, seq, path), sorted by id then seq.
+fn segments(dir: &Path) -> Vec<(u64, u64, PathBuf)> {
+    let mut v: Vec<(u64, u64, PathBuf)> = fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let (id, seq) = parse_name(e.file_name().to_str()?)?;
+            Some((id, seq, e.path()))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Deletes the segments a durable snapshot with mark `keep` covers (older segments of
+/// its run) and those of other runs. Returns how many were deleted.
+pub fn prune(dir: &Path, keep: JournalMark) -> usize {
+    segments(dir)
+        .into_iter()
+        .filter(|(id, seq, _)| *id != keep.id || *seq < keep.seq)
+        .filter(|(_, _, p)| fs::remove_file(p).is_ok())
+        .count()
+}
+
+/// The encoded record of `samples`: length, CRC-32, CBOR body.
+pub fn encode_record(samples: &[Sample]) -> Vec<u8> {
+    let entries: Vec<Entry> = samples
+        .iter()
+        .map(|s| match s {
+            Sample::Vector(v) => Entry::V(v.clone()),
+            Sample::Oil(o) => Entry::O(o.clone()),
+        })
+        .collect();
+    let mut body = Vec::new();
+    // Plain data into a Vec: cannot fail.
+    let _ = ciborium::into_writer(&entries, &mut body);
+    let mut out = Vec::with_capacity(body.len() + 8);
+    out.extend_from_slice(&(body.len() as u32).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+    out.extend_from_slice(&body);
+    out
+}
+
+/// Why a record could not be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// The file ends inside the record (the process died while writing it).
+    #[error("the record is torn (the file ends inside it)")]
+    Torn,
+    /// The stated length is beyond any record this build writes.
+    #[error("the record states {0} bytes, more than {MAX_RECORD_BYTES}")]
+    TooLong(u32),
+    /// The body's CRC-32 does not match.
+    #[error("the record's checksum does not match (the file is damaged)")]
+    Checksum,
+    /// The body is not a list of samples.
+    #[error("the record is not a list of samples: {0}")]
+    Body(String),
+}
+
+/// Reads one record from `r`. Ok(None): clean end of file.
+pub fn read_record(r: &mut impl Read) -> Result<Option<Vec<Sample>>, RecordError> {
+    let mut head = [0u8; 8];
+    let mut got = 0;
+    while got < head.len() {
+        match r.read(&mut head[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) => return Err(RecordError::Torn),
+        }
+    }
+    if got == 0 {
+        return Ok(None);
+    }
+    if got < head.len() {
+        return Err(RecordError::Torn);
+    }
+    let len = u32::from_le_bytes(head[..4].try_into().unwrap_or_default());
+    let crc = u32::from_le_bytes(head[4..].try_into().unwrap_or_default());
+    if len > MAX_RECORD_BYTES {
+        return Err(RecordError::TooLong(len));
+    }
+    let mut body = vec![0u8; len as usize];
+    r.read_exact(&mut body).map_err(|_| RecordError::Torn)?;
+    if crc32fast::hash(&body) != crc {
+        return Err(RecordError::Checksum);
+    }
+    let entries: Vec<Entry> =
+        ciborium::from_reader(body.as_slice()).map_err(|e| RecordError::Body(e.to_string()))?;
+    Ok(Some(
+        entries
+            .into_iter()
+            .map(|e| match e {
+                Entry::V(v) => Sample::Vector(v),
+                Entry::O(o) => Sample::Oil(o),
+            })
+            .collect(),
+    ))
+}
+
+/// What a replay found.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Replayed {
+    /// Segments read.
+    pub segments: usize,
+    /// Samples handed back.
+    pub samples: u64,
+    /// Newest stamp among them, ns.
+    pub newest_ns: Option<i64>,
+    /// Records that could not be read (torn or damaged): what was behind them in their
+    /// segment is lost. Each as one sentence naming the file.
+    pub damaged: Vec<String>,
+}
+
+/// Hands the samples journalled after `mark` to `f`, in the order they were delivered
+/// (segments of `mark.id` from `mark.seq` on).
+pub fn replay(dir: &Path, mark: JournalMark, mut f: impl FnMut(Vec<Sample>)) -> Replayed {
+    let mut out = Replayed::default();
+    for (id, seq, path) in segments(dir) {
+        if id != mark.id || seq < mark.seq {
+            continue;
+        }
+        let Ok(file) = fs::File::open(&path) else {
+            out.damaged
+                .push(format!("journal segment {} cannot be opened", path.display()));
+            continue;
+        };
+        out.segments += 1;
+        let mut r = BufReader::new(file.take(MAX_SEGMENT_BYTES + u64::from(MAX_RECORD_BYTES)));
+        let mut at = 0usize;
+        loop {
+            match read_record(&mut r) {
+                Ok(Some(batch)) => {
+                    at += 1;
+                    out.samples += batch.len() as u64;
+                    if let Some(n) = batch.iter().map(Sample::stamp_ns).max() {
+                        out.newest_ns = Some(out.newest_ns.map_or(n, |o| o.max(n)));
+                    }
+                    f(batch);
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    out.damaged.push(format!(
+                        "journal segment {}: record {} and what follows it are lost: {e}",
+                        path.display(),
+                        at + 1
+                    ));
+                    break;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Replays the journal after `mark` into a restored Monitor, before any source starts:
+/// each sample goes through the same stamp check as live input (`wall_ns` is now,
+/// `ahead_ns` the future-stamp tolerance), so what was refused live is refused (and
+/// counted) again. The events are not sent again: they went out before the restart.
+pub fn replay_into(
+    dir: &Path,
+    mark: JournalMark,
+    monitor: &mut crate::monitor::Monitor,
+    wall_ns: i64,
+    ahead_ns: i64,
+) -> Replayed {
+    let mut events = Vec::new();
+    replay(dir, mark, |batch| {
+        for s in batch {
+            match super::core::stamp_problem(s.stamp_ns(), wall_ns, ahead_ns) {
+                Some((reason, detail)) => {
+                    let probe = match &s {
+                        Sample::Vector(v) => v.probe.as_str(),
+                        Sample::Oil(o) => o.bearing.as_str(),
+                    };
+                    monitor.reject(
+                        wall_ns,
+                        Some(s.machine()),
+                        Some(probe),
+                        reason,
+                        &detail,
+                        &mut events,
+                    );
+                }
+                None => monitor.ingest(&s, &mut events),
+            }
+            events.clear();
+        }
+    })
+}
+
+enum Pending {
+    Samples(Vec<Sample>),
+    Rotate(u64),
+}
+
+#[derive(Default)]
+struct Queue {
+    items: Vec<Pending>,
+    samples: usize,
+    /// The segment new samples go to.
+    seq: u64,
+    closed: bool,
+}
+
+struct Inner {
+    q: Mutex<Queue>,
+    cv: Condvar,
+}
+
+/// The journal of one run: appends from the core's lock, a thread that writes and
+/// fsyncs every [`SYNC_PERIOD`].
+pub struct Journal {
+    id: u64,
+    inner: Arc<Inner>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Journal {
+    /// Starts the journal of this run in `dir` (an existing, locked state directory),
+    /// with segment 0 open. Err: the segment cannot be created (one sentence).
+    pub fn start(dir: &Path, counters: Arc<ShellCounters>) -> Result<Journal, String> {
+        let id = rand::random::<u64>();
+        let path = dir.join(segment_name(id, 0));
+        let file = fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| format!("cannot create journal segment {}: {e}.", path.display()))?;
+        let inner = Arc::new(Inner {
+            q: Mutex::new(Queue::default()),
+            cv: Condvar::new(),
+        });
+        let i = inner.clone();
+        let dir = dir.to_path_buf();
+        let thread = std::thread::Builder::new()
+            .name("spiralwatch-journal".into())
+            .spawn(move || writer(&i, &dir, id, file, path, &counters))
+            .map_err(|e| format!("cannot start the journal thread: {e}."))?;
+        Ok(Journal {
+            id,
+            inner,
+            thread: Some(thread),
+        })
+    }
+
+    /// Queues a batch for the journal (no IO). False when the bound was reached and the
+    /// batch is not journalled.
+    pub fn append(&self, samples: Vec<Sample>) -> bool {
+        let mut q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
+        if q.samples + samples.len() > MAX_PENDING_SAMPLES {
+            return false;
+        }
+        q.samples += samples.len();
+        q.items.push(Pending::Samples(samples));
+        true
+    }
+
+    /// Starts a new segment for what comes after a snapshot taken now; the mark to write
+    /// with that snapshot.
+    pub fn rotate(&self) -> JournalMark {
+        let mut q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
+        q.seq += 1;
+        let seq = q.seq;
+        q.items.push(Pending::Rotate(seq));
+        JournalMark { id: self.id, seq }
+    }
+
+    /// The mark of the segment open now (what a snapshot taken now would not cover
+    /// without a rotation).
+    pub fn mark(&self) -> JournalMark {
+        let q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
+        JournalMark {
+            id: self.id,
+            seq: q.seq,
+        }
+    }
+
+    /// Writes and fsyncs what is pending, then stops the thread.
+    pub fn finish(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        {
+            let mut q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
+            q.closed = true;
+            self.inner.cv.notify_all();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Journal {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// The journal's thread: every [`SYNC_PERIOD`] (and at the end) writes what is pending
+/// and fsyncs the segment.
+fn writer(
+    inner: &Inner,
+    dir: &Path,
+    id: u64,
+    mut file: fs::File,
+    mut path: PathBuf,
+    counters: &ShellCounters,
+) {
+    let mut size = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut failing = false;
+    loop {
+        let (items, closed) = {
+            let mut q = inner.q.lock().unwrap_or_else(|p| p.into_inner());
+            if !q.closed {
+                q = inner
+                    .cv
+                    .wait_timeout(q, SYNC_PERIOD)
+                    .unwrap_or_else(|p| p.into_inner())
+                    .0;
+            }
+            q.samples = 0;
+            (std::mem::take(&mut q.items), q.closed)
+        };
+        let mut dirty = false;
+        for item in items {
+            match item {
+                Pending::Samples(batch) => {
+                    for chunk in batch.chunks(RECORD_SAMPLES) {
+                        let rec = encode_record(chunk);
+                        let n = chunk.len() as u64;
+                        if size + rec.len() as u64 > MAX_SEGMENT_BYTES {
+                            ShellCounters::add(&counters.journal_dropped, n);
+                            continue;
+                        }
+                        match file.write_all(&rec) {
+                            Ok(()) => {
+                                size += rec.len() as u64;
+                                dirty = true;
+                                ShellCounters::add(&counters.journal_written, n);
+                                failing = false;
+                            }
+                            Err(e) => {
+                                ShellCounters::add(&counters.journal_dropped, n);
+                                if !failing {
+                                    tracing::error!(
+                                        "cannot write journal segment {}: {e}; samples are not journalled until it works again (a crash would lose them).",
+                                        path.display()
+                                    );
+                                }
+                                failing = true;
+                            }
+                        }
+                    }
+                }
+                Pending::Rotate(seq) => {
+                    if dirty {
+                        let _ = file.sync_data();
+                        dirty = false;
+                    }
+                    let next = dir.join(segment_name(id, seq));
+                    match fs::OpenOptions::new().create(true).append(true).open(&next) {
+                        Ok(f) => {
+                            file = f;
+                            path = next;
+                            size = 0;
+                            // The new name is durable once the directory entry is.
+                            if let Ok(d) = fs::File::open(dir) {
+                                let _ = d.sync_all();
+                            }
+                        }
+                        Err(e) => tracing::error!(
+                            "cannot create journal segment {}: {e}; appending to {} instead.",
+                            next.display(),
+                            path.display()
+                        ),
+                    }
+                }
+            }
+        }
+        if dirty {
+            if let Err(e) = file.sync_data() {
+                tracing::error!("cannot fsync journal segment {}: {e}.", path.display());
+            }
+        }
+        if closed {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(t: i64) -> Sample {
+        Sample::Vector(Vector1X {
+            stamp_ns: t,
+            machine: "tg1".into(),
+            probe: "B8X".into(),
+            speed_rpm: 3000.0,
+            amplitude_um_pp: 40.0 + t as f64,
+            phase_lag_deg: 30.0,
+        })
+    }
+
+    fn oil(t: i64) -> Sample {
+        Sample::Oil(OilState {
+            stamp_ns: t,
+            machine: "tg1".into(),
+            bearing: "B8".into(),
+            inlet_temperature_c: 45.0,
+            flow_l_min: f64::NAN,
+        })
+    }
+
+    #[test]
+    fn the_crc_is_crc32_iso_hdlc() {
+        // The check value of CRC-32/ISO-HDLC (zlib, PNG, gzip).
+        assert_eq!(crc32fast::hash(b"123456789"), 0xCBF4_3926);
+    }
+
+    #[test]
+    fn journalled_batches_replay_in_order_across_rotations_and_prune_keeps_the_rest() {
+        let dir = tempfile::tempdir().unwrap();
+        let counters = Arc::new(ShellCounters::default());
+        let j = Journal::start(dir.path(), counters.clone()).unwrap();
+        let start = j.mark();
+        assert!(j.append(vec![v(1), oil(2)]));
+        let mark = j.rotate();
+        assert!(j.append(vec![v(3)]));
+        assert!(j.append(vec![v(4), v(5)]));
+        j.finish();
+        let g = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(g(&counters.journal_written), 5);
+        let mut got = Vec::new();
+        let r = replay(dir.path(), start, |b| got.extend(b));
+        assert_eq!((r.segments, r.samples, r.newest_ns), (2, 5, Some(5)));
+        assert!(r.damaged.is_empty());
+        let stamps: Vec<i64> = got.iter().map(Sample::stamp_ns).collect();
+        assert_eq!(stamps, [1, 2, 3, 4, 5]);
+        assert!(matches!(&got[1], Sample::Oil(o) if o.flow_l_min.is_nan()));
+        // After the snapshot with `mark` is durable, only its later segment stays.
+        assert_eq!(prune(dir.path(), mark), 1);
+        let mut got = Vec::new();
+        replay(dir.path(), start, |b| got.extend(b));
+        assert_eq!(got.len(), 3);
+        // Another run's journal is not replayed.
+        let other = JournalMark {
+            id: mark.id ^ 1,
+            seq: 0,
+        };
+        assert_eq!(replay(dir.path(), other, |_| panic!()).segments, 0);
+    }
+
+    #[test]
+    fn a_torn_or_damaged_record_ends_its_segment_and_is_said() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut body = encode_record(&[v(1)]);
+        let second = encode_record(&[v(2)]);
+        body.extend_from_slice(&second[..second.len() - 3]);
+        let mark = JournalMark { id: 7, seq: 0 };
+        fs::write(dir.path().join(segment_name(7, 0)), &body).unwrap();
+        let mut got = Vec::new();
+        let r = replay(dir.path(), mark, |b| got.extend(b));
+        assert_eq!(got.len(), 1);
+        assert_eq!(r.damaged.len(), 1);
+        assert!(r.damaged[0].contains("record 2") && r.damaged[0].contains("torn"));
+        // A flipped bit in a body: refused by its checksum.
+        let mut one = encode_record(&[v(1)]);
+        let last = one.len() - 1;
+        one[last] ^= 0x10;
+        assert_eq!(
+            read_record(&mut one.as_slice()),
+            Err(RecordError::Checksum)
+        );
+        assert_eq!(read_record(&mut [0u8; 0].as_slice()), Ok(None));
+        let huge = [0xffu8, 0xff, 0xff, 0xff, 0, 0, 0, 0];
+        assert!(matches!(
+            read_record(&mut huge.as_slice()),
+            Err(RecordError::TooLong(_))
+        ));
+    }
+
+    #[test]
+    fn names_parse_back() {
+        assert_eq!(parse_name(&segment_name(0xabc, 12)), Some((0xabc, 12)));
+        assert_eq!(parse_name("journal-x-1.log"), None);
+        assert_eq!(parse_name("monitor-state.cbor"), None);
+    }
+}
