@@ -118,13 +118,9 @@ impl RawZenoh {
             }
         };
         let key_prefix = self.key_prefix.unwrap_or_else(|| "spiral".into());
-        if key_prefix.is_empty()
-            || key_prefix.starts_with('/')
-            || key_prefix.ends_with('/')
-            || key_prefix.contains(['*', '$', '?', '#'])
-        {
+        if let Some(why) = key_prefix_problem(&key_prefix) {
             return Err(ConfigFileError::Invalid(format!(
-                "{origin}: field `zenoh.key_prefix` must be a plain key without wildcards or leading/trailing '/', got {key_prefix:?}."
+                "{origin}: field `zenoh.key_prefix` must be a plain key without wildcards or leading/trailing '/' ({why}), got {key_prefix:?}."
             )));
         }
         let mut zenoh = ZenohSettings {
@@ -164,13 +160,134 @@ impl RawZenoh {
                 )));
             }
             for ep in eps {
-                if !ep.contains('/') {
+                if let Some(why) = endpoint_problem(ep, field == "zenoh.listen") {
                     return Err(ConfigFileError::Invalid(format!(
-                        "{origin}: `{field}` endpoint {ep:?} is not of the form PROTOCOL/ADDRESS (e.g. tcp/127.0.0.1:7447)."
+                        "{origin}: `{field}` endpoint {ep:?} {why}."
                     )));
                 }
             }
         }
         Ok(zenoh)
+    }
+}
+
+/// Why `p` cannot prefix the daemon's keys (None: it can). Zenoh refuses empty chunks
+/// (`a//b`), wildcards and the verbatim marker in the keys the daemon declares, which
+/// used to surface only at start ("cannot subscribe to a//b/tg1/ack").
+pub fn key_prefix_problem(p: &str) -> Option<&'static str> {
+    if p.is_empty() {
+        Some("it is empty")
+    } else if p.starts_with('/') || p.ends_with('/') {
+        Some("it starts or ends with '/'")
+    } else if p.contains("//") {
+        Some("it has an empty segment, '//'")
+    } else if p.contains(['*', '$', '?', '#']) {
+        Some("it has a wildcard or one of '$', '?', '#'")
+    } else if p.chars().any(char::is_control) {
+        Some("it has a control character")
+    } else {
+        None
+    }
+}
+
+/// The protocols this build's zenoh speaks (its `transport_*` features).
+pub const PROTOCOLS: [&str; 3] = ["tcp", "tls", "udp"];
+
+/// Why `ep` is not an endpoint this build can listen on (`listen`) or connect to (None:
+/// it is): `PROTOCOL/HOST:PORT` with a protocol of [`PROTOCOLS`], a port, an IP address or
+/// a host name (one to listen on must resolve now), optional `?metadata` and `#config`.
+/// Zenoh itself would accept some of these and then listen nowhere without a word
+/// (`tcp/not-an-address`), or fail only at start (`xyz/127.0.0.1:17499`).
+pub fn endpoint_problem(ep: &str, listen: bool) -> Option<String> {
+    let Some((proto, rest)) = ep.split_once('/') else {
+        return Some("is not of the form PROTOCOL/ADDRESS (e.g. tcp/127.0.0.1:7447)".into());
+    };
+    if !PROTOCOLS.contains(&proto) {
+        return Some(format!(
+            "has protocol {proto:?}; this build speaks {}",
+            PROTOCOLS.join(", ")
+        ));
+    }
+    let addr = rest.split(['?', '#']).next().unwrap_or_default();
+    let Some((host, port)) = addr.rsplit_once(':') else {
+        return Some(format!(
+            "has address {addr:?} without a port (HOST:PORT, e.g. 127.0.0.1:7447)"
+        ));
+    };
+    if port.parse::<u16>().is_err() {
+        return Some(format!("has port {port:?}, not a number from 0 to 65535"));
+    }
+    let host = host
+        .strip_prefix('[')
+        .and_then(|h| h.strip_suffix(']'))
+        .unwrap_or(host);
+    if host.is_empty() {
+        return Some("has no host (HOST:PORT, e.g. 127.0.0.1:7447)".into());
+    }
+    if host.parse::<std::net::IpAddr>().is_ok() {
+        return None;
+    }
+    let name_ok = host.len() <= 253
+        && host.split('.').all(|l| {
+            !l.is_empty()
+                && l.len() <= 63
+                && l.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-')
+                && !l.starts_with('-')
+                && !l.ends_with('-')
+        });
+    if !name_ok {
+        return Some(format!("has host {host:?}, neither an IP address nor a host name"));
+    }
+    if listen {
+        use std::net::ToSocketAddrs;
+        if (host, 0u16).to_socket_addrs().map_or(true, |mut a| a.next().is_none()) {
+            return Some(format!(
+                "has host {host:?}, which does not resolve to an address of this host to listen on"
+            ));
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each endpoint used to pass `--check` (or fail only at start): refused now with
+    /// what is wrong; good ones pass.
+    #[test]
+    fn endpoints_are_checked_before_start() {
+        for (ep, why) in [
+            ("tcp/not-an-address", "without a port"),
+            ("xyz/127.0.0.1:17499", "protocol \"xyz\""),
+            ("tcp127.0.0.1:7447", "PROTOCOL/ADDRESS"),
+            ("tcp/127.0.0.1:99999", "port \"99999\""),
+            ("tcp/:7447", "no host"),
+            ("tcp/bad_host!:7447", "neither an IP address"),
+        ] {
+            let e = endpoint_problem(ep, true).unwrap_or_else(|| panic!("{ep} accepted"));
+            assert!(e.contains(why), "{ep}: {e}");
+        }
+        for ep in [
+            "tcp/127.0.0.1:7447",
+            "tcp/[::1]:0",
+            "udp/0.0.0.0:7447",
+            "tls/localhost:7447",
+            "tcp/127.0.0.1:7447#iface=lo",
+        ] {
+            assert_eq!(endpoint_problem(ep, true), None, "{ep}");
+        }
+        // A name to connect to need not resolve at check time.
+        assert_eq!(endpoint_problem("tcp/router.plant.example:7447", false), None);
+    }
+
+    #[test]
+    fn key_prefixes_zenoh_would_refuse_are_refused() {
+        for p in ["a//b", "", "/a", "a/", "a/*", "a$b", "a\nb"] {
+            assert!(key_prefix_problem(p).is_some(), "{p:?}");
+        }
+        for p in ["spiral", "plant/unit1", "a-b_c.d"] {
+            assert_eq!(key_prefix_problem(p), None, "{p:?}");
+        }
     }
 }

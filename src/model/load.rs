@@ -8,6 +8,15 @@ use super::file::*;
 use super::hot_spot::{HeatParams, HotSpot, ThermalShape};
 use super::*;
 
+/// Most shaft elements of a model (the sum of the `count`s), checked before anything
+/// is assembled: 1000 elements are 4004 degrees of freedom, four times the tg9 model
+/// (231 elements); a model beyond it would take the solvers' dense matrices to
+/// gigabytes (`count = 1e9` used to take `run --check` to 3.4 GB in 20 s).
+pub const MAX_SHAFT_ELEMENTS: usize = 1000;
+
+/// Most degrees of freedom of a model: [`MAX_SHAFT_ELEMENTS`] + 1 nodes.
+pub const MAX_DOFS: usize = (MAX_SHAFT_ELEMENTS + 1) * DOF_PER_NODE;
+
 /// A rotor-model file that cannot be used: which file, which field, what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{}", self.sentence())]
@@ -190,7 +199,20 @@ fn build(ctx: &Ctx, f: ModelFile) -> Result<RotorModel, ModelError> {
     if f.shaft.is_empty() {
         return Err(ctx.err("shaft", "must list at least one element"));
     }
-    let mut elements = Vec::new();
+    // The size first, before a single element is expanded.
+    let mut total = 0usize;
+    for (i, e) in f.shaft.iter().enumerate() {
+        total = total.saturating_add(e.count);
+        if total > MAX_SHAFT_ELEMENTS {
+            return Err(ctx.err(
+                format!("shaft[{i}].count"),
+                format!(
+                    "brings the shaft to {total} elements or more, beyond the limit of {MAX_SHAFT_ELEMENTS} ({MAX_DOFS} degrees of freedom)"
+                ),
+            ));
+        }
+    }
+    let mut elements = Vec::with_capacity(total);
     for (i, e) in f.shaft.iter().enumerate() {
         let fld = |s: &str| format!("shaft[{i}].{s}");
         ctx.positive(&fld("length_m"), e.length_m)?;
