@@ -31,8 +31,12 @@ use crate::sample::{Sample, StampNs};
 pub struct ReplaySummary {
     /// Trace files read.
     pub traces: usize,
-    /// Machines seen, with their highest level and first warning.
+    /// Machines with at least one sample the Monitor accepted, with their highest level
+    /// and first warning.
     pub machines: BTreeMap<String, MachineSummary>,
+    /// Machine names in the trace none of whose samples the Monitor accepted (not in
+    /// `machines`: a flood of made-up names is counted, not listed).
+    pub machines_without_accepted: u64,
     /// Valid samples fed to the Monitor.
     pub samples: u64,
     /// Rejected items by reason key: those the trace reader refused and those the
@@ -418,9 +422,24 @@ pub fn replay_with(
         .map(|(r, n)| (r.to_string(), *n))
         .collect();
     sum.span_ns = counts.span_ns;
+    // Only machines with an accepted sample are listed: most samples of a trace may be
+    // rejected (unknown or too many machines), and listing every name they carried
+    // would bury the machines that were monitored.
+    let accepted = |name: &str| {
+        monitor
+            .counters()
+            .machines
+            .get(name)
+            .map_or(0, |c| c.accepted)
+    };
     for (name, n) in counts.machines {
-        sum.machines.entry(name).or_default().samples += n;
+        if accepted(&name) > 0 {
+            sum.machines.entry(name).or_default().samples += n;
+        } else {
+            sum.machines_without_accepted += 1;
+        }
     }
+    sum.machines.retain(|name, _| accepted(name) > 0);
     out.flush().map_err(ReplayError::Write)?;
     for m in sum.machines.values_mut() {
         m.highest_level.get_or_insert(Level::Normal);
@@ -519,6 +538,13 @@ impl ReplaySummary {
                 ms.join(", ")
             }
         );
+        if self.machines_without_accepted > 0 {
+            p += &format!(
+                " (and {} other machine name{} whose samples were all rejected)",
+                self.machines_without_accepted,
+                if self.machines_without_accepted == 1 { "" } else { "s" }
+            );
+        }
         let rejected: u64 = self.rejected.values().sum();
         if rejected > 0 {
             let by: Vec<String> = self

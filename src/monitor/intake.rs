@@ -73,9 +73,24 @@ pub(super) fn check_oil(o: &OilState) -> Result<(), Rejection> {
     )
 }
 
-/// Amplitude and speed of a 1X sample against its machine's limits (`unconfigured`:
-/// the machine was learnt from the data).
+/// Largest phase lag taken, in magnitude, degrees (a million degrees, 2778 turns): any
+/// real lag is wrapped, but beyond this the number says nothing about the angle (at
+/// 1e300 the spacing of f64 values is far larger than a turn), so it is a broken
+/// source, not a reading.
+pub const MAX_PHASE_LAG_DEG: f64 = 1e6;
+
+/// Amplitude, speed and phase lag of a 1X sample against its machine's limits
+/// (`unconfigured`: the machine was learnt from the data).
 fn check_range(c: &MachineConfig, unconfigured: bool, v: &Vector1X) -> Result<(), Rejection> {
+    if v.phase_lag_deg.abs() > MAX_PHASE_LAG_DEG {
+        return reject(
+            RejectReason::OutOfRange,
+            format!(
+                "A 1X sample of {}/{} was rejected: phase_lag_deg {} is outside [-{MAX_PHASE_LAG_DEG:e}, {MAX_PHASE_LAG_DEG:e}] degrees.",
+                v.machine, v.probe, v.phase_lag_deg
+            ),
+        );
+    }
     let max_amp = c.operating.max_amplitude_um_pp;
     if v.amplitude_um_pp < 0.0 || v.amplitude_um_pp > max_amp {
         return reject(

@@ -241,6 +241,15 @@ impl FileSource {
             None => {
                 self.report.complete = true;
                 self.done = true;
+                // The reader stops at the footer's end magic: whatever follows it (an
+                // appended recording, a copy gone wrong) is not read, and is said.
+                let end = self.offset + 8;
+                if self.report.bytes > end {
+                    self.damage(format!(
+                        "{} bytes after the MCAP footer (from byte {end}) were ignored",
+                        self.report.bytes - end
+                    ));
+                }
                 return;
             }
             Some(e) => e,
