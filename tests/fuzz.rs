@@ -1,7 +1,8 @@
 //! Fuzzing (issue 11 item 7) with proptest: the JSON and CDR payload decoders, the MCAP
-//! reader and the daemon config loader get arbitrary bytes and mutations of a seed
-//! corpus taken from `replay/` (the samples of every trace there, as JSON and CDR
-//! payloads; the traces themselves; the shipped configs). The property is the one a
+//! reader, the daemon config loader, the state file decoder and the journal's record
+//! reader get arbitrary bytes and mutations of a seed corpus taken from `replay/` (the
+//! samples of every trace there, as JSON and CDR payloads; the traces themselves; the
+//! shipped configs; a state file and a journal of a Monitor fed a replay/ trace). The property is the one a
 //! hostile peer or a damaged file tests: no panic, no hang, and what is accepted is
 //! within the documented bounds.
 //!
@@ -129,8 +130,80 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     )
 }
 
+/// State-file and journal seeds: a real Monitor's state after the first 2000 samples of
+/// the first trace in replay/, as a state file; and those samples as journal records.
+fn state_seeds() -> &'static (Vec<u8>, Vec<u8>) {
+    use spiralwatch::daemon::{journal, state_format};
+    static SEEDS: OnceLock<(Vec<u8>, Vec<u8>)> = OnceLock::new();
+    SEEDS.get_or_init(|| {
+        let cfg = DaemonConfig::embedded(&Overrides::default()).unwrap();
+        let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
+        let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
+        let samples: Vec<_> = TraceReader::open(&traces()[..1])
+            .unwrap()
+            .flatten()
+            .take(2000)
+            .collect();
+        let mut ev = Vec::new();
+        for s in &samples {
+            mon.ingest(s, &mut ev);
+        }
+        let file = state_format::encode(&state_format::Body {
+            written_unix_ns: 1_765_584_000_000_000_000,
+            journal: Some(journal::JournalMark { id: 9, seq: 4 }),
+            monitor: mon.snapshot(),
+        })
+        .unwrap();
+        let mut records = Vec::new();
+        for c in samples.chunks(300) {
+            records.extend(journal::encode_record(c));
+        }
+        (file, records)
+    })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+    /// The state file decoder on mutated state files and random bytes: every mutation
+    /// that changes a byte is refused with a clause (the CRC-32 catches what the header
+    /// does not), never a panic; what is accepted restores into a Monitor.
+    #[test]
+    fn the_state_file_decoder_takes_any_bytes(
+        (flips, cut, ins) in mutation(),
+        noise in prop::collection::vec(any::<u8>(), 0..512),
+    ) {
+        use spiralwatch::daemon::state_format;
+        let (seed, _) = state_seeds();
+        let bytes = mutate(seed, &flips, cut, &ins);
+        match state_format::decode(&bytes) {
+            Ok(body) => {
+                // Accepted only when unchanged (or changed back by a second flip).
+                prop_assert_eq!(&bytes, seed);
+                let cfg = DaemonConfig::embedded(&Overrides::default()).unwrap();
+                let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
+                prop_assert!(spiralwatch::monitor::Monitor::restore(cfg.monitor.clone(), preds, body.monitor).is_ok());
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+        prop_assert!(state_format::decode(&noise).is_err());
+    }
+
+    /// The journal's record reader on mutated records: it hands back whole, checked
+    /// batches and stops at the first damaged one, never a panic.
+    #[test]
+    fn the_journal_reader_takes_any_bytes((flips, cut, ins) in mutation()) {
+        use spiralwatch::daemon::journal;
+        let (_, seed) = state_seeds();
+        let bytes = mutate(seed, &flips, cut, &ins);
+        let mut r = bytes.as_slice();
+        let mut n = 0usize;
+        while let Ok(Some(batch)) = journal::read_record(&mut r) {
+            prop_assert!(batch.len() <= journal::RECORD_SAMPLES);
+            n += batch.len();
+        }
+        prop_assert!(n <= 2000 + 16);
+    }
 
     /// The JSON and CDR decoders on mutated seeds and on plain random bytes: Ok with
     /// valid samples or Err with a category, never a panic.
