@@ -20,6 +20,24 @@ fn peak_rss_kib(pid: u32) -> u64 {
         .unwrap()
 }
 
+/// A zenoh client of the router at `ep` (clients are what the router routes between;
+/// two peers would expect to reach each other directly).
+async fn client(ep: &str) -> zenoh::Session {
+    let settings = spiralwatch::config::ZenohSettings {
+        enabled: true,
+        mode: Some(spiralwatch::config::ZenohMode::Client),
+        listen: Vec::new(),
+        connect: vec![ep.to_string()],
+        multicast_scouting: Some(false),
+        gossip_scouting: Some(false),
+        config_file: None,
+        key_prefix: "spiral".into(),
+        max_sessions: 4,
+    };
+    let cfg = spiralwatch::daemon::zenoh::zenoh_config(&settings).unwrap();
+    zenoh::open(cfg).await.unwrap()
+}
+
 /// A 128 MiB put through the router (the limit is 1 MiB + 64 KiB) does not reach the
 /// subscriber and does not make the router hold it (its peak resident set stays far
 /// below the put); a small put after it on the same link goes through.
@@ -54,9 +72,7 @@ async fn an_oversized_put_is_dropped_by_the_router_in_bounded_memory() {
     );
     std::thread::spawn(move || for _ in lines {});
 
-    let sub = spiralwatch::daemon::zenoh::client_session(std::slice::from_ref(&ep), &[])
-        .await
-        .unwrap();
+    let sub = client(&ep).await;
     let got = Arc::new(AtomicU64::new(0));
     let largest = Arc::new(AtomicU64::new(0));
     let (g, l) = (got.clone(), largest.clone());
@@ -68,9 +84,7 @@ async fn an_oversized_put_is_dropped_by_the_router_in_bounded_memory() {
         })
         .await
         .unwrap();
-    let publ = spiralwatch::daemon::zenoh::client_session(&[ep], &[])
-        .await
-        .unwrap();
+    let publ = client(&ep).await;
     // Routes are up once a small put arrives.
     let until = Instant::now() + Duration::from_secs(30);
     while got.load(Ordering::SeqCst) == 0 {

@@ -120,6 +120,17 @@ fn accepted(st: &Value) -> u64 {
     st["daemon"]["monitor_accepted"].as_u64().unwrap_or(0)
 }
 
+/// Samples of tg1 the state file in `state` covers (what a restart gets without the
+/// journal).
+fn snapshot_accepted(cfg: &Path, state: &Path) -> u64 {
+    use spiralwatch::daemon::{DaemonConfig, Overrides};
+    let dcfg = DaemonConfig::load(cfg, &Overrides::default()).unwrap();
+    let snap = spiralwatch::daemon::state::load(state).unwrap().unwrap();
+    let preds = spiralwatch::config::load_predictors(&dcfg).unwrap();
+    let m = spiralwatch::monitor::Monitor::restore(dcfg.monitor.clone(), preds, snap).unwrap();
+    m.counters().accepted
+}
+
 /// A failed final save used to exit 0, and the next start restored the previous
 /// snapshot without a word. Now: logged at ERROR, exit status 1; the journal kept what
 /// the snapshot lacks, so the next start still has every sample.
@@ -156,13 +167,15 @@ async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
     // Restarted: the older snapshot plus the journal give every sample back, and the
     // status says how old the snapshot is.
     std::fs::remove_dir(state.join("monitor-state.cbor.tmp")).unwrap();
+    let on_disk = snapshot_accepted(&cfg, &state);
+    assert!(on_disk < 200, "the snapshot on disk is the older one");
     let port = free_port();
     let d = start(&cfg, port, &state);
     let s = session(port).await;
     let st = wait_status(&s, "the restore", |st| st["daemon"]["state_restored"] == true).await;
     let daemon = &st["daemon"];
     assert_eq!(accepted(&st), 200, "{daemon}");
-    assert_eq!(daemon["journal_replayed"], 200, "{daemon}");
+    assert_eq!(daemon["journal_replayed"], 200 - on_disk, "{daemon}");
     assert!(daemon["state_age_s"].as_f64().is_some(), "{daemon}");
     assert!(d.log().contains("state restored: snapshot written"), "{}", d.log());
     drop(s);
@@ -192,13 +205,20 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
     assert_eq!(accepted(&st), 2 * n as u64, "{st}");
     drop(s);
     d.kill9();
+    let on_disk = snapshot_accepted(&cfg, &state);
+    assert!(on_disk < 2 * n as u64, "the journal holds what the snapshot lacks");
 
     let port = free_port();
     let d = start(&cfg, port, &state);
     let s = session(port).await;
     let st = wait_status(&s, "the restore", |st| st["daemon"]["state_restored"] == true).await;
     assert_eq!(accepted(&st), 2 * n as u64, "lost by SIGKILL: {}", st["daemon"]);
-    assert_eq!(st["daemon"]["journal_replayed"], 2 * n, "{}", st["daemon"]);
+    assert_eq!(
+        st["daemon"]["journal_replayed"],
+        2 * n as u64 - on_disk,
+        "{}",
+        st["daemon"]
+    );
     assert!(st["daemon"]["state_gap"].is_null(), "no live sample yet");
 
     // The plant went on while the daemon was down: input resumes 62 min later, on B8X

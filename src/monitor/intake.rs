@@ -86,7 +86,7 @@ fn check_range(c: &MachineConfig, unconfigured: bool, v: &Vector1X) -> Result<()
         return reject(
             RejectReason::OutOfRange,
             format!(
-                "A 1X sample of {}/{} was rejected: phase_lag_deg {} is outside [-{MAX_PHASE_LAG_DEG:e}, {MAX_PHASE_LAG_DEG:e}] degrees.",
+                "A 1X sample of {}/{} was rejected: phase_lag_deg {:e} is outside [-{MAX_PHASE_LAG_DEG:e}, {MAX_PHASE_LAG_DEG:e}] degrees.",
                 v.machine, v.probe, v.phase_lag_deg
             ),
         );
