@@ -542,7 +542,11 @@ impl ReplaySummary {
             p += &format!(
                 " (and {} other machine name{} whose samples were all rejected)",
                 self.machines_without_accepted,
-                if self.machines_without_accepted == 1 { "" } else { "s" }
+                if self.machines_without_accepted == 1 {
+                    ""
+                } else {
+                    "s"
+                }
             );
         }
         let rejected: u64 = self.rejected.values().sum();

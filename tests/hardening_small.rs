@@ -73,7 +73,10 @@ fn absurd_phase_lags_are_rejected_by_range() {
     }
     let c = mon.counters();
     assert_eq!(c.accepted, 3);
-    assert_eq!(c.rejected_by_reason.get(&RejectReason::OutOfRange), Some(&2));
+    assert_eq!(
+        c.rejected_by_reason.get(&RejectReason::OutOfRange),
+        Some(&2)
+    );
     let msg: Vec<String> = ev
         .iter()
         .map(|e| e.message.clone())
@@ -81,7 +84,8 @@ fn absurd_phase_lags_are_rejected_by_range() {
         .collect();
     let all: Vec<&String> = ev.iter().map(|e| &e.message).collect();
     assert!(
-        msg.iter().any(|m| m.contains("phase_lag_deg 1e300 is outside")),
+        msg.iter()
+            .any(|m| m.contains("phase_lag_deg 1e300 is outside")),
         "{all:?}"
     );
 }
@@ -102,7 +106,8 @@ fn the_replay_summary_lists_only_machines_with_accepted_samples() {
     }
     for i in 0..19_744i64 {
         let m = format!("intruder{}", i / 4);
-        w.write(&vector(T0 + i * 1_000_000, &m, "P1", 30.0)).unwrap();
+        w.write(&vector(T0 + i * 1_000_000, &m, "P1", 30.0))
+            .unwrap();
     }
     w.finish().unwrap();
     let args = |json: bool| {
@@ -116,7 +121,11 @@ fn the_replay_summary_lists_only_machines_with_accepted_samples() {
         run(&a)
     };
     let out = args(true);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let sum: Value = serde_json::from_slice(&out.stdout).unwrap();
     let machines = sum["machines"].as_object().unwrap();
     assert_eq!(
@@ -187,7 +196,11 @@ fn data_after_the_mcap_footer_is_noted() {
 fn zenoh_errors_carry_no_build_paths() {
     let dir = tempfile::tempdir().unwrap();
     let json5 = dir.path().join("z.json5");
-    std::fs::write(&json5, "{ mode: \"peer\", transport: { unicast: { max_sessions: \"many\" } } }").unwrap();
+    std::fs::write(
+        &json5,
+        "{ mode: \"peer\", transport: { unicast: { max_sessions: \"many\" } } }",
+    )
+    .unwrap();
     let out = run(&[
         "run",
         "--check",

@@ -172,12 +172,19 @@ async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
     let port = free_port();
     let d = start(&cfg, port, &state);
     let s = session(port).await;
-    let st = wait_status(&s, "the restore", |st| st["daemon"]["state_restored"] == true).await;
+    let st = wait_status(&s, "the restore", |st| {
+        st["daemon"]["state_restored"] == true
+    })
+    .await;
     let daemon = &st["daemon"];
     assert_eq!(accepted(&st), 200, "{daemon}");
     assert_eq!(daemon["journal_replayed"], 200 - on_disk, "{daemon}");
     assert!(daemon["state_age_s"].as_f64().is_some(), "{daemon}");
-    assert!(d.log().contains("state restored: snapshot written"), "{}", d.log());
+    assert!(
+        d.log().contains("state restored: snapshot written"),
+        "{}",
+        d.log()
+    );
     drop(s);
     assert_eq!(d.stop(), Some(0));
 }
@@ -206,13 +213,24 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
     drop(s);
     d.kill9();
     let on_disk = snapshot_accepted(&cfg, &state);
-    assert!(on_disk < 2 * n as u64, "the journal holds what the snapshot lacks");
+    assert!(
+        on_disk < 2 * n as u64,
+        "the journal holds what the snapshot lacks"
+    );
 
     let port = free_port();
     let d = start(&cfg, port, &state);
     let s = session(port).await;
-    let st = wait_status(&s, "the restore", |st| st["daemon"]["state_restored"] == true).await;
-    assert_eq!(accepted(&st), 2 * n as u64, "lost by SIGKILL: {}", st["daemon"]);
+    let st = wait_status(&s, "the restore", |st| {
+        st["daemon"]["state_restored"] == true
+    })
+    .await;
+    assert_eq!(
+        accepted(&st),
+        2 * n as u64,
+        "lost by SIGKILL: {}",
+        st["daemon"]
+    );
     assert_eq!(
         st["daemon"]["journal_replayed"],
         2 * n as u64 - on_disk,
@@ -300,7 +318,10 @@ async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
     let d = start(&cfg, port, &state);
     let s = session(port).await;
     let st = status(&s).await.unwrap();
-    let why = st["daemon"]["state_discarded"].as_str().unwrap().to_string();
+    let why = st["daemon"]["state_discarded"]
+        .as_str()
+        .unwrap()
+        .to_string();
     assert!(
         why.contains("is 1500000000 bytes, more than the limit"),
         "{why}"

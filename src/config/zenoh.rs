@@ -236,11 +236,16 @@ pub fn endpoint_problem(ep: &str, listen: bool) -> Option<String> {
                 && !l.ends_with('-')
         });
     if !name_ok {
-        return Some(format!("has host {host:?}, neither an IP address nor a host name"));
+        return Some(format!(
+            "has host {host:?}, neither an IP address nor a host name"
+        ));
     }
     if listen {
         use std::net::ToSocketAddrs;
-        if (host, 0u16).to_socket_addrs().map_or(true, |mut a| a.next().is_none()) {
+        if (host, 0u16)
+            .to_socket_addrs()
+            .map_or(true, |mut a| a.next().is_none())
+        {
             return Some(format!(
                 "has host {host:?}, which does not resolve to an address of this host to listen on"
             ));
@@ -278,7 +283,10 @@ mod tests {
             assert_eq!(endpoint_problem(ep, true), None, "{ep}");
         }
         // A name to connect to need not resolve at check time.
-        assert_eq!(endpoint_problem("tcp/router.plant.example:7447", false), None);
+        assert_eq!(
+            endpoint_problem("tcp/router.plant.example:7447", false),
+            None
+        );
     }
 
     #[test]

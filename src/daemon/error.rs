@@ -54,11 +54,9 @@ pub fn plain_error(text: &str) -> String {
         let after = &rest[i + 4..];
         let end = after.find(char::is_whitespace).unwrap_or(after.len());
         let token = after[..end].trim_end_matches('.');
-        let is_location = token
-            .rsplit_once(':')
-            .is_some_and(|(file, line)| {
-                file.ends_with(".rs") && !line.is_empty() && line.bytes().all(|b| b.is_ascii_digit())
-            });
+        let is_location = token.rsplit_once(':').is_some_and(|(file, line)| {
+            file.ends_with(".rs") && !line.is_empty() && line.bytes().all(|b| b.is_ascii_digit())
+        });
         if is_location {
             out.push_str(&rest[..i]);
             // The location's own full stop goes with it (the caller ends the sentence).

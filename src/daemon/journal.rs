@@ -75,10 +75,7 @@ fn segment_name(id: u64, seq: u64) -> String {
 fn parse_name(name: &str) -> Option<(u64, u64)> {
     let rest = name.strip_prefix("journal-")?.strip_suffix(".log")?;
     let (id, seq) = rest.split_once('-')?;
-    Some((
-        u64::from_str_radix(id, 16).ok()?,
-        seq.parse().ok()?,
-    ))
+    Some((u64::from_str_radix(id, 16).ok()?, seq.parse().ok()?))
 }
 
 /// The segments in `dir`: (id, seq, path), sorted by id then seq.
@@ -206,8 +203,10 @@ pub fn replay(dir: &Path, mark: JournalMark, mut f: impl FnMut(Vec<Sample>)) -> 
             continue;
         }
         let Ok(file) = fs::File::open(&path) else {
-            out.damaged
-                .push(format!("journal segment {} cannot be opened", path.display()));
+            out.damaged.push(format!(
+                "journal segment {} cannot be opened",
+                path.display()
+            ));
             continue;
         };
         out.segments += 1;
@@ -557,10 +556,7 @@ mod tests {
         let mut one = encode_record(&[v(1)]);
         let last = one.len() - 1;
         one[last] ^= 0x10;
-        assert_eq!(
-            read_record(&mut one.as_slice()),
-            Err(RecordError::Checksum)
-        );
+        assert_eq!(read_record(&mut one.as_slice()), Err(RecordError::Checksum));
         assert_eq!(read_record(&mut [0u8; 0].as_slice()), Ok(None));
         let huge = [0xffu8, 0xff, 0xff, 0xff, 0, 0, 0, 0];
         assert!(matches!(

@@ -82,10 +82,7 @@ mod tests {
     #[test]
     fn the_gap_names_both_ends() {
         let t = 1_765_584_000_000_000_000;
-        let g = Resume {
-            before_ns: Some(t),
-        }
-        .resumed(t + 3_720_000_000_000);
+        let g = Resume { before_ns: Some(t) }.resumed(t + 3_720_000_000_000);
         assert_eq!(g.seconds(), 3720.0);
         assert_eq!(
             g.sentence(),

@@ -252,7 +252,10 @@ struct Started {
 /// Builds the Monitor: restored from the state directory when a usable snapshot is
 /// there, fresh otherwise (an unusable file is set aside, with one log line). A restore
 /// says how old the snapshot is.
-fn start_monitor(cfg: &DaemonConfig, predictors: check::Predictors) -> Result<Started, DaemonError> {
+fn start_monitor(
+    cfg: &DaemonConfig,
+    predictors: check::Predictors,
+) -> Result<Started, DaemonError> {
     let report = |restored: bool, discarded: Option<String>, aside: Option<PathBuf>| {
         serde_json::json!({
             "state_restored": restored,
@@ -280,7 +283,8 @@ fn start_monitor(cfg: &DaemonConfig, predictors: check::Predictors) -> Result<St
                 report(false, None, None),
             ))
         }
-        Ok(Some(loaded)) => match Monitor::restore(cfg.monitor.clone(), predictors, loaded.monitor) {
+        Ok(Some(loaded)) => match Monitor::restore(cfg.monitor.clone(), predictors, loaded.monitor)
+        {
             Ok(m) => {
                 let now = chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0);
                 let age_s = (now.saturating_sub(loaded.written_unix_ns)) as f64 / 1e9;
@@ -293,7 +297,10 @@ fn start_monitor(cfg: &DaemonConfig, predictors: check::Predictors) -> Result<St
                 );
                 let mut r = report(true, None, None);
                 if let Some(o) = r.as_object_mut() {
-                    o.insert("state_written_unix_ns".into(), loaded.written_unix_ns.into());
+                    o.insert(
+                        "state_written_unix_ns".into(),
+                        loaded.written_unix_ns.into(),
+                    );
                     o.insert("state_age_s".into(), age_s.into());
                     o.insert("state_newest_stamp_ns".into(), newest.into());
                 }
@@ -423,7 +430,9 @@ pub async fn serve_with_clock(
     let journal = journal_dir.and_then(|d| match journal::Journal::start(&d, counters.clone()) {
         Ok(j) => Some(j),
         Err(e) => {
-            error!("{e} Samples are not journalled: a crash loses what came after the last snapshot.");
+            error!(
+                "{e} Samples are not journalled: a crash loses what came after the last snapshot."
+            );
             None
         }
     });

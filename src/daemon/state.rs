@@ -613,17 +613,17 @@ mod more_tests {
         b[n - 100] ^= 0x20;
         fs::write(&p, b).unwrap();
         let e = load(dir.path()).unwrap_err().to_string();
-        assert!(e.contains("is not usable: its checksum does not match"), "{e}");
+        assert!(
+            e.contains("is not usable: its checksum does not match"),
+            "{e}"
+        );
     }
 
     /// The final write's failure is what `finish` returns.
     #[test]
     fn finish_reports_a_failed_final_write() {
         let dir = tempfile::tempdir().unwrap();
-        let w = StateWriter::start(
-            Arc::new(DirStore(dir.path().to_path_buf())),
-            Arc::default(),
-        );
+        let w = StateWriter::start(Arc::new(DirStore(dir.path().to_path_buf())), Arc::default());
         w.submit(snap());
         w.flush();
         // The temp file's name taken by a directory: the next write fails (even as root).

@@ -58,7 +58,9 @@ pub enum FormatError {
     #[error("it has format version {0}, this build reads {VERSION}")]
     Version(u32),
     /// The body is not as long as the header says.
-    #[error("it is {got} bytes where its header says {expected} (the file is truncated or damaged)")]
+    #[error(
+        "it is {got} bytes where its header says {expected} (the file is truncated or damaged)"
+    )]
     Length {
         /// Bytes the header promises (header included).
         expected: u64,
@@ -69,7 +71,9 @@ pub enum FormatError {
     #[error("its header states {0} bytes, more than the limit of {MAX_STATE_BYTES}")]
     TooLarge(u64),
     /// The body's CRC-32 is not the stored one.
-    #[error("its checksum does not match (stored {stored:#010x}, computed {computed:#010x}): the file is damaged")]
+    #[error(
+        "its checksum does not match (stored {stored:#010x}, computed {computed:#010x}): the file is damaged"
+    )]
     Checksum {
         /// The CRC in the header.
         stored: u32,
@@ -201,7 +205,10 @@ mod tests {
         let mut long = bytes.clone();
         long.push(0);
         assert!(matches!(decode(&long), Err(FormatError::Length { .. })));
-        assert!(matches!(decode(b"not cbor at all"), Err(FormatError::NoHeader)));
+        assert!(matches!(
+            decode(b"not cbor at all"),
+            Err(FormatError::NoHeader)
+        ));
         assert!(matches!(decode(b""), Err(FormatError::NoHeader)));
         let mut huge = bytes[..HEADER_BYTES].to_vec();
         huge[12..20].copy_from_slice(&u64::MAX.to_le_bytes());

@@ -336,7 +336,12 @@ impl Core {
     /// The state was restored (snapshot, journal): the first live sample says what the
     /// restart did not see.
     pub fn arm_resume(&mut self) {
-        let before_ns = self.monitor.statuses().iter().filter_map(|s| s.stamp_ns).max();
+        let before_ns = self
+            .monitor
+            .statuses()
+            .iter()
+            .filter_map(|s| s.stamp_ns)
+            .max();
         self.resume = Some(super::restore::Resume { before_ns });
     }
 

@@ -205,7 +205,10 @@ impl Transport for ZenohTransport {
                 }
                 let _ = sink_task.await;
                 if let Err(e) = session.close().await {
-                    warn!("closing the zenoh session: {}", crate::daemon::error::plain_error(&e.to_string()));
+                    warn!(
+                        "closing the zenoh session: {}",
+                        crate::daemon::error::plain_error(&e.to_string())
+                    );
                 }
             });
             Ok(task)

@@ -89,7 +89,10 @@ async fn put(session: &Session, counters: &ShellCounters, key: String, body: Vec
         .await;
     if let Err(e) = r {
         ShellCounters::add(&counters.outputs_failed, 1);
-        warn!("publishing on {key} failed: {}", crate::daemon::error::plain_error(&e.to_string()));
+        warn!(
+            "publishing on {key} failed: {}",
+            crate::daemon::error::plain_error(&e.to_string())
+        );
     }
 }
 
