@@ -84,7 +84,7 @@ pub fn run(args: RouterArgs) -> CliResult {
         max_sessions: args.max_sessions,
     };
     let cfg = session_config(&settings, args.max_payload_bytes)
-        .map_err(|e| CliError::input(crate::daemon::error::plain_error(&e.to_string())))?;
+        .map_err(|e| CliError::input(crate::daemon::redact::plain_error(&e.to_string())))?;
     let max_message = args.max_payload_bytes + MESSAGE_OVERHEAD_BYTES;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -100,7 +100,7 @@ pub fn run(args: RouterArgs) -> CliResult {
         let session = ::zenoh::open(cfg).await.map_err(|e| {
             CliError::failure(format!(
                 "cannot open the router session: {}.",
-                crate::daemon::error::plain_error(&e.to_string())
+                crate::daemon::redact::plain_error(&e.to_string())
             ))
         })?;
         {

@@ -237,42 +237,6 @@ pub fn replay(dir: &Path, mark: JournalMark, mut f: impl FnMut(Vec<Sample>)) -> 
     out
 }
 
-/// Replays the journal after `mark` into a restored Monitor, before any source starts:
-/// each sample goes through the same stamp check as live input (`wall_ns` is now,
-/// `ahead_ns` the future-stamp tolerance), so what was refused live is refused (and
-/// counted) again. The events are not sent again: they went out before the restart.
-pub fn replay_into(
-    dir: &Path,
-    mark: JournalMark,
-    monitor: &mut crate::monitor::Monitor,
-    wall_ns: i64,
-    ahead_ns: i64,
-) -> Replayed {
-    let mut events = Vec::new();
-    replay(dir, mark, |batch| {
-        for s in batch {
-            match super::core::stamp_problem(s.stamp_ns(), wall_ns, ahead_ns) {
-                Some((reason, detail)) => {
-                    let probe = match &s {
-                        Sample::Vector(v) => v.probe.as_str(),
-                        Sample::Oil(o) => o.bearing.as_str(),
-                    };
-                    monitor.reject(
-                        wall_ns,
-                        Some(s.machine()),
-                        Some(probe),
-                        reason,
-                        &detail,
-                        &mut events,
-                    );
-                }
-                None => monitor.ingest(&s, &mut events),
-            }
-            events.clear();
-        }
-    })
-}
-
 enum Pending {
     Samples(Vec<Sample>),
     Rotate(u64),

@@ -21,7 +21,8 @@
 //!   [`state_format`]: the state file's bytes (header, CRC-32, CBOR); [`journal`]: the
 //!   write-ahead journal of the samples between snapshots.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
-//! - [`systemd`], [`logging`]: sd-notify and tracing setup.
+//! - [`systemd`], [`logging`]: sd-notify and tracing setup; [`redact`]: zenoh's errors
+//!   without the build machine's paths; [`restore`]: what a restart did not see.
 
 pub mod check;
 pub mod clock;
@@ -32,6 +33,7 @@ pub mod journal;
 pub mod limits;
 pub mod logging;
 pub mod recorder;
+pub mod redact;
 pub mod restore;
 pub mod ros2;
 pub mod shell;

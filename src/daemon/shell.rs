@@ -336,6 +336,42 @@ fn start_monitor(
     }
 }
 
+/// Replays the journal after `mark` into a restored Monitor, before any source starts:
+/// each sample goes through the same stamp check as live input (`wall_ns` is now,
+/// `ahead_ns` the future-stamp tolerance), so what was refused live is refused (and
+/// counted) again. The events are not sent again: they went out before the restart.
+fn replay_into(
+    dir: &std::path::Path,
+    mark: journal::JournalMark,
+    monitor: &mut crate::monitor::Monitor,
+    wall_ns: i64,
+    ahead_ns: i64,
+) -> journal::Replayed {
+    let mut events = Vec::new();
+    journal::replay(dir, mark, |batch| {
+        for s in batch {
+            match super::core::stamp_problem(s.stamp_ns(), wall_ns, ahead_ns) {
+                Some((reason, detail)) => {
+                    let probe = match &s {
+                        crate::sample::Sample::Vector(v) => v.probe.as_str(),
+                        crate::sample::Sample::Oil(o) => o.bearing.as_str(),
+                    };
+                    monitor.reject(
+                        wall_ns,
+                        Some(s.machine()),
+                        Some(probe),
+                        reason,
+                        &detail,
+                        &mut events,
+                    );
+                }
+                None => monitor.ingest(&s, &mut events),
+            }
+            events.clear();
+        }
+    })
+}
+
 /// Replays the journal of a restored state into its Monitor (before any source
 /// starts), says what it found in the log and the status report.
 fn replay_journal(dir: &std::path::Path, started: &mut Started, cfg: &DaemonConfig) {
@@ -344,7 +380,7 @@ fn replay_journal(dir: &std::path::Path, started: &mut Started, cfg: &DaemonConf
     };
     let wall = chrono::Utc::now().timestamp_nanos_opt().unwrap_or(0);
     let ahead = (cfg.future_stamp_tolerance_s * 1e9) as i64;
-    let r = journal::replay_into(dir, mark, &mut started.monitor, wall, ahead);
+    let r = replay_into(dir, mark, &mut started.monitor, wall, ahead);
     if r.samples > 0 || !r.damaged.is_empty() {
         info!(
             segments = r.segments,

@@ -207,7 +207,7 @@ impl Transport for ZenohTransport {
                 if let Err(e) = session.close().await {
                     warn!(
                         "closing the zenoh session: {}",
-                        crate::daemon::error::plain_error(&e.to_string())
+                        crate::daemon::redact::plain_error(&e.to_string())
                     );
                 }
             });

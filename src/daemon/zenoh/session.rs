@@ -11,7 +11,7 @@ use crate::config::ZenohSettings;
 #[derive(Debug, thiserror::Error)]
 pub enum ZenohError {
     /// The json5 passthrough file is unreadable or invalid.
-    #[error("zenoh config {}: {}.", path.display(), crate::daemon::error::plain_error(&source.to_string()))]
+    #[error("zenoh config {}: {}.", path.display(), crate::daemon::redact::plain_error(&source.to_string()))]
     ConfigFile {
         /// The file.
         path: std::path::PathBuf,
@@ -19,7 +19,7 @@ pub enum ZenohError {
         source: ::zenoh::Error,
     },
     /// A setting was refused.
-    #[error("zenoh setting {key} = {value}: {}.", crate::daemon::error::plain_error(&source.to_string()))]
+    #[error("zenoh setting {key} = {value}: {}.", crate::daemon::redact::plain_error(&source.to_string()))]
     Setting {
         /// The setting's path, e.g. `listen/endpoints`.
         key: String,
@@ -29,10 +29,10 @@ pub enum ZenohError {
         source: ::zenoh::Error,
     },
     /// The session did not open (endpoints, TLS files, ...).
-    #[error("cannot open a zenoh session: {}.", crate::daemon::error::plain_error(&.0.to_string()))]
+    #[error("cannot open a zenoh session: {}.", crate::daemon::redact::plain_error(&.0.to_string()))]
     Open(#[source] ::zenoh::Error),
     /// A subscription, queryable or liveliness token could not be declared.
-    #[error("cannot {what} {key}: {}.", crate::daemon::error::plain_error(&source.to_string()))]
+    #[error("cannot {what} {key}: {}.", crate::daemon::redact::plain_error(&source.to_string()))]
     Declare {
         /// What was tried (`subscribe to`, `declare the queryable`, ...).
         what: &'static str,

@@ -91,7 +91,7 @@ async fn put(session: &Session, counters: &ShellCounters, key: String, body: Vec
         ShellCounters::add(&counters.outputs_failed, 1);
         warn!(
             "publishing on {key} failed: {}",
-            crate::daemon::error::plain_error(&e.to_string())
+            crate::daemon::redact::plain_error(&e.to_string())
         );
     }
 }
