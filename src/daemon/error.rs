@@ -32,6 +32,11 @@ pub enum DaemonError {
         /// Its error.
         source: StartError,
     },
+    /// The final state could not be written at shutdown (the daemon drained; the state
+    /// on disk is older than its own): the exit is a failure, so systemd and the
+    /// operator see it.
+    #[error("the final state was not written: {0}")]
+    FinalSave(String),
     /// SIGTERM/SIGINT/SIGHUP handlers cannot be installed.
     #[error("cannot install a signal handler: {0}.")]
     Signals(#[source] std::io::Error),

@@ -205,7 +205,10 @@ impl Transport for ZenohTransport {
                 }
                 let _ = sink_task.await;
                 if let Err(e) = session.close().await {
-                    warn!("closing the zenoh session: {e}");
+                    warn!(
+                        "closing the zenoh session: {}",
+                        crate::daemon::redact::plain_error(&e.to_string())
+                    );
                 }
             });
             Ok(task)
