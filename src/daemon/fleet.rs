@@ -91,6 +91,19 @@ pub struct FleetView {
     publishing: AtomicBool,
     /// Events held as pending (a standby's own events the leader has not published yet).
     pending: AtomicU64,
+    /// Standby honesty (`daemon::zenoh::group_follow`): samples missed that the leader
+    /// took, held events discarded (the leader processed their samples and did not
+    /// publish them, or they rest on a state that missed samples), wall-clock notices
+    /// not held, and whether this daemon may lead now.
+    missed: AtomicU64,
+    discarded: AtomicU64,
+    not_held: AtomicU64,
+    eligible: AtomicBool,
+    /// The fit window of every configured machine, s (a standby that missed samples
+    /// is eligible again once it has seen one), and the default for others.
+    pub fit_windows_s: Vec<(String, f64)>,
+    /// The fit window of machines not configured, s.
+    pub default_fit_window_s: f64,
     inner: Mutex<ViewInner>,
 }
 
@@ -110,6 +123,17 @@ impl FleetView {
             settings: cfg.fleet.clone(),
             publishing: AtomicBool::new(single),
             pending: AtomicU64::new(0),
+            missed: AtomicU64::new(0),
+            discarded: AtomicU64::new(0),
+            not_held: AtomicU64::new(0),
+            eligible: AtomicBool::new(true),
+            fit_windows_s: cfg
+                .monitor
+                .machines
+                .iter()
+                .map(|m| (m.machine.clone(), m.fit.window_s))
+                .collect(),
+            default_fit_window_s: crate::monitor::config::FitConfig::default().window_s,
             inner: Mutex::new(ViewInner {
                 scope: input_scope(cfg),
                 leader: single.then(|| cfg.fleet.daemon_id.clone()),
@@ -148,9 +172,20 @@ impl FleetView {
         g.takeovers = l.takeovers;
     }
 
+    /// Records what the standby rules found: samples missed in all, held events
+    /// discarded in all, wall-clock notices not held in all, eligibility now.
+    pub fn set_honesty(&self, missed: u64, discarded: u64, not_held: u64, eligible: bool) {
+        self.missed.store(missed, Ordering::Relaxed);
+        self.discarded.store(discarded, Ordering::Relaxed);
+        self.not_held.store(not_held, Ordering::Relaxed);
+        self.eligible.store(eligible, Ordering::Relaxed);
+    }
+
     /// The `leadership` object: role (`single`, `leader`, `standby`), the leader's id,
     /// since when this daemon has its role (ns, wall clock), takeovers it made, events
-    /// it holds pending.
+    /// it holds pending; for a group member also the samples it missed that the leader
+    /// took, the held events it discarded, the wall-clock notices it did not hold and
+    /// whether it may lead now (`eligible`).
     pub fn leadership_json(&self) -> serde_json::Value {
         let g = self.lock();
         let role = match (self.settings.role, self.publishing()) {
@@ -164,6 +199,10 @@ impl FleetView {
             "since_ns": g.since_ns,
             "takeovers": g.takeovers,
             "pending_events": self.pending.load(Ordering::Relaxed),
+            "missed_samples": self.missed.load(Ordering::Relaxed),
+            "discarded_events": self.discarded.load(Ordering::Relaxed),
+            "notices_not_held": self.not_held.load(Ordering::Relaxed),
+            "eligible": self.eligible.load(Ordering::Relaxed),
         })
     }
 
@@ -216,6 +255,9 @@ pub struct Leadership {
     pub since_ns: Option<StampNs>,
     /// Takeovers this daemon made (it became leader after another leader was gone).
     pub takeovers: u64,
+    /// Whether this daemon may claim the lead while another member lives (false while
+    /// it resynchronises after missing samples).
+    eligible: bool,
 }
 
 impl Leadership {
@@ -230,7 +272,16 @@ impl Leadership {
             last_other: None,
             since_ns: None,
             takeovers: 0,
+            eligible: true,
         }
+    }
+
+    /// Sets whether this daemon may claim the lead while another member lives: a
+    /// member that missed samples does not, until it has resynchronised (its member
+    /// token is withdrawn meanwhile, so the others do not wait for it); alone, it
+    /// still claims a vacant lead (late warnings are better than none).
+    pub fn set_eligible(&mut self, eligible: bool) {
+        self.eligible = eligible;
     }
 
     /// Whether this daemon leads.
@@ -308,7 +359,11 @@ impl Leadership {
             }
             return Change::None;
         }
-        let lowest = self.members.first().is_none_or(|m| *m > self.me);
+        let lowest = if self.eligible {
+            self.members.first().is_none_or(|m| *m > self.me)
+        } else {
+            self.members.is_empty()
+        };
         if self.leaders.is_empty() && lowest {
             self.leading = true;
             self.since_ns = Some(now_ns);
@@ -339,6 +394,10 @@ pub struct Pending {
     seen_order: VecDeque<String>,
     /// Pending events dropped because [`MAX_PENDING`] was reached.
     pub dropped: u64,
+    /// Held events discarded: stamped at or before the leader's horizon (the leader
+    /// processed their samples and did not publish them), or of a machine whose
+    /// samples this daemon missed.
+    pub discarded: u64,
 }
 
 impl Pending {
@@ -369,6 +428,28 @@ impl Pending {
             self.dropped += 1;
         }
         self.held.push_back((id, e));
+    }
+
+    /// Discards the held events of `machine` stamped at or before `horizon_ns` (the
+    /// leader's horizon; None: nothing is known of it, nothing goes); returns how many.
+    pub fn prune(&mut self, machine: &str, horizon_ns: Option<StampNs>) -> usize {
+        let Some(h) = horizon_ns else {
+            return 0;
+        };
+        self.discard_where(|e| e.machine == machine && e.stamp_ns <= h)
+    }
+
+    /// Discards every held event of `machine`; returns how many.
+    pub fn discard_machine(&mut self, machine: &str) -> usize {
+        self.discard_where(|e| e.machine == machine)
+    }
+
+    fn discard_where(&mut self, gone: impl Fn(&Event) -> bool) -> usize {
+        let before = self.held.len();
+        self.held.retain(|(_, e)| !gone(e));
+        let n = before - self.held.len();
+        self.discarded += n as u64;
+        n
     }
 
     /// The held events, oldest first, emptied (published on takeover).

@@ -117,6 +117,11 @@ pub struct ShellCounters {
     /// gaps in a writer's sequence numbers, i.e. the reader's history was overrun
     /// while the daemon fell behind; raise `[ros2] input_history_depth`).
     pub inputs_lost: AtomicU64,
+    /// UDP datagrams the kernel dropped on the ROS 2 DDS participant's sockets: the
+    /// fragments of samples over the size limit, refused by the socket filter before
+    /// reassembly (`daemon::ros2::dds_limits`), and datagrams a full receive buffer
+    /// lost.
+    pub datagrams_dropped: AtomicU64,
     /// Outputs a slow sink lost (broadcast ring overrun).
     pub outputs_dropped: AtomicU64,
     /// Outputs a sink failed to publish (transport error).
@@ -154,6 +159,7 @@ impl ShellCounters {
             "payloads_rejected": g(&self.payloads_rejected),
             "samples_in": g(&self.samples_in),
             "inputs_lost": g(&self.inputs_lost),
+            "datagrams_dropped": g(&self.datagrams_dropped),
             "outputs_dropped": g(&self.outputs_dropped),
             "outputs_failed": g(&self.outputs_failed),
             "recorder_dropped": g(&self.recorder_dropped),

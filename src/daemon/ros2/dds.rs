@@ -29,6 +29,7 @@ use ros2_client::{Context, Node, NodeName, NodeOptions};
 use tracing::{debug, info, warn};
 
 use super::msgs::{self, Topic};
+use super::dds_limits::SocketDrops;
 use super::reorder::Reorder;
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message};
 use crate::daemon::transport::{
@@ -44,9 +45,18 @@ pub struct RawCdr(pub Vec<u8>);
 /// RustDDS adapter that passes the CDR through as bytes, both ways.
 pub struct RawAdapter;
 
-/// The decoder of [`RawAdapter`]: puts the encapsulation header back in front.
-#[derive(Debug, Clone, Copy)]
-pub struct RawDecoder;
+/// The decoder of [`RawAdapter`]: puts the encapsulation header back in front. A
+/// sample over `max` bytes (header included) is not copied: the decoder gives an empty
+/// [`RawCdr`] (never a message: one has at least its 4-byte header) and records the
+/// sample's size in `oversized`, so the reader task refuses it without holding a
+/// second copy of it.
+#[derive(Debug, Clone)]
+pub struct RawDecoder {
+    /// Largest sample copied, bytes.
+    pub max: usize,
+    /// Where the size of the last sample over `max` is put.
+    pub oversized: Option<Arc<std::sync::atomic::AtomicUsize>>,
+}
 
 /// Encodings a reader accepts: plain CDR (XCDR1) and plain CDR2, either byte order.
 const ACCEPTED: [RepresentationIdentifier; 4] = [
@@ -64,6 +74,13 @@ impl<'de> no_key::Decode<'de, RawCdr> for RawDecoder {
         input_bytes: &'de [u8],
         encoding: RepresentationIdentifier,
     ) -> Result<RawCdr, std::convert::Infallible> {
+        let len = input_bytes.len() + 4;
+        if len > self.max {
+            if let Some(o) = &self.oversized {
+                o.store(len, std::sync::atomic::Ordering::Relaxed);
+            }
+            return Ok(RawCdr(Vec::new()));
+        }
         let mut v = Vec::with_capacity(input_bytes.len() + 4);
         v.extend_from_slice(&encoding.to_bytes());
         v.extend_from_slice(&[0, 0]);
@@ -87,7 +104,10 @@ impl no_key::DeserializerAdapter<RawCdr> for RawAdapter {
 
 impl no_key::DefaultDecoder<RawCdr> for RawAdapter {
     type Decoder = RawDecoder;
-    const DECODER: RawDecoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder {
+        max: usize::MAX,
+        oversized: None,
+    };
 }
 
 /// Why a message could not be written as it is: not CDR little endian with a header.
@@ -307,6 +327,34 @@ impl DdsNode {
             .map_err(|e| create(format!("create a DDS writer of {}", t.name))(e.to_string()))
     }
 
+    /// Refuses, in the kernel, every datagram of a sample over `max_payload_bytes`
+    /// (at least [`FRAGMENT_FLOOR_BYTES`]) on this participant's UDP sockets, before
+    /// RustDDS reassembles it (`dds_limits`); None (logged) where no filter can be
+    /// attached: the decoder still refuses such samples, after reassembly.
+    pub fn refuse_oversized_fragments(&self, max_payload_bytes: usize) -> Option<SocketDrops> {
+        let limit = max_payload_bytes.max(FRAGMENT_FLOOR_BYTES);
+        let ports = super::dds_limits::participant_ports(
+            self.context.domain_id(),
+            self.participant.participant_id(),
+        );
+        match SocketDrops::attach(&ports, u32::try_from(limit).unwrap_or(u32::MAX)) {
+            Ok(d) => {
+                info!(
+                    sockets = d.sockets(),
+                    limit_bytes = limit,
+                    "DDS samples over the limit are refused before reassembly (socket filter)"
+                );
+                Some(d)
+            }
+            Err(e) => {
+                warn!(
+                    "DDS samples over the limit cannot be refused before reassembly here ({e}); they are refused after it"
+                );
+                None
+            }
+        }
+    }
+
     /// The node's fully qualified name.
     pub fn name(&self) -> String {
         self.node.fully_qualified_name()
@@ -415,50 +463,124 @@ impl Gaps {
     }
 }
 
-/// One taken DDS sample (or a read error) as a merge item: its stamp, source
-/// timestamp and the decoded inbound item; counts the samples lost before it.
-fn taken(
-    i: usize,
-    r: rustdds::dds::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>,
+/// What the reader task keeps between samples: the limits, the gaps per writer, the
+/// decoder that refuses oversized samples without copying them, the kernel's drop
+/// counts of the participant's sockets.
+struct Intake {
     max_payload_bytes: usize,
-    gaps: &mut Gaps,
-    counters: &ShellCounters,
-) -> (Option<i64>, Option<u64>, Inbound) {
-    let kind = INPUT_KINDS[i];
-    match r {
-        Ok(dcc) => {
-            let lost = gaps.lost_before(dcc.writer_guid, dcc.sequence_number);
-            if lost > 0 {
-                ShellCounters::add(&counters.inputs_lost, lost);
+    gaps: Gaps,
+    counters: Arc<ShellCounters>,
+    decoder: RawDecoder,
+    oversized: Arc<std::sync::atomic::AtomicUsize>,
+    drops: Option<SocketDrops>,
+    /// A large sample was refused since the heap was last trimmed.
+    trim: bool,
+}
+
+impl Intake {
+    fn new(max_payload_bytes: usize, counters: Arc<ShellCounters>, drops: Option<SocketDrops>) -> Self {
+        let oversized = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        Intake {
+            max_payload_bytes,
+            gaps: Gaps::default(),
+            counters,
+            decoder: RawDecoder {
+                max: max_payload_bytes,
+                oversized: Some(oversized.clone()),
+            },
+            oversized,
+            drops,
+            trim: false,
+        }
+    }
+
+    /// One taken DDS sample (or a read error) as a merge item: its stamp, source
+    /// timestamp and the decoded inbound item; counts the samples lost before it.
+    fn taken(
+        &mut self,
+        i: usize,
+        r: rustdds::dds::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>,
+    ) -> (Option<i64>, Option<u64>, Inbound) {
+        let kind = INPUT_KINDS[i];
+        let topic = msgs::input_topic(kind);
+        match r {
+            Ok(dcc) => {
+                let lost = self.gaps.lost_before(dcc.writer_guid, dcc.sequence_number);
+                if lost > 0 {
+                    ShellCounters::add(&self.counters.inputs_lost, lost);
+                    warn!(
+                        lost,
+                        topic = topic.name,
+                        "DDS samples lost before the daemon took them (the reader's history was overrun, or the writer gave up samples that never arrived whole: see datagrams_dropped; raise [ros2] input_history_depth for the first)"
+                    );
+                }
+                let src = dcc.write_options.source_timestamp().map(|t| t.to_ticks());
+                let cdr = dcc.into_value().0;
+                let item = if cdr.is_empty() {
+                    // The decoder refused to copy it (RawDecoder): over the limit.
+                    self.trim = true;
+                    let bytes = self.oversized.load(std::sync::atomic::Ordering::Relaxed);
+                    Inbound::Rejected(super::super::transport::Rejection {
+                        stamp_ns: None,
+                        machine: None,
+                        probe: None,
+                        reason: crate::monitor::RejectReason::TooLarge,
+                        detail: format!(
+                            "a {} message of {bytes} bytes exceeds the limit of {} bytes",
+                            topic.type_name, self.max_payload_bytes
+                        ),
+                    })
+                } else {
+                    decode_message(kind, &cdr, self.max_payload_bytes)
+                };
+                let stamp = match &item {
+                    Inbound::Samples(v) => v.first().map(|s| s.stamp_ns()),
+                    Inbound::Rejected(r) => r.stamp_ns,
+                    Inbound::Ack { .. } => None,
+                };
+                (stamp, src, item)
+            }
+            Err(e) => {
+                // A sample RustDDS could not hand over (not CDR, ...): counted as a
+                // rejected payload, the reader goes on.
+                debug!("DDS read on {}: {e}", topic.name);
+                let item = super::wrong_type(
+                    &topic.qualified("/"),
+                    &format!("a sample that cannot be read ({e})"),
+                    topic.type_name,
+                );
+                (None, None, item)
+            }
+        }
+    }
+
+    /// Counts the datagrams the kernel dropped on the participant's sockets since the
+    /// last call, and gives the heap back after a large sample was refused.
+    fn housekeeping(&mut self) {
+        if let Some(d) = self.drops.as_mut() {
+            let n = d.take_new();
+            if n > 0 {
+                ShellCounters::add(&self.counters.datagrams_dropped, n);
                 warn!(
-                    lost,
-                    topic = msgs::input_topic(kind).name,
-                    "DDS samples lost before the daemon took them (the reader's history was overrun; raise [ros2] input_history_depth)"
+                    dropped = n,
+                    "DDS datagrams dropped by the kernel: fragments of samples over the limit of {} bytes (refused unread), or a full socket receive buffer",
+                    self.max_payload_bytes.max(FRAGMENT_FLOOR_BYTES)
                 );
             }
-            let src = dcc.write_options.source_timestamp().map(|t| t.to_ticks());
-            let item = decode_message(kind, &dcc.into_value().0, max_payload_bytes);
-            let stamp = match &item {
-                Inbound::Samples(v) => v.first().map(|s| s.stamp_ns()),
-                Inbound::Rejected(r) => r.stamp_ns,
-                Inbound::Ack { .. } => None,
-            };
-            (stamp, src, item)
         }
-        Err(e) => {
-            // A sample RustDDS could not hand over (not CDR, ...): counted as a
-            // rejected payload, the reader goes on.
-            let topic = msgs::input_topic(kind);
-            debug!("DDS read on {}: {e}", topic.name);
-            let item = super::wrong_type(
-                &topic.qualified("/"),
-                &format!("a sample that cannot be read ({e})"),
-                topic.type_name,
-            );
-            (None, None, item)
+        if std::mem::take(&mut self.trim) {
+            super::dds_limits::trim_heap();
         }
     }
 }
+
+/// The smallest sample size the socket filter refuses, bytes: below it (when
+/// `max_payload_bytes` is smaller) samples are reassembled and refused by the decoder,
+/// so that ROS 2's own larger discovery samples (`ros_discovery_info`) still pass.
+pub const FRAGMENT_FLOOR_BYTES: usize = 256 * 1024;
+
+/// How often the kernel's drop counts are read.
+const HOUSEKEEPING: Duration = Duration::from_secs(1);
 
 /// The input side: waits for a sample on either topic (or the merge's next deadline),
 /// then reads both readers until empty, and hands what the merge releases, in order,
@@ -473,19 +595,17 @@ fn taken(
 /// merge and a queue of `queue` items; only when that is full do they wait in the
 /// reader (where a daemon further behind than `input_history_depth` loses the oldest,
 /// counted in `inputs_lost`).
-#[allow(clippy::too_many_arguments)]
 async fn read_inputs(
     readers: [RawReader; 2],
     mut merge: Reorder<Inbound>,
     inbound: InboundSink,
-    counters: Arc<ShellCounters>,
-    max: usize,
+    mut intake: Intake,
     queue: usize,
     mut shutdown: Shutdown,
     node: Arc<DdsNode>,
 ) {
     let (tx, rx) = flume::bounded::<Inbound>(queue.max(1));
-    let c = counters.clone();
+    let c = intake.counters.clone();
     let deliverer = tokio::task::spawn_blocking(move || {
         for item in rx.iter() {
             if inbound.deliver(&c, item).is_err() {
@@ -493,15 +613,20 @@ async fn read_inputs(
             }
         }
     });
-    let s0 = readers[0].as_async_stream();
-    let s1 = readers[1].as_async_stream();
+    let s0 = readers[0].as_async_stream_with(intake.decoder.clone());
+    let s1 = readers[1].as_async_stream_with(intake.decoder.clone());
     futures::pin_mut!(s0, s1);
     let mut open = true;
-    let mut gaps = Gaps::default();
+    let mut tick = tokio::time::interval(HOUSEKEEPING);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     'run: loop {
         let deadline = merge.deadline().map(tokio::time::Instant::from_std);
         let first = tokio::select! {
             _ = shutdown.wait() => break 'run,
+            _ = tick.tick() => {
+                intake.housekeeping();
+                continue 'run;
+            }
             n = s0.next() => Some((0, n)),
             n = s1.next() => Some((1, n)),
             _ = tokio::time::sleep_until(deadline.unwrap_or_else(tokio::time::Instant::now)),
@@ -510,7 +635,7 @@ async fn read_inputs(
         if let Some((i, n)) = first {
             let Some(r) = n else { break 'run };
             merge.begin_pass();
-            let (stamp, src, item) = taken(i, r, max, &mut gaps, &counters);
+            let (stamp, src, item) = intake.taken(i, r);
             merge.push(i, stamp, src, item, Instant::now());
         }
         for (i, reader) in readers.iter().enumerate() {
@@ -522,14 +647,14 @@ async fn read_inputs(
                 if n == PASS_MAX {
                     break;
                 }
-                match reader.try_take_one() {
+                match reader.try_take_one_with(intake.decoder.clone()) {
                     Ok(None) => {
                         merge.read_empty(i, pass);
                         break;
                     }
                     r => {
                         let r = r.map(|o| o.expect("Ok(None) is matched above"));
-                        let (stamp, src, item) = taken(i, r, max, &mut gaps, &counters);
+                        let (stamp, src, item) = intake.taken(i, r);
                         merge.push(i, stamp, src, item, now);
                     }
                 }
@@ -580,12 +705,13 @@ impl Transport for DdsTransport {
                 )?,
             ];
             let merge = Reorder::new(s.reorder_window, s.input_history_depth);
+            let drops = node.refuse_oversized_fragments(ctx.max_payload_bytes);
+            let intake = Intake::new(ctx.max_payload_bytes, ctx.counters.clone(), drops);
             let source = tokio::spawn(read_inputs(
                 readers,
                 merge,
                 ctx.inbound.clone(),
-                ctx.counters.clone(),
-                ctx.max_payload_bytes,
+                intake,
                 s.input_history_depth,
                 ctx.shutdown.clone(),
                 node.clone(),
@@ -636,11 +762,11 @@ impl Transport for DdsTransport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rustdds::no_key::{Decode, SerializerAdapter};
+    use rustdds::no_key::{Decode, DefaultDecoder, SerializerAdapter};
 
     #[test]
     fn raw_adapter_round_trips_the_header() {
-        let b = RawDecoder
+        let b = RawAdapter::DECODER
             .decode_bytes(&[1, 2, 3], RepresentationIdentifier::CDR_LE)
             .unwrap();
         assert_eq!(b.0, vec![0, 1, 0, 0, 1, 2, 3]);

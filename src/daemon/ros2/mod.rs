@@ -16,6 +16,7 @@
 //! with one sentence, never an error of the transport.
 
 pub mod dds;
+pub mod dds_limits;
 pub mod diagnostics;
 pub mod msgs;
 pub mod reorder;

@@ -1,7 +1,8 @@
 //! The hot-standby group on Zenoh (role `active-standby`, rules in [`super::super::fleet`]):
-//! the member's liveliness token, the subscriptions on the group's tokens and on the
-//! published warnings, and the queue that hands what they see to the sink in the order
-//! zenoh delivered it.
+//! the member's liveliness token, the subscriptions on the group's tokens, on the
+//! published warnings and on the published statuses (the leader's progress,
+//! [`super::group_follow`]), and the queue that hands what they see to the sink in the
+//! order zenoh delivered it.
 
 use std::sync::Arc;
 
@@ -13,14 +14,26 @@ use tracing::info;
 use super::super::fleet::{FleetView, Leadership, Pending, Token};
 use super::super::limits;
 use super::ZenohError;
+use super::group_follow::{Follow, Progress};
 use crate::io::key::{GroupKey, Leaf, MachineKey};
 
 /// What the group's subscriptions tell the sink, in the order zenoh delivered it (a
 /// leader's last warnings arrive before the removal of its token, on the same link).
 #[derive(Debug)]
 pub(super) enum GroupMsg {
-    /// A warning published by `by` with id `id`.
-    Seen { id: String, by: String },
+    /// A warning published by `by` with id `id`, of `machine` stamped `stamp_ns`.
+    Seen {
+        id: String,
+        by: String,
+        machine: String,
+        stamp_ns: Option<i64>,
+    },
+    /// A status of `machine` published by `by` (the leader).
+    Status {
+        by: String,
+        machine: String,
+        progress: Progress,
+    },
     /// A liveliness token of the group appeared or went away.
     Token { key: String, alive: bool },
     /// The initial view of the group has been read.
@@ -35,8 +48,14 @@ pub(super) struct Group {
     pub(super) key: GroupKey,
     pub(super) lead: Leadership,
     pub(super) pending: Pending,
+    /// The leader's progress and this daemon's, per machine.
+    pub(super) follow: Follow,
     pub(super) rx: mpsc::Receiver<GroupMsg>,
-    _member: ::zenoh::liveliness::LivelinessToken,
+    /// The member token (withdrawn while this daemon is not eligible to lead).
+    pub(super) member: Option<::zenoh::liveliness::LivelinessToken>,
+    pub(super) member_key: String,
+    /// Wall-clock notices (stale, resumed) not held while standby.
+    pub(super) not_held: u64,
     pub(super) leader_token: Option<::zenoh::liveliness::LivelinessToken>,
     pub(super) subs: Vec<::zenoh::pubsub::Subscriber<()>>,
     /// Group messages lost because the queue was full.
@@ -83,11 +102,41 @@ impl Group {
                         s2(GroupMsg::Seen {
                             id: id.to_string(),
                             by: by.to_string(),
+                            machine: v["machine"].as_str().unwrap_or_default().to_string(),
+                            stamp_ns: v["stamp_ns"].as_i64(),
                         });
                     }
                 })
                 .await
                 .map_err(|e| ZenohError::declare("subscribe to", &warnings, e))?,
+        );
+        let statuses = MachineKey::new(prefix, "*", Leaf::Status).to_string();
+        let s4 = send.clone();
+        subs.push(
+            session
+                .declare_subscriber(&statuses)
+                .callback(move |zs| {
+                    if zs.payload().len() > limits::MAX_WARNING_BYTES {
+                        return;
+                    }
+                    let bytes = zs.payload().to_bytes();
+                    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+                        return;
+                    };
+                    if let (Some(by), Some(machine), Some(progress)) = (
+                        v["daemon_id"].as_str(),
+                        v["machine"].as_str(),
+                        Progress::of_status(&v),
+                    ) {
+                        s4(GroupMsg::Status {
+                            by: by.to_string(),
+                            machine: machine.to_string(),
+                            progress,
+                        });
+                    }
+                })
+                .await
+                .map_err(|e| ZenohError::declare("subscribe to", &statuses, e))?,
         );
         let all = key.all();
         let s3 = send.clone();
@@ -126,8 +175,11 @@ impl Group {
             key,
             lead: Leadership::new(&me),
             pending: Pending::default(),
+            follow: Follow::new(fleet.fit_windows_s.clone(), fleet.default_fit_window_s),
             rx,
-            _member: member,
+            member: Some(member),
+            member_key,
+            not_held: 0,
             leader_token: None,
             subs,
             lost,

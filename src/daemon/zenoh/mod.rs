@@ -26,6 +26,7 @@
 //! Every key is spelt by [`crate::io::key`].
 
 mod group;
+mod group_follow;
 mod inputs;
 mod proc_net;
 mod queryables;

@@ -16,9 +16,11 @@ use super::super::clock::Clock;
 use super::super::fleet::{Change, FleetView, event_id, event_json};
 use super::super::transport::{Outbound, ShellCounters};
 use super::group::{Group, GroupMsg};
+use super::group_follow::{Missed, Progress};
 use crate::io::key::{Leaf, MachineKey};
 use crate::io::payload::MessageKind;
 use crate::monitor::event::Event;
+use crate::monitor::reason::EventReason;
 
 /// Most input keys declared on the session (configured and learnt inputs).
 const MAX_DECLARED_KEYS: usize = 4096;
@@ -111,6 +113,9 @@ impl Sink {
             match item {
                 Ok(Outbound::Event(e)) => self.event(e).await,
                 Ok(Outbound::Status(reports)) => {
+                    if self.group.is_some() {
+                        self.own_progress(&reports).await;
+                    }
                     if !self.fleet.publishing() {
                         continue;
                     }
@@ -169,10 +174,95 @@ impl Sink {
             let body = serde_json::to_vec(&event_json(&e, &id, &self.fleet.settings.daemon_id))
                 .unwrap_or_default();
             put(&self.session, &self.counters, key, body).await;
+        } else if matches!(e.reason(), EventReason::StaleProbe | EventReason::ProbeResumed) {
+            // A wall-clock notice: about this daemon's own clock and inputs now, not
+            // the samples; a later leader raises its own when it sees the same.
+            g.not_held += 1;
+            self.honesty();
+        } else if g.follow.horizon(&e.machine).is_some_and(|h| e.stamp_ns <= h) {
+            // The leader has processed this sample time and did not publish it.
+            g.pending.discarded += 1;
+            self.honesty();
         } else {
             g.pending.hold(id, e);
             self.fleet.set_leadership(&g.lead, g.pending.len());
         }
+    }
+
+    /// Shows the standby rules' counts and eligibility in the status and the
+    /// `@daemons` answer.
+    fn honesty(&self) {
+        if let Some(g) = self.group.as_ref() {
+            self.fleet.set_honesty(
+                g.follow.missed,
+                g.pending.discarded,
+                g.not_held,
+                g.follow.eligible(),
+            );
+        }
+    }
+
+    /// This daemon's own statuses: its progress per machine, against the leader's.
+    async fn own_progress(&mut self, reports: &[crate::daemon::transport::StatusReport]) {
+        let Some(g) = self.group.as_mut() else {
+            return;
+        };
+        let mut missed = Vec::new();
+        for r in reports {
+            if let Some(p) = Progress::of_status(&r.json)
+                && let Some(m) = g.follow.own_status(&r.machine, p)
+            {
+                missed.push(m);
+            }
+        }
+        for m in missed {
+            self.missed(m);
+        }
+        self.eligibility().await;
+    }
+
+    /// This daemon missed samples the leader took: it says so and drops what it
+    /// holds for the machine (its state no longer matches the leader's).
+    fn missed(&mut self, m: Missed) {
+        let me = self.fleet.settings.daemon_id.clone();
+        let Some(g) = self.group.as_mut() else {
+            return;
+        };
+        let dropped = g.pending.discard_machine(&m.machine);
+        let leader = g.lead.leader().unwrap_or_default();
+        warn!(
+            group = %g.key, machine = %m.machine, missed = m.samples, leader = %leader,
+            discarded = dropped,
+            "{me} missed at least {} sample(s) of {} that {leader} took (its link was cut or it was stopped): {dropped} held event(s) discarded; resynchronising, not eligible to lead until it has seen a full fit window again",
+            m.samples, m.machine
+        );
+        self.honesty();
+    }
+
+    /// Withdraws the member token while this daemon is not eligible to lead (so the
+    /// others do not wait for it), declares it again once it is.
+    async fn eligibility(&mut self) {
+        let me = self.fleet.settings.daemon_id.clone();
+        let Some(g) = self.group.as_mut() else {
+            return;
+        };
+        let eligible = g.follow.eligible();
+        g.lead.set_eligible(eligible);
+        if !eligible && g.member.is_some() {
+            if let Some(t) = g.member.take() {
+                let _ = t.undeclare().await;
+            }
+            info!(group = %g.key, resyncing = ?g.follow.resyncing(), "{me} withdraws its member token until it has resynchronised");
+        } else if eligible && g.member.is_none() {
+            match self.session.liveliness().declare_token(&g.member_key).await {
+                Ok(t) => {
+                    g.member = Some(t);
+                    info!(group = %g.key, "{me} has resynchronised: eligible to lead again");
+                }
+                Err(e) => warn!("cannot declare the member token {}: {e}", g.member_key),
+            }
+        }
+        self.honesty();
     }
 
     /// A message of the group: a warning the leader published, a token, the first view.
@@ -181,10 +271,31 @@ impl Sink {
         let Some(g) = self.group.as_mut() else {
             return;
         };
+        let mut found = None;
         match m {
-            GroupMsg::Seen { id, by } => {
+            GroupMsg::Seen {
+                id,
+                by,
+                machine,
+                stamp_ns,
+            } => {
                 if by != me {
                     g.pending.mark_seen(&id);
+                    if let Some(t) = stamp_ns {
+                        g.follow.leader_event(&machine, t);
+                        g.pending.prune(&machine, g.follow.horizon(&machine));
+                    }
+                }
+            }
+            GroupMsg::Status {
+                by,
+                machine,
+                progress,
+            } => {
+                if by != me {
+                    let missed = g.follow.leader_status(&by, &machine, progress);
+                    g.pending.prune(&machine, g.follow.horizon(&machine));
+                    found = missed;
                 }
             }
             GroupMsg::Token { key, alive } => {
@@ -207,7 +318,22 @@ impl Sink {
                     Ok(t) => g.leader_token = Some(t),
                     Err(e) => warn!("cannot declare the leader token {key}: {e}"),
                 }
-                // The events the old leader had not published, oldest first, then live.
+                // The events the old leader had not published, oldest first, then live;
+                // never one stamped at or before what the old leader had processed.
+                let machines: Vec<String> = g
+                    .pending
+                    .take()
+                    .into_iter()
+                    .map(|(id, e)| {
+                        let m = e.machine.clone();
+                        g.pending.hold(id, e);
+                        m
+                    })
+                    .collect();
+                for m in machines {
+                    let h = g.follow.horizon(&m);
+                    g.pending.prune(&m, h);
+                }
                 let held = g.pending.take();
                 let n = held.len();
                 for (id, e) in held {
@@ -234,6 +360,11 @@ impl Sink {
             }
         }
         self.fleet.set_leadership(&g.lead, g.pending.len());
+        if let Some(m) = found {
+            self.missed(m);
+            self.eligibility().await;
+        }
+        self.honesty();
     }
 
     /// Liveliness tokens follow the set of watched machines.
