@@ -686,3 +686,157 @@ async fn a_frozen_leader_is_replaced_after_its_lease_and_yields_when_it_returns(
     assert_eq!(b.stop(), Some(0));
     drop(router);
 }
+
+/// Whether a liveliness token matching `key` is live now (one get of 1 s).
+async fn live(session: &zenoh::Session, key: &str) -> bool {
+    let r = session
+        .liveliness()
+        .get(key)
+        .timeout(Duration::from_secs(1))
+        .await
+        .unwrap();
+    r.recv_async().await.is_ok()
+}
+
+/// Issue 24: a standby frozen (SIGSTOP) past a spiral event misses the samples the
+/// leader takes meanwhile. Once it runs again it says so (`missed_samples`, a log line)
+/// and resynchronises; when the leader is then stopped normally, the standby takes over
+/// and publishes none of the events it held (they are stamped at or before what the
+/// leader had processed and did not publish) and no wall-clock notice (stale, resumed)
+/// from its frozen time.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
+    let dir = tempfile::tempdir().unwrap();
+    let (router, ep) = start_router();
+    let cfg_of = |id: &str| {
+        write_config(
+            &dir.path().join(format!("{id}.toml")),
+            &format!(
+                "daemon_id = \"{id}\"\nrole = \"active-standby\"\ntakeover_s = 2\naccept_unconfigured = false"
+            ),
+            &[("tg1", true)],
+        )
+    };
+    let state_of = |id: &str| dir.path().join(format!("state-{id}"));
+    let samples = common::spiral("tg1", 4 * 3600, 10);
+    let trace = dir.path().join("spiral.mcap");
+    let mut tw = TraceWriter::create(&trace, Encoding::Json).unwrap();
+    for s in &samples {
+        tw.write(s).unwrap();
+    }
+    tw.finish().unwrap();
+    let expected = replay_command_events(&cfg_of("a"), &trace, dir.path());
+    let warning = expected
+        .iter()
+        .find(|e| e["level"] == "warning")
+        .unwrap_or_else(|| panic!("the spiral must raise a warning: {expected:?}"))["stamp_ns"]
+        .as_i64()
+        .unwrap();
+    let at_warning = samples.iter().position(|s| s.stamp_ns() > warning).unwrap();
+    let frozen_from = at_warning - 100;
+    let frozen_to = at_warning + 300;
+    assert!(frozen_to + 800 < samples.len());
+
+    let site = Site::connect(&ep).await;
+    let a = start_daemon(&cfg_of("a"), &state_of("a"), &ep);
+    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+        .await;
+    let b = start_daemon(&cfg_of("b"), &state_of("b"), &ep);
+    site.wait_info("b", "standby under a", |v| {
+        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
+    })
+    .await;
+    site.publish(&samples[..frozen_from]).await;
+    for id in ["a", "b"] {
+        site.wait_info(id, "the first part", |v| {
+            counter(v, "samples_in") == frozen_from as u64
+        })
+        .await;
+    }
+    // b stops past the warning; the router drops it once its lease is over, and the
+    // samples published from then on never reach it.
+    b.signal("STOP");
+    let session = site.session.clone();
+    let part = samples[frozen_from..frozen_to].to_vec();
+    let feeder = tokio::spawn(async move { publish(&session, &part).await });
+    let until = Instant::now() + Duration::from_secs(60);
+    while live(&site.session, "spiral/@daemons/b").await {
+        assert!(Instant::now() < until, "the router never dropped b");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    feeder.await.unwrap();
+    site.wait_info("a", "the frozen part", |v| {
+        counter(v, "samples_in") == frozen_to as u64
+    })
+    .await;
+    assert!(
+        site.warnings_of("tg1")
+            .iter()
+            .any(|w| w["level"] == "warning" && w["published_by"] == "a"),
+        "the leader published the warning while b was stopped"
+    );
+    b.signal("CONT");
+    site.wait_info("b", "b back under a", |v| {
+        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
+    })
+    .await;
+    // The rest at the pace of a live plant (statuses in between), until b says it
+    // missed samples.
+    let mut next = frozen_to;
+    for chunk in samples[frozen_to..frozen_to + 800].chunks(8) {
+        site.publish(chunk).await;
+        next += chunk.len();
+        tokio::time::sleep(Duration::from_millis(40)).await;
+    }
+    let vb = site
+        .wait_info("b", "b to say it missed samples", |v| {
+            v["leadership"]["missed_samples"].as_u64() > Some(0)
+        })
+        .await;
+    eprintln!("b after its freeze: {}", vb["leadership"]);
+    b.wait_log("missed at least", Duration::from_secs(10));
+    site.wait_info("a", "everything", |v| counter(v, "samples_in") == next as u64)
+        .await;
+    // b has taken what reaches it when its count stays put for a second.
+    let mut last = u64::MAX;
+    loop {
+        let n = counter(&site.wait_info("b", "its count", |_| true).await, "samples_in");
+        if n == last {
+            break;
+        }
+        last = n;
+        tokio::time::sleep(Duration::from_secs(1)).await;
+    }
+    assert!(last < next as u64, "b missed nothing: {last} of {next}");
+    let published_by_a = site.warnings_of("tg1").len();
+    // The leader stops normally: b takes over alone.
+    assert_eq!(a.stop(), Some(0));
+    site.wait_info("b", "the takeover", |v| {
+        v["leadership"]["role"] == "leader" && v["leadership"]["takeovers"] == 1
+    })
+    .await;
+    b.wait_log("takeover:", Duration::from_secs(10));
+    let line = b
+        .log()
+        .lines()
+        .rfind(|l| l.contains("takeover:"))
+        .unwrap()
+        .to_string();
+    eprintln!("{line}");
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let all = site.warnings_of("tg1");
+    let from_b: Vec<&Value> = all.iter().filter(|w| w["published_by"] == "b").collect();
+    assert!(
+        from_b.is_empty(),
+        "b published events at its takeover: {from_b:#?}\n{line}"
+    );
+    assert!(line.contains("; 0 pending event(s) published"), "{line}");
+    assert_eq!(all.len(), published_by_a);
+    let ids: HashSet<&str> = all.iter().filter_map(|v| v["event_id"].as_str()).collect();
+    assert_eq!(ids.len(), all.len(), "an event was published twice");
+    let vb = site.info("b").await.unwrap();
+    eprintln!("b as leader: {}", vb["leadership"]);
+    drop(site);
+    assert_eq!(b.stop(), Some(0));
+    drop(router);
+}

@@ -685,3 +685,102 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
     assert!(!d.log().contains("panicked"), "{}", d.log());
     assert_eq!(d.stop(), Some(0));
 }
+
+/// A field of `/proc/<pid>/status` in kB (`VmHWM`: the peak resident set; `VmRSS`).
+fn vm_kib(pid: u32, field: &str) -> u64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"))
+}
+
+/// A Vector1X of tg1 whose probe id makes its CDR about `bytes` long.
+fn oversized(bytes: usize) -> Vec<u8> {
+    let mut v = vector(0, "B8X", 40.0);
+    v.probe = "P".repeat(bytes);
+    encode(&Sample::Vector(v), Encoding::Cdr)
+}
+
+/// A 64 MB and a 256 MB Vector1X over DDS (issue 24): refused before RustDDS
+/// reassembles them (the socket filter of the daemon's participant), so the daemon's
+/// peak resident memory stays far below one such sample; counted (the datagrams the
+/// kernel dropped); the daemon alive and still taking good samples after them. (The
+/// writer of the oversized samples holds back its own later samples until it gives the
+/// refused ones up: a RustDDS writer keeps unacknowledged samples, so the good ones
+/// come from another writer.)
+#[test]
+fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
+    if !in_private_netns("oversized_dds_samples_are_refused_before_reassembly_and_counted") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "8"]);
+    assert!(
+        d.log().contains("refused before reassembly (socket filter)"),
+        "{}",
+        d.log()
+    );
+    let pid = d.proc.child.id();
+    let node = DdsNode::new(8, "/", "test_publisher", &[]).unwrap();
+    let big = DdsNode::new(8, "/", "test_big_publisher", &[]).unwrap();
+    let w = node
+        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
+        .unwrap();
+    let wb = big
+        .writer(&msgs::TOPIC_VECTOR1X, Some(10), Duration::from_secs(1))
+        .unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
+    assert!(rt.block_on(wait_for_reader(&wb, Duration::from_secs(20))));
+    let good = |t| RawCdr(encode(&Sample::Vector(vector(t, "B8X", 40.0)), Encoding::Cdr));
+    w.write(good(0), None).unwrap();
+    d.wait_samples(1);
+    let base = vm_kib(pid, "VmHWM");
+    let t = Instant::now();
+    for mb in [64, 256] {
+        wb.write(RawCdr(oversized(mb << 20)), None).unwrap();
+    }
+    for k in 1..=20 {
+        w.write(good(20 * k), None).unwrap();
+    }
+    let st = d.wait_samples(21);
+    eprintln!("21 samples after {:?}: {}", t.elapsed(), st["daemon"]);
+    let peak = vm_kib(pid, "VmHWM");
+    let rss = vm_kib(pid, "VmRSS");
+    eprintln!("VmHWM {base} kB before, {peak} kB after; VmRSS {rss} kB");
+    assert!(
+        peak < base + 32 * 1024,
+        "peak resident memory grew from {base} kB to {peak} kB"
+    );
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(21), "{st}");
+    let until = Instant::now() + Duration::from_secs(10);
+    let dropped = loop {
+        let n = d.status()["daemon"]["datagrams_dropped"].as_u64().unwrap();
+        if n > 0 || Instant::now() > until {
+            break n;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert!(dropped > 0, "no dropped datagram counted");
+    let log = d.log();
+    let rustdds = log.lines().filter(|l| l.contains("rustdds")).count();
+    eprintln!("datagrams_dropped {dropped}; RustDDS log lines {rustdds}");
+    assert!(log.contains("DDS datagrams dropped by the kernel"), "{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    // The big writer goes; memory comes back to where it was.
+    drop(wb);
+    drop(big);
+    w.write(good(500), None).unwrap();
+    d.wait_samples(22);
+    let rss = vm_kib(pid, "VmRSS");
+    eprintln!("VmRSS {rss} kB at the end");
+    assert!(rss < base + 16 * 1024, "resident memory {rss} kB, was {base} kB");
+    drop(w);
+    drop(node);
+    assert_eq!(d.stop(), Some(0));
+}

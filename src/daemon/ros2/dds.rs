@@ -473,6 +473,9 @@ struct Intake {
     decoder: RawDecoder,
     oversized: Arc<std::sync::atomic::AtomicUsize>,
     drops: Option<SocketDrops>,
+    /// Dropped datagrams not yet said in the log, and when it was last said.
+    unsaid: u64,
+    said_at: Option<Instant>,
     /// A large sample was refused since the heap was last trimmed.
     trim: bool,
 }
@@ -490,6 +493,8 @@ impl Intake {
             },
             oversized,
             drops,
+            unsaid: 0,
+            said_at: None,
             trim: false,
         }
     }
@@ -559,8 +564,16 @@ impl Intake {
     fn housekeeping(&mut self) {
         if let Some(d) = self.drops.as_mut() {
             let n = d.take_new();
-            if n > 0 {
-                ShellCounters::add(&self.counters.datagrams_dropped, n);
+            ShellCounters::add(&self.counters.datagrams_dropped, n);
+            self.unsaid += n;
+            // Said at once, then at most once per window (a writer whose refused
+            // sample is never acknowledged sends its fragments again and again).
+            let due = self
+                .said_at
+                .is_none_or(|t| t.elapsed() >= crate::daemon::limits::LOG_WINDOW);
+            if self.unsaid > 0 && due {
+                self.said_at = Some(Instant::now());
+                let n = std::mem::take(&mut self.unsaid);
                 warn!(
                     dropped = n,
                     "DDS datagrams dropped by the kernel: fragments of samples over the limit of {} bytes (refused unread), or a full socket receive buffer",
