@@ -733,7 +733,7 @@ async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
         .as_i64()
         .unwrap();
     let at_warning = samples.iter().position(|s| s.stamp_ns() > warning).unwrap();
-    let frozen_from = at_warning - 100;
+    let frozen_from = at_warning / 2;
     let frozen_to = at_warning + 300;
     assert!(frozen_to + 800 < samples.len());
 
@@ -755,16 +755,19 @@ async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
     }
     // b stops past the warning; the router drops it once its lease is over, and the
     // samples published from then on never reach it.
+    let group = site.wait_info("b", "its group", |_| true).await["group"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let member_b = format!("spiral/@group/{group}/member/b");
+    assert!(live(&site.session, &member_b).await, "no member token of b");
     b.signal("STOP");
-    let session = site.session.clone();
-    let part = samples[frozen_from..frozen_to].to_vec();
-    let feeder = tokio::spawn(async move { publish(&session, &part).await });
     let until = Instant::now() + Duration::from_secs(60);
-    while live(&site.session, "spiral/@daemons/b").await {
+    while live(&site.session, &member_b).await {
         assert!(Instant::now() < until, "the router never dropped b");
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    feeder.await.unwrap();
+    site.publish(&samples[frozen_from..frozen_to]).await;
     site.wait_info("a", "the frozen part", |v| {
         counter(v, "samples_in") == frozen_to as u64
     })
@@ -788,19 +791,17 @@ async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
         next += chunk.len();
         tokio::time::sleep(Duration::from_millis(40)).await;
     }
-    let vb = site
-        .wait_info("b", "b to say it missed samples", |v| {
-            v["leadership"]["missed_samples"].as_u64() > Some(0)
-        })
-        .await;
-    eprintln!("b after its freeze: {}", vb["leadership"]);
-    b.wait_log("missed at least", Duration::from_secs(10));
-    site.wait_info("a", "everything", |v| counter(v, "samples_in") == next as u64)
-        .await;
+    site.wait_info("a", "everything", |v| {
+        counter(v, "samples_in") == next as u64
+    })
+    .await;
     // b has taken what reaches it when its count stays put for a second.
     let mut last = u64::MAX;
     loop {
-        let n = counter(&site.wait_info("b", "its count", |_| true).await, "samples_in");
+        let n = counter(
+            &site.wait_info("b", "its count", |_| true).await,
+            "samples_in",
+        );
         if n == last {
             break;
         }
@@ -808,6 +809,15 @@ async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
         tokio::time::sleep(Duration::from_secs(1)).await;
     }
     assert!(last < next as u64, "b missed nothing: {last} of {next}");
+    let vb = site.wait_info("b", "its info", |_| true).await;
+    eprintln!("b after its freeze: {}", vb["leadership"]);
+    // b says it missed samples (from the leader's statuses) and resynchronises.
+    assert!(
+        vb["leadership"]["missed_samples"].as_u64() > Some(0),
+        "{}",
+        vb["leadership"]
+    );
+    b.wait_log("missed at least", Duration::from_secs(10));
     let published_by_a = site.warnings_of("tg1").len();
     // The leader stops normally: b takes over alone.
     assert_eq!(a.stop(), Some(0));

@@ -718,7 +718,8 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     let cfg = tg9_config(dir.path(), "");
     let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "8"]);
     assert!(
-        d.log().contains("refused before reassembly (socket filter)"),
+        d.log()
+            .contains("refused before reassembly (socket filter)"),
         "{}",
         d.log()
     );
@@ -737,7 +738,12 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
         .unwrap();
     assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
     assert!(rt.block_on(wait_for_reader(&wb, Duration::from_secs(20))));
-    let good = |t| RawCdr(encode(&Sample::Vector(vector(t, "B8X", 40.0)), Encoding::Cdr));
+    let good = |t| {
+        RawCdr(encode(
+            &Sample::Vector(vector(t, "B8X", 40.0)),
+            Encoding::Cdr,
+        ))
+    };
     w.write(good(0), None).unwrap();
     d.wait_samples(1);
     let base = vm_kib(pid, "VmHWM");
@@ -779,7 +785,10 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     d.wait_samples(22);
     let rss = vm_kib(pid, "VmRSS");
     eprintln!("VmRSS {rss} kB at the end");
-    assert!(rss < base + 16 * 1024, "resident memory {rss} kB, was {base} kB");
+    assert!(
+        rss < base + 16 * 1024,
+        "resident memory {rss} kB, was {base} kB"
+    );
     drop(w);
     drop(node);
     assert_eq!(d.stop(), Some(0));

@@ -200,7 +200,10 @@ mod tests {
             .filter(|_| cap.allow("rustdds::rtps::reader", t))
             .count();
         assert_eq!(allowed, limits::LOG_LINES_PER_WINDOW as usize);
-        assert!(cap.allow("zenoh::net", t), "another target has its own window");
+        assert!(
+            cap.allow("zenoh::net", t),
+            "another target has its own window"
+        );
         assert!((0..1000).all(|_| cap.allow("spiralwatch::daemon::shell", t)));
         assert!(cap.allow("rustdds::rtps::reader", t + limits::LOG_WINDOW));
         assert!(third_party_suppressed() >= before + 980);

@@ -28,8 +28,8 @@ use ros2_client::dds::rustdds::{
 use ros2_client::{Context, Node, NodeName, NodeOptions};
 use tracing::{debug, info, warn};
 
-use super::msgs::{self, Topic};
 use super::dds_limits::SocketDrops;
+use super::msgs::{self, Topic};
 use super::reorder::Reorder;
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message};
 use crate::daemon::transport::{
@@ -481,7 +481,11 @@ struct Intake {
 }
 
 impl Intake {
-    fn new(max_payload_bytes: usize, counters: Arc<ShellCounters>, drops: Option<SocketDrops>) -> Self {
+    fn new(
+        max_payload_bytes: usize,
+        counters: Arc<ShellCounters>,
+        drops: Option<SocketDrops>,
+    ) -> Self {
         let oversized = Arc::new(std::sync::atomic::AtomicUsize::new(0));
         Intake {
             max_payload_bytes,

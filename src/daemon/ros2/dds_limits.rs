@@ -322,14 +322,21 @@ fn udp_port(fd: RawFd) -> Option<u16> {
     // SAFETY: a zeroed sockaddr_storage is valid; getsockname writes at most `len`.
     let mut ss: libc::sockaddr_storage = unsafe { std::mem::zeroed() };
     let mut len = std::mem::size_of::<libc::sockaddr_storage>() as libc::socklen_t;
-    let r = unsafe { libc::getsockname(fd, (&mut ss as *mut libc::sockaddr_storage).cast(), &mut len) };
+    let r = unsafe {
+        libc::getsockname(
+            fd,
+            (&mut ss as *mut libc::sockaddr_storage).cast(),
+            &mut len,
+        )
+    };
     if r != 0 {
         return None;
     }
     match libc::c_int::from(ss.ss_family) {
         libc::AF_INET => {
             // SAFETY: the family says it is a sockaddr_in.
-            let sin = unsafe { &*(&ss as *const libc::sockaddr_storage).cast::<libc::sockaddr_in>() };
+            let sin =
+                unsafe { &*(&ss as *const libc::sockaddr_storage).cast::<libc::sockaddr_in>() };
             Some(u16::from_be(sin.sin_port))
         }
         libc::AF_INET6 => {
@@ -371,7 +378,11 @@ impl SocketDrops {
         let prog = fragment_filter(max_sample_bytes);
         let mut fds = Vec::new();
         for e in std::fs::read_dir("/proc/self/fd")? {
-            let Some(fd) = e?.file_name().to_str().and_then(|s| s.parse::<RawFd>().ok()) else {
+            let Some(fd) = e?
+                .file_name()
+                .to_str()
+                .and_then(|s| s.parse::<RawFd>().ok())
+            else {
                 continue;
             };
             if udp_port(fd).is_some_and(|p| ports.contains(&p)) {
@@ -407,7 +418,10 @@ impl SocketDrops {
     fn total(&self) -> u64 {
         #[cfg(target_os = "linux")]
         {
-            self.fds.iter().filter_map(|fd| socket_drops(*fd).ok()).sum()
+            self.fds
+                .iter()
+                .filter_map(|fd| socket_drops(*fd).ok())
+                .sum()
         }
         #[cfg(not(target_os = "linux"))]
         0
@@ -442,8 +456,20 @@ mod tests {
     fn rtps(size: u32, little: bool) -> Vec<u8> {
         let mut m = b"RTPS\x02\x05\x01\x0f".to_vec();
         m.extend_from_slice(&[7; 12]);
-        let u16b = |v: u16| if little { v.to_le_bytes() } else { v.to_be_bytes() };
-        let u32b = |v: u32| if little { v.to_le_bytes() } else { v.to_be_bytes() };
+        let u16b = |v: u16| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
+        let u32b = |v: u32| {
+            if little {
+                v.to_le_bytes()
+            } else {
+                v.to_be_bytes()
+            }
+        };
         let e = u8::from(little);
         m.extend_from_slice(&[0x09, e]);
         m.extend_from_slice(&u16b(8));
@@ -482,7 +508,10 @@ mod tests {
         assert!(!passes(&rtps(1001, true)), "little endian over the limit");
         assert!(!passes(&rtps(64 << 20, false)), "big endian over the limit");
         assert!(passes(b"not RTPS at all, a datagram like any other"));
-        assert!(passes(&rtps(64 << 20, true)[..40]), "cut short: RustDDS's to judge");
+        assert!(
+            passes(&rtps(64 << 20, true)[..40]),
+            "cut short: RustDDS's to judge"
+        );
         assert_eq!(d.take_new(), 2);
         assert_eq!(d.take_new(), 0);
     }

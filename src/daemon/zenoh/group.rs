@@ -38,6 +38,44 @@ pub(super) enum GroupMsg {
     Token { key: String, alive: bool },
     /// The initial view of the group has been read.
     Ready,
+    /// This daemon did not run for `gap` (stopped, starved or suspended): its view of
+    /// the group and its inputs may have gaps; it claims nothing until the hold ends.
+    Stalled { gap: std::time::Duration },
+    /// The hold after a stall is over: decide again.
+    Recheck,
+}
+
+/// A stall watch: a task that ticks every [`TICK`] and notices when it did not run for
+/// longer than the threshold; while the watch holds (the stall itself, and a grace
+/// after it in which the links come back and the group's tokens are announced again)
+/// the member claims no lead: a member that was stopped past its lease sees every
+/// token gone and would otherwise take the lead with a state that missed samples.
+#[derive(Debug)]
+pub(super) struct StallWatch {
+    epoch: std::time::Instant,
+    /// Last tick, ms since `epoch`.
+    last_tick_ms: std::sync::atomic::AtomicU64,
+    /// No claim before this, ms since `epoch`.
+    hold_until_ms: std::sync::atomic::AtomicU64,
+    threshold: std::time::Duration,
+}
+
+/// Period of the stall watch.
+const TICK: std::time::Duration = std::time::Duration::from_millis(100);
+
+impl StallWatch {
+    fn ms(&self, t: std::time::Instant) -> u64 {
+        t.duration_since(self.epoch).as_millis() as u64
+    }
+
+    /// Whether claims wait now: the watch has not ticked for longer than the threshold
+    /// (a stall not yet noticed), or the grace after one is running.
+    pub(super) fn holding(&self) -> bool {
+        use std::sync::atomic::Ordering::Relaxed;
+        let now = self.ms(std::time::Instant::now());
+        now.saturating_sub(self.last_tick_ms.load(Relaxed)) > self.threshold.as_millis() as u64
+            || now < self.hold_until_ms.load(Relaxed)
+    }
 }
 
 /// Capacity of the queue from the group's subscriptions to the sink, messages.
@@ -60,6 +98,8 @@ pub(super) struct Group {
     pub(super) subs: Vec<::zenoh::pubsub::Subscriber<()>>,
     /// Group messages lost because the queue was full.
     pub(super) lost: Arc<std::sync::atomic::AtomicU64>,
+    /// The stall watch.
+    pub(super) stall: Arc<StallWatch>,
 }
 
 impl Group {
@@ -160,6 +200,7 @@ impl Group {
             .declare_token(&member_key)
             .await
             .map_err(|e| ZenohError::declare("declare the liveliness token", &member_key, e))?;
+        let stall_tx = tx.clone();
         // A liveliness get after the subscriber: its answer comes after the history
         // the subscriber was sent, so once it is in, the view is complete.
         let timeout = std::time::Duration::from_secs_f64(fleet.settings.takeover_s.min(10.0));
@@ -169,6 +210,42 @@ impl Group {
                 while r.recv_async().await.is_ok() {}
             }
             let _ = tx.send(GroupMsg::Ready).await;
+        });
+        // Stalls over half the takeover time (the lease is shorter than it) hold claims
+        // for three takeover times (at least 10 s): the link to the router comes back
+        // and the leader's tokens are announced again meanwhile.
+        let takeover = std::time::Duration::from_secs_f64(fleet.settings.takeover_s);
+        let stall = Arc::new(StallWatch {
+            epoch: std::time::Instant::now(),
+            last_tick_ms: std::sync::atomic::AtomicU64::new(0),
+            hold_until_ms: std::sync::atomic::AtomicU64::new(0),
+            threshold: (takeover / 2).max(std::time::Duration::from_secs(1)),
+        });
+        let (watch, tx2) = (stall.clone(), stall_tx);
+        let grace = (takeover * 3).max(std::time::Duration::from_secs(10));
+        tokio::spawn(async move {
+            use std::sync::atomic::Ordering::Relaxed;
+            let mut last = std::time::Instant::now();
+            let mut held = false;
+            loop {
+                tokio::time::sleep(TICK).await;
+                let now = std::time::Instant::now();
+                let gap = now.duration_since(last);
+                last = now;
+                watch.last_tick_ms.store(watch.ms(now), Relaxed);
+                if gap > watch.threshold {
+                    watch.hold_until_ms.store(watch.ms(now + grace), Relaxed);
+                    held = true;
+                    if tx2.send(GroupMsg::Stalled { gap }).await.is_err() {
+                        return;
+                    }
+                } else if held && !watch.holding() {
+                    held = false;
+                    if tx2.send(GroupMsg::Recheck).await.is_err() {
+                        return;
+                    }
+                }
+            }
         });
         info!(group = %key, daemon_id = %me, "joined the standby group");
         Ok(Group {
@@ -183,6 +260,7 @@ impl Group {
             leader_token: None,
             subs,
             lost,
+            stall,
         })
     }
 }

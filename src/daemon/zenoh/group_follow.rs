@@ -224,10 +224,7 @@ mod tests {
         // Both take 2 samples per second; statuses at other moments.
         for k in 0..100i64 {
             assert_eq!(f.own_status("tg1", p(k, 2 * k as u64)), None);
-            assert_eq!(
-                f.leader_status("a", "tg1", p(k, 2 * k as u64 + 1000)),
-                None
-            );
+            assert_eq!(f.leader_status("a", "tg1", p(k, 2 * k as u64 + 1000)), None);
         }
         assert!(f.eligible());
         assert_eq!(f.horizon("tg1"), Some(99 * S));
@@ -247,7 +244,10 @@ mod tests {
         }
         let m = f.own_status("tg1", p(40, 20)).expect("missed samples");
         assert_eq!(m.machine, "tg1");
-        assert_eq!(m.samples, 58, "a lower bound: the own count at 39 s is not known");
+        assert_eq!(
+            m.samples, 58,
+            "a lower bound: the own count at 39 s is not known"
+        );
         assert!(!f.eligible());
         // Back in step: the bracket closes on the 60 missed; eligible after a fit
         // window of own samples.

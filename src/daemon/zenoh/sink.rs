@@ -174,12 +174,19 @@ impl Sink {
             let body = serde_json::to_vec(&event_json(&e, &id, &self.fleet.settings.daemon_id))
                 .unwrap_or_default();
             put(&self.session, &self.counters, key, body).await;
-        } else if matches!(e.reason(), EventReason::StaleProbe | EventReason::ProbeResumed) {
+        } else if matches!(
+            e.reason(),
+            EventReason::StaleProbe | EventReason::ProbeResumed
+        ) {
             // A wall-clock notice: about this daemon's own clock and inputs now, not
             // the samples; a later leader raises its own when it sees the same.
             g.not_held += 1;
             self.honesty();
-        } else if g.follow.horizon(&e.machine).is_some_and(|h| e.stamp_ns <= h) {
+        } else if g
+            .follow
+            .horizon(&e.machine)
+            .is_some_and(|h| e.stamp_ns <= h)
+        {
             // The leader has processed this sample time and did not publish it.
             g.pending.discarded += 1;
             self.honesty();
@@ -304,13 +311,25 @@ impl Sink {
                 }
             }
             GroupMsg::Ready => g.lead.ready(),
+            GroupMsg::Stalled { gap } => warn!(
+                group = %g.key, stalled_s = gap.as_secs_f64(),
+                "{me} did not run for {:.1} s (stopped, starved or suspended): it claims no lead until its links and the group's tokens are back",
+                gap.as_secs_f64()
+            ),
+            GroupMsg::Recheck => {}
         }
         let lost = g.lost.load(std::sync::atomic::Ordering::Relaxed);
         if lost > 0 {
             warn!(lost, "standby group messages lost (queue full)");
             g.lost.store(0, std::sync::atomic::Ordering::Relaxed);
         }
-        match g.lead.decide(self.clock.wall_ns()) {
+        // After a stall a member claims nothing for a while; a leader still steps down.
+        let change = if g.stall.holding() && !g.lead.leading() {
+            Change::None
+        } else {
+            g.lead.decide(self.clock.wall_ns())
+        };
+        match change {
             Change::None => {}
             Change::BecameLeader { previous } => {
                 let key = g.key.token(&g.lead.claim());
