@@ -23,6 +23,10 @@
 //!   (top level, `[zenoh]`, `[recorder]`, `[ros2]`, fleet), the machine files and the
 //!   one loader of a machine with its rotor model and predictor
 //!   ([`config::load_machine`]).
+//! - [`alarm`]: alarm management for the console (ISA-18.2, EEMUA 191), pure: shelving,
+//!   out of service, suppression by the machine state, acknowledgement with operator
+//!   and comment, whether an event is annunciated, the bounded alarm journal and the
+//!   alarm summary; the daemon's core drives it with the time passed in.
 //! - [`report`]: SVG/HTML pictures: polar trends with the fitted spiral, APHT, levels,
 //!   stability charts, the Campbell diagram; the one SVG writer ([`report::svg`]).
 //! - [`sim`]: physically consistent traces from the model and a scenario.
@@ -38,8 +42,8 @@
 //! # Layering
 //!
 //! From lower to higher:
-//! `sample`/`physics` < `model` < `solve` < `monitor` < `io` < `config` < `report` <
-//! `sim` < `replay` < `daemon` < `cli`. A module may use only the modules below it (and
+//! `sample`/`physics` < `model` < `solve` < `monitor` < `io` < `config` < `alarm` <
+//! `report` < `sim` < `replay` < `daemon` < `cli`. A module may use only the modules below it (and
 //! itself): the Monitor never learns of a file, a solver never of the Monitor's policy,
 //! no library module of the command line. `tests/layers.rs` reads every `crate::` path
 //! of every file under `src/` and fails naming the file and the offending import.
@@ -49,6 +53,7 @@
 // `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod alarm;
 pub mod cli;
 pub mod config;
 pub mod daemon;

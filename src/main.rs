@@ -42,6 +42,16 @@ enum Command {
     Status(cli::report::StatusArgs),
     /// Acknowledge a machine's alarm on a running daemon.
     Ack(cli::report::AckArgs),
+    /// Shelve a machine's spiral alarm on a running daemon for a stated time.
+    Shelve(cli::alarm::ShelveArgs),
+    /// Lift a machine's shelf before it expires.
+    Unshelve(cli::alarm::UnshelveArgs),
+    /// Take a machine, or one probe, out of service.
+    OutOfService(cli::alarm::ServiceArgs),
+    /// Return a machine, or one probe, to service.
+    InService(cli::alarm::ServiceArgs),
+    /// Print the alarm journal of a running daemon (who, what, when, why).
+    Journal(cli::alarm::JournalArgs),
     /// A minimal Zenoh router for tests and small sites (zenohd for real sites).
     Router(cli::router::RouterArgs),
 }
@@ -65,6 +75,11 @@ fn main() {
         Command::Report(a) => cli::report::run(a),
         Command::Status(a) => cli::report::run_status(a),
         Command::Ack(a) => cli::report::run_ack(a),
+        Command::Shelve(a) => cli::alarm::run_shelve(a),
+        Command::Unshelve(a) => cli::alarm::run_unshelve(a),
+        Command::OutOfService(a) => cli::alarm::run_service(a, false),
+        Command::InService(a) => cli::alarm::run_service(a, true),
+        Command::Journal(a) => cli::alarm::run_journal(a),
         Command::Router(a) => cli::router::run(a),
     };
     if let Err(e) = result {

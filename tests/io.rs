@@ -411,6 +411,7 @@ fn event() -> Event {
         }],
         time_to_danger_s: Some(7200.0),
         message: "Increasing spiral on B8X, B8Y.".into(),
+        annunciation: None,
         details: EventDetails {
             reason: EventReason::Level,
             spiral: Some(SpiralDetails {

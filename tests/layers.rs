@@ -1,5 +1,6 @@
 //! The layering rule of `src/lib.rs`: from lower to higher, `sample`/`physics` < `model` <
-//! `solve` < `monitor` < `io` < `config` < `report` < `sim` < `replay` < `daemon` < `cli`;
+//! `solve` < `monitor` < `io` < `config` < `alarm` < `report` < `sim` < `replay` < `daemon` <
+//! `cli`;
 //! a module may use only the modules below it. This test reads every `crate::` path (and
 //! `super::` paths that climb to the crate root) in the code of every file under `src/`
 //! (comments and string literals are skipped) and fails naming the file, the line and
@@ -15,6 +16,7 @@ const LAYERS: &[&[&str]] = &[
     &["monitor"],
     &["io"],
     &["config"],
+    &["alarm"],
     &["report"],
     &["sim"],
     &["replay"],

@@ -44,6 +44,7 @@ impl From<crate::io::trace::TraceError> for CliError {
 /// Result of a subcommand.
 pub type CliResult = Result<(), CliError>;
 
+pub mod alarm;
 pub mod campbell;
 pub mod chart;
 pub mod eigen;

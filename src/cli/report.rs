@@ -6,8 +6,9 @@
 //!   and the latest events. Written to `-o FILE` or stdout.
 //! - `spiralwatch status [MACHINE]`: the status JSON of one machine or of every watched
 //!   machine (`<prefix>/<machine>/status`), one line per machine on stdout.
-//! - `spiralwatch ack MACHINE [--by NAME]`: acknowledges a machine's alarm
-//!   (`<prefix>/<machine>/ack`) and waits until the status shows it taken.
+//! - `spiralwatch ack MACHINE [--operator NAME] [--comment TEXT]`: acknowledges a
+//!   machine's alarm (`<prefix>/<machine>/ack`) and waits until the status shows it
+//!   taken; the operator and the comment go to the daemon's alarm journal.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -46,9 +47,16 @@ pub struct ReportArgs {
 pub struct AckArgs {
     /// Machine id whose alarm is acknowledged.
     pub machine: String,
-    /// Who acknowledges (written to the daemon's log).
-    #[arg(long, default_value = "spiralwatch ack")]
+    /// Who acknowledges (written to the daemon's log and alarm journal).
+    #[arg(
+        long = "operator",
+        visible_alias = "by",
+        default_value = "spiralwatch ack"
+    )]
     pub by: String,
+    /// A comment for the alarm journal (what was done, why).
+    #[arg(long)]
+    pub comment: Option<String>,
     #[command(flatten)]
     pub daemon: DaemonAddress,
 }
@@ -62,7 +70,7 @@ pub struct StatusArgs {
     pub daemon: DaemonAddress,
 }
 
-fn check_machine(m: &str) -> Result<(), CliError> {
+pub(super) fn check_machine(m: &str) -> Result<(), CliError> {
     if m.is_empty() || m.contains(['/', '*', '$', '?', '#']) {
         return Err(CliError::input(format!(
             "{m:?} is not a machine id (no '/', '*', '$', '?' or '#')."
@@ -71,14 +79,14 @@ fn check_machine(m: &str) -> Result<(), CliError> {
     Ok(())
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+pub(super) fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))
 }
 
-fn timeout(d: &DaemonAddress) -> Result<Duration, CliError> {
+pub(super) fn timeout(d: &DaemonAddress) -> Result<Duration, CliError> {
     if !(d.timeout_s.is_finite() && d.timeout_s > 0.0) {
         return Err(CliError::input(
             "--timeout-s must be a positive number of seconds.",
@@ -119,7 +127,7 @@ async fn get(
     Ok(got)
 }
 
-fn none_answered(d: &DaemonAddress, key: &str, machine: &str) -> CliError {
+pub(super) fn none_answered(d: &DaemonAddress, key: &str, machine: &str) -> CliError {
     CliError::failure(format!(
         "no daemon answered on {key} at {} within {} s (is it running, and does it watch {}?).",
         d.connect.join(", "),
@@ -224,7 +232,11 @@ pub fn run_ack(args: AckArgs) -> CliResult {
             if st["acknowledged"] == true {
                 return Ok(format!("The alarm on {} was already acknowledged.", args.machine));
             }
-            let body = serde_json::json!({ "by": args.by }).to_string();
+            let mut body = serde_json::json!({ "operator": args.by });
+            if let Some(c) = &args.comment {
+                body["comment"] = c.clone().into();
+            }
+            let body = body.to_string();
             session
                 .put(&ack_key, body)
                 .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::alarms::{AlarmSettings, RawAlarms};
 use super::error::{ConfigFileError, toml_error, within, within_int};
 use super::fleet::{self, FleetSettings};
 use super::machine::{self, Files, Machine};
@@ -63,6 +64,8 @@ struct RawConfig {
     recorder: RawRecorder,
     #[serde(default)]
     ros2: ros2::RawRos2,
+    #[serde(default)]
+    alarms: RawAlarms,
 }
 
 #[derive(Debug, Deserialize)]
@@ -138,6 +141,8 @@ pub struct DaemonConfig {
     pub recorder: Option<RecorderSettings>,
     /// ROS 2 transport (`[ros2]`, `run --ros2`).
     pub ros2: ros2::Ros2Settings,
+    /// Alarm management: the longest shelf, the journal's bounds (`[alarms]`).
+    pub alarms: AlarmSettings,
 }
 
 /// Overrides from the command line; they win over the file (with or without one).
@@ -322,6 +327,7 @@ impl DaemonConfig {
             ov.zenoh_config.as_ref(),
         )?;
         let recorder = raw.recorder.settings(origin, resolve)?;
+        let alarms = raw.alarms.settings(origin)?;
 
         let ros2 = raw.ros2.settings(
             origin,
@@ -396,6 +402,7 @@ impl DaemonConfig {
             fleet,
             recorder,
             ros2,
+            alarms,
         })
     }
 

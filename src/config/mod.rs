@@ -2,7 +2,7 @@
 //! transports, state directory, recorder, logging), read by `run` and by `replay`, and
 //! the machine files with their rotor models. One file per section: the top level and
 //! the whole-file validation ([`daemon`]), `[zenoh]` ([`zenoh`]), `[recorder]`
-//! ([`recorder`]), `[ros2]` ([`ros2`]), the partition, id and standby role ([`fleet`]),
+//! ([`recorder`]), `[ros2]` ([`ros2`]), `[alarms]` ([`alarms`]), the partition, id and standby role ([`fleet`]),
 //! machine files ([`machine`]), and the error every one of them refuses a file with
 //! ([`error`]). The public items are re-exported here (`crate::config::DaemonConfig`).
 //!
@@ -13,6 +13,7 @@
 //! Relative paths (machine files, the Zenoh json5 file, state and recorder directories)
 //! are relative to the directory of the file that names them.
 
+pub mod alarms;
 pub mod daemon;
 pub mod error;
 pub mod fleet;
@@ -21,6 +22,7 @@ pub mod recorder;
 pub mod ros2;
 pub mod zenoh;
 
+pub use alarms::{AlarmSettings, JOURNAL_MAX_BYTES, JOURNAL_MAX_ENTRIES, MAX_SHELVE_H};
 pub use daemon::{
     DATA_QUALITY_INTERVAL_S, DaemonConfig, FUTURE_STAMP_TOLERANCE_S, MACHINES, MAX_PAYLOAD_BYTES,
     OUTPUT_QUEUE, Overrides, PROBES, SNAPSHOT_PERIOD_S, STATUS_PERIOD_S, TICK_PERIOD_S,

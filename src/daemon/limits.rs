@@ -33,6 +33,9 @@ pub const MAX_ACK_BYTES: usize = 4096;
 /// Longest `by` (who acknowledged) kept, characters.
 pub const MAX_BY_CHARS: usize = 64;
 
+/// Longest acknowledgement comment kept, characters.
+pub const MAX_COMMENT_CHARS: usize = 500;
+
 /// Largest published warning a standby reads to learn which events the leader has
 /// published, bytes (an event's JSON is a few KiB).
 pub const MAX_WARNING_BYTES: usize = 256 * 1024;

@@ -1,11 +1,19 @@
 //! Logging with `tracing`: to stderr, one line per event, key=value fields. Under
-//! systemd (`JOURNAL_STREAM` set) timestamps and colours are left to journald. The
-//! filter can be replaced at run time (SIGHUP with a new `log_level`).
+//! systemd (`JOURNAL_STREAM` set) timestamps and colours are left to journald, and each
+//! line starts with its syslog priority (`<3>` error, `<4>` warning, `<6>` info, `<7>`
+//! debug: the `sd-daemon(3)` prefix journald reads with `SyslogLevelPrefix=yes`, its
+//! default), so `journalctl -p warning` shows the warnings and alarms. The filter can be
+//! replaced at run time (SIGHUP with a new `log_level`). [`format_layer`] is the one
+//! line format, also what the tests read.
 
 use std::sync::OnceLock;
 
+use tracing::Subscriber;
 use tracing_subscriber::EnvFilter;
-use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::fmt::format::{self, FormatEvent, FormatFields, Writer};
+use tracing_subscriber::fmt::{FmtContext, MakeWriter};
+use tracing_subscriber::layer::{Layer, SubscriberExt};
+use tracing_subscriber::registry::LookupSpan;
 use tracing_subscriber::reload;
 use tracing_subscriber::util::SubscriberInitExt;
 
@@ -36,6 +44,63 @@ fn filter(level: &str) -> Result<EnvFilter, LogError> {
     })
 }
 
+/// The syslog priority of a tracing level (`sd-daemon(3)`).
+pub fn syslog_priority(level: &tracing::Level) -> u8 {
+    match *level {
+        tracing::Level::ERROR => 3,
+        tracing::Level::WARN => 4,
+        tracing::Level::INFO => 6,
+        _ => 7,
+    }
+}
+
+/// The default line format behind a `<N>` syslog priority prefix (journald).
+struct Priority<F>(F);
+
+impl<S, N, F> FormatEvent<S, N> for Priority<F>
+where
+    S: Subscriber + for<'a> LookupSpan<'a>,
+    N: for<'a> FormatFields<'a> + 'static,
+    F: FormatEvent<S, N>,
+{
+    fn format_event(
+        &self,
+        ctx: &FmtContext<'_, S, N>,
+        mut writer: Writer<'_>,
+        event: &tracing::Event<'_>,
+    ) -> std::fmt::Result {
+        write!(writer, "<{}>", syslog_priority(event.metadata().level()))?;
+        self.0.format_event(ctx, writer, event)
+    }
+}
+
+/// The daemon's log line format writing to `writer`: one line per record with the
+/// level, the target and key=value fields; under journald (`journald`) without the
+/// time and colours, behind the syslog priority prefix.
+pub fn format_layer<S, W>(writer: W, journald: bool, ansi: bool) -> Box<dyn Layer<S> + Send + Sync>
+where
+    S: Subscriber + for<'a> LookupSpan<'a>,
+    W: for<'w> MakeWriter<'w> + Send + Sync + 'static,
+{
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(writer)
+        .with_target(true);
+    if journald {
+        fmt.with_ansi(false)
+            .event_format(Priority(
+                format().without_time().with_target(true).with_ansi(false),
+            ))
+            .boxed()
+    } else {
+        fmt.with_ansi(ansi).boxed()
+    }
+}
+
+/// The default event format.
+fn format() -> format::Format {
+    format::Format::default()
+}
+
 /// Installs the global subscriber (once; later calls only change the filter).
 /// `RUST_LOG`, when set, wins over `level`.
 pub fn init(level: &str) -> Result<(), LogError> {
@@ -46,16 +111,12 @@ pub fn init(level: &str) -> Result<(), LogError> {
     }
     let (layer, handle) = reload::Layer::new(f);
     let journald = std::env::var_os("JOURNAL_STREAM").is_some();
-    let fmt = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
-        .with_ansi(!journald && std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_target(true);
-    let registry = tracing_subscriber::registry().with(layer);
-    let ok = if journald {
-        registry.with(fmt.without_time()).try_init().is_ok()
-    } else {
-        registry.with(fmt).try_init().is_ok()
-    };
+    let ansi = !journald && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let ok = tracing_subscriber::registry()
+        .with(layer)
+        .with(format_layer(std::io::stderr, journald, ansi))
+        .try_init()
+        .is_ok();
     if ok {
         let _ = HANDLE.set(handle);
     }

@@ -18,9 +18,11 @@
 //!   leadership and the events a standby holds.
 //! - [`ros2`]: the ROS 2 transport (DDS via ros2-client, or the rmw_zenoh wire format).
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock.
+//! - [`alarm_store`]: the alarm journal and alarm state files in the state directory.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup.
 
+pub mod alarm_store;
 pub mod check;
 pub mod clock;
 pub mod core;

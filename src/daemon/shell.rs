@@ -28,6 +28,7 @@ use tokio::sync::{broadcast, mpsc};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
+use super::alarm_store::{self, AlarmStore};
 use super::clock::{Clock, SystemClock};
 use super::core::{Core, CoreSetup, Output};
 use super::error::DaemonError;
@@ -69,6 +70,7 @@ struct Outlets {
     out: broadcast::Sender<Outbound>,
     recorder: Option<Recorder>,
     state: Option<StateWriter>,
+    alarms: Option<AlarmStore>,
 }
 
 impl Outlets {
@@ -90,6 +92,11 @@ impl Outlets {
                 }
             }
             Output::Log(l) => l.write(),
+            Output::Alarms(p) => {
+                if let Some(w) = &self.alarms {
+                    w.submit(p);
+                }
+            }
             Output::LogLevel(level) => {
                 if let Err(e) = logging::init(&level) {
                     warn!("{e}");
@@ -220,6 +227,23 @@ fn control(shared: &Shared, c: Control) {
                 let _ = reply.send(render_reports(data));
             });
         }
+        Control::Alarm {
+            machine,
+            body,
+            reply,
+        } => {
+            let now = shared.clock.now();
+            let r = shared.with(|c| c.alarm_command(&machine, &body, now));
+            let r = r.map(|r| r.map(|e| serde_json::to_string(&e).unwrap_or_default()));
+            let _ = reply.send(r);
+        }
+        Control::Journal {
+            machine,
+            query,
+            reply,
+        } => {
+            let _ = reply.send(shared.lock().core.journal(&machine, query));
+        }
     }
 }
 
@@ -333,6 +357,16 @@ pub async fn serve_with_clock(
             .map(|d| Arc::new(DirStore(d)) as Arc<dyn StateStore>)
     });
     let state = store.map(|s| StateWriter::start(s, counters.clone()));
+    // Shelves, out-of-service holds and the journal are read back from the state
+    // directory and written there (not to an injected snapshot store).
+    let alarms = match &cfg.state_dir {
+        Some(dir) => alarm_store::load(dir, &cfg.alarms),
+        None => crate::alarm::AlarmBook::new(&cfg.alarms),
+    };
+    let alarm_store = cfg
+        .state_dir
+        .clone()
+        .map(|d| AlarmStore::start(d, counters.clone()));
     let fleet = FleetView::new(&cfg);
     let core = Core::new(CoreSetup {
         monitor,
@@ -342,6 +376,7 @@ pub async fn serve_with_clock(
         record_inputs: recorder.as_ref().is_some_and(|r| r.inputs),
         record_events: recorder.as_ref().is_some_and(|r| r.events),
         persist: state.is_some(),
+        alarms,
         cfg,
     });
     let watching = core.watching().to_vec();
@@ -354,6 +389,7 @@ pub async fn serve_with_clock(
                 out: out_tx.clone(),
                 recorder,
                 state,
+                alarms: alarm_store,
             },
         }),
         clock: clock.clone(),
@@ -499,8 +535,15 @@ pub async fn serve_with_clock(
         // (a straggling source may still hold the core itself).
         let (dead, _) = broadcast::channel(1);
         drop(std::mem::replace(&mut l.outlets.out, dead));
-        (l.outlets.recorder.take(), l.outlets.state.take())
+        (
+            l.outlets.recorder.take(),
+            (l.outlets.state.take(), l.outlets.alarms.take()),
+        )
     };
+    let (state, alarms) = state;
+    if let Some(a) = alarms {
+        let _ = tokio::task::spawn_blocking(move || a.finish()).await;
+    }
     // The final snapshot is written before the daemon says it has stopped.
     if let Some(w) = state {
         let _ = tokio::task::spawn_blocking(move || w.finish()).await;

@@ -40,8 +40,11 @@ pub enum Inbound {
         machine: String,
         /// Stamp of the acknowledgement, ns; None: the machine's latest sample time.
         stamp_ns: Option<StampNs>,
-        /// Who acknowledged (free text from the payload), for the log.
+        /// Who acknowledged (free text from the payload: `operator`, or the older
+        /// `by`), for the log and the alarm journal.
         by: Option<String>,
+        /// The operator's comment (free text from the payload), for the journal.
+        comment: Option<String>,
     },
 }
 
@@ -72,6 +75,27 @@ pub enum Control {
     /// polar and APHT plots of the Monitor's history and fit, the level timeline and
     /// the latest events). The transport filters by key.
     Report {
+        /// Where the answer goes.
+        reply: oneshot::Sender<Vec<(String, String)>>,
+    },
+    /// An operator's alarm command for a machine (`crate::alarm::command`'s JSON):
+    /// the journal entry it made (JSON), or why it was refused; None: the machine is
+    /// not watched here.
+    Alarm {
+        /// Machine id from the key.
+        machine: String,
+        /// The command's JSON body.
+        body: Vec<u8>,
+        /// Where the answer goes.
+        reply: oneshot::Sender<Option<Result<String, String>>>,
+    },
+    /// The alarm journal of the machines matching `machine` (an id or `*`): (machine,
+    /// JSON lines).
+    Journal {
+        /// Machine id or `*`.
+        machine: String,
+        /// Time and count bounds.
+        query: super::core::alarms::JournalQuery,
         /// Where the answer goes.
         reply: oneshot::Sender<Vec<(String, String)>>,
     },

@@ -5,7 +5,9 @@
 //!
 //! - [`MachineKey`]: `<prefix>/<machine>/vector1x/<probe>`, `.../oil/<bearing>` (inputs),
 //!   `.../ack` (acknowledgements), `.../warning`, `.../status`, `.../report`,
-//!   `.../monitor` (outputs, queryables, the liveliness token of a watched machine). With
+//!   `.../monitor` (outputs, queryables, the liveliness token of a watched machine),
+//!   `.../alarm` (the queryable taking alarm commands: shelve, out of service, ...) and
+//!   `.../journal` (the queryable answering the alarm journal). With
 //!   `*` as the machine or id the same type spells the key expressions subscribed to.
 //! - [`DaemonKey`]: `<prefix>/@daemons/<daemon_id>` (who a daemon is).
 //! - [`GroupKey`] and [`GroupToken`]: `<prefix>/@group/<group>/member/<id>` and
@@ -39,6 +41,10 @@ pub enum Leaf<'a> {
     Report,
     /// `monitor`: the liveliness token of a watched machine.
     Monitor,
+    /// `alarm`: the queryable of alarm commands (a get with a JSON payload).
+    Alarm,
+    /// `journal`: the queryable of the alarm journal (JSON lines).
+    Journal,
 }
 
 impl<'a> Leaf<'a> {
@@ -69,6 +75,8 @@ impl<'a> Leaf<'a> {
             ("status", None) => Leaf::Status,
             ("report", None) => Leaf::Report,
             ("monitor", None) => Leaf::Monitor,
+            ("alarm", None) => Leaf::Alarm,
+            ("journal", None) => Leaf::Journal,
             _ => return None,
         })
     }
@@ -84,6 +92,8 @@ impl fmt::Display for Leaf<'_> {
             Leaf::Status => f.write_str("status"),
             Leaf::Report => f.write_str("report"),
             Leaf::Monitor => f.write_str("monitor"),
+            Leaf::Alarm => f.write_str("alarm"),
+            Leaf::Journal => f.write_str("journal"),
         }
     }
 }
@@ -273,6 +283,8 @@ mod tests {
             ("spiral", "spiral/tg1/status"),
             ("spiral", "spiral/tg1/report"),
             ("spiral", "spiral/tg1/monitor"),
+            ("spiral", "spiral/tg1/alarm"),
+            ("site/a", "site/a/tg1/journal"),
         ] {
             let k = MachineKey::parse(prefix, key).unwrap_or_else(|| panic!("{key}"));
             assert_eq!(k.to_string(), key);

@@ -396,6 +396,7 @@ mod tests {
             predicted: Vec::new(),
             time_to_danger_s: Some(9724.4),
             message: "Update on tg1 at warning: growth rate changed.".into(),
+            annunciation: None,
             details: EventDetails {
                 reason: EventReason::Diagnosis,
                 spiral: Some(SpiralDetails {

@@ -470,6 +470,7 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         predicted: predicted_list(m),
         time_to_danger_s: f.and_then(|f| f.time_to_danger_s),
         message: message::level(m, why, model_only),
+        annunciation: None,
         details: EventDetails {
             reason: why,
             spiral: Some(spiral),

@@ -7,7 +7,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 pub use super::reason::EventReason;
 pub use super::trend::Trend;
-pub use crate::physics::{Advice, CandidateMatch, Direction, Identified, Level};
+pub use crate::physics::{Advice, Annunciation, CandidateMatch, Direction, Identified, Level};
 use crate::sample::StampNs;
 
 /// What an event is about.
@@ -97,6 +97,11 @@ pub struct Event {
     pub time_to_danger_s: Option<f64>,
     /// One sentence for an operator.
     pub message: String,
+    /// Why the daemon's alarm management did not annunciate it (shelved, suppressed by
+    /// the machine state, out of service); absent: annunciated. The Monitor never sets
+    /// it, so `replay` never writes it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub annunciation: Option<Annunciation>,
     /// Why it was emitted and, for spiral and advisory events, the details of the
     /// assessment; flattened into the JSON object.
     #[serde(flatten)]

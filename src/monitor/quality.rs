@@ -58,6 +58,7 @@ fn data_quality(
         predicted: Vec::new(),
         time_to_danger_s: None,
         message,
+        annunciation: None,
         details: EventDetails::reason(reason),
     }
 }

@@ -147,6 +147,10 @@ pub enum EventReason {
     Advisory,
     /// The finding changed materially while at watch or above (no level change).
     Diagnosis,
+    /// The daemon's alarm management announces a still-active alarm again: its shelf
+    /// expired or was lifted, its machine or probe returned to service, or the machine
+    /// state no longer suppresses it (never emitted by the Monitor).
+    Reannounced,
     /// A probe stopped delivering samples.
     StaleProbe,
     /// A stale probe delivers samples again.
@@ -175,6 +179,7 @@ impl EventReason {
             EventReason::Acknowledged => "acknowledged",
             EventReason::Advisory => "advisory",
             EventReason::Diagnosis => "diagnosis",
+            EventReason::Reannounced => "reannounced",
             EventReason::StaleProbe => "stale_probe",
             EventReason::ProbeResumed => "probe_resumed",
             EventReason::ClockJump => "clock_jump",
@@ -202,6 +207,7 @@ impl FromStr for EventReason {
             "acknowledged" => EventReason::Acknowledged,
             "advisory" => EventReason::Advisory,
             "diagnosis" => EventReason::Diagnosis,
+            "reannounced" => EventReason::Reannounced,
             "stale_probe" => EventReason::StaleProbe,
             "probe_resumed" => EventReason::ProbeResumed,
             "clock_jump" => EventReason::ClockJump,
@@ -257,6 +263,7 @@ mod tests {
             EventReason::Acknowledged,
             EventReason::Advisory,
             EventReason::Diagnosis,
+            EventReason::Reannounced,
             EventReason::StaleProbe,
             EventReason::ProbeResumed,
             EventReason::ClockJump,

@@ -233,6 +233,27 @@ impl Monitor {
         })
     }
 
+    /// The level of a machine and whether its alarm is acknowledged (what
+    /// [`Monitor::status`] says, without building the whole status).
+    pub fn level_of(&self, machine: &str) -> Option<(Level, bool)> {
+        let m = self.machines.get(machine)?;
+        Some((m.levels.level, m.levels.acknowledged))
+    }
+
+    /// The machine state of a machine (cheap: the daemon's alarm management asks after
+    /// every sample).
+    pub fn run_state(&self, machine: &str) -> Option<RunState> {
+        self.machines.get(machine).map(|m| m.run.state)
+    }
+
+    /// The probe ids of a machine, configured and learnt.
+    pub fn probe_ids(&self, machine: &str) -> Vec<String> {
+        self.machines
+            .get(machine)
+            .map(|m| m.probes.iter().map(|p| p.id.clone()).collect())
+            .unwrap_or_default()
+    }
+
     /// Status of every machine, in machine-id order.
     pub fn statuses(&self) -> Vec<MachineStatus> {
         self.machines

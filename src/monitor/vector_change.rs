@@ -49,6 +49,7 @@ fn event(m: &mut MachineState, now: StampNs, change: VectorChange) -> Event {
         predicted: Vec::new(),
         time_to_danger_s: None,
         message,
+        annunciation: None,
         details: EventDetails {
             reason: EventReason::VectorChange,
             spiral: None,

@@ -154,6 +154,9 @@ pub struct MachineReport {
     /// The Monitor's status at the end of the replay (or now, live): the diagnosis
     /// block at the top of the page.
     pub status: Option<crate::monitor::MachineStatus>,
+    /// The daemon's alarm summary (live report only: shelved, suppressed, out of
+    /// service, the latest acknowledgement), shown under the diagnosis.
+    pub alarms: Option<crate::alarm::Summary>,
 }
 
 /// Collects samples, events and fits during a replay, then writes the report.
@@ -371,6 +374,9 @@ fn machine_section(
     html.push_str("</p>\n");
     if let Some(st) = &m.status {
         html.push_str(&diagnosis::html(st));
+    }
+    if let Some(a) = &m.alarms {
+        let _ = writeln!(html, "<p class=\"alarms\">{}</p>", svg::esc(&a.sentence()));
     }
     let tl = image(
         &format!("{stem}_levels.svg"),

@@ -49,7 +49,7 @@ impl super::Core {
             .map(|st| {
                 let name = st.machine.as_str();
                 let log = self.live.get(name);
-                let (r, title) = crate::report::live_data(
+                let (mut r, title) = crate::report::live_data(
                     &self.monitor,
                     st,
                     log.map(|l| l.levels.iter().copied().collect())
@@ -58,6 +58,9 @@ impl super::Core {
                         .unwrap_or_default(),
                     log.map_or(0, |l| l.event_count),
                 );
+                if let Some(m) = r.machines.get_mut(name) {
+                    m.alarms = Some(self.alarms.summary(name, st.level, st.acknowledged));
+                }
                 (name.to_string(), r, title)
             })
             .collect()

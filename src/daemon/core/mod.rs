@@ -5,17 +5,20 @@
 //! and in the files below) and the shell ([`super::shell`]) only moves items:
 //!
 //! - in: sample batches, rejections and acknowledgements from the transports
-//!   ([`Core::input`]), ticks ([`Core::tick`]), status and report requests, reloads
-//!   ([`Core::reload`]), the end ([`Core::close`]);
+//!   ([`Core::input`]), ticks ([`Core::tick`]), status, report and journal requests,
+//!   alarm commands ([`Core::alarm_command`]), reloads ([`Core::reload`]), the end
+//!   ([`Core::close`]);
 //! - out: events, status, watched machines, inputs and scope for the sinks
-//!   ([`Output::Out`]), items for the recorder, Monitor snapshots to write, log records
-//!   ([`Log`]) and a new log level.
+//!   ([`Output::Out`]), items for the recorder, Monitor snapshots to write, the alarm
+//!   journal and state to write, log records ([`Log`]) and a new log level.
 //!
 //! The rules: stamp sanity ([`stamp_problem`]), the ack and log rate limits
 //! ([`limits`]), the Monitor's clock between samples, persisting at once on a level
 //! change, reload diffing ([`reload`]), the status content ([`status`]) and the live
-//! report's memory ([`live`]).
+//! report's memory ([`live`]), the alarm management ([`alarms`]: annunciation,
+//! suppression, shelves, commands, the journal).
 
+pub mod alarms;
 pub mod live;
 pub mod log;
 pub mod reload;
@@ -34,6 +37,7 @@ use super::fleet::FleetView;
 use super::limits::{self, AckLimiter, LOG_FIELD_CHARS, LogLimiter, LogVerdict, clip};
 use super::recorder::RecordItem;
 use super::transport::{Inbound, Outbound, Rejection, ShellCounters};
+use crate::alarm::{AlarmBook, Persist};
 use crate::config::DaemonConfig;
 use crate::io::payload::MessageKind;
 use crate::monitor::event::Event;
@@ -53,6 +57,8 @@ pub enum Output {
     Log(Log),
     /// Set the log filter to this level (a reload changed it).
     LogLevel(String),
+    /// Write the alarm journal's new lines and the alarm state.
+    Alarms(Persist),
 }
 
 /// How the core is built: the running configuration, its Monitor, and what the shell
@@ -74,6 +80,8 @@ pub struct CoreSetup {
     pub record_events: bool,
     /// A state writer takes snapshots.
     pub persist: bool,
+    /// The alarm management, fresh or read back from its files.
+    pub alarms: AlarmBook,
 }
 
 /// Bound on the machines whose latest stamp the core tracks.
@@ -112,6 +120,12 @@ pub struct Core {
     learnt_probes: u64,
     /// Input is refused from here on (shutdown has drained the sources).
     closed: bool,
+    /// Shelves, out-of-service holds, suppression, the alarm journal.
+    alarms: AlarmBook,
+    /// Events of `events` already marked by the alarm management.
+    observed: usize,
+    /// Alarm commands per machine, rate-limited.
+    cmd_limits: AckLimiter,
 }
 
 /// Why a live sample's stamp is not believable (the reason and what is wrong), or
@@ -143,6 +157,11 @@ pub fn stamp_problem(
 impl Core {
     /// The core of a daemon that starts now.
     pub fn new(s: CoreSetup) -> Core {
+        let mut alarms = s.alarms;
+        // The machine state of a restored Monitor is where the suppression starts.
+        for st in s.monitor.statuses() {
+            alarms.learn_state(&st.machine, st.machine_state);
+        }
         Core {
             watching: s.cfg.machine_ids(),
             cfg: s.cfg,
@@ -164,6 +183,9 @@ impl Core {
             live: BTreeMap::new(),
             learnt_probes: 0,
             closed: false,
+            alarms,
+            observed: 0,
+            cmd_limits: AckLimiter::default(),
         }
     }
 
@@ -206,9 +228,11 @@ impl Core {
                 machine,
                 stamp_ns,
                 by,
-            } => self.ack(machine, stamp_ns, by, now),
+                comment,
+            } => self.ack(machine, stamp_ns, by, comment, now),
         }
         self.flush_events(now);
+        self.persist_alarms();
         if self.machines_changed {
             self.update_watching();
         }
@@ -231,10 +255,12 @@ impl Core {
             }
             self.note(&s, now);
             self.monitor.ingest(&s, &mut self.events);
+            self.track_state(s.machine(), now);
             if self.record_inputs {
                 self.outputs.push(Output::Record(RecordItem::Sample(s)));
             }
         }
+        self.expire_shelves(now);
     }
 
     fn rejected(&mut self, r: Rejection, now: Now) {
@@ -264,7 +290,14 @@ impl Core {
         );
     }
 
-    fn ack(&mut self, machine: String, stamp_ns: Option<StampNs>, by: Option<String>, now: Now) {
+    fn ack(
+        &mut self,
+        machine: String,
+        stamp_ns: Option<StampNs>,
+        by: Option<String>,
+        comment: Option<String>,
+        now: Now,
+    ) {
         if !self.knows(&machine) {
             ShellCounters::add(&self.counters.acks_refused, 1);
             if let Some(before) = self.may_log("ack", &machine, now) {
@@ -283,15 +316,23 @@ impl Core {
             .or_else(|| self.latest.get(&machine).copied())
             .or_else(|| self.now_ns(now))
             .unwrap_or(0);
+        let by = clip(by.as_deref().unwrap_or("?"), limits::MAX_BY_CHARS);
+        let comment = comment.map(|c| clip(&c, limits::MAX_COMMENT_CHARS));
         if let Some(before) = self.may_log("ack", &machine, now) {
             self.log(Log::Acknowledged {
                 machine: machine.clone(),
-                by: clip(by.as_deref().unwrap_or("?"), limits::MAX_BY_CHARS),
+                by: by.clone(),
+                comment: comment.clone(),
                 stamp_ns: stamp,
                 suppressed_before: before,
             });
         }
+        let before = self.monitor.level_of(&machine);
         self.monitor.acknowledge(&machine, stamp, &mut self.events);
+        // Journaled when the Monitor took it: an alarm, not acknowledged before.
+        if before == Some((crate::physics::Level::Alarm, false)) {
+            self.journal_ack(&machine, &by, comment.as_deref(), now);
+        }
         self.dirty = true;
     }
 
@@ -382,16 +423,20 @@ impl Core {
     pub fn tick(&mut self, now: Now) {
         if let Some(t) = self.now_ns(now) {
             self.monitor.tick(t, &mut self.events);
-            self.flush_events(now);
         }
+        self.expire_shelves(now);
+        self.flush_events(now);
+        self.persist_alarms();
     }
 
     /// Sends the events of this turn out; persists at once when a level changed so a
     /// crash cannot make the restarted daemon raise the same alarm again.
     fn flush_events(&mut self, now: Now) {
+        self.annotate(now);
         if self.events.is_empty() {
             return;
         }
+        self.observed = 0;
         let mut level_changed = false;
         let mut events = std::mem::take(&mut self.events);
         for e in events.drain(..) {
@@ -515,6 +560,7 @@ impl Core {
             }
         }
         self.cfg = reload::merged(&self.cfg, new);
+        self.alarms.set_settings(&self.cfg.alarms);
         self.watching.clear();
         self.update_watching();
         // Machines the new config adds: their input keys are declared like the others.
@@ -542,6 +588,7 @@ impl Core {
         self.closed = true;
         self.publish_status();
         self.save();
+        self.persist_alarms();
     }
 }
 
@@ -562,6 +609,7 @@ pub(crate) mod tests {
             record_inputs: false,
             record_events: false,
             persist: true,
+            alarms: AlarmBook::new(&cfg.alarms),
             cfg,
         })
     }
@@ -638,6 +686,7 @@ pub(crate) mod tests {
             machine: m.to_string(),
             stamp_ns: Some(WALL),
             by: Some("op".into()),
+            comment: None,
         };
         for _ in 0..20 {
             c.input(ack(&m), at(t0, 0.0));

@@ -1,6 +1,7 @@
 //! The status content: one JSON object per watched machine (the Monitor's status, the
-//! machine's counters, the daemon's counters with the Monitor's totals and how the
-//! state started, the fleet fields), as published on `<prefix>/<machine>/status` and
+//! machine's counters, its alarm summary `alarms`, the daemon's counters with the
+//! Monitor's totals, how the state started and the alarm counts `alarm_summary`, the
+//! fleet fields), as published on `<prefix>/<machine>/status` and
 //! answered by its queryable; and the one-line summary systemd shows.
 
 use std::sync::atomic::Ordering;
@@ -27,16 +28,34 @@ impl super::Core {
                 }
             }
         }
-        self.monitor
-            .statuses()
+        let statuses = self.monitor.statuses();
+        let summaries: Vec<crate::alarm::Summary> = statuses
             .iter()
-            .filter_map(|st| {
+            .map(|st| self.alarms.summary(&st.machine, st.level, st.acknowledged))
+            .collect();
+        if let Some(o) = daemon.as_object_mut() {
+            let mut counts = crate::alarm::Counts::default();
+            for s in &summaries {
+                counts.add(s);
+            }
+            counts.journal_entries = self.alarms.journal().len() as u64;
+            counts.journal_dropped = self.alarms.journal().dropped();
+            o.insert(
+                "alarm_summary".into(),
+                serde_json::to_value(&counts).unwrap_or_default(),
+            );
+        }
+        statuses
+            .iter()
+            .zip(&summaries)
+            .filter_map(|(st, summary)| {
                 let mut json = serde_json::to_value(st).ok()?;
                 let machine = st.machine.clone();
                 if let Some(o) = json.as_object_mut() {
                     if let Some(c) = self.monitor.counters().machines.get(&machine) {
                         o.insert("counters".into(), serde_json::to_value(c).ok()?);
                     }
+                    o.insert("alarms".into(), serde_json::to_value(summary).ok()?);
                     o.insert("daemon".into(), daemon.clone());
                     o.extend(self.fleet.status_fields());
                 }

@@ -82,19 +82,23 @@ fn to_inbound(key: MachineKey<'_>, s: &::zenoh::sample::Sample, max: usize) -> O
         return None;
     }
     let bytes = s.payload().to_bytes();
-    // Optional JSON body {"stamp_ns": N, "by": "name"}; an empty body is fine.
+    // Optional JSON body {"stamp_ns": N, "operator": "name", "comment": "text"} (the
+    // older {"by": "name"} too); an empty body is fine.
     let v: serde_json::Value = if bytes.is_empty() {
         serde_json::Value::Null
     } else {
         serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null)
     };
+    let text = |k: &str, max: usize| {
+        v.get(k)
+            .and_then(|x| x.as_str())
+            .map(|b| limits::clip(b, max))
+    };
     Some(Inbound::Ack {
         machine: m.to_string(),
         stamp_ns: v.get("stamp_ns").and_then(|x| x.as_i64()),
-        by: v
-            .get("by")
-            .and_then(|x| x.as_str())
-            .map(|b| limits::clip(b, limits::MAX_BY_CHARS)),
+        by: text("operator", limits::MAX_BY_CHARS).or_else(|| text("by", limits::MAX_BY_CHARS)),
+        comment: text("comment", limits::MAX_COMMENT_CHARS),
     })
 }
 

@@ -4,7 +4,8 @@
 //! its partition, its configured machines, or `*`), re-declared on reload; puts on
 //! `<prefix>/<machine>/warning` and `<prefix>/<machine>/status`; queryables on
 //! `<prefix>/*/status` (JSON) and `<prefix>/*/report` (the live report, one HTML page
-//! per machine); a liveliness token `<prefix>/<machine>/monitor` per watched
+//! per machine), `<prefix>/*/alarm` (alarm commands) and `<prefix>/*/journal` (the
+//! alarm journal); a liveliness token `<prefix>/<machine>/monitor` per watched
 //! machine; a liveliness token and a queryable `<prefix>/@daemons/<daemon_id>` (who the
 //! daemon is: id, role, partition, leadership, counters). A member of a standby group
 //! (`role = "active-standby"`) also holds its group's tokens and publishes only while it
@@ -21,10 +22,12 @@
 //! - `sink`: warnings, status, liveliness tokens, declared keys, standby publication;
 //! - `group`: the standby group's tokens and subscriptions;
 //! - `queryables`: status, report and daemon-info answers;
+//! - `alarm`: alarm commands and the alarm journal;
 //! - `proc_net`: the bound TCP endpoints, read from `/proc`.
 //!
 //! Every key is spelt by [`crate::io::key`].
 
+mod alarm;
 mod group;
 mod inputs;
 mod proc_net;
@@ -38,7 +41,7 @@ use tracing::{info, warn};
 
 use super::transport::{StartFuture, Transport, TransportCtx, TransportTask};
 use crate::config::{Role, ZenohSettings};
-use crate::io::key::{DaemonKey, MachineKey};
+use crate::io::key::{DaemonKey, Leaf, MachineKey};
 use group::Group;
 use inputs::Inputs;
 pub use proc_net::bound_tcp_endpoints;
@@ -143,6 +146,25 @@ impl Transport for ZenohTransport {
                     prefix.clone(),
                     fleet.clone(),
                 )));
+            }
+            // Alarm commands (`<prefix>/<machine>/alarm`) and the alarm journal
+            // (`<prefix>/<machine>/journal`).
+            for leaf in [Leaf::Alarm, Leaf::Journal] {
+                let ke = MachineKey::new(&prefix, "*", leaf).to_string();
+                let queryable = session
+                    .declare_queryable(&ke)
+                    .await
+                    .map_err(|e| ZenohError::declare("declare the queryable", &ke, e))?;
+                let (ctl, stop, p, f) = (
+                    ctx.control.clone(),
+                    ctx.shutdown.clone(),
+                    prefix.clone(),
+                    fleet.clone(),
+                );
+                tasks.push(match leaf {
+                    Leaf::Alarm => tokio::spawn(alarm::answer_commands(queryable, ctl, stop, p, f)),
+                    _ => tokio::spawn(alarm::answer_journal(queryable, ctl, stop, p, f)),
+                });
             }
             // Who this daemon is: a liveliness token and a queryable on
             // `<prefix>/@daemons/<daemon_id>` (id, role, partition, leadership, counters).

@@ -1,0 +1,201 @@
+//! The alarm management in the core ([`crate::alarm`]): every Monitor event of a
+//! watched machine is marked (annunciated or why not) and its level changes journaled,
+//! the machine state is followed after every sample (suppression), shelves expire in
+//! the daemon's time, operator commands ([`super::Core::alarm_command`]) and
+//! acknowledgements are applied and journaled, the journal is answered
+//! ([`super::Core::journal`]), and what changed is handed to the shell to persist
+//! ([`super::Output::Alarms`]).
+
+use crate::alarm::{At, Entry, command};
+use crate::sample::StampNs;
+
+use super::super::limits::{LOG_FIELD_CHARS, clip};
+use super::{Log, Now, Output};
+
+/// Most journal entries one query answers per machine.
+pub const MAX_JOURNAL_REPLY: usize = 10_000;
+
+/// What a journal query asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct JournalQuery {
+    /// Entries from this time on (the daemon's time), ns; None: all.
+    pub since_ns: Option<StampNs>,
+    /// At most this many per machine, the newest; None: [`MAX_JOURNAL_REPLY`].
+    pub limit: Option<usize>,
+}
+
+impl super::Core {
+    /// The time of a call into the alarm management: the daemon's time (the Monitor's
+    /// clock, or the wall clock before the first sample) and the wall clock.
+    pub(super) fn alarm_time(&self, now: Now) -> At {
+        At {
+            stamp_ns: self.now_ns(now).unwrap_or(now.wall_ns),
+            wall_ns: now.wall_ns,
+        }
+    }
+
+    /// Marks the events the Monitor emitted since the last call.
+    pub(super) fn annotate(&mut self, now: Now) {
+        if self.observed >= self.events.len() {
+            return;
+        }
+        let at = self.alarm_time(now);
+        for i in self.observed..self.events.len() {
+            if self.knows(&self.events[i].machine) {
+                self.alarms.observe(&mut self.events[i], at);
+            }
+        }
+        self.observed = self.events.len();
+    }
+
+    /// Follows the machine state of `machine` after a sample (suppression), then marks
+    /// the events of that sample.
+    pub(super) fn track_state(&mut self, machine: &str, now: Now) {
+        if let Some(rs) = self.monitor.run_state(machine)
+            && !self
+                .alarms
+                .machine(machine)
+                .is_some_and(|m| m.run_state == Some(rs))
+        {
+            // A watched machine only: the book is bounded by the Monitor's machines.
+            let (level, ack) = self.monitor.level_of(machine).unwrap_or_default();
+            let at = self.alarm_time(now);
+            let again = self.alarms.machine_state(machine, rs, level, ack, at);
+            self.events.extend(again);
+        }
+        self.annotate(now);
+    }
+
+    /// Ends the shelves due now; their still-active alarms are announced again.
+    pub(super) fn expire_shelves(&mut self, now: Now) {
+        let at = self.alarm_time(now);
+        let monitor = &self.monitor;
+        let again = self.alarms.expire(at, |m| monitor.level_of(m));
+        for e in &again {
+            self.log(Log::Alarm {
+                machine: e.machine.clone(),
+                action: "shelf_expired",
+                operator: crate::alarm::DAEMON.into(),
+                detail: "the shelf ran out; the alarm is announced again".into(),
+            });
+        }
+        self.events.extend(again);
+    }
+
+    /// Hands what the alarm management changed to the shell.
+    pub(super) fn persist_alarms(&mut self) {
+        if let Some(p) = self.alarms.take_persist() {
+            self.outputs.push(Output::Alarms(p));
+        }
+    }
+
+    /// Sets the time and who of an acknowledgement the Monitor took in the journal.
+    pub(super) fn journal_ack(
+        &mut self,
+        machine: &str,
+        operator: &str,
+        comment: Option<&str>,
+        now: Now,
+    ) {
+        let at = self.alarm_time(now);
+        let level = self
+            .monitor
+            .level_of(machine)
+            .map(|l| l.0)
+            .unwrap_or_default();
+        self.alarms
+            .acknowledged(machine, operator, comment, level, at);
+    }
+
+    /// An operator's command (`body`: the JSON of [`crate::alarm::command`]) for
+    /// `machine`: the journal entry it made, or why it was refused (one sentence,
+    /// journaled and logged). None: this daemon does not watch the machine (another
+    /// daemon may; it stays silent).
+    pub fn alarm_command(
+        &mut self,
+        machine: &str,
+        body: &[u8],
+        now: Now,
+    ) -> Option<Result<Entry, String>> {
+        if !self.knows(machine) {
+            return None;
+        }
+        let at = self.alarm_time(now);
+        let result = if !self.cmd_limits.allow_at(machine, now.mono) {
+            Err(format!(
+                "too many alarm commands for {machine}; try again in a few seconds."
+            ))
+        } else {
+            match command::parse(body) {
+                Err(r) => {
+                    self.alarms.refused(machine, &r, at);
+                    Err(r.why)
+                }
+                Ok(req) => {
+                    let probes = self.monitor.probe_ids(machine);
+                    let (level, ack) = self.monitor.level_of(machine).unwrap_or_default();
+                    let operator = req.operator().to_string();
+                    let action = req.name();
+                    match self.alarms.command(machine, req, &probes, level, ack, at) {
+                        Ok((entry, again)) => {
+                            self.log(Log::Alarm {
+                                machine: machine.to_string(),
+                                action: entry.action.as_str(),
+                                operator: operator.clone(),
+                                detail: entry_detail(&entry),
+                            });
+                            self.events.extend(again);
+                            Ok(entry)
+                        }
+                        Err(why) => Err(format!("{action} refused: {why}")),
+                    }
+                }
+            }
+        };
+        if let Err(why) = &result {
+            self.log(Log::AlarmRefused {
+                machine: clip(machine, LOG_FIELD_CHARS),
+                why: clip(why, 4 * LOG_FIELD_CHARS),
+            });
+        }
+        self.flush_events(now);
+        self.persist_alarms();
+        Some(result)
+    }
+
+    /// The journal entries of every machine matching `machine` (an id, or `*`): the
+    /// watched machines and those the journal names, each with its entries as JSON
+    /// lines (possibly none).
+    pub fn journal(&self, machine: &str, q: JournalQuery) -> Vec<(String, String)> {
+        let mut ids: std::collections::BTreeSet<String> =
+            self.alarms.journal().machines().into_iter().collect();
+        ids.extend(self.watching.iter().cloned());
+        let limit = q.limit.unwrap_or(MAX_JOURNAL_REPLY).min(MAX_JOURNAL_REPLY);
+        ids.into_iter()
+            .filter(|m| machine == "*" || m == machine)
+            .map(|m| {
+                let mut text = String::new();
+                for e in self.alarms.journal().query(Some(&m), q.since_ns, limit) {
+                    text.push_str(&serde_json::to_string(e).unwrap_or_default());
+                    text.push('\n');
+                }
+                (m, text)
+            })
+            .collect()
+    }
+}
+
+/// What a command did, for the log line.
+fn entry_detail(e: &Entry) -> String {
+    let mut s = String::new();
+    if let Some(p) = &e.probe {
+        s.push_str(&format!("probe {p}; "));
+    }
+    if let Some(u) = e.until_ns {
+        s.push_str(&format!("until {}; ", crate::alarm::stamp_text(u)));
+    }
+    if let Some(r) = &e.reason {
+        s.push_str(r);
+    }
+    clip(s.trim_end_matches("; "), 4 * LOG_FIELD_CHARS)
+}
