@@ -1,4 +1,7 @@
-//! The alarm management in the core ([`crate::alarm`]): every Monitor event of a
+//! The alarm management in the core ([`crate::alarm`]), in the daemon's time (the
+//! Monitor's clock; after a restart, before the first sample, the restored Monitor's
+//! newest stamp running on in real time; the wall clock only for a fresh start before
+//! any sample): every Monitor event of a
 //! watched machine is marked (annunciated or why not) and its level changes journaled,
 //! the machine state is followed after every sample (suppression), shelves expire in
 //! the daemon's time, operator commands ([`super::Core::alarm_command`]) and
@@ -28,9 +31,20 @@ impl super::Core {
     /// The time of a call into the alarm management: the daemon's time (the Monitor's
     /// clock, or the wall clock before the first sample) and the wall clock.
     pub(super) fn alarm_time(&self, now: Now) -> At {
+        let resumed = self.resumed.and_then(|(t, at)| {
+            let since = now.mono.saturating_duration_since(at?).as_nanos();
+            Some(t.saturating_add(since.min(i64::MAX as u128) as i64))
+        });
         At {
-            stamp_ns: self.now_ns(now).unwrap_or(now.wall_ns),
+            stamp_ns: self.now_ns(now).or(resumed).unwrap_or(now.wall_ns),
             wall_ns: now.wall_ns,
+        }
+    }
+
+    /// Starts the restored Monitor's time at the first call after a restart.
+    pub(super) fn anchor(&mut self, now: Now) {
+        if let Some((_, at @ None)) = &mut self.resumed {
+            *at = Some(now.mono);
         }
     }
 
@@ -120,6 +134,7 @@ impl super::Core {
         if !self.knows(machine) {
             return None;
         }
+        self.anchor(now);
         let at = self.alarm_time(now);
         let result = if !self.cmd_limits.allow_at(machine, now.mono) {
             Err(format!(

@@ -126,6 +126,10 @@ pub struct Core {
     observed: usize,
     /// Alarm commands per machine, rate-limited.
     cmd_limits: AckLimiter,
+    /// The newest sample stamp of a restored Monitor and when the core first ran
+    /// after the restart: the alarm management's time until the first sample, so a
+    /// shelf in the stream's time does not run out at once against the wall clock.
+    resumed: Option<(StampNs, Option<Instant>)>,
 }
 
 /// Why a live sample's stamp is not believable (the reason and what is wrong), or
@@ -159,8 +163,10 @@ impl Core {
     pub fn new(s: CoreSetup) -> Core {
         let mut alarms = s.alarms;
         // The machine state of a restored Monitor is where the suppression starts.
+        let mut newest = None;
         for st in s.monitor.statuses() {
             alarms.learn_state(&st.machine, st.machine_state);
+            newest = newest.max(st.stamp_ns);
         }
         Core {
             watching: s.cfg.machine_ids(),
@@ -186,6 +192,7 @@ impl Core {
             alarms,
             observed: 0,
             cmd_limits: AckLimiter::default(),
+            resumed: newest.map(|t| (t, None)),
         }
     }
 
@@ -221,6 +228,7 @@ impl Core {
         if self.closed {
             return false;
         }
+        self.anchor(now);
         match item {
             Inbound::Samples(samples) => self.samples(samples, now),
             Inbound::Rejected(r) => self.rejected(r, now),
@@ -421,6 +429,7 @@ impl Core {
 
     /// Advances the Monitor's clock (stale probes); a no-op before the first sample.
     pub fn tick(&mut self, now: Now) {
+        self.anchor(now);
         if let Some(t) = self.now_ns(now) {
             self.monitor.tick(t, &mut self.events);
         }

@@ -5,7 +5,11 @@
 //! alarm = ERROR, no data (never a sample, or every probe stale) = STALE.
 //!
 //! Built from the status JSON the shell answers (the Monitor's `MachineStatus` plus
-//! counters), read field by field, so a field the Monitor adds later costs nothing.
+//! counters), read field by field, so a field the Monitor adds later costs nothing. The
+//! alarm management's state (`alarms`) adds `alarm_annunciation`,
+//! `alarm_shelved_until_ns`, `alarm_shelved_by`, `alarm_suppressed`,
+//! `alarm_out_of_service` and `alarm_probes_out_of_service`; the level stays the
+//! machine's (a shelved alarm is still an alarm).
 
 use serde_json::Value;
 
@@ -177,6 +181,8 @@ fn machine_statuses(r: &StatusReport, out: &mut Vec<DiagnosticStatus>) {
         ),
         ("stamp_ns".into(), num(st.get("stamp_ns"))),
     ];
+    let mut values = values;
+    values.extend(alarm_values(st.get("alarms")));
     out.push(DiagnosticStatus {
         level: lvl,
         name: format!("{NAME_PREFIX}: {machine}"),
@@ -281,6 +287,61 @@ pub fn levels(a: &DiagnosticArray) -> Vec<(String, u8)> {
     a.status.iter().map(|s| (s.name.clone(), s.level)).collect()
 }
 
+/// The alarm management's key-values of a machine's status (`alarms`): why its alarm
+/// is not annunciated (`annunciated`, `shelved`, `suppressed`, `out_of_service`), the
+/// shelf's end (ns) and who shelved it, the suppressing machine state, the probes out
+/// of service.
+fn alarm_values(a: Option<&Value>) -> Vec<(String, String)> {
+    let Some(a) = a.filter(|a| a.is_object()) else {
+        return Vec::new();
+    };
+    let text = |v: Option<&Value>| {
+        v.and_then(Value::as_str)
+            .map_or_else(|| "none".to_string(), str::to_string)
+    };
+    let shelf = a.get("shelved").filter(|s| !s.is_null());
+    let probes: Vec<&str> = a
+        .get("probes_out_of_service")
+        .and_then(Value::as_object)
+        .map(|m| m.keys().map(String::as_str).collect())
+        .unwrap_or_default();
+    vec![
+        (
+            "alarm_annunciation".into(),
+            a.get("annunciation")
+                .and_then(Value::as_str)
+                .unwrap_or("annunciated")
+                .to_string(),
+        ),
+        (
+            "alarm_shelved_until_ns".into(),
+            shelf
+                .and_then(|s| s.get("until_ns"))
+                .and_then(Value::as_i64)
+                .map_or_else(|| "none".into(), |t| t.to_string()),
+        ),
+        (
+            "alarm_shelved_by".into(),
+            text(shelf.and_then(|s| s.get("operator"))),
+        ),
+        ("alarm_suppressed".into(), text(a.get("suppressed"))),
+        (
+            "alarm_out_of_service".into(),
+            a.get("out_of_service")
+                .is_some_and(|o| !o.is_null())
+                .to_string(),
+        ),
+        (
+            "alarm_probes_out_of_service".into(),
+            if probes.is_empty() {
+                "none".into()
+            } else {
+                probes.join(",")
+            },
+        ),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -337,6 +398,28 @@ mod tests {
         assert_eq!(a.status[1].value("shape_correlation"), Some("0.999"));
         assert_eq!(a.status[1].value("eigenvalue_distance"), Some("0.7"));
         assert_eq!(a.status[2].value("match_score"), Some("n/a"));
+    }
+
+    #[test]
+    fn the_alarm_management_shows_as_key_values() {
+        let r = report(json!({"machine": "tg1", "level": "alarm", "stamp_ns": 9,
+            "probes": [{"probe": "B8X", "stale": false}],
+            "alarms": {"annunciation": "shelved", "suppressed": null, "out_of_service": null,
+                "shelved": {"until_ns": 1234, "operator": "alice", "since_ns": 1, "reason": "x"},
+                "probes_out_of_service": {"B8Y": {"since_ns": 1, "operator": "bob", "reason": "y"}}}}));
+        let m = &diagnostics(&[r], 0).status[0];
+        assert_eq!(m.value("alarm_annunciation"), Some("shelved"));
+        assert_eq!(m.value("alarm_shelved_until_ns"), Some("1234"));
+        assert_eq!(m.value("alarm_shelved_by"), Some("alice"));
+        assert_eq!(m.value("alarm_suppressed"), Some("none"));
+        assert_eq!(m.value("alarm_out_of_service"), Some("false"));
+        assert_eq!(m.value("alarm_probes_out_of_service"), Some("B8Y"));
+        // A status without the section (replay, an older daemon) adds none.
+        let r = report(json!({"machine": "tg1", "level": "normal", "stamp_ns": 9, "probes": []}));
+        assert_eq!(
+            diagnostics(&[r], 0).status[0].value("alarm_annunciation"),
+            None
+        );
     }
 
     #[test]
