@@ -20,10 +20,12 @@
 //! - [`state`]: atomic persistence of the Monitor snapshot, the state directory lock;
 //!   [`state_format`]: the state file's bytes (header, CRC-32, CBOR); [`journal`]: the
 //!   write-ahead journal of the samples between snapshots.
+//! - [`alarm_store`]: the alarm journal and alarm state files in the state directory.
 //! - [`recorder`]: MCAP recording of inputs and events, rotated.
 //! - [`systemd`], [`logging`]: sd-notify and tracing setup; [`redact`]: zenoh's errors
 //!   without the build machine's paths; [`restore`]: what a restart did not see.
 
+pub mod alarm_store;
 pub mod check;
 pub mod clock;
 pub mod core;

@@ -28,6 +28,7 @@ use tokio::sync::{broadcast, mpsc};
 use tokio::time::{MissedTickBehavior, interval};
 use tracing::{error, info, warn};
 
+use super::alarm_store::{self, AlarmStore};
 use super::clock::{Clock, SystemClock};
 use super::core::{Core, CoreSetup, Output};
 use super::error::DaemonError;
@@ -71,6 +72,7 @@ struct Outlets {
     state: Option<StateWriter>,
     /// The write-ahead journal of delivered samples (with a state directory).
     journal: Option<journal::Journal>,
+    alarms: Option<AlarmStore>,
 }
 
 impl Outlets {
@@ -93,6 +95,11 @@ impl Outlets {
                 }
             }
             Output::Log(l) => l.write(),
+            Output::Alarms(p) => {
+                if let Some(w) = &self.alarms {
+                    w.submit(p);
+                }
+            }
             Output::LogLevel(level) => {
                 if let Err(e) = logging::init(&level) {
                     warn!("{e}");
@@ -233,6 +240,23 @@ fn control(shared: &Shared, c: Control) {
             tokio::task::spawn_blocking(move || {
                 let _ = reply.send(render_reports(data));
             });
+        }
+        Control::Alarm {
+            machine,
+            body,
+            reply,
+        } => {
+            let now = shared.clock.now();
+            let r = shared.with(|c| c.alarm_command(&machine, &body, now));
+            let r = r.map(|r| r.map(|e| serde_json::to_string(&e).unwrap_or_default()));
+            let _ = reply.send(r);
+        }
+        Control::Journal {
+            machine,
+            query,
+            reply,
+        } => {
+            let _ = reply.send(shared.lock().core.journal(&machine, query));
         }
     }
 }
@@ -472,6 +496,16 @@ pub async fn serve_with_clock(
             None
         }
     });
+    // Shelves, out-of-service holds and the journal are read back from the state
+    // directory and written there (not to an injected snapshot store).
+    let alarms = match &cfg.state_dir {
+        Some(dir) => alarm_store::load(dir, &cfg.alarms),
+        None => crate::alarm::AlarmBook::new(&cfg.alarms),
+    };
+    let alarm_store = cfg
+        .state_dir
+        .clone()
+        .map(|d| AlarmStore::start(d, counters.clone()));
     let fleet = FleetView::new(&cfg);
     let core = Core::new(CoreSetup {
         monitor,
@@ -481,6 +515,7 @@ pub async fn serve_with_clock(
         record_inputs: recorder.as_ref().is_some_and(|r| r.inputs),
         record_events: recorder.as_ref().is_some_and(|r| r.events),
         persist: state.is_some(),
+        alarms,
         cfg,
     });
     let watching = core.watching().to_vec();
@@ -494,6 +529,7 @@ pub async fn serve_with_clock(
                 recorder,
                 state,
                 journal,
+                alarms: alarm_store,
             },
         }),
         clock: clock.clone(),
@@ -651,14 +687,20 @@ pub async fn serve_with_clock(
         let (dead, _) = broadcast::channel(1);
         drop(std::mem::replace(&mut l.outlets.out, dead));
         let journal = l.outlets.journal.take();
-        (l.outlets.recorder.take(), (journal, l.outlets.state.take()))
+        (
+            l.outlets.recorder.take(),
+            (journal, l.outlets.state.take(), l.outlets.alarms.take()),
+        )
     };
     // The journal is durable first: should the final snapshot fail, the next start
     // replays it onto the older snapshot. The final snapshot is written before the
     // daemon says it has stopped.
-    let (journal, state) = state;
+    let (journal, state, alarms) = state;
     if let Some(j) = journal {
         let _ = tokio::task::spawn_blocking(move || j.finish()).await;
+    }
+    if let Some(a) = alarms {
+        let _ = tokio::task::spawn_blocking(move || a.finish()).await;
     }
     let mut final_save = Ok(());
     if let Some(w) = state {
