@@ -4,15 +4,19 @@
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use clap::Args as ClapArgs;
 use serde_json::json;
 
+use super::progress::{Progress, Unit, wrote};
+use super::eigen::{clamped_json, note_clamped};
 use super::{CliError, CliResult, load_model, print_json};
+use crate::physics::Clamped;
 use crate::report::campbell::render;
 use crate::sample::{rad_s_to_rpm, rpm_to_rad_s};
 use crate::solve::SolveError;
-use crate::solve::campbell::{CRITICAL_DAMPING_MAX, Campbell, campbell};
+use crate::solve::campbell::{CRITICAL_DAMPING_MAX, Campbell, campbell, campbell_with_progress};
 
 /// Arguments of `campbell`.
 #[derive(Debug, ClapArgs)]
@@ -93,6 +97,62 @@ pub fn to_csv(c: &Campbell) -> String {
     out
 }
 
+/// What a speed grid asks outside the model's tables: the clamped quantities at its
+/// lowest and highest speed (each entry names the farthest value asked).
+pub fn grid_clamped(
+    model: &crate::model::RotorModel,
+    rpm: &[f64],
+    oil_c: Option<f64>,
+    hot_spots: &[usize],
+) -> Vec<Clamped> {
+    let mut out: Vec<Clamped> = Vec::new();
+    for r in [rpm.first(), rpm.last()].into_iter().flatten() {
+        for c in model.clamped(*r, oil_c, hot_spots) {
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+    }
+    out
+}
+
+/// The diagram, with a progress bar of the speeds solved on a terminal (a diagram of
+/// a few hundred speeds takes seconds).
+fn solve_with_progress(
+    model: crate::model::RotorModel,
+    speeds: &[f64],
+    oil_c: Option<f64>,
+    max_hz: f64,
+) -> Result<Campbell, SolveError> {
+    let progress = Progress::new(speeds.len() as u64, Unit::Items, "campbell", true);
+    if !progress.is_drawn() {
+        return campbell(model, speeds, oil_c, max_hz);
+    }
+    let done = AtomicUsize::new(0);
+    let finished = AtomicBool::new(false);
+    let c = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Ordering::Relaxed) {
+                let n = done.load(Ordering::Relaxed);
+                progress.set(n as u64);
+                progress.message(|| {
+                    if n == speeds.len() {
+                        "speeds solved, refining the critical speeds".into()
+                    } else {
+                        "speeds solved".into()
+                    }
+                });
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+        });
+        let c = campbell_with_progress(model, speeds, oil_c, max_hz, &done);
+        finished.store(true, Ordering::Relaxed);
+        c
+    });
+    progress.finish();
+    c
+}
+
 fn write_file(path: &std::path::Path, text: &str, flag: &str) -> Result<(), CliError> {
     std::fs::write(path, text)
         .map_err(|e| CliError::input(format!("{flag} {}: {e}", path.display())))
@@ -115,7 +175,8 @@ pub fn run(a: Args) -> CliResult {
     }
     let speeds: Vec<f64> = rpm.iter().map(|r| rpm_to_rad_s(*r)).collect();
     let name = model.name.clone();
-    let c = campbell(model, &speeds, a.oil_c, a.max_hz).map_err(|e| match e {
+    let clamped = grid_clamped(&model, &rpm, a.oil_c, &[]);
+    let c = solve_with_progress(model, &speeds, a.oil_c, a.max_hz).map_err(|e| match e {
         SolveError::Input(m) => CliError::input(m),
         other => CliError::failure(other.to_string()),
     })?;
@@ -127,9 +188,26 @@ pub fn run(a: Args) -> CliResult {
                 .unwrap_or_default()
         );
         write_file(p, &render(&title, &c), "--svg")?;
+        wrote(
+            "campbell",
+            p,
+            &format!(
+                "Campbell diagram, {} speeds, {} tracks",
+                rpm.len(),
+                c.tracks.len()
+            ),
+        );
     }
     if let Some(p) = &a.csv {
         write_file(p, &to_csv(&c), "--csv")?;
+        wrote(
+            "campbell",
+            p,
+            &format!(
+                "CSV, {} rows",
+                c.tracks.iter().map(|t| t.points.len()).sum::<usize>()
+            ),
+        );
     }
     if a.json {
         let tracks: Vec<_> = c
@@ -161,18 +239,11 @@ pub fn run(a: Args) -> CliResult {
             "model": name, "oil_inlet_temperature_c": a.oil_c, "max_hz": a.max_hz,
             "speeds_rpm": rpm, "modes_per_speed": c.counts, "tracks": tracks,
             "crossings_1x": crossings, "critical_damping_ratio_max": CRITICAL_DAMPING_MAX,
+            "clamped": clamped_json(&clamped),
         }));
         return Ok(());
     }
-    if a.svg.is_some() || a.csv.is_some() {
-        // Files written; a short summary on stdout.
-        eprintln!(
-            "{} speeds, {} tracked modes, {} critical speeds",
-            c.speeds_rad_s.len(),
-            c.tracks.len(),
-            c.crossings.iter().filter(|x| x.critical).count()
-        );
-    }
+    note_clamped("campbell", &clamped);
     println!(
         "{name}: {} speeds {:.0}..{:.0} rpm, modes up to {} Hz ({}..{} per speed), {} tracks",
         rpm.len(),

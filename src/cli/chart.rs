@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use clap::Args as ClapArgs;
 use serde_json::json;
 
-use super::campbell::parse_speeds;
-use super::eigen::select_specs;
+use super::campbell::{grid_clamped, parse_speeds};
+use super::eigen::{clamped_json, note_clamped, select_specs};
+use super::progress::wrote;
 use super::{CliError, CliResult, load_model, print_json};
 use crate::physics::HeatLaw;
 use crate::report::chart::{Marker, render};
@@ -111,6 +112,8 @@ pub fn run(a: Args) -> CliResult {
         });
     }
     let hs_name = model.hot_spots[spec.hot_spot].name.clone();
+    // p, and q unless given, come from the hot spot's table.
+    let clamped = grid_clamped(&model, &speeds, a.oil_c, &[spec.hot_spot]);
     let mut solver = FastSolver::new(model.clone());
     let rad: Vec<f64> = speeds.iter().map(|r| rpm_to_rad_s(*r)).collect();
     let pts =
@@ -132,19 +135,28 @@ pub fn run(a: Args) -> CliResult {
         );
         std::fs::write(path, render(&title, unit, &pts, &markers))
             .map_err(|e| CliError::failure(format!("cannot write '{}': {e}", path.display())))?;
+        wrote(
+            "chart",
+            path,
+            &format!("stability chart of {hs_name}, {} speeds", speeds.len()),
+        );
     }
     let csv = to_csv(&speeds, &pts);
     if let Some(path) = &a.csv {
         std::fs::write(path, &csv)
             .map_err(|e| CliError::failure(format!("cannot write '{}': {e}", path.display())))?;
+        wrote("chart", path, &format!("CSV, {} rows", speeds.len()));
     }
     if a.json {
         let rows: Vec<_> = speeds.iter().zip(&pts).map(|(r, p)| json!({"speed_rpm": r, "threshold": p.exact, "first_order": p.first_order, "spiral_rate_rad_s": p.spiral_rate_rad_s})).collect();
         print_json(
-            &json!({"model": model.name, "hot_spot": hs_name, "quantity": label, "q_per_s": spec.q_per_s, "oil_inlet_temperature_c": a.oil_c, "points": rows}),
+            &json!({"model": model.name, "hot_spot": hs_name, "quantity": label, "q_per_s": spec.q_per_s, "oil_inlet_temperature_c": a.oil_c, "clamped": clamped_json(&clamped), "points": rows}),
         );
-    } else if a.csv.is_none() && a.svg.is_none() {
-        print!("{csv}");
+    } else {
+        if a.csv.is_none() && a.svg.is_none() {
+            print!("{csv}");
+        }
+        note_clamped("chart", &clamped);
     }
     Ok(())
 }

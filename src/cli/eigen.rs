@@ -1,4 +1,8 @@
-//! `spiralwatch eigen`: the thermal eigenvalue at one speed and oil state.
+//! `spiralwatch eigen`: the thermal eigenvalue at one speed and oil state (about a
+//! tenth of a millisecond of solve on tg9; the process is mostly loading the model).
+//! `--critical` adds the critical speed nearest the operating point, a whole Campbell
+//! diagram (seconds). An operating point outside the model's tables is said, in the
+//! text on stderr and as `clamped` in the JSON.
 
 use std::path::PathBuf;
 
@@ -7,6 +11,7 @@ use serde_json::json;
 
 use super::{CliError, CliResult, load_model, print_json, speed_arg};
 use crate::model::RotorModel;
+use crate::physics::Clamped;
 use crate::sample::rpm_to_rad_s;
 use crate::solve::campbell::{CRITICAL_DAMPING_MAX, nearest_critical_speed};
 use crate::solve::{FastSolver, OperatingPoint, ThermalEigenvalue, ThermalSpec, dense};
@@ -45,9 +50,26 @@ pub struct Args {
     /// Solver.
     #[arg(long, value_enum, default_value = "fast")]
     pub method: Method,
+    /// Also find the critical speed nearest the operating point (a Campbell diagram
+    /// from standstill to 1.25 x rated speed: seconds, not milliseconds).
+    #[arg(long)]
+    pub critical: bool,
     /// Machine-readable output (one JSON object per eigenvalue).
     #[arg(long)]
     pub json: bool,
+}
+
+/// The clamped quantities as JSON (the `clamped` field of every command that asks the
+/// model at an operating point).
+pub fn clamped_json(c: &[Clamped]) -> serde_json::Value {
+    serde_json::to_value(c).unwrap_or_default()
+}
+
+/// Says on stderr, one line each, what the model was asked outside its tables.
+pub fn note_clamped(command: &str, c: &[Clamped]) {
+    for x in c {
+        eprintln!("spiralwatch {command}: note: {}.", x.sentence());
+    }
 }
 
 /// The specs a command asks for: named hot spots (or all), with overrides.
@@ -117,15 +139,21 @@ pub fn run(a: Args) -> CliResult {
     } else {
         vec![specs]
     };
-    // The critical speed nearest the operating point (paper section 7 reasons with it).
-    let critical = match nearest_critical_speed(model.clone(), rpm, a.oil_c) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("spiralwatch: no nearest critical speed ({e})");
-            None
+    // The critical speed nearest the operating point (paper section 7 reasons with it),
+    // only when asked: it is a Campbell diagram, seconds against the eigenvalue's
+    // fraction of a millisecond.
+    let critical = if a.critical {
+        match nearest_critical_speed(model.clone(), rpm, a.oil_c) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                eprintln!("spiralwatch eigen: no nearest critical speed ({e})");
+                Some(None)
+            }
         }
+    } else {
+        None
     };
-    if !a.json {
+    if !a.json && let Some(critical) = critical {
         match critical {
             Some(c) => println!(
                 "nearest critical speed: {:.1} rpm ({:+.1} rpm from here; track {}, {} whirl, damping ratio {:.3})",
@@ -141,6 +169,14 @@ pub fn run(a: Args) -> CliResult {
             ),
         }
     }
+    // The heat parameters come from the hot spots' tables unless both are given.
+    let table_params = a.p.is_none() || a.q.is_none();
+    let used: Vec<usize> = if table_params {
+        specs.iter().map(|s| s.hot_spot).collect()
+    } else {
+        Vec::new()
+    };
+    let noted = model.clamped(rpm, a.oil_c, &used);
     let mut fast = FastSolver::new(model.clone());
     for group in groups {
         let evs: Vec<ThermalEigenvalue> = match a.method {
@@ -152,6 +188,12 @@ pub fn run(a: Args) -> CliResult {
             .iter()
             .map(|s| model.hot_spots[s.hot_spot].name.as_str())
             .collect();
+        let idx: Vec<usize> = if table_params {
+            group.iter().map(|s| s.hot_spot).collect()
+        } else {
+            Vec::new()
+        };
+        let clamped = model.clamped(rpm, a.oil_c, &idx);
         for (ev, spec) in evs.iter().zip(group.iter()) {
             let name = &model.hot_spots[ev.hot_spot].name;
             if a.json {
@@ -170,10 +212,13 @@ pub fn run(a: Args) -> CliResult {
                     "direction": ev.direction().as_str(),
                     "increasing": ev.alpha_per_s > 0.0,
                     "iterations": ev.iterations,
-                    "nearest_critical_speed_rpm": critical.map(|c| c.speed_rpm),
-                    "nearest_critical_damping_ratio": critical.map(|c| c.damping_ratio),
-                    "nearest_critical_whirl": critical.map(|c| c.whirl.as_str()),
+                    "clamped": clamped_json(&clamped),
                 });
+                if let Some(critical) = critical {
+                    v["nearest_critical_speed_rpm"] = json!(critical.map(|c| c.speed_rpm));
+                    v["nearest_critical_damping_ratio"] = json!(critical.map(|c| c.damping_ratio));
+                    v["nearest_critical_whirl"] = json!(critical.map(|c| c.whirl.as_str()));
+                }
                 let key = if spec.law.param_name() == "p*" {
                     "p_star"
                 } else {
@@ -202,5 +247,6 @@ pub fn run(a: Args) -> CliResult {
             }
         }
     }
+    note_clamped("eigen", &noted);
     Ok(())
 }

@@ -46,11 +46,13 @@ pub type CliResult = Result<(), CliError>;
 
 pub mod campbell;
 pub mod chart;
+pub mod console;
 pub mod eigen;
 pub mod estimate;
 pub mod modes;
 pub mod panic;
 pub mod play;
+pub mod progress;
 pub mod report;
 pub mod router;
 pub mod run;

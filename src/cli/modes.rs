@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::Args as ClapArgs;
 use serde_json::json;
 
+use super::eigen::{clamped_json, note_clamped};
 use super::{CliError, CliResult, load_model, print_json};
 use crate::sample::rpm_to_rad_s;
 use crate::solve::modes::Method as SolveMethod;
@@ -86,6 +87,7 @@ pub fn run(a: Args) -> CliResult {
         .into_iter()
         .filter(|m| m.frequency_hz >= a.min_hz)
         .collect();
+    let clamped = model.clamped(a.speed_rpm, a.oil_c, &[]);
     if a.json {
         let rows: Vec<_> = list
             .iter()
@@ -96,10 +98,11 @@ pub fn run(a: Args) -> CliResult {
             })
             .collect();
         print_json(
-            &json!({"model": model.name, "method": match a.method { Method::Structured => "structured", Method::Dense => "dense" }, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "modes": rows}),
+            &json!({"model": model.name, "method": match a.method { Method::Structured => "structured", Method::Dense => "dense" }, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "clamped": clamped_json(&clamped), "modes": rows}),
         );
         return Ok(());
     }
+    note_clamped("modes", &clamped);
     println!(
         "{} at {} rpm{}{}",
         model.name,

@@ -1,17 +1,24 @@
 //! `spiralwatch replay TRACE... [--config FILE] [--out F.jsonl] [--report DIR] [--json]`:
 //! parses the arguments, runs the replay engine ([`crate::replay`]) and prints. Events go
-//! out as JSON lines (stdout or `--out`); a progress bar is drawn only when stderr is a
-//! terminal; a one-paragraph summary ends the run.
+//! out as JSON lines (stdout or `--out`), byte for byte what the engine writes; only
+//! when stdout is a terminal (and neither `--out` nor `--json` is given) they are
+//! printed for people instead, one line each (time, machine, level, kind, message),
+//! followed by a status table of every machine. A progress bar (bytes, samples, trace
+//! time, rate) is drawn only when stderr is a terminal; a one-paragraph summary ends
+//! the run.
 //!
 //! Without `--config` the Monitor runs model-free and accepts every machine it sees.
 //! `--config` takes a daemon config (`config/spiralwatch.toml`) or a single machine file
 //! (`config/machines/*.toml`, with the rotor model it names).
 
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::time::Instant;
 
 use clap::Args;
 
+use super::console::{EventLines, status_table, utc};
+use super::progress::{Progress, Unit, stdout_is_terminal, wrote};
 use super::{CliError, CliResult};
 use crate::io::trace::TraceReader;
 use crate::replay::{ReplayError, Threads, load_setup, model_free, replay_with};
@@ -33,7 +40,8 @@ pub struct ReplayArgs {
     /// Write the report (SVG polar, APHT and level plots, index.html) into this directory.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Print the summary as JSON (on stdout when --out is given, else on stderr).
+    /// JSON lines even on a terminal, and the summary as JSON (on stdout when --out is
+    /// given, else on stderr).
     #[arg(long)]
     pub json: bool,
     /// Never draw a progress bar.
@@ -61,6 +69,15 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         None => model_free(),
     };
     let mut reader = TraceReader::open(&args.traces)?;
+    // For people only when stdout is a terminal and no JSON is asked for: piped output
+    // is the engine's JSON lines unchanged.
+    let people = args.out.is_none() && !args.json && stdout_is_terminal();
+    let progress = Progress::new(
+        reader.total_bytes(),
+        Unit::Bytes,
+        "replay",
+        !args.no_progress,
+    );
     let mut out: Box<dyn Write> = match &args.out {
         Some(p) => Box::new(BufWriter::with_capacity(
             1 << 16,
@@ -71,40 +88,51 @@ pub fn run(args: &ReplayArgs) -> CliResult {
                 ))
             })?,
         )),
+        None if people => Box::new(EventLines::new(
+            std::io::stdout().lock(),
+            progress.clone(),
+        )),
         None => Box::new(BufWriter::with_capacity(1 << 16, std::io::stdout().lock())),
     };
     let mut report = args.report.as_ref().map(|_| ReportData::new());
-    let bar = (!args.no_progress && std::io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new(reader.total_bytes());
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {bytes}/{total_bytes} {msg} ({eta} left)",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    });
     let threads = if args.threads == 1 {
         Threads::One
     } else {
         Threads::Two
     };
-    let (sum, _monitor) = replay_with(
+    let started = Instant::now();
+    let (sum, monitor) = replay_with(
         setup,
         &mut reader,
         &mut out,
         report.as_mut(),
         |r, n| {
-            if let Some(b) = &bar {
-                b.set_position(r.bytes_read());
-                b.set_message(format!("{n} items"));
-            }
+            progress.set(r.bytes_read());
+            progress.message(|| {
+                let rate = n as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                match r.last_stamp_ns() {
+                    Some(t) => format!("{n} items, trace at {}, {rate:.0} items/s", utc(t)),
+                    None => format!("{n} items, {rate:.0} items/s"),
+                }
+            });
         },
         threads,
     )?;
     drop(out);
-    if let Some(b) = bar {
-        b.finish_and_clear();
+    progress.finish();
+    if people {
+        let statuses: Vec<serde_json::Value> = monitor
+            .statuses()
+            .iter()
+            .filter_map(|st| serde_json::to_value(st).ok())
+            .collect();
+        if !statuses.is_empty() {
+            println!();
+            print!("{}", status_table(&statuses));
+        }
+    }
+    if let Some(p) = &args.out {
+        wrote("replay", p, &format!("{} events as JSON lines", sum.events));
     }
     if let (Some(dir), Some(r)) = (&args.report, &report) {
         let files = r.write(dir).map_err(|e| {

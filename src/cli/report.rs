@@ -3,16 +3,22 @@
 //! - `spiralwatch report MACHINE`: the live report of a machine
 //!   (`<prefix>/<machine>/report`): one self-contained HTML page with the polar and APHT
 //!   plots of what the Monitor's fit sees now, the fitted spiral, the level timeline
-//!   and the latest events. Written to `-o FILE` or stdout.
+//!   and the latest events. Written to `-o FILE` (and said so on stderr) or stdout;
+//!   `--json`: one JSON object saying what was fetched (with the page itself when no
+//!   `-o` is given).
 //! - `spiralwatch status [MACHINE]`: the status JSON of one machine or of every watched
-//!   machine (`<prefix>/<machine>/status`), one line per machine on stdout.
+//!   machine (`<prefix>/<machine>/status`), one line per machine on stdout; on a
+//!   terminal (without `--json`) a table for people instead.
 //! - `spiralwatch ack MACHINE [--by NAME]`: acknowledges a machine's alarm
-//!   (`<prefix>/<machine>/ack`) and waits until the status shows it taken.
+//!   (`<prefix>/<machine>/ack`) and waits until the status shows it taken; one sentence,
+//!   or with `--json` one JSON object.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
-use super::{CliError, CliResult};
+use super::console::status_table;
+use super::progress::{human_bytes, stdout_is_terminal};
+use super::{CliError, CliResult, print_json};
 use crate::daemon::zenoh::client_session;
 
 /// Where the daemon is (shared by `report` and `status`).
@@ -37,6 +43,10 @@ pub struct ReportArgs {
     /// Write the page here instead of stdout.
     #[arg(short, long)]
     pub out: Option<PathBuf>,
+    /// One JSON object on stdout: machine, key, bytes, the file written (or the page
+    /// itself as `html` without `-o`).
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub daemon: DaemonAddress,
 }
@@ -49,6 +59,9 @@ pub struct AckArgs {
     /// Who acknowledges (written to the daemon's log).
     #[arg(long, default_value = "spiralwatch ack")]
     pub by: String,
+    /// One JSON object on stdout (machine, by, acknowledged, already, message).
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub daemon: DaemonAddress,
 }
@@ -58,6 +71,9 @@ pub struct AckArgs {
 pub struct StatusArgs {
     /// Machine id; every watched machine when omitted.
     pub machine: Option<String>,
+    /// The status JSON lines even on a terminal (piped output is always JSON lines).
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub daemon: DaemonAddress,
 }
@@ -173,7 +189,31 @@ fn write_out(out: &Option<PathBuf>, bytes: &[u8]) -> CliResult {
 pub fn run(args: ReportArgs) -> CliResult {
     check_machine(&args.machine)?;
     let got = query(&args.daemon, &args.machine, "report", true)?;
-    write_out(&args.out, &got[0].1)
+    let (key, page) = &got[0];
+    if args.json {
+        if let Some(p) = &args.out {
+            write_out(&args.out, page)?;
+            eprintln!("spiralwatch report: wrote {} ({}).", p.display(), human_bytes(page.len() as u64));
+        }
+        print_json(&serde_json::json!({
+            "machine": args.machine,
+            "key": key,
+            "bytes": page.len(),
+            "out": args.out,
+            "html": args.out.is_none().then(|| String::from_utf8_lossy(page)),
+        }));
+        return Ok(());
+    }
+    write_out(&args.out, page)?;
+    if let Some(p) = &args.out {
+        eprintln!(
+            "spiralwatch report: wrote {} ({}, the live report of {}).",
+            p.display(),
+            human_bytes(page.len() as u64),
+            args.machine
+        );
+    }
+    Ok(())
 }
 
 /// Runs `status`.
@@ -184,6 +224,18 @@ pub fn run_status(args: StatusArgs) -> CliResult {
     let machine = args.machine.as_deref().unwrap_or("*");
     let mut got = query(&args.daemon, machine, "status", false)?;
     got.sort();
+    if !args.json && stdout_is_terminal() {
+        // For people: a table; a reply that is not JSON is shown as it came.
+        let mut rows = Vec::new();
+        for (key, body) in &got {
+            match serde_json::from_slice::<serde_json::Value>(body) {
+                Ok(v) => rows.push(v),
+                Err(e) => eprintln!("spiralwatch status: the reply on {key} is not JSON ({e})."),
+            }
+        }
+        print!("{}", status_table(&rows));
+        return Ok(());
+    }
     let mut text = Vec::new();
     for (_, body) in got {
         text.extend_from_slice(&body);
@@ -208,7 +260,7 @@ pub fn run_ack(args: AckArgs) -> CliResult {
         serde_json::from_slice(&body)
             .map_err(|e| CliError::failure(format!("the status on {status_key} is not JSON: {e}.")))
     };
-    let message = runtime()?.block_on(async {
+    let (already, message) = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
             .map_err(|e| CliError::failure(e.to_string()))?;
@@ -222,7 +274,7 @@ pub fn run_ack(args: AckArgs) -> CliResult {
                 )));
             }
             if st["acknowledged"] == true {
-                return Ok(format!("The alarm on {} was already acknowledged.", args.machine));
+                return Ok((true, format!("The alarm on {} was already acknowledged.", args.machine)));
             }
             let body = serde_json::json!({ "by": args.by }).to_string();
             session
@@ -234,10 +286,10 @@ pub fn run_ack(args: AckArgs) -> CliResult {
             loop {
                 let st = status(get(&session, &status_key, timeout, true).await?)?;
                 if st["acknowledged"] == true || st["level"] != "alarm" {
-                    return Ok(format!(
+                    return Ok((false, format!(
                         "The alarm on {} is acknowledged (by {}); it is raised again if the spiral worsens.",
                         args.machine, args.by
-                    ));
+                    )));
                 }
                 if std::time::Instant::now() >= until {
                     return Err(CliError::failure(format!(
@@ -252,6 +304,16 @@ pub fn run_ack(args: AckArgs) -> CliResult {
         let _ = session.close().await;
         result
     })?;
-    println!("{message}");
+    if args.json {
+        print_json(&serde_json::json!({
+            "machine": args.machine,
+            "by": args.by,
+            "acknowledged": true,
+            "already": already,
+            "message": message,
+        }));
+    } else {
+        println!("{message}");
+    }
     Ok(())
 }

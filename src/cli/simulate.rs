@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::Args as ClapArgs;
 use serde_json::json;
 
+use super::progress::wrote;
 use super::{CliError, CliResult, print_json};
 use crate::config::{Files, load_machine};
 use crate::io::payload::Encoding;
@@ -73,6 +74,14 @@ pub fn run(a: Args) -> CliResult {
     })?;
     w.finish().map_err(|e| CliError::failure(e.to_string()))?;
     if a.json {
+        wrote(
+            "simulate",
+            &a.out,
+            &format!(
+                "{} 1X samples, {} oil samples",
+                summary.vectors, summary.oil_states
+            ),
+        );
         print_json(
             &json!({"trace": a.out, "vectors": summary.vectors, "oil_states": summary.oil_states, "operating_points": summary.operating_points,
             "first_exponents": summary.first_exponents.iter().map(|s| json!({"alpha_per_s": s.re, "spiral_rate_rad_s": s.im})).collect::<Vec<_>>()}),

@@ -431,6 +431,7 @@ mod tests {
                         speed: AdviceOutcome::NoneWithinTables,
                         from_oil_inlet_temperature_c: Some(39.96),
                         from_speed_rpm: 3000.0,
+                        margin_per_s: 2.0e-5,
                     }),
                     changes: vec![Change::GrowthChanged, Change::TimeToDangerHalved],
                     ..SpiralDetails::default()

@@ -12,6 +12,7 @@ mod bearing;
 mod file;
 mod hot_spot;
 mod load;
+mod range;
 pub mod shaft;
 
 pub use bearing::{BearingCoefficients, CoefficientTable};

@@ -13,7 +13,7 @@ use super::event::{
 use super::finding::Finding;
 use super::history::Bin;
 use super::levels::LevelInputs;
-use super::machine::{MachineState, Segment};
+use super::machine::MachineState;
 use super::predict::{CandidateMatch, CandidatePattern, PredictError, Predictor};
 use super::{diagnosis, message, quality, refit, vector_change};
 use crate::sample::{StampNs, rad_s_to_rpm};
@@ -65,6 +65,7 @@ fn update_predictions(
     if !steady && !m.model.predictions.is_empty() {
         m.model.predictions.clear();
         m.model.patterns.clear();
+        m.model.clamped.clear();
         m.model.predicted_at = None;
     }
     let (Some(pred), Some(speed), true) = (pred, m.speed_rpm(), steady) else {
@@ -109,6 +110,7 @@ fn update_predictions(
     }
     m.model.predicted_at = Some((speed, oil));
     m.model.identified_s = None;
+    m.model.clamped = pred.clamped(speed, oil);
     let both = pred
         .predict(speed, oil)
         .and_then(|list| Ok((list, pred.patterns(speed, oil)?)));
@@ -237,16 +239,22 @@ fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
             .then(a.eigenvalue_distance.total_cmp(&b.eigenvalue_distance))
             .then(a.hot_spot.cmp(&b.hot_spot))
     });
-    let best = ranking[0].hot_spot.clone();
+    // Below the stated match score no candidate is named: a spiral the model's hot
+    // spots do not explain is not attributed to the least bad of them.
+    let best = (ranking[0].match_score >= m.config.diagnosis.min_match_score)
+        .then(|| ranking[0].hot_spot.clone());
     let cmp = &mut m.model;
     cmp.candidate_distance = ranking
         .iter()
         .map(|r| (r.hot_spot.clone(), r.eigenvalue_distance))
         .collect();
     cmp.ranking = ranking;
-    let changed_best = cmp.best_candidate.as_deref() != Some(best.as_str());
-    cmp.best_candidate = Some(best.clone());
-    let Some(pred) = pred else {
+    let changed_best = cmp.best_candidate != best;
+    cmp.best_candidate = best.clone();
+    let (Some(pred), Some(best)) = (pred, best) else {
+        cmp.identified = None;
+        cmp.not_identified = None;
+        cmp.identified_s = None;
         return;
     };
     if !rotation {
@@ -265,19 +273,29 @@ fn compare(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     if !redo {
         return;
     }
-    let speed = m
-        .operating
-        .segment
-        .as_ref()
-        .map_or(0.0, Segment::mean_speed);
-    let cmp = &mut m.model;
-    cmp.identified = pred.identify(&best, speed, m.operating.oil_c, s).ok();
+    // At the operating point of the predictions: the event's `predicted`, the
+    // identification and the advice all rest on one speed and one oil temperature.
+    let Some((speed, oil)) = cmp.predicted_at else {
+        return;
+    };
+    match pred.identify(&best, speed, oil, s) {
+        Ok(id) => {
+            cmp.identified = Some(id);
+            cmp.not_identified = None;
+        }
+        Err(e) => {
+            cmp.identified = None;
+            cmp.not_identified = Some(e.to_string());
+        }
+    }
     cmp.identified_s = Some([s.re, s.im]);
 }
 
 /// The model's advice for the identified spiral, at watch or above (raised or called
-/// for), recomputed when the identification moved by more than 2 % in p or q or named
-/// another hot spot; dropped with the identification.
+/// for), from the operating point of the predictions and aiming at the configured
+/// margin (`diagnosis.advice_margin_per_s`), recomputed when the identification moved
+/// by more than 2 % in p or q, named another hot spot or the operating point moved;
+/// dropped with the identification.
 fn update_advice(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'static)>) {
     let Some(id) = m.model.identified.as_ref() else {
         m.model.advice = None;
@@ -287,22 +305,27 @@ fn update_advice(m: &mut MachineState, pred: Option<&mut (dyn Predictor + 'stati
     if m.levels.level.max(m.levels.raw) < Level::Watch {
         return;
     }
+    let Some((speed, oil)) = m.model.predicted_at else {
+        return;
+    };
     let near = |a: f64, b: f64| (a - b).abs() <= 0.02 * b.abs();
     let same = m
         .model
         .advice_for
         .is_some_and(|[p, q]| near(p, id.p) && near(q, id.q_per_s))
-        && m.model
-            .advice
-            .as_ref()
-            .is_some_and(|a| a.hot_spot == id.hot_spot);
-    let (Some(pred), Some(speed)) = (pred, m.speed_rpm()) else {
+        && m.model.advice.as_ref().is_some_and(|a| {
+            a.hot_spot == id.hot_spot
+                && a.from_speed_rpm == speed
+                && a.from_oil_inlet_temperature_c == oil
+        });
+    let Some(pred) = pred else {
         return;
     };
     if same {
         return;
     }
-    m.model.advice = pred.advise(id, speed, m.operating.oil_c).ok();
+    let margin = m.config.diagnosis.advice_margin_per_s;
+    m.model.advice = pred.advise(id, speed, oil, margin).ok();
     m.model.advice_for = Some([id.p, id.q_per_s]);
 }
 
@@ -453,6 +476,8 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
         ranking: m.model.ranking.clone(),
         identified: m.model.identified.clone(),
+        not_identified: m.model.not_identified.clone(),
+        clamped: m.model.clamped.clone(),
         significant: f.map(|f| f.significant()),
         growth_z: f.map(|f| f.growth_z),
         advice: m.model.advice.clone(),

@@ -7,7 +7,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 pub use super::reason::EventReason;
 pub use super::trend::Trend;
-pub use crate::physics::{Advice, CandidateMatch, Direction, Identified, Level};
+pub use crate::physics::{Advice, CandidateMatch, Clamped, Direction, Identified, Level};
 use crate::sample::StampNs;
 
 /// What an event is about.
@@ -163,6 +163,14 @@ pub struct SpiralDetails {
     /// p and q identified for the best candidate (JSON `identified`; its margin is
     /// repeated as `stability_margin`).
     pub identified: Option<Identified>,
+    /// Why p and q were not identified for the best candidate, one clause (JSON
+    /// `not_identified`; absent when identified or not tried): e.g. an identified q
+    /// that is not physical.
+    pub not_identified: Option<String>,
+    /// What of the operating point lies outside the rotor model's tables, where its
+    /// predictions are the tables' edge values (JSON `clamped`; absent when nothing
+    /// is clamped).
+    pub clamped: Vec<Clamped>,
     /// Whether the finding is significant beyond noise (JSON `significant`; absent
     /// without a finding).
     pub significant: Option<bool>,
@@ -229,11 +237,15 @@ struct FlatRef<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     changes: Option<&'a [Change]>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    clamped: Option<&'a [Clamped]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     condition: Option<Level>,
     #[serde(skip_serializing_if = "Option::is_none")]
     growth_z: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     identified: Option<SortedIdentified<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    not_identified: Option<&'a str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     ranking: Option<&'a [CandidateMatch]>,
     reason: EventReason,
@@ -266,12 +278,14 @@ struct Flat {
     acknowledged: Option<bool>,
     advice: Option<Advice>,
     changes: Option<Vec<Change>>,
+    clamped: Option<Vec<Clamped>>,
     best_candidate: Option<String>,
     candidate_distance: Option<BTreeMap<String, Num>>,
     condition: Option<Level>,
     #[serde(default, deserialize_with = "present_num")]
     growth_z: Option<f64>,
     identified: Option<LooseIdentified>,
+    not_identified: Option<String>,
     ranking: Option<Vec<LooseMatch>>,
     reason: EventReason,
     segment_start_ns: Option<StampNs>,
@@ -325,6 +339,7 @@ impl Serialize for EventDetails {
             acknowledged: d.map(|d| d.acknowledged),
             advice: d.and_then(|d| d.advice.as_ref()),
             changes: d.map(|d| d.changes.as_slice()).filter(|c| !c.is_empty()),
+            clamped: d.map(|d| d.clamped.as_slice()).filter(|c| !c.is_empty()),
             best_candidate: best,
             candidate_distance: d.filter(|_| best.is_some()).map(|d| &d.candidate_distance),
             condition: d.map(|d| d.condition),
@@ -336,8 +351,10 @@ impl Serialize for EventDetails {
                 q_per_s: i.q_per_s,
                 threshold_p_over_q: i.threshold_p_over_q,
             }),
+            not_identified: d.and_then(|d| d.not_identified.as_deref()),
+            // Also without a best candidate: the ranking shows why none matches.
             ranking: d
-                .filter(|d| best.is_some() && !d.ranking.is_empty())
+                .filter(|d| !d.ranking.is_empty())
                 .map(|d| d.ranking.as_slice()),
             reason: self.reason,
             segment_start_ns: d.and_then(|d| d.segment_start_ns),
@@ -371,6 +388,8 @@ impl<'de> Deserialize<'de> for EventDetails {
                 threshold_p_over_q: i.threshold_p_over_q,
                 margin: i.margin,
             }),
+            not_identified: f.not_identified,
+            clamped: f.clamped.unwrap_or_default(),
             ranking: f
                 .ranking
                 .unwrap_or_default()
@@ -467,6 +486,8 @@ mod tests {
                 threshold_p_over_q: None,
                 margin: Some(-0.25),
             }),
+            not_identified: None,
+            clamped: Vec::new(),
             significant: Some(true),
             growth_z: Some(4.5),
             advice: None,

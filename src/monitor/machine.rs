@@ -12,6 +12,7 @@ use super::finding::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
 use super::predict::{
+    Clamped,
     Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
 };
 use super::ratelimit::RateLimit;
@@ -153,6 +154,10 @@ pub(super) struct Comparison {
     pub predicted_at: Option<(f64, Option<f64>)>,
     /// The model predicts an increasing spiral here.
     pub unstable: bool,
+    /// What of `predicted_at` lies outside the model's tables (answered with the
+    /// tables' edges); empty inside them.
+    #[serde(default)]
+    pub clamped: Vec<Clamped>,
     /// The model's bow pattern of each candidate at the machine's probes, at the
     /// operating point of `predictions` (empty: no probe positions known).
     #[serde(default)]
@@ -170,6 +175,10 @@ pub(super) struct Comparison {
     pub ranking: Vec<CandidateMatch>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
+    /// Why p and q could not be identified for the best candidate (one clause, e.g. an
+    /// identified q that is not physical); None when identified or not tried.
+    #[serde(default)]
+    pub not_identified: Option<String>,
     /// Measured s the identification was made for, `[re, im]` 1/s.
     pub identified_s: Option<[f64; 2]>,
     /// The model's advice for the identified spiral (computed at watch or above).

@@ -116,6 +116,17 @@ fn diagnosis_tail(m: &MachineState) -> String {
             .map(|r| match_words(r, m.model.ranking.get(1)))
             .unwrap_or_default();
         parts.push(format!("hot spot {b}{d}"));
+    } else if let Some(top) = m.model.ranking.first() {
+        parts.push(format!(
+            "no candidate matches (best {} at match score {:.2}, below {:.2})",
+            top.hot_spot, top.match_score, m.config.diagnosis.min_match_score
+        ));
+    }
+    if let Some(why) = &m.model.not_identified {
+        parts.push(format!(
+            "p and q not identified: {}",
+            why.trim_end_matches('.')
+        ));
     }
     if let Some(mg) = m.model.identified.as_ref().and_then(|i| i.margin) {
         parts.push(format!(
@@ -138,11 +149,20 @@ fn diagnosis_tail(m: &MachineState) -> String {
     if let Some(a) = &m.model.advice {
         parts.push(advice(a));
     }
+    parts.extend(clamped_words(m));
     if parts.is_empty() {
         String::new()
     } else {
         format!("; {}", parts.join("; "))
     }
+}
+
+/// What the model was asked outside its tables, as a clause (None inside them).
+fn clamped_words(m: &MachineState) -> Option<String> {
+    (!m.model.clamped.is_empty()).then(|| {
+        let each: Vec<String> = m.model.clamped.iter().map(|c| c.sentence()).collect();
+        format!("beware: {}", each.join("; "))
+    })
 }
 
 /// How well the best candidate matches, in a parenthesis: its match score, shape
@@ -165,6 +185,11 @@ fn match_words(best: &CandidateMatch, next: Option<&CandidateMatch>) -> String {
 /// The model's advice in words.
 fn advice(a: &Advice) -> String {
     let bearing = a.oil_bearing.as_deref().unwrap_or("the");
+    let margin = if a.margin_per_s > 0.0 {
+        format!(" (alpha <= -{:.1e} 1/s)", a.margin_per_s)
+    } else {
+        String::new()
+    };
     let now = a
         .from_oil_inlet_temperature_c
         .map(|t| format!(" (now {t:.1} degC)"))
@@ -194,10 +219,10 @@ fn advice(a: &Advice) -> String {
             "the model predicts this spiral decays at the current operating point".into()
         }
         (Some(o), Some(s), _, _) => {
-            format!("the model says the spiral decays if you {o}, or {s}")
+            format!("the model says the spiral decays{margin} if you {o}, or {s}")
         }
-        (Some(o), None, _, _) => format!("the model says the spiral decays if you {o}"),
-        (None, Some(s), _, _) => format!("the model says the spiral decays if you {s}"),
+        (Some(o), None, _, _) => format!("the model says the spiral decays{margin} if you {o}"),
+        (None, Some(s), _, _) => format!("the model says the spiral decays{margin} if you {s}"),
         (None, None, _, _) => "the model gives no advice here".into(),
     }
 }
@@ -233,14 +258,15 @@ pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> Str
     };
     let text = match (why, level) {
         (EventReason::Advisory, _) if m.model.unstable => format!(
-            "The rotor model of {id} predicts an increasing spiral at the current operating point ({})",
+            "The rotor model of {id} predicts an increasing spiral at the current operating point ({}){}",
             m.model
                 .predictions
                 .iter()
                 .filter(|c| c.alpha_per_s > 0.0)
                 .map(|c| c.hot_spot.as_str())
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            clamped_words(m).map(|w| format!("; {w}")).unwrap_or_default()
         ),
         (EventReason::Advisory, _) => format!(
             "The rotor model of {id} no longer predicts an increasing spiral at the current operating point"

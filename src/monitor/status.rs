@@ -9,7 +9,7 @@ use super::Monitor;
 use super::evaluate::predicted_list;
 use super::event::{Level, Measured, Predicted};
 use super::finding::ProbeFit;
-use super::predict::{Advice, CandidateMatch, CriticalSpeed, Identified};
+use super::predict::{Advice, CandidateMatch, Clamped, CriticalSpeed, Identified};
 use super::run_state::{RunState, SlowRollVector};
 use super::sensor::SuspectReason;
 use super::time::to_ns;
@@ -138,6 +138,14 @@ pub struct MachineStatus {
     pub ranking: Vec<CandidateMatch>,
     /// p, q identified for the best candidate.
     pub identified: Option<Identified>,
+    /// Why p and q were not identified for the best candidate (one clause; None when
+    /// identified or not tried).
+    #[serde(default)]
+    pub not_identified: Option<String>,
+    /// What of the operating point lies outside the model's tables, where the
+    /// predictions are the tables' edge values (empty inside them).
+    #[serde(default)]
+    pub clamped: Vec<Clamped>,
     /// The model's advice for the identified spiral (computed at watch or above).
     #[serde(default)]
     pub advice: Option<Advice>,
@@ -199,6 +207,8 @@ impl Monitor {
             candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
             ranking: m.model.ranking.clone(),
             identified: m.model.identified.clone(),
+            not_identified: m.model.not_identified.clone(),
+            clamped: m.model.clamped.clone(),
             advice: m.model.advice.clone(),
             nearest_critical_speed: match (&m.model.critical, m.speed_rpm()) {
                 (Some(c), Some(speed)) if speed > 0.0 => Some(NearestCritical {

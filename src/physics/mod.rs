@@ -22,6 +22,7 @@ pub use heat::HeatLaw;
 pub use level::Level;
 pub use phasor::Phasor;
 pub use prediction::{
+    Clamped,
     Advice, AdviceOutcome, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed,
     Identified,
 };

@@ -40,6 +40,47 @@ impl CandidatePrediction {
     }
 }
 
+/// A quantity the model was asked outside the range its tables cover: the table
+/// lookup clamps it to the nearest edge, so the answer is the edge's (JSON `clamped`,
+/// keys in alphabetical order like the rest of the event).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Clamped {
+    /// The value asked: degC for the oil inlet temperature, rpm for the speed.
+    pub asked: f64,
+    /// Which quantity: `"oil_inlet_temperature_c"` or `"speed_rpm"`.
+    pub quantity: String,
+    /// The tables that clamped it: bearing tags, hot-spot names (heat parameters).
+    pub tables: Vec<String>,
+    /// The value the lookup used instead (the table's edge), same unit.
+    pub used: f64,
+}
+
+impl Clamped {
+    /// The quantity with its unit, in words (`oil inlet temperature 90 degC`).
+    pub fn asked_words(&self) -> String {
+        match self.quantity.as_str() {
+            "oil_inlet_temperature_c" => format!("oil inlet temperature {} degC", self.asked),
+            "speed_rpm" => format!("speed {} rpm", self.asked),
+            q => format!("{q} {}", self.asked),
+        }
+    }
+
+    /// One clause: what was asked, which tables end before it, what they used.
+    pub fn sentence(&self) -> String {
+        let unit = if self.quantity == "speed_rpm" {
+            "rpm"
+        } else {
+            "degC"
+        };
+        format!(
+            "{} lies outside the tables of {}: the model uses {} {unit} there",
+            self.asked_words(),
+            self.tables.join(", "),
+            self.used
+        )
+    }
+}
+
 /// The model's pattern of one candidate's thermal bow at the machine's probes: the
 /// 1X phasor each configured probe reads per unit forward bow of the candidate's
 /// thermal mode (lead convention), normalised to unit length with its largest entry
@@ -124,7 +165,7 @@ pub enum AdviceOutcome {
     NotApplicable,
 }
 
-/// What the model says would make the identified spiral decay (alpha <= 0): the oil
+/// What the model says would make the identified spiral decay (alpha <= -margin): the oil
 /// inlet temperature of the candidate's bearing at the current speed, and the nearest
 /// speed at the current oil temperature, with p and q scaled from the identified
 /// values by the model's oil dependence (`solve::advice`).
@@ -146,4 +187,8 @@ pub struct Advice {
     pub from_oil_inlet_temperature_c: Option<f64>,
     /// Speed the advice starts from, rpm.
     pub from_speed_rpm: f64,
+    /// The stability margin aimed at: at the advised point the model's alpha is at
+    /// most minus this, 1/s (0 in advice written before the margin).
+    #[serde(default)]
+    pub margin_per_s: f64,
 }

@@ -4,7 +4,9 @@
 
 use num_complex::Complex64;
 
-use super::prediction::{Advice, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified};
+use super::prediction::{
+    Advice, CandidatePattern, CandidatePrediction, Clamped, CriticalSpeed, Identified,
+};
 
 /// A rotor model as the Monitor uses it: the thermal eigenvalue of each hot-spot
 /// candidate at an operating point, and p, q identified from a measured spiral.
@@ -47,6 +49,15 @@ pub trait Predictor: Send {
         Ok(Vec::new())
     }
 
+    /// What of the operating point lies outside the model's tables (bearing
+    /// coefficients against speed and oil, the candidates' heat parameters against
+    /// oil), where [`predict`](Self::predict) answers with the tables' edge values.
+    /// Empty when nothing is clamped, and for a predictor without tables.
+    fn clamped(&self, speed_rpm: f64, oil_inlet_c: Option<f64>) -> Vec<Clamped> {
+        let _ = (speed_rpm, oil_inlet_c);
+        Vec::new()
+    }
+
     /// The critical speed nearest `speed_rpm` at oil inlet temperature `oil_inlet_c`
     /// (None: the model has none in the speed range it searches). A predictor without
     /// a structural model gives none.
@@ -59,16 +70,18 @@ pub trait Predictor: Send {
         Ok(None)
     }
 
-    /// The oil temperature and speed at which the spiral of `identified` would decay,
-    /// from the operating point it was identified at. A predictor without a model to
-    /// search gives none (`NotIdentifiable`).
+    /// The oil temperature and speed at which the spiral of `identified` would decay
+    /// with the margin `margin_per_s` (alpha <= -margin, 1/s), from the operating point
+    /// it was identified at. A predictor without a model to search gives none
+    /// (`NotIdentifiable`).
     fn advise(
         &mut self,
         identified: &Identified,
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
+        margin_per_s: f64,
     ) -> Result<Advice, PredictError> {
-        let _ = (speed_rpm, oil_inlet_c);
+        let _ = (speed_rpm, oil_inlet_c, margin_per_s);
         Err(PredictError::NotIdentifiable {
             hot_spot: identified.hot_spot.clone(),
             reason: "this predictor has no model to search for advice".into(),

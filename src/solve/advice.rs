@@ -1,5 +1,9 @@
 //! What would make an identified spiral decay: the oil inlet temperature of the hot
-//! spot's bearing, and the nearest shaft speed, at which the model predicts alpha <= 0.
+//! spot's bearing, and the nearest shaft speed, at which the model predicts
+//! alpha <= -margin. The margin (the Monitor's `diagnosis.advice_margin_per_s`, 2e-5
+//! 1/s by default; 0 in [`advise`]) keeps the advice from aiming at the bare threshold,
+//! where a tenth of a degree of error in the oil reading or in the identification
+//! turns "decays" into "grows".
 //!
 //! The heat parameters come from the measurement, not from the model file: p and q
 //! identified at the current operating point (PHYSICS.md §6) are carried to other oil
@@ -51,7 +55,7 @@ pub struct AdviceRequest {
 pub struct Target {
     /// The advised value: oil inlet temperature (degC) or speed (rpm).
     pub value: f64,
-    /// The model's alpha there with the scaled parameters, 1/s (<= 0).
+    /// The model's alpha there with the scaled parameters, 1/s (<= -margin).
     pub alpha_per_s: f64,
 }
 
@@ -101,6 +105,8 @@ pub struct Advice {
     pub oil: Search,
     /// Speed at the current oil temperature.
     pub speed: Search,
+    /// The margin aimed at: advised points have alpha <= -this, 1/s.
+    pub margin_per_s: f64,
 }
 
 /// The hot spot's parameters at oil temperature `oil`, scaled to the identified ones.
@@ -204,9 +210,26 @@ pub fn speed_range(model: &RotorModel, current_rpm: f64) -> [f64; 2] {
     [lo.max(MIN_ADVICE_SPEED_RPM), hi.max(MIN_ADVICE_SPEED_RPM)]
 }
 
-/// Oil-temperature and speed advice for one hot spot (see the module docs). Err only
-/// when the current point itself cannot be evaluated.
+/// Oil-temperature and speed advice for one hot spot aiming at the bare threshold
+/// (alpha <= 0); see [`advise_with_margin`].
 pub fn advise(solver: &mut FastSolver, req: &AdviceRequest) -> Result<Advice, SolveError> {
+    advise_with_margin(solver, req, 0.0)
+}
+
+/// Oil-temperature and speed advice for one hot spot (see the module docs): the
+/// nearest points where the model's alpha is at most `-margin_per_s` (1/s, >= 0).
+/// Err only when the current point itself cannot be evaluated, or the margin is not a
+/// finite number >= 0.
+pub fn advise_with_margin(
+    solver: &mut FastSolver,
+    req: &AdviceRequest,
+    margin_per_s: f64,
+) -> Result<Advice, SolveError> {
+    if !(margin_per_s.is_finite() && margin_per_s >= 0.0) {
+        return Err(SolveError::Input(format!(
+            "the advice margin must be a finite number >= 0 in 1/s, got {margin_per_s}"
+        )));
+    }
     if !(req.speed_rpm.is_finite() && req.speed_rpm > 0.0) {
         return Err(SolveError::Input(format!(
             "advice needs a turning shaft, got {} rpm",
@@ -236,6 +259,16 @@ pub fn advise(solver: &mut FastSolver, req: &AdviceRequest) -> Result<Advice, So
         Ok(solver.eigenvalues(&op, &[spec])?[0].alpha_per_s)
     };
     let alpha_now = alpha(solver, req.speed_rpm, req.oil_c)?;
+    // The searches look for `alpha + margin <= 0`; the targets report alpha itself.
+    let past = |a: f64| a + margin_per_s;
+    let stable_now = past(alpha_now) <= 0.0;
+    let unshift = |s: Search| match s {
+        Search::Found(t) => Search::Found(Target {
+            value: t.value,
+            alpha_per_s: t.alpha_per_s - margin_per_s,
+        }),
+        other => other,
+    };
     let hot = &model.hot_spots[req.hot_spot];
     let oil_bearing = hot.oil_bearing.map(|b| model.bearings[b].tag.clone());
     let range_c = oil_range(&model, req.hot_spot);
@@ -246,30 +279,30 @@ pub fn advise(solver: &mut FastSolver, req: &AdviceRequest) -> Result<Advice, So
         (Some(_), None) => Search::NotApplicable(
             "the model's hot spot and bearing do not depend on oil temperature",
         ),
-        (Some(_), Some(_)) if alpha_now <= 0.0 => Search::AlreadyStable,
-        (Some(t0), Some([lo, hi])) => nearest_stable(
-            |x| alpha(solver, req.speed_rpm, Some(x)),
+        (Some(_), Some(_)) if stable_now => Search::AlreadyStable,
+        (Some(t0), Some([lo, hi])) => unshift(nearest_stable(
+            |x| alpha(solver, req.speed_rpm, Some(x)).map(past),
             t0.clamp(lo, hi),
             lo,
             hi,
             (hi - lo) / OIL_STEPS,
             0.01,
             0.1,
-        ),
+        )),
     };
-    let speed = if alpha_now <= 0.0 {
+    let speed = if stable_now {
         Search::AlreadyStable
     } else {
         let [lo, hi] = speeds;
-        nearest_stable(
-            |x| alpha(solver, x, req.oil_c),
+        unshift(nearest_stable(
+            |x| alpha(solver, x, req.oil_c).map(past),
             req.speed_rpm.clamp(lo, hi),
             lo,
             hi,
             (hi - lo) / SPEED_STEPS,
             0.5,
             1.0,
-        )
+        ))
     };
     Ok(Advice {
         hot_spot: hot.name.clone(),
@@ -281,6 +314,7 @@ pub fn advise(solver: &mut FastSolver, req: &AdviceRequest) -> Result<Advice, So
         speed_range_rpm: speeds,
         oil,
         speed,
+        margin_per_s,
     })
 }
 

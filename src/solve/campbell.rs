@@ -22,6 +22,7 @@
 //!   factor `1 / (2 zeta)` below 2.5, API 684) are listed but not called critical.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use num_complex::Complex64 as C64;
 
@@ -207,6 +208,7 @@ fn solve_chunk(
     oil_c: Option<f64>,
     max_hz: f64,
     alone: bool,
+    done: Option<&AtomicUsize>,
 ) -> Result<Chunk, SolveError> {
     let mut solver = ModalSolver::new(model);
     // A chunk alone may split each solve over two threads; chunks side by side keep
@@ -266,6 +268,9 @@ fn solve_chunk(
             links.push(assign(&last.shapes, &set.shapes));
         }
         sets.push(set);
+        if let Some(d) = done {
+            d.fetch_add(1, Ordering::Relaxed);
+        }
     }
     Ok(Chunk {
         sets,
@@ -321,6 +326,30 @@ pub fn campbell_in_chunks(
     max_hz: f64,
     chunks: usize,
 ) -> Result<Campbell, SolveError> {
+    campbell_counted(model, speeds_rad_s, oil_c, max_hz, chunks, None)
+}
+
+/// [`campbell`] counting the speeds solved in `done` as it goes (for a progress bar
+/// drawn by another thread); the diagram is the same.
+pub fn campbell_with_progress(
+    model: impl Into<Arc<RotorModel>>,
+    speeds_rad_s: &[f64],
+    oil_c: Option<f64>,
+    max_hz: f64,
+    done: &AtomicUsize,
+) -> Result<Campbell, SolveError> {
+    let chunks = chunks_for(speeds_rad_s.len());
+    campbell_counted(model, speeds_rad_s, oil_c, max_hz, chunks, Some(done))
+}
+
+fn campbell_counted(
+    model: impl Into<Arc<RotorModel>>,
+    speeds_rad_s: &[f64],
+    oil_c: Option<f64>,
+    max_hz: f64,
+    chunks: usize,
+    done: Option<&AtomicUsize>,
+) -> Result<Campbell, SolveError> {
     check_speeds(speeds_rad_s)?;
     let model: Arc<RotorModel> = model.into();
     let n = speeds_rad_s.len();
@@ -334,7 +363,9 @@ pub fn campbell_in_chunks(
             .map(|&(a, b)| {
                 let model = model.clone();
                 let speeds = &speeds_rad_s[a..b];
-                scope.spawn(move || solve_chunk(model, speeds, oil_c, max_hz, chunks == 1))
+                scope.spawn(move || {
+                    solve_chunk(model, speeds, oil_c, max_hz, chunks == 1, done)
+                })
             })
             .collect();
         handles

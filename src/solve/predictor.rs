@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use num_complex::Complex64 as C64;
 
-use super::advice::{AdviceRequest, Search, advise};
+use super::advice::{AdviceRequest, Search, advise_with_margin};
 use super::campbell::{
     CRITICAL_SEARCH_SPEEDS, Crossing, critical_search_top, critical_speeds, nearest_critical_in,
 };
@@ -19,8 +19,8 @@ use super::structure::{OperatingPoint, bearing_states};
 use super::thermal::{FastSolver, SolveError, ThermalSpec};
 use crate::model::{RotorModel, UnknownHotSpot};
 use crate::physics::{
-    Advice, AdviceOutcome, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
-    PredictError, Predictor,
+    Advice, AdviceOutcome, CandidatePattern, CandidatePrediction, Clamped, CriticalSpeed,
+    Identified, PredictError, Predictor,
 };
 use crate::sample::rpm_to_rad_s;
 
@@ -418,6 +418,7 @@ impl Predictor for ModelPredictor {
         identified: &Identified,
         speed_rpm: f64,
         oil_inlet_c: Option<f64>,
+        margin_per_s: f64,
     ) -> Result<Advice, PredictError> {
         let idx = self
             .solver
@@ -431,9 +432,11 @@ impl Predictor for ModelPredictor {
             param: identified.p,
             q_per_s: identified.q_per_s,
         };
-        let a = advise(&mut self.solver, &req).map_err(|e| PredictError::Solver {
-            hot_spot: identified.hot_spot.clone(),
-            source: Box::new(e),
+        let a = advise_with_margin(&mut self.solver, &req, margin_per_s).map_err(|e| {
+            PredictError::Solver {
+                hot_spot: identified.hot_spot.clone(),
+                source: Box::new(e),
+            }
         })?;
         let (oil_t, oil) = outcome(&a.oil, oil_inlet_c);
         let (speed, sp) = outcome(&a.speed, Some(speed_rpm));
@@ -446,7 +449,14 @@ impl Predictor for ModelPredictor {
             speed: sp,
             from_oil_inlet_temperature_c: oil_inlet_c,
             from_speed_rpm: speed_rpm,
+            margin_per_s: a.margin_per_s,
         })
+    }
+
+    fn clamped(&self, speed_rpm: f64, oil_inlet_c: Option<f64>) -> Vec<Clamped> {
+        self.solver
+            .model()
+            .clamped(speed_rpm, oil_inlet_c, &self.candidates)
     }
 
     fn candidates(&self) -> Vec<String> {
@@ -531,6 +541,16 @@ impl Predictor for ModelPredictor {
                     reason: other.to_string(),
                 },
             })?;
+        // A heat removal q <= 0 would mean the hot spot gains heat by itself: no heat
+        // law of the model explains such a spiral, so it is no identification.
+        if !(q > 0.0) {
+            return Err(PredictError::NotIdentifiable {
+                hot_spot: hot_spot.to_string(),
+                reason: format!(
+                    "the identified heat removal q = {q:.3e} 1/s is not physical (q must be positive), so this hot spot's heat law does not explain the spiral"
+                ),
+            });
+        }
         let param = spec.law.effective_p(1.0, op.speed_rad_s);
         let param = p_eff / param;
         let th = threshold(

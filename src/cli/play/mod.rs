@@ -14,6 +14,8 @@ mod zenoh;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use super::console::utc;
+use super::progress::{Progress, Unit};
 use super::{CliError, CliResult};
 use crate::io::payload::Encoding;
 use crate::io::trace::TraceReader;
@@ -150,6 +152,19 @@ async fn pace(
     let mut start: Option<(Instant, i64)> = None;
     let (mut published, mut skipped) = (0u64, 0u64);
     let t0 = Instant::now();
+    // On a terminal: bytes of the traces, samples published, trace time, rate (a paced
+    // playback otherwise says nothing until it ends).
+    let progress = Progress::new(reader.total_bytes(), Unit::Bytes, "play", true);
+    let show = |published: u64, reader: &TraceReader, stamp: i64| {
+        progress.set(reader.bytes_read());
+        progress.message(|| {
+            format!(
+                "{published} samples, trace at {}, {:.0} samples/s",
+                utc(stamp),
+                published as f64 / t0.elapsed().as_secs_f64().max(1e-9)
+            )
+        });
+    };
     while let Some(item) = reader.next_item() {
         let s = match item {
             Ok(s) => s,
@@ -170,8 +185,13 @@ async fn pace(
         }
         p.publish(&s).await?;
         published += 1;
+        // Paced: every sample (they are far apart); as fast as possible: every 256.
+        if rate != Rate::Max || published % 256 == 0 {
+            show(published, &reader, s.stamp_ns());
+        }
     }
     p.flush().await?;
+    progress.finish();
     let elapsed = t0.elapsed().as_secs_f64();
     let rate_s = published as f64 / elapsed.max(1e-9);
     let about = p.describe();

@@ -39,6 +39,8 @@ pub struct TraceReader {
     pub(super) open: Vec<usize>,
     /// Indices of the inputs still waiting, by (first stamp, index), next first.
     pub(super) waiting: VecDeque<usize>,
+    /// Stamp of the last item handed out, ns (for progress: how far in trace time).
+    pub(super) last_stamp: Option<StampNs>,
 }
 
 impl TraceReader {
@@ -86,6 +88,7 @@ impl TraceReader {
             inputs,
             open,
             waiting: waiting.into(),
+            last_stamp: None,
         })
     }
 
@@ -148,7 +151,8 @@ impl TraceReader {
                     continue;
                 }
             }
-            let (_, i) = best?;
+            let (stamp, i) = best?;
+            self.last_stamp = Some(stamp);
             let s = self.inputs[i].src.as_mut().expect("the best input is open");
             return s.pop().map(|it| {
                 debug_assert!(it.seq > 0);
@@ -163,6 +167,12 @@ impl TraceReader {
             .iter()
             .map(|i| i.src.as_ref().map_or(i.bytes_read, |s| s.bytes_read))
             .sum()
+    }
+
+    /// Stamp of the last item handed out (the trace time reached), ns; None before the
+    /// first.
+    pub fn last_stamp_ns(&self) -> Option<StampNs> {
+        self.last_stamp
     }
 
     /// Total size of the files, bytes.

@@ -11,9 +11,11 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 mod detect;
+mod diagnosis;
 mod sensor;
 
 pub use detect::{ChangeConfig, TrendConfig};
+pub use diagnosis::DiagnosisConfig;
 pub use sensor::SensorConfig;
 
 /// A configuration error: one sentence naming the file (origin), the field and what is
@@ -247,6 +249,9 @@ pub struct MachineConfig {
     /// Sensor validation (frozen, dead, spiking, jumping probes).
     #[serde(default)]
     pub sensor: SensorConfig,
+    /// Attribution to a hot spot and the advice's margin.
+    #[serde(default)]
+    pub diagnosis: DiagnosisConfig,
     /// The machine's probes (at least one).
     #[serde(default)]
     pub probes: Vec<ProbeConfig>,
@@ -361,6 +366,7 @@ impl MachineConfig {
             trend: TrendConfig::default(),
             change: ChangeConfig::default(),
             sensor: SensorConfig::default(),
+            diagnosis: DiagnosisConfig::default(),
             probes: Vec::new(),
         }
     }
@@ -399,6 +405,7 @@ impl MachineConfig {
         self.trend.validate(origin)?;
         self.change.validate(origin)?;
         self.sensor.validate(origin)?;
+        self.diagnosis.validate(origin)?;
         self.validate_probes(origin)?;
         self.validate_model(origin)
     }
