@@ -172,7 +172,7 @@ pub fn run(a: Args) -> CliResult {
     // The heat parameters come from the hot spots' tables unless both are given.
     let table_params = a.p.is_none() || a.q.is_none();
     let used: Vec<usize> = if table_params {
-        specs.iter().map(|s| s.hot_spot).collect()
+        groups.iter().flatten().map(|s| s.hot_spot).collect()
     } else {
         Vec::new()
     };
