@@ -283,16 +283,17 @@ fn no_candidate_is_named_below_the_match_score() {
 #[test]
 fn an_identified_q_below_zero_is_not_an_identification() {
     let model = RotorModel::load(&root().join(MODEL)).unwrap();
-    let mut pred = ModelPredictor::new(model, &[]).unwrap().with_inline_critical_speeds();
-    // The interop trace's one-probe spiral against rotation, offered to sliprings
-    // (what the ranking used to name): growth 2.4e-4 1/s, one turn in 1.6 h against.
-    let s = Complex64::new(2.4e-4, -std::f64::consts::TAU / 5760.0);
-    match pred.identify("sliprings", 3000.0, Some(40.0), s) {
-        Err(PredictError::NotIdentifiable { reason, .. }) => {
-            assert!(reason.contains("is not physical (q must be positive)"), "{reason}")
-        }
-        Ok(id) => assert!(id.q_per_s > 0.0, "an identification with q <= 0: {id:?}"),
-        Err(e) => panic!("{e}"),
+    let mut pred = ModelPredictor::new(model, &[]).unwrap();
+    // The interop trace's one-probe spiral against rotation at 3000 rpm and 45 degC,
+    // offered to sliprings (what the ranking used to name, with q = -0.021 1/s):
+    // growth 1.28e-4 1/s, one turn in 7538 s against rotation.
+    let s = Complex64::new(1.275e-4, -std::f64::consts::TAU / 7537.6);
+    match pred.identify("sliprings", 3000.0, Some(45.0), s) {
+        Err(PredictError::NotIdentifiable { reason, .. }) => assert!(
+            reason.contains("q = -2.") && reason.contains("is not physical (q must be positive)"),
+            "{reason}"
+        ),
+        other => panic!("an identification with q <= 0: {other:?}"),
     }
     // The B8 spiral of the demo identifies with a positive q.
     let b8 = Complex64::new(2.7e-4, std::f64::consts::TAU / 5528.0);
@@ -356,12 +357,14 @@ fn json_is_accepted_by_every_command_that_prints_data() {
     .unwrap();
     let csv_s = csv.to_str().unwrap();
     let trace_s = trace.to_str().unwrap();
+    let events = dir.path().join("e.jsonl");
+    let events_s = events.to_str().unwrap();
     let cases: Vec<Vec<&str>> = vec![
         vec!["modes", "--model", MODEL, "--speed-rpm", "3000", "--json"],
         vec!["campbell", "--model", MODEL, "--speeds", "2800:3000:3", "--json"],
         vec!["verify", "--json"],
         vec!["import-csv", csv_s, "-o", trace_s, "--json"],
-        vec!["replay", trace_s, "--json", "--out", dir.path().join("e.jsonl").to_str().unwrap()],
+        vec!["replay", trace_s, "--json", "--out", events_s],
     ];
     for c in cases {
         let out = ok(&c);
