@@ -89,8 +89,7 @@ fn replay_on_a_terminal_prints_one_line_per_event_and_a_status_table() {
     let piped = ok(&["replay", TRACE, "--config", MACHINE]);
     let events = json_lines(&piped);
     assert!(events.len() > 3, "{}", events.len());
-    let Some(text) = on_terminal(&["replay", TRACE, "--config", MACHINE, "--no-progress"])
-    else {
+    let Some(text) = on_terminal(&["replay", TRACE, "--config", MACHINE, "--no-progress"]) else {
         eprintln!("util-linux script is not installed: terminal form not tested");
         return;
     };
@@ -117,12 +116,22 @@ fn replay_on_a_terminal_prints_one_line_per_event_and_a_status_table() {
     assert!(row.starts_with("tg1"), "{row}");
     assert!(row.contains("alarm"), "{row}");
     assert!(row.contains("B8-journal (match"), "{row}");
-    assert!(row.contains("danger 240 um pp in") || row.contains("margin"), "{row}");
+    assert!(
+        row.contains("danger 240 um pp in") || row.contains("margin"),
+        "{row}"
+    );
     // The closing paragraph is still there (stderr, same terminal).
     assert!(text.contains("Replayed 1 trace"), "{text}");
     // --json keeps the JSON lines on a terminal, exactly as piped.
-    let json = on_terminal(&["replay", TRACE, "--config", MACHINE, "--json", "--no-progress"])
-        .unwrap();
+    let json = on_terminal(&[
+        "replay",
+        TRACE,
+        "--config",
+        MACHINE,
+        "--json",
+        "--no-progress",
+    ])
+    .unwrap();
     let piped_text = String::from_utf8_lossy(&piped.stdout);
     assert!(json.starts_with(piped_text.as_ref()), "{json}");
 }
@@ -135,10 +144,8 @@ fn replay_out_says_what_it_wrote() {
     let err = String::from_utf8_lossy(&out.stderr);
     let n = std::fs::read_to_string(&p).unwrap().lines().count();
     assert!(
-        err.contains(&format!(
-            "spiralwatch replay: wrote {} (",
-            p.display()
-        )) && err.contains(&format!("{n} events as JSON lines")),
+        err.contains(&format!("spiralwatch replay: wrote {} (", p.display()))
+            && err.contains(&format!("{n} events as JSON lines")),
         "{err}"
     );
 }
@@ -164,7 +171,16 @@ fn every_daemon_command_takes_json() {
 
 #[test]
 fn eigen_answers_without_the_critical_speed_search_unless_asked() {
-    let out = ok(&["eigen", "--model", MODEL, "--speed-rpm", "3000", "--oil-c", "40", "--json"]);
+    let out = ok(&[
+        "eigen",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "3000",
+        "--oil-c",
+        "40",
+        "--json",
+    ]);
     let v = json_lines(&out);
     assert_eq!(v.len(), 2, "one object per hot spot");
     for e in &v {
@@ -172,11 +188,23 @@ fn eigen_answers_without_the_critical_speed_search_unless_asked() {
         assert_eq!(e["clamped"], serde_json::json!([]), "{e}");
         assert!(e["alpha_per_s"].as_f64().is_some());
     }
-    let text = ok(&["eigen", "--model", MODEL, "--speed-rpm", "3000", "--oil-c", "40"]);
+    let text = ok(&[
+        "eigen",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "3000",
+        "--oil-c",
+        "40",
+    ]);
     let t = String::from_utf8_lossy(&text.stdout);
     assert!(!t.contains("nearest critical speed"), "{t}");
     assert!(t.contains("B8-journal: alpha = "), "{t}");
-    assert!(text.stderr.is_empty(), "{}", String::from_utf8_lossy(&text.stderr));
+    assert!(
+        text.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&text.stderr)
+    );
 }
 
 fn clamped_of(v: &Value, quantity: &str) -> Value {
@@ -192,7 +220,16 @@ fn clamped_of(v: &Value, quantity: &str) -> Value {
 #[test]
 fn outside_the_tables_the_answer_says_what_it_used() {
     // Oil above the tables (35-60 degC): bearings and heat parameters use 60 degC.
-    let out = ok(&["eigen", "--model", MODEL, "--speed-rpm", "3000", "--oil-c", "90", "--json"]);
+    let out = ok(&[
+        "eigen",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "3000",
+        "--oil-c",
+        "90",
+        "--json",
+    ]);
     let v = json_lines(&out);
     let b8 = v.iter().find(|e| e["hot_spot"] == "B8-journal").unwrap();
     let c = clamped_of(b8, "oil_inlet_temperature_c");
@@ -204,9 +241,20 @@ fn outside_the_tables_the_answer_says_what_it_used() {
         .iter()
         .map(|t| t.as_str().unwrap())
         .collect();
-    assert!(tables.contains(&"B8") && tables.contains(&"B8-journal"), "{tables:?}");
+    assert!(
+        tables.contains(&"B8") && tables.contains(&"B8-journal"),
+        "{tables:?}"
+    );
     // Speed above the tables (up to 3300 rpm), in the text on stderr.
-    let out = ok(&["eigen", "--model", MODEL, "--speed-rpm", "5000", "--oil-c", "45"]);
+    let out = ok(&[
+        "eigen",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "5000",
+        "--oil-c",
+        "45",
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("spiralwatch eigen: note: speed 5000 rpm lies outside the tables of")
@@ -214,23 +262,59 @@ fn outside_the_tables_the_answer_says_what_it_used() {
         "{err}"
     );
     // modes: the structure alone (bearings), JSON and text.
-    let out = ok(&["modes", "--model", MODEL, "--speed-rpm", "3000", "--oil-c", "90", "--json"]);
+    let out = ok(&[
+        "modes",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "3000",
+        "--oil-c",
+        "90",
+        "--json",
+    ]);
     let v = &json_lines(&out)[0];
     let c = clamped_of(v, "oil_inlet_temperature_c");
     assert_eq!(c["used"], 60.0);
     assert!(
-        !c["tables"].as_array().unwrap().iter().any(|t| t == "B8-journal"),
+        !c["tables"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|t| t == "B8-journal"),
         "modes do not use heat parameters: {c}"
     );
-    let out = ok(&["modes", "--model", MODEL, "--speed-rpm", "3000", "--oil-c", "45"]);
-    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ok(&[
+        "modes",
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        "3000",
+        "--oil-c",
+        "45",
+    ]);
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // chart over a grid reaching past the tables.
     let out = ok(&[
-        "chart", "--model", MODEL, "--hot-spot", "B8-journal", "--speeds", "3000:3600:3",
-        "--oil-c", "45", "--json",
+        "chart",
+        "--model",
+        MODEL,
+        "--hot-spot",
+        "B8-journal",
+        "--speeds",
+        "3000:3600:3",
+        "--oil-c",
+        "45",
+        "--json",
     ]);
     let c = clamped_of(&json_lines(&out)[0], "speed_rpm");
-    assert_eq!((c["asked"].as_f64(), c["used"].as_f64()), (Some(3600.0), Some(3300.0)));
+    assert_eq!(
+        (c["asked"].as_f64(), c["used"].as_f64()),
+        (Some(3600.0), Some(3300.0))
+    );
 }
 
 #[test]
@@ -239,8 +323,17 @@ fn files_written_are_said_on_stderr() {
     let svg = dir.path().join("chart.svg");
     let csv = dir.path().join("chart.csv");
     let out = ok(&[
-        "chart", "--model", MODEL, "--hot-spot", "B8-journal", "--speeds", "2000:3000:3",
-        "--svg", svg.to_str().unwrap(), "--csv", csv.to_str().unwrap(),
+        "chart",
+        "--model",
+        MODEL,
+        "--hot-spot",
+        "B8-journal",
+        "--speeds",
+        "2000:3000:3",
+        "--svg",
+        svg.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -266,13 +359,19 @@ fn no_candidate_is_named_below_the_match_score() {
     // explained by a hot spot of tg9; the ranking is shown, no candidate named.
     for trace in ["replay/interop_mcap_ros2.mcap", "replay/spiral_rub.mcap"] {
         let events = replay_tg9(trace);
-        let ranked: Vec<&Value> = events.iter().filter(|e| e.get("ranking").is_some()).collect();
+        let ranked: Vec<&Value> = events
+            .iter()
+            .filter(|e| e.get("ranking").is_some())
+            .collect();
         assert!(!ranked.is_empty(), "{trace}: no ranked event");
         for e in ranked {
             let top = e["ranking"][0]["match_score"].as_f64().unwrap();
             assert!(top < 0.1, "{trace}: {e}");
             assert!(e.get("best_candidate").is_none(), "{trace}: {e}");
-            assert!(e.get("identified").is_none() && e.get("advice").is_none(), "{e}");
+            assert!(
+                e.get("identified").is_none() && e.get("advice").is_none(),
+                "{e}"
+            );
             let msg = e["message"].as_str().unwrap();
             assert!(msg.contains("no candidate matches (best "), "{msg}");
             assert!(!msg.contains("hot spot "), "{msg}");
@@ -320,14 +419,20 @@ fn advice_aims_at_the_margin_from_the_reported_oil_temperature() {
     let (Search::Found(b), Search::Found(w)) = (bare.oil, with.oil) else {
         panic!("{bare:?} {with:?}")
     };
-    assert!(w.value > b.value, "the margin asks for warmer oil: {w:?} vs {b:?}");
+    assert!(
+        w.value > b.value,
+        "the margin asks for warmer oil: {w:?} vs {b:?}"
+    );
     assert!(w.alpha_per_s <= -margin, "{w:?}");
     assert_eq!(with.margin_per_s, margin);
     assert!(advise_with_margin(&mut solver, &req, -1.0).is_err());
     // In the replay: the advice starts from the oil temperature the event's
     // predictions report, and the message says that one as "now".
     let events = replay_tg9(TRACE);
-    let advised: Vec<&Value> = events.iter().filter(|e| e.get("advice").is_some()).collect();
+    let advised: Vec<&Value> = events
+        .iter()
+        .filter(|e| e.get("advice").is_some())
+        .collect();
     assert!(!advised.is_empty());
     for e in advised {
         let a = &e["advice"];
@@ -339,7 +444,10 @@ fn advice_aims_at_the_margin_from_the_reported_oil_temperature() {
         let msg = e["message"].as_str().unwrap();
         if a["oil"] == "raise" {
             assert!(msg.contains(&format!("(now {from:.1} degC)")), "{msg}");
-            assert!(msg.contains("decays (alpha <= -2.0e-5 1/s) if you"), "{msg}");
+            assert!(
+                msg.contains("decays (alpha <= -2.0e-5 1/s) if you"),
+                "{msg}"
+            );
         }
     }
 }
@@ -361,7 +469,14 @@ fn json_is_accepted_by_every_command_that_prints_data() {
     let events_s = events.to_str().unwrap();
     let cases: Vec<Vec<&str>> = vec![
         vec!["modes", "--model", MODEL, "--speed-rpm", "3000", "--json"],
-        vec!["campbell", "--model", MODEL, "--speeds", "2800:3000:3", "--json"],
+        vec![
+            "campbell",
+            "--model",
+            MODEL,
+            "--speeds",
+            "2800:3000:3",
+            "--json",
+        ],
         vec!["verify", "--json"],
         vec!["import-csv", csv_s, "-o", trace_s, "--json"],
         vec!["replay", trace_s, "--json", "--out", events_s],

@@ -9,8 +9,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use clap::Args as ClapArgs;
 use serde_json::json;
 
-use super::progress::{Progress, Unit, wrote};
 use super::eigen::{clamped_json, note_clamped};
+use super::progress::{Progress, Unit, wrote};
 use super::{CliError, CliResult, load_model, print_json};
 use crate::physics::Clamped;
 use crate::report::campbell::render;

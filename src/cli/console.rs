@@ -36,7 +36,10 @@ fn words(key: &str) -> String {
 
 /// One event as one line: time, machine, level, kind, the message.
 pub fn event_line(e: &Value) -> String {
-    let time = e["stamp_ns"].as_i64().map(utc).unwrap_or_else(|| "-".into());
+    let time = e["stamp_ns"]
+        .as_i64()
+        .map(utc)
+        .unwrap_or_else(|| "-".into());
     let level = e["level"].as_str().unwrap_or("?");
     let prev = e["previous_level"].as_str().unwrap_or(level);
     let level = if prev != level {
@@ -314,7 +317,10 @@ mod tests {
         let s = String::from_utf8(out).unwrap();
         let lines: Vec<&str> = s.lines().collect();
         assert_eq!(lines.len(), 3, "{s}");
-        assert!(lines[0].starts_with("1970-01-01 00:00:00  m  normal"), "{s}");
+        assert!(
+            lines[0].starts_with("1970-01-01 00:00:00  m  normal"),
+            "{s}"
+        );
         assert!(lines[0].ends_with("data_quality    hi"), "{s}");
         assert_eq!(lines[1], "not json");
     }

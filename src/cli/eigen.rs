@@ -153,7 +153,9 @@ pub fn run(a: Args) -> CliResult {
     } else {
         None
     };
-    if !a.json && let Some(critical) = critical {
+    if !a.json
+        && let Some(critical) = critical
+    {
         match critical {
             Some(c) => println!(
                 "nearest critical speed: {:.1} rpm ({:+.1} rpm from here; track {}, {} whirl, damping ratio {:.3})",

@@ -88,10 +88,7 @@ pub fn run(args: &ReplayArgs) -> CliResult {
                 ))
             })?,
         )),
-        None if people => Box::new(EventLines::new(
-            std::io::stdout().lock(),
-            progress.clone(),
-        )),
+        None if people => Box::new(EventLines::new(std::io::stdout().lock(), progress.clone())),
         None => Box::new(BufWriter::with_capacity(1 << 16, std::io::stdout().lock())),
     };
     let mut report = args.report.as_ref().map(|_| ReportData::new());

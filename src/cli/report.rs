@@ -193,7 +193,11 @@ pub fn run(args: ReportArgs) -> CliResult {
     if args.json {
         if let Some(p) = &args.out {
             write_out(&args.out, page)?;
-            eprintln!("spiralwatch report: wrote {} ({}).", p.display(), human_bytes(page.len() as u64));
+            eprintln!(
+                "spiralwatch report: wrote {} ({}).",
+                p.display(),
+                human_bytes(page.len() as u64)
+            );
         }
         print_json(&serde_json::json!({
             "machine": args.machine,

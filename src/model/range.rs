@@ -34,19 +34,17 @@ impl RotorModel {
     /// per quantity and value used, naming the tables; empty when nothing is clamped.
     pub fn clamped(&self, speed_rpm: f64, oil_c: Option<f64>, hot_spots: &[usize]) -> Vec<Clamped> {
         let mut out: Vec<Clamped> = Vec::new();
-        let mut add = |quantity: &str, asked: f64, used: f64, table: &str| {
-            match out
-                .iter_mut()
-                .find(|c| c.quantity == quantity && c.used == used)
-            {
-                Some(c) => c.tables.push(table.to_string()),
-                None => out.push(Clamped {
-                    asked,
-                    quantity: quantity.to_string(),
-                    tables: vec![table.to_string()],
-                    used,
-                }),
-            }
+        let mut add = |quantity: &str, asked: f64, used: f64, table: &str| match out
+            .iter_mut()
+            .find(|c| c.quantity == quantity && c.used == used)
+        {
+            Some(c) => c.tables.push(table.to_string()),
+            None => out.push(Clamped {
+                asked,
+                quantity: quantity.to_string(),
+                tables: vec![table.to_string()],
+                used,
+            }),
         };
         for b in &self.bearings {
             if let Some(used) = edge(&b.table.speeds_rpm, speed_rpm) {

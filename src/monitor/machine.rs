@@ -12,8 +12,8 @@ use super::finding::Finding;
 use super::history::{History, Screen};
 use super::levels::LevelState;
 use super::predict::{
-    Clamped,
-    Advice, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed, Identified,
+    Advice, CandidateMatch, CandidatePattern, CandidatePrediction, Clamped, CriticalSpeed,
+    Identified,
 };
 use super::ratelimit::RateLimit;
 use super::run_state::{RunTracker, SlowRoll};

@@ -266,7 +266,9 @@ pub(super) fn level(m: &MachineState, why: EventReason, model_only: bool) -> Str
                 .map(|c| c.hot_spot.as_str())
                 .collect::<Vec<_>>()
                 .join(", "),
-            clamped_words(m).map(|w| format!("; {w}")).unwrap_or_default()
+            clamped_words(m)
+                .map(|w| format!("; {w}"))
+                .unwrap_or_default()
         ),
         (EventReason::Advisory, _) => format!(
             "The rotor model of {id} no longer predicts an increasing spiral at the current operating point"

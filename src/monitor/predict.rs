@@ -6,6 +6,6 @@
 //! them. `solve::ModelPredictor` implements [`Predictor`] on the FE model.
 
 pub use crate::physics::{
-    Advice, AdviceOutcome, CandidateMatch, Clamped, CandidatePattern, CandidatePrediction, CriticalSpeed,
-    HeatLaw, Identified, PredictError, Predictor,
+    Advice, AdviceOutcome, CandidateMatch, CandidatePattern, CandidatePrediction, Clamped,
+    CriticalSpeed, HeatLaw, Identified, PredictError, Predictor,
 };

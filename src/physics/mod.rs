@@ -22,9 +22,8 @@ pub use heat::HeatLaw;
 pub use level::Level;
 pub use phasor::Phasor;
 pub use prediction::{
-    Clamped,
-    Advice, AdviceOutcome, CandidateMatch, CandidatePattern, CandidatePrediction, CriticalSpeed,
-    Identified,
+    Advice, AdviceOutcome, CandidateMatch, CandidatePattern, CandidatePrediction, Clamped,
+    CriticalSpeed, Identified,
 };
 pub use predictor::{PredictError, Predictor, SourceError};
 pub use speed::{rad_s_to_rpm, rpm_to_rad_s};

@@ -363,9 +363,7 @@ fn campbell_counted(
             .map(|&(a, b)| {
                 let model = model.clone();
                 let speeds = &speeds_rad_s[a..b];
-                scope.spawn(move || {
-                    solve_chunk(model, speeds, oil_c, max_hz, chunks == 1, done)
-                })
+                scope.spawn(move || solve_chunk(model, speeds, oil_c, max_hz, chunks == 1, done))
             })
             .collect();
         handles
