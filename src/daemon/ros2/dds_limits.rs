@@ -450,7 +450,6 @@ pub fn trim_heap() {
 mod tests {
     use super::*;
     use std::net::UdpSocket;
-    use std::os::fd::AsRawFd;
 
     /// An RTPS message: header, INFO_TS, one DATA_FRAG announcing `size` bytes.
     fn rtps(size: u32, little: bool) -> Vec<u8> {
