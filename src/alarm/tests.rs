@@ -294,7 +294,7 @@ fn a_coast_down_suppresses_the_alarm_and_its_end_announces_it_again() {
         .machine_state("tg1", RunState::AtSpeed, Level::Alarm, true, at(400))
         .expect("the alarm is still active");
     assert_eq!(again.reason(), EventReason::Reannounced);
-    assert_eq!(again.spiral().unwrap().acknowledged, true);
+    assert!(again.spiral().unwrap().acknowledged);
     assert!(
         again
             .message

@@ -150,7 +150,6 @@ impl super::Core {
                     let probes = self.monitor.probe_ids(machine);
                     let (level, ack) = self.monitor.level_of(machine).unwrap_or_default();
                     let operator = req.operator().to_string();
-                    let action = req.name();
                     match self.alarms.command(machine, req, &probes, level, ack, at) {
                         Ok((entry, again)) => {
                             self.log(Log::Alarm {
@@ -162,7 +161,7 @@ impl super::Core {
                             self.events.extend(again);
                             Ok(entry)
                         }
-                        Err(why) => Err(format!("{action} refused: {why}")),
+                        Err(why) => Err(why),
                     }
                 }
             }
@@ -213,4 +212,67 @@ fn entry_detail(e: &Entry) -> String {
         s.push_str(r);
     }
     clip(s.trim_end_matches("; "), 4 * LOG_FIELD_CHARS)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Instant;
+
+    use super::super::tests::{WALL, at, core};
+    use super::*;
+    use crate::alarm::Action;
+    use crate::daemon::transport::Inbound;
+
+    #[test]
+    fn commands_are_applied_journaled_and_persisted_or_refused_in_one_sentence() {
+        let mut c = core();
+        let t0 = Instant::now();
+        let m = c.cfg().machine_ids()[0].clone();
+        assert!(
+            c.alarm_command("nobody", b"{}", at(t0, 0.0)).is_none(),
+            "silent about a machine it does not watch"
+        );
+        let r = c.alarm_command(
+            &m,
+            br#"{"action":"shelve","for_s":60,"operator":"ann"}"#,
+            at(t0, 0.0),
+        );
+        assert_eq!(r, Some(Err("shelving needs a reason.".to_string())));
+        let e = c
+            .alarm_command(
+                &m,
+                br#"{"action":"shelve","for_s":60,"reason":"work","operator":"ann"}"#,
+                at(t0, 1.0),
+            )
+            .unwrap()
+            .unwrap();
+        assert_eq!(e.action, Action::Shelved);
+        // Before any sample the daemon's time is the wall clock.
+        assert_eq!(e.stamp_ns, WALL + 1_000_000_000);
+        assert_eq!(e.until_ns, Some(WALL + 61_000_000_000));
+        assert!(c.outputs().any(|o| matches!(o, Output::Alarms(_))));
+        // An old-style acknowledgement (nobody named, no comment) is taken as before;
+        // with nothing in alarm there is nothing to journal.
+        c.input(
+            Inbound::Ack {
+                machine: m.clone(),
+                stamp_ns: None,
+                by: None,
+                comment: None,
+            },
+            at(t0, 2.0),
+        );
+        let j = c.journal(&m, JournalQuery::default());
+        assert_eq!(j.len(), 1);
+        let lines: Vec<&str> = j[0].1.lines().collect();
+        assert_eq!(lines.len(), 2);
+        assert!(lines[0].contains("\"action\":\"refused\""), "{}", lines[0]);
+        // The tick after the shelf's end lifts it (journaled by the daemon).
+        c.tick(at(t0, 70.0));
+        let j = c.journal(&m, JournalQuery::default());
+        assert!(j[0].1.contains("shelf_expired"), "{}", j[0].1);
+        let st = c.statuses();
+        assert_eq!(st[0].json["alarms"]["shelved"], serde_json::Value::Null);
+        assert_eq!(st[0].json["daemon"]["alarm_summary"]["journal_entries"], 3);
+    }
 }
