@@ -162,6 +162,15 @@ impl Entry {
 /// The header line's key.
 const HEADER_KEY: &str = "spiralwatch_alarm_journal";
 
+/// What a journal query asks for (the `since` and `limit` of the journal queryable).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct JournalQuery {
+    /// Entries from this time on (the daemon's time), ns; None: all.
+    pub since_ns: Option<StampNs>,
+    /// At most this many per machine, the newest; None: the daemon's bound.
+    pub limit: Option<usize>,
+}
+
 /// What the shell writes to the journal file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum JournalWrite {

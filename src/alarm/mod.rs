@@ -34,7 +34,9 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 pub use self::command::{Refused, Request};
-pub use self::journal::{Action, At, DAEMON, Entry, Journal, JournalWrite, Restored, stamp_text};
+pub use self::journal::{
+    Action, At, DAEMON, Entry, Journal, JournalQuery, JournalWrite, Restored, stamp_text,
+};
 use self::machine::is_level_event;
 pub use self::machine::{Ack, Hold, MachineAlarm, Shelf, is_active, suppresses};
 pub use self::summary::{Counts, Summary};

@@ -95,7 +95,7 @@ pub enum Control {
         /// Machine id or `*`.
         machine: String,
         /// Time and count bounds.
-        query: super::core::alarms::JournalQuery,
+        query: crate::alarm::JournalQuery,
         /// Where the answer goes.
         reply: oneshot::Sender<Vec<(String, String)>>,
     },

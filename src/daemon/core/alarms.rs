@@ -9,23 +9,14 @@
 //! ([`super::Core::journal`]), and what changed is handed to the shell to persist
 //! ([`super::Output::Alarms`]).
 
+pub use crate::alarm::JournalQuery;
 use crate::alarm::{At, Entry, command};
-use crate::sample::StampNs;
 
 use super::super::limits::{LOG_FIELD_CHARS, clip};
 use super::{Log, Now, Output};
 
 /// Most journal entries one query answers per machine.
 pub const MAX_JOURNAL_REPLY: usize = 10_000;
-
-/// What a journal query asks for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct JournalQuery {
-    /// Entries from this time on (the daemon's time), ns; None: all.
-    pub since_ns: Option<StampNs>,
-    /// At most this many per machine, the newest; None: [`MAX_JOURNAL_REPLY`].
-    pub limit: Option<usize>,
-}
 
 impl super::Core {
     /// The time of a call into the alarm management: the daemon's time (the Monitor's

@@ -15,9 +15,9 @@ use ::zenoh::key_expr::KeyExpr;
 use tokio::sync::oneshot;
 use tracing::debug;
 
-use super::super::core::alarms::JournalQuery;
 use super::super::fleet::FleetView;
 use super::super::transport::{Control, Shutdown};
+use crate::alarm::JournalQuery;
 use crate::alarm::command::MAX_COMMAND_BYTES;
 use crate::io::key::{Leaf, MachineKey};
 
