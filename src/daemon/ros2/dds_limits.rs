@@ -82,10 +82,14 @@ pub struct Insn {
     pub k: u32,
 }
 
+/// One instruction before its labels are resolved: opcode, the labels of a
+/// conditional jump (true, false), the constant, the label of an unconditional jump.
+type Pending = (u16, Option<usize>, Option<usize>, u32, Option<usize>);
+
 /// A program under construction: jumps name labels, resolved at the end.
 #[derive(Default)]
 struct Asm {
-    code: Vec<(u16, Option<usize>, Option<usize>, u32, Option<usize>)>,
+    code: Vec<Pending>,
     labels: Vec<Option<usize>>,
 }
 
@@ -130,7 +134,7 @@ impl Asm {
 }
 
 /// The filter program: passes every datagram except an RTPS message with a DATA_FRAG
-/// whose `sampleSize` exceeds `max_sample_bytes` (either byte order, up to [`STEPS`]
+/// whose `sampleSize` exceeds `max_sample_bytes` (either byte order, up to `STEPS` (8)
 /// submessages read). A datagram that is not RTPS, is cut short, or has more
 /// submessages passes: RustDDS deals with it as before.
 pub fn fragment_filter(max_sample_bytes: u32) -> Vec<Insn> {
@@ -450,7 +454,6 @@ pub fn trim_heap() {
 mod tests {
     use super::*;
     use std::net::UdpSocket;
-    use std::os::fd::AsRawFd;
 
     /// An RTPS message: header, INFO_TS, one DATA_FRAG announcing `size` bytes.
     fn rtps(size: u32, little: bool) -> Vec<u8> {
