@@ -1,0 +1,71 @@
+//! Unit tests of the parent module.
+
+use super::*;
+
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+}
+
+#[test]
+fn basis_is_the_bin_mean() {
+    let s = Complex64::new(2e-4, -3e-3);
+    // 15 evenly spread samples around t = -600 s, 1 s apart.
+    let ts: Vec<f64> = (0..15).map(|k| -607.0 + k as f64).collect();
+    let mean: Complex64 = ts
+        .iter()
+        .map(|&t| ((s * t).exp() - 1.0) / s)
+        .sum::<Complex64>()
+        / 15.0;
+    let var = ts.iter().map(|t| (t + 600.0).powi(2)).sum::<f64>() / 15.0;
+    let g = basis(s, -600.0, (3.0 * var).sqrt());
+    assert!((g - mean).norm() < 1e-6 * mean.norm(), "{g} {mean}");
+    // Regular at s = 0.
+    assert!((basis(Complex64::new(0.0, 0.0), -5.0, 2.0) + 5.0).norm() < 1e-12);
+}
+
+#[test]
+fn basis_derivative_matches_finite_differences() {
+    for (s, t, h) in [
+        (Complex64::new(2e-4, -3e-3), -600.0, 8.0),
+        (Complex64::new(-1e-3, 2e-3), -3000.0, 400.0),
+        (Complex64::new(1e-7, 1e-7), -10.0, 2.0),
+        (Complex64::new(5e-4, 0.0), -1200.0, 0.0),
+    ] {
+        let d = 1e-7;
+        let fd = (basis(s + d, t, h) - basis(s - d, t, h)) / (2.0 * d);
+        let (_, an) = basis_d(s, t, h);
+        assert!(
+            (fd - an).norm() < 1e-6 * an.norm(),
+            "{s} {t} {h}: {fd} {an}"
+        );
+    }
+}
+
+#[test]
+fn recovers_noiseless_spiral() {
+    let s_true = Complex64::new(3e-4, -2.0 * std::f64::consts::PI / 1800.0);
+    let mut seed = 7;
+    let series: Vec<Vec<Obs>> = (0..2)
+        .map(|p| {
+            let x0 = Complex64::new(40.0 + 10.0 * p as f64, -20.0);
+            let b = Complex64::from_polar(8.0, p as f64);
+            (0..200)
+                .map(|k| {
+                    let t = k as f64 * 20.0 + lcg(&mut seed);
+                    Obs {
+                        t,
+                        h: 0.0,
+                        y: x0 + b * (s_true * t).exp(),
+                        n: 1.0,
+                        u: [0.0; MAX_COV],
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let f = fit(&series, None, &FitOptions::default()).unwrap();
+    assert!((f.s - s_true).norm() < 1e-8, "{}", f.s);
+}
