@@ -724,7 +724,7 @@ fn check_live_page(html: &str) {
     );
     assert!(html.matches("class=\"fitted-spiral\"").count() >= 18);
     for p in ["B1X", "B8Y", "B9Y"] {
-        assert!(html.contains(&format!("<h3>Probe {p}</h3>")), "{p} missing");
+        assert!(html.contains(&format!("\">Probe {p} <a")), "{p} missing");
     }
     assert!(html.contains("Alarm on tg1"), "the alarm event is listed");
 }
