@@ -18,6 +18,7 @@ use serde_json::{Value, json};
 use super::report::{DaemonAddress, check_machine, none_answered, runtime, timeout};
 use super::{CliError, CliResult};
 use crate::daemon::zenoh::client_session;
+use crate::io::key::{Leaf, MachineKey};
 
 /// Options of `spiralwatch shelve`.
 #[derive(clap::Args, Debug)]
@@ -137,7 +138,7 @@ fn parse_since(s: &str) -> Result<i64, CliError> {
 fn send(d: &DaemonAddress, machine: &str, body: Value) -> Result<Value, CliError> {
     check_machine(machine)?;
     let t = timeout(d)?;
-    let key = format!("{}/{machine}/alarm", d.key_prefix);
+    let key = MachineKey::new(&d.key_prefix, machine, Leaf::Alarm).to_string();
     let got = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
@@ -282,7 +283,7 @@ pub fn run_journal(a: JournalArgs) -> CliResult {
     if let Some(n) = a.limit {
         params.push(format!("limit={n}"));
     }
-    let mut key = format!("{}/{machine}/journal", d.key_prefix);
+    let mut key = MachineKey::new(&d.key_prefix, machine, Leaf::Journal).to_string();
     if !params.is_empty() {
         key = format!("{key}?{}", params.join(";"));
     }

@@ -21,6 +21,7 @@ use super::console::status_table;
 use super::progress::{human_bytes, stdout_is_terminal};
 use super::{CliError, CliResult, print_json};
 use crate::daemon::zenoh::client_session;
+use crate::io::key::{Leaf, MachineKey};
 
 /// Where the daemon is (shared by `report` and `status`).
 #[derive(clap::Args, Debug)]
@@ -161,11 +162,11 @@ pub(super) fn none_answered(d: &DaemonAddress, key: &str, machine: &str) -> CliE
 fn query(
     d: &DaemonAddress,
     machine: &str,
-    what: &str,
+    what: Leaf<'_>,
     first_only: bool,
 ) -> Result<Vec<(String, Vec<u8>)>, CliError> {
     let timeout = timeout(d)?;
-    let key = format!("{}/{machine}/{what}", d.key_prefix);
+    let key = MachineKey::new(&d.key_prefix, machine, what).to_string();
     let got = runtime()?.block_on(async {
         let session = client_session(&d.connect, &[])
             .await
@@ -196,7 +197,7 @@ fn write_out(out: &Option<PathBuf>, bytes: &[u8]) -> CliResult {
 /// Runs `report`.
 pub fn run(args: ReportArgs) -> CliResult {
     check_machine(&args.machine)?;
-    let got = query(&args.daemon, &args.machine, "report", true)?;
+    let got = query(&args.daemon, &args.machine, Leaf::Report, true)?;
     let (key, page) = &got[0];
     if args.json {
         if let Some(p) = &args.out {
@@ -234,7 +235,7 @@ pub fn run_status(args: StatusArgs) -> CliResult {
         check_machine(m)?;
     }
     let machine = args.machine.as_deref().unwrap_or("*");
-    let mut got = query(&args.daemon, machine, "status", false)?;
+    let mut got = query(&args.daemon, machine, Leaf::Status, false)?;
     got.sort();
     if !args.json && stdout_is_terminal() {
         // For people: a table; a reply that is not JSON is shown as it came.
@@ -262,8 +263,8 @@ pub fn run_ack(args: AckArgs) -> CliResult {
     check_machine(&args.machine)?;
     let d = &args.daemon;
     let timeout = timeout(d)?;
-    let status_key = format!("{}/{}/status", d.key_prefix, args.machine);
-    let ack_key = format!("{}/{}/ack", d.key_prefix, args.machine);
+    let status_key = MachineKey::new(&d.key_prefix, &args.machine, Leaf::Status).to_string();
+    let ack_key = MachineKey::new(&d.key_prefix, &args.machine, Leaf::Ack).to_string();
     let status = |got: Vec<(String, Vec<u8>)>| -> Result<serde_json::Value, CliError> {
         let (_, body) = got
             .into_iter()

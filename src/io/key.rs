@@ -164,6 +164,13 @@ impl fmt::Display for MachineKey<'_> {
     }
 }
 
+/// Whether a key or topic, whatever its prefix, names a Monitor output
+/// (`.../warning`, `.../status`): a trace that recorded the daemon's own output.
+pub fn is_output_any_prefix(key: &str) -> bool {
+    let last = key.rsplit('/').next().unwrap_or("");
+    key.contains('/') && matches!(Leaf::parse(last, None), Some(Leaf::Warning | Leaf::Status))
+}
+
 /// The key expressions of the inputs of one machine pattern:
 /// `<prefix>/<pattern>/vector1x/*`, `<prefix>/<pattern>/oil/*`, `<prefix>/<pattern>/ack`.
 pub fn input_patterns(prefix: &str, pattern: &str) -> [String; 3] {
@@ -272,6 +279,21 @@ impl fmt::Display for GroupKey {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn output_keys_are_told_from_inputs_whatever_the_prefix() {
+        for k in ["spiral/tg1/warning", "/site/a/tg1/status", "x/warning"] {
+            assert!(is_output_any_prefix(k), "{k}");
+        }
+        for k in [
+            "spiral/tg1/vector1x/B8X",
+            "spiral/tg1/ack",
+            "warning",
+            "spiral/tg1/warnings",
+        ] {
+            assert!(!is_output_any_prefix(k), "{k}");
+        }
+    }
 
     #[test]
     fn machine_keys_parse_and_display_back() {

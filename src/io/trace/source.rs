@@ -544,8 +544,7 @@ impl FileSource {
         let schema_name = schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
         let topic = c.topic.as_str();
         let is_output = topic == schema::TOPIC_WARNINGS
-            || topic.ends_with("/warning")
-            || topic.ends_with("/status")
+            || crate::io::key::is_output_any_prefix(topic)
             || schema_name.ends_with("SpiralWarning");
         if is_output {
             return self.skip(c, &schema_name, "monitor output, not an input".into());
