@@ -4,7 +4,9 @@
 //! acknowledgement carries its operator and comment into the journal; the journal
 //! survives a restart, bounded, as do the shelves; a machine and a probe go out of
 //! service and back; a coast-down suppresses the alarm; the status carries the alarm
-//! summary.
+//! summary; a probe out of service is left out of the fit and the level, and is
+//! fitted again back in service; a latched alarm outlasts a coast-down held back and
+//! is announced again back at speed.
 //!
 //! The alarm inputs come from the repository's trace `replay/b8_increasing.mcap` (an
 //! increasing spiral that reaches alarm) and from `spiralwatch simulate` (the same
@@ -684,6 +686,344 @@ async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
         "{log}"
     );
     assert!(!log.contains("ModelAdvisory"));
+    drop(c);
+    assert_eq!(d.p.stop(), Some(0));
+}
+
+/// Runs `spiralwatch simulate` of scenario `text` on machine file `machine` into
+/// `dir/name.mcap` (JSON messages); its samples.
+fn simulate(dir: &Path, machine: &str, name: &str, text: &str) -> Vec<Sample> {
+    let scenario = common::write(dir, &format!("{name}.toml"), text);
+    let trace = dir.join(format!("{name}.mcap"));
+    run_ok(&[
+        "simulate",
+        "--machine",
+        &root().join(machine).to_string_lossy(),
+        "--scenario",
+        &scenario.to_string_lossy(),
+        "--encoding",
+        "json",
+        "-o",
+        &trace.to_string_lossy(),
+    ]);
+    samples_of(&trace)
+}
+
+/// The samples with probe `probe`'s 1X vector replaced by a steady one (its first
+/// vector plus 0.5 um pp of Gaussian noise per component, a fixed seed): the spiral
+/// is left on the other probes only.
+fn steady_probe(samples: &[Sample], probe: &str) -> Vec<Sample> {
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut uniform = move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut normal = move || {
+        let (u, v) = (uniform(), uniform());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    };
+    let mut first: Option<(f64, f64)> = None;
+    samples
+        .iter()
+        .map(|s| match s {
+            Sample::Vector(v) if v.probe == probe => {
+                let (a, phi) = *first.get_or_insert((v.amplitude_um_pp, v.phase_lag_deg));
+                let (x, y) = (
+                    a * phi.to_radians().cos() + 0.5 * normal(),
+                    a * phi.to_radians().sin() + 0.5 * normal(),
+                );
+                let mut v = v.clone();
+                v.amplitude_um_pp = x.hypot(y);
+                v.phase_lag_deg = y.atan2(x).to_degrees().rem_euclid(360.0);
+                Sample::Vector(v)
+            }
+            s => s.clone(),
+        })
+        .collect()
+}
+
+/// 6 h at 3000 rpm with the B8 journal spiral growing from a larger bow (warning
+/// within the first hour on both B8 probes).
+const SPIRAL_6H: &str = r#"
+name = "b8_spiral_6h"
+description = "B8 journal increasing spiral at 3000 rpm, 6 h"
+start = "2026-03-01T06:00:00Z"
+sample_interval_s = 10.0
+oil_sample_interval_s = 60.0
+seed = 5
+probes = ["B8X", "B8Y"]
+hot_spots = ["B8-journal"]
+
+[[unbalance]]
+node = 200
+magnitude_kg_m = 0.02
+angle_deg = 30.0
+
+[[initial_bow]]
+hot_spot = "B8-journal"
+offset_um = 30.0
+angle_deg = 0.0
+
+[[profile]]
+duration_s = 21600.0
+speed_rpm = 3000.0
+oil_c = 40.0
+
+[noise]
+sigma_um_pp = 0.5
+oil_sigma_c = 0.05
+"#;
+
+/// Whether `e` is a spiral event at warning or above that was annunciated.
+fn annunciated_warning(e: &Value) -> bool {
+    e["kind"] == "spiral"
+        && matches!(e["level"].as_str(), Some("warning" | "alarm"))
+        && e.get("annunciation").is_none()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_probe_out_of_service_is_left_out_of_the_fit_and_the_level_and_taken_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let machine = "config/machines/tg9_b8.toml";
+    // The spiral on B8X alone: B8Y holds a steady vector.
+    let all = steady_probe(&simulate(dir.path(), machine, "spiral", SPIRAL_6H), "B8Y");
+    let paths: Vec<PathBuf> = ["before", "held", "back"]
+        .iter()
+        .map(|n| dir.path().join(format!("{n}.mcap")))
+        .collect();
+    let n = [
+        part(&all, 0.0, 1200.0, &paths[0]),
+        part(&all, 1200.0, 10800.0, &paths[1]),
+        part(&all, 10800.0, 1e9, &paths[2]),
+    ];
+    let cfg = write_config(dir.path(), machine, "");
+    let d = Daemon::start(&cfg, &dir.path().join("state"));
+    let c = Client::connect(d.port).await;
+    d.play(&paths[0]);
+    c.wait_samples(n[0], 0).await;
+    let st = c.status().await;
+    assert!(
+        !matches!(st["level"].as_str(), Some("warning" | "alarm")),
+        "{st}"
+    );
+    c.take();
+
+    // B8X out of service for 2.7 h while its spiral grows: no fit rests on it, so
+    // nothing warns; its samples are still taken and counted.
+    d.cli_ok(&[
+        "out-of-service",
+        "tg1",
+        "--probe",
+        "B8X",
+        "--reason",
+        "probe re-mounted",
+        "--operator",
+        "bob",
+    ]);
+    d.play(&paths[1]);
+    c.wait_samples(n[0] + n[1], 0).await;
+    let st = c.status().await;
+    let probe = |st: &Value, id: &str| -> Value {
+        st["probes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["probe"] == id)
+            .unwrap()
+            .clone()
+    };
+    let b8x = probe(&st, "B8X");
+    assert_eq!(b8x["out_of_service"], true, "{b8x}");
+    assert_eq!(b8x["samples"], 0, "none of its samples enter its history");
+    let last = all
+        .iter()
+        .filter(|s| matches!(s, Sample::Vector(v) if v.probe == "B8X"))
+        .map(Sample::stamp_ns)
+        .filter(|&t| t < all[0].stamp_ns() + 10_800_000_000_000)
+        .max()
+        .unwrap();
+    assert_eq!(b8x["last_stamp_ns"], last, "its samples are still taken");
+    assert_eq!(b8x["stale"], false);
+    assert!(probe(&st, "B8Y").get("out_of_service").is_none());
+    assert!(probe(&st, "B8Y")["samples"].as_u64().unwrap() > 0);
+    assert_eq!(st["daemon"]["samples_in"], n[0] + n[1]);
+    assert!(
+        !matches!(st["level"].as_str(), Some("warning" | "alarm")),
+        "no warning from a probe out of service: {st}"
+    );
+    let ev = c.take();
+    assert!(
+        !ev.iter()
+            .any(|e| e["kind"] == "spiral"
+                && matches!(e["level"].as_str(), Some("warning" | "alarm"))),
+        "{ev:?}"
+    );
+    assert!(
+        ev.iter().all(|e| !e["probes"]
+            .as_array()
+            .is_some_and(|p| p.iter().any(|p| p == "B8X"))
+            || e["kind"] == "data_quality"),
+        "no finding rests on B8X: {ev:?}"
+    );
+
+    // Back in service: B8X is fitted again from its next samples on, and warns.
+    d.cli_ok(&["in-service", "tg1", "--probe", "B8X", "--operator", "bob"]);
+    d.play(&paths[2]);
+    c.wait_samples(n[0] + n[1] + n[2], 0).await;
+    let w = c
+        .wait_event("a warning on B8X", |e| {
+            annunciated_warning(e)
+                && e["probes"]
+                    .as_array()
+                    .is_some_and(|p| p.iter().any(|p| p == "B8X"))
+        })
+        .await;
+    assert_eq!(w["trend"], "increasing_spiral", "{w}");
+    let st = c.status().await;
+    assert!(probe(&st, "B8X").get("out_of_service").is_none());
+    assert!(probe(&st, "B8X")["samples"].as_u64().unwrap() > 0);
+    drop(c);
+    assert_eq!(d.p.stop(), Some(0));
+}
+
+/// The b8 spiral on the whole tg9 train (alarm 2.3 h in), 3 h at speed, then a
+/// coast-down to 150 rpm in 20 min, 30 min of slow roll, a run-up in 20 min and 30
+/// min at speed: the latched alarm outlasts the coast-down.
+const ALARM_COASTDOWN: &str = r#"
+name = "alarm_then_coastdown"
+description = "B8 journal increasing spiral to alarm at 3000 rpm, then a coast-down, slow roll and run-up"
+start = "2026-03-01T06:00:00Z"
+sample_interval_s = 10.0
+oil_sample_interval_s = 60.0
+seed = 1
+hot_spots = ["B8-journal"]
+min_speed_rpm = 30.0
+
+[[unbalance]]
+node = 200
+magnitude_kg_m = 0.02
+angle_deg = 30.0
+
+[[initial_bow]]
+hot_spot = "B8-journal"
+offset_um = 8.0
+angle_deg = 0.0
+
+[[profile]]
+duration_s = 10800.0
+speed_rpm = 3000.0
+oil_c = 40.0
+
+[[profile]]
+duration_s = 1200.0
+from_rpm = 3000.0
+to_rpm = 150.0
+oil_c = 40.0
+
+[[profile]]
+duration_s = 1800.0
+speed_rpm = 150.0
+oil_c = 40.0
+
+[[profile]]
+duration_s = 1200.0
+from_rpm = 150.0
+to_rpm = 3000.0
+oil_c = 40.0
+
+[[profile]]
+duration_s = 1800.0
+speed_rpm = 3000.0
+oil_c = 40.0
+
+[noise]
+sigma_um_pp = 0.5
+oil_sigma_c = 0.05
+"#;
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_at_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    let machine = "config/machines/tg9.toml";
+    let all = simulate(dir.path(), machine, "alarm_cd", ALARM_COASTDOWN);
+    let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
+        .iter()
+        .map(|n| dir.path().join(format!("{n}.mcap")))
+        .collect();
+    let n = [
+        part(&all, 0.0, 10800.0, &paths[0]),
+        part(&all, 10800.0, 13800.0, &paths[1]),
+        part(&all, 13800.0, 1e9, &paths[2]),
+    ];
+    let cfg = write_config(dir.path(), machine, "");
+    let d = Daemon::start(&cfg, &dir.path().join("state"));
+    let c = Client::connect(d.port).await;
+    d.play(&paths[0]);
+    c.wait_samples(n[0], 0).await;
+    let st = c.status().await;
+    assert_eq!(st["level"], "alarm");
+    assert_eq!(st["alarms"]["unacknowledged"], true);
+    c.wait_event("the alarm", |e| {
+        e["level"] == "alarm" && annunciated_warning(e)
+    })
+    .await;
+    c.take();
+
+    // Coast-down and slow roll: the alarm stays latched (not acknowledged), held back.
+    d.play(&paths[1]);
+    c.wait_samples(n[0] + n[1], 0).await;
+    let st = c.status().await;
+    assert_eq!(st["machine_state"], "slow_roll");
+    assert_eq!(st["level"], "alarm", "latched through the coast-down");
+    assert_eq!(st["alarms"]["annunciation"], "suppressed");
+    assert_eq!(st["alarms"]["active"], true);
+    let held = c.take();
+    assert!(
+        held.iter()
+            .filter(|e| matches!(e["kind"].as_str(), Some("spiral" | "model_advisory")))
+            .all(|e| e["annunciation"] == "suppressed"),
+        "level events in the coast-down are held back: {held:?}"
+    );
+
+    // Back at speed: no longer suppressed, and the still-active alarm is announced
+    // again, on the warning key and in the journal.
+    d.play(&paths[2]);
+    c.wait_samples(n[0] + n[1] + n[2], 0).await;
+    let again = c
+        .wait_event("re-announced", |e| e["reason"] == "reannounced")
+        .await;
+    assert_eq!(
+        (again["level"].as_str(), again["previous_level"].as_str()),
+        (Some("alarm"), Some("alarm"))
+    );
+    assert!(again.get("annunciation").is_none(), "{again}");
+    let msg = again["message"].as_str().unwrap();
+    assert!(
+        msg.contains("tg1 is still at level alarm (no longer suppressed: machine state"),
+        "{msg}"
+    );
+    let st = c.status().await;
+    assert_eq!(st["machine_state"], "at_speed");
+    assert_eq!(st["alarms"]["suppressed"], Value::Null);
+    assert_eq!(st["alarms"]["annunciation"], Value::Null);
+    let j = c.journal().await;
+    let acts = actions(&j);
+    let at = |a: &str| {
+        acts.iter()
+            .position(|x| x == a)
+            .unwrap_or_else(|| panic!("{a}: {acts:?}"))
+    };
+    assert!(
+        at("suppressed") < at("unsuppressed") && at("unsuppressed") < at("reannounced"),
+        "{acts:?}"
+    );
+    assert_eq!(j[at("suppressed")]["machine_state"], "coast_down");
+    assert_eq!(j[at("reannounced")]["level"], "alarm");
+    // From the CLI as well.
+    let text = d.cli_ok(&["journal", "--machine", "tg1"]);
+    assert!(text.contains("reannounced"), "{text}");
     drop(c);
     assert_eq!(d.p.stop(), Some(0));
 }

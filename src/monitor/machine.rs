@@ -48,6 +48,10 @@ pub(super) struct ProbeState {
     /// Its slow-roll (runout) vector (`run_state.rs`).
     #[serde(default)]
     pub slow_roll: SlowRoll,
+    /// Taken out of service by an operator (`service.rs`): like a suspect probe, its
+    /// samples stay out of its history and the probe out of the fit.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub out_of_service: bool,
 }
 
 impl ProbeState {
@@ -64,6 +68,7 @@ impl ProbeState {
             suspect: None,
             sensor: SensorCheck::default(),
             slow_roll: SlowRoll::default(),
+            out_of_service: false,
         }
     }
 

@@ -19,6 +19,8 @@
 //!   configured) and the glue of the machine state.
 //! - [`sensor`] and `probe_check`: sensor validation per probe (frozen, dead, spikes,
 //!   a jump the bearing partner does not show); a suspect probe leaves the fit.
+//! - `service`: probes an operator took out of service leave the fit the same way
+//!   ([`Monitor::set_probe_out_of_service`]).
 //! - [`history`]: the bounded multi-resolution history per probe.
 //! - [`evaluate`]: where the spiral is assessed and compared with the model: refit on
 //!   a trace-time schedule ([`fit`]), the model's thermal eigenvalues when the
@@ -82,6 +84,7 @@ pub mod run_state;
 mod schedule;
 mod segment;
 pub mod sensor;
+mod service;
 mod shard;
 pub mod snapshot;
 pub mod status;

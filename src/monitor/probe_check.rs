@@ -39,6 +39,9 @@ pub(super) fn check(
     let Some(seg_start) = m.operating.segment.as_ref().map(|s| s.start_ns) else {
         return false; // stopped: nothing to validate against
     };
+    if m.probes[pi].out_of_service {
+        return false; // out of service (service.rs): not in the fit, nothing to judge
+    }
     let obs = Observation {
         stamp_ns: v.stamp_ns,
         amplitude_um_pp: v.amplitude_um_pp,

@@ -88,8 +88,9 @@ pub(super) fn push(m: &mut MachineState, pi: usize, v: &Vector1X, y: Complex64) 
         }
         if p.screen.is_outlier(y, fit.outlier_sigma) {
             screened = true;
-        } else if p.suspect.is_none() {
-            // A suspect probe's samples stay out of the history (sensor.rs).
+        } else if p.suspect.is_none() && !p.out_of_service {
+            // A suspect probe's samples stay out of the history (sensor.rs), as do
+            // those of a probe out of service (service.rs).
             p.history.push(t, y, fit.resolution_s, fit.bins_per_level);
         }
     }

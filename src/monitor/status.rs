@@ -64,6 +64,10 @@ pub struct ProbeStatus {
     /// samples (None: none yet).
     #[serde(default)]
     pub slow_roll: Option<SlowRollVector>,
+    /// An operator took it out of service: it is left out of the fit and the level
+    /// (its samples are still taken and counted). Absent when in service.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub out_of_service: bool,
 }
 
 /// A critical speed seen from the current speed: the separation an operator keeps.
@@ -233,6 +237,7 @@ impl Monitor {
                     suspect_reason: p.suspect.map(|s| s.reason),
                     suspect_since_ns: p.suspect.map(|s| s.since_ns),
                     slow_roll: p.slow_roll.learnt,
+                    out_of_service: p.out_of_service,
                 })
                 .collect(),
             trend: m.detect.trend,

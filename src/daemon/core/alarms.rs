@@ -87,6 +87,20 @@ impl super::Core {
         self.events.extend(again);
     }
 
+    /// Makes the Monitor leave the probes the alarm book holds out of service out of
+    /// its fits (and take the others back): after a command, at start (the restored
+    /// alarm state), after a reload and when the Monitor learnt probes. Cheap (the
+    /// probes of the watched machines); applying a flag again changes nothing.
+    pub(super) fn sync_probe_holds(&mut self) {
+        for machine in &self.watching {
+            let held = self.alarms.machine(machine);
+            for p in self.monitor.probe_ids(machine) {
+                let out = held.is_some_and(|h| h.probes_out_of_service.contains_key(&p));
+                self.monitor.set_probe_out_of_service(machine, &p, out);
+            }
+        }
+    }
+
     /// Hands what the alarm management changed to the shell.
     pub(super) fn persist_alarms(&mut self) {
         if let Some(p) = self.alarms.take_persist() {
@@ -143,6 +157,9 @@ impl super::Core {
                     let operator = req.operator().to_string();
                     match self.alarms.command(machine, req, &probes, level, ack, at) {
                         Ok((entry, again)) => {
+                            if entry.probe.is_some() {
+                                self.sync_probe_holds();
+                            }
                             self.log(Log::Alarm {
                                 machine: machine.to_string(),
                                 action: entry.action.as_str(),

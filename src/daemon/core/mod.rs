@@ -170,7 +170,7 @@ impl Core {
             alarms.learn_state(&st.machine, st.machine_state);
             newest = newest.max(st.stamp_ns);
         }
-        Core {
+        let mut core = Core {
             watching: s.cfg.machine_ids(),
             cfg: s.cfg,
             monitor: s.monitor,
@@ -196,7 +196,10 @@ impl Core {
             observed: 0,
             cmd_limits: AckLimiter::default(),
             resumed: newest.map(|t| (t, None)),
-        }
+        };
+        // Probes the restored alarm state holds out of service leave the fits at once.
+        core.sync_probe_holds();
+        core
     }
 
     /// The configuration in force.
@@ -248,6 +251,7 @@ impl Core {
             self.update_watching();
         }
         if self.monitor.learnt_probes() != self.learnt_probes {
+            self.sync_probe_holds();
             self.announce_inputs();
         }
         true
@@ -571,7 +575,10 @@ impl Core {
     pub fn reload(&mut self, path: &Path, new: DaemonConfig, predictors: Predictors) -> bool {
         let snap = self.monitor.snapshot();
         match Monitor::restore(new.monitor.clone(), predictors, snap) {
-            Ok(m) => self.monitor = m,
+            Ok(m) => {
+                self.monitor = m;
+                self.sync_probe_holds();
+            }
             Err(e) => {
                 self.log(Log::ReloadRejected {
                     path: path.to_path_buf(),
