@@ -189,10 +189,22 @@ pub enum Threads {
 struct Counts {
     samples: u64,
     span_ns: Option<(StampNs, StampNs)>,
-    machines: BTreeMap<String, u64>,
+    /// 1X samples per machine (a fast hash: looked up once per sample).
+    machines: rustc_hash::FxHashMap<String, u64>,
 }
 
 impl Counts {
+    /// Adds the counts of another reader side (a shard's: its machines are its own).
+    fn merge(&mut self, other: Counts) {
+        self.samples += other.samples;
+        if let Some((a, b)) = other.span_ns {
+            self.span_ns = Some(self.span_ns.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
+        }
+        for (m, n) in other.machines {
+            *self.machines.entry(m).or_insert(0) += n;
+        }
+    }
+
     fn add(&mut self, item: &TraceItem) {
         if let Ok(s) = item {
             self.samples += 1;

@@ -58,7 +58,7 @@ pub(super) fn run(
     shards: usize,
 ) -> Result<Counts, ReplayError> {
     let shards = shards.max(1);
-    let mut owner: HashMap<String, usize> = HashMap::new();
+    let mut owner: rustc_hash::FxHashMap<String, usize> = Default::default();
     let mut owned: Vec<Vec<String>> = vec![Vec::new(); shards];
     let mut counts = Counts::default();
     std::thread::scope(|scope| -> Result<Counts, ReplayError> {
@@ -75,6 +75,8 @@ pub(super) fn run(
                 let mut mon = Monitor::new(cfg, HashMap::new());
                 let mut reason = String::new();
                 let mut evs = Vec::new();
+                // The shard counts its own machines' samples (off the reading thread).
+                let mut counts = Counts::default();
                 for mut round in rx.iter() {
                     for (name, p) in round.models.drain(..) {
                         mon.insert_predictor(&name, p);
@@ -83,6 +85,7 @@ pub(super) fn run(
                     // The items go back whole: the reading thread allocated them and
                     // frees them there (cheaper than freeing across threads).
                     for (seq, item) in &round.items {
+                        counts.add(item);
                         feed(&mut mon, item, &mut reason, &mut evs);
                         events.extend(evs.drain(..).map(|e| (*seq, e)));
                     }
@@ -96,7 +99,7 @@ pub(super) fn run(
                         break;
                     }
                 }
-                mon
+                (mon, counts)
             }));
         }
         let mut spare: Vec<Vec<(u64, TraceItem)>> = Vec::new();
@@ -137,7 +140,6 @@ pub(super) fn run(
                     done_reading = true;
                     break;
                 };
-                counts.add(&item);
                 if let (Ok(s), Some(r)) = (&item, c.report.as_deref_mut()) {
                     r.add_sample(s);
                 }
@@ -187,7 +189,9 @@ pub(super) fn run(
         drop(to);
         let mut monitors = Vec::with_capacity(shards);
         for h in handles {
-            monitors.push(h.join().map_err(|_| ReplayError::ShardPanicked)?);
+            let (mon, shard_counts) = h.join().map_err(|_| ReplayError::ShardPanicked)?;
+            counts.merge(shard_counts);
+            monitors.push(mon);
         }
         if let Some(e) = failed {
             return Err(e);
