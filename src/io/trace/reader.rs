@@ -1,7 +1,8 @@
 //! The merge of several MCAP files into one stream of samples in time order, files
 //! opened lazily.
 
-use std::collections::VecDeque;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, VecDeque};
 use std::path::PathBuf;
 
 use crate::sample::{Sample, StampNs};
@@ -41,6 +42,9 @@ pub struct TraceReader {
     pub(super) waiting: VecDeque<usize>,
     /// Stamp of the last item handed out, ns (for progress: how far in trace time).
     pub(super) last_stamp: Option<StampNs>,
+    /// The merge: (head stamp, index) of every open input, earliest first (ties: the
+    /// earlier file).
+    pub(super) heads: BinaryHeap<Reverse<(StampNs, usize)>>,
 }
 
 impl TraceReader {
@@ -56,6 +60,7 @@ impl TraceReader {
         }
         let mut inputs = Vec::with_capacity(paths.len());
         let mut open = Vec::new();
+        let mut heads = BinaryHeap::new();
         for (i, p) in paths.iter().enumerate() {
             let mut s = FileSource::open(p)?;
             let initial = s.report.clone();
@@ -75,6 +80,7 @@ impl TraceReader {
                 input.bytes_read = s.bytes_read;
                 input.finished = true;
             } else if paths.len() == 1 {
+                heads.push(Reverse((first.unwrap_or(StampNs::MIN), i)));
                 input.src = Some(Box::new(s));
                 open.push(i);
             }
@@ -89,6 +95,7 @@ impl TraceReader {
             open,
             waiting: waiting.into(),
             last_stamp: None,
+            heads,
         })
     }
 
@@ -98,8 +105,16 @@ impl TraceReader {
         match FileSource::open(&inp.path) {
             Ok(mut s) => {
                 s.fill();
-                inp.src = Some(Box::new(s));
-                self.open.push(i);
+                if let Some(h) = s.pending.front() {
+                    self.heads.push(Reverse((h.stamp, i)));
+                    inp.src = Some(Box::new(s));
+                    self.open.push(i);
+                } else {
+                    // Nothing in it this time (changed since it was first read).
+                    inp.report = s.report;
+                    inp.bytes_read = s.bytes_read;
+                    inp.finished = true;
+                }
             }
             Err(e) => {
                 inp.report
@@ -115,32 +130,7 @@ impl TraceReader {
     /// of all files.
     pub fn next_item(&mut self) -> Option<Result<Sample, Rejected>> {
         loop {
-            let mut best: Option<(StampNs, usize)> = None;
-            let mut k = 0;
-            while k < self.open.len() {
-                let i = self.open[k];
-                let inp = &mut self.inputs[i];
-                let s = inp.src.as_mut().expect("an open input has a reader");
-                if s.pending.len() <= REORDER_WINDOW && !s.done {
-                    s.fill();
-                }
-                match s.pending.front() {
-                    Some(h) => {
-                        if best.is_none_or(|(b, bi)| h.stamp < b || (h.stamp == b && i < bi)) {
-                            best = Some((h.stamp, i));
-                        }
-                        k += 1;
-                    }
-                    None => {
-                        // Used up: keep its report, free its buffers.
-                        let s = inp.src.take().expect("an open input has a reader");
-                        inp.report = s.report;
-                        inp.bytes_read = s.bytes_read;
-                        inp.finished = true;
-                        self.open.swap_remove(k);
-                    }
-                }
-            }
+            let best = self.heads.peek().map(|h| h.0);
             // A waiting file whose first item would come before (or, earlier in the
             // list, with) the best open one is opened first.
             if let Some(&j) = self.waiting.front() {
@@ -152,12 +142,33 @@ impl TraceReader {
                 }
             }
             let (stamp, i) = best?;
+            self.heads.pop();
             self.last_stamp = Some(stamp);
             let s = self.inputs[i].src.as_mut().expect("the best input is open");
-            return s.pop().map(|it| {
-                debug_assert!(it.seq > 0);
-                it.item
-            });
+            let it = s.pop().expect("an input in the merge has an item");
+            debug_assert!(it.seq > 0);
+            self.refilled(i);
+            return Some(it.item);
+        }
+    }
+
+    /// After input `i` gave an item: tops up its reorder buffer and puts its new head
+    /// into the merge, or, used up, keeps its report and frees its buffers.
+    fn refilled(&mut self, i: usize) {
+        let inp = &mut self.inputs[i];
+        let s = inp.src.as_mut().expect("an open input has a reader");
+        if s.pending.len() <= REORDER_WINDOW && !s.done {
+            s.fill();
+        }
+        match s.pending.front() {
+            Some(h) => self.heads.push(Reverse((h.stamp, i))),
+            None => {
+                let s = inp.src.take().expect("an open input has a reader");
+                inp.report = s.report;
+                inp.bytes_read = s.bytes_read;
+                inp.finished = true;
+                self.open.retain(|&k| k != i);
+            }
         }
     }
 

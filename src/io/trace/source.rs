@@ -57,6 +57,8 @@ pub(super) struct FileSource {
     pub(super) outer: LinearReader,
     /// The decompressed records of one chunk (reused across chunks).
     pub(super) chunk_buf: Vec<u8>,
+    /// A copy of the record being read (a chunk, compressed), kept between records.
+    pub(super) record_buf: Vec<u8>,
     /// Damage notes not listed (beyond [`MAX_DAMAGE_NOTES`]).
     pub(super) damage_unlisted: u64,
     /// Reused per message: the samples of one payload.
@@ -208,6 +210,7 @@ impl FileSource {
                     .with_record_length_limit(MAX_RECORD_BYTES),
             ),
             chunk_buf: Vec::new(),
+            record_buf: Vec::new(),
             damage_unlisted: 0,
             scratch: Vec::new(),
             offset: 8,
@@ -275,12 +278,19 @@ impl FileSource {
                 let start = self.offset;
                 self.offset += 9 + len;
                 // The record borrows the reader's buffer: copied out so self can be
-                // updated while it is read (chunks are at most MAX_RECORD_BYTES).
-                let data = data.to_vec();
+                // updated while it is read (chunks are at most MAX_RECORD_BYTES), into
+                // a buffer kept from record to record.
+                let mut copy = std::mem::take(&mut self.record_buf);
+                copy.clear();
+                copy.extend_from_slice(data);
                 if opcode == op::CHUNK {
-                    self.read_chunk(&data, start);
-                } else if let Err(what) = self.on_record(opcode, &data, false) {
+                    self.read_chunk(&copy, start);
+                } else if let Err(what) = self.on_record(opcode, &copy, false) {
                     self.damage(format!("record at byte {start} skipped: {what}"));
+                }
+                // Kept for the next record, unless an unusually large one grew it.
+                if copy.capacity() <= 8 << 20 {
+                    self.record_buf = copy;
                 }
             }
             Err(mcap::McapError::UnexpectedEof) => {
