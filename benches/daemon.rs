@@ -28,6 +28,10 @@ use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
 
+/// The measuring helpers shared by the benches (percentiles).
+mod shared;
+use shared::pct;
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const PROBES: [&str; 18] = [
     "B1X", "B1Y", "B2X", "B2Y", "B3X", "B3Y", "B4X", "B4Y", "B5X", "B5Y", "B6X", "B6Y", "B7X",
@@ -181,11 +185,6 @@ fn rss_kib() -> u64 {
                 .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
         })
         .unwrap_or(0)
-}
-
-fn pct(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[((v.len() as f64 - 1.0) * q).round() as usize]
 }
 
 /// Decode + Monitor alone on the same payloads (what the shell adds to zenoh), samples/s.

@@ -41,6 +41,10 @@ mod common;
 
 use common::Proc;
 
+/// The measuring helpers shared by the benches (percentiles).
+mod shared;
+use shared::pct;
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const MACHINES: usize = 64;
 const DAEMONS: usize = 8;
@@ -214,11 +218,6 @@ async fn feed(
     }
     let total: u64 = out.iter().map(|o| o.3).sum();
     (total as f64 / t0.elapsed().as_secs_f64(), out)
-}
-
-fn pct(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[((v.len() as f64 - 1.0) * q).round() as usize]
 }
 
 /// Publish-to-event latencies, ms: one sample of an unconfigured probe of `m00` at a

@@ -17,7 +17,6 @@
 //! `cargo bench --locked --bench history` (`-- --quick` for a tenth of each case;
 //! `-- year`, `-- fleet`, `-- day16` for one case).
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -26,6 +25,10 @@ use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::replay::{Threads, model_free, replay_with};
 use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
+
+/// The measuring helpers shared by the benches (the raw-read baseline, best of N).
+mod shared;
+use shared::{best, raw_read};
 
 /// 2026-01-01T00:00:00Z, ns.
 const T0: i64 = 1_767_225_600_000_000_000;
@@ -110,32 +113,6 @@ fn write_machine(path: &Path, m: usize, probes: usize, dt: f64, days: f64) -> u6
     count
 }
 
-/// The baseline: every message record of the files through mcap's sans-IO reader.
-fn raw_read(paths: &[PathBuf]) -> u64 {
-    let mut messages = 0u64;
-    let mut bytes = 0u64;
-    for path in paths {
-        let mut f = std::fs::File::open(path).expect("open");
-        let mut r = mcap::sans_io::LinearReader::new();
-        while let Some(ev) = r.next_event() {
-            match ev.expect("valid bench trace") {
-                mcap::sans_io::LinearReadEvent::ReadRequest(n) => {
-                    let k = f.read(r.insert(n.max(256 * 1024))).expect("read");
-                    r.notify_read(k);
-                }
-                mcap::sans_io::LinearReadEvent::Record { opcode, data } => {
-                    if opcode == mcap::records::op::MESSAGE {
-                        messages += 1;
-                        bytes += data.len() as u64;
-                    }
-                }
-            }
-        }
-    }
-    std::hint::black_box(bytes);
-    messages
-}
-
 /// One replay of `paths` on one core; (samples, events, bytes of event output).
 fn replay_one(paths: &[PathBuf]) -> (u64, u64, Vec<u8>) {
     let mut r = TraceReader::open(paths).expect("open");
@@ -167,19 +144,6 @@ fn replay_threads(paths: &[PathBuf], threads: usize) -> (u64, u64, Vec<u8>) {
     let (sum, _) =
         replay_with(model_free(), &mut r, &mut out, None, |_, _| {}, mode).expect("replay");
     (sum.samples, sum.events, out)
-}
-
-/// Best of `reps` timings, seconds.
-fn best<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut out = None;
-    for _ in 0..reps {
-        let t = Instant::now();
-        let r = f();
-        best = best.min(t.elapsed().as_secs_f64());
-        out = Some(r);
-    }
-    (best, out.expect("reps >= 1"))
 }
 
 fn verdict(ok: bool) -> &'static str {

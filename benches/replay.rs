@@ -16,7 +16,6 @@
 //!
 //! `cargo bench --bench replay` (add `-- --quick` for a 2 h trace).
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -24,6 +23,10 @@ use spiralwatch::io::payload::Encoding;
 use spiralwatch::io::trace::{TraceReader, TraceWriter};
 use spiralwatch::replay::{Threads, model_free, replay_with};
 use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
+
+/// The measuring helpers shared by the benches (the raw-read baseline, best of N).
+mod shared;
+use shared::{best, raw_read};
 
 const T0: i64 = 1_765_584_000_000_000_000;
 const PROBES: usize = 16;
@@ -82,30 +85,6 @@ fn write_trace(path: &Path, enc: Encoding, hours: f64) -> u64 {
     count
 }
 
-/// The baseline: every message record of the file through mcap's sans-IO reader.
-fn raw_read(path: &Path) -> u64 {
-    let mut f = std::fs::File::open(path).expect("open");
-    let mut r = mcap::sans_io::LinearReader::new();
-    let mut messages = 0u64;
-    let mut bytes = 0u64;
-    while let Some(ev) = r.next_event() {
-        match ev.expect("valid bench trace") {
-            mcap::sans_io::LinearReadEvent::ReadRequest(n) => {
-                let k = f.read(r.insert(n.max(256 * 1024))).expect("read");
-                r.notify_read(k);
-            }
-            mcap::sans_io::LinearReadEvent::Record { opcode, data } => {
-                if opcode == mcap::records::op::MESSAGE {
-                    messages += 1;
-                    bytes += data.len() as u64;
-                }
-            }
-        }
-    }
-    std::hint::black_box(bytes);
-    messages
-}
-
 fn read_decode(path: &Path) -> u64 {
     let mut r = TraceReader::open(&[path.to_path_buf()]).expect("open");
     let mut n = 0;
@@ -149,19 +128,6 @@ fn do_replay(path: &Path, threads: Threads) -> (u64, u64) {
     let (sum, _) =
         replay_with(model_free(), &mut r, &mut sink, None, |_, _| {}, threads).expect("replay");
     (sum.samples, sum.events)
-}
-
-/// Best of `reps` timings, seconds.
-fn best<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut out = None;
-    for _ in 0..reps {
-        let t = Instant::now();
-        let r = f();
-        best = best.min(t.elapsed().as_secs_f64());
-        out = Some(r);
-    }
-    (best, out.expect("reps >= 1"))
 }
 
 fn vm_hwm_kib() -> Option<u64> {
@@ -226,7 +192,7 @@ fn main() {
             size as f64 / 1e6,
             t.elapsed().as_secs_f64()
         );
-        let (t_raw, messages) = best(reps, || raw_read(&path));
+        let (t_raw, messages) = best(reps, || raw_read(&[&path]));
         let (t_read, samples) = best(reps, || read_decode(&path));
         let (t_rep, (replayed, events)) = best(reps, || do_replay(&path, Threads::Two));
         let (t_one, (replayed_one, _)) = best(reps, || do_replay(&path, Threads::One));

@@ -32,6 +32,10 @@ use spiralwatch::daemon::{DaemonConfig, Overrides, ServeOptions, serve};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 
+/// The measuring helpers shared by the benches (percentiles).
+mod shared;
+use shared::pct;
+
 const T0: i64 = 1_765_584_000_000_000_000;
 const INSIDE: &str = "SPIRALWATCH_BENCH_NETNS";
 const PROBES: [&str; 4] = ["B8X", "B8Y", "B7X", "B7Y"];
@@ -85,11 +89,6 @@ fn free_port() -> u16 {
         .local_addr()
         .unwrap()
         .port()
-}
-
-fn pct(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[((v.len() as f64 - 1.0) * q).round() as usize]
 }
 
 /// Phase 1: typed ros2-client publisher and subscription in two participants, n
