@@ -216,8 +216,8 @@ fn main() {
             t.elapsed().as_secs_f64()
         );
         let (t_raw, msgs) = best(2, || raw_read(&paths));
-        let (t1, (s1, e1, out1)) = best(1, || replay_threads(&paths, 1));
-        let (t2, (s2, e2, out2)) = best(1, || replay_threads(&paths, 2));
+        let (t1, (s1, e1, out1)) = best(2, || replay_threads(&paths, 1));
+        let (t2, (s2, e2, out2)) = best(2, || replay_threads(&paths, 2));
         println!(
             "  raw MCAP read (baseline): {t_raw:.3} s ({:.0} messages/s)",
             msgs as f64 / t_raw

@@ -21,8 +21,11 @@ use crate::monitor::predict::Predictor;
 
 /// Items read per round, over all shards.
 const ROUND: usize = 8192;
-/// Rounds in flight before the oldest one's events are written.
-const DEPTH: usize = 2;
+/// Rounds in flight before the oldest one's events are written: deep enough that the
+/// reading thread and the shards (more threads than cores when N = cores) rarely wait
+/// for each other (2 left the cores idle ~20 % of a 20-machine replay on two cores; 8
+/// costs some 70 000 items in memory).
+const DEPTH: usize = 8;
 
 /// What a shard is given in one round: its items with their place in the trace, and
 /// the models of machines it sees for the first time.
