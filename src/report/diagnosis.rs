@@ -151,6 +151,11 @@ pub fn html(st: &MachineStatus) -> String {
         ));
     }
     match st.time_to_danger_s {
+        // Zero: the fitted amplitude is at or past the danger amplitude already.
+        Some(t) if t <= 0.0 => close.push(format!(
+            "the fitted amplitude has reached the danger amplitude of {:.0} um pp",
+            st.danger_um_pp
+        )),
         Some(t) => close.push(format!(
             "danger amplitude {:.0} um pp projected in {}",
             st.danger_um_pp,
