@@ -28,6 +28,7 @@ use ros2_client::{Context, Node, NodeName, NodeOptions};
 use tracing::{debug, info, warn};
 
 use super::dds_limits::SocketDrops;
+use super::gaps::{Gaps, LossNote};
 use super::msgs::{self, Topic};
 use super::reorder::Reorder;
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message};
@@ -58,7 +59,7 @@ pub struct RawDecoder {
 }
 
 /// Encodings a reader accepts: plain CDR (XCDR1) and plain CDR2, either byte order.
-const ACCEPTED: [RepresentationIdentifier; 4] = [
+pub const ACCEPTED: [RepresentationIdentifier; 4] = [
     RepresentationIdentifier::CDR_LE,
     RepresentationIdentifier::CDR_BE,
     RepresentationIdentifier::XCDR2_LE,
@@ -140,6 +141,32 @@ impl no_key::SerializerAdapter<RawCdr> for RawAdapter {
 pub type RawReader = no_key::SimpleDataReader<RawCdr, RawAdapter>;
 /// A writer of one topic.
 pub type RawWriter = no_key::DataWriter<RawCdr, RawAdapter>;
+
+/// A DDS sample of `kind` as [`RawDecoder`] handed it over, as an inbound item: an
+/// empty [`RawCdr`] is a sample the decoder refused to copy, of `oversized_bytes`
+/// (counted as `too_large`); anything else goes through the one decoder
+/// ([`decode_message`]).
+pub fn decode_sample(
+    kind: MessageKind,
+    raw: RawCdr,
+    oversized_bytes: usize,
+    max_payload_bytes: usize,
+) -> Inbound {
+    if raw.0.is_empty() {
+        let topic = msgs::input_topic(kind);
+        return Inbound::Rejected(crate::daemon::transport::Rejection {
+            stamp_ns: None,
+            machine: None,
+            probe: None,
+            reason: crate::monitor::RejectReason::TooLarge,
+            detail: format!(
+                "a {} message of {oversized_bytes} bytes exceeds the limit of {max_payload_bytes} bytes",
+                topic.type_name
+            ),
+        });
+    }
+    decode_message(kind, &raw.0, max_payload_bytes)
+}
 
 /// Reliable, volatile, keep last `depth` (None: keep all); writers block up to
 /// `max_blocking` when the history is full of unacknowledged samples.
@@ -386,45 +413,15 @@ const PASS_MAX: usize = 4096;
 /// The input topics in [`Reorder`]'s numbering.
 const INPUT_KINDS: [MessageKind; 2] = [MessageKind::Vector1X, MessageKind::OilState];
 
-/// Most writers whose sequence numbers are followed for [`Gaps`].
-const MAX_WRITERS_FOLLOWED: usize = 4096;
-
-/// Samples lost before the daemon took them: RustDDS readers keep the latest
-/// `input_history_depth` samples and acknowledge what they received, taken or not, so
-/// DDS has no flow control from the Monitor back to the publisher; a daemon that falls
-/// further behind than the history loses the oldest. Each writer numbers its samples
-/// 1, 2, 3...: a jump is that many lost, counted in `inputs_lost`.
-#[derive(Default)]
-struct Gaps {
-    last: std::collections::HashMap<rustdds::GUID, i64>,
-}
-
-impl Gaps {
-    /// The samples lost before `sn` of `writer` (0 for the first one seen).
-    fn lost_before(&mut self, writer: rustdds::GUID, sn: rustdds::SequenceNumber) -> u64 {
-        let sn = i64::from(sn);
-        match self.last.get_mut(&writer) {
-            Some(last) => {
-                let lost = (sn - *last - 1).max(0) as u64;
-                *last = (*last).max(sn);
-                lost
-            }
-            None => {
-                if self.last.len() < MAX_WRITERS_FOLLOWED {
-                    self.last.insert(writer, sn);
-                }
-                0
-            }
-        }
-    }
-}
-
 /// What the reader task keeps between samples: the limits, the gaps per writer, the
 /// decoder that refuses oversized samples without copying them, the kernel's drop
 /// counts of the participant's sockets.
 struct Intake {
     max_payload_bytes: usize,
-    gaps: Gaps,
+    /// Sequence numbers per writer (RTPS numbers each writer's samples from 1).
+    gaps: Gaps<rustdds::GUID>,
+    /// The capped log line about `inputs_lost`.
+    lost_note: LossNote,
     counters: Arc<ShellCounters>,
     decoder: RawDecoder,
     oversized: Arc<std::sync::atomic::AtomicUsize>,
@@ -446,6 +443,7 @@ impl Intake {
         Intake {
             max_payload_bytes,
             gaps: Gaps::default(),
+            lost_note: LossNote::default(),
             counters,
             decoder: RawDecoder {
                 max: max_payload_bytes,
@@ -470,9 +468,11 @@ impl Intake {
         let topic = msgs::input_topic(kind);
         match r {
             Ok(dcc) => {
-                let lost = self.gaps.lost_before(dcc.writer_guid, dcc.sequence_number);
-                if lost > 0 {
-                    ShellCounters::add(&self.counters.inputs_lost, lost);
+                let lost = self
+                    .gaps
+                    .lost_before(dcc.writer_guid, i64::from(dcc.sequence_number));
+                ShellCounters::add(&self.counters.inputs_lost, lost);
+                if let Some(lost) = self.lost_note.add(lost, Instant::now()) {
                     warn!(
                         lost,
                         topic = topic.name,
@@ -480,24 +480,11 @@ impl Intake {
                     );
                 }
                 let src = dcc.write_options.source_timestamp().map(|t| t.to_ticks());
-                let cdr = dcc.into_value().0;
-                let item = if cdr.is_empty() {
-                    // The decoder refused to copy it (RawDecoder): over the limit.
-                    self.trim = true;
-                    let bytes = self.oversized.load(std::sync::atomic::Ordering::Relaxed);
-                    Inbound::Rejected(super::super::transport::Rejection {
-                        stamp_ns: None,
-                        machine: None,
-                        probe: None,
-                        reason: crate::monitor::RejectReason::TooLarge,
-                        detail: format!(
-                            "a {} message of {bytes} bytes exceeds the limit of {} bytes",
-                            topic.type_name, self.max_payload_bytes
-                        ),
-                    })
-                } else {
-                    decode_message(kind, &cdr, self.max_payload_bytes)
-                };
+                let raw = dcc.into_value();
+                // The decoder refused to copy it (RawDecoder): over the limit.
+                self.trim |= raw.0.is_empty();
+                let oversized = self.oversized.load(std::sync::atomic::Ordering::Relaxed);
+                let item = decode_sample(kind, raw, oversized, self.max_payload_bytes);
                 let stamp = match &item {
                     Inbound::Samples(v) => v.first().map(|s| s.stamp_ns()),
                     Inbound::Rejected(r) => r.stamp_ns,
@@ -756,7 +743,7 @@ mod tests {
             rustdds::GUID::from_bytes([1; 16]),
             rustdds::GUID::from_bytes([2; 16]),
         );
-        let sn = rustdds::SequenceNumber::new;
+        let sn = |n: i64| i64::from(rustdds::SequenceNumber::new(n));
         let mut g = Gaps::default();
         assert_eq!(g.lost_before(a, sn(1)), 0);
         assert_eq!(g.lost_before(a, sn(2)), 0);

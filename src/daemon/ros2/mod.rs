@@ -18,6 +18,7 @@
 pub mod dds;
 pub mod dds_limits;
 pub mod diagnostics;
+pub mod gaps;
 pub mod interfaces;
 pub mod msgs;
 pub mod reorder;
