@@ -13,6 +13,10 @@
 //! - [`GroupKey`] and [`GroupToken`]: `<prefix>/@group/<group>/member/<id>` and
 //!   `<prefix>/@group/<group>/leader/<id>/<since_ns>` (hot-standby leadership).
 //!
+//! - [`RmwDataKey`], [`RmwToken`] and [`rmw_tokens_of_domain`]: the keys of ROS 2 over
+//!   rmw_zenoh (`<domain>/<topic>/<dds type>/<type hash>`, and the liveliness tokens
+//!   `@ros2_lv/<domain>/...` of the ROS graph), outside the prefix.
+//!
 //! The prefix may have several segments (`site/a`); machine and probe ids are one
 //! segment each.
 
@@ -276,6 +280,225 @@ impl fmt::Display for GroupKey {
     }
 }
 
+/// The data key of an rmw_zenoh topic: `<domain>/<topic>/<dds type>/<type hash>`, the
+/// topic fully qualified without its leading `/` (`5/spiral/vector1x/
+/// spiral_msgs::msg::dds_::Vector1X_/RIHS01_<64 hex>`). With `*` as the type and the
+/// hash it spells the key expression of a topic whatever its type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RmwDataKey<'a> {
+    /// The ROS domain id.
+    pub domain: u16,
+    /// The fully qualified topic (`spiral/vector1x`; a leading `/` is not written).
+    pub topic: &'a str,
+    /// The DDS type name (`spiral_msgs::msg::dds_::Vector1X_`).
+    pub dds_type: &'a str,
+    /// The REP 2011 type hash (`RIHS01_<64 hex digits>`).
+    pub type_hash: &'a str,
+}
+
+impl<'a> RmwDataKey<'a> {
+    /// The key expression of `topic` with any type and hash: `<domain>/<topic>/*/*`.
+    pub fn any_type(domain: u16, topic: &'a str) -> Self {
+        RmwDataKey {
+            domain,
+            topic,
+            dds_type: "*",
+            type_hash: "*",
+        }
+    }
+
+    /// Parses a data key: a domain (0 to 65535), a topic of one or more non-empty
+    /// segments, the type, the hash; None for any other key.
+    pub fn parse(key: &'a str) -> Option<Self> {
+        let (domain, rest) = key.split_once('/')?;
+        let (rest, type_hash) = rest.rsplit_once('/')?;
+        let (topic, dds_type) = rest.rsplit_once('/')?;
+        if !domain.bytes().all(|b| b.is_ascii_digit())
+            || type_hash.is_empty()
+            || dds_type.is_empty()
+            || topic.split('/').any(str::is_empty)
+        {
+            return None;
+        }
+        Some(RmwDataKey {
+            domain: domain.parse().ok()?,
+            topic,
+            dds_type,
+            type_hash,
+        })
+    }
+}
+
+impl fmt::Display for RmwDataKey<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}/{}/{}/{}",
+            self.domain,
+            self.topic.trim_start_matches('/'),
+            self.dds_type,
+            self.type_hash
+        )
+    }
+}
+
+/// The kinds of rmw_zenoh liveliness tokens the daemon declares and reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RmwEntity {
+    /// `NN`: a node.
+    Node,
+    /// `MP`: a publisher.
+    Publisher,
+    /// `MS`: a subscription.
+    Subscription,
+}
+
+impl RmwEntity {
+    fn code(self) -> &'static str {
+        match self {
+            RmwEntity::Node => "NN",
+            RmwEntity::Publisher => "MP",
+            RmwEntity::Subscription => "MS",
+        }
+    }
+
+    fn parse(code: &str) -> Option<Self> {
+        Some(match code {
+            "NN" => RmwEntity::Node,
+            "MP" => RmwEntity::Publisher,
+            "MS" => RmwEntity::Subscription,
+            _ => return None,
+        })
+    }
+}
+
+/// What an endpoint's liveliness token adds to its node's: the topic, its type and
+/// hash, and the QoS ([`rmw_qos`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RmwEndpoint {
+    /// The fully qualified topic (`/spiral/warnings`).
+    pub topic: String,
+    /// The DDS type name.
+    pub dds_type: String,
+    /// The REP 2011 type hash.
+    pub type_hash: String,
+    /// The QoS in rmw_zenoh's token form ([`rmw_qos`]).
+    pub qos: String,
+}
+
+/// An rmw_zenoh liveliness token:
+/// `@ros2_lv/<domain>/<zid>/<nid>/<eid>/<NN|MP|MS>/<enclave>/<namespace>/<node>`, and for
+/// an endpoint `/<topic>/<dds type>/<hash>/<qos>`; in the enclave, the namespace and
+/// the topic `/` is written `%` (so `/` is `%`), as rmw_zenoh mangles names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RmwToken {
+    /// The ROS domain id.
+    pub domain: u16,
+    /// The Zenoh session id of the node's process.
+    pub zid: String,
+    /// The node's id in its session.
+    pub node_id: u32,
+    /// The entity's id (the node itself has its own).
+    pub entity_id: u32,
+    /// What the entity is.
+    pub kind: RmwEntity,
+    /// The security enclave (`/`).
+    pub enclave: String,
+    /// The node's namespace (`/`, `/site`).
+    pub namespace: String,
+    /// The node's name.
+    pub node: String,
+    /// The topic of a publisher or subscription; None for a node.
+    pub endpoint: Option<RmwEndpoint>,
+}
+
+/// The key expression of every liveliness token of `domain`: `@ros2_lv/<domain>/**`.
+pub fn rmw_tokens_of_domain(domain: u16) -> String {
+    format!("{RMW_TOKEN_ROOT}/{domain}/**")
+}
+
+/// The first segment of every rmw_zenoh liveliness token.
+const RMW_TOKEN_ROOT: &str = "@ros2_lv";
+
+/// Reliability, durability, history and depth in rmw_zenoh's token form: only what
+/// differs from rmw_zenoh's default (reliable, volatile, keep last 42) is written
+/// (`::,10:,:,:,,` for keep last 10).
+pub fn rmw_qos(depth: usize) -> String {
+    let d = if depth == 42 {
+        String::new()
+    } else {
+        depth.to_string()
+    };
+    format!("::,{d}:,:,:,,")
+}
+
+/// '/' as '%', as rmw_zenoh mangles names in liveliness tokens.
+pub fn rmw_mangle(name: &str) -> String {
+    name.replace('/', "%")
+}
+
+impl RmwToken {
+    /// Parses a liveliness token; None for a key that is not one of a node, publisher
+    /// or subscription.
+    pub fn parse(key: &str) -> Option<RmwToken> {
+        let rest = key.strip_prefix(RMW_TOKEN_ROOT)?.strip_prefix('/')?;
+        let s: Vec<&str> = rest.split('/').collect();
+        if (s.len() != 8 && s.len() != 12) || s.iter().any(|p| p.is_empty()) {
+            return None;
+        }
+        let unmangle = |p: &str| p.replace('%', "/");
+        let kind = RmwEntity::parse(s[4])?;
+        let endpoint = (s.len() == 12).then(|| RmwEndpoint {
+            topic: unmangle(s[8]),
+            dds_type: s[9].to_string(),
+            type_hash: s[10].to_string(),
+            qos: s[11].to_string(),
+        });
+        if endpoint.is_some() == (kind == RmwEntity::Node) {
+            return None;
+        }
+        Some(RmwToken {
+            domain: s[0].parse().ok()?,
+            zid: s[1].to_string(),
+            node_id: s[2].parse().ok()?,
+            entity_id: s[3].parse().ok()?,
+            kind,
+            enclave: unmangle(s[5]),
+            namespace: unmangle(s[6]),
+            node: s[7].to_string(),
+            endpoint,
+        })
+    }
+}
+
+impl fmt::Display for RmwToken {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{RMW_TOKEN_ROOT}/{}/{}/{}/{}/{}/{}/{}/{}",
+            self.domain,
+            self.zid,
+            self.node_id,
+            self.entity_id,
+            self.kind.code(),
+            rmw_mangle(&self.enclave),
+            rmw_mangle(&self.namespace),
+            self.node
+        )?;
+        if let Some(e) = &self.endpoint {
+            write!(
+                f,
+                "/{}/{}/{}/{}",
+                rmw_mangle(&e.topic),
+                e.dds_type,
+                e.type_hash,
+                e.qos
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,5 +599,90 @@ mod tests {
         assert_eq!(g.parse("spiral/@group/g1/leader/b"), None);
         assert_eq!(g.parse("spiral/@group/g1/other/b"), None);
         assert_eq!(g.parse("spiral/@group/g2/member/b"), None);
+    }
+
+    #[test]
+    fn rmw_zenoh_data_keys_parse_and_display_back() {
+        let h = format!("RIHS01_{}", "ab".repeat(32));
+        let k = format!("5/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{h}");
+        let d = RmwDataKey::parse(&k).unwrap();
+        assert_eq!(
+            (d.domain, d.topic, d.dds_type, d.type_hash),
+            (
+                5,
+                "spiral/vector1x",
+                "spiral_msgs::msg::dds_::Vector1X_",
+                h.as_str()
+            )
+        );
+        assert_eq!(d.to_string(), k);
+        let written = RmwDataKey {
+            topic: "/diagnostics",
+            ..d
+        };
+        assert!(written.to_string().starts_with("5/diagnostics/spiral_msgs"));
+        assert_eq!(
+            RmwDataKey::any_type(0, "/spiral/oil_state").to_string(),
+            "0/spiral/oil_state/*/*"
+        );
+        for bad in [
+            "spiral/vector1x/T/H",
+            "70000/spiral/vector1x/T/H",
+            "5/T/H",
+            "5//vector1x/T/H",
+            "5/spiral/vector1x/T/",
+            "-1/spiral/T/H",
+            "+5/spiral/T/H",
+        ] {
+            assert_eq!(RmwDataKey::parse(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn rmw_zenoh_tokens_parse_and_display_back() {
+        let node = RmwToken {
+            domain: 0,
+            zid: "abc".into(),
+            node_id: 0,
+            entity_id: 0,
+            kind: RmwEntity::Node,
+            enclave: "/".into(),
+            namespace: "/".into(),
+            node: "spiralwatch".into(),
+            endpoint: None,
+        };
+        assert_eq!(node.to_string(), "@ros2_lv/0/abc/0/0/NN/%/%/spiralwatch");
+        let publisher = RmwToken {
+            entity_id: 3,
+            kind: RmwEntity::Publisher,
+            namespace: "/site/a".into(),
+            endpoint: Some(RmwEndpoint {
+                topic: "/site/a/spiral/warnings".into(),
+                dds_type: "spiral_msgs::msg::dds_::SpiralWarning_".into(),
+                type_hash: "RIHS01_00".into(),
+                qos: rmw_qos(10),
+            }),
+            ..node.clone()
+        };
+        let t = publisher.to_string();
+        assert_eq!(
+            t,
+            "@ros2_lv/0/abc/0/3/MP/%/%site%a/spiralwatch/%site%a%spiral%warnings/spiral_msgs::msg::dds_::SpiralWarning_/RIHS01_00/::,10:,:,:,,"
+        );
+        for tok in [&node, &publisher] {
+            assert_eq!(RmwToken::parse(&tok.to_string()).as_ref(), Some(tok));
+        }
+        assert_eq!(rmw_qos(42), "::,:,:,:,,");
+        assert_eq!(rmw_tokens_of_domain(7), "@ros2_lv/7/**");
+        for bad in [
+            "@ros2_lv/0/abc/0/0/NN/%/%",
+            "@ros2_lv/0/abc/0/0/XX/%/%/n",
+            "@ros2_lv/0/abc/0/0/NN/%/%/n/%t/T/H/q",
+            "@ros2_lv/0/abc/0/3/MP/%/%/n",
+            "ros2_lv/0/abc/0/0/NN/%/%/n",
+            "@ros2_lv/0/abc/x/0/NN/%/%/n",
+        ] {
+            assert_eq!(RmwToken::parse(bad), None, "{bad}");
+        }
     }
 }

@@ -28,12 +28,19 @@ use ::zenoh::qos::CongestionControl;
 use sha2::{Digest, Sha256};
 use tracing::{info, warn};
 
+use super::gaps::{Gaps, LossNote};
 use super::msgs::{self, Topic};
 use super::{OutTopic, Publish, PublishFuture, Ros2Settings, decode_message, wrong_type};
 use crate::config::{ZenohMode, ZenohSettings};
-use crate::daemon::transport::{StartFuture, Transport, TransportCtx};
+use crate::daemon::transport::{
+    Inbound, Rejection, ShellCounters, StartFuture, Transport, TransportCtx,
+};
 use crate::daemon::zenoh::ZenohError;
+use crate::io::key::{RmwDataKey, RmwEndpoint, RmwToken, rmw_qos, rmw_tokens_of_domain};
 use crate::io::payload::MessageKind;
+use crate::monitor::RejectReason;
+
+pub use crate::io::key::RmwEntity as EntityKind;
 
 /// rmw_zenoh's attachment of one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,57 +88,32 @@ pub struct BadAttachment {
     pub len: usize,
 }
 
-/// '/' as '%', as rmw_zenoh mangles names in liveliness tokens.
-pub fn mangle(name: &str) -> String {
-    name.replace('/', "%")
-}
-
-/// The data key of `topic` in `namespace` on `domain`.
+/// The data key of `topic` in `namespace` on `domain` (`io::key::RmwDataKey`).
 pub fn data_key(domain: u16, namespace: &str, topic: &Topic) -> String {
     let fq = topic.qualified(namespace);
-    format!(
-        "{domain}/{}/{}/{}",
-        fq.trim_start_matches('/'),
-        topic.dds_type(),
-        msgs::type_hash(topic.type_name)
-    )
+    let (dds_type, hash) = (topic.dds_type(), msgs::type_hash(topic.type_name));
+    RmwDataKey {
+        domain,
+        topic: &fq,
+        dds_type: &dds_type,
+        type_hash: &hash,
+    }
+    .to_string()
 }
 
 /// The data keys of `topic` in `namespace` on `domain` with any type and hash: what
 /// the daemon subscribes to, so a wrong type on our topic is a counted rejection.
 pub fn any_type_key(domain: u16, namespace: &str, topic: &Topic) -> String {
-    let fq = topic.qualified(namespace);
-    format!("{domain}/{}/*/*", fq.trim_start_matches('/'))
+    RmwDataKey::any_type(domain, &topic.qualified(namespace)).to_string()
 }
 
 /// Every liveliness token of `domain` (`@ros2_lv/<domain>/**`).
 pub fn domain_tokens(domain: u16) -> String {
-    format!("@ros2_lv/{domain}/**")
+    rmw_tokens_of_domain(domain)
 }
 
-/// Reliability, durability, history and depth in rmw_zenoh's token form: only what
-/// differs from rmw_zenoh's default (reliable, volatile, keep last 42) is written.
-pub fn qos_token(depth: usize) -> String {
-    let d = if depth == 42 {
-        String::new()
-    } else {
-        depth.to_string()
-    };
-    format!("::,{d}:,:,:,,")
-}
-
-/// Entity kinds of liveliness tokens.
-#[derive(Debug, Clone, Copy)]
-pub enum EntityKind {
-    /// A node.
-    Node,
-    /// A publisher.
-    Publisher,
-    /// A subscription.
-    Subscription,
-}
-
-/// The liveliness token of an entity of our node (`eid` 0 is the node itself).
+/// The liveliness token of an entity of our node (`eid` 0 is the node itself), with
+/// the topic and the depth announced for an endpoint (`io::key::RmwToken`).
 pub fn liveliness_token(
     s: &Ros2Settings,
     zid: &str,
@@ -139,27 +121,118 @@ pub fn liveliness_token(
     kind: EntityKind,
     topic: Option<(&Topic, usize)>,
 ) -> String {
-    let k = match kind {
-        EntityKind::Node => "NN",
-        EntityKind::Publisher => "MP",
-        EntityKind::Subscription => "MS",
-    };
-    let mut t = format!(
-        "@ros2_lv/{}/{zid}/0/{eid}/{k}/%/{}/{}",
-        s.domain_id,
-        mangle(&s.namespace),
-        s.node_name
-    );
-    if let Some((topic, depth)) = topic {
-        t.push_str(&format!(
-            "/{}/{}/{}/{}",
-            mangle(&topic.qualified(&s.namespace)),
-            topic.dds_type(),
-            msgs::type_hash(topic.type_name),
-            qos_token(depth)
-        ));
+    RmwToken {
+        domain: s.domain_id,
+        zid: zid.to_string(),
+        node_id: 0,
+        entity_id: eid,
+        kind,
+        enclave: "/".into(),
+        namespace: s.namespace.clone(),
+        node: s.node_name.clone(),
+        endpoint: topic.map(|(topic, depth)| RmwEndpoint {
+            topic: topic.qualified(&s.namespace),
+            dds_type: topic.dds_type(),
+            type_hash: msgs::type_hash(topic.type_name).to_string(),
+            qos: rmw_qos(depth),
+        }),
     }
-    t
+    .to_string()
+}
+
+/// What the subscription of one input topic keeps between samples: the size limit,
+/// the sequence numbers of each publisher (by GID) and the capped log line about the
+/// samples they numbered but the daemon never got.
+///
+/// A sample over `max_payload_bytes` + 64 KiB never reaches the daemon: zenoh drops it
+/// while reassembling it (`transport/link/rx/max_message_size`), without a counter or
+/// a log line above trace level. Its publisher numbered it, so the next sample of that
+/// publisher shows the jump, counted in `inputs_lost` as on DDS. A publisher that sends
+/// no attachment (C++ rmw_zenoh always does) cannot be followed.
+pub struct RmwIntake {
+    kind: MessageKind,
+    topic: String,
+    type_name: &'static str,
+    expected_type: String,
+    max_payload_bytes: usize,
+    gaps: Gaps<[u8; 16]>,
+    lost_note: LossNote,
+}
+
+impl RmwIntake {
+    /// The intake of the input topic of `kind` in `namespace`.
+    pub fn new(kind: MessageKind, namespace: &str, max_payload_bytes: usize) -> Self {
+        let topic = msgs::input_topic(kind);
+        RmwIntake {
+            kind,
+            topic: topic.qualified(namespace),
+            type_name: topic.type_name,
+            expected_type: topic.dds_type(),
+            max_payload_bytes,
+            gaps: Gaps::default(),
+            lost_note: LossNote::default(),
+        }
+    }
+
+    /// One sample as zenoh handed it over: its key, payload and attachment (None: the
+    /// publisher sent none). The samples, or a rejection with one sentence: a key that
+    /// is not a data key of ours, another type on our topic, an attachment that is not
+    /// rmw_zenoh's, a payload too large or not a message. Samples of the publisher that
+    /// never arrived (a jump in its sequence numbers) are added to `inputs_lost`.
+    pub fn take(
+        &mut self,
+        key: &str,
+        payload: &[u8],
+        attachment: Option<&[u8]>,
+        counters: &ShellCounters,
+    ) -> Inbound {
+        let malformed = |detail: String| {
+            Inbound::Rejected(Rejection {
+                stamp_ns: None,
+                machine: None,
+                probe: None,
+                reason: RejectReason::Malformed,
+                detail,
+            })
+        };
+        let Some(k) = RmwDataKey::parse(key) else {
+            return malformed(format!(
+                "{} on ROS 2 topic {}: the key {key:?} is not an rmw_zenoh data key (<domain>/<topic>/<type>/<hash>)",
+                self.type_name, self.topic
+            ));
+        };
+        if k.dds_type != self.expected_type {
+            return wrong_type(&self.topic, k.dds_type, &self.expected_type);
+        }
+        if let Some(a) = attachment {
+            let a = match Attachment::decode(a) {
+                Ok(a) if a.sequence_number >= 1 => a,
+                Ok(a) => {
+                    return malformed(format!(
+                        "{} on ROS 2 topic {}: the attachment's sequence number is {}, rmw_zenoh counts from 1",
+                        self.type_name, self.topic, a.sequence_number
+                    ));
+                }
+                Err(e) => {
+                    return malformed(format!(
+                        "{} on ROS 2 topic {}: {e}",
+                        self.type_name, self.topic
+                    ));
+                }
+            };
+            let lost = self.gaps.lost_before(a.gid, a.sequence_number);
+            ShellCounters::add(&counters.inputs_lost, lost);
+            if let Some(lost) = self.lost_note.add(lost, std::time::Instant::now()) {
+                warn!(
+                    lost,
+                    topic = %self.topic,
+                    "rmw_zenoh samples lost before the daemon took them (a jump in a publisher's sequence numbers: a sample over the message size limit of {} bytes that zenoh dropped while reassembling it, or one lost on the way)",
+                    self.max_payload_bytes + crate::daemon::zenoh::MESSAGE_OVERHEAD_BYTES
+                );
+            }
+        }
+        decode_message(self.kind, payload, self.max_payload_bytes)
+    }
 }
 
 /// A GID for a token: 16 bytes of the SHA-256 of its key (rmw_zenoh hashes the same
@@ -288,23 +361,27 @@ impl Transport for RmwZenohTransport {
             let mut subscribers = Vec::new();
             for (eid, kind) in [(1u32, MessageKind::Vector1X), (2, MessageKind::OilState)] {
                 let topic = msgs::input_topic(kind);
-                let fq = topic.qualified(&s.namespace);
                 let ke = any_type_key(s.domain_id, &s.namespace, &topic);
-                let expected_type = topic.dds_type();
+                let intake = std::sync::Mutex::new(RmwIntake::new(
+                    kind,
+                    &s.namespace,
+                    ctx.max_payload_bytes,
+                ));
                 let inbound = ctx.inbound.clone();
                 let counters = ctx.counters.clone();
-                let max = ctx.max_payload_bytes;
                 let sub = session
                     .declare_subscriber(&ke)
                     .callback(move |zs| {
-                        let key = zs.key_expr().as_str();
-                        // <domain>/<topic...>/<type>/<hash>: the type is the next-to-last segment.
-                        let ty = key.rsplit('/').nth(1).unwrap_or_default();
-                        let item = if ty != expected_type {
-                            wrong_type(&fq, ty, &expected_type)
-                        } else {
-                            decode_message(kind, &zs.payload().to_bytes(), max)
-                        };
+                        let attachment = zs.attachment().map(|a| a.to_bytes());
+                        let item = intake
+                            .lock()
+                            .unwrap_or_else(std::sync::PoisonError::into_inner)
+                            .take(
+                                zs.key_expr().as_str(),
+                                &zs.payload().to_bytes(),
+                                attachment.as_deref(),
+                                &counters,
+                            );
                         let _ = inbound.deliver(&counters, item);
                     })
                     .await
@@ -422,6 +499,46 @@ mod tests {
     }
 
     #[test]
+    fn the_intake_counts_jumps_and_refuses_bad_attachments_in_one_sentence() {
+        let c = ShellCounters::default();
+        let mut i = RmwIntake::new(MessageKind::Vector1X, "/", 1 << 20);
+        let key = data_key(0, "/", &msgs::TOPIC_VECTOR1X);
+        let att = |sn: i64| {
+            Attachment {
+                sequence_number: sn,
+                source_timestamp_ns: 0,
+                gid: [3; 16],
+            }
+            .encode()
+        };
+        let sentence = |item: Inbound| match item {
+            Inbound::Rejected(r) => {
+                assert!(!r.detail.is_empty() && !r.detail.contains('\n'), "{r:?}");
+                r.detail
+            }
+            other => panic!("not refused: {other:?}"),
+        };
+        // A payload that is not a message: refused, the attachment still followed.
+        i.take(&key, b"x", Some(&att(1)), &c);
+        i.take(&key, b"x", Some(&att(4)), &c);
+        assert_eq!(c.inputs_lost.load(std::sync::atomic::Ordering::Relaxed), 2);
+        let d = sentence(i.take(&key, b"x", Some(&att(5)[..20]), &c));
+        assert!(d.contains("33 bytes") && d.contains("got 20"), "{d}");
+        let d = sentence(i.take(&key, b"x", Some(&att(0)), &c));
+        assert!(d.contains("counts from 1"), "{d}");
+        let d = sentence(i.take("0/spiral/vector1x", b"x", None, &c));
+        assert!(d.contains("not an rmw_zenoh data key"), "{d}");
+        let d = sentence(i.take(
+            "0/spiral/vector1x/std_msgs::msg::dds_::String_/RIHS01_0",
+            b"x",
+            None,
+            &c,
+        ));
+        assert!(d.contains("wrong type"), "{d}");
+        assert_eq!(c.inputs_lost.load(std::sync::atomic::Ordering::Relaxed), 2);
+    }
+
+    #[test]
     fn keys_and_tokens_follow_rmw_zenoh() {
         let s = settings();
         let k = data_key(0, "/", &msgs::TOPIC_VECTOR1X);
@@ -454,6 +571,5 @@ mod tests {
             ) && t.ends_with("/::,10:,:,:,,"),
             "{t}"
         );
-        assert_eq!(qos_token(42), "::,:,:,:,,");
     }
 }
