@@ -344,3 +344,119 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     drop((node_token, pub_token));
     assert_eq!(d.stop(), Some(0));
 }
+
+/// A field of `/proc/<pid>/status` in kB (`VmHWM`: the peak resident set; `VmRSS`).
+fn vm_kib(pid: u32, field: &str) -> u64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"))
+}
+
+/// One Vector1X of tg1 at `t_s`, as CDR; its probe id `probe_bytes` long (0: `B8X`).
+fn vector_cdr(t_s: i64, probe_bytes: usize) -> Vec<u8> {
+    use spiralwatch::sample::{Sample, Vector1X};
+    let probe = if probe_bytes == 0 {
+        "B8X".to_string()
+    } else {
+        "P".repeat(probe_bytes)
+    };
+    encode(
+        &Sample::Vector(Vector1X {
+            stamp_ns: T0 + t_s * 1_000_000_000,
+            machine: "tg1".into(),
+            probe,
+            speed_rpm: 3000.0,
+            amplitude_um_pp: 40.0,
+            phase_lag_deg: 120.0,
+        }),
+        Encoding::Cdr,
+    )
+}
+
+/// A 64 MB and a 256 MB Vector1X from one rmw_zenoh publisher (issue 24: the rmw_zenoh
+/// backend probed like DDS): zenoh drops each while reassembling it (the daemon's
+/// message size limit, 1 MiB + 64 KiB), so the daemon's peak resident memory stays far
+/// below one such sample; the two numbers the publisher skipped are counted in
+/// `inputs_lost` and logged; the same publisher's good samples after them are taken.
+#[tokio::test(flavor = "multi_thread")]
+async fn oversized_rmw_zenoh_samples_are_dropped_in_bounded_memory_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let ros_port = free_port();
+    let port = free_port();
+    let cfg = write_config(dir.path(), ros_port);
+    let d = start_daemon(&cfg, port);
+    let pid = d.child.id();
+    let peer =
+        spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
+            .await
+            .unwrap();
+    let in_key = format!(
+        "{DOMAIN}/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{}",
+        msgs::type_hash(msgs::VECTOR1X)
+    );
+    let publisher = peer
+        .declare_publisher(in_key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while !publisher.matching_status().await.unwrap().matching() {
+        assert!(Instant::now() < until, "the daemon never subscribed");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let gid = [4u8; 16];
+    let mut sn = 0i64;
+    let mut put = |payload: Vec<u8>| {
+        sn += 1;
+        let att = Attachment {
+            sequence_number: sn,
+            source_timestamp_ns: T0,
+            gid,
+        };
+        publisher.put(payload).attachment(att.encode().to_vec())
+    };
+    put(vector_cdr(0, 0)).await.unwrap();
+    let wait = |what: &str, n: u64, pred: &dyn Fn(&Value) -> bool| {
+        let until = Instant::now() + Duration::from_secs(120);
+        loop {
+            let st = status(port);
+            if pred(&st) {
+                return st;
+            }
+            assert!(Instant::now() < until, "never {what} ({n}): {st}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    };
+    wait("the first sample", 1, &|st| {
+        st["daemon"]["samples_in"].as_u64() == Some(1)
+    });
+    let base = vm_kib(pid, "VmHWM");
+    let t = Instant::now();
+    for mb in [64usize, 256] {
+        put(vector_cdr(1, mb << 20)).await.unwrap();
+    }
+    for k in 1..=20 {
+        put(vector_cdr(20 * k, 0)).await.unwrap();
+    }
+    let st = wait("21 samples", 21, &|st| {
+        st["daemon"]["samples_in"].as_u64() >= Some(21)
+    });
+    eprintln!("21 samples after {:?}: {}", t.elapsed(), st["daemon"]);
+    let peak = vm_kib(pid, "VmHWM");
+    let rss = vm_kib(pid, "VmRSS");
+    eprintln!("VmHWM {base} kB before, {peak} kB after; VmRSS {rss} kB");
+    assert!(
+        peak < base + 32 * 1024,
+        "peak resident memory grew from {base} kB to {peak} kB"
+    );
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(21), "{st}");
+    assert_eq!(st["daemon"]["inputs_lost"].as_u64(), Some(2), "{st}");
+    let log = d.log();
+    assert!(log.contains("rmw_zenoh samples lost"), "{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    drop(publisher);
+    peer.close().await.unwrap();
+    assert_eq!(d.stop(), Some(0));
+}
