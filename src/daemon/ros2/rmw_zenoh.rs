@@ -202,7 +202,9 @@ impl RmwIntake {
             ));
         };
         if k.dds_type != self.expected_type {
-            return wrong_type(&self.topic, k.dds_type, &self.expected_type);
+            // Escaped: a key may hold any character, a newline too (one line in the log).
+            let got = k.dds_type.escape_debug().to_string();
+            return wrong_type(&self.topic, &got, &self.expected_type);
         }
         if let Some(a) = attachment {
             let a = match Attachment::decode(a) {
@@ -535,6 +537,9 @@ mod tests {
             &c,
         ));
         assert!(d.contains("wrong type"), "{d}");
+        // A type with a newline (a key may hold one) stays on one line.
+        let d = sentence(i.take("0/spiral/vector1x/a\nb/RIHS01_0", b"x", None, &c));
+        assert!(d.contains("a\\nb"), "{d}");
         assert_eq!(c.inputs_lost.load(std::sync::atomic::Ordering::Relaxed), 2);
     }
 

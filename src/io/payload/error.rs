@@ -108,7 +108,9 @@ impl DecodeError {
     fn sentence(&self) -> String {
         let mut s = format!("{} ", self.message.name());
         if let (Some(m), Some(p)) = (&self.machine, &self.source_id) {
-            s += &format!("of {m}/{p} ");
+            // Escaped: an id refused for a newline or a control character is still
+            // named here, and the sentence stays one line.
+            s += &format!("of {}/{} ", m.escape_debug(), p.escape_debug());
         }
         match self.field {
             Some(field) => s += &format!("field {field} {}", self.what),

@@ -251,6 +251,15 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.to_string(), "Vector1X field probe is empty");
+        // An id refused for a newline is named escaped: the sentence stays one line.
+        let e = decode(
+            MessageKind::Vector1X,
+            Encoding::Json,
+            br#"{"stamp_ns":1,"machine":"tg\n1","probe":"B8X","speed_rpm":1,"amplitude_um_pp":1,"phase_lag_deg":1}"#,
+        )
+        .unwrap_err();
+        assert_eq!(e.kind, DecodeErrorKind::BadId);
+        assert!(!e.to_string().contains('\n'), "{e}");
         let e = decode(MessageKind::Vector1X, Encoding::Json, br#"{"stamp_ns":1}"#).unwrap_err();
         assert_eq!(e.to_string(), "Vector1X field machine is missing");
         let e = decode(MessageKind::Vector1X, Encoding::Cdr, &[0, 1, 0, 0, 1]).unwrap_err();
