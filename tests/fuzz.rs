@@ -1,6 +1,8 @@
-//! Fuzzing (issue 11 item 7) with proptest: the JSON and CDR payload decoders, the MCAP
-//! reader, the daemon config loader, the state file decoder and the journal's record
-//! reader get arbitrary bytes and mutations of a seed corpus taken from `replay/` (the
+//! Fuzzing (issue 11 item 7, issue 24) with proptest: the JSON and CDR payload decoders,
+//! the decoders of both ROS 2 backends (a DDS reader's sample as RustDDS hands it over;
+//! an rmw_zenoh sample's key, attachment and payload; the DiagnosticArray and
+//! SpiralWarning messages), the MCAP reader, the daemon config loader, the state file
+//! decoder and the journal's record reader get arbitrary bytes and mutations of a seed corpus taken from `replay/` (the
 //! samples of every trace there, as JSON and CDR payloads; the traces themselves; the
 //! shipped configs; a state file and a journal of a Monitor fed a replay/ trace). The property is the one a
 //! hostile peer or a damaged file tests: no panic, no hang, and what is accepted is
@@ -223,7 +225,10 @@ proptest! {
                             prop_assert!(s.machine().len() <= payload::MAX_ID_BYTES);
                         }
                     }
-                    Err(err) => prop_assert!(!err.kind.as_str().is_empty()),
+                    Err(err) => {
+                        prop_assert!(!err.kind.as_str().is_empty());
+                        prop_assert!(one_sentence(&err.to_string()), "{}", err);
+                    }
                 }
             }
         }
@@ -286,6 +291,201 @@ proptest! {
             Err(e) => {
                 prop_assert!(e.to_string().contains(".toml"), "{}", e);
                 prop_assert!(!e.to_string().trim_end().contains('\n'), "{}", e);
+            }
+        }
+    }
+}
+
+/// A rejection's sentence: one clause, not empty, on one line.
+fn one_sentence(detail: &str) -> bool {
+    !detail.trim().is_empty() && !detail.contains('\n')
+}
+
+/// The CDR seeds (the Vector1X and OilState messages of replay/, with their kind).
+fn cdr_seeds() -> Vec<(MessageKind, &'static [u8])> {
+    payload_seeds()
+        .iter()
+        .filter(|(_, e, _)| *e == Encoding::Cdr)
+        .map(|(k, _, b)| (*k, b.as_slice()))
+        .collect()
+}
+
+/// Output message seeds: a DiagnosticArray and the SpiralWarning of a data_quality
+/// event (what the daemon writes and any ROS 2 peer may read back).
+fn output_seeds() -> &'static (Vec<u8>, Vec<u8>) {
+    use spiralwatch::daemon::ros2::msgs::{DiagnosticArray, DiagnosticStatus};
+    static SEEDS: OnceLock<(Vec<u8>, Vec<u8>)> = OnceLock::new();
+    SEEDS.get_or_init(|| {
+        let diag = DiagnosticArray {
+            stamp_ns: 1_765_584_000_123_456_789,
+            frame_id: String::new(),
+            status: vec![DiagnosticStatus {
+                level: 1,
+                name: "spiralwatch: tg1".into(),
+                message: "watch".into(),
+                hardware_id: "tg1".into(),
+                values: vec![
+                    ("level".into(), "watch".into()),
+                    ("trend".into(), "noise".into()),
+                ],
+            }],
+        }
+        .encode();
+        let cfg = DaemonConfig::embedded(&Overrides::default()).unwrap();
+        let preds = spiralwatch::config::load_predictors(&cfg).unwrap();
+        let mut mon = spiralwatch::monitor::Monitor::new(cfg.monitor.clone(), preds);
+        let mut ev = Vec::new();
+        let machine = cfg.monitor.machines[0].machine.clone();
+        mon.reject(
+            1_765_584_000_000_000_000,
+            Some(&machine),
+            Some("B8X"),
+            spiralwatch::monitor::RejectReason::Malformed,
+            "not a message",
+            &mut ev,
+        );
+        let warning = spiralwatch::io::warning::encode_event(&ev[0], Encoding::Cdr);
+        (diag, warning)
+    })
+}
+
+/// Every sample a decoder hands over is within the documented bounds.
+fn valid(samples: &[spiralwatch::sample::Sample]) -> bool {
+    samples
+        .iter()
+        .all(|s| s.machine().len() <= payload::MAX_ID_BYTES && !s.machine().is_empty())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+
+    /// The DDS backend's decoders as a reader runs them: RustDDS hands the sample body
+    /// without its 4-byte encapsulation header and the representation it announced; the
+    /// [`RawDecoder`] copies it (or refuses to, over the limit) and `decode_sample`
+    /// makes the samples or a typed rejection with one sentence. Never a panic; an
+    /// unchanged message still decodes to the samples it carries.
+    #[test]
+    fn the_dds_decoders_take_any_sample(
+        pick in any::<usize>(),
+        rep in any::<usize>(),
+        (flips, cut, ins) in mutation(),
+        small in 0usize..96,
+        noise in prop::collection::vec(any::<u8>(), 0..256),
+    ) {
+        use ros2_client::dds::rustdds::no_key::Decode;
+        use spiralwatch::daemon::ros2::dds::{ACCEPTED, RawDecoder, decode_sample};
+        use spiralwatch::daemon::transport::Inbound;
+        let seeds = cdr_seeds();
+        let (kind, seed) = seeds[pick % seeds.len()];
+        let body = &seed[4..];
+        let run = |bytes: &[u8], max: usize, enc| {
+            let o = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+            let d = RawDecoder { max, oversized: Some(o.clone()) };
+            let Ok(raw) = d.decode_bytes(bytes, enc);
+            decode_sample(kind, raw, o.load(std::sync::atomic::Ordering::Relaxed), max)
+        };
+        // Unchanged, as the seed's own representation (CDR little endian).
+        match run(body, 1 << 20, ACCEPTED[0]) {
+            Inbound::Samples(v) => {
+                // Compared as text: an OilState may carry NaN for an unmeasured flow.
+                prop_assert_eq!(format!("{v:?}"), format!("{:?}", payload::decode(kind, Encoding::Cdr, seed).unwrap()));
+            }
+            other => prop_assert!(false, "a valid message refused: {:?}", other),
+        }
+        let mutated = mutate(body, &flips, cut, &ins);
+        for bytes in [mutated.as_slice(), noise.as_slice()] {
+            for max in [1usize << 20, small] {
+                let enc = ACCEPTED[rep % ACCEPTED.len()];
+                match run(bytes, max, enc) {
+                    Inbound::Samples(v) => {
+                        prop_assert!(bytes.len() + 4 <= max);
+                        prop_assert!(valid(&v), "{:?}", v);
+                    }
+                    Inbound::Rejected(r) => {
+                        prop_assert!(one_sentence(&r.detail), "{:?}", r);
+                        if bytes.len() + 4 > max {
+                            prop_assert_eq!(r.reason, spiralwatch::monitor::RejectReason::TooLarge);
+                        }
+                    }
+                    other => prop_assert!(false, "not a sample: {:?}", other),
+                }
+            }
+        }
+    }
+
+    /// The rmw_zenoh backend's intake of one sample: its key, its 33-byte attachment and
+    /// its payload, each mutated (and random attachments). Never a panic: the samples,
+    /// or a typed rejection with one sentence; an unchanged sample still decodes, and the
+    /// loss counter only counts jumps of a well-formed attachment.
+    #[test]
+    fn the_rmw_zenoh_intake_takes_any_key_attachment_and_payload(
+        pick in any::<usize>(),
+        (flips, cut, ins) in mutation(),
+        (kflips, kcut, kins) in mutation(),
+        (aflips, acut, ains) in mutation(),
+        sn in any::<i64>(),
+        noise in prop::collection::vec(any::<u8>(), 0..64),
+    ) {
+        use spiralwatch::daemon::ros2::msgs;
+        use spiralwatch::daemon::ros2::rmw_zenoh::{Attachment, RmwIntake, data_key};
+        use spiralwatch::daemon::transport::{Inbound, ShellCounters};
+        let seeds = cdr_seeds();
+        let (kind, seed) = seeds[pick % seeds.len()];
+        let key = data_key(0, "/", &msgs::input_topic(kind));
+        let att = Attachment { sequence_number: 1, source_timestamp_ns: 0, gid: [5; 16] }.encode();
+        let c = ShellCounters::default();
+        let mut intake = RmwIntake::new(kind, "/", 1 << 20);
+        match intake.take(&key, seed, Some(&att), &c) {
+            Inbound::Samples(v) => {
+                // Compared as text: an OilState may carry NaN for an unmeasured flow.
+                prop_assert_eq!(format!("{v:?}"), format!("{:?}", payload::decode(kind, Encoding::Cdr, seed).unwrap()));
+            }
+            other => prop_assert!(false, "a valid sample refused: {:?}", other),
+        }
+        let lost = |c: &ShellCounters| c.inputs_lost.load(std::sync::atomic::Ordering::Relaxed);
+        let mkey = String::from_utf8_lossy(&mutate(key.as_bytes(), &kflips, kcut, &kins)).into_owned();
+        let matt = mutate(&att, &aflips, acut, &ains);
+        let mpay = mutate(seed, &flips, cut, &ins);
+        let sn_att = Attachment { sequence_number: sn, source_timestamp_ns: sn, gid: [6; 16] }.encode();
+        for (k, a, p) in [
+            (key.as_str(), Some(matt.as_slice()), seed),
+            (key.as_str(), Some(noise.as_slice()), seed),
+            (key.as_str(), Some(&att[..]), mpay.as_slice()),
+            (key.as_str(), None, noise.as_slice()),
+            (mkey.as_str(), Some(&att[..]), seed),
+            (mkey.as_str(), Some(sn_att.as_slice()), mpay.as_slice()),
+        ] {
+            let before = lost(&c);
+            match intake.take(k, p, a, &c) {
+                Inbound::Samples(v) => prop_assert!(valid(&v), "{:?}", v),
+                Inbound::Rejected(r) => prop_assert!(one_sentence(&r.detail), "{:?}", r),
+                other => prop_assert!(false, "not a sample: {:?}", other),
+            }
+            if a.is_none_or(|a| Attachment::decode(a).is_err()) {
+                prop_assert_eq!(lost(&c), before, "counted without an attachment");
+            }
+        }
+    }
+
+    /// The decoders of the output messages a ROS 2 peer reads back (DiagnosticArray,
+    /// SpiralWarning) on mutations of real ones and random bytes: a typed error naming
+    /// the field, never a panic; the unchanged messages decode.
+    #[test]
+    fn the_output_message_decoders_take_any_bytes(
+        (flips, cut, ins) in mutation(),
+        noise in prop::collection::vec(any::<u8>(), 0..256),
+    ) {
+        use spiralwatch::daemon::ros2::msgs::DiagnosticArray;
+        use spiralwatch::io::warning::decode_event_cdr;
+        let (diag, warning) = output_seeds();
+        prop_assert!(DiagnosticArray::decode(diag).is_ok());
+        prop_assert!(decode_event_cdr(warning).is_ok());
+        for bytes in [mutate(diag, &flips, cut, &ins), mutate(warning, &flips, cut, &ins), noise] {
+            if let Err(e) = DiagnosticArray::decode(&bytes) {
+                prop_assert!(one_sentence(&e.to_string()), "{}", e);
+            }
+            if let Err(e) = decode_event_cdr(&bytes) {
+                prop_assert!(one_sentence(&e.to_string()), "{}", e);
             }
         }
     }
