@@ -793,3 +793,83 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     drop(node);
     assert_eq!(d.stop(), Some(0));
 }
+
+/// A 64 MB Vector1X refused by the socket filter, then small samples from the SAME
+/// reliable writer (keep last 10, the ROS 2 default depth). Reliable samples are
+/// delivered in order, so RustDDS's reader holds them back behind the refused one,
+/// whose fragments the writer keeps resending (the kernel drops them, counted in
+/// `datagrams_dropped`) and whose sequence number it never gives up, even once 20
+/// later samples have passed through its history of 10. Measured here, and asserted so
+/// that the day RustDDS releases them this test says so (then docs/limits-ros2.md
+/// changes): none of the 20 is taken within 10 s, while the daemon keeps taking every
+/// other writer's samples; the refused writer costs the daemon nothing but the
+/// dropped datagrams; once it goes, its held samples are gone with it.
+#[test]
+fn a_refused_dds_sample_holds_back_its_own_writer_s_later_samples_not_others() {
+    if !in_private_netns(
+        "a_refused_dds_sample_holds_back_its_own_writer_s_later_samples_not_others",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "9"]);
+    let pid = d.proc.child.id();
+    let node = DdsNode::new(9, "/", "test_publisher", &[]).unwrap();
+    let w = node
+        .writer(&msgs::TOPIC_VECTOR1X, Some(10), Duration::from_secs(1))
+        .unwrap();
+    let other_node = DdsNode::new(9, "/", "test_other_publisher", &[]).unwrap();
+    let other = other_node
+        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
+        .unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
+    assert!(rt.block_on(wait_for_reader(&other, Duration::from_secs(20))));
+    let good = |t, probe| {
+        RawCdr(encode(
+            &Sample::Vector(vector(t, probe, 40.0)),
+            Encoding::Cdr,
+        ))
+    };
+    w.write(good(0, "B8X"), None).unwrap();
+    d.wait_samples(1);
+    let base = vm_kib(pid, "VmHWM");
+    w.write(RawCdr(oversized(64 << 20)), None).unwrap();
+    for k in 1..=20 {
+        w.write(good(20 * k, "B8X"), None).unwrap();
+    }
+    // Another writer's samples meanwhile: all taken.
+    for k in 1..=5 {
+        other.write(good(20 * k, "B8Y"), None).unwrap();
+    }
+    let st = d.wait_samples(6);
+    std::thread::sleep(Duration::from_secs(10));
+    let st10 = d.status();
+    let taken = st10["daemon"]["samples_in"].as_u64().unwrap() - 6;
+    let dropped = st10["daemon"]["datagrams_dropped"].as_u64().unwrap();
+    let peak = vm_kib(pid, "VmHWM");
+    eprintln!(
+        "same writer: {taken} of its 20 later samples taken within 10 s; the other writer's 5 taken ({}); datagrams_dropped {dropped}, inputs_lost {}; VmHWM {base} kB before, {peak} kB after",
+        st["daemon"]["samples_in"], st10["daemon"]["inputs_lost"]
+    );
+    assert_eq!(
+        taken, 0,
+        "RustDDS now releases a writer's samples after a refused one: update docs/limits-ros2.md"
+    );
+    assert!(dropped > 0, "{}", st10["daemon"]);
+    assert!(peak < base + 32 * 1024, "VmHWM {base} -> {peak} kB");
+    // The held writer goes; the daemon goes on with the other.
+    drop(w);
+    drop(node);
+    other.write(good(200, "B8Y"), None).unwrap();
+    let st = d.wait_samples(7);
+    assert_eq!(st["counters"]["accepted"].as_u64(), Some(7), "{st}");
+    assert!(!d.log().contains("panicked"), "{}", d.log());
+    drop(other);
+    drop(other_node);
+    assert_eq!(d.stop(), Some(0));
+}
