@@ -268,6 +268,117 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
     assert_eq!(d.stop(), Some(0));
 }
 
+/// SIGKILL in the middle of a fast burst (issue 24: "SIGKILL after a burst"), without
+/// waiting for the journal: the test polls the status while it feeds, kills the
+/// daemon right after a status answer, restarts it. What comes back is all the daemon
+/// took up to at most the journal's fsync interval (1 s, `SYNC_PERIOD`) before the
+/// kill, plus the time of one write: asserted within 2 s on this shared host, and the
+/// figure printed. The start says what it replayed (log and `journal_replayed`), and
+/// the first new sample the gap (`state_gap`).
+#[tokio::test(flavor = "multi_thread")]
+async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let cfg = config(dir.path(), 3600.0);
+    let port = free_port();
+    let d = start(&cfg, port, &state);
+    let s = session(port).await;
+    let stop = Arc::new(AtomicBool::new(false));
+    let next = Arc::new(AtomicI64::new(0));
+    let feeder = {
+        let (s, stop, next) = (s.clone(), stop.clone(), next.clone());
+        tokio::spawn(async move {
+            let mut t = 0i64;
+            while !stop.load(Ordering::Relaxed) {
+                for p in ["B8X", "B8Y"] {
+                    // The daemon may be gone: a put without a subscriber is no error.
+                    let _ = s
+                        .put(
+                            format!("spiral/tg1/vector1x/{p}"),
+                            encode(&vector(t, p), Encoding::Json),
+                        )
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                        .await;
+                }
+                t += 1;
+                next.store(t, Ordering::Relaxed);
+            }
+        })
+    };
+    // (time of the answer, samples accepted) while the burst goes on.
+    let mut seen: Vec<(Instant, u64)> = Vec::new();
+    let began = Instant::now();
+    loop {
+        if let Some(st) = status(&s).await {
+            seen.push((Instant::now(), accepted(&st)));
+        }
+        if began.elapsed() > Duration::from_secs(4) && seen.last().is_some_and(|x| x.1 > 1000) {
+            break;
+        }
+        assert!(
+            began.elapsed() < Duration::from_secs(60),
+            "the burst is not taken: {seen:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    d.kill9();
+    let killed = Instant::now();
+    stop.store(true, Ordering::Relaxed);
+    let _ = feeder.await;
+    drop(s);
+    let (last_at, last) = *seen.last().unwrap();
+    let rate = last as f64 / last_at.duration_since(seen[0].0).as_secs_f64().max(1e-3);
+    let on_disk = snapshot_accepted(&cfg, &state);
+
+    let port = free_port();
+    let d = start(&cfg, port, &state);
+    let s = session(port).await;
+    let st = wait_status(&s, "the restore", |st| {
+        st["daemon"]["state_restored"] == true
+    })
+    .await;
+    let back = accepted(&st);
+    let daemon = &st["daemon"];
+    // The restored count is what the daemon had taken at some moment before the kill:
+    // the last status answer that had no more than that.
+    let covered_at = seen
+        .iter()
+        .rev()
+        .find(|(_, n)| *n <= back)
+        .map_or(began, |(t, _)| *t);
+    let lost_s = killed.duration_since(covered_at).as_secs_f64();
+    let lost = last.saturating_sub(back);
+    eprintln!(
+        "burst at {rate:.0} samples/s: {last} taken at the last status before SIGKILL, {back} back after the restart ({} from the snapshot, {} replayed from the journal, damaged {}): lost {lost} samples, at most the last {lost_s:.2} s of input",
+        on_disk, daemon["journal_replayed"], daemon["journal_damaged"]
+    );
+    assert!(
+        back > on_disk,
+        "nothing came back from the journal: {daemon}"
+    );
+    assert_eq!(daemon["journal_replayed"], back - on_disk, "{daemon}");
+    assert!(
+        lost_s <= 2.0,
+        "SIGKILL lost {lost_s:.2} s of input ({lost} samples), more than the fsync interval and one write"
+    );
+    assert!(d.log().contains("journal replayed: "), "{}", d.log());
+    // Input resumes (the next stamp after what the feeder sent): the gap is said.
+    let resume = next.load(Ordering::Relaxed) + 10;
+    s.put(
+        "spiral/tg1/vector1x/B8X",
+        encode(&vector(resume, "B8X"), Encoding::Json),
+    )
+    .await
+    .unwrap();
+    let st = wait_status(&s, "the gap", |st| st["daemon"]["state_gap"].is_object()).await;
+    let msg = st["daemon"]["state_gap"]["message"].as_str().unwrap();
+    assert!(msg.contains("were not seen"), "{msg}");
+    drop(s);
+    assert_eq!(d.stop(), Some(0));
+}
+
 /// A state file with one flipped bit (14 of 40 used to be restored as valid) and a
 /// sparse 1.5 GB one (read whole: 1.55 GB resident) are refused with one sentence, set
 /// aside, and the daemon starts fresh and small.
