@@ -12,6 +12,10 @@
 //! 4. memory: RSS of the process while a 24 h, 18-probe, 1 Hz stream goes through the
 //!    daemon at full speed (flat = bounded state).
 //!
+//! Phase 2c, the write-ahead journal's cost: fresh daemons on the same payloads, with
+//! the journal and without it (snapshots only), alternated; the ratio of their rates.
+//! `SPIRALWATCH_BENCH_JOURNAL_ONLY=1` runs that phase alone.
+//!
 //! Run: `cargo bench --bench daemon --profile dev` (the dev profile shares the
 //! already-built dependencies; release is faster still). `SPIRALWATCH_BENCH_N` sets the
 //! sample count of phases 1-2 (default 300000); `SPIRALWATCH_BENCH_24H=0` skips phase 4.
@@ -172,6 +176,99 @@ async fn status_of(s: &zenoh::Session, machine: &str) -> Option<Status> {
     })
 }
 
+/// The daemon's sustained ingest rate (samples/s) of `data` on tg1, with its state in a
+/// fresh directory: with the write-ahead journal (`journal`), or with the snapshots
+/// alone (the state store injected, so no journal is kept); and the samples lost.
+async fn ingest_rate(data: &[(usize, Vec<u8>)], journal: bool) -> (f64, u64) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+    let state = tempfile::tempdir().unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let text = r#"
+log_level = "warn"
+data_quality_interval_s = 0
+status_period_s = 10
+snapshot_period_s = 10
+[[machines]]
+file = "machines/tg9.toml"
+[zenoh]
+mode = "peer"
+multicast_scouting = false
+gossip_scouting = false
+"#;
+    let ov = Overrides {
+        listen: vec![ep.clone()],
+        state_dir: Some(state.path().to_path_buf()),
+        ..Default::default()
+    };
+    let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
+    let store: Option<Arc<dyn spiralwatch::daemon::state::StateStore>> = if journal {
+        None
+    } else {
+        Some(Arc::new(spiralwatch::daemon::state::DirStore(
+            state.path().to_path_buf(),
+        )))
+    };
+    let stop = spiralwatch::daemon::Shutdown::new();
+    let daemon = tokio::spawn(serve(
+        cfg,
+        ServeOptions {
+            reload_from: None,
+            signals: false,
+            stop: Some(stop.clone()),
+            extra_transports: Vec::new(),
+            state_store: store,
+        },
+    ));
+    let client = client_session(&[ep], &[]).await.unwrap();
+    let pubs = publishers(&client, "tg1").await;
+    wait_matching(&pubs[0]).await;
+    let base = loop {
+        if let Some(s) = status(&client).await {
+            break s.accepted;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    };
+    let n = data.len() as u64;
+    let t = Instant::now();
+    for (p, body) in data {
+        pubs[*p].put(body.clone()).await.unwrap();
+    }
+    let st = loop {
+        let s = status(&client).await.expect("status");
+        if s.accepted + s.rejected >= base + n {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled");
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    };
+    let rate = n as f64 / t.elapsed().as_secs_f64();
+    drop(pubs);
+    let _ = client.close().await;
+    stop.trigger();
+    let _ = daemon.await;
+    (rate, base + n - st.accepted)
+}
+
+/// Phase 2c: what the write-ahead journal costs, in one run: fresh daemons on the same
+/// payloads, with and without the journal, alternated twice (the better of each).
+async fn journal_cost(data: &[(usize, Vec<u8>)]) {
+    let (mut with, mut without) = (0.0f64, 0.0f64);
+    let mut lost = 0;
+    for _ in 0..2 {
+        let (r, l) = ingest_rate(data, true).await;
+        with = with.max(r);
+        lost += l;
+        let (r, l) = ingest_rate(data, false).await;
+        without = without.max(r);
+        lost += l;
+    }
+    println!(
+        "journal cost ({} samples, 18 probes, best of 2 each): with the journal {with:.0} samples/s, without {without:.0} samples/s, ratio {:.2} (lost {lost})",
+        data.len(),
+        with / without
+    );
+}
+
 fn rss_kib() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -231,6 +328,10 @@ async fn main() {
             r = ceiling_rate(&data);
         }
         println!("decode + Monitor, no transport: {r:.0} samples/s");
+        return;
+    }
+    if std::env::var_os("SPIRALWATCH_BENCH_JOURNAL_ONLY").is_some() {
+        journal_cost(&data).await;
         return;
     }
     println!("daemon benchmark: {n} Vector1X JSON payloads, 18 probes, loopback TCP, one process");
@@ -363,6 +464,9 @@ gossip_scouting = false
             learnt.len()
         );
     }
+
+    // 2c. the write-ahead journal's cost (fresh daemons, same payloads).
+    journal_cost(&data).await;
 
     // 3. latency: one sample of an unconfigured probe at a time -> data_quality event.
     let sent: Arc<std::sync::Mutex<HashMap<i64, Instant>>> = Default::default();
