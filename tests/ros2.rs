@@ -706,9 +706,8 @@ fn oversized(bytes: usize) -> Vec<u8> {
 /// reassembles them (the socket filter of the daemon's participant), so the daemon's
 /// peak resident memory stays far below one such sample; counted (the datagrams the
 /// kernel dropped); the daemon alive and still taking good samples after them. (The
-/// writer of the oversized samples holds back its own later samples until it gives the
-/// refused ones up: a RustDDS writer keeps unacknowledged samples, so the good ones
-/// come from another writer.)
+/// writer of the oversized samples holds back its own later samples: it never gives
+/// the refused ones up, see the next test, so the good ones come from another writer.)
 #[test]
 fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     if !in_private_netns("oversized_dds_samples_are_refused_before_reassembly_and_counted") {
