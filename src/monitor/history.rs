@@ -296,19 +296,40 @@ const MEDIAN7_NET: [(usize, usize); 16] = [
 fn median7_pairs(v: &[[f64; 2]]) -> [f64; 2] {
     use std::arch::x86_64::{__m128d, _mm_max_pd, _mm_min_pd, _mm_set_pd, _mm_storeu_pd};
     let mut out = [0.0; 2];
+    let v = &v[..SCREEN_LEN];
     // SAFETY: SSE2 is part of every x86_64 CPU (the target's baseline), and the one
     // store writes the 16 bytes of `out`.
     unsafe {
-        let mut a: [__m128d; SCREEN_LEN] = [_mm_set_pd(0.0, 0.0); SCREEN_LEN];
-        for (x, p) in a.iter_mut().zip(&v[..SCREEN_LEN]) {
-            *x = _mm_set_pd(p[1], p[0]);
+        let [mut a0, mut a1, mut a2, mut a3, mut a4, mut a5, mut a6]: [__m128d; SCREEN_LEN] =
+            std::array::from_fn(|i| _mm_set_pd(v[i][1], v[i][0]));
+        // The compare-exchanges of MEDIAN7_NET, written out so the seven values stay in
+        // registers (a loop over the table indexes an array in memory, and the
+        // store-to-load chain through it was most of the screen's cost).
+        macro_rules! cx {
+            ($x:ident, $y:ident) => {
+                let (x, y) = ($x, $y);
+                $x = _mm_min_pd(x, y);
+                $y = _mm_max_pd(x, y);
+            };
         }
-        for (i, j) in MEDIAN7_NET {
-            let (x, y) = (a[i], a[j]);
-            a[i] = _mm_min_pd(x, y);
-            a[j] = _mm_max_pd(x, y);
-        }
-        _mm_storeu_pd(out.as_mut_ptr(), a[3]);
+        cx!(a0, a6);
+        cx!(a2, a3);
+        cx!(a4, a5);
+        cx!(a0, a2);
+        cx!(a1, a4);
+        cx!(a3, a6);
+        cx!(a0, a1);
+        cx!(a2, a5);
+        cx!(a3, a4);
+        cx!(a1, a2);
+        cx!(a4, a6);
+        cx!(a2, a3);
+        cx!(a4, a5);
+        cx!(a1, a2);
+        cx!(a3, a4);
+        cx!(a5, a6);
+        let _ = (a0, a1, a2, a4, a5, a6);
+        _mm_storeu_pd(out.as_mut_ptr(), a3);
     }
     out
 }

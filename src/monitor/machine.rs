@@ -214,6 +214,9 @@ pub(super) struct MachineState {
     /// Index of the probe of the last sample (a lookup hint, not state).
     #[serde(skip)]
     probe_hint: ProbeHint,
+    /// The first grid time after the last evaluation (a cache, not state).
+    #[serde(skip)]
+    eval_grid: EvalGrid,
     /// Time line.
     pub clock: Clock,
     /// Segment and oil state.
@@ -248,6 +251,18 @@ impl PartialEq for ProbeHint {
     }
 }
 
+/// `(last evaluation, grid step, first grid time after it)`, ns: the evaluation
+/// schedule's test without a division per sample. A cache only, so equal whatever it
+/// holds.
+#[derive(Debug, Clone, Default)]
+struct EvalGrid(Option<(StampNs, i64, StampNs)>);
+
+impl PartialEq for EvalGrid {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
 impl MachineState {
     /// A machine with no data yet; `unconfigured`: learnt from the data.
     pub fn new(config: MachineConfig, unconfigured: bool) -> Self {
@@ -261,6 +276,7 @@ impl MachineState {
             unconfigured,
             probes,
             probe_hint: ProbeHint::default(),
+            eval_grid: EvalGrid::default(),
             clock: Clock::default(),
             operating: Operating::default(),
             fit: FitState::default(),
@@ -287,6 +303,39 @@ impl MachineState {
         };
         self.probe_hint.0 = i;
         Some(i)
+    }
+
+    /// Whether an evaluation is due at `stamp`: [`super::schedule::evaluation_due`] of
+    /// the last evaluation, with the next grid time kept between samples.
+    pub fn evaluation_due(&mut self, stamp: StampNs) -> bool {
+        let Some(t) = self.clock.last_eval_ns else {
+            return true;
+        };
+        let step = super::time::to_ns(self.config.fit.refit_interval_s).max(1);
+        if stamp < t {
+            return true;
+        }
+        let next = match self.eval_grid.0 {
+            Some((last, s, next)) if last == t && s == step => next,
+            _ => {
+                // The first multiple of the step after t's grid interval (floor
+                // division: stamp's interval is later exactly when stamp reaches it).
+                let Some(next) = t
+                    .div_euclid(step)
+                    .checked_add(1)
+                    .and_then(|q| q.checked_mul(step))
+                else {
+                    return super::schedule::evaluation_due(
+                        Some(t),
+                        stamp,
+                        self.config.fit.refit_interval_s,
+                    );
+                };
+                self.eval_grid.0 = Some((t, step, next));
+                next
+            }
+        };
+        stamp >= next
     }
 
     /// Start a new segment at `stamp` (None speed: stopped, no segment): histories,

@@ -211,11 +211,18 @@ impl Monitor {
         if let Err(r) = intake::check_vector(v) {
             return self.refuse(stamp, Some(&v.machine), Some(&v.probe), r, out);
         }
-        if let Err(r) = self.admit(&v.machine, v.speed_rpm) {
-            return self.refuse(stamp, Some(&v.machine), None, r, out);
-        }
-        let Some(m) = self.machines.get_mut(&v.machine) else {
-            return; // admitted just above
+        // One map lookup for a known machine; an unknown one is admitted (or refused).
+        let m = match self.machines.get_mut(&v.machine) {
+            Some(m) => m,
+            None => {
+                if let Err(r) = self.admit(&v.machine, v.speed_rpm) {
+                    return self.refuse(stamp, Some(&v.machine), None, r, out);
+                }
+                let Some(m) = self.machines.get_mut(&v.machine) else {
+                    return; // admitted just above
+                };
+                m
+            }
         };
         let mut evs = Vec::new();
         let max_probes = self.config.max_unconfigured_probes;
@@ -236,8 +243,7 @@ impl Monitor {
         let steady = m.run.state.allows_spiral_fit();
         let dq = self.config.data_quality_interval_s;
         let suspect = probe_check::check(m, pi, v, y, screened, steady, dq, &mut evs);
-        let due =
-            schedule::evaluation_due(m.clock.last_eval_ns, stamp, m.config.fit.refit_interval_s);
+        let due = m.evaluation_due(stamp);
         let mut fitted = false;
         if due {
             let pred = self.predictors.get_mut(&v.machine);

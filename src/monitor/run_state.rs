@@ -185,11 +185,15 @@ fn theil_sen(points: &[(StampNs, f64)]) -> Option<f64> {
     if s.is_empty() {
         return None;
     }
-    s.sort_unstable_by(|a, b| a.total_cmp(b));
+    // The middle one (or two) in the order of a sort, by selection: the value below
+    // the upper middle is the largest of the part the selection leaves before it.
+    let mid = n / 2;
+    let (below, &mut upper, _) = s.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     Some(if n % 2 == 1 {
-        s[n / 2]
+        upper
     } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
+        let lower = below.iter().copied().max_by(|a, b| a.total_cmp(b))?;
+        0.5 * (lower + upper)
     })
 }
 
@@ -369,6 +373,36 @@ mod tests {
         let names: Vec<RunState> = seen.iter().map(|s| s.1).collect();
         use RunState::*;
         assert_eq!(names, [OffSpeed, RunUp, AtSpeed], "{seen:?}");
+    }
+
+    #[test]
+    fn the_selected_median_slope_is_the_sorted_one() {
+        let mut seed = 7u64;
+        for n in 5..=MAX_POINTS {
+            for _ in 0..50 {
+                let points: Vec<(StampNs, f64)> = (0..n)
+                    .map(|i| {
+                        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                        let jitter = (seed >> 40) as f64 / (1u64 << 24) as f64;
+                        (i as i64 * 5 * SEC, 3000.0 + 20.0 * jitter.round() - 10.0)
+                    })
+                    .collect();
+                let mut slopes = Vec::new();
+                for (i, a) in points.iter().enumerate() {
+                    for b in &points[i + 1..] {
+                        slopes.push((b.1 - a.1) / ((b.0 - a.0) as f64 * 1e-9) * 60.0);
+                    }
+                }
+                slopes.sort_by(|a, b| a.total_cmp(b));
+                let m = slopes.len();
+                let want = if m % 2 == 1 {
+                    slopes[m / 2]
+                } else {
+                    0.5 * (slopes[m / 2 - 1] + slopes[m / 2])
+                };
+                assert_eq!(theil_sen(&points).map(f64::to_bits), Some(want.to_bits()));
+            }
+        }
     }
 
     #[test]

@@ -103,7 +103,7 @@ fn residuals_agree(m: &MachineState, seg_start: StampNs) -> bool {
         let mut walk = BasisWalk::new(s);
         for b in p.history.newer_than(t_ref) {
             let h = (3.0 * b.tvar as f64).sqrt();
-            let r = b.y() - (x + v * walk.next(b.t - t_ref, h).0);
+            let r = b.y() - (x + v * walk.next_value(b.t - t_ref, h));
             chi2 += r.norm_sqr() * b.n as f64 / (sigma * sigma);
             dof += 2.0;
         }
@@ -142,5 +142,30 @@ mod tests {
         assert_eq!(at60, at);
         // A clock that goes back evaluates at once.
         assert!(evaluation_due(Some(100 * s), 50 * s, 60.0));
+    }
+
+    #[test]
+    fn the_machine_kept_grid_time_agrees_with_the_division() {
+        use crate::monitor::config::MachineConfig;
+        let mut m = MachineState::new(MachineConfig::model_free("m", 3000.0), true);
+        let s: i64 = 1_000_000_000;
+        for (last, stamps) in [
+            (
+                Some(5 * s),
+                vec![6 * s, 59 * s, 60 * s - 1, 60 * s, 61 * s, 4 * s],
+            ),
+            (Some(-7 * s), vec![-6 * s, -1, 0, 1]),
+            (None, vec![0]),
+            (Some(i64::MAX - 10), vec![i64::MAX - 5, i64::MAX]),
+        ] {
+            m.clock.last_eval_ns = last;
+            for t in stamps {
+                assert_eq!(
+                    m.evaluation_due(t),
+                    evaluation_due(last, t, m.config.fit.refit_interval_s),
+                    "{last:?} {t}"
+                );
+            }
+        }
     }
 }

@@ -55,6 +55,19 @@ const MAX_STEP_SPACINGS: i64 = 8;
 /// Smallest step a jump must have whatever the learnt noise, um pp.
 const MIN_JUMP_UM_PP: f64 = 2.0;
 
+/// `1 / n` for the noise average's weights, n up to 32 (a division per sample was a
+/// good part of the validator's cost; the values are the divisions', correctly
+/// rounded either way).
+const INV_N: [f64; 33] = {
+    let mut t = [0.0; 33];
+    let mut n = 1;
+    while n < 33 {
+        t[n] = 1.0 / n as f64;
+        n += 1;
+    }
+    t
+};
+
 /// Why a probe is suspect (the `suspect_reason` of its status, snake_case).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -254,7 +267,7 @@ impl SensorCheck {
             && !quiet
         {
             self.noise_n = self.noise_n.saturating_add(1);
-            let a = 1.0 / f64::from(self.noise_n.min(32));
+            let a = INV_N[self.noise_n.min(32) as usize];
             // Winsorised once learnt, so a step does not inflate the noise.
             let d2c = if learnt {
                 d2.min(9.0 * self.noise_ms)
@@ -359,7 +372,8 @@ impl SensorCheck {
         let pre = &self.ring[n - 6..n - 3];
         let post = &self.ring[n - 2..];
         let pre_mean = pre.iter().map(c).sum::<Complex64>() / 3.0;
-        let post_mean = post.iter().map(c).sum::<Complex64>() / 2.0;
+        // Halving is exact: a product by 0.5 is the quotient by 2.
+        let post_mean = post.iter().map(c).sum::<Complex64>() * 0.5;
         // Squared distances: no square root per sample.
         let pre_ok = pre
             .iter()
@@ -598,6 +612,13 @@ mod tests {
             rng.random_range(-1.0..1.0) * sigma * 1.7,
             rng.random_range(-1.0..1.0) * sigma * 1.7,
         )
+    }
+
+    #[test]
+    fn the_table_of_weights_is_the_divisions() {
+        for n in 1..=32u32 {
+            assert_eq!(INV_N[n as usize].to_bits(), (1.0 / f64::from(n)).to_bits());
+        }
     }
 
     #[test]
