@@ -21,7 +21,7 @@
 use num_complex::Complex64;
 
 use super::config::ChangeConfig;
-use super::fit::Obs;
+use super::fit::{Obs, median_of_keys, total_key};
 
 /// The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
 const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
@@ -85,7 +85,7 @@ fn quad(inv: &[[f64; 3]; 3], u: &[f64; 3], v: &[f64; 3]) -> f64 {
 
 /// Noise per sample and component from second differences of the bins, um pp.
 pub fn noise_sigma(obs: &[Obs]) -> Option<f64> {
-    let mut d: Vec<f64> = obs
+    let mut d: Vec<i64> = obs
         .windows(3)
         .filter_map(|p| {
             let span = p[2].t - p[0].t;
@@ -97,14 +97,13 @@ pub fn noise_sigma(obs: &[Obs]) -> Option<f64> {
             let dev = p[1].y - (p[0].y * a + p[2].y * b);
             let var = 1.0 / p[1].n + a * a / p[0].n + b * b / p[2].n;
             // Squared: the median of the squares is the square of the median.
-            Some(dev.norm_sqr() / var)
+            Some(total_key(dev.norm_sqr() / var))
         })
         .collect();
     if d.len() < 3 {
         return None;
     }
-    let mid = d.len() / 2;
-    let med = *d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+    let med = median_of_keys(&mut d);
     Some(med.sqrt() / RAYLEIGH_MEDIAN)
 }
 

@@ -142,7 +142,7 @@ fn change_points(
                 .iter()
                 .rev()
                 .map(|o| Obs {
-                    y: o.y - (x + v * walk.next(o.t - t_ref, o.h).0),
+                    y: o.y - (x + v * walk.next_value(o.t - t_ref, o.h)),
                     ..*o
                 })
                 .collect();

@@ -68,10 +68,30 @@ fn from_parts(
     (g, dg)
 }
 
+/// The basis alone, as [`from_parts`] computes it (the same operations, bit for bit),
+/// without the derivative.
+#[inline]
+fn value_from_parts(
+    s: Complex64,
+    t: f64,
+    h: f64,
+    e: Complex64,
+    sh: Option<&[Complex64; 4]>,
+) -> Complex64 {
+    let z = s * t;
+    let ez = e1(z, e);
+    let Some(&[sh, _, s2, _]) = sh else {
+        return ez * t;
+    };
+    ez * sh * t + s * (h * h) * s2
+}
+
 /// The basis `(mean over the bin of exp(s t) - 1) / s` for a bin at `t` (relative to
-/// the newest data) with spread `h`; regular at s = 0 (where it is `t`).
+/// the newest data) with spread `h`; regular at s = 0 (where it is `t`). The first
+/// value of [`basis_d`], bit for bit.
 pub fn basis(s: Complex64, t: f64, h: f64) -> Complex64 {
-    basis_d(s, t, h).0
+    let sh = (h != 0.0).then(|| sinhc_all(s * h));
+    value_from_parts(s, t, h, (s * t).exp(), sh.as_ref())
 }
 
 /// The basis and its derivative with respect to s. Written as
@@ -91,6 +111,7 @@ const CACHE: usize = 12;
 /// steps) and the sinhc terms cached by the bin's spread. A bin whose step or spread
 /// is not cached costs what [`basis_d`] costs. Every `RESYNC` bins the exponential is
 /// computed afresh, so rounding cannot build up along long series.
+#[derive(Clone)]
 pub(crate) struct BasisWalk {
     s: Complex64,
     steps: [(u64, Complex64); CACHE],
@@ -180,6 +201,18 @@ impl BasisWalk {
         let sh = self.spread(h);
         from_parts(self.s, t, h, e, Some(&sh))
     }
+
+    /// The basis alone at the next bin: the first value of [`BasisWalk::next`], bit
+    /// for bit (the walk advances the same way).
+    #[inline]
+    pub(crate) fn next_value(&mut self, t: f64, h: f64) -> Complex64 {
+        let e = self.exp_at(t);
+        if h == 0.0 {
+            return value_from_parts(self.s, t, h, e, None);
+        }
+        let sh = self.spread(h);
+        value_from_parts(self.s, t, h, e, Some(&sh))
+    }
 }
 
 #[cfg(test)]
@@ -202,8 +235,11 @@ mod tests {
                 } else {
                     8.66 * (k % 4) as f64
                 };
+                let mut w2 = w.clone();
                 let (g, dg) = w.next(t, h);
+                assert_eq!(w2.next_value(t, h), g);
                 let (g0, dg0) = basis_d(s, t, h);
+                assert_eq!(basis(s, t, h), g0);
                 assert!(
                     (g - g0).norm() <= 1e-10 * g0.norm().max(1.0),
                     "{s} {t}: {g} {g0}"

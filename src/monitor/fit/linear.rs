@@ -182,6 +182,68 @@ pub(super) fn solve_probe(
     Some((theta, rss))
 }
 
+/// [`solve_probe`] with g, and in the same residual pass the terms of [`gn_terms`] at
+/// the solution (`dg` the derivative of the basis): the normal matrix of the
+/// Gauss-Newton step is the one just factored, and every sum takes the same terms
+/// in the same order as [`gn_terms`] would, so the results are the same, bit for
+/// bit, for one pass over the bins instead of two. Returns the parameters, the rss
+/// and `(grad, schur)`; None when singular.
+pub(super) fn solve_probe_gn(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    dg: &[Complex64],
+    k: usize,
+) -> Option<(Theta, f64, (Complex64, f64))> {
+    match 2 + k {
+        2 => solve_gn::<2>(obs, w, g, dg, k),
+        3 => solve_gn::<3>(obs, w, g, dg, k),
+        _ => solve_gn::<MAX_N>(obs, w, g, dg, k),
+    }
+}
+
+fn solve_gn<const N: usize>(
+    obs: &[Obs],
+    w: &[f64],
+    g: &[Complex64],
+    dg: &[Complex64],
+    k: usize,
+) -> Option<(Theta, f64, (Complex64, f64))> {
+    let (mut a, b) = normal::<N>(obs, w, g, k, true);
+    if !a.factor() {
+        return None;
+    }
+    let z = a.solve(&b);
+    let mut theta = [ZERO; MAX_N];
+    theta[0] = z[0];
+    theta[1] = z[1];
+    theta[2..2 + k].copy_from_slice(&z[2..2 + k]);
+    let v = theta[1];
+    let mut rss = 0.0;
+    let mut c = [ZERO; MAX_N];
+    let mut grad = ZERO;
+    let mut d = 0.0;
+    for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
+        let r = o.y - value(&theta, g[i], o, k);
+        rss += wk * r.norm_sqr();
+        let (phi, _) = regressors(g[i], o, k, true);
+        let j = v * dg[i];
+        for rr in 0..N {
+            let pr = phi[rr].conj() * wk;
+            c[rr] += pr * j;
+        }
+        d += wk * j.norm_sqr();
+        grad += j.conj() * r * wk;
+    }
+    let zc = a.solve(&c);
+    let mut proj = 0.0;
+    for r in 0..N {
+        proj += (c[r].conj() * zc[r]).re;
+    }
+    Some((theta, rss, (grad, d - proj)))
+}
+
+#[cfg(test)]
 /// The sums of [`gn_terms`] for order `N`: the normal matrix, `c`, the gradient and
 /// `sum w |J|^2`.
 fn gn_sums<const N: usize>(
@@ -217,8 +279,11 @@ fn gn_sums<const N: usize>(
 /// Gradient and Schur complement of one probe for the Gauss-Newton step in s: with
 /// the model's derivative `J_i = v dg_i`, `grad = sum w conj(J) r` and
 /// `schur = sum w |J|^2 - c^H A^-1 c`, `c = sum w conj(phi) J` (the derivative
-/// projected off the linear parameters). None when singular.
-pub(super) fn gn_terms(
+/// projected off the linear parameters). None when singular. The fit takes these
+/// terms from [`solve_probe_gn`]; this separate pass is the reference its test
+/// compares with.
+#[cfg(test)]
+fn gn_terms(
     obs: &[Obs],
     w: &[f64],
     g: &[Complex64],
@@ -276,6 +341,38 @@ mod tests {
                 s += arc * z[c];
             }
             assert!((s - b[r]).norm() < 1e-12, "{r}: {s} vs {}", b[r]);
+        }
+    }
+
+    #[test]
+    fn the_fused_pass_gives_the_separate_passes_bit_for_bit() {
+        for k in 0..=MAX_COV {
+            let obs: Vec<Obs> = (0..40)
+                .map(|i| {
+                    let t = -(i as f64) * 15.0;
+                    Obs {
+                        t,
+                        h: 4.3,
+                        y: Complex64::new(40.0 + (t * 0.01).sin(), (t * 0.013).cos()),
+                        n: 15.0,
+                        u: [(t * 0.002).sin(), (t * 0.003).cos()],
+                    }
+                })
+                .collect();
+            let s = Complex64::new(1e-4, -2e-3);
+            let (g, dg): (Vec<Complex64>, Vec<Complex64>) = obs
+                .iter()
+                .map(|o| super::super::basis_d(s, o.t, o.h))
+                .unzip();
+            let w: Vec<f64> = (0..40).map(|i| 1.0 + 0.01 * i as f64).collect();
+            let (theta, rss) = solve_probe(&obs, &w, &g, k, true).unwrap();
+            let gn = gn_terms(&obs, &w, &g, &dg, &theta, k).unwrap();
+            let (theta2, rss2, gn2) = solve_probe_gn(&obs, &w, &g, &dg, k).unwrap();
+            assert_eq!(theta, theta2);
+            assert_eq!(rss.to_bits(), rss2.to_bits());
+            assert_eq!(gn.0.re.to_bits(), gn2.0.re.to_bits());
+            assert_eq!(gn.0.im.to_bits(), gn2.0.im.to_bits());
+            assert_eq!(gn.1.to_bits(), gn2.1.to_bits());
         }
     }
 

@@ -252,7 +252,12 @@ struct Eval {
     k: usize,
     g: Vec<Vec<Complex64>>,
     dg: Vec<Vec<Complex64>>,
+    /// `dg` holds the derivatives at `s` (then `gn` is filled by each solve).
+    deriv: bool,
     sol: Vec<Theta>,
+    /// Per probe, the gradient and Schur complement of the Gauss-Newton step at the
+    /// latest solve (with derivatives only).
+    gn: Vec<(Complex64, f64)>,
     cost: f64,
 }
 
@@ -263,7 +268,9 @@ impl Eval {
             k,
             g: vec![Vec::new(); probes],
             dg: vec![Vec::new(); probes],
+            deriv: false,
             sol: vec![[Complex64::new(0.0, 0.0); linear::MAX_N]; probes],
+            gn: vec![(Complex64::new(0.0, 0.0), 0.0); probes],
             cost: f64::INFINITY,
         }
     }
@@ -284,6 +291,7 @@ impl Eval {
         deriv: bool,
     ) -> bool {
         self.s = s;
+        self.deriv = deriv;
         let mut walk = BasisWalk::new(s);
         for (p, obs) in series.iter().enumerate() {
             // Probes sampled together (one acquisition unit) have bins with the same
@@ -330,7 +338,17 @@ impl Eval {
     fn solve(&mut self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> bool {
         let mut cost = 0.0;
         for (p, obs) in series.iter().enumerate() {
-            match linear::solve_probe(obs, &weights[p], &self.g[p], self.k, true) {
+            let solved = if self.deriv {
+                linear::solve_probe_gn(obs, &weights[p], &self.g[p], &self.dg[p], self.k).map(
+                    |(theta, r, gn)| {
+                        self.gn[p] = gn;
+                        (theta, r)
+                    },
+                )
+            } else {
+                linear::solve_probe(obs, &weights[p], &self.g[p], self.k, true)
+            };
+            match solved {
                 Some((theta, r)) => {
                     self.sol[p] = theta;
                     cost += r;
@@ -345,19 +363,16 @@ impl Eval {
         true
     }
 
-    /// Gauss-Newton step for s at the projected optimum, and the Schur complement.
-    fn gn_step(&self, series: &[Vec<Obs>], weights: &[Vec<f64>]) -> Option<(Complex64, f64)> {
+    /// Gauss-Newton step for s at the projected optimum, and the Schur complement, from
+    /// the terms of the latest solve (which took the current weights: every reweight
+    /// is followed by a solve).
+    fn gn_step(&self) -> Option<(Complex64, f64)> {
+        if !self.deriv {
+            return None;
+        }
         let mut grad = Complex64::new(0.0, 0.0);
         let mut schur = 0.0;
-        for (p, obs) in series.iter().enumerate() {
-            let (gp, sp) = linear::gn_terms(
-                obs,
-                &weights[p],
-                &self.g[p],
-                &self.dg[p],
-                &self.sol[p],
-                self.k,
-            )?;
+        for &(gp, sp) in &self.gn {
             grad += gp;
             schur += sp;
         }
@@ -418,9 +433,26 @@ fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
 /// The median of a Rayleigh variable is sigma * sqrt(2 ln 2).
 const RAYLEIGH_MEDIAN: f64 = 1.177_410_022_515_474_6;
 
-fn median_of(v: &mut [f64]) -> f64 {
-    let mid = v.len() / 2;
-    *v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+/// The key of `x` in the order of [`f64::total_cmp`] (the transform it applies), as
+/// an integer: integers compare faster than the closure, and the element selected is
+/// the same.
+#[inline]
+pub(crate) fn total_key(x: f64) -> i64 {
+    let b = x.to_bits() as i64;
+    b ^ ((((b >> 63) as u64) >> 1) as i64)
+}
+
+/// The number whose [`total_key`] is `k`.
+#[inline]
+pub(crate) fn from_total_key(k: i64) -> f64 {
+    f64::from_bits((k ^ ((((k >> 63) as u64) >> 1) as i64)) as u64)
+}
+
+/// The upper median of the numbers whose [`total_key`]s are `keys` (reordered), in the
+/// order of `total_cmp`.
+pub(crate) fn median_of_keys(keys: &mut [i64]) -> f64 {
+    let mid = keys.len() / 2;
+    from_total_key(*keys.select_nth_unstable(mid).1)
 }
 
 /// Huber weights over a per-probe noise scale (probes at different bearings are not
@@ -434,38 +466,51 @@ fn reweight(
     huber_k: f64,
     weights: &mut [Vec<f64>],
     scales: &mut Vec<f64>,
-    scratch: &mut Vec<f64>,
+    buf: &mut Buffers,
 ) {
-    scratch.clear();
+    // The sqrt(n)-normalised residuals once (every use below reads these values).
+    let res = &mut buf.resid;
+    res.clear();
     for (p, obs) in series.iter().enumerate() {
         for (i, o) in obs.iter().enumerate() {
-            scratch.push((ev.resid(p, i, o).norm_sqr() * o.n).sqrt());
+            res.push((ev.resid(p, i, o).norm_sqr() * o.n).sqrt());
         }
     }
-    let pooled = median_of(scratch) / RAYLEIGH_MEDIAN;
+    let scratch = &mut buf.select;
+    scratch.clear();
+    scratch.extend(res.iter().map(|&r| total_key(r)));
+    let pooled = median_of_keys(scratch) / RAYLEIGH_MEDIAN;
     if pooled <= 0.0 || !pooled.is_finite() {
         return;
     }
     scales.clear();
+    let mut at = 0;
     for (p, obs) in series.iter().enumerate() {
-        let mut r: Vec<f64> = obs
-            .iter()
-            .enumerate()
-            .map(|(i, o)| (ev.resid(p, i, o).norm_sqr() * o.n).sqrt())
-            .collect();
-        let sigma = if r.len() >= 8 {
-            (median_of(&mut r) / RAYLEIGH_MEDIAN).max(0.05 * pooled)
+        let rp = &res[at..at + obs.len()];
+        at += obs.len();
+        let sigma = if rp.len() >= 8 {
+            scratch.clear();
+            scratch.extend(rp.iter().map(|&r| total_key(r)));
+            (median_of_keys(scratch) / RAYLEIGH_MEDIAN).max(0.05 * pooled)
         } else {
             pooled
         };
         scales.push(sigma);
         let k = huber_k * sigma;
         let inv = 1.0 / (sigma * sigma);
-        for (i, o) in obs.iter().enumerate() {
-            let ri = (ev.resid(p, i, o).norm_sqr() * o.n).sqrt();
-            weights[p][i] = inv * if ri <= k { o.n } else { o.n * k / ri };
+        for ((o, &ri), wi) in obs.iter().zip(rp).zip(weights[p].iter_mut()) {
+            *wi = inv * if ri <= k { o.n } else { o.n * k / ri };
         }
     }
+}
+
+/// Reusable buffers of [`reweight`].
+#[derive(Default)]
+struct Buffers {
+    /// Residual norms of every bin, probe after probe.
+    resid: Vec<f64>,
+    /// The [`total_key`]s the medians select in.
+    select: Vec<i64>,
 }
 
 /// Fit one shared spiral to the probes' observation series (each in time order).
@@ -607,7 +652,10 @@ impl GaussNewton<'_> {
         let mut iterations = 0;
         let mut reweights = 0;
         let rounds = if warm { 2 } else { 3 };
-        let mut scratch = Vec::with_capacity(n_obs);
+        let mut scratch = Buffers {
+            resid: Vec::with_capacity(n_obs),
+            select: Vec::with_capacity(n_obs),
+        };
         let dof = (2 * n_obs).saturating_sub(2 * n_par).max(1) as f64;
         for it in 0..40 {
             iterations += 1;
@@ -619,7 +667,7 @@ impl GaussNewton<'_> {
                     return None;
                 }
             }
-            let (step, schur) = cur.gn_step(series_used, weights)?;
+            let (step, schur) = cur.gn_step()?;
             // Converged when the step is a hundredth of the standard deviation of s
             // (or below a 1e-7 rad turn over the data): what is left is far below what
             // the data can tell.
@@ -675,7 +723,7 @@ impl Converged<'_> {
         let (cur, weights, scales) = (self.cur, self.weights, self.scales);
         let (t_ref, span, n_obs, n_par) = (self.t_ref, self.span, self.n_obs, self.n_par);
         let iterations = self.iterations;
-        let (_, schur) = cur.gn_step(series_used, weights)?;
+        let (_, schur) = cur.gn_step()?;
         let mut probes = vec![ProbeSolution::default(); n_series];
         let mut rss_const = 0.0;
         let mut rss_null = 0.0;

@@ -69,3 +69,34 @@ fn recovers_noiseless_spiral() {
     let f = fit(&series, None, &FitOptions::default()).unwrap();
     assert!((f.s - s_true).norm() < 1e-8, "{}", f.s);
 }
+
+#[test]
+fn integer_keys_order_as_total_cmp() {
+    let mut seed = 11u64;
+    let mut v: Vec<f64> = vec![
+        0.0,
+        -0.0,
+        f64::NAN,
+        -f64::NAN,
+        f64::INFINITY,
+        1e-310,
+        -1e-310,
+    ];
+    for _ in 0..500 {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        v.push(f64::from_bits(seed) % 1e6);
+    }
+    let mut by_cmp = v.clone();
+    by_cmp.sort_by(|a, b| a.total_cmp(b));
+    let mut keys: Vec<i64> = v.iter().map(|&x| super::total_key(x)).collect();
+    keys.sort();
+    let back: Vec<u64> = keys
+        .iter()
+        .map(|&k| super::from_total_key(k).to_bits())
+        .collect();
+    let want: Vec<u64> = by_cmp.iter().map(|x| x.to_bits()).collect();
+    assert_eq!(back, want);
+    let mut keys: Vec<i64> = v.iter().map(|&x| super::total_key(x)).collect();
+    let mid = by_cmp[by_cmp.len() / 2].to_bits();
+    assert_eq!(super::median_of_keys(&mut keys).to_bits(), mid);
+}
