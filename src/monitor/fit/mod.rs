@@ -222,8 +222,9 @@ impl SpiralFit {
             .max(0.5);
         let mut prev = t_lo;
         let mut t = t_lo;
+        let mut scan = Scan::new(self.s, step);
         loop {
-            if above(t) {
+            if scan.above(self, p, t, level2, &above) {
                 let (mut lo, mut hi) = (prev, t);
                 for _ in 0..40 {
                     let mid = 0.5 * (lo + hi);
@@ -241,6 +242,74 @@ impl SpiralFit {
             prev = t;
             t = (t + step).min(t_hi);
         }
+    }
+}
+
+/// The scan of [`SpiralFit::time_to_amplitude`] without an exponential per point:
+/// `exp(s t)` follows the scan's steps by recurrence (afresh every 32 points and
+/// after a step that is not the scan's own), and the amplitude from it decides a point
+/// only when it is further from the level than its rounding could ever take it (a
+/// relative 1e-10 of the terms, hundreds of times that rounding): otherwise the exact
+/// test decides. So every point's answer, and the time found, is the exact test's.
+struct Scan {
+    s: Complex64,
+    step: f64,
+    /// `exp(s step)`.
+    f: Complex64,
+    /// The previous point and its `exp(s t)`, and points since a fresh one.
+    prev: Option<(f64, Complex64)>,
+    since: usize,
+}
+
+impl Scan {
+    fn new(s: Complex64, step: f64) -> Self {
+        Scan {
+            s,
+            step,
+            f: (s * step).exp(),
+            prev: None,
+            since: 0,
+        }
+    }
+
+    /// Whether probe `p`'s projected amplitude reaches the level at `t` (`level2` its
+    /// square), as `exact` says.
+    fn above(
+        &mut self,
+        fit: &SpiralFit,
+        p: usize,
+        t: f64,
+        level2: f64,
+        exact: &impl Fn(f64) -> bool,
+    ) -> bool {
+        let s = self.s;
+        let e = match self.prev {
+            Some((tp, ep)) if self.since < 32 && t == tp + self.step => {
+                self.since += 1;
+                ep * self.f
+            }
+            _ => {
+                self.since = 0;
+                (s * t).exp()
+            }
+        };
+        self.prev = Some((t, e));
+        // Near s t = 0 the basis is a series: leave it to the exact test.
+        if (s * t).norm_sqr() < 1e-4 {
+            return exact(t);
+        }
+        let sol = &fit.probes[p];
+        let x = sol.x_now + sol.v * ((e - 1.0) / s);
+        let size = sol.x_now.norm() + (sol.v / s).norm() * (e.norm() + 1.0);
+        let d = 1e-10 * size;
+        let q = x.norm();
+        if (q + d) * (q + d) * (1.0 + 1e-12) < level2 {
+            return false;
+        }
+        if q > d && (q - d) * (q - d) * (1.0 - 1e-12) > level2 {
+            return true;
+        }
+        exact(t)
     }
 }
 

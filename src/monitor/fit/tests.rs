@@ -100,3 +100,99 @@ fn integer_keys_order_as_total_cmp() {
     let mid = by_cmp[by_cmp.len() / 2].to_bits();
     assert_eq!(super::median_of_keys(&mut keys).to_bits(), mid);
 }
+
+/// The scan of `time_to_amplitude` as it was, an exact test at every point.
+fn time_to_amplitude_exact(f: &SpiralFit, p: usize, level: f64, limit: f64) -> Option<f64> {
+    let level2 = level * level;
+    let above = |t: f64| f.project(p, t).norm_sqr() >= level2;
+    if above(0.0) {
+        return Some(0.0);
+    }
+    let (mut t_lo, mut t_hi) = (0.0, limit);
+    if let Some((x0, b)) = f.centre_and_radius(p) {
+        let (r0, rb, a) = (x0.norm_sqr().sqrt(), b.norm_sqr().sqrt(), f.s.re);
+        if a <= 0.0 {
+            if r0 + rb < level {
+                return None;
+            }
+        } else if rb > 0.0 {
+            if level > r0 {
+                t_lo = ((level - r0) / rb).ln().max(0.0) / a;
+            }
+            t_hi = (((level + r0) / rb).ln().max(0.0) / a).min(limit);
+            if t_lo > limit {
+                return None;
+            }
+        }
+    }
+    let rate = f.s.im.abs().max(1e-12);
+    let step = (std::f64::consts::TAU / rate / 32.0)
+        .min((t_hi - t_lo).max(1.0) / 16.0)
+        .max(0.5);
+    let mut prev = t_lo;
+    let mut t = t_lo;
+    loop {
+        if above(t) {
+            let (mut lo, mut hi) = (prev, t);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if above(mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return Some(hi);
+        }
+        if t >= t_hi {
+            return None;
+        }
+        prev = t;
+        t = (t + step).min(t_hi);
+    }
+}
+
+#[test]
+fn the_scan_by_recurrence_finds_the_exact_scan_s_time() {
+    let mut seed = 5u64;
+    let mut found = 0;
+    for _ in 0..3000 {
+        let alpha = (lcg(&mut seed) - 0.3) * 4e-4;
+        let rate = (lcg(&mut seed) - 0.5) * 2e-2;
+        let s = Complex64::new(alpha, rate);
+        let x0 = Complex64::from_polar(20.0 + 100.0 * lcg(&mut seed), 6.3 * lcg(&mut seed));
+        let b = Complex64::from_polar(0.5 + 60.0 * lcg(&mut seed), 6.3 * lcg(&mut seed));
+        let probe = ProbeSolution {
+            x_now: x0 + b,
+            v: b * s,
+            ..ProbeSolution::default()
+        };
+        let f = SpiralFit {
+            s,
+            sigma_s: 1e-6,
+            sigma: 1.0,
+            probe_sigma: vec![1.0],
+            probes: vec![probe],
+            t_ref: 0.0,
+            span: 7200.0,
+            rss: 0.0,
+            rss_const: 0.0,
+            rss_null: 0.0,
+            covariates: 0,
+            n_obs: 100,
+            samples: 100.0,
+            iterations: 1,
+        };
+        let level = 50.0 + 200.0 * lcg(&mut seed);
+        let limit = 72_000.0;
+        let want = time_to_amplitude_exact(&f, 0, level, limit);
+        let got = f.time_to_amplitude(0, level, limit);
+        assert_eq!(
+            got.map(f64::to_bits),
+            want.map(f64::to_bits),
+            "{s} {x0} {b} {level}"
+        );
+        found += usize::from(want.is_some_and(|t| t > 0.0));
+    }
+    assert!(found > 300, "{found}");
+}
