@@ -126,6 +126,74 @@ fn several_files_merge_in_stamp_order_and_jitter_is_reordered() {
     assert_eq!(report.files.iter().map(|f| f.late).sum::<u64>(), 0);
 }
 
+#[test]
+fn files_read_ahead_give_the_items_and_reports_of_files_read_in_line() {
+    // Four files overlapping in time, larger than the reorder window and the batches
+    // the reading threads hand over: in-order data, jitter beyond the reorder window
+    // (late samples), a file of broken samples and a truncated file.
+    let dir = tempfile::tempdir().unwrap();
+    let n = 9000;
+    let a: Vec<Sample> = (0..n).map(|i| vector(3 * i, "B8X")).collect();
+    let mut b: Vec<Sample> = (0..n).map(|i| vector(3 * i + 1, "B9X")).collect();
+    // A block moved 6000 places on: later than the 4096 samples the window puts back.
+    let block: Vec<Sample> = b.drain(100..140).collect();
+    b.splice(6100..6100, block);
+    let mut c: Vec<Sample> = (0..n).map(|i| vector(3 * i + 2, "B7X")).collect();
+    for (k, s) in c.iter_mut().enumerate() {
+        if k % 101 == 0
+            && let Sample::Vector(v) = s
+        {
+            v.amplitude_um_pp = f64::NAN;
+        }
+    }
+    let d: Vec<Sample> = (0..n).map(|i| vector(3 * i, "B6X")).collect();
+    let paths: Vec<PathBuf> = ["a", "b", "c", "d"]
+        .iter()
+        .map(|f| dir.path().join(format!("{f}.mcap")))
+        .collect();
+    write(&paths[0], Encoding::Cdr, &a, 16 << 10);
+    write(&paths[1], Encoding::Json, &b, 16 << 10);
+    write(&paths[2], Encoding::Cdr, &c, 16 << 10);
+    write(&paths[3], Encoding::Cdr, &d, 16 << 10);
+    let bytes = std::fs::read(&paths[3]).unwrap();
+    std::fs::write(&paths[3], &bytes[..bytes.len() * 2 / 3]).unwrap();
+
+    let read = |ahead: bool| {
+        let mut r = TraceReader::open(&paths).unwrap();
+        r.set_read_ahead(ahead);
+        let mut items = Vec::new();
+        let mut bytes_seen = 0;
+        while let Some(item) = r.next_item() {
+            items.push(format!("{item:?}"));
+            bytes_seen = bytes_seen.max(r.bytes_read());
+        }
+        assert_eq!(r.files_open(), 0, "every file closed at the end");
+        (items, r.report(), r.bytes_read(), bytes_seen)
+    };
+    let (items_inline, report_inline, bytes_inline, _) = read(false);
+    let (items_ahead, report_ahead, bytes_ahead, seen_ahead) = read(true);
+    assert!(
+        report_inline.files.iter().map(|f| f.late).sum::<u64>() > 0,
+        "the test has late samples: {report_inline}"
+    );
+    assert!(
+        !report_inline.files[3].complete,
+        "the test has a truncated file: {report_inline}"
+    );
+    assert!(
+        items_inline.iter().any(|i| i.starts_with("Err")),
+        "and rejections"
+    );
+    assert_eq!(items_ahead.len(), items_inline.len());
+    assert!(
+        items_ahead == items_inline,
+        "read ahead, the items or their order differ"
+    );
+    assert_eq!(report_ahead, report_inline);
+    assert_eq!(bytes_ahead, bytes_inline);
+    assert!(seen_ahead > 0 && seen_ahead <= bytes_ahead);
+}
+
 /// Walks the top-level records: (opcode, offset of the record, length of its body).
 fn records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
     let mut out = Vec::new();

@@ -47,9 +47,10 @@ pub struct ReplayArgs {
     /// Never draw a progress bar.
     #[arg(long)]
     pub no_progress: bool,
-    /// Threads: 1 does everything on one core; N >= 2 reads and decodes on one thread
-    /// and spreads the machines over N Monitors, each on a thread of its own (for
-    /// traces of many machines; the events are byte for byte those of one thread).
+    /// Threads: 1 does everything on one core; N >= 2 spreads the machines over N
+    /// Monitors, each on a thread of its own, with several files each decoded on a
+    /// thread of its own (for traces of many machines; the events are byte for byte
+    /// those of one thread).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(1..=64))]
     pub threads: u8,
 }

@@ -178,9 +178,10 @@ pub enum Threads {
     Two,
     /// Everything on the caller's thread (one core).
     One,
-    /// The machines spread over this many Monitors, each on a thread of its own, with
-    /// reading and decoding on the caller's thread (`replay --threads N`, N >= 2): for
-    /// traces of many machines. The events are byte for byte those of one thread.
+    /// The machines spread over this many Monitors, each on a thread of its own, the
+    /// merge on the caller's thread and several files each read on a thread of its own
+    /// (`replay --threads N`, N >= 2): for traces of many machines. The events are byte
+    /// for byte those of one thread.
     Machines(usize),
 }
 

@@ -1,5 +1,6 @@
 //! `replay --threads N`: the machines of a replay spread over N Monitors, each on a
-//! thread of its own, reading and decoding on the caller's thread.
+//! thread of its own; the caller's thread merges the files, each of which (when there
+//! are several) is read and decoded on a thread of its own.
 //!
 //! A machine goes to a shard when it is first seen (round robin in order of first
 //! appearance), and all its items go there after it, in trace order; its rotor model
@@ -61,6 +62,9 @@ pub(super) fn run(
     shards: usize,
 ) -> Result<Counts, ReplayError> {
     let shards = shards.max(1);
+    // Files opened from here on are decoded on threads of their own: this thread only
+    // merges and hands out (it would otherwise be the slowest of the 1 + N).
+    reader.set_read_ahead(true);
     let mut owner: rustc_hash::FxHashMap<String, usize> = Default::default();
     let mut owned: Vec<Vec<String>> = vec![Vec::new(); shards];
     let mut counts = Counts::default();

@@ -14,6 +14,7 @@
 //! - `reader`: the merge of several files in sample-time order (`TraceReader`);
 //! - `writer`: writing a trace in one encoding (`TraceWriter`).
 
+mod ahead;
 mod reader;
 mod source;
 mod writer;

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use crate::sample::{Sample, StampNs};
 
+use super::ahead::Ahead;
 use super::source::FileSource;
 use super::{FileReport, REORDER_WINDOW, Rejected, SkipReport, TraceError};
 
@@ -17,8 +18,11 @@ pub(super) struct Input {
     /// The file's first stamp in the merge (the head of its reorder buffer after the
     /// first fill); None: no item at all.
     pub(super) first: Option<StampNs>,
-    /// The open reader while the merge takes items from the file.
+    /// The open reader while the merge takes items from the file (read in line).
     pub(super) src: Option<Box<FileSource>>,
+    /// The open reader while the merge takes items from the file (read ahead on a
+    /// thread of its own).
+    pub(super) ahead: Option<Ahead>,
     /// The report: initial (path, size) while waiting, final once finished.
     pub(super) report: FileReport,
     /// Bytes read from the file (final once finished).
@@ -45,6 +49,8 @@ pub struct TraceReader {
     /// The merge: (head stamp, index) of every open input, earliest first (ties: the
     /// earlier file).
     pub(super) heads: BinaryHeap<Reverse<(StampNs, usize)>>,
+    /// Files opened from now on are read ahead, each on a thread of its own.
+    pub(super) read_ahead: bool,
 }
 
 impl TraceReader {
@@ -70,6 +76,7 @@ impl TraceReader {
                 path: p.clone(),
                 first,
                 src: None,
+                ahead: None,
                 report: initial,
                 bytes_read: 0,
                 finished: false,
@@ -96,7 +103,17 @@ impl TraceReader {
             waiting: waiting.into(),
             last_stamp: None,
             heads,
+            read_ahead: false,
         })
+    }
+
+    /// Reads the files opened from now on ahead, each on a thread of its own, so that
+    /// the caller's thread only merges (for `replay --threads N`, whose own thread
+    /// feeds N Monitors). The items and reports are the same either way; memory per
+    /// open file grows by a few thousand items. A single file given alone is opened
+    /// at once and stays read in line.
+    pub fn set_read_ahead(&mut self, on: bool) {
+        self.read_ahead = on;
     }
 
     /// Starts reading a waiting input again from its beginning.
@@ -105,9 +122,21 @@ impl TraceReader {
         match FileSource::open(&inp.path) {
             Ok(mut s) => {
                 s.fill();
-                if let Some(h) = s.pending.front() {
-                    self.heads.push(Reverse((h.stamp, i)));
-                    inp.src = Some(Box::new(s));
+                if let Some(stamp) = s.pending.front().map(|h| h.stamp) {
+                    let mut s = Box::new(s);
+                    if self.read_ahead {
+                        match Ahead::start(s) {
+                            Ok(a) => {
+                                inp.ahead = Some(a);
+                                self.open.push(i);
+                                self.refilled(i);
+                                return;
+                            }
+                            Err(back) => s = back,
+                        }
+                    }
+                    self.heads.push(Reverse((stamp, i)));
+                    inp.src = Some(s);
                     self.open.push(i);
                 } else {
                     // Nothing in it this time (changed since it was first read).
@@ -144,8 +173,13 @@ impl TraceReader {
             let (stamp, i) = best?;
             self.heads.pop();
             self.last_stamp = Some(stamp);
-            let s = self.inputs[i].src.as_mut().expect("the best input is open");
-            let it = s.pop().expect("an input in the merge has an item");
+            let inp = &mut self.inputs[i];
+            let it = match (&mut inp.src, &mut inp.ahead) {
+                (Some(s), _) => s.pop(),
+                (None, Some(a)) => a.pop(),
+                (None, None) => None,
+            }
+            .expect("an input in the merge has an item");
             debug_assert!(it.seq > 0);
             self.refilled(i);
             return Some(it.item);
@@ -156,6 +190,27 @@ impl TraceReader {
     /// into the merge, or, used up, keeps its report and frees its buffers.
     fn refilled(&mut self, i: usize) {
         let inp = &mut self.inputs[i];
+        if let Some(a) = inp.ahead.as_mut() {
+            match a.head() {
+                Some(stamp) => self.heads.push(Reverse((stamp, i))),
+                None => {
+                    let a = inp.ahead.take().expect("read ahead");
+                    match a.finish() {
+                        Some((report, bytes)) => {
+                            inp.report = report;
+                            inp.bytes_read = bytes;
+                        }
+                        None => inp
+                            .report
+                            .damage
+                            .push("reading stopped: its reading thread failed".into()),
+                    }
+                    inp.finished = true;
+                    self.open.retain(|&k| k != i);
+                }
+            }
+            return;
+        }
         let s = inp.src.as_mut().expect("an open input has a reader");
         if s.pending.len() <= REORDER_WINDOW && !s.done {
             s.fill();
@@ -176,7 +231,11 @@ impl TraceReader {
     pub fn bytes_read(&self) -> u64 {
         self.inputs
             .iter()
-            .map(|i| i.src.as_ref().map_or(i.bytes_read, |s| s.bytes_read))
+            .map(|i| match (&i.src, &i.ahead) {
+                (Some(s), _) => s.bytes_read,
+                (None, Some(a)) => a.bytes_read(),
+                (None, None) => i.bytes_read,
+            })
             .sum()
     }
 
