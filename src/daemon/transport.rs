@@ -176,9 +176,12 @@ pub struct ShellCounters {
 }
 
 impl ShellCounters {
-    /// Adds `n` to a counter.
+    /// Adds `n` to a counter, saturating at `u64::MAX` (a hostile peer's sequence jump
+    /// of ~9.2e18 into `inputs_lost` must not wrap it back to a small number).
     pub fn add(c: &AtomicU64, n: u64) {
-        c.fetch_add(n, Ordering::Relaxed);
+        let _ = c.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| {
+            Some(v.saturating_add(n))
+        });
     }
     /// JSON view for the status reports.
     pub fn to_json(&self) -> serde_json::Value {
@@ -424,4 +427,25 @@ fn peek_ids(bytes: &[u8]) -> (Option<String>, Option<String>) {
         .map(str::to_string);
     let p = r.string("probe").ok().filter(|s| ok(s)).map(str::to_string);
     (m, p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shell_counters_saturate_instead_of_wrapping() {
+        let c = ShellCounters::default();
+        ShellCounters::add(&c.inputs_lost, 3);
+        // A hostile rmw_zenoh peer's sequence jump, three times: stays at the top.
+        for _ in 0..3 {
+            ShellCounters::add(&c.inputs_lost, 9_200_000_000_000_000_000);
+        }
+        assert_eq!(c.inputs_lost.load(Ordering::Relaxed), u64::MAX);
+        ShellCounters::add(&c.inputs_lost, 1);
+        assert_eq!(c.inputs_lost.load(Ordering::Relaxed), u64::MAX);
+        ShellCounters::add(&c.samples_in, 2);
+        ShellCounters::add(&c.samples_in, 5);
+        assert_eq!(c.samples_in.load(Ordering::Relaxed), 7);
+    }
 }
