@@ -159,6 +159,9 @@ async fn raw_rate(data: &[(usize, Vec<u8>)], declare_keys: bool) -> f64 {
 struct Status {
     accepted: u64,
     rejected: u64,
+    /// The daemon's write-ahead journal: samples written, samples not journalled.
+    journal_written: u64,
+    journal_dropped: u64,
 }
 
 async fn status(s: &zenoh::Session) -> Option<Status> {
@@ -177,6 +180,8 @@ async fn status_of(s: &zenoh::Session, machine: &str) -> Option<Status> {
     Some(Status {
         accepted: v["counters"]["accepted"].as_u64()?,
         rejected: v["counters"]["rejected"].as_u64()?,
+        journal_written: v["daemon"]["journal_written"].as_u64().unwrap_or(0),
+        journal_dropped: v["daemon"]["journal_dropped"].as_u64().unwrap_or(0),
     })
 }
 
@@ -542,14 +547,21 @@ gossip_scouting = false
             tokio::time::sleep(Duration::from_millis(50)).await;
         };
         let rss_end = rss_kib();
+        // The journal's counters once what is pending was written (one sync period on).
+        tokio::time::sleep(Duration::from_millis(1500)).await;
+        let (jw, jd) = status(&client)
+            .await
+            .map_or((0, 0), |s| (s.journal_written, s.journal_dropped));
         println!(
-            "24 h stream (18 probes, 1 Hz): {} samples in {:.1} s; RSS start {} MiB, per 3 h of trace: {:?} MiB, end {} MiB (accepted {})",
+            "24 h stream (18 probes, 1 Hz): {} samples in {:.1} s; RSS start {} MiB, per 3 h of trace: {:?} MiB, end {} MiB (accepted {}; journal: {} written, {} not journalled, in the whole run)",
             8 * chunk,
             t.elapsed().as_secs_f64(),
             rss0 / 1024,
             marks.iter().map(|m| m / 1024).collect::<Vec<_>>(),
             rss_end / 1024,
             st.accepted - base,
+            jw,
+            jd,
         );
     }
 

@@ -8,8 +8,11 @@
 //! counts the segments of one run. Each segment is a sequence of records: the body's
 //! length (u32, little endian), its CRC-32 (u32 LE, ISO-HDLC as in zlib), the body (CBOR
 //! of at most [`RECORD_SAMPLES`] samples). The shell appends every batch a source
-//! delivers (under the core's lock: a clone into memory, no IO); the journal's thread
-//! writes what is pending and fsyncs the segment every [`SYNC_PERIOD`].
+//! delivers (under the core's lock: its samples encoded into a buffer kept between
+//! batches, then copied onto the record being built; no IO, no allocation once the
+//! buffers have grown); the journal's thread writes what is pending once
+//! [`WAKE_BYTES`] are waiting or [`SYNC_PERIOD`] after the last fsync, and fsyncs the
+//! segment every [`SYNC_PERIOD`].
 //!
 //! At each snapshot the shell starts a new segment ([`Journal::rotate`]) and writes the
 //! snapshot with the returned [`JournalMark`]; once that snapshot is durable the older
@@ -18,16 +21,20 @@
 //! torn (the process died while writing it) or damaged ends the replay of its segment,
 //! counted and said.
 //!
-//! Bounds: at most [`MAX_PENDING_SAMPLES`] samples wait for the thread, a segment holds
-//! at most [`MAX_SEGMENT_BYTES`]; beyond either, samples are not journalled (counted in
-//! `journal_dropped`; the Monitor still takes them, only a crash would lose them).
+//! Bounds: at most [`MAX_PENDING_BYTES`] of encoded samples wait for the thread, a
+//! segment holds at most [`MAX_SEGMENT_BYTES`]; beyond either, samples are not
+//! journalled (counted in `journal_dropped`; the Monitor still takes them, only a crash
+//! would lose them). The pending bytes are one buffer swapped with the thread's: their
+//! memory is reused, not allocated per batch (a clone of every batch, allocated on the
+//! sources' threads and freed on the journal's, grew the daemon's RSS by 100 MiB over
+//! the 24 h bench stream).
 
 use std::fs;
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -38,8 +45,13 @@ use crate::sample::{OilState, Sample, Vector1X};
 /// a SIGKILL can lose (plus the time of one write).
 pub const SYNC_PERIOD: Duration = Duration::from_secs(1);
 
-/// Most samples waiting for the journal's thread (about 100 MB at the worst).
-pub const MAX_PENDING_SAMPLES: usize = 1 << 20;
+/// Most bytes of encoded samples waiting for the journal's thread (about 100 000
+/// samples of the 18-probe bench), 16 MiB.
+pub const MAX_PENDING_BYTES: usize = 16 << 20;
+
+/// Pending bytes at which the journal's thread is woken to write them (fsync still
+/// every [`SYNC_PERIOD`]), 1 MiB.
+pub const WAKE_BYTES: usize = 1 << 20;
 
 /// Most bytes of one segment (one snapshot period of input), 64 MiB.
 pub const MAX_SEGMENT_BYTES: u64 = 64 << 20;
@@ -65,6 +77,82 @@ pub struct JournalMark {
 enum Entry {
     V(Vector1X),
     O(OilState),
+}
+
+/// A sample to journal, borrowed: encoded as [`Entry`] is.
+#[derive(Serialize)]
+enum EntryRef<'a> {
+    V(&'a Vector1X),
+    O(&'a OilState),
+}
+
+/// The samples of one batch encoded for the journal (CBOR entries and where each ends),
+/// kept between batches so that their memory is reused.
+#[derive(Default)]
+pub struct Encoded {
+    bytes: Vec<u8>,
+    ends: Vec<usize>,
+}
+
+impl Encoded {
+    /// Encodes `samples` (replacing what was there).
+    pub fn encode(&mut self, samples: &[Sample]) {
+        self.bytes.clear();
+        self.ends.clear();
+        for s in samples {
+            let e = match s {
+                Sample::Vector(v) => EntryRef::V(v),
+                Sample::Oil(o) => EntryRef::O(o),
+            };
+            // Plain data into a Vec: cannot fail.
+            let _ = ciborium::into_writer(&e, &mut self.bytes);
+            self.ends.push(self.bytes.len());
+        }
+    }
+
+    /// How many samples.
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// No samples.
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+}
+
+/// The head of a CBOR array of `n` items.
+fn array_head(n: usize, out: &mut Vec<u8>) {
+    if n < 24 {
+        out.push(0x80 | n as u8);
+    } else if n < 256 {
+        out.extend_from_slice(&[0x98, n as u8]);
+    } else if n < 65536 {
+        out.push(0x99);
+        out.extend_from_slice(&(n as u16).to_be_bytes());
+    } else {
+        out.push(0x9a);
+        out.extend_from_slice(&(n as u32).to_be_bytes());
+    }
+}
+
+/// Encoded records waiting to be written: their bytes and, per record, where it ends
+/// and how many samples it holds.
+#[derive(Default)]
+struct Records {
+    bytes: Vec<u8>,
+    recs: Vec<(usize, u64)>,
+}
+
+impl Records {
+    fn clear(&mut self) {
+        self.bytes.clear();
+        self.recs.clear();
+    }
+
+    fn samples(&self) -> u64 {
+        self.recs.iter().map(|r| r.1).sum()
+    }
 }
 
 fn segment_name(id: u64, seq: u64) -> String {
@@ -238,17 +326,64 @@ pub fn replay(dir: &Path, mark: JournalMark, mut f: impl FnMut(Vec<Sample>)) -> 
 }
 
 enum Pending {
-    Samples(Vec<Sample>),
+    /// Records of a segment before a rotation.
+    Records(Records),
     Rotate(u64),
 }
 
 #[derive(Default)]
 struct Queue {
+    /// What came before the rotations not yet carried out, in order.
     items: Vec<Pending>,
-    samples: usize,
+    /// Records of the segment open now.
+    done: Records,
+    /// The entries of the record being built, and how many.
+    open: Vec<u8>,
+    open_n: usize,
+    /// Bytes pending in all of the above.
+    bytes: usize,
+    /// The thread was woken for [`WAKE_BYTES`] and has not yet taken them.
+    woken: bool,
     /// The segment new samples go to.
     seq: u64,
     closed: bool,
+}
+
+impl Queue {
+    /// Frames the record being built (if any) onto `done`.
+    fn close_open(&mut self) {
+        if self.open_n == 0 {
+            return;
+        }
+        let mut head = Vec::with_capacity(5);
+        array_head(self.open_n, &mut head);
+        let len = head.len() + self.open.len();
+        let mut h = crc32fast::Hasher::new();
+        h.update(&head);
+        h.update(&self.open);
+        let d = &mut self.done;
+        d.bytes.extend_from_slice(&(len as u32).to_le_bytes());
+        d.bytes.extend_from_slice(&h.finalize().to_le_bytes());
+        d.bytes.extend_from_slice(&head);
+        d.bytes.extend_from_slice(&self.open);
+        d.recs.push((d.bytes.len(), self.open_n as u64));
+        self.bytes += 8 + head.len();
+        self.open.clear();
+        self.open_n = 0;
+    }
+
+    /// Adds entries `e` (`n` samples) to the record being built, closing it first when
+    /// they would take it beyond [`RECORD_SAMPLES`] or [`MAX_RECORD_BYTES`].
+    fn push(&mut self, e: &[u8], n: usize) {
+        if self.open_n + n > RECORD_SAMPLES
+            || self.open.len() + e.len() + 8 > MAX_RECORD_BYTES as usize
+        {
+            self.close_open();
+        }
+        self.open.extend_from_slice(e);
+        self.open_n += n;
+        self.bytes += e.len();
+    }
 }
 
 struct Inner {
@@ -260,6 +395,7 @@ struct Inner {
 /// fsyncs every [`SYNC_PERIOD`].
 pub struct Journal {
     id: u64,
+    counters: Arc<ShellCounters>,
     inner: Arc<Inner>,
     thread: Option<JoinHandle<()>>,
 }
@@ -281,27 +417,59 @@ impl Journal {
         });
         let i = inner.clone();
         let dir = dir.to_path_buf();
+        let c = counters.clone();
         let thread = std::thread::Builder::new()
             .name("spiralwatch-journal".into())
-            .spawn(move || writer(&i, &dir, id, file, path, &counters))
+            .spawn(move || writer(&i, &dir, id, file, path, &c))
             .map_err(|e| format!("cannot start the journal thread: {e}."))?;
         Ok(Journal {
             id,
+            counters,
             inner,
             thread: Some(thread),
         })
     }
 
-    /// Queues a batch for the journal (no IO). False when the bound was reached and the
-    /// batch is not journalled.
-    pub fn append(&self, samples: Vec<Sample>) -> bool {
+    /// Queues an encoded batch for the journal (no IO). False when the bound was
+    /// reached and the batch is not journalled.
+    pub fn append(&self, enc: &Encoded) -> bool {
+        if enc.is_empty() {
+            return true;
+        }
         let mut q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
-        if q.samples + samples.len() > MAX_PENDING_SAMPLES {
+        if q.bytes + enc.bytes.len() > MAX_PENDING_BYTES {
             return false;
         }
-        q.samples += samples.len();
-        q.items.push(Pending::Samples(samples));
+        if q.open_n + enc.len() <= RECORD_SAMPLES
+            && q.open.len() + enc.bytes.len() + 8 <= MAX_RECORD_BYTES as usize
+        {
+            q.push(&enc.bytes, enc.len());
+        } else {
+            // Entry by entry, across records.
+            let mut from = 0;
+            for &end in &enc.ends {
+                let e = &enc.bytes[from..end];
+                from = end;
+                if e.len() + 8 > MAX_RECORD_BYTES as usize {
+                    // Beyond any record (ids are far shorter): not journalled.
+                    ShellCounters::add(&self.counters.journal_dropped, 1);
+                    continue;
+                }
+                q.push(e, 1);
+            }
+        }
+        if q.bytes >= WAKE_BYTES && !q.woken {
+            q.woken = true;
+            self.inner.cv.notify_all();
+        }
         true
+    }
+
+    /// Encodes and queues `samples` (tests; the shell reuses one [`Encoded`]).
+    pub fn append_samples(&self, samples: &[Sample]) -> bool {
+        let mut e = Encoded::default();
+        e.encode(samples);
+        self.append(&e)
     }
 
     /// Starts a new segment for what comes after a snapshot taken now; the mark to write
@@ -310,6 +478,11 @@ impl Journal {
         let mut q = self.inner.q.lock().unwrap_or_else(|p| p.into_inner());
         q.seq += 1;
         let seq = q.seq;
+        q.close_open();
+        let done = std::mem::take(&mut q.done);
+        if !done.recs.is_empty() {
+            q.items.push(Pending::Records(done));
+        }
         q.items.push(Pending::Rotate(seq));
         JournalMark { id: self.id, seq }
     }
@@ -347,8 +520,66 @@ impl Drop for Journal {
     }
 }
 
-/// The journal's thread: every [`SYNC_PERIOD`] (and at the end) writes what is pending
-/// and fsyncs the segment.
+/// The writer's segment and its state, for one write.
+struct Writing<'a> {
+    file: &'a mut fs::File,
+    path: &'a Path,
+    size: &'a mut u64,
+    failing: &'a mut bool,
+    dirty: &'a mut bool,
+    counters: &'a ShellCounters,
+}
+
+impl Writing<'_> {
+    /// Writes `recs` (those that fit in the segment; the rest counted as dropped).
+    fn write(&mut self, recs: &Records) {
+        let counters = self.counters;
+        if recs.recs.is_empty() {
+            return;
+        }
+        if *self.size + recs.bytes.len() as u64 <= MAX_SEGMENT_BYTES {
+            let n = recs.samples();
+            match self.file.write_all(&recs.bytes) {
+                Ok(()) => {
+                    *self.size += recs.bytes.len() as u64;
+                    *self.dirty = true;
+                    ShellCounters::add(&counters.journal_written, n);
+                    *self.failing = false;
+                }
+                Err(e) => {
+                    ShellCounters::add(&counters.journal_dropped, n);
+                    if !*self.failing {
+                        tracing::error!(
+                            "cannot write journal segment {}: {e}; samples are not journalled until it works again (a crash would lose them).",
+                            self.path.display()
+                        );
+                    }
+                    *self.failing = true;
+                }
+            }
+            return;
+        }
+        // The segment is full: the records that still fit, the rest counted.
+        let mut from = 0;
+        for &(end, n) in &recs.recs {
+            let rec = &recs.bytes[from..end];
+            from = end;
+            if *self.size + rec.len() as u64 > MAX_SEGMENT_BYTES
+                || self.file.write_all(rec).is_err()
+            {
+                ShellCounters::add(&counters.journal_dropped, n);
+                continue;
+            }
+            *self.size += rec.len() as u64;
+            *self.dirty = true;
+            ShellCounters::add(&counters.journal_written, n);
+        }
+    }
+}
+
+/// The journal's thread: writes what is pending when woken ([`WAKE_BYTES`]) and at
+/// the latest [`SYNC_PERIOD`] after the last fsync, fsyncs the segment every
+/// [`SYNC_PERIOD`] (and at a rotation and at the end).
 fn writer(
     inner: &Inner,
     dir: &Path,
@@ -359,54 +590,52 @@ fn writer(
 ) {
     let mut size = file.metadata().map(|m| m.len()).unwrap_or(0);
     let mut failing = false;
+    let mut dirty = false;
+    let mut synced = Instant::now();
+    // The buffer swapped with the queue's: its memory goes back and forth.
+    let mut spare = Records::default();
     loop {
         let (items, closed) = {
             let mut q = inner.q.lock().unwrap_or_else(|p| p.into_inner());
-            if !q.closed {
-                q = inner
-                    .cv
-                    .wait_timeout(q, SYNC_PERIOD)
-                    .unwrap_or_else(|p| p.into_inner())
-                    .0;
+            if !q.closed && !q.woken {
+                let wait = if dirty {
+                    SYNC_PERIOD.saturating_sub(synced.elapsed())
+                } else {
+                    SYNC_PERIOD
+                };
+                if !wait.is_zero() {
+                    q = inner
+                        .cv
+                        .wait_timeout(q, wait)
+                        .unwrap_or_else(|p| p.into_inner())
+                        .0;
+                }
             }
-            q.samples = 0;
+            q.woken = false;
+            q.close_open();
+            q.bytes = 0;
+            spare.clear();
+            std::mem::swap(&mut q.done, &mut spare);
             (std::mem::take(&mut q.items), q.closed)
         };
-        let mut dirty = false;
         for item in items {
             match item {
-                Pending::Samples(batch) => {
-                    for chunk in batch.chunks(RECORD_SAMPLES) {
-                        let rec = encode_record(chunk);
-                        let n = chunk.len() as u64;
-                        if size + rec.len() as u64 > MAX_SEGMENT_BYTES {
-                            ShellCounters::add(&counters.journal_dropped, n);
-                            continue;
-                        }
-                        match file.write_all(&rec) {
-                            Ok(()) => {
-                                size += rec.len() as u64;
-                                dirty = true;
-                                ShellCounters::add(&counters.journal_written, n);
-                                failing = false;
-                            }
-                            Err(e) => {
-                                ShellCounters::add(&counters.journal_dropped, n);
-                                if !failing {
-                                    tracing::error!(
-                                        "cannot write journal segment {}: {e}; samples are not journalled until it works again (a crash would lose them).",
-                                        path.display()
-                                    );
-                                }
-                                failing = true;
-                            }
-                        }
-                    }
+                Pending::Records(recs) => {
+                    let mut w = Writing {
+                        file: &mut file,
+                        path: &path,
+                        size: &mut size,
+                        failing: &mut failing,
+                        dirty: &mut dirty,
+                        counters,
+                    };
+                    w.write(&recs);
                 }
                 Pending::Rotate(seq) => {
                     if dirty {
                         let _ = file.sync_data();
                         dirty = false;
+                        synced = Instant::now();
                     }
                     let next = dir.join(segment_name(id, seq));
                     match fs::OpenOptions::new().create(true).append(true).open(&next) {
@@ -428,10 +657,21 @@ fn writer(
                 }
             }
         }
-        if dirty {
+        Writing {
+            file: &mut file,
+            path: &path,
+            size: &mut size,
+            failing: &mut failing,
+            dirty: &mut dirty,
+            counters,
+        }
+        .write(&spare);
+        if dirty && (closed || synced.elapsed() >= SYNC_PERIOD) {
             if let Err(e) = file.sync_data() {
                 tracing::error!("cannot fsync journal segment {}: {e}.", path.display());
             }
+            dirty = false;
+            synced = Instant::now();
         }
         if closed {
             return;
@@ -476,10 +716,10 @@ mod tests {
         let counters = Arc::new(ShellCounters::default());
         let j = Journal::start(dir.path(), counters.clone()).unwrap();
         let start = j.mark();
-        assert!(j.append(vec![v(1), oil(2)]));
+        assert!(j.append_samples(&[v(1), oil(2)]));
         let mark = j.rotate();
-        assert!(j.append(vec![v(3)]));
-        assert!(j.append(vec![v(4), v(5)]));
+        assert!(j.append_samples(&[v(3)]));
+        assert!(j.append_samples(&[v(4), v(5)]));
         j.finish();
         let g = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed);
         assert_eq!(g(&counters.journal_written), 5);

@@ -113,6 +113,8 @@ impl Outlets {
 struct Locked {
     core: Core,
     outlets: Outlets,
+    /// The journal's encoding of the batch being delivered (its memory reused).
+    encoded: journal::Encoded,
 }
 
 impl Locked {
@@ -141,10 +143,15 @@ impl Shared {
     /// One item from a source, on the source's thread. False once the core is closed.
     fn deliver(&self, item: Inbound) -> bool {
         let mut c = self.lock();
-        // The journal gets a copy of what the core takes (not what it refuses once closed).
-        let copy = match (&c.outlets.journal, &item) {
-            (Some(_), Inbound::Samples(batch)) => Some(batch.clone()),
-            _ => None,
+        // The journal gets what the core takes (not what it refuses once closed),
+        // encoded before the core consumes it.
+        let c = &mut *c;
+        let encoded = match (&c.outlets.journal, &item) {
+            (Some(_), Inbound::Samples(batch)) => {
+                c.encoded.encode(batch);
+                true
+            }
+            _ => false,
         };
         let now = self.clock.now();
         let mut taken = true;
@@ -164,11 +171,10 @@ impl Shared {
                 );
             }
         }
-        if let (Some(j), Some(batch), true) = (&c.outlets.journal, copy, taken) {
-            let n = batch.len() as u64;
-            if !j.append(batch) {
-                ShellCounters::add(&c.core.counters().journal_dropped, n);
-            }
+        if let (Some(j), true, true) = (&c.outlets.journal, encoded, taken)
+            && !j.append(&c.encoded)
+        {
+            ShellCounters::add(&c.core.counters().journal_dropped, c.encoded.len() as u64);
         }
         c.flush();
         taken
@@ -531,6 +537,7 @@ pub async fn serve_with_clock(
                 journal,
                 alarms: alarm_store,
             },
+            encoded: journal::Encoded::default(),
         }),
         clock: clock.clone(),
     });
