@@ -305,7 +305,7 @@ impl MachineState {
         Some(i)
     }
 
-    /// Whether an evaluation is due at `stamp`: [`super::schedule::evaluation_due`] of
+    /// Whether an evaluation is due at `stamp`: [`super::time::evaluation_due`] of
     /// the last evaluation, with the next grid time kept between samples.
     pub fn evaluation_due(&mut self, stamp: StampNs) -> bool {
         let Some(t) = self.clock.last_eval_ns else {
@@ -325,7 +325,7 @@ impl MachineState {
                     .checked_add(1)
                     .and_then(|q| q.checked_mul(step))
                 else {
-                    return super::schedule::evaluation_due(
+                    return super::time::evaluation_due(
                         Some(t),
                         stamp,
                         self.config.fit.refit_interval_s,

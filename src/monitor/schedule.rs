@@ -16,18 +16,10 @@ use num_complex::Complex64;
 use super::event::{Level, Trend};
 use super::fit::BasisWalk;
 use super::machine::MachineState;
+#[cfg(test)]
+use super::time::evaluation_due;
 use super::time::{secs, to_ns};
 use crate::sample::StampNs;
-
-/// Whether an evaluation is due at `stamp`, the last one having been at `last`: the
-/// sample is the first of a new grid interval (or the clock went back).
-pub(super) fn evaluation_due(last: Option<StampNs>, stamp: StampNs, interval_s: f64) -> bool {
-    let Some(t) = last else {
-        return true;
-    };
-    let step = to_ns(interval_s).max(1);
-    stamp < t || stamp.div_euclid(step) > t.div_euclid(step)
-}
 
 /// Whether this evaluation of the segment started at `seg_start` may keep the last fit
 /// (skip the step test and the refit). When the newest data have left the fit, the
