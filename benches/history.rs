@@ -28,21 +28,10 @@ use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
 
 /// The measuring helpers shared by the benches (the raw-read baseline, best of N).
 mod shared;
-use shared::{best, raw_read};
+use shared::{Noise, best, raw_read};
 
 /// 2026-01-01T00:00:00Z, ns.
 const T0: i64 = 1_767_225_600_000_000_000;
-
-/// Deterministic noise (xorshift), uniform in [-0.5, 0.5).
-struct Noise(u64);
-impl Noise {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    }
-}
 
 /// The 1X vector of probe `p` of machine `m` at `t` s after T0, um pp (noise-free).
 fn vector(m: usize, p: usize, t: f64) -> Complex64 {

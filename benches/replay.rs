@@ -26,21 +26,10 @@ use spiralwatch::sample::{OilState, Phasor, Sample, Vector1X};
 
 /// The measuring helpers shared by the benches (the raw-read baseline, best of N).
 mod shared;
-use shared::{best, raw_read};
+use shared::{Noise, best, raw_read};
 
 const T0: i64 = 1_765_584_000_000_000_000;
 const PROBES: usize = 16;
-
-/// Deterministic noise (xorshift), no RNG state shared with anything else.
-struct Noise(u64);
-impl Noise {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    }
-}
 
 /// 16 probes of one machine at 1 Hz: a slow spiral on each (period 2 h, growth time
 /// constant 6 h, decaying after 12 h so amplitudes stay credible), noise 0.5 um.

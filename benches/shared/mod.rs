@@ -1,5 +1,6 @@
 //! Measuring helpers shared by the benchmarks: the raw MCAP read that the replay
-//! benches use as their baseline, best-of-N timing and percentiles.
+//! benches use as their baseline, best-of-N timing, percentiles and the deterministic
+//! noise of their synthetic traces.
 
 #![allow(dead_code)] // each bench uses part of it
 
@@ -52,4 +53,18 @@ pub fn best<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 pub fn pct(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() as f64 - 1.0) * q).round() as usize]
+}
+
+/// Deterministic noise (xorshift), uniform in [-0.5, 0.5): the same traces on every
+/// run and machine, no RNG state shared with anything else.
+pub struct Noise(pub u64);
+
+impl Noise {
+    /// The next value, in [-0.5, 0.5).
+    pub fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
 }
