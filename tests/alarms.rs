@@ -484,16 +484,15 @@ async fn a_shelved_alarm_is_announced_again_at_expiry_and_the_journal_survives_a
     assert_eq!(d.p.stop(), Some(0));
 }
 
-/// The b8 spiral (warning after 1.5 h at 3000 rpm), 4 h at speed, then a coast-down
-/// to 150 rpm in 20 min, 30 min of slow roll, a run-up in 20 min and 30 min at speed.
-const COASTDOWN: &str = r#"
-name = "spiral_then_coastdown"
-description = "B8 journal increasing spiral at 3000 rpm, then a coast-down, slow roll and run-up"
+/// A B8-journal spiral at 3000 rpm for `at_speed_s`, then a coast-down (20 min), slow
+/// roll at 150 rpm (30 min), run-up (20 min) and 30 min at speed again. `head`: the
+/// scenario's name, description, seed and probes.
+fn coastdown_scenario(head: &str, at_speed_s: f64) -> String {
+    format!(
+        r#"{head}
 start = "2026-03-01T06:00:00Z"
 sample_interval_s = 10.0
 oil_sample_interval_s = 60.0
-seed = 3
-probes = ["B8X", "B8Y"]
 hot_spots = ["B8-journal"]
 min_speed_rpm = 30.0
 
@@ -508,7 +507,7 @@ offset_um = 8.0
 angle_deg = 0.0
 
 [[profile]]
-duration_s = 14400.0
+duration_s = {at_speed_s:.1}
 speed_rpm = 3000.0
 oil_c = 40.0
 
@@ -537,26 +536,27 @@ oil_c = 40.0
 [noise]
 sigma_um_pp = 0.5
 oil_sigma_c = 0.05
-"#;
+"#
+    )
+}
+
+/// The b8 spiral (warning after 1.5 h at 3000 rpm), 4 h at speed, then the coast-down,
+/// slow roll and run-up of [`coastdown_scenario`].
+fn coastdown() -> String {
+    coastdown_scenario(
+        r#"name = "spiral_then_coastdown"
+description = "B8 journal increasing spiral at 3000 rpm, then a coast-down, slow roll and run-up"
+seed = 3
+probes = ["B8X", "B8Y"]"#,
+        14400.0,
+    )
+}
 
 #[tokio::test(flavor = "multi_thread")]
 async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
     let dir = tempfile::tempdir().unwrap();
     let machine = "config/machines/tg9_b8.toml";
-    let scenario = common::write(dir.path(), "coastdown.toml", COASTDOWN);
-    let trace = dir.path().join("sim.mcap");
-    run_ok(&[
-        "simulate",
-        "--machine",
-        &root().join(machine).to_string_lossy(),
-        "--scenario",
-        &scenario.to_string_lossy(),
-        "--encoding",
-        "json",
-        "-o",
-        &trace.to_string_lossy(),
-    ]);
-    let all = samples_of(&trace);
+    let all = simulate(dir.path(), machine, "coastdown", &coastdown());
     let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
         .iter()
         .map(|n| dir.path().join(format!("{n}.mcap")))
@@ -891,63 +891,20 @@ async fn a_probe_out_of_service_is_left_out_of_the_fit_and_the_level_and_taken_b
 /// The b8 spiral on the whole tg9 train (alarm 2.3 h in), 3 h at speed, then a
 /// coast-down to 150 rpm in 20 min, 30 min of slow roll, a run-up in 20 min and 30
 /// min at speed: the latched alarm outlasts the coast-down.
-const ALARM_COASTDOWN: &str = r#"
-name = "alarm_then_coastdown"
+fn alarm_coastdown() -> String {
+    coastdown_scenario(
+        r#"name = "alarm_then_coastdown"
 description = "B8 journal increasing spiral to alarm at 3000 rpm, then a coast-down, slow roll and run-up"
-start = "2026-03-01T06:00:00Z"
-sample_interval_s = 10.0
-oil_sample_interval_s = 60.0
-seed = 1
-hot_spots = ["B8-journal"]
-min_speed_rpm = 30.0
-
-[[unbalance]]
-node = 200
-magnitude_kg_m = 0.02
-angle_deg = 30.0
-
-[[initial_bow]]
-hot_spot = "B8-journal"
-offset_um = 8.0
-angle_deg = 0.0
-
-[[profile]]
-duration_s = 10800.0
-speed_rpm = 3000.0
-oil_c = 40.0
-
-[[profile]]
-duration_s = 1200.0
-from_rpm = 3000.0
-to_rpm = 150.0
-oil_c = 40.0
-
-[[profile]]
-duration_s = 1800.0
-speed_rpm = 150.0
-oil_c = 40.0
-
-[[profile]]
-duration_s = 1200.0
-from_rpm = 150.0
-to_rpm = 3000.0
-oil_c = 40.0
-
-[[profile]]
-duration_s = 1800.0
-speed_rpm = 3000.0
-oil_c = 40.0
-
-[noise]
-sigma_um_pp = 0.5
-oil_sigma_c = 0.05
-"#;
+seed = 1"#,
+        10800.0,
+    )
+}
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_at_speed() {
     let dir = tempfile::tempdir().unwrap();
     let machine = "config/machines/tg9.toml";
-    let all = simulate(dir.path(), machine, "alarm_cd", ALARM_COASTDOWN);
+    let all = simulate(dir.path(), machine, "alarm_cd", &alarm_coastdown());
     let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
         .iter()
         .map(|n| dir.path().join(format!("{n}.mcap")))
