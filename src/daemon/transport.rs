@@ -63,6 +63,16 @@ pub struct Rejection {
     pub detail: String,
 }
 
+/// Sends the shell a request and waits for its answer; None once the shell is gone.
+pub(crate) async fn ask<T>(
+    control: &mpsc::Sender<Control>,
+    make: impl FnOnce(oneshot::Sender<T>) -> Control,
+) -> Option<T> {
+    let (tx, rx) = oneshot::channel();
+    control.send(make(tx)).await.ok()?;
+    rx.await.ok()
+}
+
 /// Requests from a transport that need an answer from the shell.
 #[derive(Debug)]
 pub enum Control {

@@ -12,27 +12,16 @@ use std::sync::Arc;
 
 use ::zenoh::bytes::Encoding as ZEncoding;
 use ::zenoh::key_expr::KeyExpr;
-use tokio::sync::oneshot;
 use tracing::debug;
 
 use super::super::fleet::FleetView;
-use super::super::transport::{Control, Shutdown};
+use super::super::transport::{Control, Shutdown, ask};
 use crate::alarm::JournalQuery;
 use crate::alarm::command::MAX_COMMAND_BYTES;
 use crate::io::key::{Leaf, MachineKey};
 
 type Queryable =
     ::zenoh::query::Queryable<::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>>;
-
-/// Sends the shell a request and waits for its answer; None once the shell is gone.
-async fn ask<T>(
-    control: &tokio::sync::mpsc::Sender<Control>,
-    make: impl FnOnce(oneshot::Sender<T>) -> Control,
-) -> Option<T> {
-    let (tx, rx) = oneshot::channel();
-    control.send(make(tx)).await.ok()?;
-    rx.await.ok()
-}
 
 /// Answers alarm commands on `<prefix>/*/alarm` until shutdown.
 pub(super) async fn answer_commands(

@@ -8,11 +8,10 @@ use std::sync::Arc;
 
 use ::zenoh::bytes::Encoding as ZEncoding;
 use ::zenoh::key_expr::KeyExpr;
-use tokio::sync::oneshot;
 use tracing::debug;
 
 use super::super::fleet::FleetView;
-use super::super::transport::{Control, ShellCounters, Shutdown};
+use super::super::transport::{Control, ShellCounters, Shutdown, ask};
 use crate::io::key::{Leaf, MachineKey};
 
 /// What a queryable answers.
@@ -30,16 +29,6 @@ impl Answer {
             Answer::Report => Leaf::Report,
         }
     }
-}
-
-/// Sends the shell a request and waits for its answer; None once the shell is gone.
-async fn ask<T>(
-    control: &tokio::sync::mpsc::Sender<Control>,
-    make: impl FnOnce(oneshot::Sender<T>) -> Control,
-) -> Option<T> {
-    let (tx, rx) = oneshot::channel();
-    control.send(make(tx)).await.ok()?;
-    rx.await.ok()
 }
 
 /// Answers the queries of one queryable until shutdown: asks the shell, replies once
