@@ -540,6 +540,23 @@ oil_sigma_c = 0.05
     )
 }
 
+/// The samples of a [`coastdown_scenario`] cut into three traces in `dir`: at speed
+/// (the first `at_speed_s`), the coast-down with slow roll (the next 50 min) and the
+/// run-up with the time at speed after it; their paths and sample counts.
+fn coastdown_parts(dir: &Path, all: &[Sample], at_speed_s: f64) -> (Vec<PathBuf>, [u64; 3]) {
+    let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
+        .iter()
+        .map(|n| dir.join(format!("{n}.mcap")))
+        .collect();
+    let slow_end = at_speed_s + 3000.0;
+    let n = [
+        part(all, 0.0, at_speed_s, &paths[0]),
+        part(all, at_speed_s, slow_end, &paths[1]),
+        part(all, slow_end, 1e9, &paths[2]),
+    ];
+    (paths, n)
+}
+
 /// The b8 spiral (warning after 1.5 h at 3000 rpm), 4 h at speed, then the coast-down,
 /// slow roll and run-up of [`coastdown_scenario`].
 fn coastdown() -> String {
@@ -557,15 +574,7 @@ async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
     let dir = tempfile::tempdir().unwrap();
     let machine = "config/machines/tg9_b8.toml";
     let all = simulate(dir.path(), machine, "coastdown", &coastdown());
-    let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
-        .iter()
-        .map(|n| dir.path().join(format!("{n}.mcap")))
-        .collect();
-    let n = [
-        part(&all, 0.0, 14400.0, &paths[0]),
-        part(&all, 14400.0, 17400.0, &paths[1]),
-        part(&all, 17400.0, 1e9, &paths[2]),
-    ];
+    let (paths, n) = coastdown_parts(dir.path(), &all, 14400.0);
     let cfg = write_config(dir.path(), machine, "");
     let d = Daemon::start(&cfg, &dir.path().join("state"));
     let c = Client::connect(d.port).await;
@@ -905,15 +914,7 @@ async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_
     let dir = tempfile::tempdir().unwrap();
     let machine = "config/machines/tg9.toml";
     let all = simulate(dir.path(), machine, "alarm_cd", &alarm_coastdown());
-    let paths: Vec<PathBuf> = ["at_speed", "coastdown", "runup"]
-        .iter()
-        .map(|n| dir.path().join(format!("{n}.mcap")))
-        .collect();
-    let n = [
-        part(&all, 0.0, 10800.0, &paths[0]),
-        part(&all, 10800.0, 13800.0, &paths[1]),
-        part(&all, 13800.0, 1e9, &paths[2]),
-    ];
+    let (paths, n) = coastdown_parts(dir.path(), &all, 10800.0);
     let cfg = write_config(dir.path(), machine, "");
     let d = Daemon::start(&cfg, &dir.path().join("state"));
     let c = Client::connect(d.port).await;
