@@ -149,13 +149,13 @@ fn the_same_spiral_at_10_s_and_60_s_sampling_changes_level_at_the_same_times() {
         levels(&coarse),
         "the same level changes at 10 s and 60 s sampling: {fine:?} vs {coarse:?}"
     );
-    // The evaluations fall on the same 60 s grid at both densities; what still
-    // differs is how soon the evidence is there: the machine state needs three speed
-    // points (3 min at 60 s sampling) before the segment starts, and 60 s data give a
-    // sixth of the samples. Measured: watch 120 s apart, warning 240 s, alarm 0 s.
+    // The evaluations fall on the same 60 s grid at both densities, and the rotation
+    // and growth tests take the rates one standard deviation to the cautious side,
+    // so a sparse window's scatter does not decide sooner. Measured: watch 1020 s at
+    // both, warning 1620 s and 1680 s, alarm 11700 s at both.
     for (a, b) in fine.iter().zip(&coarse) {
         assert!(
-            (a.0 - b.0).abs() <= 300.0,
+            (a.0 - b.0).abs() <= 60.0,
             "{:?} at {:.0} s (10 s sampling) and {:.0} s (60 s sampling)",
             a.1,
             a.0,

@@ -325,7 +325,10 @@ fn margin_and_radius(m: &MachineState, f: &SpiralFit, i: usize) -> Option<(f64, 
 /// The largest ratio over the probes of the spiral radius's growth within the window
 /// to its materiality margin: 0 for a decaying or neutral spiral.
 fn growth_margin_ratio(m: &MachineState, f: &SpiralFit) -> f64 {
-    let alpha = f.s.re;
+    // One standard deviation below the fitted rate: the point estimate of a short or
+    // sparse window scatters by its own sigma, and the radius's growth is judged on
+    // what the data support at any density, not on where the estimate happened to fall.
+    let alpha = f.s.re - f.sigma_s;
     if !(alpha > 0.0) {
         return 0.0;
     }
@@ -344,7 +347,13 @@ fn growth_margin_ratio(m: &MachineState, f: &SpiralFit) -> f64 {
 /// onset of a straight drift fits as a tiny spiral that turns for an hour before it
 /// is a few micrometres wide.
 fn material_arc(m: &MachineState, f: &SpiralFit) -> f64 {
-    let (alpha, rate, span) = (f.s.re, f.s.im.abs(), f.span);
+    // Conservative by one standard deviation of the rate (shared by alpha and beta):
+    // the slowest turning and, for a growing spiral, the shortest material time the
+    // data support, so that a sparse window's scatter does not claim rotation sooner.
+    let sig = f.sigma_s.max(0.0);
+    let rate = (f.s.im.abs() - sig).max(0.0);
+    let alpha = if f.s.re > 0.0 { f.s.re + sig } else { f.s.re };
+    let span = f.span;
     (0..f.probes.len())
         .filter_map(|i| {
             let (margin, radius) = margin_and_radius(m, f, i)?;

@@ -4,7 +4,9 @@
 //! interval (the first sample at or after each grid time), so they fall at the same
 //! trace times however densely the samples come. The model comparison and the level
 //! logic run at each. The step test and the spiral refit run at each while anything is
-//! going on: no fit of this segment yet, the level above normal, an increasing spiral,
+//! going on: no fit of this segment yet, a fit window shorter than twice
+//! `fit.min_fit_s` (a young segment's trend is judged again at every evaluation, not
+//! when sparse data happen to leave the fit), the level above normal, an increasing spiral,
 //! a change point within `fit.min_fit_s`, and for `change.window_s` after the newest
 //! data last left the fit (so that a step is still tested until it can be told). On a
 //! quiet machine they run every `fit.quiet_refit_s`, and at once when the newest data
@@ -35,6 +37,7 @@ pub(super) fn idle(m: &mut MachineState, seg_start: StampNs, now: StampNs) -> bo
     };
     if m.levels.level > Level::Normal
         || f.trend == Trend::IncreasingSpiral
+        || f.measured.fit_window_s < 2.0 * m.config.fit.min_fit_s
         || secs(now.saturating_sub(f.stamp_ns)) >= m.config.fit.quiet_refit_s
         || m.fit.active_until_ns.is_some_and(|t| now < t)
         || m.detect
