@@ -196,7 +196,8 @@ impl SpiralFit {
     ///
     /// With `X(tau) = X0 + B exp(s tau)`, `|B| e^(alpha tau) - |X0| <= |X| <=
     /// |X0| + |B| e^(alpha tau)`: the crossing lies between the times those bounds
-    /// reach the level, so only that bracket is scanned (steps of 1/32 turn).
+    /// reach the level, so only that bracket is scanned (steps of 1/32 turn), and the
+    /// crossing found to 1 ms.
     pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
         let level2 = level * level;
         let above = |t: f64| self.project(p, t).norm_sqr() >= level2;
@@ -230,8 +231,9 @@ impl SpiralFit {
         let mut scan = Scan::new(self.s, step);
         loop {
             if scan.above(self, p, t, level2, &above) {
+                // Bisected to a millisecond: a time to danger is told in minutes.
                 let (mut lo, mut hi) = (prev, t);
-                for _ in 0..40 {
+                while hi - lo > 1e-3 {
                     let mid = 0.5 * (lo + hi);
                     if above(mid) {
                         hi = mid;
@@ -318,6 +320,13 @@ impl Scan {
     }
 }
 
+/// Bins of two probes whose mean times and spreads agree within this, s, share their
+/// basis values: the channels of one acquisition unit are stamped a few microseconds
+/// apart, and a millisecond moves a basis value by `|s|` x 1 ms, at most 1.6e-4 of it
+/// at the fastest rate a fit may take with 10 s bins and 3e-6 of it for a spiral of a
+/// 40 min period, far below the noise of a 1X vector.
+const SAME_TIME_S: f64 = 1e-3;
+
 /// Basis values (and derivatives) and the linear solution of every probe at one s.
 #[derive(Default)]
 struct Eval {
@@ -369,7 +378,8 @@ impl Eval {
         let mut walk = BasisWalk::new(s);
         for (p, obs) in series.iter().enumerate() {
             // Probes sampled together (one acquisition unit) have bins with the same
-            // times and spreads: their bases are the previous probe's, bit for bit.
+            // times and spreads, to within the stamps' skew between channels: their
+            // bases are the previous probe's (see `SAME_TIME_S`).
             let (done, rest) = self.g.split_at_mut(p);
             let (done_d, rest_d) = self.dg.split_at_mut(p);
             let g = &mut rest[0];
@@ -380,7 +390,7 @@ impl Eval {
                     && done[q].len() == obs.len()
                     && (!deriv || done_d[q].len() == obs.len())
                     && po.iter().zip(obs).all(|(a, b)| {
-                        a.t.to_bits() == b.t.to_bits() && a.h.to_bits() == b.h.to_bits()
+                        (a.t - b.t).abs() <= SAME_TIME_S && (a.h - b.h).abs() <= SAME_TIME_S
                     })
             });
             g.clear();

@@ -101,7 +101,8 @@ fn integer_keys_order_as_total_cmp() {
     assert_eq!(super::median_of_keys(&mut keys).to_bits(), mid);
 }
 
-/// The scan of `time_to_amplitude` as it was, an exact test at every point.
+/// The scan of `time_to_amplitude` as it was, an exact test at every point (and the
+/// same bisection to 1 ms).
 fn time_to_amplitude_exact(f: &SpiralFit, p: usize, level: f64, limit: f64) -> Option<f64> {
     let level2 = level * level;
     let above = |t: f64| f.project(p, t).norm_sqr() >= level2;
@@ -134,7 +135,7 @@ fn time_to_amplitude_exact(f: &SpiralFit, p: usize, level: f64, limit: f64) -> O
     loop {
         if above(t) {
             let (mut lo, mut hi) = (prev, t);
-            for _ in 0..40 {
+            while hi - lo > 1e-3 {
                 let mid = 0.5 * (lo + hi);
                 if above(mid) {
                     hi = mid;
