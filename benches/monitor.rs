@@ -5,10 +5,14 @@
 //! to reuse the shared debug build). Figures are printed beside their targets and as
 //! ratios to a baseline measured in the same run: the bare cost of turning the same
 //! samples into phasors and summing them, the least any consumer of the samples pays.
+//! Each figure is the best of several runs (`SPIRALWATCH_BENCH_REPS`, default 3; the
+//! short baseline loop twice as many): on a shared machine the best run is the one
+//! least disturbed, and a single run of the ~40 ms baseline can be off by 2x.
 
 use std::collections::HashMap;
 use std::hint::black_box;
-use std::time::Instant;
+
+mod shared;
 
 use num_complex::Complex64;
 use rand::rngs::StdRng;
@@ -56,43 +60,52 @@ fn samples(cfg: &MachineConfig, hours: f64) -> Vec<Sample> {
     out
 }
 
-fn baseline(samples: &[Sample]) -> f64 {
-    let start = Instant::now();
-    let mut acc = Complex64::new(0.0, 0.0);
-    for s in samples {
-        if let Sample::Vector(v) = black_box(s) {
-            acc += Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+/// Samples/s of the bare phasor loop, best of `reps`.
+fn baseline(samples: &[Sample], reps: usize) -> f64 {
+    let (secs, _) = shared::best(reps, || {
+        let mut acc = Complex64::new(0.0, 0.0);
+        for s in samples {
+            if let Sample::Vector(v) = black_box(s) {
+                acc += Phasor::from_lag(v.amplitude_um_pp, v.phase_lag_deg).0;
+            }
         }
-    }
-    black_box(acc);
-    samples.len() as f64 / start.elapsed().as_secs_f64()
+        black_box(acc)
+    });
+    samples.len() as f64 / secs
 }
 
-fn run(cfg: &MachineConfig, samples: &[Sample]) -> (f64, Monitor, usize) {
-    let mut mon = Monitor::new(
-        MonitorConfig::new(vec![cfg.clone()]).unwrap(),
-        HashMap::new(),
-    );
-    let mut out = Vec::new();
-    let mut events = 0;
-    let start = Instant::now();
-    for s in samples {
-        mon.ingest(s, &mut out);
-        events += out.len();
-        out.clear();
-    }
-    let rate = samples.len() as f64 / start.elapsed().as_secs_f64();
-    (rate, mon, events)
+/// Samples/s through a fresh Monitor, best of `reps`; the Monitor and events of the
+/// last run.
+fn run(cfg: &MachineConfig, samples: &[Sample], reps: usize) -> (f64, Monitor, usize) {
+    let (secs, (mon, events)) = shared::best(reps, || {
+        let mut mon = Monitor::new(
+            MonitorConfig::new(vec![cfg.clone()]).unwrap(),
+            HashMap::new(),
+        );
+        let mut out = Vec::new();
+        let mut events = 0;
+        for s in samples {
+            mon.ingest(s, &mut out);
+            events += out.len();
+            out.clear();
+        }
+        (mon, events)
+    });
+    (samples.len() as f64 / secs, mon, events)
 }
 
 fn main() {
     let hours = 24.0;
+    let reps: usize = std::env::var("SPIRALWATCH_BENCH_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3);
     println!("spiralwatch monitor benchmark: tg9 machine, 18 probes at 1 Hz, {hours} h of trace");
     for window_h in [2.0, 24.0] {
         let cfg = machine(window_h * 3600.0);
         let data = samples(&cfg, hours);
-        let base = baseline(&data);
-        let (rate, mon, events) = run(&cfg, &data);
+        let base = baseline(&data, 2 * reps);
+        let (rate, mon, events) = run(&cfg, &data, reps);
         let fits = mon.counters().machines[&cfg.machine].fits;
         let bytes: Vec<usize> = cfg
             .probes
@@ -102,7 +115,7 @@ fn main() {
         let max_bytes = *bytes.iter().max().unwrap() as f64;
         let mut no_fit = cfg.clone();
         no_fit.fit.refit_interval_s = 1e9;
-        let (rate_ingest, _, _) = run(&no_fit, &data);
+        let (rate_ingest, _, _) = run(&no_fit, &data, reps);
         println!("fit window {window_h} h:");
         println!(
             "  throughput      {:>12.0} samples/s   target >= 1e6/s: {:.2}x target; {:.3}x the bare phasor loop ({:.0}/s)",
