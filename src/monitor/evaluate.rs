@@ -11,7 +11,6 @@ use super::event::{
     Direction, Event, EventDetails, EventKind, EventReason, Level, Predicted, SpiralDetails, Trend,
 };
 use super::finding::Finding;
-use super::history::Bin;
 use super::levels::LevelInputs;
 use super::machine::MachineState;
 use super::predict::{CandidateMatch, CandidatePattern, PredictError, Predictor};
@@ -27,12 +26,12 @@ pub(super) struct Evaluation {
     pub fitted: bool,
 }
 
-/// Refit, predict and run the level logic for machine `m` at `now`; `scratch` is a
-/// reusable bin buffer, `dq_interval_s` the data-quality rate limit.
+/// Refit, predict and run the level logic for machine `m` at `now`; `scratch` the
+/// refit's reusable buffers, `dq_interval_s` the data-quality rate limit.
 pub(super) fn evaluate(
     m: &mut MachineState,
     pred: Option<&mut Box<dyn Predictor>>,
-    scratch: &mut Vec<Bin>,
+    scratch: &mut refit::Scratch,
     dq_interval_s: f64,
     now: StampNs,
 ) -> Evaluation {

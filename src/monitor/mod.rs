@@ -97,7 +97,6 @@ use std::collections::{BTreeMap, HashMap};
 use crate::sample::{OilState, Sample, StampNs, Vector1X};
 use config::MonitorConfig;
 use event::{Event, EventReason};
-use history::Bin;
 use intake::Rejection;
 use machine::MachineState;
 use predict::Predictor;
@@ -117,7 +116,7 @@ pub struct Monitor {
     machines: BTreeMap<String, MachineState>,
     counters: Counters,
     unknown_dq: UnknownSources,
-    scratch: Vec<Bin>,
+    scratch: refit::Scratch,
     /// Probes learnt from the data so far (not state: a change tells the shell).
     learnt_probes: u64,
 }
@@ -140,7 +139,7 @@ impl Monitor {
             machines,
             counters,
             unknown_dq: UnknownSources::default(),
-            scratch: Vec::new(),
+            scratch: refit::Scratch::default(),
             learnt_probes: 0,
         }
     }

@@ -37,11 +37,35 @@ impl Window {
     }
 }
 
-fn observations(m: &mut MachineState, scratch: &mut Vec<Bin>, t_now: f64) -> Window {
+/// The buffers a refit reuses from one evaluation to the next: the histories' bins,
+/// observation vectors (their capacity kept) and the fit's workspace, so that a
+/// refit allocates little more than the finding it makes.
+#[derive(Default)]
+pub(super) struct Scratch {
+    bins: Vec<Bin>,
+    spare: Vec<Vec<Obs>>,
+    fit: fit::Workspace,
+}
+
+impl Scratch {
+    /// An empty observation vector, from the spare ones when there is one.
+    fn take(&mut self) -> Vec<Obs> {
+        let mut v = self.spare.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+
+    /// Observation vectors back to the spare ones.
+    fn give(&mut self, vs: Vec<Vec<Obs>>) {
+        self.spare.extend(vs);
+    }
+}
+
+fn observations(m: &mut MachineState, scratch: &mut Scratch, t_now: f64) -> Window {
     let window = m.config.fit.window_s;
     m.detect.inputs.forget_before(t_now - window);
-    m.detect.inputs.bins(scratch);
-    let cov = Covariates::of(scratch, &m.config.trend);
+    m.detect.inputs.bins(&mut scratch.bins);
+    let cov = Covariates::of(&scratch.bins, &m.config.trend);
     let mut series: Vec<Vec<Obs>> = Vec::with_capacity(m.probes.len());
     let mut ids: Vec<String> = Vec::new();
     for p in m.probes.iter_mut() {
@@ -49,18 +73,16 @@ fn observations(m: &mut MachineState, scratch: &mut Vec<Bin>, t_now: f64) -> Win
         if p.suspect.is_some() {
             continue; // sensor validation: a suspect probe stays out of the fit
         }
-        p.history.bins(scratch);
-        if scratch.len() >= 8 {
-            let mut obs: Vec<Obs> = scratch
-                .iter()
-                .map(|b| Obs {
-                    t: b.t,
-                    h: (3.0 * b.tvar as f64).sqrt(),
-                    y: b.y(),
-                    n: b.n as f64,
-                    u: [0.0; MAX_COV],
-                })
-                .collect();
+        p.history.bins(&mut scratch.bins);
+        if scratch.bins.len() >= 8 {
+            let mut obs = scratch.take();
+            obs.extend(scratch.bins.iter().map(|b| Obs {
+                t: b.t,
+                h: (3.0 * b.tvar as f64).sqrt(),
+                y: b.y(),
+                n: b.n as f64,
+                u: [0.0; MAX_COV],
+            }));
             cov.fill(&mut obs);
             series.push(obs);
             ids.push(p.id.clone());
@@ -99,6 +121,7 @@ fn partner(m: &MachineState, w: &Window, id: &str) -> Option<usize> {
 fn change_points(
     m: &mut MachineState,
     w: &mut Window,
+    scratch: &mut Scratch,
     seg_start: StampNs,
     t_now: f64,
     now: StampNs,
@@ -113,7 +136,6 @@ fn change_points(
     {
         return;
     }
-    let noise = &m.detect.noise;
     // The test runs on what the latest spiral fit leaves unexplained: a smooth spiral
     // leaves noise, a step leaves a jump. Without a fit of this segment, on the data.
     let last_fit = m
@@ -130,33 +152,47 @@ fn change_points(
         .map(|(obs, id)| {
             let first = obs.partition_point(|o| o.t < t_now - c.window_s);
             let obs = &obs[first..];
+            let mut r = scratch.take();
             let Some(pf) = last_fit.and_then(|f| f.fits.iter().find(|p| p.probe == *id)) else {
-                return obs.to_vec();
+                r.extend_from_slice(obs);
+                return r;
             };
             let s = Complex64::new(pf.s_per_s[0], pf.s_per_s[1]);
             let x = Complex64::new(pf.x_now_um_pp[0], pf.x_now_um_pp[1]);
             let v = Complex64::new(pf.velocity_um_pp_per_s[0], pf.velocity_um_pp_per_s[1]);
             let t_ref = secs(pf.t0_ns.saturating_sub(seg_start));
             let mut walk = fit::BasisWalk::new(s);
-            let mut r: Vec<Obs> = obs
-                .iter()
-                .rev()
-                .map(|o| Obs {
-                    y: o.y - (x + v * walk.next_value(o.t - t_ref, o.h)),
-                    ..*o
-                })
-                .collect();
+            r.extend(obs.iter().rev().map(|o| Obs {
+                y: o.y - (x + v * walk.next_value(o.t - t_ref, o.h)),
+                ..*o
+            }));
             r.reverse();
             r
         })
         .collect();
+    step_from(m, w, &residuals, seg_start, t_now, now, events);
+    scratch.give(residuals);
+}
+
+/// The step test of [`change_points`] on the probes' `residuals` over its window.
+fn step_from(
+    m: &mut MachineState,
+    w: &mut Window,
+    residuals: &[Vec<Obs>],
+    seg_start: StampNs,
+    t_now: f64,
+    now: StampNs,
+    events: &mut Vec<Event>,
+) {
+    let c = &m.config.change;
+    let noise = &m.detect.noise;
     let passing = |s: &StepTest| {
         s.statistic >= c.threshold && s.jump.norm() >= c.min_step_um_pp && s.misfit <= c.max_misfit
     };
     let mut best: Option<(usize, StepTest)> = None;
     for (i, (res, id)) in residuals.iter().zip(&w.ids).enumerate() {
         let fitted = noise.iter().find(|(p, _)| p == id).map(|n| n.1);
-        if let Some(s) = changepoint::best_step(res, t_now, &c, fitted)
+        if let Some(s) = changepoint::best_step(res, t_now, c, fitted)
             && passing(&s)
             && best.is_none_or(|b| s.statistic > b.1.statistic)
         {
@@ -206,7 +242,7 @@ fn change_points(
 /// attempted.
 pub(super) fn refit(
     m: &mut MachineState,
-    scratch: &mut Vec<Bin>,
+    scratch: &mut Scratch,
     now: StampNs,
     events: &mut Vec<Event>,
 ) -> bool {
@@ -226,7 +262,7 @@ pub(super) fn refit(
         }
         let t_now = secs(now.saturating_sub(seg_start));
         let mut w = observations(m, scratch, t_now);
-        change_points(m, &mut w, seg_start, t_now, now, events);
+        change_points(m, &mut w, scratch, seg_start, t_now, now, events);
         let t_min = w.t_min();
         let span_ok = t_min < f64::MAX && t_now - t_min >= m.config.fit.min_fit_s;
         if span_ok && !w.series.is_empty() {
@@ -241,13 +277,18 @@ pub(super) fn refit(
                 ..FitOptions::default()
             };
             let warm = m.fit.warm_s.map(|w| Complex64::new(w[0], w[1]));
-            let mut f = fit::fit(&w.series, warm, &opt);
+            let mut f = fit::fit_in(&mut scratch.fit, &w.series, warm, &opt);
             if f.is_none() && w.series.len() > 1 {
                 // Fallback: the probe with the largest spread on its own.
                 let best = (0..w.series.len())
                     .max_by(|&a, &b| spread(&w.series[a]).total_cmp(&spread(&w.series[b])))
                     .unwrap_or(0);
-                f = fit::fit(std::slice::from_ref(&w.series[best]), warm, &opt);
+                f = fit::fit_in(
+                    &mut scratch.fit,
+                    std::slice::from_ref(&w.series[best]),
+                    warm,
+                    &opt,
+                );
                 if f.is_some() {
                     w.ids = vec![w.ids[best].clone()];
                 }
@@ -263,6 +304,7 @@ pub(super) fn refit(
                 finding = Some(assess(m, seg_start, now, &f, &w.ids, &w.covariates));
             }
         }
+        scratch.give(w.series);
     }
     m.detect.trend = match &finding {
         Some(f) => f.trend,

@@ -27,6 +27,7 @@ use num_complex::Complex64;
 
 mod basis;
 mod linear;
+mod reach;
 mod robust;
 
 pub(crate) use basis::BasisWalk;
@@ -190,134 +191,6 @@ impl SpiralFit {
         let sol = &self.probes[p];
         sol.x_now + sol.v * basis(self.s, tau, 0.0)
     }
-
-    /// First time after the newest data at which probe `p`'s projected amplitude
-    /// reaches `level` (um pp), searched up to `limit` s; Some(0) if already there.
-    ///
-    /// With `X(tau) = X0 + B exp(s tau)`, `|B| e^(alpha tau) - |X0| <= |X| <=
-    /// |X0| + |B| e^(alpha tau)`: the crossing lies between the times those bounds
-    /// reach the level, so only that bracket is scanned (steps of 1/32 turn), and the
-    /// crossing found to 1 ms.
-    pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
-        let level2 = level * level;
-        let above = |t: f64| self.project(p, t).norm_sqr() >= level2;
-        if above(0.0) {
-            return Some(0.0);
-        }
-        let (mut t_lo, mut t_hi) = (0.0, limit);
-        if let Some((x0, b)) = self.centre_and_radius(p) {
-            let (r0, rb, a) = (x0.norm_sqr().sqrt(), b.norm_sqr().sqrt(), self.s.re);
-            if a <= 0.0 {
-                // Decaying or neutral: bounded by |X0| + |B| from now on.
-                if r0 + rb < level {
-                    return None;
-                }
-            } else if rb > 0.0 {
-                if level > r0 {
-                    t_lo = ((level - r0) / rb).ln().max(0.0) / a;
-                }
-                t_hi = (((level + r0) / rb).ln().max(0.0) / a).min(limit);
-                if t_lo > limit {
-                    return None;
-                }
-            }
-        }
-        let rate = self.s.im.abs().max(1e-12);
-        let step = (std::f64::consts::TAU / rate / 32.0)
-            .min((t_hi - t_lo).max(1.0) / 16.0)
-            .max(0.5);
-        let mut prev = t_lo;
-        let mut t = t_lo;
-        let mut scan = Scan::new(self.s, step);
-        loop {
-            if scan.above(self, p, t, level2, &above) {
-                // Bisected to a millisecond: a time to danger is told in minutes.
-                let (mut lo, mut hi) = (prev, t);
-                while hi - lo > 1e-3 {
-                    let mid = 0.5 * (lo + hi);
-                    if above(mid) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                return Some(hi);
-            }
-            if t >= t_hi {
-                return None;
-            }
-            prev = t;
-            t = (t + step).min(t_hi);
-        }
-    }
-}
-
-/// The scan of [`SpiralFit::time_to_amplitude`] without an exponential per point:
-/// `exp(s t)` follows the scan's steps by recurrence (afresh every 32 points and
-/// after a step that is not the scan's own), and the amplitude from it decides a point
-/// only when it is further from the level than its rounding could ever take it (a
-/// relative 1e-10 of the terms, hundreds of times that rounding): otherwise the exact
-/// test decides. So every point's answer, and the time found, is the exact test's.
-struct Scan {
-    s: Complex64,
-    step: f64,
-    /// `exp(s step)`.
-    f: Complex64,
-    /// The previous point and its `exp(s t)`, and points since a fresh one.
-    prev: Option<(f64, Complex64)>,
-    since: usize,
-}
-
-impl Scan {
-    fn new(s: Complex64, step: f64) -> Self {
-        Scan {
-            s,
-            step,
-            f: (s * step).exp(),
-            prev: None,
-            since: 0,
-        }
-    }
-
-    /// Whether probe `p`'s projected amplitude reaches the level at `t` (`level2` its
-    /// square), as `exact` says.
-    fn above(
-        &mut self,
-        fit: &SpiralFit,
-        p: usize,
-        t: f64,
-        level2: f64,
-        exact: &impl Fn(f64) -> bool,
-    ) -> bool {
-        let s = self.s;
-        let e = match self.prev {
-            Some((tp, ep)) if self.since < 32 && t == tp + self.step => {
-                self.since += 1;
-                ep * self.f
-            }
-            _ => {
-                self.since = 0;
-                (s * t).exp()
-            }
-        };
-        self.prev = Some((t, e));
-        // Near s t = 0 the basis is a series: leave it to the exact test.
-        if (s * t).norm_sqr() < 1e-4 {
-            return exact(t);
-        }
-        let sol = &fit.probes[p];
-        let x = sol.x_now + sol.v * ((e - 1.0) / s);
-        let size = sol.x_now.norm() + (sol.v / s).norm() * (e.norm() + 1.0);
-        let d = 1e-10 * size;
-        let q = x.norm();
-        if (q + d) * (q + d) * (1.0 + 1e-12) < level2 {
-            return false;
-        }
-        if q > d && (q - d) * (q - d) * (1.0 - 1e-12) > level2 {
-            return true;
-        }
-        exact(t)
-    }
 }
 
 /// Bins of two probes whose mean times and spreads agree within this, s, share their
@@ -345,17 +218,23 @@ struct Eval {
 }
 
 impl Eval {
-    fn new(probes: usize, k: usize) -> Self {
-        Eval {
-            s: Complex64::new(0.0, 0.0),
-            k,
-            g: vec![Vec::new(); probes],
-            dg: vec![Vec::new(); probes],
-            deriv: false,
-            sol: vec![[Complex64::new(0.0, 0.0); linear::MAX_N]; probes],
-            gn: vec![(Complex64::new(0.0, 0.0), 0.0); probes],
-            cost: f64::INFINITY,
+    /// As new for `probes` probes and `k` covariates, keeping the buffers' capacity
+    /// (the basis vectors of earlier fits stay allocated: they are refilled before
+    /// any read).
+    fn reset(&mut self, probes: usize, k: usize) {
+        self.s = Complex64::new(0.0, 0.0);
+        self.k = k;
+        if self.g.len() < probes {
+            self.g.resize_with(probes, Vec::new);
+            self.dg.resize_with(probes, Vec::new);
         }
+        self.deriv = false;
+        self.sol.clear();
+        self.sol
+            .resize(probes, [Complex64::new(0.0, 0.0); linear::MAX_N]);
+        self.gn.clear();
+        self.gn.resize(probes, (Complex64::new(0.0, 0.0), 0.0));
+        self.cost = f64::INFINITY;
     }
 
     /// Residual of observation `i` of probe `p` under the current solution.
@@ -514,10 +393,32 @@ fn derivative_guess(series: &[Vec<Obs>]) -> Option<Complex64> {
     (den > 0.0).then(|| num / den)
 }
 
+/// The buffers of [`fit_in`], kept from one fit to the next: a Monitor refits at
+/// every evaluation, and once they have grown to the window's size a fit allocates
+/// only the [`SpiralFit`] it returns.
+#[derive(Default)]
+pub struct Workspace {
+    cur: Eval,
+    cand: Eval,
+    weights: Vec<Vec<f64>>,
+    scales: Vec<f64>,
+    buffers: Buffers,
+}
+
 /// Fit one shared spiral to the probes' observation series (each in time order).
 /// `warm` is the previous fit's s, if any. None when the data cannot support a fit
 /// (too few observations, singular at every start).
 pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Option<SpiralFit> {
+    fit_in(&mut Workspace::default(), series, warm, opt)
+}
+
+/// [`fit`] in the buffers of `ws` (the same result, bit for bit).
+pub fn fit_in(
+    ws: &mut Workspace,
+    series: &[Vec<Obs>],
+    warm: Option<Complex64>,
+    opt: &FitOptions,
+) -> Option<SpiralFit> {
     let used: Vec<usize> = (0..series.len())
         .filter(|&p| series[p].len() >= 4)
         .collect();
@@ -546,14 +447,25 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         .map(|s| s.first().map_or(f64::MAX, |o| o.t - o.h))
         .fold(f64::MAX, f64::min);
     let span = (t_ref - t_first).max(1e-9);
-    let mut weights: Vec<Vec<f64>> = series_used
-        .iter()
-        .map(|s| s.iter().map(|o| o.n).collect())
-        .collect();
-
     let p = series_used.len();
-    let mut cur = Eval::new(p, k);
-    let mut cand = Eval::new(p, k);
+    let Workspace {
+        cur,
+        cand,
+        weights,
+        scales,
+        buffers,
+    } = ws;
+    if weights.len() < p {
+        weights.resize_with(p, Vec::new);
+    }
+    let weights = &mut weights[..p];
+    for (w, s) in weights.iter_mut().zip(series_used) {
+        w.clear();
+        w.extend(s.iter().map(|o| o.n));
+    }
+    cur.reset(p, k);
+    cand.reset(p, k);
+    scales.clear();
     let starts = starts(series_used, warm, opt, span);
     let s0 = if let [only] = starts[..] {
         // A refinement of the last s: nothing to compare it with.
@@ -562,7 +474,7 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         let mut best: Option<(f64, Complex64)> = None;
         for s0 in starts {
             let s0 = clamp_s(s0, opt, span);
-            if cand.compute(series_used, t_ref, s0, &weights, false)
+            if cand.compute(series_used, t_ref, s0, weights, false)
                 && best.is_none_or(|b| cand.cost < b.0)
             {
                 best = Some((cand.cost, s0));
@@ -570,11 +482,10 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         }
         best?.1
     };
-    if !cur.compute(series_used, t_ref, s0, &weights, true) {
+    if !cur.compute(series_used, t_ref, s0, weights, true) {
         return None;
     }
 
-    let mut scales: Vec<f64> = Vec::with_capacity(p);
     let gn = GaussNewton {
         series: series_used,
         t_ref,
@@ -582,11 +493,11 @@ pub fn fit(series: &[Vec<Obs>], warm: Option<Complex64>, opt: &FitOptions) -> Op
         warm: warm.is_some(),
         opt,
     };
-    let iterations = gn.run(&mut cur, &mut cand, &mut weights, &mut scales, n_obs, n_par)?;
+    let iterations = gn.run(cur, cand, weights, scales, buffers, n_obs, n_par)?;
     let fit = Converged {
-        cur: &cur,
-        weights: &weights,
-        scales: &scales,
+        cur,
+        weights,
+        scales,
         t_ref,
         span,
         n_obs,
@@ -645,6 +556,7 @@ impl GaussNewton<'_> {
         cand: &mut Eval,
         weights: &mut [Vec<f64>],
         scales: &mut Vec<f64>,
+        scratch: &mut Buffers,
         n_obs: usize,
         n_par: usize,
     ) -> Option<usize> {
@@ -653,16 +565,12 @@ impl GaussNewton<'_> {
         let mut iterations = 0;
         let mut reweights = 0;
         let rounds = if warm { 2 } else { 3 };
-        let mut scratch = Buffers {
-            resid: Vec::with_capacity(n_obs),
-            select: Vec::with_capacity(n_obs),
-        };
         let dof = (2 * n_obs).saturating_sub(2 * n_par).max(1) as f64;
         for it in 0..40 {
             iterations += 1;
             let due = if warm { it < 2 } else { it % 2 == 1 };
             if reweights < rounds && due {
-                reweight(series_used, cur, opt.huber_k, weights, scales, &mut scratch);
+                reweight(series_used, cur, opt.huber_k, weights, scales, scratch);
                 reweights += 1;
                 if !cur.solve(series_used, weights) {
                     return None;
