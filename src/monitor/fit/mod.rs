@@ -492,8 +492,10 @@ pub fn fit_in(
         span,
         warm: warm.is_some(),
         opt,
+        n_obs,
+        n_par,
     };
-    let iterations = gn.run(cur, cand, weights, scales, buffers, n_obs, n_par)?;
+    let iterations = gn.run(cur, cand, weights, scales, buffers)?;
     let fit = Converged {
         cur,
         weights,
@@ -543,6 +545,9 @@ struct GaussNewton<'a> {
     span: f64,
     warm: bool,
     opt: &'a FitOptions,
+    /// Observations and parameters of the fit.
+    n_obs: usize,
+    n_par: usize,
 }
 
 impl GaussNewton<'_> {
@@ -557,10 +562,9 @@ impl GaussNewton<'_> {
         weights: &mut [Vec<f64>],
         scales: &mut Vec<f64>,
         scratch: &mut Buffers,
-        n_obs: usize,
-        n_par: usize,
     ) -> Option<usize> {
         let (series_used, t_ref, span, opt) = (self.series, self.t_ref, self.span, self.opt);
+        let (n_obs, n_par) = (self.n_obs, self.n_par);
         let warm = self.warm;
         let mut iterations = 0;
         let mut reweights = 0;
