@@ -55,6 +55,7 @@ pub mod panic;
 pub mod play;
 pub mod progress;
 pub mod report;
+pub mod ros2_flags;
 pub mod router;
 pub mod run;
 pub mod simulate;

@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use super::ros2_flags::Ros2Flags;
 use super::{CliError, CliResult};
 use crate::daemon::{self, DaemonConfig, Overrides, ServeOptions};
 
@@ -33,17 +34,8 @@ pub struct RunArgs {
     /// Validate the configuration (and its machine files) and exit.
     #[arg(long)]
     pub check: bool,
-    /// Also run the ROS 2 transport (the config's `[ros2]` section; DDS by default):
-    /// subscribes /spiral/vector1x and /spiral/oil_state, publishes /spiral/warnings and
-    /// /diagnostics. Zenoh keeps running beside it (status, ack, report).
-    #[arg(long)]
-    pub ros2: bool,
-    /// ROS 2 domain id; wins over the config's `ros2.domain` and over ROS_DOMAIN_ID.
-    #[arg(long, value_name = "N")]
-    pub ros2_domain: Option<u16>,
-    /// ROS 2 middleware: `dds` (RustDDS) or `zenoh` (the rmw_zenoh wire format).
-    #[arg(long, value_name = "BACKEND")]
-    pub ros2_backend: Option<String>,
+    #[command(flatten)]
+    pub ros2: Ros2Flags,
 }
 
 /// Runs the daemon until SIGTERM/SIGINT; exit status 0 after a clean drain.
@@ -54,11 +46,7 @@ pub fn run(args: RunArgs) -> CliResult {
         state_dir: args.state_dir,
         zenoh_config: args.zenoh_config,
         log_level: args.log_level,
-        ros2: daemon::ros2::settings::Ros2Overrides {
-            enable: args.ros2,
-            domain: args.ros2_domain,
-            backend: args.ros2_backend,
-        },
+        ros2: args.ros2.overrides(),
     };
     let cfg = match &args.config {
         Some(p) => DaemonConfig::load(p, &ov),

@@ -16,13 +16,23 @@ use std::time::{Duration, Instant};
 
 use super::console::utc;
 use super::progress::{Progress, Unit};
+use super::ros2_flags::Ros2Flags;
 use super::{CliError, CliResult};
 use crate::io::payload::Encoding;
 use crate::io::trace::TraceReader;
 use crate::sample::Sample;
 
-/// Options of `spiralwatch play`.
+/// Options of `spiralwatch play`. The ROS 2 flags are `run`'s, with `play`'s help.
 #[derive(clap::Args, Debug)]
+#[command(
+    mut_arg("ros2", |a| a.help(
+        "Publish as ROS 2 messages (/spiral/vector1x, /spiral/oil_state) instead of Zenoh \
+         keys: over DDS, or with `--ros2-backend zenoh` in the rmw_zenoh format to \
+         `--connect`"
+    )),
+    mut_arg("ros2_domain", |a| a.help("ROS 2 domain id (default: ROS_DOMAIN_ID, else 0)")),
+    mut_arg("ros2_backend", |a| a.help("ROS 2 middleware: dds or zenoh"))
+)]
 pub struct PlayArgs {
     /// MCAP traces (merged in time order).
     #[arg(required = true, value_name = "TRACE")]
@@ -45,17 +55,8 @@ pub struct PlayArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
-    /// Publish as ROS 2 messages (/spiral/vector1x, /spiral/oil_state) instead of
-    /// Zenoh keys: over DDS, or with `--ros2-backend zenoh` in the rmw_zenoh format to
-    /// `--connect`.
-    #[arg(long)]
-    pub ros2: bool,
-    /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long, value_name = "N")]
-    pub ros2_domain: Option<u16>,
-    /// ROS 2 middleware: dds or zenoh.
-    #[arg(long, value_name = "BACKEND")]
-    pub ros2_backend: Option<String>,
+    #[command(flatten)]
+    pub ros2: Ros2Flags,
     /// ROS 2 namespace of the topics (default /).
     #[arg(long, value_name = "NS")]
     pub ros2_namespace: Option<String>,
@@ -132,7 +133,7 @@ pub fn run(args: PlayArgs) -> CliResult {
         .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))?;
     rt.block_on(async {
         // ROS 2 messages are CDR whatever --encoding says.
-        if args.ros2 {
+        if args.ros2.enable {
             pace(reader, rate, ros2::Ros2Publisher::open(&args).await?, &args).await
         } else {
             let p = zenoh::ZenohPublisher::open(&args, enc).await?;

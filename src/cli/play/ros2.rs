@@ -44,35 +44,14 @@ fn settings_of(args: &PlayArgs) -> Result<Ros2Settings, CliError> {
         "node_name".into(),
         toml::Value::String(format!("spiralwatch_play_{}", std::process::id())),
     );
-    t.insert(
-        "interfaces".into(),
-        toml::Value::Array(
-            args.ros2_interface
-                .iter()
-                .map(|s| toml::Value::String(s.clone()))
-                .collect(),
-        ),
-    );
-    t.insert(
-        "zenoh_connect".into(),
-        toml::Value::Array(
-            args.connect
-                .iter()
-                .map(|s| toml::Value::String(s.clone()))
-                .collect(),
-        ),
-    );
+    t.insert("interfaces".into(), args.ros2_interface.clone().into());
+    t.insert("zenoh_connect".into(), args.connect.clone().into());
     let raw: settings::RawRos2 = t
         .try_into()
         .map_err(|e| CliError::input(format!("play --ros2: {e}")))?;
-    let ov = settings::Ros2Overrides {
-        enable: true,
-        domain: args.ros2_domain,
-        backend: args.ros2_backend.clone(),
-    };
     raw.settings(
         "play --ros2",
-        &ov,
+        &args.ros2.overrides(),
         std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
     )
     .map_err(|e| CliError::input(e.to_string()))
