@@ -20,49 +20,14 @@ use super::{CliError, CliResult};
 use crate::daemon::zenoh::client_session;
 use crate::io::key::{Leaf, MachineKey};
 
-/// Options of `spiralwatch shelve`.
+/// What `shelve`, `unshelve`, `out-of-service` and `in-service` all name: the machine,
+/// why, who, and the daemon. The help here is the plainest; each command puts its own
+/// on these flags (`mut_arg`).
 #[derive(clap::Args, Debug)]
-pub struct ShelveArgs {
-    /// Machine id whose spiral alarm is shelved.
-    pub machine: String,
-    /// How long: `90s`, `30min`, `2h`, `1.5h`, `1d` (at most the daemon's
-    /// `[alarms] max_shelve_h`).
-    #[arg(long = "for", value_name = "DURATION")]
-    pub duration: String,
-    /// Why (required; kept in the alarm journal).
-    #[arg(long)]
-    pub reason: String,
-    /// Who shelves it.
-    #[arg(long)]
-    pub operator: String,
-    #[command(flatten)]
-    pub daemon: DaemonAddress,
-}
-
-/// Options of `spiralwatch unshelve`.
-#[derive(clap::Args, Debug)]
-pub struct UnshelveArgs {
+pub struct Signed {
     /// Machine id.
     pub machine: String,
-    /// Why (optional).
-    #[arg(long)]
-    pub reason: Option<String>,
-    /// Who lifts the shelf.
-    #[arg(long)]
-    pub operator: String,
-    #[command(flatten)]
-    pub daemon: DaemonAddress,
-}
-
-/// Options of `spiralwatch out-of-service` and `in-service`.
-#[derive(clap::Args, Debug)]
-pub struct ServiceArgs {
-    /// Machine id.
-    pub machine: String,
-    /// One probe only (the whole machine when omitted).
-    #[arg(long)]
-    pub probe: Option<String>,
-    /// Why (required to take out of service).
+    /// Why.
     #[arg(long)]
     pub reason: Option<String>,
     /// Who.
@@ -70,6 +35,44 @@ pub struct ServiceArgs {
     pub operator: String,
     #[command(flatten)]
     pub daemon: DaemonAddress,
+}
+
+/// Options of `spiralwatch shelve`.
+#[derive(clap::Args, Debug)]
+#[command(
+    mut_arg("machine", |a| a.help("Machine id whose spiral alarm is shelved")),
+    mut_arg("reason", |a| a.required(true).help("Why (required; kept in the alarm journal)")),
+    mut_arg("operator", |a| a.help("Who shelves it"))
+)]
+pub struct ShelveArgs {
+    /// How long: `90s`, `30min`, `2h`, `1.5h`, `1d` (at most the daemon's
+    /// `[alarms] max_shelve_h`).
+    #[arg(long = "for", value_name = "DURATION")]
+    pub duration: String,
+    #[command(flatten)]
+    pub signed: Signed,
+}
+
+/// Options of `spiralwatch unshelve`.
+#[derive(clap::Args, Debug)]
+#[command(
+    mut_arg("reason", |a| a.help("Why (optional)")),
+    mut_arg("operator", |a| a.help("Who lifts the shelf"))
+)]
+pub struct UnshelveArgs {
+    #[command(flatten)]
+    pub signed: Signed,
+}
+
+/// Options of `spiralwatch out-of-service` and `in-service`.
+#[derive(clap::Args, Debug)]
+#[command(mut_arg("reason", |a| a.help("Why (required to take out of service)")))]
+pub struct ServiceArgs {
+    /// One probe only (the whole machine when omitted).
+    #[arg(long)]
+    pub probe: Option<String>,
+    #[command(flatten)]
+    pub signed: Signed,
 }
 
 /// Options of `spiralwatch journal`.
@@ -133,10 +136,14 @@ fn parse_since(s: &str) -> Result<i64, CliError> {
     Ok(now.saturating_sub((back * 1e9) as i64))
 }
 
-/// Sends a command to the daemon watching `machine` and returns the journal entry it
-/// made. Err: the daemon's refusal (bad input), or no daemon answered.
-fn send(d: &DaemonAddress, machine: &str, body: Value) -> Result<Value, CliError> {
+/// Sends the command `body` (its action and fields; `s` adds who and why) to the
+/// daemon watching `s.machine` and returns the journal entry it made. Err: the daemon's
+/// refusal (bad input), or no daemon answered.
+fn send(s: &Signed, mut body: Value) -> Result<Value, CliError> {
+    let (d, machine) = (&s.daemon, s.machine.as_str());
     check_machine(machine)?;
+    body["reason"] = json!(s.reason);
+    body["operator"] = json!(s.operator);
     let t = timeout(d)?;
     let key = MachineKey::new(&d.key_prefix, machine, Leaf::Alarm).to_string();
     let got = runtime()?.block_on(async {
@@ -186,16 +193,13 @@ fn when(e: &Value, field: &str) -> String {
 /// Runs `shelve`.
 pub fn run_shelve(a: ShelveArgs) -> CliResult {
     let for_s = parse_duration(&a.duration)?;
-    let e = send(
-        &a.daemon,
-        &a.machine,
-        json!({"action": "shelve", "for_s": for_s, "reason": a.reason, "operator": a.operator}),
-    )?;
+    let s = &a.signed;
+    let e = send(s, json!({"action": "shelve", "for_s": for_s}))?;
     println!(
         "{} is shelved until {} by {} (journal entry {}); it is announced again then if still active.",
-        a.machine,
+        s.machine,
         when(&e, "until_ns"),
-        a.operator,
+        s.operator,
         e["seq"]
     );
     Ok(())
@@ -203,14 +207,10 @@ pub fn run_shelve(a: ShelveArgs) -> CliResult {
 
 /// Runs `unshelve`.
 pub fn run_unshelve(a: UnshelveArgs) -> CliResult {
-    let e = send(
-        &a.daemon,
-        &a.machine,
-        json!({"action": "unshelve", "reason": a.reason, "operator": a.operator}),
-    )?;
+    let e = send(&a.signed, json!({"action": "unshelve"}))?;
     println!(
         "{} is no longer shelved (journal entry {}).",
-        a.machine, e["seq"]
+        a.signed.machine, e["seq"]
     );
     Ok(())
 }
@@ -218,14 +218,11 @@ pub fn run_unshelve(a: UnshelveArgs) -> CliResult {
 /// Runs `out-of-service` (`back`: false) or `in-service` (true).
 pub fn run_service(a: ServiceArgs, back: bool) -> CliResult {
     let action = if back { "in_service" } else { "out_of_service" };
-    let e = send(
-        &a.daemon,
-        &a.machine,
-        json!({"action": action, "probe": a.probe, "reason": a.reason, "operator": a.operator}),
-    )?;
+    let machine = &a.signed.machine;
+    let e = send(&a.signed, json!({"action": action, "probe": a.probe}))?;
     let what = match &a.probe {
-        Some(p) => format!("probe {p} of {}", a.machine),
-        None => a.machine.clone(),
+        Some(p) => format!("probe {p} of {machine}"),
+        None => machine.clone(),
     };
     let state = if back {
         "back in service"
