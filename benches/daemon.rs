@@ -185,15 +185,30 @@ async fn status_of(s: &zenoh::Session, machine: &str) -> Option<Status> {
     })
 }
 
-/// The daemon's sustained ingest rate (samples/s) of `data` on tg1, with its state in a
-/// fresh directory: with the write-ahead journal (`journal`), or with the snapshots
-/// alone (the state store injected, so no journal is kept); and the samples lost.
-async fn ingest_rate(data: &[(usize, Vec<u8>)], journal: bool) -> (f64, u64) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
-    let state = tempfile::tempdir().unwrap();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let text = r#"
+/// A daemon served in this process on its own port (the tg9 machine file, its state in
+/// a fresh directory), a client session with publishers on tg1's 18 keys, matched, and
+/// tg1's accepted count when the daemon first answered (`base`).
+struct InProcess {
+    stop: spiralwatch::daemon::Shutdown,
+    daemon: tokio::task::JoinHandle<Result<(), spiralwatch::daemon::error::DaemonError>>,
+    client: zenoh::Session,
+    pubs: Vec<zenoh::pubsub::Publisher<'static>>,
+    base: u64,
+    _state: tempfile::TempDir,
+}
+
+impl InProcess {
+    /// `accept_unconfigured`: the daemon learns machines it has no file for;
+    /// `journal`: with the write-ahead journal, else with the snapshots alone (the state
+    /// store injected, so no journal is kept).
+    async fn start(accept_unconfigured: bool, journal: bool) -> InProcess {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let state = tempfile::tempdir().unwrap();
+        let ep = format!("tcp/127.0.0.1:{}", free_port());
+        let text = format!(
+            r#"
 log_level = "warn"
+accept_unconfigured = {accept_unconfigured}
 data_quality_interval_s = 0
 status_period_s = 10
 snapshot_period_s = 10
@@ -203,59 +218,91 @@ file = "machines/tg9.toml"
 mode = "peer"
 multicast_scouting = false
 gossip_scouting = false
-"#;
-    let ov = Overrides {
-        listen: vec![ep.clone()],
-        state_dir: Some(state.path().to_path_buf()),
-        ..Default::default()
-    };
-    let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
-    let store: Option<Arc<dyn spiralwatch::daemon::state::StateStore>> = if journal {
-        None
-    } else {
-        Some(Arc::new(spiralwatch::daemon::state::DirStore(
-            state.path().to_path_buf(),
-        )))
-    };
-    let stop = spiralwatch::daemon::Shutdown::new();
-    let daemon = tokio::spawn(serve(
-        cfg,
-        ServeOptions {
-            reload_from: None,
-            signals: false,
-            stop: Some(stop.clone()),
-            extra_transports: Vec::new(),
-            state_store: store,
-        },
-    ));
-    let client = client_session(&[ep], &[]).await.unwrap();
-    let pubs = publishers(&client, "tg1").await;
-    wait_matching(&pubs[0]).await;
-    let base = loop {
-        if let Some(s) = status(&client).await {
-            break s.accepted;
+"#
+        );
+        let ov = Overrides {
+            listen: vec![ep.clone()],
+            state_dir: Some(state.path().to_path_buf()),
+            ..Default::default()
+        };
+        let cfg = DaemonConfig::parse(&text, "bench config", &root, &ov).unwrap();
+        let store: Option<Arc<dyn spiralwatch::daemon::state::StateStore>> = if journal {
+            None
+        } else {
+            Some(Arc::new(spiralwatch::daemon::state::DirStore(
+                state.path().to_path_buf(),
+            )))
+        };
+        let stop = spiralwatch::daemon::Shutdown::new();
+        let daemon = tokio::spawn(serve(
+            cfg,
+            ServeOptions {
+                reload_from: None,
+                signals: false,
+                stop: Some(stop.clone()),
+                extra_transports: Vec::new(),
+                state_store: store,
+            },
+        ));
+        let client = client_session(&[ep], &[]).await.unwrap();
+        let pubs = publishers(&client, "tg1").await;
+        wait_matching(&pubs[0]).await;
+        let base = loop {
+            if let Some(s) = status(&client).await {
+                break s.accepted;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        };
+        InProcess {
+            stop,
+            daemon,
+            client,
+            pubs,
+            base,
+            _state: state,
         }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    };
-    let n = data.len() as u64;
-    let t = Instant::now();
-    for (p, body) in data {
-        pubs[*p].put(body.clone()).await.unwrap();
     }
-    let st = loop {
-        let s = status(&client).await.expect("status");
-        if s.accepted + s.rejected >= base + n {
-            break s;
+
+    /// Puts `data` on tg1's keys and waits until the daemon has taken every sample
+    /// (accepted or rejected; at most 600 s). The seconds the puts took, the seconds
+    /// until all was taken, and tg1's status then.
+    async fn ingest(&self, data: &[(usize, Vec<u8>)]) -> (f64, f64, Status) {
+        let n = data.len() as u64;
+        let t = Instant::now();
+        for (p, body) in data {
+            self.pubs[*p].put(body.clone()).await.unwrap();
         }
-        assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled");
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    };
-    let rate = n as f64 / t.elapsed().as_secs_f64();
-    drop(pubs);
-    let _ = client.close().await;
-    stop.trigger();
-    let _ = daemon.await;
-    (rate, base + n - st.accepted)
+        let publish_s = t.elapsed().as_secs_f64();
+        let st = loop {
+            let s = status(&self.client).await.expect("status");
+            if s.accepted + s.rejected >= self.base + n {
+                break s;
+            }
+            assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled");
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        };
+        (publish_s, t.elapsed().as_secs_f64(), st)
+    }
+
+    /// Closes the client and stops the daemon.
+    async fn stop(self) {
+        drop(self.pubs);
+        let _ = self.client.close().await;
+        self.stop.trigger();
+        let _ = self.daemon.await;
+    }
+}
+
+/// The daemon's sustained ingest rate (samples/s) of `data` on tg1, with its state in a
+/// fresh directory: with the write-ahead journal (`journal`), or with the snapshots
+/// alone; and the samples lost.
+async fn ingest_rate(data: &[(usize, Vec<u8>)], journal: bool) -> (f64, u64) {
+    let d = InProcess::start(false, journal).await;
+    let (_, elapsed, st) = d.ingest(data).await;
+    let n = data.len() as u64;
+    let lost = d.base + n - st.accepted;
+    d.stop().await;
+    (n as f64 / elapsed, lost)
 }
 
 /// Phase 2c: what the write-ahead journal costs, in one run: fresh daemons on the same
@@ -351,68 +398,14 @@ async fn main() {
     );
 
     // 2. the daemon, in process, on its own port
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     // Reference for what the shell adds: decode + Monitor alone on the same payloads.
     let ceiling = ceiling_rate(&data);
     println!(
         "decode + Monitor, no transport: {ceiling:>9.0} samples/s (same build; the daemon's ceiling)"
     );
-    let state = tempfile::tempdir().unwrap();
-    let port = free_port();
-    let ep = format!("tcp/127.0.0.1:{port}");
-    let text = r#"
-log_level = "warn"
-accept_unconfigured = true
-data_quality_interval_s = 0
-status_period_s = 10
-snapshot_period_s = 10
-[[machines]]
-file = "machines/tg9.toml"
-[zenoh]
-mode = "peer"
-multicast_scouting = false
-gossip_scouting = false
-"#;
-    let ov = Overrides {
-        listen: vec![ep.clone()],
-        state_dir: Some(state.path().to_path_buf()),
-        ..Default::default()
-    };
-    let cfg = DaemonConfig::parse(text, "bench config", &root, &ov).unwrap();
-    let stop_tx = spiralwatch::daemon::Shutdown::new();
-    let daemon = tokio::spawn(serve(
-        cfg,
-        ServeOptions {
-            reload_from: None,
-            signals: false,
-            stop: Some(stop_tx.clone()),
-            extra_transports: Vec::new(),
-            state_store: None,
-        },
-    ));
-    let client = client_session(&[ep], &[]).await.unwrap();
-    let pubs = publishers(&client, "tg1").await;
-    wait_matching(&pubs[0]).await;
-    let base = loop {
-        if let Some(s) = status(&client).await {
-            break s.accepted;
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    };
-    let t = Instant::now();
-    for (p, body) in &data {
-        pubs[*p].put(body.clone()).await.unwrap();
-    }
-    let publish_s = t.elapsed().as_secs_f64();
-    let st = loop {
-        let s = status(&client).await.expect("status");
-        if s.accepted + s.rejected >= base + n {
-            break s;
-        }
-        assert!(t.elapsed() < Duration::from_secs(600), "daemon stalled");
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    };
-    let elapsed = t.elapsed().as_secs_f64();
+    let d = InProcess::start(true, true).await;
+    let (client, pubs, base) = (&d.client, &d.pubs, d.base);
+    let (publish_s, elapsed, st) = d.ingest(&data).await;
     let ingest = n as f64 / elapsed;
     let lost = base + n - st.accepted;
     // Publisher, zenoh and daemon share this process's cores: when they are the limit,
@@ -444,13 +437,13 @@ gossip_scouting = false
     // its keys are declared once its probes are known.
     {
         let learnt = payloads_of("tg5", 0, n / 3);
-        let pubs5 = publishers(&client, "tg5").await;
+        let pubs5 = publishers(client, "tg5").await;
         let t = Instant::now();
         for (p, body) in &learnt {
             pubs5[*p].put(body.clone()).await.unwrap();
         }
         let st = loop {
-            if let Some(s) = status_of(&client, "tg5").await
+            if let Some(s) = status_of(client, "tg5").await
                 && s.accepted + s.rejected >= learnt.len() as u64
             {
                 break s;
@@ -540,7 +533,7 @@ gossip_scouting = false
             marks.push(rss_kib());
         }
         let st = loop {
-            let s = status(&client).await.expect("status");
+            let s = status(client).await.expect("status");
             if s.accepted + s.rejected >= base + n + k + 8 * chunk {
                 break s;
             }
@@ -549,7 +542,7 @@ gossip_scouting = false
         let rss_end = rss_kib();
         // The journal's counters once what is pending was written (one sync period on).
         tokio::time::sleep(Duration::from_millis(1500)).await;
-        let (jw, jd) = status(&client)
+        let (jw, jd) = status(client)
             .await
             .map_or((0, 0), |s| (s.journal_written, s.journal_dropped));
         println!(
@@ -565,7 +558,5 @@ gossip_scouting = false
         );
     }
 
-    stop_tx.trigger();
-    let _ = daemon.await;
-    let _ = client.close().await;
+    d.stop().await;
 }
