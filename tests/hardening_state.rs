@@ -7,8 +7,8 @@
 //! Every daemon here runs on its own 127.0.0.1 port, multicast scouting off, and every
 //! wait polls a condition with a deadline; no timing is asserted.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
@@ -18,7 +18,10 @@ use spiralwatch::sample::{Sample, Vector1X};
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{BIN, Proc, T0, free_port, get_replies, json_of, wait_for, wait_liveliness, write};
+use common::{
+    Proc, T0, free_port, get_replies, json_of, ready_daemon, vm_kib, wait_for, wait_liveliness,
+    write,
+};
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -44,16 +47,27 @@ gossip_scouting = false
     write(dir, "c.toml", &text)
 }
 
-/// `run --config cfg --listen port --state-dir state`, ready.
-fn start(cfg: &Path, port: u16, state: &Path) -> Proc {
-    let mut cmd = Command::new(BIN);
-    cmd.args(["run", "--config"])
-        .arg(cfg)
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--state-dir"])
-        .arg(state);
-    let d = Proc::spawn(cmd, false);
-    d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-    d
+/// A temporary directory with [`config`] in it and the path of the state directory
+/// inside it (not made yet).
+fn setup(snapshot_s: f64) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("state");
+    let cfg = config(dir.path(), snapshot_s);
+    (dir, state, cfg)
+}
+
+/// `run --config cfg --listen <a free port> --state-dir state`, ready, and a session
+/// connected to it that has seen its liveliness token.
+async fn start(cfg: &Path, state: &Path) -> (Proc, zenoh::Session) {
+    let port = free_port();
+    let d = ready_daemon(cfg, port, &[OsStr::new("--state-dir"), state.as_os_str()]);
+    (d, session(port).await)
+}
+
+/// Closes the session and stops the daemon, which must exit 0.
+fn shut_down(d: Proc, s: zenoh::Session) {
+    drop(s);
+    assert_eq!(d.stop(), Some(0));
 }
 
 async fn session(port: u16) -> zenoh::Session {
@@ -90,6 +104,25 @@ async fn wait_status(s: &zenoh::Session, what: &str, pred: impl Fn(&Value) -> bo
     }
 }
 
+/// Waits for the status of a restarted daemon to say it restored the state.
+async fn restored(s: &zenoh::Session) -> Value {
+    wait_status(s, "the restore", |st| {
+        st["daemon"]["state_restored"] == true
+    })
+    .await
+}
+
+/// Input resumes at `t_s` (one sample of B8X); waits for the status to show the gap.
+async fn resume(s: &zenoh::Session, t_s: i64) -> Value {
+    s.put(
+        "spiral/tg1/vector1x/B8X",
+        encode(&vector(t_s, "B8X"), Encoding::Json),
+    )
+    .await
+    .unwrap();
+    wait_status(s, "the gap", |st| st["daemon"]["state_gap"].is_object()).await
+}
+
 fn vector(t_s: i64, probe: &str) -> Sample {
     Sample::Vector(Vector1X {
         stamp_ns: T0 + t_s * 1_000_000_000,
@@ -101,17 +134,21 @@ fn vector(t_s: i64, probe: &str) -> Sample {
     })
 }
 
+/// Puts the sample of `probe` at `t_s` (blocking when congested).
+async fn put(s: &zenoh::Session, t_s: i64, probe: &str) -> zenoh::Result<()> {
+    s.put(
+        format!("spiral/tg1/vector1x/{probe}"),
+        encode(&vector(t_s, probe), Encoding::Json),
+    )
+    .congestion_control(zenoh::qos::CongestionControl::Block)
+    .await
+}
+
 /// Puts samples of both probes at `from_s..to_s` (one per second of stamp time).
 async fn feed(s: &zenoh::Session, from_s: i64, to_s: i64) {
     for t in from_s..to_s {
         for p in ["B8X", "B8Y"] {
-            s.put(
-                format!("spiral/tg1/vector1x/{p}"),
-                encode(&vector(t, p), Encoding::Json),
-            )
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+            put(s, t, p).await.unwrap();
         }
     }
 }
@@ -136,12 +173,8 @@ fn snapshot_accepted(cfg: &Path, state: &Path) -> u64 {
 /// the snapshot lacks, so the next start still has every sample.
 #[tokio::test(flavor = "multi_thread")]
 async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
-    let dir = tempfile::tempdir().unwrap();
-    let state = dir.path().join("state");
-    let cfg = config(dir.path(), 3600.0);
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
+    let (_dir, state, cfg) = setup(3600.0);
+    let (d, s) = start(&cfg, &state).await;
     feed(&s, 0, 100).await;
     wait_status(&s, "200 accepted", |st| accepted(st) == 200).await;
     // The start's base snapshot is on disk; then no new state file can be written
@@ -169,13 +202,8 @@ async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
     std::fs::remove_dir(state.join("monitor-state.cbor.tmp")).unwrap();
     let on_disk = snapshot_accepted(&cfg, &state);
     assert!(on_disk < 200, "the snapshot on disk is the older one");
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
-    let st = wait_status(&s, "the restore", |st| {
-        st["daemon"]["state_restored"] == true
-    })
-    .await;
+    let (d, s) = start(&cfg, &state).await;
+    let st = restored(&s).await;
     let daemon = &st["daemon"];
     assert_eq!(accepted(&st), 200, "{daemon}");
     assert_eq!(daemon["journal_replayed"], 200 - on_disk, "{daemon}");
@@ -185,8 +213,7 @@ async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
         "{}",
         d.log()
     );
-    drop(s);
-    assert_eq!(d.stop(), Some(0));
+    shut_down(d, s);
 }
 
 /// SIGKILL used to lose every sample since the last snapshot (up to snapshot_period_s);
@@ -196,13 +223,9 @@ async fn a_failed_final_save_exits_non_zero_and_the_journal_keeps_the_rest() {
 /// and the other probe is not called stale for the span the daemon did not see.
 #[tokio::test(flavor = "multi_thread")]
 async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
-    let dir = tempfile::tempdir().unwrap();
-    let state = dir.path().join("state");
     // No periodic snapshot during the test: only the base snapshot and the journal.
-    let cfg = config(dir.path(), 3600.0);
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
+    let (_dir, state, cfg) = setup(3600.0);
+    let (d, s) = start(&cfg, &state).await;
     let n = 300i64;
     feed(&s, 0, n).await;
     let st = wait_status(&s, "the burst journalled", |st| {
@@ -218,13 +241,8 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
         "the journal holds what the snapshot lacks"
     );
 
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
-    let st = wait_status(&s, "the restore", |st| {
-        st["daemon"]["state_restored"] == true
-    })
-    .await;
+    let (d, s) = start(&cfg, &state).await;
+    let st = restored(&s).await;
     assert_eq!(
         accepted(&st),
         2 * n as u64,
@@ -241,14 +259,7 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
 
     // The plant went on while the daemon was down: input resumes 62 min later, on B8X
     // only at first.
-    let resume = n - 1 + 3720;
-    s.put(
-        "spiral/tg1/vector1x/B8X",
-        encode(&vector(resume, "B8X"), Encoding::Json),
-    )
-    .await
-    .unwrap();
-    let st = wait_status(&s, "the gap", |st| st["daemon"]["state_gap"].is_object()).await;
+    let st = resume(&s, n - 1 + 3720).await;
     let gap = &st["daemon"]["state_gap"];
     assert_eq!(gap["seconds"], 3720.0, "{gap}");
     assert_eq!(gap["from_ns"], T0 + (n - 1) * 1_000_000_000, "{gap}");
@@ -264,8 +275,7 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
     let probes = st["probes"].as_array().unwrap();
     assert!(probes.iter().all(|p| p["stale"] == false), "{st}");
     assert!(!d.log().contains("is stale"), "{}", d.log());
-    drop(s);
-    assert_eq!(d.stop(), Some(0));
+    shut_down(d, s);
 }
 
 /// SIGKILL in the middle of a fast burst (issue 24: "SIGKILL after a burst"), without
@@ -279,12 +289,8 @@ async fn sigkill_loses_at_most_the_journal_interval_and_the_gap_is_said() {
 async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
-    let dir = tempfile::tempdir().unwrap();
-    let state = dir.path().join("state");
-    let cfg = config(dir.path(), 3600.0);
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
+    let (_dir, state, cfg) = setup(3600.0);
+    let (d, s) = start(&cfg, &state).await;
     let stop = Arc::new(AtomicBool::new(false));
     let next = Arc::new(AtomicI64::new(0));
     let feeder = {
@@ -294,13 +300,7 @@ async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
             while !stop.load(Ordering::Relaxed) {
                 for p in ["B8X", "B8Y"] {
                     // The daemon may be gone: a put without a subscriber is no error.
-                    let _ = s
-                        .put(
-                            format!("spiral/tg1/vector1x/{p}"),
-                            encode(&vector(t, p), Encoding::Json),
-                        )
-                        .congestion_control(zenoh::qos::CongestionControl::Block)
-                        .await;
+                    let _ = put(&s, t, p).await;
                 }
                 t += 1;
                 next.store(t, Ordering::Relaxed);
@@ -332,13 +332,8 @@ async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
     let rate = last as f64 / last_at.duration_since(seen[0].0).as_secs_f64().max(1e-3);
     let on_disk = snapshot_accepted(&cfg, &state);
 
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
-    let st = wait_status(&s, "the restore", |st| {
-        st["daemon"]["state_restored"] == true
-    })
-    .await;
+    let (d, s) = start(&cfg, &state).await;
+    let st = restored(&s).await;
     let back = accepted(&st);
     let daemon = &st["daemon"];
     // The restored count is what the daemon had taken at some moment before the kill:
@@ -365,18 +360,10 @@ async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
     );
     assert!(d.log().contains("journal replayed: "), "{}", d.log());
     // Input resumes (the next stamp after what the feeder sent): the gap is said.
-    let resume = next.load(Ordering::Relaxed) + 10;
-    s.put(
-        "spiral/tg1/vector1x/B8X",
-        encode(&vector(resume, "B8X"), Encoding::Json),
-    )
-    .await
-    .unwrap();
-    let st = wait_status(&s, "the gap", |st| st["daemon"]["state_gap"].is_object()).await;
+    let st = resume(&s, next.load(Ordering::Relaxed) + 10).await;
     let msg = st["daemon"]["state_gap"]["message"].as_str().unwrap();
     assert!(msg.contains("were not seen"), "{msg}");
-    drop(s);
-    assert_eq!(d.stop(), Some(0));
+    shut_down(d, s);
 }
 
 /// A state file with one flipped bit (14 of 40 used to be restored as valid) and a
@@ -384,16 +371,11 @@ async fn sigkill_during_a_fast_burst_loses_at_most_the_fsync_interval() {
 /// aside, and the daemon starts fresh and small.
 #[tokio::test(flavor = "multi_thread")]
 async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
-    let dir = tempfile::tempdir().unwrap();
-    let state = dir.path().join("state");
-    let cfg = config(dir.path(), 0.2);
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
+    let (_dir, state, cfg) = setup(0.2);
+    let (d, s) = start(&cfg, &state).await;
     feed(&s, 0, 50).await;
     wait_status(&s, "100 accepted", |st| accepted(st) == 100).await;
-    drop(s);
-    assert_eq!(d.stop(), Some(0));
+    shut_down(d, s);
     let file = state.join("monitor-state.cbor");
 
     let mut flipped = 0;
@@ -403,9 +385,7 @@ async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
         let at = i.min(b.len() - 1);
         b[at] ^= 1 << bit;
         std::fs::write(&file, &b).unwrap();
-        let port = free_port();
-        let d = start(&cfg, port, &state);
-        let s = session(port).await;
+        let (d, s) = start(&cfg, &state).await;
         let st = status(&s).await.unwrap();
         let daemon = &st["daemon"];
         assert_eq!(daemon["state_restored"], false, "byte {at}: {daemon}");
@@ -414,8 +394,7 @@ async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
         assert!(!why.trim_end().contains('\n'), "{why}");
         assert!(daemon["state_set_aside"].as_str().is_some(), "{daemon}");
         assert!(d.log().contains("starting fresh"), "{}", d.log());
-        drop(s);
-        assert_eq!(d.stop(), Some(0));
+        shut_down(d, s);
         // The daemon wrote a fresh state; put the good one back for the next flip.
         std::fs::write(&file, &good).unwrap();
         flipped += 1;
@@ -425,9 +404,7 @@ async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
     let f = std::fs::File::create(&file).unwrap();
     f.set_len(1_500_000_000).unwrap();
     drop(f);
-    let port = free_port();
-    let d = start(&cfg, port, &state);
-    let s = session(port).await;
+    let (d, s) = start(&cfg, &state).await;
     let st = status(&s).await.unwrap();
     let why = st["daemon"]["state_discarded"]
         .as_str()
@@ -437,17 +414,7 @@ async fn damaged_and_oversized_state_files_are_refused_with_a_sentence() {
         why.contains("is 1500000000 bytes, more than the limit"),
         "{why}"
     );
-    let hwm = peak_rss_kib(d.child.id());
+    let hwm = vm_kib(d.child.id(), "VmHWM");
     assert!(hwm < 200 * 1024, "peak resident {hwm} KiB");
-    drop(s);
-    assert_eq!(d.stop(), Some(0));
-}
-
-/// `VmHWM` (peak resident set) of a process, KiB.
-fn peak_rss_kib(pid: u32) -> u64 {
-    let st = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    st.lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap()
+    shut_down(d, s);
 }

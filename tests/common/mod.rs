@@ -1,13 +1,16 @@
 //! The harness shared by the tests that run the `spiralwatch` binary (tests/daemon.rs,
-//! tests/hardening.rs, tests/fleet.rs) and by benches/fleet.rs: spawning a process and
-//! collecting its log, free loopback ports, waiting on a condition or a log line with a
-//! deadline, signals through kill(1), SIGTERM with a deadline, zenoh gets and
-//! liveliness waits, config files, the `replay` command's events.
+//! tests/hardening*.rs, tests/fleet.rs, tests/ros2*.rs) and by benches/fleet.rs:
+//! spawning a process and collecting its log, a daemon listening on a loopback port and
+//! its `status` command, free loopback ports, waiting on a condition or a log line with
+//! a deadline, signals through kill(1), SIGTERM with a deadline, zenoh gets and
+//! liveliness waits, config files, the `replay` command's events, a process's memory
+//! from /proc.
 //!
 //! Each of those crates includes this module (`mod common;`) and uses only part of it:
 //! the rest would be reported as dead code in that crate, which is why the including
 //! file marks the module `#[allow(dead_code)]`.
 
+use std::ffi::OsStr;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -100,6 +103,61 @@ pub fn client_daemon(config: &Path, state: &Path, ep: &str) -> Proc {
         .args(["--connect", ep, "--state-dir"])
         .arg(state);
     Proc::spawn(cmd, false)
+}
+
+/// `spiralwatch run --config config --listen tcp/127.0.0.1:<port>` and `extra`, its
+/// stderr collected, once it has logged that it is ready (deadline 60 s).
+pub fn ready_daemon<S: AsRef<OsStr>>(config: &Path, port: u16, extra: &[S]) -> Proc {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["run", "--config"])
+        .arg(config)
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
+        .args(extra);
+    let d = Proc::spawn(cmd, false);
+    d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+    d
+}
+
+/// tg1's status from the `status` command of the daemon listening on `port` (it must
+/// succeed): the first line of its output, JSON.
+pub fn status_command(port: u16) -> Value {
+    let out = Command::new(BIN)
+        .args([
+            "status",
+            "tg1",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    serde_json::from_str(text.lines().next().unwrap()).unwrap()
+}
+
+/// A field of `/proc/<pid>/status` in kB (`VmHWM`: the peak resident set; `VmRSS`).
+pub fn vm_kib(pid: u32, field: &str) -> u64 {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"))
+}
+
+/// Process `pid`'s peak resident set now against `base` (its `VmHWM` before, kB):
+/// both printed with its resident set, and the peak asserted less than 32 MiB above.
+pub fn assert_peak_within_32_mib(pid: u32, base: u64) {
+    let peak = vm_kib(pid, "VmHWM");
+    let rss = vm_kib(pid, "VmRSS");
+    eprintln!("VmHWM {base} kB before, {peak} kB after; VmRSS {rss} kB");
+    assert!(
+        peak < base + 32 * 1024,
+        "peak resident memory grew from {base} kB to {peak} kB"
+    );
 }
 
 /// A child process whose stderr (or stdout) lines are collected; killed when dropped.
