@@ -16,7 +16,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, wait_for_reader};
+use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, RawWriter, wait_for_reader};
 use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::io::trace::TraceReader;
@@ -26,9 +26,11 @@ use spiralwatch::sample::{Sample, Vector1X};
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{BIN, Proc, free_port, replay_command_events, run_ok};
+use common::{
+    Proc, T0, assert_peak_within_32_mib, free_port, ready_daemon, replay_command_events, run_ok,
+    status_command, vm_kib,
+};
 
-const T0: i64 = 1_765_584_000_000_000_000;
 const INSIDE: &str = "SPIRALWATCH_TEST_NETNS";
 
 /// True inside the test's private network namespace (go on with the test). Outside,
@@ -78,16 +80,14 @@ struct Daemon {
 }
 
 impl Daemon {
-    fn start(config: &Path, extra: &[&str]) -> Daemon {
+    /// `run --config config --ros2 --ros2-domain domain`, ready.
+    fn start(config: &Path, domain: u16) -> Daemon {
         let port = free_port();
-        let mut cmd = Command::new(BIN);
-        cmd.args(["run", "--config"])
-            .arg(config)
-            .args(["--listen", &format!("tcp/127.0.0.1:{port}")])
-            .args(extra);
-        let proc = Proc::spawn(cmd, false);
-        proc.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-        let d = Daemon { proc, port };
+        let dom = domain.to_string();
+        let d = Daemon {
+            proc: ready_daemon(config, port, &["--ros2", "--ros2-domain", &dom]),
+            port,
+        };
         assert!(
             d.log().contains("ros2 transport ready (dds)"),
             "{}",
@@ -106,22 +106,7 @@ impl Daemon {
 
     /// tg1's status through the `status` command over the daemon's Zenoh.
     fn status(&self) -> Value {
-        let out = Command::new(BIN)
-            .args([
-                "status",
-                "tg1",
-                "--connect",
-                &format!("tcp/127.0.0.1:{}", self.port),
-            ])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8_lossy(&out.stdout).into_owned();
-        serde_json::from_str(text.lines().next().unwrap()).unwrap()
+        status_command(self.port)
     }
 
     /// Waits until the daemon has handed `n` samples to the Monitor.
@@ -285,7 +270,7 @@ fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
     );
     let n = items_of(&trace);
     let dom = domain.to_string();
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", &dom]);
+    let d = Daemon::start(&cfg, domain);
     let mut l = Listener::new(domain);
     let out = run_ok(&[
         "play",
@@ -342,6 +327,34 @@ fn vector(t_s: i64, probe: &str, amp: f64) -> Vector1X {
     }
 }
 
+/// The CDR of `v`.
+fn cdr(v: Vector1X) -> Vec<u8> {
+    encode(&Sample::Vector(v), Encoding::Cdr)
+}
+
+/// A good sample of `probe` at `t_s` (40 um pp), to write.
+fn good(t_s: i64, probe: &str) -> RawCdr {
+    RawCdr(cdr(vector(t_s, probe, 40.0)))
+}
+
+/// A test-side node `name` on `domain` and its Vector1X writer (history `depth`, None:
+/// keep all; a write blocks up to `blocking`), once the daemon's reader has matched it.
+fn vector_writer(
+    domain: u16,
+    name: &str,
+    depth: Option<usize>,
+    blocking: Duration,
+) -> (DdsNode, RawWriter) {
+    let node = DdsNode::new(domain, "/", name, &[]).unwrap();
+    let w = node.writer(&msgs::TOPIC_VECTOR1X, depth, blocking).unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
+    (node, w)
+}
+
 /// Bad ROS 2 input (a message of another type, NaN, an unknown machine, huge strings)
 /// is counted and never stops the transport; a burst of 1000 samples loses none.
 #[test]
@@ -351,17 +364,9 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     }
     let dir = tempfile::tempdir().unwrap();
     let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "4"]);
+    let d = Daemon::start(&cfg, 4);
     let mut l = Listener::new(4);
-    let node = DdsNode::new(4, "/", "test_publisher", &[]).unwrap();
-    let w = node
-        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
-        .unwrap();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
+    let (node, w) = vector_writer(4, "test_publisher", None, Duration::from_secs(30));
 
     // A std_msgs/String's CDR on the topic, NaN, an unknown machine, a 300 kB id.
     let mut wrong = vec![0u8, 1, 0, 0, 14, 0, 0, 0];
@@ -372,30 +377,22 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     unknown.machine = "tg7".into();
     let mut huge = vector(0, "B8X", 50.0);
     huge.probe = "P".repeat(300_000);
-    let bad = [
-        wrong,
-        encode(&Sample::Vector(nan), Encoding::Cdr),
-        encode(&Sample::Vector(huge), Encoding::Cdr),
-    ];
+    let bad = [wrong, cdr(nan), cdr(huge)];
     let mut burst = Vec::new();
     for i in 0..500 {
         for p in ["B8X", "B8Y"] {
-            burst.push(encode(&Sample::Vector(vector(i, p, 40.0)), Encoding::Cdr));
+            burst.push(good(i, p));
         }
     }
     // The bad ones first, then the unknown machine inside the burst of 1000.
     for b in &bad {
         w.write(RawCdr(b.clone()), None).unwrap();
     }
-    for (i, b) in burst.iter().enumerate() {
+    for (i, b) in burst.into_iter().enumerate() {
         if i == 500 {
-            w.write(
-                RawCdr(encode(&Sample::Vector(unknown.clone()), Encoding::Cdr)),
-                None,
-            )
-            .unwrap();
+            w.write(RawCdr(cdr(unknown.clone())), None).unwrap();
         }
-        w.write(RawCdr(b.clone()), None).unwrap();
+        w.write(b, None).unwrap();
     }
     assert!(w.wait_for_acknowledgments(Duration::from_secs(30)).unwrap());
     // 1000 good + the unknown machine reach the Monitor; the 3 bad are rejected before.
@@ -422,14 +419,8 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
         std::thread::sleep(Duration::from_millis(100));
     }
     // And the transport still takes samples.
-    w.write(
-        RawCdr(encode(
-            &Sample::Vector(vector(600, "B8X", 41.0)),
-            Encoding::Cdr,
-        )),
-        None,
-    )
-    .unwrap();
+    w.write(RawCdr(cdr(vector(600, "B8X", 41.0))), None)
+        .unwrap();
     let st = d.wait_samples(1002);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(1001), "{st}");
     assert!(!d.log().contains("panicked"), "{}", d.log());
@@ -495,40 +486,33 @@ fn typed_diagnosis_agrees(w: &Value, e: &Value) {
     assert_eq!(w["changes"], or(&e["changes"], Value::Array(Vec::new())));
 }
 
+/// The Python with `cyclonedds` for `test`, inside the test's private network namespace;
+/// None when the test is to return: no such Python here (said), no namespace, or the
+/// test ran again inside one ([`in_private_netns`]).
+fn cyclone_in_netns(test: &str) -> Option<PathBuf> {
+    let Some(python) = cyclone_python() else {
+        eprintln!(
+            "{test}: SKIPPED: no Python with cyclonedds (run .ci/run, or set SPIRALWATCH_CYCLONE_PYTHON)"
+        );
+        return None;
+    };
+    in_private_netns(test).then_some(python)
+}
+
 /// Interoperability with a DDS implementation that is not RustDDS: Eclipse Cyclone DDS
 /// publishes Vector1X with ROS 2 type names on rt/spiral/vector1x, and receives the
 /// SpiralWarnings (the events of `replay` of the same samples) and a DiagnosticArray
 /// at the machine's level.
 #[test]
 fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
-    let Some(python) = cyclone_python() else {
-        eprintln!(
-            "a_cyclone_dds_peer_interoperates_with_the_daemon: SKIPPED: no Python with cyclonedds (run .ci/run, or set SPIRALWATCH_CYCLONE_PYTHON)"
-        );
+    let Some(python) = cyclone_in_netns("a_cyclone_dds_peer_interoperates_with_the_daemon") else {
         return;
     };
-    if !in_private_netns("a_cyclone_dds_peer_interoperates_with_the_daemon") {
-        return;
-    }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let cfg = tg9_config(dir.path(), "");
     // An increasing spiral (the daemon tests' shape), 3 h at one sample per probe per 20 s.
-    let alpha = 1.0 / 3600.0;
-    let w = -2.0 * std::f64::consts::PI / 7200.0;
-    let mut samples = Vec::new();
-    let mut t = 0;
-    while t <= 3 * 3600 {
-        for (probe, rot) in [("B8X", 0.0f64), ("B8Y", 90.0f64)] {
-            let x0 = num_complex::Complex64::from_polar(40.0, (-30.0 - rot).to_radians());
-            let b = num_complex::Complex64::from_polar(12.0, (-120.0 - rot).to_radians());
-            let x = x0 + b * (num_complex::Complex64::new(alpha, w) * t as f64).exp();
-            let mut v = vector(t, probe, x.norm());
-            v.phase_lag_deg = (-x.arg()).to_degrees();
-            samples.push(Sample::Vector(v));
-        }
-        t += 20;
-    }
+    let samples = common::spiral("tg1", 3 * 3600, 20);
     let trace = dir.path().join("spiral.mcap");
     let mut tw = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
     for s in &samples {
@@ -552,7 +536,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
         })
         .collect();
     std::fs::write(&jsonl, text).unwrap();
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "6"]);
+    let d = Daemon::start(&cfg, 6);
     let out = dir.path().join("peer.jsonl");
     let st = Command::new(&python)
         .arg(root.join("tests/ros2_peer/cyclone_peer.py"))
@@ -618,19 +602,13 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
 /// keeps taking samples.
 #[test]
 fn a_cyclone_dds_peer_s_bad_input_is_counted() {
-    let Some(python) = cyclone_python() else {
-        eprintln!(
-            "a_cyclone_dds_peer_s_bad_input_is_counted: SKIPPED: no Python with cyclonedds (run .ci/run, or set SPIRALWATCH_CYCLONE_PYTHON)"
-        );
+    let Some(python) = cyclone_in_netns("a_cyclone_dds_peer_s_bad_input_is_counted") else {
         return;
     };
-    if !in_private_netns("a_cyclone_dds_peer_s_bad_input_is_counted") {
-        return;
-    }
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "7"]);
+    let d = Daemon::start(&cfg, 7);
     let peer = |jsonl: &Path, mode: &str| {
         let st = Command::new(&python)
             .arg(root.join("tests/ros2_peer/cyclone_peer.py"))
@@ -686,20 +664,11 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
     assert_eq!(d.stop(), Some(0));
 }
 
-/// A field of `/proc/<pid>/status` in kB (`VmHWM`: the peak resident set; `VmRSS`).
-fn vm_kib(pid: u32, field: &str) -> u64 {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"))
-}
-
 /// A Vector1X of tg1 whose probe id makes its CDR about `bytes` long.
 fn oversized(bytes: usize) -> Vec<u8> {
     let mut v = vector(0, "B8X", 40.0);
     v.probe = "P".repeat(bytes);
-    encode(&Sample::Vector(v), Encoding::Cdr)
+    cdr(v)
 }
 
 /// A 64 MB and a 256 MB Vector1X over DDS (issue 24): refused before RustDDS
@@ -715,7 +684,7 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     }
     let dir = tempfile::tempdir().unwrap();
     let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "8"]);
+    let d = Daemon::start(&cfg, 8);
     assert!(
         d.log()
             .contains("refused before reassembly (socket filter)"),
@@ -723,27 +692,9 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
         d.log()
     );
     let pid = d.proc.child.id();
-    let node = DdsNode::new(8, "/", "test_publisher", &[]).unwrap();
-    let big = DdsNode::new(8, "/", "test_big_publisher", &[]).unwrap();
-    let w = node
-        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
-        .unwrap();
-    let wb = big
-        .writer(&msgs::TOPIC_VECTOR1X, Some(10), Duration::from_secs(1))
-        .unwrap();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
-    assert!(rt.block_on(wait_for_reader(&wb, Duration::from_secs(20))));
-    let good = |t| {
-        RawCdr(encode(
-            &Sample::Vector(vector(t, "B8X", 40.0)),
-            Encoding::Cdr,
-        ))
-    };
-    w.write(good(0), None).unwrap();
+    let (node, w) = vector_writer(8, "test_publisher", None, Duration::from_secs(30));
+    let (big, wb) = vector_writer(8, "test_big_publisher", Some(10), Duration::from_secs(1));
+    w.write(good(0, "B8X"), None).unwrap();
     d.wait_samples(1);
     let base = vm_kib(pid, "VmHWM");
     let t = Instant::now();
@@ -751,17 +702,11 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
         wb.write(RawCdr(oversized(mb << 20)), None).unwrap();
     }
     for k in 1..=20 {
-        w.write(good(20 * k), None).unwrap();
+        w.write(good(20 * k, "B8X"), None).unwrap();
     }
     let st = d.wait_samples(21);
     eprintln!("21 samples after {:?}: {}", t.elapsed(), st["daemon"]);
-    let peak = vm_kib(pid, "VmHWM");
-    let rss = vm_kib(pid, "VmRSS");
-    eprintln!("VmHWM {base} kB before, {peak} kB after; VmRSS {rss} kB");
-    assert!(
-        peak < base + 32 * 1024,
-        "peak resident memory grew from {base} kB to {peak} kB"
-    );
+    assert_peak_within_32_mib(pid, base);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(21), "{st}");
     let until = Instant::now() + Duration::from_secs(10);
     let dropped = loop {
@@ -780,7 +725,7 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     // The big writer goes; memory comes back to where it was.
     drop(wb);
     drop(big);
-    w.write(good(500), None).unwrap();
+    w.write(good(500, "B8X"), None).unwrap();
     d.wait_samples(22);
     let rss = vm_kib(pid, "VmRSS");
     eprintln!("VmRSS {rss} kB at the end");
@@ -812,28 +757,11 @@ fn a_refused_dds_sample_holds_back_its_own_writer_s_later_samples_not_others() {
     }
     let dir = tempfile::tempdir().unwrap();
     let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, &["--ros2", "--ros2-domain", "9"]);
+    let d = Daemon::start(&cfg, 9);
     let pid = d.proc.child.id();
-    let node = DdsNode::new(9, "/", "test_publisher", &[]).unwrap();
-    let w = node
-        .writer(&msgs::TOPIC_VECTOR1X, Some(10), Duration::from_secs(1))
-        .unwrap();
-    let other_node = DdsNode::new(9, "/", "test_other_publisher", &[]).unwrap();
-    let other = other_node
-        .writer(&msgs::TOPIC_VECTOR1X, None, Duration::from_secs(30))
-        .unwrap();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .unwrap();
-    assert!(rt.block_on(wait_for_reader(&w, Duration::from_secs(20))));
-    assert!(rt.block_on(wait_for_reader(&other, Duration::from_secs(20))));
-    let good = |t, probe| {
-        RawCdr(encode(
-            &Sample::Vector(vector(t, probe, 40.0)),
-            Encoding::Cdr,
-        ))
-    };
+    let (node, w) = vector_writer(9, "test_publisher", Some(10), Duration::from_secs(1));
+    let (other_node, other) =
+        vector_writer(9, "test_other_publisher", None, Duration::from_secs(30));
     w.write(good(0, "B8X"), None).unwrap();
     d.wait_samples(1);
     let base = vm_kib(pid, "VmHWM");

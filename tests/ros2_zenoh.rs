@@ -9,7 +9,6 @@
 //! Everything on 127.0.0.1 with explicit endpoints, multicast scouting off.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -22,23 +21,16 @@ use spiralwatch::io::warning::decode_event_cdr;
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{BIN, Proc};
+use common::{
+    Proc, T0, assert_peak_within_32_mib, free_port, ready_daemon, status_command as status, vm_kib,
+};
 
-const T0: i64 = 1_765_584_000_000_000_000;
 const DOMAIN: u16 = 5;
 /// ROS 2 Jazzy's own hash of diagnostic_msgs/msg/DiagnosticArray: the key a C++
 /// subscriber of /diagnostics declares.
 const DIAGNOSTIC_ARRAY_HASH: &str =
     "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e";
 const STRING_HASH: &str = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18";
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 fn write_config(dir: &Path, ros_port: u16) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -69,39 +61,42 @@ zenoh_listen = ["tcp/127.0.0.1:{ros_port}"]
 
 /// `spiralwatch run` with `config`, its Zenoh listening on `port`, once it is ready.
 fn start_daemon(config: &Path, port: u16) -> Proc {
-    let mut cmd = Command::new(BIN);
-    cmd.args(["run", "--config"])
-        .arg(config)
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}")]);
-    let d = Proc::spawn(cmd, false);
-    d.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-    d
+    ready_daemon::<&str>(config, port, &[])
 }
 
-/// The daemon's status of tg1 through the `status` command over its own Zenoh.
-fn status(port: u16) -> Value {
-    let out = Command::new(BIN)
-        .args([
-            "status",
-            "tg1",
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(
-        String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .next()
-            .unwrap()
-            .as_bytes(),
+/// A session of the test's ROS 2 peer, connected to the daemon's rmw_zenoh listener.
+async fn ros_peer(ros_port: u16) -> zenoh::Session {
+    spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
+        .await
+        .unwrap()
+}
+
+/// The key of /spiral/vector1x as a Jazzy publisher declares it.
+fn vector1x_key() -> String {
+    format!(
+        "{DOMAIN}/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{}",
+        msgs::type_hash(msgs::VECTOR1X)
     )
-    .unwrap()
+}
+
+/// A publisher of `peer` on /spiral/vector1x, once the daemon has subscribed to it
+/// (deadline 20 s).
+async fn vector1x_publisher(peer: &zenoh::Session) -> zenoh::pubsub::Publisher<'static> {
+    let key = vector1x_key();
+    let publisher = peer
+        .declare_publisher(key.clone())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(20);
+    while !publisher.matching_status().await.unwrap().matching() {
+        assert!(
+            Instant::now() < until,
+            "the daemon never subscribed to {key}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    publisher
 }
 
 /// What the peer received on one key: payload and attachment.
@@ -137,10 +132,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     );
     let d = start_daemon(&cfg, port);
 
-    let peer =
-        spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
-            .await
-            .unwrap();
+    let peer = ros_peer(ros_port).await;
     let zid = peer.zid().to_string();
     // The exact keys a C++ rmw_zenoh subscriber declares (no wildcard on the hash).
     let warn_key = format!(
@@ -197,10 +189,6 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         ))
         .await
         .unwrap();
-    let in_key = format!(
-        "{DOMAIN}/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{}",
-        msgs::type_hash(msgs::VECTOR1X)
-    );
     let pub_token = peer
         .liveliness()
         .declare_token(format!(
@@ -209,19 +197,7 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
         ))
         .await
         .unwrap();
-    let publisher = peer
-        .declare_publisher(in_key.clone())
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .await
-        .unwrap();
-    let until = Instant::now() + Duration::from_secs(20);
-    while !publisher.matching_status().await.unwrap().matching() {
-        assert!(
-            Instant::now() < until,
-            "the daemon never subscribed to {in_key}"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let publisher = vector1x_publisher(&peer).await;
     let gid = [9u8; 16];
     // A message of another type on the topic first: counted, nothing else happens.
     let mut wrong = vec![0, 1, 0, 0, 6, 0, 0, 0];
@@ -345,15 +321,6 @@ async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() 
     assert_eq!(d.stop(), Some(0));
 }
 
-/// A field of `/proc/<pid>/status` in kB (`VmHWM`: the peak resident set; `VmRSS`).
-fn vm_kib(pid: u32, field: &str) -> u64 {
-    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    text.lines()
-        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap_or_else(|| panic!("no {field} in /proc/{pid}/status"))
-}
-
 /// One Vector1X of tg1 at `t_s`, as CDR; its probe id `probe_bytes` long (0: `B8X`).
 fn vector_cdr(t_s: i64, probe_bytes: usize) -> Vec<u8> {
     use spiralwatch::sample::{Sample, Vector1X};
@@ -388,24 +355,8 @@ async fn oversized_rmw_zenoh_samples_are_dropped_in_bounded_memory_and_counted()
     let cfg = write_config(dir.path(), ros_port);
     let d = start_daemon(&cfg, port);
     let pid = d.child.id();
-    let peer =
-        spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{ros_port}")], &[])
-            .await
-            .unwrap();
-    let in_key = format!(
-        "{DOMAIN}/spiral/vector1x/spiral_msgs::msg::dds_::Vector1X_/{}",
-        msgs::type_hash(msgs::VECTOR1X)
-    );
-    let publisher = peer
-        .declare_publisher(in_key.clone())
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .await
-        .unwrap();
-    let until = Instant::now() + Duration::from_secs(20);
-    while !publisher.matching_status().await.unwrap().matching() {
-        assert!(Instant::now() < until, "the daemon never subscribed");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let peer = ros_peer(ros_port).await;
+    let publisher = vector1x_publisher(&peer).await;
     let gid = [4u8; 16];
     let mut sn = 0i64;
     let mut put = |payload: Vec<u8>| {
@@ -444,13 +395,7 @@ async fn oversized_rmw_zenoh_samples_are_dropped_in_bounded_memory_and_counted()
         st["daemon"]["samples_in"].as_u64() >= Some(21)
     });
     eprintln!("21 samples after {:?}: {}", t.elapsed(), st["daemon"]);
-    let peak = vm_kib(pid, "VmHWM");
-    let rss = vm_kib(pid, "VmRSS");
-    eprintln!("VmHWM {base} kB before, {peak} kB after; VmRSS {rss} kB");
-    assert!(
-        peak < base + 32 * 1024,
-        "peak resident memory grew from {base} kB to {peak} kB"
-    );
+    assert_peak_within_32_mib(pid, base);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(21), "{st}");
     assert_eq!(st["daemon"]["inputs_lost"].as_u64(), Some(2), "{st}");
     let log = d.log();
