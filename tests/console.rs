@@ -40,6 +40,47 @@ fn ok(args: &[&str]) -> Output {
     out
 }
 
+/// `command --model MODEL --speed-rpm speed_rpm --oil-c oil_c` and `more`; it must
+/// succeed.
+fn at_point(command: &str, speed_rpm: &str, oil_c: &str, more: &[&str]) -> Output {
+    let mut args = vec![
+        command,
+        "--model",
+        MODEL,
+        "--speed-rpm",
+        speed_rpm,
+        "--oil-c",
+        oil_c,
+    ];
+    args.extend(more);
+    ok(&args)
+}
+
+/// `chart --model MODEL --hot-spot B8-journal --speeds speeds` and `more`; it must
+/// succeed.
+fn chart(speeds: &str, more: &[&str]) -> Output {
+    let mut args = vec![
+        "chart",
+        "--model",
+        MODEL,
+        "--hot-spot",
+        "B8-journal",
+        "--speeds",
+        speeds,
+    ];
+    args.extend(more);
+    ok(&args)
+}
+
+/// Asserts that `out` wrote nothing on stderr.
+fn assert_quiet(out: &Output) {
+    assert!(
+        out.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn json_lines(out: &Output) -> Vec<Value> {
     String::from_utf8_lossy(&out.stdout)
         .lines()
@@ -171,16 +212,7 @@ fn every_daemon_command_takes_json() {
 
 #[test]
 fn eigen_answers_without_the_critical_speed_search_unless_asked() {
-    let out = ok(&[
-        "eigen",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "3000",
-        "--oil-c",
-        "40",
-        "--json",
-    ]);
+    let out = at_point("eigen", "3000", "40", &["--json"]);
     let v = json_lines(&out);
     assert_eq!(v.len(), 2, "one object per hot spot");
     for e in &v {
@@ -188,23 +220,11 @@ fn eigen_answers_without_the_critical_speed_search_unless_asked() {
         assert_eq!(e["clamped"], serde_json::json!([]), "{e}");
         assert!(e["alpha_per_s"].as_f64().is_some());
     }
-    let text = ok(&[
-        "eigen",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "3000",
-        "--oil-c",
-        "40",
-    ]);
+    let text = at_point("eigen", "3000", "40", &[]);
     let t = String::from_utf8_lossy(&text.stdout);
     assert!(!t.contains("nearest critical speed"), "{t}");
     assert!(t.contains("B8-journal: alpha = "), "{t}");
-    assert!(
-        text.stderr.is_empty(),
-        "{}",
-        String::from_utf8_lossy(&text.stderr)
-    );
+    assert_quiet(&text);
 }
 
 fn clamped_of(v: &Value, quantity: &str) -> Value {
@@ -220,16 +240,7 @@ fn clamped_of(v: &Value, quantity: &str) -> Value {
 #[test]
 fn outside_the_tables_the_answer_says_what_it_used() {
     // Oil above the tables (35-60 degC): bearings and heat parameters use 60 degC.
-    let out = ok(&[
-        "eigen",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "3000",
-        "--oil-c",
-        "90",
-        "--json",
-    ]);
+    let out = at_point("eigen", "3000", "90", &["--json"]);
     let v = json_lines(&out);
     let b8 = v.iter().find(|e| e["hot_spot"] == "B8-journal").unwrap();
     let c = clamped_of(b8, "oil_inlet_temperature_c");
@@ -246,15 +257,7 @@ fn outside_the_tables_the_answer_says_what_it_used() {
         "{tables:?}"
     );
     // Speed above the tables (up to 3300 rpm), in the text on stderr.
-    let out = ok(&[
-        "eigen",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "5000",
-        "--oil-c",
-        "45",
-    ]);
+    let out = at_point("eigen", "5000", "45", &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("spiralwatch eigen: note: speed 5000 rpm lies outside the tables of")
@@ -262,16 +265,7 @@ fn outside_the_tables_the_answer_says_what_it_used() {
         "{err}"
     );
     // modes: the structure alone (bearings), JSON and text.
-    let out = ok(&[
-        "modes",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "3000",
-        "--oil-c",
-        "90",
-        "--json",
-    ]);
+    let out = at_point("modes", "3000", "90", &["--json"]);
     let v = &json_lines(&out)[0];
     let c = clamped_of(v, "oil_inlet_temperature_c");
     assert_eq!(c["used"], 60.0);
@@ -283,33 +277,9 @@ fn outside_the_tables_the_answer_says_what_it_used() {
             .any(|t| t == "B8-journal"),
         "modes do not use heat parameters: {c}"
     );
-    let out = ok(&[
-        "modes",
-        "--model",
-        MODEL,
-        "--speed-rpm",
-        "3000",
-        "--oil-c",
-        "45",
-    ]);
-    assert!(
-        out.stderr.is_empty(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_quiet(&at_point("modes", "3000", "45", &[]));
     // chart over a grid reaching past the tables.
-    let out = ok(&[
-        "chart",
-        "--model",
-        MODEL,
-        "--hot-spot",
-        "B8-journal",
-        "--speeds",
-        "3000:3600:3",
-        "--oil-c",
-        "45",
-        "--json",
-    ]);
+    let out = chart("3000:3600:3", &["--oil-c", "45", "--json"]);
     let c = clamped_of(&json_lines(&out)[0], "speed_rpm");
     assert_eq!(
         (c["asked"].as_f64(), c["used"].as_f64()),
@@ -322,19 +292,15 @@ fn files_written_are_said_on_stderr() {
     let dir = tempfile::tempdir().unwrap();
     let svg = dir.path().join("chart.svg");
     let csv = dir.path().join("chart.csv");
-    let out = ok(&[
-        "chart",
-        "--model",
-        MODEL,
-        "--hot-spot",
-        "B8-journal",
-        "--speeds",
+    let out = chart(
         "2000:3000:3",
-        "--svg",
-        svg.to_str().unwrap(),
-        "--csv",
-        csv.to_str().unwrap(),
-    ]);
+        &[
+            "--svg",
+            svg.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains(&format!("spiralwatch chart: wrote {} (", svg.display()))
