@@ -4,12 +4,10 @@
 //! diagram (seconds). An operating point outside the model's tables is said, in the
 //! text on stderr and as `clamped` in the JSON.
 
-use std::path::PathBuf;
-
 use clap::Args as ClapArgs;
 use serde_json::json;
 
-use super::{CliError, CliResult, load_model, print_json, speed_arg};
+use super::{CliError, CliResult, PointArgs, load_model, print_json, speed_arg};
 use crate::model::RotorModel;
 use crate::physics::Clamped;
 use crate::sample::rpm_to_rad_s;
@@ -28,15 +26,8 @@ pub enum Method {
 /// Arguments of `eigen`.
 #[derive(Debug, ClapArgs)]
 pub struct Args {
-    /// Rotor model file (TOML).
-    #[arg(long)]
-    pub model: PathBuf,
-    /// Shaft speed, rpm.
-    #[arg(long)]
-    pub speed_rpm: f64,
-    /// Oil inlet temperature, degC (default: each table's reference state).
-    #[arg(long)]
-    pub oil_c: Option<f64>,
+    #[command(flatten)]
+    pub at: PointArgs,
     /// Hot spot(s) to evaluate; repeat to let several act together. Default: each of
     /// the model's hot spots on its own.
     #[arg(long = "hot-spot")]
@@ -126,12 +117,12 @@ pub fn select_specs(
 
 /// Run `eigen`.
 pub fn run(a: Args) -> CliResult {
-    let model = load_model(&a.model)?;
-    let rpm = speed_arg(a.speed_rpm, "--speed-rpm")?;
-    let specs = select_specs(&model, &a.hot_spot, a.oil_c, a.p, a.q)?;
+    let model = load_model(&a.at.model)?;
+    let rpm = speed_arg(a.at.speed_rpm, "--speed-rpm")?;
+    let specs = select_specs(&model, &a.hot_spot, a.at.oil_c, a.p, a.q)?;
     let op = OperatingPoint {
         speed_rad_s: rpm_to_rad_s(rpm),
-        oil_c: a.oil_c,
+        oil_c: a.at.oil_c,
     };
     // Without --hot-spot each hot spot is evaluated alone; with names, they act together.
     let groups: Vec<Vec<ThermalSpec>> = if a.hot_spot.is_empty() {
@@ -143,7 +134,7 @@ pub fn run(a: Args) -> CliResult {
     // only when asked: it is a Campbell diagram, seconds against the eigenvalue's
     // fraction of a millisecond.
     let critical = if a.critical {
-        match nearest_critical_speed(model.clone(), rpm, a.oil_c) {
+        match nearest_critical_speed(model.clone(), rpm, a.at.oil_c) {
             Ok(c) => Some(c),
             Err(e) => {
                 eprintln!("spiralwatch eigen: no nearest critical speed ({e})");
@@ -178,7 +169,7 @@ pub fn run(a: Args) -> CliResult {
     } else {
         Vec::new()
     };
-    let noted = model.clamped(rpm, a.oil_c, &used);
+    let noted = model.clamped(rpm, a.at.oil_c, &used);
     let mut fast = FastSolver::new(model.clone());
     for group in groups {
         let evs: Vec<ThermalEigenvalue> = match a.method {
@@ -195,7 +186,7 @@ pub fn run(a: Args) -> CliResult {
         } else {
             Vec::new()
         };
-        let clamped = model.clamped(rpm, a.oil_c, &idx);
+        let clamped = model.clamped(rpm, a.at.oil_c, &idx);
         for (ev, spec) in evs.iter().zip(group.iter()) {
             let name = &model.hot_spots[ev.hot_spot].name;
             if a.json {
@@ -204,7 +195,7 @@ pub fn run(a: Args) -> CliResult {
                     "acting_together": together,
                     "method": match a.method { Method::Fast => "fast", Method::Dense => "dense" },
                     "speed_rpm": rpm,
-                    "oil_inlet_temperature_c": a.oil_c,
+                    "oil_inlet_temperature_c": a.at.oil_c,
                     "law": spec.law,
                     "q_per_s": spec.q_per_s,
                     "alpha_per_s": ev.alpha_per_s,

@@ -61,7 +61,7 @@ pub mod run;
 pub mod simulate;
 pub mod verify;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::model::RotorModel;
 
@@ -87,4 +87,19 @@ pub fn speed_arg(rpm: f64, flag: &str) -> Result<f64, CliError> {
             "{flag} must be a positive speed in rpm, got {rpm}"
         )))
     }
+}
+
+/// The operating point `eigen` and `modes` are asked at: `--model`, `--speed-rpm`,
+/// `--oil-c`, flattened into both (`modes` puts its own help on `--speed-rpm`).
+#[derive(Debug, clap::Args)]
+pub struct PointArgs {
+    /// Rotor model file (TOML).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Shaft speed, rpm.
+    #[arg(long)]
+    pub speed_rpm: f64,
+    /// Oil inlet temperature, degC (default: each table's reference state).
+    #[arg(long)]
+    pub oil_c: Option<f64>,
 }

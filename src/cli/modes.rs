@@ -1,13 +1,11 @@
 //! `spiralwatch modes`: damped natural frequencies, damping and dominant direction at a
 //! speed (the paper's Fig. 12 table).
 
-use std::path::PathBuf;
-
 use clap::Args as ClapArgs;
 use serde_json::json;
 
 use super::eigen::{clamped_json, note_clamped};
-use super::{CliError, CliResult, load_model, print_json};
+use super::{CliError, CliResult, PointArgs, load_model, print_json};
 use crate::sample::rpm_to_rad_s;
 use crate::solve::modes::Method as SolveMethod;
 use crate::solve::{OperatingPoint, SolveError, modes};
@@ -23,16 +21,10 @@ pub enum Method {
 
 /// Arguments of `modes`.
 #[derive(Debug, ClapArgs)]
+#[command(mut_arg("speed_rpm", |a| a.help("Shaft speed, rpm (0 allowed: standstill)")))]
 pub struct Args {
-    /// Rotor model file (TOML).
-    #[arg(long)]
-    pub model: PathBuf,
-    /// Shaft speed, rpm (0 allowed: standstill).
-    #[arg(long)]
-    pub speed_rpm: f64,
-    /// Oil inlet temperature, degC (default: each table's reference state).
-    #[arg(long)]
-    pub oil_c: Option<f64>,
+    #[command(flatten)]
+    pub at: PointArgs,
     /// Highest frequency to list, Hz.
     #[arg(long, default_value_t = 60.0)]
     pub max_hz: f64,
@@ -52,11 +44,11 @@ pub struct Args {
 
 /// Run `modes`.
 pub fn run(a: Args) -> CliResult {
-    let model = load_model(&a.model)?;
-    if !(a.speed_rpm.is_finite() && a.speed_rpm >= 0.0) {
+    let model = load_model(&a.at.model)?;
+    if !(a.at.speed_rpm.is_finite() && a.at.speed_rpm >= 0.0) {
         return Err(CliError::input(format!(
             "--speed-rpm must be zero or positive, got {}",
-            a.speed_rpm
+            a.at.speed_rpm
         )));
     }
     if !(a.max_hz.is_finite() && a.max_hz > 0.0) {
@@ -66,10 +58,10 @@ pub fn run(a: Args) -> CliResult {
         )));
     }
     let op = OperatingPoint {
-        speed_rad_s: rpm_to_rad_s(a.speed_rpm),
-        oil_c: a.oil_c,
+        speed_rad_s: rpm_to_rad_s(a.at.speed_rpm),
+        oil_c: a.at.oil_c,
     };
-    if let Some(t) = a.oil_c {
+    if let Some(t) = a.at.oil_c {
         if !t.is_finite() {
             return Err(CliError::input(format!("--oil-c must be finite, got {t}")));
         }
@@ -87,7 +79,7 @@ pub fn run(a: Args) -> CliResult {
         .into_iter()
         .filter(|m| m.frequency_hz >= a.min_hz)
         .collect();
-    let clamped = model.clamped(a.speed_rpm, a.oil_c, &[]);
+    let clamped = model.clamped(a.at.speed_rpm, a.at.oil_c, &[]);
     if a.json {
         let rows: Vec<_> = list
             .iter()
@@ -98,7 +90,7 @@ pub fn run(a: Args) -> CliResult {
             })
             .collect();
         print_json(
-            &json!({"model": model.name, "method": match a.method { Method::Structured => "structured", Method::Dense => "dense" }, "speed_rpm": a.speed_rpm, "oil_inlet_temperature_c": a.oil_c, "undamped": a.undamped, "clamped": clamped_json(&clamped), "modes": rows}),
+            &json!({"model": model.name, "method": match a.method { Method::Structured => "structured", Method::Dense => "dense" }, "speed_rpm": a.at.speed_rpm, "oil_inlet_temperature_c": a.at.oil_c, "undamped": a.undamped, "clamped": clamped_json(&clamped), "modes": rows}),
         );
         return Ok(());
     }
@@ -106,8 +98,8 @@ pub fn run(a: Args) -> CliResult {
     println!(
         "{} at {} rpm{}{}",
         model.name,
-        a.speed_rpm,
-        a.oil_c
+        a.at.speed_rpm,
+        a.at.oil_c
             .map(|t| format!(", oil {t} degC"))
             .unwrap_or_default(),
         if a.undamped { ", undamped" } else { "" }
