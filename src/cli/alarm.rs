@@ -15,9 +15,8 @@
 
 use serde_json::{Value, json};
 
-use super::report::{DaemonAddress, check_machine, none_answered, runtime, timeout};
+use super::report::{DaemonAddress, check_machine, none_answered, on_session, timeout};
 use super::{CliError, CliResult};
-use crate::daemon::zenoh::client_session;
 use crate::io::key::{Leaf, MachineKey};
 
 /// What `shelve`, `unshelve`, `out-of-service` and `in-service` all name: the machine,
@@ -146,38 +145,30 @@ fn send(s: &Signed, mut body: Value) -> Result<Value, CliError> {
     body["operator"] = json!(s.operator);
     let t = timeout(d)?;
     let key = MachineKey::new(&d.key_prefix, machine, Leaf::Alarm).to_string();
-    let got = runtime()?.block_on(async {
-        let session = client_session(&d.connect, &[])
+    let got = on_session(d, async |session| {
+        let replies = session
+            .get(&key)
+            .payload(body.to_string())
+            .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)
+            .target(::zenoh::query::QueryTarget::All)
+            .consolidation(::zenoh::query::ConsolidationMode::None)
+            .timeout(t)
             .await
-            .map_err(|e| CliError::failure(e.to_string()))?;
-        let result = async {
-            let replies = session
-                .get(&key)
-                .payload(body.to_string())
-                .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)
-                .target(::zenoh::query::QueryTarget::All)
-                .consolidation(::zenoh::query::ConsolidationMode::None)
-                .timeout(t)
-                .await
-                .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
-            match replies.recv_async().await {
-                Ok(reply) => match reply.result() {
-                    Ok(s) => serde_json::from_slice::<Value>(&s.payload().to_bytes())
-                        .map(Some)
-                        .map_err(|e| {
-                            CliError::failure(format!("the answer on {key} is not JSON: {e}."))
-                        }),
-                    Err(e) => Err(CliError::input(format!(
-                        "the daemon refused: {}",
-                        String::from_utf8_lossy(&e.payload().to_bytes())
-                    ))),
-                },
-                Err(_) => Ok(None),
-            }
+            .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
+        match replies.recv_async().await {
+            Ok(reply) => match reply.result() {
+                Ok(s) => serde_json::from_slice::<Value>(&s.payload().to_bytes())
+                    .map(Some)
+                    .map_err(|e| {
+                        CliError::failure(format!("the answer on {key} is not JSON: {e}."))
+                    }),
+                Err(e) => Err(CliError::input(format!(
+                    "the daemon refused: {}",
+                    String::from_utf8_lossy(&e.payload().to_bytes())
+                ))),
+            },
+            Err(_) => Ok(None),
         }
-        .await;
-        let _ = session.close().await;
-        result
     })?;
     got.ok_or_else(|| none_answered(d, &key, machine))
 }
@@ -284,28 +275,20 @@ pub fn run_journal(a: JournalArgs) -> CliResult {
     if !params.is_empty() {
         key = format!("{key}?{}", params.join(";"));
     }
-    let bodies = runtime()?.block_on(async {
-        let session = client_session(&d.connect, &[])
+    let bodies = on_session(d, async |session| {
+        let replies = session
+            .get(&key)
+            .consolidation(::zenoh::query::ConsolidationMode::None)
+            .timeout(t)
             .await
-            .map_err(|e| CliError::failure(e.to_string()))?;
-        let r = async {
-            let replies = session
-                .get(&key)
-                .consolidation(::zenoh::query::ConsolidationMode::None)
-                .timeout(t)
-                .await
-                .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
-            let mut got = Vec::new();
-            while let Ok(reply) = replies.recv_async().await {
-                if let Ok(s) = reply.result() {
-                    got.push(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned());
-                }
+            .map_err(|e| CliError::failure(format!("cannot query {key}: {e}.")))?;
+        let mut got = Vec::new();
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(s) = reply.result() {
+                got.push(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned());
             }
-            Ok::<_, CliError>(got)
         }
-        .await;
-        let _ = session.close().await;
-        r
+        Ok::<_, CliError>(got)
     })?;
     if bodies.is_empty() {
         let k = key.split('?').next().unwrap_or(&key).to_string();

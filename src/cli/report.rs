@@ -103,6 +103,22 @@ pub(super) fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
         .map_err(|e| CliError::failure(format!("cannot start the tokio runtime: {e}.")))
 }
 
+/// Runs `work` on a client session of the daemon at `d` (on a runtime of its own) and
+/// closes the session after it. Err: no session could be opened, or `work`'s error.
+pub(super) fn on_session<T>(
+    d: &DaemonAddress,
+    work: impl AsyncFnOnce(&::zenoh::Session) -> Result<T, CliError>,
+) -> Result<T, CliError> {
+    runtime()?.block_on(async {
+        let session = client_session(&d.connect, &[])
+            .await
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        let result = work(&session).await;
+        let _ = session.close().await;
+        result
+    })
+}
+
 pub(super) fn timeout(d: &DaemonAddress) -> Result<Duration, CliError> {
     if !(d.timeout_s.is_finite() && d.timeout_s > 0.0) {
         return Err(CliError::input(
@@ -167,13 +183,8 @@ fn query(
 ) -> Result<Vec<(String, Vec<u8>)>, CliError> {
     let timeout = timeout(d)?;
     let key = MachineKey::new(&d.key_prefix, machine, what).to_string();
-    let got = runtime()?.block_on(async {
-        let session = client_session(&d.connect, &[])
-            .await
-            .map_err(|e| CliError::failure(e.to_string()))?;
-        let got = get(&session, &key, timeout, first_only).await;
-        let _ = session.close().await;
-        got
+    let got = on_session(d, async |session| {
+        get(session, &key, timeout, first_only).await
     })?;
     if got.is_empty() {
         return Err(none_answered(d, &key, machine));
@@ -273,53 +284,51 @@ pub fn run_ack(args: AckArgs) -> CliResult {
         serde_json::from_slice(&body)
             .map_err(|e| CliError::failure(format!("the status on {status_key} is not JSON: {e}.")))
     };
-    let (already, message) = runtime()?.block_on(async {
-        let session = client_session(&d.connect, &[])
+    let (already, message) = on_session(d, async |session| {
+        let st = status(get(session, &status_key, timeout, true).await?)?;
+        let level = st["level"].as_str().unwrap_or("?").to_string();
+        if level != "alarm" {
+            return Err(CliError::failure(format!(
+                "{} is at level {level}, not in alarm: nothing to acknowledge.",
+                args.machine
+            )));
+        }
+        if st["acknowledged"] == true {
+            return Ok((
+                true,
+                format!("The alarm on {} was already acknowledged.", args.machine),
+            ));
+        }
+        let mut body = serde_json::json!({ "operator": args.by });
+        if let Some(c) = &args.comment {
+            body["comment"] = c.clone().into();
+        }
+        let body = body.to_string();
+        session
+            .put(&ack_key, body)
+            .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)
             .await
-            .map_err(|e| CliError::failure(e.to_string()))?;
-        let result = async {
-            let st = status(get(&session, &status_key, timeout, true).await?)?;
-            let level = st["level"].as_str().unwrap_or("?").to_string();
-            if level != "alarm" {
-                return Err(CliError::failure(format!(
-                    "{} is at level {level}, not in alarm: nothing to acknowledge.",
-                    args.machine
-                )));
-            }
-            if st["acknowledged"] == true {
-                return Ok((true, format!("The alarm on {} was already acknowledged.", args.machine)));
-            }
-            let mut body = serde_json::json!({ "operator": args.by });
-            if let Some(c) = &args.comment {
-                body["comment"] = c.clone().into();
-            }
-            let body = body.to_string();
-            session
-                .put(&ack_key, body)
-                .encoding(::zenoh::bytes::Encoding::APPLICATION_JSON)
-                .await
-                .map_err(|e| CliError::failure(format!("cannot put on {ack_key}: {e}.")))?;
-            let until = std::time::Instant::now() + timeout;
-            loop {
-                let st = status(get(&session, &status_key, timeout, true).await?)?;
-                if st["acknowledged"] == true || st["level"] != "alarm" {
-                    return Ok((false, format!(
+            .map_err(|e| CliError::failure(format!("cannot put on {ack_key}: {e}.")))?;
+        let until = std::time::Instant::now() + timeout;
+        loop {
+            let st = status(get(session, &status_key, timeout, true).await?)?;
+            if st["acknowledged"] == true || st["level"] != "alarm" {
+                return Ok((
+                    false,
+                    format!(
                         "The alarm on {} is acknowledged (by {}); it is raised again if the spiral worsens.",
                         args.machine, args.by
-                    )));
-                }
-                if std::time::Instant::now() >= until {
-                    return Err(CliError::failure(format!(
-                        "the daemon did not take the acknowledgement of {} within {} s.",
-                        args.machine, d.timeout_s
-                    )));
-                }
-                tokio::time::sleep(Duration::from_millis(100)).await;
+                    ),
+                ));
             }
+            if std::time::Instant::now() >= until {
+                return Err(CliError::failure(format!(
+                    "the daemon did not take the acknowledgement of {} within {} s.",
+                    args.machine, d.timeout_s
+                )));
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
         }
-        .await;
-        let _ = session.close().await;
-        result
     })?;
     if args.json {
         print_json(&serde_json::json!({
