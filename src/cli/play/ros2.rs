@@ -118,13 +118,7 @@ impl Writers {
                 let mut tokens = Vec::new();
                 let mut gids = [[0u8; 16]; 2];
                 let node_t = liveliness_token(s, &zid, 0, EntityKind::Node, None);
-                tokens.push(
-                    session
-                        .liveliness()
-                        .declare_token(node_t)
-                        .await
-                        .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
-                );
+                tokens.push(declare_token(&session, node_t).await?);
                 let mut pubs = Vec::new();
                 for (i, t) in TOPICS.iter().enumerate() {
                     let tok = liveliness_token(
@@ -135,13 +129,7 @@ impl Writers {
                         Some((t, 1000)),
                     );
                     gids[i] = gid_of(&tok);
-                    tokens.push(
-                        session
-                            .liveliness()
-                            .declare_token(tok)
-                            .await
-                            .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
-                    );
+                    tokens.push(declare_token(&session, tok).await?);
                     let key = data_key(s.domain_id, &s.namespace, t);
                     pubs.push(
                         session
@@ -264,6 +252,18 @@ async fn acknowledged(w: &RawWriter, i: usize, what: &str) -> Result<(), String>
         )),
         Err(e) => Err(format!("waiting for acknowledgements: {e}")),
     }
+}
+
+/// Declares the liveliness token `key` (the ROS graph entry of the node or a publisher).
+async fn declare_token(
+    session: &::zenoh::Session,
+    key: String,
+) -> Result<::zenoh::liveliness::LivelinessToken, CliError> {
+    session
+        .liveliness()
+        .declare_token(key)
+        .await
+        .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))
 }
 
 /// `play --ros2`: the two topics' writers of the chosen backend.
