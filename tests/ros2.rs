@@ -236,6 +236,15 @@ fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
     cfg
 }
 
+/// A temporary directory with [`tg9_config`] (no ROS 2 section) and a daemon of it on
+/// ROS 2 `domain`.
+fn tg9_daemon(domain: u16) -> (tempfile::TempDir, Daemon) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tg9_config(dir.path(), "");
+    let d = Daemon::start(&cfg, domain);
+    (dir, d)
+}
+
 /// Issue 10's acceptance: `play --ros2` of a `replay/` trace into `run --ros2` gives on
 /// /spiral/warnings exactly the events that `replay` gives for it, and /diagnostics
 /// shows the machine in alarm; `status` answers over Zenoh beside ROS 2. Run with the
@@ -362,9 +371,7 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
     if !in_private_netns("bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none") {
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, 4);
+    let (_dir, d) = tg9_daemon(4);
     let mut l = Listener::new(4);
     let (node, w) = vector_writer(4, "test_publisher", None, Duration::from_secs(30));
 
@@ -606,9 +613,7 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
         return;
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, 7);
+    let (dir, d) = tg9_daemon(7);
     let peer = |jsonl: &Path, mode: &str| {
         let st = Command::new(&python)
             .arg(root.join("tests/ros2_peer/cyclone_peer.py"))
@@ -682,9 +687,7 @@ fn oversized_dds_samples_are_refused_before_reassembly_and_counted() {
     if !in_private_netns("oversized_dds_samples_are_refused_before_reassembly_and_counted") {
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, 8);
+    let (_dir, d) = tg9_daemon(8);
     assert!(
         d.log()
             .contains("refused before reassembly (socket filter)"),
@@ -755,9 +758,7 @@ fn a_refused_dds_sample_holds_back_its_own_writer_s_later_samples_not_others() {
     ) {
         return;
     }
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tg9_config(dir.path(), "");
-    let d = Daemon::start(&cfg, 9);
+    let (_dir, d) = tg9_daemon(9);
     let pid = d.proc.child.id();
     let (node, w) = vector_writer(9, "test_publisher", Some(10), Duration::from_secs(1));
     let (other_node, other) =

@@ -59,6 +59,16 @@ zenoh_listen = ["tcp/127.0.0.1:{ros_port}"]
     p
 }
 
+/// A temporary directory with [`write_config`] for a free ROS 2 port in it: the
+/// directory, the config, a free port for the daemon's own Zenoh, the ROS 2 port.
+fn setup() -> (tempfile::TempDir, PathBuf, u16, u16) {
+    let dir = tempfile::tempdir().unwrap();
+    let ros_port = free_port();
+    let port = free_port();
+    let cfg = write_config(dir.path(), ros_port);
+    (dir, cfg, port, ros_port)
+}
+
 /// `spiralwatch run` with `config`, its Zenoh listening on `port`, once it is ready.
 fn start_daemon(config: &Path, port: u16) -> Proc {
     ready_daemon::<&str>(config, port, &[])
@@ -120,10 +130,7 @@ async fn collect(session: &zenoh::Session, key: &str) -> (zenoh::pubsub::Subscri
 
 #[tokio::test(flavor = "multi_thread")]
 async fn an_rmw_zenoh_peer_feeds_the_daemon_and_gets_warnings_and_diagnostics() {
-    let dir = tempfile::tempdir().unwrap();
-    let ros_port = free_port();
-    let port = free_port();
-    let cfg = write_config(dir.path(), ros_port);
+    let (_dir, cfg, port, ros_port) = setup();
     let samples = common::spiral("tg1", 3 * 3600, 20);
     let expected = common::monitor_events(&cfg, &samples);
     assert!(
@@ -349,10 +356,7 @@ fn vector_cdr(t_s: i64, probe_bytes: usize) -> Vec<u8> {
 /// `inputs_lost` and logged; the same publisher's good samples after them are taken.
 #[tokio::test(flavor = "multi_thread")]
 async fn oversized_rmw_zenoh_samples_are_dropped_in_bounded_memory_and_counted() {
-    let dir = tempfile::tempdir().unwrap();
-    let ros_port = free_port();
-    let port = free_port();
-    let cfg = write_config(dir.path(), ros_port);
+    let (_dir, cfg, port, ros_port) = setup();
     let d = start_daemon(&cfg, port);
     let pid = d.child.id();
     let peer = ros_peer(ros_port).await;
