@@ -560,15 +560,6 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
 // ---------------------------------------------------------------------------------
 // 2. Bounded resources against peers.
 
-/// `VmHWM` (peak resident set) of a process, KiB.
-fn peak_rss_kib(pid: u32) -> u64 {
-    let st = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    st.lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap()
-}
-
 /// The daemon (production policy: only tg1 accepted) runs under a 1 GiB address-space
 /// limit (the unit's `MemoryMax=1G`) while a peer sends the largest allowed payloads,
 /// 10 000 distinct machine names, an ack flood with oversized fields, and a 64 MiB put
@@ -699,7 +690,7 @@ async fn a_hostile_peer_cannot_exhaust_the_daemon() {
         daemon["log_lines_suppressed"].as_u64().unwrap() > 0,
         "{daemon}"
     );
-    let peak = peak_rss_kib(pid);
+    let peak = common::vm_kib(pid, "VmHWM");
     eprintln!("daemon peak RSS under the flood: {peak} KiB; {daemon}");
     assert!(peak < 100 * 1024, "peak RSS {peak} KiB");
     let log = d.log();

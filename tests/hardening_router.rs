@@ -11,14 +11,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-/// `VmHWM` (peak resident set) of a process, KiB.
-fn peak_rss_kib(pid: u32) -> u64 {
-    let st = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    st.lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-        .unwrap()
-}
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
 
 /// A zenoh client of the router at `ep` (clients are what the router routes between;
 /// two peers would expect to reach each other directly).
@@ -92,7 +86,7 @@ async fn an_oversized_put_is_dropped_by_the_router_in_bounded_memory() {
         publ.put("spiral/test/small", vec![1u8; 100]).await.unwrap();
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    let before = peak_rss_kib(router.id());
+    let before = common::vm_kib(router.id(), "VmHWM");
     let big = vec![7u8; 128 << 20];
     publ.put("spiral/test/big", big)
         .congestion_control(zenoh::qos::CongestionControl::Block)
@@ -115,7 +109,7 @@ async fn an_oversized_put_is_dropped_by_the_router_in_bounded_memory() {
         largest.load(Ordering::SeqCst) <= 100,
         "the big put reached the subscriber"
     );
-    let peak = peak_rss_kib(router.id());
+    let peak = common::vm_kib(router.id(), "VmHWM");
     println!("router peak resident: {before} KiB before the put, {peak} KiB after");
     assert!(
         peak < before + 32 * 1024,
