@@ -104,6 +104,12 @@ impl Daemon {
         self.proc.stop()
     }
 
+    /// Stops the daemon: it must not have panicked and must exit 0.
+    fn stop_clean(self) {
+        assert!(!self.log().contains("panicked"), "{}", self.log());
+        assert_eq!(self.stop(), Some(0));
+    }
+
     /// tg1's status through the `status` command over the daemon's Zenoh.
     fn status(&self) -> Value {
         status_command(self.port)
@@ -430,10 +436,9 @@ fn bad_ros2_input_is_counted_and_a_burst_of_1000_loses_none() {
         .unwrap();
     let st = d.wait_samples(1002);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(1001), "{st}");
-    assert!(!d.log().contains("panicked"), "{}", d.log());
     drop(w);
     drop(node);
-    assert_eq!(d.stop(), Some(0));
+    d.stop_clean();
 }
 
 /// The Python interpreter with `cyclonedds` (.ci/run makes the venv and sets
@@ -665,8 +670,7 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
     assert_eq!(tg1["non_finite"].as_u64(), Some(1), "{st}");
     assert_eq!(tg1["bad_id"].as_u64(), Some(1), "{st}");
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(2), "{st}");
-    assert!(!d.log().contains("panicked"), "{}", d.log());
-    assert_eq!(d.stop(), Some(0));
+    d.stop_clean();
 }
 
 /// A Vector1X of tg1 whose probe id makes its CDR about `bytes` long.
@@ -796,8 +800,7 @@ fn a_refused_dds_sample_holds_back_its_own_writer_s_later_samples_not_others() {
     other.write(good(200, "B8Y"), None).unwrap();
     let st = d.wait_samples(7);
     assert_eq!(st["counters"]["accepted"].as_u64(), Some(7), "{st}");
-    assert!(!d.log().contains("panicked"), "{}", d.log());
     drop(other);
     drop(other_node);
-    assert_eq!(d.stop(), Some(0));
+    d.stop_clean();
 }
