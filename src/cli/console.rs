@@ -17,16 +17,13 @@ pub fn utc(ns: i64) -> String {
         .unwrap_or_else(|| format!("{ns} ns"))
 }
 
-/// A duration for people: seconds below 2 min, minutes below 2 h, hours above.
+/// A duration for people: seconds below 2 min, minutes below 2 h, hours above (the
+/// page's [`duration`](crate::report::diagnosis::duration)); `-` when there is none.
 pub fn duration(s: f64) -> String {
-    if !s.is_finite() {
-        "-".into()
-    } else if s < 119.5 {
-        format!("{s:.0} s")
-    } else if s < 7170.0 {
-        format!("{:.0} min", s / 60.0)
+    if s.is_finite() {
+        crate::report::diagnosis::duration(s)
     } else {
-        format!("{:.1} h", s / 3600.0)
+        "-".into()
     }
 }
 
