@@ -30,7 +30,7 @@ use zenoh::qos::CongestionControl;
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{Proc, get_replies, json_of, replay_command_events, wait_for, wait_liveliness};
+use common::{Proc, get_replies, json_of, live, replay_command_events, wait_for, wait_liveliness};
 
 const T0: i64 = 1_765_584_000_000_000_000;
 
@@ -685,17 +685,6 @@ async fn a_frozen_leader_is_replaced_after_its_lease_and_yields_when_it_returns(
     assert_eq!(a.stop(), Some(0));
     assert_eq!(b.stop(), Some(0));
     drop(router);
-}
-
-/// Whether a liveliness token matching `key` is live now (one get of 1 s).
-async fn live(session: &zenoh::Session, key: &str) -> bool {
-    let r = session
-        .liveliness()
-        .get(key)
-        .timeout(Duration::from_secs(1))
-        .await
-        .unwrap();
-    r.recv_async().await.is_ok()
 }
 
 /// Issue 24: a standby frozen (SIGSTOP) past a spiral event misses the samples the

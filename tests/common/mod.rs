@@ -313,18 +313,23 @@ pub fn json_of(s: &zenoh::sample::Sample) -> Option<Value> {
     serde_json::from_slice(&s.payload().to_bytes()).ok()
 }
 
+/// Whether a liveliness token matching `key` is live now (one get of 1 s).
+pub async fn live(session: &zenoh::Session, key: &str) -> bool {
+    let r = session
+        .liveliness()
+        .get(key)
+        .timeout(Duration::from_secs(1))
+        .await
+        .unwrap();
+    r.recv_async().await.is_ok()
+}
+
 /// Waits until a liveliness token matching `key` answers (gets of 1 s each, deadline
 /// `limit`); false if none did.
 pub async fn wait_liveliness(session: &zenoh::Session, key: &str, limit: Duration) -> bool {
     let until = Instant::now() + limit;
     loop {
-        let r = session
-            .liveliness()
-            .get(key)
-            .timeout(Duration::from_secs(1))
-            .await
-            .unwrap();
-        if r.recv_async().await.is_ok() {
+        if live(session, key).await {
             return true;
         }
         if Instant::now() > until {
