@@ -44,35 +44,14 @@ fn settings_of(args: &PlayArgs) -> Result<Ros2Settings, CliError> {
         "node_name".into(),
         toml::Value::String(format!("spiralwatch_play_{}", std::process::id())),
     );
-    t.insert(
-        "interfaces".into(),
-        toml::Value::Array(
-            args.ros2_interface
-                .iter()
-                .map(|s| toml::Value::String(s.clone()))
-                .collect(),
-        ),
-    );
-    t.insert(
-        "zenoh_connect".into(),
-        toml::Value::Array(
-            args.connect
-                .iter()
-                .map(|s| toml::Value::String(s.clone()))
-                .collect(),
-        ),
-    );
+    t.insert("interfaces".into(), args.ros2_interface.clone().into());
+    t.insert("zenoh_connect".into(), args.connect.clone().into());
     let raw: settings::RawRos2 = t
         .try_into()
         .map_err(|e| CliError::input(format!("play --ros2: {e}")))?;
-    let ov = settings::Ros2Overrides {
-        enable: true,
-        domain: args.ros2_domain,
-        backend: args.ros2_backend.clone(),
-    };
     raw.settings(
         "play --ros2",
-        &ov,
+        &args.ros2.overrides(),
         std::env::var("ROS_DOMAIN_ID").ok().as_deref(),
     )
     .map_err(|e| CliError::input(e.to_string()))
@@ -139,13 +118,7 @@ impl Writers {
                 let mut tokens = Vec::new();
                 let mut gids = [[0u8; 16]; 2];
                 let node_t = liveliness_token(s, &zid, 0, EntityKind::Node, None);
-                tokens.push(
-                    session
-                        .liveliness()
-                        .declare_token(node_t)
-                        .await
-                        .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
-                );
+                tokens.push(declare_token(&session, node_t).await?);
                 let mut pubs = Vec::new();
                 for (i, t) in TOPICS.iter().enumerate() {
                     let tok = liveliness_token(
@@ -156,13 +129,7 @@ impl Writers {
                         Some((t, 1000)),
                     );
                     gids[i] = gid_of(&tok);
-                    tokens.push(
-                        session
-                            .liveliness()
-                            .declare_token(tok)
-                            .await
-                            .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))?,
-                    );
+                    tokens.push(declare_token(&session, tok).await?);
                     let key = data_key(s.domain_id, &s.namespace, t);
                     pubs.push(
                         session
@@ -285,6 +252,18 @@ async fn acknowledged(w: &RawWriter, i: usize, what: &str) -> Result<(), String>
         )),
         Err(e) => Err(format!("waiting for acknowledgements: {e}")),
     }
+}
+
+/// Declares the liveliness token `key` (the ROS graph entry of the node or a publisher).
+async fn declare_token(
+    session: &::zenoh::Session,
+    key: String,
+) -> Result<::zenoh::liveliness::LivelinessToken, CliError> {
+    session
+        .liveliness()
+        .declare_token(key)
+        .await
+        .map_err(|e| CliError::failure(format!("liveliness token: {e}.")))
 }
 
 /// `play --ros2`: the two topics' writers of the chosen backend.
