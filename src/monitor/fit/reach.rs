@@ -14,8 +14,32 @@ impl SpiralFit {
     /// crossing found to 1 ms.
     pub fn time_to_amplitude(&self, p: usize, level: f64, limit: f64) -> Option<f64> {
         let level2 = level * level;
-        let above = |t: f64| self.project(p, t).norm_sqr() >= level2;
-        if above(0.0) {
+        let exact = |t: f64| self.project(p, t).norm_sqr() >= level2;
+        let mut scan: Option<Scan> = None;
+        self.search(
+            p,
+            level,
+            limit,
+            |t, step| {
+                scan.get_or_insert_with(|| Scan::new(self.s, step))
+                    .above(self, p, t, level2, &exact)
+            },
+            &exact,
+        )
+    }
+
+    /// The search of [`SpiralFit::time_to_amplitude`] with `scan(t, step)` the test
+    /// at the scan's points (`step` the scan's step, s) and `exact` the test at the
+    /// bisection's.
+    pub(super) fn search(
+        &self,
+        p: usize,
+        level: f64,
+        limit: f64,
+        mut scan: impl FnMut(f64, f64) -> bool,
+        exact: &impl Fn(f64) -> bool,
+    ) -> Option<f64> {
+        if exact(0.0) {
             return Some(0.0);
         }
         let (mut t_lo, mut t_hi) = (0.0, limit);
@@ -42,14 +66,13 @@ impl SpiralFit {
             .max(0.5);
         let mut prev = t_lo;
         let mut t = t_lo;
-        let mut scan = Scan::new(self.s, step);
         loop {
-            if scan.above(self, p, t, level2, &above) {
+            if scan(t, step) {
                 // Bisected to a millisecond: a time to danger is told in minutes.
                 let (mut lo, mut hi) = (prev, t);
                 while hi - lo > 1e-3 {
                     let mid = 0.5 * (lo + hi);
-                    if above(mid) {
+                    if exact(mid) {
                         hi = mid;
                     } else {
                         lo = mid;

@@ -101,56 +101,12 @@ fn integer_keys_order_as_total_cmp() {
     assert_eq!(super::median_of_keys(&mut keys).to_bits(), mid);
 }
 
-/// The scan of `time_to_amplitude` as it was, an exact test at every point (and the
-/// same bisection to 1 ms).
+/// The search of `time_to_amplitude` with the exact test at every point of the scan
+/// too (as it was before the scan by recurrence).
 fn time_to_amplitude_exact(f: &SpiralFit, p: usize, level: f64, limit: f64) -> Option<f64> {
     let level2 = level * level;
-    let above = |t: f64| f.project(p, t).norm_sqr() >= level2;
-    if above(0.0) {
-        return Some(0.0);
-    }
-    let (mut t_lo, mut t_hi) = (0.0, limit);
-    if let Some((x0, b)) = f.centre_and_radius(p) {
-        let (r0, rb, a) = (x0.norm_sqr().sqrt(), b.norm_sqr().sqrt(), f.s.re);
-        if a <= 0.0 {
-            if r0 + rb < level {
-                return None;
-            }
-        } else if rb > 0.0 {
-            if level > r0 {
-                t_lo = ((level - r0) / rb).ln().max(0.0) / a;
-            }
-            t_hi = (((level + r0) / rb).ln().max(0.0) / a).min(limit);
-            if t_lo > limit {
-                return None;
-            }
-        }
-    }
-    let rate = f.s.im.abs().max(1e-12);
-    let step = (std::f64::consts::TAU / rate / 32.0)
-        .min((t_hi - t_lo).max(1.0) / 16.0)
-        .max(0.5);
-    let mut prev = t_lo;
-    let mut t = t_lo;
-    loop {
-        if above(t) {
-            let (mut lo, mut hi) = (prev, t);
-            while hi - lo > 1e-3 {
-                let mid = 0.5 * (lo + hi);
-                if above(mid) {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            return Some(hi);
-        }
-        if t >= t_hi {
-            return None;
-        }
-        prev = t;
-        t = (t + step).min(t_hi);
-    }
+    let exact = |t: f64| f.project(p, t).norm_sqr() >= level2;
+    f.search(p, level, limit, |t, _| exact(t), &exact)
 }
 
 #[test]
