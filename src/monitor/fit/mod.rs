@@ -22,6 +22,12 @@
 //! parameter, the complex normal equations are the real ones; alpha and the spiral
 //! rate then have the same variance `sigma^2 / S` (S the Schur complement), which
 //! gives the 95% intervals.
+//!
+//! Files. `basis.rs` the bin basis and its walk along a series by recurrence;
+//! `linear.rs` the per-probe least squares and Gauss-Newton terms; `robust.rs` the
+//! median scales and Huber weights; `reach.rs` the time a projected amplitude reaches
+//! a level (the time to danger). A [`Workspace`] keeps the buffers from one fit to the
+//! next.
 
 use num_complex::Complex64;
 
