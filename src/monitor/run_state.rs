@@ -170,31 +170,45 @@ fn theil_sen(points: &[(StampNs, f64)]) -> Option<f64> {
     if points.len() < 3 || ((last.0 - first.0) as f64) * 1e-9 < MIN_SLOPE_SPAN_S {
         return None;
     }
-    let mut slopes = [0.0f64; MAX_POINTS * (MAX_POINTS - 1) / 2];
+    // The slopes as keys in the order of `total_cmp` (integers: the selection below
+    // compares them without a closure; the median is the same number, bit for bit).
+    let mut keys = [0i64; MAX_POINTS * (MAX_POINTS - 1) / 2];
     let mut n = 0;
     for (i, a) in points.iter().enumerate() {
         for b in &points[i + 1..] {
             let dt = (b.0 - a.0) as f64 * 1e-9;
             if dt > 0.0 {
-                slopes[n] = (b.1 - a.1) / dt * 60.0;
+                keys[n] = total_key((b.1 - a.1) / dt * 60.0);
                 n += 1;
             }
         }
     }
-    let s = &mut slopes[..n];
+    let s = &mut keys[..n];
     if s.is_empty() {
         return None;
     }
     // The middle one (or two) in the order of a sort, by selection: the value below
     // the upper middle is the largest of the part the selection leaves before it.
     let mid = n / 2;
-    let (below, &mut upper, _) = s.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let (below, &mut upper, _) = s.select_nth_unstable(mid);
+    let upper = from_total_key(upper);
     Some(if n % 2 == 1 {
         upper
     } else {
-        let lower = below.iter().copied().max_by(|a, b| a.total_cmp(b))?;
+        let lower = from_total_key(*below.iter().max()?);
         0.5 * (lower + upper)
     })
+}
+
+/// `x` as an integer whose order is `f64::total_cmp`'s.
+fn total_key(x: f64) -> i64 {
+    let b = x.to_bits() as i64;
+    b ^ ((((b >> 63) as u64) >> 1) as i64)
+}
+
+/// The number whose [`total_key`] is `k`.
+fn from_total_key(k: i64) -> f64 {
+    f64::from_bits((k ^ ((((k >> 63) as u64) >> 1) as i64)) as u64)
 }
 
 /// A probe's slow-roll (runout) vector: a robust (Huber) running mean of its phasors

@@ -349,11 +349,19 @@ impl SensorCheck {
         if !o.steady || o.screened {
             return;
         }
-        self.ring.retain(|e| e.0 >= o.segment_start_ns);
-        if self.ring.len() == RING {
-            self.ring.remove(0);
+        // Plain loops, not iterator chains: this runs for every steady sample.
+        let start = o.segment_start_ns;
+        let ring = &mut self.ring;
+        if ring.iter().any(|e| e.0 < start) {
+            ring.retain(|e| e.0 >= start);
         }
-        self.ring.push((o.stamp_ns, [o.y.re as f32, o.y.im as f32]));
+        let entry = (o.stamp_ns, [o.y.re as f32, o.y.im as f32]);
+        if ring.len() == RING {
+            ring.copy_within(1.., 0);
+            ring[RING - 1] = entry;
+        } else {
+            ring.push(entry);
+        }
         if let Some(p) = self.pending.as_mut() {
             p.ttl = p.ttl.saturating_sub(1);
             if p.ttl == 0 {
@@ -368,27 +376,40 @@ impl SensorCheck {
         if n < 6 {
             return;
         }
-        let c = |e: &(StampNs, [f32; 2])| Complex64::new(e.1[0] as f64, e.1[1] as f64);
-        let pre = &self.ring[n - 6..n - 3];
-        let post = &self.ring[n - 2..];
-        let pre_mean = pre.iter().map(c).sum::<Complex64>() / 3.0;
+        let r = &self.ring[n - 6..];
+        let (pre, post) = ([r[0], r[1], r[2]], [r[4], r[5]]);
+        let c = |e: (StampNs, [f32; 2])| (e.1[0] as f64, e.1[1] as f64);
+        let (p0, p1, p2, q0, q1) = (c(pre[0]), c(pre[1]), c(pre[2]), c(post[0]), c(post[1]));
+        // The sums in the order (and from the zero) of `Iterator::sum`, bit for bit.
+        let pre_mean = (
+            ((0.0 + p0.0) + p1.0 + p2.0) / 3.0,
+            ((0.0 + p0.1) + p1.1 + p2.1) / 3.0,
+        );
         // Halving is exact: a product by 0.5 is the quotient by 2.
-        let post_mean = post.iter().map(c).sum::<Complex64>() * 0.5;
-        // Squared distances: no square root per sample.
-        let pre_ok = pre
-            .iter()
-            .all(|e| (c(e) - pre_mean).norm_sqr() <= 9.0 * sigma * sigma);
-        let post_ok = (c(&post[0]) - c(&post[1])).norm_sqr() <= 16.0 * sigma * sigma;
+        let post_mean = (((0.0 + q0.0) + q1.0) * 0.5, ((0.0 + q0.1) + q1.1) * 0.5);
+        let step = Complex64::new(post_mean.0 - pre_mean.0, post_mean.1 - pre_mean.1);
+        let floor = (cfg.jump_sigma * sigma).max(MIN_JUMP_UM_PP);
+        // Squared distances, no square root. The usual sample (no step, or a NaN one)
+        // is settled by the step's size alone, before the other tests.
+        let big = step.norm_sqr() > floor * floor;
+        if !big {
+            return;
+        }
+        let d2 =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0) * (a.0 - b.0) + (a.1 - b.1) * (a.1 - b.1);
+        let lim = 9.0 * sigma * sigma;
+        let pre_ok = [p0, p1, p2].iter().all(|&p| d2(p, pre_mean) <= lim);
+        let post_ok = d2(q0, q1) <= 16.0 * sigma * sigma;
         // Within a couple of samples (and the few the screen sets aside after a
         // step), not across a silence: the vector moves over a gap.
         let dt = (pre[2].0 - pre[0].0) / 2;
         let sudden = post[0].0.saturating_sub(pre[2].0) <= MAX_STEP_SPACINGS * dt.max(1);
-        let step = post_mean - pre_mean;
-        if post_mean.norm_sqr() < cfg.dead_floor_um_pp * cfg.dead_floor_um_pp {
+        if post_mean.0 * post_mean.0 + post_mean.1 * post_mean.1
+            < cfg.dead_floor_um_pp * cfg.dead_floor_um_pp
+        {
             return; // a fall to nothing is a dead probe, found by its own test
         }
-        let floor = (cfg.jump_sigma * sigma).max(MIN_JUMP_UM_PP);
-        if sudden && pre_ok && post_ok && step.norm_sqr() > floor * floor {
+        if sudden && pre_ok && post_ok {
             let size = step.norm();
             self.pending = Some(Box::new(PendingJump {
                 before_ns: pre[2].0,
