@@ -156,7 +156,15 @@ impl<'a> Scanner<'a> {
         let start = self.i + 1;
         let mut j = start;
         let mut escaped = false;
-        while j < self.b.len() {
+        // From one byte that matters (quote, backslash, control) to the next, found by
+        // a search over the slice rather than a test per byte with its bounds check.
+        let special = |c: &u8| matches!(*c, b'"' | b'\\') || *c < 0x20;
+        while let Some(k) = self
+            .b
+            .get(j..)
+            .and_then(|rest| rest.iter().position(special))
+        {
+            j += k;
             match self.b[j] {
                 b'"' => {
                     self.i = j + 1;
@@ -166,11 +174,10 @@ impl<'a> Scanner<'a> {
                     escaped = true;
                     j += 2;
                 }
-                c if c < 0x20 => {
+                _ => {
                     self.i = j;
                     return Err(self.expected("no control character inside a string"));
                 }
-                _ => j += 1,
             }
         }
         self.i = self.b.len();

@@ -68,8 +68,15 @@ fn json_message(
     let names = json_fields(kind);
     let mut found: [Option<Value<'_>>; 6] = [None; 6];
     let mut duplicate: Option<&'static str> = None;
+    // Fields usually come in the order of `names`: the next one is tried first.
+    let mut next = 0;
     sc.object(|key, v| {
-        if let Some(i) = names.iter().position(|n| *n == key) {
+        let at = match names.get(next) {
+            Some(n) if *n == key => Some(next),
+            _ => names.iter().position(|n| *n == key),
+        };
+        if let Some(i) = at {
+            next = i + 1;
             if found[i].is_some() {
                 duplicate = Some(names[i]);
             }
