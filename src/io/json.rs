@@ -156,15 +156,7 @@ impl<'a> Scanner<'a> {
         let start = self.i + 1;
         let mut j = start;
         let mut escaped = false;
-        // From one byte that matters (quote, backslash, control) to the next, found by
-        // a search over the slice rather than a test per byte with its bounds check.
-        let special = |c: &u8| matches!(*c, b'"' | b'\\') || *c < 0x20;
-        while let Some(k) = self
-            .b
-            .get(j..)
-            .and_then(|rest| rest.iter().position(special))
-        {
-            j += k;
+        while j < self.b.len() {
             match self.b[j] {
                 b'"' => {
                     self.i = j + 1;
@@ -174,10 +166,11 @@ impl<'a> Scanner<'a> {
                     escaped = true;
                     j += 2;
                 }
-                _ => {
+                c if c < 0x20 => {
                     self.i = j;
                     return Err(self.expected("no control character inside a string"));
                 }
+                _ => j += 1,
             }
         }
         self.i = self.b.len();
