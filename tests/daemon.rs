@@ -593,11 +593,22 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
         } else {
             cdr.clone()
         };
-        s.put(&key, encode(g, enc)).encoding(zenc).await.unwrap();
+        // Blocking puts: under load the session's own queue would drop a sample
+        // behind the 1 MiB payload (zenoh's default for a put), and the count below
+        // is of what the daemon was sent.
+        s.put(&key, encode(g, enc))
+            .encoding(zenc)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
         if i % 7 == 3
             && let Some((k, body, e)) = bad_iter.next()
         {
-            s.put(k, body).encoding(e).await.unwrap();
+            s.put(k, body)
+                .encoding(e)
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .await
+                .unwrap();
         }
     }
     assert!(bad_iter.next().is_none(), "all bad payloads were sent");
