@@ -27,28 +27,19 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use spiralwatch::daemon::zenoh::client_session;
-use spiralwatch::daemon::{DaemonConfig, Overrides, ServeOptions, serve};
+use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::sample::{Sample, Vector1X};
-use zenoh::qos::CongestionControl;
+use spiralwatch::sample::Sample;
 
-/// The measuring helpers shared by the benches (percentiles).
+/// The measuring helpers shared by the benches (percentiles, the daemon harness).
 mod shared;
+use shared::daemon::{free_port, get_json, json_publisher, spawn_daemon, turning, wait_matching};
 use shared::pct;
 
-const T0: i64 = 1_765_584_000_000_000_000;
 const PROBES: [&str; 18] = [
     "B1X", "B1Y", "B2X", "B2Y", "B3X", "B3Y", "B4X", "B4Y", "B5X", "B5Y", "B6X", "B6Y", "B7X",
     "B7Y", "B8X", "B8Y", "B9X", "B9Y",
 ];
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// Sample `i` of an 18-probe stream at 1 Hz per probe: a slowly turning 1X vector.
 fn sample(i: u64, probe: &str) -> Sample {
@@ -57,15 +48,7 @@ fn sample(i: u64, probe: &str) -> Sample {
 
 /// Sample `i` of machine `machine`.
 fn sample_of(machine: &str, i: u64, probe: &str) -> Sample {
-    let t = (i / PROBES.len() as u64) as f64;
-    Sample::Vector(Vector1X {
-        stamp_ns: T0 + (t * 1e9) as i64,
-        machine: machine.into(),
-        probe: probe.into(),
-        speed_rpm: 3000.0,
-        amplitude_um_pp: 40.0 + 5.0 * (t / 3600.0).sin(),
-        phase_lag_deg: 120.0 + t / 60.0,
-    })
+    Sample::Vector(turning(machine, probe, (i / PROBES.len() as u64) as i64))
 }
 
 fn payloads(from: u64, n: u64) -> Vec<(usize, Vec<u8>)> {
@@ -82,25 +65,13 @@ fn payloads_of(machine: &str, from: u64, n: u64) -> Vec<(usize, Vec<u8>)> {
 }
 
 async fn publishers(s: &zenoh::Session, machine: &str) -> Vec<zenoh::pubsub::Publisher<'static>> {
-    let mut v = Vec::new();
-    for p in PROBES {
-        v.push(
-            s.declare_publisher(format!("spiral/{machine}/vector1x/{p}"))
-                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-                .congestion_control(CongestionControl::Block)
-                .await
-                .unwrap(),
-        );
-    }
-    v
+    shared::daemon::publishers(s, machine, &PROBES).await
 }
 
-async fn wait_matching(p: &zenoh::pubsub::Publisher<'_>) {
+/// Waits (at most 20 s) until the daemon's subscriber matches `p`.
+async fn matched(p: &zenoh::pubsub::Publisher<'_>) {
     let until = Instant::now() + Duration::from_secs(20);
-    while !p.matching_status().await.unwrap().matching() {
-        assert!(Instant::now() < until, "no subscriber matched");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    wait_matching(p, until, "no subscriber matched").await;
 }
 
 /// Phase 1: raw zenoh rate, samples/s. With `declare_keys` the subscriber's session
@@ -136,7 +107,7 @@ async fn raw_rate(data: &[(usize, Vec<u8>)], declare_keys: bool) -> f64 {
         .unwrap();
     let pub_s = client_session(&[ep], &[]).await.unwrap();
     let pubs = publishers(&pub_s, "tg1").await;
-    wait_matching(&pubs[0]).await;
+    matched(&pubs[0]).await;
     let n = data.len() as u64;
     let t = Instant::now();
     for (p, body) in data {
@@ -169,14 +140,7 @@ async fn status(s: &zenoh::Session) -> Option<Status> {
 }
 
 async fn status_of(s: &zenoh::Session, machine: &str) -> Option<Status> {
-    let r = s
-        .get(format!("spiral/{machine}/status"))
-        .timeout(Duration::from_secs(5))
-        .await
-        .ok()?;
-    let reply = r.recv_async().await.ok()?;
-    let v: serde_json::Value =
-        serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()?;
+    let v = get_json(s, format!("spiral/{machine}/status")).await?;
     Some(Status {
         accepted: v["counters"]["accepted"].as_u64()?,
         rejected: v["counters"]["rejected"].as_u64()?,
@@ -234,19 +198,10 @@ gossip_scouting = false
             )))
         };
         let stop = spiralwatch::daemon::Shutdown::new();
-        let daemon = tokio::spawn(serve(
-            cfg,
-            ServeOptions {
-                reload_from: None,
-                signals: false,
-                stop: Some(stop.clone()),
-                extra_transports: Vec::new(),
-                state_store: store,
-            },
-        ));
+        let daemon = spawn_daemon(cfg, &stop, Vec::new(), store);
         let client = client_session(&[ep], &[]).await.unwrap();
         let pubs = publishers(&client, "tg1").await;
-        wait_matching(&pubs[0]).await;
+        matched(&pubs[0]).await;
         let base = loop {
             if let Some(s) = status(&client).await {
                 break s.accepted;
@@ -484,12 +439,7 @@ async fn main() {
         })
         .await
         .unwrap();
-    let lat_pub = client
-        .declare_publisher("spiral/tg1/vector1x/LAT1")
-        .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-        .congestion_control(CongestionControl::Block)
-        .await
-        .unwrap();
+    let lat_pub = json_publisher(client, "spiral/tg1/vector1x/LAT1".into()).await;
     tokio::time::sleep(Duration::from_millis(300)).await;
     let k = 2000;
     for j in 0..k {

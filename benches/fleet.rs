@@ -29,10 +29,9 @@ use std::time::{Duration, Instant};
 
 use spiralwatch::config::{ZenohMode, ZenohSettings};
 use spiralwatch::daemon::zenoh::{client_session, zenoh_config};
-use spiralwatch::daemon::{DaemonConfig, Overrides, ServeOptions, serve};
+use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::sample::{Sample, Vector1X};
-use zenoh::qos::CongestionControl;
+use spiralwatch::sample::Sample;
 
 /// The process harness of the tests (spawn, log, signals, zenoh gets).
 #[allow(dead_code)] // the bench uses part of it
@@ -41,11 +40,11 @@ mod common;
 
 use common::Proc;
 
-/// The measuring helpers shared by the benches (percentiles).
+/// The measuring helpers shared by the benches (percentiles, the daemon harness).
 mod shared;
+use shared::daemon::{get_json, json_publisher, spawn_daemon, turning, wait_matching};
 use shared::pct;
 
-const T0: i64 = 1_765_584_000_000_000_000;
 const MACHINES: usize = 64;
 const DAEMONS: usize = 8;
 const PROBES: [&str; 2] = ["B8X", "B8Y"];
@@ -56,15 +55,7 @@ fn machine(k: usize) -> String {
 
 /// Tick `t` of probe `p` of machine `m`: a slowly turning 1X vector.
 fn sample(m: &str, t: i64, p: &str) -> Sample {
-    let ts = t as f64;
-    Sample::Vector(Vector1X {
-        stamp_ns: T0 + t * 1_000_000_000,
-        machine: m.into(),
-        probe: p.into(),
-        speed_rpm: 3000.0,
-        amplitude_um_pp: 40.0 + 5.0 * (ts / 3600.0).sin(),
-        phase_lag_deg: 120.0 + ts / 60.0,
-    })
+    Sample::Vector(turning(m, p, t))
 }
 
 /// A daemon config for `machines` (model-free, two probes each), with a partition of
@@ -105,18 +96,7 @@ impl Daemons {
         let stop = spiralwatch::daemon::Shutdown::new();
         let tasks = cfgs
             .into_iter()
-            .map(|cfg| {
-                tokio::spawn(serve(
-                    cfg,
-                    ServeOptions {
-                        reload_from: None,
-                        signals: false,
-                        stop: Some(stop.clone()),
-                        extra_transports: Vec::new(),
-                        state_store: None,
-                    },
-                ))
-            })
+            .map(|cfg| spawn_daemon(cfg, &stop, Vec::new(), None))
             .collect();
         Daemons { stop, tasks }
     }
@@ -131,14 +111,7 @@ impl Daemons {
 
 /// The counters of daemon `id` from its `spiral/@daemons/<id>` answer.
 async fn counters(s: &zenoh::Session, id: &str) -> Option<serde_json::Value> {
-    let r = s
-        .get(format!("spiral/@daemons/{id}"))
-        .timeout(Duration::from_secs(5))
-        .await
-        .ok()?;
-    let reply = r.recv_async().await.ok()?;
-    let v: serde_json::Value =
-        serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()?;
+    let v = get_json(s, format!("spiral/@daemons/{id}")).await?;
     Some(v["counters"].clone())
 }
 
@@ -148,28 +121,16 @@ async fn publishers(
 ) -> Vec<Vec<zenoh::pubsub::Publisher<'static>>> {
     let mut all = Vec::new();
     for m in machines {
-        let mut v = Vec::new();
-        for p in PROBES {
-            v.push(
-                s.declare_publisher(format!("spiral/{m}/vector1x/{p}"))
-                    .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-                    .congestion_control(CongestionControl::Block)
-                    .await
-                    .unwrap(),
-            );
-        }
-        all.push(v);
+        all.push(shared::daemon::publishers(s, m, &PROBES).await);
     }
     all
 }
 
-async fn wait_matching(pubs: &[Vec<zenoh::pubsub::Publisher<'_>>]) {
+/// Waits (at most 60 s in all) until every publisher of `pubs` has a subscriber.
+async fn all_matching(pubs: &[Vec<zenoh::pubsub::Publisher<'_>>]) {
     let until = Instant::now() + Duration::from_secs(60);
     for p in pubs.iter().flatten() {
-        while !p.matching_status().await.unwrap().matching() {
-            assert!(Instant::now() < until, "a publisher found no subscriber");
-            tokio::time::sleep(Duration::from_millis(10)).await;
-        }
+        wait_matching(p, until, "a publisher found no subscriber").await;
     }
 }
 
@@ -184,7 +145,7 @@ async fn feed(
     ticks: i64,
 ) -> (f64, Vec<(String, u64, u64, u64)>) {
     let pubs = publishers(s, machines).await;
-    wait_matching(&pubs).await;
+    all_matching(&pubs).await;
     let mut bodies = Vec::new();
     for t in 0..ticks {
         for (k, m) in machines.iter().enumerate() {
@@ -235,20 +196,9 @@ async fn pings(s: &zenoh::Session, n: usize) -> Vec<f64> {
         })
         .await
         .unwrap();
-    let p = s
-        .declare_publisher("spiral/m00/vector1x/PING")
-        .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-        .congestion_control(CongestionControl::Block)
-        .await
-        .unwrap();
+    let p = json_publisher(s, "spiral/m00/vector1x/PING".into()).await;
     let until = Instant::now() + Duration::from_secs(60);
-    while !p.matching_status().await.unwrap().matching() {
-        assert!(
-            Instant::now() < until,
-            "the ping publisher found no subscriber"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
+    wait_matching(&p, until, "the ping publisher found no subscriber").await;
     let mut lat = Vec::new();
     // Until a first answer arrives the route back to our subscriber may not be in
     // place: warm up with short waits (bounded), then time every ping.

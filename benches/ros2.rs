@@ -28,15 +28,15 @@ use serde::{Deserialize, Serialize};
 use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, wait_for_reader};
 use spiralwatch::daemon::ros2::msgs;
 use spiralwatch::daemon::zenoh::client_session;
-use spiralwatch::daemon::{DaemonConfig, Overrides, ServeOptions, serve};
+use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 
-/// The measuring helpers shared by the benches (percentiles).
+/// The measuring helpers shared by the benches (percentiles, the daemon harness).
 mod shared;
+use shared::daemon::{T0, free_port, get_json, spawn_daemon, turning};
 use shared::pct;
 
-const T0: i64 = 1_765_584_000_000_000_000;
 const INSIDE: &str = "SPIRALWATCH_BENCH_NETNS";
 const PROBES: [&str; 4] = ["B8X", "B8Y", "B7X", "B7Y"];
 
@@ -58,15 +58,8 @@ struct Vector1XMsg {
 }
 
 fn sample(i: u64) -> Vector1X {
-    let t = (i / PROBES.len() as u64) as f64;
-    Vector1X {
-        stamp_ns: T0 + (t * 1e9) as i64,
-        machine: "tg1".into(),
-        probe: PROBES[(i % PROBES.len() as u64) as usize].into(),
-        speed_rpm: 3000.0,
-        amplitude_um_pp: 40.0 + 5.0 * (t / 3600.0).sin(),
-        phase_lag_deg: 120.0 + t / 60.0,
-    }
+    let probe = PROBES[(i % PROBES.len() as u64) as usize];
+    turning("tg1", probe, (i / PROBES.len() as u64) as i64)
 }
 
 fn msg(v: &Vector1X) -> Vector1XMsg {
@@ -81,14 +74,6 @@ fn msg(v: &Vector1X) -> Vector1XMsg {
         amplitude_um_pp: v.amplitude_um_pp,
         phase_lag_deg: v.phase_lag_deg,
     }
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// Phase 1: typed ros2-client publisher and subscription in two participants, n
@@ -172,14 +157,7 @@ fn drain_count(r: &RawReader) -> usize {
 
 /// tg1's (accepted, rejected) and the daemon's inputs_lost.
 async fn accepted(s: &zenoh::Session) -> Option<(u64, u64, u64)> {
-    let r = s
-        .get("spiral/tg1/status")
-        .timeout(Duration::from_secs(5))
-        .await
-        .ok()?;
-    let reply = r.recv_async().await.ok()?;
-    let v: serde_json::Value =
-        serde_json::from_slice(&reply.result().ok()?.payload().to_bytes()).ok()?;
+    let v = get_json(s, "spiral/tg1/status".into()).await?;
     Some((
         v["counters"]["accepted"].as_u64()?,
         v["counters"]["rejected"].as_u64()?,
@@ -281,16 +259,7 @@ reorder_window_s = {reorder_s}
     let cfg = DaemonConfig::parse(&text, "bench config", &root, &ov).unwrap();
     let ros2 = spiralwatch::daemon::ros2::transport(&cfg.ros2);
     let stop_tx = spiralwatch::daemon::Shutdown::new();
-    let daemon = tokio::spawn(serve(
-        cfg,
-        ServeOptions {
-            reload_from: None,
-            signals: false,
-            stop: Some(stop_tx.clone()),
-            extra_transports: vec![ros2],
-            state_store: None,
-        },
-    ));
+    let daemon = spawn_daemon(cfg, &stop_tx, vec![ros2], None);
     let client = client_session(&[ep], &[]).await.unwrap();
     let node = DdsNode::new(12, "/", "bench_frontend", &[]).unwrap();
     let w = node

@@ -1,8 +1,10 @@
 //! Measuring helpers shared by the benchmarks: the raw MCAP read that the replay
 //! benches use as their baseline, best-of-N timing, percentiles and the deterministic
-//! noise of their synthetic traces.
+//! noise of their synthetic traces; in `daemon`, what the daemon benches share.
 
 #![allow(dead_code)] // each bench uses part of it
+
+pub mod daemon;
 
 use std::io::Read;
 use std::path::Path;
