@@ -97,15 +97,7 @@ impl Daemon {
             .arg(config)
             .args(["--listen", "tcp/127.0.0.1:0", "--state-dir"])
             .arg(state);
-        let p = Proc::spawn(cmd, false);
-        p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-        let port = p
-            .logged_after("zenoh listening on tcp/127.0.0.1:")
-            .and_then(|rest| {
-                let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-                digits.parse().ok()
-            })
-            .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", p.log()));
+        let (p, port) = common::ready_on_any_port(cmd);
         Daemon { p, port }
     }
 
@@ -135,6 +127,13 @@ impl Daemon {
         text
     }
 
+    /// Plays part `k` of `parts` (sample counts `n`) and waits until the client has
+    /// seen the daemon take it and every part before.
+    async fn play_part(&self, c: &Client, parts: &[PathBuf], n: &[u64; 3], k: usize) {
+        self.play(&parts[k]);
+        c.wait_samples(n[..=k].iter().sum(), 0).await;
+    }
+
     fn play(&self, trace: &Path) {
         run_ok(&[
             "play",
@@ -159,22 +158,13 @@ struct Client {
 
 impl Client {
     async fn connect(port: u16) -> Client {
-        let session =
-            spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
-                .await
-                .unwrap();
-        let events = Arc::new(Mutex::new(Vec::new()));
+        let session = common::session_of(port).await;
         let total = Arc::new(AtomicU64::new(0));
-        let (ev, n) = (events.clone(), total.clone());
-        let sub = session
-            .declare_subscriber("spiral/*/warning")
-            .callback(move |s| {
-                let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
-                ev.lock().unwrap().push(v);
-                n.fetch_add(1, Ordering::SeqCst);
-            })
-            .await
-            .unwrap();
+        let n = total.clone();
+        let (events, sub) = common::json_collector(&session, "spiral/*/warning", move |_| {
+            n.fetch_add(1, Ordering::SeqCst);
+        })
+        .await;
         let puts = Arc::new(AtomicU64::new(0));
         let p = puts.clone();
         let status_sub = session
@@ -264,6 +254,13 @@ fn actions(j: &[Value]) -> Vec<String> {
     j.iter()
         .map(|e| e["action"].as_str().unwrap().to_string())
         .collect()
+}
+
+/// Where `action` first stands in `acts` (it must).
+fn first_action(acts: &[String], action: &str) -> usize {
+    acts.iter()
+        .position(|x| x == action)
+        .unwrap_or_else(|| panic!("{action}: {acts:?}"))
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -557,6 +554,25 @@ fn coastdown_parts(dir: &Path, all: &[Sample], at_speed_s: f64) -> (Vec<PathBuf>
     (paths, n)
 }
 
+/// Scenario `text` (named `name`) simulated on `machine` and cut by [`coastdown_parts`]
+/// after `at_speed_s`; a daemon of the machine in `dir`, a client of it, and the part
+/// at speed played and taken. The parts and their sample counts.
+async fn coast_down_daemon(
+    dir: &Path,
+    machine: &str,
+    name: &str,
+    text: &str,
+    at_speed_s: f64,
+) -> (Daemon, Client, Vec<PathBuf>, [u64; 3]) {
+    let all = simulate(dir, machine, name, text);
+    let (paths, n) = coastdown_parts(dir, &all, at_speed_s);
+    let cfg = write_config(dir, machine, "");
+    let d = Daemon::start(&cfg, &dir.join("state"));
+    let c = Client::connect(d.port).await;
+    d.play_part(&c, &paths, &n, 0).await;
+    (d, c, paths, n)
+}
+
 /// The b8 spiral (warning after 1.5 h at 3000 rpm), 4 h at speed, then the coast-down,
 /// slow roll and run-up of [`coastdown_scenario`].
 fn coastdown() -> String {
@@ -572,14 +588,14 @@ probes = ["B8X", "B8Y"]"#,
 #[tokio::test(flavor = "multi_thread")]
 async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
     let dir = tempfile::tempdir().unwrap();
-    let machine = "config/machines/tg9_b8.toml";
-    let all = simulate(dir.path(), machine, "coastdown", &coastdown());
-    let (paths, n) = coastdown_parts(dir.path(), &all, 14400.0);
-    let cfg = write_config(dir.path(), machine, "");
-    let d = Daemon::start(&cfg, &dir.path().join("state"));
-    let c = Client::connect(d.port).await;
-    d.play(&paths[0]);
-    c.wait_samples(n[0], 0).await;
+    let (d, c, paths, n) = coast_down_daemon(
+        dir.path(),
+        "config/machines/tg9_b8.toml",
+        "coastdown",
+        &coastdown(),
+        14400.0,
+    )
+    .await;
     assert_eq!(c.status().await["level"], "warning");
     c.take();
 
@@ -646,8 +662,7 @@ async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
 
     // The coast-down and slow roll: suppressed. The warning clears while coasting
     // down: that level change is recorded but not annunciated.
-    d.play(&paths[1]);
-    c.wait_samples(n[0] + n[1], 0).await;
+    d.play_part(&c, &paths, &n, 1).await;
     let st = c.status().await;
     assert_eq!(st["machine_state"], "slow_roll");
     assert_eq!(st["alarms"]["suppressed"], "slow_roll");
@@ -659,18 +674,13 @@ async fn out_of_service_and_back_and_a_coast_down_suppresses_the_alarm() {
         .unwrap_or_else(|| panic!("the warning clears in the coast-down: {ev:?}"));
     assert_eq!(cleared["annunciation"], "suppressed");
     // Back at speed: no longer suppressed (nothing active to announce again).
-    d.play(&paths[2]);
-    c.wait_samples(n[0] + n[1] + n[2], 0).await;
+    d.play_part(&c, &paths, &n, 2).await;
     let st = c.status().await;
     assert_eq!(st["machine_state"], "at_speed");
     assert_eq!(st["alarms"]["suppressed"], Value::Null);
     let j = c.journal().await;
     let acts = actions(&j);
-    let pos = |a: &str| {
-        acts.iter()
-            .position(|x| x == a)
-            .unwrap_or_else(|| panic!("{a}: {acts:?}"))
-    };
+    let pos = |a: &str| first_action(&acts, a);
     assert!(pos("suppressed") < pos("unsuppressed"), "{acts:?}");
     let sup = &j[pos("suppressed")];
     assert_eq!(sup["machine_state"], "coast_down");
@@ -810,8 +820,7 @@ async fn a_probe_out_of_service_is_left_out_of_the_fit_and_the_level_and_taken_b
     let cfg = write_config(dir.path(), machine, "");
     let d = Daemon::start(&cfg, &dir.path().join("state"));
     let c = Client::connect(d.port).await;
-    d.play(&paths[0]);
-    c.wait_samples(n[0], 0).await;
+    d.play_part(&c, &paths, &n, 0).await;
     let st = c.status().await;
     assert!(
         !matches!(st["level"].as_str(), Some("warning" | "alarm")),
@@ -831,8 +840,7 @@ async fn a_probe_out_of_service_is_left_out_of_the_fit_and_the_level_and_taken_b
         "--operator",
         "bob",
     ]);
-    d.play(&paths[1]);
-    c.wait_samples(n[0] + n[1], 0).await;
+    d.play_part(&c, &paths, &n, 1).await;
     let st = c.status().await;
     let probe = |st: &Value, id: &str| -> Value {
         st["probes"]
@@ -879,8 +887,7 @@ async fn a_probe_out_of_service_is_left_out_of_the_fit_and_the_level_and_taken_b
 
     // Back in service: B8X is fitted again from its next samples on, and warns.
     d.cli_ok(&["in-service", "tg1", "--probe", "B8X", "--operator", "bob"]);
-    d.play(&paths[2]);
-    c.wait_samples(n[0] + n[1] + n[2], 0).await;
+    d.play_part(&c, &paths, &n, 2).await;
     let w = c
         .wait_event("a warning on B8X", |e| {
             annunciated_warning(e)
@@ -912,14 +919,14 @@ seed = 1"#,
 #[tokio::test(flavor = "multi_thread")]
 async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_at_speed() {
     let dir = tempfile::tempdir().unwrap();
-    let machine = "config/machines/tg9.toml";
-    let all = simulate(dir.path(), machine, "alarm_cd", &alarm_coastdown());
-    let (paths, n) = coastdown_parts(dir.path(), &all, 10800.0);
-    let cfg = write_config(dir.path(), machine, "");
-    let d = Daemon::start(&cfg, &dir.path().join("state"));
-    let c = Client::connect(d.port).await;
-    d.play(&paths[0]);
-    c.wait_samples(n[0], 0).await;
+    let (d, c, paths, n) = coast_down_daemon(
+        dir.path(),
+        "config/machines/tg9.toml",
+        "alarm_cd",
+        &alarm_coastdown(),
+        10800.0,
+    )
+    .await;
     let st = c.status().await;
     assert_eq!(st["level"], "alarm");
     assert_eq!(st["alarms"]["unacknowledged"], true);
@@ -930,8 +937,7 @@ async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_
     c.take();
 
     // Coast-down and slow roll: the alarm stays latched (not acknowledged), held back.
-    d.play(&paths[1]);
-    c.wait_samples(n[0] + n[1], 0).await;
+    d.play_part(&c, &paths, &n, 1).await;
     let st = c.status().await;
     assert_eq!(st["machine_state"], "slow_roll");
     assert_eq!(st["level"], "alarm", "latched through the coast-down");
@@ -947,8 +953,7 @@ async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_
 
     // Back at speed: no longer suppressed, and the still-active alarm is announced
     // again, on the warning key and in the journal.
-    d.play(&paths[2]);
-    c.wait_samples(n[0] + n[1] + n[2], 0).await;
+    d.play_part(&c, &paths, &n, 2).await;
     let again = c
         .wait_event("re-announced", |e| e["reason"] == "reannounced")
         .await;
@@ -968,11 +973,7 @@ async fn a_latched_alarm_is_suppressed_in_a_coast_down_and_announced_again_back_
     assert_eq!(st["alarms"]["annunciation"], Value::Null);
     let j = c.journal().await;
     let acts = actions(&j);
-    let at = |a: &str| {
-        acts.iter()
-            .position(|x| x == a)
-            .unwrap_or_else(|| panic!("{a}: {acts:?}"))
-    };
+    let at = |a: &str| first_action(&acts, a);
     assert!(
         at("suppressed") < at("unsuppressed") && at("unsuppressed") < at("reannounced"),
         "{acts:?}"

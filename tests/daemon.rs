@@ -18,14 +18,16 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::io::trace::{TraceReader, TraceWriter};
+use spiralwatch::io::trace::TraceReader;
 use spiralwatch::monitor::Monitor;
 use spiralwatch::sample::Sample;
 
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{BIN, Proc, get_replies, replay_command_events, run_ok, wait_for, wait_liveliness};
+use common::{
+    BIN, Proc, get_replies, replay_command_events, run_ok, wait_for, wait_liveliness, write_trace,
+};
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
 fn write_config(dir: &Path, extra_machine: bool, accept_unconfigured: bool) -> PathBuf {
@@ -69,14 +71,6 @@ inline = { machine = "tg2", rotation = "h_to_v", speed_class_rpm = 3000, probes 
     let p = dir.join("spiralwatch.toml");
     std::fs::write(&p, text).unwrap();
     p
-}
-
-fn write_trace(path: &Path, samples: &[Sample]) {
-    let mut w = TraceWriter::create(path, Encoding::Json).unwrap();
-    for s in samples {
-        w.write(s).unwrap();
-    }
-    w.finish().unwrap();
 }
 
 /// Events of the Monitor run over the trace in process: what `replay` produces.
@@ -140,15 +134,7 @@ impl Daemon {
             .arg(config)
             .args(["--listen", "tcp/127.0.0.1:0", "--state-dir"])
             .arg(state);
-        let p = Proc::spawn(cmd, false);
-        p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
-        let port = p
-            .logged_after("zenoh listening on tcp/127.0.0.1:")
-            .and_then(|rest| {
-                let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-                digits.parse().ok()
-            })
-            .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", p.log()));
+        let (p, port) = common::ready_on_any_port(cmd);
         Daemon { p, port }
     }
 
@@ -183,20 +169,8 @@ struct Client {
 
 impl Client {
     async fn connect(port: u16) -> Client {
-        let session =
-            spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
-                .await
-                .unwrap();
-        let events = Arc::new(Mutex::new(Vec::new()));
-        let ev = events.clone();
-        let sub = session
-            .declare_subscriber("spiral/*/warning")
-            .callback(move |s| {
-                let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
-                ev.lock().unwrap().push(v);
-            })
-            .await
-            .unwrap();
+        let session = common::session_of(port).await;
+        let (events, sub) = common::json_collector(&session, "spiral/*/warning", |_| {}).await;
         let status_puts = Arc::new(std::sync::atomic::AtomicU64::new(0));
         let sp = status_puts.clone();
         let status_sub = session
@@ -641,15 +615,7 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
 async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("spiralwatch.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[zenoh]\nmulticast_scouting = false\n\n[[machines]]\nfile = \"{}\"\n",
-            root.join("config/machines/tg9.toml").display()
-        ),
-    )
-    .unwrap();
+    let cfg = common::tg9_config(dir.path(), "", "[zenoh]\nmulticast_scouting = false\n");
     let trace = root.join("replay/oil_step.mcap");
     let expected = replay_command_events(&cfg, &trace, dir.path());
     assert!(
@@ -736,16 +702,14 @@ async fn a_full_disk_costs_recordings_not_samples_or_events() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec");
-    let cfg = dir.path().join("spiralwatch.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n\n[zenoh]\nmulticast_scouting = false\n\n[[machines]]\nfile = \"{}\"\n\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
-            root.join("config/machines/tg9.toml").display(),
+    let cfg = common::tg9_config(
+        dir.path(),
+        "",
+        &format!(
+            "[zenoh]\nmulticast_scouting = false\n\n[recorder]\nenabled = true\ndir = \"{}\"\nencoding = \"cdr\"\n",
             rec.display()
         ),
-    )
-    .unwrap();
+    );
     let trace = root.join("replay/oil_step.mcap");
     let expected = replay_command_events(&cfg, &trace, dir.path());
     let n = items_of(&trace);

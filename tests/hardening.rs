@@ -19,7 +19,9 @@ use spiralwatch::sample::{Sample, Vector1X};
 #[allow(dead_code)] // each test file uses part of the shared harness
 mod common;
 
-use common::{BIN, Proc as Daemon, free_port, get_replies, json_of, wait_liveliness, write};
+use common::{
+    BIN, Proc as Daemon, free_port, get_replies, json_of, wait_liveliness, write, write_trace,
+};
 
 const T0: i64 = 1_765_584_000_000_000_000;
 
@@ -43,6 +45,13 @@ fn config_text(head: &str, tail: &str) -> String {
         "log_level = \"info,zenoh=warn\"\ndata_quality_interval_s = 0\n{head}\n{}\n[zenoh]\nmulticast_scouting = false\ngossip_scouting = false\n{tail}\n",
         machine_inline("B8", "B8")
     )
+}
+
+/// `c.toml` in `dir`: [`config_text`] taking every machine's keys (partition "*"), so
+/// the traffic for unknown machines reaches the daemon and is counted (without it only
+/// tg1's keys are subscribed).
+fn every_machine_config(dir: &Path) -> PathBuf {
+    write(dir, "c.toml", &config_text("partition = [\"*\"]", ""))
 }
 
 fn run(args: &[&str]) -> Output {
@@ -81,6 +90,14 @@ impl Daemon {
     }
 }
 
+/// A daemon of `cfg` on a free port (started after the shell `prelude`, ready) and a
+/// client connected to it.
+async fn daemon_and_client(cfg: &Path, state: &Path, prelude: &str) -> (Daemon, Client) {
+    let port = free_port();
+    let d = Daemon::start_sh(cfg, port, state, prelude);
+    (d, Client::connect(port).await)
+}
+
 /// A test-side zenoh session connected to the daemon.
 struct Client {
     session: zenoh::Session,
@@ -90,10 +107,7 @@ struct Client {
 
 impl Client {
     async fn connect(port: u16) -> Client {
-        let session =
-            spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
-                .await
-                .unwrap();
+        let session = common::session_of(port).await;
         let status_puts = Arc::new(std::sync::atomic::AtomicU64::new(0));
         let sp = status_puts.clone();
         let status_sub = session
@@ -114,6 +128,25 @@ impl Client {
             "no daemon liveliness token"
         );
         c
+    }
+
+    /// Puts `body` on `key`, blocking rather than dropping when the link is busy.
+    async fn put(&self, key: impl Into<String>, body: impl Into<zenoh::bytes::ZBytes>) {
+        self.session
+            .put(key.into(), body)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
+    }
+
+    /// [`Self::put`] of a JSON payload (encoding application/json).
+    async fn put_json(&self, key: impl Into<String>, body: impl Into<zenoh::bytes::ZBytes>) {
+        self.session
+            .put(key.into(), body)
+            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .unwrap();
     }
 
     async fn status(&self, key: &str) -> Vec<Value> {
@@ -275,9 +308,7 @@ async fn the_bounds_the_checker_accepts_start_and_run_cleanly() {
     let cfg = write(dir.path(), "c.toml", &text);
     let out = check(&cfg);
     assert!(out.status.success(), "{}", stderr(&out));
-    let port = free_port();
-    let mut d = Daemon::start(&cfg, port, &dir.path().join("state"));
-    let c = Client::connect(port).await;
+    let (mut d, c) = daemon_and_client(&cfg, &dir.path().join("state"), "").await;
     for (i, p) in ["B8X", "B8Y"].iter().enumerate() {
         let s = vector(T0 + i as i64, p, 50.0);
         c.session
@@ -311,9 +342,7 @@ async fn an_empty_reload_is_refused_and_a_reload_applies_the_status_period() {
     let dir = tempfile::tempdir().unwrap();
     let good = config_text("status_period_s = 86400", "");
     let cfg = write(dir.path(), "c.toml", &good);
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
-    let c = Client::connect(port).await;
+    let (d, c) = daemon_and_client(&cfg, &dir.path().join("state"), "").await;
 
     std::fs::write(&cfg, "").unwrap();
     d.signal("HUP");
@@ -358,14 +387,6 @@ async fn an_empty_reload_is_refused_and_a_reload_applies_the_status_period() {
 
 // ---------------------------------------------------------------------------------
 // 3. Replay in bounded memory.
-
-fn write_trace(path: &Path, samples: &[Sample]) {
-    let mut w = spiralwatch::io::trace::TraceWriter::create(path, Encoding::Json).unwrap();
-    for s in samples {
-        w.write(s).unwrap();
-    }
-    w.finish().unwrap();
-}
 
 /// A chunk record (opcode 0x06) with the given header fields and compressed records.
 fn chunk_record(uncompressed_size: u64, compression: &str, records: &[u8]) -> Vec<u8> {
@@ -568,23 +589,14 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
 #[tokio::test(flavor = "multi_thread")]
 async fn a_hostile_peer_cannot_exhaust_the_daemon() {
     let dir = tempfile::tempdir().unwrap();
-    // Every machine's keys (partition "*"), so the traffic for unknown machines
-    // reaches the daemon and is counted (without it only tg1's keys are subscribed).
-    let cfg = write(
-        dir.path(),
-        "c.toml",
-        &config_text("partition = [\"*\"]", ""),
-    );
-    let port = free_port();
-    let mut d = Daemon::start_sh(
+    let cfg = every_machine_config(dir.path());
+    let (mut d, c) = daemon_and_client(
         &cfg,
-        port,
         &dir.path().join("state"),
         "export MALLOC_ARENA_MAX=2; ulimit -v 1048576;",
-    );
+    )
+    .await;
     let pid = d.child.id();
-    let c = Client::connect(port).await;
-    let json = zenoh::bytes::Encoding::APPLICATION_JSON;
     // Every put below blocks rather than drops when the link is busy: all of them
     // reach the daemon, so every count below is exact.
 
@@ -603,12 +615,7 @@ async fn a_hostile_peer_cannot_exhaust_the_daemon() {
     batch.push(']');
     assert!(batch.len() <= 1 << 20);
     for _ in 0..10 {
-        c.session
-            .put("spiral/tg1/vector1x/B8X", batch.clone())
-            .encoding(json.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+        c.put_json("spiral/tg1/vector1x/B8X", batch.clone()).await;
     }
     // 10 000 distinct machine names (none configured).
     for i in 0..10_000 {
@@ -616,56 +623,32 @@ async fn a_hostile_peer_cannot_exhaust_the_daemon() {
         if let Sample::Vector(v) = &mut s {
             v.machine = format!("intruder{i}");
         }
-        c.session
-            .put(
-                format!("spiral/intruder{i}/vector1x/P1"),
-                encode(&s, Encoding::Json),
-            )
-            .encoding(json.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+        c.put_json(
+            format!("spiral/intruder{i}/vector1x/P1"),
+            encode(&s, Encoding::Json),
+        )
+        .await;
     }
     // An ack flood: 2000 acks with a long `by`, 100 over the body limit, 100 for a
     // machine nobody watches.
     let long_by = format!("{{\"by\": \"{}\"}}", "x".repeat(3000));
     for _ in 0..2000 {
-        c.session
-            .put("spiral/tg1/ack", long_by.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+        c.put("spiral/tg1/ack", long_by.clone()).await;
     }
     let huge_ack = format!("{{\"by\": \"{}\"}}", "y".repeat(100_000));
     for _ in 0..100 {
-        c.session
-            .put("spiral/tg1/ack", huge_ack.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
-        c.session
-            .put("spiral/nosuch/ack", "")
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+        c.put("spiral/tg1/ack", huge_ack.clone()).await;
+        c.put("spiral/nosuch/ack", "").await;
     }
     // A 64 MiB put: zenoh drops it while reassembling (limit 1 MiB + 64 KiB).
-    c.session
-        .put("spiral/tg1/vector1x/B8X", vec![b' '; 64 << 20])
-        .encoding(json.clone())
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .await
-        .unwrap();
+    c.put_json("spiral/tg1/vector1x/B8X", vec![b' '; 64 << 20])
+        .await;
     // A good sample after it all still goes through.
-    c.session
-        .put(
-            "spiral/tg1/vector1x/B8Y",
-            encode(&vector(T0 + 5, "B8Y", 50.0), Encoding::Json),
-        )
-        .encoding(json.clone())
-        .congestion_control(zenoh::qos::CongestionControl::Block)
-        .await
-        .unwrap();
+    c.put_json(
+        "spiral/tg1/vector1x/B8Y",
+        encode(&vector(T0 + 5, "B8Y", 50.0), Encoding::Json),
+    )
+    .await;
 
     let batch_n = 10 * k as u64;
     let st = c
@@ -713,9 +696,7 @@ async fn the_state_directory_is_locked_checked_and_reported() {
     let dir = tempfile::tempdir().unwrap();
     let state = dir.path().join("state");
     let cfg = write(dir.path(), "c.toml", &config_text("", ""));
-    let port = free_port();
-    let first = Daemon::start(&cfg, port, &state);
-    let c = Client::connect(port).await;
+    let (first, c) = daemon_and_client(&cfg, &state, "").await;
     let st = c.wait_status("a status", |_| true).await;
     assert_eq!(st["daemon"]["state_restored"], false, "{st}");
     assert!(st["daemon"]["state_discarded"].is_null(), "{st}");
@@ -733,9 +714,7 @@ async fn the_state_directory_is_locked_checked_and_reported() {
 
     // A corrupt state file: set aside, started fresh, and the status says why.
     std::fs::write(state.join("monitor-state.cbor"), b"not cbor at all").unwrap();
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &state);
-    let c = Client::connect(port).await;
+    let (d, c) = daemon_and_client(&cfg, &state, "").await;
     let st = c.wait_status("a status", |_| true).await;
     let daemon = &st["daemon"];
     assert_eq!(daemon["state_restored"], false, "{daemon}");
@@ -749,9 +728,7 @@ async fn the_state_directory_is_locked_checked_and_reported() {
     drop(c);
     assert_eq!(d.stop(), Some(0));
     // Restarted on the state it wrote: restored.
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &state);
-    let c = Client::connect(port).await;
+    let (d, c) = daemon_and_client(&cfg, &state, "").await;
     let st = c.wait_status("a status", |_| true).await;
     assert_eq!(st["daemon"]["state_restored"], true, "{st}");
     drop(c);
@@ -915,23 +892,13 @@ async fn a_future_stamp_is_rejected_and_never_moves_the_clock() {
         "c.toml",
         &config_text("tick_period_s = 0.05\nstatus_period_s = 0.1", ""),
     );
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
-    let c = Client::connect(port).await;
+    let (d, c) = daemon_and_client(&cfg, &dir.path().join("state"), "").await;
     let now = chrono::Utc::now().timestamp_nanos_opt().unwrap();
     let put = |s: Sample, probe: &'static str| {
-        let session = c.session.clone();
-        async move {
-            session
-                .put(
-                    format!("spiral/tg1/vector1x/{probe}"),
-                    encode(&s, Encoding::Json),
-                )
-                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .await
-                .unwrap();
-        }
+        c.put_json(
+            format!("spiral/tg1/vector1x/{probe}"),
+            encode(&s, Encoding::Json),
+        )
     };
     put(vector(now, "B8X", 50.0), "B8X").await;
     put(vector(now, "B8Y", 50.0), "B8Y").await;
@@ -1096,27 +1063,10 @@ fn replay_counts_every_loss_by_reason() {
 #[tokio::test(flavor = "multi_thread")]
 async fn the_daemon_counts_every_loss_by_reason() {
     let dir = tempfile::tempdir().unwrap();
-    // Every machine's keys (partition "*"), so the traffic for unknown machines
-    // reaches the daemon and is counted (without it only tg1's keys are subscribed).
-    let cfg = write(
-        dir.path(),
-        "c.toml",
-        &config_text("partition = [\"*\"]", ""),
-    );
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state"));
-    let c = Client::connect(port).await;
+    let cfg = every_machine_config(dir.path());
+    let (d, c) = daemon_and_client(&cfg, &dir.path().join("state"), "").await;
     let now = chrono::Utc::now().timestamp_nanos_opt().unwrap() - 3_600_000_000_000;
-    let put = |key: String, body: Vec<u8>| {
-        let s = c.session.clone();
-        async move {
-            s.put(key, body)
-                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .await
-                .unwrap();
-        }
-    };
+    let put = |key: String, body: Vec<u8>| c.put_json(key, body);
     for i in 0..20 {
         for p in ["B8X", "B8Y"] {
             let s = vector(now + i * 60_000_000_000, p, 50.0);
@@ -1170,21 +1120,14 @@ async fn the_daemon_counts_every_loss_by_reason() {
         "learn.toml",
         &config_text("accept_unconfigured = true", ""),
     );
-    let port = free_port();
-    let d = Daemon::start(&cfg, port, &dir.path().join("state2"));
-    let c = Client::connect(port).await;
+    let (d, c) = daemon_and_client(&cfg, &dir.path().join("state2"), "").await;
     for i in 0..70 {
         let mut s = vector(now, "P1", 50.0);
         if let Sample::Vector(v) = &mut s {
             v.machine = format!("m{i}");
         }
         let key = format!("spiral/m{i}/vector1x/P1");
-        c.session
-            .put(key, encode(&s, Encoding::Json))
-            .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .unwrap();
+        c.put_json(key, encode(&s, Encoding::Json)).await;
     }
     let st = c
         .wait_status("too_many_machines", |s| {

@@ -1,9 +1,10 @@
 //! The harness shared by the tests that run the `spiralwatch` binary (tests/daemon.rs,
-//! tests/hardening*.rs, tests/fleet.rs, tests/ros2*.rs) and by benches/fleet.rs:
+//! tests/hardening*.rs, tests/fleet.rs, tests/ros2*.rs) and by the daemon benches
+//! (benches/daemon.rs, fleet.rs, ros2.rs):
 //! spawning a process and collecting its log, a daemon listening on a loopback port and
 //! its `status` command, free loopback ports, waiting on a condition or a log line with
 //! a deadline, signals through kill(1), SIGTERM with a deadline, zenoh gets and
-//! liveliness waits, config files, the `replay` command's events, a process's memory
+//! liveliness waits, config files and traces, the `replay` command's events, a process's memory
 //! from /proc.
 //!
 //! Each of those crates includes this module (`mod common;`) and uses only part of it:
@@ -51,6 +52,28 @@ pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
+}
+
+/// `spiralwatch.toml` in `dir`: the tg9 machine (model-based) with short periods
+/// (snapshots every 1 s, status every 0.5 s), the top-level keys `top` before the
+/// machine and the sections `sections` after it.
+pub fn tg9_config(dir: &Path, top: &str, sections: &str) -> PathBuf {
+    let tg9 = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/machines/tg9.toml");
+    let text = format!(
+        "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\n{top}\n[[machines]]\nfile = \"{}\"\n\n{sections}\n",
+        tg9.display()
+    );
+    write(dir, "spiralwatch.toml", &text)
+}
+
+/// `samples` as a JSON MCAP trace at `path`.
+pub fn write_trace(path: &Path, samples: &[Sample]) {
+    let enc = spiralwatch::io::payload::Encoding::Json;
+    let mut w = spiralwatch::io::trace::TraceWriter::create(path, enc).unwrap();
+    for s in samples {
+        w.write(s).unwrap();
+    }
+    w.finish().unwrap();
 }
 
 /// Runs the binary with `args`; it must succeed. Returns its stdout.
@@ -103,6 +126,21 @@ pub fn client_daemon(config: &Path, state: &Path, ep: &str) -> Proc {
         .args(["--connect", ep, "--state-dir"])
         .arg(state);
     Proc::spawn(cmd, false)
+}
+
+/// `cmd` (a `run` with `--listen tcp/127.0.0.1:0`) spawned, its stderr collected,
+/// once it has logged that it is ready (deadline 60 s); the port it bound, from its log.
+pub fn ready_on_any_port(cmd: Command) -> (Proc, u16) {
+    let p = Proc::spawn(cmd, false);
+    p.wait_log("spiralwatch daemon ready", Duration::from_secs(60));
+    let port = p
+        .logged_after("zenoh listening on tcp/127.0.0.1:")
+        .and_then(|rest| {
+            let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+            digits.parse().ok()
+        })
+        .unwrap_or_else(|| panic!("the daemon did not log its endpoint:\n{}", p.log()));
+    (p, port)
 }
 
 /// `spiralwatch run --config config --listen tcp/127.0.0.1:<port>` and `extra`, its
@@ -311,6 +349,36 @@ pub async fn get_replies(
 /// The JSON of a reply or a sample (None: not JSON).
 pub fn json_of(s: &zenoh::sample::Sample) -> Option<Value> {
     serde_json::from_slice(&s.payload().to_bytes()).ok()
+}
+
+/// A zenoh client session of the daemon listening on loopback `port`.
+pub async fn session_of(port: u16) -> zenoh::Session {
+    spiralwatch::daemon::zenoh::client_session(&[format!("tcp/127.0.0.1:{port}")], &[])
+        .await
+        .unwrap()
+}
+
+/// A subscriber of `key` on `session` that parses each sample as JSON (it must be),
+/// appends it to the returned list and then calls `also` with it (the list still
+/// locked, so what `also` counts is in the list).
+pub async fn json_collector(
+    session: &zenoh::Session,
+    key: &str,
+    also: impl Fn(&Value) + Send + Sync + 'static,
+) -> (Arc<Mutex<Vec<Value>>>, zenoh::pubsub::Subscriber<()>) {
+    let list = Arc::new(Mutex::new(Vec::new()));
+    let l = list.clone();
+    let sub = session
+        .declare_subscriber(key)
+        .callback(move |s| {
+            let v: Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+            let mut list = l.lock().unwrap();
+            list.push(v);
+            also(&list[list.len() - 1]);
+        })
+        .await
+        .unwrap();
+    (list, sub)
 }
 
 /// Whether a liveliness token matching `key` is live now (one get of 1 s).
