@@ -21,6 +21,14 @@ fn tg9() -> RotorModel {
     RotorModel::load(Path::new("config/models/tg9.toml")).unwrap()
 }
 
+/// The operating point at `rpm` with the oil at 45 degC.
+fn at_45c(rpm: f64) -> OperatingPoint {
+    OperatingPoint {
+        speed_rad_s: rpm_to_rad_s(rpm),
+        oil_c: Some(45.0),
+    }
+}
+
 /// Structured and dense eigenvalues agree one to one, to `tol` relative; returns the
 /// number of modes.
 fn assert_same_modes(model: &RotorModel, op: &OperatingPoint, max_hz: f64, tol: f64) -> usize {
@@ -114,10 +122,7 @@ fn tg9_structured_modes_equal_dense_below_70_hz() {
 fn tg9_structured_modes_equal_dense_across_the_speed_range() {
     let m = tg9();
     for rpm in [0.0, 700.0, 1600.0, 2369.1074424246635, 3600.0] {
-        let op = OperatingPoint {
-            speed_rad_s: rpm_to_rad_s(rpm),
-            oil_c: Some(45.0),
-        };
+        let op = at_45c(rpm);
         let n = assert_same_modes(&m, &op, 70.0, 1e-9);
         assert!(n >= 15, "{n} modes at {rpm} rpm");
     }
@@ -126,10 +131,7 @@ fn tg9_structured_modes_equal_dense_across_the_speed_range() {
 #[test]
 fn tg9_heavily_damped_modes_are_found() {
     let m = tg9();
-    let op = OperatingPoint {
-        speed_rad_s: rpm_to_rad_s(3000.0),
-        oil_c: Some(45.0),
-    };
+    let op = at_45c(3000.0);
     let list = modes::modes_with(&m, &op, false, 70.0, Method::Structured).unwrap();
     let heavy: Vec<_> = list.iter().filter(|x| x.damping_ratio > 0.9).collect();
     assert!(heavy.len() >= 2, "{list:?}");
@@ -149,10 +151,7 @@ fn tg9_modes_near_a_critical_speed_equal_dense() {
     for x in crit.iter().take(3) {
         // At the critical speed itself and just beside it.
         for rpm in [x.speed_rpm, x.speed_rpm * 1.002] {
-            let op = OperatingPoint {
-                speed_rad_s: rpm_to_rad_s(rpm),
-                oil_c: Some(45.0),
-            };
+            let op = at_45c(rpm);
             assert_same_modes(&m, &op, 70.0, 1e-9);
         }
     }
@@ -399,10 +398,7 @@ fn modes_command_methods_agree_and_campbell_command_writes_files() {
 fn shapes_are_eigenvectors() {
     // ||Z(lambda) x|| is at the rounding level of ||Z|| ||x|| for every found mode.
     let m = tg9();
-    let op = OperatingPoint {
-        speed_rad_s: rpm_to_rad_s(3000.0),
-        oil_c: Some(45.0),
-    };
+    let op = at_45c(3000.0);
     let st = Structure::new(&m);
     let (b, _) = bearing_states(&m, &op);
     let mut s = ModalSolver::new(m);
@@ -437,10 +433,7 @@ fn shapes_are_eigenvectors() {
 fn tg9_real_root_pairs_below_the_band_are_not_counted() {
     let m = tg9();
     for rpm in [3600.0 * 3.0 / 29.0, 3600.0 * 4.0 / 23.0] {
-        let op = OperatingPoint {
-            speed_rad_s: rpm_to_rad_s(rpm),
-            oil_c: Some(45.0),
-        };
+        let op = at_45c(rpm);
         assert_same_modes(&m, &op, 70.0, 1e-9);
     }
 }
@@ -609,10 +602,7 @@ fn the_predictor_searches_critical_speeds_without_blocking_the_caller() {
 fn structured_modes_are_the_same_on_one_thread_and_two() {
     let m = tg9();
     for rpm in [700.0, 3000.0] {
-        let op = OperatingPoint {
-            speed_rad_s: rpm_to_rad_s(rpm),
-            oil_c: Some(45.0),
-        };
+        let op = at_45c(rpm);
         let mut one = ModalSolver::new(m.clone());
         one.set_parallel(false);
         let a = one.solve(&op, 70.0).unwrap();

@@ -417,12 +417,7 @@ fn snapshot_restore_mid_spiral_gives_the_same_events() {
     assert!(max_level(&all) >= Level::Warning);
 
     // Split between the first and the last event, in the middle of the spiral.
-    assert!(all.len() >= 2);
-    let mid = (all[0].stamp_ns + all[all.len() - 1].stamp_ns) / 2;
-    let split = samples
-        .iter()
-        .position(|(_, s)| s.stamp_ns() > mid)
-        .unwrap();
+    let split = split_between(&all, &samples);
     let mut first = monitor(2);
     let before = run(&mut first, &samples[..split], |_, _| {});
     let json = serde_json::to_string(&first.snapshot()).unwrap();
@@ -559,11 +554,10 @@ fn fake_model() -> FakeModel {
     }
 }
 
-#[test]
-fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
-    let model = fake_model();
+/// Two hours of the spiral `model` predicts for its B8 candidate at 45 degC on m1
+/// (after an oil inlet reading of 45 degC), noise seed 8.
+fn fake_model_spiral(model: &FakeModel) -> Vec<(f64, Sample)> {
     let (alpha, rate) = model.s_of(0, 3000.0, Some(45.0));
-    assert!(alpha > 0.0, "the B8 candidate grows at 45 degC: {alpha}");
     let mut sp = Spiral::new(alpha, TAU / rate.abs(), rate < 0.0);
     sp.duration_s = 2.0 * 3600.0;
     let mut samples = vec![(
@@ -577,9 +571,24 @@ fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
         }),
     )];
     samples.extend(sp.samples(8));
+    samples
+}
+
+/// Machine m1 (two probes) with the fake model and its oil on bearing B8.
+fn fake_model_machine() -> MachineConfig {
     let mut cfg = machine_cfg(2);
     cfg.model = Some("../models/fake.toml".into());
     cfg.oil_bearing = Some("B8".into());
+    cfg
+}
+
+#[test]
+fn model_comparison_attributes_the_spiral_and_identifies_p_q() {
+    let model = fake_model();
+    let (alpha, _) = model.s_of(0, 3000.0, Some(45.0));
+    assert!(alpha > 0.0, "the B8 candidate grows at 45 degC: {alpha}");
+    let samples = fake_model_spiral(&model);
+    let cfg = fake_model_machine();
     let mut preds: HashMap<String, Box<dyn Predictor>> = HashMap::new();
     preds.insert("m1".into(), Box::new(fake_model()));
     let mut mon = Monitor::new(MonitorConfig::new(vec![cfg]).unwrap(), preds);
@@ -1214,6 +1223,17 @@ fn learnt_probes_are_counted_and_listed_as_inputs() {
     assert_eq!(inputs, want);
 }
 
+/// The index of the first sample stamped after the middle between the first and the
+/// last of `events` (there must be two at least).
+fn split_between(events: &[Event], samples: &[(f64, Sample)]) -> usize {
+    assert!(events.len() >= 2);
+    let mid = (events[0].stamp_ns + events[events.len() - 1].stamp_ns) / 2;
+    samples
+        .iter()
+        .position(|(_, s)| s.stamp_ns() > mid)
+        .unwrap()
+}
+
 /// The daemon's carrier: the snapshot as CBOR bytes (what `daemon::state` writes).
 fn through_cbor(snap: &MonitorSnapshot) -> MonitorSnapshot {
     let mut bytes = Vec::new();
@@ -1223,27 +1243,8 @@ fn through_cbor(snap: &MonitorSnapshot) -> MonitorSnapshot {
 
 #[test]
 fn snapshot_through_cbor_with_a_model_continues_exactly() {
-    let model = fake_model();
-    let (alpha, rate) = model.s_of(0, 3000.0, Some(45.0));
-    let mut sp = Spiral::new(alpha, TAU / rate.abs(), rate < 0.0);
-    sp.duration_s = 2.0 * 3600.0;
-    let mut samples = vec![(
-        0.0,
-        Sample::Oil(OilState {
-            stamp_ns: T0,
-            machine: "m1".into(),
-            bearing: "B8".into(),
-            inlet_temperature_c: 45.0,
-            flow_l_min: f64::NAN,
-        }),
-    )];
-    samples.extend(sp.samples(8));
-    let cfg = || {
-        let mut c = machine_cfg(2);
-        c.model = Some("../models/fake.toml".into());
-        c.oil_bearing = Some("B8".into());
-        MonitorConfig::new(vec![c]).unwrap()
-    };
+    let samples = fake_model_spiral(&fake_model());
+    let cfg = || MonitorConfig::new(vec![fake_model_machine()]).unwrap();
     let preds = || {
         let mut p: HashMap<String, Box<dyn Predictor>> = HashMap::new();
         p.insert("m1".into(), Box::new(fake_model()));
@@ -1253,12 +1254,7 @@ fn snapshot_through_cbor_with_a_model_continues_exactly() {
     let all = run(&mut full, &samples, |_, _| {});
     assert!(max_level(&all) >= Level::Warning);
     // Split between the first and the last event, while the model comparison runs.
-    assert!(all.len() >= 2);
-    let mid = (all[0].stamp_ns + all[all.len() - 1].stamp_ns) / 2;
-    let split = samples
-        .iter()
-        .position(|(_, s)| s.stamp_ns() > mid)
-        .unwrap();
+    let split = split_between(&all, &samples);
     let mut first = Monitor::new(cfg(), preds());
     let before = run(&mut first, &samples[..split], |_, _| {});
     let snap = first.snapshot();
