@@ -117,16 +117,20 @@ impl Daemon {
 
     /// Waits until the daemon has handed `n` samples to the Monitor.
     fn wait_samples(&self, n: u64) -> Value {
+        self.wait_status(&format!("{n} samples"), |st| {
+            st["daemon"]["samples_in"].as_u64() >= Some(n)
+        })
+    }
+
+    /// Polls the status until `done` holds (deadline 120 s); that status.
+    fn wait_status(&self, what: &str, done: impl Fn(&Value) -> bool) -> Value {
         let until = Instant::now() + Duration::from_secs(120);
         loop {
             let st = self.status();
-            if st["daemon"]["samples_in"].as_u64() >= Some(n) {
+            if done(&st) {
                 return st;
             }
-            assert!(
-                Instant::now() < until,
-                "daemon took only {st} of {n} samples"
-            );
+            assert!(Instant::now() < until, "daemon never reached {what}: {st}");
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -229,17 +233,7 @@ fn levels(ev: &[Value]) -> Vec<String> {
 
 /// A config of the tg9 machine (model-based), short periods, ROS 2 section `ros2`.
 fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let cfg = dir.join("spiralwatch.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\ndata_quality_interval_s = 0\n\n[[machines]]\nfile = \"{}\"\n\n{ros2}\n",
-            root.join("config/machines/tg9.toml").display()
-        ),
-    )
-    .unwrap();
-    cfg
+    common::tg9_config(dir, "data_quality_interval_s = 0\n", ros2)
 }
 
 /// A temporary directory with [`tg9_config`] (no ROS 2 section) and a daemon of it on
@@ -657,8 +651,19 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
     std::fs::write(&samples, text).unwrap();
     peer(&samples, "good");
     // 3 wrong layouts, NaN and the huge id are refused before the Monitor; the two good
-    // samples and the unknown machine reach it.
-    let st = d.wait_samples(3);
+    // samples and the unknown machine reach it. Wait for every count, not only for the
+    // third sample: a refused payload is counted when it is received
+    // (payloads_rejected) and by reason when the core takes it, apart from the samples,
+    // so a status read at the third sample may come before some of them (a likely
+    // cause of the one failure seen under load).
+    let st = d.wait_status("3 samples in and 6 inputs rejected by reason", |st| {
+        let by_reason = st["daemon"]["monitor_rejected_by_reason"]
+            .as_object()
+            .map_or(0, |m| m.values().filter_map(Value::as_u64).sum::<u64>());
+        st["daemon"]["samples_in"].as_u64() >= Some(3)
+            && st["daemon"]["payloads_rejected"].as_u64() >= Some(5)
+            && by_reason >= 6
+    });
     assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(5), "{st}");
     // Daemon-wide: the wrong layouts name no machine; tg1's own counters have the rest.
     let by_reason = &st["daemon"]["monitor_rejected_by_reason"];
