@@ -22,7 +22,6 @@ use serde_json::Value;
 use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::key::MachineKey;
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::io::trace::TraceWriter;
 use spiralwatch::monitor::Monitor;
 use spiralwatch::sample::{Sample, Vector1X};
 use zenoh::qos::CongestionControl;
@@ -82,6 +81,18 @@ fn write_config(path: &Path, head: &str, machines: &[(&str, bool)]) -> PathBuf {
     path.to_path_buf()
 }
 
+/// `<dir>/<id>.toml`: member `id` of an active-standby pair (takeover_s = 2) for tg1
+/// alone, with its model when `model`.
+fn standby_config(dir: &Path, id: &str, model: bool) -> PathBuf {
+    write_config(
+        &dir.join(format!("{id}.toml")),
+        &format!(
+            "daemon_id = \"{id}\"\nrole = \"active-standby\"\ntakeover_s = 2\naccept_unconfigured = false"
+        ),
+        &[("tg1", model)],
+    )
+}
+
 /// The test's zenoh session (peer, connected to the router only) and the warnings it
 /// received, in arrival order.
 struct Site {
@@ -91,6 +102,20 @@ struct Site {
 }
 
 impl Site {
+    /// Starts member a of a standby pair (`configs`, `states`: a's, then b's) and waits
+    /// until it leads, then b and waits until it is standby under a.
+    async fn start_pair(&self, configs: [&Path; 2], states: [&Path; 2], ep: &str) -> (Proc, Proc) {
+        let a = start_daemon(configs[0], states[0], ep);
+        self.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+            .await;
+        let b = start_daemon(configs[1], states[1], ep);
+        self.wait_info("b", "standby under a", |v| {
+            v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
+        })
+        .await;
+        (a, b)
+    }
+
     async fn connect(ep: &str) -> Site {
         let session = spiralwatch::daemon::zenoh::client_session(&[ep.to_string()], &[])
             .await
@@ -388,11 +413,7 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     // The whole trace and what an uninterrupted `replay` makes of it.
     let samples = common::spiral("tg1", 4 * 3600, 10);
     let trace = dir.path().join("spiral.mcap");
-    let mut w = TraceWriter::create(&trace, Encoding::Json).unwrap();
-    for s in &samples {
-        w.write(s).unwrap();
-    }
-    w.finish().unwrap();
+    common::write_trace(&trace, &samples);
     let expected = replay_command_events(&cfgs["a"], &trace, dir.path());
     let stamp_of = |level: &str| {
         expected
@@ -423,14 +444,15 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
 
     let site = Site::connect(&ep).await;
     let mut procs: BTreeMap<&str, Proc> = BTreeMap::new();
-    procs.insert("a", start_daemon(&cfgs["a"], &state_of("a"), &ep));
-    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+    let (a, b) = site
+        .start_pair(
+            [&cfgs["a"], &cfgs["b"]],
+            [&state_of("a"), &state_of("b")],
+            &ep,
+        )
         .await;
-    procs.insert("b", start_daemon(&cfgs["b"], &state_of("b"), &ep));
-    site.wait_info("b", "standby under a", |v| {
-        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
-    })
-    .await;
+    procs.insert("a", a);
+    procs.insert("b", b);
 
     // Samples each process has ingested since it started (counters restart with it).
     let mut since_start: BTreeMap<&str, u64> = ids.iter().map(|id| (*id, 0)).collect();
@@ -644,25 +666,16 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
 async fn a_frozen_leader_is_replaced_after_its_lease_and_yields_when_it_returns() {
     let dir = tempfile::tempdir().unwrap();
     let (router, ep) = start_router();
-    let cfg_of = |id: &str| {
-        write_config(
-            &dir.path().join(format!("{id}.toml")),
-            &format!(
-                "daemon_id = \"{id}\"\nrole = \"active-standby\"\ntakeover_s = 2\naccept_unconfigured = false"
-            ),
-            &[("tg1", false)],
-        )
-    };
+    let cfg_of = |id: &str| standby_config(dir.path(), id, false);
     let state_of = |id: &str| dir.path().join(format!("state-{id}"));
     let site = Site::connect(&ep).await;
-    let a = start_daemon(&cfg_of("a"), &state_of("a"), &ep);
-    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+    let (a, b) = site
+        .start_pair(
+            [&cfg_of("a"), &cfg_of("b")],
+            [&state_of("a"), &state_of("b")],
+            &ep,
+        )
         .await;
-    let b = start_daemon(&cfg_of("b"), &state_of("b"), &ep);
-    site.wait_info("b", "standby under a", |v| {
-        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
-    })
-    .await;
     a.signal("STOP");
     site.wait_info("b", "the takeover after a's lease", |v| {
         v["leadership"]["role"] == "leader" && v["leadership"]["takeovers"] == 1
@@ -697,23 +710,11 @@ async fn a_frozen_leader_is_replaced_after_its_lease_and_yields_when_it_returns(
 async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
     let dir = tempfile::tempdir().unwrap();
     let (router, ep) = start_router();
-    let cfg_of = |id: &str| {
-        write_config(
-            &dir.path().join(format!("{id}.toml")),
-            &format!(
-                "daemon_id = \"{id}\"\nrole = \"active-standby\"\ntakeover_s = 2\naccept_unconfigured = false"
-            ),
-            &[("tg1", true)],
-        )
-    };
+    let cfg_of = |id: &str| standby_config(dir.path(), id, true);
     let state_of = |id: &str| dir.path().join(format!("state-{id}"));
     let samples = common::spiral("tg1", 4 * 3600, 10);
     let trace = dir.path().join("spiral.mcap");
-    let mut tw = TraceWriter::create(&trace, Encoding::Json).unwrap();
-    for s in &samples {
-        tw.write(s).unwrap();
-    }
-    tw.finish().unwrap();
+    common::write_trace(&trace, &samples);
     let expected = replay_command_events(&cfg_of("a"), &trace, dir.path());
     let warning = expected
         .iter()
@@ -727,14 +728,13 @@ async fn a_standby_that_missed_samples_publishes_no_stale_event_at_takeover() {
     assert!(frozen_to + 800 < samples.len());
 
     let site = Site::connect(&ep).await;
-    let a = start_daemon(&cfg_of("a"), &state_of("a"), &ep);
-    site.wait_info("a", "lead", |v| v["leadership"]["role"] == "leader")
+    let (a, b) = site
+        .start_pair(
+            [&cfg_of("a"), &cfg_of("b")],
+            [&state_of("a"), &state_of("b")],
+            &ep,
+        )
         .await;
-    let b = start_daemon(&cfg_of("b"), &state_of("b"), &ep);
-    site.wait_info("b", "standby under a", |v| {
-        v["leadership"]["role"] == "standby" && v["leadership"]["leader"] == "a"
-    })
-    .await;
     site.publish(&samples[..frozen_from]).await;
     for id in ["a", "b"] {
         site.wait_info(id, "the first part", |v| {

@@ -288,24 +288,15 @@ fn chart_threshold_gives_alpha_zero_and_matches_first_order_for_small_p() {
                 m.name
             );
             // Just above the threshold the spiral increases, just below it decreases.
-            let up = fast
-                .eigenvalues(
-                    &op,
-                    &[ThermalSpec {
-                        param: 1.01 * on.param,
-                        ..on
-                    }],
-                )
-                .unwrap()[0];
-            let down = fast
-                .eigenvalues(
-                    &op,
-                    &[ThermalSpec {
-                        param: 0.99 * on.param,
-                        ..on
-                    }],
-                )
-                .unwrap()[0];
+            let mut scaled = |k: f64| {
+                let spec = ThermalSpec {
+                    param: k * on.param,
+                    ..on
+                };
+                fast.eigenvalues(&op, &[spec]).unwrap()[0]
+            };
+            let up = scaled(1.01);
+            let down = scaled(0.99);
             assert!(up.alpha_per_s > 0.0 && down.alpha_per_s < 0.0);
             // First order agrees where p is small: within 1 % here, and ten times closer
             // (the error is of order p) when q, and with it the threshold p, is ten
@@ -586,38 +577,45 @@ deflection = [1.0]
 #[test]
 fn bad_model_files_give_one_clear_error_each() {
     assert!(RotorModel::from_toml_str(GOOD, "good.toml", None).is_ok());
-    let e = load_err(&GOOD.replace("name = \"m\"\n", ""));
-    assert!(
-        e.contains("bad.toml") && e.contains("name") && e.contains("missing"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("length_m = 0.5", "length_m = -0.5"));
-    assert!(
-        e.contains("shaft[0].length_m") && e.contains("positive"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("od_m = 0.1\n", "od_m = 0.1\nmaterial = \"brass\"\n"));
-    assert!(
-        e.contains("shaft[0].material") && e.contains("brass"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("speeds_rpm = [0.0, 3000.0]", "speeds_rpm = [3000.0, 0.0]"));
-    assert!(
-        e.contains("bearings[0].speeds_rpm") && e.contains("increasing"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("node = 2\nlaw", "node = 9\nlaw"));
-    assert!(
-        e.contains("hot_spots[0].node") && e.contains("off the shaft"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("kxx = [1e8, 2e8]", "kxx = [1e8]"));
-    assert!(
-        e.contains("bearings[0].kxx") && e.contains("speeds_rpm has 2"),
-        "{e}"
-    );
-    let e = load_err(&GOOD.replace("law = \"displacement\"", "law = \"magic\""));
-    assert!(e.contains("hot_spots[0].law") && e.contains("magic"), "{e}");
+    // (what is replaced, by what, what the error must name)
+    let cases: [(&str, &str, &[&str]); 7] = [
+        ("name = \"m\"\n", "", &["bad.toml", "name", "missing"]),
+        (
+            "length_m = 0.5",
+            "length_m = -0.5",
+            &["shaft[0].length_m", "positive"],
+        ),
+        (
+            "od_m = 0.1\n",
+            "od_m = 0.1\nmaterial = \"brass\"\n",
+            &["shaft[0].material", "brass"],
+        ),
+        (
+            "speeds_rpm = [0.0, 3000.0]",
+            "speeds_rpm = [3000.0, 0.0]",
+            &["bearings[0].speeds_rpm", "increasing"],
+        ),
+        (
+            "node = 2\nlaw",
+            "node = 9\nlaw",
+            &["hot_spots[0].node", "off the shaft"],
+        ),
+        (
+            "kxx = [1e8, 2e8]",
+            "kxx = [1e8]",
+            &["bearings[0].kxx", "speeds_rpm has 2"],
+        ),
+        (
+            "law = \"displacement\"",
+            "law = \"magic\"",
+            &["hot_spots[0].law", "magic"],
+        ),
+    ];
+    for (from, to, named) in cases {
+        assert!(GOOD.contains(from), "{from:?} is not in GOOD");
+        let e = load_err(&GOOD.replace(from, to));
+        assert!(named.iter().all(|n| e.contains(n)), "{e}");
+    }
     for e in [
         load_err(&GOOD.replace("length_m = 0.5", "length_m = -0.5")),
         load_err(&GOOD.replace("law = \"displacement\"", "law = \"magic\"")),
