@@ -31,9 +31,18 @@ use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::Sample;
 
+/// The process harness of the tests (free ports).
+#[allow(dead_code)] // the bench uses part of it
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::free_port;
+
 /// The measuring helpers shared by the benches (percentiles, the daemon harness).
 mod shared;
-use shared::daemon::{free_port, get_json, json_publisher, spawn_daemon, turning, wait_matching};
+use shared::daemon::{
+    get_json, json_publisher, spawn_daemon, tg9_config_text, turning, wait_matching,
+};
 use shared::pct;
 
 const PROBES: [&str; 18] = [
@@ -169,20 +178,9 @@ impl InProcess {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
         let state = tempfile::tempdir().unwrap();
         let ep = format!("tcp/127.0.0.1:{}", free_port());
-        let text = format!(
-            r#"
-log_level = "warn"
-accept_unconfigured = {accept_unconfigured}
-data_quality_interval_s = 0
-status_period_s = 10
-snapshot_period_s = 10
-[[machines]]
-file = "machines/tg9.toml"
-[zenoh]
-mode = "peer"
-multicast_scouting = false
-gossip_scouting = false
-"#
+        let text = tg9_config_text(
+            &format!("accept_unconfigured = {accept_unconfigured}\nsnapshot_period_s = 10\n"),
+            "",
         );
         let ov = Overrides {
             listen: vec![ep.clone()],

@@ -32,9 +32,16 @@ use spiralwatch::daemon::{DaemonConfig, Overrides};
 use spiralwatch::io::payload::{Encoding, encode};
 use spiralwatch::sample::{Sample, Vector1X};
 
+/// The process harness of the tests (free ports).
+#[allow(dead_code)] // the bench uses part of it
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::free_port;
+
 /// The measuring helpers shared by the benches (percentiles, the daemon harness).
 mod shared;
-use shared::daemon::{T0, free_port, get_json, spawn_daemon, turning};
+use shared::daemon::{T0, get_json, spawn_daemon, tg9_config_text, turning};
 use shared::pct;
 
 const INSIDE: &str = "SPIRALWATCH_BENCH_NETNS";
@@ -233,24 +240,12 @@ async fn run() {
     // The reader's history holds the whole run: RustDDS acknowledges what it receives,
     // taken or not (no flow control back to the publisher), so the publisher may run
     // ahead and the ingest rate is how fast the daemon takes the samples.
-    let text = format!(
-        r#"
-log_level = "warn"
-data_quality_interval_s = 0
-status_period_s = 10
-[[machines]]
-file = "machines/tg9.toml"
-[zenoh]
-mode = "peer"
-multicast_scouting = false
-gossip_scouting = false
-[ros2]
-enabled = true
-domain = 12
-input_history_depth = {}
-reorder_window_s = {reorder_s}
-"#,
-        n.max(10_000)
+    let text = tg9_config_text(
+        "",
+        &format!(
+            "[ros2]\nenabled = true\ndomain = 12\ninput_history_depth = {}\nreorder_window_s = {reorder_s}\n",
+            n.max(10_000)
+        ),
     );
     let ov = Overrides {
         listen: vec![ep.clone()],

@@ -1,5 +1,6 @@
 //! What the daemon benches (daemon, fleet, ros2) share: the synthetic 1X stream, the
-//! in-process daemon, its publishers and the one-answer Zenoh get of its JSON.
+//! in-process daemon and its config, its publishers and the one-answer Zenoh get of its
+//! JSON.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -27,13 +28,23 @@ pub fn turning(machine: &str, probe: &str, t: i64) -> Vector1X {
     }
 }
 
-/// A free TCP port on loopback (for a daemon's or a router's listen endpoint).
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// A daemon config text (paths relative to `config/`): the tg9 machine file, Zenoh
+/// in peer mode without scouting, status every 10 s, no data-quality notices; `top`
+/// adds top-level keys (lines), `sections` tables after the others.
+pub fn tg9_config_text(top: &str, sections: &str) -> String {
+    format!(
+        r#"
+log_level = "warn"
+{top}data_quality_interval_s = 0
+status_period_s = 10
+[[machines]]
+file = "machines/tg9.toml"
+[zenoh]
+mode = "peer"
+multicast_scouting = false
+gossip_scouting = false
+{sections}"#
+    )
 }
 
 /// `cfg` served in this process until `stop` (no signals, no reload file), with
