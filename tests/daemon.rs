@@ -26,7 +26,8 @@ use spiralwatch::sample::Sample;
 mod common;
 
 use common::{
-    BIN, Proc, get_replies, replay_command_events, run_ok, wait_for, wait_liveliness, write_trace,
+    BIN, Proc, get_replies, items_of, levels, replay_command_events, run_ok, wait_for,
+    wait_liveliness, write_trace,
 };
 
 /// A daemon config: one machine with two probes at B8, the tg9 model, short periods.
@@ -88,17 +89,6 @@ fn replay_events(config: &Path, trace: &Path) -> Vec<Value> {
     ev.iter()
         .map(|e| serde_json::from_str(&serde_json::to_string(e).unwrap()).unwrap())
         .collect()
-}
-
-/// Valid items in a trace (what a daemon fed by `play` takes).
-fn items_of(trace: &Path) -> u64 {
-    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
-    let mut n = 0u64;
-    while let Some(item) = r.next_item() {
-        item.unwrap();
-        n += 1;
-    }
-    n
 }
 
 /// A daemon process whose stderr is collected, and the port it bound.
@@ -273,12 +263,6 @@ impl Client {
 
 fn d_log_ok(state: &Path) -> bool {
     state.exists() && std::fs::metadata(state).unwrap().len() > 0
-}
-
-fn levels(ev: &[Value]) -> Vec<String> {
-    ev.iter()
-        .map(|e| format!("{}:{}", e["kind"], e["level"]))
-        .collect()
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -613,16 +597,9 @@ async fn malformed_payloads_are_counted_and_good_samples_flow() {
 /// with the same (model-based) configuration.
 #[tokio::test(flavor = "multi_thread")]
 async fn play_of_a_replay_trace_gives_the_events_of_the_replay_command() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let cfg = common::tg9_config(dir.path(), "", "[zenoh]\nmulticast_scouting = false\n");
-    let trace = root.join("replay/oil_step.mcap");
-    let expected = replay_command_events(&cfg, &trace, dir.path());
-    assert!(
-        expected.iter().any(|e| e["level"] == "alarm"),
-        "the oil-step trace must raise an alarm: {:?}",
-        levels(&expected)
-    );
+    let (trace, expected) = common::oil_step_replay(&cfg, dir.path());
     let n = items_of(&trace);
     let d = Daemon::start(&cfg, &dir.path().join("state"));
     let port = d.port;

@@ -8,7 +8,7 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -419,17 +419,6 @@ fn splice_after_header(good: &[u8], bad: &[Vec<u8>]) -> Vec<u8> {
     out
 }
 
-/// Peak resident memory of a finished child, KiB (wait4's rusage of that child alone).
-fn wait_peak_kib(child: &mut Child) -> (i32, i64) {
-    let mut status = 0;
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = child.id() as libc::pid_t;
-    // SAFETY: waits for our own child; status and ru are valid out-pointers.
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
-    (libc::WEXITSTATUS(status), ru.ru_maxrss)
-}
-
 /// A zstd bomb (22 KB that expand to 4.5 GB used to be decompressed whole): a chunk that
 /// says it is over the limit is skipped without decompressing; one that expands beyond
 /// what it says is cut at its stated size and skipped; one that claims 60 MiB and holds
@@ -483,7 +472,7 @@ fn zstd_bombs_are_skipped_in_bounded_memory() {
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        wait_peak_kib(&mut child)
+        common::wait_peak_kib(&mut child)
     };
     let (code, peak_kib) = peak(BIN);
     assert_eq!(code, 0);
@@ -558,7 +547,7 @@ fn a_month_of_hourly_files_replays_in_the_memory_of_a_few() {
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        let (code, kib) = wait_peak_kib(&mut child);
+        let (code, kib) = common::wait_peak_kib(&mut child);
         assert_eq!(code, 0);
         kib
     };

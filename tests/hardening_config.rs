@@ -54,17 +54,6 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// Peak resident memory of a finished child, KiB, and its exit code (wait4).
-fn wait_peak_kib(child: &mut std::process::Child) -> (i32, i64) {
-    let mut status = 0;
-    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
-    let pid = child.id() as libc::pid_t;
-    // SAFETY: waits for our own child; status and ru are valid out-pointers.
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
-    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
-    (libc::WEXITSTATUS(status), ru.ru_maxrss)
-}
-
 #[test]
 fn configs_that_misled_at_start_are_refused_by_check_and_start() {
     let dir = tempfile::tempdir().unwrap();
@@ -126,7 +115,7 @@ fn configs_that_misled_at_start_are_refused_by_check_and_start() {
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        let (code, peak_kib) = wait_peak_kib(&mut child);
+        let (code, peak_kib) = common::wait_peak_kib(&mut child);
         assert_eq!(code, 2, "{what}: --check must refuse");
         // The model's size is refused before it is assembled (it used to take 3.4 GB).
         assert!(peak_kib < 200 * 1024, "{what}: peak {peak_kib} KiB");

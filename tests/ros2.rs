@@ -19,7 +19,6 @@ use serde_json::Value;
 use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, RawWriter, wait_for_reader};
 use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::io::trace::TraceReader;
 use spiralwatch::io::warning::decode_event_cdr;
 use spiralwatch::sample::{Sample, Vector1X};
 
@@ -27,8 +26,8 @@ use spiralwatch::sample::{Sample, Vector1X};
 mod common;
 
 use common::{
-    Proc, T0, assert_peak_within_32_mib, free_port, ready_daemon, replay_command_events, run_ok,
-    status_command, vm_kib,
+    Proc, T0, assert_peak_within_32_mib, free_port, items_of, levels, ready_daemon,
+    replay_command_events, run_ok, status_command, vm_kib,
 };
 
 const INSIDE: &str = "SPIRALWATCH_TEST_NETNS";
@@ -136,16 +135,6 @@ impl Daemon {
     }
 }
 
-fn items_of(trace: &Path) -> u64 {
-    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
-    let mut n = 0;
-    while let Some(item) = r.next_item() {
-        item.unwrap();
-        n += 1;
-    }
-    n
-}
-
 /// Everything a reader holds now.
 fn drain(r: &RawReader) -> Vec<Vec<u8>> {
     r.drain_read_notifications();
@@ -225,12 +214,6 @@ impl Listener {
     }
 }
 
-fn levels(ev: &[Value]) -> Vec<String> {
-    ev.iter()
-        .map(|e| format!("{}:{}", e["kind"], e["level"]))
-        .collect()
-}
-
 /// A config of the tg9 machine (model-based), short periods, ROS 2 section `ros2`.
 fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
     common::tg9_config(dir, "data_quality_interval_s = 0\n", ros2)
@@ -260,7 +243,6 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
 }
 
 fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     // RustDDS readers acknowledge what they receive, taken or not, and keep the latest
     // `input_history_depth`: `play --rate max` is not slowed down by the Monitor, so
@@ -270,13 +252,7 @@ fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
         dir.path(),
         &format!("[ros2]\ninput_history_depth = 50000\n{ros2}"),
     );
-    let trace = root.join("replay/oil_step.mcap");
-    let expected = replay_command_events(&cfg, &trace, dir.path());
-    assert!(
-        expected.iter().any(|e| e["level"] == "alarm"),
-        "the oil-step trace must raise an alarm: {:?}",
-        levels(&expected)
-    );
+    let (trace, expected) = common::oil_step_replay(&cfg, dir.path());
     let n = items_of(&trace);
     let dom = domain.to_string();
     let d = Daemon::start(&cfg, domain);
@@ -520,11 +496,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
     // An increasing spiral (the daemon tests' shape), 3 h at one sample per probe per 20 s.
     let samples = common::spiral("tg1", 3 * 3600, 20);
     let trace = dir.path().join("spiral.mcap");
-    let mut tw = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
-    for s in &samples {
-        tw.write(s).unwrap();
-    }
-    tw.finish().unwrap();
+    common::write_trace(&trace, &samples);
     let expected = replay_command_events(&cfg, &trace, dir.path());
     let last = expected.last().unwrap()["level"]
         .as_str()

@@ -76,6 +76,49 @@ pub fn write_trace(path: &Path, samples: &[Sample]) {
     w.finish().unwrap();
 }
 
+/// Valid items in a trace (what a daemon fed by `play` takes).
+pub fn items_of(trace: &Path) -> u64 {
+    let mut r = spiralwatch::io::trace::TraceReader::open(&[trace.to_path_buf()]).unwrap();
+    let mut n = 0u64;
+    while let Some(item) = r.next_item() {
+        item.unwrap();
+        n += 1;
+    }
+    n
+}
+
+/// `kind:level` of each event.
+pub fn levels(ev: &[Value]) -> Vec<String> {
+    ev.iter()
+        .map(|e| format!("{}:{}", e["kind"], e["level"]))
+        .collect()
+}
+
+/// replay/oil_step.mcap and the events the `replay` command gives for it with `cfg`
+/// (written in `dir`), which must raise an alarm.
+pub fn oil_step_replay(cfg: &Path, dir: &Path) -> (PathBuf, Vec<Value>) {
+    let trace = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/oil_step.mcap");
+    let expected = replay_command_events(cfg, &trace, dir);
+    assert!(
+        expected.iter().any(|e| e["level"] == "alarm"),
+        "the oil-step trace must raise an alarm: {:?}",
+        levels(&expected)
+    );
+    (trace, expected)
+}
+
+/// Peak resident memory of a finished child, KiB (wait4's rusage of that child alone),
+/// and its exit code.
+pub fn wait_peak_kib(child: &mut Child) -> (i32, i64) {
+    let mut status = 0;
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = child.id() as libc::pid_t;
+    // SAFETY: waits for our own child; status and ru are valid out-pointers.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut ru) };
+    assert_eq!(r, pid, "wait4: {}", std::io::Error::last_os_error());
+    (libc::WEXITSTATUS(status), ru.ru_maxrss)
+}
+
 /// Runs the binary with `args`; it must succeed. Returns its stdout.
 pub fn run_ok(args: &[&str]) -> String {
     let out = Command::new(BIN).args(args).output().unwrap();
