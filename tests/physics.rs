@@ -693,19 +693,15 @@ fn estimate_command_recovers_q_and_p_from_a_heat_up_history() {
     }
     std::fs::write(&hist, text).unwrap();
     // Orbit radius 10 um at 3000 rpm: p = c / (Omega rho), eq. (25).
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
-        .args([
-            "estimate",
-            "--history",
-            hist.to_str().unwrap(),
-            "--speed-rpm",
-            "3000",
-            "--orbit-radius-m",
-            "1e-5",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let estimate = |more: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
+            .args(["estimate", "--history", hist.to_str().unwrap()])
+            .args(["--speed-rpm", "3000", "--orbit-radius-m", "1e-5"])
+            .args(more)
+            .output()
+            .unwrap()
+    };
+    let out = estimate(&["--json"]);
     assert!(
         out.status.success(),
         "{}",
@@ -724,18 +720,7 @@ fn estimate_command_recovers_q_and_p_from_a_heat_up_history() {
     );
     // A history with a bad row is bad input.
     std::fs::write(&hist, "time_s,deflection\n0,0\n30,abc\n").unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
-        .args([
-            "estimate",
-            "--history",
-            hist.to_str().unwrap(),
-            "--speed-rpm",
-            "3000",
-            "--orbit-radius-m",
-            "1e-5",
-        ])
-        .output()
-        .unwrap();
+    let out = estimate(&[]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("line 3"),
