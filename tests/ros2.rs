@@ -19,7 +19,6 @@ use serde_json::Value;
 use spiralwatch::daemon::ros2::dds::{DdsNode, RawCdr, RawReader, RawWriter, wait_for_reader};
 use spiralwatch::daemon::ros2::msgs::{self, DiagnosticArray, level};
 use spiralwatch::io::payload::{Encoding, encode};
-use spiralwatch::io::trace::TraceReader;
 use spiralwatch::io::warning::decode_event_cdr;
 use spiralwatch::sample::{Sample, Vector1X};
 
@@ -27,8 +26,8 @@ use spiralwatch::sample::{Sample, Vector1X};
 mod common;
 
 use common::{
-    Proc, T0, assert_peak_within_32_mib, free_port, ready_daemon, replay_command_events, run_ok,
-    status_command, vm_kib,
+    Proc, T0, assert_peak_within_32_mib, free_port, items_of, levels, ready_daemon,
+    replay_command_events, run_ok, status_command, vm_kib,
 };
 
 const INSIDE: &str = "SPIRALWATCH_TEST_NETNS";
@@ -117,29 +116,23 @@ impl Daemon {
 
     /// Waits until the daemon has handed `n` samples to the Monitor.
     fn wait_samples(&self, n: u64) -> Value {
+        self.wait_status(&format!("{n} samples"), |st| {
+            st["daemon"]["samples_in"].as_u64() >= Some(n)
+        })
+    }
+
+    /// Polls the status until `done` holds (deadline 120 s); that status.
+    fn wait_status(&self, what: &str, done: impl Fn(&Value) -> bool) -> Value {
         let until = Instant::now() + Duration::from_secs(120);
         loop {
             let st = self.status();
-            if st["daemon"]["samples_in"].as_u64() >= Some(n) {
+            if done(&st) {
                 return st;
             }
-            assert!(
-                Instant::now() < until,
-                "daemon took only {st} of {n} samples"
-            );
+            assert!(Instant::now() < until, "daemon never reached {what}: {st}");
             std::thread::sleep(Duration::from_millis(100));
         }
     }
-}
-
-fn items_of(trace: &Path) -> u64 {
-    let mut r = TraceReader::open(&[trace.to_path_buf()]).unwrap();
-    let mut n = 0;
-    while let Some(item) = r.next_item() {
-        item.unwrap();
-        n += 1;
-    }
-    n
 }
 
 /// Everything a reader holds now.
@@ -221,25 +214,9 @@ impl Listener {
     }
 }
 
-fn levels(ev: &[Value]) -> Vec<String> {
-    ev.iter()
-        .map(|e| format!("{}:{}", e["kind"], e["level"]))
-        .collect()
-}
-
 /// A config of the tg9 machine (model-based), short periods, ROS 2 section `ros2`.
 fn tg9_config(dir: &Path, ros2: &str) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let cfg = dir.join("spiralwatch.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "log_level = \"info,zenoh=warn\"\nsnapshot_period_s = 1.0\nstatus_period_s = 0.5\ndata_quality_interval_s = 0\n\n[[machines]]\nfile = \"{}\"\n\n{ros2}\n",
-            root.join("config/machines/tg9.toml").display()
-        ),
-    )
-    .unwrap();
-    cfg
+    common::tg9_config(dir, "data_quality_interval_s = 0\n", ros2)
 }
 
 /// A temporary directory with [`tg9_config`] (no ROS 2 section) and a daemon of it on
@@ -266,7 +243,6 @@ fn play_ros2_of_a_replay_trace_gives_the_replay_events_over_dds() {
 }
 
 fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     // RustDDS readers acknowledge what they receive, taken or not, and keep the latest
     // `input_history_depth`: `play --rate max` is not slowed down by the Monitor, so
@@ -276,13 +252,7 @@ fn play_ros2_into_the_daemon(ros2: &str, domain: u16) {
         dir.path(),
         &format!("[ros2]\ninput_history_depth = 50000\n{ros2}"),
     );
-    let trace = root.join("replay/oil_step.mcap");
-    let expected = replay_command_events(&cfg, &trace, dir.path());
-    assert!(
-        expected.iter().any(|e| e["level"] == "alarm"),
-        "the oil-step trace must raise an alarm: {:?}",
-        levels(&expected)
-    );
+    let (trace, expected) = common::oil_step_replay(&cfg, dir.path());
     let n = items_of(&trace);
     let dom = domain.to_string();
     let d = Daemon::start(&cfg, domain);
@@ -526,11 +496,7 @@ fn a_cyclone_dds_peer_interoperates_with_the_daemon() {
     // An increasing spiral (the daemon tests' shape), 3 h at one sample per probe per 20 s.
     let samples = common::spiral("tg1", 3 * 3600, 20);
     let trace = dir.path().join("spiral.mcap");
-    let mut tw = spiralwatch::io::trace::TraceWriter::create(&trace, Encoding::Json).unwrap();
-    for s in &samples {
-        tw.write(s).unwrap();
-    }
-    tw.finish().unwrap();
+    common::write_trace(&trace, &samples);
     let expected = replay_command_events(&cfg, &trace, dir.path());
     let last = expected.last().unwrap()["level"]
         .as_str()
@@ -657,8 +623,19 @@ fn a_cyclone_dds_peer_s_bad_input_is_counted() {
     std::fs::write(&samples, text).unwrap();
     peer(&samples, "good");
     // 3 wrong layouts, NaN and the huge id are refused before the Monitor; the two good
-    // samples and the unknown machine reach it.
-    let st = d.wait_samples(3);
+    // samples and the unknown machine reach it. Wait for every count, not only for the
+    // third sample: a refused payload is counted when it is received
+    // (payloads_rejected) and by reason when the core takes it, apart from the samples,
+    // so a status read at the third sample may come before some of them (a likely
+    // cause of the one failure seen under load).
+    let st = d.wait_status("3 samples in and 6 inputs rejected by reason", |st| {
+        let by_reason = st["daemon"]["monitor_rejected_by_reason"]
+            .as_object()
+            .map_or(0, |m| m.values().filter_map(Value::as_u64).sum::<u64>());
+        st["daemon"]["samples_in"].as_u64() >= Some(3)
+            && st["daemon"]["payloads_rejected"].as_u64() >= Some(5)
+            && by_reason >= 6
+    });
     assert_eq!(st["daemon"]["payloads_rejected"].as_u64(), Some(5), "{st}");
     // Daemon-wide: the wrong layouts name no machine; tg1's own counters have the rest.
     let by_reason = &st["daemon"]["monitor_rejected_by_reason"];
