@@ -50,6 +50,20 @@ fn shelve(for_s: f64) -> Request {
     }
 }
 
+/// tg1's alarm shelved for an hour by alice at 10 s: the journal entry and any event
+/// it announces.
+fn shelve_an_hour(b: &mut AlarmBook) -> (Entry, Option<Event>) {
+    b.command(
+        "tg1",
+        shelve(3600.0),
+        &probes(),
+        Level::Alarm,
+        false,
+        at(10),
+    )
+    .unwrap()
+}
+
 fn actions(b: &AlarmBook) -> Vec<&'static str> {
     b.journal()
         .query(None, None, 1000)
@@ -69,16 +83,7 @@ fn a_shelved_alarm_is_recorded_not_annunciated_and_announced_again_at_expiry() {
     let mut e = level_event(0, Level::Warning, Level::Alarm);
     b.observe(&mut e, at(0));
     assert_eq!(e.annunciation, None, "annunciated");
-    let (j, again) = b
-        .command(
-            "tg1",
-            shelve(3600.0),
-            &probes(),
-            Level::Alarm,
-            false,
-            at(10),
-        )
-        .unwrap();
+    let (j, again) = shelve_an_hour(&mut b);
     assert_eq!(j.action, Action::Shelved);
     assert_eq!(j.until_ns, Some(T0 + 3610 * S));
     assert!(again.is_none());
@@ -360,15 +365,7 @@ fn the_state_and_the_journal_read_back_after_a_restart() {
     };
     let mut e = level_event(0, Level::Warning, Level::Alarm);
     b.observe(&mut e, at(0));
-    b.command(
-        "tg1",
-        shelve(3600.0),
-        &probes(),
-        Level::Alarm,
-        false,
-        at(10),
-    )
-    .unwrap();
+    shelve_an_hour(&mut b);
     write(&mut b);
     b.command(
         "tg1",

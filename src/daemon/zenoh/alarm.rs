@@ -11,17 +11,14 @@
 use std::sync::Arc;
 
 use ::zenoh::bytes::Encoding as ZEncoding;
-use ::zenoh::key_expr::KeyExpr;
 use tracing::debug;
 
 use super::super::fleet::FleetView;
 use super::super::transport::{Control, Shutdown, ask};
+use super::queryables::{Queryable, next_query, reply_each};
 use crate::alarm::JournalQuery;
 use crate::alarm::command::MAX_COMMAND_BYTES;
 use crate::io::key::{Leaf, MachineKey};
-
-type Queryable =
-    ::zenoh::query::Queryable<::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>>;
 
 /// Answers alarm commands on `<prefix>/*/alarm` until shutdown.
 pub(super) async fn answer_commands(
@@ -31,11 +28,7 @@ pub(super) async fn answer_commands(
     prefix: String,
     fleet: Arc<FleetView>,
 ) {
-    loop {
-        let q = tokio::select! {
-            _ = shutdown.wait() => break,
-            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
-        };
+    while let Some(q) = next_query(&queryable, &mut shutdown).await {
         // A command names one machine: `<prefix>/<machine>/alarm`.
         let Some(key) = MachineKey::parse(&prefix, q.key_expr().as_str()) else {
             continue;
@@ -104,11 +97,7 @@ pub(super) async fn answer_journal(
     prefix: String,
     fleet: Arc<FleetView>,
 ) {
-    loop {
-        let q = tokio::select! {
-            _ = shutdown.wait() => break,
-            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
-        };
+    while let Some(q) = next_query(&queryable, &mut shutdown).await {
         if !fleet.publishing() {
             continue;
         }
@@ -122,18 +111,10 @@ pub(super) async fn answer_journal(
         else {
             break;
         };
-        for (machine, lines) in replies {
-            let key = MachineKey::new(&prefix, &machine, Leaf::Journal).to_string();
-            let Ok(ke) = KeyExpr::try_from(key) else {
-                continue;
-            };
-            if !q.key_expr().intersects(&ke) {
-                continue;
-            }
-            if let Err(e) = q.reply(ke, lines).encoding(ZEncoding::TEXT_PLAIN).await {
-                debug!("journal reply failed: {e}");
-            }
-        }
+        let replies = replies
+            .into_iter()
+            .map(|(m, lines)| (m, lines.into_bytes(), ZEncoding::TEXT_PLAIN));
+        reply_each(&q, &prefix, Leaf::Journal, replies).await;
     }
     let _ = queryable.undeclare().await;
 }

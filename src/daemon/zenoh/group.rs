@@ -129,11 +129,7 @@ impl Group {
             session
                 .declare_subscriber(&warnings)
                 .callback(move |zs| {
-                    if zs.payload().len() > limits::MAX_WARNING_BYTES {
-                        return;
-                    }
-                    let bytes = zs.payload().to_bytes();
-                    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+                    let Some(v) = json_of(&zs) else {
                         return;
                     };
                     if let (Some(id), Some(by)) =
@@ -156,11 +152,7 @@ impl Group {
             session
                 .declare_subscriber(&statuses)
                 .callback(move |zs| {
-                    if zs.payload().len() > limits::MAX_WARNING_BYTES {
-                        return;
-                    }
-                    let bytes = zs.payload().to_bytes();
-                    let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+                    let Some(v) = json_of(&zs) else {
                         return;
                     };
                     if let (Some(by), Some(machine), Some(progress)) = (
@@ -263,4 +255,13 @@ impl Group {
             stall,
         })
     }
+}
+
+/// A group subscriber's sample as JSON; `None` when it is larger than
+/// [`limits::MAX_WARNING_BYTES`] or is not JSON.
+fn json_of(zs: &::zenoh::sample::Sample) -> Option<serde_json::Value> {
+    if zs.payload().len() > limits::MAX_WARNING_BYTES {
+        return None;
+    }
+    serde_json::from_slice(&zs.payload().to_bytes()).ok()
 }

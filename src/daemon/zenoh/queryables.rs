@@ -14,6 +14,43 @@ use super::super::fleet::FleetView;
 use super::super::transport::{Control, ShellCounters, Shutdown, ask};
 use crate::io::key::{Leaf, MachineKey};
 
+/// A queryable of the Zenoh transport, its queries taken from a FIFO channel.
+pub(super) type Queryable =
+    ::zenoh::query::Queryable<::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>>;
+
+/// The next query of `queryable`, or `None` at shutdown or when it is closed.
+pub(super) async fn next_query(
+    queryable: &Queryable,
+    shutdown: &mut Shutdown,
+) -> Option<::zenoh::query::Query> {
+    tokio::select! {
+        _ = shutdown.wait() => None,
+        r = queryable.recv_async() => r.ok(),
+    }
+}
+
+/// Replies to `q` once per (machine, body, encoding) whose key
+/// `<prefix>/<machine>/<leaf>` the query's key expression intersects.
+pub(super) async fn reply_each(
+    q: &::zenoh::query::Query,
+    prefix: &str,
+    leaf: Leaf<'_>,
+    replies: impl IntoIterator<Item = (String, Vec<u8>, ZEncoding)>,
+) {
+    for (machine, body, enc) in replies {
+        let key = MachineKey::new(prefix, &machine, leaf).to_string();
+        let Ok(ke) = KeyExpr::try_from(key) else {
+            continue;
+        };
+        if !q.key_expr().intersects(&ke) {
+            continue;
+        }
+        if let Err(e) = q.reply(ke, body).encoding(enc).await {
+            debug!("{leaf} reply failed: {e}");
+        }
+    }
+}
+
 /// What a queryable answers.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum Answer {
@@ -35,19 +72,13 @@ impl Answer {
 /// per machine whose key the query's key expression intersects.
 pub(super) async fn answer(
     what: Answer,
-    queryable: ::zenoh::query::Queryable<
-        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
-    >,
+    queryable: Queryable,
     control: tokio::sync::mpsc::Sender<Control>,
     mut shutdown: Shutdown,
     prefix: String,
     fleet: Arc<FleetView>,
 ) {
-    loop {
-        let q = tokio::select! {
-            _ = shutdown.wait() => break,
-            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
-        };
+    while let Some(q) = next_query(&queryable, &mut shutdown).await {
         // A standby stays silent: the leader answers for the group.
         if !fleet.publishing() {
             continue;
@@ -75,37 +106,20 @@ pub(super) async fn answer(
                     .collect()
             }
         };
-        for (machine, body, enc) in replies {
-            let key = MachineKey::new(&prefix, &machine, what.leaf()).to_string();
-            let Ok(ke) = KeyExpr::try_from(key) else {
-                continue;
-            };
-            if !q.key_expr().intersects(&ke) {
-                continue;
-            }
-            if let Err(e) = q.reply(ke, body).encoding(enc).await {
-                debug!("{} reply failed: {e}", what.leaf());
-            }
-        }
+        reply_each(&q, &prefix, what.leaf(), replies).await;
     }
     let _ = queryable.undeclare().await;
 }
 
 /// Answers `<prefix>/@daemons/<daemon_id>` until shutdown: who this daemon is.
 pub(super) async fn answer_info(
-    queryable: ::zenoh::query::Queryable<
-        ::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>,
-    >,
+    queryable: Queryable,
     key: String,
     fleet: Arc<FleetView>,
     counters: Arc<ShellCounters>,
     mut shutdown: Shutdown,
 ) {
-    loop {
-        let q = tokio::select! {
-            _ = shutdown.wait() => break,
-            r = queryable.recv_async() => match r { Ok(q) => q, Err(_) => break },
-        };
+    while let Some(q) = next_query(&queryable, &mut shutdown).await {
         let mut v = serde_json::Value::Object(fleet.status_fields());
         v["counters"] = counters.to_json();
         let body = serde_json::to_vec(&v).unwrap_or_default();
