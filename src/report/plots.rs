@@ -52,6 +52,17 @@ const BAND: [(Level, &str); 4] = [
     (Level::Alarm, "#d00000"),
 ];
 
+/// A plot's bold title, centred at the top of a picture `w` wide.
+fn title(svg: &mut Svg, w: f64, text: &str) {
+    svg.text(
+        w / 2.0,
+        22.0,
+        "middle",
+        r#"font-size="14" font-weight="bold""#,
+        text,
+    );
+}
+
 fn level_colour(l: Level) -> &'static str {
     BAND.iter().find(|b| b.0 == l).map_or("#888", |b| b.1)
 }
@@ -88,13 +99,7 @@ pub fn polar(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> S
         let th = lag_deg(x).to_radians();
         (cx + a * th.sin(), cy - a * th.cos())
     };
-    svg.text(
-        w / 2.0,
-        22.0,
-        "middle",
-        r#"font-size="14" font-weight="bold""#,
-        &format!("{machine} {probe}: 1X polar trend"),
-    );
+    title(&mut svg, w, &format!("{machine} {probe}: 1X polar trend"));
     svg.text(
         w / 2.0,
         40.0,
@@ -368,11 +373,9 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
     let (p_top, p_h) = (290.0, 200.0);
     let mut svg = Svg::new(w, h);
     let ax = TimeAxis::new(m, x0, pw);
-    svg.text(
-        w / 2.0,
-        22.0,
-        "middle",
-        r#"font-size="14" font-weight="bold""#,
+    title(
+        &mut svg,
+        w,
         &format!("{machine} {probe}: amplitude and phase against time (APHT)"),
     );
     let fit = t
@@ -590,13 +593,7 @@ pub fn timeline(machine: &str, m: &MachineReport) -> String {
     let (x0, pw, top, bh) = (90.0, 640.0, 40.0, 30.0);
     let mut svg = Svg::new(w, h);
     let ax = TimeAxis::new(m, x0, pw);
-    svg.text(
-        w / 2.0,
-        22.0,
-        "middle",
-        r#"font-size="14" font-weight="bold""#,
-        &format!("{machine}: level timeline"),
-    );
+    title(&mut svg, w, &format!("{machine}: level timeline"));
     let yb = |l: Level| top + (3 - l as usize) as f64 * bh;
     for (l, c) in BAND {
         svg.rect(
