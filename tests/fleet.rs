@@ -299,13 +299,28 @@ async fn disjoint_partitions_each_receive_only_their_own_machines() {
         // Events per machine: those of the Monitor over that machine's samples.
         for m in owned {
             let want = common::monitor_events(cfg, &by_machine[m]);
+            // The daemon's clock is the newest stamp of any of its machines plus the
+            // time since: a machine whose samples end before another's (tg1 600 s of
+            // trace before tg2) has its probes told stale at the next tick, which the
+            // Monitor fed only this machine's samples never makes. Those come after the
+            // machine's last sample and are not compared.
+            let last = by_machine[m].iter().map(|s| s.stamp_ns()).max().unwrap();
+            let events_of = || -> Vec<Value> {
+                site.warnings_of(m)
+                    .into_iter()
+                    .filter(|e| {
+                        !(e["reason"] == "stale_probe"
+                            && e["stamp_ns"].as_i64().is_some_and(|t| t > last))
+                    })
+                    .collect()
+            };
             let until = Instant::now() + Duration::from_secs(30);
-            while site.warnings_of(m).len() < want.len() {
+            while events_of().len() < want.len() {
                 assert!(Instant::now() < until, "{id}/{m}: events missing");
                 tokio::time::sleep(Duration::from_millis(20)).await;
             }
             assert_eq!(
-                site.warnings_of(m),
+                events_of(),
                 want,
                 "{id}/{m}: events differ from the Monitor's"
             );
