@@ -202,6 +202,55 @@ pub(super) fn solve_probe_gn(
     }
 }
 
+/// [`normal`] with g, of order `N = 2 + k`, with the real regressors (the 1 and the
+/// covariates) multiplied as reals: a complex product with a real factor differs
+/// from the real one only in the sign of zero parts, which no sum started at +0 can
+/// tell, so the matrix and right-hand side are [`normal`]'s, bit for bit, for about
+/// half the multiplications (this is the fit's innermost loop).
+fn normal_g<const N: usize>(obs: &[Obs], w: &[f64], g: &[Complex64]) -> (Hpd, Theta) {
+    let k = N - 2;
+    // The sums by entry: 1.1 = sum w, 1.g = sum w g, 1.u = sum w u, g.g = sum w
+    // conj(g) g, g.u = sum w conj(g) u, u.u = sum w u u (upper triangle).
+    let mut s11 = 0.0;
+    let mut s1g = ZERO;
+    let mut s1u = [0.0; MAX_COV];
+    let mut sgg = ZERO;
+    let mut sgu = [ZERO; MAX_COV];
+    let mut suu = [[0.0; MAX_COV]; MAX_COV];
+    let mut b = [ZERO; MAX_N];
+    for ((o, &wk), &gi) in obs.iter().zip(w).zip(g) {
+        s11 += wk;
+        s1g += gi * wk;
+        b[0] += o.y * wk;
+        let pg = gi.conj() * wk;
+        sgg += pg * gi;
+        b[1] += pg * o.y;
+        for c in 0..k {
+            let u = o.u[c];
+            s1u[c] += wk * u;
+            sgu[c] += pg * u;
+            let pu = u * wk;
+            for d in c..k {
+                suu[c][d] += pu * o.u[d];
+            }
+            b[2 + c] += o.y * pu;
+        }
+    }
+    let mut a = Hpd::zero(N);
+    let re = |x: f64| Complex64::new(x, 0.0);
+    a.a[0][0] = re(s11);
+    a.a[0][1] = s1g;
+    a.a[1][1] = sgg;
+    for c in 0..k {
+        a.a[0][2 + c] = re(s1u[c]);
+        a.a[1][2 + c] = sgu[c];
+        for d in c..k {
+            a.a[2 + c][2 + d] = re(suu[c][d]);
+        }
+    }
+    (a, b)
+}
+
 fn solve_gn<const N: usize>(
     obs: &[Obs],
     w: &[f64],
@@ -209,7 +258,7 @@ fn solve_gn<const N: usize>(
     dg: &[Complex64],
     k: usize,
 ) -> Option<(Theta, f64, (Complex64, f64))> {
-    let (mut a, b) = normal::<N>(obs, w, g, k, true);
+    let (mut a, b) = normal_g::<N>(obs, w, g);
     if !a.factor() {
         return None;
     }
@@ -226,11 +275,12 @@ fn solve_gn<const N: usize>(
     for (i, (o, &wk)) in obs.iter().zip(w).enumerate() {
         let r = o.y - value(&theta, g[i], o, k);
         rss += wk * r.norm_sqr();
-        let (phi, _) = regressors(g[i], o, k, true);
         let j = v * dg[i];
-        for rr in 0..N {
-            let pr = phi[rr].conj() * wk;
-            c[rr] += pr * j;
+        // conj(phi) w j with the real regressors multiplied as reals (see `normal_g`).
+        c[0] += j * wk;
+        c[1] += g[i].conj() * wk * j;
+        for cc in 0..k {
+            c[2 + cc] += j * (o.u[cc] * wk);
         }
         d += wk * j.norm_sqr();
         grad += j.conj() * r * wk;
@@ -373,6 +423,54 @@ mod tests {
             assert_eq!(gn.0.re.to_bits(), gn2.0.re.to_bits());
             assert_eq!(gn.0.im.to_bits(), gn2.0.im.to_bits());
             assert_eq!(gn.1.to_bits(), gn2.1.to_bits());
+        }
+    }
+
+    #[test]
+    fn the_real_products_give_the_complex_normal_equations_bit_for_bit() {
+        for k in 0..=MAX_COV {
+            // Covariates of both signs and zero, zero weights, a basis through zero.
+            let obs: Vec<Obs> = (0..60)
+                .map(|i| {
+                    let t = -(i as f64) * 7.0;
+                    Obs {
+                        t,
+                        h: 2.0,
+                        y: Complex64::new(-3.0 + (t * 0.02).sin(), 1.5 * (t * 0.011).cos()),
+                        n: 7.0,
+                        u: [(t * 0.05).sin() * f64::from(i % 5 != 0), -(t * 0.3).cos()],
+                    }
+                })
+                .collect();
+            let w: Vec<f64> = (0..60)
+                .map(|i| f64::from(i % 7 != 3) * (0.5 + 0.1 * i as f64))
+                .collect();
+            let g: Vec<Complex64> = (0..60)
+                .map(|i| {
+                    Complex64::new((i as f64 * 0.4).cos(), -(i as f64 * 0.4).sin()) * (i % 9) as f64
+                })
+                .collect();
+            let want = match 2 + k {
+                2 => normal::<2>(&obs, &w, &g, k, true),
+                3 => normal::<3>(&obs, &w, &g, k, true),
+                _ => normal::<MAX_N>(&obs, &w, &g, k, true),
+            };
+            let got = match 2 + k {
+                2 => normal_g::<2>(&obs, &w, &g),
+                3 => normal_g::<3>(&obs, &w, &g),
+                _ => normal_g::<MAX_N>(&obs, &w, &g),
+            };
+            let bits = |z: Complex64| (z.re.to_bits(), z.im.to_bits());
+            for r in 0..2 + k {
+                for c in r..2 + k {
+                    assert_eq!(
+                        bits(got.0.a[r][c]),
+                        bits(want.0.a[r][c]),
+                        "k {k}: A[{r}][{c}]"
+                    );
+                }
+                assert_eq!(bits(got.1[r]), bits(want.1[r]), "k {k}: b[{r}]");
+            }
         }
     }
 
