@@ -94,14 +94,7 @@ fn read_history(path: &PathBuf) -> Result<(Vec<f64>, Vec<f64>), CliError> {
             path.display()
         ))
     })?;
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_reader(text.as_bytes());
-    let mut records = rdr
-        .records()
-        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())));
+    let mut records = crate::model::csv_records(&text, None);
     let bad_csv = |e: csv::Error| {
         CliError::input(format!(
             "heat-up history '{}' is not valid CSV ({e})",

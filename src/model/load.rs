@@ -442,15 +442,7 @@ fn csv_table(ctx: &Ctx, field: &str, name: &str) -> Result<CoefficientTable, Mod
         )
     })?;
     // Comment lines start with '#'; blank lines are skipped; cells are trimmed.
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_reader(text.as_bytes());
-    let mut records = rdr
-        .records()
-        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())));
+    let mut records = csv_records(&text, Some(b'#'));
     let bad_csv = |e: csv::Error| {
         ctx.err(
             field,

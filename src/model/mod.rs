@@ -244,3 +244,21 @@ impl HeatLaw {
         }
     }
 }
+
+/// The records of a small hand-written CSV table in `text`: no header row, cells
+/// trimmed, rows of any length, lines starting with `comment` (if given) skipped and
+/// rows whose cells are all empty dropped. For the bearing tables of a model file and
+/// the heat-up history of `estimate`.
+pub(crate) fn csv_records(
+    text: &str,
+    comment: Option<u8>,
+) -> impl Iterator<Item = Result<csv::StringRecord, csv::Error>> + '_ {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(comment)
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(text.as_bytes())
+        .into_records()
+        .filter(|r| r.as_ref().map_or(true, |r| r.iter().any(|c| !c.is_empty())))
+}
