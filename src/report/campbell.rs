@@ -10,6 +10,7 @@
 
 use std::fmt::Write as _;
 
+use super::chart::speed_axis;
 use super::svg::{Svg, nice_step_nearest, tick_label};
 use crate::sample::rad_s_to_rpm;
 use crate::solve::campbell::{CRITICAL_DAMPING_MAX, Campbell, TrackPoint};
@@ -199,19 +200,13 @@ pub fn render(title: &str, c: &Campbell, operating_rpm: Option<f64>) -> String {
         f += fstep;
     }
     let step = nice_step_nearest(x1 - x0, 8.0);
-    let mut t = (x0 / step).ceil() * step;
-    while t <= x1 + 1e-9 {
-        let x = xs(t);
-        s.line(x, top, x, top + ph, GRID);
-        s.text(x, top + ph + 18.0, "middle", "", &format!("{t:.0}"));
-        t += step;
-    }
-    s.text(
-        left + pw / 2.0,
-        h - 18.0,
-        "middle",
-        "",
-        "shaft speed n [rpm]",
+    speed_axis(
+        &mut s,
+        (x0, x1, step),
+        xs,
+        |t| format!("{t:.0}"),
+        (left, top, pw, ph),
+        h,
     );
     let mid = top + ph / 2.0;
     s.text(

@@ -20,6 +20,34 @@ pub struct Marker {
     pub label: String,
 }
 
+/// The shaft-speed abscissa of a plot framed by `(left, top, pw, ph)` in a picture
+/// `h` high: a grey grid line and a tick label (`label`) at every multiple of `step`
+/// from `x0` to `x1` (`xs` maps rpm to x), and the axis title. The Campbell diagram
+/// draws its speed axis with it too.
+pub(super) fn speed_axis(
+    s: &mut Svg,
+    (x0, x1, step): (f64, f64, f64),
+    xs: impl Fn(f64) -> f64,
+    label: impl Fn(f64) -> String,
+    (left, top, pw, ph): (f64, f64, f64, f64),
+    h: f64,
+) {
+    let mut t = (x0 / step).ceil() * step;
+    while t <= x1 + 1e-9 {
+        let x = xs(t);
+        s.line(x, top, x, top + ph, r##"stroke="#cccccc""##);
+        s.text(x, top + ph + 18.0, "middle", "", &label(t));
+        t += step;
+    }
+    s.text(
+        left + pw / 2.0,
+        h - 18.0,
+        "middle",
+        "",
+        "shaft speed n [rpm]",
+    );
+}
+
 /// Renders the chart (860 x 520 px). `param_label` names the ordinate, e.g. `"p/q [s]"`.
 pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[Marker]) -> String {
     let (w, h) = (860.0, 520.0);
@@ -89,19 +117,13 @@ pub fn render(title: &str, param_label: &str, points: &[Threshold], markers: &[M
         s.text(left - 6.0, y + 4.0, "end", "", &format!("1e{d}"));
     }
     let step = nice_step(x1 - x0, 8.0);
-    let mut t = (x0 / step).ceil() * step;
-    while t <= x1 + 1e-9 {
-        let x = xs(t);
-        s.line(x, top, x, top + ph, r##"stroke="#cccccc""##);
-        s.text(x, top + ph + 18.0, "middle", "", &tick_label(t, step));
-        t += step;
-    }
-    s.text(
-        left + pw / 2.0,
-        h - 18.0,
-        "middle",
-        "",
-        "shaft speed n [rpm]",
+    speed_axis(
+        &mut s,
+        (x0, x1, step),
+        xs,
+        |t| tick_label(t, step),
+        (left, top, pw, ph),
+        h,
     );
     s.text(
         22.0,
