@@ -520,41 +520,42 @@ impl Drop for Journal {
     }
 }
 
-/// The writer's segment and its state, for one write.
-struct Writing<'a> {
-    file: &'a mut fs::File,
-    path: &'a Path,
-    size: &'a mut u64,
-    failing: &'a mut bool,
-    dirty: &'a mut bool,
-    counters: &'a ShellCounters,
+/// The writer's open segment and its state.
+struct Segment {
+    file: fs::File,
+    path: PathBuf,
+    /// Bytes in the segment.
+    size: u64,
+    /// The last write failed (said once until one works again).
+    failing: bool,
+    /// Written since the last fsync.
+    dirty: bool,
 }
 
-impl Writing<'_> {
+impl Segment {
     /// Writes `recs` (those that fit in the segment; the rest counted as dropped).
-    fn write(&mut self, recs: &Records) {
-        let counters = self.counters;
+    fn write(&mut self, recs: &Records, counters: &ShellCounters) {
         if recs.recs.is_empty() {
             return;
         }
-        if *self.size + recs.bytes.len() as u64 <= MAX_SEGMENT_BYTES {
+        if self.size + recs.bytes.len() as u64 <= MAX_SEGMENT_BYTES {
             let n = recs.samples();
             match self.file.write_all(&recs.bytes) {
                 Ok(()) => {
-                    *self.size += recs.bytes.len() as u64;
-                    *self.dirty = true;
+                    self.size += recs.bytes.len() as u64;
+                    self.dirty = true;
                     ShellCounters::add(&counters.journal_written, n);
-                    *self.failing = false;
+                    self.failing = false;
                 }
                 Err(e) => {
                     ShellCounters::add(&counters.journal_dropped, n);
-                    if !*self.failing {
+                    if !self.failing {
                         tracing::error!(
                             "cannot write journal segment {}: {e}; samples are not journalled until it works again (a crash would lose them).",
                             self.path.display()
                         );
                     }
-                    *self.failing = true;
+                    self.failing = true;
                 }
             }
             return;
@@ -564,14 +565,13 @@ impl Writing<'_> {
         for &(end, n) in &recs.recs {
             let rec = &recs.bytes[from..end];
             from = end;
-            if *self.size + rec.len() as u64 > MAX_SEGMENT_BYTES
-                || self.file.write_all(rec).is_err()
+            if self.size + rec.len() as u64 > MAX_SEGMENT_BYTES || self.file.write_all(rec).is_err()
             {
                 ShellCounters::add(&counters.journal_dropped, n);
                 continue;
             }
-            *self.size += rec.len() as u64;
-            *self.dirty = true;
+            self.size += rec.len() as u64;
+            self.dirty = true;
             ShellCounters::add(&counters.journal_written, n);
         }
     }
@@ -584,13 +584,17 @@ fn writer(
     inner: &Inner,
     dir: &Path,
     id: u64,
-    mut file: fs::File,
-    mut path: PathBuf,
+    file: fs::File,
+    path: PathBuf,
     counters: &ShellCounters,
 ) {
-    let mut size = file.metadata().map(|m| m.len()).unwrap_or(0);
-    let mut failing = false;
-    let mut dirty = false;
+    let mut seg = Segment {
+        size: file.metadata().map(|m| m.len()).unwrap_or(0),
+        file,
+        path,
+        failing: false,
+        dirty: false,
+    };
     let mut synced = Instant::now();
     // The buffer swapped with the queue's: its memory goes back and forth.
     let mut spare = Records::default();
@@ -598,7 +602,7 @@ fn writer(
         let (items, closed) = {
             let mut q = inner.q.lock().unwrap_or_else(|p| p.into_inner());
             if !q.closed && !q.woken {
-                let wait = if dirty {
+                let wait = if seg.dirty {
                     SYNC_PERIOD.saturating_sub(synced.elapsed())
                 } else {
                     SYNC_PERIOD
@@ -620,29 +624,19 @@ fn writer(
         };
         for item in items {
             match item {
-                Pending::Records(recs) => {
-                    let mut w = Writing {
-                        file: &mut file,
-                        path: &path,
-                        size: &mut size,
-                        failing: &mut failing,
-                        dirty: &mut dirty,
-                        counters,
-                    };
-                    w.write(&recs);
-                }
+                Pending::Records(recs) => seg.write(&recs, counters),
                 Pending::Rotate(seq) => {
-                    if dirty {
-                        let _ = file.sync_data();
-                        dirty = false;
+                    if seg.dirty {
+                        let _ = seg.file.sync_data();
+                        seg.dirty = false;
                         synced = Instant::now();
                     }
                     let next = dir.join(segment_name(id, seq));
                     match fs::OpenOptions::new().create(true).append(true).open(&next) {
                         Ok(f) => {
-                            file = f;
-                            path = next;
-                            size = 0;
+                            seg.file = f;
+                            seg.path = next;
+                            seg.size = 0;
                             // The new name is durable once the directory entry is.
                             if let Ok(d) = fs::File::open(dir) {
                                 let _ = d.sync_all();
@@ -651,26 +645,18 @@ fn writer(
                         Err(e) => tracing::error!(
                             "cannot create journal segment {}: {e}; appending to {} instead.",
                             next.display(),
-                            path.display()
+                            seg.path.display()
                         ),
                     }
                 }
             }
         }
-        Writing {
-            file: &mut file,
-            path: &path,
-            size: &mut size,
-            failing: &mut failing,
-            dirty: &mut dirty,
-            counters,
-        }
-        .write(&spare);
-        if dirty && (closed || synced.elapsed() >= SYNC_PERIOD) {
-            if let Err(e) = file.sync_data() {
-                tracing::error!("cannot fsync journal segment {}: {e}.", path.display());
+        seg.write(&spare, counters);
+        if seg.dirty && (closed || synced.elapsed() >= SYNC_PERIOD) {
+            if let Err(e) = seg.file.sync_data() {
+                tracing::error!("cannot fsync journal segment {}: {e}.", seg.path.display());
             }
-            dirty = false;
+            seg.dirty = false;
             synced = Instant::now();
         }
         if closed {
