@@ -742,19 +742,22 @@ pub fn kr_times_shape(s: &Structure, deflection: &[f64], slope: &[f64]) -> [Vec<
 mod tests {
     use super::*;
 
-    fn tg9() -> FastSolver {
+    /// The tg9 solver, an operating point at `speed_rad_s` with 45 C oil, and its
+    /// bearing states.
+    fn tg9_at(speed_rad_s: f64) -> (FastSolver, OperatingPoint, Vec<BearingState>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models/tg9.toml");
-        FastSolver::new(RotorModel::load(&path).expect("tg9 model"))
+        let fast = FastSolver::new(RotorModel::load(&path).expect("tg9 model"));
+        let op = OperatingPoint {
+            speed_rad_s,
+            oil_c: Some(45.0),
+        };
+        let (b, _) = bearing_states(fast.model(), &op);
+        (fast, op, b)
     }
 
     #[test]
     fn one_hot_spot_receptance_matches_the_general_one() {
-        let mut fast = tg9();
-        let op = OperatingPoint {
-            speed_rad_s: 250.0,
-            oil_c: Some(45.0),
-        };
-        let (b, _) = bearing_states(fast.model(), &op);
+        let (mut fast, _, b) = tg9_at(250.0);
         let lambda = C64::new(-1e-3, 250.0);
         for spot in 0..fast.model().hot_spots.len() {
             let h = fast.receptance(&b, 250.0, lambda, &[spot]).unwrap();
@@ -771,12 +774,7 @@ mod tests {
 
     #[test]
     fn eigenvalues_leave_the_current_factorisation_alone() {
-        let mut fast = tg9();
-        let op = OperatingPoint {
-            speed_rad_s: 314.159,
-            oil_c: Some(45.0),
-        };
-        let (b, _) = bearing_states(fast.model(), &op);
+        let (mut fast, op, b) = tg9_at(314.159);
         fast.factor(&b, 314.159, C64::new(-0.5, 100.0)).unwrap();
         let n = fast.structure().nodes * DOF_PER_NODE;
         let rhs: Vec<C64> = (0..n).map(|i| C64::new((i % 7) as f64, 1.0)).collect();
