@@ -12,7 +12,7 @@ use super::event::{
 };
 use super::finding::Finding;
 use super::levels::LevelInputs;
-use super::machine::MachineState;
+use super::machine::{Comparison, MachineState};
 use super::predict::{CandidateMatch, CandidatePattern, PredictError, Predictor};
 use super::{diagnosis, message, quality, refit, vector_change};
 use crate::sample::{StampNs, rad_s_to_rpm};
@@ -457,6 +457,22 @@ pub(super) fn predicted_list(m: &MachineState) -> Vec<Predicted> {
         .collect()
 }
 
+/// What the rotor model's comparison `c` says of the measured spiral, as a level
+/// event's details tell it and the status too ([`super::Monitor::status`]): the best
+/// candidate, every candidate's distance and match, p and q identified for it (or why
+/// not) and what of the operating point is clamped; the other fields are defaults.
+pub(super) fn identification(c: &Comparison) -> SpiralDetails {
+    SpiralDetails {
+        best_candidate: c.best_candidate.clone(),
+        candidate_distance: c.candidate_distance.iter().cloned().collect(),
+        ranking: c.ranking.clone(),
+        identified: c.identified.clone(),
+        not_identified: c.not_identified.clone(),
+        clamped: c.clamped.clone(),
+        ..SpiralDetails::default()
+    }
+}
+
 /// The event for a level change (or re-alarm, acknowledgement, advisory change).
 pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: EventReason) -> Event {
     let level = m.levels.level;
@@ -471,17 +487,12 @@ pub(super) fn level_event(m: &MachineState, now: StampNs, prev: Level, why: Even
         acknowledged: m.levels.acknowledged,
         condition: m.levels.raw,
         segment_start_ns: m.operating.segment.as_ref().map(|s| s.start_ns),
-        best_candidate: m.model.best_candidate.clone(),
-        candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
-        ranking: m.model.ranking.clone(),
-        identified: m.model.identified.clone(),
-        not_identified: m.model.not_identified.clone(),
-        clamped: m.model.clamped.clone(),
         significant: f.map(|f| f.significant()),
         growth_z: f.map(|f| f.growth_z),
         advice: m.model.advice.clone(),
         changes: Vec::new(),
         trend: Some(m.detect.trend),
+        ..identification(&m.model)
     };
     Event {
         stamp_ns: now,

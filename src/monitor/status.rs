@@ -6,7 +6,7 @@ use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 use super::Monitor;
-use super::evaluate::predicted_list;
+use super::evaluate::{identification, predicted_list};
 use super::event::{Level, Measured, Predicted};
 use super::finding::ProbeFit;
 use super::predict::{Advice, CandidateMatch, Clamped, CriticalSpeed, Identified};
@@ -187,6 +187,8 @@ impl Monitor {
         let m = self.machines.get(machine)?;
         let fit = &m.fit;
         let finding = fit.finding.as_ref().or(fit.last_finding.as_ref());
+        // The model's identification, told as the level events tell it.
+        let id = identification(&m.model);
         Some(MachineStatus {
             machine: m.config.machine.clone(),
             level: m.levels.level,
@@ -207,12 +209,12 @@ impl Monitor {
             time_to_danger_s: fit.finding.as_ref().and_then(|f| f.time_to_danger_s),
             predicted: predicted_list(m),
             model_advisory: m.model.unstable,
-            best_candidate: m.model.best_candidate.clone(),
-            candidate_distance: m.model.candidate_distance.iter().cloned().collect(),
-            ranking: m.model.ranking.clone(),
-            identified: m.model.identified.clone(),
-            not_identified: m.model.not_identified.clone(),
-            clamped: m.model.clamped.clone(),
+            best_candidate: id.best_candidate,
+            candidate_distance: id.candidate_distance,
+            ranking: id.ranking,
+            identified: id.identified,
+            not_identified: id.not_identified,
+            clamped: id.clamped,
             advice: m.model.advice.clone(),
             nearest_critical_speed: match (&m.model.critical, m.speed_rpm()) {
                 (Some(c), Some(speed)) if speed > 0.0 => Some(NearestCritical {
