@@ -92,15 +92,7 @@ fn check_range(c: &MachineConfig, unconfigured: bool, v: &Vector1X) -> Result<()
         );
     }
     let max_amp = c.operating.max_amplitude_um_pp;
-    if v.amplitude_um_pp < 0.0 || v.amplitude_um_pp > max_amp {
-        return reject(
-            RejectReason::OutOfRange,
-            format!(
-                "A 1X sample of {}/{} was rejected: amplitude_um_pp {} is outside [0, {}] um pp.",
-                v.machine, v.probe, v.amplitude_um_pp, max_amp
-            ),
-        );
-    }
+    up_to(v, "amplitude_um_pp", v.amplitude_um_pp, max_amp, "um pp")?;
     // Twice the class; for a machine learnt from the data (class not yet known from
     // steady running) at least 1.3 x the highest ISO class, so a run-up seen first
     // never makes rated speed out of range.
@@ -109,12 +101,18 @@ fn check_range(c: &MachineConfig, unconfigured: bool, v: &Vector1X) -> Result<()
     } else {
         2.0 * c.speed_class_rpm.max(1000.0)
     };
-    if v.speed_rpm < 0.0 || v.speed_rpm > max_speed {
+    up_to(v, "speed_rpm", v.speed_rpm, max_speed, "rpm")
+}
+
+/// The field `name` of 1X sample `v`, whose value is `x`, in `[0, max]` (`unit`), or
+/// the sample's rejection naming the field, the value and the range.
+fn up_to(v: &Vector1X, name: &str, x: f64, max: f64, unit: &str) -> Result<(), Rejection> {
+    if x < 0.0 || x > max {
         return reject(
             RejectReason::OutOfRange,
             format!(
-                "A 1X sample of {}/{} was rejected: speed_rpm {} is outside [0, {}] rpm.",
-                v.machine, v.probe, v.speed_rpm, max_speed
+                "A 1X sample of {}/{} was rejected: {name} {x} is outside [0, {max}] {unit}.",
+                v.machine, v.probe
             ),
         );
     }

@@ -398,27 +398,18 @@ pub fn apht(machine: &str, probe: &str, m: &MachineReport, t: &ProbeTrend) -> St
         svg.rect(x0, top, pw, hh, r##"fill="none" stroke="#999""##);
         ax.ticks(&mut svg, top, top + hh, top == p_top);
     }
+    // A horizontal grid line at height y, labelled left of the plot.
+    let grid = |svg: &mut Svg, y: f64, label: &str| {
+        svg.line(x0, y, x0 + pw, y, r##"stroke="#eee""##);
+        svg.text(x0 - 6.0, y + 4.0, "end", r##"fill="#555""##, label);
+    };
     let mut k = 0.0;
     while k <= atop + 1e-9 {
-        svg.line(x0, ya(k), x0 + pw, ya(k), r##"stroke="#eee""##);
-        svg.text(
-            x0 - 6.0,
-            ya(k) + 4.0,
-            "end",
-            r##"fill="#555""##,
-            &tick_label(k, astep),
-        );
+        grid(&mut svg, ya(k), &tick_label(k, astep));
         k += astep;
     }
     for d in [0.0, 90.0, 180.0, 270.0, 360.0] {
-        svg.line(x0, yp(d), x0 + pw, yp(d), r##"stroke="#eee""##);
-        svg.text(
-            x0 - 6.0,
-            yp(d) + 4.0,
-            "end",
-            r##"fill="#555""##,
-            &format!("{d}"),
-        );
+        grid(&mut svg, yp(d), &format!("{d}"));
     }
     svg.raw(&format!(
         r##"<text transform="translate(18 {:.1}) rotate(-90)" text-anchor="middle" fill="#333">1X amplitude, um pp</text>"##,
