@@ -5,9 +5,11 @@
 //! to reuse the shared debug build). Figures are printed beside their targets and as
 //! ratios to a baseline measured in the same run: the bare cost of turning the same
 //! samples into phasors and summing them, the least any consumer of the samples pays.
-//! Each figure is the best of several runs (`SPIRALWATCH_BENCH_REPS`, default 3; the
-//! short baseline loop twice as many): on a shared machine the best run is the one
-//! least disturbed, and a single run of the ~40 ms baseline can be off by 2x.
+//! On a shared machine the speed of the host drifts by tens of percent within
+//! seconds, so the ratio is taken pair by pair: each of `SPIRALWATCH_BENCH_REPS`
+//! (default 5) Monitor runs is paired with the best of two baseline runs just before
+//! it and two just after, and the ratio printed is the median of the pairs' ratios
+//! (the other figures are the best of the runs: the one least disturbed).
 
 use std::collections::HashMap;
 use std::hint::black_box;
@@ -74,24 +76,56 @@ fn baseline(samples: &[Sample], reps: usize) -> f64 {
     samples.len() as f64 / secs
 }
 
+/// The samples through a fresh Monitor: the Monitor and the number of events.
+fn feed(cfg: &MachineConfig, samples: &[Sample]) -> (Monitor, usize) {
+    let mut mon = Monitor::new(
+        MonitorConfig::new(vec![cfg.clone()]).unwrap(),
+        HashMap::new(),
+    );
+    let mut out = Vec::new();
+    let mut events = 0;
+    for s in samples {
+        mon.ingest(s, &mut out);
+        events += out.len();
+        out.clear();
+    }
+    (mon, events)
+}
+
 /// Samples/s through a fresh Monitor, best of `reps`; the Monitor and events of the
 /// last run.
 fn run(cfg: &MachineConfig, samples: &[Sample], reps: usize) -> (f64, Monitor, usize) {
-    let (secs, (mon, events)) = shared::best(reps, || {
-        let mut mon = Monitor::new(
-            MonitorConfig::new(vec![cfg.clone()]).unwrap(),
-            HashMap::new(),
-        );
-        let mut out = Vec::new();
-        let mut events = 0;
-        for s in samples {
-            mon.ingest(s, &mut out);
-            events += out.len();
-            out.clear();
-        }
-        (mon, events)
-    });
+    let (secs, (mon, events)) = shared::best(reps, || feed(cfg, samples));
     (samples.len() as f64 / secs, mon, events)
+}
+
+/// `reps` Monitor runs, each between two baseline measurements (best of 2 runs each):
+/// the best Monitor rate, samples/s, the median of the runs' ratios to the faster
+/// baseline beside them, that baseline's best rate, and the last run's Monitor and
+/// events.
+fn paired(cfg: &MachineConfig, samples: &[Sample], reps: usize) -> (f64, f64, f64, Monitor, usize) {
+    let mut ratios = Vec::new();
+    let (mut best_rate, mut best_base) = (0.0f64, 0.0f64);
+    let mut last = None;
+    let mut before = baseline(samples, 2);
+    for _ in 0..reps.max(1) {
+        let (rate, mon, events) = run(cfg, samples, 1);
+        let after = baseline(samples, 2);
+        let base = before.max(after);
+        ratios.push(rate / base);
+        best_rate = best_rate.max(rate);
+        best_base = best_base.max(base);
+        last = Some((mon, events));
+        before = after;
+    }
+    let (mon, events) = last.expect("at least one run");
+    (
+        best_rate,
+        shared::pct(&mut ratios, 0.5),
+        best_base,
+        mon,
+        events,
+    )
 }
 
 fn main() {
@@ -99,13 +133,12 @@ fn main() {
     let reps: usize = std::env::var("SPIRALWATCH_BENCH_REPS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(3);
+        .unwrap_or(5);
     println!("spiralwatch monitor benchmark: tg9 machine, 18 probes at 1 Hz, {hours} h of trace");
     for window_h in [2.0, 24.0] {
         let cfg = machine(window_h * 3600.0);
         let data = samples(&cfg, hours);
-        let base = baseline(&data, 2 * reps);
-        let (rate, mon, events) = run(&cfg, &data, reps);
+        let (rate, ratio, base, mon, events) = paired(&cfg, &data, reps);
         let fits = mon.counters().machines[&cfg.machine].fits;
         let bytes: Vec<usize> = cfg
             .probes
@@ -118,10 +151,10 @@ fn main() {
         let (rate_ingest, _, _) = run(&no_fit, &data, reps);
         println!("fit window {window_h} h:");
         println!(
-            "  throughput      {:>12.0} samples/s   target >= 1e6/s: {:.2}x target; {:.3}x the bare phasor loop ({:.0}/s)",
+            "  throughput      {:>12.0} samples/s   target >= 1e6/s: {:.2}x target; {:.3}x the bare phasor loop (median of {reps} pairs; best loop {:.0}/s)",
             rate,
             rate / 1e6,
-            rate / base,
+            ratio,
             base
         );
         println!(
