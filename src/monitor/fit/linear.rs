@@ -394,21 +394,30 @@ mod tests {
         }
     }
 
+    /// `n` bins `dt` s apart back from 0, spread `h` s and `dt` samples each, with the
+    /// phasor and covariates `f(i, t)`.
+    fn series(
+        n: usize,
+        dt: f64,
+        h: f64,
+        f: impl Fn(usize, f64) -> (Complex64, [f64; 2]),
+    ) -> Vec<Obs> {
+        (0..n)
+            .map(|i| {
+                let t = -(i as f64) * dt;
+                let (y, u) = f(i, t);
+                Obs { t, h, y, n: dt, u }
+            })
+            .collect()
+    }
+
     #[test]
     fn the_fused_pass_gives_the_separate_passes_bit_for_bit() {
         for k in 0..=MAX_COV {
-            let obs: Vec<Obs> = (0..40)
-                .map(|i| {
-                    let t = -(i as f64) * 15.0;
-                    Obs {
-                        t,
-                        h: 4.3,
-                        y: Complex64::new(40.0 + (t * 0.01).sin(), (t * 0.013).cos()),
-                        n: 15.0,
-                        u: [(t * 0.002).sin(), (t * 0.003).cos()],
-                    }
-                })
-                .collect();
+            let obs = series(40, 15.0, 4.3, |_, t| {
+                let y = Complex64::new(40.0 + (t * 0.01).sin(), (t * 0.013).cos());
+                (y, [(t * 0.002).sin(), (t * 0.003).cos()])
+            });
             let s = Complex64::new(1e-4, -2e-3);
             let (g, dg): (Vec<Complex64>, Vec<Complex64>) = obs
                 .iter()
@@ -430,18 +439,13 @@ mod tests {
     fn the_real_products_give_the_complex_normal_equations_bit_for_bit() {
         for k in 0..=MAX_COV {
             // Covariates of both signs and zero, zero weights, a basis through zero.
-            let obs: Vec<Obs> = (0..60)
-                .map(|i| {
-                    let t = -(i as f64) * 7.0;
-                    Obs {
-                        t,
-                        h: 2.0,
-                        y: Complex64::new(-3.0 + (t * 0.02).sin(), 1.5 * (t * 0.011).cos()),
-                        n: 7.0,
-                        u: [(t * 0.05).sin() * f64::from(i % 5 != 0), -(t * 0.3).cos()],
-                    }
-                })
-                .collect();
+            let obs = series(60, 7.0, 2.0, |i, t| {
+                let y = Complex64::new(-3.0 + (t * 0.02).sin(), 1.5 * (t * 0.011).cos());
+                (
+                    y,
+                    [(t * 0.05).sin() * f64::from(i % 5 != 0), -(t * 0.3).cos()],
+                )
+            });
             let w: Vec<f64> = (0..60)
                 .map(|i| f64::from(i % 7 != 3) * (0.5 + 0.1 * i as f64))
                 .collect();
