@@ -45,30 +45,18 @@ pub struct Counters {
 }
 
 impl Counters {
-    /// Counts a rejection, for `machine` too when it is monitored.
-    pub(super) fn reject(&mut self, machine: Option<&str>, reason: RejectReason) {
+    /// Counts a rejection in the totals (a monitored machine's own counters count it
+    /// too: [`MachineCounters::reject`]).
+    pub(super) fn reject(&mut self, reason: RejectReason) {
         self.rejected += 1;
         *self.rejected_by_reason.entry(reason).or_default() += 1;
-        if let Some(c) = machine.and_then(|m| self.machines.get_mut(m)) {
-            c.rejected += 1;
-            *c.rejected_by_reason.entry(reason).or_default() += 1;
-        }
     }
+}
 
-    /// Counts an accepted sample of `machine`; `f` updates the machine's other counters
-    /// for it (segments, outliers, fits).
-    pub(super) fn accept(&mut self, machine: &str, f: impl FnOnce(&mut MachineCounters)) {
-        self.accepted += 1;
-        if let Some(c) = self.machines.get_mut(machine) {
-            c.accepted += 1;
-            f(c);
-        }
-    }
-
-    /// Counts `n` events emitted for `machine` (unknown machines are not counted).
-    pub(super) fn events(&mut self, machine: &str, n: usize) {
-        if let Some(c) = self.machines.get_mut(machine) {
-            c.events += n as u64;
-        }
+impl MachineCounters {
+    /// Counts a rejection of one of the machine's samples.
+    pub(super) fn reject(&mut self, reason: RejectReason) {
+        self.rejected += 1;
+        *self.rejected_by_reason.entry(reason).or_default() += 1;
     }
 }

@@ -288,11 +288,7 @@ impl Monitor {
             );
         }
         let cfg = MachineConfig::model_free(machine, speed_rpm);
-        self.machines
-            .insert(machine.to_string(), MachineState::new(cfg, true));
-        self.counters
-            .machines
-            .insert(machine.to_string(), Default::default());
+        self.machines.insert(MachineState::new(cfg, true));
         Ok(())
     }
 }

@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::MachineConfig;
+use super::counters::MachineCounters;
 use super::detect::DetectState;
 use super::diagnosis::DiagnosisState;
 use super::finding::Finding;
@@ -238,6 +239,9 @@ pub(super) struct MachineState {
     /// Machine state from the speed signal (`run_state.rs`).
     #[serde(default)]
     pub run: RunTracker,
+    /// Its counters (a snapshot keeps them with the Monitor's, in `Counters`).
+    #[serde(skip)]
+    pub counts: MachineCounters,
 }
 
 /// Where the next sample's probe most likely is: acquisition systems send the
@@ -286,6 +290,7 @@ impl MachineState {
             diagnosis: DiagnosisState::default(),
             detect: DetectState::default(),
             run: RunTracker::default(),
+            counts: MachineCounters::default(),
         }
     }
 

@@ -73,6 +73,7 @@ pub mod history;
 mod intake;
 pub mod levels;
 mod machine;
+mod machines;
 mod message;
 pub mod predict;
 mod probe_check;
@@ -92,7 +93,7 @@ mod time;
 pub mod trend;
 mod vector_change;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 
 use crate::sample::{OilState, Sample, StampNs, Vector1X};
 use config::MonitorConfig;
@@ -113,7 +114,9 @@ pub use status::{LiveTrend, MachineStatus, NearestCritical, ProbeStatus, TrendBi
 pub struct Monitor {
     config: MonitorConfig,
     predictors: HashMap<String, Box<dyn Predictor>>,
-    machines: BTreeMap<String, MachineState>,
+    machines: machines::Machines,
+    /// The whole-Monitor counters; the per-machine ones are in each machine's state
+    /// (one lookup a sample), put together by [`Monitor::counters`].
     counters: Counters,
     unknown_dq: UnknownSources,
     scratch: refit::Scratch,
@@ -125,19 +128,15 @@ impl Monitor {
     /// A Monitor for the configured machines; `predictors` maps machine id to its
     /// rotor model (machines without one are monitored model-free).
     pub fn new(config: MonitorConfig, predictors: HashMap<String, Box<dyn Predictor>>) -> Self {
-        let mut machines = BTreeMap::new();
-        let mut counters = Counters::default();
+        let mut machines = machines::Machines::default();
         for m in &config.machines {
-            machines.insert(m.machine.clone(), MachineState::new(m.clone(), false));
-            counters
-                .machines
-                .insert(m.machine.clone(), MachineCounters::default());
+            machines.insert(MachineState::new(m.clone(), false));
         }
         Monitor {
             config,
             predictors,
             machines,
-            counters,
+            counters: Counters::default(),
             unknown_dq: UnknownSources::default(),
             scratch: refit::Scratch::default(),
             learnt_probes: 0,
@@ -183,19 +182,20 @@ impl Monitor {
         let reason = EventReason::Rejected(r.reason);
         match machine.and_then(|id| self.machines.get_mut(id)) {
             Some(m) => {
-                self.counters.reject(machine, r.reason);
+                self.counters.reject(r.reason);
+                m.counts.reject(r.reason);
                 let key = r.reason.as_str();
                 if let Some(ev) =
                     quality::event(m, stamp_ns, key, probes, r.message, reason, interval)
                 {
-                    self.counters.events(&ev.machine, 1);
+                    m.counts.events += 1;
                     out.push(ev);
                 }
             }
             None => {
                 // Counted in total only; the events of unknown sources are not a
                 // machine's.
-                self.counters.reject(None, r.reason);
+                self.counters.reject(r.reason);
                 out.extend(
                     self.unknown_dq
                         .event(stamp_ns, machine, probes, reason, r.message, interval),
@@ -251,13 +251,15 @@ impl Monitor {
             fitted = e.fitted;
             evs.extend(e.events);
         }
-        self.counters.accept(&v.machine, |c| {
-            c.segments += u64::from(new_segment);
-            c.outliers += u64::from(screened);
-            c.fits += u64::from(fitted);
-            c.probes_suspect += u64::from(suspect);
-        });
-        self.emit(&v.machine, evs, out);
+        self.counters.accepted += 1;
+        let c = &mut m.counts;
+        c.accepted += 1;
+        c.segments += u64::from(new_segment);
+        c.outliers += u64::from(screened);
+        c.fits += u64::from(fitted);
+        c.probes_suspect += u64::from(suspect);
+        c.events += evs.len() as u64;
+        out.extend(evs);
     }
 
     /// One oil-state sample: validate, then follow the oil state (a step starts a
@@ -271,26 +273,17 @@ impl Monitor {
             return; // admitted just above
         };
         let new_segment = segment::track_oil(m, o);
-        self.counters.accept(&o.machine, |c| {
-            c.segments += u64::from(new_segment);
-        });
-    }
-
-    /// Appends the events of one machine to `out`, counted.
-    fn emit(&mut self, machine: &str, evs: Vec<Event>, out: &mut Vec<Event>) {
-        if evs.is_empty() {
-            return;
-        }
-        self.counters.events(machine, evs.len());
-        out.extend(evs);
+        self.counters.accepted += 1;
+        m.counts.accepted += 1;
+        m.counts.segments += u64::from(new_segment);
     }
 
     /// Advance time without samples (stale-probe detection); called by the daemon's timer.
     pub fn tick(&mut self, now_ns: StampNs, out: &mut Vec<Event>) {
-        for (id, m) in self.machines.iter_mut() {
+        for m in self.machines.values_mut() {
             let before = out.len();
             quality::stale_check(m, now_ns, out);
-            self.counters.events(id, out.len() - before);
+            m.counts.events += (out.len() - before) as u64;
         }
     }
 
@@ -314,13 +307,30 @@ impl Monitor {
         m.levels.note_ack_state(amp, ttd);
         if let Some(prev) = m.levels.acknowledge(stamp_ns) {
             let ev = evaluate::level_event(m, stamp_ns, prev, EventReason::Acknowledged);
-            self.counters.events(machine, 1);
+            m.counts.events += 1;
             out.push(ev);
         }
     }
 
-    /// Counters: accepted, rejected by reason, per machine.
-    pub fn counters(&self) -> &Counters {
-        &self.counters
+    /// Whether the Monitor watches `machine` (configured or learnt).
+    pub fn watches(&self, machine: &str) -> bool {
+        self.machines.contains_key(machine)
+    }
+
+    /// The counters of one watched machine.
+    pub fn machine_counters(&self, machine: &str) -> Option<&MachineCounters> {
+        self.machines.get(machine).map(|m| &m.counts)
+    }
+
+    /// Counters: accepted, rejected by reason, per machine (put together on each
+    /// call: a status's worth of work, not a sample's).
+    pub fn counters(&self) -> Counters {
+        let mut c = self.counters.clone();
+        c.machines = self
+            .machines
+            .values()
+            .map(|m| (m.config.machine.clone(), m.counts.clone()))
+            .collect();
+        c
     }
 }

@@ -19,13 +19,10 @@ impl Monitor {
     pub fn absorb(&mut self, mut other: Monitor, owned: &[String]) {
         for name in owned {
             if let Some(m) = other.machines.remove(name) {
-                self.machines.insert(name.clone(), m);
+                self.machines.insert(m);
             }
             if let Some(p) = other.predictors.remove(name) {
                 self.predictors.insert(name.clone(), p);
-            }
-            if let Some(c) = other.counters.machines.remove(name) {
-                self.counters.machines.insert(name.clone(), c);
             }
         }
         self.counters.accepted += other.counters.accepted;

@@ -102,9 +102,10 @@ fn de_bytes<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
 impl Monitor {
     /// Whole state for persistence; restore needs the predictors again.
     pub fn snapshot(&self) -> MonitorSnapshot {
+        let counters = self.counters();
         let state = SnapshotRef {
             machines: self.machines.values().collect(),
-            counters: &self.counters,
+            counters: &counters,
             unknown_dq: &self.unknown_dq,
         };
         let mut bytes = Vec::new();
@@ -136,13 +137,16 @@ impl Monitor {
         for ms in state.machines {
             mon.restore_machine(ms);
         }
+        // The machines' counters go back to their states (a machine gone from the
+        // Monitor takes its counters with it; a new one starts at zero).
         let mut counters = state.counters;
-        counters
-            .machines
-            .retain(|k, _| mon.machines.contains_key(k));
-        for k in mon.machines.keys() {
-            counters.machines.entry(k.clone()).or_default();
+        for m in mon.machines.values_mut() {
+            m.counts = counters
+                .machines
+                .remove(&m.config.machine)
+                .unwrap_or_default();
         }
+        counters.machines.clear();
         mon.counters = counters;
         mon.unknown_dq = state.unknown_dq;
         Ok(mon)
@@ -165,9 +169,9 @@ impl Monitor {
             ms.probes = probes;
             ms.config = cfg;
             ms.unconfigured = false;
-            self.machines.insert(id, ms);
+            self.machines.insert(ms);
         } else if ms.unconfigured && self.config.accept_unconfigured {
-            self.machines.insert(id, ms);
+            self.machines.insert(ms);
         }
     }
 }

@@ -328,8 +328,11 @@ impl Monitor {
     /// Every (machine, probe) the Monitor takes 1X vectors from, configured or learnt.
     pub fn vector_inputs(&self) -> Vec<(String, String)> {
         self.machines
-            .iter()
-            .flat_map(|(id, m)| m.probes.iter().map(move |p| (id.clone(), p.id.clone())))
+            .values()
+            .flat_map(|m| {
+                let id = &m.config.machine;
+                m.probes.iter().map(move |p| (id.clone(), p.id.clone()))
+            })
             .collect()
     }
 

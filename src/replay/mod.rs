@@ -471,13 +471,7 @@ pub fn replay_with(
     // Only machines with an accepted sample are listed: most samples of a trace may be
     // rejected (unknown or too many machines), and listing every name they carried
     // would bury the machines that were monitored.
-    let accepted = |name: &str| {
-        monitor
-            .counters()
-            .machines
-            .get(name)
-            .map_or(0, |c| c.accepted)
-    };
+    let accepted = |name: &str| monitor.machine_counters(name).map_or(0, |c| c.accepted);
     for (name, n) in counts.machines {
         if accepted(&name) > 0 {
             sum.machines.entry(name).or_default().samples += n;

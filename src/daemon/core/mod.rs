@@ -412,7 +412,7 @@ impl Core {
 
     /// Whether the Monitor watches `machine` (configured or learnt).
     fn knows(&self, machine: &str) -> bool {
-        self.monitor.counters().machines.contains_key(machine)
+        self.monitor.watches(machine)
     }
 
     /// Whether a log line of `kind` about `machine` may be written at `now` (Some: the

@@ -52,7 +52,7 @@ impl super::Core {
                 let mut json = serde_json::to_value(st).ok()?;
                 let machine = st.machine.clone();
                 if let Some(o) = json.as_object_mut() {
-                    if let Some(c) = self.monitor.counters().machines.get(&machine) {
+                    if let Some(c) = self.monitor.machine_counters(&machine) {
                         o.insert("counters".into(), serde_json::to_value(c).ok()?);
                     }
                     o.insert("alarms".into(), serde_json::to_value(summary).ok()?);
