@@ -8,29 +8,21 @@
 //! standby applies commands without answering (the leader answers for the group), so
 //! both keep the same shelves.
 
-use std::sync::Arc;
-
 use ::zenoh::bytes::Encoding as ZEncoding;
 use tracing::debug;
 
-use super::super::fleet::FleetView;
-use super::super::transport::{Control, Shutdown, ask};
-use super::queryables::{Queryable, next_query, reply_each};
+use super::super::transport::{Control, ask};
+use super::queryables::{Answerer, reply_each};
 use crate::alarm::JournalQuery;
 use crate::alarm::command::MAX_COMMAND_BYTES;
 use crate::io::key::{Leaf, MachineKey};
 
 /// Answers alarm commands on `<prefix>/*/alarm` until shutdown.
-pub(super) async fn answer_commands(
-    queryable: Queryable,
-    control: tokio::sync::mpsc::Sender<Control>,
-    mut shutdown: Shutdown,
-    prefix: String,
-    fleet: Arc<FleetView>,
-) {
-    while let Some(q) = next_query(&queryable, &mut shutdown).await {
+pub(super) async fn answer_commands(mut a: Answerer) {
+    while let Some(q) = a.next().await {
+        let (control, prefix, fleet) = (&a.control, a.prefix.as_str(), &a.fleet);
         // A command names one machine: `<prefix>/<machine>/alarm`.
-        let Some(key) = MachineKey::parse(&prefix, q.key_expr().as_str()) else {
+        let Some(key) = MachineKey::parse(prefix, q.key_expr().as_str()) else {
             continue;
         };
         if key.leaf != Leaf::Alarm || key.machine.contains(['*', '$', '?', '#']) {
@@ -47,7 +39,7 @@ pub(super) async fn answer_commands(
                 body.len()
             )))
         } else {
-            let Some(a) = ask(&control, |reply| Control::Alarm {
+            let Some(a) = ask(control, |reply| Control::Alarm {
                 machine: machine.clone(),
                 body,
                 reply,
@@ -63,7 +55,7 @@ pub(super) async fn answer_commands(
         if !fleet.publishing() {
             continue;
         }
-        let key = MachineKey::new(&prefix, &machine, Leaf::Alarm).to_string();
+        let key = MachineKey::new(prefix, &machine, Leaf::Alarm).to_string();
         let r = match answer {
             Ok(entry) => {
                 q.reply(key, entry)
@@ -76,7 +68,7 @@ pub(super) async fn answer_commands(
             debug!("alarm command reply failed: {e}");
         }
     }
-    let _ = queryable.undeclare().await;
+    a.close().await;
 }
 
 /// The journal query of a selector's parameters (`since`, `limit`); bad values are
@@ -90,19 +82,14 @@ fn journal_query(q: &::zenoh::query::Query) -> JournalQuery {
 }
 
 /// Answers `<prefix>/*/journal` until shutdown.
-pub(super) async fn answer_journal(
-    queryable: Queryable,
-    control: tokio::sync::mpsc::Sender<Control>,
-    mut shutdown: Shutdown,
-    prefix: String,
-    fleet: Arc<FleetView>,
-) {
-    while let Some(q) = next_query(&queryable, &mut shutdown).await {
-        if !fleet.publishing() {
+pub(super) async fn answer_journal(mut a: Answerer) {
+    while let Some(q) = a.next().await {
+        let (control, prefix) = (&a.control, a.prefix.as_str());
+        if !a.fleet.publishing() {
             continue;
         }
         let query = journal_query(&q);
-        let Some(replies) = ask(&control, |reply| Control::Journal {
+        let Some(replies) = ask(control, |reply| Control::Journal {
             machine: "*".into(),
             query,
             reply,
@@ -114,7 +101,7 @@ pub(super) async fn answer_journal(
         let replies = replies
             .into_iter()
             .map(|(m, lines)| (m, lines.into_bytes(), ZEncoding::TEXT_PLAIN));
-        reply_each(&q, &prefix, Leaf::Journal, replies).await;
+        reply_each(&q, prefix, Leaf::Journal, replies).await;
     }
-    let _ = queryable.undeclare().await;
+    a.close().await;
 }

@@ -46,7 +46,7 @@ use crate::io::key::{DaemonKey, Leaf, MachineKey};
 use group::Group;
 use inputs::Inputs;
 pub use proc_net::bound_tcp_endpoints;
-use queryables::{Answer, answer, answer_info};
+use queryables::{Answer, Answerer, answer, answer_info};
 pub use session::{
     MESSAGE_OVERHEAD_BYTES, ZenohError, client_session, session_config, zenoh_config,
 };
@@ -130,6 +130,13 @@ impl Transport for ZenohTransport {
                 }));
             }
 
+            let answerer = |queryable| Answerer {
+                queryable,
+                control: ctx.control.clone(),
+                shutdown: ctx.shutdown.clone(),
+                prefix: prefix.clone(),
+                fleet: fleet.clone(),
+            };
             // Queryables: `<prefix>/<machine>/status` (JSON) and
             // `<prefix>/<machine>/report` (one HTML page with the live plots); a standby
             // does not answer them.
@@ -139,14 +146,7 @@ impl Transport for ZenohTransport {
                     .declare_queryable(&ke)
                     .await
                     .map_err(|e| ZenohError::declare("declare the queryable", &ke, e))?;
-                tasks.push(tokio::spawn(answer(
-                    what,
-                    queryable,
-                    ctx.control.clone(),
-                    ctx.shutdown.clone(),
-                    prefix.clone(),
-                    fleet.clone(),
-                )));
+                tasks.push(tokio::spawn(answer(what, answerer(queryable))));
             }
             // Alarm commands (`<prefix>/<machine>/alarm`) and the alarm journal
             // (`<prefix>/<machine>/journal`).
@@ -156,15 +156,10 @@ impl Transport for ZenohTransport {
                     .declare_queryable(&ke)
                     .await
                     .map_err(|e| ZenohError::declare("declare the queryable", &ke, e))?;
-                let (ctl, stop, p, f) = (
-                    ctx.control.clone(),
-                    ctx.shutdown.clone(),
-                    prefix.clone(),
-                    fleet.clone(),
-                );
+                let a = answerer(queryable);
                 tasks.push(match leaf {
-                    Leaf::Alarm => tokio::spawn(alarm::answer_commands(queryable, ctl, stop, p, f)),
-                    _ => tokio::spawn(alarm::answer_journal(queryable, ctl, stop, p, f)),
+                    Leaf::Alarm => tokio::spawn(alarm::answer_commands(a)),
+                    _ => tokio::spawn(alarm::answer_journal(a)),
                 });
             }
             // Who this daemon is: a liveliness token and a queryable on

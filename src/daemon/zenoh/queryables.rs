@@ -18,6 +18,29 @@ use crate::io::key::{Leaf, MachineKey};
 pub(super) type Queryable =
     ::zenoh::query::Queryable<::zenoh::handlers::FifoChannelHandler<::zenoh::query::Query>>;
 
+/// What a task answering a machine queryable holds: the queryable, the way to ask
+/// the shell, the shutdown, the key prefix and the group's view (whether this daemon
+/// publishes).
+pub(super) struct Answerer {
+    pub queryable: Queryable,
+    pub control: tokio::sync::mpsc::Sender<Control>,
+    pub shutdown: Shutdown,
+    pub prefix: String,
+    pub fleet: Arc<FleetView>,
+}
+
+impl Answerer {
+    /// The next query, or `None` at shutdown or when the queryable is closed.
+    pub async fn next(&mut self) -> Option<::zenoh::query::Query> {
+        next_query(&self.queryable, &mut self.shutdown).await
+    }
+
+    /// Undeclares the queryable (the task is done).
+    pub async fn close(self) {
+        let _ = self.queryable.undeclare().await;
+    }
+}
+
 /// The next query of `queryable`, or `None` at shutdown or when it is closed.
 pub(super) async fn next_query(
     queryable: &Queryable,
@@ -70,22 +93,16 @@ impl Answer {
 
 /// Answers the queries of one queryable until shutdown: asks the shell, replies once
 /// per machine whose key the query's key expression intersects.
-pub(super) async fn answer(
-    what: Answer,
-    queryable: Queryable,
-    control: tokio::sync::mpsc::Sender<Control>,
-    mut shutdown: Shutdown,
-    prefix: String,
-    fleet: Arc<FleetView>,
-) {
-    while let Some(q) = next_query(&queryable, &mut shutdown).await {
+pub(super) async fn answer(what: Answer, mut a: Answerer) {
+    while let Some(q) = a.next().await {
+        let (control, prefix) = (&a.control, a.prefix.as_str());
         // A standby stays silent: the leader answers for the group.
-        if !fleet.publishing() {
+        if !a.fleet.publishing() {
             continue;
         }
         let replies: Vec<(String, Vec<u8>, ZEncoding)> = match what {
             Answer::Status => {
-                let Some(reports) = ask(&control, |reply| Control::Status { reply }).await else {
+                let Some(reports) = ask(control, |reply| Control::Status { reply }).await else {
                     break;
                 };
                 reports
@@ -97,7 +114,7 @@ pub(super) async fn answer(
                     .collect()
             }
             Answer::Report => {
-                let Some(pages) = ask(&control, |reply| Control::Report { reply }).await else {
+                let Some(pages) = ask(control, |reply| Control::Report { reply }).await else {
                     break;
                 };
                 pages
@@ -106,9 +123,9 @@ pub(super) async fn answer(
                     .collect()
             }
         };
-        reply_each(&q, &prefix, what.leaf(), replies).await;
+        reply_each(&q, prefix, what.leaf(), replies).await;
     }
-    let _ = queryable.undeclare().await;
+    a.close().await;
 }
 
 /// Answers `<prefix>/@daemons/<daemon_id>` until shutdown: who this daemon is.
