@@ -30,7 +30,8 @@
 //! - `quality`: data-quality events (rate limit, stale probes, unknown sources).
 //! - [`event`] and [`reason`]: what comes out (the event JSON; typed reasons).
 //! - [`status`], [`counters`], [`snapshot`]: status, counters, persistence.
-//! - `machine`: the per-machine and per-probe state.
+//! - `machine`: the per-machine and per-probe state (with the machine's counters);
+//!   `machines`: the machines in id order, looked up by a sample's machine id.
 //! - [`config`]: machine and Monitor configuration.
 //!
 //! # What the shell can rely on
