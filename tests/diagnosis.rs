@@ -1,6 +1,9 @@
 //! Diagnosis (issue 12): the model's advice (oil inlet temperature, speed) for an
 //! identified hot spot, and attribution by the shape of the bow across the probes.
 
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -27,30 +30,22 @@ fn rad(rpm: f64) -> f64 {
 /// Alpha of hot spot `k` at (rpm, oil) with parameters (param, q), by the `eigen`
 /// command (the advice fed back to the tool an engineer would use).
 fn eigen_alpha(model: &str, hot_spot: &str, rpm: f64, oil: f64, param: f64, q: f64) -> f64 {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spiralwatch"))
-        .args([
-            "eigen",
-            "--model",
-            model,
-            "--speed-rpm",
-            &format!("{rpm}"),
-            "--oil-c",
-            &format!("{oil}"),
-            "--hot-spot",
-            hot_spot,
-            "--p",
-            &format!("{param:e}"),
-            "--q",
-            &format!("{q:e}"),
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = common::succeeded(std::process::Command::new(common::BIN).args([
+        "eigen",
+        "--model",
+        model,
+        "--speed-rpm",
+        &format!("{rpm}"),
+        "--oil-c",
+        &format!("{oil}"),
+        "--hot-spot",
+        hot_spot,
+        "--p",
+        &format!("{param:e}"),
+        "--q",
+        &format!("{q:e}"),
+        "--json",
+    ]));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     v["alpha_per_s"].as_f64().unwrap()
 }

@@ -9,6 +9,9 @@
 //!   `SPIRALWATCH_BLESS_EXAMPLES=1` to rewrite them), the commands the docs show run
 //!   on them, and give what the docs say.
 
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -540,17 +543,7 @@ fn example_inputs_are_what_their_generators_give() {
 }
 
 fn run(args: &str, dir: &Path) -> std::process::Output {
-    let out = bin()
-        .current_dir(dir)
-        .args(args.split_whitespace())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "spiralwatch {args}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+    common::succeeded(bin().current_dir(dir).args(args.split_whitespace()))
 }
 
 #[test]

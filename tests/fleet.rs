@@ -642,15 +642,7 @@ async fn a_standby_pair_survives_sigkill_of_the_leader_three_times_without_losin
     assert_eq!(answers[0]["leadership"]["role"], "leader");
     // The spiral ended in a latched alarm: an acknowledgement reaches both members.
     assert_eq!(answers[0]["level"], "alarm");
-    let said = Command::new(common::BIN)
-        .args(["ack", "tg1", "--by", "test operator", "--connect", &ep])
-        .output()
-        .unwrap();
-    assert!(
-        said.status.success(),
-        "{}",
-        String::from_utf8_lossy(&said.stderr)
-    );
+    common::run_ok(&["ack", "tg1", "--by", "test operator", "--connect", &ep]);
     let standby = if leader == "a" { "b" } else { "a" };
     let dcfg = DaemonConfig::load(&cfgs[standby], &Overrides::default()).unwrap();
     wait_for(

@@ -3,6 +3,9 @@
 //! in both encodings gives the same events, and that damaged traces still give their
 //! valid part. These are the acceptance checks of issue 4.
 
+#[allow(dead_code)] // each test file uses part of the shared harness
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -442,19 +445,14 @@ fn command_line_replay_is_byte_identical_and_bad_input_exits_2() {
     let mut outs = Vec::new();
     for k in 0..2 {
         let out = dir.path().join(format!("ev{k}.jsonl"));
-        let st = std::process::Command::new(exe)
-            .arg("replay")
-            .arg(&trace)
-            .arg("--out")
-            .arg(&out)
-            .arg("--report")
-            .arg(dir.path().join("report"))
-            .output()
-            .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+        let st = common::succeeded(
+            std::process::Command::new(exe)
+                .arg("replay")
+                .arg(&trace)
+                .arg("--out")
+                .arg(&out)
+                .arg("--report")
+                .arg(dir.path().join("report")),
         );
         let stderr = String::from_utf8_lossy(&st.stderr);
         assert!(stderr.contains("highest level warning"), "{stderr}");

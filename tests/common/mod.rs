@@ -121,14 +121,7 @@ pub fn wait_peak_kib(child: &mut Child) -> (i32, i64) {
 
 /// Runs the binary with `args`; it must succeed. Returns its stdout.
 pub fn run_ok(args: &[&str]) -> String {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "spiralwatch {} failed: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    String::from_utf8_lossy(&succeeded(Command::new(BIN).args(args)).stdout).into_owned()
 }
 
 /// The events of the `replay` command on `trace` with `cfg` (written to
@@ -199,24 +192,27 @@ pub fn ready_daemon<S: AsRef<OsStr>>(config: &Path, port: u16, extra: &[S]) -> P
     d
 }
 
+/// Runs `cmd` to its end and asserts that it succeeded (the message: the command and
+/// its stderr); its output.
+pub fn succeeded(cmd: &mut Command) -> std::process::Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// tg1's status from the `status` command of the daemon listening on `port` (it must
 /// succeed): the first line of its output, JSON.
 pub fn status_command(port: u16) -> Value {
-    let out = Command::new(BIN)
-        .args([
-            "status",
-            "tg1",
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    let text = run_ok(&[
+        "status",
+        "tg1",
+        "--connect",
+        &format!("tcp/127.0.0.1:{port}"),
+    ]);
     serde_json::from_str(text.lines().next().unwrap()).unwrap()
 }
 
